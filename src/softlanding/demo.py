@@ -1,0 +1,66 @@
+"""``softlanding demo``: the uncontrolled 50 V / 0 V cycle of the Chapter 3 solenoid valve.
+
+The thesis (Section 5.3.2) reports −1.572 m/s (making) and 0.873 m/s (breaking) for a square
+voltage of 50 V and 0 V applied to the Table 3.1 valve with z_max = 1.4 mm. The demo simulates the
+cycle with RAM-FK (Fig. 2.3 automaton, γ = 0), prints the contact velocities beside the thesis'
+values, checks the energy balance, and writes the figures of u, ι, φ, z and v.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from .actuators import preset
+from .sim import piecewise_constant, simulate
+
+THESIS_UNCONTROLLED = {"making": -1.572, "breaking": 0.873}  # m/s, Section 5.3.2
+
+
+def run_demo(out: Path | str = "out/demo", half_period: float = 15e-3) -> dict:
+    """Simulate a 50 V / 0 V cycle (``half_period`` each) and write figures into ``out``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    valve = preset("thesis-table-3.1").with_overrides(z_max=1.4e-3)
+    sig = piecewise_constant([0.0, half_period], [50.0, 0.0], "voltage")
+    t0 = time.perf_counter()
+    cycle = simulate(valve, sig, operation="making", t_end=2 * half_period, rtol=1e-8)
+    wall = time.perf_counter() - t0
+    # the thesis' breaking starts in the 50 V steady state: simulate that too
+    breaking = simulate(valve, 0.0, operation="breaking", hold_voltage=50.0, t_end=half_period, rtol=1e-8)
+    making = [c for c in cycle.contacts if c.position == valve.z_min]
+    opening = [c for c in cycle.contacts if c.position == valve.z_max]
+    rows = []
+    lines = [
+        f"{valve.name} (z_max = {valve.z_max * 1e3:.1f} mm), RAM-FK, uncontrolled 50 V / 0 V cycle, "
+        f"{half_period * 1e3:g} ms each",
+        "",
+        f"{'operation':<10} {'contact t [ms]':>15} {'v_c [m/s]':>11} {'thesis [m/s]':>13} {'diff':>7}",
+    ]
+    for op, contacts in (("making", making), ("breaking", opening)):
+        for c in contacts[:1]:
+            ref = THESIS_UNCONTROLLED[op]
+            diff = (c.velocity - ref) / abs(ref)
+            rows.append({"operation": op, "time": c.time, "velocity": c.velocity, "thesis": ref,
+                         "relative_difference": diff})
+            lines.append(f"{op:<10} {c.time * 1e3:15.4f} {c.velocity:11.4f} {ref:13.3f} {diff:+7.1%}")
+    bc = breaking.first_contact
+    if bc is not None:
+        lines.append(f"{'breaking*':<10} {bc.time * 1e3:15.4f} {bc.velocity:11.4f} "
+                     f"{THESIS_UNCONTROLLED['breaking']:13.3f} "
+                     f"{(bc.velocity - THESIS_UNCONTROLLED['breaking']) / THESIS_UNCONTROLLED['breaking']:+7.1%}")
+        lines.append("  * from the exact 50 V steady state at z_min (t counted from the switch-off)")
+    eb = cycle.energy_balance()
+    lines += [
+        "",
+        f"energy delivered {eb['terminal'] * 1e3:.3f} mJ = resistive {eb['resistive'] * 1e3:.3f} + eddy "
+        f"{eb['eddy'] * 1e3:.4f} + damping {eb['damping'] * 1e3:.4f} + impacts {eb['impact'] * 1e3:.4f} "
+        f"+ stored changes; relative residual {eb['relative_residual']:.1e}",
+        f"integration: {cycle.stats['accepted_steps']} steps, {cycle.stats['rhs_evaluations']} RHS evaluations, "
+        f"wall time {wall * 1e3:.1f} ms",
+    ]
+    fig = out / "uncontrolled_cycle.png"
+    cycle.plot(fig, title="thesis-table-3.1, z_max = 1.4 mm: uncontrolled 50 V / 0 V")
+    lines.append(f"figure: {fig}")
+    return {"contacts": rows, "energy": eb, "figures": [str(fig)], "lines": lines,
+            "wall_time": wall}

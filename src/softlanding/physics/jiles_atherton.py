@@ -1,0 +1,111 @@
+"""Inverse Jiles-Atherton hysteresis of the core, (2.39)-(2.54) and its reduced form (2.73)-(2.74).
+
+Corrections applied (see ERRATA.md):
+
+* (2.50) uses ``c dM_an/dB_e`` (product rule on (2.48)), not ``c M_an/B_e``.
+* (2.47) is guarded with the usual δ switch: the irreversible susceptibility is
+  ``max(δ (M_an − M_irr), 0) / (μ0 κ)`` with δ = sgn(Ḃ) (δ = +1 for Ḃ ≥ 0). Without it the
+  differential susceptibility turns negative just after a field reversal.
+
+The modified Langevin function (2.44)-(2.45) and its derivative are evaluated by their Taylor series
+for |B_e/b| < 0.1, so the limits (2.46) (M_an → 0, dM_an/dB_e → M_sat/(3b)) hold to full precision.
+"""
+
+import math
+
+from numba import njit
+
+from .constants import MU0
+
+_SERIES = 0.1
+
+
+@njit(cache=True, error_model="numpy")
+def langevin(x):
+    """Langevin function L(x) = coth(x) − 1/x, with L(0) = 0, (2.44), (2.46)."""
+    ax = abs(x)
+    if ax < _SERIES:
+        x2 = x * x
+        # x/3 − x³/45 + 2x⁵/945 − x⁷/4725 + 2x⁹/93555
+        return x * (1.0 / 3.0 + x2 * (-1.0 / 45.0 + x2 * (2.0 / 945.0 + x2 * (-1.0 / 4725.0 + x2 * (2.0 / 93555.0)))))
+    if ax > 20.0:
+        return math.copysign(1.0, x) - 1.0 / x
+    return 1.0 / math.tanh(x) - 1.0 / x
+
+
+@njit(cache=True, error_model="numpy")
+def langevin_d1(x):
+    """Derivative L'(x) = 1 − coth²(x) + 1/x² = 1/x² − 1/sinh²(x), with L'(0) = 1/3, (2.45)-(2.46)."""
+    ax = abs(x)
+    if ax < _SERIES:
+        x2 = x * x
+        # 1/3 − x²/15 + 2x⁴/189 − x⁶/675 + 2x⁸/10395
+        return 1.0 / 3.0 + x2 * (-1.0 / 15.0 + x2 * (2.0 / 189.0 + x2 * (-1.0 / 675.0 + x2 * (2.0 / 10395.0))))
+    if ax > 350.0:
+        return 1.0 / (x * x)
+    s = math.sinh(x)
+    return 1.0 / (x * x) - 1.0 / (s * s)
+
+
+@njit(cache=True, error_model="numpy")
+def ja_dM_dB(B, M, direction, M_sat, b, c, kappa, alpha):
+    """Differential susceptibility dM/dB of the inverse Jiles-Atherton model, (2.42)-(2.51).
+
+    Parameters
+    ----------
+    B : float
+        Flux density in the core [T].
+    M : float
+        Total magnetization [A/m].
+    direction : float
+        δ = +1.0 if Ḃ ≥ 0 else −1.0, (2.41).
+    M_sat, b, c, kappa, alpha : float
+        JA parameters: saturation magnetization [A/m], Langevin scale [T], reversibility [-],
+        pinning κ [A/m], interdomain coupling α [-].
+
+    Returns
+    -------
+    float
+        dM/dB [A/(m T)], (2.49).
+    """
+    Be = B - MU0 * (1.0 - alpha) * M                      # (2.43)
+    x = Be / b
+    M_an = M_sat * langevin(x)                             # (2.44)
+    dMan = M_sat / b * langevin_d1(x)                      # (2.45)
+    M_irr = (M - c * M_an) / (1.0 - c)                     # from (2.48)
+    g = direction * (M_an - M_irr)
+    dMirr = g / (MU0 * kappa) if g > 0.0 else 0.0          # (2.47), guarded
+    dM_dBe = (1.0 - c) * dMirr + c * dMan                  # (2.50), corrected
+    dB_dBe = 1.0 + MU0 * (1.0 - alpha) * dM_dBe            # (2.51)
+    return dM_dBe / dB_dBe                                 # (2.49)
+
+
+@njit(cache=True, error_model="numpy")
+def ja_core_mmf_rate(phi, F_c, direction, M_sat, b, c, kappa, alpha, l_c, A_c):
+    """dF_c/dφ of the single-part RAM-JA core [1/H], so that Ḟ_c = (dF_c/dφ) φ̇, (2.52)-(2.54).
+
+    With B = φ/A_c and M = φ/(μ0 A_c) − F_c/l_c (2.54),
+    Ḟ_c = (1/μ0 − dM/dB) l_c Ḃ (2.53), hence dF_c/dφ = (1/μ0 − dM/dB) l_c / A_c.
+    """
+    B = phi / A_c
+    M = B / MU0 - F_c / l_c
+    return (1.0 / MU0 - ja_dM_dB(B, M, direction, M_sat, b, c, kappa, alpha)) * l_c / A_c
+
+
+@njit(cache=True, error_model="numpy")
+def ja_reduced_dMc_dlambda(lam, Mc, direction, M_sat_r, b_r, c, kappa_r, alpha_r):
+    """dM_c#/dλ of the reduced RAM-JA, (2.74a)-(2.74h), with the (2.47) guard.
+
+    Parameters are the reduced ones of Table 2.1(b): M_sat# [A], b# [Wb], c [-], κ# [A m]... in the
+    units that follow from the map (κ# = N A_c κ [A m], b# = N A_c b [Wb], α# = N² A_c (1−α)/l_c [m]).
+    """
+    le = lam - MU0 * alpha_r * Mc                          # (2.74a)
+    x = le / b_r
+    M_an = M_sat_r * langevin(x)                           # (2.74b)
+    dMan = M_sat_r / b_r * langevin_d1(x)                  # (2.74c)
+    M_irr = (Mc - c * M_an) / (1.0 - c)                    # (2.74d)
+    g = direction * (M_an - M_irr)
+    dMirr = g / (MU0 * kappa_r) if g > 0.0 else 0.0        # (2.74e), guarded
+    dMc_dle = (1.0 - c) * dMirr + c * dMan                 # (2.74f)
+    dl_dle = 1.0 + MU0 * alpha_r * dMc_dle                 # (2.74g)
+    return dMc_dle / dl_dle                                # (2.74h)

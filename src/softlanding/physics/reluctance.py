@@ -1,0 +1,80 @@
+"""Gap reluctance of the air gaps, (2.26)-(2.33).
+
+The total gap reluctance (2.30) is
+
+    R_g(z) = R_g0 + dR_g0 z / D(z),     D(z) = 1 + k1 z ln(k2 / z),
+
+with R_g0 [1/H] the position-independent gaps, dR_g0 [1/(H m)] the thesis' R'_g,0, k1 [1/m] and
+k2 [m] the fringing constants (2.31). All functions are compiled with numba and take floats in SI.
+"""
+
+import math
+
+from numba import njit
+
+
+@njit(cache=True, error_model="numpy")
+def gap_reluctance(z, R_g0, dR_g0, k1, k2):
+    """Gap reluctance R_g(z) [1/H], (2.30), with the z→0⁺ limit R_g0 of (2.33).
+
+    Parameters
+    ----------
+    z : float
+        Armature position (gap length) [m], z ≥ 0.
+    R_g0, dR_g0, k1, k2 : float
+        Gap parameters [1/H], [1/(H m)], [1/m], [m].
+    """
+    if z <= 0.0:
+        return R_g0
+    return R_g0 + dR_g0 * z / (1.0 + k1 * z * math.log(k2 / z))
+
+
+@njit(cache=True, error_model="numpy")
+def gap_reluctance_d1(z, R_g0, dR_g0, k1, k2):
+    """First derivative dR_g/dz [1/(H m)], (2.32), with the z→0⁺ limit dR_g0 of (2.33)."""
+    if z <= 0.0:
+        return dR_g0
+    D = 1.0 + k1 * z * math.log(k2 / z)
+    return dR_g0 * (1.0 + k1 * z) / (D * D)
+
+
+@njit(cache=True, error_model="numpy")
+def gap_reluctance_d2(z, R_g0, dR_g0, k1, k2):
+    """Second derivative d²R_g/dz² [1/(H m²)], by differentiating (2.32).
+
+    With D = 1 + k1 z ln(k2/z) and D' = k1 (ln(k2/z) − 1),
+
+        R_g''(z) = dR_g0 (k1 D − 2 (1 + k1 z) D') / D³.
+
+    Needed by the flatness feedforward (4.46) and the sliding-mode term (5.8b). As z→0⁺ it diverges
+    like −2 dR_g0 k1 ln(k2/z); at z = 0 exactly it returns −inf.
+    """
+    if z <= 0.0:
+        return -math.inf
+    L = math.log(k2 / z)
+    D = 1.0 + k1 * z * L
+    dD = k1 * (L - 1.0)
+    return dR_g0 * (k1 * D - 2.0 * (1.0 + k1 * z) * dD) / (D * D * D)
+
+
+@njit(cache=True, error_model="numpy")
+def gap_reluctance_all(z, R_g0, dR_g0, k1, k2):
+    """Return (R_g, R_g', R_g'') at z in one pass; see the three functions above."""
+    if z <= 0.0:
+        return R_g0, dR_g0, -math.inf
+    L = math.log(k2 / z)
+    D = 1.0 + k1 * z * L
+    dD = k1 * (L - 1.0)
+    Rg = R_g0 + dR_g0 * z / D
+    d1 = dR_g0 * (1.0 + k1 * z) / (D * D)
+    d2 = dR_g0 * (k1 * D - 2.0 * (1.0 + k1 * z) * dD) / (D * D * D)
+    return Rg, d1, d2
+
+
+@njit(cache=True, error_model="numpy")
+def gap_reluctance_and_d1(z, R_g0, dR_g0, k1, k2):
+    """Return (R_g, R_g') at z with a single logarithm, (2.30), (2.32), (2.33)."""
+    if z <= 0.0:
+        return R_g0, dR_g0
+    D = 1.0 + k1 * z * math.log(k2 / z)
+    return R_g0 + dR_g0 * z / D, dR_g0 * (1.0 + k1 * z) / (D * D)

@@ -1,0 +1,69 @@
+"""Core saturation after Fröhlich-Kennelly, (2.34)-(2.38).
+
+The core magnetomotive force of RAM-FK is F_c(φ) = R_c(φ) φ with R_c(φ) = R_c0 / (1 − |φ|/φ_sat)
+(2.37). It is odd in φ and diverges at |φ| = φ_sat. Inside numerical integrators a trial stage may
+step past φ_sat; the denominator is then floored at 1e-12 so that the value is huge (and the step
+is rejected by the error control) instead of changing sign.
+"""
+
+import math
+
+from numba import njit
+
+_FLOOR = 1e-12
+
+
+@njit(cache=True, error_model="numpy")
+def core_mmf_fk(phi, R_c0, phi_sat):
+    """Core magnetomotive force F_c(φ) = R_c0 φ / (1 − |φ|/φ_sat) [A], (2.37)."""
+    d = 1.0 - abs(phi) / phi_sat
+    if d < _FLOOR:
+        d = _FLOOR
+    return R_c0 * phi / d
+
+
+@njit(cache=True, error_model="numpy")
+def core_mmf_fk_dphi(phi, R_c0, phi_sat):
+    """Differential core reluctance dF_c/dφ = R_c0 / (1 − |φ|/φ_sat)² [1/H], from (2.37)."""
+    d = 1.0 - abs(phi) / phi_sat
+    if d < _FLOOR:
+        d = _FLOOR
+    return R_c0 / (d * d)
+
+
+@njit(cache=True, error_model="numpy")
+def core_energy_fk(phi, R_c0, phi_sat):
+    """Magnetic energy stored in the saturable core, W_c(φ) = ∫₀^φ F_c dφ [J].
+
+    From (2.37), with u = |φ|/φ_sat: W_c = R_c0 φ_sat² (−u − ln(1 − u)); a series is used for
+    u < 1e-4 to avoid cancellation.
+    """
+    u = abs(phi) / phi_sat
+    if u >= 1.0:
+        return math.inf
+    if u < 1e-4:
+        w = u * u * (0.5 + u * (1.0 / 3.0 + u * 0.25))
+    else:
+        w = -u - math.log1p(-u)
+    return R_c0 * phi_sat * phi_sat * w
+
+
+@njit(cache=True, error_model="numpy")
+def flux_from_current_fk(current, turns, Rg, R_c0, phi_sat):
+    """Magnetic flux φ [Wb] that carries `current` [A] through gap and core with no eddy currents.
+
+    Solves (R_g + R_c0/(1 − |φ|/φ_sat)) φ = N ι, i.e. (2.12) with k_eddy = 0, for the root with
+    |φ| < φ_sat. With x = N|ι| it is the smaller root of
+    (R_g/φ_sat) φ² − (R_g + R_c0 + x/φ_sat) φ + x = 0, computed in the cancellation-free form.
+    Also the steady state of (2.13) under a constant voltage V with ι = V/R.
+    """
+    x = turns * abs(current)
+    if x == 0.0:
+        return 0.0
+    a = Rg / phi_sat
+    bq = Rg + R_c0 + x / phi_sat
+    disc = bq * bq - 4.0 * a * x
+    if disc < 0.0:
+        disc = 0.0
+    phi = 2.0 * x / (bq + math.sqrt(disc))
+    return phi if current > 0.0 else -phi

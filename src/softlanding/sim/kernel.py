@@ -1,0 +1,871 @@
+"""Compiled event-driven Dormand-Prince integrator of the actuator hybrid automata.
+
+Array in, array out, no I/O: the user-facing API is :mod:`softlanding.sim.simulate`. The automaton
+(modes, guards, resets, energy terms) is specified in ``docs/automaton.md``; it covers the
+three-mode mechanical automaton of Fig. 2.3, the six-mode automaton with a diode of Fig. 3.2
+((3.44)-(3.45)) and the k_eddy = 0 variant of Fig. B.2, for RAM-FK (2.56)-(2.58), RAM-JA
+(2.59)-(2.61) and their reduced forms (2.62)-(2.78), with voltage or current input.
+
+Integration uses the Dormand-Prince 5(4) pair with the same coefficients, error norm and step
+controller as ``scipy.integrate.RK45``; events are located on the 4th-order dense output by
+bracketing and the Illinois variant of regula falsi, to ~1e-15 s. The integration never crosses a
+knot of the input signal.
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from ..physics.forces import magnetic_force
+from ..physics.jiles_atherton import ja_core_mmf_rate, ja_reduced_dMc_dlambda
+from ..physics.reluctance import gap_reluctance, gap_reluctance_and_d1, gap_reluctance_d1
+from ..physics.saturation import core_energy_fk, core_mmf_fk, core_mmf_fk_dphi, flux_from_current_fk
+
+# Fast-math flags that keep IEEE semantics for NaN/inf (the non-finite checks must survive) and
+# signed zeros irrelevant to the physics: contraction (FMA), reciprocal and reassociation.
+_FM = {"contract", "arcp", "reassoc", "nsz"}
+
+# ----------------------------------------------------------------------------- parameter vector
+P_M, P_KSP, P_ZSP, P_CF, P_FC, P_ZMIN, P_ZMAX, P_GAMMA = 0, 1, 2, 3, 4, 5, 6, 7
+P_R, P_N, P_KEDDY = 8, 9, 10
+P_RG0, P_DRG0, P_K1, P_K2 = 11, 12, 13, 14
+P_RC0, P_PHISAT = 15, 16
+P_MSAT, P_B, P_C, P_KAPPA, P_ALPHA, P_LC, P_AC = 17, 18, 19, 20, 21, 22, 23
+N_PARAMS = 24
+# derived values filled in by _prepare (reciprocals and logarithms, to save divisions in the RHS)
+P_INV_M, P_INV_DEN, P_LNK2, P_INV_PHISAT, P_INV_KEDDY = 24, 25, 26, 27, 28
+# discrete state kept in the work vector: direction δ of magnetization (RAM-JA), +1 or -1
+P_MAG_DIRECTION = 29
+N_PARAMS_EXT = 30
+# number of guard functions: 0 z_min, 1 z_max, 2 stick/slip, 3 diode, 4 magnetization reversal
+NG = 5
+
+# model codes
+MODEL_FK = 0
+MODEL_JA = 1
+MODEL_JA_REDUCED = 2
+
+# input kinds
+INPUT_VOLTAGE = 0
+INPUT_CURRENT = 1
+
+# interpolation of the input table
+INTERP_PREVIOUS = 0
+INTERP_LINEAR = 1
+
+# state layout: z, v, e1, e2, then energy accumulators
+NX = 4
+I_ETERM, I_ERES, I_EEDDY, I_EDAMP, I_EFRIC, I_ECORE = 4, 5, 6, 7, 8, 9
+NY = 10
+
+# energy vector returned: terminal, resistive, eddy, damping, friction, core_integral, impact
+N_ENERGY = 7
+
+# status codes
+STATUS_OK = 0
+STATUS_STEP_UNDERFLOW = 1
+STATUS_MAX_STEPS = 2
+STATUS_NONFINITE = 3
+
+MECH_LOWER = 1
+MECH_MOTION = 2
+MECH_UPPER = 3
+
+BOUNCE_REST_SPEED = 1e-6  # m/s: a rebound slower than this ends the bouncing (no Zeno)
+
+# Dormand-Prince 5(4) tableau (as scipy.integrate.RK45)
+_C2, _C3, _C4, _C5 = 0.2, 0.3, 0.8, 8.0 / 9.0
+_A21 = 0.2
+_A31, _A32 = 3.0 / 40.0, 9.0 / 40.0
+_A41, _A42, _A43 = 44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0
+_A51, _A52, _A53, _A54 = 19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0
+_A61, _A62, _A63, _A64, _A65 = 9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0
+_B1, _B3, _B4, _B5, _B6 = 35.0 / 384.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0
+_E1, _E3, _E4, _E5, _E6, _E7 = (
+    -71.0 / 57600.0,
+    71.0 / 16695.0,
+    -71.0 / 1920.0,
+    17253.0 / 339200.0,
+    -22.0 / 525.0,
+    1.0 / 40.0,
+)
+# the same tableau as arrays; row 6 of _A is the 5th-order solution (FSAL)
+_A = np.array([
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [_A21, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [_A31, _A32, 0.0, 0.0, 0.0, 0.0],
+    [_A41, _A42, _A43, 0.0, 0.0, 0.0],
+    [_A51, _A52, _A53, _A54, 0.0, 0.0],
+    [_A61, _A62, _A63, _A64, _A65, 0.0],
+    [_B1, 0.0, _B3, _B4, _B5, _B6],
+])
+_CC = np.array([0.0, _C2, _C3, _C4, _C5, 1.0, 1.0])
+_EE = np.array([_E1, 0.0, _E3, _E4, _E5, _E6, _E7])
+# dense output (Shampine), rows = stages 1..7, columns = θ, θ², θ³, θ⁴
+_P = np.array(
+    [
+        [1.0, -2.8535800653862835, 3.0717434641059005, -1.1270175653862835],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 4.023133379230305, -6.249321565289, 2.675424484351598],
+        [0.0, -3.7324019615885042, 10.068970589843675, -5.685526961588504],
+        [0.0, 2.5548038301849423, -6.399112377351017, 3.5219323679207912],
+        [0.0, -1.3744241142186024, 3.272657752246729, -1.7672812570757455],
+        [0.0, 1.3824689317781436, -3.764937863556287, 2.382468931778144],
+    ]
+)
+
+
+# ----------------------------------------------------------------------------- electromagnetics
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _prepare(p):
+    """Copy the packed parameters and append the derived values used by the fast RHS."""
+    q = np.zeros(N_PARAMS_EXT)
+    for j in range(N_PARAMS):
+        q[j] = p[j]
+    q[P_INV_M] = 1.0 / p[P_M]
+    q[P_INV_DEN] = 1.0 / (p[P_N] * p[P_N] + p[P_R] * p[P_KEDDY])
+    q[P_LNK2] = math.log(p[P_K2])
+    q[P_INV_PHISAT] = 1.0 / p[P_PHISAT] if p[P_PHISAT] > 0.0 else 0.0
+    q[P_INV_KEDDY] = 1.0 / p[P_KEDDY] if p[P_KEDDY] > 0.0 else 0.0
+    q[P_MAG_DIRECTION] = 1.0
+    return q
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _gap_fast(z, p):
+    """(R_g, R_g') of (2.30), (2.32)-(2.33) with one log and one division (cross-checked in the
+    tests against :func:`softlanding.physics.reluctance.gap_reluctance_and_d1`)."""
+    if z <= 0.0:
+        return p[P_RG0], p[P_DRG0]
+    k1z = p[P_K1] * z
+    invD = 1.0 / (1.0 + k1z * (p[P_LNK2] - math.log(z)))
+    return p[P_RG0] + p[P_DRG0] * z * invD, p[P_DRG0] * (1.0 + k1z) * invD * invD
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _core_fast(phi, p):
+    """F_c(φ) of (2.37) with the same floor as :func:`softlanding.physics.saturation.core_mmf_fk`."""
+    d = 1.0 - abs(phi) * p[P_INV_PHISAT]
+    if d < 1e-12:
+        d = 1e-12
+    return p[P_RC0] * phi / d
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _theta(model, p, z, e1, e2):
+    """Total magnetomotive force Θ of gap and core and the gap derivative R_g'(z)."""
+    Rg, dRg = _gap_fast(z, p)
+    if model == MODEL_FK:
+        th = Rg * e1 + _core_fast(e1, p)
+    elif model == MODEL_JA:
+        th = Rg * e1 + e2
+    else:
+        th = Rg * e1 - e2
+    return th, Rg, dRg
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _de2_de1(model, p, e1, e2, de1):
+    """Rate of the hysteresis state per unit rate of e1 (0 for RAM-FK).
+
+    The direction δ of (2.41)/(2.47) is the discrete state ``p[P_MAG_DIRECTION]``: it is switched by
+    the reversal guard exactly where ė1 changes sign, so the flow is smooth inside every step."""
+    if model == MODEL_FK:
+        return 0.0
+    direction = p[P_MAG_DIRECTION]
+    if model == MODEL_JA:
+        return ja_core_mmf_rate(e1, e2, direction, p[P_MSAT], p[P_B], p[P_C], p[P_KAPPA], p[P_ALPHA], p[P_LC], p[P_AC])
+    return ja_reduced_dMc_dlambda(e1, e2, direction, p[P_MSAT], p[P_B], p[P_C], p[P_KAPPA], p[P_ALPHA])
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _algebraic(model, p, input_kind):
+    return input_kind == INPUT_CURRENT and p[P_KEDDY] == 0.0
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _electrical(model, p, input_kind, blocked, z, v, e1, e2, u, du):
+    """Electrical subsystem: returns (ė1, ė2, i_coil, v_coil, Rg, dRg, e1_effective).
+
+    (2.12)-(2.16), (3.44)-(3.45); ``u`` is the input value and ``du`` its time derivative (used only
+    by the algebraic-flux case k_eddy = 0 under current input).
+    """
+    N = p[P_N]
+    R = p[P_R]
+    k = p[P_KEDDY]
+    if _algebraic(model, p, input_kind):
+        Rg = gap_reluctance(z, p[P_RG0], p[P_DRG0], p[P_K1], p[P_K2])
+        dRg = gap_reluctance_d1(z, p[P_RG0], p[P_DRG0], p[P_K1], p[P_K2])
+        phi = flux_from_current_fk(u, N, Rg, p[P_RC0], p[P_PHISAT])
+        # implicit differentiation of (R_g + R_c(φ)) φ = N ι
+        dphi = (N * du - dRg * v * phi) / (Rg + core_mmf_fk_dphi(phi, p[P_RC0], p[P_PHISAT]))
+        return 0.0, 0.0, u, R * u + N * dphi, Rg, dRg, phi
+    th, Rg, dRg = _theta(model, p, z, e1, e2)
+    if input_kind == INPUT_CURRENT:
+        i = u
+        de1 = (N * i - th) * p[P_INV_KEDDY]
+        vc = R * i + N * de1
+    elif blocked:
+        if k == 0.0:
+            return 0.0, 0.0, 0.0, 0.0, Rg, dRg, e1
+        de1 = -th * p[P_INV_KEDDY]
+        i = 0.0
+        vc = N * de1
+    else:
+        inv_den = p[P_INV_DEN]
+        de1 = (N * u - R * th) * inv_den
+        i = (N * th + k * u) * inv_den
+        vc = u
+    de2 = _de2_de1(model, p, e1, e2, de1) * de1
+    return de1, de2, i, vc, Rg, dRg, e1
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _rhs(model, p, input_kind, mech, blocked, stuck, fixed, t, y, u0, slope, t0, dy):
+    """Flow map of the current mode with the energy accumulators (docs/automaton.md), written to dy."""
+    z = y[0]
+    v = y[1]
+    u = u0 + slope * (t - t0)
+    de1, de2, i, vc, Rg, dRg, e1 = _electrical(model, p, input_kind, blocked, z, v, y[2], y[3], u, slope)
+    dy[2] = de1
+    dy[3] = de2
+    if mech == MECH_MOTION and not stuck and not fixed:
+        fmag = magnetic_force(dRg, e1)
+        fsp = p[P_KSP] * (p[P_ZSP] - z)
+        fdamp = -p[P_CF] * v
+        if v > 0.0:
+            ffric = -p[P_FC]
+        elif v < 0.0:
+            ffric = p[P_FC]
+        else:
+            ffric = -p[P_FC] if fsp + fmag > 0.0 else p[P_FC]
+        dy[0] = v
+        dy[1] = (fsp + fdamp + ffric + fmag) * p[P_INV_M]
+        dy[I_EDAMP] = p[P_CF] * v * v
+        dy[I_EFRIC] = p[P_FC] * abs(v)
+    else:
+        dy[0] = 0.0
+        dy[1] = 0.0
+        dy[I_EDAMP] = 0.0
+        dy[I_EFRIC] = 0.0
+    dy[I_ETERM] = vc * i
+    dy[I_ERES] = p[P_R] * i * i
+    dy[I_EEDDY] = p[P_KEDDY] * de1 * de1
+    if model == MODEL_FK:
+        dy[I_ECORE] = _core_fast(e1, p) * de1
+    elif model == MODEL_JA:
+        dy[I_ECORE] = y[3] * de1
+    else:
+        dy[I_ECORE] = -y[3] * de1
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _net_rest_force(model, p, input_kind, z, e1, e2, u):
+    """Spring + magnetic force on the armature at rest (v = 0)."""
+    if _algebraic(model, p, input_kind):
+        Rg = gap_reluctance(z, p[P_RG0], p[P_DRG0], p[P_K1], p[P_K2])
+        e1 = flux_from_current_fk(u, p[P_N], Rg, p[P_RC0], p[P_PHISAT])
+    Rg, dRg = _gap_fast(z, p)
+    return p[P_KSP] * (p[P_ZSP] - z) + magnetic_force(dRg, e1)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _diode_metric(model, p, input_kind, blocked, z, e1, e2, u):
+    """Conducting: the coil current (blocked when it falls through 0). Blocked: the would-be current
+    numerator N Θ + k_eddy u (conducts again when it rises through 0). k_eddy = 0 (Fig. B.2): the
+    flux while conducting, the input voltage while blocked."""
+    k = p[P_KEDDY]
+    if k == 0.0:
+        return u if blocked else e1
+    th, Rg, dRg = _theta(model, p, z, e1, e2)
+    return p[P_N] * th + k * u
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _guards(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t, y, u0, slope, t0, g):
+    """Guard functions of the current mode, each arranged so that the transition fires when the
+    value goes from >= 0 to < 0 (docs/automaton.md). Inactive guards are +1."""
+    for j in range(NG):
+        g[j] = 1.0
+    u = u0 + slope * (t - t0)
+    z = y[0]
+    v = y[1]
+    if not fixed:
+        if mech == MECH_MOTION:
+            if stuck:
+                f = _net_rest_force(model, p, input_kind, z, y[2], y[3], u)
+                g[2] = p[P_FC] - abs(f)
+            else:
+                g[0] = z - p[P_ZMIN]
+                g[1] = p[P_ZMAX] - z
+                if p[P_FC] > 0.0:
+                    g[2] = v * vsign
+        elif mech == MECH_LOWER:
+            g[0] = -(_net_rest_force(model, p, input_kind, p[P_ZMIN], y[2], y[3], u) - p[P_FC])
+        else:
+            g[0] = -(-_net_rest_force(model, p, input_kind, p[P_ZMAX], y[2], y[3], u) - p[P_FC])
+    if diode and input_kind == INPUT_VOLTAGE:
+        m = _diode_metric(model, p, input_kind, blocked, z, y[2], y[3], u)
+        g[3] = -m if blocked else m
+    if model != MODEL_FK:
+        de1, de2, i, vc, Rg, dRg, e1 = _electrical(model, p, input_kind, blocked, z, v, y[2], y[3], u, slope)
+        g[4] = de1 * p[P_MAG_DIRECTION]
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _dense(yold, K, h, theta, out):
+    """Dense output y(t_old + θ h) of the Dormand-Prince step (scipy's RkDenseOutput)."""
+    t2 = theta * theta
+    t3 = t2 * theta
+    t4 = t3 * theta
+    for n in range(NX):
+        acc = 0.0
+        for s in range(7):
+            ks = K[s, n]
+            if ks != 0.0:
+                acc += ks * (_P[s, 0] * theta + _P[s, 1] * t2 + _P[s, 2] * t3 + _P[s, 3] * t4)
+        out[n] = yold[n] + h * acc
+    for n in range(NX, NY):
+        acc = 0.0
+        for s in range(7):
+            acc += K[s, n] * (_P[s, 0] * theta + _P[s, 1] * t2 + _P[s, 2] * t3 + _P[s, 3] * t4)
+        out[n] = yold[n] + h * acc
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _norm(e, sc):
+    acc = 0.0
+    for n in range(NX):
+        r = e[n] / sc[n]
+        acc += r * r
+    return math.sqrt(acc / NX)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _input_at(times, values, interp, t, k):
+    """Segment (u0, slope, t0) of the input on [times[k], times[k+1])."""
+    n = times.shape[0]
+    if interp == INTERP_PREVIOUS or k >= n - 1 or k < 0:
+        if k < 0:
+            return values[0], 0.0, t
+        return values[min(k, n - 1)], 0.0, times[min(k, n - 1)]
+    dt = times[k + 1] - times[k]
+    slope = (values[k + 1] - values[k]) / dt if dt > 0.0 else 0.0
+    return values[k], slope, times[k]
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _pick_modes(model, p, input_kind, fixed, diode, y, u, mech_in, blocked_in, stuck_in):
+    """Discrete state at the start of a segment (start of simulation or an input knot)."""
+    if model != MODEL_FK:
+        de1, de2, i, vc, Rg, dRg, e1 = _electrical(model, p, input_kind, blocked_in, y[0], y[1], y[2], y[3], u, 0.0)
+        if de1 * p[P_MAG_DIRECTION] < 0.0:
+            p[P_MAG_DIRECTION] = -p[P_MAG_DIRECTION]
+    mech = mech_in
+    blocked = blocked_in
+    stuck = stuck_in
+    if diode and input_kind == INPUT_VOLTAGE:
+        m = _diode_metric(model, p, input_kind, blocked, y[0], y[2], y[3], u)
+        if blocked:
+            if m > 0.0:
+                blocked = False
+        else:
+            if m < 0.0 or (p[P_KEDDY] == 0.0 and m <= 0.0 and u < 0.0):
+                blocked = True
+                if p[P_KEDDY] == 0.0:
+                    y[2] = 0.0
+    if fixed:
+        return mech, blocked, stuck
+    fc = p[P_FC]
+    if mech == MECH_LOWER:
+        if _net_rest_force(model, p, input_kind, p[P_ZMIN], y[2], y[3], u) - fc > 0.0:
+            mech = MECH_MOTION
+    elif mech == MECH_UPPER:
+        if -_net_rest_force(model, p, input_kind, p[P_ZMAX], y[2], y[3], u) - fc > 0.0:
+            mech = MECH_MOTION
+    elif stuck:
+        if abs(_net_rest_force(model, p, input_kind, y[0], y[2], y[3], u)) > fc:
+            stuck = False
+    return mech, blocked, stuck
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _locate(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t_old, yold, K, h, u0, slope, t0,
+            gold, gnew, which, ytmp, gtmp):
+    """Earliest guard root in (t_old, t_old + h]; returns θ ∈ (0, 1] and the guard index (-1: none).
+
+    A guard that starts at exactly 0 (just after a reset at a stop) or ends non-negative is
+    bracketed by sampling the dense output, so a quick return to the same stop within one step is
+    not missed. The root is refined with the Illinois variant of regula falsi to ~1e-15 s."""
+    best_theta = 2.0
+    best_j = -1
+    nsamp = 8
+    for j in range(NG):
+        if not which[j]:
+            continue
+        a = 0.0
+        ga = gold[j]
+        b = 1.0
+        gb = gnew[j]
+        if ga <= 0.0 or gb >= 0.0:
+            found = False
+            a = 0.0
+            ga = max(gold[j], 0.0)
+            for s in range(1, nsamp + 1):
+                th = s / nsamp
+                _dense(yold, K, h, th, ytmp)
+                _guards(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t_old + th * h, ytmp,
+                        u0, slope, t0, gtmp)
+                if gtmp[j] < 0.0:
+                    b = th
+                    gb = gtmp[j]
+                    found = True
+                    break
+                a = th
+                ga = gtmp[j]
+            if not found:
+                continue
+        side = 0
+        for it in range(200):
+            if (b - a) * h <= 1e-15 + 4e-16 * abs(t_old):
+                break
+            c = (a * gb - b * ga) / (gb - ga)
+            if not (c > a and c < b):
+                c = 0.5 * (a + b)
+            _dense(yold, K, h, c, ytmp)
+            _guards(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t_old + c * h, ytmp,
+                    u0, slope, t0, gtmp)
+            gc = gtmp[j]
+            if gc < 0.0:
+                b = c
+                gb = gc
+                if side == -1:
+                    ga *= 0.5
+                side = -1
+            else:
+                a = c
+                ga = gc
+                if side == 1:
+                    gb *= 0.5
+                side = 1
+        if b < best_theta:
+            best_theta = b
+            best_j = j
+    return best_theta, best_j
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def integrate(model, input_kind, p, times, values, interp, t_start, t_end, y0, mech0, blocked0,
+              fixed, diode, stop_at_rest, rtol, atol, h_max, max_steps, record, cap):
+    """Integrate the hybrid automaton from ``t_start`` to ``t_end``.
+
+    Parameters
+    ----------
+    model : int
+        MODEL_FK, MODEL_JA or MODEL_JA_REDUCED (the reduced RAM-FK is MODEL_FK with N = 1).
+    input_kind : int
+        INPUT_VOLTAGE or INPUT_CURRENT.
+    p : float64[N_PARAMS]
+        Packed parameters (see the ``P_*`` indices).
+    times, values : float64[:]
+        Input knots (increasing) and values; ``interp`` INTERP_PREVIOUS or INTERP_LINEAR.
+    y0 : float64[4]
+        Initial z [m], v [m/s], e1, e2.
+    mech0 : int
+        Initial mechanical mode (1, 2, 3); ``blocked0`` initial diode state.
+    fixed, diode : bool
+        Freeze the mechanics; enable the diode modes 4-6.
+    stop_at_rest : bool
+        End the simulation as soon as the armature comes to rest on a stop after a landing (one
+        commutation), instead of at ``t_end``.
+    rtol : float, atol : float64[4]
+        Tolerances, as in scipy's RK45.
+    h_max : float
+        Largest step [s].
+    max_steps : int
+        Step budget (accepted + rejected).
+    record : bool
+        Store the trajectory (every accepted step and every event); else only the final state.
+    cap : int
+        Initial capacity of the trajectory arrays.
+
+    Returns
+    -------
+    tuple
+        (status, t_out, Y_out[n, 4], mode_out, current_out, voltage_out, contacts[m, 4],
+        energy[N_ENERGY], y_final[4], mode_final, stats[3]) where contacts rows are
+        (time, position, velocity_before, bounce_index) and stats are (accepted, rejected, rhs).
+    """
+    p = _prepare(p)
+    y = np.zeros(NY)
+    for n in range(NX):
+        y[n] = y0[n]
+    ynew = np.zeros(NY)
+    yerr = np.zeros(NY)
+    ytmp = np.zeros(NY)
+    K = np.zeros((7, NY))
+    g_old = np.zeros(NG)
+    g_new = np.zeros(NG)
+    gtmp = np.zeros(NG)
+    which = np.zeros(NG, dtype=np.bool_)
+    sc = np.zeros(NX)
+
+    if record:
+        t_out = np.empty(cap)
+        Y_out = np.empty((cap, NX))
+        m_out = np.empty(cap, dtype=np.int64)
+        i_out = np.empty(cap)
+        v_out = np.empty(cap)
+    else:
+        t_out = np.empty(1)
+        Y_out = np.empty((1, NX))
+        m_out = np.empty(1, dtype=np.int64)
+        i_out = np.empty(1)
+        v_out = np.empty(1)
+    n_out = 0
+    ccap = 16
+    contacts = np.empty((ccap, 4))
+    n_contacts = 0
+    impact_energy = 0.0
+    bounce_counter = 0
+
+    mech = mech0
+    blocked = blocked0
+    stuck = False
+    t = t_start
+    n_knots = times.shape[0]
+    # segment index k: times[k] <= t < times[k+1]  (k = -1 before the first knot)
+    k = -1
+    while k + 1 < n_knots and times[k + 1] <= t:
+        k += 1
+    u0, slope, tu0 = _input_at(times, values, interp, t, k)
+    mech, blocked, stuck = _pick_modes(model, p, input_kind, fixed, diode, y, u0 + slope * (t - tu0), mech, blocked, stuck)
+    if _algebraic(model, p, input_kind):
+        Rg = gap_reluctance(y[0], p[P_RG0], p[P_DRG0], p[P_K1], p[P_K2])
+        y[2] = flux_from_current_fk(u0 + slope * (t - tu0), p[P_N], Rg, p[P_RC0], p[P_PHISAT])
+
+    n_acc = 0
+    n_rej = 0
+    n_rhs = 0
+    status = STATUS_OK
+    h = -1.0
+    h_next = -1.0
+    need_k1 = True
+    tiny = 1e-13
+    do_record = record
+    g_valid = False
+    stop_now = False
+    while True:
+        # ---- record the current point
+        if do_record:
+            if n_out >= t_out.shape[0]:
+                newcap = 2 * t_out.shape[0]
+                t2 = np.empty(newcap)
+                Y2 = np.empty((newcap, NX))
+                m2 = np.empty(newcap, dtype=np.int64)
+                i2 = np.empty(newcap)
+                v2 = np.empty(newcap)
+                t2[:n_out] = t_out[:n_out]
+                Y2[:n_out] = Y_out[:n_out]
+                m2[:n_out] = m_out[:n_out]
+                i2[:n_out] = i_out[:n_out]
+                v2[:n_out] = v_out[:n_out]
+                t_out, Y_out, m_out, i_out, v_out = t2, Y2, m2, i2, v2
+            t_out[n_out] = t
+            for n in range(NX):
+                Y_out[n_out, n] = y[n]
+            m_out[n_out] = mech + (3 if blocked else 0)
+            uu = u0 + slope * (t - tu0)
+            de1, de2, ii, vc, Rg_, dRg_, e1_ = _electrical(model, p, input_kind, blocked, y[0], y[1], y[2], y[3],
+                                                           uu, slope)
+            i_out[n_out] = ii
+            v_out[n_out] = vc
+            n_out += 1
+        do_record = record
+        if t >= t_end - tiny or stop_now:
+            break
+        # ---- input knots reached: new segment, re-evaluate the discrete state
+        if k + 1 < n_knots and times[k + 1] <= t + tiny:
+            while k + 1 < n_knots and times[k + 1] <= t + tiny:
+                k += 1
+            u0, slope, tu0 = _input_at(times, values, interp, t, k)
+            mech, blocked, stuck = _pick_modes(model, p, input_kind, fixed, diode, y, u0 + slope * (t - tu0),
+                                               mech, blocked, stuck)
+            if _algebraic(model, p, input_kind):
+                Rg = gap_reluctance(y[0], p[P_RG0], p[P_DRG0], p[P_K1], p[P_K2])
+                y[2] = flux_from_current_fk(u0 + slope * (t - tu0), p[P_N], Rg, p[P_RC0], p[P_PHISAT])
+            need_k1 = True
+            g_valid = False
+            continue  # record the post-knot point
+        t_stop = t_end
+        if k + 1 < n_knots and times[k + 1] < t_stop:
+            t_stop = times[k + 1]
+        if need_k1:
+            _rhs(model, p, input_kind, mech, blocked, stuck, fixed, t, y, u0, slope, tu0, K[0])
+            n_rhs += 1
+            need_k1 = False
+        if h <= 0.0:
+            # initial step (Hairer, Norsett & Wanner II.4, as scipy)
+            for n in range(NX):
+                sc[n] = atol[n] + rtol * abs(y[n])
+            d0 = _norm(y, sc)
+            d1 = _norm(K[0], sc)
+            h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+            h0 = min(h0, t_stop - t)
+            for n in range(NY):
+                ytmp[n] = y[n] + h0 * K[0, n]
+            _rhs(model, p, input_kind, mech, blocked, stuck, fixed, t + h0, ytmp, u0, slope, tu0, K[1])
+            n_rhs += 1
+            for n in range(NX):
+                yerr[n] = K[1, n] - K[0, n]
+            d2 = _norm(yerr, sc) / h0
+            if d1 <= 1e-15 and d2 <= 1e-15:
+                h1 = max(1e-6, h0 * 1e-3)
+            else:
+                h1 = (0.01 / max(d1, d2)) ** 0.2
+            h = min(100.0 * h0, h1, h_max)
+        # ---- one accepted step
+        hit_stop = False
+        while True:
+            if n_acc + n_rej >= max_steps:
+                status = STATUS_MAX_STEPS
+                break
+            if h >= t_stop - t:
+                h = t_stop - t
+                hit_stop = True
+            else:
+                hit_stop = False
+            if h < 1e-15 * max(1e-3, abs(t)) and not hit_stop:
+                status = STATUS_STEP_UNDERFLOW
+                break
+            for st in range(1, 7):
+                for n in range(NY):
+                    acc = 0.0
+                    for j in range(st):
+                        acc += _A[st, j] * K[j, n]
+                    ytmp[n] = y[n] + h * acc
+                if st == 6:
+                    for n in range(NY):
+                        ynew[n] = ytmp[n]
+                _rhs(model, p, input_kind, mech, blocked, stuck, fixed, t + _CC[st] * h, ytmp, u0, slope, tu0, K[st])
+            n_rhs += 6
+            for n in range(NX):
+                acc = 0.0
+                for j in range(7):
+                    acc += _EE[j] * K[j, n]
+                yerr[n] = h * acc
+                sc[n] = atol[n] + rtol * max(abs(y[n]), abs(ynew[n]))
+            err = _norm(yerr, sc)
+            if not (err == err):  # NaN: reject hard
+                err = 1e10
+            if err <= 1.0:
+                n_acc += 1
+                fac = 10.0 if err == 0.0 else min(10.0, 0.9 * err ** -0.2)
+                h_next = min(h * fac, h_max)
+                if hit_stop and h_next < h:
+                    h_next = h
+                break
+            n_rej += 1
+            h = h * max(0.2, 0.9 * err ** -0.2)
+        if status != STATUS_OK:
+            break
+        for n in range(NY):
+            if not math.isfinite(ynew[n]):
+                status = STATUS_NONFINITE
+        if status != STATUS_OK:
+            break
+        # ---- guards
+        vsign = 1.0
+        if y[1] < 0.0:
+            vsign = -1.0
+        elif y[1] == 0.0 and K[0, 1] < 0.0:
+            vsign = -1.0
+        if not g_valid:
+            _guards(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t, y, u0, slope, tu0, g_old)
+        _guards(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t + h, ynew, u0, slope, tu0, g_new)
+        any_event = False
+        for j in range(NG):
+            which[j] = g_new[j] < 0.0 and g_old[j] >= 0.0
+            if (not which[j]) and g_old[j] == 0.0 and j < 2 and mech == MECH_MOTION and not stuck:
+                which[j] = True  # departed from a stop: look for a return to it inside the step
+            if which[j]:
+                any_event = True
+        ev_j = -1
+        theta = 1.0
+        if any_event:
+            theta, ev_j = _locate(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t, y, K, h,
+                                  u0, slope, tu0, g_old, g_new, which, ytmp, gtmp)
+        if ev_j >= 0:
+            _dense(y, K, h, theta, ytmp)
+            t = t + theta * h
+            for n in range(NY):
+                y[n] = ytmp[n]
+            need_k1 = True
+            g_valid = False
+            h = h_next
+            # ---- resets (docs/automaton.md)
+            if ev_j == 4:
+                p[P_MAG_DIRECTION] = -p[P_MAG_DIRECTION]
+            elif ev_j == 3:
+                if blocked:
+                    blocked = False
+                else:
+                    blocked = True
+                    if p[P_KEDDY] == 0.0:
+                        y[2] = 0.0
+            elif mech == MECH_MOTION and stuck:
+                if ev_j == 2:
+                    stuck = False
+            elif mech == MECH_MOTION and ev_j == 2:
+                # velocity reversal under Coulomb friction: stick if the other forces cannot move it
+                y[1] = 0.0
+                f = _net_rest_force(model, p, input_kind, y[0], y[2], y[3], u0 + slope * (t - tu0))
+                if abs(f) <= p[P_FC]:
+                    stuck = True
+            elif mech == MECH_MOTION:
+                if ev_j == 0:
+                    z_c = p[P_ZMIN]
+                    rest_mode = MECH_LOWER
+                else:
+                    z_c = p[P_ZMAX]
+                    rest_mode = MECH_UPPER
+                v_before = y[1]
+                if n_contacts >= ccap:
+                    c2 = np.empty((2 * ccap, 4))
+                    c2[:n_contacts] = contacts[:n_contacts]
+                    contacts = c2
+                    ccap = 2 * ccap
+                contacts[n_contacts, 0] = t
+                contacts[n_contacts, 1] = z_c
+                contacts[n_contacts, 2] = v_before
+                contacts[n_contacts, 3] = bounce_counter
+                n_contacts += 1
+                y[0] = z_c
+                v_after = -p[P_GAMMA] * v_before
+                if p[P_GAMMA] == 0.0 or abs(v_after) < BOUNCE_REST_SPEED:
+                    impact_energy += 0.5 * p[P_M] * v_before * v_before
+                    y[1] = 0.0
+                    mech = rest_mode
+                    bounce_counter = 0
+                    mech, blocked, stuck = _pick_modes(model, p, input_kind, fixed, diode, y,
+                                                       u0 + slope * (t - tu0), mech, blocked, stuck)
+                    if stop_at_rest and mech != MECH_MOTION:
+                        stop_now = True
+                else:
+                    impact_energy += 0.5 * p[P_M] * (v_before * v_before - v_after * v_after)
+                    y[1] = v_after
+                    bounce_counter += 1
+            else:
+                # leaving a stop
+                mech = MECH_MOTION
+                y[1] = 0.0
+                bounce_counter = 0
+            continue
+        # ---- no event: accept the step
+        t = t + h
+        if hit_stop:
+            t = t_stop
+        for n in range(NY):
+            y[n] = ynew[n]
+            K[0, n] = K[6, n]
+        for j in range(NG):
+            g_old[j] = g_new[j]
+        g_valid = True
+        h = h_next
+        if _algebraic(model, p, input_kind):
+            Rg = gap_reluctance(y[0], p[P_RG0], p[P_DRG0], p[P_K1], p[P_K2])
+            y[2] = flux_from_current_fk(u0 + slope * (t - tu0), p[P_N], Rg, p[P_RC0], p[P_PHISAT])
+            need_k1 = True
+            g_valid = False
+
+    energy = np.zeros(N_ENERGY)
+    energy[0] = y[I_ETERM]
+    energy[1] = y[I_ERES]
+    energy[2] = y[I_EEDDY]
+    energy[3] = y[I_EDAMP]
+    energy[4] = y[I_EFRIC]
+    energy[5] = y[I_ECORE]
+    energy[6] = impact_energy
+    yf = np.zeros(NX)
+    for n in range(NX):
+        yf[n] = y[n]
+    stats = np.zeros(3, dtype=np.int64)
+    stats[0] = n_acc
+    stats[1] = n_rej
+    stats[2] = n_rhs
+    return (status, t_out[:n_out], Y_out[:n_out], m_out[:n_out], i_out[:n_out], v_out[:n_out],
+            contacts[:n_contacts], energy, yf, mech + (3 if blocked else 0), stats)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def core_energy(model, p, e1):
+    """Closed-form core energy for RAM-FK (0 for RAM-JA, whose core term is path dependent)."""
+    if model == MODEL_FK:
+        return core_energy_fk(e1, p[P_RC0], p[P_PHISAT])
+    return 0.0
+
+
+@njit(cache=True, parallel=True, error_model="numpy", fastmath=_FM)
+def integrate_batch(model, input_kind, P, times, values, interp, t_start, t_end, Y0, mech0, blocked0,
+                    fixed, diode, stop_at_rest, rtol, atol, h_max, max_steps, max_contacts):
+    """Integrate many parameter sets in parallel (one row of ``P`` and ``Y0`` each).
+
+    Returns (status[n], first_contact_velocity[n], contacts[n, max_contacts, 4], n_contacts[n],
+    y_final[n, 4], mode_final[n], rhs_evaluations[n]). Trajectories are not stored.
+    """
+    n = P.shape[0]
+    status = np.zeros(n, dtype=np.int64)
+    first_v = np.full(n, np.nan)
+    C = np.full((n, max_contacts, 4), np.nan)
+    nc = np.zeros(n, dtype=np.int64)
+    YF = np.zeros((n, NX))
+    MF = np.zeros(n, dtype=np.int64)
+    NR = np.zeros(n, dtype=np.int64)
+    for r in prange(n):
+        res = integrate(model, input_kind, P[r], times, values, interp, t_start, t_end, Y0[r], mech0[r],
+                        blocked0[r], fixed, diode, stop_at_rest, rtol, atol, h_max, max_steps, False, 1)
+        status[r] = res[0]
+        cts = res[6]
+        m = cts.shape[0]
+        nc[r] = m
+        if m > 0:
+            first_v[r] = cts[0, 2]
+        for j in range(min(m, max_contacts)):
+            for q in range(4):
+                C[r, j, q] = cts[j, q]
+        for q in range(NX):
+            YF[r, q] = res[8][q]
+        MF[r] = res[9]
+        NR[r] = res[10][2]
+    return status, first_v, C, nc, YF, MF, NR
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def integrate_summary(model, input_kind, p, times, values, interp, t_start, t_end, y0, mech0, blocked0,
+                      fixed, diode, stop_at_rest, rtol, atol, h_max, max_steps, C_out, info):
+    """Like :func:`integrate` without a trajectory, writing into caller-owned buffers.
+
+    Returning numpy arrays from compiled code to Python costs ~1.5 µs each, more than a short
+    simulation; this entry point returns only the status. ``C_out[m, 4]`` receives the first ``m``
+    contacts; ``info`` (length ≥ 17) receives energy[0:7], y_final[7:11], mode_final [11],
+    n_contacts [13] (all, even beyond m), accepted [14], rejected [15], rhs evaluations [16].
+    """
+    res = integrate(model, input_kind, p, times, values, interp, t_start, t_end, y0, mech0, blocked0,
+                    fixed, diode, stop_at_rest, rtol, atol, h_max, max_steps, False, 1)
+    cts = res[6]
+    m = cts.shape[0]
+    for j in range(min(m, C_out.shape[0])):
+        for q in range(4):
+            C_out[j, q] = cts[j, q]
+    for q in range(N_ENERGY):
+        info[q] = res[7][q]
+    for q in range(NX):
+        info[7 + q] = res[8][q]
+    info[11] = res[9]
+    info[12] = 0.0
+    info[13] = m
+    info[14] = res[10][0]
+    info[15] = res[10][1]
+    info[16] = res[10][2]
+    return res[0]
