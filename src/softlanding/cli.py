@@ -124,6 +124,9 @@ def simulate(
     csv_out: Optional[Path] = typer.Option(None, "--csv", help="Write the trajectory as CSV."),
 ):
     """Simulate one operation of an actuator and report its contacts (impact velocities)."""
+    from ._startup import fast_numba_startup
+
+    fast_numba_startup()
     from .errors import SignalError
     from .sim import read_signal_csv
     from .sim.simulate import simulate as run

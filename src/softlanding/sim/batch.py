@@ -1,0 +1,159 @@
+"""Many simulations at once: perturbed parameter sets run in parallel by the compiled kernel.
+
+The kernel :func:`softlanding.sim.kernel.integrate_batch` runs one commutation per row of a
+parameter matrix over all cores (numba ``prange``); no trajectory is stored, only the contacts and
+the final state. This is the building block of the Monte Carlo studies.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ParameterError, SimulationError
+from . import kernel as K
+from .signals import Signal
+from .simulate import as_signal, default_atol, model_code, pack_parameters
+
+#: Parameters perturbed by :func:`perturbed_parameters` (kernel indices and names).
+PERTURBABLE = {
+    "m_mov": K.P_M, "k_sp": K.P_KSP, "z_sp": K.P_ZSP, "c_f": K.P_CF, "z_min": K.P_ZMIN, "z_max": K.P_ZMAX,
+    "R": K.P_R, "k_eddy": K.P_KEDDY, "R_g0": K.P_RG0, "dR_g0": K.P_DRG0, "k1": K.P_K1, "k2": K.P_K2,
+    "R_c0": K.P_RC0, "phi_sat": K.P_PHISAT, "M_sat": K.P_MSAT, "b": K.P_B, "kappa": K.P_KAPPA,
+}
+
+
+@dataclass
+class BatchResult:
+    """Outcome of a batch of commutations (one per parameter row).
+
+    Attributes
+    ----------
+    status : ndarray of int
+        0 when the simulation met its tolerance (see ``kernel.STATUS_*``).
+    first_contact_velocity : ndarray [m/s]
+        Velocity at the first impact (NaN when the armature never reached a stop).
+    contacts : ndarray, shape (n, max_contacts, 4)
+        (time [s], position [m], velocity [m/s], bounce index) of the first impacts, NaN-padded.
+    n_contacts : ndarray of int
+        Number of impacts of each run (may exceed max_contacts).
+    final_state : ndarray, shape (n, 4)
+        (z, v, e1, e2) at the end.
+    final_mode : ndarray of int
+    rhs_evaluations : ndarray of int
+    """
+
+    status: np.ndarray
+    first_contact_velocity: np.ndarray
+    contacts: np.ndarray
+    n_contacts: np.ndarray
+    final_state: np.ndarray
+    final_mode: np.ndarray
+    rhs_evaluations: np.ndarray
+
+    def equivalent_contact_velocity(self) -> np.ndarray:
+        """sqrt(Σ v_ci²) over the stored impacts of each run [m/s], (3.68)."""
+        v = np.nan_to_num(self.contacts[:, :, 2])
+        return np.sqrt(np.sum(v * v, axis=1))
+
+
+def perturbed_parameters(actuator, n: int, rel_sigma: float = 0.01, seed: int = 0, model: str = "fk",
+                         names=None) -> np.ndarray:
+    """Parameter matrix (n × N_PARAMS) with each listed parameter multiplied by 1 + rel_sigma·N(0, 1).
+
+    Draws come from ``numpy.random.default_rng(seed)`` in a fixed order, so the matrix is
+    reproducible bit for bit. z_min < z_max is kept by redrawing the rare violating rows.
+    """
+    if n <= 0:
+        raise ParameterError(f"n = {n}: the number of runs must be positive")
+    if not (0 <= rel_sigma < 0.3):
+        raise ParameterError(f"rel_sigma = {rel_sigma}: give a relative standard deviation in [0, 0.3)")
+    base = pack_parameters(actuator, model)
+    names = list(PERTURBABLE) if names is None else list(names)
+    rng = np.random.default_rng(seed)
+    P = np.tile(base, (n, 1))
+    eps = rng.standard_normal((n, len(names)))
+    for j, nm in enumerate(names):
+        if nm not in PERTURBABLE:
+            raise ParameterError(f"{nm}: not a perturbable parameter; use one of {', '.join(PERTURBABLE)}")
+        P[:, PERTURBABLE[nm]] *= 1.0 + rel_sigma * eps[:, j]
+    bad = P[:, K.P_ZMIN] >= P[:, K.P_ZMAX]
+    P[bad, K.P_ZMIN] = base[K.P_ZMIN]
+    P[bad, K.P_ZMAX] = base[K.P_ZMAX]
+    return P
+
+
+def steady_states_fk(P: np.ndarray, hold_current: np.ndarray | float) -> np.ndarray:
+    """Rows (z_min, 0, φ, 0) of RAM-FK at rest on z_min carrying ``hold_current`` [A] (vectorized
+    closed form of (2.37) with (2.30), as :func:`softlanding.physics.flux_from_current_fk`)."""
+    z = P[:, K.P_ZMIN]
+    i = np.broadcast_to(np.asarray(hold_current, float), z.shape)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        D = 1.0 + P[:, K.P_K1] * z * np.log(P[:, K.P_K2] / z)
+        Rg = np.where(z > 0, P[:, K.P_RG0] + P[:, K.P_DRG0] * z / D, P[:, K.P_RG0])
+    s = P[:, K.P_PHISAT]
+    x = P[:, K.P_N] * np.abs(i)
+    a = Rg / s
+    bq = Rg + P[:, K.P_RC0] + x / s
+    phi = 2 * x / (bq + np.sqrt(np.maximum(bq * bq - 4 * a * x, 0.0)))
+    Y = np.zeros((P.shape[0], 4))
+    Y[:, 0] = z
+    Y[:, 2] = np.sign(i) * phi
+    return Y
+
+
+def run_batch(P: np.ndarray, signal, *, model: str = "fk", input: str = "voltage", operation: str = "making",
+              hold_voltage: float = 50.0, initial_states: np.ndarray | None = None, t_end: float = 20e-3,
+              rtol: float = 1e-8, diode: bool = False, stop_at_rest: bool = True, max_steps: int = 200_000,
+              max_contacts: int = 16, threads: int | None = None, atol=None) -> BatchResult:
+    """Run one commutation per parameter row in parallel.
+
+    Parameters
+    ----------
+    P : ndarray (n × N_PARAMS)
+        Packed parameters, e.g. from :func:`perturbed_parameters`.
+    signal : float or Signal
+        The same input for every run (V or A).
+    operation : {"making", "breaking"}
+        Making starts at rest on z_max de-energized; breaking at rest on z_min in the steady state
+        of ``hold_voltage`` (RAM-FK closed form; for RAM-JA pass ``initial_states``).
+    stop_at_rest : bool
+        End each run when the armature has landed and rests (default).
+    threads : int, optional
+        numba threads (default: all cores).
+    """
+    import numba
+
+    P = np.ascontiguousarray(P, dtype=float)
+    if P.ndim != 2 or P.shape[1] != K.N_PARAMS:
+        raise ParameterError(f"P must be an (n, {K.N_PARAMS}) matrix from perturbed_parameters")
+    n = P.shape[0]
+    sig: Signal = as_signal(signal, t_end, input)
+    if initial_states is not None:
+        Y0 = np.ascontiguousarray(initial_states, dtype=float)
+    elif operation == "making":
+        Y0 = np.zeros((n, 4))
+        Y0[:, 0] = P[:, K.P_ZMAX]
+    elif operation == "breaking":
+        if model != "fk":
+            raise SimulationError("breaking batches of RAM-JA need initial_states (the hysteresis state)")
+        hold = hold_voltage / P[:, K.P_R] if input == "voltage" else np.full(n, hold_voltage / P[0, K.P_R])
+        Y0 = steady_states_fk(P, hold)
+    else:
+        raise ParameterError(f"operation = {operation!r}: use making or breaking")
+    mech0 = np.where(Y0[:, 0] <= P[:, K.P_ZMIN], K.MECH_LOWER,
+                     np.where(Y0[:, 0] >= P[:, K.P_ZMAX], K.MECH_UPPER, K.MECH_MOTION)).astype(np.int64)
+    blocked0 = np.zeros(n, dtype=np.bool_)
+    if atol is None:
+        atol = rtol * np.array([float(np.median(P[:, K.P_ZMAX])), 1.0, 1e-4, 100.0])
+    atol = np.array(atol, dtype=float)
+    if threads is not None:
+        numba.set_num_threads(int(threads))
+    out = K.integrate_batch(model_code(model, False), K.INPUT_VOLTAGE if input == "voltage" else K.INPUT_CURRENT,
+                            P, sig.times, sig.values, sig.interp_code, 0.0, float(t_end), Y0, mech0, blocked0,
+                            False, bool(diode), bool(stop_at_rest), float(rtol), atol, math.inf, int(max_steps),
+                            int(max_contacts))
+    status, first_v, C, nc, YF, MF, NR = out
+    return BatchResult(status, first_v, C, nc, YF, MF, NR)

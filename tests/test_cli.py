@@ -1,0 +1,133 @@
+"""The command-line interface: outputs, --json, --plot, and one-line errors on bad input."""
+
+import json
+import subprocess
+import sys
+import textwrap
+
+import pytest
+from typer.testing import CliRunner
+
+from softlanding.cli import app
+
+runner = CliRunner()
+
+
+def run(*args):
+    return runner.invoke(app, list(args))
+
+
+def test_actuators_lists_presets():
+    r = run("actuators")
+    assert r.exit_code == 0
+    for name in ("thesis-table-2.2", "thesis-table-3.1", "thesis-table-6.1", "thesis-table-B.1"):
+        assert name in r.output
+
+
+def test_actuators_show_with_units_and_override():
+    r = run("actuators", "show", "thesis-table-3.1", "--set", "z_max=1.4e-3")
+    assert r.exit_code == 0, r.output
+    assert "z_max" in r.output and "0.0014" in r.output and " m" in r.output
+    r = run("actuators", "show", "thesis-table-3.1", "--json")
+    assert json.loads(r.output)["R"] == 50.0
+
+
+def test_simulate_json_contract(tmp_path):
+    fig = tmp_path / "sim.png"
+    r = run("simulate", "--actuator", "thesis-table-3.1", "--set", "z_max=1.4e-3", "--operation", "making",
+            "--voltage", "50", "--json", "--plot", str(fig))
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.output)
+    assert set(out) >= {"contacts", "bounces"}
+    c = out["contacts"][0]
+    assert set(c) >= {"time", "position", "velocity"}
+    assert c["velocity"] == pytest.approx(-1.572, rel=0.05)
+    assert out["bounces"] == 0
+    assert fig.exists() and fig.stat().st_size > 10_000
+
+
+def test_simulate_breaking_and_signal_csv(tmp_path):
+    csv = tmp_path / "u.csv"
+    csv.write_text("time [s],voltage [V]\n0,50\n0.004,0\n")
+    r = run("simulate", "--set", "z_max=1.4e-3", "--signal", str(csv), "--t-end", "0.012", "--json")
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.output)
+    positions = [c["position"] for c in out["contacts"]]
+    assert 3.99e-4 in positions and 1.4e-3 in positions
+    r = run("simulate", "--set", "z_max=1.4e-3", "--operation", "breaking", "--voltage", "0")
+    assert r.exit_code == 0 and "impact" in r.output
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["simulate", "--actuator", "no-such-valve", "--voltage", "50"], "no-such-valve"),
+        (["simulate", "--set", "z_min=2e-3", "--voltage", "50"], "z_min"),
+        (["simulate", "--set", "phi_sat=-1", "--voltage", "50"], "phi_sat"),
+        (["simulate", "--set", "gamma=1.5", "--voltage", "50"], "gamma"),
+        (["simulate", "--set", "bogus=1", "--voltage", "50"], "bogus"),
+        (["simulate", "--set", "z_max", "--voltage", "50"], "z_max"),
+        (["simulate"], "exactly one input"),
+        (["simulate", "--voltage", "50", "--current", "1"], "exactly one input"),
+        (["simulate", "--voltage", "50", "--model", "xx"], "model"),
+    ],
+)
+def test_bad_input_is_one_line_and_nonzero(args, needle):
+    r = run(*args)
+    assert r.exit_code == 2, r.output
+    lines = [ln for ln in r.output.strip().splitlines() if ln]
+    assert len(lines) == 1, r.output
+    assert needle in lines[0]
+    assert "Traceback" not in r.output
+
+
+@pytest.mark.parametrize(
+    "content, needle",
+    [
+        ("time,voltage\n0,50\n0.001,nan\n", "line 3"),
+        ("time,voltage\n0,50\n0.002,1\n0.001,0\n", "does not increase"),
+        ("t,u\n0,50\n", "time"),
+        ("time,voltage\n0,abc\n", "line 2"),
+    ],
+)
+def test_bad_signal_csv(tmp_path, content, needle):
+    f = tmp_path / "bad.csv"
+    f.write_text(content)
+    r = run("simulate", "--signal", str(f))
+    assert r.exit_code == 2
+    assert needle in r.output and len(r.output.strip().splitlines()) == 1
+
+
+def test_bad_parameter_file(tmp_path):
+    f = tmp_path / "valve.toml"
+    f.write_text(textwrap.dedent("""
+        [actuator]
+        name = "broken"
+        description = "z_min above z_max"
+        m_mov = 1.6e-3
+        k_sp = 60
+        z_sp = 0.02
+        c_f = 0.8
+        z_min = 2e-3
+        z_max = 1e-3
+        R = 50
+        N = 1200
+        k_eddy = 1630
+        R_g0 = 5.594e6
+        dR_g0 = 1.105e11
+        k1 = 1318
+        k2 = 9.735e-3
+        R_c0 = 4.41e6
+        phi_sat = 2.63e-5
+    """))
+    r = run("simulate", "--actuator", str(f), "--voltage", "50")
+    assert r.exit_code == 2
+    assert "z_min" in r.output and len(r.output.strip().splitlines()) == 1
+
+
+def test_console_script_exit_code():
+    """The real entry point (a fresh process) exits non-zero with one line on stderr."""
+    p = subprocess.run([sys.executable, "-m", "softlanding.cli", "simulate", "--set", "c=2", "--voltage", "1"],
+                       capture_output=True, text=True)
+    assert p.returncode == 2
+    assert p.stderr.strip().startswith("error:") and len(p.stderr.strip().splitlines()) == 1
