@@ -248,6 +248,81 @@ def _electrical(model, p, input_kind, blocked, z, v, e1, e2, u, du):
     return de1, de2, i, vc, Rg, dRg, e1_eff
 
 
+@njit(cache=True, error_model="numpy", fastmath=_FM, inline="always")
+def _rhs_fk(p, input_kind, mech, blocked, stuck, fixed, t, y, u0, slope, t0, dy):
+    """RAM-FK flow map (2.13)/(2.12), (2.24), (2.30), (2.37) as straight-line code.
+
+    Same equations as :func:`_rhs` (the tests compare both); kept free of calls into the
+    hysteresis code, which makes it several times faster once compiled (measured ~30 ns against
+    ~150 ns per evaluation for the generic path). Not used for the algebraic-flux case."""
+    z = y[0]
+    v = y[1]
+    e1 = y[2]
+    u = u0 + slope * (t - t0)
+    if z <= 0.0:
+        Rg = p[P_RG0]
+        dRg = p[P_DRG0]
+    else:
+        k1z = p[P_K1] * z
+        invD = 1.0 / (1.0 + k1z * (p[P_LNK2] - math.log(z)))
+        Rg = p[P_RG0] + p[P_DRG0] * z * invD
+        dRg = p[P_DRG0] * (1.0 + k1z) * invD * invD
+    d = 1.0 - abs(e1) * p[P_INV_PHISAT]
+    if d < 1e-12:
+        d = 1e-12
+    core = p[P_RC0] * e1 / d
+    th = Rg * e1 + core
+    N = p[P_N]
+    R = p[P_R]
+    k = p[P_KEDDY]
+    if input_kind == INPUT_CURRENT:
+        i = u
+        de1 = (N * i - th) * p[P_INV_KEDDY]
+        vc = R * i + N * de1
+    elif blocked:
+        i = 0.0
+        de1 = -th * p[P_INV_KEDDY]
+        vc = N * de1
+    else:
+        de1 = (N * u - R * th) * p[P_INV_DEN]
+        i = (N * th + k * u) * p[P_INV_DEN]
+        vc = u
+    dy[2] = de1
+    dy[3] = 0.0
+    if mech == MECH_MOTION and not stuck and not fixed:
+        fmag = -0.5 * dRg * e1 * e1
+        fsp = p[P_KSP] * (p[P_ZSP] - z)
+        fc = p[P_FC]
+        if v > 0.0:
+            ffric = -fc
+        elif v < 0.0:
+            ffric = fc
+        else:
+            ffric = -fc if fsp + fmag > 0.0 else fc
+        dy[0] = v
+        dy[1] = (fsp - p[P_CF] * v + ffric + fmag) * p[P_INV_M]
+        dy[I_EDAMP] = p[P_CF] * v * v
+        dy[I_EFRIC] = fc * abs(v)
+    else:
+        dy[0] = 0.0
+        dy[1] = 0.0
+        dy[I_EDAMP] = 0.0
+        dy[I_EFRIC] = 0.0
+    dy[I_ETERM] = vc * i
+    dy[I_ERES] = R * i * i
+    dy[I_EEDDY] = k * de1 * de1
+    dy[I_ECORE] = core * de1
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM, inline="always")
+def _flow(model, p, input_kind, mech, blocked, stuck, fixed, t, y, u0, slope, t0, dy):
+    """Dispatch to the straight-line RAM-FK flow or the generic one."""
+    if model == MODEL_FK and p[P_KEDDY] > 0.0:
+        _rhs_fk(p, input_kind, mech, blocked, stuck, fixed, t, y, u0, slope, t0, dy)
+    else:
+        _rhs(model, p, input_kind, mech, blocked, stuck, fixed, t, y, u0, slope, t0, dy)
+
+
 @njit(cache=True, error_model="numpy", fastmath=_FM)
 def _rhs(model, p, input_kind, mech, blocked, stuck, fixed, t, y, u0, slope, t0, dy):
     """Flow map of the current mode with the energy accumulators (docs/automaton.md), written to dy."""
@@ -310,6 +385,14 @@ def _diode_metric(model, p, input_kind, blocked, z, e1, e2, u):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
+def _reversal_guard(model, p, input_kind, blocked, z, v, e1, e2, u, slope):
+    """ė1 δ: falls through 0 when the magnetization reverses (RAM-JA). A separate function so that
+    the hysteresis code stays out of the guards of RAM-FK (it slows them down when inlined)."""
+    de1, de2, i, vc, Rg, dRg, e1_ = _electrical(model, p, input_kind, blocked, z, v, e1, e2, u, slope)
+    return de1 * p[P_MAG_DIRECTION]
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
 def _guards(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t, y, u0, slope, t0, g):
     """Guard functions of the current mode, each arranged so that the transition fires when the
     value goes from >= 0 to < 0 (docs/automaton.md). Inactive guards are +1."""
@@ -336,8 +419,7 @@ def _guards(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t, 
         m = _diode_metric(model, p, input_kind, blocked, z, y[2], y[3], u)
         g[3] = -m if blocked else m
     if model != MODEL_FK:
-        de1, de2, i, vc, Rg, dRg, e1 = _electrical(model, p, input_kind, blocked, z, v, y[2], y[3], u, slope)
-        g[4] = de1 * p[P_MAG_DIRECTION]
+        g[4] = _reversal_guard(model, p, input_kind, blocked, z, v, y[2], y[3], u, slope)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
@@ -629,7 +711,7 @@ def integrate(model, input_kind, p, times, values, interp, t_start, t_end, y0, m
         if k + 1 < n_knots and times[k + 1] < t_stop:
             t_stop = times[k + 1]
         if need_k1:
-            _rhs(model, p, input_kind, mech, blocked, stuck, fixed, t, y, u0, slope, tu0, K[0])
+            _flow(model, p, input_kind, mech, blocked, stuck, fixed, t, y, u0, slope, tu0, K[0])
             n_rhs += 1
             need_k1 = False
         if h <= 0.0:
@@ -642,7 +724,7 @@ def integrate(model, input_kind, p, times, values, interp, t_start, t_end, y0, m
             h0 = min(h0, t_stop - t)
             for n in range(NY):
                 ytmp[n] = y[n] + h0 * K[0, n]
-            _rhs(model, p, input_kind, mech, blocked, stuck, fixed, t + h0, ytmp, u0, slope, tu0, K[1])
+            _flow(model, p, input_kind, mech, blocked, stuck, fixed, t + h0, ytmp, u0, slope, tu0, K[1])
             n_rhs += 1
             for n in range(NX):
                 yerr[n] = K[1, n] - K[0, n]
@@ -675,7 +757,7 @@ def integrate(model, input_kind, p, times, values, interp, t_start, t_end, y0, m
                 if st == 6:
                     for n in range(NY):
                         ynew[n] = ytmp[n]
-                _rhs(model, p, input_kind, mech, blocked, stuck, fixed, t + _CC[st] * h, ytmp, u0, slope, tu0, K[st])
+                _flow(model, p, input_kind, mech, blocked, stuck, fixed, t + _CC[st] * h, ytmp, u0, slope, tu0, K[st])
             n_rhs += 6
             for n in range(NX):
                 acc = 0.0

@@ -1,0 +1,983 @@
+"""Model-free sliding-mode position control of single-coil reluctance actuators (Chapter 5).
+
+Controller (Section 5.2)
+    Sliding surface (5.4)-(5.5) ``s = ã + (ρ₁+ρ₂) ṽ + ρ₁ρ₂ z̃``, switching law (5.6)
+    ``u = u_max sgn(s) sgn(φ)``, its hybrid generalization (5.19)-(5.20) with ``sgn_q`` and the
+    expert rules (5.31) that keep the armature on the final stop once it has landed. The law
+    uses only z, v, a (measured or estimated), the mechanical mode (which stop, if any, the
+    armature rests on: a function of z) and the sign of φ; with ``nonnegative_current=True``
+    (a free-wheeling diode keeps ι ≥ 0, Section 5.4) the flux is non-negative and sgn(φ) = +1.
+    :func:`simulate_closed_loop` runs it as a sampled-data controller: the decision is taken at
+    the sampling instants t_k = k T_s from the state at t_k and held (zero-order hold) while the
+    compiled hybrid simulator (:mod:`softlanding.sim.kernel`, Fig. 5.1 / Fig. 2.3 automaton)
+    advances the RAM-FK plant to t_k + T_s.
+
+Convergence analysis (Section 5.3.1)
+    Reference magnetic force (5.34), reference flux (5.36), input gain |B_a(x_ref)| (5.8c),
+    reference voltage (5.37), the sufficient bound (5.38)-(5.39) on u_max for given ρ₁, ρ₂, η
+    and error bounds (by default (5.40)-(5.41)), detection of infeasible trajectories (the
+    required magnetic force must stay strictly attractive, F_mag,ref < 0), and a Monte Carlo
+    worst case over perturbed parameters (end of Section 5.3.1).
+
+Corrections to the transcription (see ERRATA.md), all checked by the tests:
+
+* (5.3a) prints ``f_v = (F_pas + R_g'(z) φ²/2)/m``; the magnetic force (2.19) is −½ R_g' φ², so
+  ``f_v = (F_pas − R_g' φ²/2)/m``. (5.8b) and (5.8c) are consistent with the corrected sign.
+* (5.36) prints ``φ_ref = ±√(2 F_mag,ref / R_g'(z_ref))``; with the sign convention of (2.19)
+  and (5.34) (F_mag,ref < 0 for an attracting force, "F_mag,ref positive ⇒ infeasible" in the
+  text) it must read ``φ_ref = ±√(−2 F_mag,ref / R_g'(z_ref))``; the printed form takes the root
+  of a negative number on every feasible trajectory.
+* (5.39) prints ``(ρ₁+ρ₂) max|ṽ| + ρ₁ρ₂ max|ã|``; from (5.8a) ε = (ρ₁+ρ₂) ã + ρ₁ρ₂ ṽ, so the
+  bound is ``(ρ₁+ρ₂) max|ã| + ρ₁ρ₂ max|ṽ|`` (the printed pairing is not even in m/s³).
+
+All quantities in SI units: positions m, velocities m/s, accelerations m/s², jerks m/s³, flux
+Wb, voltages V, forces N, times s, ρ 1/s, η m/s³.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from numba import njit
+
+from ..errors import ParameterError, SimulationError
+from ..physics.forces import magnetic_force, passive_force
+from ..physics.reluctance import gap_reluctance_and_d1
+from ..physics.saturation import core_mmf_fk, flux_from_current_fk
+from ..sim import kernel as K
+from ..sim.result import Contact
+
+__all__ = [
+    "SlidingModeController",
+    "ClosedLoopResult",
+    "ConvergenceBound",
+    "switching_law",
+    "sliding_surface",
+    "simulate_closed_loop",
+    "passive_force_array",
+    "motion_acceleration",
+    "flux_drift",
+    "acceleration_drift",
+    "input_gain",
+    "reference_magnetic_force",
+    "reference_flux",
+    "reference_voltage",
+    "reference_signals",
+    "convergence_bound",
+    "monte_carlo_bound",
+    "MONTE_CARLO_FIELDS",
+]
+
+# final-stop codes passed to the compiled law: z_f of the operation in progress
+STOP_NONE = 0
+STOP_LOWER = K.MECH_LOWER  # z_f = z_min (making)
+STOP_UPPER = K.MECH_UPPER  # z_f = z_max (breaking)
+
+
+def _positive(name: str, value, unit: str = "") -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} = {value!r} is not a number") from None
+    if not (math.isfinite(x) and x > 0.0):
+        raise ParameterError(f"{name} = {value!r}{(' ' + unit) if unit else ''} must be a positive finite number")
+    return x
+
+
+def _nonnegative(name: str, value, unit: str = "") -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} = {value!r} is not a number") from None
+    if not (math.isfinite(x) and x >= 0.0):
+        raise ParameterError(f"{name} = {value!r}{(' ' + unit) if unit else ''} must be a non-negative finite number")
+    return x
+
+
+# ==================================================================================== the law
+@njit(cache=True)
+def switching_law(s, phi, q_mech, final_stop, u_max, use_flux_sign):
+    """Voltage [V] of the hybrid sliding-mode law (5.19)-(5.20) with the expert rules (5.31).
+
+    Parameters
+    ----------
+    s : float
+        Sliding variable (5.4) [m/s³].
+    phi : float
+        Magnetic flux [Wb]; only its sign is used. sgn(0) is taken as +1, so that a de-energized
+        coil can be energized (with sgn(0) = 0 the law could never leave φ = 0).
+    q_mech : int
+        Mechanical mode of Fig. 5.1: 1 at rest on z_min, 2 in motion, 3 at rest on z_max.
+    final_stop : int
+        Final position z_f of the operation in progress: 1 (z_f = z_min, making), 3 (z_f = z_max,
+        breaking) or 0 (none: no expert rule).
+    u_max : float
+        Switching amplitude [V], > 0.
+    use_flux_sign : bool
+        False when the current is non-negative (diode), so that φ ≥ 0 and sgn(φ) = +1.
+
+    Returns
+    -------
+    float
+        u_max sgn(φ) if the armature rests on z_f = z_min; 0 if it rests on z_f = z_max;
+        otherwise u_max sgn_q(s) sgn(φ) with sgn_q(s) = −1 if s < 0 or (s = 0 and q = 1), else +1.
+    """
+    sphi = 1.0
+    if use_flux_sign and phi < 0.0:
+        sphi = -1.0
+    if q_mech == 1 and final_stop == 1:
+        return u_max * sphi
+    if q_mech == 3 and final_stop == 3:
+        return 0.0
+    if s < 0.0 or (s == 0.0 and q_mech == 1):
+        sq = -1.0
+    else:
+        sq = 1.0
+    return u_max * sq * sphi
+
+
+def sliding_surface(rho1, rho2, z, v, a, z_ref, v_ref, a_ref):
+    """Sliding variable s = ã + (ρ₁+ρ₂) ṽ + ρ₁ρ₂ z̃ [m/s³], (5.4)-(5.5) (arrays broadcast)."""
+    return (np.asarray(a) - a_ref) + (rho1 + rho2) * (np.asarray(v) - v_ref) + rho1 * rho2 * (np.asarray(z) - z_ref)
+
+
+@dataclass(frozen=True)
+class SlidingModeController:
+    """The model-free switching controller of Chapter 5.
+
+    Parameters
+    ----------
+    u_max : float
+        Switching amplitude [V] of (5.6)/(5.19), > 0.
+    rho1, rho2 : float
+        Poles of the sliding surface (5.4) [1/s], > 0; (5.40) uses 3000 s⁻¹.
+    nonnegative_current : bool
+        Simulate a diode that keeps ι ≥ 0 (Fig. 3.2 automaton); the law then uses sgn(φ) = +1
+        instead of measuring the sign of the flux (Section 5.4).
+    land_after_motion : bool
+        Extension, not in the thesis (default False): once the motion time of an operation is
+        over (t ≥ tf) and the armature has not yet reached z_f, apply the expert rule (5.31) of
+        z_f as if it had (u_max sgn(φ) towards z_min, 0 towards z_max). The sampled-data law
+        leaves a steady offset z̃ ≈ B_a u_eq T_s / (ρ₁ρ₂) > 0 while the flux is held (the mean of
+        s over the sampling limit cycle is ≈ (f_a − ȧ_ref) T_s), so without it a making operation
+        can end hovering a fraction of a micrometre above z_min instead of landing.
+    """
+
+    u_max: float
+    rho1: float = 3000.0
+    rho2: float = 3000.0
+    nonnegative_current: bool = False
+    land_after_motion: bool = False
+
+    def __post_init__(self):
+        object.__setattr__(self, "u_max", _positive("u_max", self.u_max, "V"))
+        object.__setattr__(self, "rho1", _positive("rho1", self.rho1, "1/s"))
+        object.__setattr__(self, "rho2", _positive("rho2", self.rho2, "1/s"))
+        object.__setattr__(self, "nonnegative_current", bool(self.nonnegative_current))
+        object.__setattr__(self, "land_after_motion", bool(self.land_after_motion))
+
+    def surface(self, z, v, a, z_ref, v_ref, a_ref):
+        """Sliding variable (5.4) [m/s³]."""
+        return sliding_surface(self.rho1, self.rho2, z, v, a, z_ref, v_ref, a_ref)
+
+    def action(self, s: float, phi: float, q_mech: int, final_stop: int = STOP_NONE) -> float:
+        """Voltage [V] of (5.19)-(5.20), (5.31); see :func:`switching_law`."""
+        return float(switching_law(float(s), float(phi), int(q_mech), int(final_stop), self.u_max,
+                                   not self.nonnegative_current))
+
+    def as_dict(self) -> dict:
+        return {"u_max": self.u_max, "rho1": self.rho1, "rho2": self.rho2,
+                "nonnegative_current": self.nonnegative_current, "land_after_motion": self.land_after_motion}
+
+
+# ============================================================================ sampled-data loop
+@njit(cache=True)
+def _closed_loop(p, t_samples, z_ref, v_ref, a_ref, final_stop, land, u_max, rho1, rho2, use_flux_sign, diode,
+                 substeps, y0, mech0, blocked0, rtol, atol, max_steps):
+    """Sampled-data closed loop: decide u at every t_k, hold it, advance the plant with the kernel.
+
+    ``land[k]`` treats an armature in motion as if it rested on the final stop (so that the expert
+    rules (5.31) apply): the optional ``land_after_motion`` extension, after the motion time.
+
+    Returns (status, failed_sample, T, Y[:, 3] (z, v, φ), U, I, Q, A, S, contacts[m, 4]); the
+    records are taken at every sub-instant t_k + j T_s/substeps (and at the final time) with the
+    voltage held from that instant on; A and S are the measured acceleration and the sliding
+    variable at each sampling instant.
+    """
+    n = z_ref.shape[0]
+    n_rec = n * substeps + 1
+    T = np.empty(n_rec)
+    Y = np.empty((n_rec, 3))
+    U = np.empty(n_rec)
+    I = np.empty(n_rec)
+    Q = np.empty(n_rec, dtype=np.int64)
+    A = np.zeros(n)
+    S = np.zeros(n)
+    ccap = 16
+    contacts = np.empty((ccap, 4))
+    nc = 0
+    times = np.zeros(1)
+    values = np.zeros(1)
+    y = np.zeros(4)
+    for q in range(3):
+        y[q] = y0[q]
+    mech = mech0
+    blocked = blocked0
+    m = p[K.P_M]
+    den = p[K.P_N] * p[K.P_N] + p[K.P_R] * p[K.P_KEDDY]
+    status = 0
+    failed = -1
+    r = 0
+    u = 0.0
+    for k in range(n):
+        t_k = t_samples[k]
+        z = y[0]
+        v = y[1]
+        phi = y[2]
+        Rg, dRg = gap_reluctance_and_d1(z, p[K.P_RG0], p[K.P_DRG0], p[K.P_K1], p[K.P_K2])
+        if mech == K.MECH_MOTION:
+            a = (passive_force(z, v, p[K.P_KSP], p[K.P_ZSP], p[K.P_CF], p[K.P_FC]) + magnetic_force(dRg, phi)) / m
+        else:
+            a = 0.0
+        s = (a - a_ref[k]) + (rho1 + rho2) * (v - v_ref[k]) + rho1 * rho2 * (z - z_ref[k])
+        q_law = mech
+        if land[k] and mech == K.MECH_MOTION:
+            q_law = final_stop[k]
+        u = switching_law(s, phi, q_law, final_stop[k], u_max, use_flux_sign)
+        A[k] = a
+        S[k] = s
+        dt = (t_samples[k + 1] - t_k) / substeps
+        for j in range(substeps):
+            ts = t_k + j * dt
+            te = t_samples[k + 1] if j == substeps - 1 else t_k + (j + 1) * dt
+            T[r] = ts
+            Y[r, 0] = y[0]
+            Y[r, 1] = y[1]
+            Y[r, 2] = y[2]
+            U[r] = u
+            Rg, dRg = gap_reluctance_and_d1(y[0], p[K.P_RG0], p[K.P_DRG0], p[K.P_K1], p[K.P_K2])
+            th = Rg * y[2] + core_mmf_fk(y[2], p[K.P_RC0], p[K.P_PHISAT])
+            I[r] = 0.0 if blocked else (p[K.P_N] * th + p[K.P_KEDDY] * u) / den
+            Q[r] = mech + (3 if blocked else 0)
+            r += 1
+            times[0] = ts
+            values[0] = u
+            res = K.integrate(K.MODEL_FK, K.INPUT_VOLTAGE, p, times, values, K.INTERP_PREVIOUS, ts, te, y, mech,
+                              blocked, False, diode, False, rtol, atol, np.inf, max_steps, False, 1)
+            if res[0] != 0:
+                status = res[0]
+                failed = k
+                break
+            cts = res[6]
+            for c in range(cts.shape[0]):
+                if nc >= ccap:
+                    c2 = np.empty((2 * ccap, 4))
+                    c2[:nc] = contacts[:nc]
+                    contacts = c2
+                    ccap *= 2
+                for q in range(4):
+                    contacts[nc, q] = cts[c, q]
+                nc += 1
+            yf = res[8]
+            for q in range(4):
+                y[q] = yf[q]
+            qf = res[9]
+            blocked = qf > 3
+            mech = qf - 3 if blocked else qf
+        if status != 0:
+            break
+    if status == 0:
+        T[r] = t_samples[n]
+        Y[r, 0] = y[0]
+        Y[r, 1] = y[1]
+        Y[r, 2] = y[2]
+        U[r] = u
+        Rg, dRg = gap_reluctance_and_d1(y[0], p[K.P_RG0], p[K.P_DRG0], p[K.P_K1], p[K.P_K2])
+        th = Rg * y[2] + core_mmf_fk(y[2], p[K.P_RC0], p[K.P_PHISAT])
+        I[r] = 0.0 if blocked else (p[K.P_N] * th + p[K.P_KEDDY] * u) / den
+        Q[r] = mech + (3 if blocked else 0)
+        r += 1
+    return status, failed, T[:r], Y[:r], U[:r], I[:r], Q[:r], A, S, contacts[:nc]
+
+
+@dataclass
+class ClosedLoopResult:
+    """Sampled-data closed-loop simulation of a reference trajectory.
+
+    Records are taken at the sampling instants (and ``substeps`` − 1 equally spaced instants in
+    between), plus the final time; ``voltage`` is the held controller output from each record on.
+
+    Attributes
+    ----------
+    time, position, velocity, flux, current, voltage, mode : ndarray
+        t [s], z [m], v [m/s], φ [Wb], ι [A], u [V], discrete mode q (1..6).
+    z_ref, v_ref : ndarray
+        Reference position [m] and velocity [m/s] at ``time``.
+    sample_time, acceleration, surface : ndarray
+        Sampling instants t_k [s], measured acceleration a(t_k) [m/s²] and sliding variable
+        s(t_k) [m/s³] the decision was based on.
+    contacts : list of Contact
+        Every impact (exact event times from the hybrid simulator).
+    contact_operation : list of str
+        The operation ("making"/"breaking") in whose window each contact happened.
+    """
+
+    time: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    flux: np.ndarray
+    current: np.ndarray
+    voltage: np.ndarray
+    mode: np.ndarray
+    z_ref: np.ndarray
+    v_ref: np.ndarray
+    sample_time: np.ndarray
+    acceleration: np.ndarray
+    surface: np.ndarray
+    contacts: list
+    contact_operation: list
+    sample_period: float
+    controller: SlidingModeController
+    trajectory: Any
+    z_min: float
+    z_max: float
+    actuator_name: str = ""
+    wall_time: float = 0.0
+    settings: dict = field(default_factory=dict)
+
+    # ---------------------------------------------------------------- tracking
+    @property
+    def stroke(self) -> float:
+        """z_max − z_min [m]."""
+        return self.z_max - self.z_min
+
+    def tracking_error(self) -> np.ndarray:
+        """z − z_ref at the records [m]."""
+        return self.position - self.z_ref
+
+    @property
+    def max_tracking_error(self) -> float:
+        """max |z − z_ref| over the records [m]."""
+        return float(np.max(np.abs(self.tracking_error())))
+
+    @property
+    def max_velocity_error(self) -> float:
+        """max |v − v_ref| over the records [m/s]."""
+        return float(np.max(np.abs(self.velocity - self.v_ref)))
+
+    # ---------------------------------------------------------------- contacts
+    def operation_contacts(self, kind: str) -> list:
+        """Contacts that happened in the window of the operation ``kind``."""
+        return [c for c, op in zip(self.contacts, self.contact_operation) if op == kind]
+
+    def landing(self, kind: str):
+        """First contact on the final stop z_f of operation ``kind`` after its motion started."""
+        ops = [op for op in self.trajectory.operations if op.kind == kind]
+        if not ops:
+            raise ParameterError(f"operation {kind!r}: the trajectory has no such operation")
+        op = ops[0]
+        for c in self.operation_contacts(kind):
+            if c.position == op.zf and c.time >= op.t0:
+                return c
+        return None
+
+    def contact_velocity(self, kind: str) -> float:
+        """Landing velocity of operation ``kind`` [m/s] (NaN if it never landed)."""
+        c = self.landing(kind)
+        return float("nan") if c is None else float(c.velocity)
+
+    def residual_gap(self, kind: str) -> float:
+        """|z − z_f| at the end of the window of operation ``kind`` [m] (0 once landed and held)."""
+        op = [o for o in self.trajectory.operations if o.kind == kind][0]
+        i = max(int(np.searchsorted(self.time, op.t_end, side="left")) - 1, 0)
+        return float(abs(self.position[i] - op.zf))
+
+    def equivalent_contact_velocity(self, kind: str | None = None) -> float:
+        """v_c,eq = √(Σ v_ci²) [m/s], (5.42), over the contacts of ``kind`` (all if None).
+
+        An operation without any impact contributes 0 (the empty sum); see :meth:`landing`.
+        """
+        cs = self.contacts if kind is None else self.operation_contacts(kind)
+        return float(math.sqrt(sum(c.velocity ** 2 for c in cs)))
+
+    def summary(self) -> dict:
+        """JSON-ready summary: contacts per operation, v_c, v_c,eq, tracking errors, timing.
+
+        Per operation: ``landed`` (an impact on z_f after the motion started),
+        ``contact_velocity`` (that impact's velocity [m/s], None if it did not land),
+        ``equivalent_contact_velocity`` (5.42) over all impacts in the window (pre-magnetization
+        lift-offs included), ``residual_gap`` [m] and the contact list.
+        """
+        ops = {}
+        for op in self.trajectory.operations:
+            cs = self.operation_contacts(op.kind)
+            landing = self.landing(op.kind)
+            ops[op.kind] = {
+                "landed": landing is not None,
+                "contact_velocity": None if landing is None else float(landing.velocity),
+                "contact_time": None if landing is None else float(landing.time),
+                "equivalent_contact_velocity": self.equivalent_contact_velocity(op.kind),
+                "n_contacts": len(cs),
+                "residual_gap": self.residual_gap(op.kind),
+                "contacts": [c.as_dict() for c in cs],
+            }
+        return {
+            "actuator": self.actuator_name,
+            "sample_period": self.sample_period,
+            "sample_rate": 1.0 / self.sample_period,
+            "controller": self.controller.as_dict(),
+            "operations": ops,
+            "equivalent_contact_velocity": self.equivalent_contact_velocity(),
+            "max_tracking_error": self.max_tracking_error,
+            "max_tracking_error_relative": self.max_tracking_error / self.stroke,
+            "max_velocity_error": self.max_velocity_error,
+            "stroke": self.stroke,
+            "samples": int(self.sample_time.size),
+            "wall_time": self.wall_time,
+            "settings": self.settings,
+        }
+
+    def plot(self, path=None, title: str | None = None):
+        """Figure of z (with z_ref), v (with v_ref), φ and u against time; saved if ``path``."""
+        from ..studies.chapter5 import plot_closed_loop_states
+
+        return plot_closed_loop_states({self.sample_period: self}, path=path, title=title)
+
+
+def _initial_state(actuator, z0: float, u_max: float):
+    tol = 1e-12 * max(1.0, abs(actuator.z_max))
+    if abs(z0 - actuator.z_max) <= tol:
+        return np.array([actuator.z_max, 0.0, 0.0]), K.MECH_UPPER
+    if abs(z0 - actuator.z_min) <= tol:
+        # held closed before the trajectory starts: steady state of the full supply voltage
+        from ..physics.reluctance import gap_reluctance
+
+        Rg = gap_reluctance(actuator.z_min, actuator.R_g0, actuator.dR_g0, actuator.k1, actuator.k2)
+        phi = flux_from_current_fk(u_max / actuator.R, actuator.N, Rg, actuator.R_c0, actuator.phi_sat)
+        return np.array([actuator.z_min, 0.0, phi]), K.MECH_LOWER
+    raise ParameterError(
+        f"initial_state: the trajectory starts at z = {z0:g} m, not on a stop; give initial_state=(z, v, phi)")
+
+
+def simulate_closed_loop(actuator, trajectory, controller: SlidingModeController, sample_period: float, *,
+                         t_end: float | None = None, initial_state: Sequence[float] | None = None,
+                         rtol: float = 1e-8, substeps: int = 1, max_steps: int = 1_000_000) -> ClosedLoopResult:
+    """Sampled-data sliding-mode control of the RAM-FK hybrid automaton (Fig. 5.1).
+
+    At every sampling instant t_k = k T_s the controller reads z, v, a (the true state of the
+    simulator; a = f_v(x) in motion and 0 at rest), the rest mode and sgn(φ), evaluates (5.4) and
+    (5.19)-(5.20), (5.31) and holds the voltage until t_{k+1}; the compiled event-driven
+    integrator (:func:`softlanding.sim.kernel.integrate`) advances the plant, impacts included.
+
+    Parameters
+    ----------
+    actuator : ActuatorParameters
+        Needs the RAM-FK fields. Impacts follow its γ.
+    trajectory : ReferenceTrajectory
+        Reference (for example :func:`softlanding.design.quintic_cycle`); must stay inside
+        [z_min, z_max].
+    controller : SlidingModeController
+    sample_period : float
+        T_s [s], > 0 and not longer than any motion of the trajectory.
+    t_end : float, optional
+        Simulated time [s]; default ``trajectory.t_end``.
+    initial_state : (z, v, φ), optional
+        Default: at rest on the starting stop, de-energized on z_max or in the steady state of
+        u_max on z_min.
+    rtol : float
+        Relative tolerance of the integrator (absolute tolerances as in
+        :func:`softlanding.sim.simulate.default_atol`).
+    substeps : int
+        Records per sampling period (the held voltage is the same; only the output is denser).
+    max_steps : int
+        Integrator step budget per sub-interval.
+
+    Returns
+    -------
+    ClosedLoopResult
+    """
+    from ..sim.simulate import default_atol, pack_parameters
+
+    if not isinstance(controller, SlidingModeController):
+        raise ParameterError("controller must be a SlidingModeController")
+    T_s = _positive("sample_period", sample_period, "s")
+    actuator.require("fk")
+    trajectory.check_within(actuator.z_min, actuator.z_max)
+    durations = trajectory.motion_durations
+    if durations and T_s > min(durations):
+        raise ParameterError(
+            f"sample_period = {T_s:g} s is longer than the motion (tau_mov = {min(durations):g} s); "
+            "sample at least once per motion")
+    t_end = float(trajectory.t_end) if t_end is None else _positive("t_end", t_end, "s")
+    if T_s > t_end:
+        raise ParameterError(f"sample_period = {T_s:g} s is longer than the simulated time t_end = {t_end:g} s")
+    if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
+        raise ParameterError(f"substeps = {substeps!r} must be a positive integer")
+    if not (isinstance(rtol, (int, float)) and 1e-14 <= rtol < 1):
+        raise ParameterError(f"rtol = {rtol!r} must lie in [1e-14, 1)")
+    if initial_state is None:
+        y0, mech0 = _initial_state(actuator, float(trajectory.z_ref(0.0)), controller.u_max)
+    else:
+        y0 = np.asarray(initial_state, dtype=float)
+        if y0.shape != (3,) or not np.all(np.isfinite(y0)):
+            raise ParameterError("initial_state must be 3 finite numbers (z [m], v [m/s], phi [Wb])")
+        if not (actuator.z_min <= y0[0] <= actuator.z_max):
+            raise ParameterError(f"initial_state: z = {y0[0]:g} m is outside [z_min, z_max] = "
+                                 f"[{actuator.z_min:g}, {actuator.z_max:g}] m")
+        mech0 = (K.MECH_LOWER if y0[0] <= actuator.z_min else K.MECH_UPPER if y0[0] >= actuator.z_max
+                 else K.MECH_MOTION)
+    y0 = np.concatenate([y0, [0.0]])
+
+    n = int(math.ceil(t_end / T_s - 1e-9))
+    t_samples = np.arange(n + 1) * T_s
+    zr, vr, ar, _ = trajectory.evaluate(t_samples[:-1])
+    zf = np.asarray(trajectory.final_position(t_samples[:-1]), dtype=float)
+    tol = 1e-12 * max(1.0, abs(actuator.z_max))
+    final_stop = np.where(np.abs(zf - actuator.z_min) <= tol, STOP_LOWER,
+                          np.where(np.abs(zf - actuator.z_max) <= tol, STOP_UPPER, STOP_NONE)).astype(np.int64)
+    land = np.zeros(n, dtype=np.bool_)
+    if controller.land_after_motion:
+        idx = np.asarray(trajectory.operation_index(t_samples[:-1]))
+        tf = np.array([op.tf for op in trajectory.operations] + [np.inf])
+        land = t_samples[:-1] >= tf[np.where(idx >= 0, idx, len(trajectory.operations))]
+    p = pack_parameters(actuator, "fk")
+    atol = default_atol(actuator, rtol)
+    t0 = _time.perf_counter()
+    out = _closed_loop(p, t_samples, np.ascontiguousarray(zr, dtype=float), np.ascontiguousarray(vr, dtype=float),
+                       np.ascontiguousarray(ar, dtype=float), final_stop, land, controller.u_max, controller.rho1,
+                       controller.rho2, not controller.nonnegative_current, controller.nonnegative_current,
+                       int(substeps), y0, int(mech0), False, float(rtol), atol, int(max_steps))
+    wall = _time.perf_counter() - t0
+    status, failed, T, Y, U, I, Q, A, S, C = out
+    if status != K.STATUS_OK:
+        raise SimulationError(
+            f"closed-loop simulation failed in sampling interval {failed} (t = {t_samples[failed]:.6g} s): "
+            f"kernel status {status}; loosen rtol or check the parameters")
+    zref_rec, vref_rec, _, _ = trajectory.evaluate(T)
+    contacts = [Contact(float(c[0]), float(c[1]), float(c[2]), int(c[3])) for c in C]
+    op_idx = trajectory.operation_index(np.array([c.time for c in contacts])) if contacts else []
+    kinds = [trajectory.operations[int(i)].kind if i >= 0 else "" for i in np.atleast_1d(op_idx)] if contacts else []
+    return ClosedLoopResult(
+        time=T.copy(), position=Y[:, 0].copy(), velocity=Y[:, 1].copy(), flux=Y[:, 2].copy(), current=I.copy(),
+        voltage=U.copy(), mode=Q.copy(), z_ref=np.asarray(zref_rec), v_ref=np.asarray(vref_rec),
+        sample_time=t_samples[:-1].copy(), acceleration=A.copy(), surface=S.copy(), contacts=contacts,
+        contact_operation=kinds, sample_period=T_s, controller=controller, trajectory=trajectory,
+        z_min=actuator.z_min, z_max=actuator.z_max, actuator_name=getattr(actuator, "name", ""), wall_time=wall,
+        settings={"rtol": rtol, "substeps": int(substeps), "t_end": t_end},
+    )
+
+
+# ============================================================================ model functions
+def _gap_all(actuator, z):
+    """(R_g, R_g', R_g'') of (2.30)-(2.33) for arrays z > 0 [1/H, 1/(H m), 1/(H m²)]."""
+    z = np.asarray(z, dtype=float)
+    L = np.log(actuator.k2 / z)
+    D = 1.0 + actuator.k1 * z * L
+    dD = actuator.k1 * (L - 1.0)
+    Rg = actuator.R_g0 + actuator.dR_g0 * z / D
+    d1 = actuator.dR_g0 * (1.0 + actuator.k1 * z) / (D * D)
+    d2 = actuator.dR_g0 * (actuator.k1 * D - 2.0 * (1.0 + actuator.k1 * z) * dD) / (D * D * D)
+    return Rg, d1, d2
+
+
+def _core_reluctance(actuator, phi):
+    """R_c(φ) = R_c0 / (1 − |φ|/φ_sat) [1/H], (2.37)/(5.33); inf at or beyond saturation."""
+    d = 1.0 - np.abs(phi) / actuator.phi_sat
+    with np.errstate(divide="ignore"):
+        return np.where(d > 0.0, actuator.R_c0 / np.where(d > 0.0, d, 1.0), np.inf)
+
+
+def passive_force_array(actuator, z, v):
+    """F_pas(z, v) = k_sp (z_sp − z) − c_f v − f_coulomb sgn(v) [N], (5.33)/(3.40a)."""
+    z = np.asarray(z, dtype=float)
+    v = np.asarray(v, dtype=float)
+    return actuator.k_sp * (actuator.z_sp - z) - actuator.c_f * v - actuator.f_coulomb * np.sign(v)
+
+
+def motion_acceleration(actuator, z, v, phi):
+    """f_v(x) = (F_pas(z, v) − R_g'(z) φ²/2) / m_mov [m/s²], (5.3a) with the sign of ERRATA."""
+    _, d1, _ = _gap_all(actuator, z)
+    return (passive_force_array(actuator, z, v) - 0.5 * d1 * np.asarray(phi) ** 2) / actuator.m_mov
+
+
+def flux_drift(actuator, z, phi):
+    """f_φ(x) = −R (R_g(z) + R_c(φ)) φ / (N² + R k_eddy) [Wb/s], (5.3b)."""
+    Rg, _, _ = _gap_all(actuator, z)
+    phi = np.asarray(phi, dtype=float)
+    return -actuator.R * (Rg + _core_reluctance(actuator, phi)) * phi / (actuator.N ** 2 + actuator.R * actuator.k_eddy)
+
+
+def acceleration_drift(actuator, z, v, phi):
+    """f_a(x) = (∂f_v/∂x) f(x) [m/s³], (5.8b).
+
+    (1/m) (∂F_pas/∂z v + ∂F_pas/∂v f_v − ½ R_g'' φ² v − R_g' φ f_φ), with ∂F_pas/∂z = −k_sp and
+    ∂F_pas/∂v = −c_f (the Coulomb term has zero derivative away from v = 0).
+    """
+    z = np.asarray(z, dtype=float)
+    v = np.asarray(v, dtype=float)
+    phi = np.asarray(phi, dtype=float)
+    _, d1, d2 = _gap_all(actuator, z)
+    fv = motion_acceleration(actuator, z, v, phi)
+    fphi = flux_drift(actuator, z, phi)
+    return (-actuator.k_sp * v - actuator.c_f * fv - 0.5 * d2 * phi ** 2 * v - d1 * phi * fphi) / actuator.m_mov
+
+
+def input_gain(actuator, z, phi):
+    """B_a(x) = N R_g'(z) φ / (m_mov (N² + R k_eddy)) [m/(s³ V)], (5.8c): ȧ = f_a − B_a u (5.12)."""
+    _, d1, _ = _gap_all(actuator, z)
+    return actuator.N * d1 * np.asarray(phi, dtype=float) / (
+        actuator.m_mov * (actuator.N ** 2 + actuator.R * actuator.k_eddy))
+
+
+def reference_magnetic_force(actuator, z_ref, v_ref, a_ref):
+    """F_mag,ref = m_mov a_ref − F_pas(z_ref, v_ref) [N], (5.34); < 0 means attraction (feasible)."""
+    return actuator.m_mov * np.asarray(a_ref, dtype=float) - passive_force_array(actuator, z_ref, v_ref)
+
+
+def reference_flux(actuator, z_ref, F_mag_ref, sign: float = 1.0):
+    """φ_ref = ±√(−2 F_mag,ref / R_g'(z_ref)) [Wb], (5.36) with the sign of (2.19).
+
+    (The transcription prints +2 F_mag,ref under the root; with F_mag,ref < 0 for an attracting
+    force that is the root of a negative number, see the module docstring.) NaN where
+    F_mag,ref > 0, i.e. where no flux produces the required force.
+    """
+    _, d1, _ = _gap_all(actuator, z_ref)
+    x = -2.0 * np.asarray(F_mag_ref, dtype=float) / d1
+    with np.errstate(invalid="ignore"):
+        return np.sign(sign) * np.where(x >= 0.0, np.sqrt(np.where(x >= 0.0, x, 0.0)), np.nan)
+
+
+def reference_voltage(actuator, z_ref, v_ref, phi_ref, jerk_ref):
+    """u_ref = (f_a(x_ref) − ȧ_ref) / B_a(x_ref) [V], (5.37); ±inf where φ_ref = 0."""
+    fa = acceleration_drift(actuator, z_ref, v_ref, phi_ref)
+    Ba = input_gain(actuator, z_ref, phi_ref)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return (fa - np.asarray(jerk_ref, dtype=float)) / Ba
+
+
+def reference_signals(actuator, trajectory, times=None, n_points: int = 20001) -> dict:
+    """Reference signals of Fig. 5.2 on a time grid.
+
+    Parameters
+    ----------
+    actuator : ActuatorParameters
+    trajectory : ReferenceTrajectory
+    times : array_like, optional
+        Grid [s]; default ``trajectory.grid(n_points)``.
+
+    Returns
+    -------
+    dict of ndarray
+        ``time`` [s], ``z_ref`` [m], ``v_ref`` [m/s], ``a_ref`` [m/s²], ``jerk_ref`` [m/s³],
+        ``F_mag_ref`` [N] (5.34), ``phi_ref`` [Wb] (5.36, positive root; NaN where infeasible),
+        ``B_a`` [m/(s³ V)] (5.8c, |B_a(x_ref)|), ``f_a`` [m/s³] (5.8b), ``u_ref`` [V] (5.37, for the
+        positive root; |u_ref| is the same for both roots).
+    """
+    t = trajectory.grid(n_points) if times is None else np.asarray(times, dtype=float)
+    z, v, a, j = trajectory.evaluate(t)
+    F = reference_magnetic_force(actuator, z, v, a)
+    phi = reference_flux(actuator, z, F)
+    with np.errstate(invalid="ignore"):
+        Ba = input_gain(actuator, z, phi)
+        fa = acceleration_drift(actuator, z, v, phi)
+        u = reference_voltage(actuator, z, v, phi, j)
+    return {"time": t, "z_ref": np.asarray(z), "v_ref": np.asarray(v), "a_ref": np.asarray(a),
+            "jerk_ref": np.asarray(j), "F_mag_ref": F, "phi_ref": phi, "B_a": np.abs(Ba), "f_a": fa, "u_ref": u}
+
+
+# ============================================================================ convergence bound
+@dataclass
+class ConvergenceBound:
+    """Result of :func:`convergence_bound` (Section 5.3.1).
+
+    Attributes
+    ----------
+    u_max_required : float
+        Sufficient amplitude (5.38) [V]; inf for an infeasible trajectory.
+    feasible : bool
+        F_mag,ref < 0 (attracting) and |φ_ref| < φ_sat everywhere.
+    max_abs_u_ref : float
+        max |u_ref| (5.37) [V] (necessary condition u_max > max |u_ref|).
+    min_abs_Ba : float
+        min |B_a(x_ref)| (5.8c) [m/(s³ V)].
+    eps_max : float
+        Bound (5.39) on |ε| [m/s³], with the ERRATA pairing.
+    """
+
+    u_max_required: float
+    feasible: bool
+    max_abs_u_ref: float
+    min_abs_Ba: float
+    eps_max: float
+    rho1: float
+    rho2: float
+    eta: float
+    v_err_max: float
+    a_err_max: float
+    max_abs_v_ref: float
+    max_abs_a_ref: float
+    t_max_abs_u_ref: float
+    t_min_abs_Ba: float
+    max_F_mag_ref: float
+    operations: list
+    infeasible_intervals: list
+    infeasible_operations: list
+    parameters: dict
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+#: Parameters perturbed by default in :func:`monte_carlo_bound` (the model, not the stops: the
+#: trajectory is designed between the stops).
+MONTE_CARLO_FIELDS = ("m_mov", "k_sp", "z_sp", "c_f", "R", "k_eddy", "R_g0", "dR_g0", "k1", "k2", "R_c0", "phi_sat")
+
+_BOUND_PARAMETERS = ("m_mov", "k_sp", "z_sp", "c_f", "f_coulomb", "z_min", "z_max", "R", "N", "k_eddy", "R_g0",
+                     "dR_g0", "k1", "k2", "R_c0", "phi_sat")
+
+
+def _intervals(t, mask):
+    """Contiguous runs of ``mask`` as (t_start, t_end) pairs."""
+    out = []
+    if not np.any(mask):
+        return out
+    m = mask.astype(np.int8)
+    d = np.diff(np.concatenate([[0], m, [0]]))
+    starts = np.flatnonzero(d == 1)
+    ends = np.flatnonzero(d == -1) - 1
+    for a, b in zip(starts, ends):
+        out.append((float(t[a]), float(t[b])))
+    return out
+
+
+def _refine(fun, t, i, sense):
+    """Refine an extremum of ``fun`` found at grid index ``i`` on [t[i-1], t[i+1]]."""
+    from scipy.optimize import minimize_scalar
+
+    lo = t[max(i - 1, 0)]
+    hi = t[min(i + 1, t.size - 1)]
+    best_t, best = float(t[i]), float(fun(t[i]))
+    if hi <= lo:
+        return best_t, best
+    r = minimize_scalar(lambda x: -sense * float(fun(x)), bounds=(lo, hi), method="bounded",
+                        options={"xatol": 1e-12})
+    val = -sense * r.fun
+    if np.isfinite(val) and sense * val > sense * best:
+        return float(r.x), float(val)
+    return best_t, best
+
+
+def convergence_bound(actuator, trajectory, *, rho1: float = 3000.0, rho2: float = 3000.0, eta: float = 1e5,
+                      v_err_max: float | None = None, a_err_max: float | None = None,
+                      v_err_rel: float = 0.1, a_err_rel: float = 0.1, n_points: int = 20001,
+                      refine: bool = True) -> ConvergenceBound:
+    """Sufficient switching amplitude u_max for a trajectory, (5.38)-(5.39).
+
+    u_max ≥ max|u_ref| + (max|ε| + η) / min|B_a(x_ref)| with
+    max|ε| ≤ (ρ₁+ρ₂) max|ã| + ρ₁ρ₂ max|ṽ| (ERRATA pairing of (5.39)). The maxima and minima are
+    taken over the whole trajectory (rests included) on ``trajectory.grid(n_points)``, refined by
+    a bounded scalar search around the grid extrema when ``refine``.
+
+    Parameters
+    ----------
+    actuator : ActuatorParameters
+        RAM-FK parameter set; the bound depends on it (see ``parameters`` of the result).
+    trajectory : ReferenceTrajectory
+        Must stay inside [z_min, z_max].
+    rho1, rho2 : float
+        Sliding-surface poles [1/s], > 0 ((5.40): 3000).
+    eta : float
+        Convergence rate η [m/s³], > 0 ((5.40): 1e5).
+    v_err_max, a_err_max : float, optional
+        Error bounds max|ṽ| [m/s], max|ã| [m/s²]; default (5.41): ``v_err_rel`` max|v_ref| and
+        ``a_err_rel`` max|a_ref|.
+    n_points : int
+        Grid size.
+
+    Returns
+    -------
+    ConvergenceBound
+        ``feasible`` is False (and ``u_max_required`` inf) when the required magnetic force
+        (5.34) is not strictly attractive somewhere (F_mag,ref ≥ 0: no flux can produce it, |u_ref|
+        → ∞ as F_mag,ref → 0⁻) or the required flux reaches φ_sat; ``infeasible_intervals`` and
+        ``infeasible_operations`` say where.
+    """
+    actuator.require("fk")
+    rho1 = _positive("rho1", rho1, "1/s")
+    rho2 = _positive("rho2", rho2, "1/s")
+    eta = _positive("eta", eta, "m/s^3")
+    v_err_rel = _nonnegative("v_err_rel", v_err_rel)
+    a_err_rel = _nonnegative("a_err_rel", a_err_rel)
+    if not (isinstance(n_points, (int, np.integer)) and n_points >= 3):
+        raise ParameterError(f"n_points = {n_points!r} must be an integer >= 3")
+    trajectory.check_within(actuator.z_min, actuator.z_max)
+    if actuator.z_min <= 0.0:
+        raise ParameterError(f"z_min = {actuator.z_min:g} m: the bound needs z_min > 0 (R_g'' diverges at z = 0)")
+
+    t = trajectory.grid(n_points)
+    sig = reference_signals(actuator, trajectory, t)
+    z, v, a = sig["z_ref"], sig["v_ref"], sig["a_ref"]
+    F, phi, Ba, u = sig["F_mag_ref"], sig["phi_ref"], sig["B_a"], sig["u_ref"]
+    vmax = float(np.max(np.abs(v)))
+    amax = float(np.max(np.abs(a)))
+    v_err = vmax * v_err_rel if v_err_max is None else _nonnegative("v_err_max", v_err_max, "m/s")
+    a_err = amax * a_err_rel if a_err_max is None else _nonnegative("a_err_max", a_err_max, "m/s^2")
+    eps_max = (rho1 + rho2) * a_err + rho1 * rho2 * v_err  # (5.39), ERRATA pairing
+
+    def F_of(x):
+        zz, vv, aa, _ = trajectory.evaluate(x)
+        return reference_magnetic_force(actuator, zz, vv, aa)
+
+    def Ba_of(x):
+        zz, vv, aa, _ = trajectory.evaluate(x)
+        return np.abs(input_gain(actuator, zz, reference_flux(actuator, zz, reference_magnetic_force(actuator, zz, vv, aa))))
+
+    def u_of(x):
+        zz, vv, aa, jj = trajectory.evaluate(x)
+        ph = reference_flux(actuator, zz, reference_magnetic_force(actuator, zz, vv, aa))
+        return np.abs(reference_voltage(actuator, zz, vv, ph, jj))
+
+    op_idx = np.asarray(trajectory.operation_index(t))
+    bad = (F >= 0.0) | (np.nan_to_num(np.abs(phi), nan=np.inf) >= actuator.phi_sat)
+    per_op = []
+    infeasible_ops = []
+    intervals = []
+    F_max_all = -np.inf
+    for j, op in enumerate(trajectory.operations):
+        sel = op_idx == j
+        if not np.any(sel):
+            continue
+        tj = t[sel]
+        Fj = F[sel]
+        i = int(np.argmax(Fj))
+        tF, Fmax = (_refine(F_of, tj, i, +1) if refine else (float(tj[i]), float(Fj[i])))
+        F_max_all = max(F_max_all, Fmax)
+        bad_j = bad[sel].copy()
+        if Fmax >= 0.0 and not np.any(bad_j):
+            bad_j[i] = True  # a positive peak between grid points
+        entry = {"kind": op.kind, "tau_mov": op.duration, "max_F_mag_ref": Fmax, "t_max_F_mag_ref": tF,
+                 "feasible": not np.any(bad_j)}
+        if np.any(bad_j):
+            infeasible_ops.append(op.kind)
+            for a0, b0 in _intervals(tj, bad_j):
+                intervals.append({"operation": op.kind, "t_start": a0, "t_end": b0})
+            entry.update({"max_abs_u_ref": math.inf, "min_abs_Ba": 0.0})
+        else:
+            uj = np.abs(u[sel])
+            Bj = Ba[sel]
+            iu = int(np.argmax(uj))
+            ib = int(np.argmin(Bj))
+            entry["t_max_abs_u_ref"], entry["max_abs_u_ref"] = (_refine(u_of, tj, iu, +1) if refine
+                                                                 else (float(tj[iu]), float(uj[iu])))
+            entry["t_min_abs_Ba"], entry["min_abs_Ba"] = (_refine(Ba_of, tj, ib, -1) if refine
+                                                           else (float(tj[ib]), float(Bj[ib])))
+        per_op.append(entry)
+    feasible = not infeasible_ops
+    if feasible:
+        ju = max(range(len(per_op)), key=lambda q: per_op[q]["max_abs_u_ref"])
+        jb = min(range(len(per_op)), key=lambda q: per_op[q]["min_abs_Ba"])
+        max_u = per_op[ju]["max_abs_u_ref"]
+        t_u = per_op[ju]["t_max_abs_u_ref"]
+        min_B = per_op[jb]["min_abs_Ba"]
+        t_B = per_op[jb]["t_min_abs_Ba"]
+        u_req = max_u + (eps_max + eta) / min_B  # (5.38)
+    else:
+        max_u, t_u, min_B, t_B, u_req = math.inf, math.nan, 0.0, math.nan, math.inf
+    return ConvergenceBound(
+        u_max_required=float(u_req), feasible=feasible, max_abs_u_ref=float(max_u), min_abs_Ba=float(min_B),
+        eps_max=float(eps_max), rho1=rho1, rho2=rho2, eta=eta, v_err_max=float(v_err), a_err_max=float(a_err),
+        max_abs_v_ref=vmax, max_abs_a_ref=amax, t_max_abs_u_ref=float(t_u), t_min_abs_Ba=float(t_B),
+        max_F_mag_ref=float(F_max_all), operations=per_op, infeasible_intervals=intervals,
+        infeasible_operations=infeasible_ops,
+        parameters={k: getattr(actuator, k) for k in _BOUND_PARAMETERS} | {"name": getattr(actuator, "name", "")},
+    )
+
+
+def monte_carlo_bound(actuator, trajectory, *, n_samples: int = 200, spread: float | Mapping[str, float] = 0.05,
+                      fields: Sequence[str] = MONTE_CARLO_FIELDS, seed: int | None = 0, n_points: int = 4001,
+                      **bound_kw) -> dict:
+    """Worst case of (5.38) over randomly perturbed parameters (end of Section 5.3.1).
+
+    Each sample sets p = p_nom (1 + ε) with ε ~ U(−Δ, +Δ) independently for every field in
+    ``fields`` (Δ = ``spread``, or ``spread[field]``), evaluates :func:`convergence_bound` for the
+    same trajectory and error bounds, and the required amplitude is the maximum over the samples
+    (inf if any sample makes the trajectory infeasible).
+
+    Parameters
+    ----------
+    actuator : ActuatorParameters
+        Nominal parameters.
+    trajectory : ReferenceTrajectory
+    n_samples : int
+        Number of perturbed parameter sets, ≥ 1.
+    spread : float or mapping
+        Relative half-width Δ of the uniform perturbation, in [0, 1).
+    fields : sequence of str
+        Parameters to perturb (default :data:`MONTE_CARLO_FIELDS`).
+    seed : int, optional
+        Seed of the random generator.
+    n_points : int
+        Grid size of each evaluation (no refinement; the nominal case is refined).
+    **bound_kw
+        ρ₁, ρ₂, η and error bounds for :func:`convergence_bound`. Error bounds given relative to
+        the reference ((5.41)) depend only on the trajectory, so they are the same in every sample.
+
+    Returns
+    -------
+    dict
+        ``u_max_required`` (worst case) [V], ``nominal`` (the nominal :class:`ConvergenceBound` as
+        a dict), ``feasible_fraction``, ``quantiles`` (50/90/99 %) of the finite bounds [V],
+        ``worst_parameters`` (the perturbed values of the worst sample), ``n_samples``, ``spread``,
+        ``fields``.
+    """
+    if not (isinstance(n_samples, (int, np.integer)) and n_samples >= 1):
+        raise ParameterError(f"n_samples = {n_samples!r} must be a positive integer")
+    fields = tuple(fields)
+    for f in fields:
+        if not hasattr(actuator, f):
+            raise ParameterError(f"fields: {f!r} is not an actuator parameter")
+    if isinstance(spread, Mapping):
+        spreads = {f: float(spread.get(f, 0.0)) for f in fields}
+    else:
+        spreads = {f: float(spread) for f in fields}
+    for f, d in spreads.items():
+        if not (math.isfinite(d) and 0.0 <= d < 1.0):
+            raise ParameterError(f"spread[{f}] = {d!r} must lie in [0, 1)")
+    nominal = convergence_bound(actuator, trajectory, **bound_kw)
+    # fix the error bounds to the nominal ones (they only depend on the trajectory)
+    kw = dict(bound_kw)
+    kw.setdefault("v_err_max", nominal.v_err_max)
+    kw.setdefault("a_err_max", nominal.a_err_max)
+    rng = np.random.default_rng(seed)
+    values = np.empty(n_samples)
+    worst = -math.inf
+    worst_params = {}
+    for k in range(n_samples):
+        over = {f: getattr(actuator, f) * (1.0 + rng.uniform(-spreads[f], spreads[f])) for f in fields}
+        try:
+            pk = actuator.with_overrides(**over)
+            b = convergence_bound(pk, trajectory, n_points=n_points, refine=False, **kw)
+            val = b.u_max_required
+        except ParameterError:
+            val = math.inf
+        values[k] = val
+        if val > worst:
+            worst = val
+            worst_params = over
+    finite = values[np.isfinite(values)]
+    q = {f"{int(p * 100)}%": (float(np.quantile(finite, p)) if finite.size else math.inf) for p in (0.5, 0.9, 0.99)}
+    return {
+        "u_max_required": float(max(worst, nominal.u_max_required)),
+        "nominal": nominal.as_dict(),
+        "feasible_fraction": float(finite.size / n_samples),
+        "quantiles": q,
+        "worst_parameters": worst_params,
+        "n_samples": int(n_samples),
+        "spread": spreads,
+        "fields": list(fields),
+        "seed": seed,
+    }
