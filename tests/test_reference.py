@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from softlanding.errors import ParameterError, SignalError, SimulationError
 from softlanding.sim import reference as ref
 from softlanding.sim.reference import MU0, simulate_reference
+from softlanding.sim.signals import MIN_KNOT_SPACING, Signal
 
 # Table 3.1 (k_eddy as corrected in ERRATA.md), with z_max = 1.4 mm (Section 5.3).
 TABLE_3_1 = dict(
@@ -398,12 +399,18 @@ def test_random_signals_energy_balance(model, knots, levels, gamma, f_coulomb, n
     values = np.array(levels[: times.size])
     if current:
         values = values / 50.0
-    t0 = time.perf_counter()
+    if times.size > 1 and np.diff(times).min() < MIN_KNOT_SPACING:
+        # repeated or sub-femtosecond knots are refused by both paths with the same message
+        with pytest.raises(SignalError, match="apart|increase strictly"):
+            simulate_reference(params(model, **kw), model=model, times=times, values=values,
+                               interpolation="linear" if linear else "previous", t_end=20e-3)
+        with pytest.raises(SignalError, match="apart|increase strictly"):
+            Signal(times, values, "linear" if linear else "previous")
+        return
     res = simulate_reference(params(model, **kw), model=model, times=times, values=values,
                              interpolation="linear" if linear else "previous", t_end=20e-3,
                              diode=diode, input_kind="current" if current else "voltage",
                              reduced=reduced, rtol=1e-10)
-    print("TIMING", time.perf_counter() - t0, model, kw, diode, linear, current, reduced, len(res["t"]), res["n_rhs_evaluations"], len(res["contacts"]))
     e = res["energy"]
     scale = max(1e-6, max(abs(v) for v in e.values()))  # J; below that it is rounding noise
     assert abs(e["terminal"] - sum(e[k] for k in ENERGY_TERMS)) < 1e-6 * scale

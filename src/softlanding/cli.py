@@ -18,6 +18,13 @@ import typer
 
 from .errors import SoftlandingError
 
+if __name__ == "__main__":  # pragma: no cover - ``python -m softlanding.cli``
+    # Run the importable module instead, so the sub-command modules (which import from
+    # ``softlanding.cli``) never see a half-built copy of this file.
+    from softlanding.cli import main as _main
+
+    sys.exit(_main())
+
 app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
@@ -186,6 +193,15 @@ def demo(out: Path = typer.Option(Path("out/demo"), "--out", help="Folder for th
         return
     for line in summary["lines"]:
         typer.echo(line)
+
+
+# --- sub-commands --- (one line per sub-app module; modules import heavy code inside commands only)
+from .cli_smc import smc_app  # noqa: E402
+
+app.add_typer(smc_app, name="smc")
+app.add_typer(__import__("softlanding.cli_montecarlo", fromlist=["montecarlo_app"]).montecarlo_app, name="montecarlo")
+app.command("trajectory")(__import__("softlanding.cli_trajectory", fromlist=["trajectory"]).trajectory)
+# --- end sub-commands ---
 
 
 def main():  # pragma: no cover - console entry point

@@ -1,9 +1,15 @@
-"""``softlanding demo``: the uncontrolled 50 V / 0 V cycle of the Chapter 3 solenoid valve.
+"""``softlanding demo``: the uncontrolled 50 V / 0 V cycle of the Chapter 3 solenoid valve, and
+the probability-based optimal (POS) open-loop making and breaking beside it.
 
 The thesis (Section 5.3.2) reports −1.572 m/s (making) and 0.873 m/s (breaking) for a square
 voltage of 50 V and 0 V applied to the Table 3.1 valve with z_max = 1.4 mm. The demo simulates the
 cycle with RAM-FK (Fig. 2.3 automaton, γ = 0), prints the contact velocities beside the thesis'
 values, checks the energy balance, and writes the figures of u, ι, φ, z and v.
+
+It then solves the POS trajectories of Chapter 3 (Table 3.1 valve, z_max = 1.6 mm, Table 3.2
+settings), builds their full-cycle signals (Fig. 3.6) and applies them open loop to the nominal
+valve as voltage (six-mode automaton with diode, Fig. 3.2) and as ideal current, beside the
+uncontrolled 50 V / 0 V commutations of the same valve.
 """
 
 from __future__ import annotations
@@ -62,5 +68,54 @@ def run_demo(out: Path | str = "out/demo", half_period: float = 15e-3) -> dict:
     fig = out / "uncontrolled_cycle.png"
     cycle.plot(fig, title="thesis-table-3.1, z_max = 1.4 mm: uncontrolled 50 V / 0 V")
     lines.append(f"figure: {fig}")
-    return {"contacts": rows, "energy": eb, "figures": [str(fig)], "lines": lines,
-            "wall_time": wall}
+    pos = pos_open_loop(out)
+    lines += [""] + pos["lines"]
+    return {"contacts": rows, "energy": eb, "figures": [str(fig)] + pos["figures"], "lines": lines,
+            "wall_time": wall, "pos_open_loop": pos["rows"]}
+
+
+def pos_open_loop(out: Path | str = "out/demo") -> dict:
+    """POS open-loop making and breaking of the Table 3.1 valve beside the uncontrolled commutations.
+
+    For each operation: E[|V_c|] of the optimal trajectory (3.20), the nominal contact velocities
+    when its full-cycle signal (Fig. 3.6) is applied as voltage (diode automaton) and as ideal
+    current, and the uncontrolled 50 V / 0 V contact velocity of the same valve.
+    """
+    from .studies.chapter3 import chapter3_actuator, current_signal, full_cycle_signals
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    valve = chapter3_actuator()
+    t0 = time.perf_counter()
+    cycles = full_cycle_signals(valve, "pos")
+    t_solve = time.perf_counter() - t0
+    unc = {"making": simulate(valve, 50.0, operation="making", t_end=12e-3, diode=True),
+           "breaking": simulate(valve, 0.0, operation="breaking", hold_voltage=50.0, t_end=12e-3, diode=True)}
+    lines = [f"{valve.name} (z_max = {valve.z_max * 1e3:.1f} mm), POS open loop (Table 3.2 settings) vs uncontrolled "
+             "50 V / 0 V, RAM-FK with diode (Fig. 3.2)",
+             "",
+             f"{'operation':<10} {'E|Vc| POS':>10} {'POS voltage':>12} {'POS current':>12} {'uncontrolled':>13}   "
+             "first contact velocity [m/s]"]
+    rows = []
+    figures = []
+    for op in ("making", "breaking"):
+        fc = cycles[op]
+        by_v = fc.simulate(valve, "voltage")
+        # current source: breaking starts in the steady state of the current that ends the making
+        # signal (u_ub/R); the signal's first sample already carries the jump of (3.44) at t = 0
+        cur_kw = {"hold_voltage": fc.hold_voltage} if op == "breaking" else {}
+        by_i = simulate(valve, current_signal(fc), input="current", operation=op, t_end=fc.t_end, **cur_kw)
+        first = {k: (r.first_contact.velocity if r.first_contact is not None else float("nan"))
+                 for k, r in (("voltage", by_v), ("current", by_i), ("uncontrolled", unc[op]))}
+        ev = fc.trajectory.expected_contact_velocity
+        rows.append({"operation": op, "expected_contact_velocity": ev, "voltage_input": first["voltage"],
+                     "current_input": first["current"], "uncontrolled": first["uncontrolled"],
+                     "bounces_voltage": max(len(by_v.contacts) - 1, 0), "bounces_current": max(len(by_i.contacts) - 1, 0),
+                     "t_takeoff": fc.t_takeoff, "t_optimized_end": fc.t_optimized_end})
+        lines.append(f"{op:<10} {ev:10.4f} {first['voltage']:12.4f} {first['current']:12.4f} "
+                     f"{first['uncontrolled']:13.4f}")
+        fig = out / f"pos_{op}_full_cycle.png"
+        fc.plot(fig, title=f"{valve.name}: POS {op}, full-cycle open-loop signals (Fig. 3.6)")
+        figures.append(str(fig))
+    lines += [f"POS solves and full-cycle signals: {t_solve:.1f} s; figures: {', '.join(figures)}"]
+    return {"rows": rows, "lines": lines, "figures": figures, "solve_time": t_solve}

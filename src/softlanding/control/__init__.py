@@ -21,6 +21,7 @@ from .sliding_mode import (
     reference_signals,
     reference_voltage,
     simulate_closed_loop,
+    simulate_closed_loop_reference,
     sliding_surface,
     switching_law,
 )
@@ -42,6 +43,7 @@ __all__ = [
     "reference_signals",
     "reference_voltage",
     "simulate_closed_loop",
+    "simulate_closed_loop_reference",
     "sliding_surface",
     "switching_law",
 ]

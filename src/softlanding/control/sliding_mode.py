@@ -10,7 +10,9 @@ Controller (Section 5.2)
     :func:`simulate_closed_loop` runs it as a sampled-data controller: the decision is taken at
     the sampling instants t_k = k T_s from the state at t_k and held (zero-order hold) while the
     compiled hybrid simulator (:mod:`softlanding.sim.kernel`, Fig. 5.1 / Fig. 2.3 automaton)
-    advances the RAM-FK plant to t_k + T_s.
+    advances the RAM-FK plant to t_k + T_s; the whole loop is compiled
+    (:mod:`softlanding.control._smc_kernel`). :func:`simulate_closed_loop_reference` is the same
+    loop in plain Python with scipy's solve_ivp per sample (cross-check and benchmark baseline).
 
 Convergence analysis (Section 5.3.1)
     Reference magnetic force (5.34), reference flux (5.36), input gain |B_a(x_ref)| (5.8c),
@@ -42,14 +44,12 @@ from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-from numba import njit
 
 from ..errors import ParameterError, SimulationError
-from ..physics.forces import magnetic_force, passive_force
-from ..physics.reluctance import gap_reluctance_and_d1
 from ..physics.saturation import core_mmf_fk, flux_from_current_fk
 from ..sim import kernel as K
 from ..sim.result import Contact
+from ._smc_kernel import STOP_LOWER, STOP_NONE, STOP_UPPER, sampled_closed_loop, switching_law
 
 __all__ = [
     "SlidingModeController",
@@ -58,6 +58,7 @@ __all__ = [
     "switching_law",
     "sliding_surface",
     "simulate_closed_loop",
+    "simulate_closed_loop_reference",
     "passive_force_array",
     "motion_acceleration",
     "flux_drift",
@@ -72,10 +73,6 @@ __all__ = [
     "MONTE_CARLO_FIELDS",
 ]
 
-# final-stop codes passed to the compiled law: z_f of the operation in progress
-STOP_NONE = 0
-STOP_LOWER = K.MECH_LOWER  # z_f = z_min (making)
-STOP_UPPER = K.MECH_UPPER  # z_f = z_max (breaking)
 
 
 def _positive(name: str, value, unit: str = "") -> float:
@@ -96,48 +93,6 @@ def _nonnegative(name: str, value, unit: str = "") -> float:
     if not (math.isfinite(x) and x >= 0.0):
         raise ParameterError(f"{name} = {value!r}{(' ' + unit) if unit else ''} must be a non-negative finite number")
     return x
-
-
-# ==================================================================================== the law
-@njit(cache=True)
-def switching_law(s, phi, q_mech, final_stop, u_max, use_flux_sign):
-    """Voltage [V] of the hybrid sliding-mode law (5.19)-(5.20) with the expert rules (5.31).
-
-    Parameters
-    ----------
-    s : float
-        Sliding variable (5.4) [m/s³].
-    phi : float
-        Magnetic flux [Wb]; only its sign is used. sgn(0) is taken as +1, so that a de-energized
-        coil can be energized (with sgn(0) = 0 the law could never leave φ = 0).
-    q_mech : int
-        Mechanical mode of Fig. 5.1: 1 at rest on z_min, 2 in motion, 3 at rest on z_max.
-    final_stop : int
-        Final position z_f of the operation in progress: 1 (z_f = z_min, making), 3 (z_f = z_max,
-        breaking) or 0 (none: no expert rule).
-    u_max : float
-        Switching amplitude [V], > 0.
-    use_flux_sign : bool
-        False when the current is non-negative (diode), so that φ ≥ 0 and sgn(φ) = +1.
-
-    Returns
-    -------
-    float
-        u_max sgn(φ) if the armature rests on z_f = z_min; 0 if it rests on z_f = z_max;
-        otherwise u_max sgn_q(s) sgn(φ) with sgn_q(s) = −1 if s < 0 or (s = 0 and q = 1), else +1.
-    """
-    sphi = 1.0
-    if use_flux_sign and phi < 0.0:
-        sphi = -1.0
-    if q_mech == 1 and final_stop == 1:
-        return u_max * sphi
-    if q_mech == 3 and final_stop == 3:
-        return 0.0
-    if s < 0.0 or (s == 0.0 and q_mech == 1):
-        sq = -1.0
-    else:
-        sq = 1.0
-    return u_max * sq * sphi
 
 
 def sliding_surface(rho1, rho2, z, v, a, z_ref, v_ref, a_ref):
@@ -161,10 +116,18 @@ class SlidingModeController:
     land_after_motion : bool
         Extension, not in the thesis (default False): once the motion time of an operation is
         over (t ≥ tf) and the armature has not yet reached z_f, apply the expert rule (5.31) of
-        z_f as if it had (u_max sgn(φ) towards z_min, 0 towards z_max). The sampled-data law
-        leaves a steady offset z̃ ≈ B_a u_eq T_s / (ρ₁ρ₂) > 0 while the flux is held (the mean of
-        s over the sampling limit cycle is ≈ (f_a − ȧ_ref) T_s), so without it a making operation
-        can end hovering a fraction of a micrometre above z_min instead of landing.
+        z_f as if it had (u_max sgn(φ) towards z_min, 0 towards z_max).
+
+    Notes
+    -----
+    Why the extension exists: with a zero-order hold, s_k+1 = s_k + T_s (f_a − B_a u_k) and
+    u_k = u_max sgn(s_k) (φ > 0) make s_k a rotation on the interval (−T_s (B_a u_max − f_a),
+    T_s (B_a u_max + f_a)], whose uniform invariant measure has the mean T_s f_a (the held
+    flux needs f_a = B_a u_eq > 0, u_eq the holding voltage). With ã = ṽ = 0 on average this
+    leaves z̃ = T_s f_a / (ρ₁ρ₂) > 0 once z_ref rests on a stop: after a making operation the
+    armature hovers that far above z_min (0.15 µm at 1 MHz for thesis-table-3.1) and never
+    touches it, while a breaking operation is pushed onto z_max and lands. The tests check the
+    gap against this formula.
     """
 
     u_max: float
@@ -192,116 +155,6 @@ class SlidingModeController:
     def as_dict(self) -> dict:
         return {"u_max": self.u_max, "rho1": self.rho1, "rho2": self.rho2,
                 "nonnegative_current": self.nonnegative_current, "land_after_motion": self.land_after_motion}
-
-
-# ============================================================================ sampled-data loop
-@njit(cache=True)
-def _closed_loop(p, t_samples, z_ref, v_ref, a_ref, final_stop, land, u_max, rho1, rho2, use_flux_sign, diode,
-                 substeps, y0, mech0, blocked0, rtol, atol, max_steps):
-    """Sampled-data closed loop: decide u at every t_k, hold it, advance the plant with the kernel.
-
-    ``land[k]`` treats an armature in motion as if it rested on the final stop (so that the expert
-    rules (5.31) apply): the optional ``land_after_motion`` extension, after the motion time.
-
-    Returns (status, failed_sample, T, Y[:, 3] (z, v, φ), U, I, Q, A, S, contacts[m, 4]); the
-    records are taken at every sub-instant t_k + j T_s/substeps (and at the final time) with the
-    voltage held from that instant on; A and S are the measured acceleration and the sliding
-    variable at each sampling instant.
-    """
-    n = z_ref.shape[0]
-    n_rec = n * substeps + 1
-    T = np.empty(n_rec)
-    Y = np.empty((n_rec, 3))
-    U = np.empty(n_rec)
-    I = np.empty(n_rec)
-    Q = np.empty(n_rec, dtype=np.int64)
-    A = np.zeros(n)
-    S = np.zeros(n)
-    ccap = 16
-    contacts = np.empty((ccap, 4))
-    nc = 0
-    times = np.zeros(1)
-    values = np.zeros(1)
-    y = np.zeros(4)
-    for q in range(3):
-        y[q] = y0[q]
-    mech = mech0
-    blocked = blocked0
-    m = p[K.P_M]
-    den = p[K.P_N] * p[K.P_N] + p[K.P_R] * p[K.P_KEDDY]
-    status = 0
-    failed = -1
-    r = 0
-    u = 0.0
-    for k in range(n):
-        t_k = t_samples[k]
-        z = y[0]
-        v = y[1]
-        phi = y[2]
-        Rg, dRg = gap_reluctance_and_d1(z, p[K.P_RG0], p[K.P_DRG0], p[K.P_K1], p[K.P_K2])
-        if mech == K.MECH_MOTION:
-            a = (passive_force(z, v, p[K.P_KSP], p[K.P_ZSP], p[K.P_CF], p[K.P_FC]) + magnetic_force(dRg, phi)) / m
-        else:
-            a = 0.0
-        s = (a - a_ref[k]) + (rho1 + rho2) * (v - v_ref[k]) + rho1 * rho2 * (z - z_ref[k])
-        q_law = mech
-        if land[k] and mech == K.MECH_MOTION:
-            q_law = final_stop[k]
-        u = switching_law(s, phi, q_law, final_stop[k], u_max, use_flux_sign)
-        A[k] = a
-        S[k] = s
-        dt = (t_samples[k + 1] - t_k) / substeps
-        for j in range(substeps):
-            ts = t_k + j * dt
-            te = t_samples[k + 1] if j == substeps - 1 else t_k + (j + 1) * dt
-            T[r] = ts
-            Y[r, 0] = y[0]
-            Y[r, 1] = y[1]
-            Y[r, 2] = y[2]
-            U[r] = u
-            Rg, dRg = gap_reluctance_and_d1(y[0], p[K.P_RG0], p[K.P_DRG0], p[K.P_K1], p[K.P_K2])
-            th = Rg * y[2] + core_mmf_fk(y[2], p[K.P_RC0], p[K.P_PHISAT])
-            I[r] = 0.0 if blocked else (p[K.P_N] * th + p[K.P_KEDDY] * u) / den
-            Q[r] = mech + (3 if blocked else 0)
-            r += 1
-            times[0] = ts
-            values[0] = u
-            res = K.integrate(K.MODEL_FK, K.INPUT_VOLTAGE, p, times, values, K.INTERP_PREVIOUS, ts, te, y, mech,
-                              blocked, False, diode, False, rtol, atol, np.inf, max_steps, False, 1)
-            if res[0] != 0:
-                status = res[0]
-                failed = k
-                break
-            cts = res[6]
-            for c in range(cts.shape[0]):
-                if nc >= ccap:
-                    c2 = np.empty((2 * ccap, 4))
-                    c2[:nc] = contacts[:nc]
-                    contacts = c2
-                    ccap *= 2
-                for q in range(4):
-                    contacts[nc, q] = cts[c, q]
-                nc += 1
-            yf = res[8]
-            for q in range(4):
-                y[q] = yf[q]
-            qf = res[9]
-            blocked = qf > 3
-            mech = qf - 3 if blocked else qf
-        if status != 0:
-            break
-    if status == 0:
-        T[r] = t_samples[n]
-        Y[r, 0] = y[0]
-        Y[r, 1] = y[1]
-        Y[r, 2] = y[2]
-        U[r] = u
-        Rg, dRg = gap_reluctance_and_d1(y[0], p[K.P_RG0], p[K.P_DRG0], p[K.P_K1], p[K.P_K2])
-        th = Rg * y[2] + core_mmf_fk(y[2], p[K.P_RC0], p[K.P_PHISAT])
-        I[r] = 0.0 if blocked else (p[K.P_N] * th + p[K.P_KEDDY] * u) / den
-        Q[r] = mech + (3 if blocked else 0)
-        r += 1
-    return status, failed, T[:r], Y[:r], U[:r], I[:r], Q[:r], A, S, contacts[:nc]
 
 
 @dataclass
@@ -502,6 +355,30 @@ def simulate_closed_loop(actuator, trajectory, controller: SlidingModeController
     """
     from ..sim.simulate import default_atol, pack_parameters
 
+    if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
+        raise ParameterError(f"substeps = {substeps!r} must be a positive integer")
+    L = _loop_setup(actuator, trajectory, controller, sample_period, t_end, initial_state, rtol)
+    p = pack_parameters(actuator, "fk")
+    atol = default_atol(actuator, rtol)
+    t0 = _time.perf_counter()
+    out = sampled_closed_loop(p, L["t_samples"], L["z_ref"], L["v_ref"], L["a_ref"], L["final_stop"], L["land"],
+                              controller.u_max, controller.rho1, controller.rho2, not controller.nonnegative_current,
+                              controller.nonnegative_current, int(substeps), L["y0"], int(L["mech0"]), False,
+                              float(rtol), atol, int(max_steps))
+    wall = _time.perf_counter() - t0
+    status, failed, T, Y, U, I, Q, A, S, C = out
+    if status != K.STATUS_OK:
+        raise SimulationError(
+            f"closed-loop simulation failed in sampling interval {failed} (t = {L['t_samples'][failed]:.6g} s): "
+            f"kernel status {status}; loosen rtol or check the parameters")
+    contacts = [Contact(float(c[0]), float(c[1]), float(c[2]), int(c[3])) for c in C]
+    return _make_result(actuator, trajectory, controller, L, T.copy(), Y.copy(), U.copy(), I.copy(), Q.copy(),
+                        A.copy(), S.copy(), contacts, wall,
+                        {"rtol": rtol, "substeps": int(substeps), "t_end": L["t_end"], "engine": "compiled"})
+
+
+def _loop_setup(actuator, trajectory, controller, sample_period, t_end, initial_state, rtol) -> dict:
+    """Validate the closed-loop arguments and tabulate the reference at the sampling instants."""
     if not isinstance(controller, SlidingModeController):
         raise ParameterError("controller must be a SlidingModeController")
     T_s = _positive("sample_period", sample_period, "s")
@@ -515,8 +392,6 @@ def simulate_closed_loop(actuator, trajectory, controller: SlidingModeController
     t_end = float(trajectory.t_end) if t_end is None else _positive("t_end", t_end, "s")
     if T_s > t_end:
         raise ParameterError(f"sample_period = {T_s:g} s is longer than the simulated time t_end = {t_end:g} s")
-    if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
-        raise ParameterError(f"substeps = {substeps!r} must be a positive integer")
     if not (isinstance(rtol, (int, float)) and 1e-14 <= rtol < 1):
         raise ParameterError(f"rtol = {rtol!r} must lie in [1e-14, 1)")
     if initial_state is None:
@@ -544,31 +419,97 @@ def simulate_closed_loop(actuator, trajectory, controller: SlidingModeController
         idx = np.asarray(trajectory.operation_index(t_samples[:-1]))
         tf = np.array([op.tf for op in trajectory.operations] + [np.inf])
         land = t_samples[:-1] >= tf[np.where(idx >= 0, idx, len(trajectory.operations))]
-    p = pack_parameters(actuator, "fk")
-    atol = default_atol(actuator, rtol)
-    t0 = _time.perf_counter()
-    out = _closed_loop(p, t_samples, np.ascontiguousarray(zr, dtype=float), np.ascontiguousarray(vr, dtype=float),
-                       np.ascontiguousarray(ar, dtype=float), final_stop, land, controller.u_max, controller.rho1,
-                       controller.rho2, not controller.nonnegative_current, controller.nonnegative_current,
-                       int(substeps), y0, int(mech0), False, float(rtol), atol, int(max_steps))
-    wall = _time.perf_counter() - t0
-    status, failed, T, Y, U, I, Q, A, S, C = out
-    if status != K.STATUS_OK:
-        raise SimulationError(
-            f"closed-loop simulation failed in sampling interval {failed} (t = {t_samples[failed]:.6g} s): "
-            f"kernel status {status}; loosen rtol or check the parameters")
+    return {"T_s": T_s, "t_end": t_end, "t_samples": t_samples, "z_ref": np.ascontiguousarray(zr, dtype=float),
+            "v_ref": np.ascontiguousarray(vr, dtype=float), "a_ref": np.ascontiguousarray(ar, dtype=float),
+            "final_stop": final_stop, "land": land, "y0": y0, "mech0": int(mech0)}
+
+
+def _make_result(actuator, trajectory, controller, L, T, Y, U, I, Q, A, S, contacts, wall, settings):
     zref_rec, vref_rec, _, _ = trajectory.evaluate(T)
-    contacts = [Contact(float(c[0]), float(c[1]), float(c[2]), int(c[3])) for c in C]
     op_idx = trajectory.operation_index(np.array([c.time for c in contacts])) if contacts else []
     kinds = [trajectory.operations[int(i)].kind if i >= 0 else "" for i in np.atleast_1d(op_idx)] if contacts else []
     return ClosedLoopResult(
-        time=T.copy(), position=Y[:, 0].copy(), velocity=Y[:, 1].copy(), flux=Y[:, 2].copy(), current=I.copy(),
-        voltage=U.copy(), mode=Q.copy(), z_ref=np.asarray(zref_rec), v_ref=np.asarray(vref_rec),
-        sample_time=t_samples[:-1].copy(), acceleration=A.copy(), surface=S.copy(), contacts=contacts,
-        contact_operation=kinds, sample_period=T_s, controller=controller, trajectory=trajectory,
+        time=T, position=Y[:, 0].copy(), velocity=Y[:, 1].copy(), flux=Y[:, 2].copy(), current=I,
+        voltage=U, mode=Q, z_ref=np.asarray(zref_rec), v_ref=np.asarray(vref_rec),
+        sample_time=L["t_samples"][:-1].copy(), acceleration=A, surface=S, contacts=contacts,
+        contact_operation=kinds, sample_period=L["T_s"], controller=controller, trajectory=trajectory,
         z_min=actuator.z_min, z_max=actuator.z_max, actuator_name=getattr(actuator, "name", ""), wall_time=wall,
-        settings={"rtol": rtol, "substeps": int(substeps), "t_end": t_end},
+        settings=settings,
     )
+
+
+def _law_python(s, phi, q_mech, final_stop, u_max, use_flux_sign):
+    """Plain-Python transcription of (5.19)-(5.20), (5.31) (the cross-check of :func:`switching_law`)."""
+    sgn_phi = -1.0 if (use_flux_sign and phi < 0.0) else 1.0
+    if q_mech == 1 and final_stop == 1:  # resting on z_f = z_min: hold (5.31)
+        return u_max * sgn_phi
+    if q_mech == 3 and final_stop == 3:  # resting on z_f = z_max: release (5.31)
+        return 0.0
+    sgn_q = -1.0 if (s < 0.0 or (s == 0.0 and q_mech == 1)) else 1.0  # (5.20)
+    return u_max * sgn_q * sgn_phi
+
+
+def simulate_closed_loop_reference(actuator, trajectory, controller: SlidingModeController, sample_period: float,
+                                   *, t_end: float | None = None, initial_state: Sequence[float] | None = None,
+                                   rtol: float = 1e-8) -> ClosedLoopResult:
+    """The same sampled-data loop as :func:`simulate_closed_loop`, in plain Python with scipy.
+
+    Slow (one :func:`softlanding.sim.reference.simulate_reference` / ``solve_ivp`` run per
+    sampling interval, the controller evaluated in Python from the numpy model functions of this
+    module): the independent cross-check of the compiled loop in the tests and the "obvious
+    alternative" of ``benchmarks/bench_smc.py``. Records at the sampling instants only; the
+    arguments are those of :func:`simulate_closed_loop`.
+    """
+    from ..sim.reference import simulate_reference
+
+    L = _loop_setup(actuator, trajectory, controller, sample_period, t_end, initial_state, rtol)
+    ts = L["t_samples"]
+    n = ts.size - 1
+    y = L["y0"].copy()
+    mech = L["mech0"]
+    blocked = False
+    use_sign = not controller.nonnegative_current
+    den = actuator.N ** 2 + actuator.R * actuator.k_eddy
+    T, Y, U, I, Q = [], [], [], [], []
+    A = np.zeros(n)
+    S = np.zeros(n)
+    contacts = []
+    u = 0.0
+    t0 = _time.perf_counter()
+    for k in range(n):
+        a = float(motion_acceleration(actuator, y[0], y[1], y[2])) if mech == K.MECH_MOTION else 0.0
+        s = float(sliding_surface(controller.rho1, controller.rho2, y[0], y[1], a, L["z_ref"][k], L["v_ref"][k],
+                                  L["a_ref"][k]))
+        q_law = L["final_stop"][k] if (L["land"][k] and mech == K.MECH_MOTION) else mech
+        u = _law_python(s, y[2], q_law, L["final_stop"][k], controller.u_max, use_sign)
+        A[k], S[k] = a, s
+        Rg, _, _ = _gap_all(actuator, y[0])
+        theta = float(Rg) * y[2] + float(core_mmf_fk(y[2], actuator.R_c0, actuator.phi_sat))
+        T.append(ts[k])
+        Y.append(y[:3].copy())
+        U.append(u)
+        I.append(0.0 if blocked else (actuator.N * theta + actuator.k_eddy * u) / den)
+        Q.append(mech + (3 if blocked else 0))
+        r = simulate_reference(actuator, model="fk", input_kind="voltage", times=[0.0], values=[u],
+                               t_end=ts[k + 1] - ts[k], initial_state=y, diode=controller.nonnegative_current,
+                               rtol=rtol)
+        for c in r["contacts"]:
+            contacts.append(Contact(ts[k] + c["time"], c["position"], c["velocity"], int(c["bounce_index"])))
+        y = np.array([r["z"][-1], r["v"][-1], r["e1"][-1], 0.0])
+        mode = int(r["mode"][-1])
+        blocked = mode > 3
+        mech = mode - 3 if blocked else mode
+    wall = _time.perf_counter() - t0
+    Rg, _, _ = _gap_all(actuator, y[0])
+    theta = float(Rg) * y[2] + float(core_mmf_fk(y[2], actuator.R_c0, actuator.phi_sat))
+    T.append(ts[n])
+    Y.append(y[:3].copy())
+    U.append(u)
+    I.append(0.0 if blocked else (actuator.N * theta + actuator.k_eddy * u) / den)
+    Q.append(mech + (3 if blocked else 0))
+    return _make_result(actuator, trajectory, controller, L, np.array(T), np.array(Y), np.array(U), np.array(I),
+                        np.array(Q, dtype=np.int64), A, S, contacts, wall,
+                        {"rtol": rtol, "substeps": 1, "t_end": L["t_end"], "engine": "scipy"})
 
 
 # ============================================================================ model functions
@@ -960,10 +901,10 @@ def monte_carlo_bound(actuator, trajectory, *, n_samples: int = 200, spread: flo
         over = {f: getattr(actuator, f) * (1.0 + rng.uniform(-spreads[f], spreads[f])) for f in fields}
         try:
             pk = actuator.with_overrides(**over)
-            b = convergence_bound(pk, trajectory, n_points=n_points, refine=False, **kw)
-            val = b.u_max_required
-        except ParameterError:
-            val = math.inf
+        except ParameterError as exc:
+            raise ParameterError(f"Monte Carlo sample {k}: the perturbed parameters are invalid ({exc}); "
+                                 "reduce spread") from None
+        val = convergence_bound(pk, trajectory, n_points=n_points, refine=False, **kw).u_max_required
         values[k] = val
         if val > worst:
             worst = val

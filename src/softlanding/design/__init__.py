@@ -1,5 +1,13 @@
-"""Design of reference trajectories for soft landing (Chapter 5 and, later, Chapter 3)."""
+"""Design of reference trajectories for soft landing: optimal trajectories (Chapter 3) and
+polynomial references (Chapter 5)."""
 
+from .fullcycle import FullCycleSignal, full_cycle
+from .optimal import (
+    OptimalControlError,
+    OptimalTrajectory,
+    feasible_voltage_bounds,
+    solve_optimal,
+)
 from .polynomial import (
     Operation,
     PiecewiseQuinticTrajectory,
@@ -11,6 +19,12 @@ from .polynomial import (
 )
 
 __all__ = [
+    "FullCycleSignal",
+    "OptimalControlError",
+    "OptimalTrajectory",
+    "feasible_voltage_bounds",
+    "full_cycle",
+    "solve_optimal",
     "Operation",
     "PiecewiseQuinticTrajectory",
     "ReferenceTrajectory",

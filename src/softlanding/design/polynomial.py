@@ -396,7 +396,23 @@ class TabulatedTrajectory(ReferenceTrajectory):
         self._z0, self._z1 = float(z[0]), float(z[-1])
         self._spl = make_interp_spline(t, z, k=degree)
         self._d = [self._spl.derivative(n) for n in (1, 2, 3)]
-        self.operations = tuple(operations)
+        ops = tuple(operations)
+        tol = 1e-3 * max(float(np.ptp(z)), 1e-9)
+        for j, op in enumerate(ops):
+            if not isinstance(op, Operation):
+                raise ParameterError(f"operations[{j}] must be an Operation, got {type(op).__name__}")
+            if op.kind not in OPERATION_KINDS:
+                raise ParameterError(f"operations[{j}].kind = {op.kind!r}: use 'making' or 'breaking'")
+            if not (self._t0 <= op.t_begin <= op.t0 < op.tf <= op.t_end <= self._t1 + 1e-12):
+                raise ParameterError(
+                    f"operations[{j}]: need times[0] <= t_begin <= t0 < tf <= t_end <= times[-1], got "
+                    f"{op.t_begin:g}, {op.t0:g}, {op.tf:g}, {op.t_end:g} s")
+            for nm, tt, zz in (("z0", op.t0, op.z0), ("zf", op.tf, op.zf)):
+                zs = float(self._spl(tt))
+                if abs(zs - zz) > tol:
+                    raise ParameterError(f"operations[{j}].{nm} = {zz:g} m, but the tabulated position at "
+                                         f"t = {tt:g} s is {zs:g} m")
+        self.operations = ops
         self.t_end = self._t1
 
     def evaluate(self, t):

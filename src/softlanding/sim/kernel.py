@@ -932,8 +932,12 @@ def integrate_batch(model, input_kind, P, times, values, interp, t_start, t_end,
     MF = np.zeros(n, dtype=np.int64)
     NR = np.zeros(n, dtype=np.int64)
     for r in prange(n):
-        res = integrate(model, input_kind, P[r], times, values, interp, t_start, t_end, Y0[r], mech0[r],
-                        blocked0[r], fixed, diode, stop_at_rest, rtol, atol, h_max, max_steps, False, 1)
+        # Private copies: the hot loop passes these arrays to inner functions, and numba's atomic
+        # reference counting on arrays shared between threads serializes the threads (measured:
+        # 2 threads slower than 1 without the copies).
+        res = integrate(model, input_kind, P[r].copy(), times.copy(), values.copy(), interp, t_start, t_end,
+                        Y0[r].copy(), mech0[r], blocked0[r], fixed, diode, stop_at_rest, rtol, atol.copy(),
+                        h_max, max_steps, False, 1)
         status[r] = res[0]
         cts = res[6]
         m = cts.shape[0]

@@ -710,10 +710,10 @@ def _prepare_signal(times, values, interpolation, t_end):
         raise SignalError(
             f"times and values must be non-empty and of equal length, got {tt.size} and {vv.size}"
         )
-    if not (np.all(np.isfinite(tt)) and np.all(np.isfinite(vv))):
-        raise SignalError("times and values must be finite")
-    if np.any(np.diff(tt) < 0.0):
-        raise SignalError("times must be non-decreasing")
+    # the same validation as the compiled path: finite, strictly increasing, knots >= 1 fs apart
+    from softlanding.sim.signals import Signal
+
+    Signal(tt, vv, interpolation)
     try:
         t_end = float(t_end)
     except (TypeError, ValueError):

@@ -28,6 +28,9 @@ from ..errors import SignalError
 
 PREVIOUS = "previous"
 LINEAR = "linear"
+#: Shortest interval between two knots [s]. Shorter intervals are below any physical time scale
+#: of these devices and make a linear ramp's slope overflow (Δu / 1e-308 s = inf).
+MIN_KNOT_SPACING = 1e-15
 
 
 @dataclass(frozen=True)
@@ -73,6 +76,13 @@ class Signal:
                 j = bad[0] + 1
                 raise SignalError(
                     f"signal: time must increase strictly, but row {j} has t = {t[j]:g} s after t = {t[j-1]:g} s; sort or deduplicate the rows"
+                )
+            bad = np.flatnonzero(d < MIN_KNOT_SPACING)
+            if bad.size:
+                j = bad[0] + 1
+                raise SignalError(
+                    f"signal: rows {j - 1} and {j} are only {d[j - 1]:.3g} s apart (t = {t[j]:.17g} s); knots "
+                    f"must be at least {MIN_KNOT_SPACING:g} s apart: merge them into one step"
                 )
         if self.interpolation not in (PREVIOUS, LINEAR):
             raise SignalError(f"signal: interpolation must be 'previous' or 'linear', got {self.interpolation!r}")

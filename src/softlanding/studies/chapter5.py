@@ -215,11 +215,10 @@ def plot_reference_signals(actuator=None, tau_movs: Sequence[float] = (3e-3, 4e-
         x = sig["time"] / tau
         for k, (key, scale, label) in enumerate(panels):
             y = np.abs(sig[key]) if key == "u_ref" else sig[key]
-            ax[k % 3, k // 3].plot(x, y * scale, label=f"τ_mov = {tau * 1e3:g} ms")
-            ax[k % 3, k // 3].set_ylabel(label)
-    ax[1, 1].set_yscale("log")
-    ax[2, 1].set_yscale("log")
+            ax[k // 2, k % 2].plot(x, y * scale, label=f"τ_mov = {tau * 1e3:g} ms")
+            ax[k // 2, k % 2].set_ylabel(label)
     ax[0, 1].axhline(0.0, color="k", lw=0.5)
+    ax[2, 1].set_yscale("log")
     for a in ax[2]:
         a.set_xlabel("t / τ_mov")
     ax[0, 0].legend(fontsize=8)
@@ -264,25 +263,29 @@ def plot_closed_loop_states(results: Mapping, path=None, title: str | None = Non
     plt = _mpl()
     fig, ax = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
     first = True
-    for T_s, r in sorted(results.items()):
+    for i, (T_s, r) in enumerate(sorted(results.items())):
         lab = f"T_s = {T_s * 1e6:g} µs"
+        col = f"C{i}"
         if first:
             ax[0].plot(r.time * 1e3, r.z_ref * 1e3, "k--", lw=1, label="reference")
             ax[1].plot(r.time * 1e3, r.v_ref, "k--", lw=1)
             first = False
-        ax[0].plot(r.time * 1e3, r.position * 1e3, lw=1, label=lab)
-        ax[1].plot(r.time * 1e3, r.velocity, lw=1)
-        ax[2].plot(r.time * 1e3, r.flux * 1e6, lw=0.8)
-        ax[3].step(r.time * 1e3, r.voltage, where="post", lw=0.5)
-        for c in r.contacts:
-            if abs(c.velocity) > 1e-3:
-                ax[1].plot(c.time * 1e3, c.velocity, "x", ms=5)
+        ax[0].plot(r.time * 1e3, r.position * 1e3, color=col, lw=1, label=lab)
+        ax[1].plot(r.time * 1e3, r.velocity, color=col, lw=1)
+        ax[2].plot(r.time * 1e3, r.flux * 1e6, color=col, lw=0.8)
+        ax[3].step(r.time * 1e3, r.voltage, where="post", color=col, lw=0.5, alpha=0.6)
+        hits = [c for c in r.contacts if abs(c.velocity) > 1e-3]
+        if hits:
+            ax[1].plot([c.time * 1e3 for c in hits], [c.velocity for c in hits], "x", color=col, ms=6,
+                       label=f"impacts, {lab}")
     ax[0].set_ylabel("z [mm]")
     ax[1].set_ylabel("v [m/s]")
     ax[2].set_ylabel("φ [µWb]")
     ax[3].set_ylabel("u [V]")
     ax[3].set_xlabel("t [ms]")
     ax[0].legend(fontsize=8)
+    if ax[1].get_legend_handles_labels()[0]:
+        ax[1].legend(fontsize=7)
     if title:
         ax[0].set_title(title)
     fig.tight_layout()
@@ -292,14 +295,22 @@ def plot_closed_loop_states(results: Mapping, path=None, title: str | None = Non
 
 
 def format_sweep_table(sweep: Mapping) -> list[str]:
-    """Plain-text table of a sweep (one line per sampling period)."""
-    def f(x, fmt="+.4f"):
-        return "  none " if x is None else format(x, fmt)
+    """Plain-text table of a sweep (one line per sampling period).
 
-    lines = [f"{'T_s [µs]':>8} {'v_c mk [m/s]':>12} {'v_c br [m/s]':>12} {'eq mk':>8} {'eq br':>8} "
+    ``v_c mk`` / ``v_c br`` are the landing velocities on the final stop; when the armature never
+    touched it, the column shows the gap left at the end of the operation (``gap 0.152um``).
+    ``eq`` columns are (5.42) over every impact inside the operation window.
+    """
+    def vc(r, kind):
+        x = r[f"v_c_{kind}"]
+        if x is None:
+            return f"gap {r[f'residual_gap_{kind}'] * 1e6:.3g}um"
+        return format(x, "+.4f")
+
+    lines = [f"{'T_s [µs]':>8} {'v_c mk [m/s]':>13} {'v_c br [m/s]':>13} {'eq mk':>8} {'eq br':>8} "
              f"{'v_c,eq':>8} {'max|z~|/stroke':>14}"]
     for r in sweep["rows"]:
-        lines.append(f"{r['sample_period'] * 1e6:8g} {f(r['v_c_making']):>12} {f(r['v_c_breaking']):>12} "
+        lines.append(f"{r['sample_period'] * 1e6:8g} {vc(r, 'making'):>13} {vc(r, 'breaking'):>13} "
                      f"{r['v_c_eq_making']:8.4f} {r['v_c_eq_breaking']:8.4f} {r['v_c_eq']:8.4f} "
                      f"{r['max_tracking_error_relative'] * 100:13.3f}%")
     base = sweep.get("baseline")

@@ -1,0 +1,41 @@
+"""Position estimation for reluctance actuators (Chapter 6): EKF and extended RTS smoother.
+
+* :class:`EstimatorModel` - the reduced discrete model (6.1)-(6.17) with the Table 6.2
+  parameters; :func:`perturbation_draws` for (6.44)-(6.49).
+* :class:`MeasurementRecord`, :func:`read_record_csv` - validated voltage/current/contact records.
+* :class:`ProcessNoise`, :func:`estimate` - the estimators EKF, ERTSS, ERTSS\\e_ι, ERTSS\\e_F.
+* :func:`fit_core_reluctance` - R_c0# and λ_sat of (6.40) fitted to a reference record.
+
+The compiled kernels are in :mod:`softlanding.estimation.kernels`; the model functions and
+Jacobians are generated with sympy by :mod:`softlanding.estimation._model_sym`.
+"""
+
+from .filters import (
+    ESTIMATORS,
+    EstimationResult,
+    MeasurementRecord,
+    ProcessNoise,
+    estimate,
+    process_noise_matrix,
+    read_record_csv,
+    smoothing_intervals,
+)
+from .fit import CoreFit, fit_core_reluctance, plot_core_fit
+from .model import PERTURBED_PARAMETERS, EstimatorModel, perturbation_draws
+
+__all__ = [
+    "ESTIMATORS",
+    "EstimatorModel",
+    "EstimationResult",
+    "MeasurementRecord",
+    "ProcessNoise",
+    "CoreFit",
+    "PERTURBED_PARAMETERS",
+    "estimate",
+    "fit_core_reluctance",
+    "plot_core_fit",
+    "perturbation_draws",
+    "process_noise_matrix",
+    "read_record_csv",
+    "smoothing_intervals",
+]
