@@ -222,6 +222,9 @@ def test_bad_signal_tables():
         piecewise_linear([0.0, 1e-3], [1.0, float("nan")])
     with pytest.raises(SignalError, match="one value per time"):
         piecewise_linear([0.0, 1e-3], [1.0])
+    # a sub-femtosecond ramp would overflow its slope (found by the reference's property test)
+    with pytest.raises(SignalError, match="apart"):
+        piecewise_linear([0.0, 1.1e-308, 1e-3], [-50.0, 50.0, 0.0])
 
 
 def test_initial_state_outside_stroke(valve):

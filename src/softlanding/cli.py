@@ -201,6 +201,7 @@ from .cli_smc import smc_app  # noqa: E402
 app.add_typer(smc_app, name="smc")
 app.add_typer(__import__("softlanding.cli_montecarlo", fromlist=["montecarlo_app"]).montecarlo_app, name="montecarlo")
 app.command("trajectory")(__import__("softlanding.cli_trajectory", fromlist=["trajectory"]).trajectory)
+app.add_typer(__import__("softlanding.cli_estimate", fromlist=["estimate_app"]).estimate_app, name="estimate")
 # --- end sub-commands ---
 
 

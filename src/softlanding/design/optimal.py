@@ -490,6 +490,29 @@ class _ContinuationFailed(Exception):
     pass
 
 
+class _WarmDone(Exception):
+    pass
+
+
+def _usable_guess(guess, setup):
+    """(mesh, physical y) of a previous solution usable as a warm start, else None."""
+    if guess is None:
+        return None
+    if not isinstance(guess, OptimalTrajectory) or not guess.converged:
+        raise ParameterError("initial_guess must be a converged OptimalTrajectory from solve_optimal")
+    st = guess.settings
+    same = (guess.operation == setup.operation and guess.method == setup.method
+            and abs(st["t_final"] - setup.t_final) <= 1e-12 * setup.t_final
+            and abs(st["zf"] - setup.zf) <= 1e-12 and list(st["voltage_bounds"]) == [setup.u_lb, setup.u_ub])
+    if not same:
+        raise ParameterError(
+            "initial_guess must solve the same operation, method, t_final, z_final and voltage bounds; "
+            f"it is {guess.method.upper()} {guess.operation} with t_final = {st['t_final']:g} s, "
+            f"bounds {st['voltage_bounds']}")
+    mesh = guess._sol["mesh"]
+    return mesh[0].copy(), mesh[1].copy()
+
+
 # ------------------------------------------------------------------------------------- result
 @dataclass(frozen=True)
 class OptimalTrajectory:
@@ -745,7 +768,8 @@ def solve_optimal(actuator, operation: str = "making", method: str = "pos", *,
                   resistance_range: tuple[float, float] | None = None,
                   smoothing: tuple[float, float] = DEFAULT_SMOOTHING, tol: float = 1e-6,
                   max_nodes: int = 30000, sample_period: float = 1e-6, time_budget: float = 120.0,
-                  raise_on_failure: bool = True) -> OptimalTrajectory:
+                  raise_on_failure: bool = True,
+                  initial_guess: "OptimalTrajectory | None" = None) -> OptimalTrajectory:
     """Solve the POS or EOS soft-landing optimal-control problem of one operation.
 
     Parameters
@@ -784,7 +808,12 @@ def solve_optimal(actuator, operation: str = "making", method: str = "pos", *,
     raise_on_failure : bool
         Raise :class:`OptimalControlError` if the BVP does not converge (default). With False a
         non-converged result is returned with ``converged = False`` and the reason in ``message``
-        (its arrays are those of the last converged continuation step, or the initial guess).
+        (its arrays are those of the last converged continuation step; if no step converged at
+        all, the error is raised anyway).
+    initial_guess : OptimalTrajectory, optional
+        A converged solution of the same operation, method and t_final (e.g. the previous point
+        of a sigma_z sweep): the continuation then starts from it (sigma_z and weights are moved
+        from its values to the requested ones). If that fails, the cold-start path is used.
 
     Returns
     -------
@@ -839,7 +868,28 @@ def solve_optimal(actuator, operation: str = "making", method: str = "pos", *,
     eps_a0 = max(10.0, setup.eps_acc)
     failure = None
     tau = y = last = None
+    warm = _usable_guess(initial_guess, setup)
+    if warm is not None:
+        try:
+            tau, y = warm
+            g = initial_guess.settings
+            g_w = tuple(g["weights"]) if method == "pos" else weights
+            g_sig = float(g["sigma_z"])
+            w1, w2, w3 = weights
+            tau, y, last = _continuation(
+                setup, "warm start", [g_sig, *g_w], [sigma_z, *weights],
+                lambda vals: (setup.params(sigma_z=vals[0], weights=tuple(vals[1:])), setup.eps_u, u_lb, u_ub),
+                tau, y, loose, loose_nodes, log, deadline, first_step=1.0, min_step=1.0 / 32)
+            if tol < loose:  # final tolerance on the full mesh budget
+                tau, y, last = _continuation(
+                    setup, "warm final", [sigma_z], [sigma_z],
+                    lambda vals: (setup.params(), setup.eps_u, u_lb, u_ub), tau, y, tol, max_nodes, log, deadline)
+        except _ContinuationFailed:
+            last = None
     try:
+        if last is not None:
+            final_setup = setup
+            raise _WarmDone
         # ---- stage 1: EOS (also the state guess of POS)
         eos = _Setup(**{**setup.__dict__, "method": "eos"})
         tau, z, v, phi = _quintic_guess(eos)
@@ -893,6 +943,8 @@ def solve_optimal(actuator, operation: str = "making", method: str = "pos", *,
                 lambda vals: (setup.params(eps_acc=vals[1]), vals[0], u_lb, u_ub),
                 tau, y, tol, max_nodes, log, deadline)
             final_setup = setup
+    except _WarmDone:
+        pass
     except _ContinuationFailed as exc:
         failure = str(exc)
 
@@ -977,5 +1029,6 @@ def _build_result(setup, r, bvp, converged, solve_time, msg, log, supply, sample
         cost_terms={"J1": J1, "J2": J2, "J3": J3, "input_energy": u2}, probability_of_contact=setup.p_contact,
         converged=converged, solve_time=solve_time, message=msg, settings=settings,
         continuation=[at.__dict__ for at in log],
-        _sol={"sol": r.sol, "S": S.copy(), "u_lb": bvp.u_lb, "u_ub": bvp.u_ub, "eps_u": bvp.eps_u}, _p=p,
+        _sol={"sol": r.sol, "S": S.copy(), "u_lb": bvp.u_lb, "u_ub": bvp.u_ub, "eps_u": bvp.eps_u,
+              "mesh": (r.x.copy(), r.y * S[:, None])}, _p=p,
     )

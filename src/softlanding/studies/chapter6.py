@@ -326,9 +326,34 @@ def reference_cycle(actuator=None, *, tau_mov: float = 4e-3, t_making: float = 1
         Step [s] of the fine grid kept in ``dense``.
     rtol : float
         Relative tolerance of the ODE integration of the core MMF.
+
+    Results are cached per parameter set within the process (the record is a pure function of the
+    arguments); treat the returned arrays as read-only.
     """
     a = chapter6_actuator() if actuator is None else actuator
     a.require("ja")
+    key = (tuple(sorted(a.as_dict().items(), key=lambda kv: kv[0])), tau_mov, t_making, t_breaking, pre_motion, t_end,
+           sample_period, hold_voltage, pre_cycles, dense_step, rtol)
+    try:
+        hit = _REFERENCE_CACHE.get(key)
+    except TypeError:  # unhashable field values: no caching
+        hit, key = None, None
+    if hit is not None:
+        return hit
+    ref = _reference_cycle(a, tau_mov, t_making, t_breaking, pre_motion, t_end, sample_period, hold_voltage,
+                           pre_cycles, dense_step, rtol)
+    if key is not None:
+        if len(_REFERENCE_CACHE) >= 8:
+            _REFERENCE_CACHE.clear()
+        _REFERENCE_CACHE[key] = ref
+    return ref
+
+
+_REFERENCE_CACHE: dict = {}
+
+
+def _reference_cycle(a, tau_mov, t_making, t_breaking, pre_motion, t_end, sample_period, hold_voltage, pre_cycles,
+                     dense_step, rtol) -> ReferenceCycle:
     Ts = float(sample_period)
     for nm, val in (("tau_mov", tau_mov), ("sample_period", Ts), ("pre_motion", pre_motion), ("t_end", t_end)):
         if not (math.isfinite(val) and val > 0):

@@ -1,0 +1,306 @@
+"""Generalized Preisach model of the core: the hysteresis of the reference model RAM-GP.
+
+The thesis compares RAM-FK and RAM-JA against the generalized-Preisach reluctance actuator model of
+its reference [42] (Section 2.5), whose equations are not in the text. This module rebuilds a
+generalized Preisach core model from the literature; the choices are documented in
+``docs/ram-gp.md``:
+
+* **Preisach distribution**: a factorized Lorentzian (Bertotti's form)
+
+  μ(α, β) = K f(α) g(β),  f(α) = 1 / (1 + ((α − H_c)/σ)²),  g(β) = 1 / (1 + ((β + H_c)/σ)²),
+
+  on the half plane α ≥ β of relay thresholds (α: switch-up field, β: switch-down field), with K
+  fixed by the saturation magnetization M_s = ∬_{α≥β} μ (one quadrature at set-up).
+* **Closed-form branch integrals**: along an ascending branch that started at the reversal minimum
+  β_r, the irreversible susceptibility is dM_irr/dH_e = 2 ∫_{β_r}^{H_e} μ(H_e, b) db
+  = 2 K f(H_e) (G(H_e) − G(β_r)); along a descending branch from the maximum α_r it is
+  2 K g(H_e) (F(α_r) − F(H_e)), with the antiderivatives F(a) = σ atan((a − H_c)/σ),
+  G(b) = σ atan((b + H_c)/σ). The demagnetized (virgin) state is the anti-diagonal α = −β, for which
+  the reference is the mirror field −H_e.
+* **Reversible component** M_rev (2/π) atan(H_e/H_rev) and a **mean-field (moving) feedback**
+  H_e = H + α_mf M (the "generalized" part); with them χ = dM/dH = χ_e / (1 − α_mf χ_e).
+* **Memory**: a stack of reversal points of H_e with the wiping-out property (kept by the compiled
+  integrator :mod:`softlanding.sim.kernel_gp`; the direction of magnetization and the stack are the
+  discrete state of the hybrid automaton).
+* **Explicit dynamics** through the incremental permeability μ_inc = μ0 (1 + χ): with the states φ
+  and F_c = H l_c, Ḟ_c = l_c φ̇ / (A_c μ_inc), the same structure as RAM-JA's (2.53), so no model
+  inversion is needed.
+
+The compiled functions (``njit``) are the kernel building blocks; :class:`PreisachParameters` is the
+validated user-facing parameter object, and :class:`HysteronGrid` is an independent discrete
+relay implementation used as a second algorithm in the tests.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+from numba import njit
+
+from ..errors import ParameterError
+from .constants import MU0
+
+# layout of the compiled GP parameter vector (see :meth:`PreisachParameters.pack`)
+G_K, G_HC, G_SIGMA, G_MREV, G_HREV, G_ALPHA, G_LC, G_AC = range(8)
+N_GP = 8
+
+_TWO_OVER_PI = 2.0 / math.pi
+
+
+# ----------------------------------------------------------------------------- compiled kernels
+@njit(cache=True, error_model="numpy")
+def branch_susceptibility(He, direction, ref, virgin, K, Hc, sigma):
+    """Irreversible susceptibility dM_irr/dH_e on the current branch (closed form).
+
+    Parameters
+    ----------
+    He : float
+        Effective field H_e = H + α_mf M [A/m].
+    direction : float
+        +1 on an ascending branch, −1 on a descending one.
+    ref : float
+        The branch's last reversal point: a minimum β_r (ascending) or maximum α_r (descending) [A/m].
+    virgin : bool
+        No reversal in memory: the demagnetized state, whose staircase is α = −β (ref = −H_e).
+    K, Hc, sigma : float
+        Lorentzian amplitude [A/m per (A/m)²], centre H_c [A/m], width σ [A/m].
+    """
+    if direction > 0.0:
+        b0 = -abs(He) if virgin else ref
+        x = (He - Hc) / sigma
+        chi = 2.0 * K * sigma * (math.atan((He + Hc) / sigma) - math.atan((b0 + Hc) / sigma)) / (1.0 + x * x)
+    else:
+        a0 = abs(He) if virgin else ref
+        x = (He + Hc) / sigma
+        chi = 2.0 * K * sigma * (math.atan((a0 - Hc) / sigma) - math.atan((He - Hc) / sigma)) / (1.0 + x * x)
+    return chi if chi > 0.0 else 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def reversible_susceptibility(He, M_rev, H_rev):
+    """dM_rev/dH_e of the reversible part M_rev (2/π) atan(H_e/H_rev)."""
+    if M_rev == 0.0:
+        return 0.0
+    return M_rev * _TWO_OVER_PI * H_rev / (H_rev * H_rev + He * He)
+
+
+@njit(cache=True, error_model="numpy")
+def reversible_magnetization(He, M_rev, H_rev):
+    """Reversible magnetization M_rev (2/π) atan(H_e/H_rev) [A/m]."""
+    if M_rev == 0.0:
+        return 0.0
+    return M_rev * _TWO_OVER_PI * math.atan(He / H_rev)
+
+
+@njit(cache=True, error_model="numpy")
+def gp_state(phi, F_c, gp):
+    """(H, M, H_e) of the core from the states φ [Wb] and F_c [A]: H = F_c/l_c,
+    M = φ/(μ0 A_c) − H (as (2.54)), H_e = H + α_mf M."""
+    H = F_c / gp[G_LC]
+    M = phi / (MU0 * gp[G_AC]) - H
+    return H, M, H + gp[G_ALPHA] * M
+
+
+@njit(cache=True, error_model="numpy")
+def gp_susceptibility(He, direction, ref, virgin, gp):
+    """Differential susceptibility χ = dM/dH = χ_e / (1 − α_mf χ_e), χ_e = dM/dH_e."""
+    chi_e = branch_susceptibility(He, direction, ref, virgin, gp[G_K], gp[G_HC], gp[G_SIGMA]) \
+        + reversible_susceptibility(He, gp[G_MREV], gp[G_HREV])
+    return chi_e / (1.0 - gp[G_ALPHA] * chi_e)
+
+
+@njit(cache=True, error_model="numpy")
+def gp_core_mmf_rate(phi, F_c, direction, ref, virgin, gp):
+    """dF_c/dφ [1/H] of the RAM-GP core, so that Ḟ_c = (dF_c/dφ) φ̇ (explicit, no inversion).
+
+    B = φ/A_c, dB/dH = μ_inc = μ0 (1 + χ) and F_c = H l_c give dF_c/dφ = l_c / (A_c μ0 (1 + χ)).
+    """
+    H, M, He = gp_state(phi, F_c, gp)
+    chi = gp_susceptibility(He, direction, ref, virgin, gp)
+    return gp[G_LC] / (gp[G_AC] * MU0 * (1.0 + chi))
+
+
+# ----------------------------------------------------------------------------- parameters
+@dataclass(frozen=True)
+class PreisachParameters:
+    """Validated parameters of the generalized Preisach core (SI units).
+
+    Attributes
+    ----------
+    M_s : float
+        Saturation magnetization of the irreversible (Preisach) part [A/m].
+    H_c : float
+        Centre of the Lorentzian, ≈ the coercive field [A/m].
+    sigma : float
+        Width of the Lorentzian [A/m].
+    M_rev : float
+        Saturation magnetization of the reversible part [A/m] (0 for none).
+    H_rev : float
+        Field scale of the reversible part [A/m].
+    alpha : float
+        Mean-field coupling α_mf [-] of H_e = H + α_mf M (0 for the classical model).
+    name : str
+        Label.
+    """
+
+    M_s: float
+    H_c: float
+    sigma: float
+    M_rev: float = 0.0
+    H_rev: float = 100.0
+    alpha: float = 0.0
+    name: str = "preisach"
+
+    FIELDS = ("M_s", "H_c", "sigma", "M_rev", "H_rev", "alpha")
+    UNITS = {"M_s": "A/m", "H_c": "A/m", "sigma": "A/m", "M_rev": "A/m", "H_rev": "A/m", "alpha": "-"}
+
+    def __post_init__(self):
+        for f in self.FIELDS:
+            v = getattr(self, f)
+            if not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(float(v)):
+                raise ParameterError(f"Preisach parameter {f} = {v!r} must be a finite number [{self.UNITS[f]}]")
+        if self.M_s <= 0:
+            raise ParameterError(f"Preisach parameter M_s = {self.M_s!r} A/m must be positive")
+        if self.H_c < 0:
+            raise ParameterError(f"Preisach parameter H_c = {self.H_c!r} A/m must be >= 0")
+        if self.sigma <= 0:
+            raise ParameterError(f"Preisach parameter sigma = {self.sigma!r} A/m must be positive")
+        if self.M_rev < 0:
+            raise ParameterError(f"Preisach parameter M_rev = {self.M_rev!r} A/m must be >= 0")
+        if self.H_rev <= 0:
+            raise ParameterError(f"Preisach parameter H_rev = {self.H_rev!r} A/m must be positive")
+        if self.alpha < 0:
+            raise ParameterError(f"Preisach parameter alpha = {self.alpha!r} must be >= 0")
+        if self.alpha * self.max_susceptibility() >= 0.95:
+            raise ParameterError(
+                f"Preisach parameter alpha = {self.alpha:g} is too large: alpha times the largest "
+                f"susceptibility ({self.max_susceptibility():.4g}) must stay below 0.95, or the mean-field "
+                "feedback makes dM/dH infinite; lower alpha or widen sigma")
+
+    # ------------------------------------------------------------------ derived
+    @property
+    def amplitude(self) -> float:
+        """K of μ = K f g such that ∬_{α≥β} μ = M_s [A/m / (A/m)²]."""
+        return self.M_s / _unit_mass(self.H_c, self.sigma)
+
+    def max_susceptibility(self) -> float:
+        """Upper bound of χ_e = dM/dH_e (2 K σ π + the reversible slope at 0)."""
+        return 2.0 * self.amplitude * self.sigma * math.pi + self.M_rev * _TWO_OVER_PI / self.H_rev
+
+    def pack(self, l_c: float, A_c: float) -> np.ndarray:
+        """Vector for the compiled kernels (indices ``G_*``), with the core length and area."""
+        if not (l_c and l_c > 0 and A_c and A_c > 0):
+            raise ParameterError(f"RAM-GP needs the core length l_c > 0 [m] and area A_c > 0 [m^2] of the "
+                                 f"actuator (got l_c = {l_c!r}, A_c = {A_c!r})")
+        out = np.zeros(N_GP)
+        out[G_K] = self.amplitude
+        out[G_HC] = self.H_c
+        out[G_SIGMA] = self.sigma
+        out[G_MREV] = self.M_rev
+        out[G_HREV] = self.H_rev
+        out[G_ALPHA] = self.alpha
+        out[G_LC] = l_c
+        out[G_AC] = A_c
+        return out
+
+    def as_dict(self) -> dict:
+        return {k: float(v) if k != "name" else v for k, v in asdict(self).items()}
+
+    def with_overrides(self, **kw) -> PreisachParameters:
+        unknown = set(kw) - set(self.FIELDS) - {"name"}
+        if unknown:
+            raise ParameterError(f"unknown Preisach parameter(s) {sorted(unknown)}; allowed: {', '.join(self.FIELDS)}")
+        return replace(self, **kw)
+
+    # ------------------------------------------------------------------ reference evaluations
+    def everett(self, alpha: float, beta: float) -> float:
+        """Everett integral E(α, β) = ∬_{β ≤ b ≤ a ≤ α} μ(a, b) [A/m] (one quadrature of the closed-form
+        inner integral)."""
+        from scipy.integrate import quad
+
+        if alpha <= beta:
+            return 0.0
+        Hc, s = self.H_c, self.sigma
+        Gb = s * math.atan((beta + Hc) / s)
+        val, _ = quad(lambda a: (s * math.atan((a + Hc) / s) - Gb) / (1.0 + ((a - Hc) / s) ** 2), beta, alpha,
+                      limit=200, epsabs=0.0, epsrel=1e-11)
+        return self.amplitude * val
+
+    def major_loop(self, H_max: float, n: int = 200) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Ascending and descending branches M(H) [A/m] of the symmetric loop between ±H_max, for
+        α_mf = 0 (the Everett-function formulas M = −M_s' + 2E(H, −H_max) on the ascending branch);
+        returns (H, M_ascending, M_descending). Used for plots and checks."""
+        if self.alpha != 0.0:
+            raise ParameterError("major_loop evaluates the classical model: set alpha = 0")
+        H = np.linspace(-H_max, H_max, n)
+        E_full = self.everett(H_max, -H_max)
+        up = np.array([-E_full + 2.0 * self.everett(h, -H_max) for h in H])
+        down = -up[::-1]
+        rev = np.array([reversible_magnetization(h, self.M_rev, self.H_rev) for h in H])
+        return H, up + rev, down + rev
+
+
+def _unit_mass(Hc: float, sigma: float) -> float:
+    from scipy.integrate import quad
+
+    s = sigma
+    # ∫ f(a) (G(a) − G(−∞)) da over the real line, in the scaled variable x = (a − Hc)/σ
+    val, _ = quad(lambda x: (math.atan(x + 2.0 * Hc / s) + math.pi / 2.0) / (1.0 + x * x), -np.inf, np.inf,
+                  limit=400, epsabs=0.0, epsrel=1e-12)
+    return s * s * val
+
+
+#: Synthetic "true" core of the Chapter 2 valve used to generate RAM-GP records: chosen so that the
+#: loops resemble those of RAM-JA with Table 2.4b (μ0 M_s ≈ 1.5 T, coercive field ≈ 150 A/m) — a
+#: documented input of the synthetic world, not a fitted result (docs/ram-gp.md).
+VALVE_PREISACH = PreisachParameters(M_s=1.05e6, H_c=180.0, sigma=120.0, M_rev=2.0e5, H_rev=1500.0, alpha=0.0,
+                                    name="synthetic-valve")
+
+
+def preisach_preset(name: str = "synthetic-valve") -> PreisachParameters:
+    """The named Preisach parameter set (only ``"synthetic-valve"``, see :data:`VALVE_PREISACH`)."""
+    if name != "synthetic-valve":
+        raise ParameterError(f"unknown Preisach preset {name!r}; available: 'synthetic-valve'")
+    return VALVE_PREISACH
+
+
+# ----------------------------------------------------------------------------- second algorithm
+class HysteronGrid:
+    """Discrete Preisach model: a grid of relay hysterons (an independent check of the kernel).
+
+    The half plane α ≥ β within ±H_max is split into ``n × n`` cells; each cell is one relay with
+    weight μ(α, β) × cell area, starting from the demagnetized state (up iff α < −β). Relays outside
+    the grid never switch while |H_e| < H_max, so changes of M are exact up to the grid resolution.
+    """
+
+    def __init__(self, params: PreisachParameters, H_max: float, n: int = 600):
+        h = 2.0 * H_max / n
+        c = -H_max + h * (np.arange(n) + 0.5)
+        A, B = np.meshgrid(c, c, indexing="ij")
+        mask = A >= B
+        K = params.amplitude
+        w = K / (1.0 + ((A - params.H_c) / params.sigma) ** 2) / (1.0 + ((B + params.H_c) / params.sigma) ** 2)
+        self.alpha = A[mask]
+        self.beta = B[mask]
+        self.weight = w[mask] * h * h
+        # demagnetized state; cells on the anti-diagonal split evenly
+        s = np.where(self.alpha < -self.beta, 1.0, -1.0)
+        s[np.isclose(self.alpha, -self.beta)] = 0.0
+        self.state = s
+        self.params = params
+        self.H_max = H_max
+        self._M0 = float(np.sum(self.weight * self.state))
+
+    def apply(self, He: float) -> float:
+        """Move the input to ``He`` (monotonically from the previous value) and return M_irr − M_irr(demag)."""
+        if abs(He) >= self.H_max:
+            raise ParameterError(f"H_e = {He:g} A/m is outside the hysteron grid (±{self.H_max:g} A/m)")
+        self.state[self.alpha <= He] = 1.0
+        self.state[self.beta >= He] = -1.0
+        return float(np.sum(self.weight * self.state)) - self._M0
+
+    def magnetization(self, He: float) -> float:
+        """Total M = (M_irr − M_irr(demag)) + M_rev(H_e) after moving to ``He``."""
+        return self.apply(He) + float(reversible_magnetization(He, self.params.M_rev, self.params.H_rev))
