@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: all demo test bench clean distclean
+.PHONY: all demo test bench reproduce reproduce-quick clean distclean
 
 all: test
 
@@ -20,7 +20,14 @@ test: $(STAMP)
 	$(PY) -m pytest -q
 
 bench: $(STAMP)
-	$(PY) benchmarks/bench_simulate.py
+	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,distributed,bench]'
+	set -e; for f in benchmarks/bench_*.py; do echo "== $$f"; $(PY) $$f; done
+
+reproduce: $(STAMP)
+	$(VENV)/bin/softlanding reproduce --out out/reproduce
+
+reproduce-quick: $(STAMP)
+	$(VENV)/bin/softlanding reproduce --quick --out out/reproduce-quick
 
 clean:
 	rm -rf out .pytest_cache .hypothesis

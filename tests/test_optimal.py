@@ -401,8 +401,10 @@ def test_feasible_bounds_keep_the_real_voltage_in_the_supply(rmin, rmax, r_real,
 def test_feasible_bounds_reject_bad_ranges():
     with pytest.raises(ParameterError, match="contain"):
         feasible_voltage_bounds(-45, 45, 50, 55, 60)
-    with pytest.raises(ParameterError, match="too wide"):
-        feasible_voltage_bounds(-45, 45, 50, 1, 100)
+    assert feasible_voltage_bounds(-45, 45, 50, 1, 100) == pytest.approx((49 / 50 * 22.5 - 45, 22.5))
+    # a wide range leaves too little voltage to hold the armature: the solver says so
+    with pytest.raises(OptimalControlError, match="cannot hold"):
+        solve_optimal(VALVE, "making", "eos", resistance_range=(45.0, 500.0))
 
 
 def test_takeoff_flux_balances_the_spring():

@@ -202,6 +202,7 @@ app.add_typer(smc_app, name="smc")
 app.add_typer(__import__("softlanding.cli_montecarlo", fromlist=["montecarlo_app"]).montecarlo_app, name="montecarlo")
 app.command("trajectory")(__import__("softlanding.cli_trajectory", fromlist=["trajectory"]).trajectory)
 app.add_typer(__import__("softlanding.cli_estimate", fromlist=["estimate_app"]).estimate_app, name="estimate")
+app.command("reproduce")(__import__("softlanding.cli_reproduce", fromlist=["reproduce"]).reproduce)
 # --- end sub-commands ---
 
 

@@ -485,22 +485,40 @@ class CurrentParametrization:
         cur, _, _, rep = flatness_current_theta(self.theta(chi), self.gap, ref, warn=warn)
         return ref.time, cur, rep
 
+    def static_current(self, chi, at: str = "start") -> float:
+        """Steady current that carries the flux φ(t0) (``at="start"``) or φ(t_f) at rest, without
+        the eddy-current term k_eddy φ̇/N of (4.45): holding it lets the flux settle exactly at the
+        take-off value, where the motion current (with its eddy term) takes over."""
+        if at not in ("start", "end"):
+            raise ParameterError(f"at = {at!r}: use 'start' or 'end'")
+        th = self.theta(chi)
+        _, pr, _, _ = flatness_current_theta(th, self.gap, self._grid, warn=False)
+        p = pr[0] if at == "start" else pr[-1]
+        if p <= 0.0:
+            return 0.0
+        Rg, _, _ = gap_reluctance_all(th[0] if at == "start" else th[1], *self.gap)
+        return float((th[6] / (1.0 - p / th[7]) + Rg) / th[5] * p)
+
     def signal_knots(self, chi, *, warn: bool = True):
         """Knots (times, currents) of the complete commutation signal, linear interpolation.
 
-        Making: 0 A at rest on z_max, linear ramp to the take-off current U(χ, t0), held for
-        ``settle_time`` so that the flux settles, the motion current (4.57), then a ramp to the
-        holding current. Breaking: the holding current, a ramp down to U(χ, t0), held, the motion
-        current, then a ramp to 0 A. Returns (times, currents, t_motion_start, report).
+        Making: 0 A at rest on z_max, linear ramp to the steady take-off current (the current
+        that carries φ(t0) at rest, :meth:`static_current`), held for ``settle_time`` so that the
+        flux settles, the motion current (4.57) (a current step adds the eddy term at t0), then a
+        ramp to the holding current. Breaking: the holding current, a ramp down to the steady
+        take-off current, held, the motion current, then a ramp to 0 A. Returns (times, currents, t_motion_start, report).
         """
         t_m, cur, rep = self.motion_current(chi, warn=warn)
         cur = np.maximum(cur, 0.0)
+        i_takeoff = self.static_current(chi, "start")
         tr, st = self.transition_time, self.settle_time
         start = 0.0 if self.operation == "making" else self.hold_current
         end = self.hold_current if self.operation == "making" else 0.0
         t_on = tr + st
-        times = np.concatenate([[0.0, tr], t_on + t_m, [t_on + t_m[-1] + tr, t_on + t_m[-1] + tr + self.post_time]])
-        vals = np.concatenate([[start, cur[0]], cur, [end, end]])
+        step = 1e-8  # the current step at t0 that adds the eddy term (an ideal current source)
+        times = np.concatenate([[0.0, tr, t_on - step], t_on + t_m,
+                                [t_on + t_m[-1] + tr, t_on + t_m[-1] + tr + self.post_time]])
+        vals = np.concatenate([[start, i_takeoff, i_takeoff], cur, [end, end]])
         return times, vals, t_on, rep
 
     def t_end(self) -> float:

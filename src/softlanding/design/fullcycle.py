@@ -304,10 +304,14 @@ def full_cycle(actuator, operation: str, trajectory, *, hold_time: float | None 
     keep = np.concatenate([[True], np.diff(kt) > 0])
     kt, kv = kt[keep], kv[keep]
     vsig = Signal(kt, kv, LINEAR, "voltage")
+    # steps no longer than the output spacing: linear interpolation of longer (smooth-stretch) steps
+    # would miss the curvature of the current by milliamperes
     sim = simulate(a, vsig, input="voltage", operation=operation, hold_voltage=u_ub, diode=True, t_end=t_end,
-                   rtol=rtol)
+                   rtol=rtol, max_step=sample_period)
     n = int(math.floor(t_end / sample_period + 1e-9)) + 1
     t_grid = np.arange(n) * sample_period
+    if t_end - t_grid[-1] > 1e-12:
+        t_grid = np.append(t_grid, t_end)
     volt = vsig(t_grid)
     # current: the simulation's output (3.44) on the grid; duplicate event times are averaged away
     ts, idx = np.unique(sim.time, return_index=True)

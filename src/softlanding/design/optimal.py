@@ -406,14 +406,21 @@ class _Attempt:
     message: str
 
 
+#: "analytic": the sympy-derived Jacobians; "finite-difference": let solve_bvp estimate them
+#: (slower; kept for the benchmark ``benchmarks/bench_optimal.py``).
+JACOBIAN_MODES = ("analytic", "finite-difference")
+_jacobian_mode = ["analytic"]
+
+
 def _solve_once(setup, p, eps_u, u_lb, u_ub, tau, y, tol, max_nodes):
     from scipy.integrate import solve_bvp
 
     S = _scale_of(y, setup)
     bvp = _BVP(setup, p, eps_u, u_lb, u_ub, S)
+    analytic = _jacobian_mode[0] == "analytic"
     with np.errstate(all="ignore"):
-        r = solve_bvp(bvp.fun, bvp.bc, tau, y / S[:, None], fun_jac=bvp.jac, bc_jac=bvp.bc_jac, tol=tol,
-                      max_nodes=max_nodes)
+        r = solve_bvp(bvp.fun, bvp.bc, tau, y / S[:, None], fun_jac=bvp.jac if analytic else None,
+                      bc_jac=bvp.bc_jac if analytic else None, tol=tol, max_nodes=max_nodes)
     ok = r.status == 0 and np.all(np.isfinite(r.y))
     if ok:
         yp = r.y * S[:, None]
@@ -769,7 +776,8 @@ def solve_optimal(actuator, operation: str = "making", method: str = "pos", *,
                   smoothing: tuple[float, float] = DEFAULT_SMOOTHING, tol: float = 1e-6,
                   max_nodes: int = 30000, sample_period: float = 1e-6, time_budget: float = 120.0,
                   raise_on_failure: bool = True,
-                  initial_guess: "OptimalTrajectory | None" = None) -> OptimalTrajectory:
+                  initial_guess: "OptimalTrajectory | None" = None,
+                  jacobian: str = "analytic") -> OptimalTrajectory:
     """Solve the POS or EOS soft-landing optimal-control problem of one operation.
 
     Parameters
@@ -814,6 +822,9 @@ def solve_optimal(actuator, operation: str = "making", method: str = "pos", *,
         A converged solution of the same operation, method and t_final (e.g. the previous point
         of a sigma_z sweep): the continuation then starts from it (sigma_z and weights are moved
         from its values to the requested ones). If that fails, the cold-start path is used.
+    jacobian : {"analytic", "finite-difference"}
+        Jacobians of the collocation system: the sympy-derived ones (default) or solve_bvp's own
+        finite-difference estimate (slower; for comparison).
 
     Returns
     -------
@@ -828,6 +839,20 @@ def solve_optimal(actuator, operation: str = "making", method: str = "pos", *,
         convergence (the message lists what was tried and what to change).
     """
     t_start = _time.perf_counter()
+    if jacobian not in JACOBIAN_MODES:
+        raise ParameterError(f"jacobian = {jacobian!r}: use one of {', '.join(JACOBIAN_MODES)}")
+    _jacobian_mode[0] = jacobian
+    try:
+        return _solve_optimal(actuator, operation, method, sigma_z, t_final, z_final, weights, voltage_bounds,
+                              resistance_range, smoothing, tol, max_nodes, sample_period, time_budget,
+                              raise_on_failure, initial_guess, t_start)
+    finally:
+        _jacobian_mode[0] = "analytic"
+
+
+def _solve_optimal(actuator, operation, method, sigma_z, t_final, z_final, weights, voltage_bounds,
+                   resistance_range, smoothing, tol, max_nodes, sample_period, time_budget, raise_on_failure,
+                   initial_guess, t_start):
     if voltage_bounds is None:
         voltage_bounds = (getattr(actuator, "u_min", None), getattr(actuator, "u_max", None))
     u_lb, u_ub = voltage_bounds

@@ -202,7 +202,8 @@ def simulate(actuator, signal, *, model: str = "fk", input: str = "voltage", ope
              t_end: float | None = None, initial_state: Sequence[float] | None = None,
              hold_voltage: float = 50.0, diode: bool = False, fixed_position: bool = False,
              reduced: bool = False, rtol: float = 1e-8, atol=None, max_step: float | None = None,
-             max_steps: int = 2_000_000, record: bool = True, stop_at_rest: bool = False) -> SimulationResult:
+             max_steps: int = 2_000_000, record: bool = True, stop_at_rest: bool = False,
+             preisach=None, memory=None) -> SimulationResult:
     """Simulate the actuator's hybrid automaton under an input signal.
 
     Parameters
@@ -211,8 +212,9 @@ def simulate(actuator, signal, *, model: str = "fk", input: str = "voltage", ope
         Validated parameter set (see :mod:`softlanding.actuators`).
     signal : float, Signal, (times, values) or callable
         Coil voltage [V] (``input="voltage"``) or coil current [A] (``input="current"``).
-    model : {"fk", "ja"}
-        RAM-FK (2.56)-(2.58) or RAM-JA (2.59)-(2.61).
+    model : {"fk", "ja", "gp"}
+        RAM-FK (2.56)-(2.58), RAM-JA (2.59)-(2.61) or the generalized-Preisach reference model RAM-GP
+        (:mod:`softlanding.sim.gp`, docs/ram-gp.md; not with ``reduced``).
     input : {"voltage", "current"}
         Which electrical signal is imposed; the other is the output, (2.15)/(2.16).
     operation : {"making", "breaking"}, optional
@@ -240,10 +242,28 @@ def simulate(actuator, signal, *, model: str = "fk", input: str = "voltage", ope
     stop_at_rest : bool
         End the simulation when the armature has landed and rests on a stop (one commutation).
 
+    preisach : PreisachParameters or str, optional
+        RAM-GP only: the core's Preisach parameters (default preset ``"synthetic-valve"``).
+    memory : PreisachMemory or dict, optional
+        RAM-GP only: reversal memory matching ``initial_state`` (default: demagnetized).
+
     Returns
     -------
     SimulationResult
     """
+    # --- RAM-GP (issue 7): a separate compiled integrator, sim/kernel_gp.py ---
+    if model == "gp":
+        if reduced:
+            raise ParameterError("reduced = True is not defined for model = 'gp' (RAM-GP has no reduced form)")
+        from .gp import simulate_gp
+
+        return simulate_gp(actuator, signal, preisach=preisach, memory=memory, input=input, operation=operation,
+                           t_end=t_end, initial_state=initial_state, hold_voltage=hold_voltage, diode=diode,
+                           fixed_position=fixed_position, rtol=rtol, atol=atol, max_step=max_step,
+                           max_steps=max_steps, record=record, stop_at_rest=stop_at_rest)
+    if preisach is not None or memory is not None:
+        raise ParameterError("preisach= and memory= apply to model = 'gp' only")
+    # --- end RAM-GP ---
     if model not in MODELS:
         raise ParameterError(f"model = {model!r} is not known; use one of {', '.join(MODELS)}")
     if input not in INPUTS:

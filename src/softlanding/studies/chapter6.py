@@ -11,12 +11,18 @@
   ``hold_voltage`` keeps the armature on z_min; after the breaking landing the coil is at 0 V.
   The cycle starts from the remanent state left by an identical previous cycle (``pre_cycles``),
   so the initial flux is not exactly zero, as the thesis remarks under (6.51).
-* :func:`fit_core_reluctance` (re-exported from :mod:`softlanding.estimation.fit`) - R_c0# and
-  λ_sat of (6.40) fitted to the reference.
+* :func:`nominal_estimator_model` - Table 6.2: (6.4), (6.39) from Table 6.1 and R_c0#, λ_sat of
+  (6.40) fitted to the reference (:func:`softlanding.estimation.fit.fit_core_reluctance`).
 * :func:`monte_carlo` / :func:`sweep` - Sections 6.4.3-6.4.4: perturbed estimator parameters
   (6.44)-(6.49), current noise σ_ι = 2 mA, the four estimators EKF, ERTSS, ERTSS\\e_ι,
   ERTSS\\e_F, NRMSE (6.52) of position and velocity per operation (Fig. 6.3), worst case
-  (Fig. 6.4). The process noise Q is tuned per Δε and per estimator (:func:`tune_process_noise`).
+  (Fig. 6.4); runs on the engine :func:`softlanding.studies.montecarlo.run_study`.
+* Q per Δε (the thesis: "optimally calculated for each Δε"; diagonal, three non-zero variances):
+  :func:`tune_process_noise` minimizes, per estimator, its own mean position NRMSE over 64 tuning
+  runs (other seeds than the evaluation runs) on log10 of the variances, a grid of 2 decades then
+  Nelder-Mead, started from :func:`residual_process_noise` (the mean square one-step residuals
+  of the true states under the perturbed models, "all the available simulated data" of 6.5),
+  which is also available as the tuning method itself (``q_method="residual"``).
 """
 
 from __future__ import annotations
@@ -446,17 +452,8 @@ def nominal_estimator_model(reference: ReferenceCycle | None = None, actuator=No
 def perturbed_packed(model, eps, sample_period: float) -> np.ndarray:
     """Packed parameter vectors of ``model.perturbed(eps_r)`` for every row of ``eps`` (vectorized
     (6.46)-(6.49); the means (6.45) of the nominal gap are computed once)."""
-    from ..estimation.model import PACKED_NAMES
-
     eps = np.atleast_2d(np.asarray(eps, dtype=float))
-    base = model.pack(sample_period)
-    P = np.repeat(base[None, :], eps.shape[0], axis=0)
-    idx = {nm: j for j, nm in enumerate(PACKED_NAMES)}
-    for col, nm in enumerate(("m_mov", "k_sp", "z_sp", "c_f", "R_c0", "lambda_sat")):
-        P[:, idx[nm]] = base[idx[nm]] * (1.0 + eps[:, col])
-    P[:, idx["Rg_offset"]] = base[idx["Rg_offset"]] + model.mean_gap_reluctance() * eps[:, 6]
-    P[:, idx["dRg_offset"]] = base[idx["dRg_offset"]] + model.mean_gap_reluctance_d1() * eps[:, 7]
-    return P
+    return _perturb(model.pack(sample_period), model.mean_gap_reluctance(), model.mean_gap_reluctance_d1(), eps)
 
 
 def initial_states(P: np.ndarray) -> np.ndarray:
@@ -599,7 +596,7 @@ def residual_process_noise(reference: ReferenceCycle, model, delta_eps: float, *
 
 def tune_process_noise(reference: ReferenceCycle, model, delta_eps: float, *, n_runs: int = 64, seed: int = 1,
                        method: str = "search", estimators=ESTIMATORS, max_evaluations: int = 60,
-                       sigma_current: float = SIGMA_CURRENT, landing: str = "motion", span=(-8.0, 3.0),
+                       sigma_current: float = SIGMA_CURRENT, landing: str = "motion", span=(-8.0, 5.0),
                        grid_step: float = 2.0, start: dict | None = None) -> tuple[dict, dict]:
     """Process noise Q per estimator for one Δε ("optimally calculated for each Δε", 6.4.3).
 

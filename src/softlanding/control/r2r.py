@@ -1,0 +1,520 @@
+"""Run-to-run control loop, Algorithm 4.1, over a plant interface.
+
+Each commutation j applies the making input generated from χ_m^j, measures ψ_m^j, applies the
+breaking input from χ_b^j, measures ψ_b^j, and lets the two separate searches propose χ^{j+1}.
+
+Input generation (``GenerateInput``):
+
+* current input — :class:`~softlanding.control.flatness.CurrentParametrization`, the flatness
+  feedforward of Section 4.4;
+* voltage input — :class:`BangBangParametrization`, the two-interval bang-bang profiles (B.1) of
+  Appendix B.
+
+Plants:
+
+* :class:`SimulatedPlant` — RAM-FK hybrid automaton (compiled kernel) with the perturbations of
+  Section 4.5.3: unit-to-unit means p̄ ~ unif (4.74)-(4.75) once per run, cycle-to-cycle deviates
+  p^j ~ N(p̄, ·) (4.72)-(4.73) per commutation, cost ψ = Σ v_c² over every contact (first impact
+  and bounces) [m²/s²], optional additive observation noise (4.10); or, for the voltage input,
+  the Appendix B model (k_eddy = 0, diode automaton of Fig. B.2) with white noise on z_min, z_max
+  (B.7). Draws come from ``SeedSequence(seed, spawn_key=(run, j))``, so a commutation's plant
+  depends only on (seed, run, j) — a resumed session sees the same plant.
+* :class:`ExternalPlant` — a separate process speaking JSON lines over stdin/stdout
+  (``docs/r2r-plant-protocol.md``); it answers with a measured cost or a raw microphone record
+  from which the cost (4.77) is computed (:func:`audio_cost`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import queue
+import shlex
+import subprocess
+import threading
+import time
+import warnings
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from ..errors import ParameterError, SimulationError, SoftlandingError
+
+__all__ = [
+    "PlantError",
+    "CommutationInput",
+    "Evaluation",
+    "BangBangParametrization",
+    "SimulatedPlant",
+    "ExternalPlant",
+    "audio_cost",
+    "R2RLoop",
+    "PERTURBED",
+]
+
+OPERATIONS = ("making", "breaking")
+__all__ += ["OPERATIONS", "running_average", "generate_input", "current_input", "voltage_input"]
+
+#: Parameters perturbed in the run-to-run simulations, (4.71), in the order of the draws.
+PERTURBED = ("z_min", "z_max", "k_sp", "z_sp", "c_f", "N", "R_c0", "phi_sat", "k_eddy", "m_mov")
+
+
+class PlantError(SoftlandingError):
+    """The plant failed to deliver a cost (process died, timed out, answered garbage)."""
+
+
+@dataclass(frozen=True)
+class CommutationInput:
+    """One operation's input signal, as sent to a plant.
+
+    Attributes
+    ----------
+    operation : {"making", "breaking"}
+    quantity : {"current", "voltage"}
+    times, values : ndarray
+        Knots [s] and values [A or V] from t = 0.
+    interpolation : {"linear", "previous"}
+    t_end : float
+        Duration to apply/record [s].
+    hold : float
+        Value before t = 0 (breaking: the holding current or voltage).
+    """
+
+    operation: str
+    quantity: str
+    times: np.ndarray = field(repr=False)
+    values: np.ndarray = field(repr=False)
+    interpolation: str
+    t_end: float
+    hold: float = 0.0
+
+    def as_json(self) -> dict:
+        return {"operation": self.operation, "quantity": self.quantity, "interpolation": self.interpolation,
+                "t_end": self.t_end, "hold": self.hold, "time": [float(x) for x in self.times],
+                "value": [float(x) for x in self.values]}
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Observed cost of one operation and what the plant reported with it."""
+
+    cost: float
+    info: dict = field(default_factory=dict)
+
+
+# --------------------------------------------------------------------------- input functions
+def current_input(param, chi, *, warn: bool = False) -> CommutationInput:
+    """GenerateInput for the flatness parametrization (current)."""
+    times, vals, _, rep = param.signal_knots(chi, warn=warn)
+    return CommutationInput(param.operation, "current", times, vals, "linear", float(times[-1]),
+                            param.hold_current if param.operation == "breaking" else 0.0)
+
+
+@dataclass
+class BangBangParametrization:
+    """Two-interval bang-bang voltage profiles (B.1) of Appendix B.
+
+    Making: u_max on [0, τ1), u_min on [τ1, τ1 + τ2), then u_max (holding). Breaking: u_min on
+    [0, τ1), u_max on [τ1, τ1 + τ2), then 0 V. With χ1 = τ1/τ_max and χ2 = τ2/(τ_max − τ1) both
+    decisions lie in [0, 1] and τ1 + τ2 ≤ τ_max. A diode keeps the coil current non-negative
+    (Section B.1).
+
+    Parameters
+    ----------
+    operation : {"making", "breaking"}
+    u_min, u_max : float
+        Supply limits [V] (Table B.1: ∓50 V).
+    tau_max : float
+        Longest commutation interval [s] (Table B.1: 3 ms).
+    post_time : float
+        Time simulated after τ_max [s].
+    """
+
+    operation: str
+    u_min: float = -50.0
+    u_max: float = 50.0
+    tau_max: float = 3e-3
+    post_time: float = 7e-3
+
+    def __post_init__(self):
+        if self.operation not in OPERATIONS:
+            raise ParameterError(f"operation = {self.operation!r}: use making or breaking")
+        if not (self.u_min < 0 < self.u_max):
+            raise ParameterError(f"u_min = {self.u_min}, u_max = {self.u_max}: need u_min < 0 < u_max")
+        if not (self.tau_max > 0 and self.post_time > 0):
+            raise ParameterError("tau_max and post_time must be positive")
+
+    dim = 2
+    names = ("chi_1", "chi_2")
+
+    def intervals(self, chi) -> tuple[float, float]:
+        """(τ1, τ2) of (B.1)."""
+        c = np.clip(np.asarray(chi, float).ravel(), 0.0, 1.0)
+        if c.shape != (2,):
+            raise ParameterError("bang-bang decision vector must have 2 entries")
+        t1 = c[0] * self.tau_max
+        return float(t1), float(c[1] * (self.tau_max - t1))
+
+    def signal_knots(self, chi, warn=False):
+        t1, t2 = self.intervals(chi)
+        first, second, after = ((self.u_max, self.u_min, self.u_max) if self.operation == "making"
+                                else (self.u_min, self.u_max, 0.0))
+        times, vals = [0.0], [first]
+        if t1 > 0:
+            times.append(t1)
+            vals.append(second)
+        else:
+            vals[0] = second
+        if t2 > 0:
+            times.append(t1 + t2)
+            vals.append(after)
+        else:
+            vals[-1] = after
+        times.append(self.tau_max + self.post_time)
+        vals.append(after)
+        return np.array(times), np.array(vals), 0.0, None
+
+    def t_end(self):
+        return self.tau_max + self.post_time
+
+    def as_dict(self):
+        return {"operation": self.operation, "u_min": self.u_min, "u_max": self.u_max, "tau_max": self.tau_max,
+                "post_time": self.post_time}
+
+
+def voltage_input(param: BangBangParametrization, chi, *, hold_voltage: float | None = None) -> CommutationInput:
+    times, vals, _, _ = param.signal_knots(chi)
+    hold = param.u_max if hold_voltage is None else hold_voltage
+    return CommutationInput(param.operation, "voltage", times, vals, "previous", param.t_end(),
+                            hold if param.operation == "breaking" else 0.0)
+
+
+def generate_input(param, chi) -> CommutationInput:
+    """GenerateInput of Algorithm 4.1 for either parametrization."""
+    if isinstance(param, BangBangParametrization):
+        return voltage_input(param, chi)
+    return current_input(param, chi)
+
+
+# ------------------------------------------------------------------------------ plants
+class Plant:
+    """Plant interface: ``evaluate(run, commutation, inp) -> Evaluation``; ``close()``."""
+
+    def evaluate(self, commutation: int, inp: CommutationInput) -> Evaluation:  # pragma: no cover
+        raise NotImplementedError
+
+    def close(self) -> None:
+        pass
+
+    def describe(self) -> dict:
+        return {"plant": type(self).__name__}
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class SimulatedPlant(Plant):
+    """Perturbed RAM-FK actuator simulated per commutation (Sections 4.5.3, B.3).
+
+    Parameters
+    ----------
+    actuator : ActuatorParameters
+        Nominal parameters p_nom (Table 3.1 with z_max = 1.4 mm; Table B.1 for the voltage input).
+    sigma_p : float
+        Relative cycle-to-cycle standard deviation σ_p of (4.72)-(4.73).
+    unit_spread : float
+        Half-width of the unit-to-unit uniform distribution (4.74)-(4.75) (0.07); 0 = nominal unit.
+    sigma_z : float, optional
+        Appendix B mode: only z_min and z_max vary, with white noise of this standard deviation
+        [m] (B.7); no unit-to-unit variation.
+    observation_noise : float
+        Standard deviation of additive cost noise ν (4.10) [m²/s²].
+    seed, run : int
+        Study seed and run index n (the perturbations depend only on (seed, run, j)).
+    failure_cost : float
+        Cost reported when the armature has not come to rest on the target stop by the end of
+        the signal [m²/s²] (and ``info["landed"] = False``).
+    rtol : float
+        Integrator tolerance.
+    """
+
+    def __init__(self, actuator, *, sigma_p: float = 1e-3, unit_spread: float = 0.07, sigma_z: float | None = None,
+                 observation_noise: float = 0.0, seed: int = 0, run: int = 0, failure_cost: float = 4.0,
+                 rtol: float = 1e-6, diode: bool | None = None):
+        from ..sim import kernel as K
+        from ..sim.simulate import default_atol, pack_parameters
+
+        actuator.require("fk")
+        for nm, v, top in (("sigma_p", sigma_p, 0.2), ("unit_spread", unit_spread, 0.5),
+                           ("observation_noise", observation_noise, math.inf)):
+            if not (math.isfinite(v) and 0 <= v < top):
+                raise ParameterError(f"{nm} = {v!r}: give a non-negative number below {top:g}")
+        if sigma_z is not None and not (math.isfinite(sigma_z) and sigma_z >= 0):
+            raise ParameterError(f"sigma_z = {sigma_z!r} m: give a non-negative standard deviation")
+        self.actuator = actuator
+        self.sigma_p, self.unit_spread, self.sigma_z = float(sigma_p), float(unit_spread), sigma_z
+        self.observation_noise = float(observation_noise)
+        self.seed, self.run = int(seed), int(run)
+        self.failure_cost = float(failure_cost)
+        self.rtol = float(rtol)
+        self.K = K
+        self.base = pack_parameters(actuator, "fk")
+        self.atol = default_atol(actuator, rtol)
+        self.cols = np.array([getattr(K, c) for c in ("P_ZMIN", "P_ZMAX", "P_KSP", "P_ZSP", "P_CF", "P_N", "P_RC0",
+                                                      "P_PHISAT", "P_KEDDY", "P_M")])
+        self.nom = self.base[self.cols].copy()
+        self.travel = actuator.z_max - actuator.z_min
+        self.diode = diode
+        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(self.run,)))
+        u = rng.random(len(PERTURBED))
+        half = self.unit_spread * np.abs(self.nom)
+        half[0] = half[1] = self.unit_spread * self.travel  # (4.74)
+        self.mean = self.nom if sigma_z is not None else self.nom + (2 * u - 1) * half  # (4.75)
+        self._C = np.zeros((64, 4))
+        self._info = np.zeros(17)
+
+    def describe(self):
+        return {"plant": "simulated", "actuator": getattr(self.actuator, "name", ""), "sigma_p": self.sigma_p,
+                "unit_spread": self.unit_spread, "sigma_z": self.sigma_z, "observation_noise": self.observation_noise,
+                "seed": self.seed, "run": self.run, "failure_cost": self.failure_cost, "rtol": self.rtol}
+
+    def parameters(self, commutation: int) -> tuple[np.ndarray, np.random.Generator]:
+        """Packed parameters p^{n,j} of commutation j, (4.72)-(4.73) or (B.7), and the stream left."""
+        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(self.run, int(commutation))))
+        eps = rng.standard_normal(len(PERTURBED))
+        p = self.base.copy()
+        if self.sigma_z is not None:
+            p[self.cols[0]] = self.nom[0] + self.sigma_z * eps[0]
+            p[self.cols[1]] = self.nom[1] + self.sigma_z * eps[1]
+        else:
+            sd = self.sigma_p * np.abs(self.nom)
+            sd[0] = sd[1] = self.sigma_p * self.travel  # (4.72)
+            vals = self.mean + sd * eps
+            p[self.cols] = vals
+        if not (p[self.cols[0]] < p[self.cols[1]]) or np.any(p[self.cols[2:]][self.nom[2:] > 0] <= 0):
+            raise SimulationError(f"perturbed plant of commutation {commutation} is not physical; lower sigma_p")
+        return p, rng
+
+    def evaluate(self, commutation: int, inp: CommutationInput) -> Evaluation:
+        K = self.K
+        p, rng = self.parameters(commutation)
+        making = inp.operation == "making"
+        if making:
+            y0 = np.array([p[K.P_ZMAX], 0.0, 0.0, 0.0])
+            mech = K.MECH_UPPER
+        else:
+            from ..physics.reluctance import gap_reluctance
+            from ..physics.saturation import flux_from_current_fk
+
+            hold = inp.hold / p[K.P_R] if inp.quantity == "voltage" else inp.hold
+            Rg = gap_reluctance(p[K.P_ZMIN], p[K.P_RG0], p[K.P_DRG0], p[K.P_K1], p[K.P_K2])
+            y0 = np.array([p[K.P_ZMIN], 0.0, flux_from_current_fk(hold, p[K.P_N], Rg, p[K.P_RC0], p[K.P_PHISAT]), 0.0])
+            mech = K.MECH_LOWER
+        kind = K.INPUT_VOLTAGE if inp.quantity == "voltage" else K.INPUT_CURRENT
+        diode = (inp.quantity == "voltage") if self.diode is None else bool(self.diode)
+        interp = K.INTERP_LINEAR if inp.interpolation == "linear" else K.INTERP_PREVIOUS
+        status = K.integrate_summary(K.MODEL_FK, kind, p, np.ascontiguousarray(inp.times, dtype=float),
+                                     np.ascontiguousarray(inp.values, dtype=float), interp, 0.0, float(inp.t_end), y0,
+                                     mech, False, False, diode, True, self.rtol, self.atol, math.inf, 400_000,
+                                     self._C, self._info)
+        if status != K.STATUS_OK:
+            raise SimulationError(f"simulated plant: integration failed (status {status}) at commutation "
+                                  f"{commutation}, {inp.operation}")
+        nc = int(self._info[13])
+        v = self._C[: min(nc, self._C.shape[0]), 2]
+        cost = float(np.sum(v * v))
+        zf = self._info[7]
+        target = p[K.P_ZMIN] if making else p[K.P_ZMAX]
+        landed = bool(abs(zf - target) <= 1e-12 and self._info[8] == 0.0)
+        if not landed:
+            cost = self.failure_cost
+        noise = self.observation_noise * rng.standard_normal(2)[0 if making else 1] if self.observation_noise else 0.0
+        return Evaluation(cost + noise, {"true_cost": cost, "contacts": nc,
+                                         "first_velocity": float(v[0]) if nc else math.nan, "landed": landed})
+
+
+def audio_cost(samples, sample_rate: float, window: float = 0.01, trigger_fraction: float = 0.2) -> float:
+    """Impact-sound cost (4.77): ∫ v_audio² dt over [t_trig, t_trig + Δt].
+
+    t_trig is the first sample where v_audio > max(v_audio)/5 (``trigger_fraction`` = 1/5) and
+    Δt = 0.01 s; the integral is the rectangle rule over the samples [V² s].
+    """
+    x = np.asarray(samples, float).ravel()
+    if x.size == 0 or not np.all(np.isfinite(x)):
+        raise PlantError("microphone record is empty or not finite")
+    if not (math.isfinite(sample_rate) and sample_rate > 0):
+        raise PlantError(f"microphone sample_rate = {sample_rate!r}: must be a positive number of samples per second")
+    peak = float(np.max(x))
+    if peak <= 0:
+        return 0.0
+    k = int(np.argmax(x > trigger_fraction * peak))
+    n = max(int(round(window * sample_rate)), 1)
+    seg = x[k:k + n]
+    return float(np.sum(seg * seg) / sample_rate)
+
+
+class ExternalPlant(Plant):
+    """A plant process speaking JSON lines over stdin/stdout (``docs/r2r-plant-protocol.md``).
+
+    Parameters
+    ----------
+    command : str or sequence of str
+        Command line of the plant process (started once, kept for the session).
+    timeout : float
+        Seconds to wait for each answer; a plant that takes longer is reported as hung.
+    """
+
+    PROTOCOL = 1
+
+    def __init__(self, command, *, timeout: float = 30.0, env: dict | None = None):
+        self.command = shlex.split(command) if isinstance(command, str) else list(command)
+        if not self.command:
+            raise ParameterError("plant command is empty")
+        self.timeout = float(timeout)
+        try:
+            self.proc = subprocess.Popen(self.command, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                         stderr=subprocess.PIPE, text=True, bufsize=1, env=env)
+        except OSError as exc:
+            raise PlantError(f"plant command {self.command[0]!r} could not be started: {exc}") from exc
+        self._lines: queue.Queue = queue.Queue()
+        self._err: list[str] = []
+        threading.Thread(target=self._reader, daemon=True).start()
+        threading.Thread(target=self._err_reader, daemon=True).start()
+        hello = self._request({"type": "hello", "protocol": self.PROTOCOL})
+        if hello.get("type") != "hello" or hello.get("protocol") != self.PROTOCOL:
+            self.close()
+            raise PlantError(f"plant answered the handshake with {json.dumps(hello)[:200]}; expected "
+                             f'{{"type": "hello", "protocol": {self.PROTOCOL}}}')
+        self.info = hello
+
+    def _reader(self):
+        for line in self.proc.stdout:
+            self._lines.put(line)
+        self._lines.put(None)
+
+    def _err_reader(self):
+        for line in self.proc.stderr:
+            self._err.append(line.rstrip())
+            del self._err[:-20]
+
+    def _stderr_tail(self) -> str:
+        return (" plant stderr: " + " | ".join(self._err[-3:])) if self._err else ""
+
+    def _request(self, msg: dict) -> dict:
+        if self.proc.poll() is not None:
+            raise PlantError(f"plant process exited with code {self.proc.returncode}.{self._stderr_tail()}")
+        try:
+            self.proc.stdin.write(json.dumps(msg) + "\n")
+            self.proc.stdin.flush()
+        except (BrokenPipeError, OSError) as exc:
+            raise PlantError(f"plant process does not accept input (it exited?): {exc}.{self._stderr_tail()}") from exc
+        try:
+            line = self._lines.get(timeout=self.timeout)
+        except queue.Empty:
+            self.close()
+            raise PlantError(f"plant did not answer within {self.timeout:g} s (hung?); it was stopped") from None
+        if line is None:
+            time.sleep(0.05)
+            raise PlantError(f"plant process closed its output (exit code {self.proc.poll()}).{self._stderr_tail()}")
+        try:
+            ans = json.loads(line)
+        except json.JSONDecodeError:
+            raise PlantError(f"plant answered garbage (not JSON): {line.strip()[:200]!r}") from None
+        if not isinstance(ans, dict):
+            raise PlantError(f"plant answered {line.strip()[:200]!r}; expected a JSON object")
+        if ans.get("type") == "error":
+            raise PlantError(f"plant reported an error: {ans.get('message', '')}")
+        return ans
+
+    def evaluate(self, commutation: int, inp: CommutationInput) -> Evaluation:
+        ans = self._request({"type": "apply", "commutation": int(commutation), **inp.as_json()})
+        if ans.get("type") != "result":
+            raise PlantError(f"plant answered {json.dumps(ans)[:200]}; expected a 'result' message")
+        if "cost" in ans:
+            c = ans["cost"]
+            if isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c):
+                raise PlantError(f"plant answered cost = {c!r}; expected a finite number")
+            return Evaluation(float(c), {"source": "cost"})
+        if "audio" in ans:
+            a = ans["audio"]
+            try:
+                samples, rate = a["samples"], float(a["sample_rate"])
+            except (KeyError, TypeError, ValueError):
+                raise PlantError("plant 'audio' must be {\"samples\": [...], \"sample_rate\": Hz}") from None
+            return Evaluation(audio_cost(samples, rate), {"source": "audio", "samples": len(samples)})
+        raise PlantError(f"plant result has neither 'cost' nor 'audio': {json.dumps(ans)[:200]}")
+
+    def describe(self):
+        return {"plant": "external", "command": self.command}
+
+    def close(self):
+        p = getattr(self, "proc", None)
+        if p is None or p.poll() is not None:
+            return
+        try:
+            p.stdin.write(json.dumps({"type": "close"}) + "\n")
+            p.stdin.flush()
+            p.stdin.close()
+        except (BrokenPipeError, OSError, ValueError):
+            pass
+        try:
+            p.wait(timeout=2.0)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+# ------------------------------------------------------------------------------ the loop
+class R2RLoop:
+    """Algorithm 4.1 with separate searches (and input functions) for making and breaking.
+
+    Parameters
+    ----------
+    parametrizations : dict
+        ``{"making": param, "breaking": param}`` (current or voltage input functions).
+    searches : dict
+        ``{"making": Search, "breaking": Search}``.
+    plant : Plant
+    on_evaluation : callable, optional
+        ``f(j, operation, chi, evaluation, search)`` called after every evaluated operation (the
+        session commits there).
+    """
+
+    def __init__(self, parametrizations: dict, searches: dict, plant: Plant, on_evaluation: Callable | None = None):
+        for d, nm in ((parametrizations, "parametrizations"), (searches, "searches")):
+            if set(d) != set(OPERATIONS):
+                raise ParameterError(f"{nm} must have the keys 'making' and 'breaking'")
+        self.param, self.search, self.plant = parametrizations, searches, plant
+        self.on_evaluation = on_evaluation
+        self.history = {op: {"chi": [], "cost": []} for op in OPERATIONS}
+
+    def evaluate(self, j: int, op: str) -> tuple[np.ndarray, Evaluation]:
+        s = self.search[op]
+        chi = s.ask()
+        ev = self.plant.evaluate(j, generate_input(self.param[op], chi))
+        s.tell(chi, ev.cost)
+        self.history[op]["chi"].append(chi)
+        self.history[op]["cost"].append(ev.cost)
+        if self.on_evaluation is not None:
+            self.on_evaluation(j, op, chi, ev, s)
+        return chi, ev
+
+    def run(self, commutations: int, start: int = 0, skip: set | None = None) -> dict:
+        """Run commutations ``start … commutations − 1``; ``skip`` holds (j, op) already done."""
+        skip = skip or set()
+        for j in range(start, commutations):
+            for op in OPERATIONS:
+                if (j, op) not in skip:
+                    self.evaluate(j, op)
+        return {op: np.asarray(self.history[op]["cost"]) for op in OPERATIONS}
+
+
+def running_average(costs) -> np.ndarray:
+    """ψ̄_j = (1/j) Σ_{i≤j} ψ^i along the last axis, (4.76)."""
+    c = np.asarray(costs, float)
+    return np.cumsum(c, axis=-1) / np.arange(1, c.shape[-1] + 1)

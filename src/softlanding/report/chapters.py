@@ -1,0 +1,170 @@
+"""The studies that ``softlanding reproduce`` runs, one function per published table or figure group.
+
+Each function receives a :class:`~softlanding.report.reproduce.StudyContext`, runs the study at the
+context's size, and records published numbers (``ctx.compare``), figures (``ctx.figure``) and raw
+results (``ctx.table``). Thesis values appear here only as the published side of a comparison;
+they are never used to compute ours.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .reproduce import Study
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+# ------------------------------------------------------------------------------------ Chapter 2
+
+
+def four_pulse_timing(ctx):
+    """Section 2.5.3 / Fig. 2.10: the four-pulse simulation (a weak first pulse that does not move
+    the armature, then three that do) timed per model, against the thesis' MATLAB times."""
+    from ..actuators import preset
+    from ..sim import pulses, simulate
+
+    valve = preset("thesis-table-2.2")
+    sig = pulses([6.0, 24.0, 24.0, 24.0], [10e-3] * 4, base=0.0, gaps=[0.0, 10e-3, 15e-3, 15e-3],
+                 quantity="voltage")
+    thesis_ms = {"fk": 14.37, "ja": 26.06, "gp": 209.37}
+    models = ["fk", "ja"]
+    try:  # RAM-GP (the Preisach reference model) when the simulator offers it
+        simulate(valve, sig, model="gp", operation="making", t_end=1e-3, rtol=1e-6)
+        models.append("gp")
+    except Exception:  # noqa: BLE001 - RAM-GP not available: the table says so
+        pass
+    reps = ctx.pick(3, 10, 30)
+    results, rows = {}, []
+    for m in models:
+        r = simulate(valve, sig, model=m, operation="making", t_end=100e-3, rtol=1e-6)  # compile/warm
+        times = []
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            r = simulate(valve, sig, model=m, operation="making", t_end=100e-3, rtol=1e-6)
+            times.append(time.perf_counter() - t0)
+        ms = float(np.median(times) * 1e3)
+        results[m] = r
+        first_moves = bool(r.contacts and r.contacts[0].time < 10e-3)
+        rows.append({"model": m, "median_ms": ms, "repetitions": reps, "thesis_matlab_ms": thesis_ms[m],
+                     "contacts": len(r.contacts), "first_pulse_moves": first_moves})
+        ctx.compare(f"four-pulse run time, RAM-{m.upper()}", thesis_ms[m], ms, "ms", criterion="at_most",
+                    source="Section 2.5.3", note="thesis: MATLAB ode45; ours: compiled kernel, rtol 1e-6")
+        ctx.compare(f"first (6 V) pulse moves the armature, RAM-{m.upper()}", "no", "yes" if first_moves else "no",
+                    criterion="equal", source="Section 2.5.3")
+    if "gp" not in models:
+        ctx.compare("four-pulse run time, RAM-GP", thesis_ms["gp"], None, "ms", criterion="at_most",
+                    source="Section 2.5.3", note="RAM-GP is not available in this build")
+    ctx.table("four_pulse_timing", rows)
+    plt = _plt()
+    fig, ax = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+    for m, r in results.items():
+        ax[0].plot(r.time * 1e3, r.current, label=f"RAM-{m.upper()}")
+        ax[1].plot(r.time * 1e3, r.flux * 1e6)
+        ax[2].plot(r.time * 1e3, r.position * 1e3)
+    ax[0].plot(results["fk"].time * 1e3, results["fk"].voltage / 100.0, "k:", lw=0.8, label="u / 100 V")
+    ax[0].set_ylabel("current [A]")
+    ax[1].set_ylabel("flux [µWb]")
+    ax[2].set_ylabel("position [mm]")
+    ax[2].set_xlabel("time [ms]")
+    ax[0].legend(fontsize=8)
+    fig.suptitle("Four-pulse simulation (Table 2.2 valve)")
+    fig.tight_layout()
+    moves_ok = all(not row["first_pulse_moves"] and row["contacts"] >= 3 for row in rows)
+    ctx.figure(fig, "four_pulse", "Fig. 2.10",
+               "a 6 V pulse that leaves the armature at rest, then three 24 V pulses that each close "
+               "and reopen the valve, for the three models", moves_ok,
+               note=f"models simulated: {', '.join(m.upper() for m in models)}")
+
+
+# ------------------------------------------------------------------------------------ Chapter 5
+
+
+def smc_convergence(ctx):
+    """Section 5.3.1, Fig. 5.2: the sufficient switching amplitude (5.38) and the infeasible 3 ms motion."""
+    from ..studies.chapter5 import THESIS_U_MAX_REQUIRED, convergence_study, plot_reference_signals
+
+    study = convergence_study()
+    rows = []
+    for row in study["rows"]:
+        tau = row["tau_mov"]
+        rows.append({k: v for k, v in row.items() if not isinstance(v, (list, dict))})
+        ref = THESIS_U_MAX_REQUIRED.get(round(tau, 9))
+        if ref is not None:
+            ctx.compare(f"required u_max, τ_mov = {tau * 1e3:g} ms", ref, row["u_max_required"], "V", 0.10,
+                        source="Section 5.3.1", note="(5.38)-(5.41), Table 3.1 with z_max = 1.4 mm")
+        else:
+            ctx.compare(f"τ_mov = {tau * 1e3:g} ms feasible", "no", "yes" if row["feasible"] else "no",
+                        criterion="equal", source="Section 5.3.1",
+                        note="infeasible: required magnetic force changes sign in breaking")
+    ctx.table("convergence", rows)
+    fig = plot_reference_signals()
+    by_tau = {round(r["tau_mov"], 9): r for r in study["rows"]}
+    holds = (not by_tau[3e-3]["feasible"]) and by_tau[4e-3]["feasible"] and by_tau[5e-3]["feasible"] and \
+        by_tau[4e-3]["u_max_required"] > by_tau[5e-3]["u_max_required"]
+    ctx.figure(fig, "reference_signals", "Fig. 5.2",
+               "reference position, velocity, acceleration, magnetic force, B_a and voltage for τ_mov = 3, 4, "
+               "5 ms; the 3 ms breaking motion needs a repulsive force (infeasible) and the bound falls as τ_mov grows",
+               holds)
+
+
+def uncontrolled_velocities(ctx):
+    """Section 5.3.2: impact velocities of the uncontrolled 50 V / 0 V square wave."""
+    from ..studies.chapter5 import THESIS_UNCONTROLLED, uncontrolled_baseline
+
+    b = uncontrolled_baseline()
+    for op in ("making", "breaking"):
+        ctx.compare(f"uncontrolled {op} contact velocity", THESIS_UNCONTROLLED[op], b[op], "m/s", 0.05,
+                    source="Section 5.3.2", note="RAM-FK, Table 3.1, z_max = 1.4 mm")
+    ctx.table("uncontrolled", [{"operation": op, "contact_velocity": b[op], "thesis": THESIS_UNCONTROLLED[op]}
+                               for op in ("making", "breaking")])
+
+
+def smc_sampling(ctx):
+    """Section 5.3.2, Figs. 5.3-5.4: equivalent contact velocity against the sampling period."""
+    from ..studies.chapter5 import plot_closed_loop_states, plot_sampling_sweep, sampling_rate_sweep
+
+    periods = ctx.pick((1e-5, 1e-4), (1e-6, 2e-6, 5e-6, 1e-5, 2e-5, 5e-5, 1e-4),
+                       (1e-6, 2e-6, 3e-6, 5e-6, 7e-6, 1e-5, 2e-5, 3e-5, 5e-5, 7e-5, 1e-4))
+    keep = [p for p in (1e-6, 1e-5, 1e-4) if p in periods]
+    sweep = sampling_rate_sweep(sample_periods=periods, keep=keep)
+    rows = sweep["rows"]
+    ctx.table("sampling_sweep", rows)
+    base = sweep["baseline"]
+    slow = [r for r in rows if abs(r["sample_period"] - 1e-4) < 1e-12][0]
+    better = slow["v_c_eq_making"] < abs(base["making"]) and slow["v_c_eq_breaking"] < abs(base["breaking"])
+    fast = [r for r in rows if abs(r["sample_period"] - 1e-5) < 1e-12][0]
+    ctx.compare("10 kHz SMC beats the uncontrolled impacts (both operations)", "yes", "yes" if better else "no",
+                criterion="equal", source="Section 5.3.2")
+    ctx.compare("v_c,eq at 100 kHz (T_s = 10 µs)", None, fast["v_c_eq"], "m/s", criterion="none",
+                source="Fig. 5.3", note="the thesis gives no number, only 'very good, especially in making'")
+    fig = plot_sampling_sweep(sweep)
+    monotone = all(b["v_c_eq"] >= a["v_c_eq"] * 0.8 for a, b in zip(rows, rows[1:]))
+    ctx.figure(fig, "sampling_sweep", "Fig. 5.3",
+               "equivalent contact velocity grows with the sampling period; very good at 100 kHz (especially "
+               "making), still better than uncontrolled at 10 kHz", better and monotone,
+               note="under the thesis' law with a zero-order hold the making operation ends hovering a fraction "
+                    "of a µm above z_min at fast rates (no impact), see docs")
+    if sweep.get("results"):
+        fig = plot_closed_loop_states(sweep["results"])
+        ctx.figure(fig, "states", "Fig. 5.4",
+                   "position, velocity and flux at 1 MHz (almost perfect tracking), 100 kHz (slight error) and "
+                   "10 kHz (flux ripple, larger errors and impacts)",
+                   fast["max_tracking_error_relative"] < slow["max_tracking_error_relative"])
+
+
+STUDIES = [
+    Study("ch2_four_pulse", "2", "Four-pulse simulation and run times (Section 2.5.3, Fig. 2.10)", four_pulse_timing),
+    Study("ch5_convergence", "5", "Sliding-mode convergence bound (Section 5.3.1, Fig. 5.2)", smc_convergence),
+    Study("ch5_uncontrolled", "5", "Uncontrolled impact velocities (Section 5.3.2)", uncontrolled_velocities),
+    Study("ch5_sampling", "5", "Sampling-rate study (Section 5.3.2, Figs. 5.3-5.4)", smc_sampling),
+]

@@ -1,0 +1,129 @@
+"""``softlanding reproduce``: the smoke-size run of every registered study, the report, the cache,
+failures and bad input. The report is opened in headless Chromium when it is installed (``.ci/run``
+installs it)."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from softlanding.cli import app
+from softlanding.errors import ParameterError
+from softlanding.report import chapters
+from softlanding.report.reproduce import Comparison, Study, reproduce
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce")
+    run = reproduce(out, size="smoke", progress=False)
+    return run
+
+
+def test_smoke_run_covers_every_study(smoke_run):
+    assert [o.key for o in smoke_run.outcomes] == [s.key for s in chapters.STUDIES]
+    failed = {o.key: o.message.splitlines()[0] for o in smoke_run.failed}
+    assert not failed, failed
+    assert smoke_run.report.exists()
+    res = json.loads((smoke_run.out_dir / "results.json").read_text())
+    assert res["ok"] and len(res["studies"]) == len(chapters.STUDIES)
+    # every figure exists as PNG and SVG, every table as CSV
+    for o in smoke_run.outcomes:
+        for f in o.figures:
+            assert (smoke_run.out_dir / f.png).stat().st_size > 1000
+            assert (smoke_run.out_dir / f.svg).read_text().lstrip().startswith("<?xml")
+        for p in o.tables.values():
+            assert (smoke_run.out_dir / p).read_text().count("\n") >= 2
+
+
+def test_report_links_resolve(smoke_run):
+    text = smoke_run.report.read_text()
+    assert text.count("<img ") == sum(len(o.figures) for o in smoke_run.outcomes)
+    for href in re.findall(r"href='([^']+)'", text):
+        if href.startswith("#"):
+            assert f"id='{href[1:]}'" in text, href
+        else:
+            assert (smoke_run.out_dir / href).exists(), href
+
+
+def test_published_numbers_are_compared(smoke_run):
+    comps = {c.quantity: c for c in smoke_run.comparisons()}
+    c = comps["uncontrolled making contact velocity"]
+    assert c.thesis == -1.572 and c.within  # within the 5 % of issue 2
+    assert abs(c.relative_difference) < 0.05
+
+
+def test_second_run_uses_the_cache(smoke_run, tmp_path):
+    out = tmp_path / "copy"
+    shutil.copytree(smoke_run.out_dir, out)  # keep the module's report intact for the other tests
+    run = reproduce(out, size="smoke", only=["5"], progress=False)
+    assert run.ok and all(o.cached for o in run.outcomes)
+    assert run.wall_time < sum(o.wall_time for o in run.outcomes) + 5.0
+
+
+def test_failing_study_is_reported_and_others_still_run(tmp_path, monkeypatch):
+    def broken(ctx):
+        ctx.compare("a number", 1.0, 1.5, "m", 0.1)
+        raise RuntimeError("solver exploded at t = 3 ms")
+
+    def fine(ctx):
+        ctx.compare("another number", 2.0, 2.02, "m", 0.05)
+
+    monkeypatch.setattr(chapters, "STUDIES", [Study("x_broken", "9", "Broken study", broken),
+                                              Study("x_fine", "9", "Fine study", fine)])
+    run = reproduce(tmp_path, size="smoke", progress=False)
+    assert not run.ok and [o.key for o in run.failed] == ["x_broken"]
+    text = run.report.read_text()
+    assert "solver exploded at t = 3 ms" in text and "Failures" in text
+    assert "MISS" in text  # 1.5 against 1.0 ± 10 % is shown as a miss, not hidden
+    # failed studies are not cached: a rerun tries again, the finished one is reused
+    run2 = reproduce(tmp_path, size="smoke", progress=False)
+    assert [o.cached for o in run2.outcomes] == [False, True]
+    result = CliRunner().invoke(app, ["reproduce", "--smoke", "--out", str(tmp_path)])
+    assert result.exit_code == 1 and "FAILED x_broken" in result.output
+
+
+def test_comparison_criteria():
+    assert Comparison("t", 14.37, 0.6, "ms", criterion="at_most").within
+    assert not Comparison("t", 14.37, 20.0, "ms", criterion="at_most").within
+    assert Comparison("f", "no", "no", criterion="equal").within
+    assert Comparison("v", 0.873, 0.85, "m/s", 0.05).within
+    assert not Comparison("v", 0.873, 0.70, "m/s", 0.05).within
+    assert Comparison("v", 0.873, None, "m/s", 0.05).within is False
+    assert Comparison("v", None, 0.3, criterion="none").within is None
+
+
+def test_bad_input(tmp_path):
+    with pytest.raises(ParameterError, match="unknown chapter"):
+        reproduce(tmp_path, only=["12"])
+    with pytest.raises(ParameterError, match="size"):
+        reproduce(tmp_path, size="huge")
+    r = CliRunner().invoke(app, ["reproduce", "--only", "12", "--out", str(tmp_path)])
+    assert r.exit_code == 2 and "unknown chapter" in r.output and "Traceback" not in r.output
+    r = CliRunner().invoke(app, ["reproduce", "--only", "5", "--scheduler", "tcp://127.0.0.1:9",
+                                 "--out", str(tmp_path)])
+    assert r.exit_code == 2 and "cannot connect" in r.output
+
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="headless Chromium is not installed (.ci/run installs it)")
+def test_report_renders_in_headless_chromium(smoke_run):
+    cmd = [CHROMIUM, "--headless=new", "--no-sandbox", "--disable-gpu", "--virtual-time-budget=10000",
+           "--dump-dom", smoke_run.report.resolve().as_uri()]
+    dom = subprocess.run(cmd, capture_output=True, text=True, timeout=120).stdout
+    m = re.search(r'<div id="render-check"([^>]*)>', dom)
+    assert m, "the report's check script did not run"
+    attrs = dict(re.findall(r'data-([a-z-]+)="([^"]*)"', m.group(1)))
+    assert attrs["done"] == "1"
+    assert int(attrs["images"]) == sum(len(o.figures) for o in smoke_run.outcomes) > 0
+    assert attrs["bad-images"] == "", f"figures that did not render: {attrs['bad-images']}"
+    assert attrs["broken-anchors"] == ""
