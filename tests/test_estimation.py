@@ -6,8 +6,6 @@ the whole trajectory) and with filterpy, the KKT solution of the projection prob
 dense pseudo-inverse for the smoother gain, and the Table 6.2 values of the thesis (with ERRATA).
 """
 
-import math
-
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -25,7 +23,6 @@ from softlanding.estimation import (
     smoothing_intervals,
 )
 from softlanding.estimation import kernels as K
-from softlanding.estimation import _model_generated as G
 
 TS = 20e-6
 
@@ -477,8 +474,6 @@ def test_diverging_filter_reports_the_sample(model):
 
 
 def test_estimation_result_outputs(model, tmp_path):
-    from softlanding.studies.chapter6 import SIGMA_CURRENT  # noqa: F401  (module import check)
-
     rec = MeasurementRecord(**_record(current=np.full(200, 0.0)))
     res = estimate(rec, model, estimator="ertss", Q=(1e-12, 1e-8, 1e-11))
     assert res.position.shape == (200,) and np.all(res.position_std >= 0) and np.all(res.velocity_std >= 0)

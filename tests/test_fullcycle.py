@@ -148,3 +148,12 @@ def test_bad_requests(cycles):
     bad = solve_optimal(VALVE, "making", "pos", max_nodes=150, raise_on_failure=False)
     with pytest.raises(ParameterError, match="did not converge"):
         full_cycle(VALVE, "making", bad)
+
+
+def test_figures_are_written(cycles, tmp_path):
+    tr_pos, fc = cycles[("making", "pos")]
+    tr_eos, _ = cycles[("making", "eos")]
+    tr_pos.plot(tmp_path / "traj.png", others=[tr_eos])
+    fc.plot(tmp_path / "cycle.png")
+    assert (tmp_path / "traj.png").stat().st_size > 10_000
+    assert (tmp_path / "cycle.png").stat().st_size > 10_000

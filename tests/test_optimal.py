@@ -300,6 +300,30 @@ def test_compiled_simulator_reproduces_trajectory_and_energy(solutions, op):
     assert r.energy_balance()["terminal"] == pytest.approx(tr.energy, rel=2e-3)
 
 
+@pytest.mark.parametrize("op", ["making", "breaking"])
+def test_current_output_is_the_errata_reading_of_3_42(solutions, op):
+    """(3.44) equals ι = (R_g + R_c) φ / N + (k_eddy / N) dφ/dt (ERRATA (3.42)), not + k_eddy dφ/dt."""
+    tr = solutions[(op, "pos")]
+    a = VALVE
+    terms = hamiltonian_terms(np.vstack([tr.z, tr.v, tr.phi]), tr.u, tr._p)
+    Rg = np.array([gap_reluctance(z, a.R_g0, a.dR_g0, a.k1, a.k2) for z in tr.z])
+    Rc = a.R_c0 / (1 - np.abs(tr.phi) / a.phi_sat)
+    static = (Rg + Rc) * tr.phi / a.N
+    np.testing.assert_allclose(static, tr.h_aux, rtol=1e-12)  # (3.43)
+    np.testing.assert_allclose(tr.i, static + a.k_eddy / a.N * terms["flux_rate"], rtol=1e-9, atol=1e-12)
+    printed = static + a.k_eddy * terms["flux_rate"]
+    assert np.max(np.abs(printed - tr.i)) > 10 * np.max(np.abs(tr.i))
+
+
+def test_table_3_2_weights_read_in_si_do_not_reproduce_table_3_3():
+    """ERRATA (uncertain item): w = (1e6, 1e3, 1e3) in SI gives a slow, unsaturated POS far from
+    Table 3.3, which supports the reading (1e6, 1, 1) used by default."""
+    tr = solve_optimal(VALVE, "making", "pos", weights=(1e6, 1e3, 1e3))
+    assert tr.expected_contact_velocity > 3 * TABLE_3_3[("making", "pos")][0]
+    assert tr.expected_bounced_acceleration < 0.2 * TABLE_3_3[("making", "pos")][1]
+    assert tr.u.max() < 44.0 and tr.u.min() > -1.0
+
+
 def test_expectation_quadrature_is_converged(solutions):
     """E[|Vc|] from (3.20) by quadrature against an adaptive integral over the solution."""
     from scipy.integrate import quad

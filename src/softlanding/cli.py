@@ -203,6 +203,10 @@ app.add_typer(__import__("softlanding.cli_montecarlo", fromlist=["montecarlo_app
 app.command("trajectory")(__import__("softlanding.cli_trajectory", fromlist=["trajectory"]).trajectory)
 app.add_typer(__import__("softlanding.cli_estimate", fromlist=["estimate_app"]).estimate_app, name="estimate")
 app.command("reproduce")(__import__("softlanding.cli_reproduce", fromlist=["reproduce"]).reproduce)
+app.add_typer(__import__("softlanding.cli_r2r", fromlist=["r2r_app"]).r2r_app, name="r2r")
+app.add_typer(__import__("softlanding.cli_identify", fromlist=["identify_app"]).identify_app, name="identify")
+app.command("identifiability")(__import__("softlanding.cli_identify", fromlist=["x"]).identifiability_cmd)
+app.command("compare-models")(__import__("softlanding.cli_identify", fromlist=["x"]).compare_models_cmd)
 # --- end sub-commands ---
 
 

@@ -222,9 +222,9 @@ class MotionReference:
         if not (duration > 0 and z_max > z_min > 0):
             raise ParameterError("quintic reference needs duration > 0 and z_max > z_min > 0")
         z0, zf = (z_max, z_min) if operation == "making" else (z_min, z_max)
-        s = np.linspace(0.0, duration, int(n))
-        z, v, a, j = quintic_motion(s, zf - z0, duration)
-        return cls(s, z0 + np.asarray(z), v, a, j, operation, f"quintic {duration:g} s")
+        t = np.linspace(0.0, duration, int(n))
+        z, v, a, j = quintic_motion(t / duration, zf - z0, duration)
+        return cls(t, z0 + np.asarray(z), v, a, j, operation, f"quintic {duration:g} s")
 
     def resampled(self, sample_period: float) -> "MotionReference":
         """Linear resampling onto a uniform grid (endpoints kept)."""

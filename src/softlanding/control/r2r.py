@@ -320,11 +320,13 @@ class SimulatedPlant(Plant):
         interp = K.INTERP_LINEAR if inp.interpolation == "linear" else K.INTERP_PREVIOUS
         status = K.integrate_summary(K.MODEL_FK, kind, p, np.ascontiguousarray(inp.times, dtype=float),
                                      np.ascontiguousarray(inp.values, dtype=float), interp, 0.0, float(inp.t_end), y0,
-                                     mech, False, False, diode, True, self.rtol, self.atol, math.inf, 400_000,
+                                     mech, False, False, diode, True, self.rtol, self.atol, math.inf, 100_000,
                                      self._C, self._info)
         if status != K.STATUS_OK:
-            raise SimulationError(f"simulated plant: integration failed (status {status}) at commutation "
-                                  f"{commutation}, {inp.operation}")
+            # e.g. a chattering input that exhausts the step budget: a failed commutation, not a crash
+            return Evaluation(self.failure_cost, {"true_cost": self.failure_cost, "contacts": -1,
+                                                  "first_velocity": math.nan, "landed": False,
+                                                  "integrator_status": int(status)})
         nc = int(self._info[13])
         v = self._C[: min(nc, self._C.shape[0]), 2]
         cost = float(np.sum(v * v))

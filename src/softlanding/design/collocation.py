@@ -17,14 +17,13 @@ from __future__ import annotations
 import math
 import time as _time
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Sequence
 
 import numpy as np
 
 from ..errors import ParameterError
 from .optimal import (
     DEFAULT_SIGMA_Z,
-    DEFAULT_SMOOTHING,
     DEFAULT_T_FINAL,
     DEFAULT_WEIGHTS,
     OptimalControlError,
@@ -143,8 +142,9 @@ def solve_collocation(actuator, operation: str = "making", method: str = "pos", 
     n_intervals : int
         Number of uniform collocation intervals over [0, t_f].
     sigma_continuation : sequence of float, optional
-        Wider contact-position deviations solved first, each warm-starting the next (default:
-        a short geometric sequence from 1.5e-4 m down to sigma_z for POS, none for EOS).
+        Wider contact-position deviations solved first, each warm-starting the next. Default:
+        none (a direct solve from a quintic guess); if that fails for POS, the solve is repeated
+        through 1.5e-4, 7e-5, 3.5e-5 m.
     max_iter : int
         IPOPT iteration limit per solve.
 
@@ -200,9 +200,7 @@ def solve_collocation(actuator, operation: str = "making", method: str = "pos", 
 
     # scaling of the decision variables
     zs, vs, ps, us = 1e-3, 1.0, a.phi_sat, max(abs(u_lb), abs(u_ub))
-    sig_path = list(sigma_continuation) if sigma_continuation is not None else (
-        [s for s in (1.5e-4, 7e-5, 3.5e-5) if s > sigma_z] if method == "pos" else [])
-    sig_path.append(sigma_z)
+    sig_path = (list(sigma_continuation) if sigma_continuation is not None else []) + [sigma_z]
 
     # initial guess: quintic rest-to-rest motion with the quasi-static flux
     tg = np.linspace(0.0, 1.0, n + 1)
@@ -214,64 +212,74 @@ def solve_collocation(actuator, operation: str = "making", method: str = "pos", 
 
     d1 = np.array([gap_reluctance_d1(float(zz), a.R_g0, a.dR_g0, a.k1, a.k2) for zz in zg])
     pg = np.sqrt(np.maximum(2 * (a.k_sp * (a.z_sp - zg) - a.c_f * vg - a.m_mov * ag) / d1, (1e-3 * a.phi_sat) ** 2))
-    guess_X = np.vstack([zg / zs, vg / vs, np.minimum(pg, 0.95 * a.phi_sat) / ps])
-    guess_U = np.zeros(n)
-    lam_g = None
+    guess_X0 = np.vstack([zg / zs, vg / vs, np.minimum(pg, 0.95 * a.phi_sat) / ps])
+    guess_U0 = np.zeros(n)
+
+    def run(path, guess_X, guess_U):
+        stats = Xc_val = terms = None
+        for sig in path:
+            f, L, terms = _model(ca, a, method, operation, sig, mu_z, tuple(float(w) for w in weights), p_contact,
+                                 eps_acc)
+            opti = ca.Opti()
+            X = opti.variable(3, n + 1)
+            Xc = [opti.variable(3, n) for _ in range(d)]
+            U = opti.variable(1, n)
+            S = ca.DM([zs, vs, ps])
+            J = 0
+            for k in range(n):
+                xk = X[:, k] * S
+                xend = Dend[0] * xk
+                for j in range(1, d + 1):
+                    xp = C[0, j] * xk
+                    for r in range(d):
+                        xp = xp + C[r + 1, j] * Xc[r][:, k] * S
+                    xj = Xc[j - 1][:, k] * S
+                    uk = U[0, k] * us
+                    opti.subject_to(h * f(xj, uk) / S == xp / S)
+                    J = J + B[j] * L(xj, uk) * h
+                    xend = xend + Dend[j] * xj
+                opti.subject_to(X[:, k + 1] == xend / S)
+            opti.subject_to(opti.bounded(u_lb / us, U, u_ub / us))
+            opti.subject_to(opti.bounded(min(z0, zf) / zs * 0.5, X[0, :], max(z0, zf) / zs * 1.05))
+            opti.subject_to(opti.bounded(0.0, X[2, :], 0.99 * a.phi_sat / ps))
+            for r in range(d):
+                opti.subject_to(opti.bounded(min(z0, zf) / zs * 0.5, Xc[r][0, :], max(z0, zf) / zs * 1.05))
+                opti.subject_to(opti.bounded(0.0, Xc[r][2, :], 0.99 * a.phi_sat / ps))
+            opti.subject_to(X[:, 0] == ca.DM([z0 / zs, 0.0, phi0 / ps]))  # (3.8)
+            opti.subject_to(X[0, n] == zf / zs)  # (3.9)
+            if method == "eos":
+                opti.subject_to(X[1, n] == 0.0)  # (3.60)
+                opti.subject_to(X[2, n] == phif / ps)
+            jscale = 1.0 / max(float(weights[0]) * 0.1, 1.0) if method == "pos" else 1.0
+            opti.minimize(J * jscale)
+            opti.set_initial(X, guess_X)
+            for r in range(d):
+                opti.set_initial(Xc[r], 0.5 * (guess_X[:, :-1] + guess_X[:, 1:]))
+            opti.set_initial(U, guess_U)
+            opti.solver("ipopt", {"print_time": False},
+                        {"print_level": print_level, "max_iter": max_iter, "tol": 1e-8, "acceptable_tol": 1e-5,
+                         "acceptable_iter": 10, "mu_strategy": "adaptive", "sb": "yes", **(ipopt_options or {})})
+            try:
+                sol = opti.solve()
+            except RuntimeError as exc:
+                raise OptimalControlError(
+                    f"collocation ({method.upper()} {operation}, sigma_z = {sig:g} m, {n} intervals): IPOPT did not "
+                    f"converge ({opti.stats().get('return_status', exc)}); raise max_iter or n_intervals") from None
+            stats = sol.stats()
+            guess_X = np.array(sol.value(X)).reshape(3, n + 1)
+            guess_U = np.array(sol.value(U)).reshape(n)
+            Xc_val = [np.array(sol.value(Xc[r])).reshape(3, n) for r in range(d)]
+        return guess_X, guess_U, Xc_val, stats, terms
+
     t_start = _time.perf_counter()
-    stats = None
-    for sig in sig_path:
-        f, L, terms = _model(ca, a, method, operation, sig, mu_z, tuple(float(w) for w in weights), p_contact,
-                             eps_acc)
-        opti = ca.Opti()
-        X = opti.variable(3, n + 1)
-        Xc = [opti.variable(3, n) for _ in range(d)]
-        U = opti.variable(1, n)
-        S = ca.DM([zs, vs, ps])
-        J = 0
-        for k in range(n):
-            xk = X[:, k] * S
-            xend = Dend[0] * xk
-            for j in range(1, d + 1):
-                xp = C[0, j] * xk
-                for r in range(d):
-                    xp = xp + C[r + 1, j] * Xc[r][:, k] * S
-                xj = Xc[j - 1][:, k] * S
-                uk = U[0, k] * us
-                opti.subject_to(h * f(xj, uk) / S == xp / S)
-                J = J + B[j] * L(xj, uk) * h
-                xend = xend + Dend[j] * xj
-            opti.subject_to(X[:, k + 1] == xend / S)
-        opti.subject_to(opti.bounded(u_lb / us, U, u_ub / us))
-        opti.subject_to(opti.bounded(min(z0, zf) / zs * 0.5, X[0, :], max(z0, zf) / zs * 1.05))
-        opti.subject_to(opti.bounded(0.0, X[2, :], 0.99 * a.phi_sat / ps))
-        for r in range(d):
-            opti.subject_to(opti.bounded(min(z0, zf) / zs * 0.5, Xc[r][0, :], max(z0, zf) / zs * 1.05))
-            opti.subject_to(opti.bounded(0.0, Xc[r][2, :], 0.99 * a.phi_sat / ps))
-        opti.subject_to(X[:, 0] == ca.DM([z0 / zs, 0.0, phi0 / ps]))  # (3.8)
-        opti.subject_to(X[0, n] == zf / zs)  # (3.9)
-        if method == "eos":
-            opti.subject_to(X[1, n] == 0.0)  # (3.60)
-            opti.subject_to(X[2, n] == phif / ps)
-        jscale = 1.0 / max(float(weights[0]) * 0.1, 1.0) if method == "pos" else 1.0
-        opti.minimize(J * jscale)
-        opti.set_initial(X, guess_X)
-        for r in range(d):
-            opti.set_initial(Xc[r], 0.5 * (guess_X[:, :-1] + guess_X[:, 1:]))
-        opti.set_initial(U, guess_U)
-        opti.solver("ipopt", {"print_time": False},
-                    {"print_level": print_level, "max_iter": max_iter, "tol": 1e-8, "acceptable_tol": 1e-5,
-                     "acceptable_iter": 10, "mu_strategy": "adaptive", "sb": "yes", **(ipopt_options or {})})
-        try:
-            sol = opti.solve()
-        except RuntimeError as exc:
-            raise OptimalControlError(
-                f"collocation ({method.upper()} {operation}, sigma_z = {sig:g} m, {n} intervals): IPOPT did not "
-                f"converge ({opti.stats().get('return_status', exc)}); raise max_iter or n_intervals") from None
-        stats = sol.stats()
-        guess_X = np.array(sol.value(X)).reshape(3, n + 1)
-        guess_U = np.array(sol.value(U)).reshape(n)
-        Xc_val = [np.array(sol.value(Xc[r])).reshape(3, n) for r in range(d)]
-        lam_g = sol.value(opti.lam_g)
+    try:
+        guess_X, guess_U, Xc_val, stats, terms = run(sig_path, guess_X0, guess_U0)
+    except OptimalControlError:
+        if sigma_continuation is not None or method != "pos":
+            raise
+        # fall back on a continuation from wider contact densities
+        sig_path = [s for s in (1.5e-4, 7e-5, 3.5e-5) if s > sigma_z] + [sigma_z]
+        guess_X, guess_U, Xc_val, stats, terms = run(sig_path, guess_X0, guess_U0)
     solve_time = _time.perf_counter() - t_start
     # quadrature of the cost terms with the collocation weights
     acc_terms = np.zeros(7)

@@ -463,7 +463,8 @@ def _continuation(setup, stage, start, target, make, tau, y, tol, max_nodes, log
             step = 0.5 * min(step, 1.0 - lam)
             if step < min_step:
                 raise _ContinuationFailed(
-                    f"{stage}: no convergence beyond λ = {lam:.3g} (step {step:.3g}; last: {r.message})")
+                    f"{stage}: no convergence beyond λ = {lam:.3g} (step {step:.3g}; last: {r.message})",
+                    (tau, y, last) if last is not None else None)
     return tau, y, last
 
 
@@ -494,7 +495,9 @@ def _interp(a, b, lam):
 
 
 class _ContinuationFailed(Exception):
-    pass
+    def __init__(self, message, state=None):
+        super().__init__(message)
+        self.state = state  # (tau, y, last) of the last converged step, if any
 
 
 class _WarmDone(Exception):
@@ -900,7 +903,6 @@ def _solve_optimal(actuator, operation, method, sigma_z, t_final, z_final, weigh
             g = initial_guess.settings
             g_w = tuple(g["weights"]) if method == "pos" else weights
             g_sig = float(g["sigma_z"])
-            w1, w2, w3 = weights
             tau, y, last = _continuation(
                 setup, "warm start", [g_sig, *g_w], [sigma_z, *weights],
                 lambda vals: (setup.params(sigma_z=vals[0], weights=tuple(vals[1:])), setup.eps_u, u_lb, u_ub),
@@ -922,11 +924,19 @@ def _solve_optimal(actuator, operation, method, sigma_z, t_final, z_final, weigh
         y = _costate_guess(eos, p_eos, tau, z, v, phi)
         width = max(u_ub - u_lb, 1.0)
         # bounds relaxed by a factor that is 1 at the target, so a hard direct solve is step λ=1
-        tau, y, last = _continuation(
-            eos, "EOS bounds", [8.0, eps_u0], [1.0, eps_u0],
-            lambda vals: (p_eos, vals[1], 0.5 * (u_lb + u_ub) - 0.5 * width * vals[0],
-                          0.5 * (u_lb + u_ub) + 0.5 * width * vals[0]),
-            tau, y, loose, loose_nodes, log, deadline)
+        try:
+            tau, y, last = _continuation(
+                eos, "EOS bounds", [8.0, eps_u0], [1.0, eps_u0],
+                lambda vals: (p_eos, vals[1], 0.5 * (u_lb + u_ub) - 0.5 * width * vals[0],
+                              0.5 * (u_lb + u_ub) + 0.5 * width * vals[0]),
+                tau, y, loose, loose_nodes, log, deadline)
+        except _ContinuationFailed as exc:
+            # POS does not have to stop at z_f: the EOS states with relaxed bounds (or the quintic
+            # guess) still serve as its initial guess
+            if method == "eos":
+                raise
+            if exc.state is not None:
+                tau, y, _ = exc.state
         if method == "eos":
             tau, y, last = _continuation(
                 eos, "EOS smoothing", [eps_u0], [setup.eps_u],
@@ -934,6 +944,7 @@ def _solve_optimal(actuator, operation, method, sigma_z, t_final, z_final, weigh
             final_setup = eos
         else:
             # ---- stage 2: POS with reduced weights and a wide density, from the EOS states
+            last = None  # only POS steps count as partial results from here on
             w1, w2, w3 = weights
             sig0 = max(sigma_z, stroke / 4.0)
             starts = [1e-2, 1e-3, 1e-1]
@@ -946,6 +957,7 @@ def _solve_optimal(actuator, operation, method, sigma_z, t_final, z_final, weigh
                                     int(r.x.size), r.message))
                 if ok:
                     tau, y = r.x, r.y * bvp.S[:, None]
+                    last = (r, bvp)
                     started = True
                     break
             if not started:
@@ -972,6 +984,8 @@ def _solve_optimal(actuator, operation, method, sigma_z, t_final, z_final, weigh
         pass
     except _ContinuationFailed as exc:
         failure = str(exc)
+        if exc.state is not None:
+            last = exc.state[2]
 
     solve_time = _time.perf_counter() - t_start
     tried = "; ".join(f"{at.stage} [{at.value}]: {'ok' if at.status == 0 else 'failed'} ({at.nodes} nodes)"
@@ -987,8 +1001,9 @@ def _solve_optimal(actuator, operation, method, sigma_z, t_final, z_final, weigh
         converged = False
     else:
         converged = True
+        worst = float(np.max(last[0].rms_residuals))
         msg = (f"{method.upper()} {operation}: converged after {len(log)} BVP solves "
-               f"({last[0].x.size} mesh nodes, max relative residual {float(np.max(last[0].rms_residuals)):.2g})")
+               f"({last[0].x.size} mesh nodes, largest RMS collocation residual {worst:.2g})")
     r, bvp = last
     return _build_result(final_setup, r, bvp, converged, solve_time, msg, log, supply, sample_period, tol)
 

@@ -304,8 +304,8 @@ class _Cycle:
 
 def reference_cycle(actuator=None, *, tau_mov: float = 4e-3, t_making: float = 1e-3, t_breaking: float = 11e-3,
                     pre_motion: float = 1e-3, t_end: float = 20e-3, sample_period: float = SAMPLE_PERIOD,
-                    hold_voltage: float | None = None, pre_cycles: int = 1, dense_step: float = 2e-6,
-                    rtol: float = 1e-10) -> ReferenceCycle:
+                    hold_voltage: float | None = None, hold_margin: float = 1.5, pre_cycles: int = 1,
+                    dense_step: float = 2e-6, rtol: float = 1e-10) -> ReferenceCycle:
     """RAM-JA reference making/breaking cycle of Section 6.4.1 (Fig. 6.2), by flatness.
 
     Parameters
@@ -324,8 +324,10 @@ def reference_cycle(actuator=None, *, tau_mov: float = 4e-3, t_making: float = 1
     sample_period : float
         T_s [s] of the sampled record (20 µs in Section 6.4.4).
     hold_voltage : float, optional
-        Constant voltage [V] after the making landing; default 1.5 × the voltage that holds the
-        landing flux in steady state (R ι at the landing, without the eddy term).
+        Constant voltage [V] after the making landing; default ``hold_margin`` × R ι_gap, where
+        ι_gap = R_g(z_min) φ_land / N is the gap part of the static current of the landing flux.
+    hold_margin : float
+        Safety factor of the default hold voltage (the thesis does not give its value).
     pre_cycles : int
         Identical cycles run first to reach the remanent magnetic state (0: demagnetized start).
     dense_step : float
@@ -339,7 +341,7 @@ def reference_cycle(actuator=None, *, tau_mov: float = 4e-3, t_making: float = 1
     a = chapter6_actuator() if actuator is None else actuator
     a.require("ja")
     key = (tuple(sorted(a.as_dict().items(), key=lambda kv: kv[0])), tau_mov, t_making, t_breaking, pre_motion, t_end,
-           sample_period, hold_voltage, pre_cycles, dense_step, rtol)
+           sample_period, hold_voltage, hold_margin, pre_cycles, dense_step, rtol)
     try:
         hit = _REFERENCE_CACHE.get(key)
     except TypeError:  # unhashable field values: no caching
@@ -347,7 +349,7 @@ def reference_cycle(actuator=None, *, tau_mov: float = 4e-3, t_making: float = 1
     if hit is not None:
         return hit
     ref = _reference_cycle(a, tau_mov, t_making, t_breaking, pre_motion, t_end, sample_period, hold_voltage,
-                           pre_cycles, dense_step, rtol)
+                           hold_margin, pre_cycles, dense_step, rtol)
     if key is not None:
         if len(_REFERENCE_CACHE) >= 8:
             _REFERENCE_CACHE.clear()
@@ -358,8 +360,8 @@ def reference_cycle(actuator=None, *, tau_mov: float = 4e-3, t_making: float = 1
 _REFERENCE_CACHE: dict = {}
 
 
-def _reference_cycle(a, tau_mov, t_making, t_breaking, pre_motion, t_end, sample_period, hold_voltage, pre_cycles,
-                     dense_step, rtol) -> ReferenceCycle:
+def _reference_cycle(a, tau_mov, t_making, t_breaking, pre_motion, t_end, sample_period, hold_voltage, hold_margin,
+                     pre_cycles, dense_step, rtol) -> ReferenceCycle:
     Ts = float(sample_period)
     for nm, val in (("tau_mov", tau_mov), ("sample_period", Ts), ("pre_motion", pre_motion), ("t_end", t_end)):
         if not (math.isfinite(val) and val > 0):
@@ -380,7 +382,7 @@ def _reference_cycle(a, tau_mov, t_making, t_breaking, pre_motion, t_end, sample
         phi_land = cyc.motion_flux(tm + tau, tm, a.z_max, a.z_min)[0]
         # static current of the landing flux through the gap and an ideal (unsaturated) core is a lower bound
         Rg = cyc._gap(a.z_min)[0]
-        hold_voltage = 1.5 * a.R * Rg * phi_land / a.N
+        hold_voltage = hold_margin * a.R * Rg * phi_land / a.N
     cyc.hold_voltage = float(hold_voltage)
     phi0, Fc0 = 0.0, 0.0
     for _ in range(int(pre_cycles)):

@@ -1,0 +1,177 @@
+"""Dimension reduction of the decision vector, Algorithm 4.4 with (4.54)-(4.56) (Section 4.4.2).
+
+The sensitivities ∇U(t) = ∂U(χ, t)/∂χ at χ = 0 (4.54) are computed by central differences of
+the flatness feedforward on the motion grid. A decision variable χ_i is a candidate for removal
+when the set (4.55)
+
+    X_\\i = {χ : χ_i = 0, |∇U_i(t) − ∇U(t) χ| ≤ χ_tol  for every sampled t}
+
+is not empty. Emptiness is decided exactly by a linear program (the smallest achievable
+max-norm error, :func:`scipy.optimize.linprog`); the minimum-norm member (4.56) is the solution
+of the inequality-constrained quadratic program min ‖χ‖₂ over X_\\i, solved with SLSQP from the
+feasible LP point (and checked: every constraint within χ_tol). The variable whose χ_\\i has the
+smallest norm is removed, the bounds of the others are augmented by Δθ = (θ_ub − θ_lb)|χ_\\j,i|
+(half on each side) and their sensitivities scaled by (1 + |χ_\\j,i|); repeat until no candidate
+is left.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ParameterError, SimulationError
+from .flatness import THETA_NAMES, CurrentParametrization
+
+__all__ = ["ReductionStep", "ReductionResult", "sensitivities", "min_norm_replacement", "reduce_dimension"]
+
+
+def sensitivities(param: CurrentParametrization, step: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
+    """∇U(t) (n_t × d) [A per unit χ] at χ = 0 by central differences, (4.54), and the times [s]."""
+    d = param.dim
+    cols = []
+    for i in range(d):
+        e = np.zeros(d)
+        e[i] = step
+        t, up, r1 = param.motion_current(e, warn=False)
+        _, dn, r2 = param.motion_current(-e, warn=False)
+        # where a perturbed input violates (4.47) the zero-flux fallback (4.50) is part of U(χ, t)
+        cols.append((up - dn) / (2 * step))
+    return np.column_stack(cols), t
+
+
+def min_norm_replacement(G: np.ndarray, i: int, tol: float):
+    """Solve (4.55)-(4.56) for column i of the sensitivity matrix G (n_t × d).
+
+    Returns ``(chi, max_error)`` with chi (d,) the minimum-norm vector with chi_i = 0 and
+    max_t |G_i(t) − G(t) chi| ≤ tol, or ``(None, e_min)`` when the set is empty (e_min > tol is
+    the smallest achievable max error, from the LP).
+    """
+    from scipy.optimize import linprog, minimize
+
+    n, d = G.shape
+    b = G[:, i]
+    others = [q for q in range(d) if q != i]
+    A = G[:, others]
+    # LP: min e s.t. -e <= b - A x <= e  (variables x, e)
+    m = len(others)
+    c = np.zeros(m + 1)
+    c[-1] = 1.0
+    A_ub = np.block([[-A, -np.ones((n, 1))], [A, -np.ones((n, 1))]])
+    b_ub = np.concatenate([-b, b])
+    lp = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=[(None, None)] * m + [(0, None)], method="highs")
+    if lp.status != 0:
+        raise SimulationError(f"dimension reduction: LP for variable {i} failed: {lp.message}")
+    e_min = float(lp.x[-1])
+    if e_min > tol:
+        return None, e_min
+    x0 = lp.x[:m]
+    cons = [{"type": "ineq", "fun": lambda x: tol - (b - A @ x), "jac": lambda x: A},
+            {"type": "ineq", "fun": lambda x: tol + (b - A @ x), "jac": lambda x: -A}]
+    qp = minimize(lambda x: x @ x, x0, jac=lambda x: 2 * x, constraints=cons, method="SLSQP",
+                  options={"maxiter": 500, "ftol": 1e-14})
+    x = qp.x if qp.success else x0
+    err = float(np.max(np.abs(b - A @ x)))
+    if err > tol * (1 + 1e-6):  # SLSQP left the feasible set: fall back to the feasible LP point
+        x, err = x0, e_min
+    chi = np.zeros(d)
+    chi[others] = x
+    return chi, err
+
+
+@dataclass
+class ReductionStep:
+    """One pass of the loop of Algorithm 4.4."""
+
+    removed: str
+    removed_index: int  # 0-based index in the decision vector of this pass
+    chi: list  # χ_\\j of (4.56), in the decision vector of this pass
+    norms: dict  # ‖χ_\\i‖ of every candidate (None = X_\\i empty)
+    max_error: float
+    names_before: list
+
+    def as_dict(self):
+        return {"removed": self.removed, "removed_index": self.removed_index + 1, "chi": self.chi,
+                "norms": self.norms, "max_error": self.max_error, "names_before": self.names_before}
+
+
+@dataclass
+class ReductionResult:
+    """Outcome of Algorithm 4.4 for one operation."""
+
+    operation: str
+    steps: list
+    parametrization: CurrentParametrization = field(repr=False)
+    tolerance: float
+
+    @property
+    def removed(self) -> list[str]:
+        return [s.removed for s in self.steps]
+
+    @property
+    def kept(self) -> list[str]:
+        return list(self.parametrization.names)
+
+    def as_dict(self):
+        p = self.parametrization
+        return {"operation": self.operation, "tolerance": self.tolerance, "removed": self.removed,
+                "kept": self.kept, "steps": [s.as_dict() for s in self.steps],
+                "theta_lb": {THETA_NAMES[i]: float(p.theta_lb[i]) for i in p.active},
+                "theta_ub": {THETA_NAMES[i]: float(p.theta_ub[i]) for i in p.active}}
+
+
+def reduce_dimension(param: CurrentParametrization, tol: float = 1e-3, *, step: float = 1e-4,
+                     min_dim: int = 1, order=None) -> ReductionResult:
+    """Algorithm 4.4 on a current parametrization; returns the reduced parametrization.
+
+    Parameters
+    ----------
+    param : CurrentParametrization
+        Input function with its decision variables and bounds (4.61)-(4.62).
+    tol : float
+        χ_tol of (4.55) [A] (thesis: 1e-3 A).
+    step : float
+        Finite-difference step of the sensitivities in χ units.
+    order : sequence of str, optional
+        Remove these θ names in this order instead of selecting by (4.56) (e.g. the thesis'
+        Appendix C.1 order ``["R_c0", "k_eddy", "k_sp_r"]``); when X_\\i is empty for one of them
+        the tolerance is relaxed to the smallest achievable error (reported as ``max_error``).
+    """
+    if not (tol > 0):
+        raise ParameterError(f"tol = {tol!r} A must be positive")
+    G, _ = sensitivities(param, step)
+    active = list(param.active)
+    lb, ub = param.theta_lb.copy(), param.theta_ub.copy()
+    steps = []
+    while len(active) > min_dim:
+        d = len(active)
+        sols = [min_norm_replacement(G, i, tol) for i in range(d)]
+        norms = {THETA_NAMES[active[i]]: (None if s[0] is None else float(np.linalg.norm(s[0])))
+                 for i, s in enumerate(sols)}
+        if order is not None:
+            if len(steps) >= len(order):
+                break
+            nm = order[len(steps)]
+            if THETA_NAMES.index(nm) not in active:
+                raise ParameterError(f"order: {nm!r} is not an active decision variable")
+            j = active.index(THETA_NAMES.index(nm))
+            if sols[j][0] is None:
+                sols[j] = min_norm_replacement(G, j, sols[j][1] * (1 + 1e-9))
+        else:
+            cand = [i for i in range(d) if sols[i][0] is not None]
+            if not cand:
+                break
+            j = min(cand, key=lambda i: np.linalg.norm(sols[i][0]))
+        chi = sols[j][0]
+        names_before = [THETA_NAMES[a] for a in active]
+        for i in range(d):
+            ti = active[i]
+            dth = (ub[ti] - lb[ti]) * abs(chi[i])
+            ub[ti] += dth / 2
+            lb[ti] -= dth / 2
+            G[:, i] *= 1 + abs(chi[i])
+        steps.append(ReductionStep(THETA_NAMES[active[j]], j, chi.tolist(), norms, sols[j][1], names_before))
+        G = np.delete(G, j, axis=1)
+        del active[j]
+    return ReductionResult(param.operation, steps, param.reduced(active, lb, ub), tol)

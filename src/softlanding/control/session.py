@@ -1,0 +1,143 @@
+"""Live run-to-run sessions kept in SQLite, committed per evaluated operation.
+
+A session file holds the configuration (input, search, options, plant description, seed), and one
+row per evaluated operation (commutation j, making or breaking): the decision vector, the observed
+cost, what the plant reported, and the search state after learning that cost. Each row is written
+in its own transaction (rollback journal, synchronous=FULL), so a process killed at any moment
+leaves the rows of the finished operations; running the same command again restores both searches
+from their last rows and continues with the next operation. The searches are deterministic
+functions of their state, so for a deterministic plant the decisions after a resume are identical
+to those of an uninterrupted run.
+
+A file that is not SQLite, or a SQLite file of something else (no ``PRAGMA application_id`` of
+this format), is refused with a clear message; so is a session file whose configuration differs
+from the one requested.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sqlite3
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ParameterError
+
+__all__ = ["SessionError", "Session", "APPLICATION_ID", "SCHEMA_VERSION"]
+
+#: ``PRAGMA application_id`` of softlanding R2R session files ("SLR2" in ASCII).
+APPLICATION_ID = 0x534C5232
+SCHEMA_VERSION = 1
+
+
+class SessionError(ParameterError):
+    """A session file that cannot be used (corrupt, foreign, or of another configuration)."""
+
+
+class Session:
+    """SQLite store of one R2R session.
+
+    Parameters
+    ----------
+    path : path
+        Session file; created if missing.
+    config : dict
+        JSON-able configuration; an existing file must hold the same one.
+    """
+
+    def __init__(self, path, config: dict):
+        self.path = Path(path)
+        self.config = json.loads(json.dumps(config, sort_keys=True))
+        exists = self.path.exists() and self.path.stat().st_size > 0
+        if exists:
+            with open(self.path, "rb") as fh:
+                head = fh.read(16)
+            if head != b"SQLite format 3\x00":
+                raise SessionError(f"{str(self.path)!r} is not a softlanding R2R session (not an SQLite file); "
+                                   "give another --db path or delete the file")
+        try:
+            self.con = sqlite3.connect(str(self.path), isolation_level=None)
+            self.con.execute("PRAGMA synchronous=FULL")
+            if exists:
+                app = self.con.execute("PRAGMA application_id").fetchone()[0]
+                if app != APPLICATION_ID:
+                    raise SessionError(f"{str(self.path)!r} is an SQLite file of another application "
+                                       "(no softlanding R2R session); give another --db path")
+                self.con.execute("PRAGMA quick_check").fetchone()
+                ver = self.con.execute("PRAGMA user_version").fetchone()[0]
+                if ver != SCHEMA_VERSION:
+                    raise SessionError(f"{str(self.path)!r} has session schema {ver}, this version reads "
+                                       f"{SCHEMA_VERSION}")
+                row = self.con.execute("SELECT value FROM meta WHERE key='config'").fetchone()
+                if row is None:
+                    raise SessionError(f"{str(self.path)!r} has no session configuration (damaged file)")
+                stored = json.loads(row[0])
+                if stored != self.config:
+                    diff = sorted(k for k in set(stored) | set(self.config) if stored.get(k) != self.config.get(k))
+                    raise SessionError(f"{str(self.path)!r} holds a session with another configuration "
+                                       f"(differs in: {', '.join(diff)}); use the same options or another --db")
+            else:
+                self.con.execute("BEGIN")
+                self.con.execute(f"PRAGMA application_id={APPLICATION_ID}")
+                self.con.execute(f"PRAGMA user_version={SCHEMA_VERSION}")
+                self.con.execute("CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
+                self.con.execute("CREATE TABLE evaluations (commutation INTEGER NOT NULL, operation TEXT NOT NULL, "
+                                 "decision TEXT NOT NULL, cost REAL NOT NULL, info TEXT NOT NULL, "
+                                 "search_state TEXT, wall_time REAL NOT NULL, "
+                                 "PRIMARY KEY (commutation, operation))")
+                self.con.execute("INSERT INTO meta VALUES ('config', ?)", (json.dumps(self.config, sort_keys=True),))
+                self.con.execute("INSERT INTO meta VALUES ('created', ?)", (time.strftime("%Y-%m-%dT%H:%M:%S"),))
+                self.con.execute("COMMIT")
+        except sqlite3.DatabaseError as exc:
+            raise SessionError(f"{str(self.path)!r} is corrupt or not a session file ({exc}); "
+                               "give another --db path") from exc
+
+    # ------------------------------------------------------------------------------ writing
+    def commit(self, commutation: int, operation: str, decision, cost: float, info: dict, state: dict | None,
+               keep_previous_state: bool = True) -> None:
+        """Store one evaluated operation (one transaction)."""
+        try:
+            self.con.execute("BEGIN IMMEDIATE")
+            if not keep_previous_state:
+                self.con.execute("UPDATE evaluations SET search_state=NULL WHERE operation=?", (operation,))
+            self.con.execute("INSERT INTO evaluations VALUES (?,?,?,?,?,?,?)",
+                             (int(commutation), operation, json.dumps([float(x) for x in np.ravel(decision)]),
+                              float(cost), json.dumps(info, default=float),
+                              None if state is None else json.dumps(state), time.time()))
+            self.con.execute("COMMIT")
+        except sqlite3.IntegrityError as exc:
+            self.con.execute("ROLLBACK")
+            raise SessionError(f"commutation {commutation} ({operation}) is already stored in {str(self.path)!r}") \
+                from exc
+
+    def set_meta(self, key: str, value) -> None:
+        self.con.execute("INSERT OR REPLACE INTO meta VALUES (?, ?)", (key, json.dumps(value)))
+
+    def get_meta(self, key: str):
+        row = self.con.execute("SELECT value FROM meta WHERE key=?", (key,)).fetchone()
+        return None if row is None else json.loads(row[0])
+
+    # ------------------------------------------------------------------------------ reading
+    def done(self) -> set:
+        return {(int(j), op) for j, op in self.con.execute("SELECT commutation, operation FROM evaluations")}
+
+    def last_state(self, operation: str):
+        row = self.con.execute("SELECT search_state FROM evaluations WHERE operation=? AND search_state IS NOT NULL "
+                               "ORDER BY commutation DESC LIMIT 1", (operation,)).fetchone()
+        return None if row is None else json.loads(row[0])
+
+    def history(self, operation: str) -> dict:
+        rows = self.con.execute("SELECT commutation, decision, cost, info FROM evaluations WHERE operation=? "
+                                "ORDER BY commutation", (operation,)).fetchall()
+        return {"commutation": np.array([r[0] for r in rows], int),
+                "decision": np.array([json.loads(r[1]) for r in rows], float),
+                "cost": np.array([r[2] for r in rows], float), "info": [json.loads(r[3]) for r in rows]}
+
+    def close(self):
+        try:
+            self.con.close()
+        except Exception:  # pragma: no cover
+            pass

@@ -1,0 +1,97 @@
+"""Gap-reluctance fit (2.94)-(2.97): θ = (R_g0, R_g0', k1, k2) of (2.30)/(2.32) to a table of R_g and
+R_g' against position (FEM in the thesis, Table 2.3; here also :func:`.synthetic.generate_gap_table`).
+
+    min_θ NRMSE_{R_g}² + NRMSE_{R_g'}²,  NRMSE_x = sqrt(Σ (x_sim − x_exp)² / Σ x_exp²)   (2.95)-(2.96)
+
+solved with scipy ``least_squares`` on log-parameters, bounded so that the denominator
+1 + k1 z ln(k2/z) stays positive (k2 > max z), from several starts.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import IdentificationError
+from .synthetic import GapTable
+
+NAMES = ("R_g0", "dR_g0", "k1", "k2")
+UNITS = {"R_g0": "1/H", "dR_g0": "1/(H m)", "k1": "1/m", "k2": "m"}
+
+
+def gap_model(z, R_g0, dR_g0, k1, k2):
+    """(R_g, R_g') of (2.30), (2.32), vectorized (z > 0)."""
+    z = np.asarray(z, float)
+    zz = np.maximum(z, 1e-300)
+    D = 1.0 + k1 * zz * np.log(k2 / zz)
+    R = R_g0 + dR_g0 * zz / D
+    dR = dR_g0 * (1.0 + k1 * zz) / D ** 2
+    return np.where(z > 0, R, R_g0), np.where(z > 0, dR, dR_g0)
+
+
+@dataclass
+class GapFit:
+    parameters: dict
+    nrmse_reluctance: float
+    nrmse_derivative: float
+    std: dict
+    converged: bool
+    message: str
+
+    def as_dict(self):
+        return {"parameters": {k: {"value": v, "unit": UNITS[k], "std": self.std[k]} for k, v in self.parameters.items()},
+                "NRMSE_reluctance": self.nrmse_reluctance, "NRMSE_derivative": self.nrmse_derivative,
+                "converged": self.converged, "message": self.message}
+
+
+def fit_gap(table: GapTable, *, n_starts: int = 6, seed: int = 0) -> GapFit:
+    """Fit (2.30) to a gap table, (2.94)-(2.97). Raises :class:`IdentificationError` if no start converges."""
+    from scipy.optimize import least_squares
+
+    table.validate()
+    z, R, dR = table.position, table.reluctance, table.derivative
+    nR, ndR = float(np.sqrt(np.sum(R ** 2))), float(np.sqrt(np.sum(dR ** 2)))
+    zmax = float(z.max())
+
+    def fun(x):
+        Rg0, dRg0, k1, k2 = np.exp(x[:3]).tolist() + [zmax * (1.0 + math.exp(x[3]))]
+        Rs, dRs = gap_model(z, Rg0, dRg0, k1, k2)
+        if not (np.all(np.isfinite(Rs)) and np.all(np.isfinite(dRs))):
+            return np.full(2 * z.size, 1e3)
+        return np.concatenate([(Rs - R) / nR, (dRs - dR) / ndR])
+
+    # start: linear fit of the first points for R_g0 and R_g0'
+    slope = float(np.polyfit(z[:3], R[:3], 1)[0]) if z.size >= 3 else float(dR[0])
+    Rg0_0 = max(float(R[0] - slope * z[0]), 1e-3 * float(R.min()))
+    rng = np.random.default_rng(seed)
+    best = None
+    for k in range(n_starts):
+        x0 = np.array([math.log(Rg0_0), math.log(max(float(dR[0]), 1.0)), math.log(1000.0), math.log(9.0)])
+        if k:
+            x0 = x0 + rng.normal(0, [0.3, 0.3, 1.5, 1.5])
+        try:
+            res = least_squares(fun, x0, method="trf", x_scale="jac", max_nfev=2000, xtol=1e-14, ftol=1e-14, gtol=1e-14)
+        except Exception:  # noqa: BLE001 - try the next start
+            continue
+        if res.status > 0 and (best is None or res.cost < best.cost):
+            best = res
+    if best is None:
+        raise IdentificationError("gap fit did not converge from any start; check the table (units, sign of R_g')")
+    x = best.x
+    vals = dict(zip(NAMES, np.exp(x[:3]).tolist() + [zmax * (1.0 + math.exp(x[3]))]))
+    r = best.fun
+    J = best.jac
+    s2 = float(r @ r) / max(r.size - 4, 1)
+    try:
+        cx = np.sqrt(np.diag(s2 * np.linalg.inv(J.T @ J)))
+    except np.linalg.LinAlgError:
+        cx = np.full(4, np.inf)
+    std = {"R_g0": vals["R_g0"] * cx[0], "dR_g0": vals["dR_g0"] * cx[1], "k1": vals["k1"] * cx[2],
+           "k2": (vals["k2"] - zmax) * cx[3]}
+    Rs, dRs = gap_model(z, **vals)
+    e1 = float(np.sqrt(np.sum((Rs - R) ** 2) / np.sum(R ** 2)))
+    e2 = float(np.sqrt(np.sum((dRs - dR) ** 2) / np.sum(dR ** 2)))
+    return GapFit({k: float(v) for k, v in vals.items()}, e1, e2, {k: float(v) for k, v in std.items()}, True,
+                  str(best.message))

@@ -1,0 +1,210 @@
+"""Run-to-run studies of Chapter 4 and Appendices B, C on the Monte Carlo engine.
+
+* Fig. 4.2 — current input (flatness feedforward on POS trajectories, d = 6 after the dimension
+  reduction), R2R-BO / R2R-NM / R2R-PS (and the optuna baseline), N runs × J commutations per σ_p:
+  mean and 25-75 % band of the running average cost (4.76) for making and breaking.
+* Figs. B.3-B.4 — voltage input (bang-bang (B.1), Table B.1 valve, k_eddy = 0, diode), noise on
+  the position limits (B.7) of standard deviation σ_z; R2R-BO in its preliminary form (B.2).
+* Fig. C.7 — R2R-BO with the full (d = 9) against the reduced (d = 6) decision vector.
+
+Every run is one simulated unit (its own unit-to-unit draw (4.74)-(4.75)) controlled for J
+commutations; runs are independent and seeded by the engine (:func:`run_study`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from functools import lru_cache
+
+import numpy as np
+
+from ..errors import ParameterError
+
+__all__ = ["current_setup", "voltage_setup", "r2r_task", "r2r_study", "summarize", "plot_study",
+           "search_options", "make_parametrizations"]
+
+OPERATIONS = ("making", "breaking")
+#: Appendix C.1: the variables removed by Algorithm 4.4 in the thesis, in its order.
+THESIS_REMOVAL_ORDER = ("R_c0", "k_eddy", "k_sp_r")
+
+
+def _nominal_actuator(name: str = "thesis-table-3.1"):
+    from ..actuators import load_actuator
+
+    a = load_actuator(name)
+    return a.with_overrides(z_max=1.4e-3) if name == "thesis-table-3.1" else a
+
+
+@lru_cache(maxsize=4)
+def _pos_reference(actuator_name: str, operation: str):
+    from ..control.flatness import MotionReference
+    from ..design.optimal import solve_optimal
+
+    a = _nominal_actuator(actuator_name)
+    return MotionReference.from_optimal(solve_optimal(a, operation, "pos"))
+
+
+def current_setup(*, reduce: str = "thesis", actuator: str = "thesis-table-3.1", tol: float = 1e-3) -> dict:
+    """Input-function definition of Section 4.5.1 as plain (picklable) data.
+
+    ``reduce``: ``"thesis"`` removes R_c0, k_eddy, k_sp# in the order of Appendix C.1 (with the
+    bound augmentation of Algorithm 4.4); ``"auto"`` lets Algorithm 4.4 choose; ``"none"`` keeps
+    d = 9.
+    """
+    from ..control.flatness import CurrentParametrization
+    from ..control.reduction import reduce_dimension
+
+    if reduce not in ("thesis", "auto", "none"):
+        raise ParameterError(f"reduce = {reduce!r}: use thesis, auto or none")
+    a = _nominal_actuator(actuator)
+    out = {"input": "current", "actuator": actuator, "reduce": reduce, "operations": {}}
+    for op in OPERATIONS:
+        ref = _pos_reference(actuator, op)
+        p = CurrentParametrization.for_actuator(a, ref)
+        steps = []
+        if reduce != "none":
+            r = reduce_dimension(p, tol, order=THESIS_REMOVAL_ORDER if reduce == "thesis" else None)
+            p = r.parametrization
+            steps = [s.as_dict() for s in r.steps]
+        out["operations"][op] = {"reference": {k: getattr(ref, k) for k in ("time", "z", "v", "a", "jerk")},
+                                 "theta_nom": p.theta_nom, "theta_lb": p.theta_lb, "theta_ub": p.theta_ub,
+                                 "gap": p.gap, "active": list(p.active), "hold_current": p.hold_current,
+                                 "reduction": steps}
+    return out
+
+
+def voltage_setup(*, actuator: str = "thesis-table-B.1", tau_max: float = 3e-3) -> dict:
+    """Appendix B: bang-bang (B.1) on the Table B.1 valve."""
+    a = _nominal_actuator(actuator)
+    return {"input": "voltage", "actuator": actuator, "u_min": a.u_min, "u_max": a.u_max, "tau_max": tau_max}
+
+
+def make_parametrizations(setup: dict) -> dict:
+    from ..control.flatness import CurrentParametrization, MotionReference
+    from ..control.r2r import BangBangParametrization
+
+    if setup["input"] == "voltage":
+        return {op: BangBangParametrization(op, setup["u_min"], setup["u_max"], setup["tau_max"]) for op in OPERATIONS}
+    out = {}
+    for op, d in setup["operations"].items():
+        r = d["reference"]
+        ref = MotionReference(r["time"], r["z"], r["v"], r["a"], r["jerk"], op, "POS")
+        out[op] = CurrentParametrization(ref, d["theta_nom"], d["theta_lb"], d["theta_ub"], d["gap"], d["active"],
+                                         hold_current=d["hold_current"])
+    return out
+
+
+def search_options(search: str, input: str, dim: int) -> dict:
+    """Constants of Section 4.5.2 ((4.63)-(4.70)) and Appendix B.2 ((B.2)-(B.6))."""
+    if input == "current":
+        lo, hi = -np.ones(dim), np.ones(dim)
+        opts = {"bo": {}, "ps": {"step": 1.0, "step_min": 1e-3, "step_max": 2.0},
+                "nm": {"radius": 1.0}, "baseline": {}}[search]
+    else:
+        lo, hi = np.zeros(dim), np.ones(dim)
+        opts = {"bo": {"preliminary": True, "initial_points": [[0.5, 0.5]]},
+                "ps": {"step": 0.25, "step_min": 1e-3, "step_max": 1.0},
+                "nm": {"radius": 0.5}, "baseline": {}}[search]
+    return {"lower": lo, "upper": hi, **opts}
+
+
+def r2r_task(indices, rng_seeds, *, setup: dict, search: str, commutations: int, sigma_p: float = 1e-3,
+             sigma_z: float = 1e-6, observation_noise: float = 0.0, study_seed: int = 0,
+             search_extra: dict | None = None) -> dict:
+    """Monte Carlo task: one R2R session (J commutations, making and breaking) per run.
+
+    Returns per run the cost arrays ``making_cost``, ``breaking_cost`` (runs × J) [m²/s²], the
+    final decisions and the wall time spent in the searches.
+    """
+    from ..actuators import load_actuator
+    from ..control.r2r import R2RLoop, SimulatedPlant
+    from ..control.search import make_search
+
+    params = make_parametrizations(setup)
+    a = _nominal_actuator(setup["actuator"])
+    n = len(indices)
+    J = int(commutations)
+    out = {f"{op}_cost": np.zeros((n, J)) for op in OPERATIONS}
+    out["search_time"] = np.zeros(n)
+    for r, (run, seeds) in enumerate(zip(indices, rng_seeds)):
+        run_seed = int(np.random.SeedSequence(seeds).generate_state(1)[0])
+        if setup["input"] == "voltage":
+            plant = SimulatedPlant(a, sigma_z=sigma_z, unit_spread=0.0, seed=study_seed, run=int(run),
+                                   observation_noise=observation_noise)
+        else:
+            plant = SimulatedPlant(a, sigma_p=sigma_p, seed=study_seed, run=int(run),
+                                   observation_noise=observation_noise)
+        searches = {}
+        for k, op in enumerate(OPERATIONS):
+            dim = params[op].dim
+            o = search_options(search, setup["input"], dim)
+            o.update(search_extra or {})
+            lo, hi = o.pop("lower"), o.pop("upper")
+            searches[op] = make_search(search, dim, lo, hi, horizon=J, seed=run_seed + k, **o)
+        loop = R2RLoop(params, searches, plant)
+        t0 = time.perf_counter()
+        c = loop.run(J)
+        out["search_time"][r] = time.perf_counter() - t0
+        for op in OPERATIONS:
+            out[f"{op}_cost"][r] = c[op]
+    return out
+
+
+def r2r_study(search: str = "bo", *, input: str = "current", runs: int = 500, commutations: int = 200,
+              sigma_p: float = 1e-3, sigma_z: float = 1e-6, seed: int = 0, reduce: str = "thesis",
+              chunk_size: int | None = None, workers: int | None = None, scheduler: str | None = None,
+              local: str = "processes", local_workers: int | None = None, store=None, progress: bool = True,
+              setup: dict | None = None, search_extra: dict | None = None):
+    """Run one R2R Monte Carlo study (one search, one σ_p or σ_z) on :func:`run_study`."""
+    from .montecarlo import run_study
+
+    if input not in ("current", "voltage"):
+        raise ParameterError(f"input = {input!r}: use current or voltage")
+    if setup is None:
+        setup = current_setup(reduce=reduce) if input == "current" else voltage_setup()
+    if chunk_size is None:
+        chunk_size = max(1, min(25, math.ceil(runs / 4)))
+    params = {"setup": setup, "search": search, "commutations": int(commutations), "sigma_p": float(sigma_p),
+              "sigma_z": float(sigma_z), "study_seed": int(seed), "search_extra": dict(search_extra or {})}
+    desc = {"study": "r2r", "search": search, "input": input, "runs": runs, "commutations": commutations,
+            "sigma_p": sigma_p, "sigma_z": sigma_z, "reduce": reduce if input == "current" else None}
+    return run_study(r2r_task, runs, seed, chunk_size=chunk_size, params=params, workers=workers,
+                     scheduler=scheduler, local=local if workers is None and scheduler is None else "inline",
+                     local_workers=local_workers, store=store, progress=progress, description=desc)
+
+
+def summarize(result) -> dict:
+    """Per operation: mean, p25 and p75 of the running average cost (4.76) at every commutation."""
+    from ..control.r2r import running_average
+
+    out = {}
+    for op in OPERATIONS:
+        ra = running_average(result[f"{op}_cost"])
+        out[op] = {"mean": ra.mean(axis=0).tolist(), "p25": np.percentile(ra, 25, axis=0).tolist(),
+                   "p75": np.percentile(ra, 75, axis=0).tolist()}
+    return out
+
+
+def plot_study(summaries: dict, path, title: str = ""):
+    """Fig. 4.2-style plot: mean and 25-75 % band of ψ̄ per search, making and breaking."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for ax, op in zip(axes, OPERATIONS):
+        for name, s in summaries.items():
+            m = np.asarray(s[op]["mean"])
+            j = np.arange(1, m.size + 1)
+            line, = ax.plot(j, m, label=f"R2R-{name.upper()}" if name != "baseline" else "optuna TPE")
+            ax.fill_between(j, s[op]["p25"], s[op]["p75"], color=line.get_color(), alpha=0.2)
+        ax.set_yscale("log")
+        ax.set_xlabel("commutations j")
+        ax.set_ylabel(r"running average cost $\bar\psi$ [m$^2$/s$^2$]")
+        ax.set_title(f"{op} {title}")
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

@@ -1,0 +1,101 @@
+"""Identification: records, flux estimation, gap fit (2.94)-(2.97), core fit (2.98)-(2.100)."""
+
+import numpy as np
+import pytest
+
+from softlanding.actuators import preset
+from softlanding.identification import IdentificationError
+from softlanding.identification.core import fit_core
+from softlanding.identification.flux import estimate_flux, flux_estimation_error
+from softlanding.identification.gap import fit_gap, gap_model
+from softlanding.identification.records import Record, read_record, write_record
+from softlanding.identification.synthetic import generate_core_record, generate_gap_table
+
+VALVE = preset("thesis-table-2.2")
+
+
+@pytest.fixture(scope="module")
+def ja_record():
+    return generate_core_record(VALVE, "ja", amplitudes=(2.0, 6.0, 9.0), periods=2, sampling_rate=20e3, seed=3)
+
+
+def test_record_roundtrip_csv_and_hdf5(tmp_path, ja_record):
+    for name in ("r.csv", "r.h5"):
+        if name.endswith(".h5"):
+            pytest.importorskip("h5py")
+        p = write_record(tmp_path / name, ja_record)
+        back = read_record(p)
+        assert np.allclose(back.current, ja_record.current, rtol=1e-9, atol=1e-12)
+        assert back.metadata["periods"] == 2
+
+
+def test_bad_records(tmp_path, ja_record):
+    p = tmp_path / "nounit.csv"
+    p.write_text("time,voltage [V],current [A]\n0,1,2\n")
+    with pytest.raises(IdentificationError, match="no unit"):
+        read_record(p)
+    p.write_text("time [s],voltage [V]\n0,1\n")
+    with pytest.raises(IdentificationError, match="current"):
+        read_record(p)
+    r = ja_record
+    bad = Record(r.time, r.voltage, r.current.copy())
+    bad.current[50] = np.nan
+    with pytest.raises(IdentificationError, match="NaN"):
+        bad.validate()
+    clipped = Record(r.time, r.voltage, np.minimum(r.current, 0.8 * r.current.max()))
+    with pytest.raises(IdentificationError, match="clipped"):
+        clipped.validate()
+    with pytest.raises(IdentificationError, match="clipped"):
+        Record(r.time, r.voltage, r.current).validate(clip_limits={"current": (-0.1, 0.1)})
+    coarse = r.decimate(40)  # 500 Hz
+    with pytest.raises(IdentificationError, match="sampling rate"):
+        coarse.validate()
+    r.validate()  # the original passes
+
+
+def test_flux_estimation_error(ja_record):
+    est = estimate_flux(ja_record, N=VALVE.N)
+    err = flux_estimation_error(est, ja_record)
+    assert abs(err["resistance_relative"]) < 1e-3
+    assert abs(err["current_offset_error"]) < 2e-5
+    assert err["rms_relative"] < 0.01
+    assert est.reference == "symmetric"
+    with pytest.raises(IdentificationError):
+        estimate_flux(Record(ja_record.time, np.ones_like(ja_record.time), ja_record.current))
+
+
+def test_gap_fit_nrmse_below_one_percent():
+    table = generate_gap_table()
+    fit = fit_gap(table)
+    assert fit.nrmse_reluctance < 0.01 and fit.nrmse_derivative < 0.01
+    # the fitted closed form's derivative agrees with a finite difference of its value
+    z = 4e-4
+    R1, _ = gap_model(z * (1 + 1e-6), **fit.parameters)
+    R0, _ = gap_model(z * (1 - 1e-6), **fit.parameters)
+    _, dR = gap_model(z, **fit.parameters)
+    assert (R1 - R0) / (2e-6 * z) == pytest.approx(float(dR), rel=1e-5)
+
+
+def test_core_fit_ja_recovers_truth(ja_record):
+    true = {k: getattr(VALVE, k) for k in ("M_sat", "b", "c", "kappa", "alpha")}
+    start = {"M_sat": 1.2e6, "b": 3e-3, "c": 0.6, "kappa": 700.0, "alpha": 3e-3}
+    fit = fit_core(ja_record, VALVE, "ja", initial=start, n_starts=1, max_nfev=40)
+    assert fit.converged and fit.parameters is not None
+    for k, v in true.items():
+        lo, hi = fit.ci95[k]
+        assert lo <= v <= hi, (k, v, lo, hi)
+        rel_std = fit.std[k] / fit.parameters[k]
+        if rel_std < 0.02:  # well determined
+            assert fit.parameters[k] == pytest.approx(v, rel=0.05)
+    floor = fit.errors["noise_floor"]
+    assert fit.errors["wNRMSE_flux"] < 1.1 * floor["wNRMSE_flux"]
+    assert fit.errors["wNRMSE_current"] < 1.1 * floor["wNRMSE_current"]
+
+
+def test_core_fit_failures_are_reported(ja_record):
+    with pytest.raises(IdentificationError, match="bounds"):
+        fit_core(ja_record, VALVE, "ja", bounds={"M_sat": (2e5, 3e5)}, n_starts=1, max_nfev=15)
+    with pytest.raises(IdentificationError, match="no parameters reported"):
+        fit_core(ja_record, VALVE, "ja", n_starts=1, max_nfev=2)
+    res = fit_core(ja_record, VALVE, "ja", n_starts=1, max_nfev=2, strict=False)
+    assert res.parameters is None and not res.converged and res.as_dict()["parameters"] is None

@@ -1,0 +1,181 @@
+"""Search functions of the R2R control: GP posterior, merge, acquisition and its maximization,
+pattern search, Nelder-Mead, the baseline, and state round trips."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.stats import norm
+
+from softlanding.control.search import (BayesianSearch, NelderMeadSearch, PatternSearch, SearchError, make_search,
+                                        merge_observations, regular_simplex)
+from softlanding.control.search import _bo_kernel as BK
+
+
+def quad(x):
+    return float(np.sum((np.asarray(x) - 0.3) ** 2) + 0.01)
+
+
+def test_merge_is_bayesian_product():
+    psi, var = merge_observations(1.0, 0.5, 2.0, 0.25)
+    # product of two Gaussian densities, numerically
+    g = np.linspace(-5, 8, 200001)
+    dens = np.exp(-(g - 1) ** 2 / (2 * 0.5) - (g - 2) ** 2 / (2 * 0.25))
+    dens /= dens.sum()
+    m = (g * dens).sum()
+    assert psi == pytest.approx(m, rel=1e-6)
+    assert var == pytest.approx(((g - m) ** 2 * dens).sum(), rel=1e-5)
+
+
+def _trained(dim=2, n=14, seed=3, **kw):
+    s = BayesianSearch(dim, -np.ones(dim), np.ones(dim), horizon=50, seed=seed, **kw)
+    for _ in range(n):
+        x = s.ask()
+        s.tell(x, quad(x))
+    return s
+
+
+def test_posterior_matches_direct_formula():
+    s = _trained()
+    m0, sf2, sn2 = s.hyper
+    X, Psi = s.X, s.Psi
+    l2 = s.length_scale ** 2
+    k = lambda A, B: sf2 * np.exp(-0.5 * (((A[:, None, :] - B[None, :, :]) ** 2) / l2).sum(-1))
+    P = np.random.default_rng(0).uniform(-1, 1, (7, 2))
+    A = k(X, X) + np.diag(s.Sig)
+    kv = k(P, X)
+    mu = m0 + kv @ np.linalg.solve(A, Psi - m0)  # (4.20) with the kernel vector
+    var = sf2 - np.einsum("ij,ji->i", kv, np.linalg.solve(A, kv.T))
+    mu2, var2 = s.posterior(P)
+    assert np.allclose(mu, mu2, rtol=1e-8) and np.allclose(var, var2, rtol=1e-6, atol=1e-12)
+
+
+def test_acquisition_matches_monte_carlo_and_gradient():
+    s = _trained()
+    P = np.array([[0.2, -0.4]])
+    mu, var = s.posterior(P)
+    _, _, mu_X, _ = s._fit()
+    mu_min, dj = mu_X.min(), float(s.remaining)
+    f = np.random.default_rng(1).normal(mu[0], math.sqrt(var[0]), 2_000_000)
+    fs = np.maximum(f, 0)
+    inet = np.where(fs <= mu_min, dj * (mu_min - fs), mu_min - fs)  # (4.37) with f_sat (4.39)-(4.40)
+    acq = s.acquisition(P)[0]
+    assert acq == pytest.approx(inet.mean(), abs=4 * inet.std() / math.sqrt(f.size))
+    # gradient against central differences
+    m0, sf2, _ = s.hyper
+    Ainv, alpha, _, _ = s._fit()
+    g = np.zeros(2)
+    x = P[0].copy()
+    BK.acquisition_grad(x, s.X, Ainv, alpha, m0, sf2, s.inv_l2, mu_min, dj, True, g, np.empty(len(alpha)),
+                        np.empty(len(alpha)))
+    h = 1e-6
+    fd = [(s.acquisition([x + h * e])[0] - s.acquisition([x - h * e])[0]) / (2 * h) for e in np.eye(2)]
+    assert np.allclose(g, fd, rtol=1e-4, atol=1e-8)
+
+
+def test_acquisition_maximized_over_box():
+    s = _trained(n=20)
+    m0, sf2, _ = s.hyper
+    Ainv, alpha, mu, _ = s._fit()
+    lb, ub = np.array([-1.0, -0.5]), np.array([0.6, 1.0])
+    g = np.linspace(0, 1, 401)
+    G = np.array(np.meshgrid(lb[0] + g * (ub[0] - lb[0]), lb[1] + g * (ub[1] - lb[1]))).reshape(2, -1).T
+    dense = BK.acquisition_batch(np.ascontiguousarray(G), s.X, Ainv, alpha, m0, sf2, s.inv_l2, mu.min(),
+                                 float(s.remaining), True).max()
+    C = lb + (ub - lb) * np.random.default_rng(5).random((64, 2))
+    x, f, _ = BK.maximize_box(C, 4, lb, ub, s.X, Ainv, alpha, m0, sf2, s.inv_l2, mu.min(), float(s.remaining), True, 60)
+    assert np.all(x >= lb) and np.all(x <= ub)
+    assert f >= dense - 1e-6 * abs(dense)
+
+
+def test_bo_bounds_shrink_and_kmax_respected():
+    s = BayesianSearch(3, -np.ones(3), np.ones(3), horizon=120, seed=0, k_max=20)
+    for _ in range(120):
+        x = s.ask()
+        assert np.all(x >= s.lb - 1e-12) and np.all(x <= s.ub + 1e-12)
+        s.tell(x, quad(x))
+        assert s.n_stored <= 20
+    assert np.all(s.L < 1.0)  # Algorithm 4.3 closes around a stable best point
+    best, _ = s.best()
+    assert np.linalg.norm(best - 0.3) < 0.15
+
+
+def test_bo_initial_design_is_pattern():
+    s = BayesianSearch(3, -np.ones(3), np.ones(3), seed=0)
+    pts = []
+    for _ in range(7):
+        x = s.ask()
+        pts.append(x)
+        s.tell(x, quad(x))
+    assert np.allclose(pts, np.vstack([np.zeros(3), np.eye(3), -np.eye(3)]))  # (4.63)
+
+
+def test_pattern_search_skips_repeated_points_and_follows_algorithm():
+    # best point on the corner: saturation makes several mesh points coincide with the centre
+    s = PatternSearch(2, [0, 0], [1, 1], center=[1.0, 1.0], step=0.5, step_min=1e-3, step_max=1.0)
+    seen = []
+    for _ in range(30):
+        x = s.ask()
+        k = s.k
+        assert not any(np.array_equal(x, s.X[i]) for i in range(k))  # never a repeated mesh point
+        seen.append(x)
+        s.tell(x, quad(x))
+    assert np.linalg.norm(s.best()[0] - 0.3) < 0.3
+
+
+def test_pattern_first_mesh_is_4_63():
+    s = PatternSearch(2, -np.ones(2), np.ones(2))
+    pts = []
+    for _ in range(5):
+        x = s.ask()
+        pts.append(x)
+        s.tell(x, 1.0)
+    assert np.allclose(pts, [[0, 0], [1, 0], [0, 1], [-1, 0], [0, -1]])
+
+
+def test_regular_simplex():
+    rng = np.random.default_rng(0)
+    V = regular_simplex(np.ones(4), 0.7, rng)
+    assert np.allclose(V.mean(0), 1.0)
+    assert np.allclose(np.linalg.norm(V - 1.0, axis=1), 0.7)
+    D = np.linalg.norm(V[:, None] - V[None], axis=-1)[np.triu_indices(5, 1)]
+    assert np.allclose(D, D[0])
+
+
+def test_nelder_mead_converges_and_respects_vmin():
+    s = NelderMeadSearch(2, -np.ones(2), np.ones(2), seed=2)
+    for _ in range(150):
+        x = s.ask()
+        s.tell(x, quad(x))
+        assert s.V >= s.v_min * s.c_con - 1e-300
+    assert quad(s.best()[0]) < 0.02
+
+
+@pytest.mark.parametrize("name", ["bo", "nm", "ps", "baseline"])
+def test_state_round_trip_gives_identical_decisions(name):
+    a = make_search(name, 3, -np.ones(3), np.ones(3), horizon=40, seed=7)
+    for _ in range(15):
+        x = a.ask()
+        a.tell(x, quad(x))
+    b = make_search(name, 3, -np.ones(3), np.ones(3), horizon=40, seed=7)
+    b.set_state(__import__("json").loads(__import__("json").dumps(a.get_state())))
+    for _ in range(10):
+        xa, xb = a.ask(), b.ask()
+        assert np.array_equal(xa, xb)
+        a.tell(xa, quad(xa))
+        b.tell(xb, quad(xb))
+
+
+def test_bad_input():
+    with pytest.raises(SearchError, match="search = 'x'"):
+        make_search("x", 2, [0, 0], [1, 1])
+    with pytest.raises(SearchError, match="bounds"):
+        make_search("bo", 2, [0, 0], [0, 1])
+    s = make_search("nm", 2, [0, 0], [1, 1])
+    with pytest.raises(SearchError, match="not the one ask"):
+        s.tell([0.123, 0.456], 1.0)
+    x = s.ask()
+    with pytest.raises(SearchError, match="not finite"):
+        s.tell(x, float("nan"))
+    with pytest.raises(SearchError, match="c_shrink"):
+        BayesianSearch(2, [0, 0], [1, 1], c_shrink=1.5)
