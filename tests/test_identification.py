@@ -16,7 +16,8 @@ VALVE = preset("thesis-table-2.2")
 
 @pytest.fixture(scope="module")
 def ja_record():
-    return generate_core_record(VALVE, "ja", amplitudes=(2.0, 6.0, 9.0), periods=2, sampling_rate=20e3, seed=3)
+    # the full Section 2.5.2 protocol (1-9 V, 3 periods each, 100 kHz) with probe noise
+    return generate_core_record(VALVE, "ja", seed=0)
 
 
 def test_record_roundtrip_csv_and_hdf5(tmp_path, ja_record):
@@ -26,7 +27,7 @@ def test_record_roundtrip_csv_and_hdf5(tmp_path, ja_record):
         p = write_record(tmp_path / name, ja_record)
         back = read_record(p)
         assert np.allclose(back.current, ja_record.current, rtol=1e-9, atol=1e-12)
-        assert back.metadata["periods"] == 2
+        assert back.metadata["periods"] == 3
 
 
 def test_bad_records(tmp_path, ja_record):
@@ -47,7 +48,7 @@ def test_bad_records(tmp_path, ja_record):
         clipped.validate()
     with pytest.raises(IdentificationError, match="clipped"):
         Record(r.time, r.voltage, r.current).validate(clip_limits={"current": (-0.1, 0.1)})
-    coarse = r.decimate(40)  # 500 Hz
+    coarse = r.decimate(200)  # 500 Hz
     with pytest.raises(IdentificationError, match="sampling rate"):
         coarse.validate()
     r.validate()  # the original passes
@@ -79,7 +80,7 @@ def test_gap_fit_nrmse_below_one_percent():
 def test_core_fit_ja_recovers_truth(ja_record):
     true = {k: getattr(VALVE, k) for k in ("M_sat", "b", "c", "kappa", "alpha")}
     start = {"M_sat": 1.2e6, "b": 3e-3, "c": 0.6, "kappa": 700.0, "alpha": 3e-3}
-    fit = fit_core(ja_record, VALVE, "ja", initial=start, n_starts=1, max_nfev=40)
+    fit = fit_core(ja_record, VALVE, "ja", initial=start, n_starts=1, max_nfev=60)
     assert fit.converged and fit.parameters is not None
     for k, v in true.items():
         lo, hi = fit.ci95[k]

@@ -318,10 +318,21 @@ class SimulatedPlant(Plant):
         kind = K.INPUT_VOLTAGE if inp.quantity == "voltage" else K.INPUT_CURRENT
         diode = (inp.quantity == "voltage") if self.diode is None else bool(self.diode)
         interp = K.INTERP_LINEAR if inp.interpolation == "linear" else K.INTERP_PREVIOUS
-        status = K.integrate_summary(K.MODEL_FK, kind, p, np.ascontiguousarray(inp.times, dtype=float),
-                                     np.ascontiguousarray(inp.values, dtype=float), interp, 0.0, float(inp.t_end), y0,
-                                     mech, False, False, diode, True, self.rtol, self.atol, math.inf, 100_000,
-                                     self._C, self._info)
+        times = np.ascontiguousarray(inp.times, dtype=float)
+        values = np.ascontiguousarray(inp.values, dtype=float)
+        target = p[K.P_ZMIN] if making else p[K.P_ZMAX]
+
+        def integrate(stop_at_rest):
+            return K.integrate_summary(K.MODEL_FK, kind, p, times, values, interp, 0.0, float(inp.t_end), y0, mech,
+                                       False, False, diode, stop_at_rest, self.rtol, self.atol, math.inf, 100_000,
+                                       self._C, self._info)
+
+        status = integrate(True)
+        if status == K.STATUS_OK and not (abs(self._info[7] - target) <= 1e-12 and self._info[8] == 0.0):
+            # the kernel stops at the first rest on *a* stop; an armature that fell back onto its
+            # starting stop (e.g. a bang-bang making profile whose braking interval came too early)
+            # may still be pulled to the target by the rest of the signal: integrate to t_end
+            status = integrate(False)
         if status != K.STATUS_OK:
             # e.g. a chattering input that exhausts the step budget: a failed commutation, not a crash
             return Evaluation(self.failure_cost, {"true_cost": self.failure_cost, "contacts": -1,
@@ -331,7 +342,6 @@ class SimulatedPlant(Plant):
         v = self._C[: min(nc, self._C.shape[0]), 2]
         cost = float(np.sum(v * v))
         zf = self._info[7]
-        target = p[K.P_ZMIN] if making else p[K.P_ZMAX]
         landed = bool(abs(zf - target) <= 1e-12 and self._info[8] == 0.0)
         if not landed:
             cost = self.failure_cost

@@ -142,7 +142,10 @@ class Record:
             for run in np.split(idx, splits):
                 if run.size >= 3 and run[0] > 0:
                     jump = abs(a[run[0]] - a[run[0] - 1])
-                    if typical > 0 and jump > 20.0 * typical and jump > 1e-3 * (a.max() - a.min()):
+                    jumped = jump > 20.0 * typical and jump > 1e-3 * (a.max() - a.min())
+                    # a noisy channel never stays on its global extreme for 20 samples unless clipped
+                    stuck = run.size >= 20
+                    if typical > 0 and (jumped or stuck):
                         raise IdentificationError(
                             f"{name}: '{col}' is stuck at its extreme value {ext:g} {SI_UNIT[col]} for "
                             f"{run.size} samples from t = {self.time[run[0]]:g} s, entered by a jump of "

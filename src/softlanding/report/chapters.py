@@ -86,6 +86,55 @@ def four_pulse_timing(ctx):
                note=f"models simulated: {', '.join(m.upper() for m in models)}")
 
 
+# ------------------------------------------------------------------------------------ Chapter 4
+
+
+def r2r_comparison(ctx):
+    """Fig. 4.2: running average cost (4.76) of R2R-BO, R2R-NM, R2R-PS and an off-the-shelf
+    optimizer over the commutations, for two parameter spreads σ_p."""
+    from ..studies.chapter4 import current_setup, plot_study, r2r_study, summarize
+
+    runs = ctx.pick(1, 20, 500)
+    commutations = ctx.pick(6, 200, 200)
+    judged = "none" if ctx.size == "smoke" else "equal"  # a smoke run is too short to rank searches
+    sigmas = ctx.pick((1e-3,), (1e-3, 1e-2), (1e-3, 2e-3, 5e-3, 1e-2))
+    searches = ("bo", "nm", "ps", "baseline")
+    setup = current_setup()
+    rows, summaries = [], {}
+    for sigma_p in sigmas:
+        summaries[sigma_p] = {}
+        for search in searches:
+            res = r2r_study(search, runs=runs, commutations=commutations, sigma_p=sigma_p, seed=0, setup=setup,
+                            workers=ctx.workers, scheduler=ctx.scheduler, progress=False,
+                            local="inline" if ctx.size == "smoke" else "processes",
+                            store=ctx.out_dir / "cache" / f"r2r_{search}_{sigma_p:g}_{runs}x{commutations}.sqlite")
+            s = summarize(res)
+            summaries[sigma_p][search] = s
+            for op in ("making", "breaking"):
+                rows.append({"sigma_p": sigma_p, "search": search, "operation": op, "runs": runs,
+                             "commutations": commutations, "mean_final": s[op]["mean"][-1],
+                             "p25_final": s[op]["p25"][-1], "p75_final": s[op]["p75"][-1]})
+    ctx.table("running_cost_final", rows)
+    holds_all = True
+    for sigma_p in sigmas:
+        for op in ("making", "breaking"):
+            m = {k: summaries[sigma_p][k][op]["mean"][-1] for k in searches}
+            order = m["bo"] < m["nm"] < m["ps"]
+            ctx.compare(f"σ_p = {sigma_p:g}, {op}: R2R-BO < R2R-NM < R2R-PS at j = {commutations}", "yes",
+                        "yes" if order else "no", criterion=judged, source="Fig. 4.2",
+                        note=f"mean running cost BO {m['bo']:.3g}, NM {m['nm']:.3g}, PS {m['ps']:.3g} m²/s²")
+            ctx.compare(f"σ_p = {sigma_p:g}, {op}: R2R-BO below the off-the-shelf optimizer", "yes",
+                        "yes" if m["bo"] < m["baseline"] else "no", criterion=judged, source="issue 4",
+                        note=f"optuna TPE {m['baseline']:.3g} m²/s²")
+            holds_all = holds_all and order and m["bo"] < m["baseline"]
+        ctx.figure_written_by(lambda path, s=summaries[sigma_p], sp=sigma_p: plot_study(s, path, f"σ_p = {sp:g}"),
+                              f"running_cost_sigma_{sigma_p:g}", "Fig. 4.2",
+                              "mean and 25-75 % band of the running average cost over 200 commutations: R2R-BO "
+                              "learns fastest, then R2R-NM, then R2R-PS, in making and breaking",
+                              holds_all if judged == "equal" else None,
+                              note=f"{runs} runs × {commutations} commutations, σ_p = {sigma_p:g}")
+
+
 # ------------------------------------------------------------------------------------ Chapter 5
 
 
@@ -164,6 +213,7 @@ def smc_sampling(ctx):
 
 STUDIES = [
     Study("ch2_four_pulse", "2", "Four-pulse simulation and run times (Section 2.5.3, Fig. 2.10)", four_pulse_timing),
+    Study("ch4_r2r", "4", "Run-to-run searches compared (Fig. 4.2)", r2r_comparison, uses_monte_carlo=True),
     Study("ch5_convergence", "5", "Sliding-mode convergence bound (Section 5.3.1, Fig. 5.2)", smc_convergence),
     Study("ch5_uncontrolled", "5", "Uncontrolled impact velocities (Section 5.3.2)", uncontrolled_velocities),
     Study("ch5_sampling", "5", "Sampling-rate study (Section 5.3.2, Figs. 5.3-5.4)", smc_sampling),

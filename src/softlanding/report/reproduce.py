@@ -176,6 +176,21 @@ class StudyContext:
         self.figures.append(entry)
         return entry
 
+    def figure_written_by(self, writer: Callable[[Path], None], name: str, thesis_figure: str,
+                          thesis_shows: str, conclusion_holds: bool | None, note: str = "") -> FigureEntry:
+        """Register a figure that a study's own plot function writes: ``writer(path)`` is called
+        for the PNG and the SVG path."""
+        stem = f"{self.key}_{name}"
+        png = self.out_dir / "figures" / f"{stem}.png"
+        svg = self.out_dir / "figures" / f"{stem}.svg"
+        writer(png)
+        writer(svg)
+        entry = FigureEntry(name, thesis_figure, thesis_shows,
+                            None if conclusion_holds is None else bool(conclusion_holds), note,
+                            str(png.relative_to(self.out_dir)), str(svg.relative_to(self.out_dir)))
+        self.figures.append(entry)
+        return entry
+
     def table(self, name: str, rows: Sequence[dict]) -> str:
         """Write rows (dicts with the same keys) as ``data/<key>_<name>.csv``."""
         path = self.out_dir / "data" / f"{self.key}_{name}.csv"

@@ -1,0 +1,41 @@
+"""Chapter 2 model comparison (Table 2.5 pattern, four-pulse run), identifiability and the CLI."""
+
+import pytest
+from typer.testing import CliRunner
+
+from softlanding.cli import app
+from softlanding.identification.identifiability import fk_identifiability
+from softlanding.studies.chapter2 import compare_models, four_pulse_timing
+
+
+def test_compare_models_quick_pattern():
+    out = compare_models(quick=True)
+    t = out["table_2_5"]
+    # RAM-FK several times worse than the RAM-GP refit; RAM-JA close to it (quick, unconverged: 2x)
+    assert t["fk"]["wNRMSE_flux_percent"] > 3 * t["gp"]["wNRMSE_flux_percent"]
+    assert t["fk"]["wNRMSE_current_percent"] > 3 * t["gp"]["wNRMSE_current_percent"]
+    assert t["ja"]["wNRMSE_flux_percent"] < 2 * t["gp"]["wNRMSE_flux_percent"]
+    assert t["ja"]["wNRMSE_current_percent"] < 2 * t["gp"]["wNRMSE_current_percent"]
+
+
+def test_four_pulse_three_models_agree_on_contacts():
+    tm = four_pulse_timing(repeat=2)
+    assert tm["fk"]["contacts"] == tm["ja"]["contacts"] == tm["gp"]["contacts"] == 6
+
+
+def test_fk_reduced_identifiable():
+    r = fk_identifiability("reduced")
+    assert r.full_rank and r.rank == 6
+
+
+def test_cli_identify_gap(tmp_path):
+    runner = CliRunner()
+    p = tmp_path / "gap.csv"
+    res = runner.invoke(app, ["identify", "synthetic", "--kind", "gap", "--out", str(p)])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["identify", "gap", "--data", str(p), "--json"])
+    assert res.exit_code == 0 and "NRMSE_reluctance" in res.output
+    bad = tmp_path / "bad.csv"
+    bad.write_text("position,reluctance [1/H],derivative [1/(H m)]\n")
+    res = runner.invoke(app, ["identify", "gap", "--data", str(bad)])
+    assert res.exit_code == 2 and "unit" in res.output
