@@ -58,3 +58,63 @@ def test_voltage_study_reduced_size():
     res2 = r2r_study("bo", input="voltage", runs=2, commutations=12, sigma_z=1e-6, seed=1, local="inline",
                      progress=False, setup=voltage_setup())
     assert np.array_equal(res["making_cost"], res2["making_cost"])
+
+
+@pytest.fixture(scope="module")
+def voltage_plant():
+    from softlanding.control.r2r import BangBangParametrization, SimulatedPlant
+    from softlanding.studies.chapter4 import _nominal_actuator
+
+    a = _nominal_actuator("thesis-table-B.1")
+    return a, SimulatedPlant(a, sigma_z=0.0, unit_spread=0.0), {op: BangBangParametrization(op) for op in
+                                                                ("making", "breaking")}
+
+
+@pytest.mark.parametrize("op", ["making", "breaking"])
+def test_bang_bang_nominal_commutation_lands_softly(voltage_plant, op):
+    """(B.1) on the nominal Table B.1 valve: a dense search finds a soft landing (|v_c| far below
+    the uncontrolled 0/50 V square wave), near the nominal decision, and every decision lands."""
+    from scipy.optimize import minimize
+
+    from softlanding.control.r2r import CommutationInput, generate_input
+    from softlanding.sim import piecewise_constant, simulate
+
+    a, plant, param = voltage_plant
+    u = 50.0 if op == "making" else 0.0  # uncontrolled square wave
+    unc = plant.evaluate(0, CommutationInput(op, "voltage", np.array([0.0, 0.01]), np.array([u, u]), "previous",
+                                             0.01, 50.0 if op == "breaking" else 0.0))
+    v_unc = abs(unc.info["first_velocity"])
+    assert unc.info["landed"] and v_unc > 0.8  # the uncontrolled impact is hard (about 1.6 / 1.1 m/s)
+
+    def cost(x):
+        return plant.evaluate(0, generate_input(param[op], x)).cost
+
+    g = np.linspace(0.0, 1.0, 21)
+    E = [[plant.evaluate(0, generate_input(param[op], [x, y])) for y in g] for x in g]
+    C = np.array([[e.cost for e in row] for row in E])
+    assert all(e.info["landed"] for row in E for e in row)  # every decision of [0, 1]^2 lands
+    i, k = np.unravel_index(np.argmin(C), C.shape)
+    r = minimize(cost, [g[i], g[k]], method="Nelder-Mead", options={"xatol": 1e-5, "fatol": 1e-10})
+    ev = plant.evaluate(0, generate_input(param[op], np.clip(r.x, 0, 1)))
+    assert ev.info["landed"] and abs(ev.info["first_velocity"]) < 0.01 * v_unc
+    assert np.all(np.abs(np.clip(r.x, 0, 1) - 0.5) < 0.35)  # near the nominal decision (0.5, 0.5)
+    # the reference path of the same automaton agrees on the contact velocity of the optimum
+    inp = generate_input(param[op], np.clip(r.x, 0, 1))
+    ref = simulate(a, piecewise_constant(inp.times, inp.values), model="fk", input="voltage", operation=op,
+                   t_end=inp.t_end, hold_voltage=50.0, diode=True)
+    assert abs(ref.contacts[0].velocity) < 0.01 * v_unc
+
+
+def test_bang_bang_fall_back_onto_start_stop_still_lands(voltage_plant):
+    """A making profile whose braking comes too early drops the armature back onto z_max; the
+    final u_max still closes the valve: the plant reports that impact, not the failure penalty."""
+    from softlanding.control.r2r import generate_input
+    from softlanding.sim import piecewise_constant, simulate
+
+    a, plant, param = voltage_plant
+    inp = generate_input(param["making"], [0.2, 0.5])
+    ev = plant.evaluate(0, inp)
+    ref = simulate(a, piecewise_constant(inp.times, inp.values), model="fk", input="voltage", operation="making",
+                   t_end=inp.t_end, hold_voltage=50.0, diode=True)
+    assert ev.info["landed"] and ref.contacts[0].position == pytest.approx(a.z_max)
+    assert ev.cost == pytest.approx(sum(c.velocity ** 2 for c in ref.contacts), rel=1e-3)

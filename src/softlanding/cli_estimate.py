@@ -3,7 +3,8 @@
 * ``estimate run --data FILE.csv`` - estimate position and velocity (with standard deviations)
   from a record with the columns ``time`` [s], ``voltage`` [V], ``current`` [A] and ``contact``
   (1 = lower stop z_min, 2 = moving, 3 = upper stop z_max), optionally ``position`` [m] (then the
-  NRMSE (6.52) per motion is printed). Writes a CSV (``--out``) and a plot (``--plot``).
+  NRMSE (6.52) per motion is printed). Writes a CSV (``--out``) and a plot (``--plot``; both default
+  to names derived from the input file).
 * ``estimate reference --out FILE.csv`` - the RAM-JA reference record of Section 6.4.1 (Table 6.1,
   4 ms quintic motions, flatness voltage, current with white noise σ = 2 mA, T_s = 20 µs) in the
   format ``run`` reads; ``--plot`` draws Fig. 6.2, ``--fit-plot`` the core fit of Table 6.2.
@@ -91,7 +92,9 @@ def run(data: Path = typer.Option(..., "--data", help="CSV with columns time [s]
         sigma_current: float = typer.Option(2e-3, "--sigma-current", help="Current measurement noise std [A]."),
         landing: str = typer.Option("motion", "--landing", help="Landing-step convention: motion or reset."),
         out: Optional[Path] = typer.Option(None, "--out", help="Output CSV (default: DATA stem + '_estimate.csv')."),
-        plot: Optional[Path] = typer.Option(None, "--plot", help="Write a plot of the estimates (PNG/PDF)."),
+        plot: Optional[Path] = typer.Option(None, "--plot", help="Plot of the estimates (PNG/PDF; default: DATA stem + "
+                                            "'_estimate.png')."),
+        no_plot: bool = typer.Option(False, "--no-plot", help="Do not write the plot."),
         as_json: bool = typer.Option(False, "--json", help="Print a JSON summary.")):
     """Estimate position and velocity with their standard deviations from a measured record."""
     from .estimation import ProcessNoise, estimate, read_record_csv
@@ -104,6 +107,10 @@ def run(data: Path = typer.Option(..., "--data", help="CSV with columns time [s]
     dt = time.perf_counter() - t0
     out = Path(out) if out is not None else data.with_name(data.stem + "_estimate.csv")
     res.to_csv(out)
+    if no_plot:
+        plot = None
+    elif plot is None:
+        plot = data.with_name(data.stem + "_estimate.png")
     if plot is not None:
         res.plot(plot, title=f"{estimator} on {data.name}")
     summary = {"estimator": estimator, "samples": rec.n_samples, "sample_period": rec.sample_period,

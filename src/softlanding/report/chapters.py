@@ -27,43 +27,32 @@ def _plt():
 # ------------------------------------------------------------------------------------ Chapter 2
 
 
-def four_pulse_timing(ctx):
+def four_pulse(ctx):
     """Section 2.5.3 / Fig. 2.10: the four-pulse simulation (a weak first pulse that does not move
-    the armature, then three that do) timed per model, against the thesis' MATLAB times."""
+    the armature, then three that do) for RAM-FK, RAM-JA and RAM-GP, timed in one run against the
+    thesis' MATLAB times."""
     from ..actuators import preset
-    from ..sim import pulses, simulate
+    from ..sim import simulate
+    from ..studies.chapter2 import THESIS_TIMING_MS, four_pulse_signal, four_pulse_timing
 
     valve = preset("thesis-table-2.2")
-    sig = pulses([6.0, 24.0, 24.0, 24.0], [10e-3] * 4, base=0.0, gaps=[0.0, 10e-3, 15e-3, 15e-3],
-                 quantity="voltage")
-    thesis_ms = {"fk": 14.37, "ja": 26.06, "gp": 209.37}
-    models = ["fk", "ja"]
-    try:  # RAM-GP (the Preisach reference model) when the simulator offers it
-        simulate(valve, sig, model="gp", operation="making", t_end=1e-3, rtol=1e-6)
-        models.append("gp")
-    except Exception:  # noqa: BLE001 - RAM-GP not available: the table says so
-        pass
-    reps = ctx.pick(3, 10, 30)
+    timing = four_pulse_timing(valve, repeat=ctx.pick(3, 20, 50))
+    sig = four_pulse_signal()
     results, rows = {}, []
-    for m in models:
-        r = simulate(valve, sig, model=m, operation="making", t_end=100e-3, rtol=1e-6)  # compile/warm
-        times = []
-        for _ in range(reps):
-            t0 = time.perf_counter()
-            r = simulate(valve, sig, model=m, operation="making", t_end=100e-3, rtol=1e-6)
-            times.append(time.perf_counter() - t0)
-        ms = float(np.median(times) * 1e3)
+    for m in ("fk", "ja", "gp"):
+        r = simulate(valve, sig, model=m, operation="making", t_end=100e-3, rtol=1e-8)
         results[m] = r
         first_moves = bool(r.contacts and r.contacts[0].time < 10e-3)
-        rows.append({"model": m, "median_ms": ms, "repetitions": reps, "thesis_matlab_ms": thesis_ms[m],
-                     "contacts": len(r.contacts), "first_pulse_moves": first_moves})
-        ctx.compare(f"four-pulse run time, RAM-{m.upper()}", thesis_ms[m], ms, "ms", criterion="at_most",
-                    source="Section 2.5.3", note="thesis: MATLAB ode45; ours: compiled kernel, rtol 1e-6")
+        rows.append({"model": m, **timing[m], "first_pulse_moves": first_moves})
+        ctx.compare(f"four-pulse run time, RAM-{m.upper()}", THESIS_TIMING_MS[m], timing[m]["median_ms"], "ms",
+                    criterion="at_most", source="Section 2.5.3",
+                    note="thesis: MATLAB; ours: compiled kernel, rtol 1e-8, median")
         ctx.compare(f"first (6 V) pulse moves the armature, RAM-{m.upper()}", "no", "yes" if first_moves else "no",
                     criterion="equal", source="Section 2.5.3")
-    if "gp" not in models:
-        ctx.compare("four-pulse run time, RAM-GP", thesis_ms["gp"], None, "ms", criterion="at_most",
-                    source="Section 2.5.3", note="RAM-GP is not available in this build")
+    ctx.compare("run time ratio RAM-GP / RAM-JA", THESIS_TIMING_MS["gp"] / THESIS_TIMING_MS["ja"],
+                timing["ratio_gp_over_ja"], "", criterion="none", source="Section 2.5.3",
+                note="our Preisach model has closed-form branch integrals and explicit dynamics (no inversion), "
+                     "so it costs about as much as RAM-JA; the thesis' 8x came from its MATLAB RAM-GP")
     ctx.table("four_pulse_timing", rows)
     plt = _plt()
     fig, ax = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
@@ -81,9 +70,94 @@ def four_pulse_timing(ctx):
     fig.tight_layout()
     moves_ok = all(not row["first_pulse_moves"] and row["contacts"] >= 3 for row in rows)
     ctx.figure(fig, "four_pulse", "Fig. 2.10",
-               "a 6 V pulse that leaves the armature at rest, then three 24 V pulses that each close "
-               "and reopen the valve, for the three models", moves_ok,
-               note=f"models simulated: {', '.join(m.upper() for m in models)}")
+               "a 6 V pulse that leaves the armature at rest, then three 24 V pulses that each close and "
+               "reopen the valve, for RAM-FK, RAM-JA and RAM-GP", moves_ok)
+
+
+def gap_fit(ctx):
+    """Table 2.3 / (2.94)-(2.97): the gap reluctance fitted to an FEM-like table. The thesis' FEM
+    data are not public; the table is generated from a richer geometry (unequal gaps with McLyman
+    fringing and a side gap), see :mod:`softlanding.identification.synthetic`."""
+    from ..identification.gap import fit_gap
+    from ..identification.synthetic import generate_gap_table
+
+    table = generate_gap_table()
+    fit = fit_gap(table)
+    nrmse_rg, nrmse_d = fit.nrmse_reluctance, fit.nrmse_derivative
+    ctx.compare("gap fit NRMSE of R_g", 0.436, None if nrmse_rg is None else 100 * nrmse_rg, "%", criterion="none",
+                source="Section 2.5.1", note="thesis: its FEM table; ours: generated multi-gap table (target < 1 %)")
+    ctx.compare("gap fit NRMSE of R_g'", 0.226, None if nrmse_d is None else 100 * nrmse_d, "%", criterion="none",
+                source="Section 2.5.1", note="thesis: its FEM table; ours: generated multi-gap table (target < 1 %)")
+    ctx.compare("gap fit NRMSE of R_g below 1 %", 1.0, None if nrmse_rg is None else 100 * nrmse_rg, "%",
+                criterion="at_most", source="issue 7")
+    ctx.compare("gap fit NRMSE of R_g' below 1 %", 1.0, None if nrmse_d is None else 100 * nrmse_d, "%",
+                criterion="at_most", source="issue 7")
+    ctx.table("gap_fit", [{"parameter": k, "value": v, "std": fit.std[k]} for k, v in fit.parameters.items()]
+              + [{"parameter": "NRMSE_reluctance", "value": nrmse_rg}, {"parameter": "NRMSE_derivative", "value": nrmse_d}])
+
+
+def model_comparison(ctx):
+    """Table 2.5 and Fig. 2.9: RAM-FK, RAM-JA and a RAM-GP refit fitted to records generated with
+    RAM-GP (the thesis fitted to measurements; ours are synthetic, see docs/ram-gp.md)."""
+    from ..studies.chapter2 import THESIS_TABLE_2_5, compare_models
+
+    path_png = ctx.out_dir / "figures" / f"{ctx.key}_loops.png"
+    res = compare_models(quick=ctx.size != "full", plot=str(path_png))
+    rows = []
+    for m, row in res["table_2_5"].items():
+        rows.append({"model": m, **{k: v for k, v in row.items() if not isinstance(v, (list, tuple, dict))}})
+        for j, what in enumerate(("flux", "current")):
+            ctx.compare(f"Table 2.5 weighted NRMSE of {what}, RAM-{m.upper()}", THESIS_TABLE_2_5[m][j],
+                        row[f"wNRMSE_{what}_percent"], "%", criterion="none", source="Table 2.5",
+                        note="thesis: fit to measurements; ours: fit to synthetic RAM-GP records"
+                             + ("" if row["converged"] else "; this fit did not converge"))
+    r = res["ratios"]
+    ctx.compare("RAM-JA error within 1.5x of the RAM-GP refit (flux)", 1.5, r["ja_over_gp_flux"], "",
+                criterion="at_most", source="Table 2.5 pattern")
+    ctx.compare("RAM-JA error within 1.5x of the RAM-GP refit (current)", 1.5, r["ja_over_gp_current"], "",
+                criterion="at_most", source="Table 2.5 pattern")
+    ctx.compare("RAM-FK error several times the RAM-GP refit (flux)", "yes",
+                "yes" if r["fk_over_gp_flux"] >= 3 else "no", criterion="equal", source="Table 2.5 pattern",
+                note=f"ratio {r['fk_over_gp_flux']:.2g}")
+    ctx.table("table_2_5", rows)
+    from .reproduce import FigureEntry
+
+    svg = path_png.with_suffix(".svg")
+    if path_png.exists():
+        try:
+            import matplotlib.image as mpimg
+
+            plt = _plt()
+            fig, ax = plt.subplots(figsize=(10, 6))
+            ax.imshow(mpimg.imread(path_png))
+            ax.axis("off")
+            fig.savefig(svg)
+            plt.close(fig)
+        except Exception:  # noqa: BLE001 - the PNG is the figure; the SVG is a convenience copy
+            svg = path_png
+        ctx.figures.append(FigureEntry(
+            "loops", "Fig. 2.9", "current-flux linkage loops of the measurements and the three fitted models: "
+            "RAM-JA and RAM-GP follow the hysteresis, RAM-FK (no hysteresis) cannot",
+            r["fk_over_gp_flux"] >= 3 and r["ja_over_gp_flux"] <= 1.5,
+            f"{'reduced' if ctx.size != 'full' else 'full'} Section 2.5.2 protocol",
+            str(path_png.relative_to(ctx.out_dir)), str(svg.relative_to(ctx.out_dir))))
+
+
+def identifiability_ranks(ctx):
+    """Section 2.4.2: structural identifiability, reduced forms full rank, original forms not."""
+    from ..identification.identifiability import identifiability
+
+    cases = ctx.pick((("fk", "reduced"),), (("fk", "reduced"), ("fk", "original")),
+                     (("fk", "reduced"), ("fk", "original"), ("ja", "reduced"), ("ja", "original")))
+    rows = []
+    for model, form in cases:
+        r = identifiability(model, form)
+        rank, n, full = r.rank, len(r.parameters), r.full_rank
+        rows.append({"model": model, "form": form, "rank": rank, "parameters": n})
+        ctx.compare(f"RAM-{model.upper()} {form} parameterization identifiable (full rank)",
+                    "yes" if form == "reduced" else "no", "yes" if full else "no", criterion="equal",
+                    source="Section 2.4.2", note=f"rank {rank} of {n}")
+    ctx.table("identifiability", rows)
 
 
 # ------------------------------------------------------------------------------------ Chapter 4
@@ -212,7 +286,10 @@ def smc_sampling(ctx):
 
 
 STUDIES = [
-    Study("ch2_four_pulse", "2", "Four-pulse simulation and run times (Section 2.5.3, Fig. 2.10)", four_pulse_timing),
+    Study("ch2_four_pulse", "2", "Four-pulse simulation and run times (Section 2.5.3, Fig. 2.10)", four_pulse),
+    Study("ch2_gap_fit", "2", "Gap reluctance fit (Table 2.3, (2.94)-(2.97))", gap_fit),
+    Study("ch2_models", "2", "Model comparison on RAM-GP records (Table 2.5, Fig. 2.9)", model_comparison),
+    Study("ch2_identifiability", "2", "Structural identifiability (Section 2.4.2)", identifiability_ranks),
     Study("ch4_r2r", "4", "Run-to-run searches compared (Fig. 4.2)", r2r_comparison, uses_monte_carlo=True),
     Study("ch5_convergence", "5", "Sliding-mode convergence bound (Section 5.3.1, Fig. 5.2)", smc_convergence),
     Study("ch5_uncontrolled", "5", "Uncontrolled impact velocities (Section 5.3.2)", uncontrolled_velocities),

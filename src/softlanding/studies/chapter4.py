@@ -103,7 +103,13 @@ def search_options(search: str, input: str, dim: int) -> dict:
                 "nm": {"radius": 1.0}, "baseline": {}}[search]
     else:
         lo, hi = np.zeros(dim), np.ones(dim)
-        opts = {"bo": {"preliminary": True, "initial_points": [[0.5, 0.5]]},
+        # Appendix B.2 specifies m, l, σ_f "for each case" without values. Chosen by a small
+        # tuning run (3 units × 200 commutations, σ_z = 1e-6 m): the soft-landing valley of (B.1)
+        # is about 0.05-0.1 wide in χ1 (see tests/test_chapter4.py), so l = 0.1; a prior mean near
+        # the uncontrolled cost (≈ 2.5 making, 1.2 breaking) keeps the expected improvement from
+        # sending the search across the flat plateaus where the armature lands uncontrolled.
+        opts = {"bo": {"preliminary": True, "initial_points": [[0.5, 0.5]], "length_scale": 0.1,
+                       "prior_mean": 2.0, "signal_std": 1.0},
                 "ps": {"step": 0.25, "step_min": 1e-3, "step_max": 1.0},
                 "nm": {"radius": 0.5}, "baseline": {}}[search]
     return {"lower": lo, "upper": hi, **opts}
