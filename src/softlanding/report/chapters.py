@@ -285,6 +285,57 @@ def smc_sampling(ctx):
                    fast["max_tracking_error_relative"] < slow["max_tracking_error_relative"])
 
 
+# ------------------------------------------------------------------------------------ Chapter 6
+
+
+def estimation_study(ctx):
+    """Figs. 6.2-6.4: reference data, the Monte Carlo comparison of EKF, ERTSS and the two ablations
+    over the parameter-error interval Δε, and the worst ERTSS case."""
+    from ..studies.chapter6 import (ESTIMATORS, OPERATIONS, nominal_estimator_model, plot_reference, plot_sweep,
+                                    plot_worst_case, reference_cycle, sweep, worst_case_estimates)
+
+    deltas = ctx.pick((0.1,), (1e-3, 1e-2, 0.1, 0.3), (1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.3))
+    n_runs = ctx.pick(200, 2000, 10_000)
+    q_kw = ctx.pick({"q_method": "residual"}, {"q_method": "search", "tune_runs": 32},
+                    {"q_method": "search", "tune_runs": 64})
+    judged = "none" if ctx.size == "smoke" else "equal"  # smoke: residual Q and 200 runs, not judged
+    ref = reference_cycle()
+    model = nominal_estimator_model(ref)
+    ctx.figure(plot_reference(ref), "reference", "Fig. 6.2",
+               "RAM-JA tracking 4 ms quintic making and breaking motions: position, current, velocity, contact "
+               "state, φ-F_c hysteresis loop and the coil voltage that produces them", None,
+               note="the voltage is ours (flux-ramp design, see studies/chapter6.py); the thesis does not give it")
+    results = sweep(deltas, n_runs, 0, reference=ref, model=model, **q_kw)
+    rows = []
+    all_hold = True
+    for r in results:
+        summ = r.summary()
+        for op in OPERATIONS:
+            pos = {e: summ[e][op]["mean_nrmse_position"] for e in ESTIMATORS}
+            rows.append({"delta_eps": r.delta_eps, "operation": op, "runs": r.n_runs,
+                         **{f"{e}_position": pos[e] for e in ESTIMATORS},
+                         **{f"{e}_velocity": summ[e][op]["mean_nrmse_velocity"] for e in ESTIMATORS},
+                         **{f"{e}_diverged": summ[e][op]["diverged_runs"] for e in ESTIMATORS}})
+            lowest = min(pos, key=pos.get)
+            ekf_high = pos["ekf"] >= 0.9 * max(pos.values())
+            ctx.compare(f"Δε = {r.delta_eps:g}, {op}: ERTSS has the lowest mean position NRMSE", "ertss", lowest,
+                        criterion=judged, source="Fig. 6.3",
+                        note=", ".join(f"{e} {v:.4f}" for e, v in pos.items()))
+            ctx.compare(f"Δε = {r.delta_eps:g}, {op}: EKF has the highest (or close) position NRMSE", "yes",
+                        "yes" if ekf_high else "no", criterion=judged, source="Fig. 6.3")
+            all_hold = all_hold and lowest == "ertss" and ekf_high
+    ctx.table("nrmse", rows)
+    ctx.figure(plot_sweep(results), "sweep", "Fig. 6.3",
+               "mean position and velocity NRMSE against Δε: ERTSS lowest in both operations for every Δε, the "
+               "EKF highest, each ablation in between", all_hold if judged == "equal" else None,
+               note=f"{n_runs} runs per Δε, Q tuned per estimator and Δε ({q_kw['q_method']})")
+    worst = results[-1] if len(results) == 1 else min(results, key=lambda r: abs(r.delta_eps - 0.1))
+    wc = worst_case_estimates(worst, ref, model)
+    ctx.figure(plot_worst_case(wc), "worst_case", "Fig. 6.4",
+               "the worst ERTSS run: the EKF drifts during the motion while the smoother is pulled back to the "
+               "known contact positions", None, note=f"Δε = {worst.delta_eps:g}, run {wc['worst_case']['run']}")
+
+
 STUDIES = [
     Study("ch2_four_pulse", "2", "Four-pulse simulation and run times (Section 2.5.3, Fig. 2.10)", four_pulse),
     Study("ch2_gap_fit", "2", "Gap reluctance fit (Table 2.3, (2.94)-(2.97))", gap_fit),
@@ -294,4 +345,6 @@ STUDIES = [
     Study("ch5_convergence", "5", "Sliding-mode convergence bound (Section 5.3.1, Fig. 5.2)", smc_convergence),
     Study("ch5_uncontrolled", "5", "Uncontrolled impact velocities (Section 5.3.2)", uncontrolled_velocities),
     Study("ch5_sampling", "5", "Sampling-rate study (Section 5.3.2, Figs. 5.3-5.4)", smc_sampling),
+    Study("ch6_estimation", "6", "Position estimation: EKF, ERTSS and ablations (Figs. 6.2-6.4)", estimation_study,
+          uses_monte_carlo=True),
 ]
