@@ -232,3 +232,40 @@ def test_cli_open_loop_bad_input(args, word):
 def test_cli_show_rejects_missing_or_foreign_store(tmp_path):
     r = runner.invoke(app, ["montecarlo", "show", str(tmp_path / "none.sqlite")])
     assert r.exit_code == 2 and "no such study file" in r.output
+
+
+def test_cli_ctrl_c_keeps_chunks_and_resumes(tmp_path):
+    import signal
+    import sqlite3
+    import subprocess
+    import sys
+    import time
+
+    store = tmp_path / "int.sqlite"
+    args = ["montecarlo", "open-loop", "--method", "uncontrolled", "--runs", "12000", "--chunk-size", "400",
+            "--store", str(store), "--no-progress", "--json"]
+    p = subprocess.Popen([sys.executable, "-m", "softlanding", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True)
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline and p.poll() is None:
+            if store.exists():
+                try:
+                    with sqlite3.connect(str(store), timeout=5) as db:
+                        if db.execute("SELECT COUNT(*) FROM chunks").fetchone()[0] >= 2:
+                            break
+                except sqlite3.OperationalError:
+                    pass
+            time.sleep(0.05)
+        assert p.poll() is None, "the study finished before it could be interrupted"
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 130 and "interrupted" in err and "rerun the same command" in err
+    done = _json(runner.invoke(app, ["montecarlo", "show", str(store), "--partial", "--json"]))
+    assert not done["complete"] and done["n_runs"] >= 800
+    resumed = _json(runner.invoke(app, args))
+    fresh = _json(runner.invoke(app, [a if a != str(store) else str(tmp_path / "fresh.sqlite") for a in args]))
+    assert resumed["operations"] == fresh["operations"]

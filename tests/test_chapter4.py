@@ -118,3 +118,49 @@ def test_bang_bang_fall_back_onto_start_stop_still_lands(voltage_plant):
                    t_end=inp.t_end, hold_voltage=50.0, diode=True)
     assert ev.info["landed"] and ref.contacts[0].position == pytest.approx(a.z_max)
     assert ev.cost == pytest.approx(sum(c.velocity ** 2 for c in ref.contacts), rel=1e-3)
+
+
+# (C.1), (C.2): χ_\7 of the first removal (R_c0) in Appendix C.1, ×1e-3
+C1_MAKING = np.array([108, 31, 25, 23, 26, -111, 0, 106, -7]) * 1e-3
+C2_BREAKING = np.array([43, 103, 23, 29, -15, -115, 0, 81, -22]) * 1e-3
+
+
+@pytest.fixture(scope="module")
+def pos_parametrizations():
+    from softlanding.studies.chapter4 import _nominal_actuator, _pos_reference
+
+    a = _nominal_actuator()
+    return {op: CurrentParametrization.for_actuator(a, _pos_reference("thesis-table-3.1", op))
+            for op in ("making", "breaking")}
+
+
+def test_reduction_first_step_against_appendix_c1(pos_parametrizations):
+    """Algorithm 4.4 on the Section 4.5.1 setting, compared with (C.1)-(C.2).
+
+    Tolerance 0.03 (absolute, in χ units) on the entries y0, y_f, k_sp#, z_sp, c_f#, N#; the φ_sat#
+    and k_eddy entries are not compared (φ_sat# comes out with the opposite sign in both
+    operations — see softlanding.control.reduction). Making uses every sample (the thesis'
+    reading); breaking needs the near-zero-flux samples left out (min_flux_fraction = 0.02),
+    without which its sensitivities spike and (C.2) is not reproduced.
+    """
+    r = reduce_dimension(pos_parametrizations["making"], 1e-3)
+    s = r.steps[0]
+    assert s.removed == "R_c0" and s.removed_index == 6
+    assert np.max(np.abs(np.array(s.chi)[:6] - C1_MAKING[:6])) < 0.03
+    assert r.removed == ["R_c0", "k_sp_r"]  # d = 7, not the thesis' d = 6 (k_eddy not removable)
+    rb = reduce_dimension(pos_parametrizations["breaking"], 1e-3, min_flux_fraction=0.02)
+    sb = rb.steps[0]
+    assert sb.removed == "R_c0"
+    assert np.max(np.abs(np.array(sb.chi)[:6] - C2_BREAKING[:6])) < 0.03
+    # every sample: the spikes near φ# ≈ 0 leave only R_c0 removable, with a χ far from (C.2)
+    rb0 = reduce_dimension(pos_parametrizations["breaking"], 1e-3)
+    assert rb0.removed == ["R_c0"] and np.max(np.abs(np.array(rb0.steps[0].chi)[:6] - C2_BREAKING[:6])) > 0.05
+
+
+def test_thesis_order_forced_reaches_d6(pos_parametrizations):
+    from softlanding.studies.chapter4 import THESIS_REMOVAL_ORDER
+
+    for op, p in pos_parametrizations.items():
+        r = reduce_dimension(p, 1e-3, order=THESIS_REMOVAL_ORDER)
+        assert r.removed == list(THESIS_REMOVAL_ORDER) and len(r.kept) == 6
+        assert all(s.max_error >= 1e-3 * (1 - 1e-9) for s in r.steps)  # relaxed where X_\i is empty

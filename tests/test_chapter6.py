@@ -133,10 +133,100 @@ def test_monte_carlo_small_is_deterministic_and_smoothers_beat_the_ekf(ref, mode
 
 
 def test_tuning_search_does_not_worsen_the_objective(ref, model):
+    # one Q per operation (default): each tuned on its own operation's NRMSE
     Q, info = C6.tune_process_noise(ref, model, 0.1, n_runs=6, seed=2, estimators=("ertss",), span=(-2.0, 2.0),
                                     grid_step=2.0, max_evaluations=4)
-    assert info["ertss"]["objective"] <= info["ertss"]["objective_start"]
-    assert info["ertss"]["evaluations"] >= 9
+    assert set(Q["ertss"]) == {"making", "breaking"}
+    for op in C6.OPERATIONS:
+        assert info["ertss"][op]["objective"] <= info["ertss"][op]["objective_start"]
+        assert info["ertss"][op]["evaluations"] >= 9
+        assert info["ertss"][op]["objective_operations"] == [op]
+    # the making objective is the making NRMSE of the tuned Q, whatever the breaking Q is
+    r = C6.monte_carlo(0.1, 6, 0, reference=ref, model=model, Q=Q, tune_runs=6)
+    assert np.all(r.status == 0)
+    # one Q for the whole record
+    Qs, info_s = C6.tune_process_noise(ref, model, 0.1, n_runs=6, seed=2, estimators=("ertss",), span=(-2.0, 2.0),
+                                       grid_step=2.0, max_evaluations=4, per_operation=False)
+    from softlanding.estimation import ProcessNoise
+
+    assert isinstance(Qs["ertss"], ProcessNoise)
+    assert info_s["ertss"]["objective"] <= info_s["ertss"]["objective_start"]
+    assert info_s["ertss"]["objective_operations"] == list(C6.OPERATIONS)
+
+
+def test_operation_index_switches_at_each_landing(ref):
+    from softlanding.estimation import operation_index
+
+    oi = operation_index(ref.contact)
+    ops = {o["kind"]: o for o in ref.operations}
+    land = ops["making"]["kf"] + 1                     # first sample on z_min after the making motion
+    assert ref.contact[land] == 1 and ref.contact[land - 1] == 2
+    assert np.all(oi[:land + 1] == 0) and np.all(oi[land + 1:] == 1)
+    # two cycles, a record that starts in motion, and a record without motion
+    q = np.array([3, 3, 2, 2, 1, 1, 2, 2, 3, 3, 2, 1, 1, 2, 3])
+    np.testing.assert_array_equal(operation_index(q), [0, 0, 0, 0, 0, 1, 1, 1, 1, 0, 0, 0, 1, 1, 1])
+    np.testing.assert_array_equal(operation_index([2, 2, 1, 1]), [0, 0, 0, 0])
+    np.testing.assert_array_equal(operation_index([2, 3, 3]), [1, 1, 1])
+    np.testing.assert_array_equal(operation_index([1, 1, 1]), [0, 0, 0])
+
+
+def test_per_operation_q_selects_per_operation(ref, model):
+    """Q per operation: the same Q twice equals one Q exactly; the making estimate does not see the
+    breaking Q; a bad dict is refused."""
+    from softlanding.errors import ParameterError
+    from softlanding.estimation import ProcessNoise
+
+    rec = ref.record(rng=3)
+    x0, P0 = model.initial_state(), np.zeros((5, 5))
+    qa, qb = ProcessNoise(7e-9, 5e-5, 3e-9), ProcessNoise(1e-12, 1e-8, 1e-12)
+    one = estimate(rec, model, estimator="ertss", Q=qa, x0=x0, P0=P0)
+    two = estimate(rec, model, estimator="ertss", Q={"making": qa, "breaking": qa}, x0=x0, P0=P0)
+    np.testing.assert_array_equal(one.state, two.state)
+    mixed = estimate(rec, model, estimator="ertss", Q={"making": qa, "breaking": qb}, x0=x0, P0=P0)
+    land = ref.operations[0]["kf"] + 1
+    np.testing.assert_array_equal(mixed.state[:land + 1], one.state[:land + 1])
+    assert np.max(np.abs(mixed.state[land + 1:, 0] - one.state[land + 1:, 0])) > 1e-6
+    assert set(mixed.settings["Q"]) == {"making", "breaking"}
+    with pytest.raises(ParameterError, match="per-operation"):
+        estimate(rec, model, Q={"making": qa})
+
+
+def test_ertss_without_force_noise_is_not_the_ablation(ref, model):
+    """ERTSS\\e_F (6.42)-(6.43) equals the full model with e_F = 0 during motion, but not on the
+    stops: (6.43) puts z# on the stop whatever λ is, while (6.10) with a frozen e_F turns every
+    exact stop observation into a correction of λ. So switching off the e_F noise of ERTSS does
+    not give ERTSS\\e_F (which is why the two are compared as different estimators)."""
+    from softlanding.estimation import ProcessNoise
+    from softlanding.estimation import kernels as K
+
+    p = model.pack(ref.sample_period)
+    x = np.array([0.4, 0.41, 0.012, 1e-3, 0.0])
+    out = {}
+    for v in (K.VARIANT_FULL, K.VARIANT_NO_EF):
+        for case in (1, 2, 3):
+            xo, F = np.empty(5), np.empty((5, 5))
+            K.transition(v, case, x, 3.0, p, xo, F)
+            out[v, case] = (xo, F)
+    # motion: identical transition and Jacobian except the e_F column/row (the ablation drops e_F)
+    np.testing.assert_allclose(out[0, 2][0][:4], out[2, 2][0][:4], rtol=1e-15, atol=0.0)
+    np.testing.assert_allclose(out[0, 2][1][:4, :4], out[2, 2][1][:4, :4], rtol=1e-15, atol=0.0)
+    # stops: the ablation pins z#, the full model keeps a λ- and e_F-dependent force balance
+    for case, stop in ((1, 0.0), (3, 1.0)):
+        assert out[2, case][0][0] == stop and np.all(out[2, case][1][0] == 0.0)
+        assert out[0, case][1][0, 2] != 0.0 and out[0, case][1][0, 4] != 0.0
+    # end to end: with the e_F noise off, ERTSS is far from ERTSS\\e_F on the same record and Q
+    rec = ref.record(rng=1)
+    x0, P0 = model.initial_state(), np.zeros((5, 5))
+    q = ProcessNoise(3e-8, 3.4e-4, 0.0)
+    a = [d["nrmse_position"] for d in estimate(rec, model, estimator="ertss", Q=q, x0=x0, P0=P0).nrmse()]
+    b = [d["nrmse_position"] for d in estimate(rec, model, estimator="ertss-no-ef", Q=q, x0=x0, P0=P0).nrmse()]
+    assert all(bi < 0.02 for bi in b)
+    assert all(ai > 10.0 * bi for ai, bi in zip(a, b))
+    # with less flux noise the frozen-e_F ERTSS loses λ altogether at the making landing
+    from softlanding.errors import SimulationError
+
+    with pytest.raises(SimulationError, match="lambda_sat"):
+        estimate(rec, model, estimator="ertss", Q=ProcessNoise(1e-12, 1e-8, 0.0), x0=x0, P0=P0)
 
 
 def test_landing_convention_motion_uses_the_contact(ref, model):

@@ -187,8 +187,12 @@ def test_same_bits_inline_processes_chunks_threads(square_params):
     ref = mc.run_study(mc.commutation_task, 600, 21, chunk_size=200, params=square_params, progress=False)
     assert ref.executor == "inline" and ref.complete and ref["making_status"].shape == (600,)
     other_chunks = mc.run_study(mc.commutation_task, 600, 21, chunk_size=77, params=square_params, progress=False)
+    import numba
+
+    before = numba.get_num_threads()
     one_thread = mc.run_study(mc.commutation_task, 600, 21, chunk_size=200, params=square_params, progress=False,
                               numba_threads=1)
+    assert numba.get_num_threads() == before  # the caller's thread count is restored
     procs = mc.run_study(mc.commutation_task, 600, 21, chunk_size=200, params=square_params, progress=False,
                          local="processes", local_workers=2)
     assert procs.executor == "processes"
@@ -305,7 +309,7 @@ def test_progress_bar_writes_to_stderr(toy_module, capsys):
     ({"seed": -1}, "seed"), ({"seed": "x"}, "seed"), ({"seed": 1.0}, "seed"),
     ({"chunk_size": 0}, "chunk_size"), ({"workers": 0}, "workers"),
     ({"workers": 2, "scheduler": "tcp://127.0.0.1:1"}, "either"),
-    ({"local": "threads"}, "local"), ({"numba_threads": 0}, "numba_threads"),
+    ({"local": "threads"}, "local"), ({"numba_threads": 0}, "numba_threads"), ({"local_workers": 0}, "local_workers"),
 ])
 def test_run_study_rejects_bad_arguments(toy_module, kw, word):
     args = {"n_runs": 4, "seed": 0, "chunk_size": 2, "progress": False}
@@ -338,3 +342,39 @@ def test_unreachable_scheduler_is_a_clear_error(toy_module):
     pytest.importorskip("distributed")
     with pytest.raises(ParameterError, match="could not connect"):
         mc.run_study(toy_module.slow_task, 4, 0, scheduler="tcp://127.0.0.1:9", progress=False)
+
+
+# ------------------------------------------------------------------------------ signal knots
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=60, deadline=None)
+@given(n=st.integers(3, 400), seed=st.integers(0, 2**32 - 1), tol=st.floats(1e-6, 1.0))
+def test_compress_signal_stays_within_tolerance(n, seed, tol):
+    from softlanding.sim.signals import LINEAR, Signal
+
+    rng = np.random.default_rng(seed)
+    t = np.cumsum(rng.uniform(1e-7, 1e-5, n))
+    v = np.cumsum(rng.normal(0, 0.3, n)) + np.where(rng.random(n) < 0.05, 5.0, 0.0)
+    sig = Signal(t, v, LINEAR, "voltage")
+    small = mc.compress_signal(sig, tol)
+    assert small.times[0] == t[0] and small.times[-1] == t[-1]
+    assert np.all(np.isin(small.times, t)) and small.times.size <= n
+    probe = np.concatenate([t, 0.5 * (t[1:] + t[:-1]), rng.uniform(t[0], t[-1], 200)])
+    dev = np.abs(np.interp(probe, small.times, small.values) - np.interp(probe, t, v))
+    assert dev.max() <= tol * (1 + 1e-9) + 1e-12
+
+
+def test_compress_signal_special_cases():
+    from softlanding.sim.signals import LINEAR, PREVIOUS, Signal
+
+    t = np.linspace(0, 1e-3, 101)
+    line = Signal(t, 3.0 * t, LINEAR, "voltage")
+    assert mc.compress_signal(line, 1e-9).times.size == 2  # a straight line needs its two ends
+    assert mc.compress_signal(line, 0.0) is line
+    zoh = Signal(t, np.sin(t * 1e4), PREVIOUS, "voltage")
+    assert mc.compress_signal(zoh, 0.1) is zoh  # zero-order hold: every step is a knot
+    with pytest.raises(ParameterError, match="tolerance"):
+        mc.compress_signal(line, -1.0)
+    with pytest.raises(ParameterError, match="tolerance"):
+        mc.compress_signal(line, float("nan"))

@@ -21,6 +21,7 @@ PY = sys.executable
 PLANT = textwrap.dedent("""
     import json, sys, time, os
     mode = os.environ.get("PLANT_MODE", "ok")
+    delay = float(os.environ.get("PLANT_DELAY", "0"))  # seconds per answer (a slow lab plant)
     for line in sys.stdin:
         m = json.loads(line)
         if m["type"] == "hello":
@@ -32,6 +33,7 @@ PLANT = textwrap.dedent("""
                 sys.exit(3)
             if mode == "hang":
                 time.sleep(60)
+            time.sleep(delay)
             t = m["time"]
             t1 = t[1] if len(t) > 2 else 0.0
             t2 = (t[2] - t[1]) if len(t) > 3 else 0.0
@@ -80,12 +82,17 @@ def test_sigkill_and_resume_identical(tmp_path, plant_script, search):
     db = tmp_path / "killed.sqlite"
     rng = np.random.default_rng(1 if search == "bo" else 2)
     kills = 0
+    # a plant that takes 10 ms per answer, so that the watcher below (polling the database every
+    # 10 ms) reliably catches the session mid-way even when the machine is loaded
+    slow = {**os.environ, "PLANT_DELAY": "0.01"}
     for attempt in range(12):
         p = subprocess.Popen(_cmd(db, plant_script, J, search), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                             text=True)
+                             text=True, env=slow)
         # kill after a random number of committed operations beyond the current count
         before = len(_decisions(db)) if db.exists() and db.stat().st_size else 0
         goal = before + int(rng.integers(1, 8))
+        if goal > 2 * J - 3:  # too close to the end to kill reliably: let this attempt finish
+            goal = math.inf
         t0 = time.time()
         while p.poll() is None and time.time() - t0 < 120:
             try:

@@ -10,7 +10,8 @@
   format ``run`` reads; ``--plot`` draws Fig. 6.2, ``--fit-plot`` the core fit of Table 6.2.
 * ``estimate study --delta-eps X --runs N --seed S`` - the Monte Carlo comparison of Section
   6.4.4 (EKF, ERTSS, ERTSS\\e_ι, ERTSS\\e_F) for one or more Δε (repeat ``--delta-eps``); Q is
-  tuned per Δε and estimator first (``--q-method``). ``--json`` prints, per estimator and
+  tuned per Δε, estimator and operation first (``--q-method``; ``--q-shared``: one Q for both
+  operations). ``--json`` prints, per estimator and
   operation, the mean and median NRMSE of position and velocity. ``--plot`` draws Fig. 6.3 for a
   sweep, or Fig. 6.4 (worst ERTSS run) for one Δε.
 
@@ -34,8 +35,9 @@ estimate_app = typer.Typer(no_args_is_help=True,
                            help="Position estimation from voltage, current and contact state (Chapter 6): EKF and ERTSS.")
 
 #: Default process noise of ``estimate run`` [Wb², A², (N m)²]: the search-tuned ERTSS values of
-#: ``softlanding estimate study --delta-eps 0.1 --runs 2000 --seed 0`` on the Chapter 6 reference
-#: (its ``--json`` prints them); any record other than that reference should be tuned afresh.
+#: ``softlanding estimate study --delta-eps 0.1 --runs 2000 --seed 0 --q-shared`` on the Chapter 6
+#: reference (its ``--json`` prints them; one Q for both operations); any record other than that
+#: reference should be tuned afresh.
 DEFAULT_Q = (7.4e-9, 5.2e-5, 2.7e-9)
 
 
@@ -172,6 +174,8 @@ def study(delta_eps: List[float] = typer.Option(..., "--delta-eps", help="Interv
           seed: int = typer.Option(0, "--seed", help="Study seed."),
           tune_runs: int = typer.Option(64, "--tune-runs", help="Runs used to tune Q (q-method search)."),
           q_method: str = typer.Option("search", "--q-method", help="search (minimize NRMSE) or residual (Section 6.5)."),
+          q_shared: bool = typer.Option(False, "--q-shared", help="Tune one Q per estimator for the whole record "
+                                        "instead of one per operation (making, breaking)."),
           landing: str = typer.Option("motion", "--landing", help="Landing-step convention: motion or reset."),
           store: Optional[Path] = typer.Option(None, "--store", help="SQLite file: keep finished chunks, resume."),
           as_json: bool = typer.Option(False, "--json", help="Print mean/median NRMSE per estimator and operation."),
@@ -197,7 +201,8 @@ def study(delta_eps: List[float] = typer.Option(..., "--delta-eps", help="Interv
     results = []
     for de in delta_eps:
         results.append(monte_carlo(de, runs, seed, reference=ref, model=model, q_method=q_method, tune_runs=tune_runs,
-                                   landing=landing, store=None if store is None else str(store), progress=progress))
+                                   per_operation=not q_shared, landing=landing,
+                                   store=None if store is None else str(store), progress=progress))
     if plot is not None:
         if len(results) > 1:
             plot_sweep(results, plot)

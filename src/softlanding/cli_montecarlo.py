@@ -87,10 +87,13 @@ def _case_lines(study) -> list[str]:
     lines = [f"{s['actuator']}: {s['method'].upper()} open loop, {s['input']} input, sigma_T = {s['sigma_temperature']:g} K, "
              f"sigma_p = {s['sigma_p']:g}, {s['n_runs']} runs (seed {s['seed']})",
              f"  {'operation':<9} {'mean':>8} {'q25':>8} {'median':>8} {'q75':>8} {'bounce':>7} {'failed':>6} "
-             f"{'no contact':>10}   v_c,eq [m/s] (3.68)"]
+             f"{'no contact':>10} {'chatter':>7}   v_c,eq [m/s] (3.68)"]
     for op, r in study["summary"].items():
         lines.append(f"  {op:<9} {r['mean']:8.4f} {r['q25']:8.4f} {r['median']:8.4f} {r['q75']:8.4f} "
-                     f"{r['bounce_fraction']:7.1%} {r['failed_runs']:6d} {r['no_contact']:10d}")
+                     f"{r['bounce_fraction']:7.1%} {r['failed_runs']:6d} {r['no_contact']:10d} "
+                     f"{r['contact_overflow']:7d}")
+    lines.append("  (failed: integrator tolerance not met; no contact: never reached the stop; chatter: more than "
+                 "512 impacts, v_c,eq not computed — all excluded from the statistics)")
     return lines
 
 

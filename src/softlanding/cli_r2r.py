@@ -172,6 +172,9 @@ def run(plant: str = typer.Option("sim", help="'sim' or the command line of an e
 @friendly
 def reduce_cmd(tol: float = typer.Option(1e-3, help="chi_tol of (4.55) [A]"),
                order: str = typer.Option("auto", help="auto (Algorithm 4.4 chooses) or thesis (App. C.1 order)"),
+               min_flux_fraction: float = typer.Option(0.0, "--min-flux-fraction",
+                                                       help="drop samples where the nominal flux is below this "
+                                                            "fraction of its maximum (diagnostic; 0 = thesis)"),
                json_out: bool = typer.Option(False, "--json")):
     """Dimension reduction (Algorithm 4.4) on the Section 4.5.1 setting, step by step."""
     from .errors import ParameterError
@@ -179,7 +182,7 @@ def reduce_cmd(tol: float = typer.Option(1e-3, help="chi_tol of (4.55) [A]"),
 
     if order not in ("auto", "thesis"):
         raise ParameterError(f"--order {order!r}: use auto or thesis")
-    setup = current_setup(reduce=order, tol=tol)
+    setup = current_setup(reduce=order, tol=tol, min_flux_fraction=min_flux_fraction)
     res = {op: setup["operations"][op]["reduction"] for op in ("making", "breaking")}
     if json_out:
         _echo_json(_jsonable(res))

@@ -238,7 +238,9 @@ class SimulatedPlant(Plant):
         Study seed and run index n (the perturbations depend only on (seed, run, j)).
     failure_cost : float
         Cost reported when the armature has not come to rest on the target stop by the end of
-        the signal [m²/s²] (and ``info["landed"] = False``).
+        the signal [m²/s²] (and ``info["landed"] = False``). An armature that first falls back
+        onto its starting stop is followed to the end of the signal (the rest of the input may
+        still move it to the target), so only a commutation that really fails gets this cost.
     rtol : float
         Integrator tolerance.
     """

@@ -13,6 +13,37 @@ feasible LP point (and checked: every constraint within χ_tol). The variable wh
 smallest norm is removed, the bounds of the others are augmented by Δθ = (θ_ub − θ_lb)|χ_\\j,i|
 (half on each side) and their sensitivities scaled by (1 + |χ_\\j,i|); repeat until no candidate
 is left.
+
+On the Section 4.5.1 setting (Table 3.1, z_max = 1.4 mm, POS trajectories of
+:func:`softlanding.design.optimal.solve_optimal`, χ_tol = 1 mA, sensitivities of the motion
+current on the 10 µs signal grid over the whole commutation, 351 samples) the faithful reading
+does **not** reproduce Appendix C.1 (which removes R_c0, k_eddy, k_sp# for both operations, d = 6):
+
+* making: R_c0 is removed first, χ_\\7 = [115 45 36 29 28 −92 0 −139 −44]·10⁻³ against
+  (C.1) [108 31 25 23 26 −111 0 106 −7]·10⁻³ — the first six entries agree within 0.02, the
+  φ_sat# entry has the opposite sign; then k_sp# (‖χ_\\3‖ = 0.79); then every X_\\i is empty:
+  d = 7. X_\\k_eddy is empty at every step: the smallest achievable error is 1.65 mA (step 1),
+  2.3 mA (step 2).
+* breaking: only R_c0 (χ_\\7 = [5 −15 −25 4 0 −186 0 −154 −167]·10⁻³, far from (C.2)); d = 8.
+  The POS breaking trajectory lets the flux fall to 2.5·10⁻⁵ of its maximum at t ≈ 0.62 ms
+  (making: 0.7 % at 2.05 ms). Near that point φ# = √(2F#/R_g') has an unbounded derivative in
+  the required force F#, and φ̇# of (4.59) is divided by φ#, so the sensitivities spike (up to
+  24 A per unit χ at t ≈ 0.9 ms for y_f; 1.25 A in making) and no combination replicates them
+  within 1 mA.
+* Leaving out the samples with φ#(t) < 2 % of its maximum (``min_flux_fraction=0.02``, *not* in
+  the thesis) removes the spikes: breaking then gives χ_\\7 = [50 101 28 26 7 −109 0 −123 −36]·10⁻³
+  against (C.2) [43 103 23 29 −15 −115 0 81 −22]·10⁻³ (first six within 0.025, φ_sat# again of the
+  opposite sign) and removes R_c0, k_sp#, y_f (d = 6, but y_f instead of k_eddy); making is
+  unchanged (R_c0, k_sp#; d = 7). k_eddy stays the hardest to replace: X_\\k_eddy is empty in making
+  (≥ 1.6 mA at any threshold up to 10 %) and, in breaking, its χ_\\i has norm 2.4-5 against
+  0.35/0.56 for (C.3)/(C.4). The thesis' k_eddy sensitivity must therefore be smaller or smoother
+  than that of these trajectories (its Fig. C.1 calls it "very low"; here it peaks at 6 mA) — a
+  difference of the reference trajectory (Table 3.2 weights, ERRATA *uncertain*) rather than of
+  the algorithm, which reproduces exact cases (tests/test_chapter4.py).
+
+The Appendix C.1 order is available as a forced mode (``order=("R_c0", "k_eddy", "k_sp_r")``;
+:func:`softlanding.studies.chapter4.current_setup` ``reduce="thesis"``), which relaxes the
+tolerance of a step whose X_\\i is empty to the smallest achievable error and reports it.
 """
 
 from __future__ import annotations
@@ -27,8 +58,15 @@ from .flatness import THETA_NAMES, CurrentParametrization
 __all__ = ["ReductionStep", "ReductionResult", "sensitivities", "min_norm_replacement", "reduce_dimension"]
 
 
-def sensitivities(param: CurrentParametrization, step: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
-    """∇U(t) (n_t × d) [A per unit χ] at χ = 0 by central differences, (4.54), and the times [s]."""
+def sensitivities(param: CurrentParametrization, step: float = 1e-4,
+                  min_flux_fraction: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """∇U(t) (n_t × d) [A per unit χ] at χ = 0 by central differences, (4.54), and the times [s].
+
+    ``min_flux_fraction`` > 0 keeps only the samples where the nominal flux φ#(t) is at least
+    that fraction of its maximum (a diagnostic, not in the thesis: see the module notes).
+    """
+    if not (0.0 <= min_flux_fraction < 1.0):
+        raise ParameterError(f"min_flux_fraction = {min_flux_fraction!r}: give a fraction in [0, 1)")
     d = param.dim
     cols = []
     for i in range(d):
@@ -38,7 +76,14 @@ def sensitivities(param: CurrentParametrization, step: float = 1e-4) -> tuple[np
         _, dn, r2 = param.motion_current(-e, warn=False)
         # where a perturbed input violates (4.47) the zero-flux fallback (4.50) is part of U(χ, t)
         cols.append((up - dn) / (2 * step))
-    return np.column_stack(cols), t
+    G = np.column_stack(cols)
+    if min_flux_fraction > 0.0:
+        from .flatness import flatness_current_theta
+
+        _, phi, _, _ = flatness_current_theta(param.theta(np.zeros(d)), param.gap, param._grid, warn=False)
+        keep = phi >= min_flux_fraction * np.max(phi)
+        G, t = G[keep], t[keep]
+    return G, t
 
 
 def min_norm_replacement(G: np.ndarray, i: int, tol: float):
@@ -122,7 +167,7 @@ class ReductionResult:
 
 
 def reduce_dimension(param: CurrentParametrization, tol: float = 1e-3, *, step: float = 1e-4,
-                     min_dim: int = 1, order=None) -> ReductionResult:
+                     min_dim: int = 1, order=None, min_flux_fraction: float = 0.0) -> ReductionResult:
     """Algorithm 4.4 on a current parametrization; returns the reduced parametrization.
 
     Parameters
@@ -137,10 +182,12 @@ def reduce_dimension(param: CurrentParametrization, tol: float = 1e-3, *, step: 
         Remove these θ names in this order instead of selecting by (4.56) (e.g. the thesis'
         Appendix C.1 order ``["R_c0", "k_eddy", "k_sp_r"]``); when X_\\i is empty for one of them
         the tolerance is relaxed to the smallest achievable error (reported as ``max_error``).
+    min_flux_fraction : float
+        Passed to :func:`sensitivities` (0 = every sample, the thesis' reading).
     """
     if not (tol > 0):
         raise ParameterError(f"tol = {tol!r} A must be positive")
-    G, _ = sensitivities(param, step)
+    G, _ = sensitivities(param, step, min_flux_fraction)
     active = list(param.active)
     lb, ub = param.theta_lb.copy(), param.theta_ub.copy()
     steps = []

@@ -3,7 +3,8 @@
 * :class:`EstimatorModel` - the reduced discrete model (6.1)-(6.17) with the Table 6.2
   parameters; :func:`perturbation_draws` for (6.44)-(6.49).
 * :class:`MeasurementRecord`, :func:`read_record_csv` - validated voltage/current/contact records.
-* :class:`ProcessNoise`, :func:`estimate` - the estimators EKF, ERTSS, ERTSS\\e_ι, ERTSS\\e_F.
+* :class:`ProcessNoise`, :func:`estimate` - the estimators EKF, ERTSS, ERTSS\\e_ι, ERTSS\\e_F;
+  Q for the whole record or one per operation (:func:`operation_index`).
 * :func:`fit_core_reluctance` - R_c0# and λ_sat of (6.40) fitted to a reference record.
 
 The compiled kernels are in :mod:`softlanding.estimation.kernels`; the model functions and
@@ -13,10 +14,13 @@ Jacobians are generated with sympy by :mod:`softlanding.estimation._model_sym`.
 from .filters import (
     ESTIMATORS,
     EstimationResult,
+    OPERATION_KINDS,
     MeasurementRecord,
     ProcessNoise,
     estimate,
+    operation_index,
     process_noise_matrix,
+    process_noise_schedule,
     read_record_csv,
     smoothing_intervals,
 )
@@ -28,14 +32,17 @@ __all__ = [
     "EstimatorModel",
     "EstimationResult",
     "MeasurementRecord",
+    "OPERATION_KINDS",
     "ProcessNoise",
     "CoreFit",
     "PERTURBED_PARAMETERS",
     "estimate",
     "fit_core_reluctance",
     "plot_core_fit",
+    "operation_index",
     "perturbation_draws",
     "process_noise_matrix",
+    "process_noise_schedule",
     "read_record_csv",
     "smoothing_intervals",
 ]

@@ -403,6 +403,60 @@ class EstimationResult:
         return fig
 
 
+#: Operation kinds of a motion, in the order of the per-operation process noise (``Q[kind]``).
+OPERATION_KINDS = ("making", "breaking")
+
+
+def operation_index(contact) -> np.ndarray:
+    """Operation each sample belongs to, for a process noise per operation: 0 making, 1 breaking.
+
+    A motion (maximal run of q = 2) is a *making* if it leaves the upper stop (q = 3 before it) and
+    a *breaking* if it leaves the lower stop (a record that starts in motion: by the stop it lands
+    on). An operation owns the samples from the one after the previous landing up to and including
+    its own landing sample (the rest before the motion, in which e_F follows the normal force of
+    the stop, and the motion itself); samples after the last landing belong to the last operation.
+    A record without motion is all 0.
+    """
+    q = np.asarray(contact)
+    n = q.size
+    out = np.zeros(n, dtype=np.int64)
+    m = (q == 2).astype(np.int8)
+    dd = np.diff(np.concatenate([[0], m, [0]]))
+    starts = np.flatnonzero(dd == 1)
+    ends = np.flatnonzero(dd == -1) - 1
+    lo = 0
+    for s, e in zip(starts, ends):
+        if s > 0:
+            kind = 0 if q[s - 1] == 3 else 1
+        else:
+            kind = 0 if (e + 1 < n and q[e + 1] == 1) else 1
+        land = min(e + 1, n - 1)
+        out[lo:land + 1] = kind
+        lo = land + 1
+    if starts.size and lo < n:
+        out[lo:] = out[lo - 1]
+    return out
+
+
+def process_noise_schedule(Q, estimator: str, contact) -> tuple[np.ndarray, np.ndarray]:
+    """Process noise covariances and the per-sample selection for the compiled filter.
+
+    ``Q`` is one covariance for the whole record (a :class:`ProcessNoise`, three variances or a
+    5 × 5 matrix) or a dict ``{"making": Q_m, "breaking": Q_b}`` with one per operation kind
+    (:func:`operation_index`). Returns ``(Qs, q_select)`` of shapes (n_q, 5, 5) and (n,).
+    """
+    n = np.asarray(contact).size
+    if isinstance(Q, dict):
+        bad = set(Q) - set(OPERATION_KINDS)
+        missing = [k for k in OPERATION_KINDS if k not in Q]
+        if bad or missing:
+            raise ParameterError(f"Q: a per-operation process noise needs exactly the keys {list(OPERATION_KINDS)} "
+                                 f"(got {sorted(map(str, Q))})")
+        Qs = np.array([process_noise_matrix(Q[k], estimator) for k in OPERATION_KINDS])
+        return np.ascontiguousarray(Qs), operation_index(contact)
+    return np.ascontiguousarray(process_noise_matrix(Q, estimator)[None]), np.zeros(n, dtype=np.int64)
+
+
 def smoothing_intervals(contact, landing: str = "motion") -> np.ndarray:
     """Ranges [k0, k_f] smoothed by the ERTSS (Section 6.4.2): one per motion interval.
 
@@ -462,8 +516,10 @@ def estimate(record: MeasurementRecord, model, *, estimator: str = "ertss", Q=No
         Reduced model parameters (Table 6.2).
     estimator : {"ekf", "ertss", "ertss-no-ei", "ertss-no-ef"}
         Forward filter only, or the smoother of the full model or of an ablated model (6.41)-(6.43).
-    Q : ProcessNoise, three variances, or (5, 5) array
-        Process noise covariance (6.20); must be positive semi-definite.
+    Q : ProcessNoise, three variances, (5, 5) array, or dict of them by operation
+        Process noise covariance (6.20); must be positive semi-definite. A dict
+        ``{"making": ..., "breaking": ...}`` gives each operation its own Q
+        (:func:`operation_index`; the Monte Carlo study tunes them so).
     sigma_current : float
         Standard deviation σ_ι [A] of the current measurement; R_k of (6.50).
     x0, P0 : optional
@@ -486,7 +542,7 @@ def estimate(record: MeasurementRecord, model, *, estimator: str = "ertss", Q=No
     if Q is None:
         raise ParameterError("estimate: Q (process noise covariance) is required, e.g. ProcessNoise(flux, current_error, "
                              "force_error)")
-    Qm = process_noise_matrix(Q, estimator)
+    Qs, q_select = process_noise_schedule(Q, estimator, record.contact)
     if not (isinstance(sigma_current, (int, float)) and math.isfinite(sigma_current) and sigma_current > 0):
         raise ParameterError(f"R (measurement noise covariance) must be positive definite: sigma_current = "
                              f"{sigma_current!r} A must be a positive number")
@@ -511,9 +567,9 @@ def estimate(record: MeasurementRecord, model, *, estimator: str = "ertss", Q=No
     Ps = np.empty((n, 5, 5))
     intervals = smoothing_intervals(record.contact, landing)
     smoothed = _SMOOTHED[estimator]
-    st, k, stage = K.run_one(_VARIANT[estimator], smoothed, lcode, p, np.ascontiguousarray(Qm), sigma_current ** 2,
-                             record.voltage, record.current, record.contact, x0, np.ascontiguousarray(P0), intervals,
-                             xf, Pf, xp, Pp, Fs, xs, Ps, K.store_mask(n, intervals, True))
+    st, k, stage = K.run_one_scheduled(_VARIANT[estimator], smoothed, lcode, p, Qs, q_select, sigma_current ** 2,
+                                       record.voltage, record.current, record.contact, x0, np.ascontiguousarray(P0),
+                                       intervals, xf, Pf, xp, Pp, Fs, xs, Ps, K.store_mask(n, intervals, True))
     if st != K.STATUS_OK:
         where = "forward filter" if stage == 0 else "backward smoother"
         kk = max(int(k), 0)
@@ -531,4 +587,6 @@ def estimate(record: MeasurementRecord, model, *, estimator: str = "ertss", Q=No
         filtered_state=xf, filtered_covariance=Pf, contact=record.contact.copy(), estimator=estimator, model=model,
         intervals=record.motion_intervals(), smoothed_intervals=[tuple(map(int, r)) for r in intervals] if smoothed else [],
         reference_position=None if record.position is None else record.position.copy(),
-        settings={"Q": Qm.tolist(), "sigma_current": sigma_current, "landing": landing, "sample_period": Ts})
+        settings={"Q": (Qs[0].tolist() if Qs.shape[0] == 1 else
+                        {k: Qs[j].tolist() for j, k in enumerate(OPERATION_KINDS)}),
+                  "sigma_current": sigma_current, "landing": landing, "sample_period": Ts})

@@ -9,7 +9,8 @@ generated code of :mod:`softlanding.estimation._model_generated`.
   (6.26)-(6.30). The measurement noise covariance (6.50) is diag(σ_ι², 0): the two rows are
   processed one after the other (exactly the joint update for a diagonal R, and the only form
   that stays defined when the exactly observed position already has zero variance, as after the
-  initial state (6.51) with P = 0: that row is then skipped).
+  initial state (6.51) with P = 0: that row is then skipped). :func:`forward_pass_scheduled`
+  takes one Q per operation of the record, selected per sample.
 * :func:`smooth_interval` - the backward recursion (6.32)-(6.34) with the projection (6.35)-(6.36)
   (ERRATA: P A_kᵀ (A_k P A_kᵀ)⁻¹). The gain (6.34) needs P_{k+1|k}⁻¹; states whose predicted
   variance is exactly zero (e_ι in ERTSS\\e_ι, e_F in ERTSS\\e_F, the position right after an exact
@@ -155,6 +156,21 @@ def project(x, P):
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
 def forward_pass(variant, landing, p, Q, r_current, vc, cur, q, x0, P0, xf, Pf, xp, Pp, Fs, store):
+    """Extended Kalman filter with one process noise covariance ``Q`` (5, 5) for the whole record.
+
+    :func:`forward_pass_scheduled` with a single Q; see there for the arguments.
+    """
+    Qs = np.empty((1, NX, NX))
+    for i in range(NX):
+        for j in range(NX):
+            Qs[0, i, j] = Q[i, j]
+    return forward_pass_scheduled(variant, landing, p, Qs, np.zeros(vc.shape[0], dtype=np.int64), r_current, vc, cur,
+                                  q, x0, P0, xf, Pf, xp, Pp, Fs, store)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def forward_pass_scheduled(variant, landing, p, Qs, q_select, r_current, vc, cur, q, x0, P0, xf, Pf, xp, Pp, Fs,
+                           store):
     """Extended Kalman filter with projection over a whole record, Section 6.3.1.
 
     Parameters
@@ -165,8 +181,11 @@ def forward_pass(variant, landing, p, Q, r_current, vc, cur, q, x0, P0, xf, Pf, 
         LANDING_RESET or LANDING_MOTION (module docstring).
     p : (16,) float
         Packed model parameters (:data:`softlanding.estimation.model.PACKED_NAMES`).
-    Q : (5, 5) float
-        Process noise covariance (6.20).
+    Qs : (n_q, 5, 5) float
+        Process noise covariances (6.20); the prediction into sample k uses ``Qs[q_select[k]]``.
+    q_select : (n,) int
+        Which covariance each sample's process noise w_k has (one per operation of the record,
+        :func:`softlanding.estimation.filters.operation_index`; all zeros for a single Q).
     r_current : float
         σ_ι² [A²], (6.50).
     vc, cur : (n,) float
@@ -223,9 +242,10 @@ def forward_pass(variant, landing, p, Q, r_current, vc, cur, q, x0, P0, xf, Pf, 
                 if f != 0.0:
                     for j in range(NX):
                         T[i, j] += f * P[l, j]
+        qk_sel = q_select[k]
         for i in range(NX):
             for j in range(i, NX):
-                s = Q[i, j]
+                s = Qs[qk_sel, i, j]
                 for l in range(NX):
                     f = F[j, l]
                     if f != 0.0:
@@ -478,7 +498,20 @@ def store_mask(n, intervals, all_samples):
 def run_one(variant, smoothed, landing, p, Q, r_current, vc, cur, q, x0, P0, intervals,
             xf, Pf, xp, Pp, Fs, xs, Ps, store):
     """Forward pass and (if ``smoothed``) the per-interval smoother; returns (status, k, stage)."""
-    st, k = forward_pass(variant, landing, p, Q, r_current, vc, cur, q, x0, P0, xf, Pf, xp, Pp, Fs, store)
+    Qs = np.empty((1, NX, NX))
+    for i in range(NX):
+        for j in range(NX):
+            Qs[0, i, j] = Q[i, j]
+    return run_one_scheduled(variant, smoothed, landing, p, Qs, np.zeros(vc.shape[0], dtype=np.int64), r_current, vc,
+                             cur, q, x0, P0, intervals, xf, Pf, xp, Pp, Fs, xs, Ps, store)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def run_one_scheduled(variant, smoothed, landing, p, Qs, q_select, r_current, vc, cur, q, x0, P0, intervals,
+                      xf, Pf, xp, Pp, Fs, xs, Ps, store):
+    """:func:`run_one` with a process noise covariance per operation (``Qs[q_select[k]]``)."""
+    st, k = forward_pass_scheduled(variant, landing, p, Qs, q_select, r_current, vc, cur, q, x0, P0, xf, Pf, xp, Pp,
+                                   Fs, store)
     if st != STATUS_OK:
         return st, k, 0
     if smoothed:
@@ -489,7 +522,7 @@ def run_one(variant, smoothed, landing, p, Q, r_current, vc, cur, q, x0, P0, int
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=_FM)
-def study_batch(P_runs, X0_runs, noise, vc, cur, q, zr, vr, ops, intervals, Qs, active, r_current, landing,
+def study_batch(P_runs, X0_runs, noise, vc, cur, q, zr, vr, ops, intervals, Qs, q_select, active, r_current, landing,
                 out_nrmse, out_status, out_k):
     """Monte Carlo runs of the four estimators (6.4.2) on one reference record, in parallel.
 
@@ -508,8 +541,11 @@ def study_batch(P_runs, X0_runs, noise, vc, cur, q, zr, vr, ops, intervals, Qs, 
         Motion samples [k0, kf] (q = 2) of each operation, for the NRMSE (6.52).
     intervals : (n_ops, 2) int
         Smoothed intervals [k0, k_f] (depend on the landing convention).
-    Qs : (4, 5, 5)
-        Process noise covariance of each estimator (EKF, ERTSS, ERTSS\\e_ι, ERTSS\\e_F).
+    Qs : (4, n_q, 5, 5)
+        Process noise covariances of each estimator (EKF, ERTSS, ERTSS\\e_ι, ERTSS\\e_F), one per
+        operation of the record (n_q = 1: one Q for the whole record).
+    q_select : (n,) int
+        Index into ``Qs[e]`` of every sample (:func:`softlanding.estimation.filters.operation_index`).
     active : (4,) bool
         Which estimators to run.
     out_nrmse : (n_runs, 4, n_ops, 2)
@@ -543,9 +579,9 @@ def study_batch(P_runs, X0_runs, noise, vc, cur, q, zr, vr, ops, intervals, Qs, 
                 out_status[r, e] = -1
                 out_k[r, e] = -1
                 continue
-            st, k, stage = run_one(ESTIMATOR_VARIANT[e], ESTIMATOR_SMOOTHED[e], landing, P_runs[r], Qs[e], r_current,
-                                   vc, y, q, X0_runs[r], P0, intervals, xf, Pf, xp, Pp, Fs, xs, Ps,
-                                   smask if ESTIMATOR_SMOOTHED[e] else nomask)
+            st, k, stage = run_one_scheduled(ESTIMATOR_VARIANT[e], ESTIMATOR_SMOOTHED[e], landing, P_runs[r], Qs[e],
+                                             q_select, r_current, vc, y, q, X0_runs[r], P0, intervals, xf, Pf, xp, Pp,
+                                             Fs, xs, Ps, smask if ESTIMATOR_SMOOTHED[e] else nomask)
             out_status[r, e] = st
             out_k[r, e] = k
             for o in range(n_ops):

@@ -294,7 +294,7 @@ def estimation_study(ctx):
     from ..studies.chapter6 import (ESTIMATORS, OPERATIONS, nominal_estimator_model, plot_reference, plot_sweep,
                                     plot_worst_case, reference_cycle, sweep, worst_case_estimates)
 
-    deltas = ctx.pick((0.1,), (1e-3, 1e-2, 0.1, 0.3), (1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.3))
+    deltas = ctx.pick((0.1,), (1e-3, 0.1, 0.3), (1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.3))
     n_runs = ctx.pick(200, 2000, 10_000)
     q_kw = ctx.pick({"q_method": "residual"}, {"q_method": "search", "tune_runs": 32},
                     {"q_method": "search", "tune_runs": 64})
@@ -328,7 +328,7 @@ def estimation_study(ctx):
     ctx.figure(plot_sweep(results), "sweep", "Fig. 6.3",
                "mean position and velocity NRMSE against Δε: ERTSS lowest in both operations for every Δε, the "
                "EKF highest, each ablation in between", all_hold if judged == "equal" else None,
-               note=f"{n_runs} runs per Δε, Q tuned per estimator and Δε ({q_kw['q_method']})")
+               note=f"{n_runs} runs per Δε, Q tuned per estimator, Δε and operation ({q_kw['q_method']})")
     worst = results[-1] if len(results) == 1 else min(results, key=lambda r: abs(r.delta_eps - 0.1))
     wc = worst_case_estimates(worst, ref, model)
     ctx.figure(plot_worst_case(wc), "worst_case", "Fig. 6.4",

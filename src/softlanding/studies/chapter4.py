@@ -45,12 +45,15 @@ def _pos_reference(actuator_name: str, operation: str):
     return MotionReference.from_optimal(solve_optimal(a, operation, "pos"))
 
 
-def current_setup(*, reduce: str = "thesis", actuator: str = "thesis-table-3.1", tol: float = 1e-3) -> dict:
+def current_setup(*, reduce: str = "thesis", actuator: str = "thesis-table-3.1", tol: float = 1e-3,
+                  min_flux_fraction: float = 0.0) -> dict:
     """Input-function definition of Section 4.5.1 as plain (picklable) data.
 
     ``reduce``: ``"thesis"`` removes R_c0, k_eddy, k_sp# in the order of Appendix C.1 (with the
     bound augmentation of Algorithm 4.4); ``"auto"`` lets Algorithm 4.4 choose; ``"none"`` keeps
-    d = 9.
+    d = 9. ``min_flux_fraction``: see :func:`softlanding.control.reduction.sensitivities` (0 =
+    the thesis' reading; the unforced algorithm then keeps d = 7 making, d = 8 breaking — the
+    reasons, with numbers, are in :mod:`softlanding.control.reduction`).
     """
     from ..control.flatness import CurrentParametrization
     from ..control.reduction import reduce_dimension
@@ -64,7 +67,8 @@ def current_setup(*, reduce: str = "thesis", actuator: str = "thesis-table-3.1",
         p = CurrentParametrization.for_actuator(a, ref)
         steps = []
         if reduce != "none":
-            r = reduce_dimension(p, tol, order=THESIS_REMOVAL_ORDER if reduce == "thesis" else None)
+            r = reduce_dimension(p, tol, order=THESIS_REMOVAL_ORDER if reduce == "thesis" else None,
+                                 min_flux_fraction=min_flux_fraction)
             p = r.parametrization
             steps = [s.as_dict() for s in r.steps]
         out["operations"][op] = {"reference": {k: getattr(ref, k) for k in ("time", "z", "v", "a", "jerk")},

@@ -18,11 +18,20 @@
   ERTSS\\e_F, NRMSE (6.52) of position and velocity per operation (Fig. 6.3), worst case
   (Fig. 6.4); runs on the engine :func:`softlanding.studies.montecarlo.run_study`.
 * Q per Δε (the thesis: "optimally calculated for each Δε"; diagonal, three non-zero variances):
-  :func:`tune_process_noise` minimizes, per estimator, its own mean position NRMSE over 64 tuning
-  runs (other seeds than the evaluation runs) on log10 of the variances, a grid of 2 decades then
-  Nelder-Mead, started from :func:`residual_process_noise` (the mean square one-step residuals
-  of the true states under the perturbed models, "all the available simulated data" of 6.5),
-  which is also available as the tuning method itself (``q_method="residual"``).
+  :func:`tune_process_noise` minimizes, per estimator and per operation, that estimator's mean
+  position NRMSE of that operation over 64 tuning runs (other seeds than the evaluation runs) on
+  log10 of the variances, a grid of 2 decades then Nelder-Mead, started from
+  :func:`residual_process_noise` (the mean square one-step residuals of the true states under the
+  perturbed models, "all the available simulated data" of 6.5), which is also available as the
+  tuning method itself (``q_method="residual"``). Each operation (the rest before a motion and the
+  motion, :func:`softlanding.estimation.filters.operation_index`) has its own Q: the making and
+  the breaking operation have different model errors (the breaking one starts from the hold near
+  saturation, the making one from the remanent state) and their optima lie decades apart, so one
+  Q shared by the whole record trades one operation against the other (``per_operation=False``
+  keeps that variant). ERTSS\\e_F is not ERTSS with the e_F noise switched off: its contact steps
+  (6.43) put z# on the stop whatever λ is, while (6.10) with a frozen e_F makes every exact stop
+  observation correct λ to balance a stale normal force; so no Q of the full model reproduces the
+  ablation (``tests/test_chapter6.py`` shows it).
 """
 
 from __future__ import annotations
@@ -474,7 +483,7 @@ def initial_states(P: np.ndarray) -> np.ndarray:
 # =============================================================================== Monte Carlo study
 def study_arrays(reference: ReferenceCycle, landing: str = "motion") -> dict:
     """Arrays of the reference record used by every run of the study (see :func:`estimation_task`)."""
-    from ..estimation.filters import smoothing_intervals
+    from ..estimation.filters import operation_index, smoothing_intervals
 
     return {
         "voltage": np.ascontiguousarray(reference.voltage),
@@ -484,6 +493,7 @@ def study_arrays(reference: ReferenceCycle, landing: str = "motion") -> dict:
         "v_ref": np.ascontiguousarray(reference.normalized_average_velocity()),
         "operations": np.array([[o["k0"], o["kf"]] for o in reference.operations], dtype=np.int64),
         "intervals": smoothing_intervals(reference.contact, landing),
+        "q_select": operation_index(reference.contact),
     }
 
 
@@ -519,7 +529,8 @@ def estimation_task(indices, rng_seeds, *, delta_eps, sigma_current, base, mean_
 
     Each run draws its parameter errors and current noise (:func:`draw_runs`), perturbs the
     nominal packed model ``base`` (6.46)-(6.49), starts from (6.51) and runs the estimators flagged
-    in ``active`` (order :data:`ESTIMATORS`) with the process noise ``Q`` (4 × 5 × 5).
+    in ``active`` (order :data:`ESTIMATORS`) with the process noise ``Q`` (4 × n_q × 5 × 5, one per
+    operation, selected per sample by ``arrays["q_select"]``; :func:`_q_matrices`).
 
     Returns
     -------
@@ -540,15 +551,28 @@ def estimation_task(indices, rng_seeds, *, delta_eps, sigma_current, base, mean_
     kk = np.empty((n, 4), dtype=np.int64)
     K.study_batch(P, X0, noise, arrays["voltage"], arrays["current"], arrays["contact"], arrays["z_ref"],
                   arrays["v_ref"], arrays["operations"], arrays["intervals"], np.ascontiguousarray(Q, dtype=float),
-                  np.asarray(active, dtype=np.bool_), float(sigma_current) ** 2,
+                  np.ascontiguousarray(arrays["q_select"], dtype=np.int64), np.asarray(active, dtype=np.bool_),
+                  float(sigma_current) ** 2,
                   K.LANDING_MOTION if landing == "motion" else K.LANDING_RESET, out, st, kk)
     return {"nrmse": out, "status": st, "fail_sample": kk, "eps": eps}
 
 
 def _q_matrices(Q: dict) -> np.ndarray:
-    from ..estimation.filters import process_noise_matrix
+    """(4, 2, 5, 5): per estimator, the Q of the making and of the breaking operation (a single
+    ProcessNoise of an estimator is used for both)."""
+    from ..estimation.filters import OPERATION_KINDS, process_noise_matrix
 
-    return np.array([process_noise_matrix(Q[e], e) for e in ESTIMATORS])
+    def per_op(q):
+        return q if isinstance(q, dict) else {op: q for op in OPERATION_KINDS}
+
+    return np.array([[process_noise_matrix(per_op(Q[e])[op], e) for op in OPERATION_KINDS] for e in ESTIMATORS])
+
+
+def _q_dict(q) -> dict:
+    names = ("flux", "current_error", "force_error")
+    if isinstance(q, dict):
+        return {op: dict(zip(names, v.as_tuple())) for op, v in q.items()}
+    return dict(zip(names, q.as_tuple()))
 
 
 # ------------------------------------------------------------------------------- process noise Q
@@ -599,20 +623,29 @@ def residual_process_noise(reference: ReferenceCycle, model, delta_eps: float, *
 def tune_process_noise(reference: ReferenceCycle, model, delta_eps: float, *, n_runs: int = 64, seed: int = 1,
                        method: str = "search", estimators=ESTIMATORS, max_evaluations: int = 60,
                        sigma_current: float = SIGMA_CURRENT, landing: str = "motion", span=(-8.0, 5.0),
-                       grid_step: float = 2.0, start: dict | None = None) -> tuple[dict, dict]:
+                       grid_step: float = 2.0, start: dict | None = None,
+                       per_operation: bool = True) -> tuple[dict, dict]:
     """Process noise Q per estimator for one Δε ("optimally calculated for each Δε", 6.4.3).
 
-    ``method = "residual"``: :func:`residual_process_noise`. ``method = "search"`` (default): the
-    estimator's own mean position NRMSE (6.52) - averaged over both operations and ``n_runs``
+    ``method = "residual"``: :func:`residual_process_noise` (one Q for the whole record).
+    ``method = "search"`` (default): the estimator's own mean position NRMSE (6.52) over ``n_runs``
     perturbed tuning runs drawn with ``seed`` (common random numbers for all candidates; runs that
-    diverge count as NRMSE = 1) - is minimized over log10 of its non-zero variances within ``span``
+    diverge count as NRMSE = 1) is minimized over log10 of its non-zero variances within ``span``
     decades around the residual Q: first on a grid of ``grid_step`` decades, then by a bounded
     Nelder-Mead search (``max_evaluations``) from the best grid point. The tuning runs use another
     seed than the evaluation runs of :func:`monte_carlo`.
 
+    ``per_operation = True`` (default): every operation kind gets its own Q (the filter switches
+    at the landing that ends an operation, :func:`softlanding.estimation.filters.operation_index`)
+    and is tuned on that operation's NRMSE alone, making first, then breaking with the tuned making
+    Q in place (the making NRMSE does not depend on the breaking Q: its samples come first).
+    ``per_operation = False``: one Q per estimator for the whole record, tuned on the mean over both
+    operations.
+
     Returns
     -------
-    (Q, info) : dict of ProcessNoise by estimator, and per-estimator objective values/evaluations.
+    (Q, info) : Q by estimator (a dict ``{"making": ProcessNoise, "breaking": ProcessNoise}`` with
+        ``per_operation``, else a ProcessNoise), and per-estimator (per-operation) objective values.
     """
     import itertools
 
@@ -633,7 +666,8 @@ def tune_process_noise(reference: ReferenceCycle, model, delta_eps: float, *, n_
     seeds = run_seeds(seed, np.arange(int(n_runs)))
     kw = dict(delta_eps=delta_eps, sigma_current=sigma_current, base=base, mean_gap=model.mean_gap_reluctance(),
               mean_dgap=model.mean_gap_reluctance_d1(), arrays=arrays, landing=landing)
-    Q = dict(Q0)
+    groups = [(op,) for op in range(len(OPERATIONS))] if per_operation else [tuple(range(len(OPERATIONS)))]
+    Q = {e: ({op: q for op in OPERATIONS} if per_operation else q) for e, q in Q0.items()}
     info = {}
     for e in estimators:
         j = ESTIMATORS.index(e)
@@ -641,38 +675,48 @@ def tune_process_noise(reference: ReferenceCycle, model, delta_eps: float, *, n_
         x0 = np.log10(np.maximum(np.array(Q0[e].as_tuple()), 1e-30))
         active = np.zeros(4, dtype=bool)
         active[j] = True
-        n_eval = [0]
+        for ops in groups:
+            n_eval = [0]
 
-        def objective(lx):
-            x = x0.copy()
-            x[free] = lx
-            Qs = _q_matrices({**Q, e: ProcessNoise(*(10.0 ** x))})
-            out = estimation_task(np.arange(len(seeds)), seeds, Q=Qs, active=active, **kw)
-            v = out["nrmse"][:, j, :, 0]
-            n_eval[0] += 1
-            return float(np.mean(np.where(np.isfinite(v), v, 1.0)))
+            def candidate(lx):
+                x = x0.copy()
+                x[free] = lx
+                q = ProcessNoise(*(10.0 ** x))
+                if not per_operation:
+                    return q
+                return {**Q[e], OPERATIONS[ops[0]]: q}
 
-        f_start = objective(x0[free])
-        axes = [x0[i] + np.arange(span[0], span[1] + 1e-9, grid_step) for i in free]
-        best_x, best_f = x0[free], f_start
-        for combo in itertools.product(*axes):
-            f = objective(np.array(combo))
-            if f < best_f:
-                best_x, best_f = np.array(combo), f
-        bounds = [(x0[i] + span[0], x0[i] + span[1]) for i in free]
-        simplex = [best_x] + [best_x + np.where(np.arange(len(free)) == i, -0.5 * grid_step, 0.0)
-                              for i in range(len(free))]
-        simplex = [np.clip(v, [b[0] for b in bounds], [b[1] for b in bounds]) for v in simplex]
-        res = minimize(objective, best_x, method="Nelder-Mead", bounds=bounds,
-                       options={"initial_simplex": np.array(simplex), "maxfev": int(max_evaluations), "xatol": 0.05,
-                                "fatol": 1e-6})
-        if res.fun < best_f:
-            best_x, best_f = res.x, float(res.fun)
-        x = x0.copy()
-        x[free] = best_x
-        Q[e] = ProcessNoise(*(10.0 ** x))
-        info[e] = {"method": "search", "objective_start": f_start, "objective": best_f,
-                   "evaluations": n_eval[0], "tuning_runs": int(n_runs), "tuning_seed": int(seed)}
+            def objective(lx):
+                Qs = _q_matrices({**Q, e: candidate(lx)})
+                out = estimation_task(np.arange(len(seeds)), seeds, Q=Qs, active=active, **kw)
+                v = out["nrmse"][:, j, list(ops), 0]
+                n_eval[0] += 1
+                return float(np.mean(np.where(np.isfinite(v), v, 1.0)))
+
+            f_start = objective(x0[free])
+            axes = [x0[i] + np.arange(span[0], span[1] + 1e-9, grid_step) for i in free]
+            best_x, best_f = x0[free], f_start
+            for combo in itertools.product(*axes):
+                f = objective(np.array(combo))
+                if f < best_f:
+                    best_x, best_f = np.array(combo), f
+            bounds = [(x0[i] + span[0], x0[i] + span[1]) for i in free]
+            simplex = [best_x] + [best_x + np.where(np.arange(len(free)) == i, -0.5 * grid_step, 0.0)
+                                  for i in range(len(free))]
+            simplex = [np.clip(v, [b[0] for b in bounds], [b[1] for b in bounds]) for v in simplex]
+            res = minimize(objective, best_x, method="Nelder-Mead", bounds=bounds,
+                           options={"initial_simplex": np.array(simplex), "maxfev": int(max_evaluations),
+                                    "xatol": 0.05, "fatol": 1e-6})
+            if res.fun < best_f:
+                best_x, best_f = res.x, float(res.fun)
+            Q[e] = candidate(best_x)
+            entry = {"method": "search", "objective_start": f_start, "objective": best_f, "evaluations": n_eval[0],
+                     "tuning_runs": int(n_runs), "tuning_seed": int(seed),
+                     "objective_operations": [OPERATIONS[o] for o in ops]}
+            if per_operation:
+                info.setdefault(e, {})[OPERATIONS[ops[0]]] = entry
+            else:
+                info[e] = entry
     return Q, info
 
 
@@ -747,7 +791,7 @@ class MonteCarloResult:
     def as_dict(self) -> dict:
         return {"delta_eps": self.delta_eps, "n_runs": self.n_runs, "seed": self.seed, "landing": self.landing,
                 "sigma_current": self.sigma_current,
-                "Q": {e: dict(zip(("flux", "current_error", "force_error"), q.as_tuple())) for e, q in self.Q.items()},
+                "Q": {e: _q_dict(q) for e, q in self.Q.items()},
                 "tuning": self.tuning, "estimators": self.summary(),
                 "worst_case_ertss": self.worst_case("ertss"),
                 "timing": {"wall_time": self.wall_time, "evaluation_time": self.evaluation_time,
@@ -756,6 +800,7 @@ class MonteCarloResult:
 
 def monte_carlo(delta_eps: float, n_runs: int = 10_000, seed: int = 0, *, reference: ReferenceCycle | None = None,
                 model=None, Q: dict | None = None, q_method: str = "search", tune_runs: int = 64,
+                per_operation: bool = True,
                 sigma_current: float = SIGMA_CURRENT, landing: str = "motion", chunk_size: int = 2000,
                 store=None, progress: bool = False, tune_kw: dict | None = None) -> MonteCarloResult:
     """Monte Carlo comparison of the four estimators for one interval length Δε (6.4.3-6.4.4).
@@ -772,12 +817,15 @@ def monte_carlo(delta_eps: float, n_runs: int = 10_000, seed: int = 0, *, refere
     reference, model : optional
         Reference cycle and nominal estimator model (default :func:`reference_cycle` and
         :func:`nominal_estimator_model`).
-    Q : dict of ProcessNoise by estimator, optional
-        Skip the tuning and use these.
+    Q : dict by estimator, optional
+        Skip the tuning and use these: a ProcessNoise per estimator, or a dict
+        ``{"making": ProcessNoise, "breaking": ProcessNoise}`` (one per operation).
     q_method : {"search", "residual"}
         How Q is tuned for this Δε (:func:`tune_process_noise`).
     tune_runs : int
         Tuning runs for ``q_method = "search"``.
+    per_operation : bool
+        Tune one Q per operation (default) or one for the whole record (:func:`tune_process_noise`).
     chunk_size, store, progress
         Passed to :func:`softlanding.studies.montecarlo.run_study` (store: SQLite file, resumable).
     """
@@ -793,7 +841,8 @@ def monte_carlo(delta_eps: float, n_runs: int = 10_000, seed: int = 0, *, refere
     t1 = _time.perf_counter()
     if Q is None:
         Q, info = tune_process_noise(ref, m, float(delta_eps), n_runs=tune_runs, seed=_tuning_seed(seed),
-                                     method=q_method, sigma_current=sigma_current, landing=landing, **(tune_kw or {}))
+                                     method=q_method, sigma_current=sigma_current, landing=landing,
+                                     **{"per_operation": per_operation, **(tune_kw or {})})
     else:
         missing = [e for e in ESTIMATORS if e not in Q]
         if missing:

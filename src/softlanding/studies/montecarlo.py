@@ -30,7 +30,15 @@ normal with standard deviation (z_max − z_min)·σ_p (3.65), the other paramet
 p_nom·σ_p (3.66), and the coil resistance with R_nom·α_R·σ_T (3.67; the printed standard
 deviation α_R σ_T is dimensionless, so it is read as relative to R_nom — see :data:`ALPHA_R_COPPER`).
 :func:`commutation_task` applies a fixed input signal to perturbed actuators with the compiled
-batch kernel and returns contact velocities, the equivalent contact velocity (3.68) and bounces.
+batch kernel and returns contact velocities, the equivalent contact velocity (3.68) and bounces;
+:func:`summarize_commutations` gives the mean, quartiles and bounce fraction per operation.
+:func:`compress_signal` thins the knots of a densely sampled piecewise-linear input within a
+stated tolerance (the kernel ends a step at every knot, so knots, not dynamics, set the cost of
+a 1 µs-sampled full-cycle signal).
+
+Executors, measured (``benchmarks/bench_montecarlo.py``): inline execution with the kernel's
+numba threads is the default; a pool of spawned processes pays ~1.5-5 s of start-up (imports,
+kernel cache) per worker and gains nothing on 2 cores; dask is for more machines.
 """
 
 from __future__ import annotations
@@ -439,15 +447,18 @@ class _Progress:
 def _execute_chunk(task, start: int, stop: int, seed: int, numba_threads, params: dict):
     """Run one chunk (in whatever process or thread executes it); returns (start, stop, arrays, wall)."""
     t0 = time.perf_counter()
+    previous = None
     if numba_threads is not None:
-        try:
-            import numba
+        import numba
 
-            numba.set_num_threads(max(1, min(int(numba_threads), numba.config.NUMBA_NUM_THREADS)))
-        except ImportError:  # pragma: no cover - numba is a dependency
-            pass
-    idx = np.arange(start, stop, dtype=np.int64)
-    out = task(idx, run_seeds(seed, idx), **params)
+        previous = numba.get_num_threads()
+        numba.set_num_threads(max(1, min(int(numba_threads), numba.config.NUMBA_NUM_THREADS)))
+    try:
+        idx = np.arange(start, stop, dtype=np.int64)
+        out = task(idx, run_seeds(seed, idx), **params)
+    finally:
+        if previous is not None:
+            numba.set_num_threads(previous)  # the setting is per thread: leave the caller's as it was
     return start, stop, out, time.perf_counter() - t0
 
 
@@ -546,6 +557,9 @@ def run_study(task: Callable, n_runs: int, seed: int, *, chunk_size: int = 2000,
         raise ParameterError("give either workers (a local dask cluster) or scheduler (an address), not both")
     if local not in ("inline", "processes"):
         raise ParameterError(f"local = {local!r}: use 'inline' or 'processes'")
+    if local_workers is not None and (isinstance(local_workers, bool) or not isinstance(local_workers, (int, np.integer))
+                                      or local_workers < 1):
+        raise ParameterError(f"local_workers = {local_workers!r}: give a positive number of processes")
     if numba_threads is not None and (not isinstance(numba_threads, (int, np.integer)) or numba_threads < 1):
         raise ParameterError(f"numba_threads = {numba_threads!r}: give a positive integer")
     params = dict(params or {})
@@ -613,6 +627,10 @@ def run_study(task: Callable, n_runs: int, seed: int, *, chunk_size: int = 2000,
                     except (ParameterError, SimulationError):
                         raise
                     except Exception as exc:
+                        if isinstance(exc.__cause__, KeyboardInterrupt):
+                            # Ctrl-C inside compiled code surfaces as "SystemError: ... returned a
+                            # result with an exception set", caused by the KeyboardInterrupt
+                            raise KeyboardInterrupt from None
                         raise SimulationError(f"task {_task_name(task)} failed on runs {s}-{e - 1}: "
                                               f"{type(exc).__name__}: {exc}") from exc
                     accept(*out)
@@ -661,7 +679,9 @@ def _run_dask(task, todo, seed, params, accept, *, client, workers, scheduler, n
                 own_cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
                                            dashboard_address=None, silence_logs=40)
                 own_client = client = Client(own_cluster)
-        p_fut = client.scatter(params, broadcast=True, hash=False) if params else {}
+        # one future for the whole parameter dict (scattering the dict itself would use its keys,
+        # "actuator", ..., as data keys shared by successive studies on the same client)
+        p_fut = client.scatter([params], broadcast=True, hash=False)[0] if params else {}
         futs = [client.submit(_execute_chunk_dask, task, s, e, seed, numba_threads, p_fut, pure=False)
                 for s, e in todo]
         try:
@@ -801,8 +821,8 @@ class Commutation:
 
 def commutation_task(indices, rng_seeds, *, actuator, commutations: Sequence[Commutation], input: str = "voltage",
                      diode: bool = True, sigma_p: float = SIGMA_P_THESIS, sigma_temperature: float = 0.0,
-                     alpha_R: float = ALPHA_R_COPPER, rtol: float = 1e-7, max_contacts: int = 32,
-                     max_steps: int = 400_000) -> dict:
+                     alpha_R: float = ALPHA_R_COPPER, rtol: float = 1e-7, max_contacts: int = 512,
+                     stored_contacts: int = 8, max_steps: int = 400_000) -> dict:
     """Monte Carlo task: the same open-loop input(s) applied to perturbed actuators (3.64)-(3.68).
 
     Each run draws one perturbed actuator (:func:`draw_parameters`) and simulates every
@@ -812,11 +832,13 @@ def commutation_task(indices, rng_seeds, *, actuator, commutations: Sequence[Com
     Returns
     -------
     dict of arrays, one row per run, for each operation ``op``:
-        ``op_status`` (kernel status, 0 = met tolerance), ``op_contact_velocity`` (max_contacts
-        columns, NaN-padded) [m/s], ``op_n_contacts``, ``op_equivalent_velocity`` v_c,eq (3.68)
-        [m/s] (NaN without contact), ``op_bounced`` (more than one impact), ``op_landed`` (at rest
-        on the target stop at the end), ``op_final_position`` [m];
-        and the drawn parameters ``param_<name>`` of (3.64) and ``param_R``.
+        ``op_status`` (kernel status, 0 = met tolerance), ``op_contact_velocity`` (the first
+        ``stored_contacts`` impacts, NaN-padded) [m/s], ``op_n_contacts``,
+        ``op_equivalent_velocity`` v_c,eq (3.68) over all impacts [m/s] (NaN without contact, or
+        when a chattering run has more than ``max_contacts`` impacts: then ``op_contact_overflow``),
+        ``op_bounced`` (more than one impact), ``op_landed`` (at rest on the target stop at the
+        end), ``op_final_position`` [m]; and the drawn parameters ``param_<name>`` of (3.64) and
+        ``param_R``.
     """
     from ..sim import kernel as K
     from ..sim.batch import steady_states_fk
@@ -854,11 +876,10 @@ def commutation_task(indices, rng_seeds, *, actuator, commutations: Sequence[Com
             veq = np.sqrt(P[:, K.P_M] / m_nom * np.nansum(v * v, axis=1))  # (3.68)
         veq[nc == 0] = np.nan
         overflow = nc > max_contacts
-        if np.any(overflow & (status == 0)):
-            # more impacts than stored: v_c,eq would be short; mark these runs instead of under-reporting
-            veq[overflow] = np.nan
+        veq[overflow] = np.nan  # impacts beyond max_contacts are not available: flag, never under-report
         out[f"{op}_status"] = status
-        out[f"{op}_contact_velocity"] = v
+        out[f"{op}_contact_velocity"] = np.ascontiguousarray(v[:, :stored_contacts])
+        out[f"{op}_contact_overflow"] = overflow
         out[f"{op}_n_contacts"] = nc
         out[f"{op}_equivalent_velocity"] = veq
         out[f"{op}_bounced"] = nc > 1
@@ -874,8 +895,10 @@ def commutation_task(indices, rng_seeds, *, actuator, commutations: Sequence[Com
 def summarize_commutations(result, operations=("making", "breaking")) -> dict:
     """Mean, quartiles and bounce fraction of v_c,eq per operation (runs that met the tolerance).
 
-    Returns ``{op: {"runs", "failed_runs", "not_landed", "mean", "q25", "median", "q75",
-    "bounce_fraction", "mean_no_bounce", "mean_bounce"}}``; velocities in m/s.
+    Returns ``{op: {"runs", "failed_runs", "not_landed", "no_contact", "contact_overflow", "mean",
+    "q25", "median", "q75", "bounce_fraction", "mean_no_bounce", "mean_bounce"}}``; velocities in
+    m/s. ``runs`` counts all runs, ``failed_runs`` those that did not meet the integrator's
+    tolerance (excluded); the statistics use the remaining runs with a finite v_c,eq.
     """
     out = {}
     for op in operations:
@@ -887,15 +910,17 @@ def summarize_commutations(result, operations=("making", "breaking")) -> dict:
         landed = np.asarray(result[f"{op}_landed"])[ok]
         bounced = np.asarray(result[f"{op}_bounced"])[ok]
         good = np.isfinite(veq)
+        nc = np.asarray(result[f"{op}_n_contacts"])[ok]
         q = np.quantile(veq[good], [0.25, 0.5, 0.75]) if good.any() else [math.nan] * 3
         out[op] = {
             "runs": int(ok.size),
             "failed_runs": int((~ok).sum()),
             "not_landed": int((~landed).sum()),
-            "no_contact": int((~good).sum()),
+            "no_contact": int((nc == 0).sum()),
+            "contact_overflow": int((~good & (nc > 0)).sum()),
             "mean": float(veq[good].mean()) if good.any() else math.nan,
             "q25": float(q[0]), "median": float(q[1]), "q75": float(q[2]),
-            "bounce_fraction": float(bounced[good].mean()) if good.any() else math.nan,
+            "bounce_fraction": float(bounced[nc > 0].mean()) if (nc > 0).any() else math.nan,
             "mean_no_bounce": float(veq[good & ~bounced].mean()) if (good & ~bounced).any() else math.nan,
             "mean_bounce": float(veq[good & bounced].mean()) if (good & bounced).any() else math.nan,
         }
