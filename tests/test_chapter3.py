@@ -103,8 +103,9 @@ def test_sigma_z_sweep_pos_better_and_growing(valve, tmp_path):
 
 
 # ----------------------------------------------------------------------- open-loop signals
-def test_signal_compression_keeps_the_nominal_contacts(valve):
-    """The knot tolerance of SIGNAL_TOLERANCE changes the nominal contacts by < 0.1 %."""
+def test_signal_compression_keeps_the_nominal_contacts_and_statistics(valve):
+    """The default knot tolerance (SIGNAL_TOLERANCE) moves the nominal contacts by < 0.5 % and the
+    statistics of a perturbed study by much less than their spread."""
     for inp in ("voltage", "current"):
         exact, _ = c3.open_loop_commutations(valve, "pos", inp, signal_tolerance=0.0)
         small, info = c3.open_loop_commutations(valve, "pos", inp)
@@ -112,8 +113,19 @@ def test_signal_compression_keeps_the_nominal_contacts(valve):
         a = mc.commutation_task(idx, mc.run_seeds(0, idx), actuator=valve, commutations=exact, input=inp, sigma_p=0.0)
         b = mc.commutation_task(idx, mc.run_seeds(0, idx), actuator=valve, commutations=small, input=inp, sigma_p=0.0)
         for op in ("making", "breaking"):
-            assert info[op]["knots_compressed"] < info[op]["knots"] / 3
-            assert b[f"{op}_equivalent_velocity"][0] == pytest.approx(a[f"{op}_equivalent_velocity"][0], rel=1e-3)
+            assert info[op]["knots_compressed"] < info[op]["knots"] / 10
+            assert b[f"{op}_equivalent_velocity"][0] == pytest.approx(a[f"{op}_equivalent_velocity"][0], rel=5e-3)
+    idx = np.arange(150)
+    seeds = mc.run_seeds(1, idx)
+    exact, _ = c3.open_loop_commutations(valve, "pos", "voltage", signal_tolerance=0.0)
+    small, _ = c3.open_loop_commutations(valve, "pos", "voltage")
+    a = mc.commutation_task(idx, seeds, actuator=valve, commutations=exact, sigma_temperature=5.0)
+    b = mc.commutation_task(idx, seeds, actuator=valve, commutations=small, sigma_temperature=5.0)
+    for op in ("making", "breaking"):
+        va, vb = a[f"{op}_equivalent_velocity"], b[f"{op}_equivalent_velocity"]
+        assert np.mean(vb) == pytest.approx(np.mean(va), rel=2e-3)
+        assert np.median(np.abs(vb - va)) < 3e-3 * np.std(va)  # per run: ~0.1 % of the spread
+        assert np.sum(a[f"{op}_bounced"] != b[f"{op}_bounced"]) <= 3
 
 
 def test_current_source_reproduces_the_voltage_driven_commutation(valve):
@@ -263,9 +275,23 @@ def test_cli_ctrl_c_keeps_chunks_and_resumes(tmp_path):
     finally:
         if p.poll() is None:
             p.kill()
-    assert p.returncode == 130 and "interrupted" in err and "rerun the same command" in err
+    assert p.returncode == 130 and "interrupted" in err and "rerun the same command" in err, (p.returncode, err[-2000:])
     done = _json(runner.invoke(app, ["montecarlo", "show", str(store), "--partial", "--json"]))
     assert not done["complete"] and done["n_runs"] >= 800
     resumed = _json(runner.invoke(app, args))
     fresh = _json(runner.invoke(app, [a if a != str(store) else str(tmp_path / "fresh.sqlite") for a in args]))
     assert resumed["operations"] == fresh["operations"]
+
+
+def test_demo_pos_open_loop_beside_uncontrolled(tmp_path):
+    from softlanding.demo import pos_open_loop
+
+    d = pos_open_loop(tmp_path)
+    assert [r["operation"] for r in d["rows"]] == ["making", "breaking"]
+    for r in d["rows"]:
+        # the nominal open-loop POS lands 10-50 times softer than the square wave, by voltage or current
+        assert abs(r["voltage_input"]) < abs(r["uncontrolled"]) / 10
+        assert r["current_input"] == pytest.approx(r["voltage_input"], rel=1e-3)
+        assert r["bounces_voltage"] == 0
+    assert all((tmp_path / f"pos_{op}_full_cycle.png").exists() for op in ("making", "breaking"))
+    assert any("POS open loop" in line for line in d["lines"])

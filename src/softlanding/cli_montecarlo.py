@@ -120,7 +120,7 @@ def open_loop(
     actuator: str = typer.Option("thesis-table-3.1", "--actuator", "-a", help="Preset name or TOML file."),
     set_: Optional[List[str]] = typer.Option(None, "--set", help="Override a nominal parameter, e.g. --set c_f=0.8."),
     sigma_p: float = typer.Option(0.01, "--sigma-p", help="Relative std. deviation of the unit-to-unit variation (3.65)-(3.66)."),
-    signal_tolerance: float = typer.Option(1e-5, "--signal-tolerance",
+    signal_tolerance: float = typer.Option(1e-4, "--signal-tolerance",
                                            help="Knot tolerance of the signals, relative to their range (0: every sample)."),
     hold_voltage: float = typer.Option(50.0, "--hold-voltage", help="Uncontrolled: making voltage [V] (current: V/R)."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar on stderr."),

@@ -16,7 +16,8 @@ is left.
 
 On the Section 4.5.1 setting (Table 3.1, z_max = 1.4 mm, POS trajectories of
 :func:`softlanding.design.optimal.solve_optimal`, χ_tol = 1 mA, sensitivities of the motion
-current on the 10 µs signal grid over the whole commutation, 351 samples) the faithful reading
+current (4.57) on the 10 µs signal grid over the whole motion [t0, tf] = [0, 3.5 ms], 351
+samples; the input is defined only during motion, Section 4.4.1) the faithful reading
 does **not** reproduce Appendix C.1 (which removes R_c0, k_eddy, k_sp# for both operations, d = 6):
 
 * making: R_c0 is removed first, χ_\\7 = [115 45 36 29 28 −92 0 −139 −44]·10⁻³ against
@@ -29,7 +30,7 @@ does **not** reproduce Appendix C.1 (which removes R_c0, k_eddy, k_sp# for both 
   (making: 0.7 % at 2.05 ms). Near that point φ# = √(2F#/R_g') has an unbounded derivative in
   the required force F#, and φ̇# of (4.59) is divided by φ#, so the sensitivities spike (up to
   24 A per unit χ at t ≈ 0.9 ms for y_f; 1.25 A in making) and no combination replicates them
-  within 1 mA.
+  within 1 mA. Sampling every 100 µs instead of 10 µs changes none of this.
 * Leaving out the samples with φ#(t) < 2 % of its maximum (``min_flux_fraction=0.02``, *not* in
   the thesis) removes the spikes: breaking then gives χ_\\7 = [50 101 28 26 7 −109 0 −123 −36]·10⁻³
   against (C.2) [43 103 23 29 −15 −115 0 81 −22]·10⁻³ (first six within 0.025, φ_sat# again of the

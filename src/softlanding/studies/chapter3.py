@@ -48,10 +48,13 @@ MC_CASES = (("voltage", 0.0), ("voltage", 5.0), ("voltage", 10.0), ("current", 0
 THESIS_RUNS = 50_000
 
 #: Default knot tolerance of the open-loop signals, relative to their peak-to-peak range (see
-#: :func:`softlanding.studies.montecarlo.compress_signal`): 1e-5 × 90 V = 0.9 mV, 1e-5 × 0.9 A =
-#: 9 µA; it moves the nominal contact velocities by < 0.1 % and the Monte Carlo means by < 1e-4
-#: (measured, tests/test_chapter3.py) and makes the study 4-6 times faster.
-SIGNAL_TOLERANCE = 1e-5
+#: :func:`softlanding.studies.montecarlo.compress_signal`): 1e-4 × 90 V = 9 mV (about one step
+#: of a 14-bit waveform generator over ±60 V), 1e-4 × 0.9 A = 90 µA. Measured on the POS signals
+#: (tests/test_chapter3.py): ~270 knots instead of ~3,500 (voltage) and ~11,000 (current), the
+#: nominal contact velocities move by < 0.3 %, and over 10,000 valves (voltage, σ_T = 5 K) the
+#: mean v_c,eq by 1.4e-4 (relative) and the bounce fraction by 0.1 point against 1e-5, for a
+#: 1.7 times faster study (10 times against the raw samples). 0 uses every sample.
+SIGNAL_TOLERANCE = 1e-4
 
 #: Uncontrolled baseline: length of each commutation [s] (the armature lands within ~4 ms).
 UNCONTROLLED_TIME = 12e-3

@@ -107,12 +107,14 @@ def search_options(search: str, input: str, dim: int) -> dict:
                 "nm": {"radius": 1.0}, "baseline": {}}[search]
     else:
         lo, hi = np.zeros(dim), np.ones(dim)
-        # Appendix B.2 specifies m, l, σ_f "for each case" without values. Chosen by a small
-        # tuning run (3 units × 200 commutations, σ_z = 1e-6 m): the soft-landing valley of (B.1)
-        # is about 0.05-0.1 wide in χ1 (see tests/test_chapter4.py), so l = 0.1; a prior mean near
-        # the uncontrolled cost (≈ 2.5 making, 1.2 breaking) keeps the expected improvement from
-        # sending the search across the flat plateaus where the armature lands uncontrolled.
-        opts = {"bo": {"preliminary": True, "initial_points": [[0.5, 0.5]], "length_scale": 0.1,
+        # Appendix B.2 specifies m, l, σ_f "for each case" without values. Chosen by small tuning
+        # runs (3-6 units × 200 commutations, σ_z = 1e-6 and 2e-5 m): the soft-landing valley of
+        # (B.1) is about 0.05 wide in χ1 and much wider in χ2 (cost maps of the nominal valve,
+        # tests/test_chapter4.py), so l = (0.05, 0.2); a prior mean near the uncontrolled cost
+        # (≈ 2.5 making, 1.2 breaking) keeps the expected improvement from sending the search
+        # across the flat plateaus where the armature lands uncontrolled. (Default l = 0.5 and m
+        # from the first cost gave running averages of 0.6-1.3 m²/s² at j = 200, l = 0.1 about 0.15.)
+        opts = {"bo": {"preliminary": True, "initial_points": [[0.5, 0.5]], "length_scale": [0.05, 0.2],
                        "prior_mean": 2.0, "signal_std": 1.0},
                 "ps": {"step": 0.25, "step_min": 1e-3, "step_max": 1.0},
                 "nm": {"radius": 0.5}, "baseline": {}}[search]

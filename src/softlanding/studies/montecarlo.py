@@ -627,9 +627,7 @@ def run_study(task: Callable, n_runs: int, seed: int, *, chunk_size: int = 2000,
                     except (ParameterError, SimulationError):
                         raise
                     except Exception as exc:
-                        if isinstance(exc.__cause__, KeyboardInterrupt):
-                            # Ctrl-C inside compiled code surfaces as "SystemError: ... returned a
-                            # result with an exception set", caused by the KeyboardInterrupt
+                        if _caused_by_interrupt(exc):
                             raise KeyboardInterrupt from None
                         raise SimulationError(f"task {_task_name(task)} failed on runs {s}-{e - 1}: "
                                               f"{type(exc).__name__}: {exc}") from exc
@@ -648,6 +646,22 @@ def run_study(task: Callable, n_runs: int, seed: int, *, chunk_size: int = 2000,
     finally:
         if st is not None:
             st.close()
+
+
+def _caused_by_interrupt(exc: BaseException) -> bool:
+    """True if ``exc`` was caused by a KeyboardInterrupt somewhere down its chain.
+
+    Ctrl-C inside compiled code surfaces as a chain of "SystemError: ... returned a result with
+    an exception set" (numba's dispatcher, its unpickler), the KeyboardInterrupt at the bottom.
+    """
+    seen = set()
+    x: BaseException | None = exc
+    while x is not None and id(x) not in seen:
+        if isinstance(x, KeyboardInterrupt):
+            return True
+        seen.add(id(x))
+        x = x.__cause__ if x.__cause__ is not None else x.__context__
+    return False
 
 
 def _result_or_raise(task, fut):
