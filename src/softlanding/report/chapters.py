@@ -160,6 +160,108 @@ def identifiability_ranks(ctx):
     ctx.table("identifiability", rows)
 
 
+# ------------------------------------------------------------------------------------ Chapter 3
+
+
+def table_3_3(ctx):
+    """Table 3.3: E[|V_c|], E[|A_b|] and energy of EOS and POS, making and breaking."""
+    from ..studies.chapter3 import TABLE_FIELDS, THESIS_TABLE_3_3
+    from ..studies.chapter3 import table_3_3 as compute
+
+    t = compute()
+    names = {"expected_contact_velocity": ("E[|V_c|]", "m/s"), "expected_bounced_acceleration": ("E[|A_b|]", "m/s²"),
+             "energy": ("energy ∫u ι dt", "J")}
+    rows = []
+    for row in t["rows"]:
+        op, m = row["operation"], row["method"]
+        for f, ref in zip(TABLE_FIELDS, THESIS_TABLE_3_3[op][m]):
+            label, unit = names[f]
+            ctx.compare(f"{op} {m.upper()} {label}", ref, row[f], unit, 0.10, source="Table 3.3",
+                        note="weights (1e6, 1, 1) in SI (ERRATA reading)" + ("" if row["converged"] else "; NOT converged"))
+        rows.append({k: v for k, v in row.items() if not isinstance(v, dict)})
+        ctx.compare(f"{op} {m.upper()} solve time from a cold start", 10.0, row["solve_time"], "s",
+                    criterion="at_most", source="issue 3")
+    for op, o in t["ordering"].items():
+        ok = o["pos_lower_contact_velocity"] and o["pos_lower_bounced_acceleration"] and o["pos_higher_energy"]
+        ctx.compare(f"{op}: POS below EOS in both expectations at a higher energy", "yes", "yes" if ok else "no",
+                    criterion="equal", source="Table 3.3")
+    ctx.table("table_3_3", rows)
+
+
+def sigma_z_and_portraits(ctx):
+    """Fig. 3.5 (σ_z sweep) and Fig. 3.4 (phase portraits near the expected contact position)."""
+    from ..studies.chapter3 import phase_portraits, plot_phase_portraits, plot_sigma_z_sweep, sigma_z_sweep
+
+    sigmas = ctx.pick((1e-6, 2e-5), (1e-8, 1e-7, 1e-6, 1e-5, 2e-5, 1e-4),
+                      (1e-8, 3e-8, 1e-7, 3e-7, 1e-6, 3e-6, 1e-5, 2e-5, 5e-5, 1e-4))
+    sw = sigma_z_sweep(sigmas=sigmas)
+    rows, better = [], True
+    for op in ("making", "breaking"):
+        for k, sz in enumerate(sw["sigma_z"]):
+            row = {"operation": op, "sigma_z": sz}
+            for m in ("eos", "pos"):
+                for f in ("expected_contact_velocity", "expected_bounced_acceleration", "converged"):
+                    row[f"{m}_{f}"] = sw[op][m][f][k]
+            rows.append(row)
+            better = better and row["pos_expected_contact_velocity"] < row["eos_expected_contact_velocity"] \
+                and row["pos_expected_bounced_acceleration"] < row["eos_expected_bounced_acceleration"]
+    ctx.table("sigma_z_sweep", rows)
+    ctx.compare("POS below EOS in E[|V_c|] and E[|A_b|] for every σ_z", "yes", "yes" if better else "no",
+                criterion="equal", source="Fig. 3.5")
+    fig = plot_sigma_z_sweep(sw)
+    ctx.figure(fig, "sigma_z_sweep", "Fig. 3.5",
+               "E[|V_c|] and E[|A_b|] of EOS and POS against σ_z: POS below EOS everywhere; as σ_z → 0 the "
+               "velocities vanish while the EOS bounced acceleration stays substantial", better)
+    pp = phase_portraits()
+    fig = plot_phase_portraits(pp)
+    ctx.figure(fig, "phase_portraits", "Fig. 3.4",
+               "v(z) and a_b,sat(z) near μ_z with the contact-position density: EOS reaches v = 0 and a_b,sat = 0 "
+               "exactly at μ_z, POS keeps a small steady velocity across the density", None)
+
+
+def open_loop_monte_carlo(ctx):
+    """Figs. 3.7-3.8: perturbed making and breaking commutations under POS and EOS full-cycle
+    signals, voltage vs current input, σ_T = 0, 5, 10 K; equivalent contact velocity (3.68)."""
+    from ..studies.chapter3 import grid_findings, open_loop_study, plot_open_loop_histograms
+
+    n_runs = ctx.pick(300, 5000, 50_000)
+    judged = "none" if ctx.size == "smoke" else "equal"  # 300 valves cannot separate σ_T = 10 K cases
+    cases = (("voltage", 0.0), ("voltage", 5.0), ("voltage", 10.0), ("current", 0.0), ("current", 10.0))
+    out, rows = [], []
+    t0 = time.perf_counter()
+    for m in ("eos", "pos"):
+        for inp, sT in cases:
+            st = open_loop_study(m, inp, sT, n_runs, 0, workers=ctx.workers, scheduler=ctx.scheduler, progress=False,
+                                 store=ctx.out_dir / "cache" / f"openloop_{m}_{inp}_T{sT:g}_{n_runs}.sqlite")
+            out.append(st)
+            for op in ("making", "breaking"):
+                sm = st["summary"][op]
+                rows.append({"method": m, "input": inp, "sigma_T": sT, "operation": op, "runs": n_runs,
+                             **{k: v for k, v in sm.items() if not isinstance(v, (list, dict))}})
+    wall = time.perf_counter() - t0
+    ctx.table("open_loop", rows)
+    f = grid_findings(out)
+    pos_better = all(all(v.values()) for v in f["pos_better"].values())
+    cur_same = all(all(v.values()) for v in f["current_unaffected"].values())
+    volt_worse = all(all(v.values()) for v in f["voltage_worsens"].values())
+    ctx.compare("POS better than EOS for every input and σ_T (mean v_c,eq)", "yes", "yes" if pos_better else "no",
+                criterion=judged, source="Section 3.5.2")
+    ctx.compare("current input unaffected by σ_T", "yes", "yes" if cur_same else "no", criterion=judged,
+                source="Section 3.5.2")
+    ctx.compare("voltage input worsens as σ_T grows", "yes", "yes" if volt_worse else "no", criterion="equal",
+                source="Section 3.5.2")
+    ctx.compare("commutations per second (making + breaking)", None, 2 * len(out) * n_runs / wall, "1/s",
+                criterion="none", note=f"{len(out)} cases × {n_runs} valves in {wall:.1f} s")
+    holds = (pos_better and cur_same and volt_worse) if judged == "equal" else None
+    shown = [c for c in out if (c["settings"]["input"], c["settings"]["sigma_temperature"]) in cases[:4]]
+    for op, figname in (("making", "Fig. 3.7"), ("breaking", "Fig. 3.8")):
+        ctx.figure_written_by(lambda path, op=op: plot_open_loop_histograms(shown, op, path), f"histograms_{op}",
+                              figname, f"histograms of the equivalent contact velocity of {op} commutations, EOS vs "
+                              "POS, voltage (σ_T = 0, 5, 10 °C) and current input, split by bounce / no bounce: POS "
+                              "better everywhere, current input immune to temperature, voltage input worse as σ_T grows",
+                              holds, note=f"{n_runs} perturbed valves per case")
+
+
 # ------------------------------------------------------------------------------------ Chapter 4
 
 
@@ -341,6 +443,10 @@ STUDIES = [
     Study("ch2_gap_fit", "2", "Gap reluctance fit (Table 2.3, (2.94)-(2.97))", gap_fit),
     Study("ch2_models", "2", "Model comparison on RAM-GP records (Table 2.5, Fig. 2.9)", model_comparison),
     Study("ch2_identifiability", "2", "Structural identifiability (Section 2.4.2)", identifiability_ranks),
+    Study("ch3_table_3_3", "3", "Optimal trajectories: Table 3.3", table_3_3),
+    Study("ch3_sigma_z", "3", "σ_z sweep and phase portraits (Figs. 3.4-3.5)", sigma_z_and_portraits),
+    Study("ch3_open_loop", "3", "Open-loop Monte Carlo (Figs. 3.7-3.8)", open_loop_monte_carlo,
+          uses_monte_carlo=True),
     Study("ch4_r2r", "4", "Run-to-run searches compared (Fig. 4.2)", r2r_comparison, uses_monte_carlo=True),
     Study("ch5_convergence", "5", "Sliding-mode convergence bound (Section 5.3.1, Fig. 5.2)", smc_convergence),
     Study("ch5_uncontrolled", "5", "Uncontrolled impact velocities (Section 5.3.2)", uncontrolled_velocities),

@@ -14,7 +14,8 @@
   draws them (relative-frequency histograms split by bounce / no bounce).
 
 The optimal trajectories come from :func:`softlanding.design.optimal.solve_optimal` and the
-full-cycle signals from :func:`softlanding.design.fullcycle.full_cycle`; the Monte Carlo runs on
+full-cycle signals from :func:`softlanding.design.fullcycle.full_cycle` (the current signal for
+the ideal current source is resampled densely by :func:`current_signal`); the Monte Carlo runs on
 :func:`softlanding.studies.montecarlo.run_study` with the compiled batch kernel. Every result is
 a plain dict (JSON-ready apart from the ``result`` objects), figures use matplotlib lazily.
 """
