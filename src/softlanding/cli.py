@@ -7,16 +7,13 @@ single line naming the field and the fix, never a traceback.
 
 from __future__ import annotations
 
-import json
 import sys
 import time
-from functools import wraps
 from pathlib import Path
 from typing import List, Optional
 
 import typer
 
-from .errors import SoftlandingError
 
 if __name__ == "__main__":  # pragma: no cover - ``python -m softlanding.cli``
     # Run the importable module instead, so the sub-command modules (which import from
@@ -35,40 +32,7 @@ actuators_app = typer.Typer(help="List the built-in actuator presets, or show on
 app.add_typer(actuators_app, name="actuators")
 
 
-def _fail(msg: str, code: int = 2):
-    typer.echo(f"error: {msg}", err=True)
-    raise typer.Exit(code)
-
-
-def friendly(func):
-    """Turn softlanding's own errors (and bad files) into one line on stderr and exit code 2."""
-
-    @wraps(func)
-    def wrapper(*args, **kwargs):
-        try:
-            return func(*args, **kwargs)
-        except SoftlandingError as exc:
-            _fail(str(exc))
-        except FileNotFoundError as exc:
-            _fail(f"{exc.filename}: no such file")
-        except (IsADirectoryError, PermissionError) as exc:
-            _fail(f"{exc.filename}: {exc.strerror}")
-
-    return wrapper
-
-
-def _load(actuator: str, overrides: Optional[List[str]]):
-    from .actuators import load_actuator, parse_override
-
-    params = load_actuator(actuator)
-    if overrides:
-        kv = dict(parse_override(s) for s in overrides)
-        params = params.with_overrides(**kv)
-    return params
-
-
-def _echo_json(obj):
-    typer.echo(json.dumps(obj, indent=2, default=float))
+from ._cli_common import _echo_json, _fail, _load, friendly, json_clean  # noqa: E402,F401 (re-exported)
 
 
 # ----------------------------------------------------------------------------------- actuators

@@ -28,7 +28,7 @@ from typing import List, Optional
 
 import typer
 
-from .cli import _load, friendly
+from ._cli_common import _echo_json, _load, friendly
 from .errors import ParameterError
 
 estimate_app = typer.Typer(no_args_is_help=True,
@@ -41,23 +41,6 @@ estimate_app = typer.Typer(no_args_is_help=True,
 DEFAULT_Q = (7.4e-9, 5.2e-5, 2.7e-9)
 
 
-def _clean(obj):
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if hasattr(obj, "item") and not isinstance(obj, (str, bytes)):
-        try:
-            return _clean(obj.item())
-        except (TypeError, ValueError):
-            return obj
-    return obj
-
-
-def _echo_json(obj):
-    typer.echo(json.dumps(_clean(obj), indent=2))
 
 
 def _model(actuator: str, set_: Optional[List[str]], rc0: Optional[float], lambda_sat: Optional[float]):

@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from .cli import _echo_json, _load, friendly
+from ._cli_common import _echo_json, _load, friendly
 
 identify_app = typer.Typer(help="Fit model parameters to measured or synthetic records (Section 2.5).",
                            no_args_is_help=True)

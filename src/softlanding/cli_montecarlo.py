@@ -23,33 +23,13 @@ from typing import List, Optional
 
 import typer
 
-from .cli import _load, friendly
+from ._cli_common import _echo_json, _load, friendly
 from .errors import ParameterError
 
 montecarlo_app = typer.Typer(no_args_is_help=True,
                              help="Monte Carlo studies of open-loop control (Section 3.5.2, Figs. 3.7-3.8).")
 
 
-def _clean(obj):
-    """JSON-safe copy: numpy scalars to Python, non-finite floats to null."""
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if hasattr(obj, "item") and not isinstance(obj, (str, bytes)):
-        try:
-            obj = obj.item()
-        except (TypeError, ValueError):
-            return obj
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    return obj
-
-
-def _echo_json(obj):
-    import json
-
-    typer.echo(json.dumps(_clean(obj), indent=2))
 
 
 def _check_choice(flag, value, choices):

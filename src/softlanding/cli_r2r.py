@@ -18,7 +18,7 @@ import typer
 
 r2r_app = typer.Typer(no_args_is_help=True, help="Run-to-run control (Chapter 4): studies, live sessions, reduction.")
 
-from .cli import _echo_json, friendly  # noqa: E402
+from ._cli_common import _echo_json, friendly  # noqa: E402
 
 
 def _setup(input: str, reduce: str):

@@ -8,7 +8,7 @@ from typing import List, Optional
 
 import typer
 
-from .cli import _echo_json, friendly
+from ._cli_common import _echo_json, friendly
 
 
 @friendly

@@ -28,27 +28,9 @@ from .errors import ParameterError
 smc_app = typer.Typer(no_args_is_help=True,
                       help="Sliding-mode position control (Chapter 5): convergence bound, closed loop, sampling study.")
 
-from .cli import _load, friendly  # noqa: E402
+from ._cli_common import _echo_json, _load, friendly  # noqa: E402
 
 
-def _clean(obj):
-    """JSON-safe copy: non-finite floats become null."""
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if hasattr(obj, "item") and not isinstance(obj, (str, bytes)):
-        try:
-            return _clean(obj.item())
-        except (TypeError, ValueError):
-            return obj
-    return obj
-
-
-def _echo_json(obj):
-    typer.echo(json.dumps(_clean(obj), indent=2))
 
 
 def _actuator(actuator: Optional[str], set_: Optional[List[str]]):

@@ -16,23 +16,10 @@ from typing import List, Optional
 
 import typer
 
-from .cli import _echo_json, _load, friendly
+from ._cli_common import _echo_json, _load, friendly
+from ._cli_common import json_clean as _clean
 from .errors import ParameterError
 
-
-def _clean(obj):
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if hasattr(obj, "item") and not isinstance(obj, (str, bytes)):
-        try:
-            return _clean(obj.item())
-        except (TypeError, ValueError):
-            return obj
-    return obj
 
 
 def _pair(flag: str, text: Optional[str], unit: str):
