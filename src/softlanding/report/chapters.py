@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
 
 from .reproduce import Study
 
@@ -179,8 +178,9 @@ def table_3_3(ctx):
             ctx.compare(f"{op} {m.upper()} {label}", ref, row[f], unit, 0.10, source="Table 3.3",
                         note="weights (1e6, 1, 1) in SI (ERRATA reading)" + ("" if row["converged"] else "; NOT converged"))
         rows.append({k: v for k, v in row.items() if not isinstance(v, dict)})
-        ctx.compare(f"{op} {m.upper()} solve time from a cold start", 10.0, row["solve_time"], "s",
-                    criterion="at_most", source="issue 3")
+        ctx.compare(f"{op} {m.upper()} solve time", 10.0, row["solve_time"], "s", criterion="at_most",
+                    source="issue 3", note="solve_bvp with continuation, in this process (a fresh process adds "
+                                           "≈ 1-2 s of imports and compilation)")
     for op, o in t["ordering"].items():
         ok = o["pos_lower_contact_velocity"] and o["pos_lower_bounced_acceleration"] and o["pos_higher_energy"]
         ctx.compare(f"{op}: POS below EOS in both expectations at a higher energy", "yes", "yes" if ok else "no",
