@@ -4,8 +4,8 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 # optional extras the test suite exercises: dask (LocalCluster tests), CasADi (collocation check),
-# optuna (the off-the-shelf run-to-run baseline)
-EXTRAS := test,distributed,casadi,r2r
+# optuna (the off-the-shelf run-to-run baseline), h5py (HDF5 records), filterpy (the estimator cross-check)
+EXTRAS := test,distributed,casadi,r2r,hdf5,bench
 
 .PHONY: all demo test bench reproduce reproduce-quick clean distclean
 
@@ -23,7 +23,6 @@ test: $(STAMP)
 	$(PY) -m pytest -q
 
 bench: $(STAMP)
-	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[$(EXTRAS),bench]'
 	set -e; for f in benchmarks/bench_*.py; do echo "== $$f"; $(PY) $$f; done
 
 reproduce: $(STAMP)
