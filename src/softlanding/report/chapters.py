@@ -311,6 +311,42 @@ def r2r_comparison(ctx):
                               note=f"{runs} runs × {commutations} commutations, σ_p = {sigma_p:g}")
 
 
+# ------------------------------------------------------------------------------------ Appendix C
+
+
+#: The first replacement vectors χ_\7 printed in Appendix C.1 ((C.1) making, (C.2) breaking), for comparison only.
+THESIS_C1 = {"making": (108, 31, 25, 23, 26, -111, 0, 106, -7), "breaking": (43, 103, 23, 29, -15, -115, 0, 81, -22)}
+THESIS_REMOVED = ("R_c0", "k_eddy", "k_sp_r")
+
+
+def dimension_reduction(ctx):
+    """Appendix C.1: Algorithm 4.4 on the Section 4.5.1 setting (χ_tol = 1 mA), first replacement
+    vector against (C.1)-(C.2) and the removed variables against the thesis' R_c0, k_eddy, k_sp#."""
+    from ..control.flatness import CurrentParametrization
+    from ..control.reduction import reduce_dimension
+    from ..studies.chapter4 import _nominal_actuator, _pos_reference
+
+    a = _nominal_actuator()
+    rows = []
+    for op in ("making", "breaking"):
+        par = CurrentParametrization.for_actuator(a, _pos_reference("thesis-table-3.1", op))
+        r = reduce_dimension(par, 1e-3)
+        first = r.steps[0]
+        chi = [round(1e3 * c) for c in first.chi]
+        ref = THESIS_C1[op]
+        dev = max(abs(c - t) for c, t in zip(chi[:6], ref[:6])) * 1e-3
+        ctx.compare(f"{op}: first variable removed", "R_c0", first.removed, criterion="equal", source="Appendix C.1")
+        ctx.compare(f"{op}: first replacement vector χ_\\7, largest deviation of the first six entries", 0.0,
+                    dev, "(χ units)", criterion="none", source="(C.1)-(C.2)",
+                    note=f"ours {chi} ×1e-3, thesis {list(ref)} ×1e-3")
+        ctx.compare(f"{op}: variables removed", ", ".join(THESIS_REMOVED), ", ".join(r.removed), criterion="equal",
+                    source="Appendix C.1", note=f"kept d = {len(r.kept)}: {', '.join(r.kept)}")
+        for k, st in enumerate(r.steps):
+            rows.append({"operation": op, "step": k + 1, "removed": st.removed, "max_error_A": st.max_error,
+                         "chi_x1e3": " ".join(str(round(1e3 * c)) for c in st.chi)})
+    ctx.table("reduction_steps", rows)
+
+
 # ------------------------------------------------------------------------------------ Chapter 5
 
 
@@ -453,4 +489,5 @@ STUDIES = [
     Study("ch5_sampling", "5", "Sampling-rate study (Section 5.3.2, Figs. 5.3-5.4)", smc_sampling),
     Study("ch6_estimation", "6", "Position estimation: EKF, ERTSS and ablations (Figs. 6.2-6.4)", estimation_study,
           uses_monte_carlo=True),
+    Study("appC_reduction", "C", "Dimension reduction, Algorithm 4.4 (Appendix C.1)", dimension_reduction),
 ]
