@@ -220,13 +220,9 @@ class FullCycleSignal:
         axes[-1].set_xlabel("t [ms]")
         fig.suptitle(title or f"{self.method.upper()} {self.operation}: full-cycle signals")
         fig.tight_layout()
-        if path is not None:
-            from pathlib import Path
+        from ..report.figures import save_figure
 
-            Path(path).parent.mkdir(parents=True, exist_ok=True)
-            fig.savefig(path, dpi=120)
-            plt.close(fig)
-        return fig
+        return save_figure(fig, path)
 
 
 def full_cycle(actuator, operation: str, trajectory, *, hold_time: float | None = None,

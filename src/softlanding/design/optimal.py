@@ -690,13 +690,9 @@ class OptimalTrajectory:
         if title:
             fig.suptitle(title)
         fig.tight_layout()
-        if path is not None:
-            from pathlib import Path
+        from ..report.figures import save_figure
 
-            Path(path).parent.mkdir(parents=True, exist_ok=True)
-            fig.savefig(path, dpi=120)
-            plt.close(fig)
-        return fig
+        return save_figure(fig, path)
 
 
 # ----------------------------------------------------------------------------------- solving

@@ -62,8 +62,16 @@ def plot_simulation(results, path=None, title=None, labels=None):
     if title:
         fig.suptitle(title)
     fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def save_figure(fig, path=None, dpi: int = 120):
+    """Write ``fig`` to ``path`` (folders created; the format follows the suffix) and close it;
+    with ``path=None`` leave it open. Returns the figure."""
     if path is not None:
+        import matplotlib.pyplot as plt
+
         Path(path).parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=120)
+        fig.savefig(path, dpi=dpi)
         plt.close(fig)
     return fig

@@ -618,8 +618,6 @@ def _mpl():
 
 
 def _save(fig, plt, path):
-    if path is not None:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-    return fig
+    from ..report.figures import save_figure
+
+    return save_figure(fig, path)
