@@ -311,6 +311,47 @@ def r2r_comparison(ctx):
                               note=f"{runs} runs × {commutations} commutations, σ_p = {sigma_p:g}")
 
 
+# ------------------------------------------------------------------------------------ Appendix B
+
+
+def voltage_r2r(ctx):
+    """Appendix B, Figs. B.3-B.4: run-to-run voltage control with two-interval bang-bang profiles
+    (B.1) on the Table B.1 valve, R2R-BO against R2R-NM and R2R-PS for several σ_z."""
+    from ..studies.chapter4 import plot_study, r2r_study, summarize
+
+    runs = ctx.pick(1, 10, 500)
+    commutations = ctx.pick(6, 200, 200)
+    sigmas = ctx.pick((1e-6,), (1e-6, 2e-5), (1e-6, 1e-5, 2e-5, 5e-5))
+    judged = "none" if ctx.size == "smoke" else "equal"
+    rows, holds = [], True
+    for sigma_z in sigmas:
+        summaries = {}
+        for search in ("bo", "nm", "ps"):
+            res = r2r_study(search, input="voltage", runs=runs, commutations=commutations, sigma_z=sigma_z, seed=0,
+                            workers=ctx.workers, scheduler=ctx.scheduler, progress=False,
+                            local="inline" if ctx.size == "smoke" else "processes",
+                            store=ctx.out_dir / "cache" / f"r2rv_{search}_{sigma_z:g}_{runs}x{commutations}.sqlite")
+            summaries[search] = summarize(res)
+            for op in ("making", "breaking"):
+                sm = summaries[search][op]
+                rows.append({"sigma_z": sigma_z, "search": search, "operation": op, "runs": runs,
+                             "commutations": commutations, "mean_final": sm["mean"][-1], "p25_final": sm["p25"][-1],
+                             "p75_final": sm["p75"][-1]})
+        for op in ("making", "breaking"):
+            m = {k: summaries[k][op]["mean"][-1] for k in summaries}
+            best = m["bo"] < min(m["nm"], m["ps"])
+            holds = holds and best
+            ctx.compare(f"σ_z = {sigma_z:g}, {op}: R2R-BO lowest running cost at j = {commutations}", "yes",
+                        "yes" if best else "no", criterion=judged, source="Appendix B.3",
+                        note=f"BO {m['bo']:.3g}, NM {m['nm']:.3g}, PS {m['ps']:.3g} m²/s²")
+        ctx.figure_written_by(lambda path, s=summaries, sz=sigma_z: plot_study(s, path, f"voltage, σ_z = {sz:g} m"),
+                              f"running_cost_sigma_z_{sigma_z:g}", "Figs. B.3-B.4",
+                              "running average cost of voltage run-to-run with bang-bang profiles: R2R-BO learns "
+                              "fastest at every σ_z, costs grow with σ_z", holds if judged == "equal" else None,
+                              note=f"{runs} runs × {commutations} commutations; BO settings for voltage are ours")
+    ctx.table("running_cost_final", rows)
+
+
 # ------------------------------------------------------------------------------------ Appendix C
 
 
@@ -488,6 +529,8 @@ STUDIES = [
     Study("ch5_uncontrolled", "5", "Uncontrolled impact velocities (Section 5.3.2)", uncontrolled_velocities),
     Study("ch5_sampling", "5", "Sampling-rate study (Section 5.3.2, Figs. 5.3-5.4)", smc_sampling),
     Study("ch6_estimation", "6", "Position estimation: EKF, ERTSS and ablations (Figs. 6.2-6.4)", estimation_study,
+          uses_monte_carlo=True),
+    Study("appB_voltage_r2r", "B", "Run-to-run voltage control (Appendix B, Figs. B.3-B.4)", voltage_r2r,
           uses_monte_carlo=True),
     Study("appC_reduction", "C", "Dimension reduction, Algorithm 4.4 (Appendix C.1)", dimension_reduction),
 ]
