@@ -35,6 +35,7 @@ import subprocess
 import threading
 import time
 import warnings
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
@@ -199,11 +200,12 @@ def generate_input(param, chi) -> CommutationInput:
 
 
 # ------------------------------------------------------------------------------ plants
-class Plant:
-    """Plant interface: ``evaluate(run, commutation, inp) -> Evaluation``; ``close()``."""
+class Plant(ABC):
+    """Plant interface: ``evaluate(commutation, inp) -> Evaluation``; ``close()``."""
 
-    def evaluate(self, commutation: int, inp: CommutationInput) -> Evaluation:  # pragma: no cover
-        raise NotImplementedError
+    @abstractmethod
+    def evaluate(self, commutation: int, inp: CommutationInput) -> Evaluation:
+        """Apply ``inp`` as commutation number ``commutation`` and return its measured cost."""
 
     def close(self) -> None:
         pass

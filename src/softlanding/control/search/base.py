@@ -155,6 +155,6 @@ class Search(ABC):
     def _options(self) -> dict:
         return {}
 
+    @abstractmethod
     def best(self) -> tuple[np.ndarray, float]:
         """Current best decision and its (estimated) cost."""
-        raise NotImplementedError
