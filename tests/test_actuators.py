@@ -583,9 +583,12 @@ def test_reduced_fk_dynamics_equal_original(p, s, frac, u):
     lam_dot = (-r.R * theta_r + u) / den_r
     i_r = (theta_r + r.k_eddy_r * u) / den_r
     f_mag_r = -0.5 * dRg(z, r.dR_g0_r, r.k1, r.k2) * lam**2
+    # relative to the terms' size, with a floor far below any physical value: for subnormal inputs
+    # (hypothesis draws them) one ulp of the result exceeds 1e-12 of the scale
+    tiny = 1e-290
     scale = (abs(p.R * theta) + abs(p.N * u)) / den * p.N
-    assert abs(lam_dot - p.N * phi_dot) <= 1e-12 * scale
-    assert abs(i_r - i_coil) <= 1e-12 * (abs(p.N * theta) + abs(p.k_eddy * u)) / den
+    assert abs(lam_dot - p.N * phi_dot) <= 1e-12 * scale + tiny
+    assert abs(i_r - i_coil) <= 1e-12 * (abs(p.N * theta) + abs(p.k_eddy * u)) / den + tiny
     assert rel_close(f_mag_r, f_mag, 1e-12)
 
 
