@@ -164,3 +164,38 @@ def test_thesis_order_forced_reaches_d6(pos_parametrizations):
         r = reduce_dimension(p, 1e-3, order=THESIS_REMOVAL_ORDER)
         assert r.removed == list(THESIS_REMOVAL_ORDER) and len(r.kept) == 6
         assert all(s.max_error >= 1e-3 * (1 - 1e-9) for s in r.steps)  # relaxed where X_\i is empty
+
+
+# ------------------------------------------------------------ Section 4.5.4 simulated counterpart
+def test_experiment_counterpart_normalization_and_sessions():
+    from softlanding.control.r2r import SimulatedPlant
+    from softlanding.studies.chapter4 import (_nominal_actuator, experiment_study, improvements,
+                                              uncontrolled_making_input)
+
+    res = experiment_study("nm", units=2, sessions=2, commutations=8, local="inline", progress=False)
+    unit, session = np.asarray(res["unit"]), np.asarray(res["session"])
+    assert unit.tolist() == [0, 0, 1, 1] and session.tolist() == [0, 1, 0, 1]
+    cost, norm, unc = (np.asarray(res[k]) for k in ("making_cost", "making_normalized", "uncontrolled_cost"))
+    np.testing.assert_allclose(norm, cost / unc[:, None], rtol=1e-12)
+    # the normalizing cost is the unit's own uncontrolled 60 V making, recomputed here independently:
+    # a hard impact with bounces, well above any soft landing
+    plant = SimulatedPlant(_nominal_actuator(), sigma_p=1e-3, seed=0, run=1)
+    pulse = uncontrolled_making_input(60.0)
+    ref = np.mean([plant.evaluate(1_000_000 + c, pulse).cost for c in range(10)])
+    assert unc[2] == pytest.approx(ref, rel=1e-12) and unc[2] > 1.5
+    assert unc[0] == unc[1] and unc[0] != unc[2]  # one reference per unit, shared by its sessions
+    assert not np.array_equal(cost[0], cost[1])  # sessions differ (fresh cycles, fresh search seed)
+    imp = improvements(res, (4, 8, 50))
+    assert set(imp) == {4, 8}  # N beyond J is left out
+    assert imp[8]["improvement"] == pytest.approx(1 - norm.mean(), rel=1e-12)
+    assert imp[4]["improvement"] == pytest.approx(1 - norm[:, :4].mean(), rel=1e-12)
+
+
+def test_experiment_counterpart_rejects_bad_sizes():
+    from softlanding.errors import ParameterError
+    from softlanding.studies.chapter4 import experiment_study, uncontrolled_making_input
+
+    with pytest.raises(ParameterError, match="sessions"):
+        experiment_study("bo", sessions=0)
+    with pytest.raises(ParameterError, match="voltage"):
+        uncontrolled_making_input(-5.0)

@@ -4,6 +4,7 @@
   cost (4.76) per commutation, mean and 25-75 % band, making and breaking;
 * ``r2r run`` — a live, resumable session on a simulated plant or an external plant process
   (JSON lines, ``docs/r2r-plant-protocol.md``), state in SQLite committed per operation;
+* ``r2r experiment`` — simulated counterpart of the valve experiments of Section 4.5.4 (Fig. 4.3);
 * ``r2r reduce`` — the dimension reduction of Algorithm 4.4 step by step (Appendix C.1).
 """
 
@@ -83,6 +84,54 @@ def study(search: str = typer.Option("bo", help="bo | nm | ps | baseline"),
             typer.echo(f"{op:9s} running average cost at j = {commutations}: mean {m['mean'][-1]:.4g} m²/s², "
                        f"p25 {m['p25'][-1]:.4g}, p75 {m['p75'][-1]:.4g}")
         typer.echo(f"wall time {res.wall_time:.1f} s ({res.executor})")
+
+
+@r2r_app.command("experiment")
+@friendly
+def experiment(searches: str = typer.Option("ps,nm,bo", help="comma-separated searches (bo, nm, ps, baseline)"),
+               units: int = typer.Option(5, help="simulated valves (unit-to-unit draws (4.74)-(4.75))"),
+               sessions: int = typer.Option(10, help="R2R sessions per valve and search"),
+               commutations: int = typer.Option(200, help="commutations J per session"),
+               sigma_p: float = typer.Option(1e-3, "--sigma-p", help="cycle-to-cycle relative deviation"),
+               voltage: float = typer.Option(60.0, help="uncontrolled square pulse [V] (the normalizing cost)"),
+               noise: float = typer.Option(0.0, help="observation noise std of the cost [m²/s²]"),
+               seed: int = typer.Option(0, help="study seed"),
+               scheduler: Optional[str] = typer.Option(None, help="dask scheduler address"),
+               workers: Optional[int] = typer.Option(None, help="local dask workers"),
+               json_out: bool = typer.Option(False, "--json", help="print the improvements as JSON"),
+               plot: Optional[str] = typer.Option(None, help="write Fig. 4.3-style histograms (PNG)")):
+    """Simulated counterpart of the experiments of Section 4.5.4 (Fig. 4.3): normalized making costs."""
+    from .control.search import SEARCHES
+    from .errors import ParameterError
+    from .studies.chapter4 import THESIS_EXPERIMENT_IMPROVEMENT, experiment_study, improvements, plot_experiment
+
+    names = [x.strip() for x in searches.split(",") if x.strip()]
+    bad = [x for x in names if x not in SEARCHES]
+    if not names or bad:
+        raise ParameterError(f"--searches {searches!r}: give a comma-separated list of {', '.join(SEARCHES)}")
+    firsts = [N for N in (25, 50, 100, 200) if N <= commutations] or [commutations]
+    imps, walls = {}, {}
+    for name in names:
+        res = experiment_study(name, units=units, sessions=sessions, commutations=commutations, sigma_p=sigma_p,
+                               uncontrolled_voltage=voltage, observation_noise=noise, seed=seed,
+                               scheduler=scheduler, workers=workers, progress=not json_out)
+        imps[name], walls[name] = improvements(res, firsts), res.wall_time
+    if plot:
+        plot_experiment(imps, plot, f"{units} valves × {sessions} sessions (simulated)")
+    if json_out:
+        _echo_json({"units": units, "sessions": sessions, "commutations": commutations, "sigma_p": sigma_p,
+                    "uncontrolled_voltage": voltage, "seed": seed, "wall_time": walls,
+                    "improvement": {k: {str(N): v["improvement"] for N, v in d.items()} for k, d in imps.items()},
+                    "thesis_measured": {str(N): d for N, d in THESIS_EXPERIMENT_IMPROVEMENT.items()}})
+    else:
+        typer.echo("average improvement of the normalized making cost over the uncontrolled valve "
+                   "(thesis: measured on real valves, audio cost)")
+        for name, d in imps.items():
+            cells = []
+            for N, v in d.items():
+                th = THESIS_EXPERIMENT_IMPROVEMENT.get(N, {}).get(name)
+                cells.append(f"first {N}: {100 * v['improvement']:5.1f} %" + (f" (thesis {100 * th:.0f} %)" if th else ""))
+            typer.echo(f"  R2R-{name.upper():8s} " + "; ".join(cells) + f"   [{walls[name]:.1f} s]")
 
 
 @r2r_app.command("run")

@@ -311,6 +311,51 @@ def r2r_comparison(ctx):
                               note=f"{runs} runs × {commutations} commutations, σ_p = {sigma_p:g}")
 
 
+def r2r_experiment(ctx):
+    """Section 4.5.4 (Fig. 4.3), simulated counterpart: five perturbed valves, ten R2R sessions each,
+    making costs normalized by the valve's uncontrolled (0 → 60 V square pulse) cost."""
+    from ..studies.chapter4 import (THESIS_EXPERIMENT_IMPROVEMENT, experiment_study, improvements,
+                                    plot_experiment)
+
+    units, sessions = ctx.pick(1, 5, 5), ctx.pick(1, 2, 10)
+    commutations = ctx.pick(6, 200, 200)
+    firsts = ctx.pick((6,), (25, 50, 100, 200), (25, 50, 100, 200))
+    judged = "none" if ctx.size == "smoke" else "equal"
+    imps, rows = {}, []
+    for search in ("ps", "nm", "bo"):
+        res = experiment_study(search, units=units, sessions=sessions, commutations=commutations, seed=0,
+                               workers=ctx.workers, scheduler=ctx.scheduler, progress=False,
+                               local="inline" if ctx.size == "smoke" else "processes",
+                               store=ctx.out_dir / "cache" / f"r2rexp_{search}_{units}x{sessions}x{commutations}.sqlite")
+        imps[search] = improvements(res, firsts)
+        for N, v in imps[search].items():
+            rows.append({"search": search, "first_commutations": N, "units": units, "sessions": sessions,
+                         "improvement": v["improvement"], "median_normalized_cost": v["median_normalized"]})
+            thesis = THESIS_EXPERIMENT_IMPROVEMENT.get(N, {}).get(search)
+            if thesis is not None:
+                ctx.compare(f"making, first {N} commutations: average improvement of R2R-{search.upper()} "
+                            "over uncontrolled", 100 * thesis, 100 * v["improvement"], "%", criterion="none",
+                            source="Section 4.5.4",
+                            note="measured on five real valves (audio cost (4.77)) against simulated valves "
+                                 "(Σ v_c²): a counterpart, not judged")
+    ctx.table("improvements", rows)
+    holds = True
+    for N in firsts:
+        if N in THESIS_EXPERIMENT_IMPROVEMENT or ctx.size == "smoke":
+            imp = {k: imps[k][N]["improvement"] for k in imps}
+            order = imp["ps"] < imp["nm"] < imp["bo"]
+            holds = holds and order
+            ctx.compare(f"first {N} commutations: improvement R2R-PS < R2R-NM < R2R-BO", "yes",
+                        "yes" if order else "no", criterion=judged, source="Section 4.5.4",
+                        note=", ".join(f"{k.upper()} {100 * x:.0f} %" for k, x in imp.items()))
+    ctx.figure_written_by(lambda path: plot_experiment(imps, path, "simulated counterpart of Fig. 4.3"),
+                          "normalized_costs", "Fig. 4.3",
+                          "histograms of normalized making costs for the first 25, 50, 100 and 200 commutations: "
+                          "every R2R improves on the uncontrolled valve, R2R-BO most and R2R-PS least",
+                          holds if judged == "equal" else None,
+                          note=f"{units} simulated valves × {sessions} sessions × {commutations} commutations")
+
+
 # ------------------------------------------------------------------------------------ Appendix B
 
 
@@ -386,6 +431,50 @@ def dimension_reduction(ctx):
             rows.append({"operation": op, "step": k + 1, "removed": st.removed, "max_error_A": st.max_error,
                          "chi_x1e3": " ".join(str(round(1e3 * c)) for c in st.chi)})
     ctx.table("reduction_steps", rows)
+
+
+def reduction_r2r(ctx):
+    """Fig. C.7: R2R-BO with the full decision vector (d = 9) against the reduced one (d = 6)."""
+    from ..studies.chapter4 import current_setup, plot_study, r2r_study, summarize
+
+    runs = ctx.pick(1, 20, 500)
+    commutations = ctx.pick(6, 200, 200)
+    sigmas = ctx.pick((1e-3,), (1e-3, 1e-2), (1e-3, 2e-3, 5e-3, 1e-2))
+    judged = "none" if ctx.size == "smoke" else "equal"
+    setups = {"d = 6": current_setup(), "d = 9": current_setup(reduce="none")}
+    rows = []
+    for sigma_p in sigmas:
+        summaries = {}
+        for label, setup in setups.items():
+            tag = "" if label == "d = 6" else "d9_"  # d = 6 shares the Fig. 4.2 R2R-BO store
+            res = r2r_study("bo", runs=runs, commutations=commutations, sigma_p=sigma_p, seed=0, setup=setup,
+                            workers=ctx.workers, scheduler=ctx.scheduler, progress=False,
+                            local="inline" if ctx.size == "smoke" else "processes",
+                            store=ctx.out_dir / "cache" / f"r2r_bo_{tag}{sigma_p:g}_{runs}x{commutations}.sqlite")
+            summaries[label] = summarize(res)
+            for op in ("making", "breaking"):
+                sm = summaries[label][op]
+                rows.append({"sigma_p": sigma_p, "decision_vector": label, "operation": op, "runs": runs,
+                             "commutations": commutations, "mean_final": sm["mean"][-1],
+                             "p25_final": sm["p25"][-1], "p75_final": sm["p75"][-1]})
+        mk = {k: summaries[k]["making"]["mean"][-1] for k in summaries}
+        br = {k: summaries[k]["breaking"]["mean"][-1] for k in summaries}
+        better = mk["d = 6"] < mk["d = 9"]
+        ctx.compare(f"σ_p = {sigma_p:g}, making: R2R-BO with d = 6 below d = 9 at j = {commutations}", "yes",
+                    "yes" if better else "no", criterion=judged, source="Fig. C.7",
+                    note=f"mean running cost d = 6 {mk['d = 6']:.3g}, d = 9 {mk['d = 9']:.3g} m²/s²")
+        ctx.compare(f"σ_p = {sigma_p:g}, breaking: mean running cost d = 9 / d = 6 (\"quite similar\")", 1.0,
+                    br["d = 9"] / br["d = 6"], "", tolerance=0.5, criterion="relative" if judged == "equal" else "none",
+                    source="Fig. C.7", note=f"d = 6 {br['d = 6']:.3g}, d = 9 {br['d = 9']:.3g} m²/s²; "
+                                            "tolerance ours (the thesis gives no number)")
+        plot = {f"R2R-BO, {k}": v for k, v in summaries.items()}
+        ctx.figure_written_by(lambda path, s=plot, sp=sigma_p: plot_study(s, path, f"σ_p = {sp:g}"),
+                              f"reduction_sigma_{sigma_p:g}", "Fig. C.7",
+                              "R2R-BO before (d = 9) and after (d = 6) the dimension reduction: similar in breaking, "
+                              "clearly better with d = 6 in making", better if judged == "equal" else None,
+                              note=f"{runs} runs × {commutations} commutations, σ_p = {sigma_p:g}; the d = 6 vector "
+                                   "is the forced Appendix C.1 order (see the reduction entry)")
+    ctx.table("running_cost_final", rows)
 
 
 # ------------------------------------------------------------------------------------ Chapter 5
@@ -525,6 +614,8 @@ STUDIES = [
     Study("ch3_open_loop", "3", "Open-loop Monte Carlo (Figs. 3.7-3.8)", open_loop_monte_carlo,
           uses_monte_carlo=True),
     Study("ch4_r2r", "4", "Run-to-run searches compared (Fig. 4.2)", r2r_comparison, uses_monte_carlo=True),
+    Study("ch4_experiment", "4", "Simulated counterpart of the experiments (Section 4.5.4, Fig. 4.3)",
+          r2r_experiment, uses_monte_carlo=True),
     Study("ch5_convergence", "5", "Sliding-mode convergence bound (Section 5.3.1, Fig. 5.2)", smc_convergence),
     Study("ch5_uncontrolled", "5", "Uncontrolled impact velocities (Section 5.3.2)", uncontrolled_velocities),
     Study("ch5_sampling", "5", "Sampling-rate study (Section 5.3.2, Figs. 5.3-5.4)", smc_sampling),
@@ -533,4 +624,6 @@ STUDIES = [
     Study("appB_voltage_r2r", "B", "Run-to-run voltage control (Appendix B, Figs. B.3-B.4)", voltage_r2r,
           uses_monte_carlo=True),
     Study("appC_reduction", "C", "Dimension reduction, Algorithm 4.4 (Appendix C.1)", dimension_reduction),
+    Study("appC_r2r", "C", "R2R-BO with d = 9 against d = 6 (Appendix C.2, Fig. C.7)", reduction_r2r,
+          uses_monte_carlo=True),
 ]

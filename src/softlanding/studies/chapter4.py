@@ -22,6 +22,7 @@ import numpy as np
 from ..errors import ParameterError
 
 __all__ = ["current_setup", "voltage_setup", "r2r_task", "r2r_study", "summarize", "plot_study",
+           "experiment_study", "experiment_task", "improvements", "plot_experiment", "uncontrolled_making_input",
            "search_options", "make_parametrizations"]
 
 OPERATIONS = ("making", "breaking")
@@ -210,7 +211,8 @@ def plot_study(summaries: dict, path, title: str = ""):
         for name, s in summaries.items():
             m = np.asarray(s[op]["mean"])
             j = np.arange(1, m.size + 1)
-            line, = ax.plot(j, m, label=f"R2R-{name.upper()}" if name != "baseline" else "optuna TPE")
+            label = "optuna TPE" if name == "baseline" else (f"R2R-{name.upper()}" if name.isalpha() else name)
+            line, = ax.plot(j, m, label=label)
             ax.fill_between(j, s[op]["p25"], s[op]["p75"], color=line.get_color(), alpha=0.2)
         ax.set_yscale("log")
         ax.set_xlabel("commutations j")
@@ -219,4 +221,135 @@ def plot_study(summaries: dict, path, title: str = ""):
         ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+# ------------------------------------------------------------------ Section 4.5.4, simulated counterpart
+#: Section 4.5.4: average improvement of the normalized making cost over the uncontrolled case,
+#: measured on five real valves (ten sessions each); reported for comparison only.
+THESIS_EXPERIMENT_IMPROVEMENT = {25: {"ps": 0.13, "nm": 0.15, "bo": 0.25}, 200: {"ps": 0.35, "nm": 0.44, "bo": 0.64}}
+
+
+class _OffsetPlant:
+    """A plant whose commutation j is commutation j + offset of ``plant`` (a new session on the
+    same unit: same unit-to-unit draw, fresh cycle-to-cycle perturbations)."""
+
+    def __init__(self, plant, offset: int):
+        self.plant, self.offset = plant, int(offset)
+
+    def evaluate(self, commutation, inp):
+        return self.plant.evaluate(commutation + self.offset, inp)
+
+
+def uncontrolled_making_input(voltage: float = 60.0, duration: float = 0.02):
+    """Square voltage pulse 0 → ``voltage`` [V] held for ``duration`` [s]: the noncontrolled
+    making of Section 4.5.4 ("squared voltage signals of 0 and 60 V")."""
+    from ..control.r2r import CommutationInput
+
+    if not (math.isfinite(voltage) and voltage > 0):
+        raise ParameterError(f"uncontrolled voltage = {voltage!r} V: give a positive voltage")
+    return CommutationInput("making", "voltage", np.array([0.0, duration]), np.array([voltage, voltage]),
+                            "previous", float(duration), 0.0)
+
+
+def experiment_task(indices, rng_seeds, *, setup: dict, search: str, commutations: int, sessions: int,
+                    sigma_p: float = 1e-3, uncontrolled_voltage: float = 60.0, uncontrolled_cycles: int = 10,
+                    observation_noise: float = 0.0, study_seed: int = 0) -> dict:
+    """Monte Carlo task of the Section 4.5.4 counterpart: run k is session ``k % sessions`` on unit
+    ``k // sessions``. Returns the making costs (runs × J), normalized by the unit's mean
+    uncontrolled making cost (``uncontrolled_cycles`` square-voltage commutations), and that mean.
+    """
+    from ..control.r2r import R2RLoop, SimulatedPlant
+    from ..control.search import make_search
+
+    params = make_parametrizations(setup)
+    a = _nominal_actuator(setup["actuator"])
+    J = int(commutations)
+    n = len(indices)
+    out = {"making_normalized": np.zeros((n, J)), "making_cost": np.zeros((n, J)), "uncontrolled_cost": np.zeros(n),
+           "unit": np.zeros(n, dtype=np.int64), "session": np.zeros(n, dtype=np.int64)}
+    pulse = uncontrolled_making_input(uncontrolled_voltage)
+    for r, (run, seeds) in enumerate(zip(indices, rng_seeds)):
+        unit, session = divmod(int(run), int(sessions))
+        run_seed = int(np.random.SeedSequence(seeds).generate_state(1)[0])
+        plant = SimulatedPlant(a, sigma_p=sigma_p, seed=study_seed, run=unit, observation_noise=observation_noise)
+        # the unit's noncontrolled reference: the same cycles for every session and search
+        base = 1_000_000
+        unc = np.mean([plant.evaluate(base + c, pulse).cost for c in range(int(uncontrolled_cycles))])
+        searches = {}
+        for k, op in enumerate(OPERATIONS):
+            o = search_options(search, "current", params[op].dim)
+            lo, hi = o.pop("lower"), o.pop("upper")
+            searches[op] = make_search(search, params[op].dim, lo, hi, horizon=J, seed=run_seed + k, **o)
+        c = R2RLoop(params, searches, _OffsetPlant(plant, (session + 1) * 10 * J)).run(J)
+        out["making_cost"][r] = c["making"]
+        out["making_normalized"][r] = np.asarray(c["making"]) / unc
+        out["uncontrolled_cost"][r] = unc
+        out["unit"][r], out["session"][r] = unit, session
+    return out
+
+
+def experiment_study(search: str = "bo", *, units: int = 5, sessions: int = 10, commutations: int = 200,
+                     sigma_p: float = 1e-3, uncontrolled_voltage: float = 60.0, seed: int = 0,
+                     observation_noise: float = 0.0, workers: int | None = None, scheduler: str | None = None,
+                     local: str = "processes", store=None, progress: bool = True, setup: dict | None = None):
+    """Simulated counterpart of the experiments of Section 4.5.4 (Fig. 4.3): ``units`` perturbed
+    valves ((4.74)-(4.75)), ``sessions`` R2R sessions of ``commutations`` each per valve and search,
+    making costs normalized by the valve's mean uncontrolled cost (square pulse of
+    ``uncontrolled_voltage`` V). The simulated cost is Σ v_c² (the lab's is the audio energy (4.77)),
+    so the numbers are a counterpart, not a reproduction, of the measured improvements.
+    """
+    from .montecarlo import run_study
+
+    for nm, v in (("units", units), ("sessions", sessions), ("commutations", commutations)):
+        if int(v) < 1:
+            raise ParameterError(f"{nm} = {v!r}: give at least 1")
+    if setup is None:
+        setup = current_setup()
+    runs = int(units) * int(sessions)
+    params = {"setup": setup, "search": search, "commutations": int(commutations), "sessions": int(sessions),
+              "sigma_p": float(sigma_p), "uncontrolled_voltage": float(uncontrolled_voltage),
+              "observation_noise": float(observation_noise), "study_seed": int(seed)}
+    desc = {"study": "r2r-experiment", "search": search, "units": units, "sessions": sessions,
+            "commutations": commutations, "sigma_p": sigma_p, "uncontrolled_voltage": uncontrolled_voltage}
+    return run_study(experiment_task, runs, seed, chunk_size=max(1, min(10, math.ceil(runs / 4))), params=params,
+                     workers=workers, scheduler=scheduler, local=local if workers is None and scheduler is None else "inline",
+                     store=store, progress=progress, description=desc)
+
+
+def improvements(result, firsts=(25, 50, 100, 200)) -> dict:
+    """Average improvement 1 − mean normalized cost over the first N commutations (Section 4.5.4),
+    and the normalized costs themselves for the Fig. 4.3 histograms."""
+    y = np.asarray(result["making_normalized"])
+    out = {}
+    for N in firsts:
+        if N <= y.shape[1]:
+            vals = y[:, :N].ravel()
+            out[int(N)] = {"improvement": float(1.0 - vals.mean()), "median_normalized": float(np.median(vals)),
+                           "normalized": vals}
+    return out
+
+
+def plot_experiment(imps: dict, path, title: str = ""):
+    """Fig. 4.3-style histograms of normalized making costs for the first N commutations, per search."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    Ns = sorted({N for v in imps.values() for N in v})
+    fig, axes = plt.subplots(1, len(Ns), figsize=(3.2 * len(Ns), 3.4), squeeze=False)
+    bins = np.linspace(0, 1.5, 31)
+    for ax, N in zip(axes[0], Ns):
+        for name, v in imps.items():
+            if N in v:
+                ax.hist(np.clip(v[N]["normalized"], 0, 1.5), bins=bins, alpha=0.45, density=True,
+                        label=f"R2R-{name.upper()} ({100 * v[N]['improvement']:.0f} %)")
+        ax.set_title(f"first {N} commutations")
+        ax.set_xlabel("normalized making cost")
+        ax.legend(fontsize=7)
+    axes[0][0].set_ylabel("density")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
     plt.close(fig)
