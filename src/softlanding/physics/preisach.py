@@ -252,10 +252,13 @@ def _unit_mass(Hc: float, sigma: float) -> float:
     return s * s * val
 
 
-#: Synthetic "true" core of the Chapter 2 valve used to generate RAM-GP records: chosen so that the
-#: loops resemble those of RAM-JA with Table 2.4b (μ0 M_s ≈ 1.5 T, coercive field ≈ 150 A/m) — a
-#: documented input of the synthetic world, not a fitted result (docs/ram-gp.md).
-VALVE_PREISACH = PreisachParameters(M_s=1.05e6, H_c=180.0, sigma=120.0, M_rev=2.0e5, H_rev=1500.0, alpha=0.0,
+#: Synthetic "true" core of the Chapter 2 valve used to generate RAM-GP records: the RAM-GP closest to
+#: the thesis' identified core, i.e. fitted (:func:`softlanding.studies.chapter2.derive_valve_preisach`,
+#: bounded multi-start least squares (2.98)-(2.100), α_mf = 0) to a record of the full Section 2.5.2
+#: protocol simulated with RAM-JA and Table 2.4b (the ``thesis-table-2.2`` valve), values rounded to
+#: four digits. The thesis fitted both models to the same measured core; with no measured core the
+#: RAM-JA of Table 2.4b stands in for it (docs/ram-gp.md). An input of the synthetic world.
+VALVE_PREISACH = PreisachParameters(M_s=5.448e5, H_c=224.3, sigma=256.4, M_rev=5.922e5, H_rev=1007.0, alpha=0.0,
                                     name="synthetic-valve")
 
 

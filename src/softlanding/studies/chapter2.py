@@ -72,6 +72,38 @@ def four_pulse_timing(actuator=None, preisach=None, repeat: int = 50, rtol: floa
     return out
 
 
+def derive_valve_preisach(*, seed: int = 1, n_starts: int = 3, max_nfev: int = 60, start=None):
+    """Fit RAM-GP (α_mf = 0) to a RAM-JA record of the full Section 2.5.2 protocol with Table 2.4b
+    (``thesis-table-2.2``): how :data:`~softlanding.physics.preisach.VALVE_PREISACH` was obtained.
+
+    Returns ``(PreisachParameters, CoreFit)``; ``start`` (a PreisachParameters) is the first start
+    (default: the hand-chosen set M_s = 1.05e6 A/m, H_c = 180 A/m, σ = 120 A/m, M_rev = 2e5 A/m,
+    H_rev = 1500 A/m used before the preset was derived).
+    """
+    from dataclasses import replace
+
+    from ..actuators import preset
+    from ..errors import SimulationError
+    from ..identification.core import fit_core
+    from ..identification.flux import estimate_flux
+    from ..identification.synthetic import generate_core_record
+    from ..physics.preisach import PreisachParameters
+
+    valve = preset("thesis-table-2.2")
+    if start is None:
+        start = PreisachParameters(M_s=1.05e6, H_c=180.0, sigma=120.0, M_rev=2.0e5, H_rev=1500.0, alpha=0.0)
+    names = ("M_s", "H_c", "sigma", "M_rev", "H_rev")
+    record = generate_core_record(valve, "ja", seed=seed)
+    flux = estimate_flux(record, N=valve.N)
+    fit = fit_core(record, valve, "gp", flux=flux, initial={k: getattr(start, k) for k in names}, n_starts=n_starts,
+                   seed=seed, max_nfev=max_nfev, strict=False, fixed={"alpha": 0.0})
+    if not fit.converged or fit.at_bounds:
+        raise SimulationError(f"RAM-GP fit to the RAM-JA record did not converge cleanly ({fit.message}; "
+                              f"at bounds: {fit.at_bounds}); raise max_nfev or n_starts")
+    vals = fit.as_dict()["parameters"]
+    return replace(start, **{k: float(vals[k]["value"]) for k in names}, name="synthetic-valve"), fit
+
+
 def compare_models(*, quick: bool = False, seed: int = 0, actuator=None, preisach=None, n_starts: int | None = None,
                    plot: str | None = None, record=None):
     """Fit RAM-FK, RAM-JA and RAM-GP to RAM-GP records and report the Table 2.5 metrics.
