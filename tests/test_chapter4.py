@@ -134,36 +134,53 @@ def pos_parametrizations():
             for op in ("making", "breaking")}
 
 
-def test_reduction_first_step_against_appendix_c1(pos_parametrizations):
-    """Algorithm 4.4 on the Section 4.5.1 setting, compared with (C.1)-(C.2).
+def test_reduction_reproduces_appendix_c1(pos_parametrizations):
+    """Algorithm 4.4 on the Section 4.5.1 setting (every sample, χ_tol = 1 mA) against Appendix C.1.
 
-    Tolerance 0.03 (absolute, in χ units) on the entries y0, y_f, k_sp#, z_sp, c_f#, N#; the φ_sat#
-    and k_eddy entries are not compared (φ_sat# comes out with the opposite sign in both
-    operations — see softlanding.control.reduction). Making uses every sample (the thesis'
-    reading); breaking needs the near-zero-flux samples left out (min_flux_fraction = 0.02),
-    without which its sensitivities spike and (C.2) is not reproduced.
+    With the run-to-run reference weights (1e6, 1, 30) the algorithm removes R_c0, k_eddy, k_sp#
+    in the thesis' order for both operations, each within the tolerance, and the first
+    replacement vectors agree with (C.1)-(C.2) within 0.02 in y0 … N#. The φ_sat# entry has the
+    thesis' magnitude with the opposite sign (a sign convention of that decision variable: it is
+    flipped in every printed vector (C.1)-(C.6)). Unlike the thesis the algorithm then also finds
+    y0 (making) / y_f (breaking) removable: d = 5.
     """
-    r = reduce_dimension(pos_parametrizations["making"], 1e-3)
-    s = r.steps[0]
-    assert s.removed == "R_c0" and s.removed_index == 6
-    assert np.max(np.abs(np.array(s.chi)[:6] - C1_MAKING[:6])) < 0.03
-    assert r.removed == ["R_c0", "k_sp_r"]  # d = 7, not the thesis' d = 6 (k_eddy not removable)
-    rb = reduce_dimension(pos_parametrizations["breaking"], 1e-3, min_flux_fraction=0.02)
-    sb = rb.steps[0]
-    assert sb.removed == "R_c0"
-    assert np.max(np.abs(np.array(sb.chi)[:6] - C2_BREAKING[:6])) < 0.03
-    # every sample: the spikes near φ# ≈ 0 leave only R_c0 removable, with a χ far from (C.2)
-    rb0 = reduce_dimension(pos_parametrizations["breaking"], 1e-3)
-    assert rb0.removed == ["R_c0"] and np.max(np.abs(np.array(rb0.steps[0].chi)[:6] - C2_BREAKING[:6])) > 0.05
+    for op, ref in (("making", C1_MAKING), ("breaking", C2_BREAKING)):
+        r = reduce_dimension(pos_parametrizations[op], 1e-3)
+        assert r.removed[:3] == ["R_c0", "k_eddy", "k_sp_r"], op
+        assert r.removed[3:] == (["y0"] if op == "making" else ["yf"])
+        assert all(st.max_error <= 1e-3 * (1 + 1e-6) for st in r.steps)  # nothing relaxed
+        chi = np.array(r.steps[0].chi)
+        assert r.steps[0].removed_index == 6 and chi[6] == 0.0
+        assert np.max(np.abs(chi[:6] - ref[:6])) < 0.02, (op, chi)
+        assert abs(abs(chi[7]) - abs(ref[7])) < 0.01 and np.sign(chi[7]) == -np.sign(ref[7])
+        # the removed variable's sensitivity is replicated within χ_tol at every sample (4.55)
+        G, _ = sensitivities(pos_parametrizations[op])
+        assert np.max(np.abs(G[:, 6] - G @ chi)) <= 1e-3 * (1 + 1e-6)
 
 
-def test_thesis_order_forced_reaches_d6(pos_parametrizations):
-    from softlanding.studies.chapter4 import THESIS_REMOVAL_ORDER
+def test_thesis_mode_stops_at_d6_and_forced_order_agrees(pos_parametrizations):
+    from softlanding.studies.chapter4 import THESIS_REMOVAL_ORDER, current_setup
 
+    setup = current_setup()
     for op, p in pos_parametrizations.items():
         r = reduce_dimension(p, 1e-3, order=THESIS_REMOVAL_ORDER)
         assert r.removed == list(THESIS_REMOVAL_ORDER) and len(r.kept) == 6
-        assert all(s.max_error >= 1e-3 * (1 - 1e-9) for s in r.steps)  # relaxed where X_\i is empty
+        assert all(s.max_error <= 1e-3 * (1 + 1e-6) for s in r.steps)  # forced order needs no relaxation
+        steps = setup["operations"][op]["reduction"]
+        assert [s["removed"] for s in steps] == list(THESIS_REMOVAL_ORDER)
+        np.testing.assert_allclose(setup["operations"][op]["theta_ub"], r.parametrization.theta_ub, rtol=1e-9)
+
+
+def test_chapter3_weights_cannot_remove_k_eddy():
+    """With Chapter 3's (1e6, 1, 1) POS weights the making flux falls to < 1 % of its maximum and
+    k_eddy is not removable within 1 mA: the conflict between Table 3.3 and Appendix C.1 that
+    R2R_REFERENCE_WEIGHTS documents."""
+    from softlanding.studies.chapter4 import _nominal_actuator, _pos_reference
+
+    p = CurrentParametrization.for_actuator(_nominal_actuator(), _pos_reference("thesis-table-3.1", "making",
+                                                                                (1e6, 1.0, 1.0)))
+    r = reduce_dimension(p, 1e-3)
+    assert "k_eddy" not in r.removed and r.removed[0] == "R_c0"
 
 
 # ------------------------------------------------------------ Section 4.5.4 simulated counterpart

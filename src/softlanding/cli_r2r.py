@@ -220,18 +220,28 @@ def run(plant: str = typer.Option("sim", help="'sim' or the command line of an e
 @r2r_app.command("reduce")
 @friendly
 def reduce_cmd(tol: float = typer.Option(1e-3, help="chi_tol of (4.55) [A]"),
-               order: str = typer.Option("auto", help="auto (Algorithm 4.4 chooses) or thesis (App. C.1 order)"),
+               order: str = typer.Option("auto", help="auto (Algorithm 4.4 until nothing is removable) or thesis "
+                                                      "(Algorithm 4.4 stopped at the thesis' d = 6)"),
+               energy_weight: Optional[float] = typer.Option(None, "--energy-weight",
+                                                             help="POS weight w3 of the reference trajectories "
+                                                                  "(default 30, see R2R_REFERENCE_WEIGHTS; "
+                                                                  "Chapter 3 uses 1)"),
                min_flux_fraction: float = typer.Option(0.0, "--min-flux-fraction",
                                                        help="drop samples where the nominal flux is below this "
                                                             "fraction of its maximum (diagnostic; 0 = thesis)"),
                json_out: bool = typer.Option(False, "--json")):
     """Dimension reduction (Algorithm 4.4) on the Section 4.5.1 setting, step by step."""
     from .errors import ParameterError
-    from .studies.chapter4 import current_setup
+    from .studies.chapter4 import R2R_REFERENCE_WEIGHTS, current_setup
 
     if order not in ("auto", "thesis"):
         raise ParameterError(f"--order {order!r}: use auto or thesis")
-    setup = current_setup(reduce=order, tol=tol, min_flux_fraction=min_flux_fraction)
+    weights = R2R_REFERENCE_WEIGHTS
+    if energy_weight is not None:
+        if not (math.isfinite(energy_weight) and energy_weight > 0):
+            raise ParameterError(f"--energy-weight {energy_weight!r}: give a positive weight")
+        weights = (weights[0], weights[1], float(energy_weight))
+    setup = current_setup(reduce=order, tol=tol, min_flux_fraction=min_flux_fraction, weights=weights)
     res = {op: setup["operations"][op]["reduction"] for op in ("making", "breaking")}
     if json_out:
         _echo_json(_jsonable(res))

@@ -14,37 +14,34 @@ smallest norm is removed, the bounds of the others are augmented by Δθ = (θ_u
 (half on each side) and their sensitivities scaled by (1 + |χ_\\j,i|); repeat until no candidate
 is left.
 
-On the Section 4.5.1 setting (Table 3.1, z_max = 1.4 mm, POS trajectories of
-:func:`softlanding.design.optimal.solve_optimal`, χ_tol = 1 mA, sensitivities of the motion
-current (4.57) on the 10 µs signal grid over the whole motion [t0, tf] = [0, 3.5 ms], 351
-samples; the input is defined only during motion, Section 4.4.1) the faithful reading
-does **not** reproduce Appendix C.1 (which removes R_c0, k_eddy, k_sp# for both operations, d = 6):
+On the Section 4.5.1 setting (Table 3.1, z_max = 1.4 mm, χ_tol = 1 mA, sensitivities of the motion
+current (4.57) on the 10 µs signal grid over the whole motion [t0, tf] = [0, 3.5 ms], 351 samples;
+the input is defined only during motion, Section 4.4.1) the result depends on the reference
+trajectories, i.e. on the uncertain POS weights of Table 3.2 (ERRATA):
 
-* making: R_c0 is removed first, χ_\\7 = [115 45 36 29 28 −92 0 −139 −44]·10⁻³ against
-  (C.1) [108 31 25 23 26 −111 0 106 −7]·10⁻³ — the first six entries agree within 0.02, the
-  φ_sat# entry has the opposite sign; then k_sp# (‖χ_\\3‖ = 0.79); then every X_\\i is empty:
-  d = 7. X_\\k_eddy is empty at every step: the smallest achievable error is 1.65 mA (step 1),
-  2.3 mA (step 2).
-* breaking: only R_c0 (χ_\\7 = [5 −15 −25 4 0 −186 0 −154 −167]·10⁻³, far from (C.2)); d = 8.
-  The POS breaking trajectory lets the flux fall to 2.5·10⁻⁵ of its maximum at t ≈ 0.62 ms
-  (making: 0.7 % at 2.05 ms). Near that point φ# = √(2F#/R_g') has an unbounded derivative in
-  the required force F#, and φ̇# of (4.59) is divided by φ#, so the sensitivities spike (up to
-  24 A per unit χ at t ≈ 0.9 ms for y_f; 1.25 A in making) and no combination replicates them
-  within 1 mA. Sampling every 100 µs instead of 10 µs changes none of this.
-* Leaving out the samples with φ#(t) < 2 % of its maximum (``min_flux_fraction=0.02``, *not* in
-  the thesis) removes the spikes: breaking then gives χ_\\7 = [50 101 28 26 7 −109 0 −123 −36]·10⁻³
-  against (C.2) [43 103 23 29 −15 −115 0 81 −22]·10⁻³ (first six within 0.025, φ_sat# again of the
-  opposite sign) and removes R_c0, k_sp#, y_f (d = 6, but y_f instead of k_eddy); making is
-  unchanged (R_c0, k_sp#; d = 7). k_eddy stays the hardest to replace: X_\\k_eddy is empty in making
-  (≥ 1.6 mA at any threshold up to 10 %) and, in breaking, its χ_\\i has norm 2.4-5 against
-  0.35/0.56 for (C.3)/(C.4). The thesis' k_eddy sensitivity must therefore be smaller or smoother
-  than that of these trajectories (its Fig. C.1 calls it "very low"; here it peaks at 6 mA) — a
-  difference of the reference trajectory (Table 3.2 weights, ERRATA *uncertain*) rather than of
-  the algorithm, which reproduces exact cases (tests/test_chapter4.py).
+* with the run-to-run weights (1e6, 1, 30) (:data:`softlanding.studies.chapter4.R2R_REFERENCE_WEIGHTS`)
+  Algorithm 4.4 removes R_c0, k_eddy, k_sp# in the order of Appendix C.1 for both operations, each
+  within χ_tol. The first replacement vectors are
+  making  χ_\\7 = [107 35 21 20 39 −110 0 −106 −11]·10⁻³ against (C.1) [108 31 25 23 26 −111 0 106 −7],
+  breaking χ_\\7 = [50 93 25 24 −2 −120 0 −82 −23]·10⁻³ against (C.2) [43 103 23 29 −15 −115 0 81 −22]:
+  y0 … N# within 0.013, the φ_sat# entry of the thesis' magnitude but opposite sign. That sign is
+  flipped in every printed vector (C.1)-(C.6) (e.g. (C.5) 147 against ours −116), so it is a sign
+  convention of the φ_sat# decision variable (the thesis probably varied 1/φ_sat#), not a different
+  result. The algorithm then also finds y0 (making, ‖χ‖ = 1.28) / y_f (breaking, 1.13) removable,
+  where the thesis stopped at d = 6; ``min_dim=6`` (``reduce="thesis"`` in the studies) stops there.
+* with Chapter 3's weights (1e6, 1, 1), which reproduce Table 3.3, the POS flux falls close to zero
+  (0.7 % of its maximum in making, 2.5·10⁻⁵ in breaking), the sensitivities spike there (φ̇# of
+  (4.59) is divided by φ#) and k_eddy is not removable within 1 mA (best 1.65 mA making, 2.3 mA
+  breaking): d = 7 making (R_c0, k_sp#), d = 8 breaking (R_c0).
+* in between, the energy weight w3 decides: k_eddy becomes removable from w3 ≈ 25 on (w3 = 20:
+  ‖χ_\\k_eddy‖ = 0.91 at step 1 but not at step 2). Table 3.3 stays within 10 % only for w3 ≲ 10
+  (w3 = 30: POS E[|V_c|] +18 % making, +15 % breaking), so no single reading of Table 3.2 reproduces
+  both Table 3.3 and Appendix C.1; see ``R2R_REFERENCE_WEIGHTS``.
 
-The Appendix C.1 order is available as a forced mode (``order=("R_c0", "k_eddy", "k_sp_r")``;
-:func:`softlanding.studies.chapter4.current_setup` ``reduce="thesis"``), which relaxes the
-tolerance of a step whose X_\\i is empty to the smallest achievable error and reports it.
+``min_flux_fraction`` (leave out samples with φ#(t) below that fraction of its maximum, *not* in the
+thesis) is kept as a diagnostic of the near-zero-flux spikes. The Appendix C.1 order can also be
+forced (``order=("R_c0", "k_eddy", "k_sp_r")``): a step whose X_\\i is empty then has its tolerance
+relaxed to the smallest achievable error, reported as ``max_error``.
 """
 
 from __future__ import annotations

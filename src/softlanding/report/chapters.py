@@ -406,14 +406,15 @@ THESIS_REMOVED = ("R_c0", "k_eddy", "k_sp_r")
 
 
 def dimension_reduction(ctx):
-    """Appendix C.1: Algorithm 4.4 on the Section 4.5.1 setting (χ_tol = 1 mA), first replacement
-    vector against (C.1)-(C.2) and the removed variables against the thesis' R_c0, k_eddy, k_sp#."""
+    """Appendix C.1: Algorithm 4.4 on the Section 4.5.1 setting (χ_tol = 1 mA), the replacement
+    vectors against (C.1)-(C.2) and the removed variables against the thesis' R_c0, k_eddy, k_sp#."""
     from ..control.flatness import CurrentParametrization
     from ..control.reduction import reduce_dimension
-    from ..studies.chapter4 import _nominal_actuator, _pos_reference
+    from ..studies.chapter4 import R2R_REFERENCE_WEIGHTS, THESIS_REDUCED_DIM, _nominal_actuator, _pos_reference
 
     a = _nominal_actuator()
     rows = []
+    w = ", ".join(f"{x:g}" for x in R2R_REFERENCE_WEIGHTS)
     for op in ("making", "breaking"):
         par = CurrentParametrization.for_actuator(a, _pos_reference("thesis-table-3.1", op))
         r = reduce_dimension(par, 1e-3)
@@ -422,13 +423,19 @@ def dimension_reduction(ctx):
         ref = THESIS_C1[op]
         dev = max(abs(c - t) for c, t in zip(chi[:6], ref[:6])) * 1e-3
         ctx.compare(f"{op}: first variable removed", "R_c0", first.removed, criterion="equal", source="Appendix C.1")
-        ctx.compare(f"{op}: first replacement vector χ_\\7, largest deviation of the first six entries", 0.0,
+        ctx.compare(f"{op}: first replacement vector χ_\\7, largest deviation of the entries y0 … N#", 0.0,
                     dev, "(χ units)", criterion="none", source="(C.1)-(C.2)",
-                    note=f"ours {chi} ×1e-3, thesis {list(ref)} ×1e-3")
-        ctx.compare(f"{op}: variables removed", ", ".join(THESIS_REMOVED), ", ".join(r.removed), criterion="equal",
-                    source="Appendix C.1", note=f"kept d = {len(r.kept)}: {', '.join(r.kept)}")
+                    note=f"ours {chi} ×1e-3, thesis {list(ref)} ×1e-3; the φ_sat# entry has the thesis' magnitude "
+                         "and the opposite sign, as in every printed vector (a sign convention)")
+        ctx.compare(f"{op}: first three variables removed, in order", ", ".join(THESIS_REMOVED),
+                    ", ".join(r.removed[:3]), criterion="equal", source="Appendix C.1",
+                    note=f"POS reference weights ({w}); with Chapter 3's (1e6, 1, 1) k_eddy is not removable")
+        ctx.compare(f"{op}: d where Algorithm 4.4 stops by itself", THESIS_REDUCED_DIM, len(r.kept), criterion="equal",
+                    source="Section 4.5.1", note=f"ours also removes {', '.join(r.removed[3:]) or '–'}; the studies "
+                                                 f"stop at the thesis' d = {THESIS_REDUCED_DIM}")
         for k, st in enumerate(r.steps):
             rows.append({"operation": op, "step": k + 1, "removed": st.removed, "max_error_A": st.max_error,
+                         "norm": float(sum(c * c for c in st.chi) ** 0.5),
                          "chi_x1e3": " ".join(str(round(1e3 * c)) for c in st.chi)})
     ctx.table("reduction_steps", rows)
 
@@ -473,7 +480,7 @@ def reduction_r2r(ctx):
                               "R2R-BO before (d = 9) and after (d = 6) the dimension reduction: similar in breaking, "
                               "clearly better with d = 6 in making", better if judged == "equal" else None,
                               note=f"{runs} runs × {commutations} commutations, σ_p = {sigma_p:g}; the d = 6 vector "
-                                   "is the forced Appendix C.1 order (see the reduction entry)")
+                                   "is Algorithm 4.4 stopped at the thesis' d = 6 (R_c0, k_eddy, k_sp# removed)")
     ctx.table("running_cost_final", rows)
 
 

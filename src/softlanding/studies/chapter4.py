@@ -37,24 +37,38 @@ def _nominal_actuator(name: str = "thesis-table-3.1"):
     return a.with_overrides(z_max=1.4e-3) if name == "thesis-table-3.1" else a
 
 
-@lru_cache(maxsize=4)
-def _pos_reference(actuator_name: str, operation: str):
+#: POS cost weights (w1, w2, w3) in SI of the Section 4.5.1 reference trajectories. The thesis says
+#: Chapter 4 uses Table 3.2, whose weights are uncertain (ERRATA). Table 3.3 pins w3 (energy) only
+#: loosely at small values: its POS figures stay within 10 % for w3 ≤ 10 and drift to +14-22 % at
+#: w3 = 20, +15-30 % at w3 = 30. Appendix C.1 pins it from the other side: with w3 = 1 Algorithm 4.4
+#: cannot remove k_eddy (its sensitivity spikes where the POS flux falls to ~0), from w3 ≈ 25 on it
+#: removes exactly R_c0, k_eddy, k_sp# in the thesis' order, and at w3 = 30 the first replacement
+#: vectors match (C.1)-(C.2) within 0.013 in y0 … N# (control/reduction.py). No single w3 reproduces
+#: both anchors; Chapter 3 keeps (1e6, 1, 1), the run-to-run setting uses (1e6, 1, 30).
+R2R_REFERENCE_WEIGHTS = (1e6, 1.0, 30.0)
+#: d after the dimension reduction in the thesis (Section 4.5.1).
+THESIS_REDUCED_DIM = 6
+
+
+@lru_cache(maxsize=8)
+def _pos_reference(actuator_name: str, operation: str, weights: tuple = R2R_REFERENCE_WEIGHTS):
     from ..control.flatness import MotionReference
     from ..design.optimal import solve_optimal
 
     a = _nominal_actuator(actuator_name)
-    return MotionReference.from_optimal(solve_optimal(a, operation, "pos"))
+    return MotionReference.from_optimal(solve_optimal(a, operation, "pos", weights=tuple(weights)))
 
 
 def current_setup(*, reduce: str = "thesis", actuator: str = "thesis-table-3.1", tol: float = 1e-3,
-                  min_flux_fraction: float = 0.0) -> dict:
+                  min_flux_fraction: float = 0.0, weights: tuple = R2R_REFERENCE_WEIGHTS) -> dict:
     """Input-function definition of Section 4.5.1 as plain (picklable) data.
 
-    ``reduce``: ``"thesis"`` removes R_c0, k_eddy, k_sp# in the order of Appendix C.1 (with the
-    bound augmentation of Algorithm 4.4); ``"auto"`` lets Algorithm 4.4 choose; ``"none"`` keeps
-    d = 9. ``min_flux_fraction``: see :func:`softlanding.control.reduction.sensitivities` (0 =
-    the thesis' reading; the unforced algorithm then keeps d = 7 making, d = 8 breaking — the
-    reasons, with numbers, are in :mod:`softlanding.control.reduction`).
+    ``reduce``: ``"thesis"`` runs Algorithm 4.4 (χ_tol = ``tol``) and stops at the thesis' d = 6
+    (on the Section 4.5.1 setting it removes R_c0, k_eddy, k_sp#, the Appendix C.1 order, each
+    within the tolerance); ``"auto"`` lets Algorithm 4.4 run until no variable is removable
+    (here it also removes y0 / y_f: d = 5); ``"none"`` keeps d = 9. ``weights``: POS weights of the
+    reference trajectories (:data:`R2R_REFERENCE_WEIGHTS`). ``min_flux_fraction``: see
+    :func:`softlanding.control.reduction.sensitivities` (0 = the thesis' reading).
     """
     from ..control.flatness import CurrentParametrization
     from ..control.reduction import reduce_dimension
@@ -62,13 +76,14 @@ def current_setup(*, reduce: str = "thesis", actuator: str = "thesis-table-3.1",
     if reduce not in ("thesis", "auto", "none"):
         raise ParameterError(f"reduce = {reduce!r}: use thesis, auto or none")
     a = _nominal_actuator(actuator)
-    out = {"input": "current", "actuator": actuator, "reduce": reduce, "operations": {}}
+    out = {"input": "current", "actuator": actuator, "reduce": reduce, "reference_weights": list(weights),
+           "operations": {}}
     for op in OPERATIONS:
-        ref = _pos_reference(actuator, op)
+        ref = _pos_reference(actuator, op, tuple(weights))
         p = CurrentParametrization.for_actuator(a, ref)
         steps = []
         if reduce != "none":
-            r = reduce_dimension(p, tol, order=THESIS_REMOVAL_ORDER if reduce == "thesis" else None,
+            r = reduce_dimension(p, tol, min_dim=THESIS_REDUCED_DIM if reduce == "thesis" else 1,
                                  min_flux_fraction=min_flux_fraction)
             p = r.parametrization
             steps = [s.as_dict() for s in r.steps]
