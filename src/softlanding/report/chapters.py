@@ -265,10 +265,27 @@ def open_loop_monte_carlo(ctx):
 # ------------------------------------------------------------------------------------ Chapter 4
 
 
+def _r2r_summary(ctx, store: str, search: str, **study_kw) -> dict:
+    """One run-to-run Monte Carlo study on the context's executor, stored under cache/``store``;
+    returns :func:`~softlanding.studies.chapter4.summarize` of it."""
+    from ..studies.chapter4 import r2r_study, summarize
+
+    res = r2r_study(search, seed=0, workers=ctx.workers, scheduler=ctx.scheduler, progress=False,
+                    local="inline" if ctx.size == "smoke" else "processes",
+                    store=ctx.out_dir / "cache" / f"{store}.sqlite", **study_kw)
+    return summarize(res)
+
+
+def _final_rows(summary: dict, **labels) -> list[dict]:
+    """Rows of the final running average cost (mean, p25, p75 at the last commutation) per operation."""
+    return [{**labels, "operation": op, "mean_final": summary[op]["mean"][-1], "p25_final": summary[op]["p25"][-1],
+             "p75_final": summary[op]["p75"][-1]} for op in ("making", "breaking")]
+
+
 def r2r_comparison(ctx):
     """Fig. 4.2: running average cost (4.76) of R2R-BO, R2R-NM, R2R-PS and an off-the-shelf
     optimizer over the commutations, for two parameter spreads σ_p."""
-    from ..studies.chapter4 import current_setup, plot_study, r2r_study, summarize
+    from ..studies.chapter4 import current_setup, plot_study
 
     runs = ctx.pick(1, 20, 500)
     commutations = ctx.pick(6, 200, 200)
@@ -280,16 +297,10 @@ def r2r_comparison(ctx):
     for sigma_p in sigmas:
         summaries[sigma_p] = {}
         for search in searches:
-            res = r2r_study(search, runs=runs, commutations=commutations, sigma_p=sigma_p, seed=0, setup=setup,
-                            workers=ctx.workers, scheduler=ctx.scheduler, progress=False,
-                            local="inline" if ctx.size == "smoke" else "processes",
-                            store=ctx.out_dir / "cache" / f"r2r_{search}_{sigma_p:g}_{runs}x{commutations}.sqlite")
-            s = summarize(res)
+            s = _r2r_summary(ctx, f"r2r_{search}_{sigma_p:g}_{runs}x{commutations}", search, runs=runs,
+                             commutations=commutations, sigma_p=sigma_p, setup=setup)
             summaries[sigma_p][search] = s
-            for op in ("making", "breaking"):
-                rows.append({"sigma_p": sigma_p, "search": search, "operation": op, "runs": runs,
-                             "commutations": commutations, "mean_final": s[op]["mean"][-1],
-                             "p25_final": s[op]["p25"][-1], "p75_final": s[op]["p75"][-1]})
+            rows += _final_rows(s, sigma_p=sigma_p, search=search, runs=runs, commutations=commutations)
     ctx.table("running_cost_final", rows)
     holds_all = True
     for sigma_p in sigmas:
@@ -362,7 +373,7 @@ def r2r_experiment(ctx):
 def voltage_r2r(ctx):
     """Appendix B, Figs. B.3-B.4: run-to-run voltage control with two-interval bang-bang profiles
     (B.1) on the Table B.1 valve, R2R-BO against R2R-NM and R2R-PS for several σ_z."""
-    from ..studies.chapter4 import plot_study, r2r_study, summarize
+    from ..studies.chapter4 import plot_study
 
     runs = ctx.pick(1, 10, 500)
     commutations = ctx.pick(6, 200, 200)
@@ -372,16 +383,10 @@ def voltage_r2r(ctx):
     for sigma_z in sigmas:
         summaries = {}
         for search in ("bo", "nm", "ps"):
-            res = r2r_study(search, input="voltage", runs=runs, commutations=commutations, sigma_z=sigma_z, seed=0,
-                            workers=ctx.workers, scheduler=ctx.scheduler, progress=False,
-                            local="inline" if ctx.size == "smoke" else "processes",
-                            store=ctx.out_dir / "cache" / f"r2rv_{search}_{sigma_z:g}_{runs}x{commutations}.sqlite")
-            summaries[search] = summarize(res)
-            for op in ("making", "breaking"):
-                sm = summaries[search][op]
-                rows.append({"sigma_z": sigma_z, "search": search, "operation": op, "runs": runs,
-                             "commutations": commutations, "mean_final": sm["mean"][-1], "p25_final": sm["p25"][-1],
-                             "p75_final": sm["p75"][-1]})
+            summaries[search] = _r2r_summary(ctx, f"r2rv_{search}_{sigma_z:g}_{runs}x{commutations}", search,
+                                             input="voltage", runs=runs, commutations=commutations, sigma_z=sigma_z)
+            rows += _final_rows(summaries[search], sigma_z=sigma_z, search=search, runs=runs,
+                                commutations=commutations)
         for op in ("making", "breaking"):
             m = {k: summaries[k][op]["mean"][-1] for k in summaries}
             best = m["bo"] < min(m["nm"], m["ps"])
@@ -442,7 +447,7 @@ def dimension_reduction(ctx):
 
 def reduction_r2r(ctx):
     """Fig. C.7: R2R-BO with the full decision vector (d = 9) against the reduced one (d = 6)."""
-    from ..studies.chapter4 import current_setup, plot_study, r2r_study, summarize
+    from ..studies.chapter4 import current_setup, plot_study
 
     runs = ctx.pick(1, 20, 500)
     commutations = ctx.pick(6, 200, 200)
@@ -454,16 +459,10 @@ def reduction_r2r(ctx):
         summaries = {}
         for label, setup in setups.items():
             tag = "" if label == "d = 6" else "d9_"  # d = 6 shares the Fig. 4.2 R2R-BO store
-            res = r2r_study("bo", runs=runs, commutations=commutations, sigma_p=sigma_p, seed=0, setup=setup,
-                            workers=ctx.workers, scheduler=ctx.scheduler, progress=False,
-                            local="inline" if ctx.size == "smoke" else "processes",
-                            store=ctx.out_dir / "cache" / f"r2r_bo_{tag}{sigma_p:g}_{runs}x{commutations}.sqlite")
-            summaries[label] = summarize(res)
-            for op in ("making", "breaking"):
-                sm = summaries[label][op]
-                rows.append({"sigma_p": sigma_p, "decision_vector": label, "operation": op, "runs": runs,
-                             "commutations": commutations, "mean_final": sm["mean"][-1],
-                             "p25_final": sm["p25"][-1], "p75_final": sm["p75"][-1]})
+            summaries[label] = _r2r_summary(ctx, f"r2r_bo_{tag}{sigma_p:g}_{runs}x{commutations}", "bo", runs=runs,
+                                            commutations=commutations, sigma_p=sigma_p, setup=setup)
+            rows += _final_rows(summaries[label], sigma_p=sigma_p, decision_vector=label, runs=runs,
+                                commutations=commutations)
         mk = {k: summaries[k]["making"]["mean"][-1] for k in summaries}
         br = {k: summaries[k]["breaking"]["mean"][-1] for k in summaries}
         better = mk["d = 6"] < mk["d = 9"]
