@@ -131,3 +131,21 @@ def test_console_script_exit_code():
                        capture_output=True, text=True)
     assert p.returncode == 2
     assert p.stderr.strip().startswith("error:") and len(p.stderr.strip().splitlines()) == 1
+
+
+def test_r2r_experiment_and_reduce_commands():
+    res = run("r2r", "experiment", "--searches", "nm,bo", "--units", "1", "--sessions", "1", "--commutations", "5",
+              "--json")
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.output[res.output.index("{"):])
+    assert set(d["improvement"]) == {"nm", "bo"} and set(d["improvement"]["bo"]) == {"5"}
+    assert d["thesis_measured"]["200"]["bo"] == 0.64
+    bad = run("r2r", "experiment", "--searches", "bo,simplex")
+    assert bad.exit_code != 0 and "--searches" in bad.output
+    red = run("r2r", "reduce", "--order", "thesis", "--json")
+    assert red.exit_code == 0, red.output
+    steps = json.loads(red.output)
+    for op in ("making", "breaking"):
+        assert [s["removed"] for s in steps[op]] == ["R_c0", "k_eddy", "k_sp_r"]
+    bad = run("r2r", "reduce", "--energy-weight", "-1")
+    assert bad.exit_code != 0 and "--energy-weight" in bad.output
