@@ -171,6 +171,24 @@ def test_thesis_mode_stops_at_d6_and_forced_order_agrees(pos_parametrizations):
         np.testing.assert_allclose(setup["operations"][op]["theta_ub"], r.parametrization.theta_ub, rtol=1e-9)
 
 
+def test_sensitivity_history_replays_the_reduction(pos_parametrizations):
+    from softlanding.control.reduction import sensitivity_history
+
+    p = pos_parametrizations["breaking"]
+    r = reduce_dimension(p, 1e-3)
+    t, passes = sensitivity_history(p, r)
+    assert len(passes) == len(r.steps) + 1 and passes[-1]["names"] == r.kept
+    for ps, st in zip(passes, r.steps):
+        assert ps["names"] == st.names_before and ps["G"].shape == (t.size, len(st.names_before))
+        assert np.max(np.abs(ps["error"])) == pytest.approx(st.max_error, rel=1e-9)
+    # the augmentation (1 + |χ_i|) of pass 1 is in the sensitivities of pass 2
+    chi = np.abs(np.array(r.steps[0].chi))
+    keep = [k for k in range(9) if k != r.steps[0].removed_index]
+    np.testing.assert_allclose(passes[1]["G"], passes[0]["G"][:, keep] * (1 + chi[keep]), rtol=1e-12)
+    with pytest.raises(Exception, match="does not belong"):
+        sensitivity_history(pos_parametrizations["making"], reduce_dimension(p.reduced(p.active[:8]), 1e-3))
+
+
 def test_chapter3_weights_cannot_remove_k_eddy():
     """With Chapter 3's (1e6, 1, 1) POS weights the making flux falls to < 1 % of its maximum and
     k_eddy is not removable within 1 mA: the conflict between Table 3.3 and Appendix C.1 that

@@ -53,7 +53,8 @@ import numpy as np
 from ..errors import ParameterError, SimulationError
 from .flatness import THETA_NAMES, CurrentParametrization
 
-__all__ = ["ReductionStep", "ReductionResult", "sensitivities", "min_norm_replacement", "reduce_dimension"]
+__all__ = ["ReductionStep", "ReductionResult", "sensitivities", "min_norm_replacement", "reduce_dimension",
+           "sensitivity_history"]
 
 
 def sensitivities(param: CurrentParametrization, step: float = 1e-4,
@@ -220,3 +221,26 @@ def reduce_dimension(param: CurrentParametrization, tol: float = 1e-3, *, step: 
         G = np.delete(G, j, axis=1)
         del active[j]
     return ReductionResult(param.operation, steps, param.reduced(active, lb, ub), tol)
+
+
+def sensitivity_history(param: CurrentParametrization, result: ReductionResult, step: float = 1e-4):
+    """Replay Algorithm 4.4 for plotting (Figs. C.1-C.6): per loop pass, the sensitivities before
+    the removal (names, ∇U(t) [A per unit χ], with the augmentation of the earlier passes) and the
+    approximation error ∇U_j(t) − ∇U(t) χ_\\j of the removed variable [A].
+
+    Returns ``(times, passes)`` with ``passes`` a list of dicts ``names``, ``G``, ``removed``, ``error``.
+    """
+    G, t = sensitivities(param, step)
+    names = [THETA_NAMES[a] for a in param.active]
+    passes = []
+    for st in result.steps:
+        if st.names_before != names:
+            raise ParameterError("sensitivity_history: the result does not belong to this parametrization")
+        chi = np.asarray(st.chi)
+        j = st.removed_index
+        passes.append({"names": list(names), "G": G.copy(), "removed": st.removed, "error": G[:, j] - G @ chi})
+        G = G * (1.0 + np.abs(chi))[None, :]
+        G = np.delete(G, j, axis=1)
+        del names[j]
+    passes.append({"names": list(names), "G": G.copy(), "removed": None, "error": None})
+    return t, passes

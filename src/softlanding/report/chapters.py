@@ -93,6 +93,12 @@ def gap_fit(ctx):
                 criterion="at_most", source="issue 7")
     ctx.table("gap_fit", [{"parameter": k, "value": v, "std": fit.std[k]} for k, v in fit.parameters.items()]
               + [{"parameter": "NRMSE_reluctance", "value": nrmse_rg}, {"parameter": "NRMSE_derivative", "value": nrmse_d}])
+    from .thesis_figures import plot_gap_fit
+
+    ctx.figure(plot_gap_fit(table, fit), "gap_fit", "Fig. 2.7",
+               "gap reluctance and its derivative against position: markers the FEM data, lines the fitted "
+               "(2.30), which follows both closely", nrmse_rg < 0.01 and nrmse_d < 0.01,
+               note="our markers are the generated multi-gap table, not the thesis' FEM data")
 
 
 def model_comparison(ctx):
@@ -186,6 +192,18 @@ def table_3_3(ctx):
         ctx.compare(f"{op}: POS below EOS in both expectations at a higher energy", "yes", "yes" if ok else "no",
                     criterion="equal", source="Table 3.3")
     ctx.table("table_3_3", rows)
+    from ..studies.chapter3 import chapter3_actuator, full_cycle_signals, optimal_trajectory
+    from .thesis_figures import plot_eos_pos, plot_full_cycles
+
+    act = chapter3_actuator()
+    trajs = {op: {m: optimal_trajectory(act, op, m) for m in ("eos", "pos")} for op in ("making", "breaking")}
+    ctx.figure(plot_eos_pos(trajs), "eos_pos", "Fig. 3.3",
+               "simulated EOS and POS operations: POS brakes earlier and harder and approaches the stop slowly "
+               "over a wider band of positions, at a higher energy", None)
+    cycles = {m: full_cycle_signals(act, m) for m in ("eos", "pos")}
+    ctx.figure(plot_full_cycles(cycles), "full_cycles", "Fig. 3.6",
+               "open-loop soft-landing voltage (and current) signals for complete making and breaking cycles: "
+               "steady values, the optimized interval and feasible transitions", None)
 
 
 def sigma_z_and_portraits(ctx):
@@ -263,6 +281,28 @@ def open_loop_monte_carlo(ctx):
 
 
 # ------------------------------------------------------------------------------------ Chapter 4
+
+
+def r2r_input(ctx):
+    """Section 4.5.1, Fig. 4.1: POS reference trajectories and the nominal current of the input
+    function (4.57)-(4.59), with the flatness condition (4.47) checked."""
+    from ..control.flatness import CurrentParametrization
+    from ..studies.chapter4 import _nominal_actuator, _pos_reference
+    from .thesis_figures import plot_references_and_currents
+
+    a = _nominal_actuator()
+    params = {op: CurrentParametrization.for_actuator(a, _pos_reference("thesis-table-3.1", op))
+              for op in ("making", "breaking")}
+    ok = True
+    for op, p in params.items():
+        _, cur, rep = p.motion_current([0.0] * p.dim, warn=False)
+        ok = ok and rep.feasible
+        ctx.compare(f"{op}: flatness condition (4.47) holds over the nominal motion", "yes",
+                    "yes" if rep.feasible else "no", criterion="equal", source="Section 4.4.1",
+                    note=f"nominal current {min(cur):.3f} … {max(cur):.3f} A")
+    ctx.figure(plot_references_and_currents(params), "references_currents", "Fig. 4.1",
+               "desired position trajectories (POS, Table 3.2 settings) and the nominal current signals of "
+               "making and breaking", ok, note="POS weights of the run-to-run setting (1e6, 1, 30)")
 
 
 def _r2r_summary(ctx, store: str, search: str, **study_kw) -> dict:
@@ -417,12 +457,20 @@ def dimension_reduction(ctx):
     from ..control.reduction import reduce_dimension
     from ..studies.chapter4 import R2R_REFERENCE_WEIGHTS, THESIS_REDUCED_DIM, _nominal_actuator, _pos_reference
 
+    from ..control.reduction import sensitivity_history
+    from .thesis_figures import plot_sensitivities
+
     a = _nominal_actuator()
     rows = []
+    histories = {"tolerance": 1e-3}
+    first_three_ok = []
     w = ", ".join(f"{x:g}" for x in R2R_REFERENCE_WEIGHTS)
     for op in ("making", "breaking"):
         par = CurrentParametrization.for_actuator(a, _pos_reference("thesis-table-3.1", op))
         r = reduce_dimension(par, 1e-3)
+        histories[op] = sensitivity_history(par, r)
+        first_three_ok.append(r.removed[:3] == list(THESIS_REMOVED)
+                              and all(st.max_error <= 1e-3 * (1 + 1e-6) for st in r.steps[:3]))
         first = r.steps[0]
         chi = [round(1e3 * c) for c in first.chi]
         ref = THESIS_C1[op]
@@ -443,6 +491,12 @@ def dimension_reduction(ctx):
                          "norm": float(sum(c * c for c in st.chi) ** 0.5),
                          "chi_x1e3": " ".join(str(round(1e3 * c)) for c in st.chi)})
     ctx.table("reduction_steps", rows)
+    ctx.figure(plot_sensitivities(histories, "G"), "sensitivities", "Figs. C.1, C.3, C.5",
+               "sensitivities of the input to the decision variables for d = 9, 8, 7: z_sp and k_sp# nearly "
+               "equal, k_eddy very low; the remaining ones slightly augmented after each removal", None)
+    ctx.figure(plot_sensitivities(histories, "error"), "sensitivity_errors", "Figs. C.2, C.4, C.6",
+               "errors of replicating the removed variable's sensitivity (R_c0, k_eddy, k_sp#) with the others: "
+               "bounded by χ_tol = 1 mA", all(first_three_ok), note="the first three passes per operation; ours removes a fourth variable (see above)")
 
 
 def reduction_r2r(ctx):
@@ -619,6 +673,7 @@ STUDIES = [
     Study("ch3_sigma_z", "3", "σ_z sweep and phase portraits (Figs. 3.4-3.5)", sigma_z_and_portraits),
     Study("ch3_open_loop", "3", "Open-loop Monte Carlo (Figs. 3.7-3.8)", open_loop_monte_carlo,
           uses_monte_carlo=True),
+    Study("ch4_input", "4", "Run-to-run input function (Section 4.5.1, Fig. 4.1)", r2r_input),
     Study("ch4_r2r", "4", "Run-to-run searches compared (Fig. 4.2)", r2r_comparison, uses_monte_carlo=True),
     Study("ch4_experiment", "4", "Simulated counterpart of the experiments (Section 4.5.4, Fig. 4.3)",
           r2r_experiment, uses_monte_carlo=True),
