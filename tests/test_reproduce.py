@@ -90,6 +90,43 @@ def test_failing_study_is_reported_and_others_still_run(tmp_path, monkeypatch):
     assert result.exit_code == 1 and "FAILED x_broken" in result.output
 
 
+def test_full_disk_is_reported(tmp_path, monkeypatch):
+    """A full disk while a study saves its figure or its cache entry: the study is listed as failed
+    with the OS message, the others are kept, the report is still written and the exit code is 1."""
+    import errno
+
+    from softlanding.report import reproduce as R
+
+    def fine(ctx):
+        ctx.compare("a number", 2.0, 2.02, "m", 0.05)
+
+    def plots(ctx):
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        ctx.figure(plt.figure(), "empty", "Fig. 0.0", "nothing", None)
+
+    def no_space(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(chapters, "STUDIES", [Study("x_fine", "9", "Fine study", fine),
+                                              Study("x_plots", "9", "Study with a figure", plots)])
+    real_save = R._save_cache
+    monkeypatch.setattr(R, "_save_cache", lambda out, o: no_space() if o.key == "x_fine" else real_save(out, o))
+    import matplotlib.figure
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", no_space)
+    run = reproduce(tmp_path, size="smoke", progress=False)
+    assert [o.status for o in run.outcomes] == ["failed", "failed"]
+    text = run.report.read_text()
+    assert text.count("No space left on device") >= 2 and "Failures" in text
+    assert "a number" in text  # what the study computed is still shown
+    result = CliRunner().invoke(app, ["reproduce", "--smoke", "--out", str(tmp_path)])
+    assert result.exit_code == 1
+
+
 def test_comparison_criteria():
     assert Comparison("t", 14.37, 0.6, "ms", criterion="at_most").within
     assert not Comparison("t", 14.37, 20.0, "ms", criterion="at_most").within
