@@ -39,3 +39,15 @@ def test_cli_identify_gap(tmp_path):
     bad.write_text("position,reluctance [1/H],derivative [1/(H m)]\n")
     res = runner.invoke(app, ["identify", "gap", "--data", str(bad)])
     assert res.exit_code == 2 and "unit" in res.output
+
+
+def test_valve_preisach_preset_is_the_derived_fit():
+    """The synthetic RAM-GP truth is RAM-GP fitted to the RAM-JA Table 2.4b record: refitting from
+    the preset (one start) stays on it within the rounding and the fit's uncertainty."""
+    from softlanding.physics.preisach import VALVE_PREISACH
+    from softlanding.studies.chapter2 import derive_valve_preisach
+
+    derived, fit = derive_valve_preisach(n_starts=1, start=VALVE_PREISACH)
+    assert fit.converged and not fit.at_bounds
+    for k in ("M_s", "H_c", "sigma", "M_rev", "H_rev"):
+        assert getattr(derived, k) == pytest.approx(getattr(VALVE_PREISACH, k), rel=0.01), k
