@@ -127,5 +127,8 @@ def test_full_cycle_holding_currents(valve):
     assert np.all(np.diff(t) > 0) and np.all(v >= 0)
     ref_b = MotionReference.quintic("breaking", valve.z_min, valve.z_max, 3e-3)
     cb = CurrentParametrization.for_actuator(valve, ref_b, hold_current=0.9)
-    t, v, _, _ = cb.signal_knots(np.zeros(cb.dim))
+    # a quintic breaking motion asks for a negative magnetic force while the spring accelerates the
+    # armature: reported, with the zero-flux fallback (4.50) there
+    with pytest.warns(FlatnessWarning, match="fails on"):
+        t, v, _, _ = cb.signal_knots(np.zeros(cb.dim))
     assert v[0] == pytest.approx(0.9) and v[-1] == 0.0
