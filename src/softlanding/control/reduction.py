@@ -33,10 +33,10 @@ trajectories, i.e. on the uncertain POS weights of Table 3.2 (ERRATA):
   (0.7 % of its maximum in making, 2.5·10⁻⁵ in breaking), the sensitivities spike there (φ̇# of
   (4.59) is divided by φ#) and k_eddy is not removable within 1 mA (best 1.65 mA making, 2.3 mA
   breaking): d = 7 making (R_c0, k_sp#), d = 8 breaking (R_c0).
-* in between, the energy weight w3 decides: k_eddy becomes removable from w3 ≈ 25 on (w3 = 20:
-  ‖χ_\\k_eddy‖ = 0.91 at step 1 but not at step 2). Table 3.3 stays within 10 % only for w3 ≲ 10
-  (w3 = 30: POS E[|V_c|] +18 % making, +15 % breaking), so no single reading of Table 3.2 reproduces
-  both Table 3.3 and Appendix C.1; see ``R2R_REFERENCE_WEIGHTS``.
+* in between, the energy weight w3 decides: k_eddy becomes removable between w3 = 20 and 30
+  (w2 = w3 = 20: ‖χ_\\k_eddy‖ = 0.91 at step 1 but not at step 2). Table 3.3 stays within 10 % only
+  for w3 ≲ 10 (w3 = 30: POS E[|V_c|] +18 % making, +15 % breaking), so no single reading of
+  Table 3.2 reproduces both Table 3.3 and Appendix C.1; see ``R2R_REFERENCE_WEIGHTS``.
 
 ``min_flux_fraction`` (leave out samples with φ#(t) below that fraction of its maximum, *not* in the
 thesis) is kept as a diagnostic of the near-zero-flux spikes. The Appendix C.1 order can also be

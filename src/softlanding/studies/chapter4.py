@@ -39,12 +39,13 @@ def _nominal_actuator(name: str = "thesis-table-3.1"):
 
 #: POS cost weights (w1, w2, w3) in SI of the Section 4.5.1 reference trajectories. The thesis says
 #: Chapter 4 uses Table 3.2, whose weights are uncertain (ERRATA). Table 3.3 pins w3 (energy) only
-#: loosely at small values: its POS figures stay within 10 % for w3 ≤ 10 and drift to +14-22 % at
-#: w3 = 20, +15-30 % at w3 = 30. Appendix C.1 pins it from the other side: with w3 = 1 Algorithm 4.4
-#: cannot remove k_eddy (its sensitivity spikes where the POS flux falls to ~0), from w3 ≈ 25 on it
-#: removes exactly R_c0, k_eddy, k_sp# in the thesis' order, and at w3 = 30 the first replacement
-#: vectors match (C.1)-(C.2) within 0.013 in y0 … N# (control/reduction.py). No single w3 reproduces
-#: both anchors; Chapter 3 keeps (1e6, 1, 1), the run-to-run setting uses (1e6, 1, 30).
+#: loosely at small values: its POS figures stay within 10 % for w3 ≤ 10 (checked with w2 = w3) and
+#: drift to +10-22 % at w3 = 20, +15-30 % at w3 = 30. Appendix C.1 pins it from the other side: with
+#: w3 = 1 Algorithm 4.4 cannot remove k_eddy (its sensitivity spikes where the POS flux falls to ~0);
+#: at w3 = 30 (not yet at 20) it removes exactly R_c0, k_eddy, k_sp# in the thesis' order, and the
+#: first replacement vectors match (C.1)-(C.2) within 0.013 in y0 … N# (control/reduction.py). No
+#: single w3 reproduces both anchors; Chapter 3 keeps (1e6, 1, 1), the run-to-run setting uses
+#: (1e6, 1, 30).
 R2R_REFERENCE_WEIGHTS = (1e6, 1.0, 30.0)
 #: d after the dimension reduction in the thesis (Section 4.5.1).
 THESIS_REDUCED_DIM = 6
