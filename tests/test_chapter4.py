@@ -127,11 +127,9 @@ C2_BREAKING = np.array([43, 103, 23, 29, -15, -115, 0, 81, -22]) * 1e-3
 
 @pytest.fixture(scope="module")
 def pos_parametrizations():
-    from softlanding.studies.chapter4 import _nominal_actuator, _pos_reference
+    from softlanding.studies.chapter4 import nominal_parametrization
 
-    a = _nominal_actuator()
-    return {op: CurrentParametrization.for_actuator(a, _pos_reference("thesis-table-3.1", op))
-            for op in ("making", "breaking")}
+    return {op: nominal_parametrization(op) for op in ("making", "breaking")}
 
 
 def test_reduction_reproduces_appendix_c1(pos_parametrizations):
@@ -193,10 +191,9 @@ def test_chapter3_weights_cannot_remove_k_eddy():
     """With Chapter 3's (1e6, 1, 1) POS weights the making flux falls to < 1 % of its maximum and
     k_eddy is not removable within 1 mA: the conflict between Table 3.3 and Appendix C.1 that
     R2R_REFERENCE_WEIGHTS documents."""
-    from softlanding.studies.chapter4 import _nominal_actuator, _pos_reference
+    from softlanding.studies.chapter4 import nominal_parametrization
 
-    p = CurrentParametrization.for_actuator(_nominal_actuator(), _pos_reference("thesis-table-3.1", "making",
-                                                                                (1e6, 1.0, 1.0)))
+    p = nominal_parametrization("making", weights=(1e6, 1.0, 1.0))
     r = reduce_dimension(p, 1e-3)
     assert "k_eddy" not in r.removed and r.removed[0] == "R_c0"
 

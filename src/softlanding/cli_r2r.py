@@ -10,9 +10,7 @@
 
 from __future__ import annotations
 
-import json
 import math
-import sys
 from typing import Optional
 
 import typer
@@ -103,7 +101,8 @@ def experiment(searches: str = typer.Option("ps,nm,bo", help="comma-separated se
     """Simulated counterpart of the experiments of Section 4.5.4 (Fig. 4.3): normalized making costs."""
     from .control.search import SEARCHES
     from .errors import ParameterError
-    from .studies.chapter4 import THESIS_EXPERIMENT_IMPROVEMENT, experiment_study, improvements, plot_experiment
+    from .studies.chapter4 import (THESIS_EXPERIMENT_IMPROVEMENT, current_setup, experiment_study, improvements,
+                                   plot_experiment)
 
     names = [x.strip() for x in searches.split(",") if x.strip()]
     bad = [x for x in names if x not in SEARCHES]
@@ -111,9 +110,10 @@ def experiment(searches: str = typer.Option("ps,nm,bo", help="comma-separated se
         raise ParameterError(f"--searches {searches!r}: give a comma-separated list of {', '.join(SEARCHES)}")
     firsts = [N for N in (25, 50, 100, 200) if N <= commutations] or [commutations]
     imps, walls = {}, {}
+    setup = current_setup()  # the input function is the same for every search
     for name in names:
         res = experiment_study(name, units=units, sessions=sessions, commutations=commutations, sigma_p=sigma_p,
-                               uncontrolled_voltage=voltage, observation_noise=noise, seed=seed,
+                               uncontrolled_voltage=voltage, observation_noise=noise, seed=seed, setup=setup,
                                scheduler=scheduler, workers=workers, progress=not json_out)
         imps[name], walls[name] = improvements(res, firsts), res.wall_time
     if plot:
@@ -153,10 +153,10 @@ def run(plant: str = typer.Option("sim", help="'sim' or the command line of an e
     import numpy as np
 
     from .control.r2r import OPERATIONS, ExternalPlant, R2RLoop, SimulatedPlant, running_average
-    from .control.search import SEARCHES, make_search
+    from .control.search import SEARCHES
     from .control.session import Session
     from .errors import ParameterError
-    from .studies.chapter4 import _nominal_actuator, make_parametrizations, search_options
+    from .studies.chapter4 import _nominal_actuator, make_parametrizations, make_searches
 
     if search not in SEARCHES:
         raise ParameterError(f"--search {search!r}: use one of {', '.join(SEARCHES)}")
@@ -175,15 +175,11 @@ def run(plant: str = typer.Option("sim", help="'sim' or the command line of an e
             ses.set_meta("setup", setup)
         ses.set_meta("commutations", commutations)
         params = make_parametrizations(setup)
-        searches = {}
-        for k, op in enumerate(OPERATIONS):
-            o = search_options(search, input, params[op].dim)
-            lo, hi = o.pop("lower"), o.pop("upper")
-            s = make_search(search, params[op].dim, lo, hi, horizon=commutations, seed=seed * 2 + k, **o)
+        searches = make_searches(search, input, params, commutations, seed * 2)
+        for op, s in searches.items():
             st = ses.last_state(op)
             if st is not None:
                 s.set_state(st)
-            searches[op] = s
         done = ses.done()
         if plant == "sim":
             a = _nominal_actuator(setup["actuator"])

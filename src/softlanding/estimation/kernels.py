@@ -155,17 +155,21 @@ def project(x, P):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
+def _single_q(Q):
+    """(1, 5, 5) copy of one process noise covariance: the schedule of a record with a single Q."""
+    Qs = np.empty((1, NX, NX))
+    Qs[0] = Q
+    return Qs
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
 def forward_pass(variant, landing, p, Q, r_current, vc, cur, q, x0, P0, xf, Pf, xp, Pp, Fs, store):
     """Extended Kalman filter with one process noise covariance ``Q`` (5, 5) for the whole record.
 
     :func:`forward_pass_scheduled` with a single Q; see there for the arguments.
     """
-    Qs = np.empty((1, NX, NX))
-    for i in range(NX):
-        for j in range(NX):
-            Qs[0, i, j] = Q[i, j]
-    return forward_pass_scheduled(variant, landing, p, Qs, np.zeros(vc.shape[0], dtype=np.int64), r_current, vc, cur,
-                                  q, x0, P0, xf, Pf, xp, Pp, Fs, store)
+    return forward_pass_scheduled(variant, landing, p, _single_q(Q), np.zeros(vc.shape[0], dtype=np.int64), r_current,
+                                  vc, cur, q, x0, P0, xf, Pf, xp, Pp, Fs, store)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
@@ -498,12 +502,8 @@ def store_mask(n, intervals, all_samples):
 def run_one(variant, smoothed, landing, p, Q, r_current, vc, cur, q, x0, P0, intervals,
             xf, Pf, xp, Pp, Fs, xs, Ps, store):
     """Forward pass and (if ``smoothed``) the per-interval smoother; returns (status, k, stage)."""
-    Qs = np.empty((1, NX, NX))
-    for i in range(NX):
-        for j in range(NX):
-            Qs[0, i, j] = Q[i, j]
-    return run_one_scheduled(variant, smoothed, landing, p, Qs, np.zeros(vc.shape[0], dtype=np.int64), r_current, vc,
-                             cur, q, x0, P0, intervals, xf, Pf, xp, Pp, Fs, xs, Ps, store)
+    return run_one_scheduled(variant, smoothed, landing, p, _single_q(Q), np.zeros(vc.shape[0], dtype=np.int64),
+                             r_current, vc, cur, q, x0, P0, intervals, xf, Pf, xp, Pp, Fs, xs, Ps, store)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)

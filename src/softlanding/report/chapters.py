@@ -286,13 +286,10 @@ def open_loop_monte_carlo(ctx):
 def r2r_input(ctx):
     """Section 4.5.1, Fig. 4.1: POS reference trajectories and the nominal current of the input
     function (4.57)-(4.59), with the flatness condition (4.47) checked."""
-    from ..control.flatness import CurrentParametrization
-    from ..studies.chapter4 import _nominal_actuator, _pos_reference
+    from ..studies.chapter4 import nominal_parametrization
     from .thesis_figures import plot_references_and_currents
 
-    a = _nominal_actuator()
-    params = {op: CurrentParametrization.for_actuator(a, _pos_reference("thesis-table-3.1", op))
-              for op in ("making", "breaking")}
+    params = {op: nominal_parametrization(op) for op in ("making", "breaking")}
     ok = True
     for op, p in params.items():
         _, cur, rep = p.motion_current([0.0] * p.dim, warn=False)
@@ -365,7 +362,7 @@ def r2r_comparison(ctx):
 def r2r_experiment(ctx):
     """Section 4.5.4 (Fig. 4.3), simulated counterpart: five perturbed valves, ten R2R sessions each,
     making costs normalized by the valve's uncontrolled (0 → 60 V square pulse) cost."""
-    from ..studies.chapter4 import (THESIS_EXPERIMENT_IMPROVEMENT, experiment_study, improvements,
+    from ..studies.chapter4 import (THESIS_EXPERIMENT_IMPROVEMENT, current_setup, experiment_study, improvements,
                                     plot_experiment)
 
     units, sessions = ctx.pick(1, 5, 5), ctx.pick(1, 2, 10)
@@ -373,8 +370,9 @@ def r2r_experiment(ctx):
     firsts = ctx.pick((6,), (25, 50, 100, 200), (25, 50, 100, 200))
     judged = "none" if ctx.size == "smoke" else "equal"
     imps, rows = {}, []
+    setup = current_setup()
     for search in ("ps", "nm", "bo"):
-        res = experiment_study(search, units=units, sessions=sessions, commutations=commutations, seed=0,
+        res = experiment_study(search, units=units, sessions=sessions, commutations=commutations, seed=0, setup=setup,
                                workers=ctx.workers, scheduler=ctx.scheduler, progress=False,
                                local="inline" if ctx.size == "smoke" else "processes",
                                store=ctx.out_dir / "cache" / f"r2rexp_{search}_{units}x{sessions}x{commutations}.sqlite")
@@ -453,20 +451,16 @@ THESIS_REMOVED = ("R_c0", "k_eddy", "k_sp_r")
 def dimension_reduction(ctx):
     """Appendix C.1: Algorithm 4.4 on the Section 4.5.1 setting (χ_tol = 1 mA), the replacement
     vectors against (C.1)-(C.2) and the removed variables against the thesis' R_c0, k_eddy, k_sp#."""
-    from ..control.flatness import CurrentParametrization
-    from ..control.reduction import reduce_dimension
-    from ..studies.chapter4 import R2R_REFERENCE_WEIGHTS, THESIS_REDUCED_DIM, _nominal_actuator, _pos_reference
-
-    from ..control.reduction import sensitivity_history
+    from ..control.reduction import reduce_dimension, sensitivity_history
+    from ..studies.chapter4 import R2R_REFERENCE_WEIGHTS, THESIS_REDUCED_DIM, nominal_parametrization
     from .thesis_figures import plot_sensitivities
 
-    a = _nominal_actuator()
     rows = []
     histories = {"tolerance": 1e-3}
     first_three_ok = []
     w = ", ".join(f"{x:g}" for x in R2R_REFERENCE_WEIGHTS)
     for op in ("making", "breaking"):
-        par = CurrentParametrization.for_actuator(a, _pos_reference("thesis-table-3.1", op))
+        par = nominal_parametrization(op)
         r = reduce_dimension(par, 1e-3)
         histories[op] = sensitivity_history(par, r)
         first_three_ok.append(r.removed[:3] == list(THESIS_REMOVED)

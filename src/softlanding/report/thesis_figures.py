@@ -69,9 +69,9 @@ def plot_full_cycles(cycles: dict):
             cy = by_op[op]
             axes[0, c].plot(1e3 * cy.time, cy.voltage, lw=1.1, label=method.upper())
             axes[1, c].plot(1e3 * cy.time, cy.current, lw=1.1, label=method.upper())
+        first = next(iter(cycles.values()))[op]
         for ax in axes[:, c]:
-            cy = next(iter(cycles.values()))[op]
-            ax.axvspan(1e3 * cy.t_takeoff, 1e3 * cy.t_optimized_end, color="0.85", zorder=0)
+            ax.axvspan(1e3 * first.t_takeoff, 1e3 * first.t_optimized_end, color="0.85", zorder=0)
             ax.grid(True, alpha=0.3)
         axes[0, c].set_title(f"{op} cycle (optimized interval shaded)")
         axes[0, c].set_ylabel("u [V]")

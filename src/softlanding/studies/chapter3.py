@@ -30,6 +30,7 @@ from typing import Iterable, Mapping, Sequence
 import numpy as np
 
 from ..errors import ParameterError
+from ..report.figures import save_figure
 from . import montecarlo as mc
 
 #: Table 3.3 as printed, for comparison only (never used in computations).
@@ -263,7 +264,7 @@ def plot_sigma_z_sweep(sweep: Mapping, path=None):
             ax.grid(True, which="both", alpha=0.3)
             ax.legend(fontsize=8)
     fig.tight_layout()
-    return _save(fig, plt, path)
+    return save_figure(fig, path)
 
 
 # ------------------------------------------------------------------------------- Fig. 3.4
@@ -328,7 +329,7 @@ def plot_phase_portraits(portraits: Mapping, path=None):
             ax.grid(True, alpha=0.3)
         axes[0, j].legend(fontsize=8)
     fig.tight_layout()
-    return _save(fig, plt, path)
+    return save_figure(fig, path)
 
 
 # --------------------------------------------------------------------- Monte Carlo (Figs. 3.7-3.8)
@@ -568,7 +569,7 @@ def plot_open_loop_histograms(cases: Sequence[Mapping], operation: str = "making
     axes[0, -1].legend(fontsize=7)
     fig.suptitle(f"{operation}: equivalent contact velocity (3.68), {cases[0]['settings'].get('n_runs', '')} runs per case")
     fig.tight_layout()
-    return _save(fig, plt, path)
+    return save_figure(fig, path)
 
 
 def plot_open_loop_case(study: Mapping, path=None, bins: int = 60):
@@ -600,7 +601,7 @@ def plot_open_loop_case(study: Mapping, path=None, bins: int = 60):
     fig.suptitle(f"{str(s.get('method', '')).upper()} open loop, {s.get('input')} input, "
                  f"σ_T = {s.get('sigma_temperature')} K, {s.get('n_runs')} runs", fontsize=10)
     fig.tight_layout()
-    return _save(fig, plt, path)
+    return save_figure(fig, path)
 
 
 # ----------------------------------------------------------------------------------- helpers
@@ -615,9 +616,3 @@ def _mpl():
     import matplotlib.pyplot as plt
 
     return plt
-
-
-def _save(fig, plt, path):
-    from ..report.figures import save_figure
-
-    return save_figure(fig, path)

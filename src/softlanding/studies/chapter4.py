@@ -60,6 +60,15 @@ def _pos_reference(actuator_name: str, operation: str, weights: tuple = R2R_REFE
     return MotionReference.from_optimal(solve_optimal(a, operation, "pos", weights=tuple(weights)))
 
 
+def nominal_parametrization(operation: str, *, actuator: str = "thesis-table-3.1",
+                            weights: tuple = R2R_REFERENCE_WEIGHTS):
+    """The d = 9 input function (4.57)-(4.62) of Section 4.5.1 on the POS reference of ``operation``."""
+    from ..control.flatness import CurrentParametrization
+
+    return CurrentParametrization.for_actuator(_nominal_actuator(actuator),
+                                               _pos_reference(actuator, operation, tuple(weights)))
+
+
 def current_setup(*, reduce: str = "thesis", actuator: str = "thesis-table-3.1", tol: float = 1e-3,
                   min_flux_fraction: float = 0.0, weights: tuple = R2R_REFERENCE_WEIGHTS) -> dict:
     """Input-function definition of Section 4.5.1 as plain (picklable) data.
@@ -71,17 +80,15 @@ def current_setup(*, reduce: str = "thesis", actuator: str = "thesis-table-3.1",
     reference trajectories (:data:`R2R_REFERENCE_WEIGHTS`). ``min_flux_fraction``: see
     :func:`softlanding.control.reduction.sensitivities` (0 = the thesis' reading).
     """
-    from ..control.flatness import CurrentParametrization
     from ..control.reduction import reduce_dimension
 
     if reduce not in ("thesis", "auto", "none"):
         raise ParameterError(f"reduce = {reduce!r}: use thesis, auto or none")
-    a = _nominal_actuator(actuator)
     out = {"input": "current", "actuator": actuator, "reduce": reduce, "reference_weights": list(weights),
            "operations": {}}
     for op in OPERATIONS:
-        ref = _pos_reference(actuator, op, tuple(weights))
-        p = CurrentParametrization.for_actuator(a, ref)
+        p = nominal_parametrization(op, actuator=actuator, weights=weights)
+        ref = p.reference
         steps = []
         if reduce != "none":
             r = reduce_dimension(p, tol, min_dim=THESIS_REDUCED_DIM if reduce == "thesis" else 1,
@@ -138,6 +145,21 @@ def search_options(search: str, input: str, dim: int) -> dict:
     return {"lower": lo, "upper": hi, **opts}
 
 
+def make_searches(search: str, input: str, params: dict, horizon: int, seed: int, extra: dict | None = None) -> dict:
+    """One search per operation with the constants of :func:`search_options` (making seeded
+    ``seed``, breaking ``seed + 1``); ``extra`` overrides options of both."""
+    from ..control.search import make_search
+
+    out = {}
+    for k, op in enumerate(OPERATIONS):
+        dim = params[op].dim
+        o = search_options(search, input, dim)
+        o.update(extra or {})
+        lo, hi = o.pop("lower"), o.pop("upper")
+        out[op] = make_search(search, dim, lo, hi, horizon=int(horizon), seed=seed + k, **o)
+    return out
+
+
 def r2r_task(indices, rng_seeds, *, setup: dict, search: str, commutations: int, sigma_p: float = 1e-3,
              sigma_z: float = 1e-6, observation_noise: float = 0.0, study_seed: int = 0,
              search_extra: dict | None = None) -> dict:
@@ -146,9 +168,7 @@ def r2r_task(indices, rng_seeds, *, setup: dict, search: str, commutations: int,
     Returns per run the cost arrays ``making_cost``, ``breaking_cost`` (runs × J) [m²/s²], the
     final decisions and the wall time spent in the searches.
     """
-    from ..actuators import load_actuator
     from ..control.r2r import R2RLoop, SimulatedPlant
-    from ..control.search import make_search
 
     params = make_parametrizations(setup)
     a = _nominal_actuator(setup["actuator"])
@@ -164,14 +184,7 @@ def r2r_task(indices, rng_seeds, *, setup: dict, search: str, commutations: int,
         else:
             plant = SimulatedPlant(a, sigma_p=sigma_p, seed=study_seed, run=int(run),
                                    observation_noise=observation_noise)
-        searches = {}
-        for k, op in enumerate(OPERATIONS):
-            dim = params[op].dim
-            o = search_options(search, setup["input"], dim)
-            o.update(search_extra or {})
-            lo, hi = o.pop("lower"), o.pop("upper")
-            searches[op] = make_search(search, dim, lo, hi, horizon=J, seed=run_seed + k, **o)
-        loop = R2RLoop(params, searches, plant)
+        loop = R2RLoop(params, make_searches(search, setup["input"], params, J, run_seed, search_extra), plant)
         t0 = time.perf_counter()
         c = loop.run(J)
         out["search_time"][r] = time.perf_counter() - t0
@@ -246,15 +259,19 @@ def plot_study(summaries: dict, path, title: str = ""):
 THESIS_EXPERIMENT_IMPROVEMENT = {25: {"ps": 0.13, "nm": 0.15, "bo": 0.25}, 200: {"ps": 0.35, "nm": 0.44, "bo": 0.64}}
 
 
-class _OffsetPlant:
+def _offset_plant(plant, offset: int):
     """A plant whose commutation j is commutation j + offset of ``plant`` (a new session on the
     same unit: same unit-to-unit draw, fresh cycle-to-cycle perturbations)."""
+    from ..control.r2r import Plant
 
-    def __init__(self, plant, offset: int):
-        self.plant, self.offset = plant, int(offset)
+    class OffsetPlant(Plant):
+        def evaluate(self, commutation, inp):
+            return plant.evaluate(commutation + offset, inp)
 
-    def evaluate(self, commutation, inp):
-        return self.plant.evaluate(commutation + self.offset, inp)
+        def describe(self):
+            return {**plant.describe(), "commutation_offset": int(offset)}
+
+    return OffsetPlant()
 
 
 def uncontrolled_making_input(voltage: float = 60.0, duration: float = 0.02):
@@ -276,7 +293,6 @@ def experiment_task(indices, rng_seeds, *, setup: dict, search: str, commutation
     uncontrolled making cost (``uncontrolled_cycles`` square-voltage commutations), and that mean.
     """
     from ..control.r2r import R2RLoop, SimulatedPlant
-    from ..control.search import make_search
 
     params = make_parametrizations(setup)
     a = _nominal_actuator(setup["actuator"])
@@ -292,12 +308,8 @@ def experiment_task(indices, rng_seeds, *, setup: dict, search: str, commutation
         # the unit's noncontrolled reference: the same cycles for every session and search
         base = 1_000_000
         unc = np.mean([plant.evaluate(base + c, pulse).cost for c in range(int(uncontrolled_cycles))])
-        searches = {}
-        for k, op in enumerate(OPERATIONS):
-            o = search_options(search, "current", params[op].dim)
-            lo, hi = o.pop("lower"), o.pop("upper")
-            searches[op] = make_search(search, params[op].dim, lo, hi, horizon=J, seed=run_seed + k, **o)
-        c = R2RLoop(params, searches, _OffsetPlant(plant, (session + 1) * 10 * J)).run(J)
+        searches = make_searches(search, "current", params, J, run_seed)
+        c = R2RLoop(params, searches, _offset_plant(plant, (session + 1) * 10 * J)).run(J)
         out["making_cost"][r] = c["making"]
         out["making_normalized"][r] = np.asarray(c["making"]) / unc
         out["uncontrolled_cost"][r] = unc
