@@ -19,8 +19,23 @@ def test_compare_models_quick_pattern():
 
 
 def test_four_pulse_three_models_agree_on_contacts():
-    tm = four_pulse_timing(repeat=2)
+    tm = four_pulse_timing(repeat=2, interpreted_repeat=1)
     assert tm["fk"]["contacts"] == tm["ja"]["contacts"] == tm["gp"]["contacts"] == 6
+    # the scipy path at ode45's default tolerances (the thesis' setting) sees the same six contacts
+    it = tm["interpreted"]
+    assert it["fk"]["contacts"] == it["ja"]["contacts"] == it["gp"]["contacts"] == 6
+    assert it["ratio_gp_over_ja"] == pytest.approx(it["gp"]["median_ms"] / it["ja"]["median_ms"])
+
+
+def test_compare_models_over_records_summary():
+    from softlanding.studies.chapter2 import compare_models_over_records
+
+    over = compare_models_over_records([0, 1], quick=True)
+    assert over["seeds"] == [0, 1] and len(over["runs"]) == 2
+    for key, v in over["ratios"].items():
+        per = [run["ratios"][key] for run in over["runs"]]
+        assert v["per_record"] == per and min(per) <= v["median"] <= max(per)
+        assert v["worst"] == (max(per) if key.startswith("ja_") else min(per))
 
 
 def test_fk_reduced_identifiable():
@@ -42,12 +57,12 @@ def test_cli_identify_gap(tmp_path):
 
 
 def test_valve_preisach_preset_is_the_derived_fit():
-    """The synthetic RAM-GP truth is RAM-GP fitted to the RAM-JA Table 2.4b record: refitting from
-    the preset (one start) stays on it within the rounding and the fit's uncertainty."""
+    """The synthetic RAM-GP truth is RAM-GP (α_mf included) fitted to the RAM-JA Table 2.4b record:
+    refitting from the preset (one start) stays on it within the rounding and the fit's uncertainty."""
     from softlanding.physics.preisach import VALVE_PREISACH
     from softlanding.studies.chapter2 import derive_valve_preisach
 
     derived, fit = derive_valve_preisach(n_starts=1, start=VALVE_PREISACH)
     assert fit.converged and not fit.at_bounds
-    for k in ("M_s", "H_c", "sigma", "M_rev", "H_rev"):
+    for k in ("M_s", "H_c", "sigma", "M_rev", "H_rev", "alpha"):
         assert getattr(derived, k) == pytest.approx(getattr(VALVE_PREISACH, k), rel=0.01), k

@@ -84,3 +84,70 @@ def test_zero_eddy_fig_b2():
     sig = piecewise_constant([0.0, 2.5e-3, 5e-3], [50.0, -50.0, 0.0], "voltage")
     r, ref = _both(act, sig, t_end=12e-3, diode=True)
     _assert_same_contacts(r, ref, n_min=2)
+
+
+# ------------------------------------------------------------------------------------ RAM-GP
+def _gp_both(act, pr, sig, *, t_end, y0=None, memory=None, fixed=False, diode=False):
+    from softlanding.sim.gp import simulate_gp
+
+    y0 = (act.z_max, 0.0, 0.0, 0.0) if y0 is None else tuple(y0)
+    r = simulate_gp(act, sig, preisach=pr, memory=memory, t_end=t_end, initial_state=y0, fixed_position=fixed,
+                    diode=diode, rtol=RTOL)
+    ref = simulate_reference(act, model="gp", preisach=pr, times=sig.times, values=sig.values,
+                             interpolation=sig.interpolation, t_end=t_end, initial_state=y0, fixed_position=fixed,
+                             diode=diode, rtol=RTOL, atol=default_atol(act, RTOL),
+                             preisach_memory=None if memory is None else memory.as_dict())
+    return r, ref
+
+
+def _assert_same_memory(r, ref, rel=1e-6):
+    a, b = r.settings["preisach_memory"], ref["preisach_memory"]
+    assert a["direction"] == b["direction"]
+    assert a["reversals"] == pytest.approx(b["reversals"], rel=rel, abs=1e-6)
+    assert r.stats["wipe_outs"] == ref["wipe_outs"]
+
+
+def test_gp_four_pulse_against_reference():
+    """Fig. 2.10's four pulses with the moving armature: contacts, reversal memory and final state."""
+    from softlanding.physics.preisach import preisach_preset
+    from softlanding.studies.chapter2 import four_pulse_signal
+
+    act = preset("thesis-table-2.2")
+    r, ref = _gp_both(act, preisach_preset(), four_pulse_signal(), t_end=0.1)
+    _assert_same_contacts(r, ref, n_min=6)
+    _assert_same_memory(r, ref)
+    assert r.stats["wipe_outs"] >= 2
+    assert r.flux[-1] == pytest.approx(ref["e1"][-1], rel=1e-6)
+    assert r.core_mmf[-1] == pytest.approx(ref["e2"][-1], rel=1e-6, abs=1e-6)
+    e = ref["energy"]
+    assert e["terminal"] == pytest.approx(sum(v for k, v in e.items() if k != "terminal"), rel=1e-6)
+
+
+def test_gp_minor_loops_mean_field_against_reference():
+    """Nested minor loops with wiping out at a fixed position, α_mf > 0: currents and flux at every
+    plateau end, and the memory, as the reference simulator; then a breaking run from that memory."""
+    from softlanding.physics.preisach import PreisachParameters
+
+    act = preset("thesis-table-2.2")
+    pr = PreisachParameters(M_s=8e5, H_c=150.0, sigma=200.0, M_rev=3e5, H_rev=900.0, alpha=2e-4)
+    lv = [6.0, -3.0, 4.0, -1.0, 2.0, 9.0, -9.0, 1.0, 24.0, 12.0]
+    times = np.arange(len(lv)) * 12e-3
+    sig = piecewise_constant(times, lv, "voltage")
+    t_end = times[-1] + 12e-3
+    r, ref = _gp_both(act, pr, sig, t_end=t_end, y0=(act.z_max, 0.0, 0.0, 0.0), fixed=True)
+    assert r.stats["reversals"] >= 6 and r.stats["wipe_outs"] >= 2
+    _assert_same_memory(r, ref)
+    ends = times[1:] - 1e-6
+    assert np.interp(ends, r.time, r.current) == pytest.approx(np.interp(ends, ref["t"], ref["current"]), rel=1e-5,
+                                                               abs=1e-7)
+    assert np.interp(ends, r.time, r.flux) == pytest.approx(np.interp(ends, ref["t"], ref["e1"]), rel=1e-5, abs=1e-10)
+    # release from the held state with its memory (the breaking operation) and the diode path
+    from softlanding.sim.gp import PreisachMemory
+
+    mem = PreisachMemory(tuple(r.settings["preisach_memory"]["reversals"]), r.settings["preisach_memory"]["direction"])
+    y0 = (act.z_min, 0.0, r.flux[-1], r.core_mmf[-1])
+    sig2 = piecewise_constant([0.0, 2e-3], [-24.0, 0.0], "voltage")
+    r2, ref2 = _gp_both(act, pr, sig2, t_end=30e-3, y0=y0, memory=mem, diode=True)
+    _assert_same_contacts(r2, ref2, n_min=1)
+    _assert_same_memory(r2, ref2)
+    assert len(mem.reversals) >= 1 and np.any(r2.mode >= 4) and np.any(ref2["mode"] >= 4)

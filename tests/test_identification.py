@@ -100,3 +100,15 @@ def test_core_fit_failures_are_reported(ja_record):
         fit_core(ja_record, VALVE, "ja", n_starts=1, max_nfev=2)
     res = fit_core(ja_record, VALVE, "ja", n_starts=1, max_nfev=2, strict=False)
     assert res.parameters is None and not res.converged and res.as_dict()["parameters"] is None
+
+
+def test_core_fit_start_where_the_model_cannot_run_is_not_a_minimum(ja_record):
+    """RAM-GP started with α_mf χ_e > 0.95 (the mean-field feedback makes dM/dH infinite): every
+    residual is the failure stand-in, the optimizer stops on the flat value, and the fit must say
+    it found no minimum instead of reporting the start as fitted."""
+    start = {"M_s": 5e5, "H_c": 200.0, "sigma": 450.0, "M_rev": 7e5, "H_rev": 1300.0, "alpha": 1.9e-3}
+    res = fit_core(ja_record, VALVE, "gp", initial=start, n_starts=1, max_nfev=10, strict=False)
+    assert not res.converged and res.parameters is None
+    assert "could not be simulated" in res.starts[0]["message"]
+    with pytest.raises(IdentificationError, match="no parameters reported"):
+        fit_core(ja_record, VALVE, "gp", initial=start, n_starts=1, max_nfev=10)

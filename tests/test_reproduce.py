@@ -68,6 +68,25 @@ def test_second_run_uses_the_cache(smoke_run, tmp_path):
     assert run.wall_time < sum(o.wall_time for o in run.outcomes) + 5.0
 
 
+def test_cache_of_other_code_is_recomputed(tmp_path, monkeypatch):
+    """A finished study is reused only by the code that computed it: after an upgrade or an edit
+    (another code stamp) it runs again instead of showing the old numbers."""
+    calls = []
+
+    def fine(ctx):
+        calls.append(1)
+        ctx.compare("another number", 2.0, 2.02, "m", 0.05)
+
+    from softlanding.report import reproduce as R
+
+    monkeypatch.setattr(chapters, "STUDIES", [Study("x_fine", "9", "Fine study", fine)])
+    reproduce(tmp_path, size="smoke", progress=False)
+    assert [o.cached for o in reproduce(tmp_path, size="smoke", progress=False).outcomes] == [True]
+    monkeypatch.setattr(R, "code_stamp", lambda: "another-version")
+    run = reproduce(tmp_path, size="smoke", progress=False)
+    assert [o.cached for o in run.outcomes] == [False] and len(calls) == 2
+
+
 def test_failing_study_is_reported_and_others_still_run(tmp_path, monkeypatch):
     def broken(ctx):
         ctx.compare("a number", 1.0, 1.5, "m", 0.1)

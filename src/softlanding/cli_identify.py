@@ -143,12 +143,19 @@ def identifiability_cmd(model: str = typer.Option("fk", "--model", help="fk | ja
 def compare_models_cmd(as_json: bool = typer.Option(False, "--json"),
                        plot: Optional[str] = typer.Option(None, "--plot"),
                        quick: bool = typer.Option(False, "--quick", help="reduced protocol (seconds instead of minutes)"),
-                       seed: int = typer.Option(0, "--seed")):
+                       seed: int = typer.Option(0, "--seed"),
+                       records: int = typer.Option(1, "--records", min=1,
+                                                   help="fit N records (seeds seed..seed+N-1, differing in probe "
+                                                        "noise) and print the JA/GP ratios per record")):
     """Fit RAM-FK/JA/GP to RAM-GP records (Table 2.5) and time the four-pulse run (Fig. 2.10)."""
-    from .studies.chapter2 import compare_models, four_pulse_timing
+    from .studies.chapter2 import compare_models_over_records, four_pulse_timing
 
-    out = compare_models(quick=quick, seed=seed, plot=plot)
-    out["four_pulse_timing"] = four_pulse_timing(repeat=10 if quick else 50)
+    over = compare_models_over_records(range(seed, seed + records), quick=quick, plot=plot,
+                                       progress=records > 1 and not as_json)
+    out = over["runs"][0]
+    if records > 1:
+        out["over_records"] = {"seeds": over["seeds"], "ratios": over["ratios"]}
+    out["four_pulse_timing"] = four_pulse_timing(repeat=10 if quick else 50, interpreted_repeat=3 if quick else 10)
     if as_json:
         _echo_json(out)
         return
@@ -162,3 +169,12 @@ def compare_models_cmd(as_json: bool = typer.Option(False, "--json"),
     tm = out["four_pulse_timing"]
     typer.echo("four-pulse run: " + ", ".join(f"RAM-{m.upper()} {tm[m]['median_ms']:.3f} ms (MATLAB {tm[m]['thesis_matlab_ms']} ms)"
                                           for m in ("fk", "ja", "gp")))
+    it = tm.get("interpreted")
+    if it:
+        typer.echo("four-pulse run, scipy RK45 at ode45 tolerances: "
+                   + ", ".join(f"RAM-{m.upper()} {it[m]['median_ms']:.1f} ms" for m in ("fk", "ja", "gp"))
+                   + f" (GP/JA {it['ratio_gp_over_ja']:.2f}; compiled GP/JA {tm['ratio_gp_over_ja']:.2f})")
+    if records > 1:
+        for key, v in over["ratios"].items():
+            typer.echo(f"{key}: median {v['median']:.3f}, worst {v['worst']:.3f} over {records} records "
+                       f"({', '.join(f'{x:.2f}' for x in v['per_record'])})")

@@ -41,7 +41,7 @@ from .records import Record
 PARAMS = {
     "fk": ("R_c0", "phi_sat"),
     "ja": ("M_sat", "b", "c", "kappa", "alpha"),
-    "gp": ("M_s", "H_c", "sigma", "M_rev", "H_rev"),
+    "gp": ("M_s", "H_c", "sigma", "M_rev", "H_rev", "alpha"),
 }
 UNITS = {"R_c0": "1/H", "phi_sat": "Wb", "M_sat": "A/m", "b": "T", "c": "-", "kappa": "A/m", "alpha": "-",
          "M_s": "A/m", "H_c": "A/m", "sigma": "A/m", "M_rev": "A/m", "H_rev": "A/m"}
@@ -51,6 +51,9 @@ BOUNDS = {
     "M_s": (1e5, 3e6), "H_c": (1.0, 5e3), "sigma": (1.0, 5e3), "M_rev": (1e3, 2e6), "H_rev": (10.0, 1e5),
 }
 LINEAR = {"c"}
+#: bounds that differ per model: RAM-GP's mean-field coupling α_mf of H_e = H + α_mf M (docs/ram-gp.md)
+#: is limited by α_mf χ_e < 0.95, i.e. a few 1e-4 for a valve core, far below RAM-JA's α.
+MODEL_BOUNDS = {"gp": {"alpha": (1e-7, 2e-3)}}
 
 
 @dataclass
@@ -302,7 +305,7 @@ def fit_core(record: Record, actuator, model: str, *, initial: dict | None = Non
                        rtol=rtol)
     fixed = dict(fixed or {})
     names = [n for n in PARAMS[model] if n not in fixed]
-    bnd = {n: BOUNDS[n] for n in PARAMS[model]}
+    bnd = {n: MODEL_BOUNDS.get(model, {}).get(n, BOUNDS[n]) for n in PARAMS[model]}
     for k, v in (bounds or {}).items():
         if k not in bnd:
             raise IdentificationError(f"bounds: unknown parameter {k!r} for model {model!r}; allowed {PARAMS[model]}")
@@ -361,13 +364,18 @@ def fit_core(record: Record, actuator, model: str, *, initial: dict | None = Non
             log.append({"start": k, "converged": False, "message": f"{type(exc).__name__}: {exc}"})
             continue
         ok = bool(res.success and res.status > 0)
-        log.append({"start": k, "cost": float(2 * res.cost), "converged": ok, "message": res.message,
+        message = res.message
+        if fail_value is not None and np.array_equal(res.fun, 3.0 * fail_value):
+            # the residual is the stand-in of a failed simulation: a flat region, not a minimum
+            ok = False
+            message = "the model could not be simulated at this start (no minimum found)"
+        log.append({"start": k, "cost": float(2 * res.cost), "converged": ok, "message": message,
                     "nfev": int(res.nfev)})
         if best is None or (ok and (not best[1] or res.cost < best[0].cost)) or (not best[1] and res.cost < best[0].cost):
-            best = (res, ok)
+            best = (res, ok, message)
     if best is None:
         raise IdentificationError(f"core fit of RAM-{model.upper()}: every start failed ({log[-1]['message']})")
-    res, ok = best
+    res, ok, best_message = best
     x = res.x
     vals = values_of(x)
     rel = (x - lb) / (ub - lb)
@@ -398,11 +406,14 @@ def fit_core(record: Record, actuator, model: str, *, initial: dict | None = Non
         else:
             std[n] = float(math.exp(xi) * si)
             ci[n] = (float(math.exp(xi - 1.96 * si)), float(math.exp(xi + 1.96 * si)))
-    errs = prob.errors(vals)
+    try:
+        errs = prob.errors(vals)
+    except SoftlandingError as exc:  # the last iterate cannot be simulated: no errors to report
+        errs = {"wNRMSE_flux": math.nan, "wNRMSE_current": math.nan, "per_block": [], "simulation_error": str(exc)}
     floor = prob.noise_floor()
     if floor is not None:
         errs["noise_floor"] = {k: floor[k] for k in ("wNRMSE_flux", "wNRMSE_current")}
-    msg = "converged" if ok else f"did not converge: {res.message}"
+    msg = "converged" if ok else f"did not converge: {best_message}"
     if at_b:
         msg += f"; parameter(s) {', '.join(at_b)} on their bounds " + ", ".join(f"{n} in {bnd[n]}" for n in at_b)
     failed = (not ok) or bool(at_b)

@@ -254,11 +254,12 @@ def _unit_mass(Hc: float, sigma: float) -> float:
 
 #: Synthetic "true" core of the Chapter 2 valve used to generate RAM-GP records: the RAM-GP closest to
 #: the thesis' identified core, i.e. fitted (:func:`softlanding.studies.chapter2.derive_valve_preisach`,
-#: bounded multi-start least squares (2.98)-(2.100), α_mf = 0) to a record of the full Section 2.5.2
-#: protocol simulated with RAM-JA and Table 2.4b (the ``thesis-table-2.2`` valve), values rounded to
-#: four digits. The thesis fitted both models to the same measured core; with no measured core the
-#: RAM-JA of Table 2.4b stands in for it (docs/ram-gp.md). An input of the synthetic world.
-VALVE_PREISACH = PreisachParameters(M_s=5.448e5, H_c=224.3, sigma=256.4, M_rev=5.922e5, H_rev=1007.0, alpha=0.0,
+#: bounded multi-start least squares (2.98)-(2.100), all six parameters, the mean-field coupling α_mf
+#: included) to a record of the full Section 2.5.2 protocol simulated with RAM-JA and Table 2.4b (the
+#: ``thesis-table-2.2`` valve), values rounded to four digits. The thesis fitted both models to the same
+#: measured core; with no measured core the RAM-JA of Table 2.4b stands in for it (docs/ram-gp.md). An
+#: input of the synthetic world.
+VALVE_PREISACH = PreisachParameters(M_s=5.062e5, H_c=209.8, sigma=444.7, M_rev=7.131e5, H_rev=1345.0, alpha=4.469e-4,
                                     name="synthetic-valve")
 
 

@@ -35,7 +35,7 @@ def four_pulse(ctx):
     from ..studies.chapter2 import THESIS_TIMING_MS, four_pulse_signal, four_pulse_timing
 
     valve = preset("thesis-table-2.2")
-    timing = four_pulse_timing(valve, repeat=ctx.pick(3, 20, 50))
+    timing = four_pulse_timing(valve, repeat=ctx.pick(3, 20, 50), interpreted_repeat=ctx.pick(1, 3, 10))
     sig = four_pulse_signal()
     results, rows = {}, []
     for m in ("fk", "ja", "gp"):
@@ -52,6 +52,27 @@ def four_pulse(ctx):
                 timing["ratio_gp_over_ja"], "", criterion="none", source="Section 2.5.3",
                 note="our Preisach model has closed-form branch integrals and explicit dynamics (no inversion), "
                      "so it costs about as much as RAM-JA; the thesis' 8x came from its MATLAB RAM-GP")
+    interp = timing.get("interpreted")
+    if interp:
+        for m in ("fk", "ja", "gp"):
+            ctx.compare(f"four-pulse run time, RAM-{m.upper()}, scipy RK45 at ode45 tolerances", THESIS_TIMING_MS[m],
+                        interp[m]["median_ms"], "ms", criterion="none", source="Section 2.5.3",
+                        note="the thesis' setting: Dormand-Prince, rtol 1e-3, atol 1e-6, interpreted right-hand "
+                             "side (Python here, MATLAB there)")
+            rows.append({"model": f"{m} (scipy RK45, ode45 tolerances)", **interp[m]})
+        ctx.compare("run time ratio RAM-GP / RAM-JA, scipy RK45 at ode45 tolerances",
+                    THESIS_TIMING_MS["gp"] / THESIS_TIMING_MS["ja"], interp["ratio_gp_over_ja"], "",
+                    criterion="none", source="Section 2.5.3")
+    for label, t in (("compiled", timing), ("scipy RK45", interp)):
+        if not t:
+            continue
+        order = " < ".join(f"RAM-{m.upper()}" for m in sorted(("fk", "ja", "gp"), key=lambda m: t[m]["median_ms"]))
+        ctx.compare(f"run-time ordering, {label}", "RAM-FK < RAM-JA < RAM-GP", order, criterion="equal",
+                    source="Section 2.5.3")
+        ctx.compare(f"RAM-GP at least 5x slower than RAM-JA, {label}", 5.0, t["ratio_gp_over_ja"], "",
+                    criterion="at_least", source="issue 7",
+                    note="our RAM-GP is built as issue 7 asks (closed-form branch integrals, explicit dynamics, no "
+                         "inversion), which removes what made the thesis' RAM-GP slow")
     ctx.table("four_pulse_timing", rows)
     plt = _plt()
     fig, ax = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
@@ -104,10 +125,11 @@ def gap_fit(ctx):
 def model_comparison(ctx):
     """Table 2.5 and Fig. 2.9: RAM-FK, RAM-JA and a RAM-GP refit fitted to records generated with
     RAM-GP (the thesis fitted to measurements; ours are synthetic, see docs/ram-gp.md)."""
-    from ..studies.chapter2 import THESIS_TABLE_2_5, compare_models
+    from ..studies.chapter2 import THESIS_TABLE_2_5, compare_models_over_records
 
     path_png = ctx.out_dir / "figures" / f"{ctx.key}_loops.png"
-    res = compare_models(quick=ctx.size != "full", plot=str(path_png))
+    over = compare_models_over_records(range(ctx.pick(1, 1, 5)), quick=ctx.size != "full", plot=str(path_png))
+    res = over["runs"][0]
     rows = []
     for m, row in res["table_2_5"].items():
         rows.append({"model": m, **{k: v for k, v in row.items() if not isinstance(v, (list, tuple, dict))}})
@@ -117,10 +139,21 @@ def model_comparison(ctx):
                         note="thesis: fit to measurements; ours: fit to synthetic RAM-GP records"
                              + ("" if row["converged"] else "; this fit did not converge"))
     r = res["ratios"]
-    ctx.compare("RAM-JA error within 1.5x of the RAM-GP refit (flux)", 1.5, r["ja_over_gp_flux"], "",
-                criterion="at_most", source="Table 2.5 pattern")
-    ctx.compare("RAM-JA error within 1.5x of the RAM-GP refit (current)", 1.5, r["ja_over_gp_current"], "",
-                criterion="at_most", source="Table 2.5 pattern")
+    n_rec = len(over["seeds"])
+    for what in ("flux", "current"):
+        ratio = over["ratios"][f"ja_over_gp_{what}"]
+        per = ", ".join(f"{v:.2f}" for v in ratio["per_record"])
+        if n_rec == 1:
+            ctx.compare(f"RAM-JA error within 1.5x of the RAM-GP refit ({what})", 1.5, ratio["median"], "",
+                        criterion="at_most", source="Table 2.5 pattern", note="one record (seed 0)")
+            continue
+        ctx.compare(f"RAM-JA error within 1.5x of the RAM-GP refit ({what}), median of {n_rec} records", 1.5,
+                    ratio["median"], "", criterion="at_most", source="Table 2.5 pattern",
+                    note=f"records differing only in probe noise; per record {per}")
+        ctx.compare(f"RAM-JA error within 1.5x of the RAM-GP refit ({what}), worst of {n_rec} records", 1.5,
+                    ratio["worst"], "", criterion="at_most", source="Table 2.5 pattern",
+                    note="RAM-GP's refit sits on the noise floor, which the flux estimate's error sets per record")
+    ctx.table("table_2_5_ratios", [{"seed": s, **run["ratios"]} for s, run in zip(over["seeds"], over["runs"])])
     ctx.compare("RAM-FK error several times the RAM-GP refit (flux)", "yes",
                 "yes" if r["fk_over_gp_flux"] >= 3 else "no", criterion="equal", source="Table 2.5 pattern",
                 note=f"ratio {r['fk_over_gp_flux']:.2g}")
@@ -143,8 +176,8 @@ def model_comparison(ctx):
         ctx.figures.append(FigureEntry(
             "loops", "Fig. 2.9", "current-flux linkage loops of the measurements and the three fitted models: "
             "RAM-JA and RAM-GP follow the hysteresis, RAM-FK (no hysteresis) cannot",
-            r["fk_over_gp_flux"] >= 3 and r["ja_over_gp_flux"] <= 1.5,
-            f"{'reduced' if ctx.size != 'full' else 'full'} Section 2.5.2 protocol",
+            r["fk_over_gp_flux"] >= 3 and over["ratios"]["ja_over_gp_flux"]["median"] <= 1.5,
+            f"{'reduced' if ctx.size != 'full' else 'full'} Section 2.5.2 protocol; loops of the first record",
             str(path_png.relative_to(ctx.out_dir)), str(svg.relative_to(ctx.out_dir))))
 
 

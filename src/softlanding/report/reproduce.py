@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import base64
 import csv
+import functools
+import hashlib
 import html
 import json
 import math
@@ -46,7 +48,8 @@ class Comparison:
     """One published number beside ours.
 
     ``criterion`` says how ``within`` is decided: ``"relative"`` (|ours − thesis| ≤ tolerance ×
-    |thesis|), ``"at_most"`` (ours ≤ thesis, e.g. run times against MATLAB), ``"equal"`` (a yes/no
+    |thesis|), ``"at_most"`` (ours ≤ thesis, e.g. run times against MATLAB), ``"at_least"`` (ours ≥
+    thesis, e.g. a required ratio), ``"equal"`` (a yes/no
     finding such as "infeasible") or ``"none"`` (shown, no tolerance stated).
     """
 
@@ -74,6 +77,8 @@ class Comparison:
             return None if d is None or self.tolerance is None else abs(d) <= self.tolerance
         if self.criterion == "at_most":
             return _is_number(self.ours) and _is_number(self.thesis) and float(self.ours) <= float(self.thesis)
+        if self.criterion == "at_least":
+            return _is_number(self.ours) and _is_number(self.thesis) and float(self.ours) >= float(self.thesis)
         if self.criterion == "equal":
             return self.ours == self.thesis
         return None
@@ -294,6 +299,20 @@ def _cache_path(out_dir: Path, key: str) -> Path:
     return Path(out_dir) / "cache" / f"{key}.json"
 
 
+@functools.lru_cache(maxsize=1)
+def code_stamp() -> str:
+    """SHA-256 (first 16 hex digits) of the package's Python sources and presets: a finished study
+    is reused only by the code that computed it, so an upgraded or edited toolkit recomputes it
+    (the Monte Carlo stores in ``cache/`` are matched by their own study fingerprint and resumed)."""
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for f in sorted(root.rglob("*")):
+        if f.suffix in (".py", ".toml") and "__pycache__" not in f.parts:
+            h.update(str(f.relative_to(root)).encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
 def _load_cached(out_dir: Path, key: str, size: str) -> StudyOutcome | None:
     p = _cache_path(out_dir, key)
     if not p.exists():
@@ -304,6 +323,8 @@ def _load_cached(out_dir: Path, key: str, size: str) -> StudyOutcome | None:
         return None
     if d.get("cache_version") != CACHE_VERSION or d.get("size") != size or d.get("status") != "ok":
         return None
+    if d.get("code") != code_stamp():
+        return None
     files = [f.get("png") for f in d.get("figures", [])] + list(d.get("tables", {}).values())
     if not all((Path(out_dir) / f).exists() for f in files if f):
         return None
@@ -313,6 +334,7 @@ def _load_cached(out_dir: Path, key: str, size: str) -> StudyOutcome | None:
 def _save_cache(out_dir: Path, outcome: StudyOutcome) -> None:
     d = outcome.as_dict()
     d["cache_version"] = CACHE_VERSION
+    d["code"] = code_stamp()
     p = _cache_path(out_dir, outcome.key)
     tmp = p.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(d, indent=1, default=_plain))
@@ -508,7 +530,8 @@ def write_report(run: ReproduceRun) -> Path:
                 for c in o.comparisons:
                     d = c.relative_difference
                     tol = {"relative": f"±{c.tolerance * 100:g} %" if c.tolerance is not None else "—",
-                           "at_most": "ours ≤ thesis", "equal": "same finding", "none": "—"}.get(c.criterion, "—")
+                           "at_most": "ours ≤ thesis", "at_least": "ours ≥ thesis", "equal": "same finding",
+                           "none": "—"}.get(c.criterion, "—")
                     h.append(f"<tr><td>{html.escape(c.quantity)}</td><td>{_fmt(c.thesis)}</td><td>{_fmt(c.ours)}</td>"
                              f"<td>{html.escape(c.unit)}</td><td>{'—' if d is None else f'{d * 100:+.1f} %'}</td>"
                              f"<td>{tol}</td>{_verdict(c.within)}<td>{html.escape(c.note)}</td></tr>")

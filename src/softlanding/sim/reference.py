@@ -32,6 +32,12 @@ Design choices (see also the docstring of :func:`simulate_reference`):
   reversals.  The RHS is thus smooth inside a segment instead of having a jump of the
   irreversible susceptibility at every reversal, which otherwise limits the accuracy after each
   reversal (measured: 10-1000 times larger errors at a given rtol).
+* **RAM-GP.**  The generalized Preisach core of docs/ram-gp.md (``model="gp"``): the branch
+  susceptibility is re-derived here from the relay picture, the Lorentzian's normalization is its
+  own quadrature (over θ of α = H_c + σ tan θ), and the hysteresis memory is a Python list.  δ
+  is the same discrete state as for RAM-JA; the reversal reset also pushes H_e, and a terminal
+  event on H_e passing the previous extremum of the same kind pops the innermost minor loop
+  (wiping out).
 * **Mode settling.**  After every reset, at every knot and at the start, :func:`_settle`
   re-evaluates the discrete conditions (strictly beyond the thresholds) until nothing changes,
   so a guard that is already satisfied at the restart point is acted on immediately instead of
@@ -174,6 +180,7 @@ class _Const:
     __slots__ = (
         "model", "reduced", "N", "k", "R", "D", "Rg0", "dRg0", "k1", "k2",
         "Rc0", "sat", "A_c", "l_c", "Msat", "b", "c", "kappa", "alpha", "mu_ar",
+        "gK", "gHc", "gsig", "gMrev", "gHrev", "galpha", "eps_H",
         "m", "ksp", "zsp", "cf", "fc", "zmin", "zmax", "gamma",
         "input_kind", "diode", "fixed", "alg",
         "eps_z", "eps_v", "eps_F", "eps_i", "eps_phi", "eps_u", "eps_rate",
@@ -184,6 +191,9 @@ _COMMON = ("m_mov", "k_sp", "z_sp", "c_f", "f_coulomb", "z_min", "z_max", "gamma
            "R", "N", "k_eddy", "R_g0", "dR_g0", "k1", "k2")
 _FK = ("R_c0", "phi_sat")
 _JA = ("M_sat", "b", "c", "kappa", "alpha", "l_c", "A_c")
+_GP = ("l_c", "A_c")
+#: fields of the Preisach parameter object of ``model="gp"`` (docs/ram-gp.md)
+_GP_FIELDS = ("M_s", "H_c", "sigma", "M_rev", "H_rev", "alpha")
 
 
 def _get(params, name: str) -> float:
@@ -200,12 +210,40 @@ def _get(params, name: str) -> float:
     return val
 
 
-def _build_const(params, model, reduced, input_kind, diode, fixed_position) -> _Const:
-    if model not in ("fk", "ja"):
-        raise ParameterError(f"model must be 'fk' or 'ja', got {model!r}")
+def _lorentzian_mass(Hc: float, sigma: float) -> float:
+    """∬_{α≥β} f(α) g(β) dα dβ of the factorized Lorentzian (unit amplitude).
+
+    With α = H_c + σ tan θ the outer measure f(α) dα is σ dθ, and the inner integral
+    ∫_{−∞}^{α} g(β) dβ = σ (atan((α + H_c)/σ) + π/2): one quadrature over the finite interval
+    θ ∈ (−π/2, π/2) (the compiled model integrates over the real line instead)."""
+    from scipy.integrate import quad
+
+    r = 2.0 * Hc / sigma
+    val, _ = quad(lambda th: math.atan(math.tan(th) + r) + 0.5 * math.pi, -0.5 * math.pi, 0.5 * math.pi,
+                  limit=400, epsabs=0.0, epsrel=1e-12)
+    return sigma * sigma * val
+
+
+def _build_const(params, model, reduced, input_kind, diode, fixed_position, preisach=None) -> _Const:
+    if model not in ("fk", "ja", "gp"):
+        raise ParameterError(f"model must be 'fk', 'ja' or 'gp', got {model!r}")
     if input_kind not in ("voltage", "current"):
         raise ParameterError(f"input_kind must be 'voltage' or 'current', got {input_kind!r}")
-    p = {n: _get(params, n) for n in _COMMON + (_FK if model == "fk" else _JA)}
+    g = {}
+    if model == "gp":
+        if reduced:
+            raise ParameterError("model 'gp' has no reduced form: use reduced=False")
+        if preisach is None:
+            raise ParameterError("model 'gp' needs preisach= (an object with M_s, H_c, sigma, M_rev, H_rev "
+                                 "[A/m] and alpha [-], e.g. softlanding.physics.preisach.preisach_preset())")
+        g = {n: _get(preisach, n) for n in _GP_FIELDS}
+        for n in ("M_s", "sigma", "H_rev"):
+            if g[n] <= 0.0:
+                raise ParameterError(f"Preisach parameter '{n}' must be > 0, got {g[n]}")
+        for n in ("H_c", "M_rev", "alpha"):
+            if g[n] < 0.0:
+                raise ParameterError(f"Preisach parameter '{n}' must be >= 0, got {g[n]}")
+    p = {n: _get(params, n) for n in _COMMON + {"fk": _FK, "ja": _JA, "gp": _GP}[model]}
     for n in ("m_mov", "N", "R_g0", "dR_g0", "k2"):
         if p[n] <= 0.0:
             raise ParameterError(f"parameter '{n}' must be > 0, got {p[n]}")
@@ -222,12 +260,16 @@ def _build_const(params, model, reduced, input_kind, diode, fixed_position) -> _
         for n in ("R_c0", "phi_sat"):
             if p[n] <= 0.0 and not (n == "R_c0" and p[n] == 0.0):
                 raise ParameterError(f"parameter '{n}' must be > 0, got {p[n]}")
-    else:
+    elif model == "ja":
         for n in ("M_sat", "b", "kappa", "l_c", "A_c"):
             if p[n] <= 0.0:
                 raise ParameterError(f"parameter '{n}' must be > 0, got {p[n]}")
         if not 0.0 <= p["c"] < 1.0:
             raise ParameterError(f"parameter 'c' must be in [0, 1), got {p['c']}")
+    else:
+        for n in ("l_c", "A_c"):
+            if p[n] <= 0.0:
+                raise ParameterError(f"parameter '{n}' must be > 0, got {p[n]}")
 
     C = _Const()
     C.model = model
@@ -238,10 +280,16 @@ def _build_const(params, model, reduced, input_kind, diode, fixed_position) -> _
     C.m, C.ksp, C.zsp, C.cf, C.fc = p["m_mov"], p["k_sp"], p["z_sp"], p["c_f"], p["f_coulomb"]
     C.zmin, C.zmax, C.gamma = p["z_min"], p["z_max"], p["gamma"]
     C.Rc0 = C.sat = C.A_c = C.l_c = C.Msat = C.b = C.c = C.kappa = C.alpha = C.mu_ar = 0.0
+    C.gK = C.gHc = C.gsig = C.gMrev = C.gHrev = C.galpha = C.eps_H = 0.0
     if not reduced:
         C.N, C.k, C.Rg0, C.dRg0 = N, p["k_eddy"], p["R_g0"], p["dR_g0"]
         if model == "fk":
             C.Rc0, C.sat = p["R_c0"], p["phi_sat"]
+        elif model == "gp":
+            C.A_c, C.l_c = p["A_c"], p["l_c"]
+            C.gHc, C.gsig, C.gMrev, C.gHrev, C.galpha = g["H_c"], g["sigma"], g["M_rev"], g["H_rev"], g["alpha"]
+            C.gK = g["M_s"] / _lorentzian_mass(C.gHc, C.gsig)
+            C.eps_H = _EPS_REL * max(C.gHc, C.gsig)
         else:
             C.A_c, C.l_c, C.Msat, C.b = p["A_c"], p["l_c"], p["M_sat"], p["b"]
             C.c, C.kappa, C.alpha = p["c"], p["kappa"], p["alpha"]
@@ -268,15 +316,16 @@ def _build_const(params, model, reduced, input_kind, diode, fixed_position) -> _
     C.diode = bool(diode) and input_kind == "voltage"
     C.fixed = bool(fixed_position)
     C.alg = input_kind == "current" and C.k == 0.0
-    if C.k == 0.0 and model == "ja":
+    if C.k == 0.0 and model in ("ja", "gp"):
+        name = "RAM-" + model.upper()
         if input_kind == "current":
             raise SimulationError(
-                "RAM-JA with k_eddy = 0 and current input is a differential-algebraic system; "
+                f"{name} with k_eddy = 0 and current input is a differential-algebraic system; "
                 "not supported by the reference simulator (use k_eddy > 0 or voltage input)"
             )
         if C.diode:
             raise SimulationError(
-                "RAM-JA with k_eddy = 0 and diode=True is not supported by the reference "
+                f"{name} with k_eddy = 0 and diode=True is not supported by the reference "
                 "simulator (use k_eddy > 0 or diode=False)"
             )
     if C.k == 0.0 and input_kind == "voltage" and C.N == 0.0:
@@ -365,6 +414,50 @@ def _ja_rate(C: _Const, e1: float, e2: float, up: bool) -> float:
     return X / (1.0 + C.mu_ar * X)  # (2.74g), (2.74h)
 
 
+def _gp_field(C: _Const, e1: float, e2: float) -> float:
+    """Effective field H_e = H + α_mf M [A/m] of RAM-GP from φ = e1 and F_c = e2 (H = F_c/l_c,
+    M = B/μ0 − H)."""
+    H = e2 / C.l_c
+    return H + C.galpha * (e1 / (MU0 * C.A_c) - H)
+
+
+def _gp_branch(stack: list, delta: float):
+    """(reference point, wiping-out threshold, virgin) of the current Preisach branch."""
+    n = len(stack)
+    if n == 0:
+        return 0.0, (math.inf if delta > 0.0 else -math.inf), True
+    return stack[-1], (stack[-2] if n >= 2 else -stack[0]), False
+
+
+def _gp_rate(C: _Const, e1: float, e2: float, up: bool, ref: float, virgin: bool) -> float:
+    """dF_c/dφ of RAM-GP: l_c / (A_c μ0 (1 + χ)), χ = χ_e / (1 − α_mf χ_e) (docs/ram-gp.md).
+
+    χ_e = dM_irr/dH_e + dM_rev/dH_e. The irreversible part is the derivative of the Preisach
+    integral along the branch: relays with threshold α = H_e switch up (ascending, those with
+    β between the last minimum and H_e) or with β = H_e switch down (descending, α between H_e
+    and the last maximum), each carrying ±μ, hence 2 ∫ μ(H_e, b) db or 2 ∫ μ(a, H_e) da. For the
+    factorized Lorentzian μ = K/(1 + ((α − H_c)/σ)²)/(1 + ((β + H_c)/σ)²) the inner integral is an
+    arctangent difference. The demagnetized state is the staircase α = −β (limit −H_e or H_e).
+    """
+    He = _gp_field(C, e1, e2)
+    K, Hc, s = C.gK, C.gHc, C.gsig
+    if up:
+        lo = -abs(He) if virgin else ref
+        inner = s * (math.atan((He + Hc) / s) - math.atan((lo + Hc) / s))  # ∫_lo^He g(b) db
+        x = (He - Hc) / s
+    else:
+        hi = abs(He) if virgin else ref
+        inner = s * (math.atan((hi - Hc) / s) - math.atan((He - Hc) / s))  # ∫_He^hi f(a) da
+        x = (He + Hc) / s
+    chi_irr = 2.0 * K * inner / (1.0 + x * x)
+    if chi_irr < 0.0:
+        chi_irr = 0.0
+    chi_rev = C.gMrev * (2.0 / math.pi) * C.gHrev / (C.gHrev * C.gHrev + He * He)
+    chi_e = chi_irr + chi_rev
+    chi = chi_e / (1.0 - C.galpha * chi_e)
+    return C.l_c / (C.A_c * MU0 * (1.0 + chi))
+
+
 def _ekind(C: _Const, blocked: bool) -> int:
     if C.input_kind == "current":
         return _E_I0 if C.alg else _E_I
@@ -429,7 +522,7 @@ def _w_core_fk(C: _Const, e1: float) -> float:
 
 
 def _make_rhs(C: _Const, mech: int, s: float, blocked: bool, delta: float, u0: float, du: float,
-              ta: float):
+              ta: float, branch=(0.0, 0.0, True)):
     N, k, R, D = C.N, C.k, C.R, C.D
     Rg0, dRg0, k1, k2 = C.Rg0, C.dRg0, C.k1, C.k2
     m, ksp, zsp, cf = C.m, C.ksp, C.zsp, C.cf
@@ -441,6 +534,9 @@ def _make_rhs(C: _Const, mech: int, s: float, blocked: bool, delta: float, u0: f
     Rc0, sat = C.Rc0, C.sat
     log, sqrt, copysign = math.log, math.sqrt, math.copysign
     ja_rate = _ja_rate
+    gp = C.model == "gp"
+    gp_rate = _gp_rate
+    gref, _, gvirgin = branch
     up = delta > 0.0
 
     def rhs(t, y):
@@ -493,6 +589,8 @@ def _make_rhs(C: _Const, mech: int, s: float, blocked: bool, delta: float, u0: f
             vc = R * u + N * de1
         if fk:
             de2 = 0.0
+        elif gp:
+            de2 = gp_rate(C, e1, e2, up, gref, gvirgin) * de1
         else:
             de2 = ja_rate(C, e1, e2, up) * de1
         if moving:
@@ -517,7 +615,7 @@ def _event(fun, direction):
 
 
 def _make_events(C: _Const, mech: int, s: float, blocked: bool, delta: float, u0: float,
-                 du: float, ta: float, t_start: float):
+                 du: float, ta: float, t_start: float, branch=(0.0, 0.0, True)):
     """Terminal guards of the current mode; returns (list of event functions, list of tags)."""
     evs, tags = [], []
     zmin, zmax = C.zmin, C.zmax
@@ -570,10 +668,11 @@ def _make_events(C: _Const, mech: int, s: float, blocked: bool, delta: float, u0
         evs.append(_event(g_sm, 1.0))
         tags.append("unstick")
 
-    if C.model == "ja":
+    if C.model in ("ja", "gp"):
         # Jiles-Atherton branch switch (2.41): δ·ė1 falls through −ε → δ := −δ.  Making δ a
         # discrete state keeps the RHS smooth inside a segment (the irreversible susceptibility
-        # jumps at a reversal); integrating across the reversal would cost accuracy.
+        # jumps at a reversal); integrating across the reversal would cost accuracy.  RAM-GP:
+        # the same guard, whose reset also pushes H_e on the reversal stack.
         ek = _ekind(C, blocked)
         er = C.eps_rate
         moving = mech == MOTION
@@ -582,6 +681,14 @@ def _make_events(C: _Const, mech: int, s: float, blocked: bool, delta: float, u0
             return delta * _flux_rate(C, ek, y, u0 + du * (t - ta), du, moving) + er
         evs.append(_event(g_rev, -1.0))
         tags.append("reverse")
+    if C.model == "gp" and not branch[2]:
+        # wiping out: H_e passes the previous extremum of the same kind (threshold + ε_H)
+        # (values bound as defaults: the diode guards below reuse the name thr)
+        if delta > 0.0:
+            evs.append(_event(lambda t, y, h=branch[1], e=C.eps_H: h - _gp_field(C, y[2], y[3]) + e, -1.0))
+        else:
+            evs.append(_event(lambda t, y, h=branch[1], e=C.eps_H: _gp_field(C, y[2], y[3]) - h + e, -1.0))
+        tags.append("wipe")
 
     if C.diode:
         if C.k > 0.0:
@@ -619,7 +726,8 @@ def _make_events(C: _Const, mech: int, s: float, blocked: bool, delta: float, u0
 
 
 class _Disc:
-    __slots__ = ("mech", "s", "blocked", "bounce_stop", "bounce_next", "delta")
+    __slots__ = ("mech", "s", "blocked", "bounce_stop", "bounce_next", "delta", "stack", "n_reversals",
+                 "n_wipes")
 
     def __init__(self):
         self.mech = MOTION
@@ -627,7 +735,29 @@ class _Disc:
         self.blocked = False
         self.bounce_stop = None  # stop of the previous impact while the armature is bouncing
         self.bounce_next = 0
-        self.delta = 1.0  # Jiles-Atherton branch δ = sgn(Ḃ) (+1 for Ḃ >= 0)
+        self.delta = 1.0  # Jiles-Atherton / Preisach branch δ = sgn(Ḃ) (+1 for Ḃ >= 0)
+        self.stack = []  # RAM-GP reversal points of H_e [A/m], oldest first (empty: demagnetized)
+        self.n_reversals = 0
+        self.n_wipes = 0
+
+    def reverse(self, C: _Const, y) -> None:
+        """Reset of the reversal guard: flip δ; RAM-GP also remembers H_e (none at the origin of a
+        demagnetized core)."""
+        if C.model == "gp":
+            He = _gp_field(C, float(y[2]), float(y[3]))
+            if self.stack or He != 0.0:
+                self.stack.append(He)
+        self.delta = -self.delta
+        self.n_reversals += 1
+
+    def wipe(self) -> None:
+        """Reset of the wiping-out guard: the innermost minor loop (its two reversal points, or the
+        first reversal from the demagnetized state) is forgotten."""
+        del self.stack[-2:]
+        self.n_wipes += 1
+
+    def branch(self):
+        return _gp_branch(self.stack, self.delta)
 
 
 def _q_mech(C: _Const, d: _Disc, z: float) -> int:
@@ -684,10 +814,16 @@ def _settle(C: _Const, d: _Disc, y: np.ndarray, u: float, skip: str = "") -> Non
             if abs(f) - C.fc > C.eps_F:
                 d.mech, d.s, changed = MOTION, math.copysign(1.0, f), True
                 y[1] = 0.0
-        if C.model == "ja" and skip != "delta":
+        if C.model in ("ja", "gp") and skip != "delta":
             rate = _flux_rate(C, _ekind(C, d.blocked), y, u, 0.0, d.mech == MOTION)
             if d.delta * rate < -C.eps_rate:
-                d.delta, changed = -d.delta, True
+                d.reverse(C, y)
+                changed = True
+        if C.model == "gp" and skip != "wipe" and d.stack:
+            _, thr, _ = d.branch()
+            if d.delta * (_gp_field(C, float(y[2]), float(y[3])) - thr) > C.eps_H:
+                d.wipe()
+                changed = True
         if not changed:
             return
     raise SimulationError("discrete mode did not settle at a restart point (chattering guards)")
@@ -747,7 +883,8 @@ def _prepare_signal(times, values, interpolation, t_end):
 def simulate_reference(params, *, model="fk", reduced=False, input_kind="voltage",
                        times, values, interpolation="previous", t_end,
                        initial_state=None, diode=False, fixed_position=False,
-                       rtol=1e-8, atol=None, method="RK45", max_step=None) -> dict:
+                       rtol=1e-8, atol=None, method="RK45", max_step=None, preisach=None,
+                       preisach_memory=None) -> dict:
     """Simulate the hybrid automaton of docs/automaton.md with scipy's ``solve_ivp``.
 
     Parameters
@@ -757,7 +894,9 @@ def simulate_reference(params, *, model="fk", reduced=False, input_kind="voltage
         and R_c0, phi_sat (``model="fk"``) or M_sat, b, c, kappa, alpha, l_c, A_c (``model="ja"``).
         Always the *original* parameters; with ``reduced=True`` the reduced ones are derived
         with Table 2.1.
-    model : "fk" | "ja"
+    model : "fk" | "ja" | "gp"
+        ``"gp"``: the generalized Preisach core of docs/ram-gp.md (states e1 = φ, e2 = F_c as
+        RAM-JA; needs l_c, A_c in ``params`` and ``preisach``).
     reduced : simulate the reduced form (states e1 = λ, e2 = M_c#; ``initial_state`` in
         reduced variables too).
     input_kind : "voltage" | "current"
@@ -770,6 +909,10 @@ def simulate_reference(params, *, model="fk", reduced=False, input_kind="voltage
     fixed_position : freeze the mechanics at the initial z (no contacts).
     rtol, atol, method, max_step : passed to ``solve_ivp`` (see module docstring for the norm
         compensation).  Default atol = rtol·[z_max, 1, 1e-4·(N if reduced else 1), 100].
+    preisach : object with float attributes M_s, H_c, sigma, M_rev, H_rev [A/m] and alpha [-]
+        (``model="gp"`` only), e.g. a :class:`softlanding.physics.preisach.PreisachParameters`.
+    preisach_memory : dict ``{"reversals": [...], "direction": ±1}`` (or an object with these
+        attributes), the RAM-GP memory at ``initial_state``; default the demagnetized core.
 
     Returns
     -------
@@ -793,6 +936,8 @@ def simulate_reference(params, *, model="fk", reduced=False, input_kind="voltage
       l_c/(μ0 A_c), and the core term is ∫ (−M_c#) λ̇ dt (the sum is the same as in the
       original model).
     * ``n_rhs_evaluations`` (solver RHS calls), ``status`` ("ok").
+    * RAM-GP only: ``preisach_memory`` (the final reversal stack and direction, as the input),
+      ``reversals`` and ``wipe_outs`` (numbers of the two resets).
 
     Raises
     ------
@@ -802,7 +947,7 @@ def simulate_reference(params, *, model="fk", reduced=False, input_kind="voltage
     ParameterError, SignalError
         for invalid parameters / arguments and input signals.
     """
-    C = _build_const(params, model, reduced, input_kind, diode, fixed_position)
+    C = _build_const(params, model, reduced, input_kind, diode, fixed_position, preisach)
     breaks, seg, umax = _prepare_signal(times, values, interpolation, t_end)
     if input_kind == "voltage":
         C.eps_i = _EPS_REL * (umax / C.R if (C.R > 0.0 and umax > 0.0) else 1.0)
@@ -851,6 +996,19 @@ def simulate_reference(params, *, model="fk", reduced=False, input_kind="voltage
         y[2] = _flux(C, y[0], y[2], u_start)
 
     d = _Disc()
+    if preisach_memory is not None:
+        if C.model != "gp":
+            raise ParameterError("preisach_memory is only used with model='gp'")
+        get = preisach_memory.get if isinstance(preisach_memory, dict) else (
+            lambda k, dflt: getattr(preisach_memory, k, dflt))
+        try:
+            d.stack = [float(x) for x in get("reversals", ())]
+            d.delta = 1.0 if float(get("direction", 1.0)) >= 0.0 else -1.0
+        except (TypeError, ValueError):
+            raise ParameterError("preisach_memory must hold 'reversals' (a list of H_e [A/m]) and "
+                                 "'direction' (+1 or -1)") from None
+        if not all(math.isfinite(x) for x in d.stack):
+            raise ParameterError("preisach_memory['reversals'] must be finite fields [A/m]")
     contacts: list[dict] = []
     impact_loss = 0.0
     z0 = float(y[0])
@@ -947,8 +1105,9 @@ def simulate_reference(params, *, model="fk", reduced=False, input_kind="voltage
             _settle(C, d, y, u0)
         t = ta
         while t < tb:
-            rhs = _make_rhs(C, d.mech, d.s, d.blocked, d.delta, u0, du, ta)
-            evs, tags = _make_events(C, d.mech, d.s, d.blocked, d.delta, u0, du, ta, t)
+            br = d.branch()
+            rhs = _make_rhs(C, d.mech, d.s, d.blocked, d.delta, u0, du, ta, br)
+            evs, tags = _make_events(C, d.mech, d.s, d.blocked, d.delta, u0, du, ta, t, br)
             yfull = np.concatenate([y, acc])
             try:
                 sol = solve_ivp(rhs, (t, tb), yfull, method=method, rtol=rtol_eff, atol=atol_eff,
@@ -1016,7 +1175,11 @@ def simulate_reference(params, *, model="fk", reduced=False, input_kind="voltage
                 elif tag == "unblock":
                     d.blocked, skip = False, "diode"
                 elif tag == "reverse":
-                    d.delta, skip = -d.delta, "delta"
+                    d.reverse(C, y)
+                    skip = "delta"
+                elif tag == "wipe":
+                    d.wipe()
+                    skip = "wipe"
                 _settle(C, d, y, u_ev, skip)
             t = t_new
 
@@ -1053,7 +1216,7 @@ def simulate_reference(params, *, model="fk", reduced=False, input_kind="voltage
         "friction": float(acc[4]),
         "impact": impact_loss,
     }
-    return {
+    out = {
         "t": T,
         "z": Y[0].copy(),
         "v": Y[1].copy(),
@@ -1068,3 +1231,8 @@ def simulate_reference(params, *, model="fk", reduced=False, input_kind="voltage
         "n_rhs_evaluations": nfev,
         "status": "ok",
     }
+    if C.model == "gp":
+        out["preisach_memory"] = {"reversals": list(d.stack), "direction": d.delta}
+        out["reversals"] = d.n_reversals
+        out["wipe_outs"] = d.n_wipes
+    return out

@@ -6,7 +6,8 @@
   (thesis: FK 9.536 % / 11.752 %, JA 2.055 % / 3.218 %, GP 2.671 % / 2.104 %) and the noise floor;
   the Fig. 2.9-style ι-φ loops of the fitted models.
 * :func:`four_pulse_timing` — the Fig. 2.10 four-pulse simulation for the three models in one run,
-  timed on the compiled kernels (thesis, MATLAB ode45: 14.37, 26.06, 209.37 ms).
+  timed on the compiled kernels and on the scipy reference path at ode45's default tolerances
+  (thesis, MATLAB ode45: 14.37, 26.06, 209.37 ms).
 """
 
 from __future__ import annotations
@@ -28,14 +29,27 @@ def four_pulse_signal():
                   quantity="voltage")
 
 
-def four_pulse_timing(actuator=None, preisach=None, repeat: int = 50, rtol: float = 1e-8, t_end: float = 0.1):
-    """Median wall time per four-pulse run for RAM-FK, RAM-JA and RAM-GP, calling the compiled
-    integrators directly (as benchmarks/bench_simulate.py does for FK/JA), all in one run."""
+#: MATLAB ode45's default tolerances (RelTol, AbsTol), with which the thesis timed its models
+ODE45_DEFAULT_TOLERANCES = (1e-3, 1e-6)
+
+
+def four_pulse_timing(actuator=None, preisach=None, repeat: int = 50, rtol: float = 1e-8, t_end: float = 0.1,
+                      interpreted_repeat: int = 5):
+    """Median wall time per four-pulse run for RAM-FK, RAM-JA and RAM-GP, in one run, on two paths.
+
+    * compiled: the integrators called directly (as benchmarks/bench_simulate.py does for FK/JA),
+      ``rtol``, ``repeat`` runs each;
+    * ``"interpreted"``: the scipy reference simulator (:func:`softlanding.sim.reference.simulate_reference`:
+      ``solve_ivp`` RK45, the Dormand-Prince pair of MATLAB's ode45, a Python right-hand side, one call per
+      segment with terminal events) at ode45's default tolerances (:data:`ODE45_DEFAULT_TOLERANCES`),
+      the setting of the thesis' 14.37 / 26.06 / 209.37 ms; ``interpreted_repeat`` runs each (0: skip).
+    """
     from ..actuators import preset
     from ..physics.preisach import preisach_preset
     from ..sim import kernel as K
     from ..sim import kernel_gp as KG
     from ..sim.gp import STACK_CAPACITY, pack_gp
+    from ..sim.reference import simulate_reference
     from ..sim.simulate import default_atol, model_code, pack_parameters
 
     valve = actuator or preset("thesis-table-2.2")
@@ -56,47 +70,71 @@ def four_pulse_timing(actuator=None, preisach=None, repeat: int = 50, rtol: floa
     runs["gp"] = lambda: KG.integrate_gp(K.INPUT_VOLTAGE, pg, gpv, sig.times, sig.values, sig.interp_code, 0.0, t_end,
                                          y0, K.MECH_UPPER, False, False, False, False, rtol, atol, np.inf, 2_000_000,
                                          True, 4096, stack, 0, 1.0)
-    out = {}
-    for m, fn in runs.items():
-        res = fn()  # compile / warm
+
+    def median_ms(fn, n):
         ts = []
-        for _ in range(repeat):
+        for _ in range(n):
             t0 = time.perf_counter()
             fn()
             ts.append(time.perf_counter() - t0)
-        out[m] = {"median_ms": 1e3 * statistics.median(ts), "thesis_matlab_ms": THESIS_TIMING_MS[m],
+        return 1e3 * statistics.median(ts)
+
+    out = {}
+    for m, fn in runs.items():
+        res = fn()  # compile / warm
+        out[m] = {"median_ms": median_ms(fn, repeat), "thesis_matlab_ms": THESIS_TIMING_MS[m],
                   "contacts": int(res[6].shape[0]), "rhs_evaluations": int(res[10][2]),
                   "accepted_steps": int(res[10][0])}
     out["ratio_gp_over_ja"] = out["gp"]["median_ms"] / out["ja"]["median_ms"]
     out["ratio_ja_over_fk"] = out["ja"]["median_ms"] / out["fk"]["median_ms"]
+    if interpreted_repeat > 0:
+        rt, at = ODE45_DEFAULT_TOLERANCES
+        interp = {"settings": f"scipy solve_ivp RK45, Python right-hand side, rtol {rt:g}, atol {at:g} "
+                              "(MATLAB ode45 defaults)"}
+        for m in ("fk", "ja", "gp"):
+            kw = {"preisach": pr} if m == "gp" else {}
+
+            def fn(m=m, kw=kw):
+                return simulate_reference(valve, model=m, times=sig.times, values=sig.values,
+                                          interpolation=sig.interpolation, t_end=t_end, initial_state=y0,
+                                          rtol=rt, atol=at, **kw)
+            ref = fn()
+            interp[m] = {"median_ms": median_ms(fn, interpreted_repeat), "thesis_matlab_ms": THESIS_TIMING_MS[m],
+                         "contacts": len(ref["contacts"]), "rhs_evaluations": int(ref["n_rhs_evaluations"])}
+        interp["ratio_gp_over_ja"] = interp["gp"]["median_ms"] / interp["ja"]["median_ms"]
+        interp["ratio_ja_over_fk"] = interp["ja"]["median_ms"] / interp["fk"]["median_ms"]
+        out["interpreted"] = interp
     return out
 
 
-def derive_valve_preisach(*, seed: int = 1, n_starts: int = 3, max_nfev: int = 60, start=None):
-    """Fit RAM-GP (α_mf = 0) to a RAM-JA record of the full Section 2.5.2 protocol with Table 2.4b
-    (``thesis-table-2.2``): how :data:`~softlanding.physics.preisach.VALVE_PREISACH` was obtained.
+def derive_valve_preisach(*, seed: int = 1, n_starts: int = 3, max_nfev: int = 80, start=None):
+    """Fit RAM-GP, mean-field coupling α_mf included, to a RAM-JA record of the full Section 2.5.2
+    protocol with Table 2.4b (``thesis-table-2.2``): how :data:`~softlanding.physics.preisach.VALVE_PREISACH`
+    was obtained.
 
     Returns ``(PreisachParameters, CoreFit)``; ``start`` (a PreisachParameters) is the first start
     (default: the hand-chosen set M_s = 1.05e6 A/m, H_c = 180 A/m, σ = 120 A/m, M_rev = 2e5 A/m,
-    H_rev = 1500 A/m used before the preset was derived).
+    H_rev = 1500 A/m, α_mf = 1e-4 used before the preset was derived); an α_mf of 0 starts at 1e-5.
     """
     from dataclasses import replace
 
     from ..actuators import preset
     from ..errors import SimulationError
-    from ..identification.core import fit_core
+    from ..identification.core import PARAMS, fit_core
     from ..identification.flux import estimate_flux
     from ..identification.synthetic import generate_core_record
     from ..physics.preisach import PreisachParameters
 
     valve = preset("thesis-table-2.2")
     if start is None:
-        start = PreisachParameters(M_s=1.05e6, H_c=180.0, sigma=120.0, M_rev=2.0e5, H_rev=1500.0, alpha=0.0)
-    names = ("M_s", "H_c", "sigma", "M_rev", "H_rev")
+        start = PreisachParameters(M_s=1.05e6, H_c=180.0, sigma=120.0, M_rev=2.0e5, H_rev=1500.0, alpha=1e-4)
+    names = PARAMS["gp"]
+    initial = {k: getattr(start, k) for k in names}
+    initial["alpha"] = initial["alpha"] or 1e-5
     record = generate_core_record(valve, "ja", seed=seed)
     flux = estimate_flux(record, N=valve.N)
-    fit = fit_core(record, valve, "gp", flux=flux, initial={k: getattr(start, k) for k in names}, n_starts=n_starts,
-                   seed=seed, max_nfev=max_nfev, strict=False, fixed={"alpha": 0.0})
+    fit = fit_core(record, valve, "gp", flux=flux, initial=initial, n_starts=n_starts, seed=seed,
+                   max_nfev=max_nfev, strict=False)
     if not fit.converged or fit.at_bounds:
         raise SimulationError(f"RAM-GP fit to the RAM-JA record did not converge cleanly ({fit.message}; "
                               f"at bounds: {fit.at_bounds}); raise max_nfev or n_starts")
@@ -112,7 +150,7 @@ def compare_models(*, quick: bool = False, seed: int = 0, actuator=None, preisac
     iterations) for tests; the full size is the Section 2.5.2 protocol.
     """
     from ..actuators import preset
-    from ..identification.core import fit_core
+    from ..identification.core import PARAMS, fit_core
     from ..identification.flux import estimate_flux
     from ..identification.synthetic import generate_core_record
     from ..physics.preisach import preisach_preset
@@ -131,13 +169,13 @@ def compare_models(*, quick: bool = False, seed: int = 0, actuator=None, preisac
     nfev = 25 if quick else 60
     fits = {}
     for m in ("fk", "ja", "gp"):
-        init = pr.as_dict() if m == "gp" else None
-        if init:
-            init = {k: init[k] for k in ("M_s", "H_c", "sigma", "M_rev", "H_rev")}
-            # the refit starts away from the truth
-            init = {k: v * 1.3 for k, v in init.items()}
+        init = None
+        if m == "gp":
+            # the refit starts away from the truth (all six parameters, α_mf included)
+            init = {k: 1.3 * getattr(pr, k) for k in PARAMS["gp"]}
+            init["alpha"] = init["alpha"] or 1e-5
         fits[m] = fit_core(record, valve, m, flux=flux, initial=init, n_starts=starts, seed=seed, max_nfev=nfev,
-                           strict=False, fixed={"alpha": 0.0} if m == "gp" else None)
+                           strict=False)
     table = {m: {"wNRMSE_flux_percent": 100 * f.errors["wNRMSE_flux"],
                  "wNRMSE_current_percent": 100 * f.errors["wNRMSE_current"],
                  "thesis_percent": THESIS_TABLE_2_5[m], "converged": f.converged, "at_bounds": f.at_bounds}
@@ -157,6 +195,33 @@ def compare_models(*, quick: bool = False, seed: int = 0, actuator=None, preisac
         plot_loops(record, flux, fits, valve, plot)
         out["plot"] = str(plot)
     return out
+
+
+def compare_models_over_records(seeds=(0, 1, 2, 3, 4), *, quick: bool = False, plot: str | None = None,
+                                progress: bool = False):
+    """:func:`compare_models` on several records that differ only in their probe noise (``seeds``).
+
+    The JA/GP flux ratio depends on the record: RAM-GP's refit sits on the noise floor, which is
+    set by the flux estimate's error and varies between records, while RAM-JA's error is mostly
+    model mismatch. Returns the runs and, per ratio, the values per record, the median and the
+    worst (largest for JA/GP, smallest for FK/GP). ``plot`` draws the loops of the first record.
+    """
+    seeds = [int(s) for s in seeds]
+    if not seeds:
+        raise ValueError("seeds: give at least one record seed")
+    runs = []
+    for k, s in enumerate(seeds):
+        runs.append(compare_models(quick=quick, seed=s, plot=plot if k == 0 else None))
+        if progress:
+            r = runs[-1]["ratios"]
+            print(f"  record {k + 1}/{len(seeds)} (seed {s}): JA/GP {r['ja_over_gp_flux']:.3f} / "
+                  f"{r['ja_over_gp_current']:.3f}", flush=True)
+    summary = {}
+    for key in runs[0]["ratios"]:
+        vals = [r["ratios"][key] for r in runs]
+        summary[key] = {"per_record": vals, "median": statistics.median(vals),
+                        "worst": max(vals) if key.startswith("ja_") else min(vals)}
+    return {"seeds": seeds, "runs": runs, "ratios": summary}
 
 
 def plot_loops(record, flux, fits, actuator, path):
