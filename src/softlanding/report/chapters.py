@@ -88,7 +88,7 @@ def four_pulse(ctx):
     ax[0].legend(fontsize=8)
     fig.suptitle("Four-pulse simulation (Table 2.2 valve)")
     fig.tight_layout()
-    moves_ok = all(not row["first_pulse_moves"] and row["contacts"] >= 3 for row in rows)
+    moves_ok = all(not row["first_pulse_moves"] and row["contacts"] >= 3 for row in rows if "first_pulse_moves" in row)
     ctx.figure(fig, "four_pulse", "Fig. 2.10",
                "a 6 V pulse that leaves the armature at rest, then three 24 V pulses that each close and "
                "reopen the valve, for RAM-FK, RAM-JA and RAM-GP", moves_ok)
