@@ -41,9 +41,17 @@ def reproduce(
                    f"tolerance, {n_miss} outside; {len(run.failed)} failed")
         for c in comps:
             if c.within is False:
-                typer.echo(f"  MISS  {c.quantity}: thesis {c.thesis} {c.unit}, ours {c.ours}")
+                unit = f" {c.unit}" if c.unit else ""
+                typer.echo(f"  MISS  {c.quantity}: thesis {_short(c.thesis)}{unit}, ours {_short(c.ours)}{unit}")
         for o in run.failed:
             typer.echo(f"  FAILED {o.key}: {o.message.splitlines()[0]}")
         typer.echo(f"report: {run.report}")
     if not run.ok:
         raise typer.Exit(1)
+
+
+def _short(x):
+    """A number to four significant digits (a report line, not the stored value)."""
+    if isinstance(x, float):
+        return f"{x:.4g}"
+    return str(x)
