@@ -254,7 +254,9 @@ def test_cli_ctrl_c_keeps_chunks_and_resumes(tmp_path):
     import time
 
     store = tmp_path / "int.sqlite"
-    args = ["montecarlo", "open-loop", "--method", "uncontrolled", "--runs", "12000", "--chunk-size", "400",
+    # large enough that the interrupt lands mid-study with a warm cache (11 s here; 12,000 runs took 3 s and
+    # finished before the interrupt once in CI)
+    args = ["montecarlo", "open-loop", "--method", "uncontrolled", "--runs", "100000", "--chunk-size", "400",
             "--store", str(store), "--no-progress", "--json"]
     p = subprocess.Popen([sys.executable, "-m", "softlanding", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True)
