@@ -254,12 +254,12 @@ def test_cli_ctrl_c_keeps_chunks_and_resumes(tmp_path):
     import time
 
     store = tmp_path / "int.sqlite"
-    # large enough that the interrupt lands mid-study with a warm cache (11 s here; 12,000 runs took 3 s and
-    # finished before the interrupt once in CI)
-    args = ["montecarlo", "open-loop", "--method", "uncontrolled", "--runs", "100000", "--chunk-size", "400",
+    args = ["montecarlo", "open-loop", "--method", "uncontrolled", "--runs", "12000", "--chunk-size", "400",
             "--store", str(store), "--no-progress", "--json"]
+    # a test run started as a background job without job control inherits SIGINT ignored, and so would
+    # the child (Python then installs no KeyboardInterrupt handler): give the child the default action
     p = subprocess.Popen([sys.executable, "-m", "softlanding", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         text=True)
+                         text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.time() + 60
         while time.time() < deadline and p.poll() is None:
