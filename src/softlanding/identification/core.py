@@ -45,15 +45,16 @@ PARAMS = {
 }
 UNITS = {"R_c0": "1/H", "phi_sat": "Wb", "M_sat": "A/m", "b": "T", "c": "-", "kappa": "A/m", "alpha": "-",
          "M_s": "A/m", "H_c": "A/m", "sigma": "A/m", "M_rev": "A/m", "H_rev": "A/m"}
+#: default (low, high) bounds of the fitted parameters, per model. RAM-GP's alpha is the mean-field
+#: coupling α_mf of H_e = H + α_mf M (docs/ram-gp.md), limited by α_mf χ_e < 0.95, i.e. a few 1e-4 for a
+#: valve core, far below RAM-JA's α.
 BOUNDS = {
-    "R_c0": (1e4, 1e8), "phi_sat": (1e-6, 1e-4),
-    "M_sat": (2e5, 3e6), "b": (1e-4, 5e-2), "c": (0.01, 0.99), "kappa": (10.0, 2e4), "alpha": (1e-5, 2e-2),
-    "M_s": (1e5, 3e6), "H_c": (1.0, 5e3), "sigma": (1.0, 5e3), "M_rev": (1e3, 2e6), "H_rev": (10.0, 1e5),
+    "fk": {"R_c0": (1e4, 1e8), "phi_sat": (1e-6, 1e-4)},
+    "ja": {"M_sat": (2e5, 3e6), "b": (1e-4, 5e-2), "c": (0.01, 0.99), "kappa": (10.0, 2e4), "alpha": (1e-5, 2e-2)},
+    "gp": {"M_s": (1e5, 3e6), "H_c": (1.0, 5e3), "sigma": (1.0, 5e3), "M_rev": (1e3, 2e6), "H_rev": (10.0, 1e5),
+           "alpha": (1e-7, 2e-3)},
 }
 LINEAR = {"c"}
-#: bounds that differ per model: RAM-GP's mean-field coupling α_mf of H_e = H + α_mf M (docs/ram-gp.md)
-#: is limited by α_mf χ_e < 0.95, i.e. a few 1e-4 for a valve core, far below RAM-JA's α.
-MODEL_BOUNDS = {"gp": {"alpha": (1e-7, 2e-3)}}
 
 
 @dataclass
@@ -291,7 +292,7 @@ def fit_core(record: Record, actuator, model: str, *, initial: dict | None = Non
         Known parameters (Table 2.2 and the gap, Table 2.3); its core values are the first start.
     model : {"fk", "ja", "gp"}
     initial, bounds : dict, optional
-        Start values and (low, high) bounds per fitted parameter (defaults: :data:`BOUNDS`).
+        Start values and (low, high) bounds per fitted parameter (defaults: :data:`BOUNDS` of the model).
     n_starts : int
         Number of starts (the first from ``initial`` or the actuator's values).
     fixed : dict, optional
@@ -305,7 +306,7 @@ def fit_core(record: Record, actuator, model: str, *, initial: dict | None = Non
                        rtol=rtol)
     fixed = dict(fixed or {})
     names = [n for n in PARAMS[model] if n not in fixed]
-    bnd = {n: MODEL_BOUNDS.get(model, {}).get(n, BOUNDS[n]) for n in PARAMS[model]}
+    bnd = dict(BOUNDS[model])
     for k, v in (bounds or {}).items():
         if k not in bnd:
             raise IdentificationError(f"bounds: unknown parameter {k!r} for model {model!r}; allowed {PARAMS[model]}")
