@@ -60,9 +60,56 @@ def test_flux_estimation_error(ja_record):
     assert abs(err["resistance_relative"]) < 1e-3
     assert abs(err["current_offset_error"]) < 2e-5
     assert err["rms_relative"] < 0.01
-    assert est.reference == "symmetric"
+    # every amplitude block on its own scale, the 1 V loop included (measured 0.43 %; seeds 0-5 of
+    # this record 0.43-1.13 %, with the former single drift line over the record 0.78 %, and 1.5-7.5 %
+    # on RAM-GP records)
+    assert err["worst_block_rms_relative"] < 0.015
+    assert est.reference == "symmetric" and est.correction_kind == "per block"
     with pytest.raises(IdentificationError):
         estimate_flux(Record(ja_record.time, np.ones_like(ja_record.time), ja_record.current))
+
+
+def _edge_sample(record, t_edge):
+    """Index of the sample at the voltage step at ``t_edge`` [s]."""
+    return int(np.argmin(np.abs(record.time - t_edge)))
+
+
+def test_flux_error_made_in_one_block_stays_there():
+    """A voltage edge sampled one sample late in the 9 V block (the old level read at the switching
+    instant) shifts the raw integral by 9 V x 10 us for the rest of the record. The correction is
+    fitted per amplitude block, so the 1 V block keeps the accuracy of the clean record."""
+    from softlanding.identification.synthetic import NO_NOISE
+
+    rec = generate_core_record(VALVE, "fk", seed=0, noise=NO_NOISE)
+    clean = flux_estimation_error(estimate_flux(rec, N=VALVE.N), rec)["per_block_rms_relative"]
+    t9 = rec.truth["blocks"][-1][0]
+    k = _edge_sample(rec, t9 + 0.1 + 0.075)          # the -9 V -> 0 edge of the second period
+    assert rec.voltage[k - 1] == pytest.approx(-9.0) and rec.voltage[k] == pytest.approx(0.0)
+    bad = Record(rec.time, rec.voltage.copy(), rec.current, metadata=rec.metadata, truth=rec.truth)
+    bad.voltage[k] = -9.0
+    est = estimate_flux(bad, N=VALVE.N)
+    per = flux_estimation_error(est, bad)["per_block_rms_relative"]
+    assert max(per[:4]) < 0.003 and per[0] == pytest.approx(clean[0], abs=5e-4)
+    # the jump (9 V x 10 us = 9e-5 Wb) is absorbed in the 9 V block, relative to its own flux
+    assert per[4] < 0.01
+
+
+def test_flux_two_periods_and_unipolar_records():
+    """Two periods per amplitude leave no periodicity pair (the first occurrence is skipped): the
+    correction is a constant fixed by the loop symmetry. A unipolar record has no symmetry: the
+    offset comes from the demagnetized start and the drift per block from periodicity."""
+    rec = generate_core_record(VALVE, "fk", seed=3, periods=2, amplitudes=(2.0, 9.0))
+    est = estimate_flux(rec, N=VALVE.N)
+    assert est.correction_kind == "constant" and est.drift_rate == 0.0
+    # the integrated probe noise is left uncorrected within the blocks (measured 1.13 %)
+    assert flux_estimation_error(est, rec)["worst_block_rms_relative"] < 0.02
+    uni = generate_core_record(VALVE, "fk", seed=3, bipolar=False)
+    est = estimate_flux(uni, N=VALVE.N)
+    assert est.reference == "start" and est.correction_kind == "per block"
+    assert est.correction_values[0] == pytest.approx(0.0, abs=1e-12)
+    assert flux_estimation_error(est, uni)["worst_block_rms_relative"] < 0.01
+    with pytest.raises(IdentificationError, match="both polarities"):
+        estimate_flux(uni, N=VALVE.N, reference="symmetric")
 
 
 def test_gap_fit_nrmse_below_one_percent():

@@ -87,13 +87,14 @@ def identify_flux(data: str = typer.Option(..., "--data"),
     rec = read_record(data)
     est = estimate_flux(rec, N=act.N, reference=reference)
     d = est.as_dict()
-    if "true_flux" in rec.metadata:
-        pass
     if as_json:
         _echo_json(d)
         return
     typer.echo(f"R = {est.resistance:.5g} ± {est.resistance_std:.2g} Ohm, current offset = {1e3 * est.current_offset:.4g} mA")
-    typer.echo(f"drift rate = {est.drift_rate:.3g} V, offset = {est.offset:.3g} Wb ({est.reference} reference)")
+    kind = {"per block": f"linear in each of {est.correction_knots.size - 1} amplitude blocks",
+            "linear": "one line over the record", "constant": "a constant (no periodicity pairs)"}[est.correction_kind]
+    typer.echo(f"drift correction: {kind}, fitted to {est.n_known_states} known states; mean drift rate = "
+               f"{est.drift_rate:.3g} V, offset = {est.offset:.3g} Wb ({est.reference} reference)")
     typer.echo(f"max |lambda| = {abs(est.flux_linkage).max():.5g} Wb; remanence " +
                ", ".join(f"{k}: {v:.4g} Wb" for k, v in est.remanence.items()))
     if rec.truth:

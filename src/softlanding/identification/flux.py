@@ -6,15 +6,19 @@ quantities are not in the integral and are estimated from the record itself:
 1. **Resistance and current-probe offset** from the steady intervals: at the end of every plateau of
    the applied voltage λ̇ ≈ 0, so v = R (ι_meas − ι_0) (2.86); a least-squares line through all
    steady samples (both polarities and the zero-voltage plateaus) gives R and ι_0.
-2. **Drift**: a residual error of R or ι_0 makes the integral drift linearly. In a periodic record
-   the flux at the same phase of consecutive periods is the same *known state*; the drift rate is
-   fitted to those equalities (the first occurrence of each level is skipped: it follows the
-   demagnetized or a different previous state).
+2. **Drift**: a residual error of R or ι_0 makes the integral drift linearly, and the integrated probe
+   noise and the sampling of the voltage steps add a random walk. In a periodic record the flux at
+   the same phase of consecutive periods is the same *known state* (the first occurrence of each
+   state in an amplitude block is skipped: it follows the demagnetized or a different previous
+   state). The drift is a continuous correction, linear within each amplitude block, fitted by least
+   squares to those equalities (:func:`_fit_correction`), so an error made in one block (say, at
+   9 V) is not carried into the others (the small 1 V loop would lose several per cent to it).
 3. **Offset — the remanence question**: with a hysteretic core the flux at zero current is the
    (unknown) remanence, so λ(t0) cannot be read from v and ι alone. With a bipolar protocol the
-   symmetry of the loop, λ(+V plateau) = −λ(−V plateau), fixes it (``reference="symmetric"``);
-   otherwise the record must start from a known state, e.g. a demagnetized core, λ(t0) = λ0
-   (``reference="start"``). ``"auto"`` picks symmetric when both polarities are present.
+   symmetry of the loop, λ(+V plateau) = −λ(−V plateau) and the same for the zero plateaus after
+   them, fixes it in every block (``reference="symmetric"``); otherwise the record must start from a
+   known state, e.g. a demagnetized core, λ(t0) = λ0 (``reference="start"``). ``"auto"`` picks
+   symmetric when both polarities are present.
 """
 
 from __future__ import annotations
@@ -30,7 +34,9 @@ from .records import Record
 @dataclass
 class FluxEstimate:
     """Estimated flux linkage λ [Wb] (φ = λ/N if N is known) with the estimated R [Ω], ι_0 [A],
-    drift rate [V], offset [Wb] and the remanence λ_r [Wb] per amplitude."""
+    mean drift rate [V], offset [Wb] and the remanence λ_r [Wb] per amplitude. The drift correction
+    c(t) that was subtracted is ``correction_values`` [Wb] at ``correction_knots`` [s], linear between
+    them; ``correction_kind`` is "per block", "linear" or "constant" (see :func:`_fit_correction`)."""
 
     time: np.ndarray
     flux_linkage: np.ndarray
@@ -44,6 +50,10 @@ class FluxEstimate:
     remanence: dict = field(default_factory=dict)
     N: float | None = None
     n_steady_samples: int = 0
+    correction_kind: str = ""
+    correction_knots: np.ndarray | None = None
+    correction_values: np.ndarray | None = None
+    n_known_states: int = 0
 
     @property
     def flux(self):
@@ -63,7 +73,10 @@ class FluxEstimate:
     def as_dict(self):
         return {"resistance": self.resistance, "resistance_std": self.resistance_std,
                 "current_offset": self.current_offset, "drift_rate": self.drift_rate, "offset": self.offset,
-                "reference": self.reference, "remanence": self.remanence, "n_steady_samples": self.n_steady_samples}
+                "reference": self.reference, "remanence": self.remanence, "n_steady_samples": self.n_steady_samples,
+                "n_known_states": self.n_known_states, "correction_kind": self.correction_kind,
+                "correction_knots_s": None if self.correction_knots is None else self.correction_knots.tolist(),
+                "correction_values_Wb": None if self.correction_values is None else self.correction_values.tolist()}
 
 
 def plateaus(voltage: np.ndarray, *, step_fraction: float = 0.2, min_length: int = 20):
@@ -82,6 +95,111 @@ def plateaus(voltage: np.ndarray, *, step_fraction: float = 0.2, min_length: int
         if b - a >= min_length:
             out.append((int(a), int(b), float(np.median(v[a:b]))))
     return out
+
+
+class _Correction:
+    """Continuous piecewise-linear drift correction c(t) [Wb] through ``values`` at ``knots`` [s]."""
+
+    def __init__(self, knots, values, kind):
+        self.knots = np.asarray(knots, float)
+        self.values = np.asarray(values, float)
+        self.kind = kind
+
+    def __call__(self, t):
+        return np.interp(t, self.knots, self.values)
+
+
+_ZERO_AFTER = 10 ** 6   # state code of a zero-voltage plateau, signed by the polarity before it
+
+
+def _blocks_and_states(key):
+    """Amplitude block of every plateau (a new block starts where the non-zero |level| changes; zero
+    plateaus belong to the block they are in) and its state label: the level code, or ±_ZERO_AFTER for a
+    zero plateau after a positive/negative one (None before any non-zero plateau)."""
+    block = np.zeros(key.size, int)
+    label = []
+    b, amp, last = 0, None, 0
+    for j, kk in enumerate(key):
+        if kk != 0:
+            if amp is not None and abs(kk) != amp:
+                b += 1
+            amp, last = abs(int(kk)), int(np.sign(kk))
+            label.append(int(kk))
+        else:
+            label.append(last * _ZERO_AFTER if last else None)
+        block[j] = b
+    return block, label
+
+
+def _block_knots(t, segs, block):
+    """Knots of the correction: the record's start, the start of each amplitude block, its end."""
+    starts = [t[segs[j][0]] for j in range(1, len(segs)) if block[j] != block[j - 1]]
+    return np.array([t[0], *starts, t[-1]], float)
+
+
+def _hat_rows(times, knots):
+    """Rows of the linear-interpolation basis on ``knots`` at ``times``."""
+    eye = np.eye(knots.size)
+    return np.column_stack([np.interp(times, knots, eye[k]) for k in range(knots.size)])
+
+
+def _fit_correction(t, tmid, vals, key, block, label, knots, ref, lambda0):
+    """Least-squares drift correction from the known states (module docstring, items 2-3).
+
+    Equations: *periodicity* — the same state (same block and label, the first occurrence skipped) has
+    the same flux: c(t₂) − c(t₁) = λ_raw(t₂) − λ_raw(t₁); *symmetry* (``ref="symmetric"``) — the
+    n-th +V and −V plateau ends of a block, and the zero plateaus after them, have opposite fluxes:
+    c(t₊) + c(t₋) = λ_raw(t₊) + λ_raw(t₋); *start* (``ref="start"``) — c(t₀) = −λ0.
+
+    The correction is continuous and linear within each amplitude block (knots at the block
+    boundaries), so a drift accumulated in one block does not leak into another. If a block has no
+    periodicity pair (e.g. two periods per amplitude), one straight line over the record is fitted
+    instead, and a constant if the record has no periodicity pair at all. Returns the correction and
+    the number of equations used.
+    """
+    occ = {}
+    for j, lab in enumerate(label):
+        if lab is not None:
+            occ.setdefault((int(block[j]), lab), []).append(j)
+    periodic = []
+    for js in occ.values():
+        periodic += list(zip(js[1:-1], js[2:]))
+    symmetric = []
+    if ref == "symmetric":
+        for (b, lab), js in occ.items():
+            if lab > 0 and (b, -lab) in occ:
+                pos, neg = js[1:], occ[(b, -lab)][1:]
+                symmetric += list(zip(pos, neg))
+        if not symmetric:
+            raise IdentificationError("reference = 'symmetric': each polarity must occur at least twice per level "
+                                      "(use 'start' for a record from a known state)")
+    blocks_with_pairs = {int(block[j1]) for j1, _ in periodic}
+    if blocks_with_pairs == set(range(int(block.max()) + 1)):
+        candidates = [knots, np.array([t[0], t[-1]])]
+    elif periodic:
+        candidates = [np.array([t[0], t[-1]])]
+    else:
+        candidates = []
+    for kn in candidates + [None]:
+        cols = (lambda tt: _hat_rows(tt, kn)) if kn is not None else (lambda tt: np.ones((np.size(tt), 1)))
+        rows, rhs = [], []
+        for j1, j2 in periodic if kn is not None else []:
+            rows.append(cols(tmid[[j2]])[0] - cols(tmid[[j1]])[0])
+            rhs.append(vals[j2] - vals[j1])
+        for jp, jn in symmetric:
+            rows.append(cols(tmid[[jp]])[0] + cols(tmid[[jn]])[0])
+            rhs.append(vals[jp] + vals[jn])
+        if ref == "start":
+            rows.append(cols(t[:1])[0])
+            rhs.append(-lambda0)
+        A = np.array(rows)
+        if np.linalg.matrix_rank(A) < A.shape[1]:
+            continue
+        sol = np.linalg.lstsq(A, np.array(rhs), rcond=None)[0]
+        if kn is None:
+            return _Correction([t[0], t[-1]], [sol[0], sol[0]], "constant"), len(rhs)
+        return _Correction(kn, sol, "per block" if kn.size > 2 else "linear"), len(rhs)
+    raise IdentificationError("the known states of the record do not fix the flux offset")  # pragma: no cover
 
 
 def estimate_flux(record: Record, *, N: float | None = None, reference: str = "auto", lambda0: float = 0.0,
@@ -145,42 +263,17 @@ def estimate_flux(record: Record, *, N: float | None = None, reference: str = "a
     key = np.round(levels / (0.02 * span)).astype(int)
     vals = np.array([np.mean(lam[a:b]) for a, b, _ in ends])
     tmid = np.array([np.mean(t[a:b]) for a, b, _ in ends])
-    rows, rhs = [], []
-    for kk in np.unique(key):
-        if kk == 0:
-            continue
-        occ = np.flatnonzero(key == kk)
-        for a_, b_ in zip(occ[1:-1], occ[2:]):
-            # consecutive occurrences with no plateau of larger magnitude in between (same block)
-            between = key[a_ + 1:b_]
-            if between.size and np.abs(between).max() > abs(kk):
-                continue
-            rows.append(tmid[b_] - tmid[a_])
-            rhs.append(vals[b_] - vals[a_])
-    drift = float(np.dot(rows, rhs) / np.dot(rows, rows)) if rows else 0.0
-    lam = lam - drift * (t - t[0])
-    vals = vals - drift * (tmid - t[0])
     has_both = any(kk > 0 and (-kk) in key for kk in key)
     ref = reference if reference != "auto" else ("symmetric" if has_both else "start")
-    if ref == "symmetric":
-        if not has_both:
-            raise IdentificationError("reference = 'symmetric' needs plateaus of both polarities (a bipolar protocol)")
-        pairs = []
-        for kk in np.unique(key):
-            if kk <= 0 or (-kk) not in key:
-                continue
-            pos = vals[np.flatnonzero(key == kk)[1:]]
-            neg = vals[np.flatnonzero(key == -kk)[1:]]
-            m = min(pos.size, neg.size)
-            if m:
-                pairs.append(0.5 * (pos[:m] + neg[:m]))
-        if not pairs:
-            raise IdentificationError("reference = 'symmetric': each polarity must occur at least twice per level")
-        offset = float(np.mean(np.concatenate(pairs)))
-    else:
-        offset = float(lam[0] - lambda0)
-    lam = lam - offset
-    vals = vals - offset
+    if ref == "symmetric" and not has_both:
+        raise IdentificationError("reference = 'symmetric' needs plateaus of both polarities (a bipolar protocol)")
+    block, label = _blocks_and_states(key)
+    knots = _block_knots(t, segs, block)
+    correction, n_eq = _fit_correction(t, tmid, vals, key, block, label, knots, ref, lambda0)
+    lam = lam - correction(t)
+    vals = vals - correction(tmid)
+    drift = float((correction(t[-1:])[0] - correction(t[:1])[0]) / (t[-1] - t[0])) if t[-1] > t[0] else 0.0
+    offset = float(correction(t[:1])[0])
     # remanence: zero-voltage plateau right after a positive plateau, per level
     rem = {}
     for j in range(1, len(ends)):
@@ -189,14 +282,20 @@ def estimate_flux(record: Record, *, N: float | None = None, reference: str = "a
     rem = {k: float(np.mean(v_[1:] if len(v_) > 1 else v_)) for k, v_ in rem.items()}
     est = FluxEstimate(time=t, flux_linkage=lam, flux_linkage_rate=rate, resistance=R, resistance_std=R_std,
                        current_offset=float(i0), drift_rate=drift, offset=offset, reference=ref, remanence=rem,
-                       N=N, n_steady_samples=int(steady.sum()))
+                       N=N, n_steady_samples=int(steady.sum()), correction_kind=correction.kind, correction_knots=correction.knots,
+                       correction_values=correction.values, n_known_states=n_eq)
     est._current = ic
     return est
 
 
 def flux_estimation_error(estimate: FluxEstimate, record: Record) -> dict:
-    """Errors of the estimate against the noise-free flux of a synthetic record: RMS and max of
-    λ_est − Nφ_true relative to max |Nφ_true|, and the resistance error."""
+    """Errors of the estimate against the noise-free flux of a synthetic record.
+
+    ``rms_relative`` and ``max_relative``: λ_est − Nφ_true relative to max |Nφ_true| over the record;
+    ``per_block_rms_relative``: the RMS error of each amplitude block relative to that block's own
+    max |Nφ_true| (the small loops are where an estimator error shows), and its worst; the relative
+    resistance error and the current-offset error [A].
+    """
     if "flux" not in record.truth:
         raise IdentificationError("the record has no true flux (only synthetic records do)")
     N = estimate.N if estimate.N is not None else 1.0
@@ -204,6 +303,14 @@ def flux_estimation_error(estimate: FluxEstimate, record: Record) -> dict:
     e = estimate.flux_linkage - lam_true
     scale = float(np.abs(lam_true).max())
     out = {"rms_relative": float(np.sqrt(np.mean(e * e)) / scale), "max_relative": float(np.abs(e).max() / scale)}
+    per = []
+    for t0, t1, _amp in record.truth.get("blocks", ()):
+        sel = (record.time >= t0) & (record.time < t1)
+        if sel.any():
+            per.append(float(np.sqrt(np.mean(e[sel] ** 2)) / np.abs(lam_true[sel]).max()))
+    if per:
+        out["per_block_rms_relative"] = per
+        out["worst_block_rms_relative"] = max(per)
     if "R" in record.truth:
         out["resistance_relative"] = float(estimate.resistance / record.truth["R"] - 1.0)
     if "noise" in record.truth:

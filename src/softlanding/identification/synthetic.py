@@ -82,6 +82,18 @@ def _quantize(x, rng, bits):
     return np.clip(np.round(x / lsb) * lsb, -rng, rng - lsb)
 
 
+def _snap_to_samples(sig, T):
+    """Move switching times that miss the sample grid k T only by rounding (the protocol's times are
+    sums of floats) onto it, so that a sample at a switching instant sees the new voltage and the
+    current after the switching, as the simulation does; switching times between samples stay."""
+    from ..sim.signals import piecewise_constant
+
+    k = np.round(sig.times / T)
+    on_grid = np.abs(sig.times - k * T) <= 1e-6 * T
+    times = np.where(on_grid, k * T, sig.times)
+    return piecewise_constant(times, sig.values, "voltage")
+
+
 def generate_core_record(actuator, model: str = "ja", *, preisach=None, amplitudes=AMPLITUDES, frequency=10.0,
                          periods: int = 3, bipolar: bool = True, sampling_rate: float = 100e3,
                          noise: ProbeNoise = ProbeNoise(), position: float | None = None, seed: int = 0,
@@ -98,6 +110,7 @@ def generate_core_record(actuator, model: str = "ja", *, preisach=None, amplitud
     T = 1.0 / sampling_rate
     n = int(round(t_end * sampling_rate))
     t = np.arange(n) * T
+    sig = _snap_to_samples(sig, T)
     kw = {"preisach": preisach} if model == "gp" else {}
     res = simulate(actuator, sig, model=model, t_end=t_end, initial_state=[z, 0.0, 0.0, 0.0], fixed_position=True,
                    rtol=rtol, max_step=T, **kw)

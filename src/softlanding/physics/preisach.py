@@ -259,7 +259,7 @@ def _unit_mass(Hc: float, sigma: float) -> float:
 #: ``thesis-table-2.2`` valve), values rounded to four digits. The thesis fitted both models to the same
 #: measured core; with no measured core the RAM-JA of Table 2.4b stands in for it (docs/ram-gp.md). An
 #: input of the synthetic world.
-VALVE_PREISACH = PreisachParameters(M_s=5.062e5, H_c=209.8, sigma=444.7, M_rev=7.131e5, H_rev=1345.0, alpha=4.469e-4,
+VALVE_PREISACH = PreisachParameters(M_s=4.985e5, H_c=220.5, sigma=441.8, M_rev=7.179e5, H_rev=1326.0, alpha=4.456e-4,
                                     name="synthetic-valve")
 
 

@@ -201,10 +201,10 @@ def compare_models_over_records(seeds=(0, 1, 2, 3, 4), *, quick: bool = False, p
                                 progress: bool = False):
     """:func:`compare_models` on several records that differ only in their probe noise (``seeds``).
 
-    The JA/GP flux ratio depends on the record: RAM-GP's refit sits on the noise floor, which is
-    set by the flux estimate's error and varies between records, while RAM-JA's error is mostly
-    model mismatch. Returns the runs and, per ratio, the values per record, the median and the
-    worst (largest for JA/GP, smallest for FK/GP). ``plot`` draws the loops of the first record.
+    RAM-GP's refit sits on the noise floor, set in flux by the flux estimate's error, while RAM-JA's
+    error is mostly model mismatch, so the JA/GP ratios vary with the record. Returns the runs and,
+    per ratio, the values per record, the median and the worst (largest for JA/GP, smallest for
+    FK/GP). ``plot`` draws the loops of the first record.
     """
     seeds = [int(s) for s in seeds]
     if not seeds:
