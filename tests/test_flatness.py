@@ -1,7 +1,6 @@
 """Flatness feedforward (4.42)-(4.59): independent checks by simulation, finite differences, the
 optimal trajectory's own current, and the infeasible case (4.47)/(4.50)."""
 
-import warnings
 
 import numpy as np
 import pytest

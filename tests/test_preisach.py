@@ -1,6 +1,5 @@
 """RAM-GP: generalized Preisach core (physics/preisach.py) and its compiled integrator (sim/kernel_gp.py)."""
 
-import math
 
 import numpy as np
 import pytest

@@ -5,7 +5,6 @@ import math
 
 import numpy as np
 import pytest
-from scipy.stats import norm
 
 from softlanding.control.search import (BayesianSearch, NelderMeadSearch, PatternSearch, SearchError, make_search,
                                         merge_observations, regular_simplex)

@@ -1,7 +1,6 @@
 """Live R2R sessions: SIGKILL at random commutations and resume, bad plants, bad session files,
 and the microphone cost (4.77)."""
 
-import json
 import math
 import os
 import signal

@@ -1,6 +1,5 @@
 """The compiled hybrid simulator: physics checks (energy, limits, invariants) and bad input."""
 
-import math
 
 import numpy as np
 import pytest
@@ -8,7 +7,7 @@ import pytest
 from softlanding.actuators import preset
 from softlanding.errors import SignalError, SimulationError
 from softlanding.physics import gap_reluctance_and_d1
-from softlanding.sim import constant, piecewise_constant, piecewise_linear, sampled, simulate, steady_state
+from softlanding.sim import piecewise_constant, piecewise_linear, sampled, simulate, steady_state
 from softlanding.sim import kernel as K
 from softlanding.sim.simulate import pack_parameters
 

@@ -20,7 +20,6 @@ Heavy imports happen inside the commands.
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from pathlib import Path

@@ -13,7 +13,6 @@ z_max = 1.4e-3 m (Section 5.3.1). With ``--actuator`` the parameter set is used 
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import List, Optional

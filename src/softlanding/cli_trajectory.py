@@ -9,7 +9,6 @@ open-loop signals of Fig. 3.6 (time, voltage, current) for an arbitrary waveform
 
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 from typing import List, Optional

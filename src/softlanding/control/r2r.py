@@ -28,16 +28,14 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import queue
 import shlex
 import subprocess
 import threading
 import time
-import warnings
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import Any, Callable, Sequence
+from typing import Callable
 
 import numpy as np
 

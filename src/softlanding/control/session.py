@@ -17,7 +17,6 @@ from the one requested.
 from __future__ import annotations
 
 import json
-import os
 import sqlite3
 import time
 from pathlib import Path

@@ -761,7 +761,7 @@ def convergence_bound(actuator, trajectory, *, rho1: float = 3000.0, rho2: float
 
     t = trajectory.grid(n_points)
     sig = reference_signals(actuator, trajectory, t)
-    z, v, a = sig["z_ref"], sig["v_ref"], sig["a_ref"]
+    v, a = sig["v_ref"], sig["a_ref"]
     F, phi, Ba, u = sig["F_mag_ref"], sig["phi_ref"], sig["B_a"], sig["u_ref"]
     vmax = float(np.max(np.abs(v)))
     amax = float(np.max(np.abs(a)))

@@ -20,7 +20,6 @@ the electrical transients.
 from __future__ import annotations
 
 import csv
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 

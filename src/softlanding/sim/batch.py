@@ -15,7 +15,7 @@ import numpy as np
 from ..errors import ParameterError, SimulationError
 from . import kernel as K
 from .signals import Signal
-from .simulate import as_signal, default_atol, model_code, pack_parameters
+from .simulate import as_signal, model_code, pack_parameters
 
 #: Parameters perturbed by :func:`perturbed_parameters` (kernel indices and names).
 PERTURBABLE = {

@@ -19,8 +19,8 @@ from numba import njit, prange
 
 from ..physics.forces import magnetic_force
 from ..physics.jiles_atherton import ja_core_mmf_rate, ja_reduced_dMc_dlambda
-from ..physics.reluctance import gap_reluctance, gap_reluctance_and_d1, gap_reluctance_d1
-from ..physics.saturation import core_energy_fk, core_mmf_fk, core_mmf_fk_dphi, flux_from_current_fk
+from ..physics.reluctance import gap_reluctance
+from ..physics.saturation import core_energy_fk, flux_from_current_fk
 
 # Fast-math flags that keep IEEE semantics for NaN/inf (the non-finite checks must survive) and
 # signed zeros irrelevant to the physics: contraction (FMA), reciprocal and reassociation.

@@ -265,7 +265,7 @@ class _Cycle:
                 return z, 0.0, phi, Fc, (N * th + k * u) / den, u
             return ev
 
-        t_state, phi, Fc = 0.0, phi_init, Fc_init
+        phi, Fc = phi_init, Fc_init
         # 0 V until the making pre-motion interval (if any)
         if tm - tp > 0.0:
             sol = self.voltage_segment(0.0, a.z_max, 0.0, tm - tp, (phi, Fc))

@@ -168,7 +168,7 @@ class BayesianSearch(Search):
             if self.n_told < len(self.initial):
                 return
             # the initial design is complete: fix the hyperparameters, re-merge with the real σ_n²
-            X, Psi = self.X, self.Psi
+            X = self.X
             counts = np.array([len(np.flatnonzero(np.all(self.initial[: self.n_told] == r, axis=1))) for r in X])
             self._set_hyper()
             self.Sig = self.hyper[2] / np.maximum(counts, 1)
