@@ -180,7 +180,9 @@ def model_comparison(ctx):
         ctx.figures.append(FigureEntry(
             "loops", "Fig. 2.9", "current-flux linkage loops of the measurements and the three fitted models: "
             "RAM-JA and RAM-GP follow the hysteresis, RAM-FK (no hysteresis) cannot",
-            r["fk_over_gp_flux"] >= 3 and over["ratios"]["ja_over_gp_flux"]["median"] <= 1.5,
+            # what the figure shows (the 1.5x target is its own entry above)
+            r["fk_over_gp_flux"] >= 3
+            and res["table_2_5"]["fk"]["wNRMSE_flux_percent"] >= 3 * res["table_2_5"]["ja"]["wNRMSE_flux_percent"],
             f"{'reduced' if ctx.size != 'full' else 'full'} Section 2.5.2 protocol; loops of the first record",
             str(path_png.relative_to(ctx.out_dir)), str(svg.relative_to(ctx.out_dir))))
 
