@@ -155,8 +155,9 @@ def model_comparison(ctx):
                     note=f"records differing only in probe noise; per record {per}")
         ctx.compare(f"RAM-JA error within 1.5x of the RAM-GP refit ({what}), worst of {n_rec} records", 1.5,
                     ratio["worst"], "", criterion="at_most", source="Table 2.5 pattern",
-                    note="RAM-GP's refit sits on the noise floor (the flux estimate's error, about 0.5 % in flux); "
-                         "RAM-JA's best fit keeps about 2 % of model mismatch (docs/ram-gp.md)")
+                    note=("RAM-GP's refit sits on the noise floor, the flux estimate's error (about 0.5 %); RAM-JA's "
+                          "best fit keeps about 2 % of model mismatch (docs/ram-gp.md)") if what == "flux" else
+                         "RAM-GP's refit sits on the noise floor, the probe's noise (about 1.8 %)")
     ctx.table("table_2_5_ratios", [{"seed": s, **run["ratios"]} for s, run in zip(over["seeds"], over["runs"])])
     ctx.compare("RAM-FK error several times the RAM-GP refit (flux)", "yes",
                 "yes" if r["fk_over_gp_flux"] >= 3 else "no", criterion="equal", source="Table 2.5 pattern",
