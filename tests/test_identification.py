@@ -61,17 +61,11 @@ def test_flux_estimation_error(ja_record):
     assert abs(err["current_offset_error"]) < 2e-5
     assert err["rms_relative"] < 0.01
     # every amplitude block on its own scale, the 1 V loop included (measured 0.43 %; seeds 0-5 of
-    # this record 0.43-1.13 %, with the former single drift line over the record 0.78 %, and 1.5-7.5 %
-    # on RAM-GP records)
+    # this record 0.43-1.13 %; the former single drift line over the record gave 0.78 % here)
     assert err["worst_block_rms_relative"] < 0.015
     assert est.reference == "symmetric" and est.correction_kind == "per block"
     with pytest.raises(IdentificationError):
         estimate_flux(Record(ja_record.time, np.ones_like(ja_record.time), ja_record.current))
-
-
-def _edge_sample(record, t_edge):
-    """Index of the sample at the voltage step at ``t_edge`` [s]."""
-    return int(np.argmin(np.abs(record.time - t_edge)))
 
 
 def test_flux_error_made_in_one_block_stays_there():
@@ -83,7 +77,7 @@ def test_flux_error_made_in_one_block_stays_there():
     rec = generate_core_record(VALVE, "fk", seed=0, noise=NO_NOISE)
     clean = flux_estimation_error(estimate_flux(rec, N=VALVE.N), rec)["per_block_rms_relative"]
     t9 = rec.truth["blocks"][-1][0]
-    k = _edge_sample(rec, t9 + 0.1 + 0.075)          # the -9 V -> 0 edge of the second period
+    k = int(np.argmin(np.abs(rec.time - (t9 + 0.1 + 0.075))))   # the -9 V -> 0 edge of the second period
     assert rec.voltage[k - 1] == pytest.approx(-9.0) and rec.voltage[k] == pytest.approx(0.0)
     bad = Record(rec.time, rec.voltage.copy(), rec.current, metadata=rec.metadata, truth=rec.truth)
     bad.voltage[k] = -9.0

@@ -142,7 +142,6 @@ def model_comparison(ctx):
     n_rec = len(over["seeds"])
     for what in ("flux", "current"):
         ratio = over["ratios"][f"ja_over_gp_{what}"]
-        per = ", ".join(f"{v:.2f}" for v in ratio["per_record"])
         if ctx.size != "full":
             floor = res["noise_floor_percent"][f"wNRMSE_{what}"]
             ctx.compare(f"RAM-JA error within 1.5x of the RAM-GP refit ({what}), reduced protocol", 1.5,
@@ -150,6 +149,7 @@ def model_comparison(ctx):
                         note=f"not judged: one reduced record (2 and 9 V, two periods, 20 kHz) whose noise floor, "
                              f"{floor:.2f} %, hides the model mismatch; the full size judges five records")
             continue
+        per = ", ".join(f"{v:.2f}" for v in ratio["per_record"])
         ctx.compare(f"RAM-JA error within 1.5x of the RAM-GP refit ({what}), median of {n_rec} records", 1.5,
                     ratio["median"], "", criterion="at_most", source="Table 2.5 pattern",
                     note=f"records differing only in probe noise; per record {per}")
