@@ -11,7 +11,7 @@
    input). Both use the same compiled model functions (the generated f, F, h#, H), so the
    comparison is of the filter/smoother machinery; the two results are checked to agree.
 2. A Monte Carlo batch of N runs (default 10,000; one making and one breaking operation each, all
-   four estimators per run, fixed Q) through ``softlanding.studies.chapter6.monte_carlo`` on all
+   four estimators per run, fixed Q) through ``softlanding.thesis.chapter6.monte_carlo`` on all
    cores, including the per-run random draws.
 """
 
@@ -28,7 +28,7 @@ import numpy as np
 
 def _setup():
     from softlanding.estimation.filters import ProcessNoise
-    from softlanding.studies import chapter6 as C6
+    from softlanding.thesis import chapter6 as C6
 
     ref = C6.reference_cycle()
     model = C6.nominal_estimator_model(ref)

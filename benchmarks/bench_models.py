@@ -14,7 +14,7 @@ integration in each time step").
 import argparse
 import json
 
-from softlanding.studies.chapter2 import four_pulse_timing
+from softlanding.thesis.chapter2 import four_pulse_timing
 
 
 def main(argv=None):

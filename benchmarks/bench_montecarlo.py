@@ -40,7 +40,7 @@ def python_loop(valve, comms, input, n, seed, sigma_temperature):
     from softlanding.sim import simulate
     from softlanding.sim.signals import Signal
     from softlanding.sim.simulate import default_atol
-    from softlanding.studies import montecarlo as mc
+    from softlanding.sim import montecarlo as mc
     from softlanding.sim import kernel as K
 
     idx = np.arange(n)
@@ -79,8 +79,8 @@ def main(argv=None):
 
     import numba
 
-    from softlanding.studies import chapter3 as c3
-    from softlanding.studies import montecarlo as mc
+    from softlanding.thesis import chapter3 as c3
+    from softlanding.sim import montecarlo as mc
 
     valve = c3.chapter3_actuator()
     t0 = time.perf_counter()

@@ -26,7 +26,7 @@ def main(argv=None):
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--quick", action="store_true", help="skip the sweep and the collocation")
     args = ap.parse_args(argv)
-    from softlanding.actuators import preset
+    from softlanding.model import preset
     from softlanding.design.optimal import solve_optimal
 
     valve = preset("thesis-table-3.1")

@@ -48,7 +48,7 @@ def four_pulse_signal():
 
 
 def bench_commutations(quick):
-    from softlanding.actuators import preset
+    from softlanding.model import preset
     from softlanding.sim import kernel as K
     from softlanding.sim.reference import simulate_reference
     from softlanding.sim.simulate import default_atol, pack_parameters, steady_state
@@ -99,7 +99,7 @@ def bench_commutations(quick):
 def bench_batch(n_total):
     import numba
 
-    from softlanding.actuators import preset
+    from softlanding.model import preset
     from softlanding.sim.batch import perturbed_parameters, run_batch
 
     valve = preset("thesis-table-3.1").with_overrides(z_max=1.4e-3)
@@ -121,7 +121,7 @@ def bench_batch(n_total):
 
 
 def bench_four_pulse(quick):
-    from softlanding.actuators import preset
+    from softlanding.model import preset
     from softlanding.sim import simulate
     from softlanding.sim.reference import simulate_reference
     from softlanding.sim.simulate import default_atol

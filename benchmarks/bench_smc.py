@@ -35,7 +35,7 @@ import numpy as np
 def _setup():
     from softlanding.control import SlidingModeController
     from softlanding.design import quintic_cycle
-    from softlanding.studies.chapter5 import chapter5_actuator
+    from softlanding.thesis.chapter5 import chapter5_actuator
 
     valve = chapter5_actuator()
     return valve, quintic_cycle(4e-3, actuator=valve), SlidingModeController(50.0)
@@ -90,7 +90,7 @@ def bench_fresh_process():
     code = ("import time; t0 = time.perf_counter();"
             "from softlanding.control import SlidingModeController, simulate_closed_loop;"
             "from softlanding.design import quintic_cycle;"
-            "from softlanding.studies.chapter5 import chapter5_actuator;"
+            "from softlanding.thesis.chapter5 import chapter5_actuator;"
             "a = chapter5_actuator(); tr = quintic_cycle(4e-3, actuator=a); t1 = time.perf_counter();"
             "r = simulate_closed_loop(a, tr, SlidingModeController(50.0), 1e-6); t2 = time.perf_counter();"
             "print(t1 - t0, t2 - t1)")

@@ -1,4 +1,4 @@
-"""Tests of softlanding.actuators: parameter sets, TOML files, presets, reduced maps, angular
+"""Tests of softlanding.model: parameter sets, TOML files, presets, reduced maps, angular
 armatures. Equation and table numbers refer to the thesis, read with ERRATA.md."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from softlanding.actuators import (
+from softlanding.model import (
     ALIASES,
     FIELD_INFO,
     FK_FIELDS,

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from softlanding.actuators import preset
+from softlanding.model import preset
 from softlanding.errors import ParameterError
 from softlanding.sim import simulate
 from softlanding.sim import kernel as K

@@ -5,7 +5,7 @@ from typer.testing import CliRunner
 
 from softlanding.cli import app
 from softlanding.identification.identifiability import fk_identifiability
-from softlanding.studies.chapter2 import compare_models, four_pulse_timing
+from softlanding.thesis.chapter2 import compare_models, four_pulse_timing
 
 
 def test_compare_models_quick_pattern():
@@ -31,7 +31,7 @@ def test_four_pulse_three_models_agree_on_contacts():
 
 
 def test_compare_models_over_records_summary():
-    from softlanding.studies.chapter2 import compare_models_over_records
+    from softlanding.thesis.chapter2 import compare_models_over_records
 
     over = compare_models_over_records([0, 1], quick=True)
     assert over["seeds"] == [0, 1] and len(over["runs"]) == 2
@@ -68,12 +68,12 @@ def test_valve_preisach_preset_is_the_derived_fit(name):
     standard deviation. Flat directions (the Gaussian core's M_s and M_rev trade off, its H_c is
     weakly determined) move when the compiled code rounds differently, as a fresh compile and a cached
     load do, so they are judged by the errors only."""
-    from softlanding.actuators import preset
+    from softlanding.model import preset
     from softlanding.identification.core import CoreProblem
     from softlanding.identification.flux import estimate_flux
     from softlanding.identification.synthetic import generate_core_record
-    from softlanding.physics.preisach import preisach_preset
-    from softlanding.studies.chapter2 import derive_valve_preisach
+    from softlanding.model.preisach import preisach_preset
+    from softlanding.thesis.chapter2 import derive_valve_preisach
 
     pr = preisach_preset(name)
     derived, fit = derive_valve_preisach(n_starts=1, start=pr, distribution=pr.distribution)
@@ -97,11 +97,11 @@ def test_compare_models_on_a_core_no_model_contains():
     Lorentzian truth it falls to the flux estimate's floor and its current error to 0.1 %; on the
     Gaussian core, which its Lorentzian cannot take, the current error stays ten times larger.
     compare_models takes the core by name and reports it."""
-    from softlanding.actuators import preset
+    from softlanding.model import preset
     from softlanding.identification.core import PARAMS, fit_core
     from softlanding.identification.flux import estimate_flux
     from softlanding.identification.synthetic import ProbeNoise, generate_core_record
-    from softlanding.physics.preisach import VALVE_PREISACH, preisach_preset
+    from softlanding.model.preisach import VALVE_PREISACH, preisach_preset
 
     valve = preset("thesis-table-2.2")
     faint = ProbeNoise(current_rms=1e-6, current_offset=0.0, voltage_rms=1e-5, bits=0)  # not flat: not "clipped"

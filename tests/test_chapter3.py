@@ -10,8 +10,8 @@ from typer.testing import CliRunner
 from softlanding.cli import app
 from softlanding.errors import ParameterError
 from softlanding.sim import simulate
-from softlanding.studies import chapter3 as c3
-from softlanding.studies import montecarlo as mc
+from softlanding.thesis import chapter3 as c3
+from softlanding.sim import montecarlo as mc
 
 runner = CliRunner()
 
@@ -286,7 +286,7 @@ def test_cli_ctrl_c_keeps_chunks_and_resumes(tmp_path):
 
 
 def test_demo_pos_open_loop_beside_uncontrolled(tmp_path):
-    from softlanding.demo import pos_open_loop
+    from softlanding.thesis.demo import pos_open_loop
 
     d = pos_open_loop(tmp_path)
     assert [r["operation"] for r in d["rows"]] == ["making", "breaking"]

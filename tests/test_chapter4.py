@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from softlanding.actuators import preset
+from softlanding.model import preset
 from softlanding.control.flatness import CurrentParametrization, MotionReference
 from softlanding.control.r2r import running_average
 from softlanding.control.reduction import min_norm_replacement, reduce_dimension, sensitivities
-from softlanding.studies.chapter4 import r2r_study, summarize, voltage_setup
+from softlanding.thesis.chapter4 import r2r_study, summarize, voltage_setup
 
 
 def test_min_norm_replacement_against_exact_cases():
@@ -63,7 +63,7 @@ def test_voltage_study_reduced_size():
 @pytest.fixture(scope="module")
 def voltage_plant():
     from softlanding.control.r2r import BangBangParametrization, SimulatedPlant
-    from softlanding.studies.chapter4 import _nominal_actuator
+    from softlanding.thesis.chapter4 import _nominal_actuator
 
     a = _nominal_actuator("thesis-table-B.1")
     return a, SimulatedPlant(a, sigma_z=0.0, unit_spread=0.0), {op: BangBangParametrization(op) for op in
@@ -127,7 +127,7 @@ C2_BREAKING = np.array([43, 103, 23, 29, -15, -115, 0, 81, -22]) * 1e-3
 
 @pytest.fixture(scope="module")
 def pos_parametrizations():
-    from softlanding.studies.chapter4 import nominal_parametrization
+    from softlanding.thesis.chapter4 import nominal_parametrization
 
     return {op: nominal_parametrization(op) for op in ("making", "breaking")}
 
@@ -157,7 +157,7 @@ def test_reduction_reproduces_appendix_c1(pos_parametrizations):
 
 
 def test_thesis_mode_stops_at_d6_and_forced_order_agrees(pos_parametrizations):
-    from softlanding.studies.chapter4 import THESIS_REMOVAL_ORDER, current_setup
+    from softlanding.thesis.chapter4 import THESIS_REMOVAL_ORDER, current_setup
 
     setup = current_setup()
     for op, p in pos_parametrizations.items():
@@ -191,7 +191,7 @@ def test_chapter3_weights_cannot_remove_k_eddy():
     """With Chapter 3's (1e6, 1, 1) POS weights the making flux falls to < 1 % of its maximum and
     k_eddy is not removable within 1 mA: the conflict between Table 3.3 and Appendix C.1 that
     R2R_REFERENCE_WEIGHTS documents."""
-    from softlanding.studies.chapter4 import nominal_parametrization
+    from softlanding.thesis.chapter4 import nominal_parametrization
 
     p = nominal_parametrization("making", weights=(1e6, 1.0, 1.0))
     r = reduce_dimension(p, 1e-3)
@@ -201,8 +201,12 @@ def test_chapter3_weights_cannot_remove_k_eddy():
 # ------------------------------------------------------------ Section 4.5.4 simulated counterpart
 def test_experiment_counterpart_normalization_and_sessions():
     from softlanding.control.r2r import SimulatedPlant
-    from softlanding.studies.chapter4 import (_nominal_actuator, experiment_study, improvements,
-                                              uncontrolled_making_input)
+    from softlanding.thesis.chapter4 import (
+        _nominal_actuator,
+        experiment_study,
+        improvements,
+        uncontrolled_making_input,
+    )
 
     res = experiment_study("nm", units=2, sessions=2, commutations=8, local="inline", progress=False)
     unit, session = np.asarray(res["unit"]), np.asarray(res["session"])
@@ -225,7 +229,7 @@ def test_experiment_counterpart_normalization_and_sessions():
 
 def test_experiment_counterpart_rejects_bad_sizes():
     from softlanding.errors import ParameterError
-    from softlanding.studies.chapter4 import experiment_study, uncontrolled_making_input
+    from softlanding.thesis.chapter4 import experiment_study, uncontrolled_making_input
 
     with pytest.raises(ParameterError, match="sessions"):
         experiment_study("bo", sessions=0)

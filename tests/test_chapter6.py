@@ -13,7 +13,7 @@ from typer.testing import CliRunner
 
 from softlanding.cli import app
 from softlanding.estimation import EstimatorModel, MeasurementRecord, estimate, fit_core_reluctance
-from softlanding.studies import chapter6 as C6
+from softlanding.thesis import chapter6 as C6
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +42,7 @@ def test_reference_structure(ref):
     # remanent initial flux (the thesis' remark under (6.51)): positive and small
     assert 0.0 < ref.flux[0] < 0.05 * ref.flux.max()
     # at the start of each motion the magnetic force balances the spring: (2.19) = (6.37)
-    from softlanding.physics import gap_reluctance_d1
+    from softlanding.model import gap_reluctance_d1
 
     for k, z in ((50, a.z_max), (550, a.z_min)):
         f_mag = 0.5 * gap_reluctance_d1(z, a.R_g0, a.dR_g0, a.k1, a.k2) * ref.flux[k] ** 2
@@ -79,7 +79,7 @@ def test_reference_record_noise(ref):
 
 # ----------------------------------------------------------------------------- core fit (Table 6.2)
 def test_core_fit_recovers_known_constants():
-    from softlanding.actuators import preset
+    from softlanding.model import preset
 
     m = EstimatorModel.from_actuator(preset("thesis-table-6.1"), R_c0=1.6, lambda_sat=0.025)
     rng = np.random.default_rng(0)

@@ -5,7 +5,7 @@ rtol = 1e-8, in every mode combination."""
 import numpy as np
 import pytest
 
-from softlanding.actuators import preset
+from softlanding.model import preset
 from softlanding.sim import piecewise_constant, piecewise_linear, simulate, steady_state
 from softlanding.sim.reference import simulate_reference
 from softlanding.sim.simulate import default_atol
@@ -109,8 +109,8 @@ def _assert_same_memory(r, ref, rel=1e-6):
 
 def test_gp_four_pulse_against_reference():
     """Fig. 2.10's four pulses with the moving armature: contacts, reversal memory and final state."""
-    from softlanding.physics.preisach import preisach_preset
-    from softlanding.studies.chapter2 import four_pulse_signal
+    from softlanding.model.preisach import preisach_preset
+    from softlanding.thesis.chapter2 import four_pulse_signal
 
     act = preset("thesis-table-2.2")
     r, ref = _gp_both(act, preisach_preset(), four_pulse_signal(), t_end=0.1)
@@ -128,7 +128,7 @@ def test_gp_minor_loops_mean_field_against_reference(distribution):
     """Nested minor loops with wiping out at a fixed position, α_mf > 0: currents and flux at every
     plateau end, and the memory, as the reference simulator; then a breaking run from that memory.
     Both density shapes (the reference has its own normalization and normal CDF)."""
-    from softlanding.physics.preisach import PreisachParameters
+    from softlanding.model.preisach import PreisachParameters
 
     act = preset("thesis-table-2.2")
     pr = PreisachParameters(M_s=8e5, H_c=150.0, sigma=200.0, M_rev=3e5, H_rev=900.0, alpha=2e-4,

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from softlanding.actuators import preset
+from softlanding.model import preset
 from softlanding.errors import ParameterError, SignalError, SimulationError
 from softlanding.estimation import (
     EstimatorModel,
@@ -44,7 +44,7 @@ def test_reduced_parameters_match_table_6_2(model):
 
 def test_gap_functions_scale_and_derivative(model):
     a = preset("thesis-table-6.1")
-    from softlanding.physics import gap_reluctance, gap_reluctance_d1
+    from softlanding.model import gap_reluctance, gap_reluctance_d1
 
     for zs in (0.0, 0.3, 1.0):
         z = a.z_min + zs * model.travel

@@ -5,7 +5,7 @@ optimal trajectory's own current, and the infeasible case (4.47)/(4.50)."""
 import numpy as np
 import pytest
 
-from softlanding.actuators import preset
+from softlanding.model import preset
 from softlanding.control.flatness import (CurrentParametrization, FlatnessWarning, MotionReference, THETA_NAMES,
                                           denormalize, flatness_current, flatness_current_theta, normalize,
                                           theta_bounds, theta_nominal)
@@ -47,7 +47,7 @@ def test_phi_dot_is_time_derivative_of_phi(valve):
     sl = slice(100, -100)
     assert np.allclose(out["phi_dot"][sl], fd[sl], rtol=1e-3, atol=1e-3 * np.abs(out["phi_dot"]).max())
     # force balance (4.42b) with the ERRATA sign: m y'' = F_pas - R_g' phi^2 / 2
-    from softlanding.physics.reluctance import gap_reluctance_d1
+    from softlanding.model.reluctance import gap_reluctance_d1
 
     y = out["y"]
     d1 = np.array([gap_reluctance_d1(z, valve.R_g0, valve.dR_g0, valve.k1, valve.k2) for z in y])

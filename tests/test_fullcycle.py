@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from softlanding.actuators import preset
+from softlanding.model import preset
 from softlanding.design.fullcycle import full_cycle, pre_takeoff_time
 from softlanding.design.optimal import solve_optimal
 from softlanding.errors import ParameterError

@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from softlanding.actuators import preset
+from softlanding.model import preset
 from softlanding.identification import IdentificationError
 from softlanding.identification.core import fit_core
 from softlanding.identification.flux import estimate_flux, flux_estimation_error
 from softlanding.identification.gap import fit_gap, gap_model
-from softlanding.identification.records import Record, read_record, write_record
+from softlanding.records import Record, read_record, write_record
 from softlanding.identification.synthetic import generate_core_record, generate_gap_table
 
 VALVE = preset("thesis-table-2.2")

@@ -12,11 +12,11 @@ import time
 import numpy as np
 import pytest
 
-from softlanding.actuators import preset
+from softlanding.model import preset
 from softlanding.errors import ParameterError, SimulationError
 from softlanding.sim import simulate
 from softlanding.sim.simulate import default_atol
-from softlanding.studies import montecarlo as mc
+from softlanding.sim import montecarlo as mc
 
 SLOW_TASK = textwrap.dedent('''
     import time
@@ -256,7 +256,7 @@ def test_resume_after_kill(toy_module, tmp_path):
     """Kill a study part-way (SIGKILL), rerun it: finished chunks are kept, the result is identical."""
     path = tmp_path / "killed.sqlite"
     code = (f"import sys; sys.path.insert(0, {str(tmp_path)!r}); import mc_toy_tasks as t; "
-            "from softlanding.studies.montecarlo import run_study; "
+            "from softlanding.sim.montecarlo import run_study; "
             f"run_study(t.slow_task, 40, 5, chunk_size=4, params={{'delay': 0.25}}, store={str(path)!r}, progress=False)")
     proc = subprocess.Popen([sys.executable, "-c", code])
     try:
@@ -378,3 +378,17 @@ def test_compress_signal_special_cases():
         mc.compress_signal(line, -1.0)
     with pytest.raises(ParameterError, match="tolerance"):
         mc.compress_signal(line, float("nan"))
+
+
+def test_fingerprints_survive_the_module_move():
+    """Stores written before the library/thesis move keep their identity: these fingerprints were
+    computed by version 0.1 (tasks in ``softlanding.studies``), before the move, and are pinned here."""
+    from softlanding.model import preset
+    from softlanding.sim.montecarlo import commutation_task, study_fingerprint
+    from softlanding.thesis.chapter4 import r2r_task
+
+    a = preset("thesis-table-3.1")
+    assert study_fingerprint(commutation_task, 7, 100, {"actuator": a, "sigma_p": 0.01}) == \
+        "4479f0de771e0883d714aad647ccce7b64efa48735e5ed8cad349883f84a778b"
+    assert study_fingerprint(r2r_task, 3, 10, {"search": "bo", "commutations": 5}) == \
+        "4076a454cc2e26bbd5a4ff2b3137ce0c225feec1e1a1527447c78f63fcb30a9a"

@@ -17,7 +17,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from softlanding.actuators import preset
+from softlanding.model import preset
 from softlanding.design import _optimal_generated as G
 from softlanding.design.optimal import (
     _BVP,
@@ -31,7 +31,7 @@ from softlanding.design.optimal import (
     takeoff_flux,
 )
 from softlanding.errors import ParameterError
-from softlanding.physics import gap_reluctance, gap_reluctance_d1
+from softlanding.model import gap_reluctance, gap_reluctance_d1
 
 VALVE = preset("thesis-table-3.1")
 
@@ -287,7 +287,7 @@ def test_forward_integration_reproduces_the_trajectory(solutions, op):
 @pytest.mark.parametrize("op", ["making", "breaking"])
 def test_compiled_simulator_reproduces_trajectory_and_energy(solutions, op):
     """The hybrid simulator (another integrator, another code path) with u* from take-off."""
-    from softlanding.physics import core_mmf_fk
+    from softlanding.model import core_mmf_fk
     from softlanding.sim import piecewise_linear, simulate
 
     tr = solutions[(op, "eos")]

@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from softlanding.physics import (
+from softlanding.model import (
     MU0,
     core_energy_fk,
     core_mmf_fk,
@@ -23,7 +23,7 @@ from softlanding.physics import (
     magnetic_force,
     passive_force,
 )
-from softlanding.physics.reluctance import gap_reluctance_and_d1
+from softlanding.model.reluctance import gap_reluctance_and_d1
 
 GAP = (5.594e6, 1.105e11, 1318.0, 9.735e-3)  # Table 2.3
 JA = (1.45e6, 2.45e-3, 0.736, 942.0, 3.66e-3)  # Table 6.1

@@ -1,14 +1,13 @@
-"""RAM-GP: generalized Preisach core (physics/preisach.py) and its compiled integrator (sim/kernel_gp.py)."""
+"""RAM-GP: generalized Preisach core (model/preisach.py) and its compiled integrator (sim/kernel_gp.py)."""
 
 
 import numpy as np
 import pytest
 
-from softlanding.actuators import preset
+from softlanding.model import preset
 from softlanding.errors import ParameterError
-from softlanding.physics.constants import MU0
-from softlanding.physics.preisach import (HysteronGrid, PreisachParameters, branch_susceptibility,
-                                          preisach_preset)
+from softlanding.model.constants import MU0
+from softlanding.model.preisach import HysteronGrid, PreisachParameters, branch_susceptibility, preisach_preset
 from softlanding.sim import piecewise_constant, simulate
 
 PR = PreisachParameters(M_s=1.0e6, H_c=150.0, sigma=100.0, M_rev=1e5, H_rev=800.0)

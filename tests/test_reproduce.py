@@ -14,8 +14,8 @@ from typer.testing import CliRunner
 
 from softlanding.cli import app
 from softlanding.errors import ParameterError
-from softlanding.report import chapters
-from softlanding.report.reproduce import Comparison, Study, reproduce
+from softlanding.thesis import report_studies
+from softlanding.thesis.reproduce import Comparison, Study, reproduce
 
 
 @pytest.fixture(scope="module")
@@ -26,12 +26,12 @@ def smoke_run(tmp_path_factory):
 
 
 def test_smoke_run_covers_every_study(smoke_run):
-    assert [o.key for o in smoke_run.outcomes] == [s.key for s in chapters.STUDIES]
+    assert [o.key for o in smoke_run.outcomes] == [s.key for s in report_studies.STUDIES]
     failed = {o.key: o.message.splitlines()[0] for o in smoke_run.failed}
     assert not failed, failed
     assert smoke_run.report.exists()
     res = json.loads((smoke_run.out_dir / "results.json").read_text())
-    assert res["ok"] and len(res["studies"]) == len(chapters.STUDIES)
+    assert res["ok"] and len(res["studies"]) == len(report_studies.STUDIES)
     # every figure exists as PNG and SVG, every table as CSV
     for o in smoke_run.outcomes:
         for f in o.figures:
@@ -75,9 +75,9 @@ def test_cache_of_other_code_is_recomputed(tmp_path, monkeypatch):
         calls.append(1)
         ctx.compare("another number", 2.0, 2.02, "m", 0.05)
 
-    from softlanding.report import reproduce as R
+    from softlanding.thesis import reproduce as R
 
-    monkeypatch.setattr(chapters, "STUDIES", [Study("x_fine", "9", "Fine study", fine)])
+    monkeypatch.setattr(report_studies, "STUDIES", [Study("x_fine", "9", "Fine study", fine)])
     reproduce(tmp_path, size="smoke", progress=False)
     assert [o.cached for o in reproduce(tmp_path, size="smoke", progress=False).outcomes] == [True]
     monkeypatch.setattr(R, "code_stamp", lambda: "another-version")
@@ -93,7 +93,7 @@ def test_failing_study_is_reported_and_others_still_run(tmp_path, monkeypatch):
     def fine(ctx):
         ctx.compare("another number", 2.0, 2.02, "m", 0.05)
 
-    monkeypatch.setattr(chapters, "STUDIES", [Study("x_broken", "9", "Broken study", broken),
+    monkeypatch.setattr(report_studies, "STUDIES", [Study("x_broken", "9", "Broken study", broken),
                                               Study("x_fine", "9", "Fine study", fine)])
     run = reproduce(tmp_path, size="smoke", progress=False)
     assert not run.ok and [o.key for o in run.failed] == ["x_broken"]
@@ -112,7 +112,7 @@ def test_full_disk_is_reported(tmp_path, monkeypatch):
     with the OS message, the others are kept, the report is still written and the exit code is 1."""
     import errno
 
-    from softlanding.report import reproduce as R
+    from softlanding.thesis import reproduce as R
 
     def fine(ctx):
         ctx.compare("a number", 2.0, 2.02, "m", 0.05)
@@ -128,7 +128,7 @@ def test_full_disk_is_reported(tmp_path, monkeypatch):
     def no_space(*a, **k):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(chapters, "STUDIES", [Study("x_fine", "9", "Fine study", fine),
+    monkeypatch.setattr(report_studies, "STUDIES", [Study("x_fine", "9", "Fine study", fine),
                                               Study("x_plots", "9", "Study with a figure", plots)])
     real_save = R._save_cache
     monkeypatch.setattr(R, "_save_cache", lambda out, o: no_space() if o.key == "x_fine" else real_save(out, o))

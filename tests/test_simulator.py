@@ -4,9 +4,9 @@
 import numpy as np
 import pytest
 
-from softlanding.actuators import preset
+from softlanding.model import preset
 from softlanding.errors import SignalError, SimulationError
-from softlanding.physics import gap_reluctance_and_d1
+from softlanding.model import gap_reluctance_and_d1
 from softlanding.sim import piecewise_constant, piecewise_linear, sampled, simulate, steady_state
 from softlanding.sim import kernel as K
 from softlanding.sim.simulate import pack_parameters
@@ -154,7 +154,7 @@ def test_ja_reduced_form_gives_the_same_current(ja_valve):
     a, b = full.current[i1], red.current[i2]
     assert np.max(np.abs(a - b)) / np.max(np.abs(a)) < 1e-9
     # the states map onto each other through (2.62), (2.70)
-    from softlanding.actuators.reduced import reduce_state_ja
+    from softlanding.model.reduced import reduce_state_ja
 
     lam, Mc = reduce_state_ja(ja_valve, full.flux[i1], full.core_mmf[i1])
     assert np.max(np.abs(lam - red.flux[i2])) / np.max(np.abs(lam)) < 1e-9
@@ -232,7 +232,7 @@ def test_initial_state_outside_stroke(valve):
 
 
 def test_angular_actuator_simulates_as_linear():
-    from softlanding.actuators.angular import AngularActuatorParameters  # noqa: F401
+    from softlanding.model.angular import AngularActuatorParameters  # noqa: F401
     # the equivalence itself is tested in test_actuators; here: the converted set runs
     v = preset("thesis-table-3.1")
     r = simulate(v, 50.0, operation="making", t_end=6e-3)

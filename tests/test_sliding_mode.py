@@ -13,7 +13,7 @@ import pytest
 from scipy.optimize import brentq
 from typer.testing import CliRunner
 
-from softlanding.actuators import preset
+from softlanding.model import preset
 from softlanding.control import (
     SlidingModeController,
     acceleration_drift,
@@ -30,7 +30,7 @@ from softlanding.control import (
 )
 from softlanding.design import Operation, PiecewiseQuinticTrajectory, TabulatedTrajectory, quintic_coefficients, quintic_cycle
 from softlanding.errors import ParameterError
-from softlanding.physics import core_mmf_fk, gap_reluctance, gap_reluctance_d1, magnetic_force, passive_force
+from softlanding.model import core_mmf_fk, gap_reluctance, gap_reluctance_d1, magnetic_force, passive_force
 from softlanding.sim import simulate
 
 VALVE = preset("thesis-table-3.1").with_overrides(z_max=1.4e-3)

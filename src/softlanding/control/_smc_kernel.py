@@ -14,9 +14,9 @@ The user-facing API (validation, trajectories, result objects) is
 import numpy as np
 from numba import njit
 
-from ..physics.forces import magnetic_force, passive_force
-from ..physics.reluctance import gap_reluctance_and_d1
-from ..physics.saturation import core_mmf_fk
+from ..model.forces import magnetic_force, passive_force
+from ..model.reluctance import gap_reluctance_and_d1
+from ..model.saturation import core_mmf_fk
 from ..sim import kernel as K
 
 # final-stop codes passed to the compiled law: z_f of the operation in progress

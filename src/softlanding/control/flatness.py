@@ -37,7 +37,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import ParameterError, SignalError
-from ..physics.reluctance import gap_reluctance_all
+from ..model.reluctance import gap_reluctance_all
 
 __all__ = [
     "THETA_NAMES",

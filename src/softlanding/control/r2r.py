@@ -310,8 +310,8 @@ class SimulatedPlant(Plant):
             y0 = np.array([p[K.P_ZMAX], 0.0, 0.0, 0.0])
             mech = K.MECH_UPPER
         else:
-            from ..physics.reluctance import gap_reluctance
-            from ..physics.saturation import flux_from_current_fk
+            from ..model.reluctance import gap_reluctance
+            from ..model.saturation import flux_from_current_fk
 
             hold = inp.hold / p[K.P_R] if inp.quantity == "voltage" else inp.hold
             Rg = gap_reluctance(p[K.P_ZMIN], p[K.P_RG0], p[K.P_DRG0], p[K.P_K1], p[K.P_K2])

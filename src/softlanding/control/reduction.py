@@ -19,7 +19,7 @@ current (4.57) on the 10 µs signal grid over the whole motion [t0, tf] = [0, 3.
 the input is defined only during motion, Section 4.4.1) the result depends on the reference
 trajectories, i.e. on the uncertain POS weights of Table 3.2 (ERRATA):
 
-* with the run-to-run weights (1e6, 1, 30) (:data:`softlanding.studies.chapter4.R2R_REFERENCE_WEIGHTS`)
+* with the run-to-run weights (1e6, 1, 30) (:data:`softlanding.thesis.chapter4.R2R_REFERENCE_WEIGHTS`)
   Algorithm 4.4 removes R_c0, k_eddy, k_sp# in the order of Appendix C.1 for both operations, each
   within χ_tol. The first replacement vectors are
   making  χ_\\7 = [107 35 21 20 39 −110 0 −106 −11]·10⁻³ against (C.1) [108 31 25 23 26 −111 0 106 −7],

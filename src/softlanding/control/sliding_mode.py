@@ -46,7 +46,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..errors import ParameterError, SimulationError
-from ..physics.saturation import core_mmf_fk, flux_from_current_fk
+from ..model.saturation import core_mmf_fk, flux_from_current_fk
 from ..sim import kernel as K
 from ..sim.result import Contact
 from ._smc_kernel import STOP_LOWER, STOP_NONE, STOP_UPPER, sampled_closed_loop, switching_law
@@ -296,7 +296,7 @@ class ClosedLoopResult:
 
     def plot(self, path=None, title: str | None = None):
         """Figure of z (with z_ref), v (with v_ref), φ and u against time; saved if ``path``."""
-        from ..studies.chapter5 import plot_closed_loop_states
+        from ..thesis.chapter5 import plot_closed_loop_states
 
         return plot_closed_loop_states({self.sample_period: self}, path=path, title=title)
 
@@ -307,7 +307,7 @@ def _initial_state(actuator, z0: float, u_max: float):
         return np.array([actuator.z_max, 0.0, 0.0]), K.MECH_UPPER
     if abs(z0 - actuator.z_min) <= tol:
         # held closed before the trajectory starts: steady state of the full supply voltage
-        from ..physics.reluctance import gap_reluctance
+        from ..model.reluctance import gap_reluctance
 
         Rg = gap_reluctance(actuator.z_min, actuator.R_g0, actuator.dR_g0, actuator.k1, actuator.k2)
         phi = flux_from_current_fk(u_max / actuator.R, actuator.N, Rg, actuator.R_c0, actuator.phi_sat)

@@ -208,7 +208,7 @@ def solve_collocation(actuator, operation: str = "making", method: str = "pos", 
     zg = z0 + (zf - z0) * sm
     vg = (zf - z0) * (30 * tg ** 2 - 60 * tg ** 3 + 30 * tg ** 4) / T
     ag = (zf - z0) * (60 * tg - 180 * tg ** 2 + 120 * tg ** 3) / T ** 2
-    from ..physics.reluctance import gap_reluctance_d1
+    from ..model.reluctance import gap_reluctance_d1
 
     d1 = np.array([gap_reluctance_d1(float(zz), a.R_g0, a.dR_g0, a.k1, a.k2) for zz in zg])
     pg = np.sqrt(np.maximum(2 * (a.k_sp * (a.z_sp - zg) - a.c_f * vg - a.m_mov * ag) / d1, (1e-3 * a.phi_sat) ** 2))

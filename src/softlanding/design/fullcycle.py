@@ -36,7 +36,7 @@ _STEP = 1e-9  # s: width of the linear ramp that represents a voltage step betwe
 
 
 def _gap(actuator, z):
-    from ..physics.reluctance import gap_reluctance
+    from ..model.reluctance import gap_reluctance
 
     return gap_reluctance(float(z), actuator.R_g0, actuator.dR_g0, actuator.k1, actuator.k2)
 
@@ -220,7 +220,7 @@ class FullCycleSignal:
         axes[-1].set_xlabel("t [ms]")
         fig.suptitle(title or f"{self.method.upper()} {self.operation}: full-cycle signals")
         fig.tight_layout()
-        from ..report.figures import save_figure
+        from ..plotting.figures import save_figure
 
         return save_figure(fig, path)
 
@@ -248,7 +248,7 @@ def full_cycle(actuator, operation: str, trajectory, *, hold_time: float | None 
     -------
     FullCycleSignal
     """
-    from ..physics.saturation import core_mmf_fk, flux_from_current_fk
+    from ..model.saturation import core_mmf_fk, flux_from_current_fk
     from ..sim.signals import LINEAR, Signal
     from ..sim.simulate import simulate
 

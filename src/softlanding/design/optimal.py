@@ -1,7 +1,7 @@
 """Optimal soft-landing trajectories of Chapter 3: the probability-based (POS) and the
 energy-optimal (EOS) solutions, by Pontryagin's minimum principle.
 
->>> from softlanding.actuators import preset
+>>> from softlanding.model import preset
 >>> from softlanding.design.optimal import solve_optimal
 >>> valve = preset("thesis-table-3.1")
 >>> pos = solve_optimal(valve, "making", method="pos")          # doctest: +SKIP
@@ -86,7 +86,7 @@ class OptimalControlError(SimulationError):
 
 # ------------------------------------------------------------------------------------ helpers
 def _gap_d1(actuator, z):
-    from ..physics.reluctance import gap_reluctance_d1
+    from ..model.reluctance import gap_reluctance_d1
 
     return gap_reluctance_d1(float(z), actuator.R_g0, actuator.dR_g0, actuator.k1, actuator.k2)
 
@@ -116,7 +116,7 @@ def _core_reluctance(actuator, phi):
 
 def _holding_voltage(actuator, z, phi):
     """Steady voltage that keeps the flux ``phi`` at rest at ``z``: u = R (R_g + R_c) φ / N, (3.40b)."""
-    from ..physics.reluctance import gap_reluctance
+    from ..model.reluctance import gap_reluctance
 
     Rg = gap_reluctance(float(z), actuator.R_g0, actuator.dR_g0, actuator.k1, actuator.k2)
     return actuator.R * (Rg + _core_reluctance(actuator, phi)) * phi / actuator.N
@@ -156,7 +156,7 @@ def feasible_voltage_bounds(u_min: float, u_max: float, R: float, R_min: float,
 
 def _flux_ode(actuator, z, u):
     den = actuator.N ** 2 + actuator.R * actuator.k_eddy
-    from ..physics.reluctance import gap_reluctance
+    from ..model.reluctance import gap_reluctance
 
     Rg = gap_reluctance(float(z), actuator.R_g0, actuator.dR_g0, actuator.k1, actuator.k2)
 
@@ -178,7 +178,7 @@ def minimum_travel_time(actuator, operation: str, u_lb: float, u_ub: float, t_ma
     """
     from scipy.integrate import solve_ivp
 
-    from ..physics.reluctance import gap_reluctance
+    from ..model.reluctance import gap_reluctance
 
     a = actuator
     making = operation == "making"
@@ -690,7 +690,7 @@ class OptimalTrajectory:
         if title:
             fig.suptitle(title)
         fig.tight_layout()
-        from ..report.figures import save_figure
+        from ..plotting.figures import save_figure
 
         return save_figure(fig, path)
 

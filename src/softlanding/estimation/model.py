@@ -73,7 +73,7 @@ def _finite(name: str, value, *, positive: bool = False, nonnegative: bool = Fal
 class EstimatorModel:
     """Parameters of the reduced estimation model (6.1)-(6.17), Table 6.2 (SI, see module table).
 
-    Build it with :meth:`from_actuator` from an :class:`~softlanding.actuators.ActuatorParameters`
+    Build it with :meth:`from_actuator` from an :class:`~softlanding.model.ActuatorParameters`
     and the fitted core constants; :meth:`perturbed` applies (6.44)-(6.49).
     """
 

@@ -9,7 +9,7 @@ estimated from the record (:mod:`.flux`) and the measured current by the weighte
 the objective (2.99) being Σ_blocks (wNRMSE_φ² + wNRMSE_ι²) over the amplitude blocks of the record
 (each amplitude weighs the same, as the thesis' average over its records). Fitted vectors:
 RAM-FK (R_c0, φ_sat) — Table 2.4a; RAM-JA (M_sat, b, c, κ, α) — (2.98); RAM-GP (M_s, H_c, σ, M_rev,
-H_rev) of :class:`~softlanding.physics.preisach.PreisachParameters`.
+H_rev) of :class:`~softlanding.model.preisach.PreisachParameters`.
 
 Optimizer: scipy ``least_squares`` (trust-region reflective) on log-scaled bounded parameters
 (c linear), multi-start from the given values plus log-uniform random starts. Uncertainty: the
@@ -36,7 +36,7 @@ import numpy as np
 from ..errors import SoftlandingError
 from . import IdentificationError
 from .flux import FluxEstimate, estimate_flux, plateaus
-from .records import Record
+from ..records import Record
 
 PARAMS = {
     "fk": ("R_c0", "phi_sat"),
@@ -210,7 +210,7 @@ class CoreProblem:
         kw = {}
         act = self.actuator
         if self.model == "gp":
-            from ..physics.preisach import PreisachParameters
+            from ..model.preisach import PreisachParameters
 
             base = self.preisach_base or PreisachParameters(M_s=1e6, H_c=100.0, sigma=100.0)
             kw["preisach"] = base.with_overrides(**values)

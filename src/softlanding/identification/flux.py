@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import IdentificationError
-from .records import Record
+from ..records import Record
 
 
 @dataclass

@@ -26,9 +26,9 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from ..physics.constants import MU0
+from ..model.constants import MU0
 from . import IdentificationError
-from .records import Record
+from ..records import Record
 
 AMPLITUDES = (1.0, 2.0, 4.0, 6.0, 9.0)
 

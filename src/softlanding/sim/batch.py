@@ -87,7 +87,7 @@ def perturbed_parameters(actuator, n: int, rel_sigma: float = 0.01, seed: int = 
 
 def steady_states_fk(P: np.ndarray, hold_current: np.ndarray | float) -> np.ndarray:
     """Rows (z_min, 0, φ, 0) of RAM-FK at rest on z_min carrying ``hold_current`` [A] (vectorized
-    closed form of (2.37) with (2.30), as :func:`softlanding.physics.flux_from_current_fk`)."""
+    closed form of (2.37) with (2.30), as :func:`softlanding.model.flux_from_current_fk`)."""
     z = P[:, K.P_ZMIN]
     i = np.broadcast_to(np.asarray(hold_current, float), z.shape)
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ParameterError, SignalError, SimulationError
-from ..physics.preisach import PreisachParameters, preisach_preset
-from ..physics.reluctance import gap_reluctance
+from ..model.preisach import PreisachParameters, preisach_preset
+from ..model.reluctance import gap_reluctance
 from . import kernel as K
 from . import kernel_gp as KG
 from .result import Contact, SimulationResult

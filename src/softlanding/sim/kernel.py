@@ -17,10 +17,10 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from ..physics.forces import magnetic_force
-from ..physics.jiles_atherton import ja_core_mmf_rate, ja_reduced_dMc_dlambda
-from ..physics.reluctance import gap_reluctance
-from ..physics.saturation import core_energy_fk, flux_from_current_fk
+from ..model.forces import magnetic_force
+from ..model.jiles_atherton import ja_core_mmf_rate, ja_reduced_dMc_dlambda
+from ..model.reluctance import gap_reluctance
+from ..model.saturation import core_energy_fk, flux_from_current_fk
 
 # Fast-math flags that keep IEEE semantics for NaN/inf (the non-finite checks must survive) and
 # signed zeros irrelevant to the physics: contraction (FMA), reciprocal and reassociation.
@@ -135,7 +135,7 @@ def _prepare(p):
 @njit(cache=True, error_model="numpy", fastmath=_FM)
 def _gap_fast(z, p):
     """(R_g, R_g') of (2.30), (2.32)-(2.33) with one log and one division (cross-checked in the
-    tests against :func:`softlanding.physics.reluctance.gap_reluctance_and_d1`)."""
+    tests against :func:`softlanding.model.reluctance.gap_reluctance_and_d1`)."""
     if z <= 0.0:
         return p[P_RG0], p[P_DRG0]
     k1z = p[P_K1] * z
@@ -145,7 +145,7 @@ def _gap_fast(z, p):
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
 def _core_fast(phi, p):
-    """F_c(φ) of (2.37) with the same floor as :func:`softlanding.physics.saturation.core_mmf_fk`."""
+    """F_c(φ) of (2.37) with the same floor as :func:`softlanding.model.saturation.core_mmf_fk`."""
     d = 1.0 - abs(phi) * p[P_INV_PHISAT]
     if d < 1e-12:
         d = 1e-12

@@ -7,7 +7,7 @@ Preisach flow map, guards and resets. The model (docs/ram-gp.md):
 
 * continuous state (z, v, φ, F_c) as RAM-JA (2.59); φ̇ from (2.12)/(2.13) with Θ = R_g(z) φ + F_c,
   Ḟ_c = l_c φ̇ / (A_c μ_inc) with the Preisach incremental permeability
-  (:func:`softlanding.physics.preisach.gp_core_mmf_rate`, whose density shape, Lorentzian,
+  (:func:`softlanding.model.preisach.gp_core_mmf_rate`, whose density shape, Lorentzian,
   Gaussian or coercive-interaction (integrated by quadrature), is an entry of the packed vector);
 * discrete state: the mechanical/diode mode of Fig. 2.3/3.2, the direction δ of magnetization and the
   stack of reversal points of H_e (wiping-out memory);
@@ -21,8 +21,8 @@ import math
 import numpy as np
 from numba import njit
 
-from ..physics.forces import magnetic_force
-from ..physics.preisach import gp_core_mmf_rate, gp_state
+from ..model.forces import magnetic_force
+from ..model.preisach import gp_core_mmf_rate, gp_state
 from . import kernel as _k
 from .kernel import (
     _A, _CC, _EE, _FM, _dense, _diode_metric, _input_at, _net_rest_force, _norm, _prepare,
@@ -286,7 +286,7 @@ def integrate_gp(input_kind, p, gp, times, values, interp, t_start, t_end, y0, m
     """Integrate the RAM-GP hybrid automaton from ``t_start`` to ``t_end``.
 
     Arguments as :func:`softlanding.sim.kernel.integrate` (without ``model``), plus ``gp`` (the
-    packed Preisach vector of :meth:`softlanding.physics.preisach.PreisachParameters.pack`), the
+    packed Preisach vector of :meth:`softlanding.model.preisach.PreisachParameters.pack`), the
     reversal memory ``stack0[:n_stack0]`` of H_e [A/m] (its capacity is ``stack0.shape[0]``) and the
     initial direction ``direction0`` (±1.0).
 

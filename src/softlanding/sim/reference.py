@@ -1,7 +1,7 @@
 """Plain-Python / scipy reference simulator of the softlanding hybrid automaton.
 
 This module is deliberately independent of the compiled simulator (``softlanding.sim.kernel``)
-and of ``softlanding.physics``: every formula is re-implemented here, inline, from the thesis
+and of ``softlanding.model``: every formula is re-implemented here, inline, from the thesis
 (Chapter 2, Sections 2.2-2.4, Section 3.4.1, read with ERRATA.md) and from the contract
 ``docs/automaton.md``.  The two implementations cross-check each other; this one is also the
 "obvious alternative" used in benchmarks, so it uses ``scipy.integrate.solve_ivp`` in the most
@@ -252,7 +252,7 @@ def _build_const(params, model, reduced, input_kind, diode, fixed_position, prei
             raise ParameterError("model 'gp' has no reduced form: use reduced=False")
         if preisach is None:
             raise ParameterError("model 'gp' needs preisach= (an object with M_s, H_c, sigma, M_rev, H_rev "
-                                 "[A/m] and alpha [-], e.g. softlanding.physics.preisach.preisach_preset())")
+                                 "[A/m] and alpha [-], e.g. softlanding.model.preisach.preisach_preset())")
         g = {n: _get(preisach, n) for n in _GP_FIELDS}
         dist = getattr(preisach, "distribution", "lorentzian")
         if dist not in ("lorentzian", "gaussian", "coercive-interaction"):
@@ -967,7 +967,7 @@ def simulate_reference(params, *, model="fk", reduced=False, input_kind="voltage
     rtol, atol, method, max_step : passed to ``solve_ivp`` (see module docstring for the norm
         compensation).  Default atol = rtol·[z_max, 1, 1e-4·(N if reduced else 1), 100].
     preisach : object with float attributes M_s, H_c, sigma, M_rev, H_rev [A/m] and alpha [-]
-        (``model="gp"`` only), e.g. a :class:`softlanding.physics.preisach.PreisachParameters`.
+        (``model="gp"`` only), e.g. a :class:`softlanding.model.preisach.PreisachParameters`.
     preisach_memory : dict ``{"reversals": [...], "direction": ±1}`` (or an object with these
         attributes), the RAM-GP memory at ``initial_state``; default the demagnetized core.
 

@@ -157,6 +157,6 @@ class SimulationResult:
 
     def plot(self, path=None, title: str | None = None):
         """Figure of u, ι, φ, z and v against time with the contacts marked; saved if ``path``."""
-        from ..report.figures import plot_simulation
+        from ..plotting.figures import plot_simulation
 
         return plot_simulation([self], path=path, title=title)

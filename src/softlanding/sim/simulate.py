@@ -1,6 +1,6 @@
 """User-facing simulation API on top of the compiled kernel (:mod:`softlanding.sim.kernel`).
 
->>> from softlanding.actuators import preset
+>>> from softlanding.model import preset
 >>> from softlanding.sim import simulate
 >>> valve = preset("thesis-table-3.1").with_overrides(z_max=1.4e-3)
 >>> r = simulate(valve, 50.0, operation="making")
@@ -16,8 +16,8 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import ParameterError, SignalError, SimulationError
-from ..physics.reluctance import gap_reluctance
-from ..physics.saturation import core_energy_fk, core_mmf_fk, flux_from_current_fk
+from ..model.reluctance import gap_reluctance
+from ..model.saturation import core_energy_fk, core_mmf_fk, flux_from_current_fk
 from . import kernel as K
 from .result import Contact, SimulationResult
 from .signals import Signal, constant, from_callable
@@ -33,7 +33,7 @@ MMF_SCALE = 100.0  # A
 
 
 def pack_parameters(actuator, model: str = "fk", reduced: bool = False) -> np.ndarray:
-    """Pack an :class:`~softlanding.actuators.ActuatorParameters` into the kernel's vector.
+    """Pack an :class:`~softlanding.model.ActuatorParameters` into the kernel's vector.
 
     The reduced forms use the Table 2.1 maps: reduced RAM-FK is RAM-FK with N = 1 and the reduced
     parameters (2.63)-(2.69); reduced RAM-JA has its own equations (2.71)-(2.78).
@@ -69,7 +69,7 @@ def pack_parameters(actuator, model: str = "fk", reduced: bool = False) -> np.nd
         p[K.P_LC] = actuator.l_c
         p[K.P_AC] = actuator.A_c
     if reduced:
-        from ..actuators.reduced import reduce_fk, reduce_ja
+        from ..model.reduced import reduce_fk, reduce_ja
 
         p[K.P_N] = 1.0
         if model == "fk":
@@ -209,7 +209,7 @@ def simulate(actuator, signal, *, model: str = "fk", input: str = "voltage", ope
     Parameters
     ----------
     actuator : ActuatorParameters
-        Validated parameter set (see :mod:`softlanding.actuators`).
+        Validated parameter set (see :mod:`softlanding.model`).
     signal : float, Signal, (times, values) or callable
         Coil voltage [V] (``input="voltage"``) or coil current [A] (``input="current"``).
     model : {"fk", "ja", "gp"}

@@ -1,0 +1,52 @@
+"""Command-line interface: ``softlanding --help``.
+
+Every command prints human-readable tables by default, ``--json`` for scripts, and ``--plot FILE``
+writes a figure. Errors in the input (parameter files, signals, options) end with exit code 2 and a
+single line naming the field and the fix, never a traceback. One module per command group; this
+package assembles them into :data:`app`.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import typer
+
+from .actuators import actuators_app
+from .demo import demo
+from .estimate import estimate_app
+from .identify import compare_models_cmd, identifiability_cmd, identify_app
+from .montecarlo import montecarlo_app
+from .r2r import r2r_app
+from .reproduce import reproduce
+from .simulate import simulate
+from .smc import smc_app
+from .trajectory import trajectory
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    help="Soft-landing control of short-stroke single-coil reluctance actuators (solenoid valves, relays).",
+)
+app.add_typer(actuators_app, name="actuators")
+app.command("simulate")(simulate)
+app.command("demo")(demo)
+app.add_typer(smc_app, name="smc")
+app.add_typer(montecarlo_app, name="montecarlo")
+app.command("trajectory")(trajectory)
+app.add_typer(estimate_app, name="estimate")
+app.command("reproduce")(reproduce)
+app.add_typer(r2r_app, name="r2r")
+app.add_typer(identify_app, name="identify")
+app.command("identifiability")(identifiability_cmd)
+app.command("compare-models")(compare_models_cmd)
+
+__all__ = ["app", "main"]
+
+
+def main():  # pragma: no cover - console entry point
+    app()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,5 @@
+"""``python -m softlanding.cli`` runs the command-line interface."""
+
+from softlanding.cli import main
+
+main()

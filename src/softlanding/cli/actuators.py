@@ -1,0 +1,50 @@
+"""``softlanding actuators``: the built-in presets, and one parameter set with symbols and units."""
+
+from __future__ import annotations
+
+from typing import List, Optional
+
+import typer
+
+from .common import _echo_json, _load, friendly
+
+actuators_app = typer.Typer(help="List the built-in actuator presets, or show one with units.",
+                            invoke_without_command=True)
+
+
+@actuators_app.callback()
+@friendly
+def actuators_list(ctx: typer.Context,
+                   as_json: bool = typer.Option(False, "--json", help="Print JSON instead of a table.")):
+    """List the built-in presets (named after the thesis tables)."""
+    if ctx.invoked_subcommand is not None:
+        return
+    from ..model import list_presets
+
+    rows = list_presets()
+    if as_json:
+        _echo_json([{"name": n, "description": d} for n, d in rows])
+        return
+    width = max(len(n) for n, _ in rows)
+    for n, d in rows:
+        typer.echo(f"{n:<{width}}  {d.splitlines()[0] if d else ''}")
+
+
+@actuators_app.command("show")
+@friendly
+def actuators_show(name: str = typer.Argument(..., help="Preset name or TOML file."),
+                   set_: Optional[List[str]] = typer.Option(None, "--set", help="Override a field: --set z_max=1.4e-3"),
+                   as_json: bool = typer.Option(False, "--json", help="Print JSON.")):
+    """Print one parameter set with symbols and SI units."""
+    p = _load(name, set_)
+    if as_json:
+        _echo_json(p.as_dict())
+        return
+    typer.echo(f"{p.name}: {p.description}")
+    rows = p.describe()
+    w0 = max(len(r[0]) for r in rows)
+    w1 = max(len(str(r[1])) for r in rows)
+    w2 = max(len(str(r[2])) for r in rows)
+    for field, symbol, long_name, value, unit in rows:
+        v = "-" if value is None else f"{value:.6g}"
+        typer.echo(f"  {field:<{w0}}  {symbol:<{w1}}  {long_name:<{w2}}  {v:>12} {unit}")

@@ -1,0 +1,259 @@
+"""``softlanding r2r``: run-to-run control of Chapter 4 and Appendices B, C.
+
+* ``r2r study`` — Monte Carlo comparison of a search (Fig. 4.2, Figs. B.3-B.4): running average
+  cost (4.76) per commutation, mean and 25-75 % band, making and breaking;
+* ``r2r run`` — a live, resumable session on a simulated plant or an external plant process
+  (JSON lines, ``docs/r2r-plant-protocol.md``), state in SQLite committed per operation;
+* ``r2r experiment`` — simulated counterpart of the valve experiments of Section 4.5.4 (Fig. 4.3);
+* ``r2r reduce`` — the dimension reduction of Algorithm 4.4 step by step (Appendix C.1).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Optional
+
+import typer
+
+r2r_app = typer.Typer(no_args_is_help=True, help="Run-to-run control (Chapter 4): studies, live sessions, reduction.")
+
+from .common import _echo_json, friendly  # noqa: E402
+
+
+def _setup(input: str, reduce: str):
+    from ..thesis.chapter4 import current_setup, voltage_setup
+
+    return current_setup(reduce=reduce) if input == "current" else voltage_setup()
+
+
+def _jsonable(setup):
+    import numpy as np
+
+    if isinstance(setup, dict):
+        return {k: _jsonable(v) for k, v in setup.items()}
+    if isinstance(setup, (list, tuple)):
+        return [_jsonable(v) for v in setup]
+    if isinstance(setup, np.ndarray):
+        return setup.tolist()
+    if isinstance(setup, np.generic):
+        return setup.item()
+    return setup
+
+
+@r2r_app.command("study")
+@friendly
+def study(search: str = typer.Option("bo", help="bo | nm | ps | baseline"),
+          input: str = typer.Option("current", help="current (flatness, Chapter 4) or voltage (bang-bang, App. B)"),
+          runs: int = typer.Option(500, help="Monte Carlo runs (simulated units)"),
+          commutations: int = typer.Option(200, help="commutations J per run"),
+          sigma_p: float = typer.Option(1e-3, "--sigma-p", help="cycle-to-cycle relative deviation (4.72)-(4.73)"),
+          sigma_z: float = typer.Option(1e-6, "--sigma-z", help="voltage input: position-limit noise (B.7) [m]"),
+          seed: int = typer.Option(0, help="study seed"),
+          reduce: str = typer.Option("thesis", help="current input: thesis | auto | none (d = 9, Fig. C.7)"),
+          scheduler: Optional[str] = typer.Option(None, help="dask scheduler address"),
+          workers: Optional[int] = typer.Option(None, help="local dask workers"),
+          processes: int = typer.Option(2, help="local worker processes (without dask)"),
+          store: Optional[str] = typer.Option(None, help="SQLite store (resumable study)"),
+          json_out: bool = typer.Option(False, "--json", help="print mean/p25/p75 per commutation as JSON"),
+          plot: Optional[str] = typer.Option(None, help="write a Fig. 4.2-style PNG")):
+    """Monte Carlo R2R study of one search and one sigma_p (or sigma_z)."""
+    from ..control.search import SEARCHES
+    from ..errors import ParameterError
+    from ..thesis.chapter4 import plot_study, r2r_study, summarize
+
+    if search not in SEARCHES:
+        raise ParameterError(f"--search {search!r}: use one of {', '.join(SEARCHES)}")
+    if input not in ("current", "voltage"):
+        raise ParameterError(f"--input {input!r}: use current or voltage")
+    res = r2r_study(search, input=input, runs=runs, commutations=commutations, sigma_p=sigma_p, sigma_z=sigma_z,
+                    seed=seed, reduce=reduce, scheduler=scheduler, workers=workers, local_workers=processes,
+                    store=store, progress=not json_out)
+    sm = summarize(res)
+    if plot:
+        plot_study({search: sm}, plot, f"({input}, sigma_p = {sigma_p:g})" if input == "current" else
+                   f"(voltage, sigma_z = {sigma_z:g} m)")
+    if json_out:
+        _echo_json({"search": search, "input": input, "runs": runs, "commutations": commutations,
+                    "sigma_p": sigma_p, "sigma_z": sigma_z if input == "voltage" else None, "seed": seed,
+                    "wall_time": res.wall_time, **sm})
+    else:
+        for op in ("making", "breaking"):
+            m = sm[op]
+            typer.echo(f"{op:9s} running average cost at j = {commutations}: mean {m['mean'][-1]:.4g} m²/s², "
+                       f"p25 {m['p25'][-1]:.4g}, p75 {m['p75'][-1]:.4g}")
+        typer.echo(f"wall time {res.wall_time:.1f} s ({res.executor})")
+
+
+@r2r_app.command("experiment")
+@friendly
+def experiment(searches: str = typer.Option("ps,nm,bo", help="comma-separated searches (bo, nm, ps, baseline)"),
+               units: int = typer.Option(5, help="simulated valves (unit-to-unit draws (4.74)-(4.75))"),
+               sessions: int = typer.Option(10, help="R2R sessions per valve and search"),
+               commutations: int = typer.Option(200, help="commutations J per session"),
+               sigma_p: float = typer.Option(1e-3, "--sigma-p", help="cycle-to-cycle relative deviation"),
+               voltage: float = typer.Option(60.0, help="uncontrolled square pulse [V] (the normalizing cost)"),
+               noise: float = typer.Option(0.0, help="observation noise std of the cost [m²/s²]"),
+               seed: int = typer.Option(0, help="study seed"),
+               scheduler: Optional[str] = typer.Option(None, help="dask scheduler address"),
+               workers: Optional[int] = typer.Option(None, help="local dask workers"),
+               json_out: bool = typer.Option(False, "--json", help="print the improvements as JSON"),
+               plot: Optional[str] = typer.Option(None, help="write Fig. 4.3-style histograms (PNG)")):
+    """Simulated counterpart of the experiments of Section 4.5.4 (Fig. 4.3): normalized making costs."""
+    from ..control.search import SEARCHES
+    from ..errors import ParameterError
+    from ..thesis.chapter4 import (
+        THESIS_EXPERIMENT_IMPROVEMENT,
+        current_setup,
+        experiment_study,
+        improvements,
+        plot_experiment,
+    )
+
+    names = [x.strip() for x in searches.split(",") if x.strip()]
+    bad = [x for x in names if x not in SEARCHES]
+    if not names or bad:
+        raise ParameterError(f"--searches {searches!r}: give a comma-separated list of {', '.join(SEARCHES)}")
+    firsts = [N for N in (25, 50, 100, 200) if N <= commutations] or [commutations]
+    imps, walls = {}, {}
+    setup = current_setup()  # the input function is the same for every search
+    for name in names:
+        res = experiment_study(name, units=units, sessions=sessions, commutations=commutations, sigma_p=sigma_p,
+                               uncontrolled_voltage=voltage, observation_noise=noise, seed=seed, setup=setup,
+                               scheduler=scheduler, workers=workers, progress=not json_out)
+        imps[name], walls[name] = improvements(res, firsts), res.wall_time
+    if plot:
+        plot_experiment(imps, plot, f"{units} valves × {sessions} sessions (simulated)")
+    if json_out:
+        _echo_json({"units": units, "sessions": sessions, "commutations": commutations, "sigma_p": sigma_p,
+                    "uncontrolled_voltage": voltage, "seed": seed, "wall_time": walls,
+                    "improvement": {k: {str(N): v["improvement"] for N, v in d.items()} for k, d in imps.items()},
+                    "thesis_measured": {str(N): d for N, d in THESIS_EXPERIMENT_IMPROVEMENT.items()}})
+    else:
+        typer.echo("average improvement of the normalized making cost over the uncontrolled valve "
+                   "(thesis: measured on real valves, audio cost)")
+        for name, d in imps.items():
+            cells = []
+            for N, v in d.items():
+                th = THESIS_EXPERIMENT_IMPROVEMENT.get(N, {}).get(name)
+                cells.append(f"first {N}: {100 * v['improvement']:5.1f} %" + (f" (thesis {100 * th:.0f} %)" if th else ""))
+            typer.echo(f"  R2R-{name.upper():8s} " + "; ".join(cells) + f"   [{walls[name]:.1f} s]")
+
+
+@r2r_app.command("run")
+@friendly
+def run(plant: str = typer.Option("sim", help="'sim' or the command line of an external plant process"),
+        db: str = typer.Option(..., help="SQLite session file (created, or resumed if it exists)"),
+        commutations: int = typer.Option(..., help="total commutations J of the session"),
+        search: str = typer.Option("bo", help="bo | nm | ps | baseline"),
+        input: str = typer.Option("current", help="current or voltage"),
+        reduce: str = typer.Option("thesis", help="current input: thesis | auto | none"),
+        sigma_p: float = typer.Option(1e-3, "--sigma-p", help="simulated plant: cycle-to-cycle deviation"),
+        sigma_z: float = typer.Option(1e-6, "--sigma-z", help="simulated voltage plant: limit noise [m]"),
+        noise: float = typer.Option(0.0, help="simulated plant: observation noise std [m²/s²]"),
+        seed: int = typer.Option(0, help="seed of the plant draws and the searches"),
+        unit: int = typer.Option(0, help="simulated plant: unit index n (its unit-to-unit draw)"),
+        timeout: float = typer.Option(30.0, help="external plant: seconds to wait for each answer"),
+        json_out: bool = typer.Option(False, "--json", help="print the session summary as JSON")):
+    """Live, resumable R2R session (kill it at any time; rerun the same command to continue)."""
+    import numpy as np
+
+    from ..control.r2r import OPERATIONS, ExternalPlant, R2RLoop, SimulatedPlant, running_average
+    from ..control.search import SEARCHES
+    from ..control.session import Session
+    from ..errors import ParameterError
+    from ..thesis.chapter4 import _nominal_actuator, make_parametrizations, make_searches
+
+    if search not in SEARCHES:
+        raise ParameterError(f"--search {search!r}: use one of {', '.join(SEARCHES)}")
+    if input not in ("current", "voltage"):
+        raise ParameterError(f"--input {input!r}: use current or voltage")
+    if commutations < 1:
+        raise ParameterError("--commutations must be at least 1")
+    config = {"input": input, "search": search, "seed": seed, "plant": plant,
+              "reduce": reduce if input == "current" else None,
+              "sim": {"sigma_p": sigma_p, "sigma_z": sigma_z, "noise": noise, "unit": unit} if plant == "sim" else None}
+    ses = Session(db, config)
+    try:
+        setup = ses.get_meta("setup")
+        if setup is None:
+            setup = _jsonable(_setup(input, reduce))
+            ses.set_meta("setup", setup)
+        ses.set_meta("commutations", commutations)
+        params = make_parametrizations(setup)
+        searches = make_searches(search, input, params, commutations, seed * 2)
+        for op, s in searches.items():
+            st = ses.last_state(op)
+            if st is not None:
+                s.set_state(st)
+        done = ses.done()
+        if plant == "sim":
+            a = _nominal_actuator(setup["actuator"])
+            pl = (SimulatedPlant(a, sigma_z=sigma_z, unit_spread=0.0, seed=seed, run=unit, observation_noise=noise)
+                  if input == "voltage" else
+                  SimulatedPlant(a, sigma_p=sigma_p, seed=seed, run=unit, observation_noise=noise))
+        else:
+            pl = ExternalPlant(plant, timeout=timeout)
+
+        def commit(j, op, chi, ev, s):
+            ses.commit(j, op, chi, ev.cost, ev.info, s.get_state(), keep_previous_state=search != "baseline")
+            if not json_out:
+                typer.echo(f"commutation {j + 1:4d} {op:8s} cost {ev.cost:.4g}", err=True)
+
+        with pl:
+            R2RLoop(params, searches, pl, on_evaluation=commit).run(commutations, skip=done)
+        out = {"db": db, "commutations": commutations, "search": search, "input": input}
+        for op in OPERATIONS:
+            h = ses.history(op)
+            c = h["cost"][:commutations]
+            out[op] = {"evaluated": int(c.size), "last_cost": float(c[-1]) if c.size else None,
+                       "running_average": float(running_average(c)[-1]) if c.size else None,
+                       "best_decision": h["decision"][int(np.argmin(c))].tolist() if c.size else None}
+        if json_out:
+            _echo_json(out)
+        else:
+            for op in OPERATIONS:
+                typer.echo(f"{op:9s} {out[op]['evaluated']} evaluated, running average cost "
+                           f"{out[op]['running_average']:.4g}")
+    finally:
+        ses.close()
+
+
+@r2r_app.command("reduce")
+@friendly
+def reduce_cmd(tol: float = typer.Option(1e-3, help="chi_tol of (4.55) [A]"),
+               order: str = typer.Option("auto", help="auto (Algorithm 4.4 until nothing is removable) or thesis "
+                                                      "(Algorithm 4.4 stopped at the thesis' d = 6)"),
+               energy_weight: Optional[float] = typer.Option(None, "--energy-weight",
+                                                             help="POS weight w3 of the reference trajectories "
+                                                                  "(default 30, see R2R_REFERENCE_WEIGHTS; "
+                                                                  "Chapter 3 uses 1)"),
+               min_flux_fraction: float = typer.Option(0.0, "--min-flux-fraction",
+                                                       help="drop samples where the nominal flux is below this "
+                                                            "fraction of its maximum (diagnostic; 0 = thesis)"),
+               json_out: bool = typer.Option(False, "--json")):
+    """Dimension reduction (Algorithm 4.4) on the Section 4.5.1 setting, step by step."""
+    from ..errors import ParameterError
+    from ..thesis.chapter4 import R2R_REFERENCE_WEIGHTS, current_setup
+
+    if order not in ("auto", "thesis"):
+        raise ParameterError(f"--order {order!r}: use auto or thesis")
+    weights = R2R_REFERENCE_WEIGHTS
+    if energy_weight is not None:
+        if not (math.isfinite(energy_weight) and energy_weight > 0):
+            raise ParameterError(f"--energy-weight {energy_weight!r}: give a positive weight")
+        weights = (weights[0], weights[1], float(energy_weight))
+    setup = current_setup(reduce=order, tol=tol, min_flux_fraction=min_flux_fraction, weights=weights)
+    res = {op: setup["operations"][op]["reduction"] for op in ("making", "breaking")}
+    if json_out:
+        _echo_json(_jsonable(res))
+        return
+    from ..control.flatness import THETA_NAMES
+
+    for op, steps in res.items():
+        typer.echo(f"{op}:")
+        for k, s in enumerate(steps, 1):
+            chi = " ".join(f"{1e3 * x:.0f}" for x in s["chi"])
+            typer.echo(f"  step {k}: remove {s['removed']} (index {s['removed_index']} of {len(s['names_before'])}), "
+                       f"chi_\\j = [{chi}] x 1e-3, max error {1e3 * s['max_error']:.3g} mA")
+        kept = [THETA_NAMES[i] for i in setup["operations"][op]["active"]]
+        typer.echo(f"  kept (d = {len(kept)}): {', '.join(kept)}")

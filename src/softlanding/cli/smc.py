@@ -1,0 +1,240 @@
+"""``softlanding smc``: sliding-mode position control of Chapter 5.
+
+* ``smc convergence`` - the sufficient switching amplitude (5.38) of the quintic cycle, with
+  infeasibility detection and an optional Monte Carlo worst case;
+* ``smc simulate`` - one sampled-data closed-loop cycle: contact velocities per operation and
+  v_c,eq (5.42);
+* ``smc sweep`` - the sampling-rate study of Section 5.3.2 (Fig. 5.3).
+
+Without ``--actuator`` the commands use the Chapter 5 setup: preset ``thesis-table-3.1`` with
+z_max = 1.4e-3 m (Section 5.3.1). With ``--actuator`` the parameter set is used as given (add
+``--set z_max=1.4e-3`` for the thesis setup).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from ..errors import ParameterError
+
+# Defined BEFORE importing from .cli: cli.py imports this module at its end, and under
+# ``python -m softlanding.cli`` the package module softlanding.cli is then imported from here while
+# this module is still initializing; it finds smc_app already defined.
+smc_app = typer.Typer(no_args_is_help=True,
+                      help="Sliding-mode position control (Chapter 5): convergence bound, closed loop, sampling study.")
+
+from .common import _echo_json, _load, friendly  # noqa: E402
+
+
+
+
+def _actuator(actuator: Optional[str], set_: Optional[List[str]]):
+    if actuator is None:
+        from ..model import parse_override
+        from ..thesis.chapter5 import chapter5_actuator
+
+        kv = dict(parse_override(s) for s in set_) if set_ else {}
+        return chapter5_actuator().with_overrides(**kv) if kv else chapter5_actuator()
+    return _load(actuator, set_)
+
+
+def _positive_option(flag: str, value: float, unit: str) -> float:
+    if not (math.isfinite(value) and value > 0):
+        raise ParameterError(f"{flag} = {value:g} {unit} must be a positive number")
+    return value
+
+
+def _fmt_v(x):
+    return "no impact" if x is None else f"{x:+.4f} m/s"
+
+
+_ACT_HELP = "Preset name or TOML file (default: thesis-table-3.1 with z_max = 1.4e-3 m, Section 5.3.1)."
+_SET_HELP = "Override a parameter, e.g. --set c_f=0.8 (repeatable)."
+
+
+# ----------------------------------------------------------------------------- convergence
+@smc_app.command("convergence")
+@friendly
+def convergence(
+    actuator: Optional[str] = typer.Option(None, "--actuator", "-a", help=_ACT_HELP),
+    set_: Optional[List[str]] = typer.Option(None, "--set", help=_SET_HELP),
+    tau_mov: float = typer.Option(..., "--tau-mov", help="Motion duration of the quintic cycle [s], e.g. 4e-3."),
+    rho1: float = typer.Option(3000.0, "--rho1", help="Sliding-surface pole ρ₁ [1/s] (5.40)."),
+    rho2: float = typer.Option(3000.0, "--rho2", help="Sliding-surface pole ρ₂ [1/s] (5.40)."),
+    eta: float = typer.Option(1e5, "--eta", help="Convergence rate η [m/s³] (5.40)."),
+    v_err_rel: float = typer.Option(0.1, "--v-err-rel", help="max|ṽ| as a fraction of max|v_ref| (5.41)."),
+    a_err_rel: float = typer.Option(0.1, "--a-err-rel", help="max|ã| as a fraction of max|a_ref| (5.41)."),
+    v_err: Optional[float] = typer.Option(None, "--v-err", help="Absolute bound max|ṽ| [m/s] (overrides --v-err-rel)."),
+    a_err: Optional[float] = typer.Option(None, "--a-err", help="Absolute bound max|ã| [m/s²] (overrides --a-err-rel)."),
+    monte_carlo: int = typer.Option(0, "--monte-carlo", help="Also take the worst case over N perturbed parameter sets."),
+    spread: float = typer.Option(0.05, "--spread", help="Monte Carlo: relative half-width of the uniform perturbation."),
+    seed: int = typer.Option(0, "--seed", help="Monte Carlo: random seed."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="Write the reference signals (Fig. 5.2 kind)."),
+):
+    """Sufficient u_max (5.38)-(5.41) for the quintic making/breaking cycle, and its feasibility."""
+    from ..control.sliding_mode import convergence_bound, monte_carlo_bound
+    from ..design.polynomial import quintic_cycle
+
+    _positive_option("--tau-mov", tau_mov, "s")
+    if monte_carlo < 0:
+        raise ParameterError(f"--monte-carlo = {monte_carlo} must be >= 0")
+    params = _actuator(actuator, set_)
+    traj = quintic_cycle(tau_mov, actuator=params)
+    kw = dict(rho1=rho1, rho2=rho2, eta=eta, v_err_rel=v_err_rel, a_err_rel=a_err_rel, v_err_max=v_err,
+              a_err_max=a_err)
+    b = convergence_bound(params, traj, **kw)
+    out = b.as_dict()
+    out["tau_mov"] = tau_mov
+    if monte_carlo:
+        mc = monte_carlo_bound(params, traj, n_samples=monte_carlo, spread=spread, seed=seed, **kw)
+        mc.pop("nominal", None)
+        out["monte_carlo"] = mc
+    if plot:
+        from ..thesis.chapter5 import plot_reference_signals
+
+        plot_reference_signals(params, (tau_mov,), path=plot)
+    if as_json:
+        _echo_json(out)
+        return
+    typer.echo(f"{params.name} (z_max = {params.z_max * 1e3:g} mm), quintic cycle, tau_mov = {tau_mov * 1e3:g} ms, "
+               f"rho1 = {b.rho1:g} 1/s, rho2 = {b.rho2:g} 1/s, eta = {b.eta:g} m/s^3")
+    for op in b.operations:
+        state = "feasible" if op["feasible"] else "INFEASIBLE (required magnetic force not attractive)"
+        typer.echo(f"  {op['kind']:<9} max F_mag,ref = {op['max_F_mag_ref']:+.4f} N  {state}")
+    if b.feasible:
+        typer.echo(f"  max|u_ref| = {b.max_abs_u_ref:.3f} V, min|B_a| = {b.min_abs_Ba:.4g} m/(s^3 V), "
+                   f"max|eps| <= {b.eps_max:.4g} m/s^3")
+        typer.echo(f"  u_max >= {b.u_max_required:.3f} V  (5.38)")
+    else:
+        for iv in b.infeasible_intervals:
+            typer.echo(f"  infeasible in the {iv['operation']} operation, t = {iv['t_start'] * 1e3:.4f} .. "
+                       f"{iv['t_end'] * 1e3:.4f} ms: no u_max guarantees convergence")
+    if monte_carlo:
+        mc = out["monte_carlo"]
+        typer.echo(f"  Monte Carlo ({mc['n_samples']} sets, ±{spread:g} relative): worst u_max >= "
+                   f"{mc['u_max_required']:.3f} V, feasible in {mc['feasible_fraction']:.1%}")
+    if plot:
+        typer.echo(f"  figure: {plot}")
+
+
+# ----------------------------------------------------------------------------- simulate
+@smc_app.command("simulate")
+@friendly
+def simulate(
+    actuator: Optional[str] = typer.Option(None, "--actuator", "-a", help=_ACT_HELP),
+    set_: Optional[List[str]] = typer.Option(None, "--set", help=_SET_HELP),
+    tau_mov: float = typer.Option(4e-3, "--tau-mov", help="Motion duration of the quintic cycle [s]."),
+    u_max: float = typer.Option(50.0, "--u-max", help="Switching amplitude u_max [V]."),
+    sample_rate: float = typer.Option(1e6, "--sample-rate", help="Controller sampling rate 1/T_s [Hz]."),
+    rho1: float = typer.Option(3000.0, "--rho1", help="Sliding-surface pole ρ₁ [1/s]."),
+    rho2: float = typer.Option(3000.0, "--rho2", help="Sliding-surface pole ρ₂ [1/s]."),
+    diode: bool = typer.Option(False, "--diode/--no-diode", help="Non-negative current (diode); sgn(φ) = +1."),
+    land_after_motion: bool = typer.Option(False, "--land-after-motion/--no-land-after-motion",
+                                           help="Extension: apply the expert rules (5.31) once t >= t_f."),
+    rtol: float = typer.Option(1e-8, "--rtol", help="Relative tolerance of the integrator."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="Write z, v, φ, u against time (Fig. 5.4 kind)."),
+):
+    """One sampled-data closed-loop making/breaking cycle: contact velocities and v_c,eq (5.42)."""
+    from .._startup import fast_numba_startup
+
+    fast_numba_startup()
+    from ..control.sliding_mode import SlidingModeController, simulate_closed_loop
+    from ..design.polynomial import quintic_cycle
+
+    _positive_option("--tau-mov", tau_mov, "s")
+    _positive_option("--u-max", u_max, "V")
+    _positive_option("--sample-rate", sample_rate, "Hz")
+    if 1.0 / sample_rate > tau_mov:
+        raise ParameterError(f"--sample-rate = {sample_rate:g} Hz gives a sampling period of {1e3 / sample_rate:g} ms, "
+                             f"longer than the motion (--tau-mov = {tau_mov * 1e3:g} ms)")
+    params = _actuator(actuator, set_)
+    traj = quintic_cycle(tau_mov, actuator=params)
+    ctrl = SlidingModeController(u_max, rho1, rho2, nonnegative_current=diode, land_after_motion=land_after_motion)
+    T_s = 1.0 / sample_rate
+    sub = max(1, int(round(T_s / 1e-6))) if plot else 1
+    res = simulate_closed_loop(params, traj, ctrl, T_s, rtol=rtol, substeps=sub)
+    s = res.summary()
+    if plot:
+        res.plot(plot, title=f"SMC, T_s = {T_s * 1e6:g} µs, u_max = {u_max:g} V")
+    if as_json:
+        _echo_json(s)
+        return
+    typer.echo(f"{params.name} (z_max = {params.z_max * 1e3:g} mm), quintic cycle tau_mov = {tau_mov * 1e3:g} ms, "
+               f"u_max = {u_max:g} V, T_s = {T_s * 1e6:g} us")
+    for kind, op in s["operations"].items():
+        extra = "" if op["landed"] else f" (residual gap {op['residual_gap'] * 1e6:.3f} um)"
+        typer.echo(f"  {kind:<9} v_c = {_fmt_v(op['contact_velocity'])}{extra}, v_c,eq = "
+                   f"{op['equivalent_contact_velocity']:.4f} m/s over {op['n_contacts']} impacts")
+    typer.echo(f"  v_c,eq (all) = {s['equivalent_contact_velocity']:.4f} m/s, max|z - z_ref| = "
+               f"{s['max_tracking_error'] * 1e6:.3f} um ({s['max_tracking_error_relative']:.3%} of the stroke), "
+               f"wall time {s['wall_time'] * 1e3:.1f} ms")
+    if plot:
+        typer.echo(f"  figure: {plot}")
+
+
+# ----------------------------------------------------------------------------- sweep
+@smc_app.command("sweep")
+@friendly
+def sweep(
+    actuator: Optional[str] = typer.Option(None, "--actuator", "-a", help=_ACT_HELP),
+    set_: Optional[List[str]] = typer.Option(None, "--set", help=_SET_HELP),
+    tau_mov: float = typer.Option(4e-3, "--tau-mov", help="Motion duration of the quintic cycle [s]."),
+    u_max: float = typer.Option(50.0, "--u-max", help="Switching amplitude u_max [V]."),
+    periods: Optional[str] = typer.Option(None, "--periods",
+                                          help="Comma-separated sampling periods [s] (default 1e-6 ... 1e-4)."),
+    land_after_motion: bool = typer.Option(False, "--land-after-motion/--no-land-after-motion",
+                                           help="Extension: apply the expert rules (5.31) once t >= t_f."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="Write v_c,eq against T_s (Fig. 5.3 kind)."),
+    plot_states: Optional[Path] = typer.Option(None, "--plot-states",
+                                               help="Write z, v, φ, u for 1, 10, 100 µs (Fig. 5.4 kind)."),
+):
+    """Sampling-rate study (Section 5.3.2): v_c and v_c,eq per operation for T_s = 1 µs ... 100 µs."""
+    from .._startup import fast_numba_startup
+
+    fast_numba_startup()
+    from ..thesis import chapter5 as c5
+
+    _positive_option("--tau-mov", tau_mov, "s")
+    _positive_option("--u-max", u_max, "V")
+    if periods:
+        try:
+            Ts = [float(x) for x in periods.split(",") if x.strip()]
+        except ValueError:
+            raise ParameterError(f"--periods {periods!r}: give comma-separated numbers of seconds") from None
+        if not Ts:
+            raise ParameterError("--periods: give at least one sampling period [s]")
+        for x in Ts:
+            _positive_option("--periods", x, "s")
+            if x > tau_mov:
+                raise ParameterError(f"--periods: the sampling period {x:g} s is longer than the motion "
+                                     f"(--tau-mov = {tau_mov:g} s)")
+    else:
+        Ts = list(c5.DEFAULT_SAMPLE_PERIODS)
+    params = _actuator(actuator, set_)
+    keep = [x for x in Ts if any(math.isclose(x, k) for k in (1e-6, 1e-5, 1e-4))] if plot_states else []
+    out = c5.sampling_rate_sweep(params, tau_mov=tau_mov, u_max=u_max, sample_periods=Ts,
+                                 land_after_motion=land_after_motion, keep=keep)
+    results = out.pop("results", {})
+    if plot:
+        c5.plot_sampling_sweep(out, plot)
+    if plot_states and results:
+        c5.plot_closed_loop_states(results, plot_states)
+    if as_json:
+        _echo_json(out)
+        return
+    typer.echo(f"{params.name} (z_max = {params.z_max * 1e3:g} mm), quintic cycle tau_mov = {tau_mov * 1e3:g} ms, "
+               f"u_max = {u_max:g} V{' with --land-after-motion' if land_after_motion else ''}")
+    typer.echo("  (v_c: landing velocity on the final stop; 'gap': never touched it, gap left at the end of the "
+               "operation; eq: (5.42) over all impacts of the operation)")
+    for line in c5.format_sweep_table(out):
+        typer.echo("  " + line)
+    for f in (plot, plot_states):
+        if f:
+            typer.echo(f"  figure: {f}")

@@ -1,0 +1,109 @@
+"""``softlanding trajectory``: optimal soft-landing trajectories of Chapter 3 (POS and EOS).
+
+Solves the probability-based (POS) or energy-optimal (EOS) optimal-control problem of one
+operation and prints E[|V_c|] (3.20), E[|A_b|] (3.31), the electrical energy ∫ u ι dt and the
+solve time (Table 3.3). ``--out`` writes the optimal trajectory, ``--signal-out`` the full-cycle
+open-loop signals of Fig. 3.6 (time, voltage, current) for an arbitrary waveform generator, and
+``--plot`` a Fig. 3.3-style figure. Heavy imports happen inside the command.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from .common import _echo_json, _load, friendly
+from .common import json_clean as _clean
+from ..errors import ParameterError
+
+
+
+def _pair(flag: str, text: Optional[str], unit: str):
+    if text is None:
+        return None
+    try:
+        vals = [float(x) for x in text.split(",")]
+    except ValueError:
+        raise ParameterError(f"{flag} {text!r}: give two numbers separated by a comma, e.g. -45,45 ({unit})") from None
+    if len(vals) != 2:
+        raise ParameterError(f"{flag} {text!r}: give exactly two numbers separated by a comma ({unit})")
+    return tuple(vals)
+
+
+def trajectory(
+    actuator: str = typer.Option("thesis-table-3.1", "--actuator", "-a", help="Preset name or TOML file."),
+    set_: Optional[List[str]] = typer.Option(None, "--set", help="Override a parameter, e.g. --set c_f=0.8 (repeatable)."),
+    operation: str = typer.Option("making", "--operation", help="making (z_max -> z_min) or breaking (z_min -> z_max)."),
+    method: str = typer.Option("pos", "--method", help="pos (probability-based, (3.10)) or eos (energy-optimal, (3.61))."),
+    sigma_z: float = typer.Option(2e-5, "--sigma-z", help="Std. deviation of the contact position in m (Table 3.2)."),
+    t_final: float = typer.Option(3.5e-3, "--t-final", help="Length of the optimized interval in s (Table 3.2)."),
+    z_final: Optional[float] = typer.Option(None, "--z-final", help="Final position z_f in m (default mu_z)."),
+    weights: Optional[str] = typer.Option(None, "--weights", help="POS weights w1,w2,w3 in SI (default 1e6,1,1; ERRATA)."),
+    bounds: Optional[str] = typer.Option(None, "--bounds", help="Voltage bounds u_lb,u_ub in V (default u_min,u_max of the actuator)."),
+    resistance_range: Optional[str] = typer.Option(None, "--resistance-range",
+                                                   help="R_min,R_max in Ohm: tighten the bounds by (3.48) for current input."),
+    tol: float = typer.Option(1e-6, "--tol", help="Relative residual tolerance of solve_bvp."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Write the optimal trajectory as CSV (SI units)."),
+    signal_out: Optional[Path] = typer.Option(None, "--signal-out",
+                                              help="Write the full-cycle signals (time, voltage, current) as CSV (Fig. 3.6)."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="Write a Fig. 3.3-style figure (PNG/SVG/PDF)."),
+):
+    """Optimal soft-landing trajectory (Chapter 3): E[|Vc|], E[|Ab|], energy, solve time."""
+    t_cli = time.perf_counter()
+    if operation not in ("making", "breaking"):
+        raise ParameterError(f"--operation {operation!r}: use making or breaking")
+    if method not in ("pos", "eos"):
+        raise ParameterError(f"--method {method!r}: use pos or eos")
+    from ..design.optimal import DEFAULT_WEIGHTS, solve_optimal
+
+    w = DEFAULT_WEIGHTS
+    if weights is not None:
+        try:
+            w = tuple(float(x) for x in weights.split(","))
+        except ValueError:
+            raise ParameterError(f"--weights {weights!r}: give three numbers w1,w2,w3") from None
+        if len(w) != 3:
+            raise ParameterError(f"--weights {weights!r}: give exactly three numbers w1,w2,w3")
+    params = _load(actuator, set_)
+    tr = solve_optimal(params, operation, method, sigma_z=sigma_z, t_final=t_final, z_final=z_final, weights=w,
+                       voltage_bounds=_pair("--bounds", bounds, "V"),
+                       resistance_range=_pair("--resistance-range", resistance_range, "Ohm"), tol=tol)
+    s = tr.summary()
+    fc = None
+    if signal_out is not None:
+        from ..design.fullcycle import full_cycle
+
+        fc = full_cycle(params, operation, tr)
+        fc.to_csv(signal_out)
+        s["full_cycle"] = {"t_takeoff": fc.t_takeoff, "t_optimized_end": fc.t_optimized_end, "t_end": fc.t_end,
+                           "nominal_contacts": [c.as_dict() for c in fc.simulation.contacts],
+                           "csv": str(signal_out)}
+    if out is not None:
+        tr.to_csv(out)
+    if plot is not None:
+        tr.plot(plot, title=f"{params.name}: {method.upper()} {operation}")
+    s["wall_time"] = time.perf_counter() - t_cli
+    if as_json:
+        _echo_json(_clean(s))
+        return
+    st = s["settings"]
+    typer.echo(f"{params.name}: {method.upper()} {operation}, sigma_z = {st['sigma_z']:g} m, t_f = {st['t_final']:g} s, "
+               f"bounds [{st['voltage_bounds'][0]:g}, {st['voltage_bounds'][1]:g}] V")
+    typer.echo(f"  E[|Vc|] = {tr.expected_contact_velocity:.4f} m/s   E[|Ab|] = {tr.expected_bounced_acceleration:.3f} m/s^2"
+               f"   energy = {tr.energy:.4f} J   cost J = {tr.cost:.6g}")
+    typer.echo(f"  {tr.message}; solve time {tr.solve_time:.2f} s")
+    if fc is not None:
+        cs = ", ".join(f"{c.velocity:+.4f}" for c in fc.simulation.contacts) or "none"
+        typer.echo(f"  full cycle: take-off at {fc.t_takeoff * 1e3:.4f} ms, optimized until {fc.t_optimized_end * 1e3:.4f} ms,"
+                   f" nominal contact velocities [m/s]: {cs}; signals: {signal_out}")
+    if out is not None:
+        typer.echo(f"  trajectory: {out}")
+    if plot is not None:
+        typer.echo(f"  figure: {plot}")
+
+
+trajectory = friendly(trajectory)

@@ -1,0 +1,903 @@
+"""Parameter sets of single-coil reluctance actuators.
+
+An :class:`ActuatorParameters` instance holds every constant of the lumped-parameter models of
+Chapter 2 of the thesis, in SI units, as plain Python floats:
+
+* mechanics, (2.18)-(2.25) and (3.40a): the passive force is
+
+  .. math:: F_\\mathrm{pas}(z, v) = k_\\mathrm{sp} (z_\\mathrm{sp} - z) - c_\\mathrm{f} v
+            - f_\\mathrm{coulomb} \\operatorname{sgn}(v),
+
+  so the spring pushes the armature towards ``z_max`` and the magnetic force (2.19) pulls it
+  towards ``z_min``; impacts follow (2.25) with the coefficient of restitution ``gamma``;
+* electrical subsystem, (2.1)-(2.4): coil resistance ``R``, turns ``N``, eddy-current
+  coefficient ``k_eddy``;
+* gap reluctance (2.30):
+  ``R_g(z) = R_g0 + dR_g0 z / (1 + k1 z ln(k2 / z))``;
+* RAM-FK core (2.37), optional: ``R_c(phi) = R_c0 / (1 - |phi| / phi_sat)``;
+* RAM-JA core (2.42)-(2.54), optional: ``M_sat, b, c, kappa, alpha, l_c, A_c``;
+* supply limits, optional: ``u_min, u_max``.
+
+Parameter sets are read from TOML files (a ``[actuator]`` table with canonical field names or
+their aliases, and an optional ``[source]`` table of free-text notes), or loaded by name from the
+bundled presets transcribed from the thesis tables (:func:`list_presets`, :func:`preset`).
+
+Every validation problem raises :class:`softlanding.errors.ParameterError` with a one-line
+message naming the offending field; the field's canonical name is also stored in the exception
+attribute ``field`` (``None`` when the problem is not tied to one field).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import numbers
+import os
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import tomli_w
+
+from softlanding.errors import ParameterError
+
+__all__ = [
+    "FieldInfo",
+    "FIELD_INFO",
+    "ALIASES",
+    "PARAMETER_FIELDS",
+    "FK_FIELDS",
+    "JA_FIELDS",
+    "SUPPLY_FIELDS",
+    "ActuatorParameters",
+    "canonical_name",
+    "parse_override",
+    "preset",
+    "list_presets",
+    "load_actuator",
+]
+
+
+# --------------------------------------------------------------------------------------------
+# Field metadata
+# --------------------------------------------------------------------------------------------
+
+#: Allowed value rules: "real" (any finite number), "positive" (> 0), "nonnegative" (>= 0),
+#: "fraction" ([0, 1]) and "fraction_open" ([0, 1)).
+_RULES = ("real", "positive", "nonnegative", "fraction", "fraction_open")
+
+
+@dataclass(frozen=True)
+class FieldInfo:
+    """Metadata of one numeric actuator parameter.
+
+    Attributes
+    ----------
+    name : str
+        Canonical field name (the attribute of :class:`ActuatorParameters` and the TOML key).
+    unit : str
+        SI unit, ASCII (``"-"`` for dimensionless quantities).
+    long_name : str
+        Descriptive name, for tables and messages.
+    symbol : str
+        Symbol used in the thesis.
+    aliases : tuple of str
+        Long snake_case names accepted instead of ``name`` in overrides and TOML files.
+    group : str
+        ``"mechanics"``, ``"electrical"``, ``"gap"``, ``"fk"`` (RAM-FK core), ``"ja"`` (RAM-JA
+        core) or ``"supply"``.
+    rule : str
+        Range rule checked on construction: ``"real"``, ``"positive"``, ``"nonnegative"``,
+        ``"fraction"`` ([0, 1]) or ``"fraction_open"`` ([0, 1)).
+    required : bool
+        Whether the field must be given (optional fields may be ``None`` or have a default).
+    default : float or None
+        Default value of a non-required field.
+    equation : str
+        Where the parameter appears in the thesis.
+    hint : str
+        Extra advice appended to range errors.
+    """
+
+    name: str
+    unit: str
+    long_name: str
+    symbol: str
+    aliases: tuple[str, ...]
+    group: str
+    rule: str
+    required: bool = True
+    default: float | None = None
+    equation: str = ""
+    hint: str = ""
+
+    def with_unit(self, value: float) -> str:
+        """Format ``value`` followed by the unit (no unit for dimensionless fields)."""
+        return _fmt(value) if self.unit == "-" else f"{_fmt(value)} {self.unit}"
+
+
+def _fi(*args: Any, **kwargs: Any) -> FieldInfo:
+    info = FieldInfo(*args, **kwargs)
+    assert info.rule in _RULES, info.rule
+    return info
+
+
+_FIELD_LIST: tuple[FieldInfo, ...] = (
+    # mechanics --------------------------------------------------------------------------
+    _fi("m_mov", "kg", "moving mass", "m_mov", ("moving_mass", "mass"), "mechanics",
+        "positive", equation="(2.18)"),
+    _fi("k_sp", "N/m", "spring stiffness", "k_sp", ("spring_stiffness", "spring_constant"),
+        "mechanics", "nonnegative", equation="(3.40a)"),
+    _fi("z_sp", "m", "spring rest position", "z_sp", ("spring_rest_position",),
+        "mechanics", "real", equation="(3.40a)",
+        hint="the spring force k_sp (z_sp - z) pushes towards z_max when z_sp > z"),
+    _fi("c_f", "N s/m", "viscous damping coefficient", "c_f",
+        ("damping_coefficient", "viscous_damping", "damping"), "mechanics", "nonnegative",
+        equation="(3.40a)"),
+    _fi("f_coulomb", "N", "Coulomb friction force", "F_C", ("coulomb_friction",
+        "coulomb_friction_force"), "mechanics", "nonnegative", required=False, default=0.0,
+        equation="(2.18), Section 2.2.3", hint="use 0 to neglect dry friction"),
+    _fi("z_min", "m", "lower position limit (minimum gap)", "z_min",
+        ("min_position", "minimum_position"), "mechanics", "nonnegative",
+        equation="(2.25), Fig. 2.3", hint="the position is the gap length, so it cannot be negative"),
+    _fi("z_max", "m", "upper position limit (maximum gap)", "z_max",
+        ("max_position", "maximum_position"), "mechanics", "real", equation="(2.25), Fig. 2.3"),
+    _fi("gamma", "-", "coefficient of restitution", "γ",
+        ("restitution", "coefficient_of_restitution"), "mechanics", "fraction",
+        required=False, default=0.0, equation="(2.25)",
+        hint="0 is a perfectly inelastic impact, 1 a perfectly elastic one"),
+    # electrical -------------------------------------------------------------------------
+    _fi("R", "Ohm", "coil resistance", "R", ("coil_resistance", "resistance"), "electrical",
+        "positive", equation="(2.1)"),
+    _fi("N", "-", "number of coil turns", "N", ("turns", "number_of_turns", "coil_turns"),
+        "electrical", "positive", equation="(2.1), (2.3)"),
+    _fi("k_eddy", "1/Ohm", "eddy-current coefficient", "k_eddy",
+        ("eddy_coefficient", "eddy_current_coefficient"), "electrical", "nonnegative",
+        equation="(2.4)", hint="use 0 to neglect eddy currents"),
+    # gap reluctance ---------------------------------------------------------------------
+    _fi("R_g0", "1/H", "gap reluctance offset (position-independent gaps)", "ℛ_g,0",
+        ("gap_reluctance_offset",), "gap", "positive", equation="(2.30)"),
+    _fi("dR_g0", "1/(H m)", "gap reluctance slope at zero gap", "ℛ'_g,0",
+        ("gap_reluctance_slope",), "gap", "positive", equation="(2.30), (2.31)"),
+    _fi("k1", "1/m", "fringing coefficient k1", "k_1", ("fringing_coefficient",), "gap",
+        "nonnegative", equation="(2.30), (2.31)", hint="use 0 to neglect flux fringing"),
+    _fi("k2", "m", "fringing length k2", "k_2", ("fringing_length",), "gap", "positive",
+        equation="(2.30), (2.31)"),
+    # RAM-FK core ------------------------------------------------------------------------
+    _fi("R_c0", "1/H", "core reluctance at zero flux (RAM-FK)", "ℛ_c,0", ("core_reluctance",),
+        "fk", "positive", required=False, equation="(2.37), (2.38)"),
+    _fi("phi_sat", "Wb", "saturation flux (RAM-FK)", "φ_sat", ("saturation_flux",), "fk",
+        "positive", required=False, equation="(2.37), (2.38)"),
+    # RAM-JA core ------------------------------------------------------------------------
+    _fi("M_sat", "A/m", "saturation magnetization (RAM-JA)", "M_sat",
+        ("saturation_magnetization",), "ja", "positive", required=False, equation="(2.44)"),
+    _fi("b", "T", "anhysteretic shape parameter (RAM-JA)", "b",
+        ("anhysteretic_shape", "langevin_parameter"), "ja", "positive", required=False,
+        equation="(2.44), (2.45)"),
+    _fi("c", "-", "reversibility factor (RAM-JA)", "c", ("reversibility",), "ja",
+        "fraction_open", required=False, equation="(2.48)",
+        hint="c = 1 would make the magnetization purely anhysteretic and (2.74d) singular"),
+    _fi("kappa", "A/m", "pinning factor (RAM-JA)", "κ", ("pinning", "pinning_factor"), "ja",
+        "positive", required=False, equation="(2.47)"),
+    _fi("alpha", "-", "interdomain coupling (RAM-JA)", "α", ("coupling",
+        "interdomain_coupling"), "ja", "fraction_open", required=False, equation="(2.42)",
+        hint="realistic values are small, e.g. 3.66e-3 (Table 2.4b)"),
+    _fi("l_c", "m", "mean core path length", "l_c", ("core_length",), "ja", "positive",
+        required=False, equation="(2.52)-(2.54)"),
+    _fi("A_c", "m^2", "mean core cross-sectional area", "A_c", ("core_area",), "ja",
+        "positive", required=False, equation="(2.52)-(2.54)"),
+    # supply -----------------------------------------------------------------------------
+    _fi("u_min", "V", "minimum supply voltage", "u_min", ("min_voltage", "minimum_voltage"),
+        "supply", "real", required=False, equation="Tables 3.2, B.1"),
+    _fi("u_max", "V", "maximum supply voltage", "u_max", ("max_voltage", "maximum_voltage"),
+        "supply", "real", required=False, equation="Tables 3.2, B.1"),
+)
+
+#: Metadata of every numeric field, keyed by canonical name, in the canonical (packing) order.
+FIELD_INFO: Mapping[str, FieldInfo] = {info.name: info for info in _FIELD_LIST}
+
+#: Canonical names of the numeric fields, in the order of :data:`FIELD_INFO`.
+PARAMETER_FIELDS: tuple[str, ...] = tuple(FIELD_INFO)
+
+#: Fields of the RAM-FK core group (2.37): all set or all ``None``.
+FK_FIELDS: tuple[str, ...] = tuple(n for n, i in FIELD_INFO.items() if i.group == "fk")
+
+#: Fields of the RAM-JA core group (2.42)-(2.54): all set or all ``None``.
+JA_FIELDS: tuple[str, ...] = tuple(n for n, i in FIELD_INFO.items() if i.group == "ja")
+
+#: Optional supply-voltage limits.
+SUPPLY_FIELDS: tuple[str, ...] = tuple(n for n, i in FIELD_INFO.items() if i.group == "supply")
+
+#: Alias -> canonical name (canonical names map to themselves).
+ALIASES: Mapping[str, str] = {
+    **{name: name for name in FIELD_INFO},
+    **{alias: info.name for info in _FIELD_LIST for alias in info.aliases},
+}
+assert len(ALIASES) == len(FIELD_INFO) + sum(len(i.aliases) for i in _FIELD_LIST), "alias clash"
+
+_TEXT_FIELDS = ("name", "description")
+_GROUP_TITLES = {"fk": "RAM-FK core (2.37)", "ja": "RAM-JA core (2.42)-(2.54)",
+                 "supply": "supply limits"}
+
+
+# --------------------------------------------------------------------------------------------
+# Helpers
+# --------------------------------------------------------------------------------------------
+
+def _fmt(value: float) -> str:
+    """Compact number format used in messages (6 significant digits)."""
+    return f"{value:.6g}"
+
+
+def _error(message: str, field_name: str | None = None) -> ParameterError:
+    err = ParameterError(message)
+    err.field = field_name  # type: ignore[attr-defined]
+    return err
+
+
+def _suggest(key: str, candidates: Iterable[str]) -> str:
+    """``"; did you mean 'x'?"`` for the closest candidate, else ``";"``.
+
+    The result is meant to be followed by a space and the rest of the message.
+    """
+    cands = list(candidates)
+    lowered = {c.lower(): c for c in cands}
+    if key.lower() in lowered:
+        best = lowered[key.lower()]
+    else:
+        close = difflib.get_close_matches(key, cands, n=1, cutoff=0.5)
+        if not close:
+            return ";"
+        best = close[0]
+    if best in ALIASES and ALIASES[best] != best:
+        return f"; did you mean '{best}' (alias of {ALIASES[best]})?"
+    return f"; did you mean '{best}'?"
+
+
+def canonical_name(key: str, *, allow_text: bool = False) -> str:
+    """Resolve a field name or alias to the canonical field name.
+
+    Parameters
+    ----------
+    key : str
+        Canonical name (``"z_max"``) or alias (``"max_position"``).
+    allow_text : bool, optional
+        Also accept the text fields ``name`` and ``description``.
+
+    Returns
+    -------
+    str
+        The canonical name.
+
+    Raises
+    ------
+    ParameterError
+        If ``key`` is not a known name; the message suggests the closest valid one.
+    """
+    if not isinstance(key, str):
+        raise _error(f"parameter names must be strings, got {type(key).__name__} {key!r}")
+    if allow_text and key in _TEXT_FIELDS:
+        return key
+    if key in ALIASES:
+        return ALIASES[key]
+    candidates = list(ALIASES) + (list(_TEXT_FIELDS) if allow_text else [])
+    raise _error(
+        f"unknown actuator parameter '{key}'{_suggest(key, candidates)} "
+        f"valid names are {', '.join(PARAMETER_FIELDS)} (or their long aliases)",
+        None,
+    )
+
+
+def _coerce(name: str, value: Any, info: FieldInfo) -> float:
+    """Convert one value to a finite float and check its range rule."""
+    in_unit = "" if info.unit == "-" else f" in {info.unit}"
+    if isinstance(value, bool) or type(value).__name__ == "bool_":
+        raise _error(
+            f"{name} must be a number{in_unit} ({info.long_name}), got the boolean {value!r}; "
+            f"write a plain number", name)
+    if not isinstance(value, numbers.Real):
+        raise _error(
+            f"{name} must be a number{in_unit} ({info.long_name}), got "
+            f"{type(value).__name__} {value!r}; write a plain number without quotes", name)
+    x = float(value)
+    if not math.isfinite(x):
+        raise _error(
+            f"{name} = {x} is not finite; give the {info.long_name} as a finite "
+            f"number{in_unit}", name)
+    rule = info.rule
+    bad = ((rule == "positive" and not x > 0.0)
+           or (rule == "nonnegative" and not x >= 0.0)
+           or (rule == "fraction" and not 0.0 <= x <= 1.0)
+           or (rule == "fraction_open" and not 0.0 <= x < 1.0))
+    if bad:
+        allowed, fix = {
+            "positive": ("must be > 0", "give a positive value"),
+            "nonnegative": ("must be >= 0", "give a value >= 0"),
+            "fraction": ("must lie in [0, 1]", "give a value between 0 and 1"),
+            "fraction_open": ("must lie in [0, 1)", "give a value >= 0 and below 1"),
+        }[rule]
+        hint = f" ({info.hint})" if info.hint else ""
+        raise _error(
+            f"{name} = {info.with_unit(x)} {allowed}{hint}; {fix} for the {info.long_name}"
+            f"{in_unit}", name)
+    return x
+
+
+def _check_gap_denominator(z_min: float, z_max: float, k1: float, k2: float,
+                           name_k1: str = "k1", name_k2: str = "k2",
+                           unit: str = "m") -> None:
+    """Check that D(z) = 1 + k1 z ln(k2 / z) > 0 on [z_min, z_max] ((2.30), (2.32)).
+
+    D is concave in z (D'' = -k1 / z), so its minimum over an interval is at an end point;
+    D(0) = 1 by the limit (2.33).
+    """
+    for z, label in ((z_min, "z_min"), (z_max, "z_max")):
+        d = 1.0 if z <= 0.0 else 1.0 + k1 * z * math.log(k2 / z)
+        if not d > 0.0:
+            raise _error(
+                f"{name_k1} = {_fmt(k1)} and {name_k2} = {_fmt(k2)} make the gap-reluctance "
+                f"denominator 1 + k1 z ln(k2/z) = {_fmt(d)} <= 0 at z = {label} = {_fmt(z)} "
+                f"{unit} ((2.30) would be singular); lower {name_k1}, raise {name_k2} or "
+                f"shorten the stroke", name_k1)
+
+
+def _check_group(obj: Any, group: str, fields: tuple[str, ...]) -> None:
+    """All-or-none rule of an optional parameter group."""
+    given = [f for f in fields if getattr(obj, f) is not None]
+    if given and len(given) != len(fields):
+        missing = [f for f in fields if getattr(obj, f) is None]
+        spec = ", ".join(f"{f} [{FIELD_INFO[f].unit}]" for f in missing)
+        raise _error(
+            f"{missing[0]} is missing: the {_GROUP_TITLES[group]} parameters must be given "
+            f"all together or not at all ({', '.join(given)} given, {spec} missing); add the "
+            f"missing values or remove {', '.join(given)}", missing[0])
+
+
+def _check_text(name: str, value: Any, *, allow_empty: bool) -> str:
+    if not isinstance(value, str):
+        raise _error(f"{name} must be a string, got {type(value).__name__} {value!r}", name)
+    if not allow_empty and not value.strip():
+        raise _error(f"{name} must not be empty; give the actuator a short name", name)
+    return value
+
+
+def _check_notes(notes: Any) -> dict[str, str]:
+    if notes is None:
+        return {}
+    if not isinstance(notes, Mapping):
+        raise _error(f"notes must be a mapping of field name -> text, got "
+                     f"{type(notes).__name__}", "notes")
+    out: dict[str, str] = {}
+    for key, text in notes.items():
+        canon = canonical_name(key, allow_text=True)
+        if not isinstance(text, str):
+            raise _error(f"the note on {canon} must be text, got {type(text).__name__} "
+                         f"{text!r}; quote it in the [source] table", canon)
+        if canon in out:
+            raise _error(f"two notes are given for {canon} (as canonical name and alias); "
+                         f"keep one", canon)
+        out[canon] = text
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# The parameter set
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, kw_only=True)
+class ActuatorParameters:
+    """Immutable, validated parameter set of a single-coil reluctance actuator (SI units).
+
+    All numeric fields are plain :class:`float` after construction (integers and numpy scalars
+    are converted). Field names, units and thesis symbols are listed in :data:`FIELD_INFO`;
+    aliases (``moving_mass`` for ``m_mov`` ...) are accepted by :meth:`from_dict`,
+    :meth:`from_toml` and :meth:`with_overrides`, not by the constructor.
+
+    Parameters
+    ----------
+    name, description : str
+        Short identifier and free-text description (source tables, ERRATA readings used).
+    m_mov : float
+        Moving mass [kg], (2.18).
+    k_sp : float
+        Spring stiffness [N/m], (3.40a).
+    z_sp : float
+        Spring rest position [m]; the spring force ``k_sp (z_sp - z)`` pushes towards ``z_max``.
+    c_f : float
+        Viscous damping coefficient [N s/m], (3.40a).
+    f_coulomb : float, default 0
+        Coulomb friction force [N]; the passive force is
+        ``F_pas = k_sp (z_sp - z) - c_f v - f_coulomb sgn(v)`` ((3.40a) plus dry friction,
+        Section 2.2.3).
+    z_min, z_max : float
+        Position limits [m], ``0 <= z_min < z_max`` (Fig. 2.3).
+    gamma : float, default 0
+        Coefficient of restitution [-] of (2.25), in [0, 1].
+    R : float
+        Coil resistance [Ohm], (2.1).
+    N : float
+        Number of coil turns [-], (2.1), (2.3).
+    k_eddy : float
+        Eddy-current coefficient [1/Ohm], (2.4); 0 neglects eddy currents.
+    R_g0, dR_g0, k1, k2 : float
+        Gap reluctance (2.30): ``R_g(z) = R_g0 + dR_g0 z / (1 + k1 z ln(k2/z))`` with
+        ``R_g0`` [1/H], ``dR_g0`` = R'_g,0 [1/(H m)], ``k1`` [1/m], ``k2`` [m]. The denominator
+        must stay positive on ``[z_min, z_max]``.
+    R_c0, phi_sat : float or None
+        RAM-FK core (2.37): ``R_c(phi) = R_c0 / (1 - |phi|/phi_sat)``, [1/H] and [Wb]. Both or
+        neither.
+    M_sat, b, c, kappa, alpha, l_c, A_c : float or None
+        RAM-JA core (2.42)-(2.54): saturation magnetization [A/m], anhysteretic shape [T],
+        reversibility [-] in [0, 1), pinning [A/m], interdomain coupling [-] in [0, 1), core
+        length [m] and area [m^2]. All or none.
+    u_min, u_max : float or None
+        Supply-voltage limits [V]; ``u_min < u_max`` when both are set.
+    notes : mapping of str to str, optional
+        Free-text source notes per field (the TOML ``[source]`` table). Not compared.
+
+    Raises
+    ------
+    ParameterError
+        On any non-numeric, non-finite, out-of-range or inconsistent value.
+    """
+
+    name: str = "custom"
+    description: str = ""
+    # mechanics
+    m_mov: float
+    k_sp: float
+    z_sp: float
+    c_f: float
+    f_coulomb: float = 0.0
+    z_min: float
+    z_max: float
+    gamma: float = 0.0
+    # electrical
+    R: float
+    N: float
+    k_eddy: float
+    # gap reluctance (2.30)
+    R_g0: float
+    dR_g0: float
+    k1: float
+    k2: float
+    # RAM-FK core (2.37)
+    R_c0: float | None = None
+    phi_sat: float | None = None
+    # RAM-JA core (2.42)-(2.54)
+    M_sat: float | None = None
+    b: float | None = None
+    c: float | None = None
+    kappa: float | None = None
+    alpha: float | None = None
+    l_c: float | None = None
+    A_c: float | None = None
+    # supply
+    u_min: float | None = None
+    u_max: float | None = None
+    # free-text provenance, not part of the value
+    notes: Mapping[str, str] = field(default_factory=dict, compare=False, repr=False)
+
+    # ---------------------------------------------------------------- validation
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "name", _check_text("name", self.name, allow_empty=False))
+        object.__setattr__(self, "description",
+                           _check_text("description", self.description, allow_empty=True))
+        for fname, info in FIELD_INFO.items():
+            value = getattr(self, fname)
+            if value is None:
+                if info.required:
+                    raise _error(f"{fname} [{info.unit}] ({info.long_name}) is required; "
+                                 f"give it a value", fname)
+                if info.default is not None:
+                    value = info.default
+                else:
+                    continue
+            object.__setattr__(self, fname, _coerce(fname, value, info))
+        if not self.z_min < self.z_max:
+            raise _error(
+                f"z_min = {_fmt(self.z_min)} m must be smaller than z_max = {_fmt(self.z_max)} m;"
+                f" lower z_min or raise z_max", "z_min")
+        _check_gap_denominator(self.z_min, self.z_max, self.k1, self.k2)
+        _check_group(self, "fk", FK_FIELDS)
+        _check_group(self, "ja", JA_FIELDS)
+        if self.u_min is not None and self.u_max is not None and not self.u_min < self.u_max:
+            raise _error(
+                f"u_min = {_fmt(self.u_min)} V must be smaller than u_max = {_fmt(self.u_max)} V;"
+                f" lower u_min or raise u_max", "u_min")
+        object.__setattr__(self, "notes", _check_notes(self.notes))
+
+    # ---------------------------------------------------------------- construction
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], *,
+                  notes: Mapping[str, str] | None = None) -> ActuatorParameters:
+        """Build a parameter set from a mapping whose keys are canonical names or aliases.
+
+        Parameters
+        ----------
+        data : mapping
+            ``name``, ``description`` and numeric fields (SI). Missing optional fields are
+            ``None`` / defaults.
+        notes : mapping, optional
+            Source notes per field.
+
+        Raises
+        ------
+        ParameterError
+            Unknown key (with the closest valid name), the same field given twice (canonical
+            name and alias), missing required fields, or any validation failure.
+        """
+        if not isinstance(data, Mapping):
+            raise _error(f"actuator parameters must be a mapping, got {type(data).__name__}")
+        kwargs = _resolve_keys(data)
+        missing = [f for f, i in FIELD_INFO.items() if i.required and f not in kwargs]
+        if missing:
+            spec = ", ".join(f"{f} [{FIELD_INFO[f].unit}] ({FIELD_INFO[f].long_name})"
+                             for f in missing)
+            raise _error(f"missing required parameter(s): {spec}; add them in SI units",
+                         missing[0])
+        return cls(**kwargs, notes=dict(notes or {}))
+
+    @classmethod
+    def from_toml(cls, path: str | os.PathLike[str]) -> ActuatorParameters:
+        """Read a parameter set from a TOML file.
+
+        The file has an ``[actuator]`` table with ``name``, ``description`` and the numeric
+        fields (canonical names or aliases, SI units) and an optional ``[source]`` table of
+        free-text notes per field, e.g.::
+
+            [actuator]
+            name = "my-valve"
+            description = "..."
+            m_mov = 1.6e-3
+            spring_stiffness = 61.8   # alias of k_sp
+            ...
+
+            [source]
+            m_mov = "weighed"
+
+        Parameters
+        ----------
+        path : str or path-like
+            The ``.toml`` file.
+
+        Raises
+        ------
+        ParameterError
+            If the file is missing or malformed, or any value fails validation; the message
+            names the file and the key.
+        """
+        p = Path(path)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise _error(f"{p}: actuator file not found; give an existing .toml file or a "
+                         f"preset name ({', '.join(n for n, _ in list_presets())})") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise _error(f"{p}: cannot read actuator file ({exc})") from None
+        return _from_toml_text(text, str(p), default_name=p.stem)
+
+    def to_toml(self, path: str | os.PathLike[str]) -> Path:
+        """Write the parameter set as TOML (inverse of :meth:`from_toml`, exact round trip).
+
+        Unset optional fields are omitted; notes go to the ``[source]`` table.
+
+        Returns
+        -------
+        pathlib.Path
+            The written file.
+        """
+        p = Path(path)
+        try:
+            p.write_text(self.to_toml_string(), encoding="utf-8")
+        except OSError as exc:
+            raise _error(f"{p}: cannot write actuator file ({exc})") from None
+        return p
+
+    def to_toml_string(self) -> str:
+        """The TOML text written by :meth:`to_toml`."""
+        table: dict[str, Any] = {"name": self.name, "description": self.description}
+        for fname in PARAMETER_FIELDS:
+            value = getattr(self, fname)
+            if value is not None:
+                table[fname] = value
+        doc: dict[str, Any] = {"actuator": table}
+        if self.notes:
+            doc["source"] = dict(self.notes)
+        return tomli_w.dumps(doc)
+
+    def with_overrides(self, **kwargs: Any) -> ActuatorParameters:
+        """Return a copy with some fields replaced (canonical names or aliases).
+
+        ``None`` unsets an optional field (e.g. ``R_c0=None, phi_sat=None`` removes the RAM-FK
+        core). The notes of overridden fields record the previous value.
+
+        Examples
+        --------
+        >>> p = preset("thesis-table-3.1").with_overrides(z_max=1.4e-3)   # Chapters 4-5
+        >>> p.with_overrides(coil_resistance=52.0).R
+        52.0
+
+        Raises
+        ------
+        ParameterError
+            Unknown name (with suggestion), a field given twice, or an invalid result.
+        """
+        if not kwargs:
+            return self
+        changes = _resolve_keys(kwargs)
+        notes = dict(self.notes)
+        for fname, new in changes.items():
+            if fname in _TEXT_FIELDS:
+                continue
+            old = getattr(self, fname)
+            was = "unset" if old is None else FIELD_INFO[fname].with_unit(old)
+            notes[fname] = f"overridden (was {was})"
+        return dataclasses.replace(self, **changes, notes=notes)
+
+    # ---------------------------------------------------------------- queries
+    @property
+    def has_fk(self) -> bool:
+        """Whether the RAM-FK core parameters (2.37) are set."""
+        return self.R_c0 is not None
+
+    @property
+    def has_ja(self) -> bool:
+        """Whether the RAM-JA core parameters (2.42)-(2.54) are set."""
+        return self.M_sat is not None
+
+    @property
+    def has_supply_limits(self) -> bool:
+        """Whether both supply limits ``u_min`` and ``u_max`` are set."""
+        return self.u_min is not None and self.u_max is not None
+
+    def require(self, model: str) -> ActuatorParameters:
+        """Check that the parameters of a model are present and return ``self``.
+
+        Parameters
+        ----------
+        model : {"fk", "ja", "supply"}
+            ``"fk"`` (also ``"ram-fk"``) needs ``R_c0, phi_sat``; ``"ja"`` (``"ram-ja"``) needs
+            ``M_sat, b, c, kappa, alpha, l_c, A_c``; ``"supply"`` needs ``u_min, u_max``.
+
+        Raises
+        ------
+        ParameterError
+            Naming the missing fields.
+        """
+        key = str(model).strip().lower().replace("_", "-")
+        key = {"ram-fk": "fk", "ram-ja": "ja"}.get(key, key)
+        groups = {"fk": FK_FIELDS, "ja": JA_FIELDS, "supply": SUPPLY_FIELDS}
+        if key not in groups:
+            raise _error(f"unknown model '{model}'; use 'fk' (RAM-FK), 'ja' (RAM-JA) or "
+                         f"'supply'")
+        missing = [f for f in groups[key] if getattr(self, f) is None]
+        if missing:
+            spec = ", ".join(f"{f} [{FIELD_INFO[f].unit}]" for f in missing)
+            title = {"fk": "the RAM-FK model", "ja": "the RAM-JA model",
+                     "supply": "supply-voltage limits"}[key]
+            others = _presets_with(groups[key])
+            tip = f" or use a preset that has them ({', '.join(others)})" if others else ""
+            raise _error(
+                f"{missing[0]} is missing: {title} needs {spec}, which actuator '{self.name}' "
+                f"does not define; add them (in the TOML file or as overrides){tip}",
+                missing[0])
+        return self
+
+    def as_dict(self, *, include_notes: bool = False) -> dict[str, Any]:
+        """All fields as a plain dict (``name``, ``description``, then numeric fields in
+        canonical order, ``None`` for unset ones; ``notes`` only if ``include_notes``)."""
+        out: dict[str, Any] = {"name": self.name, "description": self.description}
+        out.update({f: getattr(self, f) for f in PARAMETER_FIELDS})
+        if include_notes:
+            out["notes"] = dict(self.notes)
+        return out
+
+    def describe(self, *, include_unset: bool = False
+                 ) -> list[tuple[str, str, str, float | None, str]]:
+        """Rows ``(field, symbol, long name, value, unit)`` for printing, in canonical order.
+
+        Parameters
+        ----------
+        include_unset : bool, optional
+            Also list optional fields that are ``None``.
+        """
+        rows = []
+        for fname, info in FIELD_INFO.items():
+            value = getattr(self, fname)
+            if value is None and not include_unset:
+                continue
+            rows.append((fname, info.symbol, info.long_name, value, info.unit))
+        return rows
+
+
+def _resolve_keys(data: Mapping[str, Any]) -> dict[str, Any]:
+    """Map canonical names / aliases to canonical names, rejecting duplicates."""
+    out: dict[str, Any] = {}
+    given_as: dict[str, str] = {}
+    for key, value in data.items():
+        canon = canonical_name(key, allow_text=True)
+        if canon in out:
+            raise _error(f"{canon} is given twice (as '{given_as[canon]}' and '{key}'); "
+                         f"keep one", canon)
+        out[canon] = value
+        given_as[canon] = key
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# TOML and presets
+# --------------------------------------------------------------------------------------------
+
+_PRESET_PACKAGE = "softlanding.model"
+_PRESET_DIR = "presets"
+
+
+def _from_toml_text(text: str, label: str, *, default_name: str) -> ActuatorParameters:
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise _error(f"{label}: invalid TOML ({exc})") from None
+    unknown = [k for k in doc if k not in ("actuator", "source")]
+    if unknown:
+        key = unknown[0]
+        hint = _suggest(key, ["actuator", "source"])
+        raise _error(f"{label}: unknown table or key '{key}' at top level{hint} an actuator file "
+                     f"has an [actuator] table and an optional [source] table")
+    table = doc.get("actuator")
+    if not isinstance(table, dict):
+        raise _error(f"{label}: missing [actuator] table; put the parameters under a line "
+                     f"'[actuator]'")
+    source = doc.get("source", {})
+    if not isinstance(source, dict):
+        raise _error(f"{label}: 'source' must be a table of notes ([source])")
+    data = dict(table)
+    data.setdefault("name", default_name)
+    # keys as typed, to name them in messages
+    typed: dict[str, str] = {}
+    for key in data:
+        try:
+            typed[canonical_name(key, allow_text=True)] = key
+        except ParameterError as exc:
+            raise _error(f"{label}: in [actuator], {exc}") from None
+    for key in source:
+        try:
+            canonical_name(key, allow_text=True)
+        except ParameterError as exc:
+            raise _error(f"{label}: in [source], {exc}") from None
+    try:
+        return ActuatorParameters.from_dict(data, notes=source)
+    except ParameterError as exc:
+        fname = getattr(exc, "field", None)
+        where = "[actuator]"
+        if fname is not None and fname in typed and typed[fname] != fname:
+            where = f"[actuator] (key '{typed[fname]}')"
+        raise _error(f"{label}: in {where}, {exc}", fname) from None
+
+
+def _preset_files() -> dict[str, Any]:
+    folder = resources.files(_PRESET_PACKAGE).joinpath(_PRESET_DIR)
+    files = {}
+    for entry in folder.iterdir():
+        if entry.name.endswith(".toml"):
+            files[entry.name[: -len(".toml")]] = entry
+    return dict(sorted(files.items()))
+
+
+def _load_preset_entry(name: str, entry: Any) -> ActuatorParameters:
+    return _from_toml_text(entry.read_text(encoding="utf-8"), f"preset '{name}'",
+                           default_name=name)
+
+
+def list_presets() -> list[tuple[str, str]]:
+    """The bundled presets as ``(name, description)`` pairs, sorted by name."""
+    return [(name, _load_preset_entry(name, entry).description)
+            for name, entry in _preset_files().items()]
+
+
+def _presets_with(fields: tuple[str, ...]) -> list[str]:
+    names = []
+    try:
+        for name, entry in _preset_files().items():
+            p = _load_preset_entry(name, entry)
+            if all(getattr(p, f) is not None for f in fields):
+                names.append(name)
+    except ParameterError:  # pragma: no cover - presets are tested
+        pass
+    return names
+
+
+def preset(name: str) -> ActuatorParameters:
+    """Load a bundled preset by name (see :func:`list_presets`).
+
+    Names are matched case-insensitively; a trailing ``.toml`` is ignored.
+
+    Raises
+    ------
+    ParameterError
+        Unknown name; the message lists the available presets.
+    """
+    if not isinstance(name, str):
+        raise _error(f"a preset name must be a string, got {type(name).__name__} {name!r}")
+    files = _preset_files()
+    key = name.strip()
+    if key.lower().endswith(".toml"):
+        key = key[: -len(".toml")]
+    lowered = {n.lower(): n for n in files}
+    if key.lower() not in lowered:
+        hint = _suggest(key, list(files))
+        raise _error(f"unknown actuator preset '{name}'{hint} available presets are "
+                     f"{', '.join(files)}; or give the path of a .toml file")
+    real = lowered[key.lower()]
+    return _load_preset_entry(real, files[real])
+
+
+def load_actuator(name_or_path: str | os.PathLike[str]) -> ActuatorParameters:
+    """Load an actuator from a preset name or a ``.toml`` file path.
+
+    A string that names a preset loads the preset; otherwise an existing file, or a string
+    ending in ``.toml`` or containing a path separator, is read with
+    :meth:`ActuatorParameters.from_toml`.
+
+    Raises
+    ------
+    ParameterError
+        Unknown preset (listing the presets), missing file or invalid contents.
+    """
+    if isinstance(name_or_path, os.PathLike):
+        return ActuatorParameters.from_toml(name_or_path)
+    if not isinstance(name_or_path, str):
+        raise _error(f"actuator must be a preset name or a .toml path, got "
+                     f"{type(name_or_path).__name__} {name_or_path!r}")
+    text = name_or_path.strip()
+    key = text[:-5] if text.lower().endswith(".toml") else text
+    if key.lower() in {n.lower() for n in _preset_files()} and not Path(text).is_file():
+        return preset(key)
+    looks_like_path = (text.lower().endswith(".toml") or "/" in text or os.sep in text
+                       or Path(text).is_file())
+    if looks_like_path:
+        return ActuatorParameters.from_toml(text)
+    return preset(text)
+
+
+def parse_override(text: str) -> tuple[str, float]:
+    """Parse a command-line override ``"name=value"`` into ``(canonical_name, float)``.
+
+    Parameters
+    ----------
+    text : str
+        e.g. ``"z_max=1.4e-3"`` or ``"max_position = 1.4e-3"`` (aliases accepted, SI value).
+
+    Raises
+    ------
+    ParameterError
+        Missing ``=``, empty name or value, unknown name (with suggestion), or a value that is
+        not a finite number.
+    """
+    if not isinstance(text, str):
+        raise _error(f"an override must be a string 'name=value', got "
+                     f"{type(text).__name__} {text!r}")
+    if "=" not in text:
+        raise _error(f"override '{text}' has no '='; write it as name=value, e.g. z_max=1.4e-3")
+    key, _, raw = text.partition("=")
+    key, raw = key.strip(), raw.strip()
+    if not key:
+        raise _error(f"override '{text}' has no parameter name before '='; write it as "
+                     f"name=value, e.g. z_max=1.4e-3")
+    canon = canonical_name(key)
+    info = FIELD_INFO[canon]
+    if not raw:
+        raise _error(f"{canon}: override '{text}' has no value after '='; give a number in "
+                     f"{info.unit}", canon)
+    try:
+        value = float(raw)
+    except ValueError:
+        raise _error(f"{canon}: override value '{raw}' is not a number; give a plain number in "
+                     f"{info.unit}, e.g. {canon}=1.5e-3", canon) from None
+    if not math.isfinite(value):
+        raise _error(f"{canon}: override value '{raw}' is not finite; give a finite number in "
+                     f"{info.unit}", canon)
+    return canon, value

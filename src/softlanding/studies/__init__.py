@@ -1,5 +1,0 @@
-"""Reproductions of the thesis' studies, one module per chapter (results as dicts, optional figures).
-
-Submodules are imported on demand (``from softlanding.studies import chapter5``) so that importing
-this package stays cheap.
-"""

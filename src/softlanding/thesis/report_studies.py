@@ -1,0 +1,777 @@
+"""The studies that ``softlanding reproduce`` runs, one function per published table or figure group.
+
+Each function receives a :class:`~softlanding.thesis.reproduce.StudyContext`, runs the study at the
+context's size, and records published numbers (``ctx.compare``), figures (``ctx.figure``) and raw
+results (``ctx.table``). Thesis values appear here only as the published side of a comparison;
+they are never used to compute ours.
+"""
+
+from __future__ import annotations
+
+import time
+
+
+from .reproduce import Study
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+# ------------------------------------------------------------------------------------ Chapter 2
+
+
+def four_pulse(ctx):
+    """Section 2.5.3 / Fig. 2.10: the four-pulse simulation (a weak first pulse that does not move
+    the armature, then three that do) for RAM-FK, RAM-JA and RAM-GP, timed in one run against the
+    thesis' MATLAB times."""
+    from ..model import preset
+    from ..sim import simulate
+    from .chapter2 import THESIS_TIMING_MS, four_pulse_signal, four_pulse_timing
+
+    valve = preset("thesis-table-2.2")
+    timing = four_pulse_timing(valve, repeat=ctx.pick(3, 20, 50), interpreted_repeat=ctx.pick(1, 3, 10))
+    sig = four_pulse_signal()
+    results, rows = {}, []
+    for m in ("fk", "ja", "gp"):
+        r = simulate(valve, sig, model=m, operation="making", t_end=100e-3, rtol=1e-8)
+        results[m] = r
+        first_moves = bool(r.contacts and r.contacts[0].time < 10e-3)
+        rows.append({"model": m, **timing[m], "first_pulse_moves": first_moves})
+        ctx.compare(f"four-pulse run time, RAM-{m.upper()}", THESIS_TIMING_MS[m], timing[m]["median_ms"], "ms",
+                    criterion="at_most", source="Section 2.5.3",
+                    note="thesis: MATLAB; ours: compiled kernel, rtol 1e-8, median")
+        ctx.compare(f"first (6 V) pulse moves the armature, RAM-{m.upper()}", "no", "yes" if first_moves else "no",
+                    criterion="equal", source="Section 2.5.3")
+    quad = timing["gp_quadrature"]
+    rows.append({"model": "gp_quadrature", **quad})
+    ctx.compare("four-pulse run time, RAM-GP with its density integrated each step", THESIS_TIMING_MS["gp"],
+                quad["median_ms"], "ms", criterion="at_most", source="Section 2.5.3",
+                note=f"the {quad['preisach']} core (coercive-interaction density, branch integrals by quadrature at "
+                     "every evaluation); compiled kernel, rtol 1e-8, median")
+    ctx.compare("run time ratio RAM-GP / RAM-JA", THESIS_TIMING_MS["gp"] / THESIS_TIMING_MS["ja"],
+                timing["ratio_gp_over_ja"], "", criterion="none", source="Section 2.5.3",
+                note="RAM-GP's Lorentzian has closed-form branch integrals and explicit dynamics (no inversion), "
+                     "so it costs about as much as RAM-JA")
+    ctx.compare("run time ratio RAM-GP / RAM-JA, density integrated each step",
+                THESIS_TIMING_MS["gp"] / THESIS_TIMING_MS["ja"], timing["ratio_gp_quadrature_over_ja"], "",
+                criterion="none", source="Section 2.5.3",
+                note="the thesis: its GPM 'requires numerical integration in each time step' (Section 2.1)")
+    interp = timing.get("interpreted")
+    if interp:
+        for m in ("fk", "ja", "gp", "gp_quadrature"):
+            label = "RAM-GP with its density integrated each step" if m == "gp_quadrature" else f"RAM-{m.upper()}"
+            ctx.compare(f"four-pulse run time, {label}, scipy RK45 at ode45 tolerances",
+                        THESIS_TIMING_MS["gp" if m == "gp_quadrature" else m], interp[m]["median_ms"], "ms",
+                        criterion="none", source="Section 2.5.3",
+                        note="the thesis' setting: Dormand-Prince, rtol 1e-3, atol 1e-6, interpreted right-hand "
+                             "side (Python here, MATLAB there)")
+            rows.append({"model": f"{m} (scipy RK45, ode45 tolerances)", **interp[m]})
+        ctx.compare("run time ratio RAM-GP / RAM-JA, scipy RK45 at ode45 tolerances",
+                    THESIS_TIMING_MS["gp"] / THESIS_TIMING_MS["ja"], interp["ratio_gp_over_ja"], "",
+                    criterion="none", source="Section 2.5.3")
+    for label, t in (("compiled", timing), ("scipy RK45", interp)):
+        if not t:
+            continue
+        for gp, form, note in (
+                ("gp", "closed-form Lorentzian",
+                 "RAM-GP as issue 7 suggests (closed-form branch integrals, explicit dynamics, no inversion): that "
+                 "removes the per-step integration the thesis names as the GPM's cost"),
+                ("gp_quadrature", "density integrated each step",
+                 "the coercive-interaction density has no closed-form branch integrals: quadrature at every "
+                 "evaluation, the cost the thesis names (Section 2.1)")):
+            def name(m):
+                return "RAM-GP" if m == gp else f"RAM-{m.upper()}"
+            order = " < ".join(name(m) for m in sorted(("fk", "ja", gp), key=lambda m: t[m]["median_ms"]))
+            ctx.compare(f"run-time ordering, {label}, RAM-GP {form}", "RAM-FK < RAM-JA < RAM-GP", order,
+                        criterion="equal", source="Section 2.5.3")
+            ctx.compare(f"RAM-GP at least 5x slower than RAM-JA, {label}, RAM-GP {form}", 5.0,
+                        t[f"ratio_{gp}_over_ja"], "", criterion="at_least", source="issue 7", note=note)
+    ctx.table("four_pulse_timing", rows)
+    plt = _plt()
+    fig, ax = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+    for m, r in results.items():
+        ax[0].plot(r.time * 1e3, r.current, label=f"RAM-{m.upper()}")
+        ax[1].plot(r.time * 1e3, r.flux * 1e6)
+        ax[2].plot(r.time * 1e3, r.position * 1e3)
+    ax[0].plot(results["fk"].time * 1e3, results["fk"].voltage / 100.0, "k:", lw=0.8, label="u / 100 V")
+    ax[0].set_ylabel("current [A]")
+    ax[1].set_ylabel("flux [µWb]")
+    ax[2].set_ylabel("position [mm]")
+    ax[2].set_xlabel("time [ms]")
+    ax[0].legend(fontsize=8)
+    fig.suptitle("Four-pulse simulation (Table 2.2 valve)")
+    fig.tight_layout()
+    moves_ok = all(not row["first_pulse_moves"] and row["contacts"] >= 3 for row in rows if "first_pulse_moves" in row)
+    ctx.figure(fig, "four_pulse", "Fig. 2.10",
+               "a 6 V pulse that leaves the armature at rest, then three 24 V pulses that each close and "
+               "reopen the valve, for RAM-FK, RAM-JA and RAM-GP", moves_ok)
+
+
+def gap_fit(ctx):
+    """Table 2.3 / (2.94)-(2.97): the gap reluctance fitted to an FEM-like table. The thesis' FEM
+    data are not public; the table is generated from a richer geometry (unequal gaps with McLyman
+    fringing and a side gap), see :mod:`softlanding.identification.synthetic`."""
+    from ..identification.gap import fit_gap
+    from ..identification.synthetic import generate_gap_table
+
+    table = generate_gap_table()
+    fit = fit_gap(table)
+    nrmse_rg, nrmse_d = fit.nrmse_reluctance, fit.nrmse_derivative
+    ctx.compare("gap fit NRMSE of R_g", 0.436, None if nrmse_rg is None else 100 * nrmse_rg, "%", criterion="none",
+                source="Section 2.5.1", note="thesis: its FEM table; ours: generated multi-gap table (target < 1 %)")
+    ctx.compare("gap fit NRMSE of R_g'", 0.226, None if nrmse_d is None else 100 * nrmse_d, "%", criterion="none",
+                source="Section 2.5.1", note="thesis: its FEM table; ours: generated multi-gap table (target < 1 %)")
+    ctx.compare("gap fit NRMSE of R_g below 1 %", 1.0, None if nrmse_rg is None else 100 * nrmse_rg, "%",
+                criterion="at_most", source="issue 7")
+    ctx.compare("gap fit NRMSE of R_g' below 1 %", 1.0, None if nrmse_d is None else 100 * nrmse_d, "%",
+                criterion="at_most", source="issue 7")
+    ctx.table("gap_fit", [{"parameter": k, "value": v, "std": fit.std[k]} for k, v in fit.parameters.items()]
+              + [{"parameter": "NRMSE_reluctance", "value": nrmse_rg}, {"parameter": "NRMSE_derivative", "value": nrmse_d}])
+    from ..plotting.thesis_figures import plot_gap_fit
+
+    ctx.figure(plot_gap_fit(table, fit), "gap_fit", "Fig. 2.7",
+               "gap reluctance and its derivative against position: markers the FEM data, lines the fitted "
+               "(2.30), which follows both closely", nrmse_rg < 0.01 and nrmse_d < 0.01,
+               note="our markers are the generated multi-gap table, not the thesis' FEM data")
+
+
+def model_comparison(ctx):
+    """Table 2.5 and Fig. 2.9: RAM-FK, RAM-JA and a RAM-GP refit fitted to records generated with
+    RAM-GP (the thesis fitted to measurements; ours are synthetic, see docs/ram-gp.md)."""
+    from .chapter2 import THESIS_TABLE_2_5, compare_models_over_records
+
+    path_png = ctx.out_dir / "figures" / f"{ctx.key}_loops.png"
+    over = compare_models_over_records(range(ctx.pick(1, 1, 5)), quick=ctx.size != "full", plot=str(path_png))
+    res = over["runs"][0]
+    rows = []
+    for m, row in res["table_2_5"].items():
+        rows.append({"model": m, **{k: v for k, v in row.items() if not isinstance(v, (list, tuple, dict))}})
+        for j, what in enumerate(("flux", "current")):
+            ctx.compare(f"Table 2.5 weighted NRMSE of {what}, RAM-{m.upper()}", THESIS_TABLE_2_5[m][j],
+                        row[f"wNRMSE_{what}_percent"], "%", criterion="none", source="Table 2.5",
+                        note="thesis: fit to measurements; ours: fit to synthetic RAM-GP records"
+                             + ("" if row["converged"] else "; this fit did not converge"))
+    r = res["ratios"]
+    n_rec = len(over["seeds"])
+    for what in ("flux", "current"):
+        ratio = over["ratios"][f"ja_over_gp_{what}"]
+        if ctx.size != "full":
+            floor = res["noise_floor_percent"][f"wNRMSE_{what}"]
+            ctx.compare(f"RAM-JA error within 1.5x of the RAM-GP refit ({what}), reduced protocol", 1.5,
+                        ratio["median"], "", criterion="none", source="Table 2.5 pattern",
+                        note=f"not judged: one reduced record (2 and 9 V, two periods, 20 kHz) whose noise floor, "
+                             f"{floor:.2f} %, hides the model mismatch; the full size judges five records")
+            continue
+        per = ", ".join(f"{v:.2f}" for v in ratio["per_record"])
+        ctx.compare(f"RAM-JA error within 1.5x of the RAM-GP refit ({what}), median of {n_rec} records", 1.5,
+                    ratio["median"], "", criterion="at_most", source="Table 2.5 pattern",
+                    note=f"records differing only in probe noise; per record {per}")
+        ctx.compare(f"RAM-JA error within 1.5x of the RAM-GP refit ({what}), worst of {n_rec} records", 1.5,
+                    ratio["worst"], "", criterion="at_most", source="Table 2.5 pattern",
+                    note=("RAM-GP's refit sits on the noise floor, the flux estimate's error (about 0.5 %); RAM-JA's "
+                          "best fit keeps about 2 % of model mismatch (docs/ram-gp.md)") if what == "flux" else
+                         "RAM-GP's refit sits on the noise floor, the probe's noise (about 1.8 %)")
+    ctx.table("table_2_5_ratios", [{"seed": s, **run["ratios"]} for s, run in zip(over["seeds"], over["runs"])])
+    # the thesis' ratios came from a measured core that no model contains; the nearest synthetic
+    # analogue is a Preisach core with a Gaussian density (RAM-GP's refit stays a Lorentzian)
+    n_gauss = ctx.pick(0, 1, 5)
+    if n_gauss:
+        gauss = compare_models_over_records(range(n_gauss), quick=ctx.size != "full",
+                                            preisach="synthetic-valve-gaussian")
+        for j, what in enumerate(("flux", "current")):
+            ratio = gauss["ratios"][f"ja_over_gp_{what}"]
+            thesis_ratio = THESIS_TABLE_2_5["ja"][j] / THESIS_TABLE_2_5["gp"][j]
+            ctx.compare(f"RAM-JA / RAM-GP error ratio ({what}), records of a Gaussian-density Preisach core, "
+                        f"median of {n_gauss}", round(thesis_ratio, 3), ratio["median"], "", criterion="none",
+                        source="Table 2.5 (measured core)",
+                        note="not judged, and not a thesis study: a core that none of the fitted models contains, "
+                             "standing in for the thesis' measured one; the ratio depends on how far the core is "
+                             "from each model family (docs/ram-gp.md); per record "
+                             + ", ".join(f"{v:.2f}" for v in ratio["per_record"]))
+        ctx.table("table_2_5_gaussian_core", [
+            {"seed": s, **{f"{m}_{what}_percent": row[f"wNRMSE_{what}_percent"] for m, row in run["table_2_5"].items()
+                           for what in ("flux", "current")}, **run["ratios"]}
+            for s, run in zip(gauss["seeds"], gauss["runs"])])
+    ctx.compare("RAM-FK error several times the RAM-GP refit (flux)", "yes",
+                "yes" if r["fk_over_gp_flux"] >= 3 else "no", criterion="equal", source="Table 2.5 pattern",
+                note=f"ratio {r['fk_over_gp_flux']:.2g}")
+    ctx.table("table_2_5", rows)
+    from .reproduce import FigureEntry
+
+    svg = path_png.with_suffix(".svg")
+    if path_png.exists():
+        try:
+            import matplotlib.image as mpimg
+
+            plt = _plt()
+            fig, ax = plt.subplots(figsize=(10, 6))
+            ax.imshow(mpimg.imread(path_png))
+            ax.axis("off")
+            fig.savefig(svg)
+            plt.close(fig)
+        except Exception:  # noqa: BLE001 - the PNG is the figure; the SVG is a convenience copy
+            svg = path_png
+        ctx.figures.append(FigureEntry(
+            "loops", "Fig. 2.9", "current-flux linkage loops of the measurements and the three fitted models: "
+            "RAM-JA and RAM-GP follow the hysteresis, RAM-FK (no hysteresis) cannot",
+            # what the figure shows (the 1.5x target is its own entry above)
+            r["fk_over_gp_flux"] >= 3
+            and res["table_2_5"]["fk"]["wNRMSE_flux_percent"] >= 3 * res["table_2_5"]["ja"]["wNRMSE_flux_percent"],
+            f"{'reduced' if ctx.size != 'full' else 'full'} Section 2.5.2 protocol; loops of the first record",
+            str(path_png.relative_to(ctx.out_dir)), str(svg.relative_to(ctx.out_dir))))
+
+
+def identifiability_ranks(ctx):
+    """Section 2.4.2: structural identifiability, reduced forms full rank, original forms not."""
+    from ..identification.identifiability import identifiability
+
+    cases = ctx.pick((("fk", "reduced"),), (("fk", "reduced"), ("fk", "original")),
+                     (("fk", "reduced"), ("fk", "original"), ("ja", "reduced"), ("ja", "original")))
+    rows = []
+    for model, form in cases:
+        r = identifiability(model, form)
+        rank, n, full = r.rank, len(r.parameters), r.full_rank
+        rows.append({"model": model, "form": form, "rank": rank, "parameters": n})
+        ctx.compare(f"RAM-{model.upper()} {form} parameterization identifiable (full rank)",
+                    "yes" if form == "reduced" else "no", "yes" if full else "no", criterion="equal",
+                    source="Section 2.4.2", note=f"rank {rank} of {n}")
+    ctx.table("identifiability", rows)
+
+
+# ------------------------------------------------------------------------------------ Chapter 3
+
+
+def table_3_3(ctx):
+    """Table 3.3: E[|V_c|], E[|A_b|] and energy of EOS and POS, making and breaking."""
+    from .chapter3 import TABLE_FIELDS, THESIS_TABLE_3_3
+    from .chapter3 import table_3_3 as compute
+
+    t = compute()
+    names = {"expected_contact_velocity": ("E[|V_c|]", "m/s"), "expected_bounced_acceleration": ("E[|A_b|]", "m/s²"),
+             "energy": ("energy ∫u ι dt", "J")}
+    rows = []
+    for row in t["rows"]:
+        op, m = row["operation"], row["method"]
+        for f, ref in zip(TABLE_FIELDS, THESIS_TABLE_3_3[op][m]):
+            label, unit = names[f]
+            ctx.compare(f"{op} {m.upper()} {label}", ref, row[f], unit, 0.10, source="Table 3.3",
+                        note="weights (1e6, 1, 1) in SI (ERRATA reading)" + ("" if row["converged"] else "; NOT converged"))
+        rows.append({k: v for k, v in row.items() if not isinstance(v, dict)})
+        ctx.compare(f"{op} {m.upper()} solve time", 10.0, row["solve_time"], "s", criterion="at_most",
+                    source="issue 3", note="solve_bvp with continuation, in this process (a fresh process adds "
+                                           "≈ 1-2 s of imports and compilation)")
+    for op, o in t["ordering"].items():
+        ok = o["pos_lower_contact_velocity"] and o["pos_lower_bounced_acceleration"] and o["pos_higher_energy"]
+        ctx.compare(f"{op}: POS below EOS in both expectations at a higher energy", "yes", "yes" if ok else "no",
+                    criterion="equal", source="Table 3.3")
+    ctx.table("table_3_3", rows)
+    from .chapter3 import chapter3_actuator, full_cycle_signals, optimal_trajectory
+    from ..plotting.thesis_figures import plot_eos_pos, plot_full_cycles
+
+    act = chapter3_actuator()
+    trajs = {op: {m: optimal_trajectory(act, op, m) for m in ("eos", "pos")} for op in ("making", "breaking")}
+    ctx.figure(plot_eos_pos(trajs), "eos_pos", "Fig. 3.3",
+               "simulated EOS and POS operations: POS brakes earlier and harder and approaches the stop slowly "
+               "over a wider band of positions, at a higher energy", None)
+    cycles = {m: full_cycle_signals(act, m) for m in ("eos", "pos")}
+    ctx.figure(plot_full_cycles(cycles), "full_cycles", "Fig. 3.6",
+               "open-loop soft-landing voltage (and current) signals for complete making and breaking cycles: "
+               "steady values, the optimized interval and feasible transitions", None)
+
+
+def sigma_z_and_portraits(ctx):
+    """Fig. 3.5 (σ_z sweep) and Fig. 3.4 (phase portraits near the expected contact position)."""
+    from .chapter3 import phase_portraits, plot_phase_portraits, plot_sigma_z_sweep, sigma_z_sweep
+
+    sigmas = ctx.pick((1e-6, 2e-5), (1e-8, 1e-7, 1e-6, 1e-5, 2e-5, 1e-4),
+                      (1e-8, 3e-8, 1e-7, 3e-7, 1e-6, 3e-6, 1e-5, 2e-5, 5e-5, 1e-4))
+    sw = sigma_z_sweep(sigmas=sigmas)
+    rows, better = [], True
+    for op in ("making", "breaking"):
+        for k, sz in enumerate(sw["sigma_z"]):
+            row = {"operation": op, "sigma_z": sz}
+            for m in ("eos", "pos"):
+                for f in ("expected_contact_velocity", "expected_bounced_acceleration", "converged"):
+                    row[f"{m}_{f}"] = sw[op][m][f][k]
+            rows.append(row)
+            better = better and row["pos_expected_contact_velocity"] < row["eos_expected_contact_velocity"] \
+                and row["pos_expected_bounced_acceleration"] < row["eos_expected_bounced_acceleration"]
+    ctx.table("sigma_z_sweep", rows)
+    ctx.compare("POS below EOS in E[|V_c|] and E[|A_b|] for every σ_z", "yes", "yes" if better else "no",
+                criterion="equal", source="Fig. 3.5")
+    fig = plot_sigma_z_sweep(sw)
+    ctx.figure(fig, "sigma_z_sweep", "Fig. 3.5",
+               "E[|V_c|] and E[|A_b|] of EOS and POS against σ_z: POS below EOS everywhere; as σ_z → 0 the "
+               "velocities vanish while the EOS bounced acceleration stays substantial", better)
+    pp = phase_portraits()
+    fig = plot_phase_portraits(pp)
+    ctx.figure(fig, "phase_portraits", "Fig. 3.4",
+               "v(z) and a_b,sat(z) near μ_z with the contact-position density: EOS reaches v = 0 and a_b,sat = 0 "
+               "exactly at μ_z, POS keeps a small steady velocity across the density", None)
+
+
+def open_loop_monte_carlo(ctx):
+    """Figs. 3.7-3.8: perturbed making and breaking commutations under POS and EOS full-cycle
+    signals, voltage vs current input, σ_T = 0, 5, 10 K; equivalent contact velocity (3.68)."""
+    from .chapter3 import grid_findings, open_loop_study, plot_open_loop_histograms
+
+    n_runs = ctx.pick(300, 5000, 50_000)
+    judged = "none" if ctx.size == "smoke" else "equal"  # 300 valves cannot separate σ_T = 10 K cases
+    cases = (("voltage", 0.0), ("voltage", 5.0), ("voltage", 10.0), ("current", 0.0), ("current", 10.0))
+    out, rows = [], []
+    t0 = time.perf_counter()
+    for m in ("eos", "pos"):
+        for inp, sT in cases:
+            st = open_loop_study(m, inp, sT, n_runs, 0, workers=ctx.workers, scheduler=ctx.scheduler, progress=False,
+                                 store=ctx.out_dir / "cache" / f"openloop_{m}_{inp}_T{sT:g}_{n_runs}.sqlite")
+            out.append(st)
+            for op in ("making", "breaking"):
+                sm = st["summary"][op]
+                rows.append({"method": m, "input": inp, "sigma_T": sT, "operation": op, "runs": n_runs,
+                             **{k: v for k, v in sm.items() if not isinstance(v, (list, dict))}})
+    wall = time.perf_counter() - t0
+    ctx.table("open_loop", rows)
+    f = grid_findings(out)
+    pos_better = all(all(v.values()) for v in f["pos_better"].values())
+    cur_same = all(all(v.values()) for v in f["current_unaffected"].values())
+    volt_worse = all(all(v.values()) for v in f["voltage_worsens"].values())
+    ctx.compare("POS better than EOS for every input and σ_T (mean v_c,eq)", "yes", "yes" if pos_better else "no",
+                criterion=judged, source="Section 3.5.2")
+    ctx.compare("current input unaffected by σ_T", "yes", "yes" if cur_same else "no", criterion=judged,
+                source="Section 3.5.2")
+    ctx.compare("voltage input worsens as σ_T grows", "yes", "yes" if volt_worse else "no", criterion="equal",
+                source="Section 3.5.2")
+    ctx.compare("commutations per second (making + breaking)", None, 2 * len(out) * n_runs / wall, "1/s",
+                criterion="none", note=f"{len(out)} cases × {n_runs} valves in {wall:.1f} s")
+    holds = (pos_better and cur_same and volt_worse) if judged == "equal" else None
+    shown = [c for c in out if (c["settings"]["input"], c["settings"]["sigma_temperature"]) in cases[:4]]
+    for op, figname in (("making", "Fig. 3.7"), ("breaking", "Fig. 3.8")):
+        ctx.figure_written_by(lambda path, op=op: plot_open_loop_histograms(shown, op, path), f"histograms_{op}",
+                              figname, f"histograms of the equivalent contact velocity of {op} commutations, EOS vs "
+                              "POS, voltage (σ_T = 0, 5, 10 °C) and current input, split by bounce / no bounce: POS "
+                              "better everywhere, current input immune to temperature, voltage input worse as σ_T grows",
+                              holds, note=f"{n_runs} perturbed valves per case")
+
+
+# ------------------------------------------------------------------------------------ Chapter 4
+
+
+def r2r_input(ctx):
+    """Section 4.5.1, Fig. 4.1: POS reference trajectories and the nominal current of the input
+    function (4.57)-(4.59), with the flatness condition (4.47) checked."""
+    from .chapter4 import nominal_parametrization
+    from ..plotting.thesis_figures import plot_references_and_currents
+
+    params = {op: nominal_parametrization(op) for op in ("making", "breaking")}
+    ok = True
+    for op, p in params.items():
+        _, cur, rep = p.motion_current([0.0] * p.dim, warn=False)
+        ok = ok and rep.feasible
+        ctx.compare(f"{op}: flatness condition (4.47) holds over the nominal motion", "yes",
+                    "yes" if rep.feasible else "no", criterion="equal", source="Section 4.4.1",
+                    note=f"nominal current {min(cur):.3f} … {max(cur):.3f} A")
+    ctx.figure(plot_references_and_currents(params), "references_currents", "Fig. 4.1",
+               "desired position trajectories (POS, Table 3.2 settings) and the nominal current signals of "
+               "making and breaking", ok, note="POS weights of the run-to-run setting (1e6, 1, 30)")
+
+
+def _r2r_summary(ctx, store: str, search: str, **study_kw) -> dict:
+    """One run-to-run Monte Carlo study on the context's executor, stored under cache/``store``;
+    returns :func:`~softlanding.thesis.chapter4.summarize` of it."""
+    from .chapter4 import r2r_study, summarize
+
+    res = r2r_study(search, seed=0, workers=ctx.workers, scheduler=ctx.scheduler, progress=False,
+                    local="inline" if ctx.size == "smoke" else "processes",
+                    store=ctx.out_dir / "cache" / f"{store}.sqlite", **study_kw)
+    return summarize(res)
+
+
+def _final_rows(summary: dict, **labels) -> list[dict]:
+    """Rows of the final running average cost (mean, p25, p75 at the last commutation) per operation."""
+    return [{**labels, "operation": op, "mean_final": summary[op]["mean"][-1], "p25_final": summary[op]["p25"][-1],
+             "p75_final": summary[op]["p75"][-1]} for op in ("making", "breaking")]
+
+
+def r2r_comparison(ctx):
+    """Fig. 4.2: running average cost (4.76) of R2R-BO, R2R-NM, R2R-PS and an off-the-shelf
+    optimizer over the commutations, for two parameter spreads σ_p."""
+    from .chapter4 import current_setup, plot_study
+
+    runs = ctx.pick(1, 20, 500)
+    commutations = ctx.pick(6, 200, 200)
+    judged = "none" if ctx.size == "smoke" else "equal"  # a smoke run is too short to rank searches
+    sigmas = ctx.pick((1e-3,), (1e-3, 1e-2), (1e-3, 2e-3, 5e-3, 1e-2))
+    searches = ("bo", "nm", "ps", "baseline")
+    setup = current_setup()
+    rows, summaries = [], {}
+    for sigma_p in sigmas:
+        summaries[sigma_p] = {}
+        for search in searches:
+            s = _r2r_summary(ctx, f"r2r_{search}_{sigma_p:g}_{runs}x{commutations}", search, runs=runs,
+                             commutations=commutations, sigma_p=sigma_p, setup=setup)
+            summaries[sigma_p][search] = s
+            rows += _final_rows(s, sigma_p=sigma_p, search=search, runs=runs, commutations=commutations)
+    ctx.table("running_cost_final", rows)
+    holds_all = True
+    for sigma_p in sigmas:
+        for op in ("making", "breaking"):
+            m = {k: summaries[sigma_p][k][op]["mean"][-1] for k in searches}
+            order = m["bo"] < m["nm"] < m["ps"]
+            ctx.compare(f"σ_p = {sigma_p:g}, {op}: R2R-BO < R2R-NM < R2R-PS at j = {commutations}", "yes",
+                        "yes" if order else "no", criterion=judged, source="Fig. 4.2",
+                        note=f"mean running cost BO {m['bo']:.3g}, NM {m['nm']:.3g}, PS {m['ps']:.3g} m²/s²")
+            ctx.compare(f"σ_p = {sigma_p:g}, {op}: R2R-BO below the off-the-shelf optimizer", "yes",
+                        "yes" if m["bo"] < m["baseline"] else "no", criterion=judged, source="issue 4",
+                        note=f"optuna TPE {m['baseline']:.3g} m²/s²")
+            holds_all = holds_all and order and m["bo"] < m["baseline"]
+        ctx.figure_written_by(lambda path, s=summaries[sigma_p], sp=sigma_p: plot_study(s, path, f"σ_p = {sp:g}"),
+                              f"running_cost_sigma_{sigma_p:g}", "Fig. 4.2",
+                              "mean and 25-75 % band of the running average cost over 200 commutations: R2R-BO "
+                              "learns fastest, then R2R-NM, then R2R-PS, in making and breaking",
+                              holds_all if judged == "equal" else None,
+                              note=f"{runs} runs × {commutations} commutations, σ_p = {sigma_p:g}")
+
+
+def r2r_experiment(ctx):
+    """Section 4.5.4 (Fig. 4.3), simulated counterpart: five perturbed valves, ten R2R sessions each,
+    making costs normalized by the valve's uncontrolled (0 → 60 V square pulse) cost."""
+    from .chapter4 import (
+        THESIS_EXPERIMENT_IMPROVEMENT,
+        current_setup,
+        experiment_study,
+        improvements,
+        plot_experiment,
+    )
+
+    units, sessions = ctx.pick(1, 5, 5), ctx.pick(1, 2, 10)
+    commutations = ctx.pick(6, 200, 200)
+    firsts = ctx.pick((6,), (25, 50, 100, 200), (25, 50, 100, 200))
+    judged = "none" if ctx.size == "smoke" else "equal"
+    imps, rows = {}, []
+    setup = current_setup()
+    for search in ("ps", "nm", "bo"):
+        res = experiment_study(search, units=units, sessions=sessions, commutations=commutations, seed=0, setup=setup,
+                               workers=ctx.workers, scheduler=ctx.scheduler, progress=False,
+                               local="inline" if ctx.size == "smoke" else "processes",
+                               store=ctx.out_dir / "cache" / f"r2rexp_{search}_{units}x{sessions}x{commutations}.sqlite")
+        imps[search] = improvements(res, firsts)
+        for N, v in imps[search].items():
+            rows.append({"search": search, "first_commutations": N, "units": units, "sessions": sessions,
+                         "improvement": v["improvement"], "median_normalized_cost": v["median_normalized"]})
+            thesis = THESIS_EXPERIMENT_IMPROVEMENT.get(N, {}).get(search)
+            if thesis is not None:
+                ctx.compare(f"making, first {N} commutations: average improvement of R2R-{search.upper()} "
+                            "over uncontrolled", 100 * thesis, 100 * v["improvement"], "%", criterion="none",
+                            source="Section 4.5.4",
+                            note="measured on five real valves (audio cost (4.77)) against simulated valves "
+                                 "(Σ v_c²): a counterpart, not judged")
+    ctx.table("improvements", rows)
+    holds = True
+    for N in firsts:
+        if N in THESIS_EXPERIMENT_IMPROVEMENT or ctx.size == "smoke":
+            imp = {k: imps[k][N]["improvement"] for k in imps}
+            order = imp["ps"] < imp["nm"] < imp["bo"]
+            holds = holds and order
+            ctx.compare(f"first {N} commutations: improvement R2R-PS < R2R-NM < R2R-BO", "yes",
+                        "yes" if order else "no", criterion=judged, source="Section 4.5.4",
+                        note=", ".join(f"{k.upper()} {100 * x:.0f} %" for k, x in imp.items()))
+    ctx.figure_written_by(lambda path: plot_experiment(imps, path, "simulated counterpart of Fig. 4.3"),
+                          "normalized_costs", "Fig. 4.3",
+                          "histograms of normalized making costs for the first 25, 50, 100 and 200 commutations: "
+                          "every R2R improves on the uncontrolled valve, R2R-BO most and R2R-PS least",
+                          holds if judged == "equal" else None,
+                          note=f"{units} simulated valves × {sessions} sessions × {commutations} commutations")
+
+
+# ------------------------------------------------------------------------------------ Appendix B
+
+
+def voltage_r2r(ctx):
+    """Appendix B, Figs. B.3-B.4: run-to-run voltage control with two-interval bang-bang profiles
+    (B.1) on the Table B.1 valve, R2R-BO against R2R-NM and R2R-PS for several σ_z."""
+    from .chapter4 import plot_study
+
+    runs = ctx.pick(1, 10, 500)
+    commutations = ctx.pick(6, 200, 200)
+    sigmas = ctx.pick((1e-6,), (1e-6, 2e-5), (1e-6, 1e-5, 2e-5, 5e-5))
+    judged = "none" if ctx.size == "smoke" else "equal"
+    rows, holds = [], True
+    for sigma_z in sigmas:
+        summaries = {}
+        for search in ("bo", "nm", "ps"):
+            summaries[search] = _r2r_summary(ctx, f"r2rv_{search}_{sigma_z:g}_{runs}x{commutations}", search,
+                                             input="voltage", runs=runs, commutations=commutations, sigma_z=sigma_z)
+            rows += _final_rows(summaries[search], sigma_z=sigma_z, search=search, runs=runs,
+                                commutations=commutations)
+        for op in ("making", "breaking"):
+            m = {k: summaries[k][op]["mean"][-1] for k in summaries}
+            best = m["bo"] < min(m["nm"], m["ps"])
+            holds = holds and best
+            ctx.compare(f"σ_z = {sigma_z:g}, {op}: R2R-BO lowest running cost at j = {commutations}", "yes",
+                        "yes" if best else "no", criterion=judged, source="Appendix B.3",
+                        note=f"BO {m['bo']:.3g}, NM {m['nm']:.3g}, PS {m['ps']:.3g} m²/s²")
+        ctx.figure_written_by(lambda path, s=summaries, sz=sigma_z: plot_study(s, path, f"voltage, σ_z = {sz:g} m"),
+                              f"running_cost_sigma_z_{sigma_z:g}", "Figs. B.3-B.4",
+                              "running average cost of voltage run-to-run with bang-bang profiles: R2R-BO learns "
+                              "fastest at every σ_z, costs grow with σ_z", holds if judged == "equal" else None,
+                              note=f"{runs} runs × {commutations} commutations; BO settings for voltage are ours")
+    ctx.table("running_cost_final", rows)
+
+
+# ------------------------------------------------------------------------------------ Appendix C
+
+
+#: The first replacement vectors χ_\7 printed in Appendix C.1 ((C.1) making, (C.2) breaking), for comparison only.
+THESIS_C1 = {"making": (108, 31, 25, 23, 26, -111, 0, 106, -7), "breaking": (43, 103, 23, 29, -15, -115, 0, 81, -22)}
+THESIS_REMOVED = ("R_c0", "k_eddy", "k_sp_r")
+
+
+def dimension_reduction(ctx):
+    """Appendix C.1: Algorithm 4.4 on the Section 4.5.1 setting (χ_tol = 1 mA), the replacement
+    vectors against (C.1)-(C.2) and the removed variables against the thesis' R_c0, k_eddy, k_sp#."""
+    from ..control.reduction import reduce_dimension, sensitivity_history
+    from .chapter4 import R2R_REFERENCE_WEIGHTS, THESIS_REDUCED_DIM, nominal_parametrization
+    from ..plotting.thesis_figures import plot_sensitivities
+
+    rows = []
+    histories = {"tolerance": 1e-3}
+    first_three_ok = []
+    w = ", ".join(f"{x:g}" for x in R2R_REFERENCE_WEIGHTS)
+    for op in ("making", "breaking"):
+        par = nominal_parametrization(op)
+        r = reduce_dimension(par, 1e-3)
+        histories[op] = sensitivity_history(par, r)
+        first_three_ok.append(r.removed[:3] == list(THESIS_REMOVED)
+                              and all(st.max_error <= 1e-3 * (1 + 1e-6) for st in r.steps[:3]))
+        first = r.steps[0]
+        chi = [round(1e3 * c) for c in first.chi]
+        ref = THESIS_C1[op]
+        dev = max(abs(c - t) for c, t in zip(chi[:6], ref[:6])) * 1e-3
+        ctx.compare(f"{op}: first variable removed", "R_c0", first.removed, criterion="equal", source="Appendix C.1")
+        ctx.compare(f"{op}: first replacement vector χ_\\7, largest deviation of the entries y0 … N#", 0.0,
+                    dev, "(χ units)", criterion="none", source="(C.1)-(C.2)",
+                    note=f"ours {chi} ×1e-3, thesis {list(ref)} ×1e-3; the φ_sat# entry has the thesis' magnitude "
+                         "and the opposite sign, as in every printed vector (a sign convention)")
+        ctx.compare(f"{op}: first three variables removed, in order", ", ".join(THESIS_REMOVED),
+                    ", ".join(r.removed[:3]), criterion="equal", source="Appendix C.1",
+                    note=f"POS reference weights ({w}); with Chapter 3's (1e6, 1, 1) k_eddy is not removable")
+        ctx.compare(f"{op}: d where Algorithm 4.4 stops by itself", THESIS_REDUCED_DIM, len(r.kept), criterion="equal",
+                    source="Section 4.5.1", note=f"ours also removes {', '.join(r.removed[3:]) or '–'}; the studies "
+                                                 f"stop at the thesis' d = {THESIS_REDUCED_DIM}")
+        for k, st in enumerate(r.steps):
+            rows.append({"operation": op, "step": k + 1, "removed": st.removed, "max_error_A": st.max_error,
+                         "norm": float(sum(c * c for c in st.chi) ** 0.5),
+                         "chi_x1e3": " ".join(str(round(1e3 * c)) for c in st.chi)})
+    ctx.table("reduction_steps", rows)
+    ctx.figure(plot_sensitivities(histories, "G"), "sensitivities", "Figs. C.1, C.3, C.5",
+               "sensitivities of the input to the decision variables for d = 9, 8, 7: z_sp and k_sp# nearly "
+               "equal, k_eddy very low; the remaining ones slightly augmented after each removal", None)
+    ctx.figure(plot_sensitivities(histories, "error"), "sensitivity_errors", "Figs. C.2, C.4, C.6",
+               "errors of replicating the removed variable's sensitivity (R_c0, k_eddy, k_sp#) with the others: "
+               "bounded by χ_tol = 1 mA", all(first_three_ok), note="the first three passes per operation; ours removes a fourth variable (see above)")
+
+
+def reduction_r2r(ctx):
+    """Fig. C.7: R2R-BO with the full decision vector (d = 9) against the reduced one (d = 6)."""
+    from .chapter4 import current_setup, plot_study
+
+    runs = ctx.pick(1, 20, 500)
+    commutations = ctx.pick(6, 200, 200)
+    sigmas = ctx.pick((1e-3,), (1e-3, 1e-2), (1e-3, 2e-3, 5e-3, 1e-2))
+    judged = "none" if ctx.size == "smoke" else "equal"
+    setups = {"d = 6": current_setup(), "d = 9": current_setup(reduce="none")}
+    rows = []
+    for sigma_p in sigmas:
+        summaries = {}
+        for label, setup in setups.items():
+            tag = "" if label == "d = 6" else "d9_"  # d = 6 shares the Fig. 4.2 R2R-BO store
+            summaries[label] = _r2r_summary(ctx, f"r2r_bo_{tag}{sigma_p:g}_{runs}x{commutations}", "bo", runs=runs,
+                                            commutations=commutations, sigma_p=sigma_p, setup=setup)
+            rows += _final_rows(summaries[label], sigma_p=sigma_p, decision_vector=label, runs=runs,
+                                commutations=commutations)
+        mk = {k: summaries[k]["making"]["mean"][-1] for k in summaries}
+        br = {k: summaries[k]["breaking"]["mean"][-1] for k in summaries}
+        better = mk["d = 6"] < mk["d = 9"]
+        ctx.compare(f"σ_p = {sigma_p:g}, making: R2R-BO with d = 6 below d = 9 at j = {commutations}", "yes",
+                    "yes" if better else "no", criterion=judged, source="Fig. C.7",
+                    note=f"mean running cost d = 6 {mk['d = 6']:.3g}, d = 9 {mk['d = 9']:.3g} m²/s²")
+        ctx.compare(f"σ_p = {sigma_p:g}, breaking: mean running cost d = 9 / d = 6 (\"quite similar\")", 1.0,
+                    br["d = 9"] / br["d = 6"], "", tolerance=0.5, criterion="relative" if judged == "equal" else "none",
+                    source="Fig. C.7", note=f"d = 6 {br['d = 6']:.3g}, d = 9 {br['d = 9']:.3g} m²/s²; "
+                                            "tolerance ours (the thesis gives no number)")
+        plot = {f"R2R-BO, {k}": v for k, v in summaries.items()}
+        ctx.figure_written_by(lambda path, s=plot, sp=sigma_p: plot_study(s, path, f"σ_p = {sp:g}"),
+                              f"reduction_sigma_{sigma_p:g}", "Fig. C.7",
+                              "R2R-BO before (d = 9) and after (d = 6) the dimension reduction: similar in breaking, "
+                              "clearly better with d = 6 in making", better if judged == "equal" else None,
+                              note=f"{runs} runs × {commutations} commutations, σ_p = {sigma_p:g}; the d = 6 vector "
+                                   "is Algorithm 4.4 stopped at the thesis' d = 6 (R_c0, k_eddy, k_sp# removed)")
+    ctx.table("running_cost_final", rows)
+
+
+# ------------------------------------------------------------------------------------ Chapter 5
+
+
+def smc_convergence(ctx):
+    """Section 5.3.1, Fig. 5.2: the sufficient switching amplitude (5.38) and the infeasible 3 ms motion."""
+    from .chapter5 import THESIS_U_MAX_REQUIRED, convergence_study, plot_reference_signals
+
+    study = convergence_study()
+    rows = []
+    for row in study["rows"]:
+        tau = row["tau_mov"]
+        rows.append({k: v for k, v in row.items() if not isinstance(v, (list, dict))})
+        ref = THESIS_U_MAX_REQUIRED.get(round(tau, 9))
+        if ref is not None:
+            ctx.compare(f"required u_max, τ_mov = {tau * 1e3:g} ms", ref, row["u_max_required"], "V", 0.10,
+                        source="Section 5.3.1", note="(5.38)-(5.41), Table 3.1 with z_max = 1.4 mm")
+        else:
+            ctx.compare(f"τ_mov = {tau * 1e3:g} ms feasible", "no", "yes" if row["feasible"] else "no",
+                        criterion="equal", source="Section 5.3.1",
+                        note="infeasible: required magnetic force changes sign in breaking")
+    ctx.table("convergence", rows)
+    fig = plot_reference_signals()
+    by_tau = {round(r["tau_mov"], 9): r for r in study["rows"]}
+    holds = (not by_tau[3e-3]["feasible"]) and by_tau[4e-3]["feasible"] and by_tau[5e-3]["feasible"] and \
+        by_tau[4e-3]["u_max_required"] > by_tau[5e-3]["u_max_required"]
+    ctx.figure(fig, "reference_signals", "Fig. 5.2",
+               "reference position, velocity, acceleration, magnetic force, B_a and voltage for τ_mov = 3, 4, "
+               "5 ms; the 3 ms breaking motion needs a repulsive force (infeasible) and the bound falls as τ_mov grows",
+               holds)
+
+
+def uncontrolled_velocities(ctx):
+    """Section 5.3.2: impact velocities of the uncontrolled 50 V / 0 V square wave."""
+    from .chapter5 import THESIS_UNCONTROLLED, uncontrolled_baseline
+
+    b = uncontrolled_baseline()
+    for op in ("making", "breaking"):
+        ctx.compare(f"uncontrolled {op} contact velocity", THESIS_UNCONTROLLED[op], b[op], "m/s", 0.05,
+                    source="Section 5.3.2", note="RAM-FK, Table 3.1, z_max = 1.4 mm")
+    ctx.table("uncontrolled", [{"operation": op, "contact_velocity": b[op], "thesis": THESIS_UNCONTROLLED[op]}
+                               for op in ("making", "breaking")])
+
+
+def smc_sampling(ctx):
+    """Section 5.3.2, Figs. 5.3-5.4: equivalent contact velocity against the sampling period."""
+    from .chapter5 import plot_closed_loop_states, plot_sampling_sweep, sampling_rate_sweep
+
+    periods = ctx.pick((1e-5, 1e-4), (1e-6, 2e-6, 5e-6, 1e-5, 2e-5, 5e-5, 1e-4),
+                       (1e-6, 2e-6, 3e-6, 5e-6, 7e-6, 1e-5, 2e-5, 3e-5, 5e-5, 7e-5, 1e-4))
+    keep = [p for p in (1e-6, 1e-5, 1e-4) if p in periods]
+    sweep = sampling_rate_sweep(sample_periods=periods, keep=keep)
+    rows = sweep["rows"]
+    ctx.table("sampling_sweep", rows)
+    base = sweep["baseline"]
+    slow = [r for r in rows if abs(r["sample_period"] - 1e-4) < 1e-12][0]
+    better = slow["v_c_eq_making"] < abs(base["making"]) and slow["v_c_eq_breaking"] < abs(base["breaking"])
+    fast = [r for r in rows if abs(r["sample_period"] - 1e-5) < 1e-12][0]
+    ctx.compare("10 kHz SMC beats the uncontrolled impacts (both operations)", "yes", "yes" if better else "no",
+                criterion="equal", source="Section 5.3.2")
+    ctx.compare("v_c,eq at 100 kHz (T_s = 10 µs)", None, fast["v_c_eq"], "m/s", criterion="none",
+                source="Fig. 5.3", note="the thesis gives no number, only 'very good, especially in making'")
+    fig = plot_sampling_sweep(sweep)
+    monotone = all(b["v_c_eq"] >= a["v_c_eq"] * 0.8 for a, b in zip(rows, rows[1:]))
+    ctx.figure(fig, "sampling_sweep", "Fig. 5.3",
+               "equivalent contact velocity grows with the sampling period; very good at 100 kHz (especially "
+               "making), still better than uncontrolled at 10 kHz", better and monotone,
+               note="under the thesis' law with a zero-order hold the making operation ends hovering a fraction "
+                    "of a µm above z_min at fast rates (no impact), see docs")
+    if sweep.get("results"):
+        fig = plot_closed_loop_states(sweep["results"])
+        ctx.figure(fig, "states", "Fig. 5.4",
+                   "position, velocity and flux at 1 MHz (almost perfect tracking), 100 kHz (slight error) and "
+                   "10 kHz (flux ripple, larger errors and impacts)",
+                   fast["max_tracking_error_relative"] < slow["max_tracking_error_relative"])
+
+
+# ------------------------------------------------------------------------------------ Chapter 6
+
+
+def estimation_study(ctx):
+    """Figs. 6.2-6.4: reference data, the Monte Carlo comparison of EKF, ERTSS and the two ablations
+    over the parameter-error interval Δε, and the worst ERTSS case."""
+    from .chapter6 import (
+        ESTIMATORS,
+        OPERATIONS,
+        nominal_estimator_model,
+        plot_reference,
+        plot_sweep,
+        plot_worst_case,
+        reference_cycle,
+        sweep,
+        worst_case_estimates,
+    )
+
+    deltas = ctx.pick((0.1,), (1e-3, 0.1, 0.3), (1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.3))
+    n_runs = ctx.pick(200, 2000, 10_000)
+    q_kw = ctx.pick({"q_method": "residual"}, {"q_method": "search", "tune_runs": 32},
+                    {"q_method": "search", "tune_runs": 64})
+    judged = "none" if ctx.size == "smoke" else "equal"  # smoke: residual Q and 200 runs, not judged
+    ref = reference_cycle()
+    model = nominal_estimator_model(ref)
+    ctx.figure(plot_reference(ref), "reference", "Fig. 6.2",
+               "RAM-JA tracking 4 ms quintic making and breaking motions: position, current, velocity, contact "
+               "state, φ-F_c hysteresis loop and the coil voltage that produces them", None,
+               note="the voltage is ours (flux-ramp design, see thesis/chapter6.py); the thesis does not give it")
+    results = sweep(deltas, n_runs, 0, reference=ref, model=model, **q_kw)
+    rows = []
+    all_hold = True
+    for r in results:
+        summ = r.summary()
+        for op in OPERATIONS:
+            pos = {e: summ[e][op]["mean_nrmse_position"] for e in ESTIMATORS}
+            rows.append({"delta_eps": r.delta_eps, "operation": op, "runs": r.n_runs,
+                         **{f"{e}_position": pos[e] for e in ESTIMATORS},
+                         **{f"{e}_velocity": summ[e][op]["mean_nrmse_velocity"] for e in ESTIMATORS},
+                         **{f"{e}_diverged": summ[e][op]["diverged_runs"] for e in ESTIMATORS}})
+            lowest = min(pos, key=pos.get)
+            ekf_high = pos["ekf"] >= 0.9 * max(pos.values())
+            ctx.compare(f"Δε = {r.delta_eps:g}, {op}: ERTSS has the lowest mean position NRMSE", "ertss", lowest,
+                        criterion=judged, source="Fig. 6.3",
+                        note=", ".join(f"{e} {v:.4f}" for e, v in pos.items()))
+            ctx.compare(f"Δε = {r.delta_eps:g}, {op}: EKF has the highest (or close) position NRMSE", "yes",
+                        "yes" if ekf_high else "no", criterion=judged, source="Fig. 6.3")
+            all_hold = all_hold and lowest == "ertss" and ekf_high
+    ctx.table("nrmse", rows)
+    ctx.figure(plot_sweep(results), "sweep", "Fig. 6.3",
+               "mean position and velocity NRMSE against Δε: ERTSS lowest in both operations for every Δε, the "
+               "EKF highest, each ablation in between", all_hold if judged == "equal" else None,
+               note=f"{n_runs} runs per Δε, Q tuned per estimator, Δε and operation ({q_kw['q_method']})")
+    worst = results[-1] if len(results) == 1 else min(results, key=lambda r: abs(r.delta_eps - 0.1))
+    wc = worst_case_estimates(worst, ref, model)
+    ctx.figure(plot_worst_case(wc), "worst_case", "Fig. 6.4",
+               "the worst ERTSS run: the EKF drifts during the motion while the smoother is pulled back to the "
+               "known contact positions", None, note=f"Δε = {worst.delta_eps:g}, run {wc['worst_case']['run']}")
+
+
+STUDIES = [
+    Study("ch2_four_pulse", "2", "Four-pulse simulation and run times (Section 2.5.3, Fig. 2.10)", four_pulse),
+    Study("ch2_gap_fit", "2", "Gap reluctance fit (Table 2.3, (2.94)-(2.97))", gap_fit),
+    Study("ch2_models", "2", "Model comparison on RAM-GP records (Table 2.5, Fig. 2.9)", model_comparison),
+    Study("ch2_identifiability", "2", "Structural identifiability (Section 2.4.2)", identifiability_ranks),
+    Study("ch3_table_3_3", "3", "Optimal trajectories: Table 3.3", table_3_3),
+    Study("ch3_sigma_z", "3", "σ_z sweep and phase portraits (Figs. 3.4-3.5)", sigma_z_and_portraits),
+    Study("ch3_open_loop", "3", "Open-loop Monte Carlo (Figs. 3.7-3.8)", open_loop_monte_carlo,
+          uses_monte_carlo=True),
+    Study("ch4_input", "4", "Run-to-run input function (Section 4.5.1, Fig. 4.1)", r2r_input),
+    Study("ch4_r2r", "4", "Run-to-run searches compared (Fig. 4.2)", r2r_comparison, uses_monte_carlo=True),
+    Study("ch4_experiment", "4", "Simulated counterpart of the experiments (Section 4.5.4, Fig. 4.3)",
+          r2r_experiment, uses_monte_carlo=True),
+    Study("ch5_convergence", "5", "Sliding-mode convergence bound (Section 5.3.1, Fig. 5.2)", smc_convergence),
+    Study("ch5_uncontrolled", "5", "Uncontrolled impact velocities (Section 5.3.2)", uncontrolled_velocities),
+    Study("ch5_sampling", "5", "Sampling-rate study (Section 5.3.2, Figs. 5.3-5.4)", smc_sampling),
+    Study("ch6_estimation", "6", "Position estimation: EKF, ERTSS and ablations (Figs. 6.2-6.4)", estimation_study,
+          uses_monte_carlo=True),
+    Study("appB_voltage_r2r", "B", "Run-to-run voltage control (Appendix B, Figs. B.3-B.4)", voltage_r2r,
+          uses_monte_carlo=True),
+    Study("appC_reduction", "C", "Dimension reduction, Algorithm 4.4 (Appendix C.1)", dimension_reduction),
+    Study("appC_r2r", "C", "R2R-BO with d = 9 against d = 6 (Appendix C.2, Fig. C.7)", reduction_r2r,
+          uses_monte_carlo=True),
+]
