@@ -1,5 +1,6 @@
 """Tests of softlanding.model: parameter sets, TOML files, presets, reduced maps, angular
-armatures. Equation and table numbers refer to the thesis, read with ERRATA.md."""
+armatures. Equation and table numbers refer to the thesis, with the corrections of
+docs/thesis-corrections.md."""
 
 from __future__ import annotations
 
@@ -40,7 +41,7 @@ from softlanding.errors import ParameterError
 PRESETS = ["thesis-table-2.2", "thesis-table-3.1", "thesis-table-6.1", "thesis-table-B.1"]
 FAST = settings(max_examples=30, deadline=None)
 
-# the values of the thesis tables (ERRATA readings), SI
+# the values of the thesis tables (as corrected in docs/thesis-corrections.md), SI
 EXPECTED = {
     "thesis-table-2.2": dict(
         N=1200, k_eddy=1630, l_c=0.055, A_c=1.26e-5, gamma=0, m_mov=1.6e-3, k_sp=55,
@@ -130,11 +131,11 @@ def test_preset_groups_and_documented_choices():
     assert preset("thesis-table-6.1").has_ja and not preset("thesis-table-6.1").has_fk
     assert preset("thesis-table-B.1").has_supply_limits
     assert "Table 6.1" in preset("thesis-table-2.2").notes["R"]
-    assert "ERRATA" in preset("thesis-table-2.2").notes["R_c0"]
-    assert "ERRATA" in preset("thesis-table-3.1").notes["k_eddy"]
+    assert "thesis-corrections.md#c-t2-4-core-reluctance" in preset("thesis-table-2.2").notes["R_c0"]
+    assert "thesis-corrections.md#c-t3-1-k-eddy" in preset("thesis-table-3.1").notes["k_eddy"]
     assert "z_max=1.4e-3" in preset("thesis-table-3.1").description
     assert "Table 3.2" in preset("thesis-table-3.1").notes["u_max"]
-    assert "ERRATA" in preset("thesis-table-B.1").description
+    assert "thesis-corrections.md" in preset("thesis-table-B.1").description
 
 
 def test_preset_lookup_variants_and_unknown():
@@ -506,7 +507,7 @@ def test_reduce_fk_round_trip_presets(name):
     r = reduce_fk(p)
     assert isinstance(r, ReducedFK)
     assert r.k_eddy_r == pytest.approx(p.k_eddy / p.N**2, rel=1e-15)
-    assert r.dR_g0_r == pytest.approx(p.dR_g0 / p.N**2, rel=1e-15)  # ERRATA row R'_g0
+    assert r.dR_g0_r == pytest.approx(p.dR_g0 / p.N**2, rel=1e-15)  # Table 2.1(a) corrected
     assert r.lambda_sat == pytest.approx(p.N * p.phi_sat, rel=1e-15)
     d = r.to_original(p.N)
     _assert_fields_close(d, p)
@@ -619,8 +620,8 @@ def test_reduced_ja_dynamics_equal_original(name):
         M_an, dM_an = p.M_sat * Lx, p.M_sat / p.b * dLx                      # (2.44)-(2.45)
         M_irr = (M - p.c * M_an) / (1 - p.c)                                  # (2.48)
         delta = 1.0 if phi_dot >= 0 else -1.0
-        dM_irr = max(delta * (M_an - M_irr), 0.0) / (MU0 * p.kappa)           # (2.47), ERRATA
-        dM_dBe = (1 - p.c) * dM_irr + p.c * dM_an                            # (2.50), ERRATA
+        dM_irr = max(delta * (M_an - M_irr), 0.0) / (MU0 * p.kappa)           # (2.47), guarded
+        dM_dBe = (1 - p.c) * dM_irr + p.c * dM_an                            # (2.50), corrected
         dB_dBe = 1 + MU0 * (1 - p.alpha) * dM_dBe                            # (2.51)
         M_dot = dM_dBe / dB_dBe * phi_dot / A                                 # (2.49), (2.54)
         # ---- reduced: (2.70)-(2.74)
@@ -693,7 +694,7 @@ def test_angular_to_linear(a, s, phi, w_dot):
     f_mag = -0.5 * dR_dz * phi**2
     assert tau_mag == pytest.approx(f_mag * r, rel=1e-6, abs=1e-300)
     assert dR_dz == pytest.approx(dRg(z, p.dR_g0, p.k1, p.k2), rel=1e-6)
-    # passive torque / force, (2.22) with ERRATA
+    # passive torque / force, (2.22) corrected (docs/thesis-corrections.md#c-2-22-angular)
     sgn = (w_dot > 0) - (w_dot < 0)
     tau_pas = a.k_theta * (a.theta_sp - w) - a.c_theta * w_dot - a.tau_coulomb * sgn
     v = r * w_dot
