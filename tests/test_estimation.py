@@ -3,7 +3,8 @@
 Independent references: finite differences for the sympy-derived Jacobians, the exact Kalman
 filter / RTS smoother of a linear Gaussian model computed in closed form (Gaussian conditioning of
 the whole trajectory) and with filterpy, the KKT solution of the projection problem (6.28), a
-dense pseudo-inverse for the smoother gain, and the Table 6.2 values of the thesis (with ERRATA).
+dense pseudo-inverse for the smoother gain, and the Table 6.2 values of the thesis (as corrected in
+docs/thesis-corrections.md).
 """
 
 import numpy as np
@@ -34,7 +35,7 @@ def model():
 
 # ----------------------------------------------------------------------------- model / Table 6.2
 def test_reduced_parameters_match_table_6_2(model):
-    # Table 6.2 with the ERRATA reading k_sp# = 6.18e-5 N m (= k_sp l_z^2, (6.39))
+    # Table 6.2 with k_sp# = 6.18e-5 N m (= k_sp l_z^2, (6.39)), docs/thesis-corrections.md#c-t6-2-spring
     assert model.m_mov == pytest.approx(1.6e-9, rel=1e-12)
     assert model.k_sp == pytest.approx(6.18e-5, rel=1e-12)
     assert model.z_sp == pytest.approx(18.8, rel=1e-12)
@@ -79,7 +80,7 @@ def test_perturbation_draws_interval_6_47():
     e = perturbation_draws(20000, 0.2, rng)
     assert e.shape == (20000, 8)
     assert e.min() >= -0.1 and e.max() <= 0.1
-    assert abs(e.mean()) < 2e-3  # unif(-Δε/2, Δε/2) (ERRATA), not centred on 1
+    assert abs(e.mean()) < 2e-3  # unif(-Δε/2, Δε/2), not centred on 1 (6.47)
     with pytest.raises(ParameterError, match="delta_eps"):
         perturbation_draws(3, -0.1, rng)
 
@@ -124,7 +125,8 @@ def test_transition_jacobian_against_finite_differences(model, variant, case):
 
 
 def test_transition_values_follow_the_equations(model):
-    """f of (6.10)-(6.14) (ERRATA sign of (6.13)) computed directly from the model functions."""
+    """f of (6.10)-(6.14) computed directly from the model functions ((6.13) corrected,
+    docs/thesis-corrections.md#c-6-13-flux-sign)."""
     p = model.pack(TS)
     x = np.array([0.4, 0.41, 0.012, 0.003, 2e-4])
     vc = 20.0

@@ -46,7 +46,8 @@ def test_phi_dot_is_time_derivative_of_phi(valve):
     fd = np.gradient(out["phi"], ref.time)
     sl = slice(100, -100)
     assert np.allclose(out["phi_dot"][sl], fd[sl], rtol=1e-3, atol=1e-3 * np.abs(out["phi_dot"]).max())
-    # force balance (4.42b) with the ERRATA sign: m y'' = F_pas - R_g' phi^2 / 2
+    # force balance (4.42b) with the sign of (2.19): m y'' = F_pas - R_g' phi^2 / 2
+    # (docs/thesis-corrections.md#c-4-42b-force-sign)
     from softlanding.model.reluctance import gap_reluctance_d1
 
     y = out["y"]

@@ -301,8 +301,9 @@ def test_compiled_simulator_reproduces_trajectory_and_energy(solutions, op):
 
 
 @pytest.mark.parametrize("op", ["making", "breaking"])
-def test_current_output_is_the_errata_reading_of_3_42(solutions, op):
-    """(3.44) equals ι = (R_g + R_c) φ / N + (k_eddy / N) dφ/dt (ERRATA (3.42)), not + k_eddy dφ/dt."""
+def test_current_output_is_the_corrected_3_42(solutions, op):
+    """(3.44) equals ι = (R_g + R_c) φ / N + (k_eddy / N) dφ/dt, not + k_eddy dφ/dt ((3.42) corrected,
+    docs/thesis-corrections.md#c-3-42-current)."""
     tr = solutions[(op, "pos")]
     a = VALVE
     terms = hamiltonian_terms(np.vstack([tr.z, tr.v, tr.phi]), tr.u, tr._p)
@@ -316,8 +317,8 @@ def test_current_output_is_the_errata_reading_of_3_42(solutions, op):
 
 
 def test_table_3_2_weights_read_in_si_do_not_reproduce_table_3_3():
-    """ERRATA (uncertain item): w = (1e6, 1e3, 1e3) in SI gives a slow, unsaturated POS far from
-    Table 3.3, which supports the reading (1e6, 1, 1) used by default."""
+    """Open reading docs/thesis-corrections.md#c-t3-2-weights: w = (1e6, 1e3, 1e3) in SI gives a slow,
+    unsaturated POS far from Table 3.3, which supports the reading (1e6, 1, 1) used by default."""
     tr = solve_optimal(VALVE, "making", "pos", weights=(1e6, 1e3, 1e3))
     assert tr.expected_contact_velocity > 3 * TABLE_3_3[("making", "pos")][0]
     assert tr.expected_bounced_acceleration < 0.2 * TABLE_3_3[("making", "pos")][1]

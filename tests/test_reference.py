@@ -16,7 +16,7 @@ from softlanding.sim import reference as ref
 from softlanding.sim.reference import MU0, simulate_reference
 from softlanding.sim.signals import MIN_KNOT_SPACING, Signal
 
-# Table 3.1 (k_eddy as corrected in ERRATA.md), with z_max = 1.4 mm (Section 5.3).
+# Table 3.1 (k_eddy = 1630 1/Ohm, docs/thesis-corrections.md#c-t3-1-k-eddy), with z_max = 1.4 mm (Section 5.3).
 TABLE_3_1 = dict(
     R=50.0, k_eddy=1630.0, R_c0=4.41e6, phi_sat=2.63e-5, R_g0=5.594e6, dR_g0=1.105e11,
     k1=1318.0, k2=9.735e-3, N=1200.0, m_mov=1.63e-3, k_sp=61.8, z_sp=1.92e-2, c_f=0.806,
@@ -130,7 +130,7 @@ def test_ja_rate_matches_thesis_form_and_reduced_form():
     N = p.N
     for phi, fc, up in [(1e-5, 200.0, True), (2e-5, 790.0, False), (3e-7, -12.0, True),
                         (-1e-5, -300.0, False), (0.0, 0.0, True)]:
-        # direct transcription of (2.42)-(2.54) with the ERRATA fixes
+        # direct transcription of (2.42)-(2.54) with (2.47) and (2.50) corrected (docs/thesis-corrections.md)
         B = phi / p.A_c
         M = B / MU0 - fc / p.l_c
         Be = B - MU0 * (1 - p.alpha) * M

@@ -201,7 +201,7 @@ def test_bound_reproduces_the_thesis():
     assert b4.u_max_required == pytest.approx(45.56, rel=0.10)
     assert b5.u_max_required == pytest.approx(35.82, rel=0.10)
     assert b4.u_max_required > b5.u_max_required
-    # (5.38)-(5.41) by hand: max|v_ref| = 15/8 h/τ, max|a_ref| = 10/√3 h/τ², ERRATA pairing of (5.39)
+    # (5.38)-(5.41) by hand: max|v_ref| = 15/8 h/τ, max|a_ref| = 10/√3 h/τ², corrected pairing of (5.39)
     h, tau = STROKE, 4e-3
     eps = 6000.0 * 0.1 * (10 / math.sqrt(3) * h / tau ** 2) + 9e6 * 0.1 * (15 / 8 * h / tau)
     assert b4.eps_max == pytest.approx(eps, rel=1e-6)

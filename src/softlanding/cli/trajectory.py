@@ -41,7 +41,8 @@ def trajectory(
     sigma_z: float = typer.Option(2e-5, "--sigma-z", help="Std. deviation of the contact position in m (Table 3.2)."),
     t_final: float = typer.Option(3.5e-3, "--t-final", help="Length of the optimized interval in s (Table 3.2)."),
     z_final: Optional[float] = typer.Option(None, "--z-final", help="Final position z_f in m (default mu_z)."),
-    weights: Optional[str] = typer.Option(None, "--weights", help="POS weights w1,w2,w3 in SI (default 1e6,1,1; ERRATA)."),
+    weights: Optional[str] = typer.Option(None, "--weights", help="POS weights w1,w2,w3 in SI (default 1e6,1,1; "
+                                          "docs/thesis-corrections.md#c-t3-2-weights)."),
     bounds: Optional[str] = typer.Option(None, "--bounds", help="Voltage bounds u_lb,u_ub in V (default u_min,u_max of the actuator)."),
     resistance_range: Optional[str] = typer.Option(None, "--resistance-range",
                                                    help="R_min,R_max in Ohm: tighten the bounds by (3.48) for current input."),

@@ -17,7 +17,7 @@ is left.
 On the Section 4.5.1 setting (Table 3.1, z_max = 1.4 mm, χ_tol = 1 mA, sensitivities of the motion
 current (4.57) on the 10 µs signal grid over the whole motion [t0, tf] = [0, 3.5 ms], 351 samples;
 the input is defined only during motion, Section 4.4.1) the result depends on the reference
-trajectories, i.e. on the uncertain POS weights of Table 3.2 (ERRATA):
+trajectories, i.e. on the uncertain POS weights of Table 3.2 (docs/thesis-corrections.md#c-t3-2-weights):
 
 * with the run-to-run weights (1e6, 1, 30) (:data:`softlanding.thesis.chapter4.R2R_REFERENCE_WEIGHTS`)
   Algorithm 4.4 removes R_c0, k_eddy, k_sp# in the order of Appendix C.1 for both operations, each

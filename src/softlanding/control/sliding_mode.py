@@ -21,7 +21,8 @@ Convergence analysis (Section 5.3.1)
     required magnetic force must stay strictly attractive, F_mag,ref < 0), and a Monte Carlo
     worst case over perturbed parameters (end of Section 5.3.1).
 
-Corrections to the transcription (see ERRATA.md), all checked by the tests:
+Corrections of the thesis text (docs/thesis-corrections.md#c-5-3a-force-sign and the two entries after it), all
+checked by the tests:
 
 * (5.3a) prints ``f_v = (F_pas + R_g'(z) φ²/2)/m``; the magnetic force (2.19) is −½ R_g' φ², so
   ``f_v = (F_pas − R_g' φ²/2)/m``. (5.8b) and (5.8c) are consistent with the corrected sign.
@@ -540,7 +541,8 @@ def passive_force_array(actuator, z, v):
 
 
 def motion_acceleration(actuator, z, v, phi):
-    """f_v(x) = (F_pas(z, v) − R_g'(z) φ²/2) / m_mov [m/s²], (5.3a) with the sign of ERRATA."""
+    """f_v(x) = (F_pas(z, v) − R_g'(z) φ²/2) / m_mov [m/s²], (5.3a) with the sign of (2.19):
+    docs/thesis-corrections.md#c-5-3a-force-sign."""
     _, d1, _ = _gap_all(actuator, z)
     return (passive_force_array(actuator, z, v) - 0.5 * d1 * np.asarray(phi) ** 2) / actuator.m_mov
 
@@ -646,7 +648,7 @@ class ConvergenceBound:
     min_abs_Ba : float
         min |B_a(x_ref)| (5.8c) [m/(s³ V)].
     eps_max : float
-        Bound (5.39) on |ε| [m/s³], with the ERRATA pairing.
+        Bound (5.39) on |ε| [m/s³], pairing corrected (docs/thesis-corrections.md#c-5-39-error-bound).
     """
 
     u_max_required: float
@@ -719,7 +721,8 @@ def convergence_bound(actuator, trajectory, *, rho1: float = 3000.0, rho2: float
     """Sufficient switching amplitude u_max for a trajectory, (5.38)-(5.39).
 
     u_max ≥ max|u_ref| + (max|ε| + η) / min|B_a(x_ref)| with
-    max|ε| ≤ (ρ₁+ρ₂) max|ã| + ρ₁ρ₂ max|ṽ| (ERRATA pairing of (5.39)). The maxima and minima are
+    max|ε| ≤ (ρ₁+ρ₂) max|ã| + ρ₁ρ₂ max|ṽ| ((5.39) with the pairing of
+    docs/thesis-corrections.md#c-5-39-error-bound). The maxima and minima are
     taken over the whole trajectory (rests included) on ``trajectory.grid(n_points)``, refined by
     a bounded scalar search around the grid extrema when ``refine``.
 
@@ -767,7 +770,7 @@ def convergence_bound(actuator, trajectory, *, rho1: float = 3000.0, rho2: float
     amax = float(np.max(np.abs(a)))
     v_err = vmax * v_err_rel if v_err_max is None else _nonnegative("v_err_max", v_err_max, "m/s")
     a_err = amax * a_err_rel if a_err_max is None else _nonnegative("a_err_max", a_err_max, "m/s^2")
-    eps_max = (rho1 + rho2) * a_err + rho1 * rho2 * v_err  # (5.39), ERRATA pairing
+    eps_max = (rho1 + rho2) * a_err + rho1 * rho2 * v_err  # (5.39), corrected pairing
 
     def F_of(x):
         zz, vv, aa, _ = trajectory.evaluate(x)

@@ -33,8 +33,8 @@ to σ_z and sharpens the smooth saturations; every step adapts its size and the 
 in :attr:`OptimalTrajectory.continuation`.
 
 Units are SI. Weights: Table 3.2 prints ``w1, w2, w3 = 1e6, 1e3, 1000``; read in SI these do not
-reproduce Table 3.3 (ERRATA.md, *uncertain*), the default here is ``(1e6, 1, 1)`` in SI, which is
-Table 3.2 read with time in ms and position in mm.
+reproduce Table 3.3, the default here is ``(1e6, 1, 1)`` in SI, which is Table 3.2 read with time
+in ms and position in mm (an open reading: docs/thesis-corrections.md#c-t3-2-weights).
 """
 
 from __future__ import annotations
@@ -68,9 +68,10 @@ __all__ = [
 OPERATIONS = ("making", "breaking")
 METHODS = ("pos", "eos")
 
-#: (w1, w2, w3) in SI: Table 3.2 read with t in ms and z in mm (ERRATA.md, *uncertain* item).
+#: (w1, w2, w3) in SI: Table 3.2 read with t in ms and z in mm (docs/thesis-corrections.md#c-t3-2-weights).
 DEFAULT_WEIGHTS = (1e6, 1.0, 1.0)
-#: Standard deviation of the contact position [m], Table 3.2 (ERRATA: m, not m²).
+#: Standard deviation of the contact position [m], Table 3.2 (m, not m²:
+#: docs/thesis-corrections.md#c-t3-2-sigma-z).
 DEFAULT_SIGMA_Z = 2e-5
 #: Length of the optimized interval t_f - t0 [s], Table 3.2.
 DEFAULT_T_FINAL = 3.5e-3
@@ -555,7 +556,7 @@ class OptimalTrajectory:
     expected_bounced_acceleration : float
         E[|A_b|] [m/s²], (3.31), (3.36) with the hard saturation (3.30).
     energy : float
-        Electrical energy ∫ u ι dt over [t0, t_f] [J] (Table 3.3, ERRATA reading).
+        Electrical energy ∫ u ι dt over [t0, t_f] [J] (Table 3.3, docs/thesis-corrections.md#c-t3-3-energy).
     cost : float
         Optimal cost J: J1 + J2 + J3 (POS, smooth saturation as optimized) or ∫ u² dt (EOS) [V² s].
     cost_terms : dict
@@ -795,7 +796,8 @@ def solve_optimal(actuator, operation: str = "making", method: str = "pos", *,
     z_final : float, optional
         Final position z_f [m]; default μ_z (Section 3.4.3, P(t0 ≤ T_c ≤ t_f) = 0.5).
     weights : (w1, w2, w3)
-        Cost weights in SI (POS only). Default (1e6, 1, 1): ERRATA reading of Table 3.2.
+        Cost weights in SI (POS only). Default (1e6, 1, 1): Table 3.2 as read in
+        docs/thesis-corrections.md#c-t3-2-weights.
     voltage_bounds : (u_lb, u_ub), optional
         Bounds of the optimal voltage [V] (3.46); default ``(actuator.u_min, actuator.u_max)``.
     resistance_range : (R_min, R_max), optional

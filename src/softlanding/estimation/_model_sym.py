@@ -22,8 +22,9 @@ Model pieces, in the reduced variables of (6.1)-(6.4):
 * acceleration f_v# = (k_sp# (z_sp# − z#) − c_f# v# − ½ R'_g# λ² + e_F) / m#, (6.3), (6.38);
 * position transition (6.10) with v#_{k−1} = (z#_{k−1} − z#_{k−2}) / T_s (6.11): cases
   ``lower`` (q = 1), ``motion`` (q = 2), ``upper`` (q = 3); for ERTSS\\e_F the cases of (6.43)
-  (ERRATA: 2 z#_{k−1} − z#_{k−2} in the motion case, as (6.10));
-* flux linkage transition (6.13) with the ERRATA sign: λ_k = λ_{k−1} + T_s (v_coil,k − R h#);
+  (2 z#_{k−1} − z#_{k−2} in the motion case, as (6.10): docs/thesis-corrections.md#c-6-43-verlet);
+* flux linkage transition (6.13) with the sign of (2.1) (docs/thesis-corrections.md#c-6-13-flux-sign):
+  λ_k = λ_{k−1} + T_s (v_coil,k − R h#);
 * error states (6.14) (full model), e_ι ≡ 0 for ERTSS\\e_ι (6.41), e_F ≡ 0 for ERTSS\\e_F (6.42).
 """
 
@@ -89,7 +90,7 @@ def model():
 
     Ts = P["Ts"]
     v_prev = (z - zp) / Ts                                                  # (6.11)
-    f_lam = lam + Ts * (vc - P["R"] * h)                                    # (6.13), ERRATA sign
+    f_lam = lam + Ts * (vc - P["R"] * h)                                    # (6.13), sign of (2.1)
     f = {}
     for variant in VARIANTS:
         ef = sp.S.Zero if variant == "no_ef" else eF

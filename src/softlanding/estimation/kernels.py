@@ -12,7 +12,8 @@ generated code of :mod:`softlanding.estimation._model_generated`.
   initial state (6.51) with P = 0: that row is then skipped). :func:`forward_pass_scheduled`
   takes one Q per operation of the record, selected per sample.
 * :func:`smooth_interval` - the backward recursion (6.32)-(6.34) with the projection (6.35)-(6.36)
-  (ERRATA: P A_kᵀ (A_k P A_kᵀ)⁻¹). The gain (6.34) needs P_{k+1|k}⁻¹; states whose predicted
+  (P A_kᵀ (A_k P A_kᵀ)⁻¹, docs/thesis-corrections.md#c-6-35-projection). The gain (6.34) needs
+  P_{k+1|k}⁻¹; states whose predicted
   variance is exactly zero (e_ι in ERTSS\\e_ι, e_F in ERTSS\\e_F, the position right after an exact
   contact observation) are excluded from the solve (pseudo-inverse), by a Cholesky factorization
   of the diagonally scaled matrix that drops vanishing pivots.

@@ -3,7 +3,7 @@
 The estimator model (Section 6.2) works in the normalized position z# = (z − z_min)/l_z and
 velocity v# = v/l_z (6.1), l_z = z_max − z_min, and the flux linkage λ = N φ. Its parameters are
 the "#" parameters of Table 6.2, related to the RAM-JA reference of Table 6.1 by (6.4) and (6.39)
-(ERRATA: k_sp# = k_sp l_z² = 6.18e-5 N m, not 6.18e-8):
+(k_sp# = k_sp l_z² = 6.18e-5 N m, not the printed 6.18e-8: docs/thesis-corrections.md#c-t6-2-spring):
 
 =================  =====================================  ====================
 parameter          definition                             unit
@@ -241,7 +241,8 @@ class EstimatorModel:
 
 
 def perturbation_draws(n_runs: int, delta_eps: float, rng) -> np.ndarray:
-    """Relative errors ε ~ unif(−Δε/2, +Δε/2) of (6.47) (ERRATA reading), shape (n_runs, 8)."""
+    """Relative errors ε ~ unif(−Δε/2, +Δε/2) of (6.47) corrected, shape (n_runs, 8)
+    (docs/thesis-corrections.md#c-6-47-uniform)."""
     de = _finite("delta_eps", delta_eps, nonnegative=True)
     if de >= 2.0:
         raise ParameterError(f"delta_eps = {de:g} must be below 2 (relative errors must stay above -1)")

@@ -144,7 +144,8 @@ def _ja_reduced_outputs():
         return fl, dMc / dl * fl                                   # (2.73)
 
     def y_of(u0):
-        return (Rg * lam - Mc + k * u0) / (1 + R * k)              # (2.78), R_g# (ERRATA)
+        # (2.78) with R_g#: docs/thesis-corrections.md#c-2-78-reduced-gap
+        return (Rg * lam - Mc + k * u0) / (1 + R * k)
 
     fp, mp = flows(up[0], 1)
     fm, mm = flows(um[0], -1)

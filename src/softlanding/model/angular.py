@@ -8,8 +8,8 @@ For an armature that rotates about a pivot (Fig. 2.1c) the motion equation is (2
           \\phi^2 ,
 
 with the gap angle ω [rad]. Measuring the position as the arc length z = r ω at a radius r turns
-it into the linear equation (2.18) with (2.22), read with ERRATA (the printed (2.22) swaps τ_pas
-and τ_mag):
+it into the linear equation (2.18) with (2.22), corrected (the printed (2.22) swaps τ_pas and τ_mag,
+docs/thesis-corrections.md#c-2-22-angular):
 
 .. math:: m_\\mathrm{mov} = I_\\mathrm{mov} / r^2, \\quad
           F_\\mathrm{pas}(z, \\dot z) = \\tau_\\mathrm{pas}(z/r, \\dot z/r) / r, \\quad
@@ -208,7 +208,8 @@ class AngularActuatorParameters:
         return dataclasses.replace(self, **kwargs)
 
     def to_linear(self) -> ActuatorParameters:
-        """Equivalent linear parameter set with z = r w, (2.22) (ERRATA reading).
+        """Equivalent linear parameter set with z = r w, (2.22) corrected
+        (docs/thesis-corrections.md#c-2-22-angular).
 
         Returns
         -------

@@ -1,6 +1,7 @@
 """Inverse Jiles-Atherton hysteresis of the core, (2.39)-(2.54) and its reduced form (2.73)-(2.74).
 
-Corrections applied (see ERRATA.md):
+Corrections of the thesis text applied (docs/thesis-corrections.md#c-2-50-product-rule,
+docs/thesis-corrections.md#c-2-47-reversal-guard):
 
 * (2.50) uses ``c dM_an/dB_e`` (product rule on (2.48)), not ``c M_an/B_e``.
 * (2.47) is guarded with the usual δ switch: the irreversible susceptibility is

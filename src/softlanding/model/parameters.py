@@ -399,7 +399,7 @@ class ActuatorParameters:
     Parameters
     ----------
     name, description : str
-        Short identifier and free-text description (source tables, ERRATA readings used).
+        Short identifier and free-text description (source tables, corrections of the thesis text used).
     m_mov : float
         Moving mass [kg], (2.18).
     k_sp : float

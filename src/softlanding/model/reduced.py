@@ -11,7 +11,7 @@ original                  reduced RAM-FK, Table 2.1(a)
 R                         R
 k_eddy                    k_eddy# = k_eddy / N^2
 R_g0                      R_g0# = R_g0 / N^2
-R'_g0 (``dR_g0``)         R'_g0# = R'_g0 / N^2  (ERRATA: row garbled in the source)
+R'_g0 (``dR_g0``)         R'_g0# = R'_g0 / N^2  (docs/thesis-corrections.md#c-t2-1-slope)
 k1, k2                    k1, k2
 R_c0                      R_c0# = R_c0 / N^2
 phi_sat                   lambda_sat = N phi_sat
@@ -35,7 +35,8 @@ N, A_c, l_c               (absorbed)
 ========================  ==========================================================
 
 With these, the reduced flux-linkage dynamics (2.63)-(2.64) / (2.71)-(2.72), the force
-(2.66)-(2.67) and the outputs (2.68)-(2.69) / (2.77)-(2.78) (ERRATA: R_g# in (2.78)) equal the
+(2.66)-(2.67) and the outputs (2.68)-(2.69) / (2.77)-(2.78) (with R_g# in (2.78),
+docs/thesis-corrections.md#c-2-78-reduced-gap) equal the
 original ones with lambda-dot = N phi-dot. The reduced RAM-JA gap constant R_g0# contains the
 linear part l_c / (mu0 A_c) of the core reluctance, because
 ``R_g# lambda - M_c# = (R_g phi + F_c) / N``.
@@ -124,7 +125,8 @@ class ReducedFK:
     R_g0_r: float
     """Reduced gap reluctance offset R_g0# [1/H]; Table 2.1(a): R_g0 / N^2."""
     dR_g0_r: float
-    """Reduced gap reluctance slope R'_g0# [1/(H m)]; Table 2.1(a) (ERRATA): R'_g0 / N^2."""
+    """Reduced gap reluctance slope R'_g0# [1/(H m)]; Table 2.1(a): R'_g0 / N^2
+    (docs/thesis-corrections.md#c-t2-1-slope)."""
     k1: float
     """Fringing coefficient k1 [1/m]; unchanged, Table 2.1(a): k1."""
     k2: float
@@ -182,7 +184,8 @@ class ReducedJA:
       ``lambda_e = lambda - mu0 alpha# M_c#`` (2.74a), the anhysteretic
       ``M_an# = M_sat# (coth(lambda_e/b#) - b#/lambda_e)`` (2.74b) and the irreversible slope
       ``(M_an# - M_irr#) / (mu0 kappa#)`` (2.74e);
-    * output (2.78) (ERRATA: R_g#): ``i = (R_g#(z) lambda - M_c# + k_eddy# u) / (1 + R k_eddy#)``.
+    * output (2.78) with R_g# (docs/thesis-corrections.md#c-2-78-reduced-gap):
+      ``i = (R_g#(z) lambda - M_c# + k_eddy# u) / (1 + R k_eddy#)``.
 
     All values are floats in SI units; see :func:`reduce_ja` and :meth:`to_original`.
     """

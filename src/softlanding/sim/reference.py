@@ -2,7 +2,7 @@
 
 This module is deliberately independent of the compiled simulator (``softlanding.sim.kernel``)
 and of ``softlanding.model``: every formula is re-implemented here, inline, from the thesis
-(Chapter 2, Sections 2.2-2.4, Section 3.4.1, read with ERRATA.md) and from the contract
+(Chapter 2, Sections 2.2-2.4, Section 3.4.1, with docs/thesis-corrections.md) and from the contract
 ``docs/automaton.md``.  The two implementations cross-check each other; this one is also the
 "obvious alternative" used in benchmarks, so it uses ``scipy.integrate.solve_ivp`` in the most
 straightforward way: one call per continuous segment, terminal events for the guards of the
@@ -327,7 +327,7 @@ def _build_const(params, model, reduced, input_kind, diode, fixed_position, prei
             C.c, C.kappa, C.alpha = p["c"], p["kappa"], p["alpha"]
             C.mu_ar = MU0 * (1.0 - C.alpha)
     else:
-        # Table 2.1 (ERRATA: R'_g0# = R'_g0 / N²).
+        # Table 2.1: R'_g0# = R'_g0 / N² (docs/thesis-corrections.md#c-t2-1-slope).
         N2 = N * N
         C.N, C.k, C.dRg0 = 1.0, p["k_eddy"] / N2, p["dR_g0"] / N2
         if model == "fk":
@@ -419,7 +419,8 @@ def _flux(C: _Const, z: float, e1: float, u: float) -> float:
 
 
 def _ja_rate(C: _Const, e1: float, e2: float, up: bool) -> float:
-    """d e2 / d e1 of the (reduced) inverse Jiles-Atherton model, with the ERRATA fixes.
+    """d e2 / d e1 of the (reduced) inverse Jiles-Atherton model, with (2.47) and (2.50) corrected
+    (docs/thesis-corrections.md#c-2-47-reversal-guard, docs/thesis-corrections.md#c-2-50-product-rule).
 
     Original (2.42)-(2.54): returns dF_c/dφ = (1/μ0 − dM/dB) l_c / A_c.
     Reduced (2.73)-(2.74): returns dM_c#/dλ.

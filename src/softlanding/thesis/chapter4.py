@@ -38,7 +38,8 @@ def _nominal_actuator(name: str = "thesis-table-3.1"):
 
 
 #: POS cost weights (w1, w2, w3) in SI of the Section 4.5.1 reference trajectories. The thesis says
-#: Chapter 4 uses Table 3.2, whose weights are uncertain (ERRATA). Table 3.3 pins w3 (energy) only
+#: Chapter 4 uses Table 3.2, whose weights are uncertain (docs/thesis-corrections.md#c-t3-2-weights).
+#: Table 3.3 pins w3 (energy) only
 #: loosely at small values: its POS figures stay within 10 % for w3 ≤ 10 (checked with w2 = w3) and
 #: drift to +10-22 % at w3 = 20, +15-30 % at w3 = 30. Appendix C.1 pins it from the other side: with
 #: w3 = 1 Algorithm 4.4 cannot remove k_eddy (its sensitivity spikes where the POS flux falls to ~0);

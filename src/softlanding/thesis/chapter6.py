@@ -5,7 +5,8 @@
   is obtained by flatness of RAM-JA: the motion fixes the flux φ(t) = √(2 (F_pas − m a)/R'_g(z))
   ((2.19), (2.24), (6.37)); the Jiles-Atherton core MMF F_c follows by integrating
   dF_c/dφ (2.52)-(2.54) along φ(t); the current is ι = (R_g φ + F_c + k_eddy φ̇)/N ((2.12) with
-  the ERRATA factor 1/N of (3.42)) and the voltage v = R ι + N φ̇ (2.1). Rests: before each motion
+  the factor 1/N of (3.42), docs/thesis-corrections.md#c-3-42-current) and the voltage
+  v = R ι + N φ̇ (2.1). Rests: before each motion
   the flux is brought in ``pre_motion`` (1 ms) along a quintic in φ to the value at which the
   magnetic force balances the spring (energize / de-energize); after the making landing a constant
   ``hold_voltage`` keeps the armature on z_min; after the breaking landing the coil is at 0 V.
@@ -511,7 +512,8 @@ def _perturb(base, mean_gap, mean_dgap, eps):
 
 
 def draw_runs(rng_seeds, delta_eps: float, n_samples: int, sigma_current: float):
-    """Per-run draws: ε ~ unif(−Δε/2, Δε/2)⁸ (6.47, ERRATA) then the current noise N(0, σ_ι²)
+    """Per-run draws: ε ~ unif(−Δε/2, Δε/2)⁸ (6.47) (docs/thesis-corrections.md#c-6-47-uniform),
+    then the current noise N(0, σ_ι²)
     of every sample, each run from its own stream ``default_rng(rng_seeds[i])``."""
     n = len(rng_seeds)
     eps = np.empty((n, 8))

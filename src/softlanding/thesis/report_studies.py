@@ -261,7 +261,8 @@ def table_3_3(ctx):
         for f, ref in zip(TABLE_FIELDS, THESIS_TABLE_3_3[op][m]):
             label, unit = names[f]
             ctx.compare(f"{op} {m.upper()} {label}", ref, row[f], unit, 0.10, source="Table 3.3",
-                        note="weights (1e6, 1, 1) in SI (ERRATA reading)" + ("" if row["converged"] else "; NOT converged"))
+                        note="weights (1e6, 1, 1) in SI (docs/thesis-corrections.md#c-t3-2-weights)"
+                        + ("" if row["converged"] else "; NOT converged"))
         rows.append({k: v for k, v in row.items() if not isinstance(v, dict)})
         ctx.compare(f"{op} {m.upper()} solve time", 10.0, row["solve_time"], "s", criterion="at_most",
                     source="issue 3", note="solve_bvp with continuation, in this process (a fresh process adds "

@@ -55,7 +55,8 @@ def acquisition_grad(x, X, Ainv, alpha, m0, sf2, inv_l2, mu_min, dj, saturated, 
         kbuf[i] = sf2 * math.exp(-0.5 * s)
     mu = m0
     for i in range(n):
-        mu += kbuf[i] * alpha[i]  # (4.20) with the kernel vector k (ERRATA)
+        # (4.20) with the kernel vector k: docs/thesis-corrections.md#c-4-20-kernel-vector
+        mu += kbuf[i] * alpha[i]
     var = sf2
     for i in range(n):
         acc = 0.0

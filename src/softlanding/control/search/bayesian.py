@@ -13,7 +13,8 @@ Per call (tell of χ^j, ψ^j, then ask of χ^{j+1}):
    (random candidates, then multi-start projected-gradient ascent, compiled).
 
 The Gaussian process has a constant prior mean m and the squared-exponential kernel (4.16);
-posterior (4.19)-(4.21) with the kernel vector k in (4.20) (ERRATA). ``preliminary=True`` gives
+posterior (4.19)-(4.21) with the kernel vector k in (4.20)
+(docs/thesis-corrections.md#c-4-20-kernel-vector). ``preliminary=True`` gives
 the version of Appendix B.2: fixed bounds (no Algorithm 4.3), no (4.26), acquisition (4.38).
 
 The first points are a preset design (by default (4.63): χ = 0 and ±e_i, 2d + 1 points). Prior

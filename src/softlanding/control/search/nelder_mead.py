@@ -1,7 +1,8 @@
 """R2R-NM: Nelder-Mead simplex search of Appendix A.2, one evaluation per call.
 
-Algorithm A.2 of the transcription is cut off after the switch on the step s; it is completed
-from the prose of A.2 (ERRATA.md): after the simplex update the vertices are sorted by cost, the
+The listing of Algorithm A.2 ends after the switch on the step s; it is completed from the prose
+of A.2 (docs/thesis-corrections.md#c-a-2-nelder-mead): after the simplex update the vertices are
+sorted by cost, the
 centroid of the best d is computed and the next point is proposed —
 
 * s = 1, reflection: χ_ref = c + c_ref (c − X_{d+1});
