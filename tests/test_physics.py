@@ -60,7 +60,8 @@ def test_gap_limits_at_zero():
 def test_gap_matches_mclyman_geometry():
     """(2.29)-(2.31): the compact form equals the sum of McLyman-fringed identical gaps.
 
-    Units require R'_g0 = n_g l'_g / (μ0 A_g0) [1/(H m)]; the transcribed (2.29) and (2.31) drop A_g0.
+    Units require R'_g0 = n_g l'_g / (μ0 A_g0) [1/(H m)]; the printed (2.29) and (2.31) drop A_g0
+    (docs/thesis-corrections.md#c-2-29-gap-area).
     """
     n_g, l_g_prime, A_g0, l_w, R0 = 2, 0.8, 2e-5, 8e-3, 3e6
     Rp = n_g * l_g_prime / (MU0 * A_g0)

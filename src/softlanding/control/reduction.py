@@ -27,8 +27,9 @@ trajectories, i.e. on the uncertain POS weights of Table 3.2 (docs/thesis-correc
   y0 … N# within 0.013, the φ_sat# entry of the thesis' magnitude but opposite sign. That sign is
   flipped in every printed vector (C.1)-(C.6) (e.g. (C.5) 147 against ours −116), so it is a sign
   convention of the φ_sat# decision variable (the thesis probably varied 1/φ_sat#), not a different
-  result. The algorithm then also finds y0 (making, ‖χ‖ = 1.28) / y_f (breaking, 1.13) removable,
-  where the thesis stopped at d = 6; ``min_dim=6`` (``reduce="thesis"`` in the studies) stops there.
+  result (docs/thesis-corrections.md#c-c-1-sign). The algorithm then also finds y0 (making,
+  ‖χ‖ = 1.28) / y_f (breaking, 1.13) removable, where the thesis stopped at d = 6; ``min_dim=6``
+  (``reduce="thesis"`` in the studies) stops there.
 * with Chapter 3's weights (1e6, 1, 1), which reproduce Table 3.3, the POS flux falls close to zero
   (0.7 % of its maximum in making, 2.5·10⁻⁵ in breaking), the sensitivities spike there (φ̇# of
   (4.59) is divided by φ#) and k_eddy is not removable within 1 mA (best 1.65 mA making, 2.3 mA

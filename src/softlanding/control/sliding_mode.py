@@ -584,9 +584,9 @@ def reference_magnetic_force(actuator, z_ref, v_ref, a_ref):
 def reference_flux(actuator, z_ref, F_mag_ref, sign: float = 1.0):
     """φ_ref = ±√(−2 F_mag,ref / R_g'(z_ref)) [Wb], (5.36) with the sign of (2.19).
 
-    (The transcription prints +2 F_mag,ref under the root; with F_mag,ref < 0 for an attracting
-    force that is the root of a negative number, see the module docstring.) NaN where
-    F_mag,ref > 0, i.e. where no flux produces the required force.
+    (The thesis prints +2 F_mag,ref under the root; with F_mag,ref < 0 for an attracting
+    force that is the root of a negative number: docs/thesis-corrections.md#c-5-36-reference-flux.)
+    NaN where F_mag,ref > 0, i.e. where no flux produces the required force.
     """
     _, d1, _ = _gap_all(actuator, z_ref)
     x = -2.0 * np.asarray(F_mag_ref, dtype=float) / d1

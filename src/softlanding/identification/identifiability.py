@@ -9,7 +9,7 @@
   input step reverses λ̇ so the flow switches between δ = −1 and +1 (2.74e);
   Y± = (y+^(0), y−^(1), y+^(1), y−^(2), y+^(2), y−^(3), y+^(3)), θ' = (M_c#, M_sat#, b#, c, κ#, α#,
   R_g#); full rank. (2.74e) is used as printed, sgn(λ̇) without the δ-guard of the simulator, as in
-  the thesis' analysis.
+  the thesis' analysis (docs/thesis-corrections.md#c-2-47-reversal-guard).
 * Original RAM-JA: the outputs depend on (M_c, M_sat, b, c, κ, α, R_g, N, A_c, l_c) only through the
   Table 2.1(b) map, so J_orig = J_red · ∂θ_red/∂θ_orig has rank ≤ 7 < 10 (computed).
 

@@ -28,7 +28,8 @@ table, and a rerun against a store of another study is refused instead of mixing
 Perturbed parameters. :func:`draw_parameters` implements (3.64)-(3.67): z_min and z_max are
 normal with standard deviation (z_max − z_min)·σ_p (3.65), the other parameters of (3.64) with
 p_nom·σ_p (3.66), and the coil resistance with R_nom·α_R·σ_T (3.67; the printed standard
-deviation α_R σ_T is dimensionless, so it is read as relative to R_nom — see :data:`ALPHA_R_COPPER`).
+deviation α_R σ_T is dimensionless, so it is read as relative to R_nom — see :data:`ALPHA_R_COPPER`
+and docs/thesis-corrections.md#c-3-67-resistance).
 :func:`commutation_task` applies a fixed input signal to perturbed actuators with the compiled
 batch kernel and returns contact velocities, the equivalent contact velocity (3.68) and bounces;
 :func:`summarize_commutations` gives the mean, quartiles and bounce fraction per operation.
