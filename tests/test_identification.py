@@ -8,7 +8,7 @@ from softlanding.identification import IdentificationError
 from softlanding.identification.core import fit_core
 from softlanding.identification.flux import estimate_flux, flux_estimation_error
 from softlanding.identification.gap import fit_gap, gap_model
-from softlanding.records import Record, read_record, write_record
+from softlanding.records import Record, RecordError, read_record, write_record
 from softlanding.identification.synthetic import generate_core_record, generate_gap_table
 
 VALVE = preset("thesis-table-2.2")
@@ -33,25 +33,26 @@ def test_record_roundtrip_csv_and_hdf5(tmp_path, ja_record):
 def test_bad_records(tmp_path, ja_record):
     p = tmp_path / "nounit.csv"
     p.write_text("time,voltage [V],current [A]\n0,1,2\n")
-    with pytest.raises(IdentificationError, match="no unit"):
+    with pytest.raises(RecordError, match="no unit"):
         read_record(p)
     p.write_text("time [s],voltage [V]\n0,1\n")
-    with pytest.raises(IdentificationError, match="current"):
+    with pytest.raises(RecordError, match="current"):
         read_record(p)
     r = ja_record
     bad = Record(r.time, r.voltage, r.current.copy())
     bad.current[50] = np.nan
-    with pytest.raises(IdentificationError, match="NaN"):
-        bad.validate()
+    with pytest.raises(RecordError, match="NaN"):
+        bad.validate_for_identification()
     clipped = Record(r.time, r.voltage, np.minimum(r.current, 0.8 * r.current.max()))
-    with pytest.raises(IdentificationError, match="clipped"):
-        clipped.validate()
-    with pytest.raises(IdentificationError, match="clipped"):
-        Record(r.time, r.voltage, r.current).validate(clip_limits={"current": (-0.1, 0.1)})
+    with pytest.raises(RecordError, match="clipped"):
+        clipped.validate_for_identification()
+    with pytest.raises(RecordError, match="clipped"):
+        Record(r.time, r.voltage, r.current).validate_for_identification(clip_limits={"current": (-0.1, 0.1)})
     coarse = r.decimate(200)  # 500 Hz
-    with pytest.raises(IdentificationError, match="sampling rate"):
-        coarse.validate()
-    r.validate()  # the original passes
+    with pytest.raises(RecordError, match="sampling rate"):
+        coarse.validate_for_identification()
+    r.validate_for_identification()  # the original passes
+    assert r.require_fixed_position() == VALVE.z_min   # from its metadata
 
 
 def test_flux_estimation_error(ja_record):

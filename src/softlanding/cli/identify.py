@@ -34,7 +34,7 @@ def identify_gap(data: str = typer.Option(..., "--data", help="CSV: position [m]
 
 @identify_app.command("core")
 @friendly
-def identify_core(data: str = typer.Option(..., "--data", help="record (.csv or .h5)"),
+def identify_core(data: str = typer.Option(..., "--data", help="record (.csv or .h5), armature held at one position"),
                   model: str = typer.Option("ja", "--model", help="fk | ja"),
                   actuator: str = typer.Option("thesis-table-2.2", "--actuator"),
                   override: Optional[list[str]] = typer.Option(None, "--set"),
@@ -53,6 +53,8 @@ def identify_core(data: str = typer.Option(..., "--data", help="record (.csv or 
         raise IdentificationError(f"--model {model!r}: use fk or ja")
     act = _load(actuator, override)
     rec = read_record(data)
+    rec.require_fixed_position()
+    rec.validate_for_identification()
     flux = estimate_flux(rec, N=act.N)
     fit = fit_core(rec, act, model, flux=flux, position=position, n_starts=starts, max_nfev=max_nfev)
     if plot:
@@ -75,7 +77,7 @@ def identify_core(data: str = typer.Option(..., "--data", help="record (.csv or 
 
 @identify_app.command("flux")
 @friendly
-def identify_flux(data: str = typer.Option(..., "--data"),
+def identify_flux(data: str = typer.Option(..., "--data", help="record (.csv or .h5)"),
                   actuator: str = typer.Option("thesis-table-2.2", "--actuator"),
                   reference: str = typer.Option("auto", "--reference", help="auto | symmetric | start"),
                   as_json: bool = typer.Option(False, "--json")):
@@ -84,7 +86,7 @@ def identify_flux(data: str = typer.Option(..., "--data"),
     from ..records import read_record
 
     act = _load(actuator, None)
-    rec = read_record(data)
+    rec = read_record(data).validate_for_identification()
     est = estimate_flux(rec, N=act.N, reference=reference)
     d = est.as_dict()
     if as_json:

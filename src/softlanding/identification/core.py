@@ -176,8 +176,8 @@ class CoreProblem:
         self.flux = flux if flux is not None else estimate_flux(record, N=actuator.N)
         if self.flux.N is None:
             self.flux.N = actuator.N
-        z = record.metadata.get("position", actuator.z_min) if position is None else position
-        z = float(z)
+        held = record.require_fixed_position()
+        z = float((actuator.z_min if held is None else held) if position is None else position)
         if not (actuator.z_min <= z <= actuator.z_max):
             raise IdentificationError(f"position = {z:g} m is outside [z_min, z_max] = [{actuator.z_min:g}, "
                                       f"{actuator.z_max:g}] m of actuator '{actuator.name}'")
@@ -286,8 +286,9 @@ def fit_core(record: Record, actuator, model: str, *, initial: dict | None = Non
     Parameters
     ----------
     record : Record
-        Validated record of the Section 2.5.2 protocol (armature fixed at ``position``, default the
-        record's metadata or z_min).
+        Record of the Section 2.5.2 protocol (checked by :meth:`~softlanding.records.Record.validate_for_identification`),
+        the armature held at ``position``: default the record's (its metadata or position column,
+        :meth:`~softlanding.records.Record.require_fixed_position`) or z_min.
     actuator : ActuatorParameters
         Known parameters (Table 2.2 and the gap, Table 2.3); its core values are the first start.
     model : {"fk", "ja", "gp"}

@@ -195,7 +195,7 @@ def compare_models(*, quick: bool = False, seed: int = 0, actuator=None, preisac
                                           sampling_rate=20e3, seed=seed)
         else:
             record = generate_core_record(valve, "gp", preisach=pr, seed=seed)
-    record.validate()
+    record.validate_for_identification()
     flux = estimate_flux(record, N=valve.N)
     starts = n_starts if n_starts is not None else (1 if quick else 3)
     nfev = 25 if quick else 60
