@@ -12,7 +12,8 @@ import pytest
 from typer.testing import CliRunner
 
 from softlanding.cli import app
-from softlanding.estimation import EstimatorModel, MeasurementRecord, estimate, fit_core_reluctance
+from softlanding.estimation import EstimatorModel, estimate, fit_core_reluctance
+from softlanding.records import Record
 from softlanding.thesis import chapter6 as C6
 
 
@@ -71,7 +72,8 @@ def test_flatness_voltage_makes_ram_ja_follow_the_reference(ref):
 
 def test_reference_record_noise(ref):
     rec = ref.record(rng=0)
-    assert isinstance(rec, MeasurementRecord)
+    assert isinstance(rec, Record)
+    rec.validate_for_estimation()
     noise = rec.current - ref.current
     assert noise.std() == pytest.approx(2e-3, rel=0.1)
     np.testing.assert_array_equal(rec.contact, ref.contact)

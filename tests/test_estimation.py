@@ -14,14 +14,13 @@ from softlanding.model import preset
 from softlanding.errors import ParameterError, SignalError, SimulationError
 from softlanding.estimation import (
     EstimatorModel,
-    MeasurementRecord,
     ProcessNoise,
     estimate,
     perturbation_draws,
     process_noise_matrix,
-    read_record_csv,
     smoothing_intervals,
 )
+from softlanding.records import Record, RecordError, read_record, write_record
 from softlanding.estimation import kernels as K
 
 TS = 20e-6
@@ -379,38 +378,47 @@ def _record(n=200, **over):
     return d
 
 
+def _checked(**d):
+    """A record checked for estimation, as :func:`estimate` checks it."""
+    return Record(**d).validate_for_estimation()
+
+
 def test_record_validation_names_the_column():
     d = _record()
-    MeasurementRecord(**d)
+    _checked(**d)
     t = d["time"].copy()
     t[10] = t[9]
-    with pytest.raises(SignalError, match="'time' must increase strictly.*row 10"):
-        MeasurementRecord(**{**d, "time": t})
+    with pytest.raises(RecordError, match="'time' must increase strictly.*row 10"):
+        _checked(**{**d, "time": t})
     t = np.delete(d["time"], 77)
-    with pytest.raises(SignalError, match="'time' is not sampled at a constant period.*rows 76 and 77"):
-        MeasurementRecord(**{**{k: (np.delete(v, 77) if k != "time" else t) for k, v in d.items()}})
+    with pytest.raises(RecordError, match="'time' is not sampled at a constant period.*rows 76 and 77"):
+        _checked(**{**{k: (np.delete(v, 77) if k != "time" else t) for k, v in d.items()}})
     c = d["current"].copy()
     c[33] = np.nan
-    with pytest.raises(SignalError, match="'current'.*row 33"):
-        MeasurementRecord(**{**d, "current": c})
+    with pytest.raises(RecordError, match="'current'.*row 33"):
+        _checked(**{**d, "current": c})
     v = d["voltage"].copy()
     v[4] = np.inf
-    with pytest.raises(SignalError, match="'voltage'.*row 4"):
-        MeasurementRecord(**{**d, "voltage": v})
+    with pytest.raises(RecordError, match="'voltage'.*row 4"):
+        _checked(**{**d, "voltage": v})
     q = d["contact"].copy()
     q[60] = 4
-    with pytest.raises(SignalError, match="'contact' has the value 4 at row 60.*allowed are 1"):
-        MeasurementRecord(**{**d, "contact": q})
+    with pytest.raises(RecordError, match="'contact' has the value 4 at row 60.*allowed are 1"):
+        _checked(**{**d, "contact": q})
     q = d["contact"].astype(float)
     q[61] = 2.5
-    with pytest.raises(SignalError, match="'contact' has the value 2.5"):
-        MeasurementRecord(**{**d, "contact": q})
+    with pytest.raises(RecordError, match="'contact' has the value 2.5"):
+        _checked(**{**d, "contact": q})
     q = d["contact"].copy()
     q[0] = 2
-    with pytest.raises(SignalError, match="starts in motion"):
-        MeasurementRecord(**{**d, "contact": q})
-    with pytest.raises(SignalError, match="'current' has 199 rows"):
-        MeasurementRecord(**{**d, "current": d["current"][:-1]})
+    with pytest.raises(RecordError, match="starts in motion"):
+        _checked(**{**d, "contact": q})
+    with pytest.raises(RecordError, match="'current' has 199 rows"):
+        _checked(**{**d, "current": d["current"][:-1]})
+    with pytest.raises(RecordError, match="'contact' is missing.*add a column 'contact \\[-\\]'"):
+        _checked(**{**d, "contact": None})
+    # the record error is a SignalError (and a ValueError), as the estimation record's errors were
+    assert issubclass(RecordError, SignalError) and issubclass(RecordError, ValueError)
 
 
 @settings(max_examples=40, deadline=None)
@@ -420,30 +428,31 @@ def test_bad_contact_values_always_rejected(row, value):
     d = _record()
     q = d["contact"].astype(float)
     q[row] = value
-    with pytest.raises(SignalError, match="contact"):
-        MeasurementRecord(**{**d, "contact": q})
+    with pytest.raises(RecordError, match="contact"):
+        _checked(**{**d, "contact": q})
 
 
-def test_read_record_csv_errors(tmp_path):
+def test_legacy_record_csv_errors(tmp_path):
+    """The plain-header CSV that 'estimate reference' wrote before the unit-header format."""
     f = tmp_path / "r.csv"
     f.write_text("time,voltage,current\n0,1,2\n")
-    with pytest.raises(SignalError, match="missing column.*contact"):
-        read_record_csv(f)
+    with pytest.raises(RecordError, match="column 'contact' is missing.*legacy format"):
+        read_record(f)
     f.write_text("time,voltage,current,contact\n0,1,0.1,3\n2e-5,1,abc,3\n")
-    with pytest.raises(SignalError, match="'current', row 2"):
-        read_record_csv(f)
+    with pytest.raises(RecordError, match="line 3: column 'current' has 'abc', not a number"):
+        read_record(f)
     f.write_text("time,voltage,current,contact\n0,1,0.1,3\n2e-5,1,,3\n4e-5,1,0.1,3\n")
-    with pytest.raises(SignalError, match="'current'.*non-finite.*row 1"):
-        read_record_csv(f)
-    rec = MeasurementRecord(**_record())
-    rec.to_csv(tmp_path / "ok.csv")
-    back = read_record_csv(tmp_path / "ok.csv")
+    with pytest.raises(RecordError, match="line 3: column 'current' has an empty field"):
+        read_record(f)
+    rec = Record(**_record())
+    write_record(tmp_path / "ok.csv", rec)
+    back = read_record(tmp_path / "ok.csv").validate_for_estimation()
     np.testing.assert_array_equal(back.contact, rec.contact)
     np.testing.assert_array_equal(back.time, rec.time)
 
 
 def test_covariance_validation_names_the_matrix(model):
-    rec = MeasurementRecord(**_record())
+    rec = Record(**_record())
     with pytest.raises(ParameterError, match="Q .*force_error variance"):
         ProcessNoise(1e-12, 1e-8, -1e-12)
     bad = np.diag([0, 0, 1e-12, 1e-8, 1e-12])
@@ -468,13 +477,13 @@ def test_diverging_filter_reports_the_sample(model):
     d = _record()
     v = d["voltage"].copy()
     v[120:] = 1e9  # drives the flux linkage through lambda_sat
-    rec = MeasurementRecord(**{**d, "voltage": v})
+    rec = Record(**{**d, "voltage": v})
     with pytest.raises(SimulationError, match=r"forward filter diverged at sample 12[01] \(t = "):
         estimate(rec, model, estimator="ekf", Q=(1e-12, 1e-8, 1e-12))
 
 
 def test_estimation_result_outputs(model, tmp_path):
-    rec = MeasurementRecord(**_record(current=np.full(200, 0.0)))
+    rec = Record(**_record(current=np.full(200, 0.0)))
     res = estimate(rec, model, estimator="ertss", Q=(1e-12, 1e-8, 1e-11))
     assert res.position.shape == (200,) and np.all(res.position_std >= 0) and np.all(res.velocity_std >= 0)
     assert res.smoothed_intervals == [(50, 150)]

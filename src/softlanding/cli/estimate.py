@@ -1,13 +1,14 @@
 """``softlanding estimate``: position estimation of Chapter 6 (EKF and extended RTS smoother).
 
-* ``estimate run --data FILE.csv`` - estimate position and velocity (with standard deviations)
-  from a record with the columns ``time`` [s], ``voltage`` [V], ``current`` [A] and ``contact``
-  (1 = lower stop z_min, 2 = moving, 3 = upper stop z_max), optionally ``position`` [m] (then the
-  NRMSE (6.52) per motion is printed). Writes a CSV (``--out``) and a plot (``--plot``; both default
-  to names derived from the input file).
-* ``estimate reference --out FILE.csv`` - the RAM-JA reference record of Section 6.4.1 (Table 6.1,
-  4 ms quintic motions, flatness voltage, current with white noise σ = 2 mA, T_s = 20 µs) in the
-  format ``run`` reads; ``--plot`` draws Fig. 6.2, ``--fit-plot`` the core fit of Table 6.2.
+* ``estimate run --data FILE`` - estimate position and velocity (with standard deviations) from a
+  record (docs/records.md; CSV or HDF5) with the columns ``time`` [s], ``voltage`` [V], ``current``
+  [A] and ``contact`` (1 = lower stop z_min, 2 = moving, 3 = upper stop z_max), optionally
+  ``position`` [m] (then the NRMSE (6.52) per motion is printed). Writes a CSV of the estimates
+  (``--out``, not a record: position, velocity and their standard deviations) and a plot
+  (``--plot``; both default to names derived from the input file).
+* ``estimate reference --out FILE`` - the RAM-JA reference record of Section 6.4.1 (Table 6.1,
+  4 ms quintic motions, flatness voltage, current with white noise σ = 2 mA, T_s = 20 µs) as a
+  record (.csv or .h5); ``--plot`` draws Fig. 6.2, ``--fit-plot`` the core fit of Table 6.2.
 * ``estimate study --delta-eps X --runs N --seed S`` - the Monte Carlo comparison of Section
   6.4.4 (EKF, ERTSS, ERTSS\\e_ι, ERTSS\\e_F) for one or more Δε (repeat ``--delta-eps``); Q is
   tuned per Δε, estimator and operation first (``--q-method``; ``--q-shared``: one Q for both
@@ -63,8 +64,8 @@ def _model(actuator: str, set_: Optional[List[str]], rc0: Optional[float], lambd
 
 @estimate_app.command("run")
 @friendly
-def run(data: Path = typer.Option(..., "--data", help="CSV with columns time [s], voltage [V], current [A], contact "
-                                  "(1 lower stop, 2 motion, 3 upper stop), optional position [m]."),
+def run(data: Path = typer.Option(..., "--data", help="Record (.csv or .h5) with columns time [s], voltage [V], current "
+                                  "[A], contact (1 lower stop, 2 motion, 3 upper stop), optional position [m]."),
         estimator: str = typer.Option("ertss", "--estimator", help="ekf, ertss, ertss-no-ei or ertss-no-ef."),
         actuator: str = typer.Option("thesis-table-6.1", "--actuator", help="Preset name or TOML file of the actuator."),
         set_: Optional[List[str]] = typer.Option(None, "--set", help="Override an actuator parameter, NAME=VALUE (SI)."),
@@ -81,9 +82,10 @@ def run(data: Path = typer.Option(..., "--data", help="CSV with columns time [s]
         no_plot: bool = typer.Option(False, "--no-plot", help="Do not write the plot."),
         as_json: bool = typer.Option(False, "--json", help="Print a JSON summary.")):
     """Estimate position and velocity with their standard deviations from a measured record."""
-    from ..estimation import ProcessNoise, estimate, read_record_csv
+    from ..estimation import ProcessNoise, estimate
+    from ..records import read_record
 
-    rec = read_record_csv(data)
+    rec = read_record(data).validate_for_estimation()
     model, core_src = _model(actuator, set_, rc0, lambda_sat)
     t0 = time.perf_counter()
     res = estimate(rec, model, estimator=estimator, Q=ProcessNoise(q_flux, q_current, q_force),
@@ -118,8 +120,8 @@ def run(data: Path = typer.Option(..., "--data", help="CSV with columns time [s]
 
 @estimate_app.command("reference")
 @friendly
-def reference(out: Path = typer.Option(..., "--out", help="CSV record to write (time, voltage, current, contact, "
-                                       "position)."),
+def reference(out: Path = typer.Option(..., "--out", help="Record to write, .csv or .h5 (time, voltage, current, "
+                                       "position, contact)."),
               seed: int = typer.Option(0, "--seed", help="Seed of the current noise."),
               sigma_current: float = typer.Option(2e-3, "--sigma-current", help="Current noise std [A]."),
               plot: Optional[Path] = typer.Option(None, "--plot", help="Write Fig. 6.2 (reference signals)."),
@@ -127,13 +129,14 @@ def reference(out: Path = typer.Option(..., "--out", help="CSV record to write (
               as_json: bool = typer.Option(False, "--json", help="Print a JSON summary.")):
     """Write the RAM-JA reference record of Section 6.4.1 (Table 6.1) with noisy current."""
     from ..estimation import plot_core_fit
+    from ..records import write_record
     from ..thesis.chapter6 import nominal_estimator_model, plot_reference, reference_cycle
 
     if not (math.isfinite(sigma_current) and sigma_current >= 0):
         raise ParameterError(f"--sigma-current = {sigma_current!r} must be >= 0 A")
     ref = reference_cycle()
     model, fit = nominal_estimator_model(ref, return_fit=True)
-    ref.record(seed, sigma_current).to_csv(out)
+    write_record(out, ref.record(seed, sigma_current))
     if plot is not None:
         plot_reference(ref, plot)
     if fit_plot is not None:

@@ -2,10 +2,12 @@
 
 * :class:`EstimatorModel` - the reduced discrete model (6.1)-(6.17) with the Table 6.2
   parameters; :func:`perturbation_draws` for (6.44)-(6.49).
-* :class:`MeasurementRecord`, :func:`read_record_csv` - validated voltage/current/contact records.
-* :class:`ProcessNoise`, :func:`estimate` - the estimators EKF, ERTSS, ERTSS\\e_ι, ERTSS\\e_F;
-  Q for the whole record or one per operation (:func:`operation_index`).
-* :func:`fit_core_reluctance` - R_c0# and λ_sat of (6.40) fitted to a reference record.
+* :class:`ProcessNoise`, :func:`estimate` - the estimators EKF, ERTSS, ERTSS\\e_ι, ERTSS\\e_F on a
+  :class:`softlanding.records.Record` (time, voltage, current, contact; checked by
+  :meth:`~softlanding.records.Record.validate_for_estimation`); Q for the whole record or one per
+  operation (:func:`operation_index`).
+* :func:`fit_core_reluctance`, :class:`EstimatorCoreFit` - R_c0# and λ_sat of (6.40) fitted to a
+  reference record.
 
 The compiled kernels are in :mod:`softlanding.estimation.kernels`; the model functions and
 Jacobians are generated with sympy by :mod:`softlanding.estimation._model_sym`.
@@ -15,26 +17,23 @@ from .filters import (
     ESTIMATORS,
     EstimationResult,
     OPERATION_KINDS,
-    MeasurementRecord,
     ProcessNoise,
     estimate,
     operation_index,
     process_noise_matrix,
     process_noise_schedule,
-    read_record_csv,
     smoothing_intervals,
 )
-from .fit import CoreFit, fit_core_reluctance, plot_core_fit
+from .fit import EstimatorCoreFit, fit_core_reluctance, plot_core_fit
 from .model import PERTURBED_PARAMETERS, EstimatorModel, perturbation_draws
 
 __all__ = [
     "ESTIMATORS",
     "EstimatorModel",
     "EstimationResult",
-    "MeasurementRecord",
     "OPERATION_KINDS",
     "ProcessNoise",
-    "CoreFit",
+    "EstimatorCoreFit",
     "PERTURBED_PARAMETERS",
     "estimate",
     "fit_core_reluctance",
@@ -43,6 +42,5 @@ __all__ = [
     "perturbation_draws",
     "process_noise_matrix",
     "process_noise_schedule",
-    "read_record_csv",
     "smoothing_intervals",
 ]

@@ -2,10 +2,11 @@
 
 User-facing API of Chapter 6 on top of the compiled kernels (:mod:`softlanding.estimation.kernels`):
 
-* :class:`MeasurementRecord` - a validated record sampled at a constant period: ``time`` [s],
-  ``voltage`` [V], ``current`` [A], ``contact`` (q = 1 lower stop, 2 motion, 3 upper stop, (6.9)),
-  optionally the true ``position`` [m] for error statistics. :func:`read_record_csv` /
-  :meth:`MeasurementRecord.to_csv` use the columns ``time, voltage, current, contact[, position]``.
+* Records are :class:`softlanding.records.Record` (read with :func:`softlanding.records.read_record`):
+  ``time`` [s], ``voltage`` [V], ``current`` [A], ``contact`` (q = 1 lower stop, 2 motion, 3 upper
+  stop, (6.9)), optionally the true ``position`` [m] for error statistics; :func:`estimate` checks
+  them with :meth:`~softlanding.records.Record.validate_for_estimation` (constant sample period,
+  a start at rest).
 * :class:`ProcessNoise` - the diagonal process noise covariance Q of Section 6.4.3 (three
   non-zero variances) or any 5 × 5 positive semi-definite matrix.
 * :func:`estimate` - one of the estimators of Section 6.4.2 (``ekf``, ``ertss``, ``ertss-no-ei``,
@@ -25,7 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ParameterError, SignalError, SimulationError
+from ..errors import ParameterError, SimulationError
+from ..records import Record, motion_runs
 
 ESTIMATORS = ("ekf", "ertss", "ertss-no-ei", "ertss-no-ef")
 LANDING_CONVENTIONS = ("motion", "reset")
@@ -35,163 +37,6 @@ STATE_LABELS = ("z#", "z#_prev", "lambda", "e_iota", "e_F")
 _STATUS_TEXT = {1: "the state or its covariance became non-finite (NaN or inf)",
                 2: "the flux-linkage estimate reached lambda_sat (the core term (6.40) is singular there)",
                 3: "the position estimate left the range where the gap reluctance (2.30) is defined (gap <= 0)"}
-
-#: Relative tolerance on the sample spacing before a record counts as having gaps.
-SPACING_TOLERANCE = 1e-6
-
-
-# ============================================================================= measurement record
-@dataclass(frozen=True)
-class MeasurementRecord:
-    """A sampled record of the coil voltage, current and contact state (SI units).
-
-    Attributes
-    ----------
-    time : (n,) float
-        Sample times [s], strictly increasing with a constant period (no gaps).
-    voltage : (n,) float
-        Coil voltage v_coil [V] (input (6.9)).
-    current : (n,) float
-        Measured coil current ι_coil [A] (output (6.15)).
-    contact : (n,) int
-        Contact state q ∈ {1, 2, 3}: lower stop (z_min), motion, upper stop (z_max).
-    position : (n,) float or None
-        True position [m] if known (simulated records), for error statistics.
-    source : str
-        Free text (file name, generator).
-    """
-
-    time: np.ndarray
-    voltage: np.ndarray
-    current: np.ndarray
-    contact: np.ndarray
-    position: np.ndarray | None = None
-    source: str = ""
-
-    def __post_init__(self):
-        cols = {}
-        n = None
-        for nm in ("time", "voltage", "current", "contact", "position"):
-            raw = getattr(self, nm)
-            if raw is None:
-                if nm == "position":
-                    continue
-                raise SignalError(f"record: column {nm!r} is missing")
-            try:
-                arr = np.asarray(raw, dtype=float).ravel()
-            except (TypeError, ValueError):
-                raise SignalError(f"record: column {nm!r} must contain numbers") from None
-            if n is None:
-                n = arr.size
-            elif arr.size != n:
-                raise SignalError(f"record: column {nm!r} has {arr.size} rows but 'time' has {n}; all columns need one "
-                                  "value per sample")
-            bad = np.flatnonzero(~np.isfinite(arr))
-            if bad.size:
-                raise SignalError(f"record: column {nm!r} has a non-finite value (NaN or inf) at row {bad[0]} "
-                                  f"(t = {np.asarray(self.time, dtype=float).ravel()[bad[0]]:g} s); fill or remove it"
-                                  if nm != "time" else
-                                  f"record: column 'time' has a non-finite value (NaN or inf) at row {bad[0]}")
-            cols[nm] = arr
-        if n < 3:
-            raise SignalError(f"record: needs at least 3 samples, got {n}")
-        t = cols["time"]
-        d = np.diff(t)
-        bad = np.flatnonzero(d <= 0)
-        if bad.size:
-            j = bad[0] + 1
-            raise SignalError(f"record: column 'time' must increase strictly, but row {j} has t = {t[j]:.9g} s after "
-                              f"t = {t[j - 1]:.9g} s; sort the rows and remove duplicates")
-        Ts = float(np.median(d))
-        bad = np.flatnonzero(np.abs(d - Ts) > SPACING_TOLERANCE * Ts + 1e-15)
-        if bad.size:
-            j = bad[0] + 1
-            raise SignalError(
-                f"record: column 'time' is not sampled at a constant period: a gap/irregular step of {d[bad[0]]:.6g} s "
-                f"between rows {j - 1} and {j} (t = {t[j - 1]:.9g} s), sample period {Ts:.6g} s; the estimator needs "
-                "uniformly sampled records without missing samples")
-        q = cols["contact"]
-        okq = np.isin(q, (1.0, 2.0, 3.0))
-        bad = np.flatnonzero(~okq)
-        if bad.size:
-            raise SignalError(f"record: column 'contact' has the value {q[bad[0]]:g} at row {bad[0]} "
-                              f"(t = {t[bad[0]]:.9g} s); allowed are 1 (lower stop), 2 (motion), 3 (upper stop)")
-        if q[0] == 2:
-            raise SignalError("record: column 'contact' starts in motion (q = 2) at row 0; the record must start at rest on "
-                              "a stop (q = 1 or 3) so that the initial state (6.51) is known")
-        for nm, arr in cols.items():
-            object.__setattr__(self, nm, arr if nm != "contact" else arr.astype(np.int64))
-
-    @property
-    def n_samples(self) -> int:
-        return int(self.time.size)
-
-    @property
-    def sample_period(self) -> float:
-        """T_s [s] (median spacing; the spacing is checked to be constant)."""
-        return float(np.median(np.diff(self.time)))
-
-    def motion_intervals(self) -> list[tuple[str, int, int]]:
-        """Maximal runs of q = 2 as (kind, k0, kf): ``making`` if the run starts from the upper
-        stop, ``breaking`` from the lower stop."""
-        q = self.contact
-        m = (q == 2).astype(np.int8)
-        dd = np.diff(np.concatenate([[0], m, [0]]))
-        starts = np.flatnonzero(dd == 1)
-        ends = np.flatnonzero(dd == -1) - 1
-        return [("making" if q[s - 1] == 3 else "breaking", int(s), int(e)) for s, e in zip(starts, ends)]
-
-    def to_csv(self, path) -> Path:
-        path = Path(path)
-        cols = ["time", "voltage", "current", "contact"] + (["position"] if self.position is not None else [])
-        with path.open("w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(cols)
-            for k in range(self.n_samples):
-                row = [repr(float(self.time[k])), repr(float(self.voltage[k])), repr(float(self.current[k])),
-                       int(self.contact[k])]
-                if self.position is not None:
-                    row.append(repr(float(self.position[k])))
-                w.writerow(row)
-        return path
-
-
-_ALIASES = {"t": "time", "time_s": "time", "v_coil": "voltage", "u": "voltage", "voltage_v": "voltage",
-            "i": "current", "i_coil": "current", "current_a": "current", "q": "contact", "contact_state": "contact",
-            "z": "position", "position_m": "position"}
-
-
-def read_record_csv(path) -> MeasurementRecord:
-    """Read a record from CSV with a header row: ``time`` [s], ``voltage`` [V], ``current`` [A],
-    ``contact`` (1, 2, 3) and optionally ``position`` [m] (aliases: t, v_coil/u, i/i_coil, q, z)."""
-    path = Path(path)
-    with path.open(newline="") as fh:
-        rows = list(csv.reader(fh))
-    rows = [r for r in rows if r and not (len(r) == 1 and not r[0].strip()) and not r[0].lstrip().startswith("#")]
-    if not rows:
-        raise SignalError(f"{path}: empty file; expected a header 'time,voltage,current,contact' and one row per sample")
-    header = [h.strip().lower() for h in rows[0]]
-    names = [_ALIASES.get(h, h) for h in header]
-    need = ("time", "voltage", "current", "contact")
-    missing = [c for c in need if c not in names]
-    if missing:
-        raise SignalError(f"{path}: missing column(s) {missing}; the header must name time [s], voltage [V], current [A] "
-                          f"and contact (1, 2, 3), got {header}")
-    data = {c: [] for c in names}
-    for j, r in enumerate(rows[1:], start=1):
-        if len(r) != len(names):
-            raise SignalError(f"{path}: row {j} has {len(r)} fields, the header has {len(names)}")
-        for c, val in zip(names, r):
-            s = val.strip()
-            try:
-                data[c].append(float(s) if s else math.nan)
-            except ValueError:
-                raise SignalError(f"{path}: column {c!r}, row {j}: {val!r} is not a number") from None
-    try:
-        return MeasurementRecord(time=data["time"], voltage=data["voltage"], current=data["current"],
-                                 contact=data["contact"], position=data.get("position"), source=str(path))
-    except SignalError as exc:
-        raise SignalError(f"{path}: {str(exc).removeprefix('record: ')}") from None
 
 
 # ============================================================================= noise covariances
@@ -420,10 +265,7 @@ def operation_index(contact) -> np.ndarray:
     q = np.asarray(contact)
     n = q.size
     out = np.zeros(n, dtype=np.int64)
-    m = (q == 2).astype(np.int8)
-    dd = np.diff(np.concatenate([[0], m, [0]]))
-    starts = np.flatnonzero(dd == 1)
-    ends = np.flatnonzero(dd == -1) - 1
+    starts, ends = motion_runs(q)
     lo = 0
     for s, e in zip(starts, ends):
         if s > 0:
@@ -465,10 +307,7 @@ def smoothing_intervals(contact, landing: str = "motion") -> np.ndarray:
     that ends in motion ends its last interval at the last sample.
     """
     q = np.asarray(contact)
-    m = (q == 2).astype(np.int8)
-    dd = np.diff(np.concatenate([[0], m, [0]]))
-    starts = np.flatnonzero(dd == 1)
-    ends = np.flatnonzero(dd == -1) - 1
+    starts, ends = motion_runs(q)
     if landing == "motion":
         ends = np.minimum(ends + 1, q.size - 1)
     return np.array(list(zip(starts, ends)), dtype=np.int64).reshape(-1, 2)
@@ -482,7 +321,7 @@ def _landing_code(landing):
     return K.LANDING_MOTION if landing == "motion" else K.LANDING_RESET
 
 
-def default_initial_state(model, record: MeasurementRecord, sigma_current: float):
+def default_initial_state(model, record: Record, sigma_current: float):
     """Initial mean and covariance at sample 0: (6.51) generalized to either stop.
 
     Position from the contact state (z# = 1 on q = 3, 0 on q = 1), λ from inverting h# (6.2) at the
@@ -505,13 +344,15 @@ def default_initial_state(model, record: MeasurementRecord, sigma_current: float
     return np.array([zs, zs, lam, 0.0, eF]), np.zeros((5, 5))
 
 
-def estimate(record: MeasurementRecord, model, *, estimator: str = "ertss", Q=None, sigma_current: float = 2e-3,
+def estimate(record: Record, model, *, estimator: str = "ertss", Q=None, sigma_current: float = 2e-3,
              x0=None, P0=None, landing: str = "motion") -> EstimationResult:
     """Estimate position and velocity on ``record`` (Sections 6.2-6.3).
 
     Parameters
     ----------
-    record : MeasurementRecord
+    record : Record
+        Checked with :meth:`~softlanding.records.Record.validate_for_estimation`: a contact
+        column, a constant sample period T_s, a start at rest on a stop.
     model : EstimatorModel
         Reduced model parameters (Table 6.2).
     estimator : {"ekf", "ertss", "ertss-no-ei", "ertss-no-ef"}
@@ -529,20 +370,24 @@ def estimate(record: MeasurementRecord, model, *, estimator: str = "ertss", Q=No
 
     Raises
     ------
+    RecordError
+        If the record fails the checks above (one line naming the column, row and fix).
     SimulationError
         If the filter or the smoother diverges (non-finite state, flux at λ_sat); the message
         names the sample and its time.
     """
     from . import kernels as K
 
-    if not isinstance(record, MeasurementRecord):
-        raise ParameterError("estimate: record must be a MeasurementRecord (see read_record_csv)")
+    if not isinstance(record, Record):
+        raise ParameterError("estimate: record must be a softlanding.records.Record (see softlanding.records.read_record)")
+    record.validate_for_estimation()
+    contact = np.ascontiguousarray(record.contact, dtype=np.int64)
     if estimator not in ESTIMATORS:
         raise ParameterError(f"estimator = {estimator!r}: use one of {', '.join(ESTIMATORS)}")
     if Q is None:
         raise ParameterError("estimate: Q (process noise covariance) is required, e.g. ProcessNoise(flux, current_error, "
                              "force_error)")
-    Qs, q_select = process_noise_schedule(Q, estimator, record.contact)
+    Qs, q_select = process_noise_schedule(Q, estimator, contact)
     if not (isinstance(sigma_current, (int, float)) and math.isfinite(sigma_current) and sigma_current > 0):
         raise ParameterError(f"R (measurement noise covariance) must be positive definite: sigma_current = "
                              f"{sigma_current!r} A must be a positive number")
@@ -565,10 +410,10 @@ def estimate(record: MeasurementRecord, model, *, estimator: str = "ertss", Q=No
     Pp = np.empty((n, 5, 5))
     Fs = np.empty((n, 5, 5))
     Ps = np.empty((n, 5, 5))
-    intervals = smoothing_intervals(record.contact, landing)
+    intervals = smoothing_intervals(contact, landing)
     smoothed = _SMOOTHED[estimator]
     st, k, stage = K.run_one_scheduled(_VARIANT[estimator], smoothed, lcode, p, Qs, q_select, sigma_current ** 2,
-                                       record.voltage, record.current, record.contact, x0, np.ascontiguousarray(P0),
+                                       record.voltage, record.current, contact, x0, np.ascontiguousarray(P0),
                                        intervals, xf, Pf, xp, Pp, Fs, xs, Ps, K.store_mask(n, intervals, True))
     if st != K.STATUS_OK:
         where = "forward filter" if stage == 0 else "backward smoother"
@@ -584,7 +429,7 @@ def estimate(record: MeasurementRecord, model, *, estimator: str = "ertss", Q=No
     return EstimationResult(
         time=record.time.copy(), position=model.z_min + lz * X[:, 0], position_std=lz * np.sqrt(var_z),
         velocity=lz * (X[:, 0] - X[:, 1]) / Ts, velocity_std=lz * np.sqrt(var_v) / Ts, state=X.copy(), covariance=P.copy(),
-        filtered_state=xf, filtered_covariance=Pf, contact=record.contact.copy(), estimator=estimator, model=model,
+        filtered_state=xf, filtered_covariance=Pf, contact=contact.copy(), estimator=estimator, model=model,
         intervals=record.motion_intervals(), smoothed_intervals=[tuple(map(int, r)) for r in intervals] if smoothed else [],
         reference_position=None if record.position is None else record.position.copy(),
         settings={"Q": (Qs[0].tolist() if Qs.shape[0] == 1 else

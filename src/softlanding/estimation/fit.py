@@ -22,8 +22,15 @@ from ..errors import ParameterError
 
 
 @dataclass(frozen=True)
-class CoreFit:
-    """Fitted R_c0# [1/H] and λ_sat [Wb] of (6.40) with the current residual statistics [A]."""
+class EstimatorCoreFit:
+    """Fitted R_c0# [1/H] and λ_sat [Wb] of (6.40) with the current residual statistics [A].
+
+    The two core constants of the estimator model (Section 6.4.2), fitted algebraically to sampled
+    position, flux linkage and current. (6.40) is the Fröhlich-Kennelly law (2.37) in the scaled
+    variables, R_c0# = R_c0/N² and λ_sat = N φ_sat. Not to be confused with
+    :class:`softlanding.identification.CoreFit`, a hysteresis-core model (RAM-FK, RAM-JA, RAM-GP)
+    fitted by simulation to a fixed-armature voltage/current record (Section 2.5.2).
+    """
 
     R_c0: float
     lambda_sat: float
@@ -46,7 +53,7 @@ def _check(name, x):
     return x
 
 
-def fit_core_reluctance(model, z_norm, flux_linkage, current, mask=None) -> CoreFit:
+def fit_core_reluctance(model, z_norm, flux_linkage, current, mask=None) -> EstimatorCoreFit:
     """Least-squares fit of R_c0# and λ_sat (6.40) to reference samples (module docstring).
 
     Parameters
@@ -95,11 +102,11 @@ def fit_core_reluctance(model, z_norm, flux_linkage, current, mask=None) -> Core
         raise ParameterError(f"fit_core_reluctance: the fitted R_c0# = {rc0:g} 1/H is negative; the record does not "
                              "show a saturating core (check the gap parameters and the current units)")
     r = resid(sol.x)
-    return CoreFit(R_c0=rc0, lambda_sat=ls, rms_residual=float(np.sqrt(np.mean(r ** 2))),
+    return EstimatorCoreFit(R_c0=rc0, lambda_sat=ls, rms_residual=float(np.sqrt(np.mean(r ** 2))),
                    max_residual=float(np.max(np.abs(r))), n_samples=int(zs.size))
 
 
-def plot_core_fit(fit: CoreFit, model, z_norm, flux_linkage, current, path=None, time=None):
+def plot_core_fit(fit: EstimatorCoreFit, model, z_norm, flux_linkage, current, path=None, time=None):
     """Figure of the fit: core current ι − R_g# λ against λ (reference loop and fitted R_c# λ),
     and the current of the reference against h#(z#_ref, λ_ref, 0) with the fitted constants."""
     import matplotlib

@@ -59,7 +59,11 @@ LINEAR = {"c"}
 
 @dataclass
 class CoreFit:
-    """Result of :func:`fit_core`.
+    """Result of :func:`fit_core`: a hysteresis-core model (RAM-FK, RAM-JA, RAM-GP) fitted by
+    simulation to a fixed-armature voltage/current record, Section 2.5.2, with uncertainties.
+
+    (Not to be confused with :class:`softlanding.estimation.EstimatorCoreFit`, the two algebraic
+    core constants of the estimator model (6.40) fitted to sampled flux linkage and current.)
 
     Attributes
     ----------

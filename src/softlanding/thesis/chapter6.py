@@ -130,13 +130,14 @@ class ReferenceCycle:
         return self.current + rng.normal(0.0, sigma, self.current.shape)
 
     def record(self, rng=None, sigma: float = SIGMA_CURRENT):
-        """A :class:`~softlanding.estimation.filters.MeasurementRecord` with noisy current and the
-        reference position attached."""
-        from ..estimation.filters import MeasurementRecord
+        """A :class:`~softlanding.records.Record` with noisy current and the reference position attached."""
+        from ..records import Record
 
-        return MeasurementRecord(time=self.time, voltage=self.voltage, current=self.measured_current(rng, sigma),
-                                 contact=self.contact, position=self.position,
-                                 source=f"RAM-JA reference (Section 6.4.1), sigma_current = {sigma:g} A")
+        description = f"RAM-JA reference (Section 6.4.1), sigma_current = {sigma:g} A"
+        return Record(time=self.time, voltage=self.voltage, current=self.measured_current(rng, sigma),
+                      contact=self.contact, position=self.position,
+                      metadata={"description": description, "sample_period": self.sample_period},
+                      source=description)
 
     def summary(self) -> dict:
         out = {"n_samples": self.n_samples, "sample_period": self.sample_period,
@@ -872,15 +873,17 @@ def sweep(delta_eps_values=DEFAULT_SWEEP, n_runs: int = 10_000, seed: int = 0, *
 
 def worst_case_estimates(result: MonteCarloResult, reference: ReferenceCycle, model, estimator: str = "ertss") -> dict:
     """Re-run the worst run of ``estimator`` (Fig. 6.4) and return the EKF and ERTSS estimates."""
-    from ..estimation.filters import MeasurementRecord, estimate
+    from ..estimation.filters import estimate
+    from ..records import Record
     from ..sim.montecarlo import run_seeds
 
     wc = result.worst_case(estimator)
     seeds = run_seeds(result.seed, [wc["run"]])
     eps, noise = draw_runs(seeds, result.delta_eps, reference.n_samples, result.sigma_current)
     mp = model.perturbed(eps[0])
-    rec = MeasurementRecord(time=reference.time, voltage=reference.voltage, current=reference.current + noise[0],
-                            contact=reference.contact, position=reference.position)
+    rec = Record(time=reference.time, voltage=reference.voltage, current=reference.current + noise[0],
+                 contact=reference.contact, position=reference.position,
+                 source=f"worst {estimator} run {wc['run']} of the Monte Carlo study")
     out = {"worst_case": wc, "record": rec, "model": mp}
     for e in ("ekf", estimator):
         out[e] = estimate(rec, mp, estimator=e, Q=result.Q[e], sigma_current=result.sigma_current,
