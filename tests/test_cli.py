@@ -58,6 +58,25 @@ def test_simulate_breaking_and_signal_csv(tmp_path):
     assert r.exit_code == 0 and "impact" in r.output
 
 
+def test_simulate_csv_is_a_record(tmp_path):
+    from softlanding.records import read_record
+
+    f = tmp_path / "sim.csv"
+    r = run("simulate", "--set", "z_max=1.4e-3", "--voltage", "50", "--t-end", "0.004", "--sample-period", "2e-5",
+            "--csv", str(f))
+    assert r.exit_code == 0, r.output
+    text = f.read_text().splitlines()
+    header = [line for line in text if not line.startswith("#")][0]
+    assert header == ("time [s],voltage [V],current [A],position [m],contact [-],velocity [m/s],flux [Wb],"
+                      "core_mmf [A],mode [-]")
+    rec = read_record(f)
+    assert rec.n_samples == 201 and rec.sample_period == pytest.approx(2e-5, rel=1e-12)
+    assert rec.metadata["actuator"] == "thesis-table-3.1" and rec.metadata["operation"] == "making"
+    assert [k for k, _, _ in rec.motion_intervals()] == ["making"]
+    r = run("simulate", "--voltage", "50", "--t-end", "0.004", "--sample-period", "0", "--csv", str(f))
+    assert r.exit_code == 2 and "sample_period" in r.output
+
+
 @pytest.mark.parametrize(
     "args, needle",
     [

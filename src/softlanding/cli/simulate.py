@@ -27,7 +27,9 @@ def simulate(
     rtol: float = typer.Option(1e-8, "--rtol", help="Relative tolerance of the integrator."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Write a figure (PNG/SVG/PDF)."),
-    csv_out: Optional[Path] = typer.Option(None, "--csv", help="Write the trajectory as CSV."),
+    csv_out: Optional[Path] = typer.Option(None, "--csv", help="Write the simulation as a record CSV (time, voltage, "
+                                           "current, position, contact; extra columns velocity, flux, core_mmf, mode)."),
+    sample_period: float = typer.Option(1e-5, "--sample-period", help="With --csv: sample period of the record [s]."),
 ):
     """Simulate one operation of an actuator and report its contacts (impact velocities)."""
     from .._startup import fast_numba_startup
@@ -59,7 +61,7 @@ def simulate(
     if plot:
         res.plot(plot, title=f"{params.name}, RAM-{model.upper()}, {operation}")
     if csv_out:
-        res.to_csv(csv_out)
+        res.to_csv(csv_out, sample_period=sample_period)
     s = res.summary()
     s["wall_time"] = wall
     if as_json:

@@ -110,17 +110,6 @@ class CoreFit:
         return out
 
 
-def _sample(tr, yr, ts):
-    """Values of a recorded trajectory at times ``ts``: the post-event value at duplicated times,
-    linear inside steps."""
-    idx = np.clip(np.searchsorted(tr, ts, side="right") - 1, 0, tr.size - 2)
-    t0 = tr[idx]
-    t1 = tr[idx + 1]
-    w = np.where(t1 > t0, (ts - t0) / np.where(t1 > t0, t1 - t0, 1.0), 0.0)
-    w = np.clip(w, 0.0, 1.0)
-    return yr[idx] + w * (yr[idx + 1] - yr[idx])
-
-
 def applied_voltage(record: Record, mode: str = "plateaus"):
     """The model input from a record: piecewise-constant plateau reconstruction or the raw samples."""
     from ..sim.signals import piecewise_constant
@@ -209,6 +198,7 @@ class CoreProblem:
     def simulate(self, values: dict):
         """Simulated (φ, ι) on the evaluation grid for the core parameters ``values``."""
         from ..sim import simulate
+        from ..sim.result import sample_trajectory
 
         self.n_eval += 1
         kw = {}
@@ -223,7 +213,7 @@ class CoreProblem:
         r = simulate(act, self.signal, model=self.model, t_end=self.t_end,
                      initial_state=[self.position, 0.0, 0.0, 0.0], fixed_position=True, rtol=self.rtol,
                      max_step=self.max_step, **kw)
-        return _sample(r.time, r.flux, self.ts), _sample(r.time, r.current, self.ts)
+        return sample_trajectory(r.time, r.flux, self.ts), sample_trajectory(r.time, r.current, self.ts)
 
     def residuals(self, values: dict) -> np.ndarray:
         phi, i = self.simulate(values)

@@ -18,6 +18,22 @@ MODE_NAMES = {
 }
 
 
+def sample_trajectory(tr, yr, ts):
+    """Values of a recorded trajectory ``(tr, yr)`` at times ``ts``: linear inside the integrator's
+    steps, the post-event value at a duplicated time (an event or a step of the input)."""
+    idx = np.clip(np.searchsorted(tr, ts, side="right") - 1, 0, tr.size - 2)
+    t0 = tr[idx]
+    t1 = tr[idx + 1]
+    w = np.where(t1 > t0, (ts - t0) / np.where(t1 > t0, t1 - t0, 1.0), 0.0)
+    w = np.clip(w, 0.0, 1.0)
+    return yr[idx] + w * (yr[idx + 1] - yr[idx])
+
+
+#: Default sample period [s] of :meth:`SimulationResult.to_record`: 100 kHz, the rate of the
+#: Section 2.5.2 identification records.
+RECORD_SAMPLE_PERIOD = 1e-5
+
+
 @dataclass(frozen=True)
 class Contact:
     """One impact of the armature on a stop.
@@ -140,12 +156,55 @@ class SimulationResult:
             "settings": self.settings,
         }
 
-    def to_csv(self, path) -> None:
-        """Write the trajectory as CSV with SI units in the header."""
-        header = "time [s],position [m],velocity [m/s],flux [Wb],core_mmf [A],current [A],voltage [V],mode"
-        data = np.column_stack([self.time, self.position, self.velocity, self.flux, self.core_mmf,
-                                self.current, self.voltage, self.mode])
-        np.savetxt(path, data, delimiter=",", header=header, comments="", fmt="%.10g")
+    def to_record(self, sample_period: float = RECORD_SAMPLE_PERIOD):
+        """The trajectory sampled every ``sample_period`` [s] as a :class:`~softlanding.records.Record`.
+
+        Samples t_k = t_0 + k T_s up to the end of the simulation; the continuous signals are
+        interpolated linearly inside the integrator's steps (:func:`sample_trajectory`), the
+        discrete state is the one in force at t_k (after an event at t_k). Columns: time, voltage,
+        current, position and the contact state q (6.9) from the mechanical part of the mode
+        (1 z_min, 2 motion, 3 z_max; a fixed-position simulation has no contact column and its
+        position in the metadata); extra columns velocity [m/s], flux [Wb] (``flux_linkage`` λ of
+        a reduced form), core_mmf [A] and mode [-] (Fig. 3.2).
+        """
+        from ..errors import SignalError
+        from ..records import Record
+
+        if not (isinstance(sample_period, (int, float)) and math.isfinite(sample_period) and sample_period > 0):
+            raise SignalError(f"sample_period = {sample_period!r} s must be a positive number")
+        if self.time.size < 2:
+            raise SignalError("to_record: the simulation kept no trajectory (record=False); simulate with record=True")
+        t0, t1 = float(self.time[0]), float(self.time[-1])
+        n = int(math.floor((t1 - t0) / sample_period * (1.0 + 1e-12))) + 1
+        if n < 2:
+            raise SignalError(f"sample_period = {sample_period:g} s is longer than the simulated time "
+                              f"{t1 - t0:g} s; choose a shorter one")
+        ts = t0 + np.arange(n) * sample_period
+        k = np.clip(np.searchsorted(self.time, ts, side="right") - 1, 0, self.time.size - 1)
+        mode = self.mode[k].astype(np.int64)
+        fixed = bool(self.settings.get("fixed_position", False))
+        position = sample_trajectory(self.time, self.position, ts)
+        meta = {"description": f"simulated: {self.actuator_name}, RAM-{self.model.upper()}"
+                               f"{' (reduced form)' if self.reduced else ''}, {self.input} input",
+                "actuator": self.actuator_name, "model": self.model, "input": self.input,
+                "sample_period": float(sample_period)}
+        if self.settings.get("operation"):
+            meta["operation"] = self.settings["operation"]
+        if fixed:
+            meta["position"] = float(self.position[0])
+        extra = {"velocity": sample_trajectory(self.time, self.velocity, ts),
+                 ("flux_linkage" if self.reduced else "flux"): sample_trajectory(self.time, self.flux, ts),
+                 "core_mmf": sample_trajectory(self.time, self.core_mmf, ts), "mode": mode}
+        return Record(time=ts, voltage=sample_trajectory(self.time, self.voltage, ts),
+                      current=sample_trajectory(self.time, self.current, ts), position=position,
+                      contact=None if fixed else (mode - 1) % 3 + 1, metadata=meta, extra=extra,
+                      source=f"simulation of {self.actuator_name}")
+
+    def to_csv(self, path, sample_period: float = RECORD_SAMPLE_PERIOD):
+        """Write :meth:`to_record` as a record CSV (docs/records.md); returns the path."""
+        from ..records import write_record_csv
+
+        return write_record_csv(path, self.to_record(sample_period))
 
     def resample(self, times) -> dict:
         """Linear interpolation of the continuous signals on ``times`` [s]."""
