@@ -59,7 +59,11 @@ LINEAR = {"c"}
 
 @dataclass
 class CoreFit:
-    """Result of :func:`fit_core`.
+    """Result of :func:`fit_core`: a hysteresis-core model (RAM-FK, RAM-JA, RAM-GP) fitted by
+    simulation to a fixed-armature voltage/current record, Section 2.5.2, with uncertainties.
+
+    (Not to be confused with :class:`softlanding.estimation.EstimatorCoreFit`, the two algebraic
+    core constants of the estimator model (6.40) fitted to sampled flux linkage and current.)
 
     Attributes
     ----------
@@ -104,17 +108,6 @@ class CoreFit:
             out["parameters"] = None
             out["last_iterate_not_fitted"] = self.last_iterate
         return out
-
-
-def _sample(tr, yr, ts):
-    """Values of a recorded trajectory at times ``ts``: the post-event value at duplicated times,
-    linear inside steps."""
-    idx = np.clip(np.searchsorted(tr, ts, side="right") - 1, 0, tr.size - 2)
-    t0 = tr[idx]
-    t1 = tr[idx + 1]
-    w = np.where(t1 > t0, (ts - t0) / np.where(t1 > t0, t1 - t0, 1.0), 0.0)
-    w = np.clip(w, 0.0, 1.0)
-    return yr[idx] + w * (yr[idx + 1] - yr[idx])
 
 
 def applied_voltage(record: Record, mode: str = "plateaus"):
@@ -176,8 +169,8 @@ class CoreProblem:
         self.flux = flux if flux is not None else estimate_flux(record, N=actuator.N)
         if self.flux.N is None:
             self.flux.N = actuator.N
-        z = record.metadata.get("position", actuator.z_min) if position is None else position
-        z = float(z)
+        held = record.require_fixed_position()
+        z = float((actuator.z_min if held is None else held) if position is None else position)
         if not (actuator.z_min <= z <= actuator.z_max):
             raise IdentificationError(f"position = {z:g} m is outside [z_min, z_max] = [{actuator.z_min:g}, "
                                       f"{actuator.z_max:g}] m of actuator '{actuator.name}'")
@@ -205,6 +198,7 @@ class CoreProblem:
     def simulate(self, values: dict):
         """Simulated (φ, ι) on the evaluation grid for the core parameters ``values``."""
         from ..sim import simulate
+        from ..sim.result import sample_trajectory
 
         self.n_eval += 1
         kw = {}
@@ -219,7 +213,7 @@ class CoreProblem:
         r = simulate(act, self.signal, model=self.model, t_end=self.t_end,
                      initial_state=[self.position, 0.0, 0.0, 0.0], fixed_position=True, rtol=self.rtol,
                      max_step=self.max_step, **kw)
-        return _sample(r.time, r.flux, self.ts), _sample(r.time, r.current, self.ts)
+        return sample_trajectory(r.time, r.flux, self.ts), sample_trajectory(r.time, r.current, self.ts)
 
     def residuals(self, values: dict) -> np.ndarray:
         phi, i = self.simulate(values)
@@ -286,8 +280,9 @@ def fit_core(record: Record, actuator, model: str, *, initial: dict | None = Non
     Parameters
     ----------
     record : Record
-        Validated record of the Section 2.5.2 protocol (armature fixed at ``position``, default the
-        record's metadata or z_min).
+        Record of the Section 2.5.2 protocol (checked by :meth:`~softlanding.records.Record.validate_for_identification`),
+        the armature held at ``position``: default the record's (its metadata or position column,
+        :meth:`~softlanding.records.Record.require_fixed_position`) or z_min.
     actuator : ActuatorParameters
         Known parameters (Table 2.2 and the gap, Table 2.3); its core values are the first start.
     model : {"fk", "ja", "gp"}
