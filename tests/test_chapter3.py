@@ -9,6 +9,12 @@ from typer.testing import CliRunner
 
 from softlanding.cli import app
 from softlanding.errors import ParameterError
+from softlanding.plotting import (
+    plot_open_loop_case,
+    plot_open_loop_histograms,
+    plot_phase_portraits,
+    plot_sigma_z_sweep,
+)
 from softlanding.sim import simulate
 from softlanding.thesis import chapter3 as c3
 from softlanding.sim import montecarlo as mc
@@ -80,7 +86,7 @@ def test_phase_portraits(valve, table):
 
 def test_plots_of_figures_3_4_and_3_5(valve, tmp_path):
     pp = c3.phase_portraits(valve)
-    c3.plot_phase_portraits(pp, tmp_path / "fig34.png")
+    plot_phase_portraits(pp, tmp_path / "fig34.png")
     assert (tmp_path / "fig34.png").stat().st_size > 10_000
 
 
@@ -96,7 +102,7 @@ def test_sigma_z_sweep_pos_better_and_growing(valve, tmp_path):
         assert np.all(np.diff(rec["expected_contact_velocity"]) > 0)
     # EOS does not depend on σ_z: the same trajectory, the same energy
     assert np.ptp(eos["energy"]) < 1e-9 * eos["energy"][0]
-    c3.plot_sigma_z_sweep(sw, tmp_path / "fig35.png")
+    plot_sigma_z_sweep(sw, tmp_path / "fig35.png")
     assert (tmp_path / "fig35.png").stat().st_size > 10_000
     with pytest.raises(ParameterError, match="sigmas"):
         c3.sigma_z_sweep(valve, sigmas=(1e-6, -1e-6))
@@ -190,14 +196,14 @@ def test_monte_carlo_voltage_without_temperature_spread_is_best_for_making(grid)
 def test_histogram_figures(grid, tmp_path):
     for op in ("making", "breaking"):
         p = tmp_path / f"{op}.png"
-        c3.plot_open_loop_histograms(grid["cases"], op, p)
+        plot_open_loop_histograms(grid["cases"], op, p)
         assert p.stat().st_size > 20_000
-    c3.plot_open_loop_case(grid["cases"][0], tmp_path / "case.png")
+    plot_open_loop_case(grid["cases"][0], tmp_path / "case.png")
     assert (tmp_path / "case.png").stat().st_size > 10_000
     lines = c3.format_grid(grid)
     assert len(lines) == 1 + 2 * len(grid["cases"])
     with pytest.raises(ParameterError, match="operation"):
-        c3.plot_open_loop_histograms(grid["cases"], "closing")
+        plot_open_loop_histograms(grid["cases"], "closing")
 
 
 # ------------------------------------------------------------------------------------ CLI

@@ -14,6 +14,7 @@ from softlanding.model import preset
 from softlanding.design.fullcycle import full_cycle, pre_takeoff_time
 from softlanding.design.optimal import solve_optimal
 from softlanding.errors import ParameterError
+from softlanding.plotting import plot_full_cycle_signal, plot_optimal_trajectories
 from softlanding.sim import read_signal_csv, simulate
 
 VALVE = preset("thesis-table-3.1")
@@ -153,7 +154,7 @@ def test_bad_requests(cycles):
 def test_figures_are_written(cycles, tmp_path):
     tr_pos, fc = cycles[("making", "pos")]
     tr_eos, _ = cycles[("making", "eos")]
-    tr_pos.plot(tmp_path / "traj.png", others=[tr_eos])
-    fc.plot(tmp_path / "cycle.png")
+    plot_optimal_trajectories([tr_pos, tr_eos], tmp_path / "traj.png")
+    plot_full_cycle_signal(fc, tmp_path / "cycle.png")
     assert (tmp_path / "traj.png").stat().st_size > 10_000
     assert (tmp_path / "cycle.png").stat().st_size > 10_000

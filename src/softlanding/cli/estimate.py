@@ -96,7 +96,9 @@ def run(data: Path = typer.Option(..., "--data", help="CSV with columns time [s]
     elif plot is None:
         plot = data.with_name(data.stem + "_estimate.png")
     if plot is not None:
-        res.plot(plot, title=f"{estimator} on {data.name}")
+        from ..plotting.estimation import plot_estimate
+
+        plot_estimate(res, plot, title=f"{estimator} on {data.name}")
     summary = {"estimator": estimator, "samples": rec.n_samples, "sample_period": rec.sample_period,
                "motions": [{"operation": k, "k0": a, "kf": b} for k, a, b in rec.motion_intervals()],
                "core_constants": {"R_c0": model.R_c0, "lambda_sat": model.lambda_sat, "source": core_src},
@@ -126,8 +128,8 @@ def reference(out: Path = typer.Option(..., "--out", help="CSV record to write (
               fit_plot: Optional[Path] = typer.Option(None, "--fit-plot", help="Write the R_c0#/lambda_sat fit plot."),
               as_json: bool = typer.Option(False, "--json", help="Print a JSON summary.")):
     """Write the RAM-JA reference record of Section 6.4.1 (Table 6.1) with noisy current."""
-    from ..estimation import plot_core_fit
-    from ..thesis.chapter6 import nominal_estimator_model, plot_reference, reference_cycle
+    from ..plotting.estimation import plot_core_fit, plot_reference_cycle
+    from ..thesis.chapter6 import nominal_estimator_model, reference_cycle
 
     if not (math.isfinite(sigma_current) and sigma_current >= 0):
         raise ParameterError(f"--sigma-current = {sigma_current!r} must be >= 0 A")
@@ -135,7 +137,7 @@ def reference(out: Path = typer.Option(..., "--out", help="CSV record to write (
     model, fit = nominal_estimator_model(ref, return_fit=True)
     ref.record(seed, sigma_current).to_csv(out)
     if plot is not None:
-        plot_reference(ref, plot)
+        plot_reference_cycle(ref, plot)
     if fit_plot is not None:
         plot_core_fit(fit, model, ref.normalized_position(), ref.flux_linkage(), ref.current, fit_plot, time=ref.time)
     summary = {"output": str(out), **ref.summary(), "table_6_2": {k: v for k, v, _ in model.table()},
@@ -164,12 +166,11 @@ def study(delta_eps: List[float] = typer.Option(..., "--delta-eps", help="Interv
           plot: Optional[Path] = typer.Option(None, "--plot", help="Fig. 6.3 (sweep) or Fig. 6.4 (one delta-eps)."),
           progress: bool = typer.Option(False, "--progress", help="Progress bar on stderr.")):
     """Monte Carlo comparison of EKF, ERTSS, ERTSS\\e_iota, ERTSS\\e_F (Sections 6.4.3-6.4.4)."""
+    from ..plotting.estimation import plot_estimation_sweep, plot_worst_case
     from ..thesis.chapter6 import (
         format_table,
         monte_carlo,
         nominal_estimator_model,
-        plot_sweep,
-        plot_worst_case,
         reference_cycle,
         worst_case_estimates,
     )
@@ -194,7 +195,7 @@ def study(delta_eps: List[float] = typer.Option(..., "--delta-eps", help="Interv
                                    store=None if store is None else str(store), progress=progress))
     if plot is not None:
         if len(results) > 1:
-            plot_sweep(results, plot)
+            plot_estimation_sweep(results, plot)
         else:
             plot_worst_case(worst_case_estimates(results[0], ref, model), plot)
     if as_json:

@@ -56,9 +56,9 @@ def identify_core(data: str = typer.Option(..., "--data", help="record (.csv or 
     flux = estimate_flux(rec, N=act.N)
     fit = fit_core(rec, act, model, flux=flux, position=position, n_starts=starts, max_nfev=max_nfev)
     if plot:
-        from ..thesis.chapter2 import plot_loops
+        from ..plotting.identification import plot_hysteresis_loops
 
-        plot_loops(rec, flux, {model: fit}, act, plot)
+        plot_hysteresis_loops({model: fit}, {model: fit.loop(rec, act, flux=flux)}, plot)
     d = fit.as_dict()
     if as_json:
         _echo_json(d)

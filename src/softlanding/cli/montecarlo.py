@@ -115,6 +115,7 @@ def open_loop(
         raise ParameterError(f"--sigma-temperature {sigma_temperature}: give a non-negative temperature deviation [K]")
     params = _load(actuator, set_)
     _start()
+    from ..plotting.montecarlo import plot_open_loop_case
     from ..thesis import chapter3 as c3
 
     try:
@@ -125,7 +126,7 @@ def open_loop(
     except KeyboardInterrupt:
         _interrupted(store)
     if plot is not None:
-        c3.plot_open_loop_case(study, plot)
+        plot_open_loop_case(study, plot)
     if as_json:
         _echo_json(_case_json(study))
         return
@@ -159,6 +160,7 @@ def figures(
     _check_exec(runs, workers, scheduler, chunk_size, local)
     params = _load(actuator, set_)
     _start()
+    from ..plotting.montecarlo import plot_open_loop_histograms
     from ..thesis import chapter3 as c3
 
     t0 = time.perf_counter()
@@ -169,8 +171,8 @@ def figures(
     except KeyboardInterrupt:
         _interrupted(store_dir)
     figs = [Path(out) / "fig3_7_making.png", Path(out) / "fig3_8_breaking.png"]
-    c3.plot_open_loop_histograms(grid["cases"], "making", figs[0])
-    c3.plot_open_loop_histograms(grid["cases"], "breaking", figs[1])
+    plot_open_loop_histograms(grid["cases"], "making", figs[0])
+    plot_open_loop_histograms(grid["cases"], "breaking", figs[1])
     wall = time.perf_counter() - t0
     if as_json:
         _echo_json({"cases": [_case_json(c) for c in grid["cases"]], "findings": grid["findings"],
@@ -196,7 +198,7 @@ def show(
     plot: Optional[Path] = typer.Option(None, "--plot", help="Write the v_c,eq histograms."),
 ):
     """Summarize a stored open-loop study (without recomputing anything)."""
-    from ..thesis import chapter3 as c3
+    from ..plotting.montecarlo import plot_open_loop_case
     from ..sim import montecarlo as mc
 
     res = mc.load_study(store, allow_partial=allow_partial)
@@ -208,7 +210,7 @@ def show(
                 "actuator": p.get("actuator", "?"), "n_runs": int(res.run_index.size), "seed": res.seed}
     study = {"summary": mc.summarize_commutations(res), "result": res, "settings": settings}
     if plot is not None:
-        c3.plot_open_loop_case(study, plot)
+        plot_open_loop_case(study, plot)
     if as_json:
         _echo_json({**settings, "operations": study["summary"], "complete": res.complete, "store": str(store),
                     "compute_time": res.compute_time})

@@ -59,7 +59,8 @@ def study(search: str = typer.Option("bo", help="bo | nm | ps | baseline"),
     """Monte Carlo R2R study of one search and one sigma_p (or sigma_z)."""
     from ..control.search import SEARCHES
     from ..errors import ParameterError
-    from ..thesis.chapter4 import plot_study, r2r_study, summarize
+    from ..plotting.control import plot_running_cost
+    from ..thesis.chapter4 import r2r_study, summarize
 
     if search not in SEARCHES:
         raise ParameterError(f"--search {search!r}: use one of {', '.join(SEARCHES)}")
@@ -70,8 +71,8 @@ def study(search: str = typer.Option("bo", help="bo | nm | ps | baseline"),
                     store=store, progress=not json_out)
     sm = summarize(res)
     if plot:
-        plot_study({search: sm}, plot, f"({input}, sigma_p = {sigma_p:g})" if input == "current" else
-                   f"(voltage, sigma_z = {sigma_z:g} m)")
+        plot_running_cost({search: sm}, plot, f"({input}, sigma_p = {sigma_p:g})" if input == "current" else
+                          f"(voltage, sigma_z = {sigma_z:g} m)")
     if json_out:
         _echo_json({"search": search, "input": input, "runs": runs, "commutations": commutations,
                     "sigma_p": sigma_p, "sigma_z": sigma_z if input == "voltage" else None, "seed": seed,
@@ -106,8 +107,8 @@ def experiment(searches: str = typer.Option("ps,nm,bo", help="comma-separated se
         current_setup,
         experiment_study,
         improvements,
-        plot_experiment,
     )
+    from ..plotting.control import plot_normalized_costs
 
     names = [x.strip() for x in searches.split(",") if x.strip()]
     bad = [x for x in names if x not in SEARCHES]
@@ -122,7 +123,7 @@ def experiment(searches: str = typer.Option("ps,nm,bo", help="comma-separated se
                                scheduler=scheduler, workers=workers, progress=not json_out)
         imps[name], walls[name] = improvements(res, firsts), res.wall_time
     if plot:
-        plot_experiment(imps, plot, f"{units} valves × {sessions} sessions (simulated)")
+        plot_normalized_costs(imps, plot, f"{units} valves × {sessions} sessions (simulated)")
     if json_out:
         _echo_json({"units": units, "sessions": sessions, "commutations": commutations, "sigma_p": sigma_p,
                     "uncontrolled_voltage": voltage, "seed": seed, "wall_time": walls,

@@ -95,9 +95,10 @@ def convergence(
         mc.pop("nominal", None)
         out["monte_carlo"] = mc
     if plot:
-        from ..thesis.chapter5 import plot_reference_signals
+        from ..plotting.control import plot_reference_signals
+        from ..thesis.chapter5 import reference_signal_sets
 
-        plot_reference_signals(params, (tau_mov,), path=plot)
+        plot_reference_signals(reference_signal_sets(params, (tau_mov,)), path=plot)
     if as_json:
         _echo_json(out)
         return
@@ -161,7 +162,10 @@ def simulate(
     res = simulate_closed_loop(params, traj, ctrl, T_s, rtol=rtol, substeps=sub)
     s = res.summary()
     if plot:
-        res.plot(plot, title=f"SMC, T_s = {T_s * 1e6:g} µs, u_max = {u_max:g} V")
+        from ..plotting.control import plot_closed_loop_states
+
+        plot_closed_loop_states({res.sample_period: res}, plot,
+                                title=f"SMC, T_s = {T_s * 1e6:g} µs, u_max = {u_max:g} V")
     if as_json:
         _echo_json(s)
         return
@@ -199,6 +203,7 @@ def sweep(
     from .._startup import fast_numba_startup
 
     fast_numba_startup()
+    from ..plotting.control import plot_closed_loop_states, plot_sampling_sweep
     from ..thesis import chapter5 as c5
 
     _positive_option("--tau-mov", tau_mov, "s")
@@ -223,9 +228,9 @@ def sweep(
                                  land_after_motion=land_after_motion, keep=keep)
     results = out.pop("results", {})
     if plot:
-        c5.plot_sampling_sweep(out, plot)
+        plot_sampling_sweep(out, plot)
     if plot_states and results:
-        c5.plot_closed_loop_states(results, plot_states)
+        plot_closed_loop_states(results, plot_states)
     if as_json:
         _echo_json(out)
         return

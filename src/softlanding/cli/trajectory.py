@@ -85,7 +85,9 @@ def trajectory(
     if out is not None:
         tr.to_csv(out)
     if plot is not None:
-        tr.plot(plot, title=f"{params.name}: {method.upper()} {operation}")
+        from ..plotting.design import plot_optimal_trajectories
+
+        plot_optimal_trajectories([tr], plot, title=f"{params.name}: {method.upper()} {operation}")
     s["wall_time"] = time.perf_counter() - t_cli
     if as_json:
         _echo_json(_clean(s))

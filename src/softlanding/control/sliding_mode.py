@@ -294,12 +294,6 @@ class ClosedLoopResult:
             "settings": self.settings,
         }
 
-    def plot(self, path=None, title: str | None = None):
-        """Figure of z (with z_ref), v (with v_ref), φ and u against time; saved if ``path``."""
-        from ..thesis.chapter5 import plot_closed_loop_states
-
-        return plot_closed_loop_states({self.sample_period: self}, path=path, title=title)
-
 
 def _initial_state(actuator, z0: float, u_max: float):
     tol = 1e-12 * max(1.0, abs(actuator.z_max))

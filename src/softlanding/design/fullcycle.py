@@ -199,31 +199,6 @@ class FullCycleSignal:
 
         write_signal_csv(path, self.time, voltage=self.voltage, current=self.current)
 
-    def plot(self, path=None, title: str | None = None):
-        """Fig. 3.6-style figure: voltage and current with the interval boundaries, and the position."""
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
-        tm = self.time * 1e3
-        axes[0].plot(tm, self.voltage)
-        axes[1].plot(tm, self.current)
-        sim = self.simulation
-        axes[2].plot(sim.time * 1e3, sim.position * 1e3)
-        for ax, lab in zip(axes, ("voltage [V]", "current [A]", "z [mm]")):
-            for tb in (self.t_takeoff, self.t_optimized_end):
-                ax.axvline(tb * 1e3, color="k", lw=0.6, ls=":")
-            ax.set_ylabel(lab)
-            ax.grid(True, alpha=0.3)
-        axes[-1].set_xlabel("t [ms]")
-        fig.suptitle(title or f"{self.method.upper()} {self.operation}: full-cycle signals")
-        fig.tight_layout()
-        from ..plotting.figures import save_figure
-
-        return save_figure(fig, path)
-
 
 def full_cycle(actuator, operation: str, trajectory, *, hold_time: float | None = None,
                sample_period: float = 1e-6, rtol: float = 1e-9) -> FullCycleSignal:

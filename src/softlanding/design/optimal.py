@@ -660,40 +660,6 @@ class OptimalTrajectory:
                                 self.acceleration, self.bounced_acceleration])
         np.savetxt(path, data, delimiter=",", header=header, comments="", fmt="%.10g")
 
-    def plot(self, path=None, others: Sequence["OptimalTrajectory"] = (), title: str | None = None):
-        """Fig. 3.3-style figure: u, ι and h#, a_b,sat, v, z against time (several trajectories).
-
-        Returns the matplotlib Figure; saved to ``path`` if given.
-        """
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        trajs = [self, *others]
-        fig, axes = plt.subplots(5, 1, figsize=(7, 10), sharex=True)
-        for tr in trajs:
-            lab = f"{tr.method.upper()} {tr.operation}"
-            tm = tr.time * 1e3
-            axes[0].plot(tm, tr.u, label=lab)
-            ln, = axes[1].plot(tm, tr.i, label=f"{lab} ι (3.44)")
-            axes[1].plot(tm, tr.h_aux, "--", color=ln.get_color(), lw=0.8, label=f"{lab} h# (3.43)")
-            axes[2].plot(tm, tr.bounced_acceleration, label=lab)
-            axes[3].plot(tm, tr.v, label=lab)
-            axes[4].plot(tm, tr.z * 1e3, label=lab)
-        for ax, lab in zip(axes, ("u [V]", "ι, h# [A]", "a_b,sat [m/s²]", "v [m/s]", "z [mm]")):
-            ax.set_ylabel(lab)
-            ax.grid(True, alpha=0.3)
-        axes[0].legend(fontsize=8)
-        axes[1].legend(fontsize=7)
-        axes[-1].set_xlabel("t [ms]")
-        if title:
-            fig.suptitle(title)
-        fig.tight_layout()
-        from ..plotting.figures import save_figure
-
-        return save_figure(fig, path)
-
 
 # ----------------------------------------------------------------------------------- solving
 def _validate(actuator, operation, method, sigma_z, t_final, z_final, weights, u_lb, u_ub, smoothing, tol):

@@ -24,7 +24,7 @@ from .filters import (
     read_record_csv,
     smoothing_intervals,
 )
-from .fit import CoreFit, fit_core_reluctance, plot_core_fit
+from .fit import CoreFit, fit_core_reluctance
 from .model import PERTURBED_PARAMETERS, EstimatorModel, perturbation_draws
 
 __all__ = [
@@ -38,7 +38,6 @@ __all__ = [
     "PERTURBED_PARAMETERS",
     "estimate",
     "fit_core_reluctance",
-    "plot_core_fit",
     "operation_index",
     "perturbation_draws",
     "process_noise_matrix",

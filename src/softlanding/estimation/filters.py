@@ -10,7 +10,7 @@ User-facing API of Chapter 6 on top of the compiled kernels (:mod:`softlanding.e
   non-zero variances) or any 5 × 5 positive semi-definite matrix.
 * :func:`estimate` - one of the estimators of Section 6.4.2 (``ekf``, ``ertss``, ``ertss-no-ei``,
   ``ertss-no-ef``) on a record; returns an :class:`EstimationResult` with the position and
-  velocity estimates and their standard deviations (CSV, plot).
+  velocity estimates and their standard deviations (CSV; figure: :func:`softlanding.plotting.plot_estimate`).
 
 State x = (z#_k, z#_{k−1}, λ_k, e_ι,k, e_F,k) (6.6); position z = z_min + l_z z#, velocity
 v = l_z (z#_k − z#_{k−1})/T_s (6.1), (6.11), with variance l_z² (P00 + P11 − 2 P01)/T_s².
@@ -363,44 +363,6 @@ class EstimationResult:
                             repr(float(self.state[k, 2])), repr(float(self.state[k, 3])), repr(float(self.state[k, 4])),
                             int(self.contact[k])])
         return path
-
-    def plot(self, path=None, title: str | None = None):
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        t = self.time * 1e3
-        fig, ax = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
-        ax[0].fill_between(t, (self.position - 2 * self.position_std) * 1e3, (self.position + 2 * self.position_std) * 1e3,
-                           color="C0", alpha=0.25, lw=0, label="±2σ")
-        ax[0].plot(t, self.position * 1e3, "C0", label=self.estimator.upper())
-        if self.estimator != "ekf":
-            m = self.model
-            ax[0].plot(t, (m.z_min + m.travel * self.filtered_state[:, 0]) * 1e3, "C1--", lw=1, label="EKF (forward pass)")
-        if self.reference_position is not None:
-            ax[0].plot(t, self.reference_position * 1e3, "k:", lw=1.2, label="true")
-        ax[0].set_ylabel("position [mm]")
-        ax[0].legend(fontsize=8)
-        ax[1].fill_between(t, self.velocity - 2 * self.velocity_std, self.velocity + 2 * self.velocity_std,
-                           color="C0", alpha=0.25, lw=0)
-        ax[1].plot(t, self.velocity, "C0")
-        if self.reference_position is not None:
-            vr = np.zeros_like(self.reference_position)
-            vr[1:] = np.diff(self.reference_position) / np.diff(self.time)
-            ax[1].plot(t, vr, "k:", lw=1.2)
-        ax[1].set_ylabel("velocity [m/s]")
-        ax[2].step(t, self.contact, where="post", color="k")
-        ax[2].set_ylabel("contact q")
-        ax[2].set_yticks([1, 2, 3])
-        ax[2].set_xlabel("time [ms]")
-        if title:
-            fig.suptitle(title)
-        fig.tight_layout()
-        if path is not None:
-            fig.savefig(path, dpi=120)
-            plt.close(fig)
-        return fig
 
 
 #: Operation kinds of a motion, in the order of the per-operation process noise (``Q[kind]``).

@@ -97,38 +97,3 @@ def fit_core_reluctance(model, z_norm, flux_linkage, current, mask=None) -> Core
     r = resid(sol.x)
     return CoreFit(R_c0=rc0, lambda_sat=ls, rms_residual=float(np.sqrt(np.mean(r ** 2))),
                    max_residual=float(np.max(np.abs(r))), n_samples=int(zs.size))
-
-
-def plot_core_fit(fit: CoreFit, model, z_norm, flux_linkage, current, path=None, time=None):
-    """Figure of the fit: core current ι − R_g# λ against λ (reference loop and fitted R_c# λ),
-    and the current of the reference against h#(z#_ref, λ_ref, 0) with the fitted constants."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    zs = np.asarray(z_norm, dtype=float)
-    lam = np.asarray(flux_linkage, dtype=float)
-    cur = np.asarray(current, dtype=float)
-    m = fit.apply(model)
-    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
-    ax[0].plot(lam * 1e3, (cur - model.gap_reluctance(zs) * lam) * 1e3, ".", ms=2, label="reference (RAM-JA)")
-    grid = np.linspace(0.0, float(np.max(np.abs(lam))), 200)
-    ax[0].plot(grid * 1e3, m.core_reluctance(grid) * grid * 1e3, "-",
-               label=f"fit: R_c0# = {fit.R_c0:.3g} 1/H, λ_sat = {fit.lambda_sat:.4g} Wb")
-    ax[0].set_xlabel("flux linkage λ [mWb]")
-    ax[0].set_ylabel("ι − R_g#(z#) λ [mA]")
-    ax[0].set_title("core term of h# (6.2), (6.40)")
-    ax[0].legend(fontsize=8)
-    t = np.arange(cur.size) if time is None else np.asarray(time, dtype=float) * 1e3
-    ax[1].plot(t, cur * 1e3, label="reference current")
-    ax[1].plot(t, m.current(zs, lam) * 1e3, "--", label="h#(z#_ref, λ_ref, 0), fitted")
-    ax[1].set_xlabel("time [ms]" if time is not None else "sample")
-    ax[1].set_ylabel("current [mA]")
-    ax[1].set_title(f"rms residual {fit.rms_residual * 1e3:.2f} mA")
-    ax[1].legend(fontsize=8)
-    fig.tight_layout()
-    if path is not None:
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-    return fig

@@ -93,6 +93,23 @@ class CoreFit:
     inflation: float = 1.0
     flux_estimate: dict = field(default_factory=dict)
 
+    def loop(self, record: Record, actuator, *, flux: FluxEstimate | None = None) -> dict:
+        """The ι-φ curve of the fitted model on ``record`` (Fig. 2.9) beside the record's own.
+
+        The model is simulated with the fitted parameters (the last iterate if the fit failed) on
+        the record's evaluation grid (:class:`CoreProblem` with its default settings); ``flux`` is
+        the record's flux estimate (estimated from the record if not given).
+
+        Returns
+        -------
+        dict of ndarray
+            ``record_current`` [A] and ``record_flux`` [Wb] of the record, ``model_current`` and
+            ``model_flux`` of the fitted model, on the same samples.
+        """
+        prob = CoreProblem(record, actuator, self.model, flux=flux)
+        phi, i = prob.simulate(self.parameters or self.last_iterate)
+        return {"record_current": prob.i_exp, "record_flux": prob.phi_exp, "model_current": i, "model_flux": phi}
+
     def as_dict(self):
         out = {"model": self.model, "converged": self.converged, "at_bounds": self.at_bounds, "message": self.message,
                "cost": self.cost, "errors": self.errors, "n_evaluations": self.n_evaluations,

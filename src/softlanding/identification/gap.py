@@ -40,6 +40,10 @@ class GapFit:
     converged: bool
     message: str
 
+    def evaluate(self, z):
+        """(R_g, R_g') of the fitted (2.30), (2.32) at positions ``z`` [m] ([1/H], [1/(H m)])."""
+        return gap_model(z, **self.parameters)
+
     def as_dict(self):
         return {"parameters": {k: {"value": v, "unit": UNITS[k], "std": self.std[k]} for k, v in self.parameters.items()},
                 "NRMSE_reluctance": self.nrmse_reluctance, "NRMSE_derivative": self.nrmse_derivative,

@@ -156,7 +156,11 @@ class SimulationResult:
         return out
 
     def plot(self, path=None, title: str | None = None):
-        """Figure of u, ι, φ, z and v against time with the contacts marked; saved if ``path``."""
-        from ..plotting.figures import plot_simulation
+        """Figure of u, ι, φ, z and v against time with the contacts marked; saved if ``path``.
+
+        Returns a :class:`matplotlib.figure.Figure` (:func:`softlanding.plotting.plot_simulation`);
+        the matplotlib backend is left as it is.
+        """
+        from ..plotting.simulation import plot_simulation
 
         return plot_simulation([self], path=path, title=title)

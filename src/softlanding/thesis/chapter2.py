@@ -17,6 +17,8 @@ import time
 
 import numpy as np
 
+from ..plotting.identification import plot_hysteresis_loops
+
 THESIS_TABLE_2_5 = {"fk": (9.536, 11.752), "ja": (2.055, 3.218), "gp": (2.671, 2.104)}
 THESIS_TIMING_MS = {"fk": 14.37, "ja": 26.06, "gp": 209.37}
 
@@ -227,9 +229,10 @@ def compare_models(*, quick: bool = False, seed: int = 0, actuator=None, preisac
            "flux_estimate": flux.as_dict(),
            "truth": {"preisach": pr.as_dict()}}
     if plot:
-        plot_loops(record, flux, fits, valve, plot,
-                   title=f"record made with the {pr.name} core ({pr.distribution} Preisach density)"
-                   if generated else None)
+        loops = {m: f.loop(record, valve, flux=flux) for m, f in fits.items()}
+        plot_hysteresis_loops(fits, loops, plot,
+                              title=f"record made with the {pr.name} core ({pr.distribution} Preisach density)"
+                              if generated else None)
         out["plot"] = str(plot)
     return out
 
@@ -260,34 +263,3 @@ def compare_models_over_records(seeds=(0, 1, 2, 3, 4), *, quick: bool = False, p
         summary[key] = {"per_record": vals, "median": statistics.median(vals),
                         "worst": max(vals) if key.startswith("ja_") else min(vals)}
     return {"seeds": seeds, "runs": runs, "ratios": summary}
-
-
-def plot_loops(record, flux, fits, actuator, path, title: str | None = None):
-    """Fig. 2.9-style ι-φ curves: the record (flux estimate vs current) and each fitted model;
-    ``title`` (e.g. the records' true core) heads the figure."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from ..identification.core import CoreProblem
-
-    fig, axes = plt.subplots(1, len(fits), figsize=(4.2 * len(fits), 3.6), sharey=True)
-    axes = np.atleast_1d(axes)
-    for ax, (m, f) in zip(axes, fits.items()):
-        prob = CoreProblem(record, actuator, m, flux=flux)
-        vals = f.parameters or f.last_iterate
-        phi, i = prob.simulate(vals)
-        ax.plot(prob.i_exp, 1e6 * prob.phi_exp, ".", ms=1, color="0.6", label="record (estimated φ)")
-        ax.plot(i, 1e6 * phi, "-", lw=0.8, label=f"RAM-{m.upper()} fit")
-        ax.set_xlabel("ι [A]")
-        ax.set_title(f"RAM-{m.upper()}: wNRMSE φ {100 * f.errors['wNRMSE_flux']:.2f} %, ι "
-                     f"{100 * f.errors['wNRMSE_current']:.2f} %", fontsize=8)
-        ax.legend(fontsize=7)
-    axes[0].set_ylabel("φ [µWb]")
-    if title:
-        fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path

@@ -3,21 +3,22 @@
 * :func:`table_3_3` - E[|V_c|], E[|A_b|] and the energy of EOS and POS for both operations
   (Table 3.3), beside the thesis' figures;
 * :func:`sigma_z_sweep` - the expectations for a wide range of contact-position deviations σ_z
-  (Fig. 3.5), with :func:`plot_sigma_z_sweep`;
+  (Fig. 3.5), drawn by :func:`softlanding.plotting.plot_sigma_z_sweep`;
 * :func:`phase_portraits` - velocity and saturated bounced acceleration against position around
-  the expected contact position, with the contact-position density (Fig. 3.4), with
-  :func:`plot_phase_portraits`;
+  the expected contact position, with the contact-position density (Fig. 3.4), drawn by
+  :func:`softlanding.plotting.plot_phase_portraits`;
 * :func:`open_loop_study` - one Monte Carlo case of Figs. 3.7-3.8: the full-cycle signals of an
   optimal solution (Fig. 3.6) applied open loop, as voltage or as ideal current, to perturbed
   valves (3.64)-(3.67); equivalent contact velocity (3.68) and bounces per operation;
-  :func:`open_loop_grid` runs the eight cases of the figures and :func:`plot_open_loop_histograms`
-  draws them (relative-frequency histograms split by bounce / no bounce).
+  :func:`open_loop_grid` runs the eight cases of the figures and
+  :func:`softlanding.plotting.plot_open_loop_histograms` draws them (relative-frequency histograms
+  split by bounce / no bounce).
 
 The optimal trajectories come from :func:`softlanding.design.optimal.solve_optimal` and the
 full-cycle signals from :func:`softlanding.design.fullcycle.full_cycle` (the current signal for
 the ideal current source is resampled densely by :func:`current_signal`); the Monte Carlo runs on
 :func:`softlanding.sim.montecarlo.run_study` with the compiled batch kernel. Every result is
-a plain dict (JSON-ready apart from the ``result`` objects), figures use matplotlib lazily.
+a plain dict (JSON-ready apart from the ``result`` objects).
 """
 
 from __future__ import annotations
@@ -30,7 +31,6 @@ from typing import Iterable, Mapping, Sequence
 import numpy as np
 
 from ..errors import ParameterError
-from ..plotting.figures import save_figure
 from ..sim import montecarlo as mc
 
 #: Table 3.3 as printed, for comparison only (never used in computations).
@@ -243,30 +243,6 @@ def sigma_z_sweep(actuator=None, sigmas: Iterable[float] = DEFAULT_SIGMAS,
     return out
 
 
-def plot_sigma_z_sweep(sweep: Mapping, path=None):
-    """Fig. 3.5: |E| of contact velocity (top) and bounced acceleration (bottom) against σ_z."""
-    plt = _mpl()
-    ops = [op for op in ("making", "breaking") if op in sweep]
-    fig, axes = plt.subplots(2, len(ops), figsize=(5 * len(ops), 6.5), squeeze=False)
-    s = np.asarray(sweep["sigma_z"])
-    for j, op in enumerate(ops):
-        for m, style in (("eos", "s--"), ("pos", "o-")):
-            if m not in sweep[op]:
-                continue
-            rec = sweep[op][m]
-            axes[0, j].loglog(s, rec["expected_contact_velocity"], style, label=m.upper())
-            axes[1, j].semilogx(s, rec["expected_bounced_acceleration"], style, label=m.upper())
-        axes[0, j].set_title(op)
-        axes[0, j].set_ylabel("E[|V_c|] [m/s]")
-        axes[1, j].set_ylabel("E[|A_b|] [m/s²]")
-        for ax in axes[:, j]:
-            ax.set_xlabel("σ_z [m]")
-            ax.grid(True, which="both", alpha=0.3)
-            ax.legend(fontsize=8)
-    fig.tight_layout()
-    return save_figure(fig, path)
-
-
 # ------------------------------------------------------------------------------- Fig. 3.4
 def phase_portraits(actuator=None, n_sigma: float = 4.0, **solve_kw) -> dict:
     """Velocity v(z) and saturated bounced acceleration a_b,sat(z) near μ_z, and the density (Fig. 3.4).
@@ -301,35 +277,6 @@ def phase_portraits(actuator=None, n_sigma: float = 4.0, **solve_kw) -> dict:
                    density=(np.exp(-0.5 * ((zz - mu) / sz) ** 2) / (sz * math.sqrt(2 * math.pi))).tolist())
         out[op] = rec
     return out
-
-
-def plot_phase_portraits(portraits: Mapping, path=None):
-    """Fig. 3.4: v(z) (top), a_b,sat(z) (middle) and ρ_Zc(z) (bottom), making left, breaking right."""
-    plt = _mpl()
-    fig, axes = plt.subplots(3, 2, figsize=(10, 8.5), sharex="col")
-    for j, op in enumerate(("making", "breaking")):
-        d = portraits[op]
-        mu = d["mu_z"]
-        for m, style in (("eos", "--"), ("pos", "-")):
-            z = (np.asarray(d[m]["z"]) - mu) * 1e6
-            for i, key in ((0, "v"), (1, "a_b_sat")):
-                y = np.asarray(d[m][key])
-                ln, = axes[i, j].plot(z, y, style, label=m.upper())
-                if len(z) > 8:  # arrows: direction of motion in time
-                    k = len(z) // 2
-                    axes[i, j].annotate("", xy=(z[k + 1], y[k + 1]), xytext=(z[k - 1], y[k - 1]),
-                                        arrowprops={"arrowstyle": "->", "color": ln.get_color()})
-        axes[2, j].plot((np.asarray(d["z_density"]) - mu) * 1e6, d["density"], "k-")
-        axes[0, j].set_title(f"{op} (μ_z = {mu * 1e3:.3f} mm)")
-        axes[0, j].set_ylabel("v [m/s]")
-        axes[1, j].set_ylabel("a_b,sat [m/s²]")
-        axes[2, j].set_ylabel("ρ_Zc [1/m]")
-        axes[2, j].set_xlabel("z − μ_z [µm]")
-        for ax in axes[:, j]:
-            ax.grid(True, alpha=0.3)
-        axes[0, j].legend(fontsize=8)
-    fig.tight_layout()
-    return save_figure(fig, path)
 
 
 # --------------------------------------------------------------------- Monte Carlo (Figs. 3.7-3.8)
@@ -515,104 +462,6 @@ def format_grid(grid: Mapping) -> list[str]:
     return lines
 
 
-def plot_open_loop_histograms(cases: Sequence[Mapping], operation: str = "making", path=None, bins: int = 60,
-                              v_max: float | None = None):
-    """Figs. 3.7/3.8: relative-frequency histograms of v_c,eq, one panel per case.
-
-    Rows are the (input, σ_T) cases, columns the methods (EOS left, POS right), as in the thesis.
-    Each histogram is stacked: commutations with bounces (dark) on those without (light); the
-    bar heights are fractions of all runs of the case. All panels of a figure share the bins.
-    """
-    if operation not in ("making", "breaking"):
-        raise ParameterError(f"operation = {operation!r}: use making or breaking")
-    plt = _mpl()
-    rows = []
-    for c in cases:
-        s = c["settings"]
-        r = (s["input"], s["sigma_temperature"])
-        if r not in rows:
-            rows.append(r)
-    methods = []
-    for c in cases:
-        if c["settings"]["method"] not in methods:
-            methods.append(c["settings"]["method"])
-    vals = []
-    for c in cases:
-        v = np.asarray(c["result"][f"{operation}_equivalent_velocity"])
-        vals.append(v[np.isfinite(v)])
-    hi = v_max if v_max is not None else 1.02 * max(float(v.max()) if v.size else 1.0 for v in vals)
-    edges = np.linspace(0.0, hi, bins + 1)
-    fig, axes = plt.subplots(len(rows), len(methods), figsize=(4.2 * len(methods), 2.3 * len(rows)),
-                             squeeze=False, sharex=True)
-    for c, v in zip(cases, vals):
-        s = c["settings"]
-        ax = axes[rows.index((s["input"], s["sigma_temperature"])), methods.index(s["method"])]
-        res = c["result"]
-        veq = np.asarray(res[f"{operation}_equivalent_velocity"])
-        ok = np.isfinite(veq) & (np.asarray(res[f"{operation}_status"]) == 0)
-        b = np.asarray(res[f"{operation}_bounced"])[ok]
-        x = np.clip(veq[ok], 0.0, hi)
-        w = np.full(x.size, 1.0 / max(veq.size, 1))
-        ax.hist([x[b], x[~b]], bins=edges, weights=[w[b], w[~b]], stacked=True,
-                color=["#1f4e79", "#9dc3e6"], label=["bounce", "no bounce"])
-        summ = c["summary"][operation]
-        ax.axvline(summ["mean"], color="k", lw=0.8, ls="--")
-        inp = "voltage" if s["input"] == "voltage" else "current"
-        tlab = f", σ_T = {s['sigma_temperature']:g} °C" if s["input"] == "voltage" else ""
-        ax.set_title(f"{s['method'].upper()}, {inp}{tlab}: mean {summ['mean']:.3f} m/s, "
-                     f"{summ['bounce_fraction']:.0%} bounce", fontsize=8)
-        ax.grid(True, alpha=0.3)
-    for ax in axes[-1]:
-        ax.set_xlabel("v_c,eq [m/s]")
-    for ax in axes[:, 0]:
-        ax.set_ylabel("relative frequency")
-    axes[0, -1].legend(fontsize=7)
-    fig.suptitle(f"{operation}: equivalent contact velocity (3.68), {cases[0]['settings'].get('n_runs', '')} runs per case")
-    fig.tight_layout()
-    return save_figure(fig, path)
-
-
-def plot_open_loop_case(study: Mapping, path=None, bins: int = 60):
-    """Histograms of v_c,eq of one study (making left, breaking right), bounce (dark) / no bounce (light)."""
-    plt = _mpl()
-    res = study["result"]
-    s = study["settings"]
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
-    for ax, op in zip(axes, ("making", "breaking")):
-        key = f"{op}_equivalent_velocity"
-        if key not in res:
-            ax.set_visible(False)
-            continue
-        veq = np.asarray(res[key])
-        ok = np.isfinite(veq) & (np.asarray(res[f"{op}_status"]) == 0)
-        b = np.asarray(res[f"{op}_bounced"])[ok]
-        x = veq[ok]
-        w = np.full(x.size, 1.0 / max(veq.size, 1))
-        edges = np.linspace(0.0, 1.02 * float(x.max()) if x.size else 1.0, bins + 1)
-        ax.hist([x[b], x[~b]], bins=edges, weights=[w[b], w[~b]], stacked=True, color=["#1f4e79", "#9dc3e6"],
-                label=["bounce", "no bounce"])
-        summ = study["summary"][op]
-        ax.axvline(summ["mean"], color="k", lw=0.8, ls="--", label=f"mean {summ['mean']:.3f} m/s")
-        ax.set_title(f"{op}: {summ['bounce_fraction']:.0%} with bounces", fontsize=9)
-        ax.set_xlabel("v_c,eq [m/s]")
-        ax.set_ylabel("relative frequency")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
-    fig.suptitle(f"{str(s.get('method', '')).upper()} open loop, {s.get('input')} input, "
-                 f"σ_T = {s.get('sigma_temperature')} K, {s.get('n_runs')} runs", fontsize=10)
-    fig.tight_layout()
-    return save_figure(fig, path)
-
-
 # ----------------------------------------------------------------------------------- helpers
 def _jsonable(d: Mapping) -> dict:
     return mc._describe(d)
-
-
-def _mpl():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt

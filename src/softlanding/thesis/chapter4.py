@@ -21,8 +21,8 @@ import numpy as np
 
 from ..errors import ParameterError
 
-__all__ = ["current_setup", "voltage_setup", "r2r_task", "r2r_study", "summarize", "plot_study",
-           "experiment_study", "experiment_task", "improvements", "plot_experiment", "uncontrolled_making_input",
+__all__ = ["current_setup", "voltage_setup", "r2r_task", "r2r_study", "summarize",
+           "experiment_study", "experiment_task", "improvements", "uncontrolled_making_input",
            "search_options", "make_parametrizations"]
 
 OPERATIONS = ("making", "breaking")
@@ -228,31 +228,6 @@ def summarize(result) -> dict:
     return out
 
 
-def plot_study(summaries: dict, path, title: str = ""):
-    """Fig. 4.2-style plot: mean and 25-75 % band of ψ̄ per search, making and breaking."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for ax, op in zip(axes, OPERATIONS):
-        for name, s in summaries.items():
-            m = np.asarray(s[op]["mean"])
-            j = np.arange(1, m.size + 1)
-            label = "optuna TPE" if name == "baseline" else (f"R2R-{name.upper()}" if name.isalpha() else name)
-            line, = ax.plot(j, m, label=label)
-            ax.fill_between(j, s[op]["p25"], s[op]["p75"], color=line.get_color(), alpha=0.2)
-        ax.set_yscale("log")
-        ax.set_xlabel("commutations j")
-        ax.set_ylabel(r"running average cost $\bar\psi$ [m$^2$/s$^2$]")
-        ax.set_title(f"{op} {title}")
-        ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
 # ------------------------------------------------------------------ Section 4.5.4, simulated counterpart
 #: Section 4.5.4: average improvement of the normalized making cost over the uncontrolled case,
 #: measured on five real valves (ten sessions each); reported for comparison only.
@@ -356,28 +331,3 @@ def improvements(result, firsts=(25, 50, 100, 200)) -> dict:
             out[int(N)] = {"improvement": float(1.0 - vals.mean()), "median_normalized": float(np.median(vals)),
                            "normalized": vals}
     return out
-
-
-def plot_experiment(imps: dict, path, title: str = ""):
-    """Fig. 4.3-style histograms of normalized making costs for the first N commutations, per search."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    Ns = sorted({N for v in imps.values() for N in v})
-    fig, axes = plt.subplots(1, len(Ns), figsize=(3.2 * len(Ns), 3.4), squeeze=False)
-    bins = np.linspace(0, 1.5, 31)
-    for ax, N in zip(axes[0], Ns):
-        for name, v in imps.items():
-            if N in v:
-                ax.hist(np.clip(v[N]["normalized"], 0, 1.5), bins=bins, alpha=0.45, density=True,
-                        label=f"R2R-{name.upper()} ({100 * v[N]['improvement']:.0f} %)")
-        ax.set_title(f"first {N} commutations")
-        ax.set_xlabel("normalized making cost")
-        ax.legend(fontsize=7)
-    axes[0][0].set_ylabel("density")
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)

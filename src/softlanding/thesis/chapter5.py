@@ -6,8 +6,10 @@
 * :func:`uncontrolled_baseline` - the 50 V / 0 V square-wave impacts the thesis compares with.
 * :func:`sampling_rate_sweep` - contact velocities and the equivalent contact velocity (5.42) of
   the sampled-data sliding-mode loop for sampling periods from 1 µs to 100 µs (Fig. 5.3).
-* :func:`plot_reference_signals`, :func:`plot_sampling_sweep`, :func:`plot_closed_loop_states` -
-  figures of the kind of Figs. 5.2, 5.3 and 5.4 (matplotlib imported lazily, Agg backend).
+* :func:`reference_signal_sets` - the reference signals of Fig. 5.2 for several motion durations.
+
+The figures of the kind of Figs. 5.2, 5.3 and 5.4 are :func:`softlanding.plotting.plot_reference_signals`,
+:func:`~softlanding.plotting.plot_sampling_sweep` and :func:`~softlanding.plotting.plot_closed_loop_states`.
 
 Every result is a plain dict of floats/lists, ready for ``json.dumps``.
 """
@@ -17,8 +19,6 @@ from __future__ import annotations
 import math
 import time
 from typing import Iterable, Mapping, Sequence
-
-import numpy as np
 
 #: Values printed in the thesis (Section 5.3), for comparison only (never used in computations).
 THESIS_U_MAX_REQUIRED = {4e-3: 45.56, 5e-3: 35.82}  # V, Section 5.3.1
@@ -147,7 +147,7 @@ def sampling_rate_sweep(actuator=None, *, tau_mov: float = 4e-3, u_max: float = 
         still held over T_s); None records only the sampling instants.
     keep : sequence of float
         Sampling periods whose full :class:`ClosedLoopResult` is returned under ``results`` (for
-        :func:`plot_closed_loop_states`); not JSON-serializable.
+        :func:`softlanding.plotting.plot_closed_loop_states`); not JSON-serializable.
     baseline : bool
         Add the uncontrolled 50 V / 0 V impacts (:func:`uncontrolled_baseline`).
 
@@ -189,109 +189,17 @@ def sampling_rate_sweep(actuator=None, *, tau_mov: float = 4e-3, u_max: float = 
     return out
 
 
-# ------------------------------------------------------------------------------ figures
-def _mpl():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def plot_reference_signals(actuator=None, tau_movs: Sequence[float] = (3e-3, 4e-3, 5e-3), path=None):
-    """Figure of the kind of Fig. 5.2: z_ref, F_mag,ref, v_ref, |B_a(x_ref)|, a_ref, |u_ref| against
-    t/τ_mov for each motion duration."""
+# ------------------------------------------------------------------------------ Fig. 5.2
+def reference_signal_sets(actuator=None, tau_movs: Sequence[float] = (3e-3, 4e-3, 5e-3),
+                          n_points: int = 6001) -> dict:
+    """Reference signals of Fig. 5.2 (:func:`softlanding.control.sliding_mode.reference_signals`)
+    of the quintic cycle of each motion duration [s], on ``n_points`` instants; keyed by τ_mov,
+    in the given order, for :func:`softlanding.plotting.plot_reference_signals`."""
     from ..control.sliding_mode import reference_signals
     from ..design.polynomial import quintic_cycle
 
-    plt = _mpl()
     act = chapter5_actuator() if actuator is None else actuator
-    fig, ax = plt.subplots(3, 2, figsize=(10, 8), sharex=True)
-    panels = [("z_ref", 1e3, "z_ref [mm]"), ("F_mag_ref", 1.0, "F_mag,ref [N]"), ("v_ref", 1.0, "v_ref [m/s]"),
-              ("B_a", 1.0, "|B_a(x_ref)| [m/(s³ V)]"), ("a_ref", 1.0, "a_ref [m/s²]"), ("u_ref", 1.0, "|u_ref| [V]")]
-    for tau in tau_movs:
-        sig = reference_signals(act, quintic_cycle(tau, actuator=act), n_points=6001)
-        x = sig["time"] / tau
-        for k, (key, scale, label) in enumerate(panels):
-            y = np.abs(sig[key]) if key == "u_ref" else sig[key]
-            ax[k // 2, k % 2].plot(x, y * scale, label=f"τ_mov = {tau * 1e3:g} ms")
-            ax[k // 2, k % 2].set_ylabel(label)
-    ax[0, 1].axhline(0.0, color="k", lw=0.5)
-    ax[2, 1].set_yscale("log")
-    for a in ax[2]:
-        a.set_xlabel("t / τ_mov")
-    ax[0, 0].legend(fontsize=8)
-    fig.tight_layout()
-    if path is not None:
-        fig.savefig(path)
-    return fig
-
-
-def plot_sampling_sweep(sweep: Mapping, path=None):
-    """Figure of the kind of Fig. 5.3: v_c,eq (5.42) of making and breaking against T_s, with the
-    uncontrolled impacts as horizontal lines."""
-    plt = _mpl()
-    rows = sweep["rows"]
-    Ts = np.array([r["sample_period"] for r in rows]) * 1e6
-    fig, ax = plt.subplots(figsize=(6.5, 4.2))
-    for key, label, color in (("v_c_eq_making", "making", "C0"), ("v_c_eq_breaking", "breaking", "C1")):
-        y = np.array([r[key] for r in rows], dtype=float)
-        ax.loglog(Ts, np.where(y > 0, y, np.nan), "o-", color=color, label=f"{label}, SMC")
-    base = sweep.get("baseline")
-    if base:
-        for key, color in (("making", "C0"), ("breaking", "C1")):
-            if base.get(key) is not None:
-                ax.axhline(abs(base[key]), color=color, ls="--", lw=1, label=f"{key}, uncontrolled")
-    ax.set_xlabel("sampling period T_s [µs]")
-    ax.set_ylabel("v_c,eq [m/s]")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    if path is not None:
-        fig.savefig(path)
-    return fig
-
-
-def plot_closed_loop_states(results: Mapping, path=None, title: str | None = None):
-    """Figure of the kind of Fig. 5.4: z (with z_ref), v (with v_ref), φ and u for a few runs.
-
-    Parameters
-    ----------
-    results : mapping of sample period [s] to ClosedLoopResult
-    """
-    plt = _mpl()
-    fig, ax = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
-    first = True
-    for i, (T_s, r) in enumerate(sorted(results.items())):
-        lab = f"T_s = {T_s * 1e6:g} µs"
-        col = f"C{i}"
-        if first:
-            ax[0].plot(r.time * 1e3, r.z_ref * 1e3, "k--", lw=1, label="reference")
-            ax[1].plot(r.time * 1e3, r.v_ref, "k--", lw=1)
-            first = False
-        ax[0].plot(r.time * 1e3, r.position * 1e3, color=col, lw=1, label=lab)
-        ax[1].plot(r.time * 1e3, r.velocity, color=col, lw=1)
-        ax[2].plot(r.time * 1e3, r.flux * 1e6, color=col, lw=0.8)
-        ax[3].step(r.time * 1e3, r.voltage, where="post", color=col, lw=0.5, alpha=0.6)
-        hits = [c for c in r.contacts if abs(c.velocity) > 1e-3]
-        if hits:
-            ax[1].plot([c.time * 1e3 for c in hits], [c.velocity for c in hits], "x", color=col, ms=6,
-                       label=f"impacts, {lab}")
-    ax[0].set_ylabel("z [mm]")
-    ax[1].set_ylabel("v [m/s]")
-    ax[2].set_ylabel("φ [µWb]")
-    ax[3].set_ylabel("u [V]")
-    ax[3].set_xlabel("t [ms]")
-    ax[0].legend(fontsize=8)
-    if ax[1].get_legend_handles_labels()[0]:
-        ax[1].legend(fontsize=7)
-    if title:
-        ax[0].set_title(title)
-    fig.tight_layout()
-    if path is not None:
-        fig.savefig(path)
-    return fig
+    return {tau: reference_signals(act, quintic_cycle(tau, actuator=act), n_points=n_points) for tau in tau_movs}
 
 
 def format_sweep_table(sweep: Mapping) -> list[str]:

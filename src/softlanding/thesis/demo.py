@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 from ..model import preset
+from ..plotting.design import plot_full_cycle_signal
 from ..sim import piecewise_constant, simulate
 
 THESIS_UNCONTROLLED = {"making": -1.572, "breaking": 0.873}  # m/s, Section 5.3.2
@@ -115,7 +116,7 @@ def pos_open_loop(out: Path | str = "out/demo") -> dict:
         lines.append(f"{op:<10} {ev:10.4f} {first['voltage']:12.4f} {first['current']:12.4f} "
                      f"{first['uncontrolled']:13.4f}")
         fig = out / f"pos_{op}_full_cycle.png"
-        fc.plot(fig, title=f"{valve.name}: POS {op}, full-cycle open-loop signals (Fig. 3.6)")
+        plot_full_cycle_signal(fc, fig, title=f"{valve.name}: POS {op}, full-cycle open-loop signals (Fig. 3.6)")
         figures.append(str(fig))
     lines += [f"POS solves and full-cycle signals: {t_solve:.1f} s; figures: {', '.join(figures)}"]
     return {"rows": rows, "lines": lines, "figures": figures, "solve_time": t_solve}

@@ -10,17 +10,27 @@ from __future__ import annotations
 
 import time
 
-
+from ..plotting import (
+    plot_closed_loop_states,
+    plot_eos_pos,
+    plot_estimation_sweep,
+    plot_full_cycles,
+    plot_gap_fit,
+    plot_image,
+    plot_model_responses,
+    plot_normalized_costs,
+    plot_open_loop_histograms,
+    plot_phase_portraits,
+    plot_reference_cycle,
+    plot_reference_signals,
+    plot_references_and_currents,
+    plot_running_cost,
+    plot_sampling_sweep,
+    plot_sensitivities,
+    plot_sigma_z_sweep,
+    plot_worst_case,
+)
 from .reproduce import Study
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 # ------------------------------------------------------------------------------------ Chapter 2
@@ -93,20 +103,7 @@ def four_pulse(ctx):
             ctx.compare(f"RAM-GP at least 5x slower than RAM-JA, {label}, RAM-GP {form}", 5.0,
                         t[f"ratio_{gp}_over_ja"], "", criterion="at_least", source="issue 7", note=note)
     ctx.table("four_pulse_timing", rows)
-    plt = _plt()
-    fig, ax = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
-    for m, r in results.items():
-        ax[0].plot(r.time * 1e3, r.current, label=f"RAM-{m.upper()}")
-        ax[1].plot(r.time * 1e3, r.flux * 1e6)
-        ax[2].plot(r.time * 1e3, r.position * 1e3)
-    ax[0].plot(results["fk"].time * 1e3, results["fk"].voltage / 100.0, "k:", lw=0.8, label="u / 100 V")
-    ax[0].set_ylabel("current [A]")
-    ax[1].set_ylabel("flux [µWb]")
-    ax[2].set_ylabel("position [mm]")
-    ax[2].set_xlabel("time [ms]")
-    ax[0].legend(fontsize=8)
-    fig.suptitle("Four-pulse simulation (Table 2.2 valve)")
-    fig.tight_layout()
+    fig = plot_model_responses(results, title="Four-pulse simulation (Table 2.2 valve)")
     moves_ok = all(not row["first_pulse_moves"] and row["contacts"] >= 3 for row in rows if "first_pulse_moves" in row)
     ctx.figure(fig, "four_pulse", "Fig. 2.10",
                "a 6 V pulse that leaves the armature at rest, then three 24 V pulses that each close and "
@@ -133,8 +130,6 @@ def gap_fit(ctx):
                 criterion="at_most", source="issue 7")
     ctx.table("gap_fit", [{"parameter": k, "value": v, "std": fit.std[k]} for k, v in fit.parameters.items()]
               + [{"parameter": "NRMSE_reluctance", "value": nrmse_rg}, {"parameter": "NRMSE_derivative", "value": nrmse_d}])
-    from ..plotting.thesis_figures import plot_gap_fit
-
     ctx.figure(plot_gap_fit(table, fit), "gap_fit", "Fig. 2.7",
                "gap reluctance and its derivative against position: markers the FEM data, lines the fitted "
                "(2.30), which follows both closely", nrmse_rg < 0.01 and nrmse_d < 0.01,
@@ -207,14 +202,7 @@ def model_comparison(ctx):
     svg = path_png.with_suffix(".svg")
     if path_png.exists():
         try:
-            import matplotlib.image as mpimg
-
-            plt = _plt()
-            fig, ax = plt.subplots(figsize=(10, 6))
-            ax.imshow(mpimg.imread(path_png))
-            ax.axis("off")
-            fig.savefig(svg)
-            plt.close(fig)
+            plot_image(path_png, svg)
         except Exception:  # noqa: BLE001 - the PNG is the figure; the SVG is a convenience copy
             svg = path_png
         ctx.figures.append(FigureEntry(
@@ -272,7 +260,6 @@ def table_3_3(ctx):
                     criterion="equal", source="Table 3.3")
     ctx.table("table_3_3", rows)
     from .chapter3 import chapter3_actuator, full_cycle_signals, optimal_trajectory
-    from ..plotting.thesis_figures import plot_eos_pos, plot_full_cycles
 
     act = chapter3_actuator()
     trajs = {op: {m: optimal_trajectory(act, op, m) for m in ("eos", "pos")} for op in ("making", "breaking")}
@@ -287,7 +274,7 @@ def table_3_3(ctx):
 
 def sigma_z_and_portraits(ctx):
     """Fig. 3.5 (σ_z sweep) and Fig. 3.4 (phase portraits near the expected contact position)."""
-    from .chapter3 import phase_portraits, plot_phase_portraits, plot_sigma_z_sweep, sigma_z_sweep
+    from .chapter3 import phase_portraits, sigma_z_sweep
 
     sigmas = ctx.pick((1e-6, 2e-5), (1e-8, 1e-7, 1e-6, 1e-5, 2e-5, 1e-4),
                       (1e-8, 3e-8, 1e-7, 3e-7, 1e-6, 3e-6, 1e-5, 2e-5, 5e-5, 1e-4))
@@ -319,7 +306,7 @@ def sigma_z_and_portraits(ctx):
 def open_loop_monte_carlo(ctx):
     """Figs. 3.7-3.8: perturbed making and breaking commutations under POS and EOS full-cycle
     signals, voltage vs current input, σ_T = 0, 5, 10 K; equivalent contact velocity (3.68)."""
-    from .chapter3 import grid_findings, open_loop_study, plot_open_loop_histograms
+    from .chapter3 import grid_findings, open_loop_study
 
     n_runs = ctx.pick(300, 5000, 50_000)
     judged = "none" if ctx.size == "smoke" else "equal"  # 300 valves cannot separate σ_T = 10 K cases
@@ -366,7 +353,6 @@ def r2r_input(ctx):
     """Section 4.5.1, Fig. 4.1: POS reference trajectories and the nominal current of the input
     function (4.57)-(4.59), with the flatness condition (4.47) checked."""
     from .chapter4 import nominal_parametrization
-    from ..plotting.thesis_figures import plot_references_and_currents
 
     params = {op: nominal_parametrization(op) for op in ("making", "breaking")}
     ok = True
@@ -401,7 +387,7 @@ def _final_rows(summary: dict, **labels) -> list[dict]:
 def r2r_comparison(ctx):
     """Fig. 4.2: running average cost (4.76) of R2R-BO, R2R-NM, R2R-PS and an off-the-shelf
     optimizer over the commutations, for two parameter spreads σ_p."""
-    from .chapter4 import current_setup, plot_study
+    from .chapter4 import current_setup
 
     runs = ctx.pick(1, 20, 500)
     commutations = ctx.pick(6, 200, 200)
@@ -430,7 +416,7 @@ def r2r_comparison(ctx):
                         "yes" if m["bo"] < m["baseline"] else "no", criterion=judged, source="issue 4",
                         note=f"optuna TPE {m['baseline']:.3g} m²/s²")
             holds_all = holds_all and order and m["bo"] < m["baseline"]
-        ctx.figure_written_by(lambda path, s=summaries[sigma_p], sp=sigma_p: plot_study(s, path, f"σ_p = {sp:g}"),
+        ctx.figure_written_by(lambda path, s=summaries[sigma_p], sp=sigma_p: plot_running_cost(s, path, f"σ_p = {sp:g}"),
                               f"running_cost_sigma_{sigma_p:g}", "Fig. 4.2",
                               "mean and 25-75 % band of the running average cost over 200 commutations: R2R-BO "
                               "learns fastest, then R2R-NM, then R2R-PS, in making and breaking",
@@ -446,7 +432,6 @@ def r2r_experiment(ctx):
         current_setup,
         experiment_study,
         improvements,
-        plot_experiment,
     )
 
     units, sessions = ctx.pick(1, 5, 5), ctx.pick(1, 2, 10)
@@ -481,7 +466,7 @@ def r2r_experiment(ctx):
             ctx.compare(f"first {N} commutations: improvement R2R-PS < R2R-NM < R2R-BO", "yes",
                         "yes" if order else "no", criterion=judged, source="Section 4.5.4",
                         note=", ".join(f"{k.upper()} {100 * x:.0f} %" for k, x in imp.items()))
-    ctx.figure_written_by(lambda path: plot_experiment(imps, path, "simulated counterpart of Fig. 4.3"),
+    ctx.figure_written_by(lambda path: plot_normalized_costs(imps, path, "simulated counterpart of Fig. 4.3"),
                           "normalized_costs", "Fig. 4.3",
                           "histograms of normalized making costs for the first 25, 50, 100 and 200 commutations: "
                           "every R2R improves on the uncontrolled valve, R2R-BO most and R2R-PS least",
@@ -495,8 +480,6 @@ def r2r_experiment(ctx):
 def voltage_r2r(ctx):
     """Appendix B, Figs. B.3-B.4: run-to-run voltage control with two-interval bang-bang profiles
     (B.1) on the Table B.1 valve, R2R-BO against R2R-NM and R2R-PS for several σ_z."""
-    from .chapter4 import plot_study
-
     runs = ctx.pick(1, 10, 500)
     commutations = ctx.pick(6, 200, 200)
     sigmas = ctx.pick((1e-6,), (1e-6, 2e-5), (1e-6, 1e-5, 2e-5, 5e-5))
@@ -516,7 +499,7 @@ def voltage_r2r(ctx):
             ctx.compare(f"σ_z = {sigma_z:g}, {op}: R2R-BO lowest running cost at j = {commutations}", "yes",
                         "yes" if best else "no", criterion=judged, source="Appendix B.3",
                         note=f"BO {m['bo']:.3g}, NM {m['nm']:.3g}, PS {m['ps']:.3g} m²/s²")
-        ctx.figure_written_by(lambda path, s=summaries, sz=sigma_z: plot_study(s, path, f"voltage, σ_z = {sz:g} m"),
+        ctx.figure_written_by(lambda path, s=summaries, sz=sigma_z: plot_running_cost(s, path, f"voltage, σ_z = {sz:g} m"),
                               f"running_cost_sigma_z_{sigma_z:g}", "Figs. B.3-B.4",
                               "running average cost of voltage run-to-run with bang-bang profiles: R2R-BO learns "
                               "fastest at every σ_z, costs grow with σ_z", holds if judged == "equal" else None,
@@ -537,7 +520,6 @@ def dimension_reduction(ctx):
     vectors against (C.1)-(C.2) and the removed variables against the thesis' R_c0, k_eddy, k_sp#."""
     from ..control.reduction import reduce_dimension, sensitivity_history
     from .chapter4 import R2R_REFERENCE_WEIGHTS, THESIS_REDUCED_DIM, nominal_parametrization
-    from ..plotting.thesis_figures import plot_sensitivities
 
     rows = []
     histories = {"tolerance": 1e-3}
@@ -579,7 +561,7 @@ def dimension_reduction(ctx):
 
 def reduction_r2r(ctx):
     """Fig. C.7: R2R-BO with the full decision vector (d = 9) against the reduced one (d = 6)."""
-    from .chapter4 import current_setup, plot_study
+    from .chapter4 import current_setup
 
     runs = ctx.pick(1, 20, 500)
     commutations = ctx.pick(6, 200, 200)
@@ -606,7 +588,7 @@ def reduction_r2r(ctx):
                     source="Fig. C.7", note=f"d = 6 {br['d = 6']:.3g}, d = 9 {br['d = 9']:.3g} m²/s²; "
                                             "tolerance ours (the thesis gives no number)")
         plot = {f"R2R-BO, {k}": v for k, v in summaries.items()}
-        ctx.figure_written_by(lambda path, s=plot, sp=sigma_p: plot_study(s, path, f"σ_p = {sp:g}"),
+        ctx.figure_written_by(lambda path, s=plot, sp=sigma_p: plot_running_cost(s, path, f"σ_p = {sp:g}"),
                               f"reduction_sigma_{sigma_p:g}", "Fig. C.7",
                               "R2R-BO before (d = 9) and after (d = 6) the dimension reduction: similar in breaking, "
                               "clearly better with d = 6 in making", better if judged == "equal" else None,
@@ -620,7 +602,7 @@ def reduction_r2r(ctx):
 
 def smc_convergence(ctx):
     """Section 5.3.1, Fig. 5.2: the sufficient switching amplitude (5.38) and the infeasible 3 ms motion."""
-    from .chapter5 import THESIS_U_MAX_REQUIRED, convergence_study, plot_reference_signals
+    from .chapter5 import THESIS_U_MAX_REQUIRED, convergence_study, reference_signal_sets
 
     study = convergence_study()
     rows = []
@@ -636,7 +618,7 @@ def smc_convergence(ctx):
                         criterion="equal", source="Section 5.3.1",
                         note="infeasible: required magnetic force changes sign in breaking")
     ctx.table("convergence", rows)
-    fig = plot_reference_signals()
+    fig = plot_reference_signals(reference_signal_sets())
     by_tau = {round(r["tau_mov"], 9): r for r in study["rows"]}
     holds = (not by_tau[3e-3]["feasible"]) and by_tau[4e-3]["feasible"] and by_tau[5e-3]["feasible"] and \
         by_tau[4e-3]["u_max_required"] > by_tau[5e-3]["u_max_required"]
@@ -660,7 +642,7 @@ def uncontrolled_velocities(ctx):
 
 def smc_sampling(ctx):
     """Section 5.3.2, Figs. 5.3-5.4: equivalent contact velocity against the sampling period."""
-    from .chapter5 import plot_closed_loop_states, plot_sampling_sweep, sampling_rate_sweep
+    from .chapter5 import sampling_rate_sweep
 
     periods = ctx.pick((1e-5, 1e-4), (1e-6, 2e-6, 5e-6, 1e-5, 2e-5, 5e-5, 1e-4),
                        (1e-6, 2e-6, 3e-6, 5e-6, 7e-6, 1e-5, 2e-5, 3e-5, 5e-5, 7e-5, 1e-4))
@@ -701,9 +683,6 @@ def estimation_study(ctx):
         ESTIMATORS,
         OPERATIONS,
         nominal_estimator_model,
-        plot_reference,
-        plot_sweep,
-        plot_worst_case,
         reference_cycle,
         sweep,
         worst_case_estimates,
@@ -716,7 +695,7 @@ def estimation_study(ctx):
     judged = "none" if ctx.size == "smoke" else "equal"  # smoke: residual Q and 200 runs, not judged
     ref = reference_cycle()
     model = nominal_estimator_model(ref)
-    ctx.figure(plot_reference(ref), "reference", "Fig. 6.2",
+    ctx.figure(plot_reference_cycle(ref), "reference", "Fig. 6.2",
                "RAM-JA tracking 4 ms quintic making and breaking motions: position, current, velocity, contact "
                "state, φ-F_c hysteresis loop and the coil voltage that produces them", None,
                note="the voltage is ours (flux-ramp design, see thesis/chapter6.py); the thesis does not give it")
@@ -740,7 +719,7 @@ def estimation_study(ctx):
                         "yes" if ekf_high else "no", criterion=judged, source="Fig. 6.3")
             all_hold = all_hold and lowest == "ertss" and ekf_high
     ctx.table("nrmse", rows)
-    ctx.figure(plot_sweep(results), "sweep", "Fig. 6.3",
+    ctx.figure(plot_estimation_sweep(results), "sweep", "Fig. 6.3",
                "mean position and velocity NRMSE against Δε: ERTSS lowest in both operations for every Δε, the "
                "EKF highest, each ablation in between", all_hold if judged == "equal" else None,
                note=f"{n_runs} runs per Δε, Q tuned per estimator, Δε and operation ({q_kw['q_method']})")

@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
 from ..errors import ParameterError
+from ..plotting.base import save_figure
 
 #: Sizes of a run: ``smoke`` (tiny, part of ``make test``), ``quick`` (reduced Monte Carlo sizes,
 #: under 15 min on 2 cores) and ``full`` (the thesis' sizes).
@@ -166,15 +167,12 @@ class StudyContext:
 
     def figure(self, fig, name: str, thesis_figure: str, thesis_shows: str, conclusion_holds: bool | None,
                note: str = "") -> FigureEntry:
-        """Save a matplotlib figure as PNG and SVG and register it."""
-        import matplotlib.pyplot as plt
-
+        """Save a matplotlib figure as PNG (110 dpi) and SVG and register it."""
         stem = f"{self.key}_{name}"
         png = self.out_dir / "figures" / f"{stem}.png"
         svg = self.out_dir / "figures" / f"{stem}.svg"
         fig.savefig(png, dpi=110)
-        fig.savefig(svg)
-        plt.close(fig)
+        save_figure(fig, svg, dpi=None)
         entry = FigureEntry(name, thesis_figure, thesis_shows,
                             None if conclusion_holds is None else bool(conclusion_holds), note,
                             str(png.relative_to(self.out_dir)), str(svg.relative_to(self.out_dir)))

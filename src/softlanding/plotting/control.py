@@ -1,0 +1,222 @@
+"""Figures of feedback and run-to-run control: R2R studies (Figs. 4.1-4.3, B.3-B.4, C.1-C.7)
+and the sampled-data sliding-mode loop (Figs. 5.2-5.4)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Mapping
+
+import numpy as np
+
+from .base import save_figure, subplots
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from ..control.flatness import CurrentParametrization
+
+OPERATIONS = ("making", "breaking")
+
+
+# ------------------------------------------------------------------------------- run-to-run
+def plot_running_cost(summaries: Mapping[str, Mapping], path=None, title: str = "") -> Figure:
+    """Fig. 4.2-style plot: mean and 25-75 % band of the running average cost ψ̄ (4.76) against
+    the commutation, one line per search, making and breaking.
+
+    ``summaries[search][operation]`` holds the lists ``mean``, ``p25``, ``p75`` of
+    :func:`softlanding.thesis.chapter4.summarize`; the key ``"baseline"`` is labelled optuna
+    TPE, other alphabetic keys R2R-<KEY>, the rest as given. Saved at 120 dpi.
+    """
+    fig, axes = subplots(1, 2, figsize=(10, 4))
+    for ax, op in zip(axes, OPERATIONS):
+        for name, s in summaries.items():
+            m = np.asarray(s[op]["mean"])
+            j = np.arange(1, m.size + 1)
+            label = "optuna TPE" if name == "baseline" else (f"R2R-{name.upper()}" if name.isalpha() else name)
+            line, = ax.plot(j, m, label=label)
+            ax.fill_between(j, s[op]["p25"], s[op]["p75"], color=line.get_color(), alpha=0.2)
+        ax.set_yscale("log")
+        ax.set_xlabel("commutations j")
+        ax.set_ylabel(r"running average cost $\bar\psi$ [m$^2$/s$^2$]")
+        ax.set_title(f"{op} {title}")
+        ax.legend()
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def plot_normalized_costs(improvements: Mapping[str, Mapping], path=None, title: str = "") -> Figure:
+    """Fig. 4.3-style histograms of normalized making costs for the first N commutations, per search.
+
+    ``improvements[search][N]`` holds ``normalized`` (the costs) and ``improvement`` of
+    :func:`softlanding.thesis.chapter4.improvements`. Saved at 110 dpi.
+    """
+    Ns = sorted({N for v in improvements.values() for N in v})
+    fig, axes = subplots(1, len(Ns), figsize=(3.2 * len(Ns), 3.4), squeeze=False)
+    bins = np.linspace(0, 1.5, 31)
+    for ax, N in zip(axes[0], Ns):
+        for name, v in improvements.items():
+            if N in v:
+                ax.hist(np.clip(v[N]["normalized"], 0, 1.5), bins=bins, alpha=0.45, density=True,
+                        label=f"R2R-{name.upper()} ({100 * v[N]['improvement']:.0f} %)")
+        ax.set_title(f"first {N} commutations")
+        ax.set_xlabel("normalized making cost")
+        ax.legend(fontsize=7)
+    axes[0][0].set_ylabel("density")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return save_figure(fig, path, dpi=110)
+
+
+def plot_references_and_currents(parametrizations: Mapping[str, CurrentParametrization], path=None) -> Figure:
+    """Fig. 4.1: desired position trajectories and nominal (χ = 0) current signals of the
+    run-to-run input function (4.57)-(4.59), ``parametrizations[operation]``
+    (:class:`~softlanding.control.flatness.CurrentParametrization`, whose ``motion_current``
+    gives the current)."""
+    fig, axes = subplots(2, 2, figsize=(10, 5.5), sharex="col")
+    for c, op in enumerate(OPERATIONS):
+        p = parametrizations[op]
+        ref = p.reference
+        t, cur, _ = p.motion_current(np.zeros(p.dim), warn=False)
+        axes[0, c].plot(1e3 * ref.time, 1e3 * ref.z, lw=1.3)
+        axes[1, c].plot(1e3 * t, cur, lw=1.3)
+        axes[0, c].set_title(op)
+        axes[0, c].set_ylabel("z_ref [mm]")
+        axes[1, c].set_ylabel("nominal ι [A]")
+        axes[1, c].set_xlabel("t [ms]")
+        for ax in axes[:, c]:
+            ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def plot_sensitivities(histories: Mapping, which: str = "G", path=None) -> Figure:
+    """Figs. C.1, C.3, C.5 (``which="G"``: sensitivities ∇U(t) before each removal) or C.2, C.4,
+    C.6 (``which="error"``: ∇U_j − ∇U χ_\\j of each removed variable, with ±χ_tol) of
+    Algorithm 4.4.
+
+    ``histories[operation] = (times, passes)`` from
+    :func:`~softlanding.control.reduction.sensitivity_history`; ``histories["tolerance"]`` [A].
+    """
+    tol = histories.get("tolerance")
+    n = max(len(h[1]) - (1 if which == "error" else 0) for k, h in histories.items() if k in OPERATIONS)
+    n = min(n, 3)
+    fig, axes = subplots(n, 2, figsize=(11, 3.0 * n), squeeze=False, sharex="col")
+    for c, op in enumerate(OPERATIONS):
+        t, passes = histories[op]
+        for r in range(n):
+            ax = axes[r, c]
+            if r >= len(passes) or (which == "error" and passes[r]["error"] is None):
+                ax.set_visible(False)
+                continue
+            ps = passes[r]
+            if which == "G":
+                for k, name in enumerate(ps["names"]):
+                    ax.plot(1e3 * t, 1e3 * ps["G"][:, k], lw=1.0, label=name)
+                ax.set_ylabel(f"∇U, d = {len(ps['names'])} [mA]")
+                lim = np.percentile(np.abs(1e3 * ps["G"]), 99)
+                ax.set_ylim(-1.1 * lim, 1.1 * lim)
+                ax.legend(fontsize=6, ncol=3)
+            else:
+                ax.plot(1e3 * t, 1e3 * ps["error"], lw=1.0, label=f"removed {ps['removed']}")
+                if tol:
+                    for s in (-1, 1):
+                        ax.axhline(1e3 * s * tol, color="k", ls="--", lw=0.8)
+                ax.set_ylabel("error [mA]")
+                ax.legend(fontsize=7)
+            ax.grid(True, alpha=0.3)
+        axes[0, c].set_title(op)
+        axes[-1, c].set_xlabel("t [ms]")
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+# ------------------------------------------------------------------------------- sliding mode
+def plot_reference_signals(signals: Mapping[float, Mapping], path=None) -> Figure:
+    """Figure of the kind of Fig. 5.2: z_ref, F_mag,ref, v_ref, |B_a(x_ref)|, a_ref, |u_ref|
+    against t/τ_mov, one line per motion duration.
+
+    ``signals[tau_mov]`` is :func:`softlanding.control.sliding_mode.reference_signals` of the
+    quintic cycle of that duration [s] (see
+    :func:`softlanding.thesis.chapter5.reference_signal_sets`). Saved at the figure's dpi.
+    """
+    fig, ax = subplots(3, 2, figsize=(10, 8), sharex=True)
+    panels = [("z_ref", 1e3, "z_ref [mm]"), ("F_mag_ref", 1.0, "F_mag,ref [N]"), ("v_ref", 1.0, "v_ref [m/s]"),
+              ("B_a", 1.0, "|B_a(x_ref)| [m/(s³ V)]"), ("a_ref", 1.0, "a_ref [m/s²]"), ("u_ref", 1.0, "|u_ref| [V]")]
+    for tau, sig in signals.items():
+        x = sig["time"] / tau
+        for k, (key, scale, label) in enumerate(panels):
+            y = np.abs(sig[key]) if key == "u_ref" else sig[key]
+            ax[k // 2, k % 2].plot(x, y * scale, label=f"τ_mov = {tau * 1e3:g} ms")
+            ax[k // 2, k % 2].set_ylabel(label)
+    ax[0, 1].axhline(0.0, color="k", lw=0.5)
+    ax[2, 1].set_yscale("log")
+    for a in ax[2]:
+        a.set_xlabel("t / τ_mov")
+    ax[0, 0].legend(fontsize=8)
+    fig.tight_layout()
+    return save_figure(fig, path, dpi=None)
+
+
+def plot_sampling_sweep(sweep: Mapping, path=None) -> Figure:
+    """Figure of the kind of Fig. 5.3: v_c,eq (5.42) of making and breaking against T_s, with the
+    uncontrolled impacts as horizontal lines; ``sweep`` as returned by
+    :func:`softlanding.thesis.chapter5.sampling_rate_sweep`. Saved at the figure's dpi."""
+    rows = sweep["rows"]
+    Ts = np.array([r["sample_period"] for r in rows]) * 1e6
+    fig, ax = subplots(figsize=(6.5, 4.2))
+    for key, label, color in (("v_c_eq_making", "making", "C0"), ("v_c_eq_breaking", "breaking", "C1")):
+        y = np.array([r[key] for r in rows], dtype=float)
+        ax.loglog(Ts, np.where(y > 0, y, np.nan), "o-", color=color, label=f"{label}, SMC")
+    base = sweep.get("baseline")
+    if base:
+        for key, color in (("making", "C0"), ("breaking", "C1")):
+            if base.get(key) is not None:
+                ax.axhline(abs(base[key]), color=color, ls="--", lw=1, label=f"{key}, uncontrolled")
+    ax.set_xlabel("sampling period T_s [µs]")
+    ax.set_ylabel("v_c,eq [m/s]")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return save_figure(fig, path, dpi=None)
+
+
+def plot_closed_loop_states(results: Mapping, path=None, title: str | None = None) -> Figure:
+    """Figure of the kind of Fig. 5.4: z (with z_ref), v (with v_ref), φ and u against time for a
+    few closed-loop runs, the impacts marked. Saved at the figure's dpi.
+
+    Parameters
+    ----------
+    results : mapping of sample period [s] to ClosedLoopResult
+        :class:`~softlanding.control.sliding_mode.ClosedLoopResult` (one run: ``{r.sample_period: r}``).
+    path : str or Path, optional
+    title : str, optional
+        Heading of the top panel.
+    """
+    fig, ax = subplots(4, 1, figsize=(8, 9), sharex=True)
+    first = True
+    for i, (T_s, r) in enumerate(sorted(results.items())):
+        lab = f"T_s = {T_s * 1e6:g} µs"
+        col = f"C{i}"
+        if first:
+            ax[0].plot(r.time * 1e3, r.z_ref * 1e3, "k--", lw=1, label="reference")
+            ax[1].plot(r.time * 1e3, r.v_ref, "k--", lw=1)
+            first = False
+        ax[0].plot(r.time * 1e3, r.position * 1e3, color=col, lw=1, label=lab)
+        ax[1].plot(r.time * 1e3, r.velocity, color=col, lw=1)
+        ax[2].plot(r.time * 1e3, r.flux * 1e6, color=col, lw=0.8)
+        ax[3].step(r.time * 1e3, r.voltage, where="post", color=col, lw=0.5, alpha=0.6)
+        hits = [c for c in r.contacts if abs(c.velocity) > 1e-3]
+        if hits:
+            ax[1].plot([c.time * 1e3 for c in hits], [c.velocity for c in hits], "x", color=col, ms=6,
+                       label=f"impacts, {lab}")
+    ax[0].set_ylabel("z [mm]")
+    ax[1].set_ylabel("v [m/s]")
+    ax[2].set_ylabel("φ [µWb]")
+    ax[3].set_ylabel("u [V]")
+    ax[3].set_xlabel("t [ms]")
+    ax[0].legend(fontsize=8)
+    if ax[1].get_legend_handles_labels()[0]:
+        ax[1].legend(fontsize=7)
+    if title:
+        ax[0].set_title(title)
+    fig.tight_layout()
+    return save_figure(fig, path, dpi=None)
