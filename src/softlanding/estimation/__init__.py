@@ -24,7 +24,7 @@ from .filters import (
     process_noise_schedule,
     smoothing_intervals,
 )
-from .fit import EstimatorCoreFit, fit_core_reluctance, plot_core_fit
+from .fit import EstimatorCoreFit, fit_core_reluctance
 from .model import PERTURBED_PARAMETERS, EstimatorModel, perturbation_draws
 
 __all__ = [
@@ -37,7 +37,6 @@ __all__ = [
     "PERTURBED_PARAMETERS",
     "estimate",
     "fit_core_reluctance",
-    "plot_core_fit",
     "operation_index",
     "perturbation_draws",
     "process_noise_matrix",
