@@ -250,12 +250,12 @@ def _legacy_module(module: str) -> str:
     return LEGACY_MODULES.get(module, module)
 
 
-#: The descriptions of the bundled presets named the list of thesis corrections by a file name the
-#: repository no longer has; they now name docs/thesis-corrections.md in its place, with no other
-#: change. A parameter set's description enters the fingerprint, so it is fed with the old name
-#: (written as bytes so that no text of the repository refers to that file): stores written before
-#: the rename keep their identity.
-LEGACY_DESCRIPTION_TERM = ("docs/thesis-corrections.md", bytes.fromhex("455252415441").decode("ascii"))
+#: Version 0.1 of the bundled presets' descriptions pointed to the list of thesis corrections by
+#: another name than docs/thesis-corrections.md (no other difference). A parameter set's description
+#: enters the fingerprint, so it is fed with the 0.1 wording: stores written by 0.1 keep their
+#: identity. The pair is historical text for that purpose only (tests/test_docs_references.py allows
+#: exactly this line).
+LEGACY_DESCRIPTION_TERM = ("docs/thesis-corrections.md", "ERRATA")  # 0.1 wording, for fingerprints only
 
 
 def _legacy_description(text):
