@@ -30,7 +30,7 @@ from ..plotting import (
     plot_sigma_z_sweep,
     plot_worst_case,
 )
-from .reproduce import Study
+from .report import Study
 
 
 # ------------------------------------------------------------------------------------ Chapter 2
@@ -197,7 +197,7 @@ def model_comparison(ctx):
                 "yes" if r["fk_over_gp_flux"] >= 3 else "no", criterion="equal", source="Table 2.5 pattern",
                 note=f"ratio {r['fk_over_gp_flux']:.2g}")
     ctx.table("table_2_5", rows)
-    from .reproduce import FigureEntry
+    from .report import FigureEntry
 
     svg = path_png.with_suffix(".svg")
     if path_png.exists():
