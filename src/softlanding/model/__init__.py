@@ -6,7 +6,9 @@
   thesis (Tables 2.2-2.4, 3.1, 6.1, B.1) and user files;
 * :mod:`~softlanding.model.reduced` - the reduced, identifiable parameter maps of Table 2.1;
 * :class:`AngularActuatorParameters` - angular armatures and their linear equivalent (2.22);
-* the physics, compiled scalar functions (numba ``njit``, also callable from Python): gap
+* the physics, each law written once as a compiled scalar function (numba ``njit``, also
+  callable from Python), with ``*_array`` numpy evaluations of the same source where arrays are
+  needed, and their sympy form in :mod:`~softlanding.model.symbolic`: gap
   reluctance (2.30)-(2.33) (:mod:`~softlanding.model.reluctance`), Fröhlich-Kennelly saturation
   (2.37) (:mod:`~softlanding.model.saturation`), inverse Jiles-Atherton hysteresis (2.41)-(2.54)
   (:mod:`~softlanding.model.jiles_atherton`), the generalized Preisach core of RAM-GP
@@ -43,6 +45,7 @@ from .reduced import (
     linkage_to_flux,
     reduce_fk,
     reduce_ja,
+    reduce_gap,
     reduce_state_ja,
     reduced_magnetization_to_core_mmf,
 )
@@ -54,15 +57,21 @@ from .reluctance import (
     gap_reluctance_and_d1,
     gap_reluctance_d1,
     gap_reluctance_d2,
+    gap_denominator,
+    gap_reluctance_all_array,
 )
 from .saturation import (
     core_mmf_fk,
     core_mmf_fk_dphi,
     core_energy_fk,
     flux_from_current_fk,
+    core_reluctance_fk,
+    core_reluctance_fk_array,
+    core_mmf_fk_array,
+    saturation_margin,
 )
 from .jiles_atherton import langevin, langevin_d1, ja_dM_dB, ja_core_mmf_rate, ja_reduced_dMc_dlambda
-from .forces import magnetic_force, passive_force
+from .forces import magnetic_force, passive_force, flux_for_force, magnetic_force_array, flux_for_force_array
 
 __all__ = [
     "ALIASES",
@@ -82,13 +91,20 @@ __all__ = [
     "core_energy_fk",
     "core_magnetization",
     "core_mmf_fk",
+    "core_mmf_fk_array",
     "core_mmf_fk_dphi",
     "core_mmf_to_reduced_magnetization",
+    "core_reluctance_fk",
+    "core_reluctance_fk_array",
     "expand_state_ja",
+    "flux_for_force",
+    "flux_for_force_array",
     "flux_from_current_fk",
     "flux_to_linkage",
+    "gap_denominator",
     "gap_reluctance",
     "gap_reluctance_all",
+    "gap_reluctance_all_array",
     "gap_reluctance_and_d1",
     "gap_reluctance_d1",
     "gap_reluctance_d2",
@@ -101,11 +117,14 @@ __all__ = [
     "list_presets",
     "load_actuator",
     "magnetic_force",
+    "magnetic_force_array",
     "parse_override",
     "passive_force",
     "preset",
     "reduce_fk",
+    "reduce_gap",
     "reduce_ja",
     "reduce_state_ja",
     "reduced_magnetization_to_core_mmf",
+    "saturation_margin",
 ]

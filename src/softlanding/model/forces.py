@@ -1,5 +1,10 @@
-"""Forces on the armature, (2.19) and (3.40a)."""
+"""Forces on the armature, (2.19) and (3.40a).
 
+Each law is written once, as a numba-compiled scalar function (also callable from Python with
+floats); the ``*_array`` functions run the same source (``py_func``) with numpy on arrays.
+"""
+
+import numpy as np
 from numba import njit
 
 
@@ -26,3 +31,24 @@ def passive_force(z, v, k_sp, z_sp, c_f, f_coulomb):
     elif v < 0.0:
         f += f_coulomb
     return f
+
+
+@njit(cache=True, error_model="numpy")
+def flux_for_force(dRg, force):
+    """Flux magnitude φ = √(−2 F_mag / R_g') [Wb] whose magnetic force (2.19) is ``force`` [N].
+
+    (2.19) solved for φ ≥ 0; NaN where no flux produces the force (F_mag > 0 with R_g' > 0, a
+    repelling force). With the reduced quantities of (2.67) it gives the flux linkage λ.
+    """
+    return np.sqrt(-2.0 * force / dRg)
+
+
+def magnetic_force_array(dRg, flux):
+    """:func:`magnetic_force` (2.19) on arrays (numpy evaluation of the same source) [N]."""
+    return magnetic_force.py_func(np.asarray(dRg, dtype=float), np.asarray(flux, dtype=float))
+
+
+def flux_for_force_array(dRg, force):
+    """:func:`flux_for_force` on arrays [Wb]: NaN (without a warning) where no flux gives the force."""
+    with np.errstate(invalid="ignore"):
+        return flux_for_force.py_func(np.asarray(dRg, dtype=float), np.asarray(force, dtype=float))

@@ -47,6 +47,27 @@ def langevin_d1(x):
     return 1.0 / (x * x) - 1.0 / (s * s)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _ja_slope(x, m, direction, m_sat, b, c, kappa, coupling):
+    """The inverse Jiles-Atherton slope dm/dx, (2.42)-(2.51), written once for both variable sets.
+
+    ``x`` is the driving quantity (B [T], or λ [Wb] in the reduced model), ``m`` the magnetization
+    (M [A/m], or M_c# [A]) and ``coupling`` the factor of μ0 m in the effective quantity
+    x_e = x − μ0 coupling m: 1 − α for (2.43), α# for (2.74a). The other parameters are those of
+    the respective set.
+    """
+    xe = x - MU0 * coupling * m                            # (2.43) / (2.74a)
+    s = xe / b
+    m_an = m_sat * langevin(s)                             # (2.44) / (2.74b)
+    dman = m_sat / b * langevin_d1(s)                      # (2.45) / (2.74c)
+    m_irr = (m - c * m_an) / (1.0 - c)                     # from (2.48) / (2.74d)
+    g = direction * (m_an - m_irr)
+    dmirr = g / (MU0 * kappa) if g > 0.0 else 0.0          # (2.47) / (2.74e), guarded
+    dm_dxe = (1.0 - c) * dmirr + c * dman                  # (2.50) corrected / (2.74f)
+    dx_dxe = 1.0 + MU0 * coupling * dm_dxe                 # (2.51) / (2.74g)
+    return dm_dxe / dx_dxe                                 # (2.49) / (2.74h)
+
+
 @njit(cache=True, error_model="numpy")
 def ja_dM_dB(B, M, direction, M_sat, b, c, kappa, alpha):
     """Differential susceptibility dM/dB of the inverse Jiles-Atherton model, (2.42)-(2.51).
@@ -68,16 +89,7 @@ def ja_dM_dB(B, M, direction, M_sat, b, c, kappa, alpha):
     float
         dM/dB [A/(m T)], (2.49).
     """
-    Be = B - MU0 * (1.0 - alpha) * M                      # (2.43)
-    x = Be / b
-    M_an = M_sat * langevin(x)                             # (2.44)
-    dMan = M_sat / b * langevin_d1(x)                      # (2.45)
-    M_irr = (M - c * M_an) / (1.0 - c)                     # from (2.48)
-    g = direction * (M_an - M_irr)
-    dMirr = g / (MU0 * kappa) if g > 0.0 else 0.0          # (2.47), guarded
-    dM_dBe = (1.0 - c) * dMirr + c * dMan                  # (2.50), corrected
-    dB_dBe = 1.0 + MU0 * (1.0 - alpha) * dM_dBe            # (2.51)
-    return dM_dBe / dB_dBe                                 # (2.49)
+    return _ja_slope(B, M, direction, M_sat, b, c, kappa, 1.0 - alpha)
 
 
 @njit(cache=True, error_model="numpy")
@@ -99,13 +111,4 @@ def ja_reduced_dMc_dlambda(lam, Mc, direction, M_sat_r, b_r, c, kappa_r, alpha_r
     Parameters are the reduced ones of Table 2.1(b): M_sat# [A], b# [Wb], c [-], κ# [A m]... in the
     units that follow from the map (κ# = N A_c κ [A m], b# = N A_c b [Wb], α# = N² A_c (1−α)/l_c [m]).
     """
-    le = lam - MU0 * alpha_r * Mc                          # (2.74a)
-    x = le / b_r
-    M_an = M_sat_r * langevin(x)                           # (2.74b)
-    dMan = M_sat_r / b_r * langevin_d1(x)                  # (2.74c)
-    M_irr = (Mc - c * M_an) / (1.0 - c)                    # (2.74d)
-    g = direction * (M_an - M_irr)
-    dMirr = g / (MU0 * kappa_r) if g > 0.0 else 0.0        # (2.74e), guarded
-    dMc_dle = (1.0 - c) * dMirr + c * dMan                 # (2.74f)
-    dl_dle = 1.0 + MU0 * alpha_r * dMc_dle                 # (2.74g)
-    return dMc_dle / dl_dle                                # (2.74h)
+    return _ja_slope(lam, Mc, direction, M_sat_r, b_r, c, kappa_r, alpha_r)

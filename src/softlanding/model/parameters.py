@@ -43,6 +43,7 @@ from typing import Any, Iterable, Mapping
 import tomli_w
 
 from softlanding.errors import ParameterError
+from softlanding.model.reluctance import gap_denominator
 
 __all__ = [
     "FieldInfo",
@@ -335,7 +336,7 @@ def _check_gap_denominator(z_min: float, z_max: float, k1: float, k2: float,
     D(0) = 1 by the limit (2.33).
     """
     for z, label in ((z_min, "z_min"), (z_max, "z_max")):
-        d = 1.0 if z <= 0.0 else 1.0 + k1 * z * math.log(k2 / z)
+        d = gap_denominator(z, k1, k2)
         if not d > 0.0:
             raise _error(
                 f"{name_k1} = {_fmt(k1)} and {name_k2} = {_fmt(k2)} make the gap-reluctance "

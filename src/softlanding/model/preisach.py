@@ -74,9 +74,10 @@ _TWO_OVER_PI = 2.0 / math.pi
 @njit(cache=True, error_model="numpy")
 def _profile(x, shape):
     """Unit profile of the factorized density in the scaled variable x: 1/(1 + x²) (Lorentzian,
-    ``shape`` 0) or exp(−x²/2) (Gaussian, ``shape`` 1)."""
+    ``shape`` 0) or exp(−x²/2) (Gaussian, ``shape`` 1). Written once: ``_profile.py_func`` evaluates
+    it with numpy on arrays (:meth:`PreisachParameters.density`)."""
     if shape == SHAPE_GAUSSIAN:
-        return math.exp(-0.5 * x * x)
+        return np.exp(-0.5 * x * x)
     return 1.0 / (1.0 + x * x)
 
 
@@ -86,6 +87,15 @@ def _primitive(x, shape):
     if shape == SHAPE_GAUSSIAN:
         return _SQRT_HALF_PI * math.erf(x * _SQRT_HALF)
     return math.atan(x)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _coercive_interaction_profile(scale, x, y):
+    """``scale`` times the unit coercive-interaction density, exp(−y²/2) / (1 + x²), in the scaled
+    coercive field x = (h_c − H_c)/σ and interaction field y = h_u/σ_u. Written once: the quadrature
+    of :func:`coercive_interaction_inner` and, through ``py_func`` with numpy arrays,
+    :meth:`PreisachParameters.density`."""
+    return scale * np.exp(-0.5 * y * y) / (1.0 + x * x)
 
 
 @njit(cache=True, error_model="numpy")
@@ -122,7 +132,7 @@ def coercive_interaction_inner(He, length, direction, Hc, sigma, sigma_u):
             hc = mid + 0.5 * h * node
             x = (hc - Hc) / sigma
             y = (He + sign * hc) / sigma_u
-            total += weight * math.exp(-0.5 * y * y) / (1.0 + x * x)
+            total += _coercive_interaction_profile(weight, x, y)
     return h * total  # (h/2) Σ w f per panel, times dβ = 2 dh_c
 
 
@@ -317,21 +327,16 @@ class PreisachParameters:
             hu = 0.5 * (np.asarray(alpha, dtype=float) + np.asarray(beta, dtype=float))
             x = (hc - self.H_c) / self.sigma
             y = hu / self.interaction_width
-            return self.amplitude * np.exp(-0.5 * y * y) / (1.0 + x * x)
+            return _coercive_interaction_profile.py_func(self.amplitude, x, y)
         a = (np.asarray(alpha, dtype=float) - self.H_c) / self.sigma
         b = (np.asarray(beta, dtype=float) + self.H_c) / self.sigma
-        if self.distribution == "gaussian":
-            f, g = np.exp(-0.5 * a * a), np.exp(-0.5 * b * b)
-        else:
-            f, g = 1.0 / (1.0 + a * a), 1.0 / (1.0 + b * b)
-        return self.amplitude * f * g
+        return self.amplitude * _profile.py_func(a, self.shape) * _profile.py_func(b, self.shape)
 
     def max_susceptibility(self) -> float:
         """Upper bound of χ_e = dM/dH_e (2 K σ times the range of the primitive, π or √(2π), plus the
         reversible slope at 0; for the coercive-interaction density 2 K times 2 ∫_0^∞ f_c)."""
         if self.distribution == "coercive-interaction":
-            line = 2.0 * self.sigma * (0.5 * math.pi + math.atan(self.H_c / self.sigma))
-            return 2.0 * self.amplitude * line + self.M_rev * _TWO_OVER_PI / self.H_rev
+            return 2.0 * self.amplitude * _coercive_line_mass(self.H_c, self.sigma) + self.M_rev * _TWO_OVER_PI / self.H_rev
         span = math.pi if self.distribution == "lorentzian" else math.sqrt(2.0 * math.pi)
         return 2.0 * self.amplitude * self.sigma * span + self.M_rev * _TWO_OVER_PI / self.H_rev
 
@@ -398,6 +403,12 @@ class PreisachParameters:
         return H, up + rev, down + rev
 
 
+def _coercive_line_mass(Hc: float, sigma: float) -> float:
+    """2 ∫_0^∞ f_c(h_c) dh_c = 2 σ (π/2 + atan(H_c/σ)) of the unit coercive factor
+    f_c = 1/(1 + ((h_c − H_c)/σ)²) [A/m]."""
+    return 2.0 * sigma * (0.5 * math.pi + math.atan(Hc / sigma))
+
+
 def _unit_mass(Hc: float, sigma: float, distribution: str = "lorentzian", sigma_u: float = 1.0) -> float:
     """∬_{α≥β} f(α) g(β) dα dβ of the unit-amplitude density (one quadrature of the closed-form inner
     integral ∫ f(a) (G(a) − G(−∞)) da over the real line, in the scaled variable x = (a − H_c)/σ).
@@ -406,7 +417,7 @@ def _unit_mass(Hc: float, sigma: float, distribution: str = "lorentzian", sigma_
     from scipy.integrate import quad
 
     if distribution == "coercive-interaction":
-        return 2.0 * sigma * (0.5 * math.pi + math.atan(Hc / sigma)) * sigma_u * math.sqrt(2.0 * math.pi)
+        return _coercive_line_mass(Hc, sigma) * sigma_u * math.sqrt(2.0 * math.pi)
 
     s = sigma
     shape = DISTRIBUTIONS[distribution]

@@ -59,6 +59,7 @@ __all__ = [
     "ReducedJA",
     "reduce_fk",
     "reduce_ja",
+    "reduce_gap",
     "flux_to_linkage",
     "linkage_to_flux",
     "core_magnetization",
@@ -269,16 +270,29 @@ def reduce_fk(params: ActuatorParameters) -> ReducedFK:
     """
     params.require("fk")
     n2 = params.N * params.N
+    R_g0_r, dR_g0_r, k1, k2 = reduce_gap(params)
     return ReducedFK(
         R=params.R,
         k_eddy_r=params.k_eddy / n2,
-        R_g0_r=params.R_g0 / n2,
-        dR_g0_r=params.dR_g0 / n2,
-        k1=params.k1,
-        k2=params.k2,
+        R_g0_r=R_g0_r,
+        dR_g0_r=dR_g0_r,
+        k1=k1,
+        k2=k2,
         R_c0_r=params.R_c0 / n2,  # type: ignore[operator]
         lambda_sat=params.N * params.phi_sat,  # type: ignore[operator]
     )
+
+
+def reduce_gap(params: ActuatorParameters) -> tuple[float, float, float, float]:
+    """Reduced gap parameters ``(R_g0#, R'_g0#, k1, k2)`` of ``params``, the gap rows of Table 2.1(a).
+
+    R_g0# = R_g0 / N² [1/H], R'_g0# = R'_g0 / N² [1/(H m)] (ERRATA), k1 [1/m] and k2 [m]
+    unchanged: the gap reluctance (2.65) of the reduced model in the flux linkage λ = N φ, whatever
+    the core (for RAM-JA, Table 2.1(b) adds the linear core part l_c/(μ0 A_c) to R_g0#, see
+    :func:`reduce_ja`).
+    """
+    n2 = params.N * params.N
+    return params.R_g0 / n2, params.dR_g0 / n2, params.k1, params.k2
 
 
 def reduce_ja(params: ActuatorParameters) -> ReducedJA:

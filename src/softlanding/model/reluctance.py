@@ -5,12 +5,37 @@ The total gap reluctance (2.30) is
     R_g(z) = R_g0 + dR_g0 z / D(z),     D(z) = 1 + k1 z ln(k2 / z),
 
 with R_g0 [1/H] the position-independent gaps, dR_g0 [1/(H m)] the thesis' R'_g,0, k1 [1/m] and
-k2 [m] the fringing constants (2.31). All functions are compiled with numba and take floats in SI.
+k2 [m] the fringing constants (2.31). Floats in SI throughout.
+
+The formula is written once, in :func:`_gap_expressions` (plain arithmetic and ``np.log``). The
+scalar functions below are that source compiled with numba (``njit``, also callable from Python
+with floats; the logarithm is libm's); :func:`gap_reluctance_all_array` evaluates the same
+source with numpy on arrays (numpy's logarithm, which can differ from libm's in the last bit).
 """
 
 import math
 
+import numpy as np
 from numba import njit
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _gap_expressions(z, R_g0, dR_g0, k1, k2):
+    """(D, R_g, R_g', R_g'') at z > 0: the denominator and (2.30), (2.32) and its derivative.
+
+    With L = ln(k2/z), D = 1 + k1 z L and D' = k1 (L − 1):
+    R_g = R_g0 + dR_g0 z / D (2.30), R_g' = dR_g0 (1 + k1 z) / D² (2.32) and
+    R_g'' = dR_g0 (k1 D − 2 (1 + k1 z) D') / D³. The single written form of these expressions:
+    numba compiles it into its callers (``inline="always"``: a caller's compiler flags apply and
+    no separate overload is kept), ``_gap_expressions.py_func`` runs it with numpy on arrays.
+    """
+    L = np.log(k2 / z)
+    D = 1.0 + k1 * z * L
+    dD = k1 * (L - 1.0)
+    Rg = R_g0 + dR_g0 * z / D
+    d1 = dR_g0 * (1.0 + k1 * z) / (D * D)
+    d2 = dR_g0 * (k1 * D - 2.0 * (1.0 + k1 * z) * dD) / (D * D * D)
+    return D, Rg, d1, d2
 
 
 @njit(cache=True, error_model="numpy")
@@ -26,7 +51,7 @@ def gap_reluctance(z, R_g0, dR_g0, k1, k2):
     """
     if z <= 0.0:
         return R_g0
-    return R_g0 + dR_g0 * z / (1.0 + k1 * z * math.log(k2 / z))
+    return _gap_expressions(z, R_g0, dR_g0, k1, k2)[1]
 
 
 @njit(cache=True, error_model="numpy")
@@ -34,8 +59,7 @@ def gap_reluctance_d1(z, R_g0, dR_g0, k1, k2):
     """First derivative dR_g/dz [1/(H m)], (2.32), with the z→0⁺ limit dR_g0 of (2.33)."""
     if z <= 0.0:
         return dR_g0
-    D = 1.0 + k1 * z * math.log(k2 / z)
-    return dR_g0 * (1.0 + k1 * z) / (D * D)
+    return _gap_expressions(z, R_g0, dR_g0, k1, k2)[2]
 
 
 @njit(cache=True, error_model="numpy")
@@ -51,10 +75,7 @@ def gap_reluctance_d2(z, R_g0, dR_g0, k1, k2):
     """
     if z <= 0.0:
         return -math.inf
-    L = math.log(k2 / z)
-    D = 1.0 + k1 * z * L
-    dD = k1 * (L - 1.0)
-    return dR_g0 * (k1 * D - 2.0 * (1.0 + k1 * z) * dD) / (D * D * D)
+    return _gap_expressions(z, R_g0, dR_g0, k1, k2)[3]
 
 
 @njit(cache=True, error_model="numpy")
@@ -62,12 +83,7 @@ def gap_reluctance_all(z, R_g0, dR_g0, k1, k2):
     """Return (R_g, R_g', R_g'') at z in one pass; see the three functions above."""
     if z <= 0.0:
         return R_g0, dR_g0, -math.inf
-    L = math.log(k2 / z)
-    D = 1.0 + k1 * z * L
-    dD = k1 * (L - 1.0)
-    Rg = R_g0 + dR_g0 * z / D
-    d1 = dR_g0 * (1.0 + k1 * z) / (D * D)
-    d2 = dR_g0 * (k1 * D - 2.0 * (1.0 + k1 * z) * dD) / (D * D * D)
+    _, Rg, d1, d2 = _gap_expressions(z, R_g0, dR_g0, k1, k2)
     return Rg, d1, d2
 
 
@@ -76,5 +92,45 @@ def gap_reluctance_and_d1(z, R_g0, dR_g0, k1, k2):
     """Return (R_g, R_g') at z with a single logarithm, (2.30), (2.32), (2.33)."""
     if z <= 0.0:
         return R_g0, dR_g0
-    D = 1.0 + k1 * z * math.log(k2 / z)
-    return R_g0 + dR_g0 * z / D, dR_g0 * (1.0 + k1 * z) / (D * D)
+    _, Rg, d1, _ = _gap_expressions(z, R_g0, dR_g0, k1, k2)
+    return Rg, d1
+
+
+@njit(cache=True, error_model="numpy")
+def gap_denominator(z, k1, k2):
+    """Denominator D(z) = 1 + k1 z ln(k2/z) of (2.30) [-], with D(0) = 1 (the limit (2.33)).
+
+    (2.30) is defined where D > 0; D is concave in z (D'' = −k1/z), so on an interval it is
+    smallest at an end point.
+    """
+    if z <= 0.0:
+        return 1.0
+    return _gap_expressions(z, 0.0, 0.0, k1, k2)[0]
+
+
+def gap_reluctance_all_array(z, R_g0, dR_g0, k1, k2):
+    """(R_g, R_g', R_g'') of (2.30), (2.32) on an array of positions [1/H, 1/(H m), 1/(H m²)].
+
+    The numpy evaluation of :func:`_gap_expressions` (the source of the scalar functions), element
+    by element equal to what numpy computes for the written formula. Positions z ≤ 0 get the limits
+    of (2.33): R_g0, dR_g0 and −inf.
+
+    Parameters
+    ----------
+    z : array_like
+        Armature positions (gap lengths) [m].
+    R_g0, dR_g0, k1, k2 : float
+        Gap parameters [1/H], [1/(H m)], [1/m], [m].
+
+    Returns
+    -------
+    tuple of ndarray
+        R_g, R_g', R_g'' with the shape of ``z``.
+    """
+    z = np.asarray(z, dtype=float)
+    inside = z > 0.0
+    if inside.all():
+        _, Rg, d1, d2 = _gap_expressions.py_func(z, R_g0, dR_g0, k1, k2)
+        return Rg, d1, d2
+    _, Rg, d1, d2 = _gap_expressions.py_func(np.where(inside, z, 1.0), R_g0, dR_g0, k1, k2)
+    return np.where(inside, Rg, R_g0), np.where(inside, d1, dR_g0), np.where(inside, d2, -np.inf)

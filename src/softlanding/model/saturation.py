@@ -4,30 +4,52 @@ The core magnetomotive force of RAM-FK is F_c(φ) = R_c(φ) φ with R_c(φ) = R_
 (2.37). It is odd in φ and diverges at |φ| = φ_sat. Inside numerical integrators a trial stage may
 step past φ_sat; the denominator is then floored at 1e-12 so that the value is huge (and the step
 is rejected by the error control) instead of changing sign.
+
+The denominator 1 − |φ|/φ_sat is written once, in :func:`saturation_margin`; the scalar
+functions are compiled with numba (also callable from Python with floats) and
+:func:`core_reluctance_fk_array` evaluates the same source with numpy on arrays. The reduced
+model's core term R_c0#/(1 − |λ|/λ_sat) (Table 2.1(a), (6.40)) is the same law in λ = N φ: pass
+the reduced constants.
 """
 
 import math
 
+import numpy as np
 from numba import njit
 
 _FLOOR = 1e-12
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def saturation_margin(phi, phi_sat):
+    """Denominator 1 − |φ|/φ_sat of (2.37) [-]: 1 at zero flux, 0 at saturation, negative beyond.
+
+    The single written form: numba compiles it into its callers (``inline="always"``, so a caller's
+    compiler flags apply and no separate overload is kept), ``saturation_margin.py_func`` runs it
+    with numpy on arrays.
+    """
+    return 1.0 - np.abs(phi) / phi_sat
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _floored_margin(phi, phi_sat):
+    """:func:`saturation_margin` floored at 1e-12 (the integrator guard of the module docstring)."""
+    d = saturation_margin(phi, phi_sat)
+    if d < _FLOOR:
+        d = _FLOOR
+    return d
+
+
 @njit(cache=True, error_model="numpy")
 def core_mmf_fk(phi, R_c0, phi_sat):
     """Core magnetomotive force F_c(φ) = R_c0 φ / (1 − |φ|/φ_sat) [A], (2.37)."""
-    d = 1.0 - abs(phi) / phi_sat
-    if d < _FLOOR:
-        d = _FLOOR
-    return R_c0 * phi / d
+    return R_c0 * phi / _floored_margin(phi, phi_sat)
 
 
 @njit(cache=True, error_model="numpy")
 def core_mmf_fk_dphi(phi, R_c0, phi_sat):
     """Differential core reluctance dF_c/dφ = R_c0 / (1 − |φ|/φ_sat)² [1/H], from (2.37)."""
-    d = 1.0 - abs(phi) / phi_sat
-    if d < _FLOOR:
-        d = _FLOOR
+    d = _floored_margin(phi, phi_sat)
     return R_c0 / (d * d)
 
 
@@ -67,3 +89,47 @@ def flux_from_current_fk(current, turns, Rg, R_c0, phi_sat):
         disc = 0.0
     phi = 2.0 * x / (bq + math.sqrt(disc))
     return phi if current > 0.0 else -phi
+
+
+@njit(cache=True, error_model="numpy")
+def core_reluctance_fk(phi, R_c0, phi_sat):
+    """Core reluctance R_c(φ) = R_c0 / (1 − |φ|/φ_sat) [1/H], (2.37).
+
+    The denominator is floored at 1e-12 as in :func:`core_mmf_fk` (a huge value instead of a sign
+    change beyond saturation, for integrators).
+    """
+    return R_c0 / _floored_margin(phi, phi_sat)
+
+
+def core_reluctance_fk_array(phi, R_c0, phi_sat):
+    """Core reluctance R_c(φ) = R_c0 / (1 − |φ|/φ_sat) [1/H] of (2.37) on an array of fluxes.
+
+    The numpy evaluation of the source of :func:`core_reluctance_fk`; where the core would be at or
+    beyond saturation (|φ| ≥ φ_sat) there is no physical value and the result is +inf (no floor).
+
+    Parameters
+    ----------
+    phi : array_like
+        Magnetic flux [Wb] (or flux linkage λ [Wb] with the reduced constants).
+    R_c0, phi_sat : float
+        Core reluctance at zero flux [1/H] and saturation flux [Wb] (or R_c0#, λ_sat).
+    """
+    d = saturation_margin.py_func(np.asarray(phi, dtype=float), phi_sat)
+    inside = d > 0.0
+    if np.all(inside):
+        return R_c0 / d
+    return np.where(inside, R_c0 / np.where(inside, d, 1.0), np.inf)
+
+
+def core_mmf_fk_array(phi, R_c0, phi_sat):
+    """Core magnetomotive force F_c(φ) = R_c0 φ / (1 − |φ|/φ_sat) [A] of (2.37) on an array of fluxes.
+
+    The numpy evaluation of the source of :func:`core_mmf_fk`; ±inf (the sign of φ) at or beyond
+    saturation, where there is no physical value (no floor).
+    """
+    phi = np.asarray(phi, dtype=float)
+    d = saturation_margin.py_func(phi, phi_sat)
+    inside = d > 0.0
+    if np.all(inside):
+        return R_c0 * phi / d
+    return np.where(inside, R_c0 * phi / np.where(inside, d, 1.0), np.copysign(np.inf, phi))
