@@ -10,7 +10,8 @@ suite regenerates the code and checks that the stored file is up to date
 State ``x = (z, v, φ)``, costate ``β = (β1, β2, β3)``, input ``u`` (coil voltage):
 
 * dynamics (3.40a)-(3.40b), gap reluctance and core reluctance (3.41) (the core term uses |φ|,
-  so the model is even in φ as (2.37));
+  so the model is even in φ as (2.37)), built from the model equations of
+  :mod:`softlanding.model.symbolic`;
 * running cost (3.10) ``V = w_E u² + V1 + V2 + V3`` with
 
   - V1 (3.26): ``w1/P v² ρ(z)``, ρ the normal contact-position density (3.56)-(3.57);
@@ -38,6 +39,8 @@ import sys
 from pathlib import Path
 
 import sympy as sp
+
+from ..model import symbolic as S
 
 #: Order of the parameter vector passed to the generated functions.
 PARAMETER_NAMES = (
@@ -71,27 +74,26 @@ def model():
     (3.5); ``current`` (3.44).
     """
     (z, v, phi), (b1, b2, b3), u, P = _symbols()
-    D = 1 + P["k1"] * z * sp.log(P["k2"] / z)
-    Rg = P["R_g0"] + P["dR_g0"] * z / D  # (3.41), (2.30)
+    Rg = S.gap_reluctance(z, P["R_g0"], P["dR_g0"], P["k1"], P["k2"])  # (3.41), (2.30)
     dRg = sp.diff(Rg, z)
-    Rc = P["R_c0"] / (1 - sp.Abs(phi) / P["phi_sat"])  # (3.41), (2.37)
-    den = P["N"] ** 2 + P["R"] * P["k_eddy"]
-    f_v = (P["k_sp"] * (P["z_sp"] - z) - P["c_f"] * v - dRg * phi ** 2 / 2) / P["m_mov"]  # (3.40a)
-    f_phi = (-P["R"] * (Rg + Rc) * phi + P["N"] * u) / den  # (3.40b)
+    Rc = S.core_reluctance_fk(sp.Abs(phi), P["R_c0"], P["phi_sat"])  # (3.41), (2.37)
+    mmf = (Rg + Rc) * phi  # (2.12)
+    f_v = (S.passive_force(z, v, P["k_sp"], P["z_sp"], P["c_f"]) + S.magnetic_force(dRg, phi)) / P["m_mov"]  # (3.40a)
+    f_phi = S.flux_rate(u, mmf, P["R"], P["N"], P["k_eddy"])  # (3.40b)
     f = [v, f_v, f_phi]  # (3.1)
     a_b = f_v.subs(v, 0)  # (3.27) with the worst-case bounced velocity v_b = 0, (3.28)-(3.29)
     s = P["direction"]
     a_b_sat = (a_b - s * sp.sqrt(a_b ** 2 + P["eps_acc"] ** 2)) / 2  # smooth (3.30)
     sig, mu = P["sigma_z"], P["mu_z"]
     rho = sp.exp(-(z - mu) ** 2 / (2 * sig ** 2)) / (sig * sp.sqrt(2 * sp.pi))  # (3.57)
-    h = (Rg + Rc) * phi / P["N"]  # (3.43)
+    h = mmf / P["N"]  # (3.43)
     h_dot = sp.diff(h, z) * v + sp.diff(h, phi) * f_phi  # (3.39)
     V1 = P["w1"] / P["p_contact"] * v ** 2 * rho  # (3.26)
     V2 = -P["w2"] / P["p_contact"] * v * a_b_sat * rho  # (3.37b)
     V3 = P["w3"] * h_dot ** 2  # (3.38)
     V = P["w_energy"] * u ** 2 + V1 + V2 + V3  # (3.10), (3.61)
     H = V + b1 * f[0] + b2 * f[1] + b3 * f[2]  # (3.5)
-    current = (P["N"] * (Rg + Rc) * phi + P["k_eddy"] * u) / den  # (3.44)
+    current = S.coil_current(u, mmf, P["R"], P["N"], P["k_eddy"])  # (3.44)
     return dict(x=(z, v, phi), b=(b1, b2, b3), u=u, p=P, f=f, Rg=Rg, dRg=dRg, Rc=Rc, a_b=a_b,
                 a_b_sat=a_b_sat, rho=rho, h=h, h_dot=h_dot, V1=V1, V2=V2, V3=V3, V=V, H=H,
                 current=current)

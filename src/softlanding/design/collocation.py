@@ -5,9 +5,11 @@ running costs V1 (3.26), V2 (3.37b) with the same smooth saturation of (3.30), V
 or the energy cost (3.61), boundary conditions (3.8) and (3.9)/(3.60) — is transcribed into a
 nonlinear program: Legendre-Gauss-Radau collocation of degree 3 on a uniform grid, the input
 piecewise constant per interval with the hard bounds u_lb ≤ u ≤ u_ub (no smoothing, no
-costates), solved by IPOPT. The model is written here again in CasADi expressions and every
-derivative comes from CasADi's automatic differentiation, so nothing is shared with the sympy
-derivation of the BVP except the thesis equations.
+costates), solved by IPOPT. The model equations are those of :mod:`softlanding.model.symbolic`,
+built on CasADi symbols (the text the sympy derivation of the BVP is built from, in another
+namespace), and every derivative comes from CasADi's automatic differentiation: what the check
+keeps independent is the transcription and the solver, not the model equations (which the tests
+check against the independent scipy simulator :mod:`softlanding.sim.reference`).
 
 CasADi is an optional dependency: ``pip install 'softlanding[casadi]'``.
 """
@@ -87,19 +89,20 @@ class CollocationResult:
 
 
 def _model(ca, a, method, operation, sigma_z, mu_z, weights, p_contact, eps_acc):
-    """CasADi functions of the dynamics and the running costs (an independent transcription)."""
+    """CasADi functions of the dynamics and the running costs (the model of :mod:`..model.symbolic`)."""
+    from ..model import symbolic as S
+
     z = ca.SX.sym("z")
     v = ca.SX.sym("v")
     phi = ca.SX.sym("phi")
     u = ca.SX.sym("u")
-    Rg = a.R_g0 + a.dR_g0 * z / (1 + a.k1 * z * ca.log(a.k2 / z))  # (3.41)
+    Rg = S.gap_reluctance(z, a.R_g0, a.dR_g0, a.k1, a.k2, log=ca.log)  # (3.41), (2.30)
     dRg = ca.gradient(Rg, z)
     # (3.41) with φ ≥ 0 (a bound of the NLP): the current stays non-negative (Assumption 3.3) and |φ|
     # would put a kink into the NLP where the optimal flux comes close to zero
-    Rc = a.R_c0 / (1 - phi / a.phi_sat)
-    den = a.N ** 2 + a.R * a.k_eddy
-    acc = (a.k_sp * (a.z_sp - z) - a.c_f * v - 0.5 * dRg * phi ** 2) / a.m_mov  # (3.40a)
-    dphi = (-a.R * (Rg + Rc) * phi + a.N * u) / den  # (3.40b)
+    Rc = S.core_reluctance_fk(phi, a.R_c0, a.phi_sat)  # (2.37)
+    acc = (S.passive_force(z, v, a.k_sp, a.z_sp, a.c_f) + S.magnetic_force(dRg, phi)) / a.m_mov  # (3.40a)
+    dphi = S.flux_rate(u, (Rg + Rc) * phi, a.R, a.N, a.k_eddy)  # (3.40b)
     a_b = ca.substitute(acc, v, 0)  # (3.27), v_b = 0
     s = -1.0 if operation == "making" else 1.0
     a_sat_smooth = 0.5 * (a_b - s * ca.sqrt(a_b ** 2 + eps_acc ** 2))
@@ -107,7 +110,7 @@ def _model(ca, a, method, operation, sigma_z, mu_z, weights, p_contact, eps_acc)
     rho = ca.exp(-(z - mu_z) ** 2 / (2 * sigma_z ** 2)) / (sigma_z * math.sqrt(2 * math.pi))  # (3.57)
     h = (Rg + Rc) * phi / a.N  # (3.43)
     h_dot = ca.gradient(h, z) * v + ca.gradient(h, phi) * dphi  # (3.39)
-    current = (a.N * (Rg + Rc) * phi + a.k_eddy * u) / den  # (3.44)
+    current = S.coil_current(u, (Rg + Rc) * phi, a.R, a.N, a.k_eddy)  # (3.44)
     w1, w2, w3 = weights
     V1 = w1 / p_contact * v ** 2 * rho
     V2 = -w2 / p_contact * v * a_sat_smooth * rho

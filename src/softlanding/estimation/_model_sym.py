@@ -9,7 +9,8 @@ part of the source tree: importing the estimators never imports sympy. The test 
 the text and checks that the stored module is up to date, and checks the Jacobians against finite
 differences (``python -m softlanding.estimation._model_sym`` rewrites the module).
 
-Model pieces, in the reduced variables of (6.1)-(6.4):
+Model pieces, in the reduced variables of (6.1)-(6.4), built from the model equations of
+:mod:`softlanding.model.symbolic`:
 
 * gap reluctance R_g#(z#) = R_g(z)/N² + ΔR_g + (z# − ½) ΔR'_g with z = z_min + l_z z#,
   R_g of (2.30) (parameters R_g0# = R_g0/N², R'_g0# = R'_g0/N², k1, k2), and the offsets
@@ -33,6 +34,8 @@ import sys
 from pathlib import Path
 
 import sympy as sp
+
+from ..model import symbolic as S
 
 #: Order of the parameter vector of the estimation model (see :func:`softlanding.estimation.model.pack`).
 PARAMETER_NAMES = (
@@ -72,8 +75,8 @@ def model():
 
     def gap(zs):
         zz = P["z_min"] + P["l_z"] * zs
-        D = 1 + P["k1"] * zz * sp.log(P["k2"] / zz)
-        return P["R_g0"] + P["dR_g0"] * zz / D + P["Rg_offset"] + (zs - sp.Rational(1, 2)) * P["dRg_offset"]
+        return (S.gap_reluctance(zz, P["R_g0"], P["dR_g0"], P["k1"], P["k2"]) + P["Rg_offset"]
+                + (zs - sp.Rational(1, 2)) * P["dRg_offset"])
 
     Rg = gap(z)
     dRg_z = sp.diff(Rg, z)                                                  # (6.4), (6.49)
@@ -81,11 +84,12 @@ def model():
     def dRg_fun(zs):
         return dRg_z.subs(z, zs)
 
-    Rc = P["R_c0"] / (1 - s * lam / P["lambda_sat"])                       # (6.40)
+    Rc = S.core_reluctance_fk(s * lam, P["R_c0"], P["lambda_sat"])          # (6.40)
     h = (Rg + Rc) * lam + ei                                                # (6.2)
 
     def f_v(zs, vs, lm, ef):                                                # (6.3), (6.38)
-        return (P["k_sp"] * (P["z_sp"] - zs) - P["c_f"] * vs - dRg_fun(zs) * lm ** 2 / 2 + ef) / P["m_mov"]
+        return (S.passive_force(zs, vs, P["k_sp"], P["z_sp"], P["c_f"]) + S.magnetic_force(dRg_fun(zs), lm)
+                + ef) / P["m_mov"]
 
     Ts = P["Ts"]
     v_prev = (z - zp) / Ts                                                  # (6.11)

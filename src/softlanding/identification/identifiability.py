@@ -23,6 +23,8 @@ from __future__ import annotations
 import random
 from dataclasses import dataclass
 
+from ..model import symbolic as S
+
 MU0_SYM = None
 
 
@@ -97,17 +99,17 @@ def fk_identifiability(form: str = "reduced", seed: int = 1) -> IdentifiabilityR
     rnd = lambda lo, hi: sp.Rational(rng.randint(int(lo * 1000), int(hi * 1000)), 1000)  # noqa: E731
     if form == "reduced":
         lam, R, k, Rc0, ls, Rg = sp.symbols("lambda R k_eddy_r R_c0_r lambda_sat R_g_r", positive=True)
-        Th = (Rg + Rc0 / (1 - lam / ls)) * lam
-        f = (u[0] - R * Th) / (1 + R * k)                     # (2.64)
-        y = (Th + k * u[0]) / (1 + R * k)                     # (2.69)
+        Th = (Rg + S.core_reluctance_fk(lam, Rc0, ls)) * lam  # (2.65)
+        f = S.flux_rate(u[0], Th, R, 1, k)                    # (2.64)
+        y = S.coil_current(u[0], Th, R, 1, k)                 # (2.69)
         theta = [lam, R, k, Rc0, ls, Rg]
         Y = _derivatives(y, [(lam, f)], u, 5)                 # (2.80)
         vals = {lam: rnd(0.1, 0.5), R: rnd(1, 3), k: rnd(1, 3), Rc0: rnd(1, 3), ls: rnd(1, 2), Rg: rnd(1, 3)}
     elif form == "original":
         phi, R, k, Rc0, ps, Rg, N = sp.symbols("phi R k_eddy R_c0 phi_sat R_g N", positive=True)
-        Th = (Rg + Rc0 / (1 - phi / ps)) * phi
-        f = (N * u[0] - R * Th) / (N ** 2 + R * k)            # (2.13)
-        y = (N * Th + k * u[0]) / (N ** 2 + R * k)            # (2.15)
+        Th = (Rg + S.core_reluctance_fk(phi, Rc0, ps)) * phi  # (2.12), (2.37)
+        f = S.flux_rate(u[0], Th, R, N, k)                    # (2.13)
+        y = S.coil_current(u[0], Th, R, N, k)                 # (2.15)
         theta = [phi, R, k, Rc0, ps, Rg, N]
         Y = _derivatives(y, [(phi, f)], u, 6)
         vals = {phi: rnd(0.1, 0.5), R: rnd(1, 3), k: rnd(1, 3), Rc0: rnd(1, 3), ps: rnd(1, 2), Rg: rnd(1, 3),
@@ -132,19 +134,11 @@ def _ja_reduced_outputs():
     um = sp.symbols("um0:5")
 
     def flows(u0, delta):
-        le = lam - mu0 * al * Mc                                   # (2.74a)
-        x = le / b
-        Man = Ms * (sp.coth(x) - 1 / x)                            # (2.74b)
-        dMan = Ms / b * (1 - sp.coth(x) ** 2 + 1 / x ** 2)         # (2.74c)
-        Mirr = (Mc - c * Man) / (1 - c)                            # (2.74d)
-        dMirr = (Man - Mirr) / (mu0 * kap) * delta                 # (2.74e)
-        dMc = (1 - c) * dMirr + c * dMan                           # (2.74f)
-        dl = 1 + mu0 * al * dMc                                    # (2.74g)
-        fl = (u0 - R * (Rg * lam - Mc)) / (1 + R * k)              # (2.72)
-        return fl, dMc / dl * fl                                   # (2.73)
+        fl = S.flux_rate(u0, Rg * lam - Mc, R, 1, k)               # (2.72)
+        return fl, S.ja_slope(lam, Mc, delta, Ms, b, c, kap, al, mu0) * fl  # (2.73), (2.74a)-(2.74h)
 
     def y_of(u0):
-        return (Rg * lam - Mc + k * u0) / (1 + R * k)              # (2.78), R_g# (ERRATA)
+        return S.coil_current(u0, Rg * lam - Mc, R, 1, k)          # (2.78), R_g# (ERRATA)
 
     fp, mp = flows(up[0], 1)
     fm, mm = flows(um[0], -1)
