@@ -37,7 +37,9 @@ import numpy as np
 from numba import njit
 
 from ..errors import ParameterError, SignalError
+from ..model.forces import flux_for_force
 from ..model.reluctance import gap_reluctance_all
+from ..model.saturation import core_reluctance_fk, saturation_margin
 
 __all__ = [
     "THETA_NAMES",
@@ -93,13 +95,12 @@ def _flat_kernel(theta, gap, z0, zf, z, v, a, jerk, cur, phi_r, dphi_r, ok):
         ydd = yp * a[n]
         yddd = yp * jerk[n]
         Rg, d1, d2 = gap_reluctance_all(y, gap[0], gap[1], gap[2], gap[3])
-        num = 2.0 * (ksp * (zsp - y) - cf * yd - ydd)
-        if y > 0.0 and d1 > 0.0 and num > 0.0:
-            p = math.sqrt(num / d1)  # (4.58)
-            s = 1.0 - p / phis
-            if s > 0.0:
+        g = ksp * (zsp - y) - cf * yd - ydd  # −F_mag# per unit mass, (4.58)
+        if y > 0.0 and d1 > 0.0 and g > 0.0:
+            p = flux_for_force(d1, -g)  # (4.58), (2.19)
+            if saturation_margin(p, phis) > 0.0:
                 dp = -(ksp * yd + cf * ydd + yddd + 0.5 * d2 * yd * p * p) / (d1 * p)  # (4.59)
-                cur[n] = (Rc0 / s + Rg) / Nr * p + keddy / Nr * dp  # (4.57)
+                cur[n] = (core_reluctance_fk(p, Rc0, phis) + Rg) / Nr * p + keddy / Nr * dp  # (4.57), (2.37)
                 phi_r[n] = p
                 dphi_r[n] = dp
                 ok[n] = True
@@ -497,7 +498,7 @@ class CurrentParametrization:
         if p <= 0.0:
             return 0.0
         Rg, _, _ = gap_reluctance_all(th[0] if at == "start" else th[1], *self.gap)
-        return float((th[6] / (1.0 - p / th[7]) + Rg) / th[5] * p)
+        return float((core_reluctance_fk(p, th[6], th[7]) + Rg) / th[5] * p)  # (4.57) without the eddy term
 
     def signal_knots(self, chi, *, warn: bool = True):
         """Knots (times, currents) of the complete commutation signal, linear interpolation.

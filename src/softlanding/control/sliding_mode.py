@@ -46,7 +46,9 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..errors import ParameterError, SimulationError
-from ..model.saturation import core_mmf_fk, flux_from_current_fk
+from ..model.forces import flux_for_force_array, magnetic_force_array
+from ..model.reluctance import gap_reluctance_all_array
+from ..model.saturation import core_mmf_fk, core_reluctance_fk_array, flux_from_current_fk
 from ..sim import kernel as K
 from ..sim.result import Contact
 from ._smc_kernel import STOP_LOWER, STOP_NONE, STOP_UPPER, sampled_closed_loop, switching_law
@@ -514,22 +516,13 @@ def simulate_closed_loop_reference(actuator, trajectory, controller: SlidingMode
 
 # ============================================================================ model functions
 def _gap_all(actuator, z):
-    """(R_g, R_g', R_g'') of (2.30)-(2.33) for arrays z > 0 [1/H, 1/(H m), 1/(H m²)]."""
-    z = np.asarray(z, dtype=float)
-    L = np.log(actuator.k2 / z)
-    D = 1.0 + actuator.k1 * z * L
-    dD = actuator.k1 * (L - 1.0)
-    Rg = actuator.R_g0 + actuator.dR_g0 * z / D
-    d1 = actuator.dR_g0 * (1.0 + actuator.k1 * z) / (D * D)
-    d2 = actuator.dR_g0 * (actuator.k1 * D - 2.0 * (1.0 + actuator.k1 * z) * dD) / (D * D * D)
-    return Rg, d1, d2
+    """(R_g, R_g', R_g'') of (2.30)-(2.33) on arrays z [1/H, 1/(H m), 1/(H m²)]."""
+    return gap_reluctance_all_array(z, actuator.R_g0, actuator.dR_g0, actuator.k1, actuator.k2)
 
 
 def _core_reluctance(actuator, phi):
     """R_c(φ) = R_c0 / (1 − |φ|/φ_sat) [1/H], (2.37)/(5.33); inf at or beyond saturation."""
-    d = 1.0 - np.abs(phi) / actuator.phi_sat
-    with np.errstate(divide="ignore"):
-        return np.where(d > 0.0, actuator.R_c0 / np.where(d > 0.0, d, 1.0), np.inf)
+    return core_reluctance_fk_array(phi, actuator.R_c0, actuator.phi_sat)
 
 
 def passive_force_array(actuator, z, v):
@@ -542,7 +535,7 @@ def passive_force_array(actuator, z, v):
 def motion_acceleration(actuator, z, v, phi):
     """f_v(x) = (F_pas(z, v) − R_g'(z) φ²/2) / m_mov [m/s²], (5.3a) with the sign of ERRATA."""
     _, d1, _ = _gap_all(actuator, z)
-    return (passive_force_array(actuator, z, v) - 0.5 * d1 * np.asarray(phi) ** 2) / actuator.m_mov
+    return (passive_force_array(actuator, z, v) + magnetic_force_array(d1, phi)) / actuator.m_mov
 
 
 def flux_drift(actuator, z, phi):
@@ -587,9 +580,7 @@ def reference_flux(actuator, z_ref, F_mag_ref, sign: float = 1.0):
     F_mag,ref > 0, i.e. where no flux produces the required force.
     """
     _, d1, _ = _gap_all(actuator, z_ref)
-    x = -2.0 * np.asarray(F_mag_ref, dtype=float) / d1
-    with np.errstate(invalid="ignore"):
-        return np.sign(sign) * np.where(x >= 0.0, np.sqrt(np.where(x >= 0.0, x, 0.0)), np.nan)
+    return np.sign(sign) * flux_for_force_array(d1, F_mag_ref)
 
 
 def reference_voltage(actuator, z_ref, v_ref, phi_ref, jerk_ref):

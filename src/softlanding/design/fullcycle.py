@@ -57,6 +57,8 @@ def pre_takeoff_time(actuator, z: float, phi_start: float, phi_takeoff: float, v
     """
     from scipy.integrate import solve_ivp
 
+    from ..model.saturation import core_reluctance_fk
+
     a = actuator
     Rg = _gap(a, z)
     N, R, k = a.N, a.R, a.k_eddy
@@ -64,8 +66,7 @@ def pre_takeoff_time(actuator, z: float, phi_start: float, phi_takeoff: float, v
 
     def rhs(t, y):
         phi = y[0]
-        d = max(1.0 - abs(phi) / a.phi_sat, 1e-12)
-        th = (Rg + a.R_c0 / d) * phi
+        th = (Rg + core_reluctance_fk(phi, a.R_c0, a.phi_sat)) * phi  # (2.12), (2.37)
         current = (N * th + k * voltage) / den
         if current < 0.0 and k > 0.0:
             return [-th / k]

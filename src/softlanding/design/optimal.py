@@ -91,6 +91,13 @@ def _gap_d1(actuator, z):
     return gap_reluctance_d1(float(z), actuator.R_g0, actuator.dR_g0, actuator.k1, actuator.k2)
 
 
+def _core_reluctance(actuator, phi):
+    """R_c(φ) [1/H] of (2.37)/(3.41), the denominator floored at 1e-12 beyond saturation."""
+    from ..model.saturation import core_reluctance_fk
+
+    return core_reluctance_fk(float(phi), actuator.R_c0, actuator.phi_sat)
+
+
 def takeoff_flux(actuator, z: float) -> float:
     """Flux φ [Wb] whose magnetic force balances the spring at rest at ``z``.
 
@@ -107,11 +114,9 @@ def takeoff_flux(actuator, z: float) -> float:
         raise ParameterError(
             f"the spring force k_sp (z_sp - z) = {f_spring:g} N at z = {z:g} m is not positive, so no "
             "magnetic flux balances it; check k_sp and z_sp (z_sp must exceed z_max)")
-    return math.sqrt(2.0 * f_spring / _gap_d1(actuator, z))
+    from ..model.forces import flux_for_force
 
-
-def _core_reluctance(actuator, phi):
-    return actuator.R_c0 / (1.0 - abs(phi) / actuator.phi_sat)
+    return float(flux_for_force(_gap_d1(actuator, z), -f_spring))  # (2.19) solved for φ
 
 
 def _holding_voltage(actuator, z, phi):
@@ -154,20 +159,6 @@ def feasible_voltage_bounds(u_min: float, u_max: float, R: float, R_min: float,
     return float(u_lb), float(u_ub)
 
 
-def _flux_ode(actuator, z, u):
-    den = actuator.N ** 2 + actuator.R * actuator.k_eddy
-    from ..model.reluctance import gap_reluctance
-
-    Rg = gap_reluctance(float(z), actuator.R_g0, actuator.dR_g0, actuator.k1, actuator.k2)
-
-    def f(t, y):
-        phi = y[0]
-        d = max(1.0 - abs(phi) / actuator.phi_sat, 1e-9)
-        return [(-actuator.R * (Rg + actuator.R_c0 / d) * phi + actuator.N * u) / den]
-
-    return f
-
-
 def minimum_travel_time(actuator, operation: str, u_lb: float, u_ub: float, t_max: float = 0.1) -> float:
     """Shortest motion time [s] from take-off to the opposite stop within the voltage bounds.
 
@@ -178,6 +169,7 @@ def minimum_travel_time(actuator, operation: str, u_lb: float, u_ub: float, t_ma
     """
     from scipy.integrate import solve_ivp
 
+    from ..model.forces import magnetic_force_array
     from ..model.reluctance import gap_reluctance
 
     a = actuator
@@ -191,15 +183,15 @@ def minimum_travel_time(actuator, operation: str, u_lb: float, u_ub: float, t_ma
         zc = min(max(z, 1e-7), 0.1)
         Rg = gap_reluctance(zc, a.R_g0, a.dR_g0, a.k1, a.k2)
         dRg = _gap_d1(a, zc)
-        d = max(1.0 - abs(phi) / a.phi_sat, 1e-9)
         if making:
             u = u_ub
         else:
             u = u_lb if phi > 0.0 else 0.0
-        dphi = (-a.R * (Rg + a.R_c0 / d) * phi + a.N * u) / den
+        dphi = (-a.R * (Rg + _core_reluctance(a, phi)) * phi + a.N * u) / den
         if not making and phi <= 0.0:
             dphi = max(dphi, 0.0)
-        return [v, (a.k_sp * (a.z_sp - z) - a.c_f * v - 0.5 * dRg * phi * phi) / a.m_mov, dphi]
+        f_mag = float(magnetic_force_array(dRg, phi))  # (2.19)
+        return [v, (a.k_sp * (a.z_sp - z) - a.c_f * v + f_mag) / a.m_mov, dphi]
 
     def arrive(t, y):
         return y[0] - zf

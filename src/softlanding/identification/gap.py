@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..model.reluctance import gap_reluctance_all_array
 from . import IdentificationError
 from .synthetic import GapTable
 
@@ -22,13 +23,9 @@ UNITS = {"R_g0": "1/H", "dR_g0": "1/(H m)", "k1": "1/m", "k2": "m"}
 
 
 def gap_model(z, R_g0, dR_g0, k1, k2):
-    """(R_g, R_g') of (2.30), (2.32), vectorized (z > 0)."""
-    z = np.asarray(z, float)
-    zz = np.maximum(z, 1e-300)
-    D = 1.0 + k1 * zz * np.log(k2 / zz)
-    R = R_g0 + dR_g0 * zz / D
-    dR = dR_g0 * (1.0 + k1 * zz) / D ** 2
-    return np.where(z > 0, R, R_g0), np.where(z > 0, dR, dR_g0)
+    """(R_g, R_g') of (2.30), (2.32) on an array of positions, with the limits (2.33) at z ≤ 0."""
+    R, dR, _ = gap_reluctance_all_array(z, R_g0, dR_g0, k1, k2)
+    return R, dR
 
 
 @dataclass
