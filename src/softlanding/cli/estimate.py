@@ -42,9 +42,9 @@ DEFAULT_Q = (7.4e-9, 5.2e-5, 2.7e-9)
 
 
 
-def _model(actuator: str, set_: Optional[List[str]], rc0: Optional[float], lambda_sat: Optional[float]):
-    """Estimator model from an actuator; a RAM-JA-only actuator gets the core fitted to its reference."""
-    from ..estimation import EstimatorModel
+def _model(actuator: str, set_: Optional[List[str]], rc0: Optional[float], lambda_sat: Optional[float], record):
+    """Estimator model from an actuator; a RAM-JA-only actuator gets the core (6.40) fitted to ``record``."""
+    from ..estimation import EstimatorModel, estimator_model_for_record
 
     a = _load(actuator, set_)
     if (rc0 is None) != (lambda_sat is None):
@@ -54,10 +54,9 @@ def _model(actuator: str, set_: Optional[List[str]], rc0: Optional[float], lambd
     if a.R_c0 is not None and a.phi_sat is not None:
         return EstimatorModel.from_actuator(a), "RAM-FK core of the actuator (Table 2.1a)"
     if a.has_ja:
-        from ..thesis.chapter6 import nominal_estimator_model, reference_cycle
-
-        m, fit = nominal_estimator_model(reference_cycle(a), return_fit=True)
-        return m, f"fitted to the RAM-JA reference cycle (rms residual {fit.rms_residual * 1e3:.2f} mA)"
+        m, fit = estimator_model_for_record(a, record)
+        used = "rest samples" if record.position is None else "samples, with its position column"
+        return m, f"fitted to the record: {fit.n_samples} {used}, rms residual {fit.rms_residual * 1e3:.2f} mA"
     raise ParameterError(f"actuator {a.name!r} has neither a RAM-FK nor a RAM-JA core: give --rc0 and --lambda-sat")
 
 
@@ -68,7 +67,8 @@ def run(data: Path = typer.Option(..., "--data", help="CSV with columns time [s]
         estimator: str = typer.Option("ertss", "--estimator", help="ekf, ertss, ertss-no-ei or ertss-no-ef."),
         actuator: str = typer.Option("thesis-table-6.1", "--actuator", help="Preset name or TOML file of the actuator."),
         set_: Optional[List[str]] = typer.Option(None, "--set", help="Override an actuator parameter, NAME=VALUE (SI)."),
-        rc0: Optional[float] = typer.Option(None, "--rc0", help="R_c0# of (6.40) [1/H] (default: actuator or fit)."),
+        rc0: Optional[float] = typer.Option(None, "--rc0", help="R_c0# of (6.40) [1/H] (default: the actuator's RAM-FK "
+                                            "core, or fitted to the record's rest samples)."),
         lambda_sat: Optional[float] = typer.Option(None, "--lambda-sat", help="lambda_sat of (6.40) [Wb]."),
         q_flux: float = typer.Option(DEFAULT_Q[0], "--q-flux", help="Process noise variance of lambda [Wb^2]."),
         q_current: float = typer.Option(DEFAULT_Q[1], "--q-current-error", help="Variance of e_iota [A^2]."),
@@ -84,7 +84,7 @@ def run(data: Path = typer.Option(..., "--data", help="CSV with columns time [s]
     from ..estimation import ProcessNoise, estimate, read_record_csv
 
     rec = read_record_csv(data)
-    model, core_src = _model(actuator, set_, rc0, lambda_sat)
+    model, core_src = _model(actuator, set_, rc0, lambda_sat, rec)
     t0 = time.perf_counter()
     res = estimate(rec, model, estimator=estimator, Q=ProcessNoise(q_flux, q_current, q_force),
                    sigma_current=sigma_current, landing=landing)

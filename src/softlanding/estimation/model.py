@@ -41,6 +41,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ParameterError
+from ..model.forces import magnetic_force_array
+from ..model.parameters import _check_gap_denominator
+from ..model.reduced import reduce_fk, reduce_gap
+from ..model.reluctance import gap_reluctance_all_array
+from ..model.saturation import core_reluctance_fk_array
 
 #: Names of the perturbed parameters p of (6.44), in order.
 PERTURBED_PARAMETERS = ("m_mov", "k_sp", "z_sp", "c_f", "R_c0", "lambda_sat", "mean_Rg", "mean_dRg")
@@ -104,11 +109,7 @@ class EstimatorModel:
         if self.z_min <= 0.0 and (self.dR_g0 > 0.0 and self.k1 > 0.0):
             raise ParameterError("estimator parameter z_min must be positive: the fringing term of (2.30) "
                                  "needs ln(k2/z) at z = z_min")
-        zz = np.linspace(max(self.z_min, 1e-12), self.z_max, 201)
-        D = 1.0 + self.k1 * zz * np.log(self.k2 / zz)
-        if np.any(D <= 0.0):
-            raise ParameterError("estimator parameters k1, k2: the denominator 1 + k1 z ln(k2/z) of (2.30) must stay "
-                                 f"positive on [z_min, z_max]; it reaches {D.min():g}")
+        _check_gap_denominator(self.z_min, self.z_max, self.k1, self.k2)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -123,22 +124,23 @@ class EstimatorModel:
             R_c0# [1/H] and λ_sat [Wb] of (6.40). Default: from the actuator's RAM-FK core,
             R_c0# = R_c0/N², λ_sat = N φ_sat (Table 2.1a). A RAM-JA-only actuator (Table 6.1)
             has no such core: give the values fitted by
-            :func:`softlanding.estimation.fit.fit_core_reluctance`.
+            :func:`softlanding.estimation.fit.fit_core_to_record` (or
+            :func:`softlanding.estimation.fit.fit_core_reluctance`).
         """
-        N = actuator.N
         lz = actuator.z_max - actuator.z_min
+        R_g0_r, dR_g0_r, k1, k2 = reduce_gap(actuator)                      # Table 2.1(a), (6.4)
         if R_c0 is None or lambda_sat is None:
             if actuator.R_c0 is None or actuator.phi_sat is None:
                 raise ParameterError(
                     f"actuator {actuator.name!r} has no RAM-FK core (R_c0, phi_sat): give R_c0# and lambda_sat of (6.40), "
-                    "e.g. fitted to a reference record with softlanding.estimation.fit.fit_core_reluctance")
-            R_c0 = actuator.R_c0 / N ** 2 if R_c0 is None else R_c0
-            lambda_sat = N * actuator.phi_sat if lambda_sat is None else lambda_sat
+                    "e.g. fitted to a record with softlanding.estimation.fit.fit_core_to_record")
+            core = reduce_fk(actuator)                                          # Table 2.1(a)
+            R_c0 = core.R_c0_r if R_c0 is None else R_c0
+            lambda_sat = core.lambda_sat if lambda_sat is None else lambda_sat
         return cls(m_mov=actuator.m_mov * lz ** 2, k_sp=actuator.k_sp * lz ** 2,
                    z_sp=(actuator.z_sp - actuator.z_min) / lz, c_f=actuator.c_f * lz ** 2,
-                   R_c0=R_c0, lambda_sat=lambda_sat, R=actuator.R, R_g0=actuator.R_g0 / N ** 2,
-                   dR_g0=actuator.dR_g0 / N ** 2, k1=actuator.k1, k2=actuator.k2, z_min=actuator.z_min,
-                   z_max=actuator.z_max)
+                   R_c0=R_c0, lambda_sat=lambda_sat, R=actuator.R, R_g0=R_g0_r, dR_g0=dR_g0_r, k1=k1, k2=k2,
+                   z_min=actuator.z_min, z_max=actuator.z_max)
 
     def with_overrides(self, **kw) -> "EstimatorModel":
         unknown = set(kw) - {f.name for f in dataclasses.fields(self)}
@@ -154,13 +156,10 @@ class EstimatorModel:
         return self.z_max - self.z_min
 
     def _nominal_gap(self, zs):
-        zs = np.asarray(zs, dtype=float)
-        z = self.z_min + self.travel * zs
-        with np.errstate(divide="ignore", invalid="ignore"):
-            D = 1.0 + self.k1 * z * np.log(self.k2 / z)
-            Rg = self.R_g0 + self.dR_g0 * z / D
-            dRg = self.dR_g0 * (1.0 + self.k1 * z) / D ** 2 * self.travel
-        return Rg, dRg
+        """R_g(z)/N² and its derivative in z#, l_z R'_g(z)/N², at z = z_min + l_z z#, (2.30), (6.4)."""
+        z = self.z_min + self.travel * np.asarray(zs, dtype=float)
+        Rg, dRg, _ = gap_reluctance_all_array(z, self.R_g0, self.dR_g0, self.k1, self.k2)
+        return Rg, dRg * self.travel
 
     def gap_reluctance(self, zs):
         """R_g#(z#) [1/H], (2.30) scaled by 1/N², with the offsets of (6.48)."""
@@ -173,20 +172,23 @@ class EstimatorModel:
         return dRg + self.dRg_offset
 
     def core_reluctance(self, lam):
-        """R_c#(λ) = R_c0# / (1 − |λ|/λ_sat) [1/H], (6.40)."""
-        lam = np.asarray(lam, dtype=float)
-        return self.R_c0 / (1.0 - np.abs(lam) / self.lambda_sat)
+        """R_c#(λ) = R_c0# / (1 − |λ|/λ_sat) [1/H], (6.40) ((2.37) in λ); +inf for |λ| ≥ λ_sat."""
+        return core_reluctance_fk_array(lam, self.R_c0, self.lambda_sat)
 
     def current(self, zs, lam, e_iota=0.0):
         """Coil current h#(z#, λ, e_ι) [A], (6.2)."""
         return (self.gap_reluctance(zs) + self.core_reluctance(lam)) * np.asarray(lam, dtype=float) + e_iota
 
-    def acceleration(self, zs, vs, lam, e_force=0.0):
-        """Normalized acceleration f_v#(z#, v#, λ, e_F) [1/s²], (6.3), (6.38)."""
+    def force(self, zs, vs, lam):
+        """Normalized force F_pas# + F_mag# [N m] of (6.3), (6.38) without e_F: spring and damping
+        k_sp# (z_sp# − z#) − c_f# v# plus the magnetic force −½ R'_g# λ² (2.19), (2.67)."""
         zs = np.asarray(zs, dtype=float)
-        lam = np.asarray(lam, dtype=float)
         f_pas = self.k_sp * (self.z_sp - zs) - self.c_f * np.asarray(vs, dtype=float)
-        return (f_pas - 0.5 * self.gap_reluctance_d1(zs) * lam ** 2 + e_force) / self.m_mov
+        return f_pas + magnetic_force_array(self.gap_reluctance_d1(zs), lam)
+
+    def acceleration(self, zs, vs, lam, e_force=0.0):
+        """Normalized acceleration f_v#(z#, v#, λ, e_F) = (F_pas# + F_mag# + e_F) / m# [1/s²], (6.3), (6.38)."""
+        return (self.force(zs, vs, lam) + e_force) / self.m_mov
 
     def mean_gap_reluctance(self) -> float:
         """mean(R_g#) = ∫₀¹ R_g#(z#) dz# [1/H] of the model as it is, (6.45) (quadrature)."""
