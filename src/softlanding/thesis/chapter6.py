@@ -2,10 +2,12 @@
 
 * :func:`reference_cycle` - the reference simulation of Section 6.4.1 (Fig. 6.2): RAM-JA with
   Table 6.1 follows 4 ms fifth-degree polynomial making and breaking motions. The coil voltage
-  is obtained by flatness of RAM-JA: the motion fixes the flux φ(t) = √(2 (F_pas − m a)/R'_g(z))
-  ((2.19), (2.24), (6.37)); the Jiles-Atherton core MMF F_c follows by integrating
-  dF_c/dφ (2.52)-(2.54) along φ(t); the current is ι = (R_g φ + F_c + k_eddy φ̇)/N ((2.12) with
-  the ERRATA factor 1/N of (3.42)) and the voltage v = R ι + N φ̇ (2.1). Rests: before each motion
+  is obtained by flatness of RAM-JA with the library feedforward
+  :class:`softlanding.control.feedforward.RamJaFeedforward`: the motion fixes the flux
+  φ(t) = √(2 (F_pas − m a)/R'_g(z)) ((2.19), (2.24), (6.37)); the Jiles-Atherton core MMF F_c
+  follows by integrating dF_c/dφ (2.52)-(2.54) along φ(t); the current is
+  ι = (R_g φ + F_c + k_eddy φ̇)/N ((2.12) with the ERRATA factor 1/N of (3.42)) and the voltage
+  v = R ι + N φ̇ (2.1). This module keeps the thesis' settings of the cycle. Rests: before each motion
   the flux is brought in ``pre_motion`` (1 ms) along a quintic in φ to the value at which the
   magnetic force balances the spring (energize / de-energize); after the making landing a constant
   ``hold_voltage`` keeps the armature on z_min; after the breaking landing the coil is at 0 V.
@@ -164,150 +166,74 @@ def _flux_ramp(phi0, phi1, t0, duration, z):
 
 
 class _Cycle:
-    """Piecewise construction of the flatness-based reference (see the module docstring)."""
+    """The thesis' reference cycle assembled from the RAM-JA feedforward of
+    :class:`softlanding.control.feedforward.RamJaFeedforward` (see the module docstring): the
+    motions, rests and hold of Section 6.4.1."""
 
     def __init__(self, actuator, tau_mov, t_making, t_breaking, pre_motion, t_end, hold_voltage, rtol):
-        from ..model import gap_reluctance_all
+        from ..control.feedforward import RamJaFeedforward
 
-        a = actuator
-        self.a = a
+        self.a = actuator
+        self.ff = RamJaFeedforward(actuator, rtol=rtol)
         self.tau = tau_mov
-        self.rtol = rtol
         self.hold_voltage = hold_voltage
-        self._gap = lambda z: gap_reluctance_all(float(z), a.R_g0, a.dR_g0, a.k1, a.k2)
-        self.ja = (a.M_sat, a.b, a.c, a.kappa, a.alpha, a.l_c, a.A_c)
         self.bounds = dict(t_making=t_making, t_breaking=t_breaking, pre_motion=pre_motion, t_end=t_end)
 
-    # flux that balances the spring at rest on a stop (a = v = 0)
-    def balance_flux(self, z):
-        a = self.a
-        _, d1, _ = self._gap(z)
-        return math.sqrt(2.0 * a.k_sp * (a.z_sp - z) / d1)
-
-    def motion_flux(self, t, t0, z0, zf):
-        """(φ, φ̇, z, v) on a motion: F_mag = m a − F_pas, φ = √(−2 F_mag / R'_g) (2.19), (2.24)."""
-        a = self.a
-        z, v, acc, jerk = (float(x) for x in _quintic(t, t0, self.tau, z0, zf))
-        Gf = a.k_sp * (a.z_sp - z) - a.c_f * v - a.m_mov * acc
-        dG = -a.k_sp * v - a.c_f * acc - a.m_mov * jerk
-        _, d1, d2 = self._gap(z)
-        if Gf <= 0.0:
-            raise SimulationError(
-                f"reference motion at t = {t:.6g} s needs a repelling magnetic force (m a - F_pas = {-Gf:.3g} N > 0); "
-                "a reluctance actuator cannot follow it: lengthen tau_mov")
-        phi = math.sqrt(2.0 * Gf / d1)
-        dphi = (dG * d1 - Gf * d2 * v) / (d1 * d1 * phi)
-        return phi, dphi, z, v
-
-    def core_rate(self, phi, Fc, dphi):
-        from ..model import ja_core_mmf_rate
-
-        direction = 1.0 if dphi >= 0.0 else -1.0
-        return ja_core_mmf_rate(phi, Fc, direction, *self.ja) * dphi
-
-    def driven(self, fl, t0, t1, Fc0):
-        """F_c along a prescribed flux ``fl(t) -> (φ, φ̇, z, v)`` on [t0, t1]."""
-        from scipy.integrate import solve_ivp
-
-        def rhs(t, y):
-            phi, dphi = fl(t)[:2]
-            return [self.core_rate(phi, y[0], dphi)]
-
-        sol = solve_ivp(rhs, (t0, t1), [Fc0], method="DOP853", rtol=self.rtol, atol=1e-9 * 100,
-                        dense_output=True, max_step=(t1 - t0) / 200)
-        if not sol.success:
-            raise SimulationError(f"reference cycle: integration of the core MMF failed on [{t0}, {t1}] s: {sol.message}")
-        return sol
-
-    def voltage_segment(self, u, z, t0, t1, y0):
-        """(φ, F_c) under a constant voltage ``u`` at fixed position ``z`` on [t0, t1]."""
-        from scipy.integrate import solve_ivp
-
-        a = self.a
-        Rg = self._gap(z)[0]
-        den = a.N ** 2 + a.R * a.k_eddy
-
-        def rhs(t, y):
-            th = Rg * y[0] + y[1]
-            dphi = (a.N * u - a.R * th) / den
-            return [dphi, self.core_rate(y[0], y[1], dphi)]
-
-        sol = solve_ivp(rhs, (t0, t1), list(y0), method="DOP853", rtol=self.rtol, atol=[1e-15, 1e-7],
-                        dense_output=True, max_step=(t1 - t0) / 200)
-        if not sol.success:
-            raise SimulationError(f"reference cycle: integration at constant voltage failed on [{t0}, {t1}] s: {sol.message}")
-        return sol
+    def motion(self, t0, z0, zf):
+        """Flux path t -> (φ, φ̇, z, v) of the quintic motion z0 → zf starting at t0."""
+        return self.ff.motion_path(lambda t: _quintic(t, t0, self.tau, z0, zf))
 
     def build(self, phi_init, Fc_init):
         """Segments as (t0, t1, evaluator(t) -> (z, v, φ, F_c, ι, u)) and the final (φ, F_c)."""
         a = self.a
+        ff = self.ff
         b = self.bounds
         tm, tb, tp, te, tau = b["t_making"], b["t_breaking"], b["pre_motion"], b["t_end"], self.tau
-        N, R, k = a.N, a.R, a.k_eddy
         segs = []
-
-        def driven_eval(fl, sol, zfix=None):
-            def ev(t):
-                phi, dphi, z, v = fl(t)
-                Fc = float(sol.sol(t)[0])
-                Rg = self._gap(z)[0]
-                i = (Rg * phi + Fc + k * dphi) / N
-                return z, v, phi, Fc, i, R * i + N * dphi
-            return ev
-
-        def voltage_eval(sol, u, z):
-            Rg = self._gap(z)[0]
-            den = N ** 2 + R * k
-
-            def ev(t):
-                phi, Fc = (float(x) for x in sol.sol(t))
-                th = Rg * phi + Fc
-                return z, 0.0, phi, Fc, (N * th + k * u) / den, u
-            return ev
 
         phi, Fc = phi_init, Fc_init
         # 0 V until the making pre-motion interval (if any)
         if tm - tp > 0.0:
-            sol = self.voltage_segment(0.0, a.z_max, 0.0, tm - tp, (phi, Fc))
-            segs.append((0.0, tm - tp, voltage_eval(sol, 0.0, a.z_max)))
+            sol = ff.constant_voltage(0.0, a.z_max, 0.0, tm - tp, (phi, Fc))
+            segs.append((0.0, tm - tp, ff.voltage_driven(sol, 0.0, a.z_max)))
             phi, Fc = (float(x) for x in sol.y[:, -1])
         # energize at rest on z_max until the force balances the spring at tm
-        pb = self.balance_flux(a.z_max)
+        pb = ff.rest_flux(a.z_max)
         t0 = tm - tp
         fl = _flux_ramp(phi, pb, t0, tp, a.z_max)
-        sol = self.driven(fl, t0, tm, Fc)
-        segs.append((t0, tm, driven_eval(fl, sol)))
+        sol = ff.core_along_flux(fl, t0, tm, Fc)
+        segs.append((t0, tm, ff.flux_driven(fl, sol)))
         Fc = float(sol.y[0, -1])
         # making motion z_max -> z_min
-        flm = lambda t: self.motion_flux(t, tm, a.z_max, a.z_min)
-        sol = self.driven(flm, tm, tm + tau, Fc)
-        segs.append((tm, tm + tau, driven_eval(flm, sol)))
+        flm = self.motion(tm, a.z_max, a.z_min)
+        sol = ff.core_along_flux(flm, tm, tm + tau, Fc)
+        segs.append((tm, tm + tau, ff.flux_driven(flm, sol)))
         phi, Fc = flm(tm + tau)[0], float(sol.y[0, -1])
         phi_land = phi
         # hold on z_min at constant voltage
         u_hold = self.hold_voltage
-        sol = self.voltage_segment(u_hold, a.z_min, tm + tau, tb - tp, (phi, Fc))
+        sol = ff.constant_voltage(u_hold, a.z_min, tm + tau, tb - tp, (phi, Fc))
         if np.min(sol.y[0]) < phi_land * (1.0 - 1e-9):
             raise SimulationError(
                 f"hold_voltage = {u_hold:g} V does not keep the armature on z_min (the flux falls below the landing "
                 f"value {phi_land:.4g} Wb); raise hold_voltage")
-        segs.append((tm + tau, tb - tp, voltage_eval(sol, u_hold, a.z_min)))
+        segs.append((tm + tau, tb - tp, ff.voltage_driven(sol, u_hold, a.z_min)))
         phi, Fc = (float(x) for x in sol.y[:, -1])
         # de-energize at rest on z_min until the force balances the spring at tb
-        pb = self.balance_flux(a.z_min)
+        pb = ff.rest_flux(a.z_min)
         t0 = tb - tp
         fl2 = _flux_ramp(phi, pb, t0, tp, a.z_min)
-        sol = self.driven(fl2, t0, tb, Fc)
-        segs.append((t0, tb, driven_eval(fl2, sol)))
+        sol = ff.core_along_flux(fl2, t0, tb, Fc)
+        segs.append((t0, tb, ff.flux_driven(fl2, sol)))
         Fc = float(sol.y[0, -1])
         # breaking motion z_min -> z_max
-        flb = lambda t: self.motion_flux(t, tb, a.z_min, a.z_max)
-        sol = self.driven(flb, tb, tb + tau, Fc)
-        segs.append((tb, tb + tau, driven_eval(flb, sol)))
+        flb = self.motion(tb, a.z_min, a.z_max)
+        sol = ff.core_along_flux(flb, tb, tb + tau, Fc)
+        segs.append((tb, tb + tau, ff.flux_driven(flb, sol)))
         phi, Fc = flb(tb + tau)[0], float(sol.y[0, -1])
         # 0 V on z_max until the end
-        sol = self.voltage_segment(0.0, a.z_max, tb + tau, te, (phi, Fc))
-        segs.append((tb + tau, te, voltage_eval(sol, 0.0, a.z_max)))
+        sol = ff.constant_voltage(0.0, a.z_max, tb + tau, te, (phi, Fc))
+        segs.append((tb + tau, te, ff.voltage_driven(sol, 0.0, a.z_max)))
         return segs, (float(sol.y[0, -1]), float(sol.y[1, -1]))
 
 
@@ -388,9 +314,9 @@ def _reference_cycle(a, tau_mov, t_making, t_breaking, pre_motion, t_end, sample
         raise ParameterError(f"gamma = {a.gamma:g}: the Chapter 6 reference uses perfectly inelastic stops (6.37), gamma = 0")
     cyc = _Cycle(a, tau, tm, tb, tp, te, 0.0, rtol)
     if hold_voltage is None:
-        phi_land = cyc.motion_flux(tm + tau, tm, a.z_max, a.z_min)[0]
+        phi_land = cyc.motion(tm, a.z_max, a.z_min)(tm + tau)[0]
         # static current of the landing flux through the gap and an ideal (unsaturated) core is a lower bound
-        Rg = cyc._gap(a.z_min)[0]
+        Rg = cyc.ff.gap(a.z_min)[0]
         hold_voltage = hold_margin * a.R * Rg * phi_land / a.N
     cyc.hold_voltage = float(hold_voltage)
     phi0, Fc0 = 0.0, 0.0
@@ -608,7 +534,7 @@ def residual_process_noise(reference: ReferenceCycle, model, delta_eps: float, *
         zc = np.where(c == 1, 0.0, np.where(c == 3, 1.0, zs[k - 1]))
         vv = np.where(c == 2, (zs[k - 1] - zs[k - 2]) / Ts, 0.0)
         base_z = np.where(c == 2, 2 * zs[k - 1] - zs[k - 2], zc)
-        f_rest = m.k_sp * (m.z_sp - zc) - m.c_f * vv - 0.5 * m.gap_reluctance_d1(zc) * lam[k - 1] ** 2
+        f_rest = m.force(zc, vv, lam[k - 1])
         eF = m.m_mov * (zs[k] - base_z) / Ts ** 2 - f_rest
         w_lam = lam[1:] - (lam[:-1] + Ts * (vc[1:] - m.R * cur[:-1]))
         w_lam_noei = lam[1:] - (lam[:-1] + Ts * (vc[1:] - m.R * h0[:-1]))
