@@ -109,7 +109,7 @@ def test_estimate_run_needs_no_thesis_code(tmp_path):
             "assert r.exit_code == 0, r.output\n"
             "print(json.dumps({'summary': json.loads(r.output), "
             "'thesis': sorted(m for m in sys.modules if m.startswith('softlanding.thesis'))}))\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, check=False)
     assert out.returncode == 0, out.stderr[-2000:]
     d = json.loads(out.stdout.strip().splitlines()[-1])
     assert d["thesis"] == []

@@ -80,7 +80,7 @@ def test_constant_voltage_segment_reaches_the_static_flux(ff):
     u = 5.0
     sol = ff.constant_voltage(u, Z0, 0.0, 0.05, (0.0, 0.0))
     ev = ff.voltage_driven(sol, u, Z0)
-    z, v, phi, core_mmf, i, uu = ev(0.05)
+    z, v, _, _, i, uu = ev(0.05)
     assert (z, v, uu) == (Z0, 0.0, u)
     assert VALVE.R * i == pytest.approx(u, rel=1e-6)
 

@@ -130,12 +130,12 @@ def test_symbolic_jiles_atherton_slope_matches_the_compiled_one(reduced):
     if reduced:
         pars = (80.0, 3e-5, 0.7, 0.01, 1e-7)       # M_sat#, b#, c, kappa#, alpha#
         coupling = pars[4]
-        f = lambda xx, mm, dd: ja_reduced_dMc_dlambda(xx, mm, dd, *pars)  # noqa: E731
+        f = lambda xx, mm, dd: ja_reduced_dMc_dlambda(xx, mm, dd, *pars)
         pts = [(1.5e-5, 2.0, 1.0), (-2e-5, -3.0, -1.0), (4e-5, 1.0, 1.0), (1e-5, 40.0, -1.0)]
     else:
         pars = (1.45e6, 2.45e-3, 0.736, 942.0, 0.3)  # M_sat, b, c, kappa, alpha (Table 6.1)
         coupling = 1.0 - pars[4]
-        f = lambda xx, mm, dd: ja_dM_dB(xx, mm, dd, *pars)  # noqa: E731
+        f = lambda xx, mm, dd: ja_dM_dB(xx, mm, dd, *pars)
         pts = [(0.4, 1e5, 1.0), (-0.6, -2e5, -1.0), (1.2, 5e5, 1.0)]
     expr = symbolic.ja_slope(x, m, d, pars[0], pars[1], pars[2], pars[3], coupling, MU0)
     g = _lam(expr, x, m, d)

@@ -26,15 +26,15 @@ numpy evaluations of the numerics are in :mod:`~softlanding.model.reluctance`,
 from __future__ import annotations
 
 __all__ = [
-    "gap_reluctance",
-    "core_reluctance_fk",
-    "magnetic_force",
-    "passive_force",
-    "flux_rate",
     "coil_current",
+    "core_reluctance_fk",
+    "flux_rate",
+    "gap_reluctance",
+    "ja_slope",
     "langevin",
     "langevin_d1",
-    "ja_slope",
+    "magnetic_force",
+    "passive_force",
 ]
 
 
