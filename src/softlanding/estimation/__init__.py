@@ -8,6 +8,7 @@
   operation (:func:`operation_index`).
 * :func:`fit_core_reluctance`, :class:`EstimatorCoreFit` - R_c0# and λ_sat of (6.40) fitted to a
   reference record.
+* :func:`fit_core_to_record`, :func:`estimator_model_for_record` - the same fit on a measured record alone.
 
 The compiled kernels are in :mod:`softlanding.estimation.kernels`; the model functions and
 Jacobians are generated with sympy by :mod:`softlanding.estimation._model_sym`.
@@ -24,7 +25,7 @@ from .filters import (
     process_noise_schedule,
     smoothing_intervals,
 )
-from .fit import EstimatorCoreFit, fit_core_reluctance
+from .fit import EstimatorCoreFit, estimator_model_for_record, fit_core_reluctance, fit_core_to_record
 from .model import PERTURBED_PARAMETERS, EstimatorModel, perturbation_draws
 
 __all__ = [
@@ -37,6 +38,8 @@ __all__ = [
     "PERTURBED_PARAMETERS",
     "estimate",
     "fit_core_reluctance",
+    "fit_core_to_record",
+    "estimator_model_for_record",
     "operation_index",
     "perturbation_draws",
     "process_noise_matrix",
