@@ -26,3 +26,8 @@ def passive_force(z, v, k_sp, z_sp, c_f, f_coulomb):
     elif v < 0.0:
         f += f_coulomb
     return f
+
+
+#: :func:`magnetic_force` (2.19), the same source, inlined into compiled integrators (numba
+#: ``inline="always"``), where it takes the caller's floating-point flags.
+magnetic_force_inline = njit(error_model="numpy", inline="always")(magnetic_force.py_func)

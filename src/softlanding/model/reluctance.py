@@ -78,3 +78,18 @@ def gap_reluctance_and_d1(z, R_g0, dR_g0, k1, k2):
         return R_g0, dR_g0
     D = 1.0 + k1 * z * math.log(k2 / z)
     return R_g0 + dR_g0 * z / D, dR_g0 * (1.0 + k1 * z) / (D * D)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def gap_reluctance_and_d1_inline(z, R_g0, dR_g0, k1, ln_k2):
+    """(R_g, R_g') of (2.30), (2.32), (2.33) for compiled integrators: one logarithm, one division.
+
+    Same formula as :func:`gap_reluctance_and_d1` written as D = 1 + k1 z (ln k2 − ln z) with
+    ``ln_k2`` = ln(k2) precomputed and 1/D formed once. Inlined (numba ``inline="always"``) into the
+    compiled caller, whose floating-point flags it then takes.
+    """
+    if z <= 0.0:
+        return R_g0, dR_g0
+    k1z = k1 * z
+    inv_D = 1.0 / (1.0 + k1z * (ln_k2 - math.log(z)))
+    return R_g0 + dR_g0 * z * inv_D, dR_g0 * (1.0 + k1z) * inv_D * inv_D

@@ -67,3 +67,23 @@ def flux_from_current_fk(current, turns, Rg, R_c0, phi_sat):
         disc = 0.0
     phi = 2.0 * x / (bq + math.sqrt(disc))
     return phi if current > 0.0 else -phi
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def core_mmf_fk_inline(phi, R_c0, inv_phi_sat):
+    """F_c(φ) of (2.37) for compiled integrators, with 1/φ_sat precomputed and the floor of
+    :func:`core_mmf_fk`; inlined into the compiled caller (numba ``inline="always"``)."""
+    d = 1.0 - abs(phi) * inv_phi_sat
+    if d < _FLOOR:
+        d = _FLOOR
+    return R_c0 * phi / d
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def core_mmf_fk_dphi_inline(phi, R_c0, inv_phi_sat):
+    """dF_c/dφ of (2.37) for compiled integrators, as :func:`core_mmf_fk_dphi` with 1/φ_sat
+    precomputed; inlined into the compiled caller (numba ``inline="always"``)."""
+    d = 1.0 - abs(phi) * inv_phi_sat
+    if d < _FLOOR:
+        d = _FLOOR
+    return R_c0 / (d * d)
