@@ -2,7 +2,7 @@
 
     python benchmarks/bench_models.py [--repeat 50] [--interpreted-repeat 10] [--json]
 
-RAM-FK and RAM-JA on the compiled kernel (sim/kernel.py), RAM-GP on sim/kernel_gp.py, thesis-table-2.2
+RAM-FK, RAM-JA and RAM-GP on the one compiled integrator (sim/kernel.py), thesis-table-2.2
 valve, rtol 1e-8, 100 ms; and the same three models on the obvious alternative, scipy's solve_ivp RK45
 with a Python right-hand side (sim/reference.py) at MATLAB ode45's default tolerances, the setting in
 which the thesis reports 14.37, 26.06 and 209.37 ms. Ratios compiled / scipy are printed per model.

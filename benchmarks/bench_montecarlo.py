@@ -41,12 +41,12 @@ def python_loop(valve, comms, input, n, seed, sigma_temperature):
     from softlanding.sim.signals import Signal
     from softlanding.sim.simulate import default_atol
     from softlanding.sim import montecarlo as mc
-    from softlanding.sim import kernel as K
+    from softlanding.sim.layout import PARAMETER_INDEX
 
     idx = np.arange(n)
     P = mc.draw_parameters(valve, mc.run_seeds(seed, idx), sigma_temperature=sigma_temperature)
-    cols = {"m_mov": K.P_M, "R": K.P_R, "z_min": K.P_ZMIN, "z_max": K.P_ZMAX, "k_sp": K.P_KSP, "z_sp": K.P_ZSP,
-            "c_f": K.P_CF, "N": K.P_N, "R_c0": K.P_RC0, "phi_sat": K.P_PHISAT, "k_eddy": K.P_KEDDY}
+    cols = {nm: PARAMETER_INDEX[nm] for nm in ("m_mov", "R", "z_min", "z_max", "k_sp", "z_sp", "c_f", "N", "R_c0",
+                                               "phi_sat", "k_eddy")}
     atol = default_atol(valve, 1e-7)
     veq = {c.operation: np.empty(n) for c in comms}
     for r in range(n):

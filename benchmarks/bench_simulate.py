@@ -49,7 +49,7 @@ def four_pulse_signal():
 
 def bench_commutations(quick):
     from softlanding.model import preset
-    from softlanding.sim import kernel as K
+    from softlanding.sim import layout as L
     from softlanding.sim.reference import simulate_reference
     from softlanding.sim.simulate import default_atol, pack_parameters, steady_state
 
@@ -57,23 +57,22 @@ def bench_commutations(quick):
     p = pack_parameters(valve)
     atol = default_atol(valve, 1e-8)
     y_break = steady_state(valve, value=50.0)
-    C = np.zeros((16, 4))
-    info = np.zeros(17)
+    # the allocation-free entry of the run-to-run plant: no trajectory, results in owned buffers
+    run = L.SummaryRun(rtol=1e-8, atol=atol, max_steps=1_000_000, max_contacts=16)
     t_end = 5e-3
     cases = {
-        "making": (np.array([valve.z_max, 0, 0, 0.0]), K.MECH_UPPER, 50.0),
-        "breaking": (y_break, K.MECH_LOWER, 0.0),
+        "making": (np.array([valve.z_max, 0, 0, 0.0]), L.MECH_UPPER, 50.0),
+        "breaking": (y_break, L.MECH_LOWER, 0.0),
     }
     out = {}
     for name, (y0, m0, u) in cases.items():
         tt, vv = np.array([0.0]), np.array([u])
 
         def compiled(stop=False):
-            K.integrate_summary(K.MODEL_FK, K.INPUT_VOLTAGE, p, tt, vv, 0, 0.0, t_end, y0, m0, False, False, False,
-                                stop, 1e-8, atol, np.inf, 1_000_000, C, info)
+            run.run(p, tt, vv, L.INTERP_PREVIOUS, t_end, y0, m0, stop_at_rest=stop)
 
         compiled()
-        v_comp = C[0, 2]
+        v_comp = run.contacts[0, 2]
         tc, _ = _timeit(compiled, repeat=7, number=50 if quick else 200)
         ts_stop, _ = _timeit(lambda: compiled(True), repeat=7, number=50 if quick else 200)
 
@@ -90,7 +89,7 @@ def bench_commutations(quick):
                      "contact_velocity_scipy": float(v_ref),
                      "relative_difference": abs(v_comp - v_ref) / abs(v_ref),
                      "scipy_rhs_evaluations": int(r.get("n_rhs_evaluations", -1)),
-                     "compiled_rhs_evaluations": int(info[16])}
+                     "compiled_rhs_evaluations": run.rhs_evaluations}
     comp = (out["making"]["compiled_us"] + out["breaking"]["compiled_us"]) / 2
     sci = (out["making"]["scipy_us"] + out["breaking"]["scipy_us"]) / 2
     return out, comp, sci

@@ -59,18 +59,19 @@ def python_loop_compiled_integrator(valve, traj, ctrl, T_s, t_end, rtol=1e-8):
     r1, r2 = ctrl.rho1, ctrl.rho2
     U = np.empty(n)
     times, values = np.zeros(1), np.zeros(1)
+    gp, stack = np.zeros(10), np.zeros(0)  # RAM-GP arguments, unused by RAM-FK
     for k in range(n):
         a = measured_acceleration(p, mech, y[0], y[1], y[2])
         s = (a - ar[k]) + (r1 + r2) * (y[1] - vr[k]) + r1 * r2 * (y[0] - zr[k])
         u = switching_law(s, y[2], mech, int(stop[k]), ctrl.u_max, True)
         U[k] = u
         times[0], values[0] = ts[k], u
-        res = K.integrate(K.MODEL_FK, K.INPUT_VOLTAGE, p, times, values, K.INTERP_PREVIOUS, ts[k], ts[k + 1], y, mech,
-                          blocked, False, False, False, rtol, atol, np.inf, 1_000_000, False, 1)
-        if res[0] != 0:
-            raise RuntimeError(f"kernel status {res[0]} at sample {k}")
-        y = res[8].copy()
-        q = int(res[9])
+        res = K.integrate(K.MODEL_FK, K.INPUT_VOLTAGE, p, gp, times, values, K.INTERP_PREVIOUS, ts[k], ts[k + 1], y,
+                          mech, blocked, False, False, False, rtol, atol, np.inf, 1_000_000, False, 1, stack, 0, 1.0)
+        if res.status != 0:
+            raise RuntimeError(f"kernel status {res.status} at sample {k}")
+        y = res.final_state.copy()
+        q = int(res.final_mode)
         blocked = q > 3
         mech = q - 3 if blocked else q
     return U, y

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from softlanding.model import preset
 from softlanding.errors import ParameterError
+from softlanding.model import preset
+from softlanding.sim import layout as L
 from softlanding.sim import simulate
-from softlanding.sim import kernel as K
 from softlanding.sim.batch import perturbed_parameters, run_batch, steady_states_fk
 
 
@@ -16,10 +16,9 @@ def valve():
 
 
 def _as_actuator(valve, row):
-    names = {"m_mov": K.P_M, "k_sp": K.P_KSP, "z_sp": K.P_ZSP, "c_f": K.P_CF, "z_min": K.P_ZMIN,
-             "z_max": K.P_ZMAX, "R": K.P_R, "k_eddy": K.P_KEDDY, "R_g0": K.P_RG0, "dR_g0": K.P_DRG0,
-             "k1": K.P_K1, "k2": K.P_K2, "R_c0": K.P_RC0, "phi_sat": K.P_PHISAT}
-    return valve.with_overrides(**{k: float(row[j]) for k, j in names.items()})
+    names = ("m_mov", "k_sp", "z_sp", "c_f", "z_min", "z_max", "R", "k_eddy", "R_g0", "dR_g0", "k1", "k2", "R_c0",
+             "phi_sat")
+    return valve.with_overrides(**{k: float(row[L.PARAMETER_INDEX[k]]) for k in names})
 
 
 def test_perturbed_parameters_reproducible(valve):
@@ -27,7 +26,7 @@ def test_perturbed_parameters_reproducible(valve):
     b = perturbed_parameters(valve, 50, 0.01, seed=3)
     c = perturbed_parameters(valve, 50, 0.01, seed=4)
     assert np.array_equal(a, b) and not np.array_equal(a, c)
-    rel = a[:, K.P_R] / valve.R - 1
+    rel = a[:, L.P_R] / valve.R - 1
     assert 0.004 < rel.std() < 0.02
     with pytest.raises(ParameterError):
         perturbed_parameters(valve, 0)
@@ -50,7 +49,7 @@ def test_steady_states_match_scalar(valve):
     from softlanding.sim import steady_state
 
     P = perturbed_parameters(valve, 5, 0.02, seed=1)
-    Y = steady_states_fk(P, 50.0 / P[:, K.P_R])
+    Y = steady_states_fk(P, 50.0 / P[:, L.P_R])
     for r in range(5):
         y = steady_state(_as_actuator(valve, P[r]), value=50.0)
         assert Y[r, 2] == pytest.approx(y[2], rel=1e-12)

@@ -1,6 +1,8 @@
 """The compiled kernel against the independent scipy ``solve_ivp`` implementation of the same
 automaton (``softlanding.sim.reference``): contact times and velocities agree to 1e-6 relative at
-rtol = 1e-8, in every mode combination."""
+rtol = 1e-8, in every mode combination, for RAM-FK, RAM-JA and RAM-GP (one integrator), and for
+the summary runs into caller-owned buffers (the parallel batch equals single runs bit for bit,
+tests/test_batch.py)."""
 
 import numpy as np
 import pytest
@@ -88,11 +90,9 @@ def test_zero_eddy_fig_b2():
 
 # ------------------------------------------------------------------------------------ RAM-GP
 def _gp_both(act, pr, sig, *, t_end, y0=None, memory=None, fixed=False, diode=False):
-    from softlanding.sim.gp import simulate_gp
-
     y0 = (act.z_max, 0.0, 0.0, 0.0) if y0 is None else tuple(y0)
-    r = simulate_gp(act, sig, preisach=pr, memory=memory, t_end=t_end, initial_state=y0, fixed_position=fixed,
-                    diode=diode, rtol=RTOL)
+    r = simulate(act, sig, model="gp", preisach=pr, memory=memory, t_end=t_end, initial_state=y0,
+                 fixed_position=fixed, diode=diode, rtol=RTOL)
     ref = simulate_reference(act, model="gp", preisach=pr, times=sig.times, values=sig.values,
                              interpolation=sig.interpolation, t_end=t_end, initial_state=y0, fixed_position=fixed,
                              diode=diode, rtol=RTOL, atol=default_atol(act, RTOL),
@@ -145,7 +145,7 @@ def test_gp_minor_loops_mean_field_against_reference(distribution):
                                                                abs=1e-7)
     assert np.interp(ends, r.time, r.flux) == pytest.approx(np.interp(ends, ref["t"], ref["e1"]), rel=1e-5, abs=1e-10)
     # release from the held state with its memory (the breaking operation) and the diode path
-    from softlanding.sim.gp import PreisachMemory
+    from softlanding.sim import PreisachMemory
 
     mem = PreisachMemory(tuple(r.settings["preisach_memory"]["reversals"]), r.settings["preisach_memory"]["direction"])
     y0 = (act.z_min, 0.0, r.flux[-1], r.core_mmf[-1])
@@ -154,3 +154,24 @@ def test_gp_minor_loops_mean_field_against_reference(distribution):
     _assert_same_contacts(r2, ref2, n_min=1)
     _assert_same_memory(r2, ref2)
     assert len(mem.reversals) >= 1 and np.any(r2.mode >= 4) and np.any(ref2["mode"] >= 4)
+
+
+# ------------------------------------------------------------------ the kernel's other entries
+def test_summary_runs_against_reference(valve):
+    """SummaryRun (the run-to-run plant's allocation-free entry) against scipy, making with a bounce."""
+    from softlanding.sim import layout as L
+    from softlanding.sim.simulate import pack_parameters
+
+    act = valve.with_overrides(gamma=0.3)
+    sig = piecewise_constant([0.0], [50.0], "voltage")
+    run = L.SummaryRun(rtol=RTOL, atol=default_atol(act, RTOL), max_contacts=8)
+    y0 = np.array([act.z_max, 0.0, 0.0, 0.0])
+    status = run.run(pack_parameters(act), sig.times, sig.values, L.INTERP_PREVIOUS, 8e-3, y0, L.MECH_UPPER)
+    ref = simulate_reference(act, model="fk", times=sig.times, values=sig.values, t_end=8e-3,
+                             initial_state=tuple(y0), rtol=RTOL, atol=default_atol(act, RTOL))
+    assert status == L.Status.OK and run.n_contacts == len(ref["contacts"]) >= 2
+    for c, rc in zip(run.contacts, ref["contacts"][:8]):
+        assert c[2] == pytest.approx(rc["velocity"], rel=1e-5)
+        assert c[0] == pytest.approx(rc["time"], rel=1e-6)
+    assert run.final_state[0] == ref["z"][-1]
+

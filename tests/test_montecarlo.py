@@ -89,7 +89,7 @@ def test_chunk_ranges():
 def test_draw_statistics_follow_3_65_to_3_67(valve):
     n = 20_000
     P = mc.draw_parameters(valve, mc.run_seeds(3, range(n)), sigma_p=0.01, sigma_temperature=10.0)
-    from softlanding.sim import kernel as K
+    from softlanding.sim import layout as K
 
     stroke = valve.z_max - valve.z_min
     # (3.65): absolute spread (z_max − z_min)·σ_p for both stops
@@ -120,7 +120,7 @@ def test_draws_depend_only_on_run_index(valve):
     assert np.array_equal(part, full[[17, 3]])
     # σ_T only changes R: the other parameters of the same run are the same draws
     cold = mc.draw_parameters(valve, seeds, sigma_temperature=0.0)
-    from softlanding.sim import kernel as K
+    from softlanding.sim import layout as K
 
     assert np.all(cold[:, K.P_R] == valve.R)
     other = [j for j in range(K.N_PARAMS) if j != K.P_R]
@@ -392,3 +392,8 @@ def test_fingerprints_survive_the_module_move():
         "4479f0de771e0883d714aad647ccce7b64efa48735e5ed8cad349883f84a778b"
     assert study_fingerprint(r2r_task, 3, 10, {"search": "bo", "commutations": 5}) == \
         "4076a454cc2e26bbd5a4ff2b3137ce0c225feec1e1a1527447c78f63fcb30a9a"
+    # the RAM-GP memory moved from softlanding.sim.gp (0.1) to softlanding.sim.layout
+    from softlanding.sim import PreisachMemory
+
+    assert study_fingerprint(commutation_task, 7, 100, {"memory": PreisachMemory((12.5, -3.0), -1.0)}) == \
+        "d3f63b394905a001b2823914c2e46554864de2f3a1e095f5cfcbe37d76732591"

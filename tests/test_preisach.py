@@ -1,4 +1,4 @@
-"""RAM-GP: generalized Preisach core (model/preisach.py) and its compiled integrator (sim/kernel_gp.py)."""
+"""RAM-GP: generalized Preisach core (model/preisach.py) and the compiled integrator (sim/kernel.py) running it."""
 
 
 import numpy as np
@@ -156,3 +156,73 @@ def test_bad_input():
 
         fit_core(generate_core_record(preset("thesis-table-2.2"), "fk", amplitudes=(2.0,), periods=1,
                                       sampling_rate=10e3), preset("thesis-table-2.2"), "fk", preisach_base=PR)
+
+
+def test_gp_results_match_the_former_separate_integrator():
+    """RAM-GP now runs in the one integrator of sim/kernel.py; its results stay those of the former
+    RAM-GP integrator (sim/kernel_gp.py of version 0.1). The numbers below were computed once with
+    that code (the pre-move checkout, ``softlanding.sim.gp``) and are pinned here. They agree to
+    integration noise: the merged integrator evaluates the same equations through the model functions,
+    whose products the compiler orders differently (measured: contact times and velocities within
+    3e-13 relative, the memory within 2e-12, the plateau currents within 5e-10 of their range), so
+    the bounds are 1e-9 relative for contacts and memory and 1e-7 of the range for the records."""
+    from softlanding.thesis.chapter2 import four_pulse_signal
+
+    valve = preset("thesis-table-2.2")
+    r = simulate(valve, four_pulse_signal(), model="gp", operation="making", t_end=0.1)
+    old_contacts = [[0.022765754596758968, -1.781848726010751], [0.041107646986894904, 0.8863371511008103],
+                    [0.0476819004364302, -1.8102507920961017], [0.06610764585790416, 0.8863371543743164],
+                    [0.0726819004843186, -1.8102507374072263], [0.0911076447306052, 0.8863371575885556]]
+    np.testing.assert_allclose([[c.time, c.velocity] for c in r.contacts], old_contacts, rtol=1e-9, atol=0)
+    assert r.settings["preisach_memory"]["direction"] == -1.0
+    assert r.settings["preisach_memory"]["reversals"] == pytest.approx([9577.371129519819], rel=1e-9)
+    assert (r.stats["reversals"], r.stats["wipe_outs"]) == (7, 3)
+    assert [r.flux[-1], r.core_mmf[-1]] == pytest.approx([4.764632670730924e-07, -15.052107722517931], rel=1e-7)
+    # nested minor loops at a fixed position, Gaussian core
+    lv = [6.0, -3.0, 4.0, -1.0, 2.0, 9.0, -9.0, 1.0, 24.0, 12.0]
+    times = np.arange(len(lv)) * 12e-3
+    m = simulate(valve, piecewise_constant(times, lv, "voltage"), model="gp", preisach="synthetic-valve-gaussian",
+                 initial_state=(valve.z_max, 0, 0, 0), fixed_position=True, t_end=times[-1] + 12e-3)
+    old_current = [0.12499978154842346, -0.06249967179154096, 0.08333313933355904, -0.020833213452488775,
+                   0.04166661898937199, 0.18749976552705339, -0.1874993813338664, 0.020832922237025545,
+                   0.4999999998139512]
+    old_flux = [4.165533181861886e-06, -1.997042002267508e-06, 2.7518375546818477e-06, -5.851520091477592e-07,
+                1.3819196553274897e-06, 6.321573718528859e-06, -6.321559960764186e-06, 4.825844696190814e-07,
+                1.468457648046751e-05]
+    ends = times[1:] - 1e-6
+    assert np.max(np.abs(np.interp(ends, m.time, m.current) - old_current)) < 1e-7 * np.ptp(old_current)
+    assert np.max(np.abs(np.interp(ends, m.time, m.flux) - old_flux)) < 1e-7 * np.ptp(old_flux)
+    assert m.settings["preisach_memory"] == {"reversals": pytest.approx([3502.209158410807], rel=1e-9),
+                                             "direction": -1.0}
+    # breaking from the steady state with its memory
+    b = simulate(valve, 0.0, model="gp", operation="breaking", hold_voltage=24.0, t_end=30e-3)
+    np.testing.assert_allclose([[c.time, c.velocity] for c in b.contacts], [[0.011107646261867618, 0.886337153187704]],
+                               rtol=1e-9, atol=0)
+    assert b.settings["preisach_memory"]["reversals"] == pytest.approx([9577.371142790957], rel=1e-9)
+
+
+def test_memory_round_trip_and_bad_memory():
+    """A run continued from the memory and state of another equals one run over both intervals."""
+    from softlanding.sim import PreisachMemory
+
+    valve = preset("thesis-table-2.2")
+    sig = piecewise_constant([0.0, 10e-3, 20e-3], [6.0, -3.0, 2.0], "voltage")
+    whole = simulate(valve, sig, model="gp", initial_state=(valve.z_max, 0, 0, 0), fixed_position=True, t_end=30e-3,
+                     rtol=1e-10)
+    first = simulate(valve, sig, model="gp", initial_state=(valve.z_max, 0, 0, 0), fixed_position=True, t_end=15e-3,
+                     rtol=1e-10)
+    y = (valve.z_max, 0.0, first.flux[-1], first.core_mmf[-1])
+    rest = piecewise_constant([0.0, 5e-3], [-3.0, 2.0], "voltage")
+    for memory in (first.settings["preisach_memory"], PreisachMemory.coerce(first.settings["preisach_memory"])):
+        second = simulate(valve, rest, model="gp", initial_state=y, memory=memory, fixed_position=True, t_end=15e-3,
+                          rtol=1e-10)
+        assert second.flux[-1] == pytest.approx(whole.flux[-1], rel=1e-7)
+        assert second.settings["preisach_memory"]["reversals"] == pytest.approx(
+            whole.settings["preisach_memory"]["reversals"], rel=1e-7)
+    from softlanding.errors import SimulationError
+
+    with pytest.raises(SimulationError, match="memory="):
+        simulate(valve, rest, model="gp", initial_state=y, fixed_position=True, t_end=1e-3)
+    with pytest.raises(ParameterError, match="capacity"):
+        simulate(valve, rest, model="gp", initial_state=y, memory=PreisachMemory(tuple(range(300)), 1.0),
+                 fixed_position=True, t_end=1e-3)

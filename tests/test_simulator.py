@@ -4,12 +4,12 @@
 import numpy as np
 import pytest
 
-from softlanding.model import preset
-from softlanding.errors import SignalError, SimulationError
-from softlanding.model import gap_reluctance_and_d1
+import math
+
+from softlanding.errors import ParameterError, SignalError, SimulationError
+from softlanding.model import gap_reluctance_and_d1, preset
+from softlanding.model.reluctance import gap_reluctance_and_d1_inline
 from softlanding.sim import piecewise_constant, piecewise_linear, sampled, simulate, steady_state
-from softlanding.sim import kernel as K
-from softlanding.sim.simulate import pack_parameters
 
 THESIS_MAKING, THESIS_BREAKING = -1.572, 0.873  # Section 5.3.2, m/s
 
@@ -24,11 +24,47 @@ def ja_valve():
     return preset("thesis-table-6.1")
 
 
-def test_fast_gap_equals_physics_module(valve):
-    q = K._prepare(pack_parameters(valve))
+def test_kernel_gap_form_equals_the_reference_form(valve):
+    """The kernel's (2.30)/(2.32) with ln k2 precomputed and one division, against the direct form."""
     for z in (0.0, 1e-6, 4e-4, 1e-3, 1.4e-3):
-        assert K._gap_fast(z, q) == pytest.approx(
-            gap_reluctance_and_d1(z, valve.R_g0, valve.dR_g0, valve.k1, valve.k2), rel=1e-13)
+        assert gap_reluctance_and_d1_inline(z, valve.R_g0, valve.dR_g0, valve.k1, math.log(valve.k2)) == \
+            pytest.approx(gap_reluctance_and_d1(z, valve.R_g0, valve.dR_g0, valve.k1, valve.k2), rel=1e-13)
+
+
+# --------------------------------------------------------------- one validated path for every model
+MODEL_CASES = [("fk", "thesis-table-3.1"), ("ja", "thesis-table-6.1"), ("gp", "thesis-table-2.2")]
+
+
+@pytest.mark.parametrize("model,name", MODEL_CASES)
+@pytest.mark.parametrize("kwargs,error,message", [
+    ({"input": "Voltage"}, SignalError, "input = 'Voltage' is not known; use 'voltage' or 'current'"),
+    ({"input": "amps"}, SignalError, "input = 'amps' is not known; use 'voltage' or 'current'"),
+    ({"operation": "Breaking"}, ParameterError, "operation = 'Breaking' is not known; use 'making' or 'breaking'"),
+])
+def test_bad_spellings_refused_alike_by_every_model(model, name, kwargs, error, message):
+    """RAM-GP used to run "Voltage" as a 5 A current and "Breaking" as a making operation."""
+    with pytest.raises(error) as info:
+        simulate(preset(name), 5.0, model=model, t_end=1e-3, **kwargs)
+    assert str(info.value) == message
+
+
+@pytest.mark.parametrize("model", ["GP", "ram-fk", "FK", "preisach"])
+def test_bad_model_spelling_lists_every_model(model):
+    with pytest.raises(ParameterError) as info:
+        simulate(preset("thesis-table-2.2"), 5.0, model=model, t_end=1e-3)
+    assert str(info.value) == f"model = {model!r} is not known; use one of fk, ja, gp"
+
+
+@pytest.mark.parametrize("model,name", MODEL_CASES)
+def test_steady_state_of_every_model_is_at_rest_and_settled(model, name):
+    """steady_state covers RAM-GP too (with its Preisach memory): the state does not move when held."""
+    act = preset(name)
+    y, memory = steady_state(act, model=model, value=24.0, with_memory=True)
+    assert (memory is None) == (model != "gp")
+    r = simulate(act, 24.0, model=model, initial_state=y, fixed_position=True, t_end=2e-3, memory=memory,
+                 rtol=1e-10)
+    assert r.flux[-1] == pytest.approx(y[2], rel=1e-6)
+    assert r.current[-1] == pytest.approx(24.0 / act.R, rel=1e-6)
 
 
 def test_uncontrolled_velocities_match_thesis(valve):

@@ -8,7 +8,7 @@ def _numba_cache_dir() -> None:
 
     numba invalidates a cached function only when the file that defines it changes, not when a
     compiled function it calls from another file does (a documented limitation), so editing
-    ``model/preisach.py`` would leave the RAM-GP integrator of ``sim/kernel_gp.py`` running the old
+    ``model/preisach.py`` would leave the integrator of ``sim/kernel.py`` running RAM-GP with the old
     code from the cache. Unless ``NUMBA_CACHE_DIR`` is set by the user, the cache lives in
     ``$XDG_CACHE_HOME/softlanding/numba-<hash>`` (default ``~/.cache``), the hash taken over the
     sources that use numba, so any change there compiles afresh; caches unused for two weeks are

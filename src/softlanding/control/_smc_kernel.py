@@ -128,6 +128,8 @@ def sampled_closed_loop(p, t_samples, z_ref, v_ref, a_ref, final_stop, land, u_m
     nc = 0
     times = np.zeros(1)
     values = np.zeros(1)
+    gp = np.zeros(10)  # RAM-GP arguments, unused by RAM-FK
+    stack = np.zeros(0)
     y = np.zeros(4)
     for q in range(3):
         y[q] = y0[q]
@@ -167,13 +169,13 @@ def sampled_closed_loop(p, t_samples, z_ref, v_ref, a_ref, final_stop, land, u_m
             r += 1
             times[0] = ts
             values[0] = u
-            res = K.integrate(K.MODEL_FK, K.INPUT_VOLTAGE, p, times, values, K.INTERP_PREVIOUS, ts, te, y, mech,
-                              blocked, False, diode, False, rtol, atol, np.inf, max_steps, False, 1)
-            if res[0] != 0:
-                status = res[0]
+            res = K.integrate(K.MODEL_FK, K.INPUT_VOLTAGE, p, gp, times, values, K.INTERP_PREVIOUS, ts, te, y, mech,
+                              blocked, False, diode, False, rtol, atol, np.inf, max_steps, False, 1, stack, 0, 1.0)
+            if res.status != 0:
+                status = res.status
                 failed = k
                 break
-            cts = res[6]
+            cts = res.contacts
             for c in range(cts.shape[0]):
                 if nc >= ccap:
                     c2 = np.empty((2 * ccap, 4))
@@ -183,10 +185,10 @@ def sampled_closed_loop(p, t_samples, z_ref, v_ref, a_ref, final_stop, land, u_m
                 for q in range(4):
                     contacts[nc, q] = cts[c, q]
                 nc += 1
-            yf = res[8]
+            yf = res.final_state
             for q in range(4):
                 y[q] = yf[q]
-            qf = res[9]
+            qf = res.final_mode
             blocked = qf > 3
             mech = qf - 3 if blocked else qf
         if status != 0:

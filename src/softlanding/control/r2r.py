@@ -248,7 +248,7 @@ class SimulatedPlant(Plant):
     def __init__(self, actuator, *, sigma_p: float = 1e-3, unit_spread: float = 0.07, sigma_z: float | None = None,
                  observation_noise: float = 0.0, seed: int = 0, run: int = 0, failure_cost: float = 4.0,
                  rtol: float = 1e-6, diode: bool | None = None):
-        from ..sim import kernel as K
+        from ..sim import layout as L
         from ..sim.simulate import default_atol, pack_parameters
 
         actuator.require("fk")
@@ -264,21 +264,19 @@ class SimulatedPlant(Plant):
         self.seed, self.run = int(seed), int(run)
         self.failure_cost = float(failure_cost)
         self.rtol = float(rtol)
-        self.K = K
+        self.L = L
         self.base = pack_parameters(actuator, "fk")
         self.atol = default_atol(actuator, rtol)
-        self.cols = np.array([getattr(K, c) for c in ("P_ZMIN", "P_ZMAX", "P_KSP", "P_ZSP", "P_CF", "P_N", "P_RC0",
-                                                      "P_PHISAT", "P_KEDDY", "P_M")])
-        self.nom = self.base[self.cols].copy()
         self.travel = actuator.z_max - actuator.z_min
         self.diode = diode
+        self.cols = np.array([L.PARAMETER_INDEX[nm] for nm in PERTURBED])
+        self.nom = self.base[self.cols].copy()
         rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(self.run,)))
         u = rng.random(len(PERTURBED))
         half = self.unit_spread * np.abs(self.nom)
         half[0] = half[1] = self.unit_spread * self.travel  # (4.74)
         self.mean = self.nom if sigma_z is not None else self.nom + (2 * u - 1) * half  # (4.75)
-        self._C = np.zeros((64, 4))
-        self._info = np.zeros(17)
+        self._sim = L.SummaryRun(model=L.MODEL_FK, rtol=self.rtol, atol=self.atol, max_steps=100_000, max_contacts=64)
 
     def describe(self):
         return {"plant": "simulated", "actuator": getattr(self.actuator, "name", ""), "sigma_p": self.sigma_p,
@@ -303,53 +301,54 @@ class SimulatedPlant(Plant):
         return p, rng
 
     def evaluate(self, commutation: int, inp: CommutationInput) -> Evaluation:
-        K = self.K
+        L = self.L
         p, rng = self.parameters(commutation)
         making = inp.operation == "making"
         if making:
-            y0 = np.array([p[K.P_ZMAX], 0.0, 0.0, 0.0])
-            mech = K.MECH_UPPER
+            y0 = np.array([p[L.P_ZMAX], 0.0, 0.0, 0.0])
+            mech = L.MECH_UPPER
         else:
             from ..model.reluctance import gap_reluctance
             from ..model.saturation import flux_from_current_fk
 
-            hold = inp.hold / p[K.P_R] if inp.quantity == "voltage" else inp.hold
-            Rg = gap_reluctance(p[K.P_ZMIN], p[K.P_RG0], p[K.P_DRG0], p[K.P_K1], p[K.P_K2])
-            y0 = np.array([p[K.P_ZMIN], 0.0, flux_from_current_fk(hold, p[K.P_N], Rg, p[K.P_RC0], p[K.P_PHISAT]), 0.0])
-            mech = K.MECH_LOWER
-        kind = K.INPUT_VOLTAGE if inp.quantity == "voltage" else K.INPUT_CURRENT
+            hold = inp.hold / p[L.P_R] if inp.quantity == "voltage" else inp.hold
+            Rg = gap_reluctance(p[L.P_ZMIN], p[L.P_RG0], p[L.P_DRG0], p[L.P_K1], p[L.P_K2])
+            y0 = np.array([p[L.P_ZMIN], 0.0, flux_from_current_fk(hold, p[L.P_N], Rg, p[L.P_RC0], p[L.P_PHISAT]), 0.0])
+            mech = L.MECH_LOWER
+        kind = L.INPUT_VOLTAGE if inp.quantity == "voltage" else L.INPUT_CURRENT
         diode = (inp.quantity == "voltage") if self.diode is None else bool(self.diode)
-        interp = K.INTERP_LINEAR if inp.interpolation == "linear" else K.INTERP_PREVIOUS
+        interp = L.INTERP_LINEAR if inp.interpolation == "linear" else L.INTERP_PREVIOUS
         times = np.ascontiguousarray(inp.times, dtype=float)
         values = np.ascontiguousarray(inp.values, dtype=float)
-        target = p[K.P_ZMIN] if making else p[K.P_ZMAX]
+        target = p[L.P_ZMIN] if making else p[L.P_ZMAX]
+        sim = self._sim
 
-        def integrate(stop_at_rest):
-            return K.integrate_summary(K.MODEL_FK, kind, p, times, values, interp, 0.0, float(inp.t_end), y0, mech,
-                                       False, False, diode, stop_at_rest, self.rtol, self.atol, math.inf, 100_000,
-                                       self._C, self._info)
+        def landed():
+            zf, vf = sim.final_state[0], sim.final_state[1]
+            return bool(abs(zf - target) <= 1e-12 and vf == 0.0)
 
-        status = integrate(True)
-        if status == K.STATUS_OK and not (abs(self._info[7] - target) <= 1e-12 and self._info[8] == 0.0):
+        status = sim.run(p, times, values, interp, float(inp.t_end), y0, mech, input_kind=kind, diode=diode,
+                         stop_at_rest=True)
+        if status == L.Status.OK and not landed():
             # the kernel stops at the first rest on *a* stop; an armature that fell back onto its
             # starting stop (e.g. a bang-bang making profile whose braking interval came too early)
             # may still be pulled to the target by the rest of the signal: integrate to t_end
-            status = integrate(False)
-        if status != K.STATUS_OK:
+            status = sim.run(p, times, values, interp, float(inp.t_end), y0, mech, input_kind=kind, diode=diode,
+                             stop_at_rest=False)
+        if status != L.Status.OK:
             # e.g. a chattering input that exhausts the step budget: a failed commutation, not a crash
             return Evaluation(self.failure_cost, {"true_cost": self.failure_cost, "contacts": -1,
                                                   "first_velocity": math.nan, "landed": False,
                                                   "integrator_status": int(status)})
-        nc = int(self._info[13])
-        v = self._C[: min(nc, self._C.shape[0]), 2]
+        nc = sim.n_contacts
+        v = sim.contacts[:, 2]
         cost = float(np.sum(v * v))
-        zf = self._info[7]
-        landed = bool(abs(zf - target) <= 1e-12 and self._info[8] == 0.0)
-        if not landed:
+        ok = landed()
+        if not ok:
             cost = self.failure_cost
         noise = self.observation_noise * rng.standard_normal(2)[0 if making else 1] if self.observation_noise else 0.0
         return Evaluation(cost + noise, {"true_cost": cost, "contacts": nc,
-                                         "first_velocity": float(v[0]) if nc else math.nan, "landed": landed})
+                                         "first_velocity": float(v[0]) if nc else math.nan, "landed": ok})
 
 
 def audio_cost(samples, sample_rate: float, window: float = 0.01, trigger_fraction: float = 0.2) -> float:

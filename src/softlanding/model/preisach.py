@@ -27,7 +27,7 @@ generalized Preisach core model from the literature; the choices are documented 
 * **Reversible component** M_rev (2/π) atan(H_e/H_rev) and a **mean-field (moving) feedback**
   H_e = H + α_mf M (the "generalized" part); with them χ = dM/dH = χ_e / (1 − α_mf χ_e).
 * **Memory**: a stack of reversal points of H_e with the wiping-out property (kept by the compiled
-  integrator :mod:`softlanding.sim.kernel_gp`; the direction of magnetization and the stack are the
+  integrator :mod:`softlanding.sim.kernel`; the direction of magnetization and the stack are the
   discrete state of the hybrid automaton).
 * **Explicit dynamics** through the incremental permeability μ_inc = μ0 (1 + χ): with the states φ
   and F_c = H l_c, Ḟ_c = l_c φ̇ / (A_c μ_inc), the same structure as RAM-JA's (2.53), so no model

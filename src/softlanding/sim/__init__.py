@@ -1,5 +1,6 @@
 """Hybrid-automaton simulation: compiled event-driven integrator, signals and results."""
 
+from .layout import PreisachMemory
 from .result import Contact, SimulationResult
 from .signals import (
     Signal,
@@ -16,6 +17,7 @@ from .simulate import simulate, steady_state
 
 __all__ = [
     "Contact",
+    "PreisachMemory",
     "SimulationResult",
     "Signal",
     "constant",

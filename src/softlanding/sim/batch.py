@@ -1,28 +1,29 @@
 """Many simulations at once: perturbed parameter sets run in parallel by the compiled kernel.
 
-The kernel :func:`softlanding.sim.kernel.integrate_batch` runs one commutation per row of a
-parameter matrix over all cores (numba ``prange``); no trajectory is stored, only the contacts and
-the final state. This is the building block of the Monte Carlo studies.
+The kernel :func:`softlanding.sim.kernel.integrate_batch` (through
+:func:`softlanding.sim.layout.integrate_rows`) runs one commutation per row of a parameter matrix
+over all cores (numba ``prange``); no trajectory is stored, only the contacts and the final state.
+This is the building block of the Monte Carlo studies.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ..errors import ParameterError, SimulationError
-from . import kernel as K
+from ..model.reluctance import gap_reluctance
+from ..model.saturation import flux_from_current_fk
+from . import layout as L
 from .signals import Signal
-from .simulate import as_signal, model_code, pack_parameters
+from .simulate import as_signal, check_choices, input_code, model_code, pack_parameters
 
-#: Parameters perturbed by :func:`perturbed_parameters` (kernel indices and names).
-PERTURBABLE = {
-    "m_mov": K.P_M, "k_sp": K.P_KSP, "z_sp": K.P_ZSP, "c_f": K.P_CF, "z_min": K.P_ZMIN, "z_max": K.P_ZMAX,
-    "R": K.P_R, "k_eddy": K.P_KEDDY, "R_g0": K.P_RG0, "dR_g0": K.P_DRG0, "k1": K.P_K1, "k2": K.P_K2,
-    "R_c0": K.P_RC0, "phi_sat": K.P_PHISAT, "M_sat": K.P_MSAT, "b": K.P_B, "kappa": K.P_KAPPA,
-}
+#: Parameters perturbed by :func:`perturbed_parameters` (names and packed indices, in the order of the deviates).
+PERTURBABLE = {name: L.PARAMETER_INDEX[name] for name in (
+    "m_mov", "k_sp", "z_sp", "c_f", "z_min", "z_max", "R", "k_eddy", "R_g0", "dR_g0", "k1", "k2", "R_c0", "phi_sat",
+    "M_sat", "b", "kappa")}
 
 
 @dataclass
@@ -32,7 +33,7 @@ class BatchResult:
     Attributes
     ----------
     status : ndarray of int
-        0 when the simulation met its tolerance (see ``kernel.STATUS_*``).
+        0 when the simulation met its tolerance (see :class:`softlanding.sim.layout.Status`).
     first_contact_velocity : ndarray [m/s]
         Velocity at the first impact (NaN when the armature never reached a stop).
     contacts : ndarray, shape (n, max_contacts, 4)
@@ -79,28 +80,29 @@ def perturbed_parameters(actuator, n: int, rel_sigma: float = 0.01, seed: int = 
         if nm not in PERTURBABLE:
             raise ParameterError(f"{nm}: not a perturbable parameter; use one of {', '.join(PERTURBABLE)}")
         P[:, PERTURBABLE[nm]] *= 1.0 + rel_sigma * eps[:, j]
-    bad = P[:, K.P_ZMIN] >= P[:, K.P_ZMAX]
-    P[bad, K.P_ZMIN] = base[K.P_ZMIN]
-    P[bad, K.P_ZMAX] = base[K.P_ZMAX]
+    bad = P[:, L.P_ZMIN] >= P[:, L.P_ZMAX]
+    P[bad, L.P_ZMIN] = base[L.P_ZMIN]
+    P[bad, L.P_ZMAX] = base[L.P_ZMAX]
     return P
 
 
+@njit(cache=True, error_model="numpy")
+def _steady_flux_rows(P, hold_current, phi):
+    for r in range(P.shape[0]):
+        Rg = gap_reluctance(P[r, L.P_ZMIN], P[r, L.P_RG0], P[r, L.P_DRG0], P[r, L.P_K1], P[r, L.P_K2])
+        phi[r] = flux_from_current_fk(hold_current[r], P[r, L.P_N], Rg, P[r, L.P_RC0], P[r, L.P_PHISAT])
+
+
 def steady_states_fk(P: np.ndarray, hold_current: np.ndarray | float) -> np.ndarray:
-    """Rows (z_min, 0, φ, 0) of RAM-FK at rest on z_min carrying ``hold_current`` [A] (vectorized
-    closed form of (2.37) with (2.30), as :func:`softlanding.model.flux_from_current_fk`)."""
-    z = P[:, K.P_ZMIN]
-    i = np.broadcast_to(np.asarray(hold_current, float), z.shape)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        D = 1.0 + P[:, K.P_K1] * z * np.log(P[:, K.P_K2] / z)
-        Rg = np.where(z > 0, P[:, K.P_RG0] + P[:, K.P_DRG0] * z / D, P[:, K.P_RG0])
-    s = P[:, K.P_PHISAT]
-    x = P[:, K.P_N] * np.abs(i)
-    a = Rg / s
-    bq = Rg + P[:, K.P_RC0] + x / s
-    phi = 2 * x / (bq + np.sqrt(np.maximum(bq * bq - 4 * a * x, 0.0)))
+    """Rows (z_min, 0, φ, 0) of RAM-FK at rest on z_min carrying ``hold_current`` [A]: the closed
+    form of (2.37) with (2.30), :func:`softlanding.model.flux_from_current_fk`, per parameter row."""
+    P = np.ascontiguousarray(P, dtype=float)
+    i = np.ascontiguousarray(np.broadcast_to(np.asarray(hold_current, float), (P.shape[0],)))
     Y = np.zeros((P.shape[0], 4))
-    Y[:, 0] = z
-    Y[:, 2] = np.sign(i) * phi
+    Y[:, 0] = P[:, L.P_ZMIN]
+    phi = np.zeros(P.shape[0])
+    _steady_flux_rows(P, i, phi)
+    Y[:, 2] = phi
     return Y
 
 
@@ -126,34 +128,35 @@ def run_batch(P: np.ndarray, signal, *, model: str = "fk", input: str = "voltage
     """
     import numba
 
+    check_choices(model, input)
+    if model == "gp":
+        raise ParameterError("model = 'gp': batches run RAM-FK or RAM-JA; simulate RAM-GP one run at a time")
     P = np.ascontiguousarray(P, dtype=float)
-    if P.ndim != 2 or P.shape[1] != K.N_PARAMS:
-        raise ParameterError(f"P must be an (n, {K.N_PARAMS}) matrix from perturbed_parameters")
+    if P.ndim != 2 or P.shape[1] != L.N_PARAMS:
+        raise ParameterError(f"P must be an (n, {L.N_PARAMS}) matrix from perturbed_parameters")
     n = P.shape[0]
     sig: Signal = as_signal(signal, t_end, input)
     if initial_states is not None:
         Y0 = np.ascontiguousarray(initial_states, dtype=float)
     elif operation == "making":
         Y0 = np.zeros((n, 4))
-        Y0[:, 0] = P[:, K.P_ZMAX]
+        Y0[:, 0] = P[:, L.P_ZMAX]
     elif operation == "breaking":
         if model != "fk":
             raise SimulationError("breaking batches of RAM-JA need initial_states (the hysteresis state)")
-        hold = hold_voltage / P[:, K.P_R] if input == "voltage" else np.full(n, hold_voltage / P[0, K.P_R])
+        hold = hold_voltage / P[:, L.P_R] if input == "voltage" else np.full(n, hold_voltage / P[0, L.P_R])
         Y0 = steady_states_fk(P, hold)
     else:
         raise ParameterError(f"operation = {operation!r}: use making or breaking")
-    mech0 = np.where(Y0[:, 0] <= P[:, K.P_ZMIN], K.MECH_LOWER,
-                     np.where(Y0[:, 0] >= P[:, K.P_ZMAX], K.MECH_UPPER, K.MECH_MOTION)).astype(np.int64)
-    blocked0 = np.zeros(n, dtype=np.bool_)
+    mech0 = np.where(Y0[:, 0] <= P[:, L.P_ZMIN], L.MECH_LOWER,
+                     np.where(Y0[:, 0] >= P[:, L.P_ZMAX], L.MECH_UPPER, L.MECH_MOTION)).astype(np.int64)
     if atol is None:
-        atol = rtol * np.array([float(np.median(P[:, K.P_ZMAX])), 1.0, 1e-4, 100.0])
-    atol = np.array(atol, dtype=float)
+        atol = rtol * np.array([float(np.median(P[:, L.P_ZMAX])), 1.0, 1e-4, 100.0])
     if threads is not None:
         numba.set_num_threads(int(threads))
-    out = K.integrate_batch(model_code(model, False), K.INPUT_VOLTAGE if input == "voltage" else K.INPUT_CURRENT,
-                            P, sig.times, sig.values, sig.interp_code, 0.0, float(t_end), Y0, mech0, blocked0,
-                            False, bool(diode), bool(stop_at_rest), float(rtol), atol, math.inf, int(max_steps),
-                            int(max_contacts))
-    status, first_v, C, nc, YF, MF, NR = out
-    return BatchResult(status, first_v, C, nc, YF, MF, NR)
+    shared = L.kernel_input(model=model_code(model, False), input_kind=input_code(input), p=P[0], times=sig.times,
+                            values=sig.values, interp=sig.interp_code, t_end=float(t_end), y0=Y0[0],
+                            mech0=int(mech0[0]), diode=diode, stop_at_rest=stop_at_rest, rtol=rtol, atol=atol,
+                            max_steps=max_steps, record=False)
+    out = L.integrate_rows(shared, P, Y0, mech0, max_contacts=max_contacts)
+    return BatchResult(*out)

@@ -1,15 +1,22 @@
 """Compiled event-driven Dormand-Prince integrator of the actuator hybrid automata.
 
-Array in, array out, no I/O: the user-facing API is :mod:`softlanding.sim.simulate`. The automaton
-(modes, guards, resets, energy terms) is specified in ``docs/automaton.md``; it covers the
-three-mode mechanical automaton of Fig. 2.3, the six-mode automaton with a diode of Fig. 3.2
-((3.44)-(3.45)) and the k_eddy = 0 variant of Fig. B.2, for RAM-FK (2.56)-(2.58), RAM-JA
-(2.59)-(2.61) and their reduced forms (2.62)-(2.78), with voltage or current input.
+Array in, array out, no I/O: the user-facing API is :mod:`softlanding.sim.simulate`, the argument
+and result layout and the validated entry are in :mod:`softlanding.sim.layout`. The automaton
+(modes, guards, resets, energy terms) is specified in ``docs/automaton.md`` and ``docs/ram-gp.md``;
+one integrator covers the three-mode mechanical automaton of Fig. 2.3, the six-mode automaton with a
+diode of Fig. 3.2 ((3.44)-(3.45)) and the k_eddy = 0 variant of Fig. B.2, for RAM-FK (2.56)-(2.58),
+RAM-JA (2.59)-(2.61), their reduced forms (2.62)-(2.78) and the generalized-Preisach reference model
+RAM-GP, with voltage or current input. The model code selects the flow map; the RAM-GP
+discrete state (reversal stack of H_e, wiping out) is carried by arguments that the other models
+ignore.
 
 Integration uses the Dormand-Prince 5(4) pair with the same coefficients, error norm and step
 controller as ``scipy.integrate.RK45``; events are located on the 4th-order dense output by
 bracketing and the Illinois variant of regula falsi, to ~1e-15 s. The integration never crosses a
 knot of the input signal.
+
+Every model equation is the compiled function of :mod:`softlanding.model` ((2.30) reluctance,
+(2.37) saturation, (2.19) force, Jiles-Atherton, Preisach); the kernel adds only the automaton.
 """
 
 import math
@@ -17,60 +24,52 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from ..model.forces import magnetic_force
+from ..model.forces import magnetic_force, magnetic_force_inline
 from ..model.jiles_atherton import ja_core_mmf_rate, ja_reduced_dMc_dlambda
-from ..model.reluctance import gap_reluctance
-from ..model.saturation import core_energy_fk, flux_from_current_fk
+from ..model.preisach import N_GP, gp_core_mmf_rate, gp_state
+from ..model.reluctance import gap_reluctance, gap_reluctance_and_d1_inline
+from ..model.saturation import core_mmf_fk_dphi_inline, core_mmf_fk_inline, flux_from_current_fk
+from .layout import (
+    INPUT_CURRENT, INPUT_VOLTAGE, INTERP_PREVIOUS, MECH_LOWER, MECH_MOTION, MECH_UPPER,
+    MODEL_FK, MODEL_GP, MODEL_JA, MODEL_JA_REDUCED, N_ENERGY, N_INFO, N_PARAMS, NX, P_AC, P_ALPHA, P_B, P_C,
+    P_CF, P_DRG0, P_FC, P_GAMMA, P_K1, P_K2, P_KAPPA, P_KEDDY, P_KSP, P_LC, P_M, P_MSAT, P_N, P_PHISAT,
+    P_R, P_RC0, P_RG0, P_ZMAX, P_ZMIN, P_ZSP, BatchOutput, KernelOutput, Status,
+    INFO_ACCEPTED, INFO_DIRECTION, INFO_ENERGY, INFO_FINAL_MODE, INFO_FINAL_STATE, INFO_N_CONTACTS,
+    INFO_N_STACK, INFO_REJECTED, INFO_REVERSALS, INFO_RHS, INFO_WIPE_OUTS,
+)
 
 # Fast-math flags that keep IEEE semantics for NaN/inf (the non-finite checks must survive) and
 # signed zeros irrelevant to the physics: contraction (FMA), reciprocal and reassociation.
 _FM = {"contract", "arcp", "reassoc", "nsz"}
 
-# ----------------------------------------------------------------------------- parameter vector
-P_M, P_KSP, P_ZSP, P_CF, P_FC, P_ZMIN, P_ZMAX, P_GAMMA = 0, 1, 2, 3, 4, 5, 6, 7
-P_R, P_N, P_KEDDY = 8, 9, 10
-P_RG0, P_DRG0, P_K1, P_K2 = 11, 12, 13, 14
-P_RC0, P_PHISAT = 15, 16
-P_MSAT, P_B, P_C, P_KAPPA, P_ALPHA, P_LC, P_AC = 17, 18, 19, 20, 21, 22, 23
-N_PARAMS = 24
-# derived values filled in by _prepare (reciprocals and logarithms, to save divisions in the RHS)
+# ----------------------------------------------------------------------------- work vector
+# the packed parameters (layout.P_*), then derived values filled in by _prepare (reciprocals and
+# logarithms, to save divisions in the right-hand side)
 P_INV_M, P_INV_DEN, P_LNK2, P_INV_PHISAT, P_INV_KEDDY = 24, 25, 26, 27, 28
-# discrete state kept in the work vector: direction δ of magnetization (RAM-JA), +1 or -1
+# discrete state kept in the work vector: direction δ of magnetization (RAM-JA, RAM-GP), +1 or -1
 P_MAG_DIRECTION = 29
-N_PARAMS_EXT = 30
-# number of guard functions: 0 z_min, 1 z_max, 2 stick/slip, 3 diode, 4 magnetization reversal
-NG = 5
-
-# model codes
-MODEL_FK = 0
-MODEL_JA = 1
-MODEL_JA_REDUCED = 2
-
-# input kinds
-INPUT_VOLTAGE = 0
-INPUT_CURRENT = 1
-
-# interpolation of the input table
-INTERP_PREVIOUS = 0
-INTERP_LINEAR = 1
+# RAM-GP branch cache: last reversal point of H_e (the branch reference), wiping-out threshold of
+# the branch, 1.0 in the demagnetized state (no reversal in memory)
+Q_REF, Q_THR, Q_VIRGIN = 30, 31, 32
+# then the packed Preisach vector (RAM-GP): carried in the work vector, so that the functions of the
+# flow and the guards take one array (every further array argument costs each call, measured ~10 %
+# on RAM-JA)
+Q_GP = 33
+N_WORK = Q_GP + N_GP
+# number of guard functions: 0 z_min, 1 z_max, 2 stick/slip, 3 diode, 4 magnetization reversal,
+# 5 wiping out (RAM-GP)
+NG = 6
 
 # state layout: z, v, e1, e2, then energy accumulators
-NX = 4
 I_ETERM, I_ERES, I_EEDDY, I_EDAMP, I_EFRIC, I_ECORE = 4, 5, 6, 7, 8, 9
 NY = 10
 
-# energy vector returned: terminal, resistive, eddy, damping, friction, core_integral, impact
-N_ENERGY = 7
-
-# status codes
-STATUS_OK = 0
-STATUS_STEP_UNDERFLOW = 1
-STATUS_MAX_STEPS = 2
-STATUS_NONFINITE = 3
-
-MECH_LOWER = 1
-MECH_MOTION = 2
-MECH_UPPER = 3
+# status codes (layout.Status)
+STATUS_OK = int(Status.OK)
+STATUS_STEP_UNDERFLOW = int(Status.STEP_UNDERFLOW)
+STATUS_MAX_STEPS = int(Status.MAX_STEPS)
+STATUS_NONFINITE = int(Status.NONFINITE)
+STATUS_STACK_FULL = int(Status.STACK_FULL)
 
 BOUNCE_REST_SPEED = 1e-6  # m/s: a rebound slower than this ends the bouncing (no Zeno)
 
@@ -118,64 +117,50 @@ _P = np.array(
 
 # ----------------------------------------------------------------------------- electromagnetics
 @njit(cache=True, error_model="numpy", fastmath=_FM)
-def _prepare(p):
-    """Copy the packed parameters and append the derived values used by the fast RHS."""
-    q = np.zeros(N_PARAMS_EXT)
+def _prepare(p, gp, direction):
+    """Work vector: the packed parameters, the derived values used by the right-hand side, the
+    discrete magnetization state (direction ``direction`` = ±1) and the Preisach vector ``gp``."""
+    q = np.zeros(N_WORK)
     for j in range(N_PARAMS):
         q[j] = p[j]
+    for j in range(N_GP):
+        q[Q_GP + j] = gp[j]
     q[P_INV_M] = 1.0 / p[P_M]
     q[P_INV_DEN] = 1.0 / (p[P_N] * p[P_N] + p[P_R] * p[P_KEDDY])
     q[P_LNK2] = math.log(p[P_K2])
     q[P_INV_PHISAT] = 1.0 / p[P_PHISAT] if p[P_PHISAT] > 0.0 else 0.0
     q[P_INV_KEDDY] = 1.0 / p[P_KEDDY] if p[P_KEDDY] > 0.0 else 0.0
-    q[P_MAG_DIRECTION] = 1.0
+    q[P_MAG_DIRECTION] = 1.0 if direction >= 0.0 else -1.0
     return q
-
-
-@njit(cache=True, error_model="numpy", fastmath=_FM)
-def _gap_fast(z, p):
-    """(R_g, R_g') of (2.30), (2.32)-(2.33) with one log and one division (cross-checked in the
-    tests against :func:`softlanding.model.reluctance.gap_reluctance_and_d1`)."""
-    if z <= 0.0:
-        return p[P_RG0], p[P_DRG0]
-    k1z = p[P_K1] * z
-    invD = 1.0 / (1.0 + k1z * (p[P_LNK2] - math.log(z)))
-    return p[P_RG0] + p[P_DRG0] * z * invD, p[P_DRG0] * (1.0 + k1z) * invD * invD
-
-
-@njit(cache=True, error_model="numpy", fastmath=_FM)
-def _core_fast(phi, p):
-    """F_c(φ) of (2.37) with the same floor as :func:`softlanding.model.saturation.core_mmf_fk`."""
-    d = 1.0 - abs(phi) * p[P_INV_PHISAT]
-    if d < 1e-12:
-        d = 1e-12
-    return p[P_RC0] * phi / d
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
 def _theta(model, p, z, e1, e2):
     """Total magnetomotive force Θ of gap and core and the gap derivative R_g'(z)."""
-    Rg, dRg = _gap_fast(z, p)
+    Rg, dRg = gap_reluctance_and_d1_inline(z, p[P_RG0], p[P_DRG0], p[P_K1], p[P_LNK2])
     if model == MODEL_FK:
-        th = Rg * e1 + _core_fast(e1, p)
-    elif model == MODEL_JA:
-        th = Rg * e1 + e2
-    else:
+        th = Rg * e1 + core_mmf_fk_inline(e1, p[P_RC0], p[P_INV_PHISAT])
+    elif model == MODEL_JA_REDUCED:
         th = Rg * e1 - e2
+    else:
+        th = Rg * e1 + e2
     return th, Rg, dRg
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
-def _de2_de1(model, p, e1, e2, de1):
+def _de2_de1(model, p, e1, e2):
     """Rate of the hysteresis state per unit rate of e1 (0 for RAM-FK).
 
     The direction δ of (2.41)/(2.47) is the discrete state ``p[P_MAG_DIRECTION]``: it is switched by
-    the reversal guard exactly where ė1 changes sign, so the flow is smooth inside every step."""
+    the reversal guard exactly where ė1 changes sign, so the flow is smooth inside every step. RAM-GP
+    reads its branch (reference point, demagnetized or not) from the work vector."""
     if model == MODEL_FK:
         return 0.0
     direction = p[P_MAG_DIRECTION]
     if model == MODEL_JA:
         return ja_core_mmf_rate(e1, e2, direction, p[P_MSAT], p[P_B], p[P_C], p[P_KAPPA], p[P_ALPHA], p[P_LC], p[P_AC])
+    if model == MODEL_GP:
+        return gp_core_mmf_rate(e1, e2, direction, p[Q_REF], p[Q_VIRGIN] > 0.0, p[Q_GP:])
     return ja_reduced_dMc_dlambda(e1, e2, direction, p[P_MSAT], p[P_B], p[P_C], p[P_KAPPA], p[P_ALPHA])
 
 
@@ -190,21 +175,13 @@ def _electrical(model, p, input_kind, blocked, z, v, e1, e2, u, du):
 
     (2.12)-(2.16), (3.44)-(3.45); ``u`` is the input value and ``du`` its time derivative (used only
     by the algebraic-flux case k_eddy = 0 under current input). Written with a single exit and no
-    tuple-returning helpers: numba then keeps everything in registers (5x faster than the nested
-    version, measured).
+    tuple-returning calls that are not inlined: numba then keeps everything in registers (5x faster
+    than the nested version, measured).
     """
     N = p[P_N]
     R = p[P_R]
     k = p[P_KEDDY]
-    # gap reluctance (2.30), (2.32)-(2.33), one log
-    if z <= 0.0:
-        Rg = p[P_RG0]
-        dRg = p[P_DRG0]
-    else:
-        k1z = p[P_K1] * z
-        invD = 1.0 / (1.0 + k1z * (p[P_LNK2] - math.log(z)))
-        Rg = p[P_RG0] + p[P_DRG0] * z * invD
-        dRg = p[P_DRG0] * (1.0 + k1z) * invD * invD
+    Rg, dRg = gap_reluctance_and_d1_inline(z, p[P_RG0], p[P_DRG0], p[P_K1], p[P_LNK2])
     de1 = 0.0
     de2 = 0.0
     i = 0.0
@@ -213,23 +190,17 @@ def _electrical(model, p, input_kind, blocked, z, v, e1, e2, u, du):
     if input_kind == INPUT_CURRENT and k == 0.0:
         # algebraic flux (RAM-FK): (R_g + R_c(φ)) φ = N ι, and its implicit time derivative
         phi = flux_from_current_fk(u, N, Rg, p[P_RC0], p[P_PHISAT])
-        dd = 1.0 - abs(phi) * p[P_INV_PHISAT]
-        if dd < 1e-12:
-            dd = 1e-12
-        dphi = (N * du - dRg * v * phi) / (Rg + p[P_RC0] / (dd * dd))
+        dphi = (N * du - dRg * v * phi) / (Rg + core_mmf_fk_dphi_inline(phi, p[P_RC0], p[P_INV_PHISAT]))
         i = u
         vc = R * u + N * dphi
         e1_eff = phi
     else:
         if model == MODEL_FK:
-            d = 1.0 - abs(e1) * p[P_INV_PHISAT]
-            if d < 1e-12:
-                d = 1e-12
-            th = Rg * e1 + p[P_RC0] * e1 / d
-        elif model == MODEL_JA:
-            th = Rg * e1 + e2
-        else:
+            th = Rg * e1 + core_mmf_fk_inline(e1, p[P_RC0], p[P_INV_PHISAT])
+        elif model == MODEL_JA_REDUCED:
             th = Rg * e1 - e2
+        else:
+            th = Rg * e1 + e2
         if input_kind == INPUT_CURRENT:
             i = u
             de1 = (N * i - th) * p[P_INV_KEDDY]
@@ -244,7 +215,7 @@ def _electrical(model, p, input_kind, blocked, z, v, e1, e2, u, du):
             i = (N * th + k * u) * inv_den
             vc = u
         if model != MODEL_FK:
-            de2 = _de2_de1(model, p, e1, e2, de1) * de1
+            de2 = _de2_de1(model, p, e1, e2) * de1
     return de1, de2, i, vc, Rg, dRg, e1_eff
 
 
@@ -259,18 +230,8 @@ def _rhs_fk(p, input_kind, mech, blocked, stuck, fixed, t, y, u0, slope, t0, dy)
     v = y[1]
     e1 = y[2]
     u = u0 + slope * (t - t0)
-    if z <= 0.0:
-        Rg = p[P_RG0]
-        dRg = p[P_DRG0]
-    else:
-        k1z = p[P_K1] * z
-        invD = 1.0 / (1.0 + k1z * (p[P_LNK2] - math.log(z)))
-        Rg = p[P_RG0] + p[P_DRG0] * z * invD
-        dRg = p[P_DRG0] * (1.0 + k1z) * invD * invD
-    d = 1.0 - abs(e1) * p[P_INV_PHISAT]
-    if d < 1e-12:
-        d = 1e-12
-    core = p[P_RC0] * e1 / d
+    Rg, dRg = gap_reluctance_and_d1_inline(z, p[P_RG0], p[P_DRG0], p[P_K1], p[P_LNK2])
+    core = core_mmf_fk_inline(e1, p[P_RC0], p[P_INV_PHISAT])
     th = Rg * e1 + core
     N = p[P_N]
     R = p[P_R]
@@ -290,7 +251,7 @@ def _rhs_fk(p, input_kind, mech, blocked, stuck, fixed, t, y, u0, slope, t0, dy)
     dy[2] = de1
     dy[3] = 0.0
     if mech == MECH_MOTION and not stuck and not fixed:
-        fmag = -0.5 * dRg * e1 * e1
+        fmag = magnetic_force_inline(dRg, e1)
         fsp = p[P_KSP] * (p[P_ZSP] - z)
         fc = p[P_FC]
         if v > 0.0:
@@ -355,11 +316,11 @@ def _rhs(model, p, input_kind, mech, blocked, stuck, fixed, t, y, u0, slope, t0,
     dy[I_ERES] = p[P_R] * i * i
     dy[I_EEDDY] = p[P_KEDDY] * de1 * de1
     if model == MODEL_FK:
-        dy[I_ECORE] = _core_fast(e1, p) * de1
-    elif model == MODEL_JA:
-        dy[I_ECORE] = y[3] * de1
-    else:
+        dy[I_ECORE] = core_mmf_fk_inline(e1, p[P_RC0], p[P_INV_PHISAT]) * de1
+    elif model == MODEL_JA_REDUCED:
         dy[I_ECORE] = -y[3] * de1
+    else:
+        dy[I_ECORE] = y[3] * de1
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
@@ -368,7 +329,7 @@ def _net_rest_force(model, p, input_kind, z, e1, e2, u):
     if _algebraic(model, p, input_kind):
         Rg = gap_reluctance(z, p[P_RG0], p[P_DRG0], p[P_K1], p[P_K2])
         e1 = flux_from_current_fk(u, p[P_N], Rg, p[P_RC0], p[P_PHISAT])
-    Rg, dRg = _gap_fast(z, p)
+    Rg, dRg = gap_reluctance_and_d1_inline(z, p[P_RG0], p[P_DRG0], p[P_K1], p[P_LNK2])
     return p[P_KSP] * (p[P_ZSP] - z) + magnetic_force(dRg, e1)
 
 
@@ -386,10 +347,22 @@ def _diode_metric(model, p, input_kind, blocked, z, e1, e2, u):
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
 def _reversal_guard(model, p, input_kind, blocked, z, v, e1, e2, u, slope):
-    """ė1 δ: falls through 0 when the magnetization reverses (RAM-JA). A separate function so that
-    the hysteresis code stays out of the guards of RAM-FK (it slows them down when inlined)."""
+    """ė1 δ: falls through 0 when the magnetization reverses (RAM-JA, RAM-GP). A separate function so
+    that the hysteresis code stays out of the guards of RAM-FK (it slows them down when inlined)."""
     de1, de2, i, vc, Rg, dRg, e1_ = _electrical(model, p, input_kind, blocked, z, v, e1, e2, u, slope)
     return de1 * p[P_MAG_DIRECTION]
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _wiping_guard(p, y):
+    """RAM-GP: H_e minus the wiping-out threshold of the branch, signed to fall through 0 when H_e
+    passes the previous extremum of the same kind (+1 while demagnetized: nothing to wipe out)."""
+    if p[Q_VIRGIN] != 0.0:
+        return 1.0
+    H, M, He = gp_state(y[2], y[3], p[Q_GP:])
+    if p[P_MAG_DIRECTION] > 0.0:
+        return p[Q_THR] - He
+    return He - p[Q_THR]
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
@@ -420,6 +393,8 @@ def _guards(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t, 
         g[3] = -m if blocked else m
     if model != MODEL_FK:
         g[4] = _reversal_guard(model, p, input_kind, blocked, z, v, y[2], y[3], u, slope)
+        if model == MODEL_GP:
+            g[5] = _wiping_guard(p, y)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
@@ -465,12 +440,57 @@ def _input_at(times, values, interp, t, k):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
-def _pick_modes(model, p, input_kind, fixed, diode, y, u, mech_in, blocked_in, stuck_in):
-    """Discrete state at the start of a segment (start of simulation or an input knot)."""
+def _set_branch(p, stack, n):
+    """RAM-GP: cache the branch reference and wiping-out threshold of the stack top in ``p``."""
+    if n == 0:
+        p[Q_VIRGIN] = 1.0
+        p[Q_REF] = 0.0
+        p[Q_THR] = math.inf if p[P_MAG_DIRECTION] > 0.0 else -math.inf
+    else:
+        p[Q_VIRGIN] = 0.0
+        p[Q_REF] = stack[n - 1]
+        p[Q_THR] = stack[n - 2] if n >= 2 else -stack[0]
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _reverse(p, y, stack, n):
+    """RAM-GP reset of the reversal guard: push H_e (not at the demagnetized origin) and flip δ.
+    Returns the new stack size, or -1 if the stack is full."""
+    H, M, He = gp_state(y[2], y[3], p[Q_GP:])
+    if not (n == 0 and He == 0.0):
+        if n >= stack.shape[0]:
+            return -1
+        stack[n] = He
+        n += 1
+    p[P_MAG_DIRECTION] = -p[P_MAG_DIRECTION]
+    _set_branch(p, stack, n)
+    return n
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _wipe(p, stack, n):
+    """RAM-GP reset of the wiping-out guard: forget the innermost minor loop."""
+    n = n - 2 if n >= 2 else 0
+    _set_branch(p, stack, n)
+    return n
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _pick_modes(model, p, input_kind, fixed, diode, y, u, mech_in, blocked_in, stuck_in, stack, n_stack):
+    """Discrete state at the start of a segment (start of simulation or an input knot): direction of
+    magnetization (RAM-GP: pushing the reversal point), diode and mechanical modes.
+
+    Returns (mech, blocked, stuck, n_stack); n_stack = -1 when the RAM-GP stack is full."""
     if model != MODEL_FK:
-        de1, de2, i, vc, Rg, dRg, e1 = _electrical(model, p, input_kind, blocked_in, y[0], y[1], y[2], y[3], u, 0.0)
+        de1, de2, i, vc, Rg, dRg, e1 = _electrical(model, p, input_kind, blocked_in, y[0], y[1], y[2], y[3], u,
+                                                   0.0)
         if de1 * p[P_MAG_DIRECTION] < 0.0:
-            p[P_MAG_DIRECTION] = -p[P_MAG_DIRECTION]
+            if model == MODEL_GP:
+                n_stack = _reverse(p, y, stack, n_stack)
+                if n_stack < 0:
+                    return mech_in, blocked_in, stuck_in, n_stack
+            else:
+                p[P_MAG_DIRECTION] = -p[P_MAG_DIRECTION]
     mech = mech_in
     blocked = blocked_in
     stuck = stuck_in
@@ -485,7 +505,7 @@ def _pick_modes(model, p, input_kind, fixed, diode, y, u, mech_in, blocked_in, s
                 if p[P_KEDDY] == 0.0:
                     y[2] = 0.0
     if fixed:
-        return mech, blocked, stuck
+        return mech, blocked, stuck, n_stack
     fc = p[P_FC]
     if mech == MECH_LOWER:
         if _net_rest_force(model, p, input_kind, p[P_ZMIN], y[2], y[3], u) - fc > 0.0:
@@ -496,7 +516,7 @@ def _pick_modes(model, p, input_kind, fixed, diode, y, u, mech_in, blocked_in, s
     elif stuck:
         if abs(_net_rest_force(model, p, input_kind, y[0], y[2], y[3], u)) > fc:
             stuck = False
-    return mech, blocked, stuck
+    return mech, blocked, stuck, n_stack
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
@@ -565,18 +585,23 @@ def _locate(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t_o
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
-def integrate(model, input_kind, p, times, values, interp, t_start, t_end, y0, mech0, blocked0,
-              fixed, diode, stop_at_rest, rtol, atol, h_max, max_steps, record, cap):
+def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y0, mech0, blocked0,
+              fixed, diode, stop_at_rest, rtol, atol, h_max, max_steps, record, cap, stack0, n_stack0, direction0):
     """Integrate the hybrid automaton from ``t_start`` to ``t_end``.
+
+    The arguments are those of :class:`softlanding.sim.layout.KernelInput`, in its order (build
+    them with :func:`softlanding.sim.layout.kernel_input`).
 
     Parameters
     ----------
     model : int
-        MODEL_FK, MODEL_JA or MODEL_JA_REDUCED (the reduced RAM-FK is MODEL_FK with N = 1).
+        MODEL_FK, MODEL_JA, MODEL_JA_REDUCED or MODEL_GP (the reduced RAM-FK is MODEL_FK with N = 1).
     input_kind : int
         INPUT_VOLTAGE or INPUT_CURRENT.
     p : float64[N_PARAMS]
-        Packed parameters (see the ``P_*`` indices).
+        Packed parameters (see the ``layout.P_*`` indices).
+    gp : float64[N_GP]
+        Packed Preisach vector (RAM-GP; ignored by the other models).
     times, values : float64[:]
         Input knots (increasing) and values; ``interp`` INTERP_PREVIOUS or INTERP_LINEAR.
     y0 : float64[4]
@@ -598,15 +623,26 @@ def integrate(model, input_kind, p, times, values, interp, t_start, t_end, y0, m
         Store the trajectory (every accepted step and every event); else only the final state.
     cap : int
         Initial capacity of the trajectory arrays.
+    stack0, n_stack0, direction0
+        RAM-GP reversal memory: points ``stack0[:n_stack0]`` of H_e [A/m] (capacity
+        ``stack0.shape[0]``; not modified) and the direction of magnetization (±1.0). Ignored by the
+        other models (pass an empty stack, 0 and 1.0).
 
     Returns
     -------
-    tuple
-        (status, t_out, Y_out[n, 4], mode_out, current_out, voltage_out, contacts[m, 4],
-        energy[N_ENERGY], y_final[4], mode_final, stats[3]) where contacts rows are
-        (time, position, velocity_before, bounce_index) and stats are (accepted, rejected, rhs).
+    KernelOutput
+        Named results (:class:`softlanding.sim.layout.KernelOutput`).
     """
-    p = _prepare(p)
+    p = _prepare(p, gp, direction0)
+    if model == MODEL_GP:
+        stack = stack0.copy()
+        n_stack = n_stack0
+        _set_branch(p, stack, n_stack)
+    else:
+        stack = stack0
+        n_stack = 0
+    n_rev = 0
+    n_wipe = 0
     y = np.zeros(NY)
     for n in range(NX):
         y[n] = y0[n]
@@ -644,12 +680,17 @@ def integrate(model, input_kind, p, times, values, interp, t_start, t_end, y0, m
     stuck = False
     t = t_start
     n_knots = times.shape[0]
+    status = STATUS_OK
     # segment index k: times[k] <= t < times[k+1]  (k = -1 before the first knot)
     k = -1
     while k + 1 < n_knots and times[k + 1] <= t:
         k += 1
     u0, slope, tu0 = _input_at(times, values, interp, t, k)
-    mech, blocked, stuck = _pick_modes(model, p, input_kind, fixed, diode, y, u0 + slope * (t - tu0), mech, blocked, stuck)
+    mech, blocked, stuck, n_stack = _pick_modes(model, p, input_kind, fixed, diode, y, u0 + slope * (t - tu0),
+                                                mech, blocked, stuck, stack, n_stack)
+    if n_stack < 0:
+        status = STATUS_STACK_FULL
+        n_stack = stack.shape[0]
     if _algebraic(model, p, input_kind):
         Rg = gap_reluctance(y[0], p[P_RG0], p[P_DRG0], p[P_K1], p[P_K2])
         y[2] = flux_from_current_fk(u0 + slope * (t - tu0), p[P_N], Rg, p[P_RC0], p[P_PHISAT])
@@ -657,7 +698,6 @@ def integrate(model, input_kind, p, times, values, interp, t_start, t_end, y0, m
     n_acc = 0
     n_rej = 0
     n_rhs = 0
-    status = STATUS_OK
     h = -1.0
     h_next = -1.0
     need_k1 = True
@@ -665,7 +705,7 @@ def integrate(model, input_kind, p, times, values, interp, t_start, t_end, y0, m
     do_record = record
     g_valid = False
     stop_now = False
-    while True:
+    while status == STATUS_OK:
         # ---- record the current point
         if do_record:
             if n_out >= t_out.shape[0]:
@@ -699,8 +739,15 @@ def integrate(model, input_kind, p, times, values, interp, t_start, t_end, y0, m
             while k + 1 < n_knots and times[k + 1] <= t + tiny:
                 k += 1
             u0, slope, tu0 = _input_at(times, values, interp, t, k)
-            mech, blocked, stuck = _pick_modes(model, p, input_kind, fixed, diode, y, u0 + slope * (t - tu0),
-                                               mech, blocked, stuck)
+            direction_before = p[P_MAG_DIRECTION]
+            mech, blocked, stuck, n_stack = _pick_modes(model, p, input_kind, fixed, diode, y,
+                                                        u0 + slope * (t - tu0), mech, blocked, stuck, stack, n_stack)
+            if p[P_MAG_DIRECTION] != direction_before:
+                n_rev += 1
+            if n_stack < 0:
+                status = STATUS_STACK_FULL
+                n_stack = stack.shape[0]
+                break
             if _algebraic(model, p, input_kind):
                 Rg = gap_reluctance(y[0], p[P_RG0], p[P_DRG0], p[P_K1], p[P_K2])
                 y[2] = flux_from_current_fk(u0 + slope * (t - tu0), p[P_N], Rg, p[P_RC0], p[P_PHISAT])
@@ -757,7 +804,8 @@ def integrate(model, input_kind, p, times, values, interp, t_start, t_end, y0, m
                 if st == 6:
                     for n in range(NY):
                         ynew[n] = ytmp[n]
-                _flow(model, p, input_kind, mech, blocked, stuck, fixed, t + _CC[st] * h, ytmp, u0, slope, tu0, K[st])
+                _flow(model, p, input_kind, mech, blocked, stuck, fixed, t + _CC[st] * h, ytmp, u0, slope, tu0,
+                      K[st])
             n_rhs += 6
             for n in range(NX):
                 acc = 0.0
@@ -792,7 +840,8 @@ def integrate(model, input_kind, p, times, values, interp, t_start, t_end, y0, m
             vsign = -1.0
         if not g_valid:
             _guards(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t, y, u0, slope, tu0, g_old)
-        _guards(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t + h, ynew, u0, slope, tu0, g_new)
+        _guards(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t + h, ynew, u0, slope, tu0,
+                g_new)
         any_event = False
         for j in range(NG):
             which[j] = g_new[j] < 0.0 and g_old[j] >= 0.0
@@ -813,9 +862,19 @@ def integrate(model, input_kind, p, times, values, interp, t_start, t_end, y0, m
             need_k1 = True
             g_valid = False
             h = h_next
-            # ---- resets (docs/automaton.md)
+            # ---- resets (docs/automaton.md, docs/ram-gp.md)
             if ev_j == 4:
-                p[P_MAG_DIRECTION] = -p[P_MAG_DIRECTION]
+                n_rev += 1
+                if model == MODEL_GP:
+                    n_stack = _reverse(p, y, stack, n_stack)
+                    if n_stack < 0:
+                        status = STATUS_STACK_FULL
+                        n_stack = stack.shape[0]
+                else:
+                    p[P_MAG_DIRECTION] = -p[P_MAG_DIRECTION]
+            elif ev_j == 5:
+                n_stack = _wipe(p, stack, n_stack)
+                n_wipe += 1
             elif ev_j == 3:
                 if blocked:
                     blocked = False
@@ -857,8 +916,12 @@ def integrate(model, input_kind, p, times, values, interp, t_start, t_end, y0, m
                     y[1] = 0.0
                     mech = rest_mode
                     bounce_counter = 0
-                    mech, blocked, stuck = _pick_modes(model, p, input_kind, fixed, diode, y,
-                                                       u0 + slope * (t - tu0), mech, blocked, stuck)
+                    mech, blocked, stuck, n_stack = _pick_modes(model, p, input_kind, fixed, diode, y,
+                                                                u0 + slope * (t - tu0), mech, blocked, stuck, stack,
+                                                                n_stack)
+                    if n_stack < 0:
+                        status = STATUS_STACK_FULL
+                        n_stack = stack.shape[0]
                     if stop_at_rest and mech != MECH_MOTION:
                         stop_now = True
                 else:
@@ -899,29 +962,17 @@ def integrate(model, input_kind, p, times, values, interp, t_start, t_end, y0, m
     yf = np.zeros(NX)
     for n in range(NX):
         yf[n] = y[n]
-    stats = np.zeros(3, dtype=np.int64)
-    stats[0] = n_acc
-    stats[1] = n_rej
-    stats[2] = n_rhs
-    return (status, t_out[:n_out], Y_out[:n_out], m_out[:n_out], i_out[:n_out], v_out[:n_out],
-            contacts[:n_contacts], energy, yf, mech + (3 if blocked else 0), stats)
-
-
-@njit(cache=True, error_model="numpy", fastmath=_FM)
-def core_energy(model, p, e1):
-    """Closed-form core energy for RAM-FK (0 for RAM-JA, whose core term is path dependent)."""
-    if model == MODEL_FK:
-        return core_energy_fk(e1, p[P_RC0], p[P_PHISAT])
-    return 0.0
+    return KernelOutput(status, t_out[:n_out], Y_out[:n_out], m_out[:n_out], i_out[:n_out], v_out[:n_out],
+                        contacts[:n_contacts], energy, yf, mech + (3 if blocked else 0), n_acc, n_rej, n_rhs,
+                        stack, n_stack, p[P_MAG_DIRECTION], n_rev, n_wipe)
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=_FM)
-def integrate_batch(model, input_kind, P, times, values, interp, t_start, t_end, Y0, mech0, blocked0,
+def integrate_batch(model, input_kind, P, gp, times, values, interp, t_start, t_end, Y0, mech0, blocked0,
                     fixed, diode, stop_at_rest, rtol, atol, h_max, max_steps, max_contacts):
-    """Integrate many parameter sets in parallel (one row of ``P`` and ``Y0`` each).
+    """Integrate many parameter sets in parallel (one row of ``P`` and ``Y0`` each), RAM-FK or RAM-JA.
 
-    Returns (status[n], first_contact_velocity[n], contacts[n, max_contacts, 4], n_contacts[n],
-    y_final[n, 4], mode_final[n], rhs_evaluations[n]). Trajectories are not stored.
+    Returns a :class:`softlanding.sim.layout.BatchOutput`; trajectories are not stored.
     """
     n = P.shape[0]
     status = np.zeros(n, dtype=np.int64)
@@ -935,11 +986,11 @@ def integrate_batch(model, input_kind, P, times, values, interp, t_start, t_end,
         # Private copies: the hot loop passes these arrays to inner functions, and numba's atomic
         # reference counting on arrays shared between threads serializes the threads (measured:
         # 2 threads slower than 1 without the copies).
-        res = integrate(model, input_kind, P[r].copy(), times.copy(), values.copy(), interp, t_start, t_end,
-                        Y0[r].copy(), mech0[r], blocked0[r], fixed, diode, stop_at_rest, rtol, atol.copy(),
-                        h_max, max_steps, False, 1)
-        status[r] = res[0]
-        cts = res[6]
+        res = integrate(model, input_kind, P[r].copy(), gp.copy(), times.copy(), values.copy(), interp, t_start,
+                        t_end, Y0[r].copy(), mech0[r], blocked0[r], fixed, diode, stop_at_rest, rtol, atol.copy(),
+                        h_max, max_steps, False, 1, np.zeros(0), 0, 1.0)
+        status[r] = res.status
+        cts = res.contacts
         m = cts.shape[0]
         nc[r] = m
         if m > 0:
@@ -948,37 +999,44 @@ def integrate_batch(model, input_kind, P, times, values, interp, t_start, t_end,
             for q in range(4):
                 C[r, j, q] = cts[j, q]
         for q in range(NX):
-            YF[r, q] = res[8][q]
-        MF[r] = res[9]
-        NR[r] = res[10][2]
-    return status, first_v, C, nc, YF, MF, NR
+            YF[r, q] = res.final_state[q]
+        MF[r] = res.final_mode
+        NR[r] = res.rhs_evaluations
+    return BatchOutput(status, first_v, C, nc, YF, MF, NR)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
-def integrate_summary(model, input_kind, p, times, values, interp, t_start, t_end, y0, mech0, blocked0,
-                      fixed, diode, stop_at_rest, rtol, atol, h_max, max_steps, C_out, info):
+def integrate_summary(model, input_kind, p, gp, times, values, interp, t_start, t_end, y0, mech0, blocked0,
+                      fixed, diode, stop_at_rest, rtol, atol, h_max, max_steps, stack0, n_stack0, direction0,
+                      C_out, info):
     """Like :func:`integrate` without a trajectory, writing into caller-owned buffers.
 
     Returning numpy arrays from compiled code to Python costs ~1.5 µs each, more than a short
     simulation; this entry point returns only the status. ``C_out[m, 4]`` receives the first ``m``
-    contacts; ``info`` (length ≥ 17) receives energy[0:7], y_final[7:11], mode_final [11],
-    n_contacts [13] (all, even beyond m), accepted [14], rejected [15], rhs evaluations [16].
+    contacts, ``info`` (length ``layout.N_INFO``) the energy, final state and mode, the number of
+    contacts (all, even beyond m), the step counts and the RAM-GP memory size and direction
+    (``layout.INFO_*``).
     """
-    res = integrate(model, input_kind, p, times, values, interp, t_start, t_end, y0, mech0, blocked0,
-                    fixed, diode, stop_at_rest, rtol, atol, h_max, max_steps, False, 1)
-    cts = res[6]
+    res = integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y0, mech0, blocked0,
+                    fixed, diode, stop_at_rest, rtol, atol, h_max, max_steps, False, 1, stack0, n_stack0, direction0)
+    cts = res.contacts
     m = cts.shape[0]
     for j in range(min(m, C_out.shape[0])):
         for q in range(4):
             C_out[j, q] = cts[j, q]
     for q in range(N_ENERGY):
-        info[q] = res[7][q]
+        info[INFO_ENERGY + q] = res.energy[q]
     for q in range(NX):
-        info[7 + q] = res[8][q]
-    info[11] = res[9]
+        info[INFO_FINAL_STATE + q] = res.final_state[q]
+    info[INFO_FINAL_MODE] = res.final_mode
     info[12] = 0.0
-    info[13] = m
-    info[14] = res[10][0]
-    info[15] = res[10][1]
-    info[16] = res[10][2]
-    return res[0]
+    info[INFO_N_CONTACTS] = m
+    info[INFO_ACCEPTED] = res.accepted_steps
+    info[INFO_REJECTED] = res.rejected_steps
+    info[INFO_RHS] = res.rhs_evaluations
+    if info.shape[0] >= N_INFO:
+        info[INFO_N_STACK] = res.n_stack
+        info[INFO_DIRECTION] = res.direction
+        info[INFO_REVERSALS] = res.reversals
+        info[INFO_WIPE_OUTS] = res.wipe_outs
+    return res.status

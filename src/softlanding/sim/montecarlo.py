@@ -67,6 +67,7 @@ ALPHA_R_COPPER = 0.004
 #: (the resistance, (3.67), is drawn after them).
 PERTURBED_PARAMETERS = ("z_min", "z_max", "k_sp", "z_sp", "c_f", "N", "R_c0", "phi_sat", "k_eddy", "m_mov")
 
+
 #: Relative standard deviation σ_p of the unit-to-unit variation, Section 3.5.2.
 SIGMA_P_THESIS = 0.01
 
@@ -138,7 +139,7 @@ def draw_parameters(actuator, rng_seeds: np.ndarray, *, sigma_p: float = SIGMA_P
         For σ_p outside [0, 0.2), σ_T < 0 or α_R σ_T ≥ 0.2, or a draw that is not physical
         (a non-positive parameter, z_min ≥ z_max) — never a silently clipped value.
     """
-    from . import kernel as K
+    from . import layout as K
     from .simulate import pack_parameters
 
     sigma_p = float(sigma_p)
@@ -236,6 +237,8 @@ LEGACY_MODULES = {
     "softlanding.model.preisach": "softlanding.physics.preisach",
     "softlanding.records": "softlanding.identification.records",
     "softlanding.sim.montecarlo": "softlanding.studies.montecarlo",
+    # PreisachMemory (a possible study parameter) moved from sim/gp.py, merged into the one integrator
+    "softlanding.sim.layout": "softlanding.sim.gp",
     "softlanding.thesis.chapter2": "softlanding.studies.chapter2",
     "softlanding.thesis.chapter3": "softlanding.studies.chapter3",
     "softlanding.thesis.chapter4": "softlanding.studies.chapter4",
@@ -878,7 +881,7 @@ def commutation_task(indices, rng_seeds, *, actuator, commutations: Sequence[Com
         end), ``op_final_position`` [m]; and the drawn parameters ``param_<name>`` of (3.64) and
         ``param_R``.
     """
-    from . import kernel as K
+    from . import layout as L
     from .batch import steady_states_fk
     from .simulate import default_atol
 
@@ -889,33 +892,35 @@ def commutation_task(indices, rng_seeds, *, actuator, commutations: Sequence[Com
     atol = default_atol(actuator, rtol)
     m_nom = actuator.m_mov
     out: dict[str, np.ndarray] = {}
-    kind = K.INPUT_VOLTAGE if input == "voltage" else K.INPUT_CURRENT
+    kind = L.INPUT_VOLTAGE if input == "voltage" else L.INPUT_CURRENT
     for cm in commutations:
         op = cm.operation
         if op == "making":
             Y0 = np.zeros((n, 4))
-            Y0[:, 0] = P[:, K.P_ZMAX]
-            mech0 = np.full(n, K.MECH_UPPER, dtype=np.int64)
-            target = P[:, K.P_ZMIN]
+            Y0[:, 0] = P[:, L.P_ZMAX]
+            mech0 = np.full(n, L.MECH_UPPER, dtype=np.int64)
+            target = P[:, L.P_ZMIN]
         else:
-            hold_current = cm.hold / P[:, K.P_R] if input == "voltage" else np.full(n, cm.hold)
+            hold_current = cm.hold / P[:, L.P_R] if input == "voltage" else np.full(n, cm.hold)
             Y0 = steady_states_fk(P, hold_current)
-            mech0 = np.full(n, K.MECH_LOWER, dtype=np.int64)
-            target = P[:, K.P_ZMAX]
+            mech0 = np.full(n, L.MECH_LOWER, dtype=np.int64)
+            target = P[:, L.P_ZMAX]
         # the kernel picks the diode mode from the state and the input at t = 0 (q = 6 of (3.63)
-        # when the de-energized coil sees no positive voltage)
-        blocked0 = np.zeros(n, dtype=np.bool_)
-        interp = K.INTERP_LINEAR if cm.interpolation == "linear" else K.INTERP_PREVIOUS
-        status, _, C, nc, YF, MF, _ = K.integrate_batch(
-            K.MODEL_FK, kind, P, cm.times, cm.values, interp, 0.0, float(cm.t_end), Y0, mech0, blocked0, False,
-            bool(diode) and input == "voltage", False, float(rtol), atol, math.inf, int(max_steps), int(max_contacts))
+        # when the de-energized coil sees no positive voltage): every run starts conducting
+        interp = L.INTERP_LINEAR if cm.interpolation == "linear" else L.INTERP_PREVIOUS
+        shared = L.kernel_input(model=L.MODEL_FK, input_kind=kind, p=P[0], times=cm.times, values=cm.values,
+                                interp=interp, t_end=float(cm.t_end), y0=Y0[0], mech0=int(mech0[0]),
+                                diode=bool(diode) and input == "voltage", rtol=float(rtol), atol=atol,
+                                max_steps=int(max_steps), record=False)
+        res = L.integrate_rows(shared, P, Y0, mech0, max_contacts=int(max_contacts))
+        C, nc, YF = res.contacts, res.n_contacts, res.final_state
         v = C[:, :, 2]
         with np.errstate(invalid="ignore"):
-            veq = np.sqrt(P[:, K.P_M] / m_nom * np.nansum(v * v, axis=1))  # (3.68)
+            veq = np.sqrt(P[:, L.P_M] / m_nom * np.nansum(v * v, axis=1))  # (3.68)
         veq[nc == 0] = np.nan
         overflow = nc > max_contacts
         veq[overflow] = np.nan  # impacts beyond max_contacts are not available: flag, never under-report
-        out[f"{op}_status"] = status
+        out[f"{op}_status"] = res.status
         out[f"{op}_contact_velocity"] = np.ascontiguousarray(v[:, :stored_contacts])
         out[f"{op}_contact_overflow"] = overflow
         out[f"{op}_n_contacts"] = nc
@@ -923,10 +928,8 @@ def commutation_task(indices, rng_seeds, *, actuator, commutations: Sequence[Com
         out[f"{op}_bounced"] = nc > 1
         out[f"{op}_landed"] = (YF[:, 0] == target) & (YF[:, 1] == 0.0)
         out[f"{op}_final_position"] = YF[:, 0].copy()
-    names = {"m_mov": K.P_M, "R": K.P_R, "z_min": K.P_ZMIN, "z_max": K.P_ZMAX, "k_sp": K.P_KSP, "z_sp": K.P_ZSP,
-             "c_f": K.P_CF, "N": K.P_N, "R_c0": K.P_RC0, "phi_sat": K.P_PHISAT, "k_eddy": K.P_KEDDY}
-    for nm, j in names.items():
-        out[f"param_{nm}"] = P[:, j].copy()
+    for nm in ("m_mov", "R", "z_min", "z_max", "k_sp", "z_sp", "c_f", "N", "R_c0", "phi_sat", "k_eddy"):
+        out[f"param_{nm}"] = P[:, L.PARAMETER_INDEX[nm]].copy()
     return out
 
 

@@ -1,5 +1,12 @@
 """User-facing simulation API on top of the compiled kernel (:mod:`softlanding.sim.kernel`).
 
+One path for every model: :func:`simulate` validates its arguments, :func:`simulation_input` turns
+them into the integrator's validated :class:`~softlanding.sim.layout.KernelInput`, and the result is
+a :class:`~softlanding.sim.result.SimulationResult`. RAM-GP (``model="gp"``, docs/ram-gp.md) adds
+the Preisach core (``preisach=``) and its hysteresis memory (direction of magnetization and stack of
+reversal points of H_e), returned in ``result.settings["preisach_memory"]`` and accepted back through
+``memory=`` so that runs can be chained (a breaking run starts from the memory of its steady state).
+
 >>> from softlanding.model import preset
 >>> from softlanding.sim import simulate
 >>> valve = preset("thesis-table-3.1").with_overrides(z_max=1.4e-3)
@@ -16,13 +23,15 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import ParameterError, SignalError, SimulationError
+from ..model.preisach import PreisachParameters, preisach_preset
 from ..model.reluctance import gap_reluctance
 from ..model.saturation import core_energy_fk, core_mmf_fk, flux_from_current_fk
-from . import kernel as K
+from . import layout as L
+from .layout import KernelInput, KernelOutput, PreisachMemory
 from .result import Contact, SimulationResult
 from .signals import Signal, constant, from_callable
 
-MODELS = ("fk", "ja")
+MODELS = ("fk", "ja", "gp")
 INPUTS = ("voltage", "current")
 OPERATIONS = ("making", "breaking")
 
@@ -31,71 +40,81 @@ VELOCITY_SCALE = 1.0  # m/s
 FLUX_SCALE = 1e-4  # Wb
 MMF_SCALE = 100.0  # A
 
+#: packed entries of every model: mechanics, coil and gap, (2.12)-(2.33)
+_COMMON = ("m_mov", "k_sp", "z_sp", "c_f", "f_coulomb", "z_min", "z_max", "gamma", "R", "N", "k_eddy", "R_g0",
+           "dR_g0", "k1", "k2")
+#: and the core entries of each model
+_CORE = {"fk": ("R_c0", "phi_sat"), "ja": ("M_sat", "b", "c", "kappa", "alpha", "l_c", "A_c"), "gp": ("l_c", "A_c")}
+
+
+def check_choices(model: str, input: str = "voltage", operation: str | None = None) -> None:
+    """Refuse an unknown model, input or operation (the same message for every model)."""
+    if model not in MODELS:
+        raise ParameterError(f"model = {model!r} is not known; use one of {', '.join(MODELS)}")
+    if input not in INPUTS:
+        raise SignalError(f"input = {input!r} is not known; use 'voltage' or 'current'")
+    if operation is not None and operation not in OPERATIONS:
+        raise ParameterError(f"operation = {operation!r} is not known; use 'making' or 'breaking'")
+
 
 def pack_parameters(actuator, model: str = "fk", reduced: bool = False) -> np.ndarray:
-    """Pack an :class:`~softlanding.model.ActuatorParameters` into the kernel's vector.
+    """Pack an :class:`~softlanding.model.ActuatorParameters` into the kernel's vector (``layout.P_*``).
 
     The reduced forms use the Table 2.1 maps: reduced RAM-FK is RAM-FK with N = 1 and the reduced
-    parameters (2.63)-(2.69); reduced RAM-JA has its own equations (2.71)-(2.78).
+    parameters (2.63)-(2.69); reduced RAM-JA has its own equations (2.71)-(2.78). RAM-GP packs the
+    mechanics, coil, gap and the core's l_c, A_c (its Preisach vector is packed separately,
+    :meth:`~softlanding.model.preisach.PreisachParameters.pack`).
     """
     if model not in MODELS:
         raise ParameterError(f"model = {model!r} is not known; use one of {', '.join(MODELS)}")
-    actuator.require(model)
-    p = np.zeros(K.N_PARAMS)
-    p[K.P_M] = actuator.m_mov
-    p[K.P_KSP] = actuator.k_sp
-    p[K.P_ZSP] = actuator.z_sp
-    p[K.P_CF] = actuator.c_f
-    p[K.P_FC] = actuator.f_coulomb
-    p[K.P_ZMIN] = actuator.z_min
-    p[K.P_ZMAX] = actuator.z_max
-    p[K.P_GAMMA] = actuator.gamma
-    p[K.P_R] = actuator.R
-    p[K.P_N] = actuator.N
-    p[K.P_KEDDY] = actuator.k_eddy
-    p[K.P_RG0] = actuator.R_g0
-    p[K.P_DRG0] = actuator.dR_g0
-    p[K.P_K1] = actuator.k1
-    p[K.P_K2] = actuator.k2
-    if model == "fk":
-        p[K.P_RC0] = actuator.R_c0
-        p[K.P_PHISAT] = actuator.phi_sat
+    if model == "gp":
+        if reduced:
+            raise ParameterError("reduced = True is not defined for model = 'gp' (RAM-GP has no reduced form)")
+        missing = [f for f in ("l_c", "A_c") if getattr(actuator, f) is None]
+        if missing:
+            raise ParameterError(f"{missing[0]} is missing: RAM-GP needs the core length l_c [m] and area A_c "
+                                 "[m^2]; add them to the actuator (e.g. preset thesis-table-2.2)")
     else:
-        p[K.P_MSAT] = actuator.M_sat
-        p[K.P_B] = actuator.b
-        p[K.P_C] = actuator.c
-        p[K.P_KAPPA] = actuator.kappa
-        p[K.P_ALPHA] = actuator.alpha
-        p[K.P_LC] = actuator.l_c
-        p[K.P_AC] = actuator.A_c
+        actuator.require(model)
+    p = np.zeros(L.N_PARAMS)
+    for name in _COMMON + _CORE[model]:
+        p[L.PARAMETER_INDEX[name]] = getattr(actuator, name)
     if reduced:
         from ..model.reduced import reduce_fk, reduce_ja
 
-        p[K.P_N] = 1.0
+        p[L.P_N] = 1.0
         if model == "fk":
             r = reduce_fk(actuator)
-            p[K.P_KEDDY] = r.k_eddy_r
-            p[K.P_RG0] = r.R_g0_r
-            p[K.P_DRG0] = r.dR_g0_r
-            p[K.P_RC0] = r.R_c0_r
-            p[K.P_PHISAT] = r.lambda_sat
+            p[L.P_KEDDY] = r.k_eddy_r
+            p[L.P_RG0] = r.R_g0_r
+            p[L.P_DRG0] = r.dR_g0_r
+            p[L.P_RC0] = r.R_c0_r
+            p[L.P_PHISAT] = r.lambda_sat
         else:
             r = reduce_ja(actuator)
-            p[K.P_KEDDY] = r.k_eddy_r
-            p[K.P_RG0] = r.R_g0_r
-            p[K.P_DRG0] = r.dR_g0_r
-            p[K.P_MSAT] = r.M_sat_r
-            p[K.P_B] = r.b_r
-            p[K.P_C] = r.c
-            p[K.P_KAPPA] = r.kappa_r
-            p[K.P_ALPHA] = r.alpha_r
+            p[L.P_KEDDY] = r.k_eddy_r
+            p[L.P_RG0] = r.R_g0_r
+            p[L.P_DRG0] = r.dR_g0_r
+            p[L.P_MSAT] = r.M_sat_r
+            p[L.P_B] = r.b_r
+            p[L.P_C] = r.c
+            p[L.P_KAPPA] = r.kappa_r
+            p[L.P_ALPHA] = r.alpha_r
     return p
 
 
 def model_code(model: str, reduced: bool) -> int:
+    """The kernel's model code (``layout.MODEL_*``)."""
     if model == "fk":
-        return K.MODEL_FK
-    return K.MODEL_JA_REDUCED if reduced else K.MODEL_JA
+        return L.MODEL_FK
+    if model == "gp":
+        return L.MODEL_GP
+    return L.MODEL_JA_REDUCED if reduced else L.MODEL_JA
+
+
+def input_code(input: str) -> int:
+    """The kernel's input code (``layout.INPUT_*``)."""
+    return L.INPUT_VOLTAGE if input == "voltage" else L.INPUT_CURRENT
 
 
 def default_atol(actuator, rtol: float, reduced: bool = False) -> np.ndarray:
@@ -126,76 +145,82 @@ def as_signal(signal, t_end: float | None = None, quantity: str = "") -> Signal:
     )
 
 
+def preisach_parameters(preisach) -> PreisachParameters:
+    """The Preisach core of RAM-GP: a PreisachParameters, a preset name, or None (``"synthetic-valve"``)."""
+    if preisach is None:
+        return preisach_preset()
+    if isinstance(preisach, str):
+        return preisach_preset(preisach)
+    if not isinstance(preisach, PreisachParameters):
+        raise ParameterError(f"preisach must be a PreisachParameters or a preset name, not {type(preisach).__name__}")
+    return preisach
+
+
+def simulation_input(actuator, sig: Signal, *, model: str, input: str, t_end: float, y0, mech0: int, fixed: bool,
+                     rtol: float, reduced: bool = False, atol=None, h_max=None, max_steps: int = 2_000_000,
+                     record: bool = True, diode: bool = False, blocked0: bool = False, t_start: float = 0.0,
+                     cap: int = 4096, stop_at_rest: bool = False, preisach=None,
+                     memory: PreisachMemory | None = None) -> KernelInput:
+    """The validated kernel input of one simulation of ``actuator`` (see :func:`simulate`)."""
+    check_choices(model, input)
+    p = pack_parameters(actuator, model, reduced)
+    if atol is None:
+        atol = default_atol(actuator, rtol, reduced)
+    if model != "fk" and input == "current" and actuator.k_eddy == 0.0:
+        raise SimulationError(
+            f"RAM-{model.upper()} with k_eddy = 0 under current input is a differential-algebraic system that "
+            "needs the current's derivative; set k_eddy > 0 or use voltage input")
+    gp = preisach_parameters(preisach).pack(actuator.l_c, actuator.A_c) if model == "gp" else None
+    return L.kernel_input(model=model_code(model, reduced), input_kind=input_code(input), p=p, gp=gp,
+                          memory=PreisachMemory.coerce(memory) if model == "gp" else None,
+                          times=sig.times, values=sig.values, interp=sig.interp_code, t_start=t_start, t_end=t_end,
+                          y0=y0, mech0=mech0, blocked0=blocked0, fixed=fixed, diode=diode, stop_at_rest=stop_at_rest,
+                          rtol=rtol, atol=atol, h_max=math.inf if h_max is None else h_max, max_steps=max_steps,
+                          record=record, cap=cap)
+
+
 def steady_state(actuator, *, model: str = "fk", input: str = "voltage", value: float = 50.0,
                  position: float | None = None, reduced: bool = False, settle_time: float | None = None,
-                 rtol: float = 1e-10) -> np.ndarray:
+                 rtol: float = 1e-10, preisach=None, with_memory: bool = False):
     """State (z, v, e1, e2) at rest at ``position`` (default z_min) in the steady state of a
     constant voltage (ι = V/R) or current ``value``.
 
-    RAM-FK: closed form, (2.37) with k_eddy irrelevant in steady state. RAM-JA: the hysteresis
-    state depends on the history, so the coil is energized from the demagnetized state at fixed
-    position for ``settle_time`` (default 40 electrical time constants) and the final state is used.
+    RAM-FK: closed form, (2.37) with k_eddy irrelevant in steady state. RAM-JA and RAM-GP: the
+    hysteresis state depends on the history, so the coil is energized from the demagnetized state
+    at fixed position for ``settle_time`` (default 40 electrical time constants) and the final state
+    is used. ``with_memory=True`` returns ``(state, memory)``: the RAM-GP :class:`PreisachMemory`
+    of that state (None for RAM-FK and RAM-JA, which have no reversal memory).
     """
+    check_choices(model, input)
     z = actuator.z_min if position is None else float(position)
     i_ss = value / actuator.R if input == "voltage" else value
     if model == "fk":
         p = pack_parameters(actuator, "fk", reduced)
-        Rg = gap_reluctance(z, p[K.P_RG0], p[K.P_DRG0], p[K.P_K1], p[K.P_K2])
-        e1 = flux_from_current_fk(i_ss, p[K.P_N], Rg, p[K.P_RC0], p[K.P_PHISAT])
-        return np.array([z, 0.0, e1, 0.0])
-    p = pack_parameters(actuator, model, reduced)
+        Rg = gap_reluctance(z, p[L.P_RG0], p[L.P_DRG0], p[L.P_K1], p[L.P_K2])
+        e1 = flux_from_current_fk(i_ss, p[L.P_N], Rg, p[L.P_RC0], p[L.P_PHISAT])
+        y = np.array([z, 0.0, e1, 0.0])
+        return (y, None) if with_memory else y
     Rg = gap_reluctance(z, actuator.R_g0, actuator.dR_g0, actuator.k1, actuator.k2)
     # electrical time constant with the unsaturated, gap-dominated inductance N²/R_g (2.13)
     tau = actuator.N ** 2 / Rg / actuator.R + 1e-4
     t_settle = settle_time if settle_time is not None else 40.0 * tau
-    res = _run(actuator, constant(value), model=model, input=input, t_end=t_settle,
-               y0=np.array([z, 0.0, 0.0, 0.0]), mech0=K.MECH_MOTION, fixed=True, reduced=reduced, rtol=rtol,
-               record=False)
-    y = res[8].copy()
+    out = L.integrate(simulation_input(actuator, constant(value), model=model, input=input, t_end=t_settle,
+                                       y0=np.array([z, 0.0, 0.0, 0.0]), mech0=L.MECH_MOTION, fixed=True,
+                                       reduced=reduced, rtol=rtol, record=False, preisach=preisach))
+    y = out.final_state.copy()
     y[0] = z
     y[1] = 0.0
+    if with_memory:
+        return y, out.memory() if model == "gp" else None
     return y
-
-
-def _run(actuator, sig: Signal, *, model, input, t_end, y0, mech0, fixed, reduced, rtol, atol=None,
-         h_max=None, max_steps=2_000_000, record=True, diode=False, blocked0=False, t_start=0.0, cap=4096, stop_at_rest=False):
-    p = pack_parameters(actuator, model, reduced)
-    if atol is None:
-        atol = default_atol(actuator, rtol, reduced)
-    atol = np.array(np.broadcast_to(np.asarray(atol, dtype=float), (4,)), dtype=float)
-    if h_max is None:
-        h_max = math.inf
-    if model == "ja" and input == "current" and actuator.k_eddy == 0.0:
-        raise SimulationError(
-            "RAM-JA with k_eddy = 0 under current input is a differential-algebraic system that needs the "
-            "current's derivative; set k_eddy > 0 or use voltage input"
-        )
-    res = K.integrate(model_code(model, reduced), K.INPUT_VOLTAGE if input == "voltage" else K.INPUT_CURRENT, p,
-                      sig.times, sig.values, sig.interp_code, float(t_start), float(t_end),
-                      np.ascontiguousarray(y0, dtype=float), int(mech0), bool(blocked0), bool(fixed), bool(diode),
-                      bool(stop_at_rest),
-                      float(rtol), atol, float(h_max), int(max_steps), bool(record), int(cap))
-    status = int(res[0])
-    if status != K.STATUS_OK:
-        t_fail = float(res[1][-1]) if record and len(res[1]) else float("nan")
-        msg = {
-            K.STATUS_STEP_UNDERFLOW: "the step size fell below the round-off limit",
-            K.STATUS_MAX_STEPS: f"the step budget of {max_steps} steps was exhausted",
-            K.STATUS_NONFINITE: "the state became non-finite (NaN or inf)",
-        }[status]
-        raise SimulationError(
-            f"simulation could not meet rtol = {rtol:g}: {msg} (last recorded t = {t_fail:.6g} s); "
-            "loosen rtol/atol, raise max_steps, or check the parameters and input for non-physical values"
-        )
-    return res
 
 
 def initial_mech_mode(actuator, z: float) -> int:
     if z <= actuator.z_min:
-        return K.MECH_LOWER
+        return L.MECH_LOWER
     if z >= actuator.z_max:
-        return K.MECH_UPPER
-    return K.MECH_MOTION
+        return L.MECH_UPPER
+    return L.MECH_MOTION
 
 
 def simulate(actuator, signal, *, model: str = "fk", input: str = "voltage", operation: str | None = None,
@@ -214,7 +239,7 @@ def simulate(actuator, signal, *, model: str = "fk", input: str = "voltage", ope
         Coil voltage [V] (``input="voltage"``) or coil current [A] (``input="current"``).
     model : {"fk", "ja", "gp"}
         RAM-FK (2.56)-(2.58), RAM-JA (2.59)-(2.61) or the generalized-Preisach reference model RAM-GP
-        (:mod:`softlanding.sim.gp`, docs/ram-gp.md; not with ``reduced``).
+        (docs/ram-gp.md; not with ``reduced``).
     input : {"voltage", "current"}
         Which electrical signal is imposed; the other is the output, (2.15)/(2.16).
     operation : {"making", "breaking"}, optional
@@ -224,6 +249,8 @@ def simulate(actuator, signal, *, model: str = "fk", input: str = "voltage", ope
         Final time [s]; default 20 ms.
     initial_state : (z, v, e1, e2), optional
         Overrides ``operation``. e1 is φ [Wb] (λ for ``reduced``), e2 is F_c [A] (M_c# reduced).
+    hold_voltage : float
+        Voltage [V] of the steady state a breaking operation starts from.
     diode : bool
         Six-mode automaton of Fig. 3.2 (or Fig. B.2 when k_eddy = 0): a diode keeps the coil current
         non-negative. Voltage input only.
@@ -241,7 +268,6 @@ def simulate(actuator, signal, *, model: str = "fk", input: str = "voltage", ope
         Keep the trajectory (default); False keeps only contacts, energy and the final state.
     stop_at_rest : bool
         End the simulation when the armature has landed and rests on a stop (one commutation).
-
     preisach : PreisachParameters or str, optional
         RAM-GP only: the core's Preisach parameters (default preset ``"synthetic-valve"``).
     memory : PreisachMemory or dict, optional
@@ -251,25 +277,11 @@ def simulate(actuator, signal, *, model: str = "fk", input: str = "voltage", ope
     -------
     SimulationResult
     """
-    # --- RAM-GP (issue 7): a separate compiled integrator, sim/kernel_gp.py ---
-    if model == "gp":
-        if reduced:
-            raise ParameterError("reduced = True is not defined for model = 'gp' (RAM-GP has no reduced form)")
-        from .gp import simulate_gp
-
-        return simulate_gp(actuator, signal, preisach=preisach, memory=memory, input=input, operation=operation,
-                           t_end=t_end, initial_state=initial_state, hold_voltage=hold_voltage, diode=diode,
-                           fixed_position=fixed_position, rtol=rtol, atol=atol, max_step=max_step,
-                           max_steps=max_steps, record=record, stop_at_rest=stop_at_rest)
-    if preisach is not None or memory is not None:
+    check_choices(model, input, operation)
+    if model == "gp" and reduced:
+        raise ParameterError("reduced = True is not defined for model = 'gp' (RAM-GP has no reduced form)")
+    if model != "gp" and (preisach is not None or memory is not None):
         raise ParameterError("preisach= and memory= apply to model = 'gp' only")
-    # --- end RAM-GP ---
-    if model not in MODELS:
-        raise ParameterError(f"model = {model!r} is not known; use one of {', '.join(MODELS)}")
-    if input not in INPUTS:
-        raise SignalError(f"input = {input!r} is not known; use 'voltage' or 'current'")
-    if operation is not None and operation not in OPERATIONS:
-        raise ParameterError(f"operation = {operation!r} is not known; use 'making' or 'breaking'")
     if not (isinstance(rtol, (int, float)) and 1e-14 <= rtol < 1):
         raise SimulationError(f"rtol = {rtol!r} must lie in [1e-14, 1)")
     if t_end is None:
@@ -279,6 +291,9 @@ def simulate(actuator, signal, *, model: str = "fk", input: str = "voltage", ope
     sig = as_signal(signal, t_end, input)
     if diode and input == "current" and sig.values.min() < 0:
         raise SignalError("diode = True with a negative current input: a diode cannot carry negative current")
+    pr = preisach_parameters(preisach) if model == "gp" else None
+    if model == "gp":
+        memory = PreisachMemory.coerce(memory) if memory is not None else None
     if initial_state is not None:
         y0 = np.asarray(initial_state, dtype=float)
         if y0.shape != (4,) or not np.all(np.isfinite(y0)):
@@ -287,26 +302,36 @@ def simulate(actuator, signal, *, model: str = "fk", input: str = "voltage", ope
             raise SimulationError(
                 f"initial position z = {y0[0]:g} m is outside [z_min, z_max] = [{actuator.z_min:g}, {actuator.z_max:g}] m"
             )
+        if model == "gp" and memory is None and (y0[2] != 0.0 or y0[3] != 0.0):
+            raise SimulationError("RAM-GP: an initial_state with phi or F_c != 0 needs the matching Preisach "
+                                  "memory= (take it from result.settings['preisach_memory'] of the run that "
+                                  "produced the state); the empty memory means the demagnetized core")
     elif operation == "breaking":
-        y0 = steady_state(actuator, model=model, input=input,
-                          value=hold_voltage if input == "voltage" else hold_voltage / actuator.R,
-                          reduced=reduced)
+        y0, held = steady_state(actuator, model=model, input=input,
+                                value=hold_voltage if input == "voltage" else hold_voltage / actuator.R,
+                                reduced=reduced, preisach=pr, with_memory=True)
+        if model == "gp":
+            memory = held
     else:
         y0 = np.array([actuator.z_max, 0.0, 0.0, 0.0])
-    mech0 = initial_mech_mode(actuator, y0[0]) if not fixed_position else K.MECH_MOTION
-    res = _run(actuator, sig, model=model, input=input, t_end=t_end, y0=y0, mech0=mech0, fixed=fixed_position,
-               reduced=reduced, rtol=rtol, atol=atol, h_max=max_step, max_steps=max_steps, record=record,
-               diode=diode, stop_at_rest=stop_at_rest)
-    return _to_result(actuator, res, y0, model=model, input=input, reduced=reduced, fixed=fixed_position,
-                      settings={"operation": operation, "t_end": t_end, "rtol": rtol, "diode": diode,
-                                "fixed_position": fixed_position, "hold_voltage": hold_voltage,
-                                "signal": sig.description})
+    mech0 = initial_mech_mode(actuator, y0[0]) if not fixed_position else L.MECH_MOTION
+    inp = simulation_input(actuator, sig, model=model, input=input, t_end=t_end, y0=y0, mech0=mech0,
+                           fixed=fixed_position, reduced=reduced, rtol=rtol, atol=atol, h_max=max_step,
+                           max_steps=max_steps, record=record, diode=diode, stop_at_rest=stop_at_rest, preisach=pr,
+                           memory=memory)
+    out = L.integrate(inp)
+    settings = {"operation": operation, "t_end": t_end, "rtol": rtol, "diode": diode,
+                "fixed_position": fixed_position, "hold_voltage": hold_voltage, "signal": sig.description}
+    if model == "gp":
+        settings["preisach"] = pr.as_dict()
+        settings["preisach_memory"] = out.memory().as_dict()
+    return _to_result(actuator, inp.p, out, y0, model=model, input=input, reduced=reduced, settings=settings)
 
 
 def _energy_terms(actuator, p, model_c, y0, yf, e):
     """Energy bookkeeping from the kernel accumulators and the end states."""
     def gap_energy(y):
-        Rg = gap_reluctance(y[0], p[K.P_RG0], p[K.P_DRG0], p[K.P_K1], p[K.P_K2])
+        Rg = gap_reluctance(y[0], p[L.P_RG0], p[L.P_DRG0], p[L.P_K1], p[L.P_K2])
         return 0.5 * Rg * y[2] ** 2
 
     out = {
@@ -317,31 +342,32 @@ def _energy_terms(actuator, p, model_c, y0, yf, e):
         "friction": float(e[4]),
         "impact": float(e[6]),
         "gap_field_change": float(gap_energy(yf) - gap_energy(y0)),
-        "kinetic_change": float(0.5 * p[K.P_M] * (yf[1] ** 2 - y0[1] ** 2)),
-        "spring_change": float(0.5 * p[K.P_KSP] * ((p[K.P_ZSP] - yf[0]) ** 2 - (p[K.P_ZSP] - y0[0]) ** 2)),
+        "kinetic_change": float(0.5 * p[L.P_M] * (yf[1] ** 2 - y0[1] ** 2)),
+        "spring_change": float(0.5 * p[L.P_KSP] * ((p[L.P_ZSP] - yf[0]) ** 2 - (p[L.P_ZSP] - y0[0]) ** 2)),
         "core_integral": float(e[5]),
     }
-    if model_c == K.MODEL_FK:
-        out["core_change"] = float(core_energy_fk(yf[2], p[K.P_RC0], p[K.P_PHISAT])
-                                   - core_energy_fk(y0[2], p[K.P_RC0], p[K.P_PHISAT]))
+    if model_c == L.MODEL_FK:
+        out["core_change"] = float(core_energy_fk(yf[2], p[L.P_RC0], p[L.P_PHISAT])
+                                   - core_energy_fk(y0[2], p[L.P_RC0], p[L.P_PHISAT]))
     else:
         out["core_change"] = float(e[5])
     return out
 
 
-def _to_result(actuator, res, y0, *, model, input, reduced, fixed, settings) -> SimulationResult:
-    (status, t, Y, mode, cur, volt, contacts, energy, yf, mode_f, stats) = res
-    p = pack_parameters(actuator, model, reduced)
-    mc = model_code(model, reduced)
+def _to_result(actuator, p, out: KernelOutput, y0, *, model, input, reduced, settings) -> SimulationResult:
+    t, Y = out.time, out.state
     if model == "fk":
-        core = np.array([core_mmf_fk(x, p[K.P_RC0], p[K.P_PHISAT]) for x in Y[:, 2]]) if len(t) else np.zeros(0)
+        core = np.array([core_mmf_fk(x, p[L.P_RC0], p[L.P_PHISAT]) for x in Y[:, 2]]) if len(t) else np.zeros(0)
     else:
         core = Y[:, 3].copy()
-    cl = [Contact(float(c[0]), float(c[1]), float(c[2]), int(c[3])) for c in contacts]
+    cl = [Contact(float(c[0]), float(c[1]), float(c[2]), int(c[3])) for c in out.contacts]
+    stats = {"accepted_steps": int(out.accepted_steps), "rejected_steps": int(out.rejected_steps),
+             "rhs_evaluations": int(out.rhs_evaluations)}
+    if model == "gp":
+        stats.update(reversals=int(out.reversals), wipe_outs=int(out.wipe_outs))
     return SimulationResult(
         time=t.copy(), position=Y[:, 0].copy(), velocity=Y[:, 1].copy(), flux=Y[:, 2].copy(), core_mmf=core,
-        current=cur.copy(), voltage=volt.copy(), mode=mode.copy(), contacts=cl,
-        energy=_energy_terms(actuator, p, mc, y0, yf, energy), model=model, input=input, reduced=reduced,
-        actuator_name=getattr(actuator, "name", ""), settings=settings,
-        stats={"accepted_steps": int(stats[0]), "rejected_steps": int(stats[1]), "rhs_evaluations": int(stats[2])},
+        current=out.current.copy(), voltage=out.voltage.copy(), mode=out.mode.copy(), contacts=cl,
+        energy=_energy_terms(actuator, p, model_code(model, reduced), y0, out.final_state, out.energy), model=model,
+        input=input, reduced=reduced, actuator_name=getattr(actuator, "name", ""), settings=settings, stats=stats,
     )

@@ -42,7 +42,8 @@ def four_pulse_timing(actuator=None, preisach=None, repeat: int = 50, rtol: floa
     branch integrals are evaluated by quadrature at every evaluation of the dynamics, as the thesis
     says of its GPM: "it requires numerical integration in each time step"; None: skip).
 
-    * compiled: the integrators called directly (as benchmarks/bench_simulate.py does for FK/JA),
+    * compiled: the compiled integrator (one for the three models) on validated inputs built once
+      (:func:`softlanding.sim.layout.integrate`, no Python-side preparation in the timed call),
       ``rtol``, ``repeat`` runs each;
     * ``"interpreted"``: the scipy reference simulator (:func:`softlanding.sim.reference.simulate_reference`:
       ``solve_ivp`` RK45, the Dormand-Prince pair of MATLAB's ode45, a Python right-hand side, one call per
@@ -51,35 +52,25 @@ def four_pulse_timing(actuator=None, preisach=None, repeat: int = 50, rtol: floa
     """
     from ..model import preset
     from ..model.preisach import preisach_preset
-    from ..sim import kernel as K
-    from ..sim import kernel_gp as KG
-    from ..sim.gp import STACK_CAPACITY, pack_gp
+    from ..sim import layout
     from ..sim.reference import simulate_reference
-    from ..sim.simulate import default_atol, model_code, pack_parameters
+    from ..sim.simulate import simulation_input
 
     valve = actuator or preset("thesis-table-2.2")
     pr = preisach_preset(preisach) if isinstance(preisach, str) else (preisach or preisach_preset())
     sig = four_pulse_signal()
-    atol = default_atol(valve, rtol)
     y0 = np.array([valve.z_max, 0.0, 0.0, 0.0])
-    runs = {}
-    for m in ("fk", "ja"):
-        p = pack_parameters(valve, m)
-        mc = model_code(m, False)
-        runs[m] = lambda p=p, mc=mc: K.integrate(mc, K.INPUT_VOLTAGE, p, sig.times, sig.values, sig.interp_code, 0.0,
-                                                 t_end, y0, K.MECH_UPPER, False, False, False, False, rtol, atol,
-                                                 np.inf, 2_000_000, True, 4096)
-    pg = pack_gp(valve)
-    stack = np.zeros(STACK_CAPACITY)
     cores = {"gp": pr}
     if quadrature_preisach is not None:
         cores["gp_quadrature"] = (preisach_preset(quadrature_preisach) if isinstance(quadrature_preisach, str)
                                   else quadrature_preisach)
+    # the validated kernel inputs are built once, so that the timed call is the compiled run itself
+    inputs = {m: simulation_input(valve, sig, model=m, input="voltage", t_end=t_end, y0=y0, mech0=layout.MECH_UPPER,
+                                  fixed=False, rtol=rtol) for m in ("fk", "ja")}
     for key, core in cores.items():
-        gpv = core.pack(valve.l_c, valve.A_c)
-        runs[key] = lambda gpv=gpv: KG.integrate_gp(K.INPUT_VOLTAGE, pg, gpv, sig.times, sig.values, sig.interp_code,
-                                                    0.0, t_end, y0, K.MECH_UPPER, False, False, False, False, rtol,
-                                                    atol, np.inf, 2_000_000, True, 4096, stack, 0, 1.0)
+        inputs[key] = simulation_input(valve, sig, model="gp", input="voltage", t_end=t_end, y0=y0,
+                                       mech0=layout.MECH_UPPER, fixed=False, rtol=rtol, preisach=core)
+    runs = {m: (lambda inp=inp: layout.integrate(inp)) for m, inp in inputs.items()}
 
     def median_ms(fn, n):
         ts = []
@@ -93,8 +84,8 @@ def four_pulse_timing(actuator=None, preisach=None, repeat: int = 50, rtol: floa
     for m, fn in runs.items():
         res = fn()  # compile / warm
         out[m] = {"median_ms": median_ms(fn, repeat), "thesis_matlab_ms": THESIS_TIMING_MS["gp" if m in cores else m],
-                  "contacts": int(res[6].shape[0]), "rhs_evaluations": int(res[10][2]),
-                  "accepted_steps": int(res[10][0])}
+                  "contacts": int(res.contacts.shape[0]), "rhs_evaluations": int(res.rhs_evaluations),
+                  "accepted_steps": int(res.accepted_steps)}
         if m in cores:
             out[m]["preisach"] = cores[m].name
             out[m]["distribution"] = cores[m].distribution

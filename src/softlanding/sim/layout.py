@@ -1,0 +1,431 @@
+"""The layout of the compiled integrator's arguments and results, and its one validated entry.
+
+The integrator :func:`softlanding.sim.kernel.integrate` is compiled code with a long positional
+signature; this module names it:
+
+* the packed parameter vector (``P_*`` indices, filled by :func:`softlanding.sim.simulate.pack_parameters`),
+  the model, input, interpolation and mode codes, the state and energy layout;
+* :class:`Status`, the integrator's outcome with a message;
+* :class:`PreisachMemory`, the discrete hysteresis state of RAM-GP (reversal stack and direction);
+* :class:`KernelInput`, the arguments in the integrator's order, built and validated by
+  :func:`kernel_input`; :class:`KernelOutput`, its results (the compiled code returns this named
+  tuple, so compiled callers read fields by name too); :class:`BatchOutput`, the results of
+  :func:`softlanding.sim.kernel.integrate_batch`;
+* :func:`integrate`, :func:`integrate_rows` and :class:`SummaryRun`, the Python entries: one run
+  with its trajectory, one run per parameter row in parallel, and repeated runs without a trajectory
+  into buffers owned by the caller (allocation-free).
+
+Nothing outside :mod:`softlanding.sim` calls the compiled functions directly. The compiled code
+(numba) reads the constants of this module at compile time: this file is part of the numba cache
+key (:func:`softlanding._numba_cache_dir`), so editing it recompiles the kernel.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+from typing import NamedTuple
+
+import numpy as np
+
+from ..errors import ParameterError, SimulationError
+from ..model.preisach import N_GP
+
+# ----------------------------------------------------------------------------- parameter vector
+P_M, P_KSP, P_ZSP, P_CF, P_FC, P_ZMIN, P_ZMAX, P_GAMMA = 0, 1, 2, 3, 4, 5, 6, 7
+P_R, P_N, P_KEDDY = 8, 9, 10
+P_RG0, P_DRG0, P_K1, P_K2 = 11, 12, 13, 14
+P_RC0, P_PHISAT = 15, 16
+P_MSAT, P_B, P_C, P_KAPPA, P_ALPHA, P_LC, P_AC = 17, 18, 19, 20, 21, 22, 23
+N_PARAMS = 24
+#: names of the packed entries, in index order (the fields of ActuatorParameters they hold)
+PARAMETER_NAMES = ("m_mov", "k_sp", "z_sp", "c_f", "f_coulomb", "z_min", "z_max", "gamma", "R", "N", "k_eddy",
+                   "R_g0", "dR_g0", "k1", "k2", "R_c0", "phi_sat", "M_sat", "b", "c", "kappa", "alpha", "l_c", "A_c")
+PARAMETER_INDEX = {name: j for j, name in enumerate(PARAMETER_NAMES)}
+
+# ----------------------------------------------------------------------------- codes
+MODEL_FK = 0
+MODEL_JA = 1
+MODEL_JA_REDUCED = 2
+MODEL_GP = 3
+MODEL_CODES = (MODEL_FK, MODEL_JA, MODEL_JA_REDUCED, MODEL_GP)
+
+INPUT_VOLTAGE = 0
+INPUT_CURRENT = 1
+
+INTERP_PREVIOUS = 0
+INTERP_LINEAR = 1
+
+#: mechanical modes of Fig. 2.3; the reported mode is q_mech + 3 while the diode blocks (Fig. 3.2)
+MECH_LOWER = 1
+MECH_MOTION = 2
+MECH_UPPER = 3
+
+# ----------------------------------------------------------------------------- state and results
+#: continuous state z, v, e1, e2 (docs/automaton.md)
+NX = 4
+#: energy terms returned: terminal, resistive, eddy, damping, friction, core integral, impact
+N_ENERGY = 7
+ENERGY_NAMES = ("terminal", "resistive", "eddy", "damping", "friction", "core_integral", "impact")
+#: capacity of the RAM-GP reversal stack (nested minor loops)
+STACK_CAPACITY = 256
+
+#: layout of the ``info`` buffer of :func:`softlanding.sim.kernel.integrate_summary`
+INFO_ENERGY = 0              # energy[0:7]
+INFO_FINAL_STATE = 7         # y_final[7:11]
+INFO_FINAL_MODE = 11
+INFO_N_CONTACTS = 13         # all contacts, also those beyond the contact buffer
+INFO_ACCEPTED, INFO_REJECTED, INFO_RHS = 14, 15, 16
+INFO_N_STACK, INFO_DIRECTION, INFO_REVERSALS, INFO_WIPE_OUTS = 17, 18, 19, 20
+N_INFO = 21
+
+
+class Status(IntEnum):
+    """Outcome of a run of the compiled integrator."""
+
+    OK = 0
+    STEP_UNDERFLOW = 1
+    MAX_STEPS = 2
+    NONFINITE = 3
+    STACK_FULL = 4
+
+    @property
+    def message(self) -> str:
+        """What happened, as a clause of an error message."""
+        return {
+            Status.OK: "the run met its tolerance",
+            Status.STEP_UNDERFLOW: "the step size fell below the round-off limit",
+            Status.MAX_STEPS: "the step budget (max_steps) was exhausted",
+            Status.NONFINITE: "the state became non-finite (NaN or inf)",
+            Status.STACK_FULL: f"more than {STACK_CAPACITY} nested reversals of the magnetization (the Preisach "
+                               "memory is full; the input oscillates without wiping out)",
+        }[self]
+
+
+@dataclass(frozen=True)
+class PreisachMemory:
+    """Discrete hysteresis state of RAM-GP: reversal points of H_e [A/m] (oldest first) and the
+    direction of magnetization (+1 ascending, −1 descending). Empty = demagnetized."""
+
+    reversals: tuple = ()
+    direction: float = 1.0
+
+    def as_dict(self) -> dict:
+        return {"reversals": [float(x) for x in self.reversals], "direction": float(self.direction)}
+
+    @classmethod
+    def coerce(cls, memory) -> PreisachMemory:
+        """A PreisachMemory from itself, None (demagnetized) or its :meth:`as_dict` form."""
+        if memory is None:
+            return cls()
+        if isinstance(memory, cls):
+            return memory
+        if isinstance(memory, dict):
+            return cls(tuple(float(x) for x in memory.get("reversals", ())), float(memory.get("direction", 1.0)))
+        raise ParameterError(f"memory must be a PreisachMemory or its as_dict() form, not {type(memory).__name__}")
+
+    def stack(self) -> tuple[np.ndarray, int, float]:
+        """(stack of capacity STACK_CAPACITY, number of points, direction) for the integrator."""
+        n = len(self.reversals)
+        if n > STACK_CAPACITY:
+            raise ParameterError(f"memory holds {n} reversal points, more than the capacity {STACK_CAPACITY}; "
+                                 "start from a memory with fewer nested minor loops")
+        s = np.zeros(STACK_CAPACITY)
+        s[:n] = self.reversals
+        return s, n, 1.0 if self.direction >= 0.0 else -1.0
+
+
+class KernelInput(NamedTuple):
+    """Arguments of :func:`softlanding.sim.kernel.integrate`, in its order (build with :func:`kernel_input`)."""
+
+    model: int
+    input_kind: int
+    p: np.ndarray
+    gp: np.ndarray
+    times: np.ndarray
+    values: np.ndarray
+    interp: int
+    t_start: float
+    t_end: float
+    y0: np.ndarray
+    mech0: int
+    blocked0: bool
+    fixed: bool
+    diode: bool
+    stop_at_rest: bool
+    rtol: float
+    atol: np.ndarray
+    h_max: float
+    max_steps: int
+    record: bool
+    cap: int
+    stack: np.ndarray
+    n_stack: int
+    direction: float
+
+
+class KernelOutput(NamedTuple):
+    """Results of :func:`softlanding.sim.kernel.integrate` (returned by the compiled code as is).
+
+    ``time``, ``state`` (n × 4: z, v, e1, e2), ``mode`` (q = 1..6), ``current``, ``voltage``: the
+    trajectory (every accepted step, event and knot; empty without ``record``); ``contacts``
+    (m × 4: time, position, velocity before impact, bounce index); ``energy`` (:data:`ENERGY_NAMES`);
+    ``final_state``, ``final_mode``; step statistics; for RAM-GP the reversal ``stack[:n_stack]``,
+    ``direction`` and the counts of reversals and wipe-outs (FK/JA: unused).
+    """
+
+    status: int
+    time: np.ndarray
+    state: np.ndarray
+    mode: np.ndarray
+    current: np.ndarray
+    voltage: np.ndarray
+    contacts: np.ndarray
+    energy: np.ndarray
+    final_state: np.ndarray
+    final_mode: int
+    accepted_steps: int
+    rejected_steps: int
+    rhs_evaluations: int
+    stack: np.ndarray
+    n_stack: int
+    direction: float
+    reversals: int
+    wipe_outs: int
+
+    def memory(self) -> PreisachMemory:
+        """The RAM-GP hysteresis memory at the end of the run."""
+        return PreisachMemory(tuple(float(x) for x in self.stack[:self.n_stack]), float(self.direction))
+
+
+class BatchOutput(NamedTuple):
+    """Results of :func:`softlanding.sim.kernel.integrate_batch`, one row per parameter row.
+
+    ``status``; ``first_contact_velocity`` [m/s] (NaN without contact); ``contacts``
+    (n × max_contacts × 4, NaN-padded); ``n_contacts`` (may exceed max_contacts); ``final_state``
+    (n × 4); ``final_mode``; ``rhs_evaluations``.
+    """
+
+    status: np.ndarray
+    first_contact_velocity: np.ndarray
+    contacts: np.ndarray
+    n_contacts: np.ndarray
+    final_state: np.ndarray
+    final_mode: np.ndarray
+    rhs_evaluations: np.ndarray
+
+
+# ----------------------------------------------------------------------------- validation
+def _vector(name: str, a, n: int | None = None) -> np.ndarray:
+    x = np.ascontiguousarray(a, dtype=float)
+    if x.ndim != 1 or (n is not None and x.shape[0] != n) or x.shape[0] == 0:
+        raise SimulationError(f"{name} must be a vector of {n if n is not None else 'one or more'} numbers, "
+                              f"not an array of shape {x.shape}")
+    return x
+
+
+def _finite(x: np.ndarray) -> bool:
+    # short vectors in Python (a numpy reduction costs microseconds), long ones in one reduction: a
+    # NaN or inf anywhere makes the sum non-finite (the entries are far below 1e300)
+    if x.shape[0] <= 64:
+        return all(map(math.isfinite, x.tolist()))
+    return math.isfinite(float(x.sum()))
+
+
+def _increasing(t: np.ndarray) -> bool:
+    if t.shape[0] <= 64:
+        v = t.tolist()
+        return all(a < b for a, b in zip(v, v[1:]))
+    return bool((t[1:] > t[:-1]).all())
+
+
+def kernel_input(*, model: int, input_kind: int, p, times, values, interp: int, t_end: float, y0, mech0: int,
+                 rtol: float, atol, gp=None, memory: PreisachMemory | None = None, t_start: float = 0.0,
+                 blocked0: bool = False, fixed: bool = False, diode: bool = False, stop_at_rest: bool = False,
+                 h_max: float = math.inf, max_steps: int = 2_000_000, record: bool = True,
+                 cap: int = 4096) -> KernelInput:
+    """Validated :class:`KernelInput` (codes, shapes, finiteness, tolerances) with contiguous float arrays.
+
+    ``gp`` is the packed Preisach vector (:meth:`~softlanding.model.preisach.PreisachParameters.pack`),
+    required for ``MODEL_GP`` and ignored otherwise; ``memory`` the RAM-GP reversal memory (default
+    demagnetized). Raises :class:`~softlanding.errors.SimulationError` naming the bad argument.
+    """
+    if model not in MODEL_CODES:
+        raise SimulationError(f"model code {model!r} is not known; use one of the MODEL_* codes {MODEL_CODES}")
+    if input_kind not in (INPUT_VOLTAGE, INPUT_CURRENT):
+        raise SimulationError(f"input_kind {input_kind!r} is not known; use INPUT_VOLTAGE or INPUT_CURRENT")
+    if interp not in (INTERP_PREVIOUS, INTERP_LINEAR):
+        raise SimulationError(f"interp {interp!r} is not known; use INTERP_PREVIOUS or INTERP_LINEAR")
+    if mech0 not in (MECH_LOWER, MECH_MOTION, MECH_UPPER):
+        raise SimulationError(f"mech0 = {mech0!r} is not a mechanical mode; use MECH_LOWER, MECH_MOTION or MECH_UPPER")
+    p = _vector("p (packed parameters)", p, N_PARAMS)
+    if not _finite(p):
+        raise SimulationError(f"p: packed parameter {PARAMETER_NAMES[int(np.flatnonzero(~np.isfinite(p))[0])]} "
+                              "is not finite; check the actuator parameters")
+    times = _vector("times", times)
+    values = _vector("values", values, times.shape[0])
+    if not (_finite(times) and _finite(values) and _increasing(times)):
+        raise SimulationError("times, values: the input table must be finite with increasing times; build it "
+                              "with softlanding.sim.signals")
+    y0 = _vector("y0 (initial state)", y0, NX)
+    if not _finite(y0):
+        raise SimulationError("y0 (initial state) must be 4 finite numbers (z, v, e1, e2)")
+    if not (math.isfinite(t_start) and math.isfinite(t_end) and t_end > t_start):
+        raise SimulationError(f"t_end = {t_end!r} s must be a finite time after t_start = {t_start!r} s")
+    if not (isinstance(rtol, (int, float)) and 1e-14 <= rtol < 1):
+        raise SimulationError(f"rtol = {rtol!r} must lie in [1e-14, 1)")
+    atol = np.full(NX, float(atol)) if np.ndim(atol) == 0 else _vector("atol", atol, NX).copy()
+    if not all(a > 0 and math.isfinite(a) for a in atol.tolist()):
+        raise SimulationError(f"atol = {atol.tolist()} must be 4 positive numbers (z, v, e1, e2)")
+    if not (h_max > 0):
+        raise SimulationError(f"max_step = {h_max!r} s must be positive")
+    if not (int(max_steps) > 0 and int(cap) > 0):
+        raise SimulationError(f"max_steps = {max_steps!r} and cap = {cap!r} must be positive integers")
+    if model == MODEL_GP:
+        if gp is None:
+            raise SimulationError("gp: RAM-GP needs the packed Preisach vector (PreisachParameters.pack)")
+        gp = _vector("gp (packed Preisach vector)", gp, N_GP)
+        stack, n_stack, direction = PreisachMemory.coerce(memory).stack()
+    else:
+        if memory is not None:
+            raise ParameterError("memory= applies to model = 'gp' only")
+        # the RAM-GP arguments, which the other models ignore
+        gp, stack, n_stack, direction = np.zeros(N_GP), np.zeros(0), 0, 1.0
+    return KernelInput(int(model), int(input_kind), p, gp, times, values, int(interp), float(t_start), float(t_end),
+                       y0, int(mech0), bool(blocked0), bool(fixed), bool(diode), bool(stop_at_rest), float(rtol), atol,
+                       float(h_max), int(max_steps), bool(record), int(cap), stack, int(n_stack), float(direction))
+
+
+def failure(status: int, inp: KernelInput, t_fail: float = math.nan) -> SimulationError:
+    """The error for a run that ended with ``status`` (not OK)."""
+    st = Status(status)
+    budget = f" of {inp.max_steps} steps" if st == Status.MAX_STEPS else ""
+    where = f" (last recorded t = {t_fail:.6g} s)" if math.isfinite(t_fail) else ""
+    return SimulationError(
+        f"simulation could not meet rtol = {inp.rtol:g}: {st.message}{budget}{where}; loosen rtol/atol, raise "
+        "max_steps, or check the parameters and input for non-physical values")
+
+
+# ----------------------------------------------------------------------------- entries
+def integrate(inp: KernelInput, *, check: bool = True) -> KernelOutput:
+    """Run the compiled integrator on a validated input; raise on a failed run unless ``check=False``."""
+    from . import kernel
+
+    if not isinstance(inp, KernelInput):
+        raise SimulationError("integrate() takes a KernelInput built by kernel_input()")
+    out = kernel.integrate(*inp)
+    if check and out.status != Status.OK:
+        raise failure(out.status, inp, float(out.time[-1]) if inp.record and out.time.size else math.nan)
+    return out
+
+
+def integrate_rows(inp: KernelInput, P, Y0, mech0, blocked0=None, *, max_contacts: int = 16) -> BatchOutput:
+    """One run per row of ``P`` (packed parameters) and ``Y0`` (initial states), in parallel.
+
+    ``inp`` gives everything the rows share (its ``p``, ``y0``, ``mech0``, ``blocked0`` are not used);
+    no trajectory is stored, only contacts and final states. RAM-FK and RAM-JA only.
+    """
+    from . import kernel
+
+    if not isinstance(inp, KernelInput):
+        raise SimulationError("integrate_rows() takes a KernelInput built by kernel_input()")
+    if inp.model == MODEL_GP:
+        raise SimulationError("model: batches run RAM-FK or RAM-JA; simulate RAM-GP one run at a time")
+    P = np.ascontiguousarray(P, dtype=float)
+    if P.ndim != 2 or P.shape[1] != N_PARAMS:
+        raise ParameterError(f"P must be an (n, {N_PARAMS}) matrix of packed parameter rows, not shape {P.shape}")
+    n = P.shape[0]
+    Y0 = np.ascontiguousarray(Y0, dtype=float)
+    if Y0.shape != (n, NX):
+        raise SimulationError(f"initial_states must be an ({n}, {NX}) matrix, not shape {Y0.shape}")
+    mech0 = np.ascontiguousarray(np.broadcast_to(mech0, (n,)), dtype=np.int64)
+    blocked0 = np.zeros(n, dtype=np.bool_) if blocked0 is None else np.ascontiguousarray(
+        np.broadcast_to(blocked0, (n,)), dtype=np.bool_)
+    if not (np.all(np.isfinite(P)) and np.all(np.isfinite(Y0))):
+        raise ParameterError("P, initial_states: every packed parameter and initial state must be finite")
+    if int(max_contacts) < 1:
+        raise SimulationError(f"max_contacts = {max_contacts!r} must be a positive integer")
+    return kernel.integrate_batch(inp.model, inp.input_kind, P, inp.gp, inp.times, inp.values, inp.interp,
+                                  inp.t_start, inp.t_end, Y0, mech0, blocked0, inp.fixed, inp.diode,
+                                  inp.stop_at_rest, inp.rtol, inp.atol, inp.h_max, inp.max_steps, int(max_contacts))
+
+
+class SummaryRun:
+    """Repeated runs without a trajectory, written into buffers this object owns (no allocation per run).
+
+    Returning arrays from compiled code costs ~1.5 µs each, more than a short simulation; a hot loop
+    (the run-to-run plant) keeps one SummaryRun and reads the results of the last run from its
+    attributes: :attr:`contacts` (the first ``max_contacts`` impacts), :attr:`n_contacts` (all),
+    :attr:`final_state`, :attr:`final_mode`, :attr:`energy`.
+
+    Parameters
+    ----------
+    model, input_kind : int
+        ``MODEL_*`` and ``INPUT_*`` codes (RAM-FK or RAM-JA).
+    rtol, atol, max_steps, h_max, diode, fixed
+        Integrator settings shared by the runs, as in :func:`kernel_input`.
+    max_contacts : int
+        Rows of the contact buffer.
+    """
+
+    def __init__(self, *, model: int = MODEL_FK, input_kind: int = INPUT_VOLTAGE, rtol: float, atol,
+                 max_steps: int = 100_000, h_max: float = math.inf, diode: bool = False, fixed: bool = False,
+                 max_contacts: int = 64):
+        if model == MODEL_GP:
+            raise SimulationError("model: summary runs take RAM-FK or RAM-JA")
+        probe = kernel_input(model=model, input_kind=input_kind, p=np.ones(N_PARAMS), times=[0.0], values=[0.0],
+                             interp=INTERP_PREVIOUS, t_end=1.0, y0=np.zeros(NX), mech0=MECH_MOTION, rtol=rtol,
+                             atol=atol, h_max=h_max, max_steps=max_steps, diode=diode, fixed=fixed, record=False)
+        from . import kernel
+
+        self._kernel = kernel
+        self._inp = probe
+        self._contact_buffer = np.zeros((int(max_contacts), 4))
+        self._info = np.zeros(N_INFO)
+        self.status = int(Status.OK)
+
+    def run(self, p: np.ndarray, times: np.ndarray, values: np.ndarray, interp: int, t_end: float, y0: np.ndarray,
+            mech0: int, *, input_kind: int | None = None, diode: bool | None = None, stop_at_rest: bool = False,
+            blocked0: bool = False) -> int:
+        """Integrate from t = 0 to ``t_end`` and return the status (a :class:`Status` value; the
+        results are in the attributes).
+
+        ``p`` (float64[N_PARAMS]), ``times``/``values`` (contiguous float64), ``y0`` (float64[4]) and
+        the codes are passed to the compiled code as they are, unchecked (a hot loop builds them
+        once, outside the loop); ``input_kind`` and ``diode`` override the constructor's for this run.
+        """
+        i = self._inp
+        self.status = self._kernel.integrate_summary(
+            i.model, i.input_kind if input_kind is None else input_kind, p, i.gp, times, values, interp, 0.0, t_end,
+            y0, mech0, blocked0, i.fixed, i.diode if diode is None else diode, stop_at_rest, i.rtol, i.atol, i.h_max,
+            i.max_steps, i.stack, 0, 1.0, self._contact_buffer, self._info)
+        return self.status
+
+    @property
+    def n_contacts(self) -> int:
+        """Number of impacts of the last run (all of them, also beyond the buffer)."""
+        return int(self._info[INFO_N_CONTACTS])
+
+    @property
+    def contacts(self) -> np.ndarray:
+        """The stored impacts of the last run, rows (time, position, velocity before impact, bounce index)."""
+        return self._contact_buffer[:min(self.n_contacts, self._contact_buffer.shape[0])]
+
+    @property
+    def final_state(self) -> np.ndarray:
+        """(z, v, e1, e2) at the end of the last run (a view into the buffer)."""
+        return self._info[INFO_FINAL_STATE:INFO_FINAL_STATE + NX]
+
+    @property
+    def final_mode(self) -> int:
+        return int(self._info[INFO_FINAL_MODE])
+
+    @property
+    def energy(self) -> np.ndarray:
+        """Energy terms of the last run (:data:`ENERGY_NAMES`) [J]."""
+        return self._info[INFO_ENERGY:INFO_ENERGY + N_ENERGY]
+
+    @property
+    def rhs_evaluations(self) -> int:
+        return int(self._info[INFO_RHS])
