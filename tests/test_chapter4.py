@@ -235,3 +235,41 @@ def test_experiment_counterpart_rejects_bad_sizes():
         experiment_study("bo", sessions=0)
     with pytest.raises(ParameterError, match="voltage"):
         uncontrolled_making_input(-5.0)
+
+
+def test_simulated_plant_draws_are_those_of_version_0_1():
+    """Perturbed plants of the run-to-run simulations, (4.72)-(4.75) and (B.7), computed once with the
+    code before the perturbation model was shared (the pre-move checkout) and pinned: bit for bit."""
+    from softlanding.control.r2r import SimulatedPlant
+    from softlanding.model import preset
+    from softlanding.thesis.chapter4 import _nominal_actuator
+
+    plant = SimulatedPlant(_nominal_actuator(), sigma_p=1e-3, seed=0, run=1)
+    assert plant.mean.tolist() == [0.0004238323675364908, 0.001363982162940791, 62.76698036577631,
+                                   0.01899329234255921, 0.84250303435025, 1245.4569751442677, 4446856.6858652495,
+                                   2.695587773692468e-05, 1615.0992805725716, 0.0017319010374658669]
+    old = [[0.0017306612062665072, 62.778612266069096, 0.01899132286382399, 0.8411804982930625, 0.0,
+            0.0004244661985237163, 0.0013644064082862601, 0.0, 50.0, 1245.5117250799317, 1614.425540360445,
+            5594000.0, 110500000000.0, 1318.0, 0.009735, 4448068.962296692, 2.691835312961366e-05] + [0.0] * 7,
+           [0.00173055589744748, 62.78679764734994, 0.01899210565102574, 0.8433115016191569, 0.0,
+            0.0004244189318685123, 0.0013658086983530712, 0.0, 50.0, 1246.0728471628488, 1615.886882893866,
+            5594000.0, 110500000000.0, 1318.0, 0.009735, 4453826.060168084, 2.6951725029357566e-05] + [0.0] * 7]
+    assert [plant.parameters(c)[0].tolist() for c in (0, 5)] == old
+    b = SimulatedPlant(preset("thesis-table-B.1"), sigma_z=2e-6, seed=3, run=2)
+    old_b = [[0.0016, 74.05, 0.015, 0.0, 0.0, 0.0002981775906898224, 0.001299986962976951, 0.0, 55.0, 1200.0, 0.0,
+              5594000.0, 110500000000.0, 1318.0, 0.009735, 2320000.0, 2e-05] + [0.0] * 7,
+             [0.0016, 74.05, 0.015, 0.0, 0.0, 0.00030154882187598346, 0.001300028008243989, 0.0, 55.0, 1200.0, 0.0,
+              5594000.0, 110500000000.0, 1318.0, 0.009735, 2320000.0, 2e-05] + [0.0] * 7]
+    assert [b.parameters(c)[0].tolist() for c in (0, 9)] == old_b
+
+
+def test_simulated_plant_refuses_an_unphysical_draw():
+    from softlanding.control.r2r import SimulatedPlant
+    from softlanding.errors import ParameterError
+    from softlanding.model import preset
+
+    # B.7 noise of 0.5 mm on stops 1 mm apart: some commutation has z_min >= z_max
+    plant = SimulatedPlant(preset("thesis-table-B.1"), sigma_z=5e-4, seed=0)
+    with pytest.raises(ParameterError, match=r"plant of commutation \d+ is not physical .*; lower sigma_z"):
+        for c in range(200):
+            plant.parameters(c)

@@ -127,6 +127,33 @@ def test_draws_depend_only_on_run_index(valve):
     assert np.array_equal(cold[:, other], full[:, other])
 
 
+def test_draws_are_those_of_version_0_1():
+    """Rows of draw_parameters computed once with the code before the perturbation model was shared
+    (the pre-move checkout, softlanding.studies.montecarlo) and pinned: existing stores and the
+    reproduction report depend on the draws staying the same bit for bit."""
+    valve = preset("thesis-table-3.1").with_overrides(z_max=1.4e-3)
+    old = [[0.00162478057647746, 61.61479204988349, 0.019150936602147645, 0.8017051139339805, 0.0,
+            0.00039145865754098983, 0.0014084289306234446, 0.0, 49.41588707843388, 1201.0850070231277,
+            1629.6947340201928, 5594000.0, 110500000000.0, 1318.0, 0.009735, 4491274.000170671,
+            2.6291375055559136e-05] + [0.0] * 7,
+           [0.0016150197494759738, 62.09466316914586, 0.019427298063126562, 0.797278950530359, 0.0,
+            0.00039348656528851, 0.0014186485033220602, 0.0, 47.65123315618678, 1189.8543915235468,
+            1649.0236397599333, 5594000.0, 110500000000.0, 1318.0, 0.009735, 4409236.123869528,
+            2.6131859411870652e-05] + [0.0] * 7,
+           [0.0016242746885102757, 62.35912368931834, 0.019141216041633966, 0.7959015464837416, 0.0,
+            0.0003978492879339587, 0.0013916498274626453, 0.0, 47.497014678059884, 1191.5712874341543,
+            1618.190113027135, 5594000.0, 110500000000.0, 1318.0, 0.009735, 4376626.228083813,
+            2.682147602638965e-05] + [0.0] * 7]
+    P = mc.draw_parameters(valve, mc.run_seeds(3, [0, 1, 7]), sigma_p=0.01, sigma_temperature=10.0)
+    assert P.tolist() == old
+    ja_old = [0.001595999480097595, 61.83405881232644, 0.019028432626987613, 0.8007158980579062, 0.0,
+              0.0003974815409193222, 0.0013965203399977774, 0.0, 47.872979205336975, 1196.01700895179,
+              1651.835515192414, 5594000.0, 110500000000.0, 1318.0, 0.009735, 0.0, 0.0, 1450000.0, 0.00245, 0.736,
+              942.0, 0.00366, 0.055, 1.26e-05]
+    ja = mc.draw_parameters(preset("thesis-table-6.1"), mc.run_seeds(5, [2]), model="ja", sigma_temperature=5.0)
+    assert ja[0].tolist() == ja_old
+
+
 @pytest.mark.parametrize("kw, word", [
     ({"sigma_p": -0.01}, "sigma_p"), ({"sigma_p": 0.5}, "sigma_p"), ({"sigma_p": float("nan")}, "sigma_p"),
     ({"sigma_temperature": -1.0}, "sigma_temperature"), ({"sigma_temperature": 100.0}, "sigma_temperature"),

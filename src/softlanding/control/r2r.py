@@ -39,7 +39,8 @@ from typing import Callable
 
 import numpy as np
 
-from ..errors import ParameterError, SimulationError, SoftlandingError
+from ..errors import ParameterError, SoftlandingError
+from ..sim.perturbation import PERTURBED_PARAMETERS
 
 __all__ = [
     "PlantError",
@@ -56,8 +57,9 @@ __all__ = [
 OPERATIONS = ("making", "breaking")
 __all__ += ["OPERATIONS", "running_average", "generate_input", "current_input", "voltage_input"]
 
-#: Parameters perturbed in the run-to-run simulations, (4.71), in the order of the draws.
-PERTURBED = ("z_min", "z_max", "k_sp", "z_sp", "c_f", "N", "R_c0", "phi_sat", "k_eddy", "m_mov")
+#: Parameters perturbed in the run-to-run simulations, (4.71), in the order of the draws (the vector
+#: p of (3.64), :data:`softlanding.sim.perturbation.PERTURBED_PARAMETERS`).
+PERTURBED = PERTURBED_PARAMETERS
 
 
 class PlantError(SoftlandingError):
@@ -249,6 +251,7 @@ class SimulatedPlant(Plant):
                  observation_noise: float = 0.0, seed: int = 0, run: int = 0, failure_cost: float = 4.0,
                  rtol: float = 1e-6, diode: bool | None = None):
         from ..sim import layout as L
+        from ..sim.perturbation import cycle_to_cycle, stop_noise, unit_means
         from ..sim.simulate import default_atol, pack_parameters
 
         actuator.require("fk")
@@ -269,13 +272,15 @@ class SimulatedPlant(Plant):
         self.atol = default_atol(actuator, rtol)
         self.travel = actuator.z_max - actuator.z_min
         self.diode = diode
-        self.cols = np.array([L.PARAMETER_INDEX[nm] for nm in PERTURBED])
-        self.nom = self.base[self.cols].copy()
         rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(self.run,)))
         u = rng.random(len(PERTURBED))
-        half = self.unit_spread * np.abs(self.nom)
-        half[0] = half[1] = self.unit_spread * self.travel  # (4.74)
-        self.mean = self.nom if sigma_z is not None else self.nom + (2 * u - 1) * half  # (4.75)
+        unit = unit_means(self.base, self.travel, self.unit_spread)
+        self.nom = unit.mean.copy()
+        # (4.74)-(4.75), or the nominal unit of Appendix B
+        self.mean = self.nom if sigma_z is not None else unit.rows(2 * u - 1, draw=f"unit of run {self.run}")[
+            list(unit.columns)]
+        self.perturbation = (stop_noise(self.base, sigma_z) if sigma_z is not None
+                             else cycle_to_cycle(self.base, self.mean, self.travel, self.sigma_p))
         self._sim = L.SummaryRun(model=L.MODEL_FK, rtol=self.rtol, atol=self.atol, max_steps=100_000, max_contacts=64)
 
     def describe(self):
@@ -287,17 +292,9 @@ class SimulatedPlant(Plant):
         """Packed parameters p^{n,j} of commutation j, (4.72)-(4.73) or (B.7), and the stream left."""
         rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(self.run, int(commutation))))
         eps = rng.standard_normal(len(PERTURBED))
-        p = self.base.copy()
-        if self.sigma_z is not None:
-            p[self.cols[0]] = self.nom[0] + self.sigma_z * eps[0]
-            p[self.cols[1]] = self.nom[1] + self.sigma_z * eps[1]
-        else:
-            sd = self.sigma_p * np.abs(self.nom)
-            sd[0] = sd[1] = self.sigma_p * self.travel  # (4.72)
-            vals = self.mean + sd * eps
-            p[self.cols] = vals
-        if not (p[self.cols[0]] < p[self.cols[1]]) or np.any(p[self.cols[2:]][self.nom[2:] > 0] <= 0):
-            raise SimulationError(f"perturbed plant of commutation {commutation} is not physical; lower sigma_p")
+        deviates = eps[:2] if self.sigma_z is not None else eps
+        fix = "lower sigma_z" if self.sigma_z is not None else "lower sigma_p"
+        p = self.perturbation.rows(deviates, draw=f"plant of commutation {int(commutation)}", fix=fix)
         return p, rng
 
     def evaluate(self, commutation: int, inp: CommutationInput) -> Evaluation:

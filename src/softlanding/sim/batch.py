@@ -17,6 +17,7 @@ from ..errors import ParameterError, SimulationError
 from ..model.reluctance import gap_reluctance
 from ..model.saturation import flux_from_current_fk
 from . import layout as L
+from .perturbation import relative
 from .signals import Signal
 from .simulate import as_signal, check_choices, input_code, model_code, pack_parameters
 
@@ -64,8 +65,11 @@ def perturbed_parameters(actuator, n: int, rel_sigma: float = 0.01, seed: int = 
                          names=None) -> np.ndarray:
     """Parameter matrix (n × N_PARAMS) with each listed parameter multiplied by 1 + rel_sigma·N(0, 1).
 
-    Draws come from ``numpy.random.default_rng(seed)`` in a fixed order, so the matrix is
-    reproducible bit for bit. z_min < z_max is kept by redrawing the rare violating rows.
+    Draws come from ``numpy.random.default_rng(seed)`` in a fixed order (one row of ``len(names)``
+    deviates per run), so the matrix is reproducible bit for bit. A draw that is not physical (a
+    nominally positive parameter turned non-positive, or z_min >= z_max) is refused with a
+    :class:`~softlanding.errors.ParameterError` naming the row: it is neither redrawn (which would
+    shift the stream of every later row) nor reset to nominal; lower ``rel_sigma``.
     """
     if n <= 0:
         raise ParameterError(f"n = {n}: the number of runs must be positive")
@@ -73,17 +77,13 @@ def perturbed_parameters(actuator, n: int, rel_sigma: float = 0.01, seed: int = 
         raise ParameterError(f"rel_sigma = {rel_sigma}: give a relative standard deviation in [0, 0.3)")
     base = pack_parameters(actuator, model)
     names = list(PERTURBABLE) if names is None else list(names)
-    rng = np.random.default_rng(seed)
-    P = np.tile(base, (n, 1))
-    eps = rng.standard_normal((n, len(names)))
-    for j, nm in enumerate(names):
+    for nm in names:
         if nm not in PERTURBABLE:
             raise ParameterError(f"{nm}: not a perturbable parameter; use one of {', '.join(PERTURBABLE)}")
-        P[:, PERTURBABLE[nm]] *= 1.0 + rel_sigma * eps[:, j]
-    bad = P[:, L.P_ZMIN] >= P[:, L.P_ZMAX]
-    P[bad, L.P_ZMIN] = base[L.P_ZMIN]
-    P[bad, L.P_ZMAX] = base[L.P_ZMAX]
-    return P
+    rng = np.random.default_rng(seed)
+    eps = rng.standard_normal((n, len(names)))
+    return relative(base, names, rel_sigma).rows(eps, draw="row {} of perturbed_parameters",
+                                                 fix=f"lower rel_sigma = {rel_sigma:g}")
 
 
 @njit(cache=True, error_model="numpy")

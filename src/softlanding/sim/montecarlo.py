@@ -59,13 +59,12 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from ..errors import ParameterError, SimulationError
+# the perturbed parameter vector p of (3.64), in the order in which the normal deviates are drawn
+# (the resistance, (3.67), is drawn after them)
+from .perturbation import PERTURBED_PARAMETERS
 
 #: Temperature coefficient of the copper coil resistance α_R [1/K], Section 3.5.2 below (3.67).
 ALPHA_R_COPPER = 0.004
-
-#: The perturbed parameter vector p of (3.64), in the order in which the normal deviates are drawn
-#: (the resistance, (3.67), is drawn after them).
-PERTURBED_PARAMETERS = ("z_min", "z_max", "k_sp", "z_sp", "c_f", "N", "R_c0", "phi_sat", "k_eddy", "m_mov")
 
 
 #: Relative standard deviation σ_p of the unit-to-unit variation, Section 3.5.2.
@@ -139,7 +138,7 @@ def draw_parameters(actuator, rng_seeds: np.ndarray, *, sigma_p: float = SIGMA_P
         For σ_p outside [0, 0.2), σ_T < 0 or α_R σ_T ≥ 0.2, or a draw that is not physical
         (a non-positive parameter, z_min ≥ z_max) — never a silently clipped value.
     """
-    from . import layout as K
+    from .perturbation import unit_to_unit
     from .simulate import pack_parameters
 
     sigma_p = float(sigma_p)
@@ -158,31 +157,15 @@ def draw_parameters(actuator, rng_seeds: np.ndarray, *, sigma_p: float = SIGMA_P
     seeds = np.asarray(rng_seeds)
     if seeds.ndim != 2 or seeds.shape[1] != 4:
         raise ParameterError("rng_seeds must be an (n, 4) array of state words from run_seeds")
-    base = pack_parameters(actuator, model)
-    cols = [getattr(K, {"z_min": "P_ZMIN", "z_max": "P_ZMAX", "k_sp": "P_KSP", "z_sp": "P_ZSP",
-                        "c_f": "P_CF", "N": "P_N", "R_c0": "P_RC0", "phi_sat": "P_PHISAT",
-                        "k_eddy": "P_KEDDY", "m_mov": "P_M"}[nm]) for nm in PERTURBED_PARAMETERS]
-    nom = base[cols]
-    sd = nom * sigma_p
-    stroke = actuator.z_max - actuator.z_min
-    sd[0] = sd[1] = stroke * sigma_p  # (3.65)
-    if model != "fk":
-        sd[6] = sd[7] = 0.0  # R_c0, φ_sat are not parameters of RAM-JA
+    perturbation = unit_to_unit(pack_parameters(actuator, model), actuator.z_max - actuator.z_min, sigma_p=sigma_p,
+                                sigma_temperature=sigma_temperature, alpha_R=alpha_R, core_perturbed=model == "fk")
     n = seeds.shape[0]
-    eps = np.empty((n, len(cols) + 1))
+    eps = np.empty((n, len(PERTURBED_PARAMETERS) + 1))
     for i in range(n):
-        eps[i] = np.random.default_rng(seeds[i]).standard_normal(len(cols) + 1)
-    P = np.tile(base, (n, 1))
-    P[:, cols] = nom + eps[:, :-1] * sd
-    P[:, K.P_R] = base[K.P_R] * (1.0 + alpha_R * sigma_temperature * eps[:, -1])  # (3.67)
-    check = [c for c in cols + [K.P_R] if base[c] > 0]  # parameters that are nominally 0 stay 0
-    bad = np.flatnonzero(~np.all(P[:, check] > 0, axis=1) | (P[:, K.P_ZMIN] >= P[:, K.P_ZMAX]))
-    if bad.size:
-        raise ParameterError(
-            f"perturbed draw {int(bad[0])} of this chunk is not physical (a non-positive parameter or "
-            f"z_min >= z_max) with sigma_p = {sigma_p:g}, sigma_temperature = {sigma_temperature:g} K; "
-            "use smaller standard deviations")
-    return P
+        eps[i] = np.random.default_rng(seeds[i]).standard_normal(len(PERTURBED_PARAMETERS) + 1)
+    return perturbation.rows(eps, draw="draw {} of this chunk",
+                             fix=f"with sigma_p = {sigma_p:g}, sigma_temperature = {sigma_temperature:g} K, use "
+                                 "smaller standard deviations")
 
 
 # ---------------------------------------------------------------------------------- fingerprint
