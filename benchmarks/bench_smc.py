@@ -6,11 +6,12 @@ The case is the one of Section 5.3.2: thesis-table-3.1 valve with z_max = 1.4 mm
 and breaking cycle with tau_mov = 4 ms (12 ms simulated, rests included), u_max = 50 V,
 rho1 = rho2 = 3000 1/s, T_s = 1 µs (1 MHz, 12,000 sampling intervals), rtol = 1e-8.
 
-1. ``simulate_closed_loop``: the whole loop compiled (numba), one ``kernel.integrate`` per
-   sampling interval called from inside numba. Timed warm (median) and in a fresh process with a
+1. ``simulate_closed_loop``: the whole loop compiled (numba), one plant advance
+   (``softlanding.sim.sampled_plant.advance``, the compiled integrator) per sampling interval
+   called from inside numba. Timed warm (median) and in a fresh process with a
    warm numba cache (the cost a CLI call pays).
 2. Python loop, compiled integrator: the same decisions taken in Python, one call of the compiled
-   ``softlanding.sim.kernel.integrate`` per sample from Python.
+   plant advance ``softlanding.sim.sampled_plant.advance`` per sample from Python.
 3. ``simulate_closed_loop_reference``: the same loop with scipy ``solve_ivp`` per sample (the
    reference simulator ``softlanding.sim.reference``), the law in plain Python.
 
@@ -42,39 +43,33 @@ def _setup():
 
 
 def python_loop_compiled_integrator(valve, traj, ctrl, T_s, t_end, rtol=1e-8):
-    """Alternative 2: decisions in Python, ``kernel.integrate`` called once per sample from Python."""
-    from softlanding.control._smc_kernel import STOP_LOWER, STOP_NONE, STOP_UPPER, measured_acceleration, switching_law
-    from softlanding.sim import kernel as K
-    from softlanding.sim.simulate import default_atol, pack_parameters
+    """Alternative 2: decisions in Python, the compiled plant advance called once per sample from Python."""
+    from softlanding.control._sampled_loop import (STOP_LOWER, STOP_NONE, STOP_UPPER, measured_acceleration,
+                                                   switching_law)
+    from softlanding.sim import layout as L
+    from softlanding.sim.sampled_plant import advance, held_input_plant, plant_state
 
-    p = pack_parameters(valve, "fk")
-    atol = default_atol(valve, rtol)
+    plant = held_input_plant(valve, rtol=rtol, max_steps=1_000_000)
     n = int(round(t_end / T_s))
     ts = np.arange(n + 1) * T_s
     zr, vr, ar, _ = traj.evaluate(ts[:-1])
     zf = traj.final_position(ts[:-1])
     stop = np.where(zf == valve.z_min, STOP_LOWER, np.where(zf == valve.z_max, STOP_UPPER, STOP_NONE))
-    y = np.array([valve.z_max, 0.0, 0.0, 0.0])
-    mech, blocked = K.MECH_UPPER, False
+    state = plant_state([valve.z_max, 0.0, 0.0, 0.0], L.MECH_UPPER)
+    y = state.y
     r1, r2 = ctrl.rho1, ctrl.rho2
     U = np.empty(n)
-    times, values = np.zeros(1), np.zeros(1)
-    gp, stack = np.zeros(10), np.zeros(0)  # RAM-GP arguments, unused by RAM-FK
     for k in range(n):
-        a = measured_acceleration(p, mech, y[0], y[1], y[2])
+        q = int(state.mode[0])
+        mech = q - 3 if q > 3 else q
+        a = measured_acceleration(plant.p, mech, y[0], y[1], y[2])
         s = (a - ar[k]) + (r1 + r2) * (y[1] - vr[k]) + r1 * r2 * (y[0] - zr[k])
         u = switching_law(s, y[2], mech, int(stop[k]), ctrl.u_max, True)
         U[k] = u
-        times[0], values[0] = ts[k], u
-        res = K.integrate(K.MODEL_FK, K.INPUT_VOLTAGE, p, gp, times, values, K.INTERP_PREVIOUS, ts[k], ts[k + 1], y,
-                          mech, blocked, False, False, False, rtol, atol, np.inf, 1_000_000, False, 1, stack, 0, 1.0)
+        res = advance(plant, state, ts[k], ts[k + 1], u)
         if res.status != 0:
-            raise RuntimeError(f"kernel status {res.status} at sample {k}")
-        y = res.final_state.copy()
-        q = int(res.final_mode)
-        blocked = q > 3
-        mech = q - 3 if blocked else q
-    return U, y
+            raise RuntimeError(f"{L.Status(res.status).message} at sample {k}")
+    return U, y.copy()
 
 
 def _median_time(fn, repeat):

@@ -1,8 +1,8 @@
 """The compiled kernel against the independent scipy ``solve_ivp`` implementation of the same
 automaton (``softlanding.sim.reference``): contact times and velocities agree to 1e-6 relative at
 rtol = 1e-8, in every mode combination, for RAM-FK, RAM-JA and RAM-GP (one integrator), and for
-the summary runs into caller-owned buffers (the parallel batch equals single runs bit for bit,
-tests/test_batch.py)."""
+the summary runs into caller-owned buffers and the plant of the sampled-data loop (the parallel
+batch equals single runs bit for bit, tests/test_batch.py)."""
 
 import numpy as np
 import pytest
@@ -175,3 +175,22 @@ def test_summary_runs_against_reference(valve):
         assert c[0] == pytest.approx(rc["time"], rel=1e-6)
     assert run.final_state[0] == ref["z"][-1]
 
+
+def test_sampled_plant_against_reference(valve):
+    """The sampled-data plant (sim.sampled_plant.advance) over held intervals against scipy per interval."""
+    from softlanding.sim import sampled_plant as S
+
+    plant = S.held_input_plant(valve, rtol=RTOL, diode=True)
+    state = S.plant_state([valve.z_max, 0.0, 0.0, 0.0], 3)
+    y = np.array([valve.z_max, 0.0, 0.0, 0.0])
+    mode = 3
+    for k, u in enumerate([50.0, 50.0, -50.0, 0.0, 30.0]):
+        t0, t1 = k * 1.5e-3, (k + 1) * 1.5e-3
+        res = S.advance(plant, state, t0, t1, u)
+        ref = simulate_reference(valve, model="fk", times=[0.0], values=[u], t_end=t1 - t0, initial_state=tuple(y),
+                                 diode=True, rtol=RTOL, atol=default_atol(valve, RTOL))
+        assert res.status == 0 and res.contacts.shape[0] == len(ref["contacts"])
+        y = np.array([ref["z"][-1], ref["v"][-1], ref["e1"][-1], 0.0])
+        mode = int(ref["mode"][-1])
+        assert state.mode[0] == mode
+        assert state.y[:3] == pytest.approx(y[:3], rel=1e-6, abs=1e-12)

@@ -9,9 +9,9 @@ Controller (Section 5.2)
     (a free-wheeling diode keeps ι ≥ 0, Section 5.4) the flux is non-negative and sgn(φ) = +1.
     :func:`simulate_closed_loop` runs it as a sampled-data controller: the decision is taken at
     the sampling instants t_k = k T_s from the state at t_k and held (zero-order hold) while the
-    compiled hybrid simulator (:mod:`softlanding.sim.kernel`, Fig. 5.1 / Fig. 2.3 automaton)
+    compiled hybrid simulator (:mod:`softlanding.sim.sampled_plant`, Fig. 5.1 / Fig. 2.3 automaton)
     advances the RAM-FK plant to t_k + T_s; the whole loop is compiled
-    (:mod:`softlanding.control._smc_kernel`). :func:`simulate_closed_loop_reference` is the same
+    (:mod:`softlanding.control._sampled_loop`). :func:`simulate_closed_loop_reference` is the same
     loop in plain Python with scipy's solve_ivp per sample (cross-check and benchmark baseline).
 
 Convergence analysis (Section 5.3.1)
@@ -47,9 +47,9 @@ import numpy as np
 
 from ..errors import ParameterError, SimulationError
 from ..model.saturation import core_mmf_fk, flux_from_current_fk
-from ..sim import kernel as K
+from ..sim.layout import MECH_LOWER, MECH_MOTION, MECH_UPPER, Status
 from ..sim.result import Contact
-from ._smc_kernel import STOP_LOWER, STOP_NONE, STOP_UPPER, sampled_closed_loop, switching_law
+from ._sampled_loop import STOP_LOWER, STOP_NONE, STOP_UPPER, sampled_closed_loop, switching_law
 
 __all__ = [
     "SlidingModeController",
@@ -304,14 +304,14 @@ class ClosedLoopResult:
 def _initial_state(actuator, z0: float, u_max: float):
     tol = 1e-12 * max(1.0, abs(actuator.z_max))
     if abs(z0 - actuator.z_max) <= tol:
-        return np.array([actuator.z_max, 0.0, 0.0]), K.MECH_UPPER
+        return np.array([actuator.z_max, 0.0, 0.0]), MECH_UPPER
     if abs(z0 - actuator.z_min) <= tol:
         # held closed before the trajectory starts: steady state of the full supply voltage
         from ..model.reluctance import gap_reluctance
 
         Rg = gap_reluctance(actuator.z_min, actuator.R_g0, actuator.dR_g0, actuator.k1, actuator.k2)
         phi = flux_from_current_fk(u_max / actuator.R, actuator.N, Rg, actuator.R_c0, actuator.phi_sat)
-        return np.array([actuator.z_min, 0.0, phi]), K.MECH_LOWER
+        return np.array([actuator.z_min, 0.0, phi]), MECH_LOWER
     raise ParameterError(
         f"initial_state: the trajectory starts at z = {z0:g} m, not on a stop; give initial_state=(z, v, phi)")
 
@@ -324,7 +324,7 @@ def simulate_closed_loop(actuator, trajectory, controller: SlidingModeController
     At every sampling instant t_k = k T_s the controller reads z, v, a (the true state of the
     simulator; a = f_v(x) in motion and 0 at rest), the rest mode and sgn(φ), evaluates (5.4) and
     (5.19)-(5.20), (5.31) and holds the voltage until t_{k+1}; the compiled event-driven
-    integrator (:func:`softlanding.sim.kernel.integrate`) advances the plant, impacts included.
+    integrator (:func:`softlanding.sim.sampled_plant.advance`) advances the plant, impacts included.
 
     Parameters
     ----------
@@ -353,27 +353,28 @@ def simulate_closed_loop(actuator, trajectory, controller: SlidingModeController
     -------
     ClosedLoopResult
     """
-    from ..sim.simulate import default_atol, pack_parameters
+    from ..sim.sampled_plant import held_input_plant, plant_state
 
     if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
         raise ParameterError(f"substeps = {substeps!r} must be a positive integer")
     L = _loop_setup(actuator, trajectory, controller, sample_period, t_end, initial_state, rtol)
-    p = pack_parameters(actuator, "fk")
-    atol = default_atol(actuator, rtol)
+    plant = held_input_plant(actuator, model="fk", input="voltage", diode=controller.nonnegative_current,
+                             rtol=float(rtol), max_steps=int(max_steps))
+    state = plant_state(L["y0"], int(L["mech0"]))
     t0 = _time.perf_counter()
-    out = sampled_closed_loop(p, L["t_samples"], L["z_ref"], L["v_ref"], L["a_ref"], L["final_stop"], L["land"],
-                              controller.u_max, controller.rho1, controller.rho2, not controller.nonnegative_current,
-                              controller.nonnegative_current, int(substeps), L["y0"], int(L["mech0"]), False,
-                              float(rtol), atol, int(max_steps))
+    out = sampled_closed_loop(plant, state, L["t_samples"], L["z_ref"], L["v_ref"], L["a_ref"], L["final_stop"],
+                              L["land"], controller.u_max, controller.rho1, controller.rho2,
+                              not controller.nonnegative_current, int(substeps))
     wall = _time.perf_counter() - t0
-    status, failed, T, Y, U, I, Q, A, S, C = out
-    if status != K.STATUS_OK:
+    status, failed, n_rec, traj, A, S, C = out
+    if status != Status.OK:
         raise SimulationError(
             f"closed-loop simulation failed in sampling interval {failed} (t = {L['t_samples'][failed]:.6g} s): "
-            f"kernel status {status}; loosen rtol or check the parameters")
+            f"{Status(status).message}; loosen rtol or check the parameters")
     contacts = [Contact(float(c[0]), float(c[1]), float(c[2]), int(c[3])) for c in C]
-    return _make_result(actuator, trajectory, controller, L, T.copy(), Y.copy(), U.copy(), I.copy(), Q.copy(),
-                        A.copy(), S.copy(), contacts, wall,
+    return _make_result(actuator, trajectory, controller, L, traj.time[:n_rec].copy(), traj.state[:n_rec, :3].copy(),
+                        traj.input[:n_rec].copy(), traj.current[:n_rec].copy(), traj.mode[:n_rec].copy(), A.copy(),
+                        S.copy(), contacts, wall,
                         {"rtol": rtol, "substeps": int(substeps), "t_end": L["t_end"], "engine": "compiled"})
 
 
@@ -403,8 +404,8 @@ def _loop_setup(actuator, trajectory, controller, sample_period, t_end, initial_
         if not (actuator.z_min <= y0[0] <= actuator.z_max):
             raise ParameterError(f"initial_state: z = {y0[0]:g} m is outside [z_min, z_max] = "
                                  f"[{actuator.z_min:g}, {actuator.z_max:g}] m")
-        mech0 = (K.MECH_LOWER if y0[0] <= actuator.z_min else K.MECH_UPPER if y0[0] >= actuator.z_max
-                 else K.MECH_MOTION)
+        mech0 = (MECH_LOWER if y0[0] <= actuator.z_min else MECH_UPPER if y0[0] >= actuator.z_max
+                 else MECH_MOTION)
     y0 = np.concatenate([y0, [0.0]])
 
     n = int(math.ceil(t_end / T_s - 1e-9))
@@ -477,10 +478,10 @@ def simulate_closed_loop_reference(actuator, trajectory, controller: SlidingMode
     u = 0.0
     t0 = _time.perf_counter()
     for k in range(n):
-        a = float(motion_acceleration(actuator, y[0], y[1], y[2])) if mech == K.MECH_MOTION else 0.0
+        a = float(motion_acceleration(actuator, y[0], y[1], y[2])) if mech == MECH_MOTION else 0.0
         s = float(sliding_surface(controller.rho1, controller.rho2, y[0], y[1], a, L["z_ref"][k], L["v_ref"][k],
                                   L["a_ref"][k]))
-        q_law = L["final_stop"][k] if (L["land"][k] and mech == K.MECH_MOTION) else mech
+        q_law = L["final_stop"][k] if (L["land"][k] and mech == MECH_MOTION) else mech
         u = _law_python(s, y[2], q_law, L["final_stop"][k], controller.u_max, use_sign)
         A[k], S[k] = a, s
         Rg, _, _ = _gap_all(actuator, y[0])
