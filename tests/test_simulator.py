@@ -181,20 +181,25 @@ def _sine_record(act, f, n_cycles, ts, rtol, reduced=False, amplitude=6.0):
 
 
 def test_ja_reduced_form_gives_the_same_current(ja_valve):
-    """The reduced RAM-JA (2.70)-(2.78) and the original give the same current to 1e-9 relative.
+    """The reduced RAM-JA (2.70)-(2.78) and the original give the same current to 5e-9 relative.
 
-    Both are integrated at rtol = 1e-14 (their difference shrinks with rtol: 1.9e-8 at 1e-12,
-    1.3e-9 at 1e-13, so it is integration error, not a modelling difference)."""
+    Both are integrated at rtol = 1e-14, where the difference is the integrators' round-off, not a
+    modelling difference (it shrinks with rtol: 1.9e-8 at 1e-12, 1.3e-9 at 1e-13), and it moves with
+    the compile. Measured over 33 runs (rtol 1.0, 1.1, 1.25, 1.5 and 2.0e-14, the sine amplitude
+    changed by ±1e-9 relative, numba's optimization levels 0-3, and the code before and after the
+    integrators were merged): current 3.9e-10 to 1.6e-9, λ and M_c# 1.7e-10 to 7.1e-10. The bounds
+    are about three times the largest of them (a modelling difference, e.g. a wrong reduced
+    parameter, is above 1e-6)."""
     t, full, i1 = _sine_record(ja_valve, 50.0, 1, 50e-6, 1e-14)
     _, red, i2 = _sine_record(ja_valve, 50.0, 1, 50e-6, 1e-14, reduced=True)
     a, b = full.current[i1], red.current[i2]
-    assert np.max(np.abs(a - b)) / np.max(np.abs(a)) < 1e-9
+    assert np.max(np.abs(a - b)) / np.max(np.abs(a)) < 5e-9
     # the states map onto each other through (2.62), (2.70)
     from softlanding.model.reduced import reduce_state_ja
 
     lam, Mc = reduce_state_ja(ja_valve, full.flux[i1], full.core_mmf[i1])
-    assert np.max(np.abs(lam - red.flux[i2])) / np.max(np.abs(lam)) < 1e-9
-    assert np.max(np.abs(Mc - red.core_mmf[i2])) / np.max(np.abs(Mc)) < 1e-8
+    assert np.max(np.abs(lam - red.flux[i2])) / np.max(np.abs(lam)) < 2.5e-9
+    assert np.max(np.abs(Mc - red.core_mmf[i2])) / np.max(np.abs(Mc)) < 2.5e-9
 
 
 def test_ja_settles_to_closed_hysteresis_loop(ja_valve):
