@@ -39,11 +39,7 @@ ALLOWED_DIRS = ("model/",)
 
 #: Copies in the compiled simulator that the simulator's own rework removes; this list shrinks to
 #: empty when that lands (then delete it). Each entry is a file that still matches today.
-PENDING_SIM = {
-    "sim/kernel.py",      # (2.30) with ln k2 precomputed, (2.37) with 1/phi_sat precomputed
-    "sim/kernel_gp.py",   # (2.30)
-    "sim/batch.py",       # (2.30) on parameter arrays
-}
+PENDING_SIM: set[str] = set()
 
 _NAME = r"[\w.\[\]\"']"
 GAP_DENOMINATOR = re.compile(

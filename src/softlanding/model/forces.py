@@ -52,3 +52,8 @@ def flux_for_force_array(dRg, force):
     """:func:`flux_for_force` on arrays [Wb]: NaN (without a warning) where no flux gives the force."""
     with np.errstate(invalid="ignore"):
         return flux_for_force.py_func(np.asarray(dRg, dtype=float), np.asarray(force, dtype=float))
+
+
+#: :func:`magnetic_force` (2.19), the same source, inlined into compiled integrators (numba
+#: ``inline="always"``), where it takes the caller's floating-point flags.
+magnetic_force_inline = njit(error_model="numpy", inline="always")(magnetic_force.py_func)

@@ -134,3 +134,18 @@ def gap_reluctance_all_array(z, R_g0, dR_g0, k1, k2):
         return Rg, d1, d2
     _, Rg, d1, d2 = _gap_expressions.py_func(np.where(inside, z, 1.0), R_g0, dR_g0, k1, k2)
     return np.where(inside, Rg, R_g0), np.where(inside, d1, dR_g0), np.where(inside, d2, -np.inf)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def gap_reluctance_and_d1_inline(z, R_g0, dR_g0, k1, ln_k2):
+    """(R_g, R_g') of (2.30), (2.32), (2.33) for compiled integrators: one logarithm, one division.
+
+    Same formula as :func:`gap_reluctance_and_d1` written as D = 1 + k1 z (ln k2 − ln z) with
+    ``ln_k2`` = ln(k2) precomputed and 1/D formed once. Inlined (numba ``inline="always"``) into the
+    compiled caller, whose floating-point flags it then takes.
+    """
+    if z <= 0.0:
+        return R_g0, dR_g0
+    k1z = k1 * z
+    inv_D = 1.0 / (1.0 + k1z * (ln_k2 - math.log(z)))
+    return R_g0 + dR_g0 * z * inv_D, dR_g0 * (1.0 + k1z) * inv_D * inv_D

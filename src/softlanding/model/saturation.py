@@ -133,3 +133,23 @@ def core_mmf_fk_array(phi, R_c0, phi_sat):
     if np.all(inside):
         return R_c0 * phi / d
     return np.where(inside, R_c0 * phi / np.where(inside, d, 1.0), np.copysign(np.inf, phi))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def core_mmf_fk_inline(phi, R_c0, inv_phi_sat):
+    """F_c(φ) of (2.37) for compiled integrators, with 1/φ_sat precomputed and the floor of
+    :func:`core_mmf_fk`; inlined into the compiled caller (numba ``inline="always"``)."""
+    d = 1.0 - abs(phi) * inv_phi_sat
+    if d < _FLOOR:
+        d = _FLOOR
+    return R_c0 * phi / d
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def core_mmf_fk_dphi_inline(phi, R_c0, inv_phi_sat):
+    """dF_c/dφ of (2.37) for compiled integrators, as :func:`core_mmf_fk_dphi` with 1/φ_sat
+    precomputed; inlined into the compiled caller (numba ``inline="always"``)."""
+    d = 1.0 - abs(phi) * inv_phi_sat
+    if d < _FLOOR:
+        d = _FLOOR
+    return R_c0 / (d * d)

@@ -60,13 +60,13 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from ..errors import ParameterError, SimulationError
+# the perturbed parameter vector p of (3.64), in the order in which the normal deviates are drawn
+# (the resistance, (3.67), is drawn after them)
+from .perturbation import PERTURBED_PARAMETERS
 
 #: Temperature coefficient of the copper coil resistance α_R [1/K], Section 3.5.2 below (3.67).
 ALPHA_R_COPPER = 0.004
 
-#: The perturbed parameter vector p of (3.64), in the order in which the normal deviates are drawn
-#: (the resistance, (3.67), is drawn after them).
-PERTURBED_PARAMETERS = ("z_min", "z_max", "k_sp", "z_sp", "c_f", "N", "R_c0", "phi_sat", "k_eddy", "m_mov")
 
 #: Relative standard deviation σ_p of the unit-to-unit variation, Section 3.5.2.
 SIGMA_P_THESIS = 0.01
@@ -139,7 +139,7 @@ def draw_parameters(actuator, rng_seeds: np.ndarray, *, sigma_p: float = SIGMA_P
         For σ_p outside [0, 0.2), σ_T < 0 or α_R σ_T ≥ 0.2, or a draw that is not physical
         (a non-positive parameter, z_min ≥ z_max) — never a silently clipped value.
     """
-    from . import kernel as K
+    from .perturbation import unit_to_unit
     from .simulate import pack_parameters
 
     sigma_p = float(sigma_p)
@@ -158,31 +158,15 @@ def draw_parameters(actuator, rng_seeds: np.ndarray, *, sigma_p: float = SIGMA_P
     seeds = np.asarray(rng_seeds)
     if seeds.ndim != 2 or seeds.shape[1] != 4:
         raise ParameterError("rng_seeds must be an (n, 4) array of state words from run_seeds")
-    base = pack_parameters(actuator, model)
-    cols = [getattr(K, {"z_min": "P_ZMIN", "z_max": "P_ZMAX", "k_sp": "P_KSP", "z_sp": "P_ZSP",
-                        "c_f": "P_CF", "N": "P_N", "R_c0": "P_RC0", "phi_sat": "P_PHISAT",
-                        "k_eddy": "P_KEDDY", "m_mov": "P_M"}[nm]) for nm in PERTURBED_PARAMETERS]
-    nom = base[cols]
-    sd = nom * sigma_p
-    stroke = actuator.z_max - actuator.z_min
-    sd[0] = sd[1] = stroke * sigma_p  # (3.65)
-    if model != "fk":
-        sd[6] = sd[7] = 0.0  # R_c0, φ_sat are not parameters of RAM-JA
+    perturbation = unit_to_unit(pack_parameters(actuator, model), actuator.z_max - actuator.z_min, sigma_p=sigma_p,
+                                sigma_temperature=sigma_temperature, alpha_R=alpha_R, core_perturbed=model == "fk")
     n = seeds.shape[0]
-    eps = np.empty((n, len(cols) + 1))
+    eps = np.empty((n, len(PERTURBED_PARAMETERS) + 1))
     for i in range(n):
-        eps[i] = np.random.default_rng(seeds[i]).standard_normal(len(cols) + 1)
-    P = np.tile(base, (n, 1))
-    P[:, cols] = nom + eps[:, :-1] * sd
-    P[:, K.P_R] = base[K.P_R] * (1.0 + alpha_R * sigma_temperature * eps[:, -1])  # (3.67)
-    check = [c for c in cols + [K.P_R] if base[c] > 0]  # parameters that are nominally 0 stay 0
-    bad = np.flatnonzero(~np.all(P[:, check] > 0, axis=1) | (P[:, K.P_ZMIN] >= P[:, K.P_ZMAX]))
-    if bad.size:
-        raise ParameterError(
-            f"perturbed draw {int(bad[0])} of this chunk is not physical (a non-positive parameter or "
-            f"z_min >= z_max) with sigma_p = {sigma_p:g}, sigma_temperature = {sigma_temperature:g} K; "
-            "use smaller standard deviations")
-    return P
+        eps[i] = np.random.default_rng(seeds[i]).standard_normal(len(PERTURBED_PARAMETERS) + 1)
+    return perturbation.rows(eps, draw="draw {} of this chunk",
+                             fix=f"with sigma_p = {sigma_p:g}, sigma_temperature = {sigma_temperature:g} K, use "
+                                 "smaller standard deviations")
 
 
 # ---------------------------------------------------------------------------------- fingerprint
@@ -238,6 +222,8 @@ LEGACY_MODULES = {
     "softlanding.model.preisach": "softlanding.physics.preisach",
     "softlanding.records": "softlanding.identification.records",
     "softlanding.sim.montecarlo": "softlanding.studies.montecarlo",
+    # PreisachMemory (a possible study parameter) moved from sim/gp.py, merged into the one integrator
+    "softlanding.sim.layout": "softlanding.sim.gp",
     "softlanding.thesis.chapter2": "softlanding.studies.chapter2",
     "softlanding.thesis.chapter3": "softlanding.studies.chapter3",
     "softlanding.thesis.chapter4": "softlanding.studies.chapter4",
@@ -893,7 +879,8 @@ def commutation_task(indices, rng_seeds, *, actuator, commutations: Sequence[Com
         end), ``op_final_position`` [m]; and the drawn parameters ``param_<name>`` of (3.64) and
         ``param_R``.
     """
-    from . import kernel as K
+    from . import integrator
+    from . import layout as L
     from .batch import steady_states_fk
     from .simulate import default_atol
 
@@ -904,33 +891,35 @@ def commutation_task(indices, rng_seeds, *, actuator, commutations: Sequence[Com
     atol = default_atol(actuator, rtol)
     m_nom = actuator.m_mov
     out: dict[str, np.ndarray] = {}
-    kind = K.INPUT_VOLTAGE if input == "voltage" else K.INPUT_CURRENT
+    kind = L.INPUT_VOLTAGE if input == "voltage" else L.INPUT_CURRENT
     for cm in commutations:
         op = cm.operation
         if op == "making":
             Y0 = np.zeros((n, 4))
-            Y0[:, 0] = P[:, K.P_ZMAX]
-            mech0 = np.full(n, K.MECH_UPPER, dtype=np.int64)
-            target = P[:, K.P_ZMIN]
+            Y0[:, 0] = P[:, L.P_ZMAX]
+            mech0 = np.full(n, L.MECH_UPPER, dtype=np.int64)
+            target = P[:, L.P_ZMIN]
         else:
-            hold_current = cm.hold / P[:, K.P_R] if input == "voltage" else np.full(n, cm.hold)
+            hold_current = cm.hold / P[:, L.P_R] if input == "voltage" else np.full(n, cm.hold)
             Y0 = steady_states_fk(P, hold_current)
-            mech0 = np.full(n, K.MECH_LOWER, dtype=np.int64)
-            target = P[:, K.P_ZMAX]
+            mech0 = np.full(n, L.MECH_LOWER, dtype=np.int64)
+            target = P[:, L.P_ZMAX]
         # the kernel picks the diode mode from the state and the input at t = 0 (q = 6 of (3.63)
-        # when the de-energized coil sees no positive voltage)
-        blocked0 = np.zeros(n, dtype=np.bool_)
-        interp = K.INTERP_LINEAR if cm.interpolation == "linear" else K.INTERP_PREVIOUS
-        status, _, C, nc, YF, MF, _ = K.integrate_batch(
-            K.MODEL_FK, kind, P, cm.times, cm.values, interp, 0.0, float(cm.t_end), Y0, mech0, blocked0, False,
-            bool(diode) and input == "voltage", False, float(rtol), atol, math.inf, int(max_steps), int(max_contacts))
+        # when the de-energized coil sees no positive voltage): every run starts conducting
+        interp = L.INTERP_LINEAR if cm.interpolation == "linear" else L.INTERP_PREVIOUS
+        shared = L.kernel_input(model=L.MODEL_FK, input_kind=kind, p=P[0], times=cm.times, values=cm.values,
+                                interp=interp, t_end=float(cm.t_end), y0=Y0[0], mech0=int(mech0[0]),
+                                diode=bool(diode) and input == "voltage", rtol=float(rtol), atol=atol,
+                                max_steps=int(max_steps), record=False)
+        res = integrator.integrate_rows(shared, P, Y0, mech0, max_contacts=int(max_contacts))
+        C, nc, YF = res.contacts, res.n_contacts, res.final_state
         v = C[:, :, 2]
         with np.errstate(invalid="ignore"):
-            veq = np.sqrt(P[:, K.P_M] / m_nom * np.nansum(v * v, axis=1))  # (3.68)
+            veq = np.sqrt(P[:, L.P_M] / m_nom * np.nansum(v * v, axis=1))  # (3.68)
         veq[nc == 0] = np.nan
         overflow = nc > max_contacts
         veq[overflow] = np.nan  # impacts beyond max_contacts are not available: flag, never under-report
-        out[f"{op}_status"] = status
+        out[f"{op}_status"] = res.status
         out[f"{op}_contact_velocity"] = np.ascontiguousarray(v[:, :stored_contacts])
         out[f"{op}_contact_overflow"] = overflow
         out[f"{op}_n_contacts"] = nc
@@ -938,10 +927,8 @@ def commutation_task(indices, rng_seeds, *, actuator, commutations: Sequence[Com
         out[f"{op}_bounced"] = nc > 1
         out[f"{op}_landed"] = (YF[:, 0] == target) & (YF[:, 1] == 0.0)
         out[f"{op}_final_position"] = YF[:, 0].copy()
-    names = {"m_mov": K.P_M, "R": K.P_R, "z_min": K.P_ZMIN, "z_max": K.P_ZMAX, "k_sp": K.P_KSP, "z_sp": K.P_ZSP,
-             "c_f": K.P_CF, "N": K.P_N, "R_c0": K.P_RC0, "phi_sat": K.P_PHISAT, "k_eddy": K.P_KEDDY}
-    for nm, j in names.items():
-        out[f"param_{nm}"] = P[:, j].copy()
+    for nm in ("m_mov", "R", "z_min", "z_max", "k_sp", "z_sp", "c_f", "N", "R_c0", "phi_sat", "k_eddy"):
+        out[f"param_{nm}"] = P[:, L.PARAMETER_INDEX[nm]].copy()
     return out
 
 

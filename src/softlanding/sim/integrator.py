@@ -1,0 +1,153 @@
+"""The one validated entry to the compiled integrator: single runs, parallel rows, summary runs.
+
+* :func:`integrate` runs one simulation from a :class:`~softlanding.sim.layout.KernelInput` (built and
+  validated by :func:`~softlanding.sim.layout.kernel_input`) and raises a
+  :class:`~softlanding.errors.SimulationError` naming the cause when the run fails;
+* :func:`integrate_rows` runs one commutation per row of a packed parameter matrix, in parallel;
+* :class:`SummaryRun` repeats runs without a trajectory into buffers it owns (allocation-free).
+
+Nothing outside :mod:`softlanding.sim` calls the compiled functions of
+:mod:`softlanding.sim.kernel`; this module and :mod:`softlanding.sim.sampled_plant` are the only
+Python callers.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import ParameterError, SimulationError
+from . import kernel
+from .layout import (INFO_ENERGY, INFO_FINAL_MODE, INFO_FINAL_STATE, INFO_N_CONTACTS, INFO_RHS, INPUT_VOLTAGE,
+                     INTERP_PREVIOUS, MECH_MOTION, MODEL_FK, MODEL_GP, N_ENERGY, N_INFO, N_PARAMS, NX,
+                     BatchOutput, KernelInput, KernelOutput, Status, kernel_input)
+
+__all__ = ["SummaryRun", "failure", "integrate", "integrate_rows"]
+
+def failure(status: int, inp: KernelInput, t_fail: float = math.nan) -> SimulationError:
+    """The error for a run that ended with ``status`` (not OK)."""
+    st = Status(status)
+    budget = f" of {inp.max_steps} steps" if st == Status.MAX_STEPS else ""
+    where = f" (last recorded t = {t_fail:.6g} s)" if math.isfinite(t_fail) else ""
+    return SimulationError(
+        f"simulation could not meet rtol = {inp.rtol:g}: {st.message}{budget}{where}; loosen rtol/atol, raise "
+        "max_steps, or check the parameters and input for non-physical values")
+
+
+# ----------------------------------------------------------------------------- entries
+def integrate(inp: KernelInput, *, check: bool = True) -> KernelOutput:
+    """Run the compiled integrator on a validated input; raise on a failed run unless ``check=False``."""
+    if not isinstance(inp, KernelInput):
+        raise SimulationError("integrate() takes a KernelInput built by kernel_input()")
+    out = kernel.integrate(*inp)
+    if check and out.status != Status.OK:
+        raise failure(out.status, inp, float(out.time[-1]) if inp.record and out.time.size else math.nan)
+    return out
+
+
+def integrate_rows(inp: KernelInput, P, Y0, mech0, blocked0=None, *, max_contacts: int = 16) -> BatchOutput:
+    """One run per row of ``P`` (packed parameters) and ``Y0`` (initial states), in parallel.
+
+    ``inp`` gives everything the rows share (its ``p``, ``y0``, ``mech0``, ``blocked0`` are not used);
+    no trajectory is stored, only contacts and final states. RAM-FK and RAM-JA only.
+    """
+    if not isinstance(inp, KernelInput):
+        raise SimulationError("integrate_rows() takes a KernelInput built by kernel_input()")
+    if inp.model == MODEL_GP:
+        raise SimulationError("model: batches run RAM-FK or RAM-JA; simulate RAM-GP one run at a time")
+    P = np.ascontiguousarray(P, dtype=float)
+    if P.ndim != 2 or P.shape[1] != N_PARAMS:
+        raise ParameterError(f"P must be an (n, {N_PARAMS}) matrix of packed parameter rows, not shape {P.shape}")
+    n = P.shape[0]
+    Y0 = np.ascontiguousarray(Y0, dtype=float)
+    if Y0.shape != (n, NX):
+        raise SimulationError(f"initial_states must be an ({n}, {NX}) matrix, not shape {Y0.shape}")
+    mech0 = np.ascontiguousarray(np.broadcast_to(mech0, (n,)), dtype=np.int64)
+    blocked0 = np.zeros(n, dtype=np.bool_) if blocked0 is None else np.ascontiguousarray(
+        np.broadcast_to(blocked0, (n,)), dtype=np.bool_)
+    if not (np.all(np.isfinite(P)) and np.all(np.isfinite(Y0))):
+        raise ParameterError("P, initial_states: every packed parameter and initial state must be finite")
+    if int(max_contacts) < 1:
+        raise SimulationError(f"max_contacts = {max_contacts!r} must be a positive integer")
+    return kernel.integrate_batch(inp.model, inp.input_kind, P, inp.gp, inp.times, inp.values, inp.interp,
+                                  inp.t_start, inp.t_end, Y0, mech0, blocked0, inp.fixed, inp.diode,
+                                  inp.stop_at_rest, inp.rtol, inp.atol, inp.h_max, inp.max_steps, int(max_contacts))
+
+
+class SummaryRun:
+    """Repeated runs without a trajectory, written into buffers this object owns (no allocation per run).
+
+    Returning arrays from compiled code costs ~1.5 µs each, more than a short simulation; a hot loop
+    (the run-to-run plant) keeps one SummaryRun and reads the results of the last run from its
+    attributes: :attr:`contacts` (the first ``max_contacts`` impacts), :attr:`n_contacts` (all),
+    :attr:`final_state`, :attr:`final_mode`, :attr:`energy`.
+
+    Parameters
+    ----------
+    model, input_kind : int
+        ``MODEL_*`` and ``INPUT_*`` codes (RAM-FK or RAM-JA).
+    rtol, atol, max_steps, h_max, diode, fixed
+        Integrator settings shared by the runs, as in :func:`kernel_input`.
+    max_contacts : int
+        Rows of the contact buffer.
+    """
+
+    def __init__(self, *, model: int = MODEL_FK, input_kind: int = INPUT_VOLTAGE, rtol: float, atol,
+                 max_steps: int = 100_000, h_max: float = math.inf, diode: bool = False, fixed: bool = False,
+                 max_contacts: int = 64):
+        if model == MODEL_GP:
+            raise SimulationError("model: summary runs take RAM-FK or RAM-JA")
+        probe = kernel_input(model=model, input_kind=input_kind, p=np.ones(N_PARAMS), times=[0.0], values=[0.0],
+                             interp=INTERP_PREVIOUS, t_end=1.0, y0=np.zeros(NX), mech0=MECH_MOTION, rtol=rtol,
+                             atol=atol, h_max=h_max, max_steps=max_steps, diode=diode, fixed=fixed, record=False)
+        self._kernel = kernel
+        self._inp = probe
+        self._contact_buffer = np.zeros((int(max_contacts), 4))
+        self._info = np.zeros(N_INFO)
+        self.status = int(Status.OK)
+
+    def run(self, p: np.ndarray, times: np.ndarray, values: np.ndarray, interp: int, t_end: float, y0: np.ndarray,
+            mech0: int, *, input_kind: int | None = None, diode: bool | None = None, stop_at_rest: bool = False,
+            blocked0: bool = False) -> int:
+        """Integrate from t = 0 to ``t_end`` and return the status (a :class:`Status` value; the
+        results are in the attributes).
+
+        ``p`` (float64[N_PARAMS]), ``times``/``values`` (contiguous float64), ``y0`` (float64[4]) and
+        the codes are passed to the compiled code as they are, unchecked (a hot loop builds them
+        once, outside the loop); ``input_kind`` and ``diode`` override the constructor's for this run.
+        """
+        i = self._inp
+        self.status = self._kernel.integrate_summary(
+            i.model, i.input_kind if input_kind is None else input_kind, p, i.gp, times, values, interp, 0.0, t_end,
+            y0, mech0, blocked0, i.fixed, i.diode if diode is None else diode, stop_at_rest, i.rtol, i.atol, i.h_max,
+            i.max_steps, i.stack, 0, 1.0, self._contact_buffer, self._info)
+        return self.status
+
+    @property
+    def n_contacts(self) -> int:
+        """Number of impacts of the last run (all of them, also beyond the buffer)."""
+        return int(self._info[INFO_N_CONTACTS])
+
+    @property
+    def contacts(self) -> np.ndarray:
+        """The stored impacts of the last run, rows (time, position, velocity before impact, bounce index)."""
+        return self._contact_buffer[:min(self.n_contacts, self._contact_buffer.shape[0])]
+
+    @property
+    def final_state(self) -> np.ndarray:
+        """(z, v, e1, e2) at the end of the last run (a view into the buffer)."""
+        return self._info[INFO_FINAL_STATE:INFO_FINAL_STATE + NX]
+
+    @property
+    def final_mode(self) -> int:
+        return int(self._info[INFO_FINAL_MODE])
+
+    @property
+    def energy(self) -> np.ndarray:
+        """Energy terms of the last run (:data:`ENERGY_NAMES`) [J]."""
+        return self._info[INFO_ENERGY:INFO_ENERGY + N_ENERGY]
+
+    @property
+    def rhs_evaluations(self) -> int:
+        return int(self._info[INFO_RHS])
