@@ -63,9 +63,9 @@ def test_voltage_study_reduced_size():
 @pytest.fixture(scope="module")
 def voltage_plant():
     from softlanding.control.r2r import BangBangParametrization, SimulatedPlant
-    from softlanding.thesis.chapter4 import _nominal_actuator
+    from softlanding.thesis.chapter4 import nominal_actuator
 
-    a = _nominal_actuator("thesis-table-B.1")
+    a = nominal_actuator("thesis-table-B.1")
     return a, SimulatedPlant(a, sigma_z=0.0, unit_spread=0.0), {op: BangBangParametrization(op) for op in
                                                                 ("making", "breaking")}
 
@@ -157,7 +157,8 @@ def test_reduction_reproduces_appendix_c1(pos_parametrizations):
 
 
 def test_thesis_mode_stops_at_d6_and_forced_order_agrees(pos_parametrizations):
-    from softlanding.thesis.chapter4 import THESIS_REMOVAL_ORDER, current_setup
+    from softlanding.thesis.chapter4 import current_setup
+    from softlanding.thesis.published import THESIS_REMOVAL_ORDER
 
     setup = current_setup()
     for op, p in pos_parametrizations.items():
@@ -202,7 +203,7 @@ def test_chapter3_weights_cannot_remove_k_eddy():
 def test_experiment_counterpart_normalization_and_sessions():
     from softlanding.control.r2r import SimulatedPlant
     from softlanding.thesis.chapter4 import (
-        _nominal_actuator,
+        nominal_actuator,
         experiment_study,
         improvements,
         uncontrolled_making_input,
@@ -215,7 +216,7 @@ def test_experiment_counterpart_normalization_and_sessions():
     np.testing.assert_allclose(norm, cost / unc[:, None], rtol=1e-12)
     # the normalizing cost is the unit's own uncontrolled 60 V making, recomputed here independently:
     # a hard impact with bounces, well above any soft landing
-    plant = SimulatedPlant(_nominal_actuator(), sigma_p=1e-3, seed=0, run=1)
+    plant = SimulatedPlant(nominal_actuator(), sigma_p=1e-3, seed=0, run=1)
     pulse = uncontrolled_making_input(60.0)
     ref = np.mean([plant.evaluate(1_000_000 + c, pulse).cost for c in range(10)])
     assert unc[2] == pytest.approx(ref, rel=1e-12) and unc[2] > 1.5
@@ -242,9 +243,9 @@ def test_simulated_plant_draws_are_those_of_version_0_1():
     code before the perturbation model was shared (the pre-move checkout) and pinned: bit for bit."""
     from softlanding.control.r2r import SimulatedPlant
     from softlanding.model import preset
-    from softlanding.thesis.chapter4 import _nominal_actuator
+    from softlanding.thesis.chapter4 import nominal_actuator
 
-    plant = SimulatedPlant(_nominal_actuator(), sigma_p=1e-3, seed=0, run=1)
+    plant = SimulatedPlant(nominal_actuator(), sigma_p=1e-3, seed=0, run=1)
     assert plant.mean.tolist() == [0.0004238323675364908, 0.001363982162940791, 62.76698036577631,
                                    0.01899329234255921, 0.84250303435025, 1245.4569751442677, 4446856.6858652495,
                                    2.695587773692468e-05, 1615.0992805725716, 0.0017319010374658669]

@@ -125,8 +125,10 @@ def test_core_fit_ja_recovers_truth(ja_record):
     fit = fit_core(ja_record, VALVE, "ja", initial=start, n_starts=1, max_nfev=60)
     assert fit.converged and fit.parameters is not None
     for k, v in true.items():
-        lo, hi = fit.ci95[k]
-        assert lo <= v <= hi, (k, v, lo, hi)
+        # a 95 % interval misses the truth in one record of twenty: with this record kappa sits at
+        # 1.96 sigma, inside or just outside ci95 by the last bits of the simulated record (measured
+        # on two builds of the same code); 3 sigma is the test's margin
+        assert abs(fit.parameters[k] - v) <= 3.0 * fit.std[k], (k, v, fit.parameters[k], fit.std[k])
         rel_std = fit.std[k] / fit.parameters[k]
         if rel_std < 0.02:  # well determined
             assert fit.parameters[k] == pytest.approx(v, rel=0.05)

@@ -53,9 +53,12 @@ def test_gap_array_matches_scalar_and_an_independent_formula():
         assert Rg[k] == pytest.approx(s[0], rel=1e-15, abs=0)
         assert d1[k] == pytest.approx(s[1], rel=2e-15, abs=0)
         assert d2[k] == pytest.approx(s[2], rel=1e-13, abs=0)
-        D = 1.0 + k1 * z * math.log(k2 / z)
-        assert s[0] == R_g0 + dR_g0 * z / D
-        assert gap_denominator(z, k1, k2) == D
+        D = 1.0 + k1 * z * math.log(k2 / z)     # the printed form: equal within rounding
+        assert s[0] == pytest.approx(R_g0 + dR_g0 * z / D, rel=1e-15, abs=0)
+        assert gap_denominator(z, k1, k2) == pytest.approx(D, rel=1e-15, abs=0)
+    # subnormal positions: ln k2 - ln z stays finite where k2 / z overflows (D -> 1, the limit (2.33))
+    assert gap_denominator(5e-324, 0.0, 1.0) == 1.0
+    assert gap_reluctance_all(5e-324, *GAP)[:2] == pytest.approx((GAP[0], GAP[1]), rel=1e-12)
     # (2.33): the limits at z <= 0, elementwise, also mixed with positive positions
     Rg, d1, d2 = gap_reluctance_all_array(np.array([0.0, -1e-3, 1e-4]), *GAP)
     assert Rg[:2].tolist() == [GAP[0], GAP[0]] and d1[:2].tolist() == [GAP[1], GAP[1]]

@@ -1,6 +1,26 @@
-"""softlanding: soft-landing control of short-stroke single-coil reluctance actuators."""
+"""softlanding: soft-landing control of short-stroke single-coil reluctance actuators.
 
-__version__ = "0.1.0"
+The public API, for a first simulation::
+
+    import softlanding as sl
+
+    valve = sl.preset("thesis-table-3.1")          # or sl.load_actuator("my-valve.toml")
+    result = sl.simulate(valve, 50.0)               # a 50 V step, RAM-FK, making operation
+    print(result.contacts[0].velocity)              # contact velocity [m/s]
+
+Names of this module (see ``__all__``): actuator parameter sets (:func:`preset`,
+:func:`load_actuator`, :func:`list_presets`, :class:`ActuatorParameters`), the simulator
+(:func:`simulate`, :func:`steady_state`, :class:`SimulationResult`, :class:`Contact` and the input
+signals), the one record format (:class:`Record`, :func:`read_record`, :func:`write_record`) and
+the errors every function raises (:class:`SoftlandingError` and its subclasses). They are loaded on
+first use, so that ``import softlanding`` (and the command line's start-up) does not compile or
+import the numerics. The domain packages are :mod:`softlanding.model`, :mod:`softlanding.sim`,
+:mod:`softlanding.design`, :mod:`softlanding.control`, :mod:`softlanding.estimation`,
+:mod:`softlanding.identification` and :mod:`softlanding.plotting`; :mod:`softlanding.thesis` holds
+the thesis' studies on top of them.
+"""
+
+__version__ = "0.2.0"
 
 
 def _numba_cache_dir() -> None:
@@ -53,3 +73,49 @@ def _numba_cache_dir() -> None:
 
 
 _numba_cache_dir()
+
+
+#: public name -> module that defines it (imported on first access, PEP 562)
+_EXPORTS = {
+    "ActuatorParameters": "model",
+    "list_presets": "model",
+    "load_actuator": "model",
+    "preset": "model",
+    "Contact": "sim",
+    "SimulationResult": "sim",
+    "Signal": "sim",
+    "constant": "sim",
+    "from_callable": "sim",
+    "piecewise_constant": "sim",
+    "piecewise_linear": "sim",
+    "pulses": "sim",
+    "sampled": "sim",
+    "simulate": "sim",
+    "steady_state": "sim",
+    "Record": "records",
+    "RecordError": "records",
+    "read_record": "records",
+    "write_record": "records",
+    "ParameterError": "errors",
+    "SignalError": "errors",
+    "SimulationError": "errors",
+    "SoftlandingError": "errors",
+}
+
+__all__ = sorted(_EXPORTS) + ["__version__"]
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'softlanding' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))
+

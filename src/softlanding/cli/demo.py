@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from .common import _echo_json, _load, friendly
+from .common import _echo_json, friendly
 
 
 @friendly

@@ -112,7 +112,7 @@ def run(data: Path = typer.Option(..., "--data", help="Record (.csv or .h5) with
         _echo_json(summary)
         return
     typer.echo(f"{estimator}: {rec.n_samples} samples at T_s = {rec.sample_period * 1e6:.4g} us, "
-               f"{len(summary['motions'])} motion(s), {dt * 1e3:.1f} ms")
+               f"{len(summary['motions'])} motion(s), estimated in {dt * 1e3:.1f} ms")
     typer.echo(f"core (6.40): R_c0# = {model.R_c0:.4g} 1/H, lambda_sat = {model.lambda_sat:.4g} Wb ({core_src})")
     for d in summary.get("nrmse", []):
         typer.echo(f"  {d['operation']:>8} samples {d['k0']}-{d['kf']}: NRMSE position {d['nrmse_position']:.4g}, "

@@ -102,12 +102,8 @@ def experiment(searches: str = typer.Option("ps,nm,bo", help="comma-separated se
     """Simulated counterpart of the experiments of Section 4.5.4 (Fig. 4.3): normalized making costs."""
     from ..control.search import SEARCHES
     from ..errors import ParameterError
-    from ..thesis.chapter4 import (
-        THESIS_EXPERIMENT_IMPROVEMENT,
-        current_setup,
-        experiment_study,
-        improvements,
-    )
+    from ..thesis.chapter4 import current_setup, experiment_study, improvements
+    from ..thesis.published import THESIS_EXPERIMENT_IMPROVEMENT
     from ..plotting.control import plot_normalized_costs
 
     names = [x.strip() for x in searches.split(",") if x.strip()]
@@ -162,7 +158,7 @@ def run(plant: str = typer.Option("sim", help="'sim' or the command line of an e
     from ..control.search import SEARCHES
     from ..control.session import Session
     from ..errors import ParameterError
-    from ..thesis.chapter4 import _nominal_actuator, make_parametrizations, make_searches
+    from ..thesis.chapter4 import nominal_actuator, make_parametrizations, make_searches
 
     if search not in SEARCHES:
         raise ParameterError(f"--search {search!r}: use one of {', '.join(SEARCHES)}")
@@ -188,7 +184,7 @@ def run(plant: str = typer.Option("sim", help="'sim' or the command line of an e
                 s.set_state(st)
         done = ses.done()
         if plant == "sim":
-            a = _nominal_actuator(setup["actuator"])
+            a = nominal_actuator(setup["actuator"])
             pl = (SimulatedPlant(a, sigma_z=sigma_z, unit_spread=0.0, seed=seed, run=unit, observation_noise=noise)
                   if input == "voltage" else
                   SimulatedPlant(a, sigma_p=sigma_p, seed=seed, run=unit, observation_noise=noise))

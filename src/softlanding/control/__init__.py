@@ -1,9 +1,44 @@
-"""Feedback controllers for soft landing.
+"""Controllers for soft landing: cycle-to-cycle learning and feedback.
 
+* :mod:`~softlanding.control.r2r` - the run-to-run loop of Chapter 4: a plant (simulated, or an
+  external program driving a real device), the input parametrizations and the loop;
+* :mod:`~softlanding.control.search` - the derivative-free searches the loop runs (Bayesian
+  optimization, Nelder-Mead, pattern search, and a baseline);
+* :mod:`~softlanding.control.session` - live run-to-run sessions stored in SQLite, resumable;
+* :mod:`~softlanding.control.flatness` and :mod:`~softlanding.control.reduction` - the
+  flatness-based current parametrization of Section 4.3 and its dimension reduction;
+* :mod:`~softlanding.control.feedforward` - the RAM-JA flatness feedforward of Chapter 6;
 * :mod:`~softlanding.control.sliding_mode` - the model-free sliding-mode position controller of
   Chapter 5 (sampled-data closed loop, convergence bound (5.38), Monte Carlo worst case).
 """
 
+from .feedforward import RamJaFeedforward
+from .flatness import (
+    THETA_NAMES,
+    CurrentParametrization,
+    FlatnessReport,
+    FlatnessWarning,
+    MotionReference,
+    flatness_current,
+    flatness_current_theta,
+    theta_bounds,
+    theta_nominal,
+)
+from .r2r import (
+    BangBangParametrization,
+    CommutationInput,
+    Evaluation,
+    ExternalPlant,
+    Plant,
+    PlantError,
+    R2RLoop,
+    SimulatedPlant,
+    audio_cost,
+    running_average,
+)
+from .reduction import ReductionResult, reduce_dimension
+from .search import SEARCHES, Search, SearchError, make_search
+from .session import Session, SessionError
 from .sliding_mode import (
     MONTE_CARLO_FIELDS,
     ClosedLoopResult,
@@ -27,6 +62,34 @@ from .sliding_mode import (
 )
 
 __all__ = [
+    "BangBangParametrization",
+    "CommutationInput",
+    "CurrentParametrization",
+    "Evaluation",
+    "ExternalPlant",
+    "FlatnessReport",
+    "FlatnessWarning",
+    "MotionReference",
+    "Plant",
+    "PlantError",
+    "R2RLoop",
+    "RamJaFeedforward",
+    "ReductionResult",
+    "SEARCHES",
+    "Search",
+    "SearchError",
+    "Session",
+    "SessionError",
+    "SimulatedPlant",
+    "THETA_NAMES",
+    "audio_cost",
+    "flatness_current",
+    "flatness_current_theta",
+    "reduce_dimension",
+    "running_average",
+    "make_search",
+    "theta_bounds",
+    "theta_nominal",
     "MONTE_CARLO_FIELDS",
     "ClosedLoopResult",
     "ConvergenceBound",

@@ -23,13 +23,14 @@ from numba import njit
 def _gap_expressions(z, R_g0, dR_g0, k1, k2):
     """(D, R_g, R_g', R_g'') at z > 0: the denominator and (2.30), (2.32) and its derivative.
 
-    With L = ln(k2/z), D = 1 + k1 z L and D' = k1 (L − 1):
+    With L = ln(k2/z), D = 1 + k1 z L and D' = k1 (L − 1) (L taken as ln k2 − ln z, which stays
+    finite where k2/z would overflow, at subnormal z):
     R_g = R_g0 + dR_g0 z / D (2.30), R_g' = dR_g0 (1 + k1 z) / D² (2.32) and
     R_g'' = dR_g0 (k1 D − 2 (1 + k1 z) D') / D³. The single written form of these expressions:
     numba compiles it into its callers (``inline="always"``: a caller's compiler flags apply and
     no separate overload is kept), ``_gap_expressions.py_func`` runs it with numpy on arrays.
     """
-    L = np.log(k2 / z)
+    L = np.log(k2) - np.log(z)
     D = 1.0 + k1 * z * L
     dD = k1 * (L - 1.0)
     Rg = R_g0 + dR_g0 * z / D

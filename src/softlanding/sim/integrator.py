@@ -40,7 +40,7 @@ def integrate(inp: KernelInput, *, check: bool = True) -> KernelOutput:
     """Run the compiled integrator on a validated input; raise on a failed run unless ``check=False``."""
     if not isinstance(inp, KernelInput):
         raise SimulationError("integrate() takes a KernelInput built by kernel_input()")
-    out = kernel.integrate(*inp)
+    out = KernelOutput(*kernel.integrate_unboxed(*inp))
     if check and out.status != Status.OK:
         raise failure(out.status, inp, float(out.time[-1]) if inp.record and out.time.size else math.nan)
     return out
@@ -70,9 +70,10 @@ def integrate_rows(inp: KernelInput, P, Y0, mech0, blocked0=None, *, max_contact
         raise ParameterError("P, initial_states: every packed parameter and initial state must be finite")
     if int(max_contacts) < 1:
         raise SimulationError(f"max_contacts = {max_contacts!r} must be a positive integer")
-    return kernel.integrate_batch(inp.model, inp.input_kind, P, inp.gp, inp.times, inp.values, inp.interp,
-                                  inp.t_start, inp.t_end, Y0, mech0, blocked0, inp.fixed, inp.diode,
-                                  inp.stop_at_rest, inp.rtol, inp.atol, inp.h_max, inp.max_steps, int(max_contacts))
+    return BatchOutput(*kernel.integrate_batch(
+        inp.model, inp.input_kind, P, inp.gp, inp.times, inp.values, inp.interp, inp.t_start, inp.t_end, Y0, mech0,
+        blocked0, inp.fixed, inp.diode, inp.stop_at_rest, inp.rtol, inp.atol, inp.h_max, inp.max_steps,
+        int(max_contacts)))
 
 
 class SummaryRun:

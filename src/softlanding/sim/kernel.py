@@ -972,7 +972,8 @@ def integrate_batch(model, input_kind, P, gp, times, values, interp, t_start, t_
                     fixed, diode, stop_at_rest, rtol, atol, h_max, max_steps, max_contacts):
     """Integrate many parameter sets in parallel (one row of ``P`` and ``Y0`` each), RAM-FK or RAM-JA.
 
-    Returns a :class:`softlanding.sim.layout.BatchOutput`; trajectories are not stored.
+    Returns the fields of a :class:`softlanding.sim.layout.BatchOutput` as a plain tuple (see
+    :func:`integrate_unboxed`); trajectories are not stored.
     """
     n = P.shape[0]
     status = np.zeros(n, dtype=np.int64)
@@ -1002,7 +1003,28 @@ def integrate_batch(model, input_kind, P, gp, times, values, interp, t_start, t_
             YF[r, q] = res.final_state[q]
         MF[r] = res.final_mode
         NR[r] = res.rhs_evaluations
-    return BatchOutput(status, first_v, C, nc, YF, MF, NR)
+    # a plain tuple, wrapped in BatchOutput by the Python caller (see integrate_unboxed)
+    return status, first_v, C, nc, YF, MF, NR
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def integrate_unboxed(model, input_kind, p, gp, times, values, interp, t_start, t_end, y0, mech0, blocked0,
+                      fixed, diode, stop_at_rest, rtol, atol, h_max, max_steps, record, cap, stack0, n_stack0,
+                      direction0):
+    """:func:`integrate` for a caller in Python: the results as a plain tuple, in the order of
+    :class:`softlanding.sim.layout.KernelOutput` (which the caller builds from it).
+
+    Returning a named tuple to Python runs its Python constructor while the compiled call returns;
+    a Ctrl-C arriving then raises inside that constructor, which numba's return path does not
+    check, and the process dies with a segmentation fault (measured: 4 of 6 interrupted Monte Carlo
+    studies). A plain tuple is returned without running Python code.
+    """
+    r = integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y0, mech0, blocked0,
+                  fixed, diode, stop_at_rest, rtol, atol, h_max, max_steps, record, cap, stack0, n_stack0,
+                  direction0)
+    return (r.status, r.time, r.state, r.mode, r.current, r.voltage, r.contacts, r.energy, r.final_state,
+            r.final_mode, r.accepted_steps, r.rejected_steps, r.rhs_evaluations, r.stack, r.n_stack,
+            r.direction, r.reversals, r.wipe_outs)
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)

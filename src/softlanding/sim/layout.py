@@ -8,8 +8,9 @@ signature; this module names it:
 * :class:`Status`, the integrator's outcome with a message;
 * :class:`PreisachMemory`, the discrete hysteresis state of RAM-GP (reversal stack and direction);
 * :class:`KernelInput`, the arguments in the integrator's order, built and validated by
-  :func:`kernel_input`; :class:`KernelOutput`, its results (the compiled code returns this named
-  tuple, so compiled callers read fields by name too); :class:`BatchOutput`, the results of
+  :func:`kernel_input`; :class:`KernelOutput`, its results (compiled callers get this named tuple
+  and read fields by name; Python callers get a plain tuple in its order, see
+  :func:`softlanding.sim.kernel.integrate_unboxed`); :class:`BatchOutput`, the results of
   :func:`softlanding.sim.kernel.integrate_batch`;
 * the Python entries that run it (one run with its trajectory, one run per parameter row in
   parallel, repeated runs without a trajectory) are in :mod:`softlanding.sim.integrator`.
@@ -165,7 +166,7 @@ class KernelInput(NamedTuple):
 
 
 class KernelOutput(NamedTuple):
-    """Results of :func:`softlanding.sim.kernel.integrate` (returned by the compiled code as is).
+    """Results of :func:`softlanding.sim.kernel.integrate` (field by field in the compiled code's order).
 
     ``time``, ``state`` (n × 4: z, v, e1, e2), ``mode`` (q = 1..6), ``current``, ``voltage``: the
     trajectory (every accepted step, event and knot; empty without ``record``); ``contacts``

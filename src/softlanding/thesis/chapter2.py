@@ -18,9 +18,7 @@ import time
 import numpy as np
 
 from ..plotting.identification import plot_hysteresis_loops
-
-THESIS_TABLE_2_5 = {"fk": (9.536, 11.752), "ja": (2.055, 3.218), "gp": (2.671, 2.104)}
-THESIS_TIMING_MS = {"fk": 14.37, "ja": 26.06, "gp": 209.37}
+from .published import THESIS_TABLE_2_5, THESIS_TIMING_MS
 
 
 def four_pulse_signal():
@@ -133,11 +131,11 @@ def derive_valve_preisach(*, seed: int = 1, n_starts: int = 3, max_nfev: int = 8
     """
     from dataclasses import replace
 
-    from ..model import preset
     from ..errors import SimulationError
     from ..identification.core import PARAMS, fit_core
     from ..identification.flux import estimate_flux
     from ..identification.synthetic import generate_core_record
+    from ..model import preset
     from ..model.preisach import PreisachParameters
 
     valve = preset("thesis-table-2.2")
@@ -173,10 +171,10 @@ def compare_models(*, quick: bool = False, seed: int = 0, actuator=None, preisac
     (``"synthetic-valve-gaussian"``) the refit is still RAM-GP's Lorentzian, started from
     :data:`~softlanding.model.preisach.VALVE_PREISACH`.
     """
-    from ..model import preset
     from ..identification.core import PARAMS, fit_core
     from ..identification.flux import estimate_flux
     from ..identification.synthetic import generate_core_record
+    from ..model import preset
     from ..model.preisach import VALVE_PREISACH, preisach_preset
 
     valve = actuator or preset("thesis-table-2.2")

@@ -32,12 +32,8 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..sim import montecarlo as mc
+from .published import THESIS_TABLE_3_3
 
-#: Table 3.3 as printed, for comparison only (never used in computations).
-THESIS_TABLE_3_3 = {
-    "making": {"eos": (0.0989, 353.6439, 0.0467), "pos": (0.0463, 75.1087, 0.0524)},
-    "breaking": {"eos": (0.1183, 516.0612, 0.0298), "pos": (0.0470, 78.4155, 0.0355)},
-}
 TABLE_FIELDS = ("expected_contact_velocity", "expected_bounced_acceleration", "energy")
 
 #: σ_z of the sweep (Fig. 3.5) [m]: a wide logarithmic range around Table 3.2's 2e-5 m.

@@ -20,17 +20,21 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import ParameterError
+from .published import THESIS_REDUCED_DIM
 
-__all__ = ["current_setup", "voltage_setup", "r2r_task", "r2r_study", "summarize",
+__all__ = ["nominal_actuator", "current_setup", "voltage_setup", "r2r_task", "r2r_study", "summarize",
            "experiment_study", "experiment_task", "improvements", "uncontrolled_making_input",
            "search_options", "make_parametrizations"]
 
 OPERATIONS = ("making", "breaking")
-#: Appendix C.1: the variables removed by Algorithm 4.4 in the thesis, in its order.
-THESIS_REMOVAL_ORDER = ("R_c0", "k_eddy", "k_sp_r")
 
 
-def _nominal_actuator(name: str = "thesis-table-3.1"):
+def nominal_actuator(name: str = "thesis-table-3.1"):
+    """The valve of a run-to-run study or session: a preset name or an actuator file.
+
+    ``thesis-table-3.1`` gets z_max = 1.4 mm, the stroke the thesis' run-to-run and sliding-mode
+    studies use with Table 3.1; any other preset name or file is loaded as it is.
+    """
     from ..model import load_actuator
 
     a = load_actuator(name)
@@ -48,8 +52,6 @@ def _nominal_actuator(name: str = "thesis-table-3.1"):
 #: single w3 reproduces both anchors; Chapter 3 keeps (1e6, 1, 1), the run-to-run setting uses
 #: (1e6, 1, 30).
 R2R_REFERENCE_WEIGHTS = (1e6, 1.0, 30.0)
-#: d after the dimension reduction in the thesis (Section 4.5.1).
-THESIS_REDUCED_DIM = 6
 
 
 @lru_cache(maxsize=8)
@@ -57,7 +59,7 @@ def _pos_reference(actuator_name: str, operation: str, weights: tuple = R2R_REFE
     from ..control.flatness import MotionReference
     from ..design.optimal import solve_optimal
 
-    a = _nominal_actuator(actuator_name)
+    a = nominal_actuator(actuator_name)
     return MotionReference.from_optimal(solve_optimal(a, operation, "pos", weights=tuple(weights)))
 
 
@@ -66,7 +68,7 @@ def nominal_parametrization(operation: str, *, actuator: str = "thesis-table-3.1
     """The d = 9 input function (4.57)-(4.62) of Section 4.5.1 on the POS reference of ``operation``."""
     from ..control.flatness import CurrentParametrization
 
-    return CurrentParametrization.for_actuator(_nominal_actuator(actuator),
+    return CurrentParametrization.for_actuator(nominal_actuator(actuator),
                                                _pos_reference(actuator, operation, tuple(weights)))
 
 
@@ -105,7 +107,7 @@ def current_setup(*, reduce: str = "thesis", actuator: str = "thesis-table-3.1",
 
 def voltage_setup(*, actuator: str = "thesis-table-B.1", tau_max: float = 3e-3) -> dict:
     """Appendix B: bang-bang (B.1) on the Table B.1 valve."""
-    a = _nominal_actuator(actuator)
+    a = nominal_actuator(actuator)
     return {"input": "voltage", "actuator": actuator, "u_min": a.u_min, "u_max": a.u_max, "tau_max": tau_max}
 
 
@@ -172,7 +174,7 @@ def r2r_task(indices, rng_seeds, *, setup: dict, search: str, commutations: int,
     from ..control.r2r import R2RLoop, SimulatedPlant
 
     params = make_parametrizations(setup)
-    a = _nominal_actuator(setup["actuator"])
+    a = nominal_actuator(setup["actuator"])
     n = len(indices)
     J = int(commutations)
     out = {f"{op}_cost": np.zeros((n, J)) for op in OPERATIONS}
@@ -230,11 +232,6 @@ def summarize(result) -> dict:
 
 
 # ------------------------------------------------------------------ Section 4.5.4, simulated counterpart
-#: Section 4.5.4: average improvement of the normalized making cost over the uncontrolled case,
-#: measured on five real valves (ten sessions each); reported for comparison only.
-THESIS_EXPERIMENT_IMPROVEMENT = {25: {"ps": 0.13, "nm": 0.15, "bo": 0.25}, 200: {"ps": 0.35, "nm": 0.44, "bo": 0.64}}
-
-
 def _offset_plant(plant, offset: int):
     """A plant whose commutation j is commutation j + offset of ``plant`` (a new session on the
     same unit: same unit-to-unit draw, fresh cycle-to-cycle perturbations)."""
@@ -271,7 +268,7 @@ def experiment_task(indices, rng_seeds, *, setup: dict, search: str, commutation
     from ..control.r2r import R2RLoop, SimulatedPlant
 
     params = make_parametrizations(setup)
-    a = _nominal_actuator(setup["actuator"])
+    a = nominal_actuator(setup["actuator"])
     J = int(commutations)
     n = len(indices)
     out = {"making_normalized": np.zeros((n, J)), "making_cost": np.zeros((n, J)), "uncontrolled_cost": np.zeros(n),

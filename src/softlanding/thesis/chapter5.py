@@ -20,9 +20,7 @@ import math
 import time
 from typing import Iterable, Mapping, Sequence
 
-#: Values printed in the thesis (Section 5.3), for comparison only (never used in computations).
-THESIS_U_MAX_REQUIRED = {4e-3: 45.56, 5e-3: 35.82}  # V, Section 5.3.1
-THESIS_UNCONTROLLED = {"making": -1.572, "breaking": 0.873}  # m/s, Section 5.3.2
+from .published import THESIS_U_MAX_REQUIRED, THESIS_UNCONTROLLED
 
 #: Sampling periods of the sweep [s]: 1 µs to 100 µs, three per decade.
 DEFAULT_SAMPLE_PERIODS = (1e-6, 2e-6, 5e-6, 1e-5, 2e-5, 5e-5, 1e-4)

@@ -20,8 +20,7 @@ from pathlib import Path
 from ..model import preset
 from ..plotting.design import plot_full_cycle_signal
 from ..sim import piecewise_constant, simulate
-
-THESIS_UNCONTROLLED = {"making": -1.572, "breaking": 0.873}  # m/s, Section 5.3.2
+from .published import THESIS_UNCONTROLLED
 
 
 def run_demo(out: Path | str = "out/demo", half_period: float = 15e-3) -> dict:

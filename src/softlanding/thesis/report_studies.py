@@ -30,8 +30,9 @@ from ..plotting import (
     plot_sigma_z_sweep,
     plot_worst_case,
 )
+from .published import THESIS_C1
+from .published import THESIS_REMOVAL_ORDER as THESIS_REMOVED
 from .report import Study
-
 
 # ------------------------------------------------------------------------------------ Chapter 2
 
@@ -42,7 +43,8 @@ def four_pulse(ctx):
     thesis' MATLAB times."""
     from ..model import preset
     from ..sim import simulate
-    from .chapter2 import THESIS_TIMING_MS, four_pulse_signal, four_pulse_timing
+    from .chapter2 import four_pulse_signal, four_pulse_timing
+    from .published import THESIS_TIMING_MS
 
     valve = preset("thesis-table-2.2")
     timing = four_pulse_timing(valve, repeat=ctx.pick(3, 20, 50), interpreted_repeat=ctx.pick(1, 3, 10))
@@ -139,7 +141,8 @@ def gap_fit(ctx):
 def model_comparison(ctx):
     """Table 2.5 and Fig. 2.9: RAM-FK, RAM-JA and a RAM-GP refit fitted to records generated with
     RAM-GP (the thesis fitted to measurements; ours are synthetic, see docs/ram-gp.md)."""
-    from .chapter2 import THESIS_TABLE_2_5, compare_models_over_records
+    from .chapter2 import compare_models_over_records
+    from .published import THESIS_TABLE_2_5
 
     path_png = ctx.out_dir / "figures" / f"{ctx.key}_loops.png"
     over = compare_models_over_records(range(ctx.pick(1, 1, 5)), quick=ctx.size != "full", plot=str(path_png))
@@ -237,7 +240,8 @@ def identifiability_ranks(ctx):
 
 def table_3_3(ctx):
     """Table 3.3: E[|V_c|], E[|A_b|] and energy of EOS and POS, making and breaking."""
-    from .chapter3 import TABLE_FIELDS, THESIS_TABLE_3_3
+    from .chapter3 import TABLE_FIELDS
+    from .published import THESIS_TABLE_3_3
     from .chapter3 import table_3_3 as compute
 
     t = compute()
@@ -428,12 +432,8 @@ def r2r_comparison(ctx):
 def r2r_experiment(ctx):
     """Section 4.5.4 (Fig. 4.3), simulated counterpart: five perturbed valves, ten R2R sessions each,
     making costs normalized by the valve's uncontrolled (0 → 60 V square pulse) cost."""
-    from .chapter4 import (
-        THESIS_EXPERIMENT_IMPROVEMENT,
-        current_setup,
-        experiment_study,
-        improvements,
-    )
+    from .chapter4 import current_setup, experiment_study, improvements
+    from .published import THESIS_EXPERIMENT_IMPROVEMENT
 
     units, sessions = ctx.pick(1, 5, 5), ctx.pick(1, 2, 10)
     commutations = ctx.pick(6, 200, 200)
@@ -511,16 +511,14 @@ def voltage_r2r(ctx):
 # ------------------------------------------------------------------------------------ Appendix C
 
 
-#: The first replacement vectors χ_\7 printed in Appendix C.1 ((C.1) making, (C.2) breaking), for comparison only.
-THESIS_C1 = {"making": (108, 31, 25, 23, 26, -111, 0, 106, -7), "breaking": (43, 103, 23, 29, -15, -115, 0, 81, -22)}
-THESIS_REMOVED = ("R_c0", "k_eddy", "k_sp_r")
 
 
 def dimension_reduction(ctx):
     """Appendix C.1: Algorithm 4.4 on the Section 4.5.1 setting (χ_tol = 1 mA), the replacement
     vectors against (C.1)-(C.2) and the removed variables against the thesis' R_c0, k_eddy, k_sp#."""
     from ..control.reduction import reduce_dimension, sensitivity_history
-    from .chapter4 import R2R_REFERENCE_WEIGHTS, THESIS_REDUCED_DIM, nominal_parametrization
+    from .chapter4 import R2R_REFERENCE_WEIGHTS, nominal_parametrization
+    from .published import THESIS_REDUCED_DIM
 
     rows = []
     histories = {"tolerance": 1e-3}
@@ -603,7 +601,11 @@ def reduction_r2r(ctx):
 
 def smc_convergence(ctx):
     """Section 5.3.1, Fig. 5.2: the sufficient switching amplitude (5.38) and the infeasible 3 ms motion."""
-    from .chapter5 import THESIS_U_MAX_REQUIRED, convergence_study, reference_signal_sets
+    from .chapter5 import (
+        THESIS_U_MAX_REQUIRED,
+        convergence_study,
+        reference_signal_sets,
+    )
 
     study = convergence_study()
     rows = []
@@ -631,7 +633,8 @@ def smc_convergence(ctx):
 
 def uncontrolled_velocities(ctx):
     """Section 5.3.2: impact velocities of the uncontrolled 50 V / 0 V square wave."""
-    from .chapter5 import THESIS_UNCONTROLLED, uncontrolled_baseline
+    from .chapter5 import uncontrolled_baseline
+    from .published import THESIS_UNCONTROLLED
 
     b = uncontrolled_baseline()
     for op in ("making", "breaking"):
