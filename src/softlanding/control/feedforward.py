@@ -22,6 +22,7 @@ Every segment evaluator maps a time t [s] to ``(z, v, φ, F_c, ι, u)`` in SI un
 
 from __future__ import annotations
 
+from ..design.optimal import takeoff_flux
 from ..errors import SimulationError
 from ..model import symbolic
 from ..model.forces import flux_for_force
@@ -58,8 +59,6 @@ class RamJaFeedforward:
 
     def rest_flux(self, z) -> float:
         """Flux [Wb] whose magnetic force balances the spring at rest on ``z`` (take-off flux, (3.8))."""
-        from ..design.optimal import takeoff_flux
-
         return takeoff_flux(self.actuator, z)
 
     def motion_flux(self, z, v, acc, jerk, t=None):

@@ -36,10 +36,12 @@ from typing import Sequence
 import numpy as np
 from numba import njit
 
+from ..design.polynomial import quintic_motion
 from ..errors import ParameterError, SignalError
 from ..model.forces import flux_for_force
 from ..model.reluctance import gap_reluctance_all
 from ..model.saturation import core_reluctance_fk, saturation_margin
+from ..sim.signals import LINEAR, Signal
 
 __all__ = [
     "THETA_NAMES",
@@ -218,8 +220,6 @@ class MotionReference:
     @classmethod
     def quintic(cls, operation: str, z_min: float, z_max: float, duration: float, n: int = 2001):
         """Rest-to-rest fifth-degree polynomial motion (5.32) between z_min and z_max."""
-        from ..design.polynomial import quintic_motion
-
         if not (duration > 0 and z_max > z_min > 0):
             raise ParameterError("quintic reference needs duration > 0 and z_max > z_min > 0")
         z0, zf = (z_max, z_min) if operation == "making" else (z_min, z_max)
@@ -528,8 +528,6 @@ class CurrentParametrization:
 
     def signal(self, chi, *, warn: bool = True):
         """The complete commutation as a current :class:`~softlanding.sim.signals.Signal`."""
-        from ..sim.signals import LINEAR, Signal
-
         times, vals, _, rep = self.signal_knots(chi, warn=warn)
         if not np.all(np.isfinite(vals)):
             raise SignalError("feedforward current is not finite; check the decision vector and bounds")

@@ -52,7 +52,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ParameterError, SimulationError
-from .flatness import THETA_NAMES, CurrentParametrization
+from .flatness import THETA_NAMES, CurrentParametrization, flatness_current_theta
 
 __all__ = ["ReductionStep", "ReductionResult", "sensitivities", "min_norm_replacement", "reduce_dimension",
            "sensitivity_history"]
@@ -78,8 +78,6 @@ def sensitivities(param: CurrentParametrization, step: float = 1e-4,
         cols.append((up - dn) / (2 * step))
     G = np.column_stack(cols)
     if min_flux_fraction > 0.0:
-        from .flatness import flatness_current_theta
-
         _, phi, _, _ = flatness_current_theta(param.theta(np.zeros(d)), param.gap, param._grid, warn=False)
         keep = phi >= min_flux_fraction * np.max(phi)
         G, t = G[keep], t[keep]

@@ -48,10 +48,12 @@ import numpy as np
 
 from ..errors import ParameterError, SimulationError
 from ..model.forces import flux_for_force_array, magnetic_force_array
-from ..model.reluctance import gap_reluctance_all_array
+from ..model.reluctance import gap_reluctance, gap_reluctance_all_array
 from ..model.saturation import core_mmf_fk, core_reluctance_fk_array, flux_from_current_fk
 from ..sim.layout import MECH_LOWER, MECH_MOTION, MECH_UPPER, Status
+from ..sim.reference import simulate_reference
 from ..sim.result import Contact
+from ..sim.sampled_plant import held_input_plant, plant_state
 from ._sampled_loop import STOP_LOWER, STOP_NONE, STOP_UPPER, sampled_closed_loop, switching_law
 
 __all__ = [
@@ -304,8 +306,6 @@ def _initial_state(actuator, z0: float, u_max: float):
         return np.array([actuator.z_max, 0.0, 0.0]), MECH_UPPER
     if abs(z0 - actuator.z_min) <= tol:
         # held closed before the trajectory starts: steady state of the full supply voltage
-        from ..model.reluctance import gap_reluctance
-
         Rg = gap_reluctance(actuator.z_min, actuator.R_g0, actuator.dR_g0, actuator.k1, actuator.k2)
         phi = flux_from_current_fk(u_max / actuator.R, actuator.N, Rg, actuator.R_c0, actuator.phi_sat)
         return np.array([actuator.z_min, 0.0, phi]), MECH_LOWER
@@ -350,8 +350,6 @@ def simulate_closed_loop(actuator, trajectory, controller: SlidingModeController
     -------
     ClosedLoopResult
     """
-    from ..sim.sampled_plant import held_input_plant, plant_state
-
     if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
         raise ParameterError(f"substeps = {substeps!r} must be a positive integer")
     L = _loop_setup(actuator, trajectory, controller, sample_period, t_end, initial_state, rtol)
@@ -458,8 +456,6 @@ def simulate_closed_loop_reference(actuator, trajectory, controller: SlidingMode
     alternative" of ``benchmarks/bench_smc.py``. Records at the sampling instants only; the
     arguments are those of :func:`simulate_closed_loop`.
     """
-    from ..sim.reference import simulate_reference
-
     L = _loop_setup(actuator, trajectory, controller, sample_period, t_end, initial_state, rtol)
     ts = L["t_samples"]
     n = ts.size - 1

@@ -24,6 +24,8 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import ParameterError
+from ..model import symbolic as S
+from ..model.reluctance import gap_reluctance_d1
 from .optimal import (
     DEFAULT_SIGMA_Z,
     DEFAULT_T_FINAL,
@@ -90,8 +92,6 @@ class CollocationResult:
 
 def _model(ca, a, method, operation, sigma_z, mu_z, weights, p_contact, eps_acc):
     """CasADi functions of the dynamics and the running costs (the model of :mod:`..model.symbolic`)."""
-    from ..model import symbolic as S
-
     z = ca.SX.sym("z")
     v = ca.SX.sym("v")
     phi = ca.SX.sym("phi")
@@ -211,7 +211,6 @@ def solve_collocation(actuator, operation: str = "making", method: str = "pos", 
     zg = z0 + (zf - z0) * sm
     vg = (zf - z0) * (30 * tg ** 2 - 60 * tg ** 3 + 30 * tg ** 4) / T
     ag = (zf - z0) * (60 * tg - 180 * tg ** 2 + 120 * tg ** 3) / T ** 2
-    from ..model.reluctance import gap_reluctance_d1
 
     d1 = np.array([gap_reluctance_d1(float(zz), a.R_g0, a.dR_g0, a.k1, a.k2) for zz in zg])
     pg = np.sqrt(np.maximum(2 * (a.k_sp * (a.z_sp - zg) - a.c_f * vg - a.m_mov * ag) / d1, (1e-3 * a.phi_sat) ** 2))

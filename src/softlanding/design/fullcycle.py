@@ -29,6 +29,10 @@ from typing import Any
 import numpy as np
 
 from ..errors import ParameterError
+from ..model.reluctance import gap_reluctance
+from ..model.saturation import core_mmf_fk, core_reluctance_fk, flux_from_current_fk
+from ..sim.signals import LINEAR, Signal, write_signal_csv
+from ..sim.simulate import simulate
 
 __all__ = ["FullCycleSignal", "full_cycle", "pre_takeoff_time"]
 
@@ -36,8 +40,6 @@ _STEP = 1e-9  # s: width of the linear ramp that represents a voltage step betwe
 
 
 def _gap(actuator, z):
-    from ..model.reluctance import gap_reluctance
-
     return gap_reluctance(float(z), actuator.R_g0, actuator.dR_g0, actuator.k1, actuator.k2)
 
 
@@ -56,8 +58,6 @@ def pre_takeoff_time(actuator, z: float, phi_start: float, phi_takeoff: float, v
         there, e.g. a holding voltage too low to lift the armature).
     """
     from scipy.integrate import solve_ivp
-
-    from ..model.saturation import core_reluctance_fk
 
     a = actuator
     Rg = _gap(a, z)
@@ -144,8 +144,6 @@ class FullCycleSignal:
         Steps between intervals are ramps of 1 ns. Apply with
         ``simulate(actuator, sig, input="voltage", **self.simulate_options("voltage"))``.
         """
-        from ..sim.signals import LINEAR, Signal
-
         t, v = self._voltage_knots
         return Signal(t, v, LINEAR, "voltage", f"{self.method.upper()} {self.operation} full-cycle voltage")
 
@@ -154,8 +152,6 @@ class FullCycleSignal:
 
         Apply with ``simulate(actuator, sig, input="current", **self.simulate_options("current", actuator))``.
         """
-        from ..sim.signals import LINEAR, Signal
-
         return Signal(self.time, self.current, LINEAR, "current",
                       f"{self.method.upper()} {self.operation} full-cycle current")
 
@@ -186,8 +182,6 @@ class FullCycleSignal:
         ``input="current"`` applies :meth:`current_signal` as an ideal current source. Extra
         keyword arguments go to :func:`softlanding.sim.simulate` (e.g. ``t_end``, ``record``).
         """
-        from ..sim.simulate import simulate
-
         act = self.actuator if actuator is None else actuator
         sig = self.voltage_signal() if input == "voltage" else self.current_signal()
         opts = self.simulate_options(input, act)
@@ -196,8 +190,6 @@ class FullCycleSignal:
 
     def to_csv(self, path) -> None:
         """Write ``time [s], voltage [V], current [A]`` (uniform samples) for a waveform generator."""
-        from ..sim.signals import write_signal_csv
-
         write_signal_csv(path, self.time, voltage=self.voltage, current=self.current)
 
 
@@ -224,10 +216,6 @@ def full_cycle(actuator, operation: str, trajectory, *, hold_time: float | None 
     -------
     FullCycleSignal
     """
-    from ..model.saturation import core_mmf_fk, flux_from_current_fk
-    from ..sim.signals import LINEAR, Signal
-    from ..sim.simulate import simulate
-
     if operation not in ("making", "breaking"):
         raise ParameterError(f"operation = {operation!r}: use 'making' or 'breaking'")
     if getattr(trajectory, "operation", None) != operation:

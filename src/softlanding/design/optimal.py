@@ -47,6 +47,9 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..errors import ParameterError, SimulationError
+from ..model.forces import flux_for_force, magnetic_force_array
+from ..model.reluctance import gap_reluctance, gap_reluctance_d1
+from ..model.saturation import core_reluctance_fk
 from . import _optimal_generated as _gen
 
 __all__ = [
@@ -87,15 +90,11 @@ class OptimalControlError(SimulationError):
 
 # ------------------------------------------------------------------------------------ helpers
 def _gap_d1(actuator, z):
-    from ..model.reluctance import gap_reluctance_d1
-
     return gap_reluctance_d1(float(z), actuator.R_g0, actuator.dR_g0, actuator.k1, actuator.k2)
 
 
 def _core_reluctance(actuator, phi):
     """R_c(φ) [1/H] of (2.37)/(3.41), the denominator floored at 1e-12 beyond saturation."""
-    from ..model.saturation import core_reluctance_fk
-
     return core_reluctance_fk(float(phi), actuator.R_c0, actuator.phi_sat)
 
 
@@ -115,15 +114,12 @@ def takeoff_flux(actuator, z: float) -> float:
         raise ParameterError(
             f"the spring force k_sp (z_sp - z) = {f_spring:g} N at z = {z:g} m is not positive, so no "
             "magnetic flux balances it; check k_sp and z_sp (z_sp must exceed z_max)")
-    from ..model.forces import flux_for_force
 
     return float(flux_for_force(_gap_d1(actuator, z), -f_spring))  # (2.19) solved for φ
 
 
 def _holding_voltage(actuator, z, phi):
     """Steady voltage that keeps the flux ``phi`` at rest at ``z``: u = R (R_g + R_c) φ / N, (3.40b)."""
-    from ..model.reluctance import gap_reluctance
-
     Rg = gap_reluctance(float(z), actuator.R_g0, actuator.dR_g0, actuator.k1, actuator.k2)
     return actuator.R * (Rg + _core_reluctance(actuator, phi)) * phi / actuator.N
 
@@ -169,9 +165,6 @@ def minimum_travel_time(actuator, operation: str, u_lb: float, u_ub: float, t_ma
     stop is not reached within ``t_max``. Used to reject a t_f that is too short.
     """
     from scipy.integrate import solve_ivp
-
-    from ..model.forces import magnetic_force_array
-    from ..model.reluctance import gap_reluctance
 
     a = actuator
     making = operation == "making"

@@ -29,6 +29,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..model.saturation import core_mmf_fk_array, core_reluctance_fk_array
+from .model import EstimatorModel
 
 
 @dataclass(frozen=True)
@@ -164,8 +165,6 @@ def estimator_model_for_record(actuator, record):
     The maps (6.4), (6.39) and Table 2.1(a) of :meth:`EstimatorModel.from_actuator` for the
     mechanics and the gap; the core constants from :func:`fit_core_to_record`.
     """
-    from .model import EstimatorModel
-
     lam_max = float(np.max(np.abs(record_flux_linkage(record, actuator.R))))
     placeholder = EstimatorModel.from_actuator(actuator, R_c0=1.0, lambda_sat=10.0 * lam_max if lam_max > 0 else 1.0)
     fit = fit_core_to_record(placeholder, record)

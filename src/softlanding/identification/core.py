@@ -34,9 +34,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import SoftlandingError
+from ..model.preisach import PreisachParameters
+from ..records import Record
+from ..sim import simulate
+from ..sim.result import sample_trajectory
+from ..sim.signals import piecewise_constant
 from . import IdentificationError
 from .flux import FluxEstimate, estimate_flux, plateaus
-from ..records import Record
 
 PARAMS = {
     "fk": ("R_c0", "phi_sat"),
@@ -129,8 +133,6 @@ class CoreFit:
 
 def applied_voltage(record: Record, mode: str = "plateaus"):
     """The model input from a record: piecewise-constant plateau reconstruction or the raw samples."""
-    from ..sim.signals import piecewise_constant
-
     if mode == "measured":
         return piecewise_constant(record.time, record.voltage, "voltage")
     if mode != "plateaus":
@@ -214,15 +216,10 @@ class CoreProblem:
 
     def simulate(self, values: dict):
         """Simulated (φ, ι) on the evaluation grid for the core parameters ``values``."""
-        from ..sim import simulate
-        from ..sim.result import sample_trajectory
-
         self.n_eval += 1
         kw = {}
         act = self.actuator
         if self.model == "gp":
-            from ..model.preisach import PreisachParameters
-
             base = self.preisach_base or PreisachParameters(M_s=1e6, H_c=100.0, sigma=100.0)
             kw["preisach"] = base.with_overrides(**values)
         else:

@@ -27,8 +27,10 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ..model.constants import MU0
-from . import IdentificationError
 from ..records import Record
+from ..sim import simulate
+from ..sim.signals import piecewise_constant
+from . import IdentificationError
 
 AMPLITUDES = (1.0, 2.0, 4.0, 6.0, 9.0)
 
@@ -53,8 +55,6 @@ NO_NOISE = ProbeNoise(0.0, 0.0, 0.0, 0, 1.25)
 def protocol_signal(amplitudes=AMPLITUDES, frequency: float = 10.0, periods: int = 3, bipolar: bool = True):
     """Piecewise-constant voltage of the core protocol; returns (Signal, t_end, blocks) where blocks are
     (t_start, t_end, amplitude) of each amplitude."""
-    from ..sim.signals import piecewise_constant
-
     if frequency <= 0 or periods < 1:
         raise IdentificationError("frequency must be > 0 Hz and periods >= 1")
     T = 1.0 / frequency
@@ -86,8 +86,6 @@ def _snap_to_samples(sig, T):
     """Move switching times that miss the sample grid k T only by rounding (the protocol's times are
     sums of floats) onto it, so that a sample at a switching instant sees the new voltage and the
     current after the switching, as the simulation does; switching times between samples stay."""
-    from ..sim.signals import piecewise_constant
-
     k = np.round(sig.times / T)
     on_grid = np.abs(sig.times - k * T) <= 1e-6 * T
     times = np.where(on_grid, k * T, sig.times)
@@ -103,8 +101,6 @@ def generate_core_record(actuator, model: str = "ja", *, preisach=None, amplitud
     Returns a :class:`Record` whose ``truth`` holds the noise-free ``flux`` [Wb] and ``current`` [A],
     the model name and its core parameters; ``metadata`` holds the protocol settings.
     """
-    from ..sim import simulate
-
     sig, t_end, blocks = protocol_signal(amplitudes, frequency, periods, bipolar)
     z = actuator.z_min if position is None else float(position)
     T = 1.0 / sampling_rate

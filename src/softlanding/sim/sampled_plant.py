@@ -25,8 +25,11 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from ..errors import SimulationError
 from . import layout as L
 from .kernel import _electrical, _prepare, integrate
+from .signals import constant
+from .simulate import simulation_input
 
 #: status of a successful advance (``layout.Status.OK``)
 OK = int(L.Status.OK)
@@ -74,9 +77,6 @@ def held_input_plant(actuator, *, model: str = "fk", input: str = "voltage", dio
                      rtol: float = 1e-8, atol=None, max_steps: int = 1_000_000, preisach=None) -> HeldInputPlant:
     """The validated plant of ``actuator`` for :func:`advance` (arguments as in
     :func:`softlanding.sim.simulate`; ``max_steps`` is the step budget of one interval)."""
-    from .signals import constant
-    from .simulate import simulation_input
-
     inp = simulation_input(actuator, constant(0.0), model=model, input=input, t_end=1.0, y0=np.zeros(L.NX),
                            mech0=L.MECH_MOTION, fixed=False, rtol=rtol, atol=atol, max_steps=max_steps,
                            record=False, diode=diode, preisach=preisach)
@@ -87,8 +87,6 @@ def held_input_plant(actuator, *, model: str = "fk", input: str = "voltage", dio
 def plant_state(y0, mode: int, memory=None) -> PlantState:
     """A :class:`PlantState` from the initial state (z, v, e1, e2), the mode q (1..6) and the RAM-GP
     memory (a :class:`~softlanding.sim.layout.PreisachMemory`; default demagnetized)."""
-    from ..errors import SimulationError
-
     y = np.ascontiguousarray(y0, dtype=float).copy()
     if y.shape != (L.NX,) or not np.all(np.isfinite(y)):
         raise SimulationError("initial state must be 4 finite numbers (z, v, e1, e2)")

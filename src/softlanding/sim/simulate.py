@@ -24,13 +24,14 @@ import numpy as np
 
 from ..errors import ParameterError, SignalError, SimulationError
 from ..model.preisach import PreisachParameters, preisach_preset
+from ..model.reduced import reduce_fk, reduce_ja
 from ..model.reluctance import gap_reluctance
 from ..model.saturation import core_energy_fk, core_mmf_fk, flux_from_current_fk
 from . import integrator
 from . import layout as L
 from .layout import KernelInput, KernelOutput, PreisachMemory
 from .result import Contact, SimulationResult
-from .signals import Signal, constant, from_callable
+from .signals import Signal, constant, from_callable, piecewise_constant
 
 MODELS = ("fk", "ja", "gp")
 INPUTS = ("voltage", "current")
@@ -81,8 +82,6 @@ def pack_parameters(actuator, model: str = "fk", reduced: bool = False) -> np.nd
     for name in _COMMON + _CORE[model]:
         p[L.PARAMETER_INDEX[name]] = getattr(actuator, name)
     if reduced:
-        from ..model.reduced import reduce_fk, reduce_ja
-
         p[L.P_N] = 1.0
         if model == "fk":
             r = reduce_fk(actuator)
@@ -137,8 +136,6 @@ def as_signal(signal, t_end: float | None = None, quantity: str = "") -> Signal:
             raise SignalError("a callable input needs t_end to be sampled")
         return from_callable(signal, t_end, quantity=quantity)
     if isinstance(signal, (tuple, list)) and len(signal) == 2:
-        from .signals import piecewise_constant
-
         return piecewise_constant(signal[0], signal[1], quantity)
     raise SignalError(
         f"input of type {type(signal).__name__} is not understood; give a number, a Signal, "
