@@ -3,3 +3,8 @@
 Submodules are imported on demand (``from softlanding.thesis import chapter5``) so that importing
 this package stays cheap.
 """
+
+#: The submodules: the thesis' published values, one study module per chapter, the demo, and the
+#: reproduction report (engine, records and HTML, the registry of studies).
+__all__ = ["chapter2", "chapter3", "chapter4", "chapter5", "chapter6", "demo", "published", "report",
+           "report_studies", "reproduce"]
