@@ -73,9 +73,14 @@ def test_saturation_array_matches_scalar_inside_and_is_infinite_beyond():
     Rc = core_reluctance_fk_array(phi, R_c0, phi_sat)
     Fc = core_mmf_fk_array(phi, R_c0, phi_sat)
     for k, p in enumerate(phi.tolist()):
-        assert Rc[k] == core_reluctance_fk(p, R_c0, phi_sat) == R_c0 / (1.0 - abs(p) / phi_sat)
+        # the array and scalar forms evaluate one source (equal); the printed form, with a division by
+        # phi_sat instead of a product with 1/phi_sat, differs by rounding: the margin by at most two
+        # units in the last place of 1 (4.4e-16, absolute), hence R_c relatively by 4.4e-16 / margin
+        assert Rc[k] == core_reluctance_fk(p, R_c0, phi_sat)
+        printed_margin = 1.0 - abs(p) / phi_sat
+        assert saturation_margin(p, phi_sat) == pytest.approx(printed_margin, rel=0, abs=4.5e-16)
+        assert Rc[k] == pytest.approx(R_c0 / printed_margin, rel=4.5e-16 / printed_margin, abs=0)
         assert Fc[k] == core_mmf_fk(p, R_c0, phi_sat)
-        assert saturation_margin(p, phi_sat) == 1.0 - abs(p) / phi_sat
     # at and beyond saturation: no physical value in the array forms, a huge floor in the scalar
     beyond = np.array([phi_sat, -phi_sat, 2 * phi_sat, 0.5 * phi_sat])
     assert core_reluctance_fk_array(beyond, R_c0, phi_sat)[:3].tolist() == [math.inf] * 3

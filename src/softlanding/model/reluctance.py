@@ -7,7 +7,7 @@ The total gap reluctance (2.30) is
 with R_g0 [1/H] the position-independent gaps, dR_g0 [1/(H m)] the thesis' R'_g,0, k1 [1/m] and
 k2 [m] the fringing constants (2.31). Floats in SI throughout.
 
-The formula is written once, in :func:`_gap_expressions` (plain arithmetic and ``np.log``). The
+The formula is written once, in :func:`_gap_terms` (plain arithmetic and ``np.log``). The
 scalar functions below are that source compiled with numba (``njit``, also callable from Python
 with floats; the logarithm is libm's); :func:`gap_reluctance_all_array` evaluates the same
 source with numpy on arrays (numpy's logarithm, which can differ from libm's in the last bit).
@@ -20,23 +20,31 @@ from numba import njit
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _gap_expressions(z, R_g0, dR_g0, k1, k2):
-    """(D, R_g, R_g', R_g'') at z > 0: the denominator and (2.30), (2.32) and its derivative.
+def _gap_terms(z, R_g0, dR_g0, k1, ln_k2):
+    """(D, R_g, R_g', R_g'') at z > 0 from ln k2: the denominator, (2.30), (2.32) and its derivative.
 
-    With L = ln(k2/z), D = 1 + k1 z L and D' = k1 (L − 1) (L taken as ln k2 − ln z, which stays
-    finite where k2/z would overflow, at subnormal z):
-    R_g = R_g0 + dR_g0 z / D (2.30), R_g' = dR_g0 (1 + k1 z) / D² (2.32) and
-    R_g'' = dR_g0 (k1 D − 2 (1 + k1 z) D') / D³. The single written form of these expressions:
-    numba compiles it into its callers (``inline="always"``: a caller's compiler flags apply and
-    no separate overload is kept), ``_gap_expressions.py_func`` runs it with numpy on arrays.
+    With L = ln(k2/z) = ln k2 − ln z (finite where k2/z would overflow, at subnormal z),
+    D = 1 + k1 z L and D' = k1 (L − 1): R_g = R_g0 + dR_g0 z / D (2.30),
+    R_g' = dR_g0 (1 + k1 z) / D² (2.32) and R_g'' = dR_g0 (k1 D − 2 (1 + k1 z) D') / D³, with 1/D
+    formed once. The single written form of these expressions: numba compiles it into its callers
+    (``inline="always"``: a caller's compiler flags apply, no separate overload is kept, and the
+    terms a caller does not use are dropped), ``_gap_terms.py_func`` runs it with numpy on arrays.
+    The compiled integrator passes ln k2 precomputed once per run.
     """
-    L = np.log(k2) - np.log(z)
-    D = 1.0 + k1 * z * L
-    dD = k1 * (L - 1.0)
-    Rg = R_g0 + dR_g0 * z / D
-    d1 = dR_g0 * (1.0 + k1 * z) / (D * D)
-    d2 = dR_g0 * (k1 * D - 2.0 * (1.0 + k1 * z) * dD) / (D * D * D)
+    k1z = k1 * z
+    L = ln_k2 - np.log(z)
+    D = 1.0 + k1z * L
+    inv_D = 1.0 / D
+    Rg = R_g0 + dR_g0 * z * inv_D
+    d1 = dR_g0 * (1.0 + k1z) * inv_D * inv_D
+    d2 = dR_g0 * (k1 * D - 2.0 * (1.0 + k1z) * (k1 * (L - 1.0))) * inv_D * inv_D * inv_D
     return D, Rg, d1, d2
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _gap_expressions(z, R_g0, dR_g0, k1, k2):
+    """(D, R_g, R_g', R_g'') at z > 0: :func:`_gap_terms` with ln k2."""
+    return _gap_terms(z, R_g0, dR_g0, k1, np.log(k2))
 
 
 @njit(cache=True, error_model="numpy")
@@ -131,22 +139,20 @@ def gap_reluctance_all_array(z, R_g0, dR_g0, k1, k2):
     z = np.asarray(z, dtype=float)
     inside = z > 0.0
     if inside.all():
-        _, Rg, d1, d2 = _gap_expressions.py_func(z, R_g0, dR_g0, k1, k2)
+        _, Rg, d1, d2 = _gap_terms.py_func(z, R_g0, dR_g0, k1, np.log(k2))
         return Rg, d1, d2
-    _, Rg, d1, d2 = _gap_expressions.py_func(np.where(inside, z, 1.0), R_g0, dR_g0, k1, k2)
+    _, Rg, d1, d2 = _gap_terms.py_func(np.where(inside, z, 1.0), R_g0, dR_g0, k1, np.log(k2))
     return np.where(inside, Rg, R_g0), np.where(inside, d1, dR_g0), np.where(inside, d2, -np.inf)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def gap_reluctance_and_d1_inline(z, R_g0, dR_g0, k1, ln_k2):
-    """(R_g, R_g') of (2.30), (2.32), (2.33) for compiled integrators: one logarithm, one division.
+    """(R_g, R_g') of (2.30), (2.32), (2.33) for compiled integrators, from ln k2 precomputed.
 
-    Same formula as :func:`gap_reluctance_and_d1` written as D = 1 + k1 z (ln k2 − ln z) with
-    ``ln_k2`` = ln(k2) precomputed and 1/D formed once. Inlined (numba ``inline="always"``) into the
-    compiled caller, whose floating-point flags it then takes.
+    :func:`gap_reluctance_and_d1` with ``ln_k2`` = ln(k2); inlined (numba ``inline="always"``) into
+    the compiled caller, whose floating-point flags it then takes.
     """
     if z <= 0.0:
         return R_g0, dR_g0
-    k1z = k1 * z
-    inv_D = 1.0 / (1.0 + k1z * (ln_k2 - math.log(z)))
-    return R_g0 + dR_g0 * z * inv_D, dR_g0 * (1.0 + k1z) * inv_D * inv_D
+    _, Rg, d1, _ = _gap_terms(z, R_g0, dR_g0, k1, ln_k2)
+    return Rg, d1

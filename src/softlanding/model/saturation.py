@@ -5,7 +5,8 @@ The core magnetomotive force of RAM-FK is F_c(φ) = R_c(φ) φ with R_c(φ) = R_
 step past φ_sat; the denominator is then floored at 1e-12 so that the value is huge (and the step
 is rejected by the error control) instead of changing sign.
 
-The denominator 1 − |φ|/φ_sat is written once, in :func:`saturation_margin`; the scalar
+The denominator 1 − |φ|/φ_sat is written once, in :func:`saturation_margin_inv` (from 1/φ_sat,
+which the compiled integrator precomputes); the scalar
 functions are compiled with numba (also callable from Python with floats) and
 :func:`core_reluctance_fk_array` evaluates the same source with numpy on arrays. The reduced
 model's core term R_c0#/(1 − |λ|/λ_sat) (Table 2.1(a), (6.40)) is the same law in λ = N φ: pass
@@ -21,23 +22,41 @@ _FLOOR = 1e-12
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def saturation_margin(phi, phi_sat):
-    """Denominator 1 − |φ|/φ_sat of (2.37) [-]: 1 at zero flux, 0 at saturation, negative beyond.
+def saturation_margin_inv(phi, inv_phi_sat):
+    """Denominator 1 − |φ|/φ_sat of (2.37) [-] from 1/φ_sat, the single written form.
 
-    The single written form: numba compiles it into its callers (``inline="always"``, so a caller's
-    compiler flags apply and no separate overload is kept), ``saturation_margin.py_func`` runs it
-    with numpy on arrays.
+    1 at zero flux, 0 at saturation, negative beyond. numba compiles it into its callers
+    (``inline="always"``, so a caller's compiler flags apply and no separate overload is kept);
+    ``saturation_margin_inv.py_func`` runs it with numpy on arrays. The compiled integrator passes
+    1/φ_sat precomputed once per run; the other callers go through :func:`saturation_margin`.
     """
-    return 1.0 - np.abs(phi) / phi_sat
+    return 1.0 - np.abs(phi) * inv_phi_sat
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def saturation_margin(phi, phi_sat):
+    """Denominator 1 − |φ|/φ_sat of (2.37) [-] (:func:`saturation_margin_inv` with 1/φ_sat)."""
+    return saturation_margin_inv(phi, 1.0 / phi_sat)
+
+
+def _margin_array(phi, phi_sat):
+    """:func:`saturation_margin` on an array (the same source evaluated with numpy)."""
+    return saturation_margin_inv.py_func(phi, 1.0 / phi_sat)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _floored_margin_inv(phi, inv_phi_sat):
+    """:func:`saturation_margin_inv` floored at 1e-12 (the integrator guard of the module docstring)."""
+    d = saturation_margin_inv(phi, inv_phi_sat)
+    if d < _FLOOR:
+        d = _FLOOR
+    return d
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _floored_margin(phi, phi_sat):
     """:func:`saturation_margin` floored at 1e-12 (the integrator guard of the module docstring)."""
-    d = saturation_margin(phi, phi_sat)
-    if d < _FLOOR:
-        d = _FLOOR
-    return d
+    return _floored_margin_inv(phi, 1.0 / phi_sat)
 
 
 @njit(cache=True, error_model="numpy")
@@ -114,7 +133,7 @@ def core_reluctance_fk_array(phi, R_c0, phi_sat):
     R_c0, phi_sat : float
         Core reluctance at zero flux [1/H] and saturation flux [Wb] (or R_c0#, λ_sat).
     """
-    d = saturation_margin.py_func(np.asarray(phi, dtype=float), phi_sat)
+    d = _margin_array(np.asarray(phi, dtype=float), phi_sat)
     inside = d > 0.0
     if np.all(inside):
         return R_c0 / d
@@ -128,7 +147,7 @@ def core_mmf_fk_array(phi, R_c0, phi_sat):
     saturation, where there is no physical value (no floor).
     """
     phi = np.asarray(phi, dtype=float)
-    d = saturation_margin.py_func(phi, phi_sat)
+    d = _margin_array(phi, phi_sat)
     inside = d > 0.0
     if np.all(inside):
         return R_c0 * phi / d
@@ -137,19 +156,14 @@ def core_mmf_fk_array(phi, R_c0, phi_sat):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def core_mmf_fk_inline(phi, R_c0, inv_phi_sat):
-    """F_c(φ) of (2.37) for compiled integrators, with 1/φ_sat precomputed and the floor of
-    :func:`core_mmf_fk`; inlined into the compiled caller (numba ``inline="always"``)."""
-    d = 1.0 - abs(phi) * inv_phi_sat
-    if d < _FLOOR:
-        d = _FLOOR
-    return R_c0 * phi / d
+    """F_c(φ) of (2.37) for compiled integrators, as :func:`core_mmf_fk` with 1/φ_sat precomputed;
+    inlined into the compiled caller (numba ``inline="always"``)."""
+    return R_c0 * phi / _floored_margin_inv(phi, inv_phi_sat)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def core_mmf_fk_dphi_inline(phi, R_c0, inv_phi_sat):
     """dF_c/dφ of (2.37) for compiled integrators, as :func:`core_mmf_fk_dphi` with 1/φ_sat
     precomputed; inlined into the compiled caller (numba ``inline="always"``)."""
-    d = 1.0 - abs(phi) * inv_phi_sat
-    if d < _FLOOR:
-        d = _FLOOR
+    d = _floored_margin_inv(phi, inv_phi_sat)
     return R_c0 / (d * d)
