@@ -427,44 +427,66 @@ def _unit_mass(Hc: float, sigma: float, distribution: str = "lorentzian", sigma_
     return s * s * val
 
 
-#: Synthetic "true" core of the Chapter 2 valve used to generate RAM-GP records: the RAM-GP closest to
-#: the thesis' identified core, i.e. fitted (:func:`softlanding.thesis.chapter2.derive_valve_preisach`,
-#: bounded multi-start least squares (2.98)-(2.100), all six parameters, the mean-field coupling α_mf
-#: included) to a record of the full Section 2.5.2 protocol simulated with RAM-JA and Table 2.4b (the
-#: ``thesis-table-2.2`` valve), values rounded to four digits. The thesis fitted both models to the same
-#: measured core; with no measured core the RAM-JA of Table 2.4b stands in for it (docs/ram-gp.md). An
-#: input of the synthetic world.
-VALVE_PREISACH = PreisachParameters(M_s=4.985e5, H_c=220.5, sigma=441.8, M_rev=7.179e5, H_rev=1326.0, alpha=4.456e-4,
-                                    name="synthetic-valve")
+#: Names of the module's Preisach parameter sets, built on first use (:func:`_presets`): their
+#: validation evaluates the density (quadrature), which importing the simulator should not pay.
+_PRESET_NAMES = {"VALVE_PREISACH": "synthetic-valve", "VALVE_GAUSSIAN_CORE": "synthetic-valve-gaussian",
+                 "VALVE_COERCIVE_INTERACTION": "synthetic-valve-coercive-interaction"}
+_PRESET_CACHE: dict = {}
 
 
-#: A core that none of the fitted models contains: a Preisach core with a factorized *Gaussian*
-#: density, obtained the same way as :data:`VALVE_PREISACH` (``derive_valve_preisach(distribution=
-#: "gaussian")``, values rounded to four digits). Records made with it stand in for a measured core in
-#: the model comparison (``compare_models(preisach="synthetic-valve-gaussian")``): RAM-GP's
-#: Lorentzian refit no longer contains the truth. An input of the synthetic world.
-VALVE_GAUSSIAN_CORE = PreisachParameters(M_s=3.030e5, H_c=33.99, sigma=832.7, M_rev=9.520e5, H_rev=2121.0,
-                                         alpha=1.113e-3, name="synthetic-valve-gaussian", distribution="gaussian")
+def _presets() -> dict:
+    """The named Preisach parameter sets (``PRESETS``), built once."""
+    if _PRESET_CACHE:
+        return _PRESET_CACHE
+    # Synthetic "true" core of the Chapter 2 valve used to generate RAM-GP records: the RAM-GP closest to
+    # the thesis' identified core, i.e. fitted (:func:`softlanding.thesis.chapter2.derive_valve_preisach`,
+    # bounded multi-start least squares (2.98)-(2.100), all six parameters, the mean-field coupling α_mf
+    # included) to a record of the full Section 2.5.2 protocol simulated with RAM-JA and Table 2.4b (the
+    # ``thesis-table-2.2`` valve), values rounded to four digits. The thesis fitted both models to the same
+    # measured core; with no measured core the RAM-JA of Table 2.4b stands in for it (docs/ram-gp.md). An
+    # input of the synthetic world.
+    valve = PreisachParameters(M_s=4.985e5, H_c=220.5, sigma=441.8, M_rev=7.179e5, H_rev=1326.0,
+                               alpha=4.456e-4, name="synthetic-valve")
 
-#: RAM-GP with a density whose branch integrals need quadrature: the coercive-interaction density
-#: (Lorentzian in h_c = (α − β)/2, Gaussian in h_u = (α + β)/2, σ_u = σ), fitted the same way as
-#: :data:`VALVE_PREISACH` (``derive_valve_preisach(distribution="coercive-interaction")``, values
-#: rounded to four digits). The thesis' GPM "requires numerical integration in each time step"; this
-#: core times that cost (``four_pulse_timing``). An input of the synthetic world.
-VALVE_COERCIVE_INTERACTION = PreisachParameters(M_s=4.088e5, H_c=193.0, sigma=343.9, M_rev=7.897e5, H_rev=1520.0,
-                                                alpha=5.103e-4, name="synthetic-valve-coercive-interaction",
-                                                distribution="coercive-interaction")
+    # A core that none of the fitted models contains: a Preisach core with a factorized *Gaussian*
+    # density, obtained the same way as :data:`VALVE_PREISACH` (``derive_valve_preisach(distribution=
+    # "gaussian")``, values rounded to four digits). Records made with it stand in for a measured core in
+    # the model comparison (``compare_models(preisach="synthetic-valve-gaussian")``): RAM-GP's
+    # Lorentzian refit no longer contains the truth. An input of the synthetic world.
+    gaussian = PreisachParameters(M_s=3.030e5, H_c=33.99, sigma=832.7, M_rev=9.520e5, H_rev=2121.0,
+                                  alpha=1.113e-3, name="synthetic-valve-gaussian", distribution="gaussian")
 
-PRESETS = {p.name: p for p in (VALVE_PREISACH, VALVE_GAUSSIAN_CORE, VALVE_COERCIVE_INTERACTION)}
+    # RAM-GP with a density whose branch integrals need quadrature: the coercive-interaction density
+    # (Lorentzian in h_c = (α − β)/2, Gaussian in h_u = (α + β)/2, σ_u = σ), fitted the same way as
+    # :data:`VALVE_PREISACH` (``derive_valve_preisach(distribution="coercive-interaction")``, values
+    # rounded to four digits). The thesis' GPM "requires numerical integration in each time step"; this
+    # core times that cost (``four_pulse_timing``). An input of the synthetic world.
+    coercive = PreisachParameters(M_s=4.088e5, H_c=193.0, sigma=343.9, M_rev=7.897e5, H_rev=1520.0,
+                                  alpha=5.103e-4, name="synthetic-valve-coercive-interaction",
+                                  distribution="coercive-interaction")
+    for p in (valve, gaussian, coercive):
+        _PRESET_CACHE[p.name] = p
+    return _PRESET_CACHE
+
+
+def __getattr__(name: str):
+    """``VALVE_PREISACH``, ``VALVE_GAUSSIAN_CORE``, ``VALVE_COERCIVE_INTERACTION`` and ``PRESETS``,
+    built on first access."""
+    if name == "PRESETS":
+        return _presets()
+    if name in _PRESET_NAMES:
+        return _presets()[_PRESET_NAMES[name]]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def preisach_preset(name: str = "synthetic-valve") -> PreisachParameters:
     """The named Preisach parameter set: ``"synthetic-valve"`` (:data:`VALVE_PREISACH`, RAM-GP's
     Lorentzian), ``"synthetic-valve-gaussian"`` (:data:`VALVE_GAUSSIAN_CORE`) or
     ``"synthetic-valve-coercive-interaction"`` (:data:`VALVE_COERCIVE_INTERACTION`)."""
-    if name not in PRESETS:
-        raise ParameterError(f"unknown Preisach preset {name!r}; available: {', '.join(map(repr, PRESETS))}")
-    return PRESETS[name]
+    presets = _presets()
+    if name not in presets:
+        raise ParameterError(f"unknown Preisach preset {name!r}; available: {', '.join(map(repr, presets))}")
+    return presets[name]
 
 
 # ----------------------------------------------------------------------------- second algorithm
