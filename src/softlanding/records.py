@@ -51,6 +51,10 @@ import numpy as np
 
 from .errors import SignalError
 
+__all__ = ["COLUMNS", "CONTACT_STATES", "OPTIONAL", "REQUIRED", "SI_UNIT", "Record", "RecordError", "motion_runs",
+           "read_record", "read_record_csv", "read_record_hdf5", "write_record", "write_record_csv",
+           "write_record_hdf5"]
+
 REQUIRED = ("time", "voltage", "current")
 OPTIONAL = ("position", "contact", "audio")
 COLUMNS = REQUIRED + OPTIONAL
