@@ -278,3 +278,26 @@ def test_angular_actuator_simulates_as_linear():
     v = preset("thesis-table-3.1")
     r = simulate(v, 50.0, operation="making", t_end=6e-3)
     assert r.contacts
+
+
+@pytest.mark.parametrize("model,name", MODEL_CASES)
+@pytest.mark.parametrize("column,input", [("voltage", "current"), ("current", "voltage")])
+def test_signal_quantity_must_agree_with_input(tmp_path, model, name, column, input):
+    """A voltage CSV used to be driven as amperes under input="current" (and the converse)."""
+    from softlanding.sim import read_signal_csv
+
+    path = tmp_path / "signal.csv"
+    path.write_text(f"time,{column}\n0,0.5\n1e-3,0.5\n")
+    sig = read_signal_csv(path)
+    with pytest.raises(SignalError) as info:
+        simulate(preset(name), sig, model=model, input=input, t_end=1e-3)
+    assert str(info.value) == (f"input = {input!r} but the signal is a {column} (from signal.csv); "
+                               f"pass input={column!r} or a {input} signal")
+
+
+def test_batch_refuses_a_signal_of_the_other_quantity(valve):
+    from softlanding.sim.batch import perturbed_parameters, run_batch
+
+    with pytest.raises(SignalError, match="input = 'current' but the signal is a voltage"):
+        run_batch(perturbed_parameters(valve, 2), piecewise_constant([0.0], [5.0], "voltage"), input="current",
+                  t_end=1e-3)

@@ -125,8 +125,16 @@ def default_atol(actuator, rtol: float, reduced: bool = False) -> np.ndarray:
 
 
 def as_signal(signal, t_end: float | None = None, quantity: str = "") -> Signal:
-    """Turn a number, a :class:`Signal`, an (times, values) pair or a callable into a Signal."""
+    """Turn a number, a :class:`Signal`, an (times, values) pair or a callable into a Signal.
+
+    A Signal that knows its quantity (e.g. read from a CSV with a ``voltage`` column) must agree
+    with ``quantity`` (the ``input`` of the call): a voltage table driven as amperes is refused.
+    """
     if isinstance(signal, Signal):
+        if quantity and signal.quantity and signal.quantity != quantity:
+            raise SignalError(
+                f"input = {quantity!r} but the signal is a {signal.quantity} ({signal.description or 'signal'}); "
+                f"pass input={signal.quantity!r} or a {quantity} signal")
         return signal
     if isinstance(signal, (int, float, np.floating, np.integer)) and not isinstance(signal, bool):
         if not math.isfinite(float(signal)):
