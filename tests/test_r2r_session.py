@@ -12,7 +12,8 @@ import time
 import numpy as np
 import pytest
 
-from softlanding.control.r2r import ExternalPlant, PlantError, audio_cost
+from softlanding.control.r2r import (BangBangParametrization, ExternalPlant, PlantError, PlantProtocolWarning,
+                                     audio_cost, voltage_input)
 from softlanding.control.session import Session, SessionError
 
 PY = sys.executable
@@ -20,11 +21,18 @@ PY = sys.executable
 PLANT = textwrap.dedent("""
     import json, sys, time, os
     mode = os.environ.get("PLANT_MODE", "ok")
+    version = int(os.environ.get("PLANT_PROTOCOL", "2"))
     delay = float(os.environ.get("PLANT_DELAY", "0"))  # seconds per answer (a slow lab plant)
+    answered = 0
+    def answer(m, **kw):
+        out = {**kw, "id": m["id"]} if version >= 2 else kw
+        if mode == "wrong-id" and m["type"] == "apply":
+            out["id"] = m["id"] + 1
+        print(json.dumps(out), flush=True)
     for line in sys.stdin:
         m = json.loads(line)
         if m["type"] == "hello":
-            print(json.dumps({"type": "hello", "protocol": 1}), flush=True)
+            answer(m, type="hello", protocol=version)
         elif m["type"] == "apply":
             if mode == "garbage":
                 print("hello there", flush=True); continue
@@ -39,10 +47,15 @@ PLANT = textwrap.dedent("""
             target = (1.1e-3, 0.6e-3) if m["operation"] == "making" else (0.8e-3, 0.9e-3)
             cost = 1e6 * ((t1 - target[0]) ** 2 + (t2 - target[1]) ** 2) + 1e-3
             if mode == "audio":
-                print(json.dumps({"type": "result", "audio": {"sample_rate": 1000.0,
-                                  "samples": [0.0, 0.1, 1.0, 0.5] + [0.0] * 20}}), flush=True)
+                answer(m, type="result", audio={"sample_rate": 1000.0, "samples": [0.0, 0.1, 1.0, 0.5] + [0.0] * 20})
+            elif mode.startswith("audio:"):
+                answer(m, type="result", audio=json.loads(mode[6:]))
             else:
-                print(json.dumps({"type": "result", "cost": cost}), flush=True)
+                answer(m, type="result", cost=cost)
+            answered += 1
+            if mode == "extra" and answered == 1:
+                # one line too many after the first answer (a debug print left on stdout)
+                answer(m, type="result", cost=123.0)
         elif m["type"] == "close":
             break
 """)
@@ -179,3 +192,97 @@ def test_corrupt_and_foreign_files_refused(tmp_path):
     trunc.write_bytes(ok.read_bytes()[:200])
     with pytest.raises(SessionError):
         Session(trunc, {"a": 1})
+
+
+def _making():
+    return voltage_input(BangBangParametrization("making"), [0.5, 0.5])
+
+
+def test_plant_with_an_extra_line_is_out_of_step(plant_script):
+    """A plant that printed one extra result line used to shift every later cost by one request."""
+    with ExternalPlant([PY, str(plant_script)], env=dict(os.environ, PLANT_MODE="extra")) as pl:
+        pl.evaluate(0, _making())
+        with pytest.raises(PlantError, match="plant is out of step: its output line 3 ") as info:
+            pl.evaluate(0, _making())
+    assert "\n" not in str(info.value)
+
+
+def test_plant_answering_another_id_is_out_of_step(plant_script):
+    with ExternalPlant([PY, str(plant_script)], env=dict(os.environ, PLANT_MODE="wrong-id")) as pl:
+        with pytest.raises(PlantError, match="its output line 2 answers id 2, the request was id 1"):
+            pl.evaluate(0, _making())
+
+
+def test_version_1_plant_served_with_a_warning(plant_script):
+    env = dict(os.environ, PLANT_PROTOCOL="1")
+    with pytest.warns(PlantProtocolWarning, match="protocol version 1"):
+        pl = ExternalPlant([PY, str(plant_script)], env=env)
+    with pl:
+        assert pl.protocol == 1
+        assert pl.evaluate(0, _making()).cost > 0
+    # an extra line that arrives before the next request is refused for version 1 too
+    env["PLANT_MODE"] = "extra"
+    with pytest.warns(PlantProtocolWarning):
+        pl = ExternalPlant([PY, str(plant_script)], env=env)
+    with pl:
+        pl.evaluate(0, _making())
+        time.sleep(0.5)  # version 1 has no ids: only a line already written can be detected
+        with pytest.raises(PlantError, match="out of step"):
+            pl.evaluate(0, _making())
+
+
+def test_out_of_step_plant_stores_nothing_wrong_via_cli(tmp_path, plant_script):
+    db = tmp_path / "s.sqlite"
+    r = subprocess.run(_cmd(db, plant_script, 3), capture_output=True, text=True,
+                       env=dict(os.environ, PLANT_MODE="extra"), timeout=300)
+    assert r.returncode == 2 and "out of step" in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()[-1]) > 0
+    assert [(j, op) for j, op, _, _ in _decisions(db)] == [(0, "making")]  # the extra value was not stored
+
+
+@pytest.mark.parametrize("audio", ['{"samples": "loud", "sample_rate": 1000}', '{"samples": [1, [2]], "sample_rate": 1}',
+                                   '{"samples": [0.1, 0.2]}', '[1, 2, 3]', '{"samples": [0.1], "sample_rate": "fast"}'])
+def test_malformed_audio_is_one_plant_error(plant_script, audio):
+    with ExternalPlant([PY, str(plant_script)], env=dict(os.environ, PLANT_MODE="audio:" + audio)) as pl:
+        with pytest.raises(PlantError, match="plant 'audio' must be"):
+            pl.evaluate(0, _making())
+
+
+@pytest.mark.parametrize("command,message", [("python 'unbalanced", "cannot be parsed"), ("", "empty")])
+def test_bad_plant_command_refused(command, message):
+    from softlanding.errors import ParameterError
+
+    with pytest.raises(ParameterError, match=message):
+        ExternalPlant(command)
+
+
+@pytest.mark.parametrize("timeout", [-1.0, 0.0, math.nan])
+def test_bad_timeout_refused_before_the_plant_starts(timeout):
+    from softlanding.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="timeout"):
+        ExternalPlant(["/nonexistent/plant"], timeout=timeout)
+
+
+@pytest.mark.parametrize("args,message", [(["--timeout", "-1"], "timeout = -1.0 s"),
+                                          (["--plant", "python 'unbalanced"], "cannot be parsed")])
+def test_bad_plant_options_refused_before_the_session_file_is_written(tmp_path, plant_script, args, message):
+    from typer.testing import CliRunner
+
+    from softlanding.cli import app
+
+    db = tmp_path / "s.sqlite"
+    base = ["r2r", "run", "--plant", f"{PY} {plant_script}", "--db", str(db), "--commutations", "2",
+            "--input", "voltage"]
+    r = CliRunner().invoke(app, base + args)
+    assert r.exit_code == 2
+    assert message in r.output and len(r.output.strip().splitlines()) == 1
+    assert not db.exists()
+
+
+def test_version_1_plant_warned_by_the_cli(tmp_path, plant_script):
+    db = tmp_path / "s.sqlite"
+    r = subprocess.run(_cmd(db, plant_script, 1), capture_output=True, text=True,
+                       env=dict(os.environ, PLANT_PROTOCOL="1"), timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "warning: the plant speaks protocol version 1" in r.stderr

@@ -152,9 +152,12 @@ def run(plant: str = typer.Option("sim", help="'sim' or the command line of an e
         timeout: float = typer.Option(30.0, help="external plant: seconds to wait for each answer"),
         json_out: bool = typer.Option(False, "--json", help="print the session summary as JSON")):
     """Live, resumable R2R session (kill it at any time; rerun the same command to continue)."""
+    import warnings
+
     import numpy as np
 
-    from ..control.r2r import OPERATIONS, ExternalPlant, R2RLoop, SimulatedPlant, running_average
+    from ..control.r2r import (OPERATIONS, ExternalPlant, PlantProtocolWarning, R2RLoop, SimulatedPlant,
+                               running_average)
     from ..control.search import SEARCHES
     from ..control.session import Session
     from ..errors import ParameterError
@@ -166,6 +169,9 @@ def run(plant: str = typer.Option("sim", help="'sim' or the command line of an e
         raise ParameterError(f"--input {input!r}: use current or voltage")
     if commutations < 1:
         raise ParameterError("--commutations must be at least 1")
+    if plant != "sim":  # checked before the session file is opened
+        ExternalPlant.parse_command(plant)
+        ExternalPlant.check_timeout(timeout)
     config = {"input": input, "search": search, "seed": seed, "plant": plant,
               "reduce": reduce if input == "current" else None,
               "sim": {"sigma_p": sigma_p, "sigma_z": sigma_z, "noise": noise, "unit": unit} if plant == "sim" else None}
@@ -189,7 +195,11 @@ def run(plant: str = typer.Option("sim", help="'sim' or the command line of an e
                   if input == "voltage" else
                   SimulatedPlant(a, sigma_p=sigma_p, seed=seed, run=unit, observation_noise=noise))
         else:
-            pl = ExternalPlant(plant, timeout=timeout)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", PlantProtocolWarning)
+                pl = ExternalPlant(plant, timeout=timeout)
+            for w in caught:
+                typer.echo(f"warning: {w.message}", err=True)
 
         def commit(j, op, chi, ev, s):
             ses.commit(j, op, chi, ev.cost, ev.info, s.get_state(), keep_previous_state=search != "baseline")

@@ -33,6 +33,7 @@ import shlex
 import subprocess
 import threading
 import time
+import warnings
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import Callable
@@ -49,6 +50,7 @@ __all__ = [
     "BangBangParametrization",
     "SimulatedPlant",
     "ExternalPlant",
+    "PlantProtocolWarning",
     "audio_cost",
     "R2RLoop",
     "PERTURBED",
@@ -369,8 +371,18 @@ def audio_cost(samples, sample_rate: float, window: float = 0.01, trigger_fracti
     return float(np.sum(seg * seg) / sample_rate)
 
 
+class PlantProtocolWarning(UserWarning):
+    """The plant speaks an older protocol version (still served, with less protection)."""
+
+
 class ExternalPlant(Plant):
     """A plant process speaking JSON lines over stdin/stdout (``docs/r2r-plant-protocol.md``).
+
+    Protocol version 2: every request carries an ``id`` (0, 1, 2, ...) that the answer echoes, so
+    an answer to another request (a plant that printed one line too many) is detected instead of
+    being read as the next cost. Version-1 plants (no ids) are still served, with a
+    :class:`PlantProtocolWarning`. Before every request, a line the plant wrote that nobody asked
+    for is an error naming the line.
 
     Parameters
     ----------
@@ -380,13 +392,15 @@ class ExternalPlant(Plant):
         Seconds to wait for each answer; a plant that takes longer is reported as hung.
     """
 
-    PROTOCOL = 1
+    PROTOCOL = 2
+    SUPPORTED_PROTOCOLS = (1, 2)
 
     def __init__(self, command, *, timeout: float = 30.0, env: dict | None = None):
-        self.command = shlex.split(command) if isinstance(command, str) else list(command)
-        if not self.command:
-            raise ParameterError("plant command is empty")
-        self.timeout = float(timeout)
+        self.command = self.parse_command(command)
+        self.timeout = self.check_timeout(timeout)
+        self.protocol = self.PROTOCOL
+        self._next_id = 0
+        self._line_number = 0
         try:
             self.proc = subprocess.Popen(self.command, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                          stderr=subprocess.PIPE, text=True, bufsize=1, env=env)
@@ -396,16 +410,48 @@ class ExternalPlant(Plant):
         self._err: list[str] = []
         threading.Thread(target=self._reader, daemon=True).start()
         threading.Thread(target=self._err_reader, daemon=True).start()
-        hello = self._request({"type": "hello", "protocol": self.PROTOCOL})
-        if hello.get("type") != "hello" or hello.get("protocol") != self.PROTOCOL:
+        hello = self._request({"type": "hello", "protocol": self.PROTOCOL}, check_id=False)
+        version = hello.get("protocol")
+        if hello.get("type") != "hello" or version not in self.SUPPORTED_PROTOCOLS or isinstance(version, bool):
             self.close()
             raise PlantError(f"plant answered the handshake with {json.dumps(hello)[:200]}; expected "
-                             f'{{"type": "hello", "protocol": {self.PROTOCOL}}}')
+                             f'{{"type": "hello", "protocol": {self.PROTOCOL}, "id": 0}}')
+        if version == 2 and hello.get("id") != 0:
+            self.close()
+            raise PlantError(f"plant answered the handshake without echoing its id: {json.dumps(hello)[:200]}; "
+                             'answer {"type": "hello", "protocol": 2, "id": <the id of the request>}')
+        self.protocol = int(version)
+        if self.protocol == 1:
+            warnings.warn("the plant speaks protocol version 1 (no request ids): an answer out of step is "
+                          "detected only when it arrives before the next request; echo \"id\" and answer "
+                          '"protocol": 2 (docs/r2r-plant-protocol.md)', PlantProtocolWarning, stacklevel=2)
         self.info = hello
 
+    @staticmethod
+    def parse_command(command) -> list[str]:
+        """The plant's argument list from a command line (shell quoting) or a sequence."""
+        if isinstance(command, str):
+            try:
+                args = shlex.split(command)
+            except ValueError as exc:
+                raise ParameterError(f"plant command {command!r} cannot be parsed ({exc}); balance its quotes") \
+                    from None
+        else:
+            args = [str(a) for a in command]
+        if not args:
+            raise ParameterError("plant command is empty; give the command line of the plant process")
+        return args
+
+    @staticmethod
+    def check_timeout(timeout) -> float:
+        if isinstance(timeout, bool) or not (isinstance(timeout, (int, float)) and math.isfinite(timeout)
+                                             and timeout > 0):
+            raise ParameterError(f"timeout = {timeout!r} s: give a positive number of seconds to wait for each answer")
+        return float(timeout)
+
     def _reader(self):
-        for line in self.proc.stdout:
-            self._lines.put(line)
+        for n, line in enumerate(self.proc.stdout, start=1):
+            self._lines.put((n, line))
         self._lines.put(None)
 
     def _err_reader(self):
@@ -416,28 +462,50 @@ class ExternalPlant(Plant):
     def _stderr_tail(self) -> str:
         return (" plant stderr: " + " | ".join(self._err[-3:])) if self._err else ""
 
-    def _request(self, msg: dict) -> dict:
+    def _unread(self, msg: dict) -> None:
+        """Refuse a line the plant wrote before this request was sent (an answer nobody asked for)."""
+        try:
+            item = self._lines.get_nowait()
+        except queue.Empty:
+            return
+        if item is None:
+            self._lines.put(None)
+            return
+        n, line = item
+        raise PlantError(f"plant is out of step: its output line {n} {line.strip()[:200]!r} was written before "
+                         f"request {msg['id']} ({msg['type']}) was sent; answer every request with exactly one line")
+
+    def _request(self, msg: dict, check_id: bool = True) -> dict:
+        msg = {**msg, "id": self._next_id}
+        self._next_id += 1
         if self.proc.poll() is not None:
             raise PlantError(f"plant process exited with code {self.proc.returncode}.{self._stderr_tail()}")
+        self._unread(msg)
         try:
             self.proc.stdin.write(json.dumps(msg) + "\n")
             self.proc.stdin.flush()
         except (BrokenPipeError, OSError) as exc:
             raise PlantError(f"plant process does not accept input (it exited?): {exc}.{self._stderr_tail()}") from exc
         try:
-            line = self._lines.get(timeout=self.timeout)
+            item = self._lines.get(timeout=self.timeout)
         except queue.Empty:
             self.close()
             raise PlantError(f"plant did not answer within {self.timeout:g} s (hung?); it was stopped") from None
-        if line is None:
+        if item is None:
+            self._lines.put(None)
             time.sleep(0.05)
             raise PlantError(f"plant process closed its output (exit code {self.proc.poll()}).{self._stderr_tail()}")
+        n, line = item
         try:
             ans = json.loads(line)
         except json.JSONDecodeError:
-            raise PlantError(f"plant answered garbage (not JSON): {line.strip()[:200]!r}") from None
+            raise PlantError(f"plant answered garbage (not JSON) on its output line {n}: {line.strip()[:200]!r}") \
+                from None
         if not isinstance(ans, dict):
-            raise PlantError(f"plant answered {line.strip()[:200]!r}; expected a JSON object")
+            raise PlantError(f"plant answered {line.strip()[:200]!r} on its output line {n}; expected a JSON object")
+        if check_id and self.protocol >= 2 and ans.get("id") != msg["id"]:
+            raise PlantError(f"plant is out of step: its output line {n} answers id {ans.get('id')!r}, the request "
+                             f"was id {msg['id']} ({msg['type']}); answer every request once, echoing its \"id\"")
         if ans.get("type") == "error":
             raise PlantError(f"plant reported an error: {ans.get('message', '')}")
         return ans
@@ -453,11 +521,15 @@ class ExternalPlant(Plant):
             return Evaluation(float(c), {"source": "cost"})
         if "audio" in ans:
             a = ans["audio"]
+            shape = 'plant \'audio\' must be {"samples": [numbers, ...], "sample_rate": Hz}'
             try:
-                samples, rate = a["samples"], float(a["sample_rate"])
-            except (KeyError, TypeError, ValueError):
-                raise PlantError("plant 'audio' must be {\"samples\": [...], \"sample_rate\": Hz}") from None
-            return Evaluation(audio_cost(samples, rate), {"source": "audio", "samples": len(samples)})
+                samples, rate = a["samples"], a["sample_rate"]
+            except (KeyError, TypeError):
+                raise PlantError(f"{shape}; got {json.dumps(a)[:120]}") from None
+            if (isinstance(rate, bool) or not isinstance(rate, (int, float)) or not isinstance(samples, list)
+                    or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in samples)):
+                raise PlantError(f"{shape}; got {json.dumps(a)[:120]}")
+            return Evaluation(audio_cost(samples, float(rate)), {"source": "audio", "samples": len(samples)})
         raise PlantError(f"plant result has neither 'cost' nor 'audio': {json.dumps(ans)[:200]}")
 
     def describe(self):
@@ -468,7 +540,7 @@ class ExternalPlant(Plant):
         if p is None or p.poll() is not None:
             return
         try:
-            p.stdin.write(json.dumps({"type": "close"}) + "\n")
+            p.stdin.write(json.dumps({"type": "close", "id": self._next_id}) + "\n")
             p.stdin.flush()
             p.stdin.close()
         except (BrokenPipeError, OSError, ValueError):
