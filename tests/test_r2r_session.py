@@ -1,6 +1,7 @@
 """Live R2R sessions: SIGKILL at random commutations and resume, bad plants, bad session files,
 and the microphone cost (4.77)."""
 
+import json
 import math
 import os
 import signal
@@ -286,3 +287,78 @@ def test_version_1_plant_warned_by_the_cli(tmp_path, plant_script):
                        env=dict(os.environ, PLANT_PROTOCOL="1"), timeout=300)
     assert r.returncode == 0, r.stderr
     assert "warning: the plant speaks protocol version 1" in r.stderr
+
+
+def test_second_process_on_a_session_is_refused_naming_the_holder(tmp_path, plant_script):
+    """Two `r2r run` on one file used to start two plants (a rig actuated twice) before one failed."""
+    db = tmp_path / "s.sqlite"
+    holder = Session(db, {"a": 1})
+    try:
+        with pytest.raises(SessionError, match=rf"in use by another process \(PID {os.getpid()}\)"):
+            Session(db, {"a": 1})
+        mark = tmp_path / "plant-started"
+        plant = f"{PY} -c \"open('{mark}', 'w')\""
+        r = subprocess.run([PY, "-m", "softlanding", "r2r", "run", "--plant", plant, "--db", str(db),
+                            "--commutations", "1", "--input", "voltage"], capture_output=True, text=True, timeout=300)
+        assert r.returncode == 2 and f"PID {os.getpid()}" in r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1
+        assert not mark.exists()  # refused before its plant started
+    finally:
+        holder.close()
+    Session(db, {"a": 1}).close()  # released on close
+    assert not (tmp_path / "s.sqlite.lock").exists()
+
+
+def test_new_file_raced_by_two_sessions(tmp_path):
+    """On a new file the loser used to report "corrupt (table meta already exists)"."""
+    db = tmp_path / "new.sqlite"
+    first = Session(db, {"a": 1})
+    with pytest.raises(SessionError, match="in use by another process"):
+        Session(db, {"a": 1})
+    first.close()
+
+
+def _corrupt_session(tmp_path):
+    import sqlite3
+
+    db = tmp_path / "c.sqlite"
+    s = Session(db, {"a": 1})
+    for j in range(300):  # several pages of rows
+        s.commit(j, "making", [0.1] * 8, 1.0, {"pad": "x" * 200}, None)
+    s.close()
+    page = sqlite3.connect(db).execute("PRAGMA page_size").fetchone()[0]
+    raw = bytearray(db.read_bytes())
+    first = next(k for k in range(2, len(raw) // page) if raw[k * page] in (2, 5, 10, 13))  # a b-tree page
+    raw[first * page + 7] = 200  # its count of fragmented free bytes: SQLite still opens the file
+    db.write_bytes(bytes(raw))
+    check = sqlite3.connect(f"file:{db}?mode=ro", uri=True).execute("PRAGMA quick_check").fetchall()
+    assert check != [("ok",)]  # quick_check answers (it does not raise): the case that used to be ignored
+    return db
+
+
+def test_session_with_a_corrupt_page_refused_untouched(tmp_path):
+    """quick_check's answer used to be ignored and metadata then written into the corrupt file."""
+    db = _corrupt_session(tmp_path)
+    before = db.read_bytes()
+    with pytest.raises(SessionError, match="damaged"):
+        Session(db, {"a": 1})
+    assert db.read_bytes() == before
+
+
+def test_plant_command_can_be_corrected_and_session_extended(tmp_path, plant_script):
+    """A typo in the first --plant pinned the session to it; a larger --commutations was refused."""
+    import sqlite3
+
+    db = tmp_path / "s.sqlite"
+    typo = [PY, "-m", "softlanding", "r2r", "run", "--plant", f"{PY} {plant_script}.typo", "--db", str(db),
+            "--commutations", "2", "--search", "nm", "--input", "voltage", "--json"]
+    r = subprocess.run(typo, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2
+    r = subprocess.run(_cmd(db, plant_script, 2, "nm"), capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run(_cmd(db, plant_script, 3, "nm"), capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert len(_decisions(db)) == 6
+    changes = json.loads(sqlite3.connect(db).execute("SELECT value FROM meta WHERE key='changes'").fetchone()[0])
+    assert [(c["change"], c["to"]) for c in changes] == [("plant_command", f"{PY} {plant_script}"),
+                                                         ("commutations", 3)]

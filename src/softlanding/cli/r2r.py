@@ -172,20 +172,25 @@ def run(plant: str = typer.Option("sim", help="'sim' or the command line of an e
     if plant != "sim":  # checked before the session file is opened
         ExternalPlant.parse_command(plant)
         ExternalPlant.check_timeout(timeout)
-    config = {"input": input, "search": search, "seed": seed, "plant": plant,
+    # the external plant's command line may change between runs (a typo fixed, a new path): recorded
+    config = {"input": input, "search": search, "seed": seed, "plant": "sim" if plant == "sim" else "external",
+              "plant_command": None if plant == "sim" else plant,
               "reduce": reduce if input == "current" else None,
               "sim": {"sigma_p": sigma_p, "sigma_z": sigma_z, "noise": noise, "unit": unit} if plant == "sim" else None}
-    ses = Session(db, config)
+    ses = Session(db, config, unpinned=("plant_command",))
     try:
         setup = ses.get_meta("setup")
         if setup is None:
             setup = _jsonable(_setup(input, reduce))
             ses.set_meta("setup", setup)
+        before = ses.get_meta("commutations")
+        if before is not None and before != commutations:
+            ses.note({"change": "commutations", "from": before, "to": commutations})
         ses.set_meta("commutations", commutations)
         params = make_parametrizations(setup)
         searches = make_searches(search, input, params, commutations, seed * 2)
         for op, s in searches.items():
-            st = ses.last_state(op)
+            st = ses.last_state(op, horizon=commutations)
             if st is not None:
                 s.set_state(st)
         done = ses.done()

@@ -10,16 +10,28 @@ functions of their state, so for a deterministic plant the decisions after a res
 to those of an uninterrupted run.
 
 A file that is not SQLite, or a SQLite file of something else (no ``PRAGMA application_id`` of
-this format), is refused with a clear message; so is a session file whose configuration differs
-from the one requested.
+this format), is refused with a clear message, untouched; so is a file that fails SQLite's
+``quick_check`` (a corrupt page), and a session file whose configuration differs from the one
+requested (except in the keys given as ``unpinned``, e.g. the plant's command line: a change of
+those is allowed and recorded in the session's ``changes``).
+
+A session file is held by one process at a time: an exclusive lock on ``<file>.lock`` (which holds
+the holder's PID) is taken before anything else, so a second process on the same file is refused
+at once, before it starts its plant, with a message naming the holder.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import sqlite3
 import time
 from pathlib import Path
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not POSIX: sessions are not locked
+    fcntl = None
 
 import numpy as np
 
@@ -47,9 +59,63 @@ class Session:
         JSON-able configuration; an existing file must hold the same one.
     """
 
-    def __init__(self, path, config: dict):
+    def __init__(self, path, config: dict, unpinned: tuple = ()):
         self.path = Path(path)
         self.config = json.loads(json.dumps(config, sort_keys=True))
+        self.unpinned = tuple(unpinned)
+        self._lock = None
+        self.con = None
+        self._take_lock()
+        try:
+            self._open()
+        except BaseException:
+            self.close()
+            raise
+
+    def _take_lock(self) -> None:
+        """Exclusive lock on ``<file>.lock`` (PID inside), refused at once if another process holds it."""
+        if fcntl is None:
+            return
+        lock_path = self.path.with_name(self.path.name + ".lock")
+        while True:
+            try:
+                fh = open(lock_path, "a+")
+            except OSError as exc:
+                raise SessionError(f"cannot create the lock file {str(lock_path)!r} ({exc.strerror}); "
+                                   "give a --db path in a writable folder") from None
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                fh.seek(0)
+                holder = fh.read().strip() or "unknown"
+                fh.close()
+                raise SessionError(f"{str(self.path)!r} is in use by another process (PID {holder}); wait for it "
+                                   "to finish or stop it, or give another --db path") from None
+            try:  # the holder may have removed the lock file between our open and our lock: retry
+                same = os.fstat(fh.fileno()).st_ino == os.stat(lock_path).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            fh.close()
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"{os.getpid()}\n")
+        fh.flush()
+        self._lock = (fh, lock_path)
+
+    def _release_lock(self) -> None:
+        if self._lock is None:
+            return
+        fh, lock_path = self._lock
+        self._lock = None
+        try:
+            lock_path.unlink()
+        except OSError:
+            pass
+        fh.close()
+
+    def _open(self) -> None:
         exists = self.path.exists() and self.path.stat().st_size > 0
         if exists:
             with open(self.path, "rb") as fh:
@@ -58,14 +124,27 @@ class Session:
                 raise SessionError(f"{str(self.path)!r} is not a softlanding R2R session (not an SQLite file); "
                                    "give another --db path or delete the file")
         try:
+            if exists:
+                # read-only until the file is known to be ours and sound: nothing is written into a
+                # foreign or corrupt file
+                ro = sqlite3.connect(f"file:{self.path.resolve().as_posix()}?mode=ro", uri=True)
+                try:
+                    app = ro.execute("PRAGMA application_id").fetchone()[0]
+                    if app != APPLICATION_ID:
+                        raise SessionError(f"{str(self.path)!r} is an SQLite file of another application "
+                                           "(no softlanding R2R session); give another --db path")
+                    try:
+                        check = [r[0] for r in ro.execute("PRAGMA quick_check").fetchall()]
+                    except sqlite3.DatabaseError as exc:
+                        check = [str(exc)]
+                    if check != ["ok"]:
+                        raise SessionError(f"{str(self.path)!r} is damaged (SQLite quick_check: {check[0][:120]}); "
+                                           "restore it from a backup or start a new session with another --db path")
+                finally:
+                    ro.close()
             self.con = sqlite3.connect(str(self.path), isolation_level=None)
             self.con.execute("PRAGMA synchronous=FULL")
             if exists:
-                app = self.con.execute("PRAGMA application_id").fetchone()[0]
-                if app != APPLICATION_ID:
-                    raise SessionError(f"{str(self.path)!r} is an SQLite file of another application "
-                                       "(no softlanding R2R session); give another --db path")
-                self.con.execute("PRAGMA quick_check").fetchone()
                 ver = self.con.execute("PRAGMA user_version").fetchone()[0]
                 if ver != SCHEMA_VERSION:
                     raise SessionError(f"{str(self.path)!r} has session schema {ver}, this version reads "
@@ -73,11 +152,17 @@ class Session:
                 row = self.con.execute("SELECT value FROM meta WHERE key='config'").fetchone()
                 if row is None:
                     raise SessionError(f"{str(self.path)!r} has no session configuration (damaged file)")
-                stored = json.loads(row[0])
-                if stored != self.config:
-                    diff = sorted(k for k in set(stored) | set(self.config) if stored.get(k) != self.config.get(k))
+                stored = _upgrade_config(json.loads(row[0]), self.config)
+                diff = sorted(k for k in set(stored) | set(self.config)
+                              if stored.get(k) != self.config.get(k) and k not in self.unpinned)
+                if diff:
                     raise SessionError(f"{str(self.path)!r} holds a session with another configuration "
                                        f"(differs in: {', '.join(diff)}); use the same options or another --db")
+                changed = sorted(k for k in self.unpinned if stored.get(k) != self.config.get(k))
+                if changed:
+                    for k in changed:
+                        self.note({"change": k, "from": stored.get(k), "to": self.config.get(k)})
+                    self.set_meta("config", self.config)
             else:
                 self.con.execute("BEGIN")
                 self.con.execute(f"PRAGMA application_id={APPLICATION_ID}")
@@ -93,6 +178,13 @@ class Session:
         except sqlite3.DatabaseError as exc:
             raise SessionError(f"{str(self.path)!r} is corrupt or not a session file ({exc}); "
                                "give another --db path") from exc
+
+    def note(self, event: dict) -> None:
+        """Append ``event`` (with the time and the number of stored operations) to the session's changes."""
+        changes = self.get_meta("changes") or []
+        n = self.con.execute("SELECT COUNT(*) FROM evaluations").fetchone()[0]
+        changes.append({**event, "time": time.strftime("%Y-%m-%dT%H:%M:%S"), "stored_operations": int(n)})
+        self.set_meta("changes", changes)
 
     # ------------------------------------------------------------------------------ writing
     def commit(self, commutation: int, operation: str, decision, cost: float, info: dict, state: dict | None,
@@ -123,10 +215,17 @@ class Session:
     def done(self) -> set:
         return {(int(j), op) for j, op in self.con.execute("SELECT commutation, operation FROM evaluations")}
 
-    def last_state(self, operation: str):
+    def last_state(self, operation: str, horizon: int | None = None):
+        """The search state after the last stored operation; ``horizon`` (a session extended to more
+        commutations) replaces the planned number of commutations the state was saved with."""
         row = self.con.execute("SELECT search_state FROM evaluations WHERE operation=? AND search_state IS NOT NULL "
                                "ORDER BY commutation DESC LIMIT 1", (operation,)).fetchone()
-        return None if row is None else json.loads(row[0])
+        if row is None:
+            return None
+        state = json.loads(row[0])
+        if horizon is not None and isinstance(state.get("config"), dict) and "horizon" in state["config"]:
+            state["config"]["horizon"] = int(horizon)
+        return state
 
     def history(self, operation: str) -> dict:
         rows = self.con.execute("SELECT commutation, decision, cost, info FROM evaluations WHERE operation=? "
@@ -137,6 +236,16 @@ class Session:
 
     def close(self):
         try:
-            self.con.close()
+            if self.con is not None:
+                self.con.close()
         except Exception:  # pragma: no cover
             pass
+        self.con = None
+        self._release_lock()
+
+
+def _upgrade_config(stored: dict, requested: dict) -> dict:
+    """Sessions written before the plant's command line was unpinned kept it in ``plant``."""
+    if "plant_command" in requested and "plant_command" not in stored and stored.get("plant") not in ("sim", None):
+        stored = {**stored, "plant": "external", "plant_command": stored["plant"]}
+    return stored
