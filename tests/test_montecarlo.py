@@ -424,3 +424,116 @@ def test_fingerprints_survive_the_module_move():
 
     assert study_fingerprint(commutation_task, 7, 100, {"memory": PreisachMemory((12.5, -3.0), -1.0)}) == \
         "d3f63b394905a001b2823914c2e46554864de2f3a1e095f5cfcbe37d76732591"
+
+
+# --------------------------------------------------------------------------- store identity
+def _foreign_sqlite(path):
+    con = sqlite3.connect(path)
+    con.execute("CREATE TABLE customers (name TEXT)")
+    con.execute("INSERT INTO customers VALUES ('lab')")
+    con.commit()
+    con.close()
+    return path
+
+
+def test_unrelated_sqlite_database_refused_untouched(toy_module, tmp_path):
+    """An unrelated database used to get the study's tables and a study written into it (exit 0)."""
+    db = _foreign_sqlite(tmp_path / "lab.sqlite")
+    before = db.read_bytes()
+    for call in (lambda: mc.run_study(toy_module.slow_task, 4, 0, store=db, progress=False),
+                 lambda: mc.load_study(db)):
+        with pytest.raises(ParameterError, match="SQLite file of another application .tables: customers.; "
+                                                 "it was not changed"):
+            call()
+    assert db.read_bytes() == before
+
+
+def test_r2r_session_file_refused_as_a_store(toy_module, tmp_path):
+    """An R2R session file given as a store used to get tables added, then a traceback."""
+    from softlanding.control.session import Session
+
+    db = tmp_path / "session.sqlite"
+    Session(db, {"a": 1}).close()
+    before = db.read_bytes()
+    with pytest.raises(ParameterError, match="another softlanding file .application id 'SLR2'"):
+        mc.run_study(toy_module.slow_task, 4, 0, store=db, progress=False)
+    assert db.read_bytes() == before
+
+
+def test_store_carries_the_application_id(toy_module, tmp_path):
+    path = tmp_path / "toy.sqlite"
+    mc.run_study(toy_module.slow_task, 4, 1, chunk_size=2, store=path, progress=False)
+    assert sqlite3.connect(path).execute("PRAGMA application_id").fetchone()[0] == mc.STORE_APPLICATION_ID
+
+
+def test_reading_a_store_changes_nothing(toy_module, tmp_path):
+    """`montecarlo show` used to add tables to the file it read, even one it then refused."""
+    import os
+    import stat
+
+    path = tmp_path / "toy.sqlite"
+    ref = mc.run_study(toy_module.slow_task, 6, 1, chunk_size=2, store=path, progress=False)
+    before = path.read_bytes()
+    os.chmod(path, stat.S_IRUSR)  # read-only file: reading must not need write access
+    try:
+        _same(ref, mc.load_study(path))
+    finally:
+        os.chmod(path, stat.S_IRUSR | stat.S_IWUSR)
+    assert path.read_bytes() == before
+    empty = tmp_path / "empty.sqlite"
+    sqlite3.connect(empty).close()  # a file of 0 bytes
+    with pytest.raises(ParameterError, match="no such study file"):
+        mc.load_study(empty)
+    assert empty.read_bytes() == b""
+
+
+def test_store_written_before_the_application_id_still_read(toy_module, tmp_path):
+    path = tmp_path / "old.sqlite"
+    ref = mc.run_study(toy_module.slow_task, 4, 1, chunk_size=2, store=path, progress=False)
+    con = sqlite3.connect(path)
+    con.execute("PRAGMA application_id=0")  # as version 0.2 wrote it
+    con.commit()
+    con.close()
+    _same(ref, mc.load_study(path))
+    mc.run_study(toy_module.slow_task, 4, 1, chunk_size=2, store=path, progress=False)  # resumed: stamped
+    assert sqlite3.connect(path).execute("PRAGMA application_id").fetchone()[0] == mc.STORE_APPLICATION_ID
+
+
+def test_option_mismatch_names_the_option(toy_module, tmp_path):
+    """The message used to say "other parameters" without naming the option."""
+    path = tmp_path / "toy.sqlite"
+    mc.run_study(toy_module.slow_task, 4, 1, chunk_size=2, store=path, progress=False, params={"delay": 0.0})
+    with pytest.raises(ParameterError, match=r"holds another study \(delay 0.0 stored, 0.001 asked\); use the options"):
+        mc.run_study(toy_module.slow_task, 4, 1, chunk_size=2, store=path, progress=False, params={"delay": 0.001})
+    with pytest.raises(ParameterError, match=r"\(seed 1 stored, 2 asked\)"):
+        mc.run_study(toy_module.slow_task, 4, 2, chunk_size=2, store=path, progress=False, params={"delay": 0.0})
+
+
+def test_corrupt_blob_is_one_line(toy_module, tmp_path):
+    path = tmp_path / "toy.sqlite"
+    mc.run_study(toy_module.slow_task, 4, 1, chunk_size=2, store=path, progress=False)
+    con = sqlite3.connect(path)
+    con.execute("UPDATE arrays SET data = X'93454e' WHERE start = 2 AND name = 'x'")  # a truncated .npy blob
+    con.commit()
+    con.close()
+    with pytest.raises(ParameterError, match="array 'x' of the chunk from run 2 is damaged") as info:
+        mc.load_study(path)
+    assert "\n" not in str(info.value)
+
+
+def test_show_of_a_partial_store_suggests_the_cli_option(toy_module, tmp_path):
+    from typer.testing import CliRunner
+
+    from softlanding.cli import app
+
+    path = tmp_path / "toy.sqlite"
+    mc.run_study(toy_module.slow_task, 4, 1, chunk_size=2, store=path, progress=False)
+    con = sqlite3.connect(path)
+    con.execute("DELETE FROM chunks WHERE start = 2")
+    con.commit()
+    con.close()
+    before = path.read_bytes()
+    r = CliRunner().invoke(app, ["montecarlo", "show", str(path)])
+    assert r.exit_code == 2 and "montecarlo show --partial" in r.output
+    assert len(r.output.strip().splitlines()) == 1
+    assert path.read_bytes() == before

@@ -23,7 +23,10 @@ whole study in one file, and commits each chunk atomically: a process killed in 
 write leaves the previous chunks intact (rollback journal). Chunks are stored as ``.npy``-encoded
 arrays (one BLOB per array and chunk), so any numeric dtype and shape round-trips bit for bit;
 the study's identity (task, seed, chunk size, a hash of the parameters) is kept in a ``meta``
-table, and a rerun against a store of another study is refused instead of mixing results.
+table, and a rerun against a store of another study is refused instead of mixing results. Every
+store carries ``PRAGMA application_id`` :data:`STORE_APPLICATION_ID`; any other file (an unrelated
+SQLite database, an R2R session file) is refused untouched, and reading (:func:`load_study`) opens
+the file read-only.
 
 Perturbed parameters. :func:`draw_parameters` implements (3.64)-(3.67): z_min and z_max are
 normal with standard deviation (z_max − z_min)·σ_p (3.65), the other parameters of (3.64) with
@@ -72,6 +75,11 @@ ALPHA_R_COPPER = 0.004
 SIGMA_P_THESIS = 0.01
 
 SCHEMA_VERSION = 1
+#: ``PRAGMA application_id`` of softlanding Monte Carlo stores ("SLMC" in ASCII). Stores written
+#: before it was set (application id 0 with exactly this module's tables and a fingerprint) are
+#: still read, and stamped when a study resumes into them.
+STORE_APPLICATION_ID = 0x534C4D43
+_STORE_TABLES = {"meta", "chunks", "arrays"}
 
 
 # ----------------------------------------------------------------------------------------- seeds
@@ -266,24 +274,62 @@ def _decode(b: bytes) -> np.ndarray:
 
 
 class StudyStore:
-    """SQLite file holding the finished chunks of one study (see the module docstring)."""
+    """SQLite file holding the finished chunks of one study (see the module docstring).
 
-    def __init__(self, path: str | os.PathLike):
+    ``readonly=True`` opens an existing store without writing anything to it (:func:`load_study`).
+    A file that is not a store of this toolkit is refused before anything is written to it.
+    """
+
+    def __init__(self, path: str | os.PathLike, readonly: bool = False):
         self.path = Path(path)
         if self.path.exists() and self.path.is_dir():
             raise ParameterError(f"store = {str(self.path)!r} is a directory; give a file name such as study.sqlite")
         if not self.path.parent.exists():
             raise ParameterError(f"store = {str(self.path)!r}: the folder {str(self.path.parent)!r} does not exist")
+        exists = self.path.exists() and self.path.stat().st_size > 0
+        if readonly and not exists:
+            raise ParameterError(f"store = {str(self.path)!r}: no such study file; run the study with --store first")
         try:
+            legacy = self._identify() if exists else False
+            if readonly:
+                self.db = sqlite3.connect(f"file:{self.path.resolve().as_posix()}?mode=ro", uri=True, timeout=60.0)
+                return
             self.db = sqlite3.connect(str(self.path), timeout=60.0)
-            self.db.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
-            self.db.execute("CREATE TABLE IF NOT EXISTS chunks (start INTEGER PRIMARY KEY, stop INTEGER NOT NULL, "
-                            "wall_time REAL NOT NULL, created REAL NOT NULL)")
-            self.db.execute("CREATE TABLE IF NOT EXISTS arrays (start INTEGER NOT NULL, name TEXT NOT NULL, "
-                            "data BLOB NOT NULL, PRIMARY KEY (start, name))")
-            self.db.commit()
+            if exists and not legacy:
+                return
+            with self.db:
+                self.db.execute(f"PRAGMA application_id={STORE_APPLICATION_ID}")
+                self.db.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
+                self.db.execute("CREATE TABLE IF NOT EXISTS chunks (start INTEGER PRIMARY KEY, stop INTEGER NOT NULL, "
+                                "wall_time REAL NOT NULL, created REAL NOT NULL)")
+                self.db.execute("CREATE TABLE IF NOT EXISTS arrays (start INTEGER NOT NULL, name TEXT NOT NULL, "
+                                "data BLOB NOT NULL, PRIMARY KEY (start, name))")
         except sqlite3.DatabaseError as exc:
             raise ParameterError(f"store = {str(self.path)!r} is not a study file ({exc}); give another --store") from None
+
+    def _identify(self) -> bool:
+        """Refuse an existing file that is not a store (read-only look); True for a store without id."""
+        where = f"store = {str(self.path)!r}"
+        with open(self.path, "rb") as fh:
+            if fh.read(16) != b"SQLite format 3\x00":
+                raise ParameterError(f"{where} is not a study file (not an SQLite file); give another --store")
+        ro = sqlite3.connect(f"file:{self.path.resolve().as_posix()}?mode=ro", uri=True)
+        try:
+            app = ro.execute("PRAGMA application_id").fetchone()[0]
+            if app == STORE_APPLICATION_ID:
+                return False
+            tag = app.to_bytes(4, "big", signed=app < 0).decode("latin-1") if app else ""
+            if tag.startswith("SL") and tag.isprintable():  # the toolkit's other files, e.g. "SLR2" R2R sessions
+                raise ParameterError(f"{where} is another softlanding file (application id {tag!r}, e.g. an R2R "
+                                     "session), not a Monte Carlo store; it was not changed; give another --store")
+            tables = {r[0] for r in ro.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+            if app == 0 and tables == _STORE_TABLES and \
+                    ro.execute("SELECT 1 FROM meta WHERE key='fingerprint'").fetchone() is not None:
+                return True
+            raise ParameterError(f"{where} is an SQLite file of another application (tables: "
+                                 f"{', '.join(sorted(tables)) or 'none'}); it was not changed; give another --store")
+        finally:
+            ro.close()
 
     # metadata ------------------------------------------------------------------------------
     def meta(self) -> dict:
@@ -309,7 +355,14 @@ class StudyStore:
                                 [(start, k, sqlite3.Binary(_encode(np.asarray(v)))) for k, v in arrays.items()])
 
     def read_chunk(self, start: int) -> dict[str, np.ndarray]:
-        return {k: _decode(b) for k, b in self.db.execute("SELECT name, data FROM arrays WHERE start = ?", (start,))}
+        out = {}
+        for k, b in self.db.execute("SELECT name, data FROM arrays WHERE start = ?", (start,)):
+            try:
+                out[k] = _decode(b)
+            except (ValueError, TypeError, EOFError, OSError) as exc:
+                raise ParameterError(f"store = {str(self.path)!r}: array {k!r} of the chunk from run {start} is "
+                                     f"damaged ({str(exc)[:80]}); rerun the study into a new --store") from None
+        return out
 
     def chunk_wall_time(self) -> float:
         r = self.db.execute("SELECT SUM(wall_time) FROM chunks").fetchone()[0]
@@ -402,7 +455,7 @@ def load_study(path: str | os.PathLike, *, allow_partial: bool = False) -> Study
     path = Path(path)
     if not path.is_file():
         raise ParameterError(f"store = {str(path)!r}: no such study file; run the study with --store first")
-    st = StudyStore(path)
+    st = StudyStore(path, readonly=True)
     try:
         meta = st.meta()
         if "fingerprint" not in meta:
@@ -414,7 +467,8 @@ def load_study(path: str | os.PathLike, *, allow_partial: bool = False) -> Study
         if len(have) < len(needed) and not allow_partial:
             raise ParameterError(
                 f"store = {str(path)!r} is incomplete: {len(have)} of {len(needed)} chunks finished; rerun the "
-                "same study command to resume it, or load with allow_partial=True")
+                "same study command to resume it, or read the finished chunks (montecarlo show --partial; "
+                "load_study(allow_partial=True))")
         parts = [st.read_chunk(s) for s, _ in have]
         idx = np.concatenate([np.arange(s, e) for s, e in have]) if have else np.zeros(0, dtype=np.int64)
         return StudyResult(arrays=_concat(parts), n_runs=n_runs, seed=int(meta["seed"]), chunk_size=cs,
@@ -598,11 +652,10 @@ def run_study(task: Callable, n_runs: int, seed: int, *, chunk_size: int = 2000,
     try:
         if st is not None:
             meta = st.meta()
-            if meta and meta.get("fingerprint") != fp:
-                raise ParameterError(
-                    f"store = {str(st.path)!r} holds another study (task {meta.get('task')}, seed {meta.get('seed')}, "
-                    f"chunk size {meta.get('chunk_size')}, other parameters); give another --store or delete the file")
             desc = dict(description) if description is not None else _describe(params)
+            if meta and meta.get("fingerprint") != fp:
+                raise ParameterError(f"store = {str(st.path)!r} holds another study ({_differences(meta, task, seed, chunk_size, desc)}); "
+                                     "use the options it was run with, or give another --store")
             st.set_meta(fingerprint=fp, task=_task_name(task), seed=seed, chunk_size=chunk_size, n_runs=n_runs,
                         params=desc, schema=SCHEMA_VERSION)
             done = st.finished()
@@ -745,6 +798,21 @@ def _run_dask(task, todo, seed, params, accept, *, client, workers, scheduler, n
 
 def _execute_chunk_dask(task, start, stop, seed, numba_threads, params):
     return _execute_chunk(task, start, stop, seed, numba_threads, params)
+
+
+def _differences(meta: Mapping, task, seed: int, chunk_size: int, desc: Mapping) -> str:
+    """What differs between a stored study and the requested one, named option by option."""
+    out = []
+    for name, stored, asked in (("task", meta.get("task"), _task_name(task)), ("seed", meta.get("seed"), seed),
+                                ("chunk size", meta.get("chunk_size"), chunk_size)):
+        if stored != asked:
+            out.append(f"{name} {stored!r} stored, {asked!r} asked")
+    old = meta.get("params") or {}
+    for k in sorted(set(old) | set(desc)):
+        if old.get(k) != desc.get(k):
+            a, b = json.dumps(old.get(k), default=str), json.dumps(desc.get(k), default=str)
+            out.append(f"{k} {a[:60]} stored, {b[:60]} asked")
+    return "; ".join(out[:4]) if out else "a parameter that is not described in the store differs"
 
 
 def _describe(params: Mapping) -> dict:
