@@ -478,7 +478,9 @@ def test_covariance_validation_names_the_matrix(model):
 def test_diverging_filter_reports_the_sample(model):
     d = _record()
     v = d["voltage"].copy()
-    v[120:] = 1e9  # drives the flux linkage through lambda_sat
+    # drives the flux linkage through lambda_sat (a ramp: a plateau at the extreme with a constant
+    # current would be refused before the filter as a clipped channel)
+    v[120:] = np.linspace(1e9, 2e9, v.size - 120)
     rec = Record(**{**d, "voltage": v})
     with pytest.raises(SimulationError, match=r"forward filter diverged at sample 12[01] \(t = "):
         estimate(rec, model, estimator="ekf", Q=(1e-12, 1e-8, 1e-12))

@@ -156,3 +156,22 @@ def test_core_fit_start_where_the_model_cannot_run_is_not_a_minimum(ja_record):
     assert "could not be simulated" in res.starts[0]["message"]
     with pytest.raises(IdentificationError, match="no parameters reported"):
         fit_core(ja_record, VALVE, "gp", initial=start, n_starts=1, max_nfev=10)
+
+
+def test_noise_free_protocol_record_is_not_taken_as_clipped():
+    """`identify core` refused a noise-free Section 2.5.2 record: its highest pulse "stuck at its extreme
+    value 24 V"; `identify flux` flagged a noiseless 0 V stretch. A plateau at the extreme while the
+    current still changes is the applied signal, and a channel resting at 0 is not clipped."""
+    from softlanding.identification.synthetic import NO_NOISE
+
+    r = generate_core_record(VALVE, "ja", noise=NO_NOISE, seed=0)
+    r.validate_for_identification()
+    rest = Record(np.arange(400) * 1e-5, np.r_[np.full(100, 5.0), np.zeros(300)],
+                  np.r_[np.full(100, 0.5), 0.5 * np.exp(-np.arange(300) / 20.0)])
+    rest.check_acquisition("identification")
+    # the same plateaus with the current frozen are clipping
+    frozen = Record(r.time, np.minimum(r.voltage, 0.8 * r.voltage.max()), r.current.copy())
+    k = np.flatnonzero(frozen.voltage == frozen.voltage.max())
+    frozen.current[k] = frozen.current[k[0]]
+    with pytest.raises(RecordError, match="column 'voltage' is stuck at its extreme value"):
+        frozen.validate_for_identification()

@@ -279,12 +279,13 @@ MATRIX = {
     ("simulate", "identify flux"): "the record has no steps of the applied voltage",
     ("simulate", "estimate run"): None,
     ("reference", "identify core"): MOVES,
-    ("reference", "identify flux"): "column 'voltage' is stuck at its extreme value 0 V",
+    # a noiseless 0 V stretch was once taken as a clipped channel: a channel resting at 0 is not clipped
+    ("reference", "identify flux"): None,
     ("reference", "estimate run"): None,
     ("reference-h5", "identify core"): MOVES,
     ("reference-h5", "estimate run"): None,
     ("legacy", "identify core"): MOVES,
-    ("legacy", "identify flux"): "column 'voltage' is stuck at its extreme value 0 V",
+    ("legacy", "identify flux"): None,
     ("legacy", "estimate run"): None,
     ("synthetic", "identify core"): None,
     ("synthetic", "identify flux"): None,
@@ -329,3 +330,40 @@ def test_estimates_of_the_legacy_and_the_new_file_are_identical(written, tmp_pat
         assert r.exit_code == 0, r.output
         outs.append(out.read_text())
     assert outs[0] == outs[1]
+
+
+# ---------------------------------------------------------- acquisition checks for every use
+@pytest.fixture(scope="module")
+def estimation_record():
+    from softlanding.thesis import chapter6 as C6
+
+    return C6.reference_cycle().record(rng=0)
+
+
+def test_estimation_refuses_a_clipped_current(estimation_record, tmp_path):
+    """`estimate run` accepted a current clipped at 80 % (position NRMSE 0.0066 -> 0.055, exit 0)."""
+    import dataclasses
+
+    from typer.testing import CliRunner
+
+    from softlanding.cli import app
+
+    r = estimation_record
+    clipped = dataclasses.replace(r, current=np.minimum(r.current, 0.8 * r.current.max()))
+    with pytest.raises(RecordError, match="column 'current' is stuck at its extreme value .* the channel looks "
+                                          "clipped, which the estimator cannot use"):
+        clipped.validate_for_estimation()
+    path = tmp_path / "clipped.csv"
+    write_record(path, clipped)
+    res = CliRunner().invoke(app, ["estimate", "run", "--data", str(path), "--no-plot"])
+    assert res.exit_code == 2 and "clipped" in res.output
+    assert len(res.output.strip().splitlines()) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["clipped.csv"]  # nothing written
+
+
+def test_estimation_names_the_sampling_rate_it_needs(estimation_record):
+    """A 2 kHz record used to end in "filter diverged ... check parameters"."""
+    with pytest.raises(RecordError, match=r"the sampling rate 2000 Hz is too low for the dynamics \(the estimator\)"
+                                          r".*sample at 1e\+04 Hz or faster"):
+        estimation_record.decimate(25).validate_for_estimation()
+    estimation_record.validate_for_estimation()  # the 50 kHz original passes

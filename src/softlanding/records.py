@@ -36,7 +36,9 @@ whole numbers. What a use needs on top is checked by that use, each failure a on
   samples, a sampling rate fast enough for the electrical transients (Section 2.5.2);
 * :meth:`Record.require_fixed_position` - the armature held at one position (core fit);
 * :meth:`Record.validate_for_estimation` - the contact column q ∈ {1, 2, 3} (6.9), uniform sampling
-  without gaps, a start at rest on a stop (6.51) (Chapter 6).
+  without gaps, a start at rest on a stop (6.51) (Chapter 6);
+* :meth:`Record.check_acquisition` - no clipped voltage or current, a sampling rate fast enough for
+  the electrical transients: part of both uses above (one check, every command that reads a record).
 """
 
 from __future__ import annotations
@@ -332,9 +334,20 @@ class Record:
         self.validate()
         self.require_samples(MIN_SAMPLES_IDENTIFICATION, use)
         self.require_uniform_sampling(*SPACING_TOLERANCE_IDENTIFICATION, use)
+        return self.check_acquisition(use, clip_limits=clip_limits)
+
+    def check_acquisition(self, use: str, *, clip_limits: dict | None = None) -> Record:
+        """The acquisition checks every use of a measured record shares; raise :class:`RecordError`.
+
+        No clipped voltage or current samples (see :meth:`validate_for_identification` for
+        ``clip_limits`` and the rule without them), and a sampling rate fast enough for the
+        electrical transients (each large voltage step followed by at least
+        :data:`MIN_SAMPLES_PER_TRANSIENT` samples before the current has covered 63 % of its change).
+        Non-finite values are refused when the record is built (:meth:`validate`).
+        """
         for col in ("voltage", "current"):
-            self._check_clipping(col, None if clip_limits is None else clip_limits.get(col))
-        self._check_sampling_rate()
+            self._check_clipping(col, None if clip_limits is None else clip_limits.get(col), use)
+        self._check_sampling_rate(use)
         return self
 
     def validate_for_estimation(self) -> Record:
@@ -349,9 +362,17 @@ class Record:
         self.require_contact(use)
         self.require_uniform_sampling(*SPACING_TOLERANCE_ESTIMATION, use)
         self.require_start_at_rest(use)
-        return self
+        return self.check_acquisition(use)
 
-    def _check_clipping(self, col, limits):
+    def _changing(self, col, run) -> bool:
+        """Whether column ``col`` drifts over the rows ``run`` by more than its sample-to-sample noise."""
+        a = getattr(self, col)[run[0]:run[-1] + 1]
+        d = np.abs(np.diff(getattr(self, col)))
+        noise = float(np.median(d[d > 0])) if np.any(d > 0) else 0.0
+        q = max(a.size // 4, 1)
+        return abs(float(np.mean(a[-q:]) - np.mean(a[:q]))) > 5.0 * noise + 1e-12 * float(np.max(np.abs(a)))
+
+    def _check_clipping(self, col, limits, use: str = "identification"):
         a = getattr(self, col)
         name = self._name
         if limits is not None:
@@ -368,7 +389,8 @@ class Record:
         typical = float(np.median(d[d > 0])) if np.any(d > 0) else 0.0
         for ext in (a.max(), a.min()):
             at = a == ext
-            if at.sum() < 3:
+            # an acquisition range does not end at 0: a channel resting at 0 (de-energized) is not clipped
+            if at.sum() < 3 or ext == 0.0:
                 continue
             idx = np.flatnonzero(at)
             # runs of consecutive samples at the extreme
@@ -379,21 +401,25 @@ class Record:
                     jumped = jump > 20.0 * typical and jump > 1e-3 * (a.max() - a.min())
                     # a noisy channel never stays on its global extreme for 20 samples unless clipped
                     stuck = run.size >= 20
-                    if typical > 0 and (jumped or stuck):
+                    # a voltage plateau while the current still changes is the applied signal (a pulse)
+                    applied = col == "voltage" and self._changing("current", run)
+                    if typical > 0 and (jumped or stuck) and not applied:
                         raise RecordError(
                             f"{name}: column '{col}' is stuck at its extreme value {ext:g} {SI_UNIT[col]} for "
                             f"{run.size} samples from row {run[0]} (t = {self.time[run[0]]:g} s), entered by a jump of "
-                            f"{jump:g}: the channel looks clipped; repeat with a larger range or pass "
-                            "clip_limits if this is genuine")
+                            f"{jump:g}: the channel looks clipped, which {use} cannot use; repeat the measurement "
+                            "with a larger range (Python: clip_limits= gives the acquisition range instead)")
 
-    def _check_sampling_rate(self):
+    def _check_sampling_rate(self, use: str = "identification"):
         """Each large voltage step must be followed by ≥ MIN_SAMPLES_PER_TRANSIENT samples before the
         current has covered 63 % of its change."""
         v, i = self.voltage, self.current
         span = v.max() - v.min()
         if span <= 0:
             return
-        steps = np.flatnonzero(np.abs(np.diff(v)) > 0.4 * span)
+        dv = np.abs(np.diff(v))
+        # a step stands out of the channel's sample-to-sample noise (a noisy constant voltage has none)
+        steps = np.flatnonzero((dv > 0.4 * span) & (dv > 10.0 * float(np.median(dv))))
         counts = []
         for s in steps[:20]:
             i0 = i[s]
@@ -417,11 +443,11 @@ class Record:
             if reached.size:
                 counts.append(int(reached[0]) + 1)
         if counts and float(np.median(counts)) < MIN_SAMPLES_PER_TRANSIENT:
+            factor = MIN_SAMPLES_PER_TRANSIENT / max(float(np.median(counts)), 1.0)
             raise RecordError(
-                f"{self._name}: the sampling rate {self.sampling_rate:g} Hz is too low for the dynamics: the current "
-                f"covers 63 % of a step response in a median of {np.median(counts):.0f} samples (need at least "
-                f"{MIN_SAMPLES_PER_TRANSIENT}); sample at least "
-                f"{MIN_SAMPLES_PER_TRANSIENT / max(np.median(counts), 1):.0f}x faster")
+                f"{self._name}: the sampling rate {self.sampling_rate:g} Hz is too low for the dynamics ({use}): the "
+                f"current covers 63 % of a step response in a median of {np.median(counts):.0f} samples (need at least "
+                f"{MIN_SAMPLES_PER_TRANSIENT}); sample at {self.sampling_rate * factor:.3g} Hz or faster")
 
     # ----------------------------------------------------------------- contact state
     def motion_intervals(self) -> list[tuple[str, int, int]]:
