@@ -107,6 +107,11 @@ def test_bad_input_is_one_line_and_nonzero(args, needle):
         ("time,voltage\n0,50\n0.002,1\n0.001,0\n", "does not increase"),
         ("t,u\n0,50\n", "time"),
         ("time,voltage\n0,abc\n", "line 2"),
+        # comments and blank lines count: the NaN is on line 6 of the file (it was reported as line 3 or 4)
+        ("# scope export\ntime,voltage\n\n0,50\n# pause\n0.001,nan\n", "line 6: voltage is not finite"),
+        ("time,voltage\n0,50\n\n0.001,0\n0.0005,0\n", "line 5: time 0.0005 s does not increase"),
+        # a row with more fields than the header was silently cut to the header
+        ("time,voltage\n0,50\n0.001,0,7\n", "line 3 has 3 fields, the header has 2"),
     ],
 )
 def test_bad_signal_csv(tmp_path, content, needle):
@@ -115,6 +120,18 @@ def test_bad_signal_csv(tmp_path, content, needle):
     r = run("simulate", "--signal", str(f))
     assert r.exit_code == 2
     assert needle in r.output and len(r.output.strip().splitlines()) == 1
+
+
+def test_signal_csv_with_a_byte_order_mark(tmp_path):
+    """A spreadsheet's UTF-8 BOM made the header read as '\\ufefftime'."""
+    from softlanding.sim import read_signal_csv
+
+    f = tmp_path / "bom.csv"
+    f.write_bytes("time [ms],voltage [V]\n0,50\n1,0\n".encode("utf-8-sig"))
+    sig = read_signal_csv(f)
+    assert sig.quantity == "voltage" and sig.times.tolist() == [0.0, 1e-3]
+    r = run("simulate", "--signal", str(f), "--t-end", "2e-3")
+    assert r.exit_code == 0, r.output
 
 
 def test_bad_parameter_file(tmp_path):

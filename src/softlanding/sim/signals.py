@@ -205,8 +205,16 @@ def read_signal_csv(path: str | Path, interpolation: str = LINEAR, quantity: str
     path = Path(path)
     if not path.exists():
         raise SignalError(f"{path}: no such signal file")
-    with path.open(newline="") as fh:
-        rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
+    try:
+        # utf-8-sig: a spreadsheet's byte-order mark is not part of the first column's name
+        with path.open(newline="", encoding="utf-8-sig") as fh:
+            # (line number in the file, fields): comments and blank lines are skipped but counted
+            numbered = [(fh_line, r) for fh_line, r in _numbered_rows(fh)]
+    except UnicodeDecodeError as exc:
+        raise SignalError(f"{path}: not a text file (byte {exc.start} is not UTF-8); save the signal as CSV text") \
+            from None
+    rows = [r for _, r in numbered]
+    lines = [n for n, _ in numbered]
     if not rows:
         raise SignalError(f"{path}: empty file; expected a header 'time,voltage' or 'time,current'")
     header = [h.strip().lower() for h in rows[0]]
@@ -236,9 +244,10 @@ def read_signal_csv(path: str | Path, interpolation: str = LINEAR, quantity: str
         if unit not in unit_scale:
             raise SignalError(f"{path}: unknown unit [{unit}] in column '{names[col]}'; use s, ms, us, V, mV, A or mA")
     ts, vs = [], []
-    for j, r in enumerate(rows[1:], start=2):
-        if len(r) < len(names):
-            raise SignalError(f"{path}: line {j} has {len(r)} fields, the header has {len(names)}")
+    for j, r in zip(lines[1:], rows[1:]):
+        if len(r) != len(names):
+            raise SignalError(f"{path}: line {j} has {len(r)} fields, the header has {len(names)}; give one value "
+                              "per column")
         try:
             ts.append(float(r[it]) * unit_scale[scales[it]])
             vs.append(float(r[iv]) * unit_scale[scales[iv]])
@@ -248,18 +257,32 @@ def read_signal_csv(path: str | Path, interpolation: str = LINEAR, quantity: str
         raise SignalError(f"{path}: no data rows after the header")
     t = np.array(ts)
     v = np.array(vs)
+    data_lines = lines[1:]
     for arr, nm in ((t, "time"), (v, qty)):
         bad = np.flatnonzero(~np.isfinite(arr))
         if bad.size:
-            raise SignalError(f"{path}: line {bad[0] + 2}: {nm} is not finite ({arr[bad[0]]}); remove or fill it")
+            raise SignalError(f"{path}: line {data_lines[bad[0]]}: {nm} is not finite ({arr[bad[0]]}); remove or fill it")
     if t.size > 1:
         bad = np.flatnonzero(np.diff(t) <= 0)
         if bad.size:
             j = bad[0] + 1
             raise SignalError(
-                f"{path}: line {j + 2}: time {t[j]:g} s does not increase (previous {t[j-1]:g} s); time must increase strictly"
+                f"{path}: line {data_lines[j]}: time {t[j]:g} s does not increase (previous {t[j-1]:g} s); time must "
+                "increase strictly"
             )
     return Signal(t, v, interpolation, qty, f"from {path.name}")
+
+
+def _numbered_rows(fh):
+    """(line number, fields) of the CSV rows that are neither blank nor comments (``#``)."""
+    reader = csv.reader(fh)
+    start = 1
+    for r in reader:
+        line = start
+        start = reader.line_num + 1
+        if not r or all(not f.strip() for f in r) or r[0].lstrip().startswith("#"):
+            continue
+        yield line, r
 
 
 def write_signal_csv(path: str | Path, times, voltage=None, current=None) -> None:
