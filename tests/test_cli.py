@@ -185,3 +185,33 @@ def test_r2r_experiment_and_reduce_commands():
         assert [s["removed"] for s in steps[op]] == ["R_c0", "k_eddy", "k_sp_r"]
     bad = run("r2r", "reduce", "--energy-weight", "-1")
     assert bad.exit_code != 0 and "--energy-weight" in bad.output
+
+
+def test_unknown_figure_type_refused_before_the_work(tmp_path):
+    """`--plot x.xyz` used to fail in matplotlib after the simulation had run (and written --csv)."""
+    csv = tmp_path / "out.csv"
+    r = run("simulate", "--voltage", "50", "--plot", str(tmp_path / "x.xyz"), "--csv", str(csv))
+    assert r.exit_code == 2
+    assert r.output.strip().splitlines() == [f"error: --plot '{tmp_path / 'x.xyz'}': cannot write a figure of type "
+                                             ".xyz; end the name in .png, .svg or .pdf"]
+    assert not csv.exists()
+
+
+@pytest.mark.parametrize("case", ["file-in-the-way", "read-only"])
+def test_reproduce_out_that_cannot_be_written(tmp_path, case):
+    import os
+    import stat
+
+    if case == "file-in-the-way":
+        (tmp_path / "taken").write_text("a file, not a folder")
+        out = tmp_path / "taken" / "report"
+    else:
+        if os.geteuid() == 0:
+            pytest.skip("root writes into read-only folders")
+        out = tmp_path / "ro"
+        out.mkdir()
+        os.chmod(out, stat.S_IRUSR | stat.S_IXUSR)
+    r = run("reproduce", "--smoke", "--only", "2", "--out", str(out))
+    assert r.exit_code == 2
+    lines = r.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"error: --out '{out}': cannot write there")

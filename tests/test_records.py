@@ -367,3 +367,25 @@ def test_estimation_names_the_sampling_rate_it_needs(estimation_record):
                                           r".*sample at 1e\+04 Hz or faster"):
         estimation_record.decimate(25).validate_for_estimation()
     estimation_record.validate_for_estimation()  # the 50 kHz original passes
+
+
+@pytest.mark.parametrize("damage", ["truncated", "garbage", "text-dataset"])
+def test_damaged_hdf5_record_is_one_line(tmp_path, damage):
+    """A corrupt or truncated .h5 record ended in an h5py traceback."""
+    h5py = pytest.importorskip("h5py")
+    path = tmp_path / "r.h5"
+    write_record(path, _estimation_like())
+    if damage == "truncated":
+        path.write_bytes(path.read_bytes()[:3000])
+    elif damage == "garbage":
+        path.write_bytes(b"\x89HDF\r\n\x1a\n" + b"\x00" * 500)
+    else:
+        with h5py.File(path, "a") as f:
+            del f["current"]
+            f.create_dataset("current", data=np.array([b"a"] * 300))
+            f["current"].attrs["units"] = "A"
+    with pytest.raises(RecordError, match="not a readable HDF5 record") as info:
+        read_record(path)
+    assert "\n" not in str(info.value)
+    r = runner.invoke(app, ["estimate", "run", "--data", str(path), "--no-plot"])
+    assert r.exit_code == 2 and len(r.output.strip().splitlines()) == 1 and "HDF5" in r.output

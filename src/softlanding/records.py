@@ -662,6 +662,20 @@ def read_record_hdf5(path) -> Record:
     """Read an HDF5 record (module docstring)."""
     h5py = _h5py()
     path = Path(path)
+    if not path.is_file():
+        raise RecordError(f"{path}: no such record file")
+    try:
+        return _read_hdf5(h5py, path)
+    except RecordError:
+        raise
+    except (OSError, KeyError, ValueError, TypeError, RuntimeError) as exc:
+        # a truncated or corrupt file, or a dataset that is not numbers
+        reason = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
+        raise RecordError(f"{path}: not a readable HDF5 record ({reason}); write it again (the file is damaged "
+                          "or truncated) or export the record as CSV") from None
+
+
+def _read_hdf5(h5py, path: Path) -> Record:
     arrays, extra, extra_units = {}, {}, {}
     with h5py.File(path, "r") as f:
         for c in REQUIRED:

@@ -14,7 +14,7 @@ from typing import List, Optional
 
 import typer
 
-from ..errors import SoftlandingError
+from ..errors import ParameterError, SoftlandingError
 
 
 def _fail(msg: str, code: int = 2):
@@ -28,6 +28,7 @@ def friendly(func):
     @wraps(func)
     def wrapper(*args, **kwargs):
         try:
+            check_figure_options(kwargs)
             return func(*args, **kwargs)
         except SoftlandingError as exc:
             _fail(str(exc))
@@ -37,6 +38,38 @@ def friendly(func):
             _fail(f"{exc.filename}: {exc.strerror}")
 
     return wrapper
+
+
+def check_figure_options(options: dict) -> None:
+    """Refuse a figure path (any ``*plot*`` option) whose suffix matplotlib cannot write, before the
+    command computes anything."""
+    paths = {k: v for k, v in options.items() if "plot" in k and isinstance(v, (str, Path)) and str(v)}
+    if not paths:
+        return
+    from matplotlib.figure import Figure
+
+    known = Figure().canvas.get_supported_filetypes()
+    for name, value in paths.items():
+        suffix = Path(value).suffix.lower().lstrip(".")
+        if suffix not in known:
+            flag = "--" + name.replace("_", "-")
+            raise ParameterError(f"{flag} {str(value)!r}: cannot write a figure of type "
+                                 f"{'.' + suffix if suffix else '(no suffix)'}; end the name in .png, .svg or .pdf")
+
+
+def writable_folder(path: Path, flag: str) -> Path:
+    """Create the output folder ``path`` and check that files can be written in it (before any work)."""
+    import tempfile
+
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path, prefix=".write-test-"):
+            pass
+    except OSError as exc:
+        raise ParameterError(f"{flag} {str(path)!r}: cannot write there ({exc.strerror or exc}); give a folder "
+                             "you can write to") from None
+    return path
 
 
 def _load(actuator: str, overrides: Optional[List[str]]):

@@ -8,7 +8,7 @@ from typing import List, Optional
 
 import typer
 
-from .common import _echo_json, friendly
+from .common import _echo_json, friendly, writable_folder
 
 
 @friendly
@@ -28,6 +28,7 @@ def reproduce(
     if quick and smoke:
         raise typer.BadParameter("choose one of --quick and --smoke")
     size = "smoke" if smoke else ("quick" if quick else "full")
+    writable_folder(out, "--out")
     run = run_reproduce(out, size=size, only=only, scheduler=scheduler, workers=workers, force=force,
                         echo=(lambda s: None) if as_json else (lambda s: typer.echo(s, err=True)))
     comps = run.comparisons()
