@@ -215,3 +215,32 @@ def test_reproduce_out_that_cannot_be_written(tmp_path, case):
     assert r.exit_code == 2
     lines = r.output.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"error: --out '{out}': cannot write there")
+
+
+def _commands(group, path=()):
+    for name, cmd in group.commands.items():
+        if hasattr(cmd, "commands"):
+            yield from _commands(cmd, path + (name,))
+        else:
+            yield path + (name,), cmd
+
+
+def test_help_texts_keep_their_units():
+    """Rich markup swallowed "[s]" and "[m]" ("Simulated time .")."""
+    import re
+
+    import typer
+
+    from softlanding.cli import app
+
+    root = typer.main.get_command(app)
+    checked = 0
+    for path, cmd in _commands(root):
+        units = {u for p in cmd.params for u in re.findall(r"\[[^\]]+\]", getattr(p, "help", None) or "")}
+        if not units:
+            continue
+        out = " ".join(run(*path, "--help").output.split())
+        for u in units:
+            assert " ".join(u.split()) in out, (path, u)
+        checked += 1
+    assert checked >= 10

@@ -41,6 +41,12 @@ app.add_typer(identify_app, name="identify")
 app.command("identifiability")(identifiability_cmd)
 app.command("compare-models")(compare_models_cmd)
 
+# help texts are plain text: the units in brackets ("[s]", "[m]") are not rich markup, which would
+# swallow them ("Simulated time ."); set on every group, those added later included
+app.rich_markup_mode = None
+for _group in app.registered_groups:
+    _group.typer_instance.rich_markup_mode = None
+
 __all__ = ["app", "main"]
 
 
