@@ -175,3 +175,19 @@ def test_noise_free_protocol_record_is_not_taken_as_clipped():
     frozen.current[k] = frozen.current[k[0]]
     with pytest.raises(RecordError, match="column 'voltage' is stuck at its extreme value"):
         frozen.validate_for_identification()
+
+
+def test_gap_fit_on_the_edge_of_its_domain_is_not_converged():
+    """A table (2.30) cannot follow used to end with R_g0 ~ 0, "converged": true and no standard
+    deviations. Here R_g = c z (no gap at z = 0): R_g0 and k1 are driven to 0."""
+    from softlanding.identification.gap import fit_gap
+    from softlanding.identification.synthetic import GapTable
+
+    z = np.linspace(0.05e-3, 0.9e-3, 18)
+    fit = fit_gap(GapTable(z, 1e11 * z, np.full(z.size, 1e11), {}))
+    assert not fit.converged
+    assert "R_g0" in fit.at_bounds and "edge of their domain" in fit.message
+    d = fit.as_dict()
+    assert d["converged"] is False and "R_g0" in d["at_bounds"]
+    good = fit_gap(generate_gap_table())
+    assert good.converged and good.at_bounds == []

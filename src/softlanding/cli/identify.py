@@ -30,6 +30,8 @@ def identify_gap(data: str = typer.Option(..., "--data", help="CSV: position [m]
         typer.echo(f"{k:6s} = {v['value']:.5g} ± {v['std']:.2g} {v['unit']}")
     typer.echo(f"NRMSE R_g = {100 * fit.nrmse_reluctance:.3f} %, NRMSE R_g' = {100 * fit.nrmse_derivative:.3f} % "
                "(thesis: 0.436 %, 0.226 %)")
+    if not fit.converged:
+        typer.echo(f"warning: not converged: {fit.message}", err=True)
 
 
 @identify_app.command("core")

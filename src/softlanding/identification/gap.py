@@ -19,6 +19,9 @@ from . import IdentificationError
 from .synthetic import GapTable
 
 NAMES = ("R_g0", "dR_g0", "k1", "k2")
+#: how far [ln units] below its start a log-parameter may fall before it counts as on the domain's
+#: edge (-> 0): a factor e^12 = 1.6e5, far beyond the spread of any start (sigma 1.5 in ln k1)
+DOMAIN_EDGE = 12.0
 UNITS = {"R_g0": "1/H", "dR_g0": "1/(H m)", "k1": "1/m", "k2": "m"}
 
 
@@ -36,6 +39,13 @@ class GapFit:
     std: dict
     converged: bool
     message: str
+    #: parameters that ended on the edge of their domain (R_g0, R_g0', k1 -> 0, k2 -> max z): the table's
+    #: shape does not determine them; such a fit is not converged
+    at_bounds: list = None
+
+    def __post_init__(self):
+        if self.at_bounds is None:
+            self.at_bounds = []
 
     def evaluate(self, z):
         """(R_g, R_g') of the fitted (2.30), (2.32) at positions ``z`` [m] ([1/H], [1/(H m)])."""
@@ -44,7 +54,7 @@ class GapFit:
     def as_dict(self):
         return {"parameters": {k: {"value": v, "unit": UNITS[k], "std": self.std[k]} for k, v in self.parameters.items()},
                 "NRMSE_reluctance": self.nrmse_reluctance, "NRMSE_derivative": self.nrmse_derivative,
-                "converged": self.converged, "message": self.message}
+                "converged": self.converged, "at_bounds": list(self.at_bounds), "message": self.message}
 
 
 def fit_gap(table: GapTable, *, n_starts: int = 6, seed: int = 0) -> GapFit:
@@ -57,8 +67,11 @@ def fit_gap(table: GapTable, *, n_starts: int = 6, seed: int = 0) -> GapFit:
     zmax = float(z.max())
 
     def fun(x):
+        if np.any(x > 700.0):  # exp would overflow: far outside any gap
+            return np.full(2 * z.size, 1e3)
         Rg0, dRg0, k1, k2 = np.exp(x[:3]).tolist() + [zmax * (1.0 + math.exp(x[3]))]
-        Rs, dRs = gap_model(z, Rg0, dRg0, k1, k2)
+        with np.errstate(all="ignore"):
+            Rs, dRs = gap_model(z, Rg0, dRg0, k1, k2)
         if not (np.all(np.isfinite(Rs)) and np.all(np.isfinite(dRs))):
             return np.full(2 * z.size, 1e3)
         return np.concatenate([(Rs - R) / nR, (dRs - dR) / ndR])
@@ -73,7 +86,9 @@ def fit_gap(table: GapTable, *, n_starts: int = 6, seed: int = 0) -> GapFit:
         if k:
             x0 = x0 + rng.normal(0, [0.3, 0.3, 1.5, 1.5])
         try:
-            res = least_squares(fun, x0, method="trf", x_scale="jac", max_nfev=2000, xtol=1e-14, ftol=1e-14, gtol=1e-14)
+            with np.errstate(over="ignore"):  # a start far off squares residuals beyond 1e154
+                res = least_squares(fun, x0, method="trf", x_scale="jac", max_nfev=2000, xtol=1e-14, ftol=1e-14,
+                                    gtol=1e-14)
         except Exception:  # noqa: BLE001 - try the next start
             continue
         if res.status > 0 and (best is None or res.cost < best.cost):
@@ -82,6 +97,12 @@ def fit_gap(table: GapTable, *, n_starts: int = 6, seed: int = 0) -> GapFit:
         raise IdentificationError("gap fit did not converge from any start; check the table (units, sign of R_g')")
     x = best.x
     vals = dict(zip(NAMES, np.exp(x[:3]).tolist() + [zmax * (1.0 + math.exp(x[3]))]))
+    # on the edge of the domain: a log-parameter more than DOMAIN_EDGE below its first start (a factor
+    # 1.6e5), or k2 within 1e-5 max z of max z (x[3] < ln 1e-5)
+    start = np.array([math.log(Rg0_0), math.log(max(float(dR[0]), 1.0)), math.log(1000.0)])
+    at_bounds = [n for n, xi, x0 in zip(NAMES[:3], x[:3], start) if xi < x0 - DOMAIN_EDGE]
+    if x[3] < math.log(1e-5):
+        at_bounds.append("k2")
     r = best.fun
     J = best.jac
     s2 = float(r @ r) / max(r.size - 4, 1)
@@ -94,5 +115,13 @@ def fit_gap(table: GapTable, *, n_starts: int = 6, seed: int = 0) -> GapFit:
     Rs, dRs = gap_model(z, **vals)
     e1 = float(np.sqrt(np.sum((Rs - R) ** 2) / np.sum(R ** 2)))
     e2 = float(np.sqrt(np.sum((dRs - dR) ** 2) / np.sum(dR ** 2)))
-    return GapFit({k: float(v) for k, v in vals.items()}, e1, e2, {k: float(v) for k, v in std.items()}, True,
-                  str(best.message))
+    undetermined = [k for k, v in std.items() if not math.isfinite(v)]
+    converged = not at_bounds and not undetermined
+    message = str(best.message)
+    if at_bounds:
+        message += (f"; parameter(s) {', '.join(at_bounds)} ended on the edge of their domain (R_g0, R_g0', k1 -> 0, "
+                    "k2 -> max z): the table's shape does not follow (2.30); check the table (units, sign, ripple)")
+    if undetermined:
+        message += f"; no standard deviation for {', '.join(undetermined)} (the fit does not determine them)"
+    return GapFit({k: float(v) for k, v in vals.items()}, e1, e2, {k: float(v) for k, v in std.items()}, converged,
+                  message, at_bounds)
