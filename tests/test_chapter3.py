@@ -267,8 +267,8 @@ def test_cli_ctrl_c_keeps_chunks_and_resumes(tmp_path):
     p = subprocess.Popen([sys.executable, "-m", "softlanding", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
-        deadline = time.time() + 60
-        while time.time() < deadline and p.poll() is None:
+        # no deadline: a cold compile cache may delay the first chunk by a minute
+        while p.poll() is None:
             if store.exists():
                 try:
                     with sqlite3.connect(str(store), timeout=5) as db:
@@ -279,7 +279,7 @@ def test_cli_ctrl_c_keeps_chunks_and_resumes(tmp_path):
             time.sleep(0.05)
         assert p.poll() is None, "the study finished before it could be interrupted"
         p.send_signal(signal.SIGINT)
-        out, err = p.communicate(timeout=60)
+        out, err = p.communicate(timeout=600)  # a hang guard, not a performance bound
     finally:
         if p.poll() is None:
             p.kill()

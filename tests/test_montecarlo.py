@@ -287,9 +287,9 @@ def test_resume_after_kill(toy_module, tmp_path):
             f"run_study(t.slow_task, 40, 5, chunk_size=4, params={{'delay': 0.25}}, store={str(path)!r}, progress=False)")
     proc = subprocess.Popen([sys.executable, "-c", code])
     try:
-        deadline = time.time() + 60
         done = 0
-        while time.time() < deadline and proc.poll() is None:
+        # no deadline: a cold start of the child (imports, compile cache) may take a minute
+        while proc.poll() is None:
             if path.exists():
                 try:
                     with sqlite3.connect(str(path), timeout=5) as db:
@@ -302,7 +302,7 @@ def test_resume_after_kill(toy_module, tmp_path):
         assert proc.poll() is None, "the study finished before it could be interrupted"
         os.kill(proc.pid, signal.SIGKILL)
     finally:
-        proc.wait(timeout=30)
+        proc.wait(timeout=600)  # a hang guard, not a performance bound
     partial = mc.load_study(path, allow_partial=True)
     assert not partial.complete and 3 <= partial.chunks_loaded < 10
     with pytest.raises(ParameterError, match="incomplete"):

@@ -3,7 +3,7 @@
 import math
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from softlanding.model import (
@@ -74,6 +74,7 @@ def test_gap_matches_mclyman_geometry():
         assert gap_reluctance(z, R0, Rp, k1, k2) == pytest.approx(direct, rel=1e-12)
 
 
+@settings(deadline=None)  # the first example compiles the numba laws
 @given(st.floats(-0.999, 0.999))
 def test_core_mmf_is_odd_and_derivative_consistent(u):
     phi_sat, R_c0 = 2.63e-5, 4.41e6
@@ -94,6 +95,7 @@ def test_core_energy_is_integral_of_mmf():
         assert core_energy_fk(phi, R_c0, phi_sat) == pytest.approx(ref, rel=1e-10)
 
 
+@settings(deadline=None)  # the first example compiles the numba laws
 @given(st.floats(-5.0, 5.0), st.floats(1e6, 1e8))
 def test_flux_from_current_solves_the_circuit(i, Rg):
     R_c0, phi_sat, N = 4.41e6, 2.63e-5, 1200.0

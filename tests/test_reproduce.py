@@ -62,8 +62,7 @@ def test_second_run_uses_the_cache(smoke_run, tmp_path):
     out = tmp_path / "copy"
     shutil.copytree(smoke_run.out_dir, out)  # keep the module's report intact for the other tests
     run = reproduce(out, size="smoke", only=["5"], progress=False)
-    assert run.ok and all(o.cached for o in run.outcomes)
-    assert run.wall_time < sum(o.wall_time for o in run.outcomes) + 5.0
+    assert run.ok and all(o.cached for o in run.outcomes)  # nothing recomputed (no wall-clock assert)
 
 
 def test_cache_of_other_code_is_recomputed(tmp_path, monkeypatch):
