@@ -71,6 +71,8 @@ def test_batch_equals_single_runs(valve, operation, u):
     for r in range(0, 12, 4):
         act = _as_actuator(valve, P[r])
         single = simulate(act, u, operation=operation, t_end=10e-3, stop_at_rest=True, atol=atol)
+        # the same compiled integrator: measured bitwise equal for making, 1 ulp (2.2e-16) for breaking
+        # (the batch starts from steady_states_fk, simulate from steady_state); 1e-12 leaves 4500x
         assert res.first_contact_velocity[r] == pytest.approx(single.first_contact.velocity, rel=1e-12)
         assert res.n_contacts[r] == len(single.contacts)
 

@@ -209,9 +209,11 @@ def test_ertss_without_force_noise_is_not_the_ablation(ref, model):
             xo, F = np.empty(5), np.empty((5, 5))
             K.transition(v, case, x, 3.0, p, xo, F)
             out[v, case] = (xo, F)
-    # motion: identical transition and Jacobian except the e_F column/row (the ablation drops e_F)
-    np.testing.assert_allclose(out[0, 2][0][:4], out[2, 2][0][:4], rtol=1e-15, atol=0.0)
-    np.testing.assert_allclose(out[0, 2][1][:4, :4], out[2, 2][1][:4, :4], rtol=1e-15, atol=0.0)
+    # motion: identical transition and Jacobian except the e_F column/row (the ablation drops e_F).
+    # Measured bitwise equal here, but the kernels are compiled with fastmath, which lets the
+    # compiler contract and reorder each branch differently on another CPU: allow 1e-13 (~450 ulp)
+    np.testing.assert_allclose(out[0, 2][0][:4], out[2, 2][0][:4], rtol=1e-13, atol=0.0)
+    np.testing.assert_allclose(out[0, 2][1][:4, :4], out[2, 2][1][:4, :4], rtol=1e-13, atol=0.0)
     # stops: the ablation pins z#, the full model keeps a λ- and e_F-dependent force balance
     for case, stop in ((1, 0.0), (3, 1.0)):
         assert out[2, case][0][0] == stop and np.all(out[2, case][1][0] == 0.0)

@@ -344,9 +344,11 @@ def test_reduced_matches_original(model):
     knots = tt[1:-1]
     i_o, i_r = _knot_values(orig, knots), _knot_values(red, knots)
     scale = np.max(np.abs(orig["current"]))
-    assert np.max(np.abs(i_o - i_r)) < 1e-9 * scale
-    assert orig["current"][-1] == pytest.approx(red["current"][-1], rel=1e-9, abs=1e-9 * scale)
-    # state mapping λ = N φ, M_c# = l_c M / N
+    # two integrations of different state equations: measured (relative to max |i|) 3.2e-10 at the
+    # knots and 1.8e-10 at the end for RAM-JA, 1.9e-15 for RAM-FK; bounds 10x the RAM-JA spread
+    assert np.max(np.abs(i_o - i_r)) < 3e-9 * scale
+    assert orig["current"][-1] == pytest.approx(red["current"][-1], rel=3e-9, abs=3e-9 * scale)
+    # state mapping λ = N φ, M_c# = l_c M / N (measured 1.9e-11 RAM-JA, 4.4e-16 RAM-FK)
     assert red["e1"][-1] == pytest.approx(p.N * orig["e1"][-1], rel=1e-8)
     if model == "ja":
         phi, fc = orig["e1"][-1], orig["e2"][-1]

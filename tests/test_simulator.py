@@ -116,8 +116,14 @@ def test_elastic_bounce_preserves_speed(valve):
     v = valve.with_overrides(gamma=1.0, c_f=0.0)
     r = simulate(v, 50.0, operation="making", t_end=6e-3, rtol=1e-10)
     assert r.bounces >= 1
+    # the recorded state just after the first impact: on the stop, leaving with the arrival speed
+    c = r.first_contact
+    k = int(np.flatnonzero(r.time >= c.time)[0])
+    assert r.time[k] == c.time and r.position[k] == v.z_min
+    assert r.velocity[k] == pytest.approx(-c.velocity, rel=1e-12)
+    # and it flies off: the next sample is above the stop, moving away
+    assert r.position[k + 1] > v.z_min and r.velocity[k + 1] > 0
     eb = r.energy_balance()
-    assert eb["impact"] == pytest.approx(0.0, abs=1e-12)
     assert abs(eb["relative_residual"]) < 1e-6
 
 
@@ -216,8 +222,12 @@ def test_ja_settles_to_closed_hysteresis_loop(ja_valve):
     seg = slice(np.searchsorted(full.time, t[-n]), None)
     area = np.trapezoid(full.core_mmf[seg], full.flux[seg])  # hysteresis loss per cycle [J]
     assert area > 0
-    # over the last cycle the core energy integral equals the loop area
-    assert abs(area) > 1e-9
+    # over the last cycle the kernel's core energy integral (its accumulator of F_c dphi, taken as
+    # the difference of this run and one of a cycle less) equals the loop area by the trapezoidal
+    # rule over the recorded steps: measured 3.8e-5 relative (the quadrature of the steps), bound 5e-4
+    _, shorter, _ = _sine_record(ja_valve, f, n_cycles - 1, ts, 1e-10)
+    last_cycle = full.energy["core_integral"] - shorter.energy["core_integral"]
+    assert area == pytest.approx(last_cycle, rel=5e-4)
 
 
 def test_reduced_fk_equals_original(valve):
@@ -272,12 +282,32 @@ def test_initial_state_outside_stroke(valve):
         simulate(valve, 0.0, initial_state=(2e-3, 0, 0, 0))
 
 
+def _clapper(radius):
+    """A clapper relay (Fig. 2.1c) with a RAM-FK core, its position measured as arc length at ``radius``."""
+    from softlanding.model.angular import AngularActuatorParameters
+
+    return AngularActuatorParameters(I_mov=1e-7, radius=radius, k_theta=0.05, theta_sp=0.3, c_theta=1e-5,
+                                     theta_min=0.0, theta_max=0.05, R=20.0, N=800, k_eddy=10.0, R_g0=1e6,
+                                     dR_g0_per_rad=1e9, k1_per_rad=10.0, k2_rad=0.5, R_c0=1e6,
+                                     phi_sat=5e-5).to_linear()
+
+
 def test_angular_actuator_simulates_as_linear():
-    from softlanding.model.angular import AngularActuatorParameters  # noqa: F401
-    # the equivalence itself is tested in test_actuators; here: the converted set runs
-    v = preset("thesis-table-3.1")
-    r = simulate(v, 50.0, operation="making", t_end=6e-3)
-    assert r.contacts
+    """An angular actuator, (2.21)-(2.22), simulated through its linear equivalent: it closes onto
+    theta_min, and the angular motion does not depend on the radius at which the arc length is
+    measured (a wrong r-power in any converted parameter would change omega(t) = z(t)/r)."""
+    runs = {}
+    for r in (5e-3, 2e-2):
+        a = _clapper(r)
+        res = simulate(a, 12.0, operation="making", t_end=20e-3, rtol=1e-10)
+        assert res.contacts and res.first_contact.position == a.z_min == 0.0
+        runs[r] = res
+    small, large = runs[5e-3], runs[2e-2]
+    # measured at rtol = 1e-10: impact time 2.6e-12, angular impact velocity 6.6e-11, final current
+    # ~1e-12 relative (the absolute tolerances scale with r); bounds about 15x that
+    assert small.first_contact.time == pytest.approx(large.first_contact.time, rel=5e-11)
+    assert small.first_contact.velocity / 5e-3 == pytest.approx(large.first_contact.velocity / 2e-2, rel=1e-9)
+    assert small.current[-1] == pytest.approx(large.current[-1], rel=1e-9)
 
 
 @pytest.mark.parametrize("model,name", MODEL_CASES)
