@@ -8,7 +8,7 @@ from softlanding.model import preset
 from softlanding.errors import ParameterError
 from softlanding.model.constants import MU0
 from softlanding.model.preisach import HysteronGrid, PreisachParameters, branch_susceptibility, preisach_preset
-from softlanding.sim import piecewise_constant, simulate
+from softlanding.sim import piecewise_constant, simulate, steady_state
 
 PR = PreisachParameters(M_s=1.0e6, H_c=150.0, sigma=100.0, M_rev=1e5, H_rev=800.0)
 PR_GAUSS = PR.with_overrides(distribution="gaussian")
@@ -119,7 +119,16 @@ def test_gp_energy_balance_and_making():
     assert abs(r.energy_balance()["relative_residual"]) < 1e-5
     b = simulate(valve, 0.0, model="gp", operation="breaking", hold_voltage=24.0, t_end=30e-3)
     assert b.contacts and b.contacts[0].velocity > 0
-    assert b.settings["preisach_memory"]["reversals"] is not None
+    # the hold is reached by a monotonic rise from the demagnetized core (no reversal yet); switching
+    # off reverses H_e once, at its maximum, and leaves it decreasing
+    assert steady_state(valve, model="gp", value=24.0, with_memory=True)[1].as_dict() == \
+        {"reversals": [], "direction": 1.0}
+    mem = b.settings["preisach_memory"]
+    assert len(mem["reversals"]) == 1 and mem["reversals"][0] > 0 and mem["direction"] == -1.0
+    # hysteresis: with the coil current gone the core keeps a remanent flux (an anhysteretic core
+    # would return to 0); measured 2.6 % of the held flux with the current below 1e-6 of the hold
+    assert abs(b.current[-1]) < 1e-4 * abs(b.current[0])
+    assert b.flux[-1] > 0.005 * b.flux[0]
 
 
 def test_bad_input():

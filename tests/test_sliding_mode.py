@@ -227,7 +227,9 @@ def test_monte_carlo_worst_case():
     mc = monte_carlo_bound(VALVE, traj, n_samples=12, spread=0.05, seed=1, n_points=2001)
     nominal = mc["nominal"]["u_max_required"]
     assert mc["u_max_required"] >= nominal and mc["feasible_fraction"] == 1.0
-    assert mc["u_max_required"] == pytest.approx(nominal, rel=0.5)
+    # measured: the worst of 12 draws at 5 % spread needs 3.3 % more than the nominal (40.03 V against
+    # 38.73 V); bound 15 %
+    assert mc["u_max_required"] <= 1.15 * nominal
     zero = monte_carlo_bound(VALVE, traj, n_samples=2, spread=0.0, n_points=20001)
     assert zero["u_max_required"] == pytest.approx(nominal, rel=1e-6)
     # the worst sample is reproduced by a direct evaluation with its parameters, all within ±5 %
@@ -320,9 +322,12 @@ def test_closed_loop_10khz_beats_uncontrolled(baseline):
     assert baseline["making"] == pytest.approx(-1.572, rel=0.05)
     assert baseline["breaking"] == pytest.approx(0.873, rel=0.05)
     for kind in ("making", "breaking"):
-        assert r.equivalent_contact_velocity(kind) < abs(baseline[kind])
+        # it lands (a run that never reaches the stop has no impact and an equivalent velocity of 0,
+        # which would beat any baseline); measured at 10 kHz: |v| = 0.025 m/s making, 0.156 breaking
         c = r.landing(kind)
-        assert c is None or abs(c.velocity) < abs(baseline[kind])
+        assert c is not None, f"{kind}: the armature never landed"
+        assert 0 < abs(c.velocity) < abs(baseline[kind])
+        assert 0 < r.equivalent_contact_velocity(kind) < abs(baseline[kind])
     # coarser sampling is worse than 1 MHz
     assert r.max_tracking_error > 1e-6
 
@@ -341,10 +346,18 @@ def test_compiled_loop_matches_the_scipy_loop():
     assert np.max(np.abs(fast.position[:n] - slow.position[:n])) < 1e-9
     assert np.max(np.abs(fast.flux[:n] - slow.flux[:n])) < 1e-11
     assert np.allclose(fast.surface[:n - 1], slow.surface[:n - 1], rtol=1e-5, atol=1e-2)
-    if not differ.size:
-        for kind in ("making", "breaking"):
+    # every operation that lands before the first flipped decision is compared (measured here: no
+    # decision flips, equivalent velocities agree to 1.3e-5 making, 1.1e-6 breaking); the making
+    # always has its impacts before a flip
+    t_flip = fast.time[n] if differ.size else math.inf
+    compared = []
+    for kind in ("making", "breaking"):
+        cs = fast.operation_contacts(kind)
+        if cs and max(c.time for c in cs) < t_flip:
             assert fast.equivalent_contact_velocity(kind) == pytest.approx(slow.equivalent_contact_velocity(kind),
                                                                            rel=1e-4, abs=1e-6)
+            compared.append(kind)
+    assert "making" in compared
 
 
 # ----------------------------------------------------------------------------- bad input
