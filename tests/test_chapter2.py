@@ -1,5 +1,7 @@
 """Chapter 2 model comparison (Table 2.5 pattern, four-pulse run), identifiability and the CLI."""
 
+import math
+
 import pytest
 from typer.testing import CliRunner
 
@@ -26,8 +28,9 @@ def test_four_pulse_three_models_agree_on_contacts():
     # the scipy path at ode45's default tolerances (the thesis' setting) sees the same six contacts
     it = tm["interpreted"]
     assert [it[m]["contacts"] for m in models] == [6] * 4
-    assert it["ratio_gp_over_ja"] == pytest.approx(it["gp"]["median_ms"] / it["ja"]["median_ms"])
-    assert it["ratio_gp_quadrature_over_ja"] == pytest.approx(it["gp_quadrature"]["median_ms"] / it["ja"]["median_ms"])
+    # the timing ratios are reported (not judged here: no timed assertions in tests, and recomputing
+    # them as the code does could not fail)
+    assert all(math.isfinite(it[k]) and it[k] > 0 for k in ("ratio_gp_over_ja", "ratio_gp_quadrature_over_ja"))
 
 
 def test_compare_models_over_records_summary():
@@ -44,6 +47,24 @@ def test_compare_models_over_records_summary():
 def test_fk_reduced_identifiable():
     r = fk_identifiability("reduced")
     assert r.full_rank and r.rank == 6
+
+
+def test_rank_routine_sees_a_rank_deficiency():
+    """The identifiability verdicts rest on _rank: a routine that always said "full" passed the
+    full-rank case alone. Two proportional columns lose one rank; a 1e-20 relative difference (above
+    the 1e-25 threshold at 60 digits) keeps it."""
+    import sympy as sp
+
+    from softlanding.identification.identifiability import _rank
+
+    a, b, c = sp.symbols("a b c")
+    subs = {a: sp.Rational(3, 7), b: sp.Rational(5, 11), c: sp.Rational(2, 3)}
+    deficient = sp.Matrix([[a, 2 * a, 1], [b, 2 * b, 3], [a * c + b, 2 * a * c + 2 * b, 5], [c, 2 * c, a]])
+    rank, rel = _rank(deficient, subs, exact=False)
+    assert rank == 2 and rel[-1] < 1e-40
+    nearly = deficient.copy()
+    nearly[0, 1] = 2 * a * (1 + sp.Rational(1, 10 ** 20))
+    assert _rank(nearly, subs, exact=False)[0] == 3
 
 
 def test_cli_identify_gap(tmp_path):

@@ -1,6 +1,7 @@
 """The command-line interface: outputs, --json, --plot, and one-line errors on bad input."""
 
 import json
+import math
 import subprocess
 import sys
 import textwrap
@@ -175,7 +176,11 @@ def test_r2r_experiment_and_reduce_commands():
     assert res.exit_code == 0, res.output
     d = json.loads(res.output[res.output.index("{"):])
     assert set(d["improvement"]) == {"nm", "bo"} and set(d["improvement"]["bo"]) == {"5"}
-    assert d["thesis_measured"]["200"]["bo"] == 0.64
+    # an improvement of the normalized making cost, 1 - psi/psi_uncontrolled, is below 1 (a cost is >= 0);
+    # (the published values the output carries beside it are a table, not a result to test)
+    for name in ("nm", "bo"):
+        imp = d["improvement"][name]["5"]
+        assert isinstance(imp, float) and math.isfinite(imp) and imp < 1.0
     bad = run("r2r", "experiment", "--searches", "bo,simplex")
     assert bad.exit_code != 0 and "--searches" in bad.output
     red = run("r2r", "reduce", "--order", "thesis", "--json")
