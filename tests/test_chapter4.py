@@ -214,12 +214,26 @@ def test_experiment_counterpart_normalization_and_sessions():
     assert unit.tolist() == [0, 0, 1, 1] and session.tolist() == [0, 1, 0, 1]
     cost, norm, unc = (np.asarray(res[k]) for k in ("making_cost", "making_normalized", "uncontrolled_cost"))
     np.testing.assert_allclose(norm, cost / unc[:, None], rtol=1e-12)
-    # the normalizing cost is the unit's own uncontrolled 60 V making, recomputed here independently:
-    # a hard impact with bounces, well above any soft landing
+    # the normalizing cost is the unit's own uncontrolled 60 V making: through the plant, and
+    # recomputed independently of the plant's compiled loop with simulate() on the same drawn
+    # parameters (psi = sum of v_c^2 over the contacts): measured 1.6e-8 relative apart (both at the
+    # plant's rtol 1e-6), bound 1e-6; a hard impact with bounces, well above any soft landing
+    from softlanding.control.r2r import PERTURBED
+    from softlanding.sim import layout as L
+    from softlanding.sim import simulate
+
     plant = SimulatedPlant(nominal_actuator(), sigma_p=1e-3, seed=0, run=1)
     pulse = uncontrolled_making_input(60.0)
     ref = np.mean([plant.evaluate(1_000_000 + c, pulse).cost for c in range(10)])
     assert unc[2] == pytest.approx(ref, rel=1e-12) and unc[2] > 1.5
+    independent = []
+    for c in range(10):
+        p, _ = plant.parameters(1_000_000 + c)
+        unit_c = nominal_actuator().with_overrides(**{k: float(p[L.PARAMETER_INDEX[k]]) for k in PERTURBED})
+        r = simulate(unit_c, 60.0, operation="making", diode=True, t_end=pulse.t_end, stop_at_rest=True,
+                     rtol=plant.rtol)
+        independent.append(sum(x.velocity ** 2 for x in r.contacts))
+    assert unc[2] == pytest.approx(np.mean(independent), rel=1e-6)
     assert unc[0] == unc[1] and unc[0] != unc[2]  # one reference per unit, shared by its sessions
     assert not np.array_equal(cost[0], cost[1])  # sessions differ (fresh cycles, fresh search seed)
     imp = improvements(res, (4, 8, 50))
