@@ -58,6 +58,30 @@ def test_published_numbers_are_compared(smoke_run):
     assert abs(c.relative_difference) < 0.05
 
 
+#: Published numbers the smoke run misses, measured (main at 4645c8b and this change): Algorithm 4.4
+#: run to its own end removes more than the thesis' d = 6 (see docs/reproduction.md); every other
+#: judged, deterministic comparison is within its tolerance.
+KNOWN_MISS = {
+    ("appC_reduction", "making: d where Algorithm 4.4 stops by itself"),
+    ("appC_reduction", "breaking: d where Algorithm 4.4 stops by itself"),
+}
+
+
+def _timed(c) -> bool:
+    """Run-time comparisons depend on the machine and its load: reported, not judged here."""
+    return any(w in c.quantity for w in ("run time", "solve time", "slower", "faster", "wall time"))
+
+
+def test_every_deterministic_comparison(smoke_run):
+    """Each judged comparison that does not measure time is within its tolerance, except the known
+    misses above (a new miss fails, and so does a known miss that is now within: update the list)."""
+    judged = [(o.key, c) for o in smoke_run.outcomes for c in o.comparisons
+              if c.within is not None and not _timed(c)]
+    misses = {(key, c.quantity) for key, c in judged if c.within is False}
+    assert misses == KNOWN_MISS, sorted(misses ^ KNOWN_MISS)
+    assert len(judged) >= 30  # measured: 32 judged, 30 within, at smoke size
+
+
 def test_second_run_uses_the_cache(smoke_run, tmp_path):
     out = tmp_path / "copy"
     shutil.copytree(smoke_run.out_dir, out)  # keep the module's report intact for the other tests
