@@ -69,7 +69,7 @@ KNOWN_MISS = {
 
 def _timed(c) -> bool:
     """Run-time comparisons depend on the machine and its load: reported, not judged here."""
-    return any(w in c.quantity for w in ("run time", "solve time", "slower", "faster", "wall time"))
+    return any(w in c.quantity for w in ("run time", "run-time", "solve time", "slower", "faster", "wall time"))
 
 
 def test_every_deterministic_comparison(smoke_run):
