@@ -1,6 +1,7 @@
 """The command-line interface: outputs, --json, --plot, and one-line errors on bad input."""
 
 import json
+import math
 import subprocess
 import sys
 import textwrap
@@ -107,6 +108,11 @@ def test_bad_input_is_one_line_and_nonzero(args, needle):
         ("time,voltage\n0,50\n0.002,1\n0.001,0\n", "does not increase"),
         ("t,u\n0,50\n", "time"),
         ("time,voltage\n0,abc\n", "line 2"),
+        # comments and blank lines count: the NaN is on line 6 of the file (it was reported as line 3 or 4)
+        ("# scope export\ntime,voltage\n\n0,50\n# pause\n0.001,nan\n", "line 6: voltage is not finite"),
+        ("time,voltage\n0,50\n\n0.001,0\n0.0005,0\n", "line 5: time 0.0005 s does not increase"),
+        # a row with more fields than the header was silently cut to the header
+        ("time,voltage\n0,50\n0.001,0,7\n", "line 3 has 3 fields, the header has 2"),
     ],
 )
 def test_bad_signal_csv(tmp_path, content, needle):
@@ -115,6 +121,18 @@ def test_bad_signal_csv(tmp_path, content, needle):
     r = run("simulate", "--signal", str(f))
     assert r.exit_code == 2
     assert needle in r.output and len(r.output.strip().splitlines()) == 1
+
+
+def test_signal_csv_with_a_byte_order_mark(tmp_path):
+    """A spreadsheet's UTF-8 BOM made the header read as '\\ufefftime'."""
+    from softlanding.sim import read_signal_csv
+
+    f = tmp_path / "bom.csv"
+    f.write_bytes("time [ms],voltage [V]\n0,50\n1,0\n".encode("utf-8-sig"))
+    sig = read_signal_csv(f)
+    assert sig.quantity == "voltage" and sig.times.tolist() == [0.0, 1e-3]
+    r = run("simulate", "--signal", str(f), "--t-end", "2e-3")
+    assert r.exit_code == 0, r.output
 
 
 def test_bad_parameter_file(tmp_path):
@@ -158,7 +176,11 @@ def test_r2r_experiment_and_reduce_commands():
     assert res.exit_code == 0, res.output
     d = json.loads(res.output[res.output.index("{"):])
     assert set(d["improvement"]) == {"nm", "bo"} and set(d["improvement"]["bo"]) == {"5"}
-    assert d["thesis_measured"]["200"]["bo"] == 0.64
+    # an improvement of the normalized making cost, 1 - psi/psi_uncontrolled, is below 1 (a cost is >= 0);
+    # (the published values the output carries beside it are a table, not a result to test)
+    for name in ("nm", "bo"):
+        imp = d["improvement"][name]["5"]
+        assert isinstance(imp, float) and math.isfinite(imp) and imp < 1.0
     bad = run("r2r", "experiment", "--searches", "bo,simplex")
     assert bad.exit_code != 0 and "--searches" in bad.output
     red = run("r2r", "reduce", "--order", "thesis", "--json")
@@ -168,3 +190,62 @@ def test_r2r_experiment_and_reduce_commands():
         assert [s["removed"] for s in steps[op]] == ["R_c0", "k_eddy", "k_sp_r"]
     bad = run("r2r", "reduce", "--energy-weight", "-1")
     assert bad.exit_code != 0 and "--energy-weight" in bad.output
+
+
+def test_unknown_figure_type_refused_before_the_work(tmp_path):
+    """`--plot x.xyz` used to fail in matplotlib after the simulation had run (and written --csv)."""
+    csv = tmp_path / "out.csv"
+    r = run("simulate", "--voltage", "50", "--plot", str(tmp_path / "x.xyz"), "--csv", str(csv))
+    assert r.exit_code == 2
+    assert r.output.strip().splitlines() == [f"error: --plot '{tmp_path / 'x.xyz'}': cannot write a figure of type "
+                                             ".xyz; end the name in .png, .svg or .pdf"]
+    assert not csv.exists()
+
+
+@pytest.mark.parametrize("case", ["file-in-the-way", "read-only"])
+def test_reproduce_out_that_cannot_be_written(tmp_path, case):
+    import os
+    import stat
+
+    if case == "file-in-the-way":
+        (tmp_path / "taken").write_text("a file, not a folder")
+        out = tmp_path / "taken" / "report"
+    else:
+        if os.geteuid() == 0:
+            pytest.skip("root writes into read-only folders")
+        out = tmp_path / "ro"
+        out.mkdir()
+        os.chmod(out, stat.S_IRUSR | stat.S_IXUSR)
+    r = run("reproduce", "--smoke", "--only", "2", "--out", str(out))
+    assert r.exit_code == 2
+    lines = r.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"error: --out '{out}': cannot write there")
+
+
+def _commands(group, path=()):
+    for name, cmd in group.commands.items():
+        if hasattr(cmd, "commands"):
+            yield from _commands(cmd, path + (name,))
+        else:
+            yield path + (name,), cmd
+
+
+def test_help_texts_keep_their_units():
+    """Rich markup swallowed "[s]" and "[m]" ("Simulated time .")."""
+    import re
+
+    import typer
+
+    from softlanding.cli import app
+
+    root = typer.main.get_command(app)
+    checked = 0
+    for path, cmd in _commands(root):
+        units = {u for p in cmd.params for u in re.findall(r"\[[^\]]+\]", getattr(p, "help", None) or "")}
+        if not units:
+            continue
+        out = " ".join(run(*path, "--help").output.split())
+        for u in units:
+            assert " ".join(u.split()) in out, (path, u)
+        checked += 1
+    assert checked >= 10

@@ -156,3 +156,38 @@ def test_core_fit_start_where_the_model_cannot_run_is_not_a_minimum(ja_record):
     assert "could not be simulated" in res.starts[0]["message"]
     with pytest.raises(IdentificationError, match="no parameters reported"):
         fit_core(ja_record, VALVE, "gp", initial=start, n_starts=1, max_nfev=10)
+
+
+def test_noise_free_protocol_record_is_not_taken_as_clipped():
+    """`identify core` refused a noise-free Section 2.5.2 record: its highest pulse "stuck at its extreme
+    value 24 V"; `identify flux` flagged a noiseless 0 V stretch. A plateau at the extreme while the
+    current still changes is the applied signal, and a channel resting at 0 is not clipped."""
+    from softlanding.identification.synthetic import NO_NOISE
+
+    r = generate_core_record(VALVE, "ja", noise=NO_NOISE, seed=0)
+    r.validate_for_identification()
+    rest = Record(np.arange(400) * 1e-5, np.r_[np.full(100, 5.0), np.zeros(300)],
+                  np.r_[np.full(100, 0.5), 0.5 * np.exp(-np.arange(300) / 20.0)])
+    rest.check_acquisition("identification")
+    # the same plateaus with the current frozen are clipping
+    frozen = Record(r.time, np.minimum(r.voltage, 0.8 * r.voltage.max()), r.current.copy())
+    k = np.flatnonzero(frozen.voltage == frozen.voltage.max())
+    frozen.current[k] = frozen.current[k[0]]
+    with pytest.raises(RecordError, match="column 'voltage' is stuck at its extreme value"):
+        frozen.validate_for_identification()
+
+
+def test_gap_fit_on_the_edge_of_its_domain_is_not_converged():
+    """A table (2.30) cannot follow used to end with R_g0 ~ 0, "converged": true and no standard
+    deviations. Here R_g = c z (no gap at z = 0): R_g0 and k1 are driven to 0."""
+    from softlanding.identification.gap import fit_gap
+    from softlanding.identification.synthetic import GapTable
+
+    z = np.linspace(0.05e-3, 0.9e-3, 18)
+    fit = fit_gap(GapTable(z, 1e11 * z, np.full(z.size, 1e11), {}))
+    assert not fit.converged
+    assert "R_g0" in fit.at_bounds and "edge of their domain" in fit.message
+    d = fit.as_dict()
+    assert d["converged"] is False and "R_g0" in d["at_bounds"]
+    good = fit_gap(generate_gap_table())
+    assert good.converged and good.at_bounds == []

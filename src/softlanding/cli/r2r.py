@@ -152,9 +152,12 @@ def run(plant: str = typer.Option("sim", help="'sim' or the command line of an e
         timeout: float = typer.Option(30.0, help="external plant: seconds to wait for each answer"),
         json_out: bool = typer.Option(False, "--json", help="print the session summary as JSON")):
     """Live, resumable R2R session (kill it at any time; rerun the same command to continue)."""
+    import warnings
+
     import numpy as np
 
-    from ..control.r2r import OPERATIONS, ExternalPlant, R2RLoop, SimulatedPlant, running_average
+    from ..control.r2r import (OPERATIONS, ExternalPlant, PlantProtocolWarning, R2RLoop, SimulatedPlant,
+                               running_average)
     from ..control.search import SEARCHES
     from ..control.session import Session
     from ..errors import ParameterError
@@ -166,20 +169,28 @@ def run(plant: str = typer.Option("sim", help="'sim' or the command line of an e
         raise ParameterError(f"--input {input!r}: use current or voltage")
     if commutations < 1:
         raise ParameterError("--commutations must be at least 1")
-    config = {"input": input, "search": search, "seed": seed, "plant": plant,
+    if plant != "sim":  # checked before the session file is opened
+        ExternalPlant.parse_command(plant)
+        ExternalPlant.check_timeout(timeout)
+    # the external plant's command line may change between runs (a typo fixed, a new path): recorded
+    config = {"input": input, "search": search, "seed": seed, "plant": "sim" if plant == "sim" else "external",
+              "plant_command": None if plant == "sim" else plant,
               "reduce": reduce if input == "current" else None,
               "sim": {"sigma_p": sigma_p, "sigma_z": sigma_z, "noise": noise, "unit": unit} if plant == "sim" else None}
-    ses = Session(db, config)
+    ses = Session(db, config, unpinned=("plant_command",))
     try:
         setup = ses.get_meta("setup")
         if setup is None:
             setup = _jsonable(_setup(input, reduce))
             ses.set_meta("setup", setup)
+        before = ses.get_meta("commutations")
+        if before is not None and before != commutations:
+            ses.note({"change": "commutations", "from": before, "to": commutations})
         ses.set_meta("commutations", commutations)
         params = make_parametrizations(setup)
         searches = make_searches(search, input, params, commutations, seed * 2)
         for op, s in searches.items():
-            st = ses.last_state(op)
+            st = ses.last_state(op, horizon=commutations)
             if st is not None:
                 s.set_state(st)
         done = ses.done()
@@ -189,7 +200,11 @@ def run(plant: str = typer.Option("sim", help="'sim' or the command line of an e
                   if input == "voltage" else
                   SimulatedPlant(a, sigma_p=sigma_p, seed=seed, run=unit, observation_noise=noise))
         else:
-            pl = ExternalPlant(plant, timeout=timeout)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", PlantProtocolWarning)
+                pl = ExternalPlant(plant, timeout=timeout)
+            for w in caught:
+                typer.echo(f"warning: {w.message}", err=True)
 
         def commit(j, op, chi, ev, s):
             ses.commit(j, op, chi, ev.cost, ev.info, s.get_state(), keep_previous_state=search != "baseline")
