@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import List, Optional
 
 import typer
 
-from .common import _echo_json, _load, friendly
+from .common import _echo_json, _load, friendly, set_option
 
 actuators_app = typer.Typer(help="List the built-in actuator presets, or show one with units.",
                             invoke_without_command=True)
@@ -32,8 +33,8 @@ def actuators_list(ctx: typer.Context,
 
 @actuators_app.command("show")
 @friendly
-def actuators_show(name: str = typer.Argument(..., help="Preset name or TOML file."),
-                   set_: Optional[List[str]] = typer.Option(None, "--set", help="Override a field: --set z_max=1.4e-3"),
+def actuators_show(name: str = typer.Argument(..., metavar="NAME_OR_FILE", help="Preset name or TOML file."),
+                   set_: Optional[List[str]] = set_option(),
                    as_json: bool = typer.Option(False, "--json", help="Print JSON.")):
     """Print one parameter set with symbols and SI units."""
     p = _load(name, set_)
@@ -48,3 +49,24 @@ def actuators_show(name: str = typer.Argument(..., help="Preset name or TOML fil
     for field, symbol, long_name, value, unit in rows:
         v = "-" if value is None else f"{value:.6g}"
         typer.echo(f"  {field:<{w0}}  {symbol:<{w1}}  {long_name:<{w2}}  {v:>12} {unit}")
+
+
+@actuators_app.command("new")
+@friendly
+def actuators_new(out: Path = typer.Option(..., "--out", help="The TOML file to write (not overwritten)."),
+                  name: Optional[str] = typer.Option(None, "--name", help="Actuator name (default: the file stem)."),
+                  description: str = typer.Option("", "--description", help="Free-text description."),
+                  force: bool = typer.Option(False, "--force", help="Replace an existing file.")):
+    """Write an actuator template: every field with unit, symbol, equation and the models that need it."""
+    from ..errors import ParameterError
+    from ..model.parameters import actuator_template
+
+    if out.exists() and not force:
+        raise ParameterError(f"{out} exists; choose another --out or give --force to replace it")
+    text = actuator_template(name or out.stem or "my-valve", description)
+    try:
+        out.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise ParameterError(f"{out}: cannot write ({exc.strerror})") from None
+    typer.echo(f"wrote {out}: uncomment and fill the REQUIRED fields (SI units); "
+               f"'softlanding actuators show {out}' checks it")

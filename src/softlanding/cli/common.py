@@ -39,13 +39,71 @@ def friendly(func):
     return wrapper
 
 
-def _load(actuator: str, overrides: Optional[List[str]]):
+#: Help text of ``--actuator`` on every command that takes it.
+ACTUATOR_HELP = ("Actuator: a preset name (softlanding actuators) or a TOML file "
+                 "(softlanding actuators new --out FILE)")
+#: Help text of ``--set`` on every command that takes it.
+SET_HELP = "Override an actuator field NAME=VALUE in SI units, e.g. --set z_max=1.4e-3 (repeatable)."
+
+
+def actuator_option(default: Optional[str], default_text: Optional[str] = None):
+    """The ``--actuator NAME_OR_FILE`` option (one definition, shared by every command).
+
+    ``default`` is the preset used without the option (``None``: the command's own setting,
+    described by ``default_text``).
+    """
+    what = default_text or (f"default {default}" if default else None)
+    return typer.Option(default, "--actuator", "-a", metavar="NAME_OR_FILE",
+                        help=ACTUATOR_HELP + (f"; {what}." if what else "."))
+
+
+def set_option():
+    """The ``--set NAME=VALUE`` option (one definition, shared by every command)."""
+    return typer.Option(None, "--set", metavar="NAME=VALUE", help=SET_HELP)
+
+
+def _command_path() -> str:
+    """``softlanding GROUP COMMAND`` of the running command (typer keeps its own click context)."""
+    import importlib
+
+    for module in ("typer._click.globals", "click.globals"):
+        try:
+            ctx = importlib.import_module(module).get_current_context(silent=True)
+        except (ImportError, AttributeError):
+            continue
+        if ctx is not None:
+            return ctx.command_path
+    return "softlanding"
+
+
+def needed_by(exc: SoftlandingError) -> SoftlandingError:
+    """The same error naming the command that needs the missing or invalid field."""
+    from ..errors import ParameterError
+
+    if not isinstance(exc, ParameterError) or getattr(exc, "field", None) is None:
+        return exc
+    new = ParameterError(f"{exc} (needed by '{_command_path()}')")
+    new.field = exc.field  # type: ignore[attr-defined]
+    return new
+
+
+def _load(actuator: str, overrides: Optional[List[str]], *, require: tuple = ()):
+    """Load ``--actuator`` (preset or file) with the ``--set`` overrides applied.
+
+    ``require``: model groups the command needs (``"fk"``, ``"ja"``, ``"supply"``); a missing or
+    invalid field is reported with its unit and the command that needs it.
+    """
     from ..model import load_actuator, parse_override
 
-    params = load_actuator(actuator)
-    if overrides:
-        kv = dict(parse_override(s) for s in overrides)
-        params = params.with_overrides(**kv)
+    try:
+        params = load_actuator(actuator)
+        if overrides:
+            kv = dict(parse_override(s) for s in overrides)
+            params = params.with_overrides(**kv)
+        for group in require:
+            params.require(group)
+    except SoftlandingError as exc:
+        raise needed_by(exc) from None
     return params
 
 

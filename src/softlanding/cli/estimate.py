@@ -28,7 +28,7 @@ from typing import List, Optional
 
 import typer
 
-from .common import _echo_json, _load, friendly
+from .common import _echo_json, _load, actuator_option, friendly, set_option
 from ..errors import ParameterError
 
 estimate_app = typer.Typer(no_args_is_help=True,
@@ -66,8 +66,8 @@ def _model(actuator: str, set_: Optional[List[str]], rc0: Optional[float], lambd
 def run(data: Path = typer.Option(..., "--data", help="Record (.csv or .h5) with columns time [s], voltage [V], current "
                                   "[A], contact (1 lower stop, 2 motion, 3 upper stop), optional position [m]."),
         estimator: str = typer.Option("ertss", "--estimator", help="ekf, ertss, ertss-no-ei or ertss-no-ef."),
-        actuator: str = typer.Option("thesis-table-6.1", "--actuator", help="Preset name or TOML file of the actuator."),
-        set_: Optional[List[str]] = typer.Option(None, "--set", help="Override an actuator parameter, NAME=VALUE (SI)."),
+        actuator: str = actuator_option("thesis-table-6.1"),
+        set_: Optional[List[str]] = set_option(),
         rc0: Optional[float] = typer.Option(None, "--rc0", help="R_c0# of (6.40) [1/H] (default: the actuator's RAM-FK "
                                             "core, or fitted to the record's rest samples)."),
         lambda_sat: Optional[float] = typer.Option(None, "--lambda-sat", help="lambda_sat of (6.40) [Wb]."),

@@ -23,7 +23,7 @@ from typing import List, Optional
 
 import typer
 
-from .common import _echo_json, _load, friendly
+from .common import _echo_json, _load, actuator_option, friendly, set_option
 from ..errors import ParameterError
 
 montecarlo_app = typer.Typer(no_args_is_help=True,
@@ -97,8 +97,8 @@ def open_loop(
     store: Optional[Path] = typer.Option(None, "--store", help="SQLite file for the results (written per chunk; resumes)."),
     chunk_size: int = typer.Option(2000, "--chunk-size", help="Runs per chunk (scheduling and storage unit)."),
     local: str = typer.Option("inline", "--local", help="Without dask: inline (numba threads) or processes."),
-    actuator: str = typer.Option("thesis-table-3.1", "--actuator", "-a", help="Preset name or TOML file."),
-    set_: Optional[List[str]] = typer.Option(None, "--set", help="Override a nominal parameter, e.g. --set c_f=0.8."),
+    actuator: str = actuator_option("thesis-table-3.1"),
+    set_: Optional[List[str]] = set_option(),
     sigma_p: float = typer.Option(0.01, "--sigma-p", help="Relative std. deviation of the unit-to-unit variation (3.65)-(3.66)."),
     signal_tolerance: float = typer.Option(1e-4, "--signal-tolerance",
                                            help="Knot tolerance of the signals, relative to their range (0: every sample)."),
@@ -113,7 +113,7 @@ def open_loop(
     _check_exec(runs, workers, scheduler, chunk_size, local)
     if not (math.isfinite(sigma_temperature) and sigma_temperature >= 0):
         raise ParameterError(f"--sigma-temperature {sigma_temperature}: give a non-negative temperature deviation [K]")
-    params = _load(actuator, set_)
+    params = _load(actuator, set_, require=("fk",))
     _start()
     from ..plotting.montecarlo import plot_open_loop_case
     from ..thesis import chapter3 as c3
@@ -151,14 +151,14 @@ def figures(
     workers: Optional[int] = typer.Option(None, "--workers", help="Start a local dask cluster with N worker processes."),
     chunk_size: int = typer.Option(2000, "--chunk-size", help="Runs per chunk."),
     local: str = typer.Option("inline", "--local", help="Without dask: inline (numba threads) or processes."),
-    actuator: str = typer.Option("thesis-table-3.1", "--actuator", "-a", help="Preset name or TOML file."),
-    set_: Optional[List[str]] = typer.Option(None, "--set", help="Override a nominal parameter."),
+    actuator: str = actuator_option("thesis-table-3.1"),
+    set_: Optional[List[str]] = set_option(),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar on stderr."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
 ):
     """Figs. 3.7-3.8: EOS and POS, voltage at sigma_T = 0, 5, 10 K and current input; stores per case in --out."""
     _check_exec(runs, workers, scheduler, chunk_size, local)
-    params = _load(actuator, set_)
+    params = _load(actuator, set_, require=("fk",))
     _start()
     from ..plotting.montecarlo import plot_open_loop_histograms
     from ..thesis import chapter3 as c3

@@ -8,13 +8,13 @@ from typing import List, Optional
 
 import typer
 
-from .common import _echo_json, _load, friendly
+from .common import _echo_json, _load, actuator_option, friendly, set_option
 
 
 @friendly
 def simulate(
-    actuator: str = typer.Option("thesis-table-3.1", "--actuator", "-a", help="Preset name or TOML file."),
-    set_: Optional[List[str]] = typer.Option(None, "--set", help="Override a parameter, e.g. --set z_max=1.4e-3 (repeatable)."),
+    actuator: str = actuator_option("thesis-table-3.1"),
+    set_: Optional[List[str]] = set_option(),
     model: str = typer.Option("fk", "--model", help="fk (RAM-FK) or ja (RAM-JA)."),
     operation: str = typer.Option("making", "--operation", help="making (from z_max, de-energized) or breaking (from z_min, held)."),
     voltage: Optional[float] = typer.Option(None, "--voltage", help="Constant coil voltage [V]."),
@@ -46,7 +46,7 @@ def simulate(
         raise SignalError(f"--model {model!r}: use fk or ja")
     if operation not in ("making", "breaking"):
         raise SignalError(f"--operation {operation!r}: use making or breaking")
-    params = _load(actuator, set_)
+    params = _load(actuator, set_, require=(model,))
     if voltage is not None:
         sig, kind = voltage, "voltage"
     elif current is not None:

@@ -27,7 +27,7 @@ from ..errors import ParameterError
 smc_app = typer.Typer(no_args_is_help=True,
                       help="Sliding-mode position control (Chapter 5): convergence bound, closed loop, sampling study.")
 
-from .common import _echo_json, _load, friendly  # noqa: E402
+from .common import _echo_json, _load, actuator_option, friendly, needed_by, set_option  # noqa: E402
 
 
 
@@ -37,9 +37,12 @@ def _actuator(actuator: Optional[str], set_: Optional[List[str]]):
         from ..model import parse_override
         from ..thesis.chapter5 import chapter5_actuator
 
-        kv = dict(parse_override(s) for s in set_) if set_ else {}
-        return chapter5_actuator().with_overrides(**kv) if kv else chapter5_actuator()
-    return _load(actuator, set_)
+        try:
+            kv = dict(parse_override(s) for s in set_) if set_ else {}
+            return chapter5_actuator().with_overrides(**kv).require("fk")
+        except ParameterError as exc:
+            raise needed_by(exc) from None
+    return _load(actuator, set_, require=("fk",))
 
 
 def _positive_option(flag: str, value: float, unit: str) -> float:
@@ -52,16 +55,15 @@ def _fmt_v(x):
     return "no impact" if x is None else f"{x:+.4f} m/s"
 
 
-_ACT_HELP = "Preset name or TOML file (default: thesis-table-3.1 with z_max = 1.4e-3 m, Section 5.3.1)."
-_SET_HELP = "Override a parameter, e.g. --set c_f=0.8 (repeatable)."
+_ACT_DEFAULT = "default thesis-table-3.1 with z_max = 1.4e-3 m (Section 5.3.1)"
 
 
 # ----------------------------------------------------------------------------- convergence
 @smc_app.command("convergence")
 @friendly
 def convergence(
-    actuator: Optional[str] = typer.Option(None, "--actuator", "-a", help=_ACT_HELP),
-    set_: Optional[List[str]] = typer.Option(None, "--set", help=_SET_HELP),
+    actuator: Optional[str] = actuator_option(None, _ACT_DEFAULT),
+    set_: Optional[List[str]] = set_option(),
     tau_mov: float = typer.Option(..., "--tau-mov", help="Motion duration of the quintic cycle [s], e.g. 4e-3."),
     rho1: float = typer.Option(3000.0, "--rho1", help="Sliding-surface pole ρ₁ [1/s] (5.40)."),
     rho2: float = typer.Option(3000.0, "--rho2", help="Sliding-surface pole ρ₂ [1/s] (5.40)."),
@@ -127,8 +129,8 @@ def convergence(
 @smc_app.command("simulate")
 @friendly
 def simulate(
-    actuator: Optional[str] = typer.Option(None, "--actuator", "-a", help=_ACT_HELP),
-    set_: Optional[List[str]] = typer.Option(None, "--set", help=_SET_HELP),
+    actuator: Optional[str] = actuator_option(None, _ACT_DEFAULT),
+    set_: Optional[List[str]] = set_option(),
     tau_mov: float = typer.Option(4e-3, "--tau-mov", help="Motion duration of the quintic cycle [s]."),
     u_max: float = typer.Option(50.0, "--u-max", help="Switching amplitude u_max [V]."),
     sample_rate: float = typer.Option(1e6, "--sample-rate", help="Controller sampling rate 1/T_s [Hz]."),
@@ -186,8 +188,8 @@ def simulate(
 @smc_app.command("sweep")
 @friendly
 def sweep(
-    actuator: Optional[str] = typer.Option(None, "--actuator", "-a", help=_ACT_HELP),
-    set_: Optional[List[str]] = typer.Option(None, "--set", help=_SET_HELP),
+    actuator: Optional[str] = actuator_option(None, _ACT_DEFAULT),
+    set_: Optional[List[str]] = set_option(),
     tau_mov: float = typer.Option(4e-3, "--tau-mov", help="Motion duration of the quintic cycle [s]."),
     u_max: float = typer.Option(50.0, "--u-max", help="Switching amplitude u_max [V]."),
     periods: Optional[str] = typer.Option(None, "--periods",

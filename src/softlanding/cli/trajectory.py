@@ -15,7 +15,7 @@ from typing import List, Optional
 
 import typer
 
-from .common import _echo_json, _load, friendly
+from .common import _echo_json, _load, actuator_option, friendly, set_option
 from .common import json_clean as _clean
 from ..errors import ParameterError
 
@@ -34,8 +34,8 @@ def _pair(flag: str, text: Optional[str], unit: str):
 
 
 def trajectory(
-    actuator: str = typer.Option("thesis-table-3.1", "--actuator", "-a", help="Preset name or TOML file."),
-    set_: Optional[List[str]] = typer.Option(None, "--set", help="Override a parameter, e.g. --set c_f=0.8 (repeatable)."),
+    actuator: str = actuator_option("thesis-table-3.1"),
+    set_: Optional[List[str]] = set_option(),
     operation: str = typer.Option("making", "--operation", help="making (z_max -> z_min) or breaking (z_min -> z_max)."),
     method: str = typer.Option("pos", "--method", help="pos (probability-based, (3.10)) or eos (energy-optimal, (3.61))."),
     sigma_z: float = typer.Option(2e-5, "--sigma-z", help="Std. deviation of the contact position in m (Table 3.2)."),
@@ -69,7 +69,7 @@ def trajectory(
             raise ParameterError(f"--weights {weights!r}: give three numbers w1,w2,w3") from None
         if len(w) != 3:
             raise ParameterError(f"--weights {weights!r}: give exactly three numbers w1,w2,w3")
-    params = _load(actuator, set_)
+    params = _load(actuator, set_, require=("fk",) if bounds is not None else ("fk", "supply"))
     tr = solve_optimal(params, operation, method, sigma_z=sigma_z, t_final=t_final, z_final=z_final, weights=w,
                        voltage_bounds=_pair("--bounds", bounds, "V"),
                        resistance_range=_pair("--resistance-range", resistance_range, "Ohm"), tol=tol)

@@ -59,6 +59,10 @@ __all__ = [
     "preset",
     "list_presets",
     "load_actuator",
+    "GROUP_USES",
+    "actuator_template",
+    "read_actuator_table",
+    "update_actuator_file",
 ]
 
 
@@ -218,6 +222,22 @@ ALIASES: Mapping[str, str] = {
     **{alias: info.name for info in _FIELD_LIST for alias in info.aliases},
 }
 assert len(ALIASES) == len(FIELD_INFO) + sum(len(i.aliases) for i in _FIELD_LIST), "alias clash"
+
+#: What uses each parameter group: the models and commands that need the fields of the group.
+GROUP_USES: Mapping[str, str] = {
+    "mechanics": "every model (RAM-FK and RAM-JA) and every command that simulates or designs a motion",
+    "electrical": "every model and every command that simulates or designs a motion; N also 'identify core'",
+    "gap": "every model; written by 'identify gap', needed by 'identify core' and every simulating command",
+    "fk": "RAM-FK (--model fk: simulate, trajectory, montecarlo open-loop, smc, r2r --input current, "
+          "estimate run); written by 'identify core --model fk'",
+    "ja": "RAM-JA (--model ja: simulate, identify core --model ja, estimate); M_sat, b, c, kappa, alpha "
+          "written by 'identify core --model ja', l_c and A_c (geometry) needed by it",
+    "supply": "trajectory (default voltage bounds, --signal-out range check), r2r --input voltage",
+}
+
+#: Top-level TOML tables of an actuator file besides [actuator]: free-text notes per field
+#: ([source]) and the record of fits written by ``softlanding identify`` ([identification]).
+_EXTRA_TABLES = ("source", "identification")
 
 _TEXT_FIELDS = ("name", "description")
 _GROUP_TITLES = {"fk": "RAM-FK core (2.37)", "ja": "RAM-JA core (2.42)-(2.54)",
@@ -536,10 +556,11 @@ class ActuatorParameters:
         kwargs = _resolve_keys(data)
         missing = [f for f, i in FIELD_INFO.items() if i.required and f not in kwargs]
         if missing:
-            spec = ", ".join(f"{f} [{FIELD_INFO[f].unit}] ({FIELD_INFO[f].long_name})"
-                             for f in missing)
-            raise _error(f"missing required parameter(s): {spec}; add them in SI units",
-                         missing[0])
+            spec = ", ".join(f"{f} [{FIELD_INFO[f].unit}] ({FIELD_INFO[f].long_name}, "
+                             f"{FIELD_INFO[f].equation})" for f in missing)
+            uses = GROUP_USES[FIELD_INFO[missing[0]].group]
+            raise _error(f"missing required parameter(s): {spec}; needed by {uses}; add them in "
+                         f"SI units", missing[0])
         return cls(**kwargs, notes=dict(notes or {}))
 
     @classmethod
@@ -742,12 +763,15 @@ def _from_toml_text(text: str, label: str, *, default_name: str) -> ActuatorPara
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise _error(f"{label}: invalid TOML ({exc})") from None
-    unknown = [k for k in doc if k not in ("actuator", "source")]
+    unknown = [k for k in doc if k not in ("actuator",) + _EXTRA_TABLES]
     if unknown:
         key = unknown[0]
-        hint = _suggest(key, ["actuator", "source"])
+        hint = _suggest(key, ["actuator", *_EXTRA_TABLES])
         raise _error(f"{label}: unknown table or key '{key}' at top level{hint} an actuator file "
-                     f"has an [actuator] table and an optional [source] table")
+                     f"has an [actuator] table and optional [source] and [identification] tables")
+    if not isinstance(doc.get("identification", {}), dict):
+        raise _error(f"{label}: 'identification' must be a table ([identification.gap], "
+                     f"[identification.core]), as written by 'softlanding identify'")
     table = doc.get("actuator")
     if not isinstance(table, dict):
         raise _error(f"{label}: missing [actuator] table; put the parameters under a line "
@@ -902,3 +926,235 @@ def parse_override(text: str) -> tuple[str, float]:
         raise _error(f"{canon}: override value '{raw}' is not finite; give a finite number in "
                      f"{info.unit}", canon)
     return canon, value
+
+
+# --------------------------------------------------------------------------------------------
+# Templates and in-place updates of actuator files
+# --------------------------------------------------------------------------------------------
+
+_GROUP_HEADINGS = {
+    "mechanics": "mechanics (2.18)-(2.25), (3.40a)",
+    "electrical": "electrical subsystem (2.1)-(2.4)",
+    "gap": "gap reluctance (2.30): R_g(z) = R_g0 + dR_g0 z / (1 + k1 z ln(k2 / z))",
+    "fk": "RAM-FK core (2.37): R_c(phi) = R_c0 / (1 - |phi| / phi_sat); all or none",
+    "ja": "RAM-JA core (2.42)-(2.54); all or none",
+    "supply": "supply limits of the driver / waveform generator",
+}
+
+
+def _placeholder_re(key: str):
+    import re
+
+    return re.compile(rf"^[ \t]*#[ \t]*{re.escape(key)}[ \t]*=.*$", re.MULTILINE)
+
+
+def actuator_template(name: str = "my-valve", description: str = "") -> str:
+    """TOML text of an empty actuator file: every field, commented out, with its unit, symbol,
+    the equation that uses it and the models and commands that need it.
+
+    Uncomment a line and give its value in SI units; the required fields (every model needs them)
+    are marked ``REQUIRED``. ``softlanding identify gap`` and ``identify core`` fill in the fields
+    they fit (:func:`update_actuator_file`), keeping every comment.
+
+    Parameters
+    ----------
+    name, description : str
+        Written into the ``[actuator]`` table.
+    """
+    _check_text("name", name, allow_empty=False)
+    lines = [
+        "# Actuator parameter file of softlanding (every value in SI units).",
+        "#",
+        "# Uncomment a line ('#m_mov =' -> 'm_mov = 1.6e-3') and give its value. Fields marked REQUIRED",
+        "# are needed by every model; the optional groups below are needed only by the models and",
+        "# commands named in their heading, and must be given all together or not at all.",
+        "# Long aliases are accepted instead of the short names (e.g. moving_mass for m_mov).",
+        "#",
+        "# Which fields each model needs:",
+        "#   every model (RAM-FK, RAM-JA): " + ", ".join(
+            n for n, i in FIELD_INFO.items() if i.required),
+        "#   RAM-FK (--model fk):          + " + ", ".join(FK_FIELDS),
+        "#   RAM-JA (--model ja):          + " + ", ".join(JA_FIELDS),
+        "#   supply-range checks:          + " + ", ".join(SUPPLY_FIELDS),
+        "#",
+        "# softlanding identify gap --data gap.csv --actuator THIS --out THIS   fills R_g0, dR_g0, k1, k2",
+        "# softlanding identify core --model fk|ja --data record.csv --actuator THIS --out THIS",
+        "#                                                                 fills the core fields",
+        "# and records each fit (data file, sha256, fit error, standard deviations) in [identification].",
+        "",
+        "[actuator]",
+        f"name = {tomli_w.dumps({'x': name})[4:].strip()}",
+        f"description = {tomli_w.dumps({'x': description})[4:].strip()}",
+    ]
+    group = None
+    for fname, info in FIELD_INFO.items():
+        if info.group != group:
+            group = info.group
+            lines += ["", f"# ---- {_GROUP_HEADINGS[group]}",
+                      f"# needed by: {GROUP_USES[group]}"]
+        need = "REQUIRED" if info.required else (
+            f"optional, default {_fmt(info.default)}" if info.default is not None else "optional")
+        hint = f"; {info.hint}" if info.hint else ""
+        lines.append(f"# {fname} [{info.unit}]: {info.long_name}, symbol {info.symbol}, "
+                     f"{info.equation}; {need}{hint}")
+        example = f" {_fmt(info.default)}" if info.default is not None else ""
+        lines.append(f"#{fname} ={example}")
+    lines += ["", "# Free-text notes per field (where a value comes from), e.g. m_mov = \"weighed\".",
+              "[source]", ""]
+    return "\n".join(lines)
+
+
+def read_actuator_table(path: str | os.PathLike[str]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The ``[actuator]`` table of a possibly incomplete actuator file, checked field by field.
+
+    Unlike :meth:`ActuatorParameters.from_toml` this does not require every field: it is meant for
+    files being filled in (a template after ``actuators new``). Keys are resolved to canonical
+    names and each value present is range-checked.
+
+    Returns
+    -------
+    values : dict
+        Canonical name -> value (text fields as strings, numeric fields as floats).
+    identification : dict
+        The file's ``[identification]`` table (empty if absent).
+
+    Raises
+    ------
+    ParameterError
+        Unreadable file, invalid TOML, unknown keys or out-of-range values.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise _error(f"{p}: actuator file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise _error(f"{p}: cannot read actuator file ({exc})") from None
+    return _read_table_text(text, str(p))
+
+
+def _read_table_text(text: str, label: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise _error(f"{label}: invalid TOML ({exc})") from None
+    table = doc.get("actuator")
+    if not isinstance(table, dict):
+        raise _error(f"{label}: missing [actuator] table; put the parameters under a line "
+                     f"'[actuator]'")
+    try:
+        data = _resolve_keys(table)
+    except ParameterError as exc:
+        raise _error(f"{label}: in [actuator], {exc}", getattr(exc, "field", None)) from None
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        if key in _TEXT_FIELDS:
+            out[key] = _check_text(key, value, allow_empty=key == "description")
+        else:
+            try:
+                out[key] = _coerce(key, value, FIELD_INFO[key])
+            except ParameterError as exc:
+                raise _error(f"{label}: in [actuator], {exc}", key) from None
+    ident = doc.get("identification", {})
+    return out, dict(ident) if isinstance(ident, dict) else {}
+
+
+def update_actuator_file(path: str | os.PathLike[str], values: Mapping[str, float], *,
+                         base_text: str | None = None, record: tuple[str, Mapping[str, Any]] | None = None,
+                         notes: Mapping[str, str] | None = None) -> Path:
+    """Write ``values`` into an actuator file, keeping every other field, table and comment.
+
+    The text updated is the existing file at ``path``, or ``base_text`` when ``path`` does not
+    exist yet (e.g. the file given with ``--actuator``), or :func:`actuator_template`. A field
+    present (under its canonical name or an alias) gets its new value in place; a commented-out
+    template line ``#k1 =`` is replaced by the value; any other field is appended to
+    ``[actuator]``. ``notes`` go to ``[source]``; ``record = (key, table)`` replaces
+    ``[identification.<key>]``. The result is checked before the file is replaced (atomically):
+    every field present must be valid and, if the file is complete, it must load as an
+    :class:`ActuatorParameters`.
+
+    Returns
+    -------
+    pathlib.Path
+        The written file.
+
+    Raises
+    ------
+    ParameterError
+        Invalid values, a result that would not load, or an unwritable file; the file is then
+        left as it was.
+    """
+    import tomlkit
+
+    p = Path(path)
+    if p.exists():
+        try:
+            text = p.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise _error(f"{p}: cannot read actuator file ({exc})") from None
+    elif base_text is not None:
+        text = base_text
+    else:
+        text = actuator_template(p.stem or "my-valve")
+    changes = {canonical_name(k): v for k, v in values.items()}
+    for key, value in changes.items():
+        _coerce(key, value, FIELD_INFO[key])
+    present, _ = _read_table_text(text, str(p))
+    # uncomment template placeholders inside the [actuator] section
+    start = text.find("[actuator]")
+    nxt = text.find("\n[", start + 1)
+    end = len(text) if nxt < 0 else nxt
+    section = text[start:end]
+    for key in changes:
+        if key not in present:
+            section = _placeholder_re(key).sub(f"{key} = 0.0", section, count=1)
+    text = text[:start] + section + text[end:]
+    doc = tomlkit.parse(text)
+    table = doc["actuator"]
+    typed = {canonical_name(k, allow_text=True): k for k in table}
+    for key, value in changes.items():
+        table[typed.get(key, key)] = float(value)
+    if notes:
+        if "source" not in doc:
+            doc["source"] = tomlkit.table()
+        src = doc["source"]
+        styped = {canonical_name(k, allow_text=True): k for k in src}
+        for key, note in notes.items():
+            canon = canonical_name(key, allow_text=True)
+            src[styped.get(canon, canon)] = str(note)
+    if record is not None:
+        rkey, rtable = record
+        if "identification" not in doc:
+            doc["identification"] = tomlkit.table(is_super_table=True)
+        doc["identification"][rkey] = _toml_table(tomlkit, rtable)
+    new_text = tomlkit.dumps(doc)
+    present, _ = _read_table_text(new_text, str(p))
+    missing = [f for f, i in FIELD_INFO.items() if i.required and f not in present]
+    if not missing:
+        _from_toml_text(new_text, str(p), default_name=p.stem)
+    elif all(k in present for k in ("z_min", "z_max", "k1", "k2")):
+        _check_gap_denominator(present["z_min"], present["z_max"], present["k1"], present["k2"])
+    tmp = p.with_name(p.name + ".tmp")
+    try:
+        tmp.write_text(new_text, encoding="utf-8")
+        os.replace(tmp, p)
+    except OSError as exc:
+        raise _error(f"{p}: cannot write actuator file ({exc})") from None
+    return p
+
+
+def _toml_table(tomlkit: Any, data: Mapping[str, Any]) -> Any:
+    """A tomlkit table of plain data (nested mappings become sub-tables, None is left out)."""
+    t = tomlkit.table()
+    for key, value in data.items():
+        if value is None:
+            continue
+        if isinstance(value, Mapping):
+            t[key] = _toml_table(tomlkit, value)
+        elif isinstance(value, (list, tuple)):
+            t[key] = [float(v) if isinstance(v, numbers.Real) and not isinstance(v, bool) else v for v in value]
+        elif isinstance(value, numbers.Real) and not isinstance(value, (bool, int)):
+            t[key] = float(value)
+        else:
+            t[key] = value
+    return t
