@@ -3,11 +3,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Optional
 
 import typer
 
-from .common import _echo_json, _load, friendly
+from .common import _echo_json, _load, actuator_option, friendly, set_option
 
 identify_app = typer.Typer(help="Fit model parameters to measured or synthetic records (Section 2.5).",
                            no_args_is_help=True)
@@ -16,13 +17,22 @@ identify_app = typer.Typer(help="Fit model parameters to measured or synthetic r
 @identify_app.command("gap")
 @friendly
 def identify_gap(data: str = typer.Option(..., "--data", help="CSV: position [m],reluctance [1/H],derivative [1/(H m)]"),
+                 actuator: Optional[str] = actuator_option(None, "checks that the table covers its stroke and is "
+                                                                 "the base of a new --out file"),
+                 out: Optional[Path] = typer.Option(None, "--out", help="Write R_g0, dR_g0, k1, k2 into this actuator "
+                                                    "TOML file (an update: every other field and comment is kept)."),
                  as_json: bool = typer.Option(False, "--json")):
-    """Fit R_g0, R_g0', k1, k2 of (2.30) to a gap table, (2.94)-(2.97)."""
+    """Fit R_g0, R_g0', k1, k2 of (2.30) to a gap table, (2.94)-(2.97); --out writes them into an actuator file."""
     from ..identification.gap import fit_gap
     from ..identification.synthetic import read_gap_table_csv
 
-    fit = fit_gap(read_gap_table_csv(data))
+    table = read_gap_table_csv(data)
+    fit = fit_gap(table)
     d = fit.as_dict()
+    written = None
+    if out is not None:
+        written = _write_gap(fit, table, data, actuator, out)
+        d["written"] = str(written)
     if as_json:
         _echo_json(d)
         return
@@ -30,17 +40,46 @@ def identify_gap(data: str = typer.Option(..., "--data", help="CSV: position [m]
         typer.echo(f"{k:6s} = {v['value']:.5g} ± {v['std']:.2g} {v['unit']}")
     typer.echo(f"NRMSE R_g = {100 * fit.nrmse_reluctance:.3f} %, NRMSE R_g' = {100 * fit.nrmse_derivative:.3f} % "
                "(thesis: 0.436 %, 0.226 %)")
+    if written is not None:
+        typer.echo(f"wrote R_g0, dR_g0, k1, k2 into {written} ([identification.gap] records the fit)")
+
+
+def _base(actuator: Optional[str]):
+    """(known fields, TOML text) of ``--actuator`` (a possibly incomplete file or a preset)."""
+    from ..model.parameters import actuator_text, read_actuator_table
+
+    if actuator is None:
+        return {}, None
+    if Path(actuator).is_file():
+        return read_actuator_table(actuator)[0], actuator_text(actuator)
+    return _load(actuator, None).as_dict(), actuator_text(actuator)
+
+
+def _write_gap(fit, table, data, actuator, out):
+    from ..identification.writeback import check_gap_covers_stroke, gap_fit_entry, write_fit
+    from ..model.parameters import read_actuator_table
+
+    known, base_text = _base(actuator)
+    target = read_actuator_table(out)[0] if out.exists() else known
+    for fields in (known, target):
+        check_gap_covers_stroke(table.position, fields.get("z_min"), fields.get("z_max"))
+    values, entry, notes = gap_fit_entry(fit, data)
+    return write_fit(out, values, "gap", entry, notes, base_text=base_text, used=known or None)
 
 
 @identify_app.command("core")
 @friendly
 def identify_core(data: str = typer.Option(..., "--data", help="record (.csv or .h5), armature held at one position"),
                   model: str = typer.Option("ja", "--model", help="fk | ja"),
-                  actuator: str = typer.Option("thesis-table-2.2", "--actuator"),
-                  override: Optional[list[str]] = typer.Option(None, "--set"),
+                  actuator: str = actuator_option("thesis-table-2.2", "default thesis-table-2.2; the known "
+                                                  "(non-core) fields of the valve"),
+                  override: Optional[list[str]] = set_option(),
                   position: Optional[float] = typer.Option(None, "--position", help="armature position [m]"),
                   starts: int = typer.Option(3, "--starts"),
                   max_nfev: int = typer.Option(60, "--max-nfev"),
+                  out: Optional[Path] = typer.Option(None, "--out", help="Write the fitted core parameters into this "
+                                                     "actuator TOML file (an update: every other field and comment "
+                                                     "is kept); refused unless the fit converged."),
                   as_json: bool = typer.Option(False, "--json"),
                   plot: Optional[str] = typer.Option(None, "--plot", help="write the ι-φ loop figure here")):
     """Fit the core parameters (2.98)-(2.100) to a record of the Section 2.5.2 protocol."""
@@ -51,9 +90,9 @@ def identify_core(data: str = typer.Option(..., "--data", help="record (.csv or 
 
     if model not in ("fk", "ja"):
         raise IdentificationError(f"--model {model!r}: use fk or ja")
-    act = _load(actuator, override)
+    act = _core_actuator(actuator, override, model)
     rec = read_record(data)
-    rec.require_fixed_position()
+    held = rec.require_fixed_position()
     rec.validate_for_identification()
     flux = estimate_flux(rec, N=act.N)
     fit = fit_core(rec, act, model, flux=flux, position=position, n_starts=starts, max_nfev=max_nfev)
@@ -62,6 +101,15 @@ def identify_core(data: str = typer.Option(..., "--data", help="record (.csv or 
 
         plot_hysteresis_loops({model: fit}, {model: fit.loop(rec, act, flux=flux)}, plot)
     d = fit.as_dict()
+    written = None
+    if out is not None:
+        from ..identification.writeback import core_fit_entry, write_fit
+
+        z = position if position is not None else (held if held is not None else act.z_min)
+        values, entry, notes = core_fit_entry(fit, data, position=z, known_from=actuator)
+        used = {k: v for k, v in act.as_dict().items() if k not in ("name", "description")}
+        written = write_fit(out, values, f"core_{model}", entry, notes, base_text=_base(actuator)[1], used=used)
+        d["written"] = str(written)
     if as_json:
         _echo_json(d)
         return
@@ -73,6 +121,44 @@ def identify_core(data: str = typer.Option(..., "--data", help="record (.csv or 
     if "noise_floor" in e:
         typer.echo(f"noise floor: flux {100 * e['noise_floor']['wNRMSE_flux']:.3f} %, current "
                    f"{100 * e['noise_floor']['wNRMSE_current']:.3f} %")
+    if written is not None:
+        typer.echo(f"wrote {', '.join(fit.parameters)} into {written} ([identification.core_{model}] records the fit)")
+
+
+def _core_actuator(actuator: str, override, model: str):
+    """The known parameters of a core fit: ``--actuator`` whose core of ``model`` may be missing.
+
+    A file without the fitted core fields (a template after ``identify gap``) gets start values in
+    the middle of the fit's bounds; RAM-JA still needs the core geometry ``l_c``, ``A_c``.
+    """
+    from ..errors import ParameterError
+    from ..identification.core import BOUNDS, LINEAR, PARAMS
+    from ..model import ActuatorParameters, FIELD_INFO, parse_override
+    from ..model.parameters import read_actuator_table
+    from .common import needed_by
+
+    if not Path(actuator).is_file():
+        return _load(actuator, override)
+    try:
+        values, _ = read_actuator_table(actuator)
+        values.update(dict(parse_override(s) for s in override or ()))
+        if model == "ja":
+            for key in ("l_c", "A_c"):
+                if key not in values:
+                    info = FIELD_INFO[key]
+                    err = ParameterError(f"{actuator}: {key} [{info.unit}] ({info.long_name}, {info.equation}) is "
+                                         f"missing: the RAM-JA core fit needs the core geometry l_c, A_c; add it")
+                    err.field = key
+                    raise err
+        fitted = PARAMS[model]
+        if not any(k in values for k in fitted):
+            for k in fitted:
+                lo, hi = BOUNDS[model][k]
+                values[k] = 0.5 * (lo + hi) if k in LINEAR else (lo * hi) ** 0.5
+        values.setdefault("name", Path(actuator).stem)
+        return ActuatorParameters.from_dict(values)
+    except ParameterError as exc:
+        raise needed_by(exc) from None
 
 
 @identify_app.command("flux")

@@ -63,6 +63,7 @@ __all__ = [
     "actuator_template",
     "read_actuator_table",
     "update_actuator_file",
+    "actuator_text",
 ]
 
 
@@ -771,7 +772,7 @@ def _from_toml_text(text: str, label: str, *, default_name: str) -> ActuatorPara
                      f"has an [actuator] table and optional [source] and [identification] tables")
     if not isinstance(doc.get("identification", {}), dict):
         raise _error(f"{label}: 'identification' must be a table ([identification.gap], "
-                     f"[identification.core]), as written by 'softlanding identify'")
+                     f"[identification.core_fk]), as written by 'softlanding identify'")
     table = doc.get("actuator")
     if not isinstance(table, dict):
         raise _error(f"{label}: missing [actuator] table; put the parameters under a line "
@@ -1158,3 +1159,22 @@ def _toml_table(tomlkit: Any, data: Mapping[str, Any]) -> Any:
         else:
             t[key] = value
     return t
+
+
+def actuator_text(name_or_path: str | os.PathLike[str]) -> str:
+    """The TOML text of a preset (by name) or of an actuator file, as :func:`load_actuator`
+    resolves ``name_or_path``; the base of :func:`update_actuator_file` for a new ``--out``."""
+    text = os.fspath(name_or_path).strip()
+    p = Path(text)
+    if p.is_file():
+        try:
+            return p.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise _error(f"{p}: cannot read actuator file ({exc})") from None
+    key = text[:-5] if text.lower().endswith(".toml") else text
+    files = _preset_files()
+    lowered = {n.lower(): n for n in files}
+    if key.lower() in lowered:
+        return files[lowered[key.lower()]].read_text(encoding="utf-8")
+    load_actuator(text)  # raises the usual message (missing file, unknown preset)
+    raise _error(f"{text}: not an actuator file or preset")  # pragma: no cover
