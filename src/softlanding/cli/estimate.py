@@ -167,7 +167,10 @@ def study(delta_eps: List[float] = typer.Option(..., "--delta-eps", help="Interv
           store: Optional[Path] = typer.Option(None, "--store", help="SQLite file: keep finished chunks, resume."),
           as_json: bool = typer.Option(False, "--json", help="Print mean/median NRMSE per estimator and operation."),
           plot: Optional[Path] = typer.Option(None, "--plot", help="Fig. 6.3 (sweep) or Fig. 6.4 (one delta-eps)."),
-          progress: bool = typer.Option(False, "--progress", help="Progress bar on stderr.")):
+          progress: bool = typer.Option(False, "--progress", help="Progress bar on stderr."),
+          actuator: Optional[str] = actuator_option(None, "default thesis-table-6.1 (Section 6.4.1); a RAM-JA "
+                                                    "valve with gamma = 0, its reference cycle made by flatness"),
+          set_: Optional[List[str]] = set_option()):
     """Monte Carlo comparison of EKF, ERTSS, ERTSS\\e_iota, ERTSS\\e_F (Sections 6.4.3-6.4.4)."""
     from ..plotting.estimation import plot_estimation_sweep, plot_worst_case
     from ..thesis.chapter6 import (
@@ -189,7 +192,8 @@ def study(delta_eps: List[float] = typer.Option(..., "--delta-eps", help="Interv
         raise ParameterError(f"--q-method = {q_method!r}: use search or residual")
     if store is not None and len(delta_eps) > 1:
         raise ParameterError("--store works with a single --delta-eps (one store per study)")
-    ref = reference_cycle()
+    a = None if actuator is None and not set_ else _load(actuator or "thesis-table-6.1", set_, require=("ja",))
+    ref = reference_cycle(a)
     model = nominal_estimator_model(ref)
     results = []
     for de in delta_eps:

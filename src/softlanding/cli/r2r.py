@@ -17,13 +17,59 @@ import typer
 
 r2r_app = typer.Typer(no_args_is_help=True, help="Run-to-run control (Chapter 4): studies, live sessions, reduction.")
 
-from .common import _echo_json, friendly  # noqa: E402
+from .common import _echo_json, actuator_option, friendly, needed_by, set_option  # noqa: E402
+
+_ACT_DEFAULT = ("default thesis-table-3.1 with z_max = 1.4e-3 m (current input, Section 4.5.1) or "
+                "thesis-table-B.1 (voltage input, Appendix B); the reference trajectories, flatness "
+                "feedforward, dimension reduction and bounds are derived from it")
 
 
-def _setup(input: str, reduce: str):
+def _actuator(actuator: Optional[str], set_, input: str):
+    """The valve of a study or session, or None for the thesis' default (cached setups).
+
+    Current input needs the RAM-FK core (reference, flatness feedforward (4.57)-(4.62)); voltage
+    input the supply limits of the bang-bang signal (B.1).
+    """
+    from ..errors import SoftlandingError
+    from ..model import parse_override
+    from ..thesis.chapter4 import nominal_actuator
+
+    if actuator is None and not set_:
+        return None
+    default = "thesis-table-3.1" if input == "current" else "thesis-table-B.1"
+    try:
+        a = nominal_actuator(actuator or default)
+        if set_:
+            a = a.with_overrides(**dict(parse_override(x) for x in set_))
+        a.require("fk")
+        if input == "voltage":
+            a.require("supply")
+    except SoftlandingError as exc:
+        raise needed_by(exc) from None
+    return a
+
+
+def _setup(input: str, reduce: str, actuator=None, **kw):
     from ..thesis.chapter4 import current_setup, voltage_setup
 
-    return current_setup(reduce=reduce) if input == "current" else voltage_setup()
+    extra = {} if actuator is None else {"actuator": actuator}
+    return current_setup(reduce=reduce, **extra, **kw) if input == "current" else voltage_setup(**extra)
+
+
+def _derivation_lines(setup) -> list[str]:
+    """What a current-input setup derived from its valve: reduction (Algorithm 4.4) and bounds."""
+    from ..control.flatness import THETA_NAMES
+
+    if setup["input"] != "current":
+        return [f"bang-bang (B.1) between u_min = {setup['u_min']:g} V and u_max = {setup['u_max']:g} V"]
+    lines = []
+    for op, d in setup["operations"].items():
+        kept = [THETA_NAMES[i] for i in d["active"]]
+        removed = [s["removed"] for s in d["reduction"]]
+        ref = d["reference"]
+        lines.append(f"{op:9s} POS reference {1e3 * (ref['time'][-1] - ref['time'][0]):.3f} ms; Algorithm 4.4 "
+                     f"removed {', '.join(removed) or 'nothing'}; d = {len(kept)} ({', '.join(kept)})")
+    return lines
 
 
 def _jsonable(setup):
@@ -44,6 +90,8 @@ def _jsonable(setup):
 @friendly
 def study(search: str = typer.Option("bo", help="bo | nm | ps | baseline"),
           input: str = typer.Option("current", help="current (flatness, Chapter 4) or voltage (bang-bang, App. B)"),
+          actuator: Optional[str] = actuator_option(None, _ACT_DEFAULT),
+          set_: Optional[list[str]] = set_option(),
           runs: int = typer.Option(500, help="Monte Carlo runs (simulated units)"),
           commutations: int = typer.Option(200, help="commutations J per run"),
           sigma_p: float = typer.Option(1e-3, "--sigma-p", help="cycle-to-cycle relative deviation (4.72)-(4.73)"),
@@ -66,18 +114,23 @@ def study(search: str = typer.Option("bo", help="bo | nm | ps | baseline"),
         raise ParameterError(f"--search {search!r}: use one of {', '.join(SEARCHES)}")
     if input not in ("current", "voltage"):
         raise ParameterError(f"--input {input!r}: use current or voltage")
+    a = _actuator(actuator, set_, input)
+    setup = None if a is None else _setup(input, reduce, a)
     res = r2r_study(search, input=input, runs=runs, commutations=commutations, sigma_p=sigma_p, sigma_z=sigma_z,
                     seed=seed, reduce=reduce, scheduler=scheduler, workers=workers, local_workers=processes,
-                    store=store, progress=not json_out)
+                    store=store, progress=not json_out, setup=setup)
     sm = summarize(res)
     if plot:
         plot_running_cost({search: sm}, plot, f"({input}, sigma_p = {sigma_p:g})" if input == "current" else
                           f"(voltage, sigma_z = {sigma_z:g} m)")
     if json_out:
         _echo_json({"search": search, "input": input, "runs": runs, "commutations": commutations,
+                    "actuator": None if a is None else a.name,
                     "sigma_p": sigma_p, "sigma_z": sigma_z if input == "voltage" else None, "seed": seed,
                     "wall_time": res.wall_time, **sm})
     else:
+        if setup is not None:
+            typer.echo(f"{a.name}: " + "; ".join(_derivation_lines(setup)))
         for op in ("making", "breaking"):
             m = sm[op]
             typer.echo(f"{op:9s} running average cost at j = {commutations}: mean {m['mean'][-1]:.4g} m²/s², "
@@ -143,6 +196,8 @@ def run(plant: str = typer.Option("sim", help="'sim' or the command line of an e
         commutations: int = typer.Option(..., help="total commutations J of the session"),
         search: str = typer.Option("bo", help="bo | nm | ps | baseline"),
         input: str = typer.Option("current", help="current or voltage"),
+        actuator: Optional[str] = actuator_option(None, _ACT_DEFAULT),
+        set_: Optional[list[str]] = set_option(),
         reduce: str = typer.Option("thesis", help="current input: thesis | auto | none"),
         sigma_p: float = typer.Option(1e-3, "--sigma-p", help="simulated plant: cycle-to-cycle deviation"),
         sigma_z: float = typer.Option(1e-6, "--sigma-z", help="simulated voltage plant: limit noise [m]"),
@@ -166,15 +221,22 @@ def run(plant: str = typer.Option("sim", help="'sim' or the command line of an e
         raise ParameterError(f"--input {input!r}: use current or voltage")
     if commutations < 1:
         raise ParameterError("--commutations must be at least 1")
+    a = _actuator(actuator, set_, input)
     config = {"input": input, "search": search, "seed": seed, "plant": plant,
               "reduce": reduce if input == "current" else None,
               "sim": {"sigma_p": sigma_p, "sigma_z": sigma_z, "noise": noise, "unit": unit} if plant == "sim" else None}
+    if a is not None:  # the session records its valve; resuming with another one is refused
+        config["actuator"] = a.as_dict()
     ses = Session(db, config)
     try:
         setup = ses.get_meta("setup")
         if setup is None:
-            setup = _jsonable(_setup(input, reduce))
+            setup = _jsonable(_setup(input, reduce, a))
             ses.set_meta("setup", setup)
+            if not json_out:
+                name = a.name if a is not None else setup["actuator"]
+                for line in _derivation_lines(setup):
+                    typer.echo(f"{name}: {line}", err=True)
         ses.set_meta("commutations", commutations)
         params = make_parametrizations(setup)
         searches = make_searches(search, input, params, commutations, seed * 2)
@@ -191,10 +253,15 @@ def run(plant: str = typer.Option("sim", help="'sim' or the command line of an e
         else:
             pl = ExternalPlant(plant, timeout=timeout)
 
+        seen = {op: [float(x) for x in ses.history(op)["cost"]] for op in OPERATIONS}
+
         def commit(j, op, chi, ev, s):
             ses.commit(j, op, chi, ev.cost, ev.info, s.get_state(), keep_previous_state=search != "baseline")
+            seen[op].append(float(ev.cost))
             if not json_out:
-                typer.echo(f"commutation {j + 1:4d} {op:8s} cost {ev.cost:.4g}", err=True)
+                c = seen[op]
+                typer.echo(f"commutation {j + 1:4d}/{commutations} {op:8s} cost {ev.cost:.4g} m²/s², running "
+                           f"average {sum(c) / len(c):.4g}, best so far {min(c):.4g}", err=True)
 
         with pl:
             R2RLoop(params, searches, pl, on_evaluation=commit).run(commutations, skip=done)
@@ -227,8 +294,10 @@ def reduce_cmd(tol: float = typer.Option(1e-3, help="chi_tol of (4.55) [A]"),
                min_flux_fraction: float = typer.Option(0.0, "--min-flux-fraction",
                                                        help="drop samples where the nominal flux is below this "
                                                             "fraction of its maximum (diagnostic; 0 = thesis)"),
+               actuator: Optional[str] = actuator_option(None, _ACT_DEFAULT),
+               set_: Optional[list[str]] = set_option(),
                json_out: bool = typer.Option(False, "--json")):
-    """Dimension reduction (Algorithm 4.4) on the Section 4.5.1 setting, step by step."""
+    """Dimension reduction (Algorithm 4.4) on the Section 4.5.1 setting (or --actuator), step by step."""
     from ..errors import ParameterError
     from ..thesis.chapter4 import R2R_REFERENCE_WEIGHTS, current_setup
 
@@ -239,7 +308,9 @@ def reduce_cmd(tol: float = typer.Option(1e-3, help="chi_tol of (4.55) [A]"),
         if not (math.isfinite(energy_weight) and energy_weight > 0):
             raise ParameterError(f"--energy-weight {energy_weight!r}: give a positive weight")
         weights = (weights[0], weights[1], float(energy_weight))
-    setup = current_setup(reduce=order, tol=tol, min_flux_fraction=min_flux_fraction, weights=weights)
+    a = _actuator(actuator, set_, "current")
+    setup = current_setup(reduce=order, tol=tol, min_flux_fraction=min_flux_fraction, weights=weights,
+                          **({} if a is None else {"actuator": a}))
     res = {op: setup["operations"][op]["reduction"] for op in ("making", "breaking")}
     if json_out:
         _echo_json(_jsonable(res))

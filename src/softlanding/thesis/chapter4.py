@@ -22,23 +22,41 @@ import numpy as np
 from ..errors import ParameterError
 from .published import THESIS_REDUCED_DIM
 
-__all__ = ["nominal_actuator", "current_setup", "voltage_setup", "r2r_task", "r2r_study", "summarize",
+__all__ = ["nominal_actuator", "actuator_spec", "current_setup", "voltage_setup", "r2r_task", "r2r_study", "summarize",
            "experiment_study", "experiment_task", "improvements", "uncontrolled_making_input",
            "search_options", "make_parametrizations"]
 
 OPERATIONS = ("making", "breaking")
 
 
-def nominal_actuator(name: str = "thesis-table-3.1"):
-    """The valve of a run-to-run study or session: a preset name or an actuator file.
+def nominal_actuator(name="thesis-table-3.1"):
+    """The valve of a run-to-run study or session: a preset name, an actuator file, a parameter set
+    or its :meth:`~softlanding.model.ActuatorParameters.as_dict` mapping (as a setup stores it).
 
     ``thesis-table-3.1`` gets z_max = 1.4 mm, the stroke the thesis' run-to-run and sliding-mode
     studies use with Table 3.1; any other preset name or file is loaded as it is.
     """
-    from ..model import load_actuator
+    from ..model import ActuatorParameters, load_actuator
 
+    if isinstance(name, ActuatorParameters):
+        return name
+    if isinstance(name, (dict, tuple)):
+        return ActuatorParameters.from_dict({k: v for k, v in dict(name).items() if v is not None})
     a = load_actuator(name)
     return a.with_overrides(z_max=1.4e-3) if name == "thesis-table-3.1" else a
+
+
+def actuator_spec(actuator) -> str | dict:
+    """What a setup stores of its valve: a preset name or file path as given, a parameter set as its
+    plain mapping (JSON-able, so that a session file records the valve itself)."""
+    from ..model import ActuatorParameters
+
+    return actuator.as_dict() if isinstance(actuator, ActuatorParameters) else actuator
+
+
+def _key(spec):
+    """Hashable form of a setup's actuator (the cache key of the reference trajectories)."""
+    return tuple(sorted(spec.items())) if isinstance(spec, dict) else spec
 
 
 #: POS cost weights (w1, w2, w3) in SI of the Section 4.5.1 reference trajectories. The thesis says
@@ -69,7 +87,8 @@ def nominal_parametrization(operation: str, *, actuator: str = "thesis-table-3.1
     from ..control.flatness import CurrentParametrization
 
     return CurrentParametrization.for_actuator(nominal_actuator(actuator),
-                                               _pos_reference(actuator, operation, tuple(weights)))
+                                               _pos_reference(_key(actuator_spec(actuator)), operation,
+                                                              tuple(weights)))
 
 
 def current_setup(*, reduce: str = "thesis", actuator: str = "thesis-table-3.1", tol: float = 1e-3,
@@ -87,6 +106,7 @@ def current_setup(*, reduce: str = "thesis", actuator: str = "thesis-table-3.1",
 
     if reduce not in ("thesis", "auto", "none"):
         raise ParameterError(f"reduce = {reduce!r}: use thesis, auto or none")
+    actuator = actuator_spec(actuator)
     out = {"input": "current", "actuator": actuator, "reduce": reduce, "reference_weights": list(weights),
            "operations": {}}
     for op in OPERATIONS:
@@ -107,8 +127,9 @@ def current_setup(*, reduce: str = "thesis", actuator: str = "thesis-table-3.1",
 
 def voltage_setup(*, actuator: str = "thesis-table-B.1", tau_max: float = 3e-3) -> dict:
     """Appendix B: bang-bang (B.1) on the Table B.1 valve."""
-    a = nominal_actuator(actuator)
-    return {"input": "voltage", "actuator": actuator, "u_min": a.u_min, "u_max": a.u_max, "tau_max": tau_max}
+    a = nominal_actuator(actuator).require("supply")
+    return {"input": "voltage", "actuator": actuator_spec(actuator), "u_min": a.u_min, "u_max": a.u_max,
+            "tau_max": tau_max}
 
 
 def make_parametrizations(setup: dict) -> dict:
