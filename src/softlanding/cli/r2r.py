@@ -325,3 +325,53 @@ def reduce_cmd(tol: float = typer.Option(1e-3, help="chi_tol of (4.55) [A]"),
                        f"chi_\\j = [{chi}] x 1e-3, max error {1e3 * s['max_error']:.3g} mA")
         kept = [THETA_NAMES[i] for i in setup["operations"][op]["active"]]
         typer.echo(f"  kept (d = {len(kept)}): {', '.join(kept)}")
+
+
+@r2r_app.command("show")
+@friendly
+def show(db: str = typer.Option(..., help="SQLite session file of r2r run (opened read-only)"),
+         plot: Optional[str] = typer.Option(None, help="write the costs and decisions per commutation (PNG/SVG/PDF)"),
+         json_out: bool = typer.Option(False, "--json", help="print the session so far as JSON")):
+    """Summarize (and plot) a session so far, also while another process runs it."""
+    import numpy as np
+
+    from ..control.flatness import THETA_NAMES
+    from ..control.session import read_session
+
+    s = read_session(db)
+    cfg, setup = s["config"], s["setup"] or {}
+    names = None
+    if setup.get("input") == "current":
+        names = {op: [THETA_NAMES[i] for i in d["active"]] for op, d in setup["operations"].items()}
+    if plot:
+        from ..plotting.control import plot_session
+
+        plot_session(s, plot, names)
+    act = setup.get("actuator")
+    act_name = act.get("name") if isinstance(act, dict) else act
+    summary = {"db": db, "actuator": act_name, "input": cfg.get("input"), "search": cfg.get("search"),
+               "plant": cfg.get("plant"), "commutations": s["commutations"], "created": s["created"],
+               "operations": {}}
+    for op, d in s["operations"].items():
+        c = d["cost"]
+        k = int(np.argmin(c)) if c.size else None
+        summary["operations"][op] = {
+            "evaluated": int(c.size), "cost": c.tolist(), "running_average": d["running_average"].tolist(),
+            "best_cost": None if k is None else float(c[k]),
+            "best_commutation": None if k is None else int(d["commutation"][k]) + 1,
+            "best_decision": None if k is None else d["decision"][k],
+            "last_decision": d["decision"][-1] if c.size else None,
+            "decision_names": (names or {}).get(op)}
+    if json_out:
+        _echo_json(summary)
+        return
+    typer.echo(f"{db}: {summary['search']} search, {summary['input']} input, valve {act_name}, plant "
+               f"{summary['plant']!r}, J = {summary['commutations']}")
+    for op, o in summary["operations"].items():
+        if not o["evaluated"]:
+            typer.echo(f"  {op:9s} nothing evaluated yet")
+            continue
+        typer.echo(f"  {op:9s} {o['evaluated']} evaluated: last cost {o['cost'][-1]:.4g} m²/s², running average "
+                   f"{o['running_average'][-1]:.4g}, best {o['best_cost']:.4g} at commutation {o['best_commutation']}")
+    if plot:
+        typer.echo(f"  figure: {plot}")

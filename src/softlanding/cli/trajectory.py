@@ -9,6 +9,7 @@ open-loop signals of Fig. 3.6 (time, voltage, current) for an arbitrary waveform
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 from typing import List, Optional
@@ -19,6 +20,17 @@ from .common import _echo_json, _load, actuator_option, friendly, set_option
 from .common import json_clean as _clean
 from ..errors import ParameterError
 
+
+
+def _check_supply_range(voltage, params, rel_tol: float = 1e-9):
+    """Refuse a full-cycle signal that leaves the actuator's supply range [u_min, u_max]."""
+    lo, hi = float(voltage.min()), float(voltage.max())
+    span = params.u_max - params.u_min
+    if lo < params.u_min - rel_tol * span or hi > params.u_max + rel_tol * span:
+        raise ParameterError(
+            f"the full-cycle signal spans {lo:.4g} .. {hi:.4g} V, outside the supply range u_min = {params.u_min:g} V .. "
+            f"u_max = {params.u_max:g} V of actuator '{params.name}'; narrow --bounds to the supply range or fix "
+            f"u_min/u_max; nothing written")
 
 
 def _pair(flag: str, text: Optional[str], unit: str):
@@ -50,7 +62,9 @@ def trajectory(
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
     out: Optional[Path] = typer.Option(None, "--out", help="Write the optimal trajectory as CSV (SI units)."),
     signal_out: Optional[Path] = typer.Option(None, "--signal-out",
-                                              help="Write the full-cycle signals (time, voltage, current) as CSV (Fig. 3.6)."),
+                                              help="Write the full-cycle signals (time, voltage, current) as CSV (Fig. 3.6) "
+                                                   "for a waveform generator; checked against u_min/u_max of the actuator."),
+    sample_rate: float = typer.Option(1e6, "--sample-rate", help="With --signal-out: sample rate of the file [Hz]."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Write a Fig. 3.3-style figure (PNG/SVG/PDF)."),
 ):
     """Optimal soft-landing trajectory (Chapter 3): E[|Vc|], E[|Ab|], energy, solve time."""
@@ -69,7 +83,10 @@ def trajectory(
             raise ParameterError(f"--weights {weights!r}: give three numbers w1,w2,w3") from None
         if len(w) != 3:
             raise ParameterError(f"--weights {weights!r}: give exactly three numbers w1,w2,w3")
-    params = _load(actuator, set_, require=("fk",) if bounds is not None else ("fk", "supply"))
+    needs = ("fk",) if bounds is not None and signal_out is None else ("fk", "supply")
+    params = _load(actuator, set_, require=needs)
+    if signal_out is not None and not (math.isfinite(sample_rate) and sample_rate > 0):
+        raise ParameterError(f"--sample-rate {sample_rate!r}: give a positive sample rate in Hz")
     tr = solve_optimal(params, operation, method, sigma_z=sigma_z, t_final=t_final, z_final=z_final, weights=w,
                        voltage_bounds=_pair("--bounds", bounds, "V"),
                        resistance_range=_pair("--resistance-range", resistance_range, "Ohm"), tol=tol)
@@ -78,9 +95,11 @@ def trajectory(
     if signal_out is not None:
         from ..design.fullcycle import full_cycle
 
-        fc = full_cycle(params, operation, tr)
+        fc = full_cycle(params, operation, tr, sample_period=1.0 / sample_rate)
+        _check_supply_range(fc.voltage, params)
         fc.to_csv(signal_out)
-        s["full_cycle"] = {"t_takeoff": fc.t_takeoff, "t_optimized_end": fc.t_optimized_end, "t_end": fc.t_end,
+        s["full_cycle"] = {"sample_rate": sample_rate, "voltage_range": [float(fc.voltage.min()), float(fc.voltage.max())],
+                           "supply_range": [params.u_min, params.u_max], "t_takeoff": fc.t_takeoff, "t_optimized_end": fc.t_optimized_end, "t_end": fc.t_end,
                            "nominal_contacts": [c.as_dict() for c in fc.simulation.contacts],
                            "csv": str(signal_out)}
     if out is not None:
@@ -101,6 +120,8 @@ def trajectory(
     typer.echo(f"  {tr.message}; solve time {tr.solve_time:.2f} s")
     if fc is not None:
         cs = ", ".join(f"{c.velocity:+.4f}" for c in fc.simulation.contacts) or "none"
+        typer.echo(f"  signal file: {sample_rate:g} samples/s, voltage {fc.voltage.min():.4g} .. {fc.voltage.max():.4g} V "
+                   f"within the supply range [{params.u_min:g}, {params.u_max:g}] V")
         typer.echo(f"  full cycle: take-off at {fc.t_takeoff * 1e3:.4f} ms, optimized until {fc.t_optimized_end * 1e3:.4f} ms,"
                    f" nominal contact velocities [m/s]: {cs}; signals: {signal_out}")
     if out is not None:

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..errors import ParameterError
 
-__all__ = ["SessionError", "Session", "APPLICATION_ID", "SCHEMA_VERSION"]
+__all__ = ["SessionError", "Session", "APPLICATION_ID", "SCHEMA_VERSION", "read_session"]
 
 #: ``PRAGMA application_id`` of softlanding R2R session files ("SLR2" in ASCII).
 APPLICATION_ID = 0x534C5232
@@ -140,3 +140,65 @@ class Session:
             self.con.close()
         except Exception:  # pragma: no cover
             pass
+
+
+def _meta_value(key: str, text: str):
+    """A meta value: JSON, except the plain timestamp ``created``."""
+    if key == "created":
+        return text
+    return json.loads(text)
+
+
+def read_session(path, *, timeout: float = 10.0) -> dict:
+    """Everything a session file holds so far, read without changing it.
+
+    The file is opened read-only (SQLite ``mode=ro``), so this works while another process runs the
+    session: each reading is one consistent snapshot of the operations committed until then.
+
+    Returns
+    -------
+    dict
+        ``config``, ``setup`` and ``commutations`` (the session's J) as stored, ``created``, and per
+        operation the arrays ``commutation``, ``cost`` [m²/s²], ``decision`` (one row per
+        commutation), ``running_average`` (4.76) and ``best`` (the best cost so far).
+
+    Raises
+    ------
+    SessionError
+        Missing, foreign or damaged file.
+    """
+    from .r2r import running_average
+
+    p = Path(path)
+    if not p.is_file():
+        raise SessionError(f"{str(p)!r}: no such session file; give the --db of an r2r run")
+    with open(p, "rb") as fh:
+        if fh.read(16) != b"SQLite format 3\x00":
+            raise SessionError(f"{str(p)!r} is not a softlanding R2R session (not an SQLite file)")
+    try:
+        con = sqlite3.connect(f"{p.resolve().as_uri()}?mode=ro", uri=True, timeout=timeout)
+    except sqlite3.DatabaseError as exc:  # pragma: no cover - checked above
+        raise SessionError(f"{str(p)!r} cannot be opened ({exc})") from exc
+    try:
+        if con.execute("PRAGMA application_id").fetchone()[0] != APPLICATION_ID:
+            raise SessionError(f"{str(p)!r} is an SQLite file of another application (no softlanding R2R session)")
+        con.execute("BEGIN")  # one snapshot for the meta and every row
+        meta = {k: _meta_value(k, v) for k, v in con.execute("SELECT key, value FROM meta")}
+        if "config" not in meta:
+            raise SessionError(f"{str(p)!r} has no session configuration (damaged file)")
+        ops = {}
+        for op in ("making", "breaking"):
+            rows = con.execute("SELECT commutation, decision, cost FROM evaluations WHERE operation=? "
+                               "ORDER BY commutation", (op,)).fetchall()
+            cost = np.array([r[2] for r in rows], float)
+            ops[op] = {"commutation": np.array([r[0] for r in rows], int),
+                       "decision": [json.loads(r[1]) for r in rows], "cost": cost,
+                       "running_average": running_average(cost),
+                       "best": np.minimum.accumulate(cost) if cost.size else cost}
+        con.execute("COMMIT")
+    except sqlite3.DatabaseError as exc:
+        raise SessionError(f"{str(p)!r} is corrupt or not a session file ({exc})") from exc
+    finally:
+        con.close()
+    return {"path": str(p), "config": meta["config"], "setup": meta.get("setup"),
+            "commutations": meta.get("commutations"), "created": meta.get("created"), "operations": ops}

@@ -220,3 +220,35 @@ def plot_closed_loop_states(results: Mapping, path=None, title: str | None = Non
         ax[0].set_title(title)
     fig.tight_layout()
     return save_figure(fig, path, dpi=None)
+
+
+def plot_session(session: Mapping, path=None, names: Mapping[str, list] | None = None) -> Figure:
+    """A live R2R session so far: cost ψ per commutation, its running average (4.76) and the best
+    so far (top), and the decision vector χ per commutation (bottom), making and breaking.
+
+    ``session`` is :func:`softlanding.control.session.read_session`; ``names[operation]`` labels
+    the decision components (default χ_1 ...). Saved at 120 dpi.
+    """
+    fig, axes = subplots(2, 2, figsize=(11, 7), sharex="col")
+    for col, op in enumerate(OPERATIONS):
+        d = session["operations"][op]
+        j = np.asarray(d["commutation"]) + 1
+        ax = axes[0][col]
+        if j.size:
+            ax.semilogy(j, np.maximum(d["cost"], 1e-12), ".", color="0.5", label="cost ψ")
+            ax.semilogy(j, np.maximum(d["running_average"], 1e-12), label="running average")
+            ax.semilogy(j, np.maximum(d["best"], 1e-12), "--", label="best so far")
+            ax.legend()
+        ax.set_ylabel(r"[m$^2$/s$^2$]")
+        ax.set_title(f"{op}: {j.size} commutations")
+        ax = axes[1][col]
+        chi = np.asarray(d["decision"], float)
+        if chi.ndim == 2 and chi.size:
+            labels = (names or {}).get(op) or [f"χ{k + 1}" for k in range(chi.shape[1])]
+            for k in range(chi.shape[1]):
+                ax.plot(j, chi[:, k], label=labels[k] if k < len(labels) else f"χ{k + 1}")
+            ax.legend(fontsize=7, ncol=2)
+        ax.set_xlabel("commutation j")
+        ax.set_ylabel("decision χ")
+    fig.tight_layout()
+    return save_figure(fig, path)
