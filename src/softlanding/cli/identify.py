@@ -75,6 +75,10 @@ def identify_core(data: str = typer.Option(..., "--data", help="record (.csv or 
                                                   "(non-core) fields of the valve"),
                   override: Optional[list[str]] = set_option(),
                   position: Optional[float] = typer.Option(None, "--position", help="armature position [m]"),
+                  resistance: str = typer.Option("actuator", "--resistance",
+                                                 help="coil resistance of the fit: 'actuator' (its R) or 'record' "
+                                                      "(R estimated from the record's voltage and current, written "
+                                                      "with --out; the coil's R at the record's temperature)"),
                   starts: int = typer.Option(3, "--starts"),
                   max_nfev: int = typer.Option(60, "--max-nfev"),
                   out: Optional[Path] = typer.Option(None, "--out", help="Write the fitted core parameters into this "
@@ -90,11 +94,15 @@ def identify_core(data: str = typer.Option(..., "--data", help="record (.csv or 
 
     if model not in ("fk", "ja"):
         raise IdentificationError(f"--model {model!r}: use fk or ja")
+    if resistance not in ("actuator", "record"):
+        raise IdentificationError(f"--resistance {resistance!r}: use actuator or record")
     act = _core_actuator(actuator, override, model)
     rec = read_record(data)
     held = rec.require_fixed_position()
     rec.validate_for_identification()
     flux = estimate_flux(rec, N=act.N)
+    if resistance == "record":
+        act = act.with_overrides(R=flux.resistance)
     fit = fit_core(rec, act, model, flux=flux, position=position, n_starts=starts, max_nfev=max_nfev)
     if plot:
         from ..plotting.identification import plot_hysteresis_loops
@@ -107,12 +115,20 @@ def identify_core(data: str = typer.Option(..., "--data", help="record (.csv or 
 
         z = position if position is not None else (held if held is not None else act.z_min)
         values, entry, notes = core_fit_entry(fit, data, position=z, known_from=actuator)
+        if resistance == "record":
+            values["R"] = float(flux.resistance)
+            entry["R_from_record"] = float(flux.resistance)
+            entry["R_std"] = float(flux.resistance_std)
+            notes["R"] = (f"estimated from {Path(data).name} by identify core --resistance record, "
+                          f"std {flux.resistance_std:.3g} Ohm")
         used = {k: v for k, v in act.as_dict().items() if k not in ("name", "description")}
         written = write_fit(out, values, f"core_{model}", entry, notes, base_text=_base(actuator)[1], used=used)
         d["written"] = str(written)
     if as_json:
         _echo_json(d)
         return
+    if resistance == "record":
+        typer.echo(f"R        = {flux.resistance:.5g} ± {flux.resistance_std:.2g} Ohm  (estimated from the record)")
     for k, v in d["parameters"].items():
         lo, hi = v["ci95"]
         typer.echo(f"{k:8s} = {v['value']:.5g} {v['unit']}  (95 % CI {lo:.4g} .. {hi:.4g})")
@@ -197,6 +213,9 @@ def identify_synthetic(out: str = typer.Option(..., "--out", help="output file (
                        actuator: str = typer.Option("thesis-table-2.2", "--actuator"),
                        seed: int = typer.Option(0, "--seed"),
                        noiseless: bool = typer.Option(False, "--noiseless"),
+                       amplitudes: Optional[str] = typer.Option(None, "--amplitudes",
+                                                                help="core: comma-separated voltage amplitudes [V] of "
+                                                                     "the protocol (default 1,2,4,6,9)"),
                        core: str = typer.Option("synthetic-valve", "--core",
                                                 help="Preisach core of --model gp: synthetic-valve (RAM-GP's), "
                                                      "synthetic-valve-gaussian (a core no fitted model contains) or "
@@ -218,7 +237,19 @@ def identify_synthetic(out: str = typer.Option(..., "--out", help="output file (
 
         act = _load(actuator, None)
         pr = preisach_preset(core) if model == "gp" else None
-        rec = generate_core_record(act, model, seed=seed, noise=NO_NOISE if noiseless else ProbeNoise(), preisach=pr)
+        kw = {}
+        if amplitudes is not None:
+            from ..identification import IdentificationError
+
+            try:
+                kw["amplitudes"] = tuple(float(x) for x in amplitudes.split(","))
+            except ValueError:
+                raise IdentificationError(f"--amplitudes {amplitudes!r}: give comma-separated volts, e.g. 4,8,16") \
+                    from None
+            if not kw["amplitudes"] or not all(0 < a < 1e4 for a in kw["amplitudes"]):
+                raise IdentificationError(f"--amplitudes {amplitudes!r}: give positive volts, e.g. 4,8,16")
+        rec = generate_core_record(act, model, seed=seed, noise=NO_NOISE if noiseless else ProbeNoise(), preisach=pr,
+                                   **kw)
         write_record(out, rec)
     typer.echo(f"wrote {out}")
 
