@@ -108,3 +108,13 @@ def test_r2r_session_records_the_valve(tutorial_run):
     assert all(s["operations"][op]["cost"].size == 3 for op in ("making", "breaking"))
     run = next(v for k, v in outputs.items() if k.startswith("softlanding r2r run"))
     assert "Algorithm 4.4 removed" in run and run.count("best so far") == 6
+
+
+def test_estimated_contact_velocity_covers_the_impact(tutorial_run):
+    work, outputs = tutorial_run
+    sim = next(v for k, v in outputs.items() if "--csv motion.csv" in k)
+    true_v = float(re.search(r"impact .* v = ([+-][0-9.]+) m/s", sim).group(1))
+    est = next(v for k, v in outputs.items() if k.startswith("softlanding estimate run"))
+    m = re.search(r"estimated contact velocity ([+-][0-9.]+) ± ([0-9.e-]+) m/s", est)
+    v, std = float(m.group(1)), float(m.group(2))
+    assert abs(v - true_v) <= 2 * std and std < 0.2 * abs(true_v)

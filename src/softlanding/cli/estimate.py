@@ -106,6 +106,7 @@ def run(data: Path = typer.Option(..., "--data", help="Record (.csv or .h5) with
                "core_constants": {"R_c0": model.R_c0, "lambda_sat": model.lambda_sat, "source": core_src},
                "Q": {"flux": q_flux, "current_error": q_current, "force_error": q_force},
                "estimation_time": dt, "output": str(out), "plot": None if plot is None else str(plot)}
+    summary["contact_velocities"] = res.contact_velocities()
     if rec.position is not None:
         summary["nrmse"] = res.nrmse()
     if as_json:
@@ -117,6 +118,9 @@ def run(data: Path = typer.Option(..., "--data", help="Record (.csv or .h5) with
     for d in summary.get("nrmse", []):
         typer.echo(f"  {d['operation']:>8} samples {d['k0']}-{d['kf']}: NRMSE position {d['nrmse_position']:.4g}, "
                    f"velocity {d['nrmse_velocity']:.4g}")
+    for c in summary["contact_velocities"]:
+        typer.echo(f"  {c['operation']:>8} estimated contact velocity {c['velocity']:+.4f} ± {c['velocity_std']:.3g} m/s "
+                   f"at t = {1e3 * c['time']:.3f} ms")
     typer.echo(f"wrote {out}" + (f" and {plot}" if plot is not None else ""))
 
 

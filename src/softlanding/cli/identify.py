@@ -38,8 +38,9 @@ def identify_gap(data: str = typer.Option(..., "--data", help="CSV: position [m]
         return
     for k, v in d["parameters"].items():
         typer.echo(f"{k:6s} = {v['value']:.5g} ± {v['std']:.2g} {v['unit']}")
-    typer.echo(f"NRMSE R_g = {100 * fit.nrmse_reluctance:.3f} %, NRMSE R_g' = {100 * fit.nrmse_derivative:.3f} % "
-               "(thesis: 0.436 %, 0.226 %)")
+    thesis = " (thesis, Table 2.3 fit: 0.436 %, 0.226 %)" if actuator is None or not Path(actuator).is_file() else ""
+    typer.echo(f"NRMSE R_g = {100 * fit.nrmse_reluctance:.3f} %, NRMSE R_g' = {100 * fit.nrmse_derivative:.3f} %"
+               + thesis)
     if written is not None:
         typer.echo(f"wrote R_g0, dR_g0, k1, k2 into {written} ([identification.gap] records the fit)")
 

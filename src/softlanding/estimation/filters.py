@@ -191,6 +191,23 @@ class EstimationResult:
             out.append({"operation": kind, "k0": k0, "kf": kf, "nrmse_position": float(a), "nrmse_velocity": float(b)})
         return out
 
+    def contact_velocities(self) -> list[dict]:
+        """Estimated contact velocity of each motion interval that ends on a stop.
+
+        The velocity estimate of the first sample on the stop, (z_k − z_{k−1})/T_s of (6.11): the
+        mean velocity over the sample period in which the armature reaches the stop, with its
+        standard deviation. Intervals that run to the end of the record are left out.
+        """
+        out = []
+        n = self.time.size
+        for kind, k0, kf in self.intervals:
+            k = int(kf) + 1
+            if k >= n:
+                continue
+            out.append({"operation": kind, "sample": k, "time": float(self.time[k]),
+                        "velocity": float(self.velocity[k]), "velocity_std": float(self.velocity_std[k])})
+        return out
+
     def to_csv(self, path) -> Path:
         path = Path(path)
         cols = ["time", "position", "position_std", "velocity", "velocity_std", "flux_linkage", "current_error",
