@@ -26,6 +26,7 @@ from .control import (
     plot_running_cost,
     plot_sampling_sweep,
     plot_sensitivities,
+    plot_session,
 )
 from .design import (
     plot_eos_pos,
@@ -69,6 +70,7 @@ __all__ = [
     "plot_running_cost",
     "plot_sampling_sweep",
     "plot_sensitivities",
+    "plot_session",
     "plot_sigma_z_sweep",
     "plot_simulation",
     "plot_worst_case",
