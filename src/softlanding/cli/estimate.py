@@ -28,7 +28,7 @@ from typing import List, Optional
 
 import typer
 
-from .common import _echo_json, _load, friendly
+from .common import _echo_json, _load, actuator_option, friendly, set_option
 from ..errors import ParameterError
 
 estimate_app = typer.Typer(no_args_is_help=True,
@@ -66,8 +66,8 @@ def _model(actuator: str, set_: Optional[List[str]], rc0: Optional[float], lambd
 def run(data: Path = typer.Option(..., "--data", help="Record (.csv or .h5) with columns time [s], voltage [V], current "
                                   "[A], contact (1 lower stop, 2 motion, 3 upper stop), optional position [m]."),
         estimator: str = typer.Option("ertss", "--estimator", help="ekf, ertss, ertss-no-ei or ertss-no-ef."),
-        actuator: str = typer.Option("thesis-table-6.1", "--actuator", help="Preset name or TOML file of the actuator."),
-        set_: Optional[List[str]] = typer.Option(None, "--set", help="Override an actuator parameter, NAME=VALUE (SI)."),
+        actuator: str = actuator_option("thesis-table-6.1"),
+        set_: Optional[List[str]] = set_option(),
         rc0: Optional[float] = typer.Option(None, "--rc0", help="R_c0# of (6.40) [1/H] (default: the actuator's RAM-FK "
                                             "core, or fitted to the record's rest samples)."),
         lambda_sat: Optional[float] = typer.Option(None, "--lambda-sat", help="lambda_sat of (6.40) [Wb]."),
@@ -106,6 +106,7 @@ def run(data: Path = typer.Option(..., "--data", help="Record (.csv or .h5) with
                "core_constants": {"R_c0": model.R_c0, "lambda_sat": model.lambda_sat, "source": core_src},
                "Q": {"flux": q_flux, "current_error": q_current, "force_error": q_force},
                "estimation_time": dt, "output": str(out), "plot": None if plot is None else str(plot)}
+    summary["contact_velocities"] = res.contact_velocities()
     if rec.position is not None:
         summary["nrmse"] = res.nrmse()
     if as_json:
@@ -117,6 +118,9 @@ def run(data: Path = typer.Option(..., "--data", help="Record (.csv or .h5) with
     for d in summary.get("nrmse", []):
         typer.echo(f"  {d['operation']:>8} samples {d['k0']}-{d['kf']}: NRMSE position {d['nrmse_position']:.4g}, "
                    f"velocity {d['nrmse_velocity']:.4g}")
+    for c in summary["contact_velocities"]:
+        typer.echo(f"  {c['operation']:>8} estimated contact velocity {c['velocity']:+.4f} ± {c['velocity_std']:.3g} m/s "
+                   f"at t = {1e3 * c['time']:.3f} ms")
     typer.echo(f"wrote {out}" + (f" and {plot}" if plot is not None else ""))
 
 
@@ -167,7 +171,10 @@ def study(delta_eps: List[float] = typer.Option(..., "--delta-eps", help="Interv
           store: Optional[Path] = typer.Option(None, "--store", help="SQLite file: keep finished chunks, resume."),
           as_json: bool = typer.Option(False, "--json", help="Print mean/median NRMSE per estimator and operation."),
           plot: Optional[Path] = typer.Option(None, "--plot", help="Fig. 6.3 (sweep) or Fig. 6.4 (one delta-eps)."),
-          progress: bool = typer.Option(False, "--progress", help="Progress bar on stderr.")):
+          progress: bool = typer.Option(False, "--progress", help="Progress bar on stderr."),
+          actuator: Optional[str] = actuator_option(None, "default thesis-table-6.1 (Section 6.4.1); a RAM-JA "
+                                                    "valve with gamma = 0, its reference cycle made by flatness"),
+          set_: Optional[List[str]] = set_option()):
     """Monte Carlo comparison of EKF, ERTSS, ERTSS\\e_iota, ERTSS\\e_F (Sections 6.4.3-6.4.4)."""
     from ..plotting.estimation import plot_estimation_sweep, plot_worst_case
     from ..thesis.chapter6 import (
@@ -189,7 +196,8 @@ def study(delta_eps: List[float] = typer.Option(..., "--delta-eps", help="Interv
         raise ParameterError(f"--q-method = {q_method!r}: use search or residual")
     if store is not None and len(delta_eps) > 1:
         raise ParameterError("--store works with a single --delta-eps (one store per study)")
-    ref = reference_cycle()
+    a = None if actuator is None and not set_ else _load(actuator or "thesis-table-6.1", set_, require=("ja",))
+    ref = reference_cycle(a)
     model = nominal_estimator_model(ref)
     results = []
     for de in delta_eps:
