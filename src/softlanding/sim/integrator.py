@@ -121,7 +121,7 @@ class SummaryRun:
         i = self._inp
         self.status = self._kernel.integrate_summary(
             i.model, i.input_kind if input_kind is None else input_kind, p, i.gp, times, values, interp, 0.0, t_end,
-            y0, mech0, blocked0, i.fixed, i.diode if diode is None else diode, stop_at_rest, i.rtol, i.atol, i.h_max,
+            y0, mech0, blocked0, i.fixed, i.diode if diode is None else diode, int(stop_at_rest), i.rtol, i.atol, i.h_max,
             i.max_steps, i.stack, 0, 1.0, self._contact_buffer, self._info)
         return self.status
 

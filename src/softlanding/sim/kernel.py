@@ -13,7 +13,8 @@ ignore.
 Integration uses the Dormand-Prince 5(4) pair with the same coefficients, error norm and step
 controller as ``scipy.integrate.RK45``; events are located on the 4th-order dense output by
 bracketing and the Illinois variant of regula falsi, to ~1e-15 s. The integration never crosses a
-knot of the input signal.
+knot of a zero-order-hold or linear input; a smooth linear input (``INTERP_LINEAR_SMOOTH``) is
+evaluated at every stage inside a step, and only its breakpoints (:func:`_is_break`) end a step.
 
 Every model equation is the compiled function of :mod:`softlanding.model` ((2.30) reluctance,
 (2.37) saturation, (2.19) force, Jiles-Atherton, Preisach); the kernel adds only the automaton.
@@ -30,8 +31,8 @@ from ..model.preisach import N_GP, gp_core_mmf_rate, gp_state
 from ..model.reluctance import gap_reluctance, gap_reluctance_and_d1_inline
 from ..model.saturation import core_mmf_fk_dphi_inline, core_mmf_fk_inline, flux_from_current_fk
 from .layout import (
-    INPUT_CURRENT, INPUT_VOLTAGE, INTERP_PREVIOUS, MECH_LOWER, MECH_MOTION, MECH_UPPER,
-    MODEL_FK, MODEL_GP, MODEL_JA, MODEL_JA_REDUCED, N_ENERGY, N_INFO, N_PARAMS, NX, P_AC, P_ALPHA, P_B, P_C,
+    INPUT_CURRENT, INPUT_VOLTAGE, INTERP_LINEAR_SMOOTH, INTERP_PREVIOUS, MECH_LOWER, MIN_SMOOTH_SEGMENT, MECH_MOTION, MECH_UPPER,
+    MODEL_FK, MODEL_GP, STOP_AT_REST, STOP_SETTLED, MODEL_JA, MODEL_JA_REDUCED, N_ENERGY, N_INFO, N_PARAMS, NX, P_AC, P_ALPHA, P_B, P_C,
     P_CF, P_DRG0, P_FC, P_GAMMA, P_K1, P_K2, P_KAPPA, P_KEDDY, P_KSP, P_LC, P_M, P_MSAT, P_N, P_PHISAT,
     P_R, P_RC0, P_RG0, P_ZMAX, P_ZMIN, P_ZSP, KernelOutput, Status,
     INFO_ACCEPTED, INFO_DIRECTION, INFO_ENERGY, INFO_FINAL_MODE, INFO_FINAL_STATE, INFO_N_CONTACTS,
@@ -70,6 +71,12 @@ STATUS_STEP_UNDERFLOW = int(Status.STEP_UNDERFLOW)
 STATUS_MAX_STEPS = int(Status.MAX_STEPS)
 STATUS_NONFINITE = int(Status.NONFINITE)
 STATUS_STACK_FULL = int(Status.STACK_FULL)
+
+#: A step of a smooth linear input with an input tolerance straddles a kink (slope change Δs) only
+#: while KINK_WEIGHT · h · |Δs| stays within the tolerance, else it ends there: the stages of a step
+#: straddling a kink deviate from one smooth input by about h |Δs| / 16, and the embedded error
+#: estimate sees a kink in the middle of a step with a weight of only ~0.003 h |Δs|.
+KINK_WEIGHT = 1.0 / 16.0
 
 BOUNCE_REST_SPEED = 1e-6  # m/s: a rebound slower than this ends the bouncing (no Zeno)
 
@@ -440,6 +447,100 @@ def _input_at(times, values, interp, t, k):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
+def _is_break(times, interp, k):
+    """Does knot ``k`` end a step? Every knot of a zero-order-hold or linear input; of a smooth linear
+    input (``INTERP_LINEAR_SMOOTH``) the first and the last knot and both ends of every segment
+    shorter than ``MIN_SMOOTH_SEGMENT`` (a jump written as a steep ramp, which stages could straddle)."""
+    n = times.shape[0]
+    if interp != INTERP_LINEAR_SMOOTH or k <= 0 or k >= n - 1:
+        return True
+    return times[k] - times[k - 1] < MIN_SMOOTH_SEGMENT or times[k + 1] - times[k] < MIN_SMOOTH_SEGMENT
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _next_break(times, interp, k):
+    """Index of the first knot after ``k`` that ends a step (``times.shape[0]``: none)."""
+    n = times.shape[0]
+    j = k + 1
+    while j < n and not _is_break(times, interp, j):
+        j += 1
+    return j
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _input_in_step(times, values, interp, ts, k, kb, u0, slope, t0):
+    """Segment (u0, slope, t0) of the input at time ``ts`` of a step that starts in segment ``k`` and
+    ends at or before knot ``kb``: the given segment unless the input is smooth linear, then the
+    segment that contains ``ts`` (left-continuous at its knots)."""
+    if interp != INTERP_LINEAR_SMOOTH:
+        return u0, slope, t0
+    j = k
+    while j + 1 < kb and times[j + 1] < ts:
+        j += 1
+    if j == k:
+        return u0, slope, t0
+    return _input_at(times, values, interp, ts, j)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _kink(times, values, j):
+    """|Δs|: change of slope of the linear interpolant at the interior knot ``j``."""
+    s_left = (values[j] - values[j - 1]) / (times[j] - times[j - 1])
+    s_right = (values[j + 1] - values[j]) / (times[j + 1] - times[j])
+    return abs(s_right - s_left)
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _settled(model, p, input_kind, fixed, diode, mech, y, u):
+    """Does the armature, at rest on a stop under the constant input ``u``, stay there for all later
+    time? RAM-FK only (False otherwise).
+
+    At a fixed gap and a constant input the RAM-FK flux obeys a scalar autonomous equation in each
+    diode mode ((2.13) conducting, the eddy-current decay while blocked), so it moves monotonically
+    from its present value to its limit φ∞ (coil current u/R, or the input current; 0 when the diode
+    blocks a non-positive voltage), and (2.19) depends on φ². The rest holds for all time if it
+    holds, with a margin, at φ, at φ∞ and, when they differ in sign, at φ = 0."""
+    if model != MODEL_FK or fixed or mech == MECH_MOTION:
+        return False
+    z = y[0]
+    phi = y[2]
+    Rg = gap_reluctance(z, p[P_RG0], p[P_DRG0], p[P_K1], p[P_K2])
+    if input_kind == INPUT_CURRENT:
+        phi_inf = flux_from_current_fk(u, p[P_N], Rg, p[P_RC0], p[P_PHISAT])
+    elif diode and u <= 0.0:
+        phi_inf = 0.0
+        if phi < 0.0:
+            return False
+    else:
+        phi_inf = flux_from_current_fk(u / p[P_R], p[P_N], Rg, p[P_RC0], p[P_PHISAT])
+    sign = 1.0 if mech == MECH_LOWER else -1.0  # the net force that would lift the armature off
+    fc = p[P_FC]
+    for j in range(3):
+        f = phi if j == 0 else (phi_inf if j == 1 else 0.0)
+        if j == 2 and phi * phi_inf > 0.0:
+            break
+        # (the flux is given: no algebraic flux from the input current)
+        lift = sign * _net_rest_force(MODEL_FK, p, INPUT_VOLTAGE, z, f, 0.0, u) - fc
+        if not (lift < -1e-9 * (abs(p[P_KSP] * (p[P_ZSP] - z)) + fc)):
+            return False
+    return True
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
+def _pass_smooth_knots(times, values, interp, t, k, kb, u0, slope, t0):
+    """Move the segment index ``k`` over the smooth knots before ``kb`` that time ``t`` has reached
+    (the discrete state need not be re-evaluated there: the input is continuous). Returns
+    (k, u0, slope, t0)."""
+    j = k
+    while j + 1 < kb and times[j + 1] <= t:
+        j += 1
+    if j == k:
+        return k, u0, slope, t0
+    a, b, c = _input_at(times, values, interp, t, j)
+    return j, a, b, c
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
 def _set_branch(p, stack, n):
     """RAM-GP: cache the branch reference and wiping-out threshold of the stack top in ``p``."""
     if n == 0:
@@ -521,7 +622,7 @@ def _pick_modes(model, p, input_kind, fixed, diode, y, u, mech_in, blocked_in, s
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
 def _locate(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t_old, yold, K, h, u0, slope, t0,
-            gold, gnew, which, ytmp, gtmp):
+            gold, gnew, which, ytmp, gtmp, times, values, interp, k, kb):
     """Earliest guard root in (t_old, t_old + h]; returns θ ∈ (0, 1] and the guard index (-1: none).
 
     A guard that starts at exactly 0 (just after a reset at a stop) or ends non-negative is
@@ -544,8 +645,9 @@ def _locate(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t_o
             for s in range(1, nsamp + 1):
                 th = s / nsamp
                 _dense(yold, K, h, th, ytmp)
+                us, dus, tus = _input_in_step(times, values, interp, t_old + th * h, k, kb, u0, slope, t0)
                 _guards(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t_old + th * h, ytmp,
-                        u0, slope, t0, gtmp)
+                        us, dus, tus, gtmp)
                 if gtmp[j] < 0.0:
                     b = th
                     gb = gtmp[j]
@@ -563,8 +665,9 @@ def _locate(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t_o
             if not (c > a and c < b):
                 c = 0.5 * (a + b)
             _dense(yold, K, h, c, ytmp)
+            us, dus, tus = _input_in_step(times, values, interp, t_old + c * h, k, kb, u0, slope, t0)
             _guards(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t_old + c * h, ytmp,
-                    u0, slope, t0, gtmp)
+                    us, dus, tus, gtmp)
             gc = gtmp[j]
             if gc < 0.0:
                 b = c
@@ -603,16 +706,20 @@ def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y
     gp : float64[N_GP]
         Packed Preisach vector (RAM-GP; ignored by the other models).
     times, values : float64[:]
-        Input knots (increasing) and values; ``interp`` INTERP_PREVIOUS or INTERP_LINEAR.
+        Input knots (increasing) and values; ``interp`` INTERP_PREVIOUS, INTERP_LINEAR or
+        INTERP_LINEAR_SMOOTH.
     y0 : float64[4]
         Initial z [m], v [m/s], e1, e2.
     mech0 : int
         Initial mechanical mode (1, 2, 3); ``blocked0`` initial diode state.
     fixed, diode : bool
         Freeze the mechanics; enable the diode modes 4-6.
-    stop_at_rest : bool
-        End the simulation as soon as the armature comes to rest on a stop after a landing (one
-        commutation), instead of at ``t_end``.
+    stop_at_rest : int
+        ``STOP_AT_REST`` (or True): end the simulation as soon as the armature comes to rest on a stop
+        after a landing (one commutation), instead of at ``t_end``. ``STOP_SETTLED``: end it once the
+        armature rests on a stop past the input's last knot and :func:`_settled` shows that it stays
+        there until ``t_end`` (the contacts and final position are those of the run to ``t_end``; the
+        energies and the flux are those of the stopping time). ``STOP_NEVER`` (False): run to t_end.
     rtol : float, atol : float64[4]
         Tolerances, as in scipy's RK45.
     h_max : float
@@ -686,6 +793,18 @@ def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y
     while k + 1 < n_knots and times[k + 1] <= t:
         k += 1
     u0, slope, tu0 = _input_at(times, values, interp, t, k)
+    # the next knot that ends a step (every knot unless the input is smooth linear)
+    kb = _next_break(times, interp, k)
+    smooth = interp == INTERP_LINEAR_SMOOTH
+    # a smooth input with a fifth absolute tolerance atol[4] (the input's unit): the error estimate
+    # includes that of the input as a shadow state u' = du/dt, whose embedded error h Σ e_j u'(t_j)
+    # vanishes on a linear piece and measures the kinks a step straddles
+    input_control = smooth and atol.shape[0] > NX
+    atol_u = atol[NX] if input_control else 0.0
+    # the input is constant from segment k_const on (the settled stop)
+    k_const = n_knots - 1
+    while k_const > 0 and values[k_const - 1] == values[n_knots - 1]:
+        k_const -= 1
     mech, blocked, stuck, n_stack = _pick_modes(model, p, input_kind, fixed, diode, y, u0 + slope * (t - tu0),
                                                 mech, blocked, stuck, stack, n_stack)
     if n_stack < 0:
@@ -694,6 +813,8 @@ def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y
     if _algebraic(model, p, input_kind):
         Rg = gap_reluctance(y[0], p[P_RG0], p[P_DRG0], p[P_K1], p[P_K2])
         y[2] = flux_from_current_fk(u0 + slope * (t - tu0), p[P_N], Rg, p[P_RC0], p[P_PHISAT])
+    stop_now = stop_at_rest == STOP_SETTLED and k >= k_const and k >= 0 and _settled(
+        model, p, input_kind, fixed, diode, mech, y, u0 + slope * (t - tu0))
 
     n_acc = 0
     n_rej = 0
@@ -704,7 +825,6 @@ def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y
     tiny = 1e-13
     do_record = record
     g_valid = False
-    stop_now = False
     while status == STATUS_OK:
         # ---- record the current point
         if do_record:
@@ -739,6 +859,7 @@ def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y
             while k + 1 < n_knots and times[k + 1] <= t + tiny:
                 k += 1
             u0, slope, tu0 = _input_at(times, values, interp, t, k)
+            kb = _next_break(times, interp, k)
             direction_before = p[P_MAG_DIRECTION]
             mech, blocked, stuck, n_stack = _pick_modes(model, p, input_kind, fixed, diode, y,
                                                         u0 + slope * (t - tu0), mech, blocked, stuck, stack, n_stack)
@@ -753,10 +874,13 @@ def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y
                 y[2] = flux_from_current_fk(u0 + slope * (t - tu0), p[P_N], Rg, p[P_RC0], p[P_PHISAT])
             need_k1 = True
             g_valid = False
+            if stop_at_rest == STOP_SETTLED and k >= k_const and _settled(
+                    model, p, input_kind, fixed, diode, mech, y, u0 + slope * (t - tu0)):
+                stop_now = True
             continue  # record the post-knot point
         t_stop = t_end
-        if k + 1 < n_knots and times[k + 1] < t_stop:
-            t_stop = times[k + 1]
+        if kb < n_knots and times[kb] < t_stop:
+            t_stop = times[kb]
         if need_k1:
             _flow(model, p, input_kind, mech, blocked, stuck, fixed, t, y, u0, slope, tu0, K[0])
             n_rhs += 1
@@ -771,7 +895,8 @@ def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y
             h0 = min(h0, t_stop - t)
             for n in range(NY):
                 ytmp[n] = y[n] + h0 * K[0, n]
-            _flow(model, p, input_kind, mech, blocked, stuck, fixed, t + h0, ytmp, u0, slope, tu0, K[1])
+            us, dus, tus = _input_in_step(times, values, interp, t + h0, k, kb, u0, slope, tu0)
+            _flow(model, p, input_kind, mech, blocked, stuck, fixed, t + h0, ytmp, us, dus, tus, K[1])
             n_rhs += 1
             for n in range(NX):
                 yerr[n] = K[1, n] - K[0, n]
@@ -781,6 +906,14 @@ def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y
             else:
                 h1 = (0.01 / max(d1, d2)) ** 0.2
             h = min(100.0 * h0, h1, h_max)
+        if input_control:
+            # end the step at the first kink it would straddle beyond the input tolerance
+            j = k + 1
+            while j < kb and times[j] < t + h and times[j] < t_stop:
+                if KINK_WEIGHT * h * _kink(times, values, j) > atol_u:
+                    t_stop = times[j]
+                    break
+                j += 1
         # ---- one accepted step
         hit_stop = False
         while True:
@@ -795,6 +928,12 @@ def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y
             if h < 1e-15 * max(1e-3, abs(t)) and not hit_stop:
                 status = STATUS_STEP_UNDERFLOW
                 break
+            err_u = _EE[0] * slope
+            # the stage times do not decrease: each stage's segment is searched from the previous one's
+            ks = k
+            us = u0
+            dus = slope
+            tus = tu0
             for st in range(1, 7):
                 for n in range(NY):
                     acc = 0.0
@@ -804,8 +943,16 @@ def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y
                 if st == 6:
                     for n in range(NY):
                         ynew[n] = ytmp[n]
-                _flow(model, p, input_kind, mech, blocked, stuck, fixed, t + _CC[st] * h, ytmp, u0, slope, tu0,
-                      K[st])
+                ts = t + _CC[st] * h
+                if smooth:
+                    j = ks
+                    while j + 1 < kb and times[j + 1] < ts:
+                        j += 1
+                    if j != ks:
+                        ks = j
+                        us, dus, tus = _input_at(times, values, interp, ts, j)
+                err_u += _EE[st] * dus
+                _flow(model, p, input_kind, mech, blocked, stuck, fixed, ts, ytmp, us, dus, tus, K[st])
             n_rhs += 6
             for n in range(NX):
                 acc = 0.0
@@ -814,6 +961,9 @@ def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y
                 yerr[n] = h * acc
                 sc[n] = atol[n] + rtol * max(abs(y[n]), abs(ynew[n]))
             err = _norm(yerr, sc)
+            if input_control:
+                r_u = h * err_u / (atol_u + rtol * abs(u0 + slope * (t - tu0)))
+                err = math.sqrt((err * err * NX + r_u * r_u) / (NX + 1))
             if not (err == err):  # NaN: reject hard
                 err = 1e10
             if err <= 1.0:
@@ -840,8 +990,8 @@ def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y
             vsign = -1.0
         if not g_valid:
             _guards(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t, y, u0, slope, tu0, g_old)
-        _guards(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t + h, ynew, u0, slope, tu0,
-                g_new)
+        us, dus, tus = _input_in_step(times, values, interp, t + h, k, kb, u0, slope, tu0)
+        _guards(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t + h, ynew, us, dus, tus, g_new)
         any_event = False
         for j in range(NG):
             which[j] = g_new[j] < 0.0 and g_old[j] >= 0.0
@@ -853,12 +1003,14 @@ def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y
         theta = 1.0
         if any_event:
             theta, ev_j = _locate(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t, y, K, h,
-                                  u0, slope, tu0, g_old, g_new, which, ytmp, gtmp)
+                                  u0, slope, tu0, g_old, g_new, which, ytmp, gtmp, times, values, interp, k, kb)
         if ev_j >= 0:
             _dense(y, K, h, theta, ytmp)
             t = t + theta * h
             for n in range(NY):
                 y[n] = ytmp[n]
+            if smooth:
+                k, u0, slope, tu0 = _pass_smooth_knots(times, values, interp, t, k, kb, u0, slope, tu0)
             need_k1 = True
             g_valid = False
             h = h_next
@@ -922,7 +1074,10 @@ def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y
                     if n_stack < 0:
                         status = STATUS_STACK_FULL
                         n_stack = stack.shape[0]
-                    if stop_at_rest and mech != MECH_MOTION:
+                    if stop_at_rest == STOP_AT_REST and mech != MECH_MOTION:
+                        stop_now = True
+                    elif stop_at_rest == STOP_SETTLED and k >= k_const and _settled(
+                            model, p, input_kind, fixed, diode, mech, y, u0 + slope * (t - tu0)):
                         stop_now = True
                 else:
                     impact_energy += 0.5 * p[P_M] * (v_before * v_before - v_after * v_after)
@@ -938,6 +1093,8 @@ def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y
         t = t + h
         if hit_stop:
             t = t_stop
+        if smooth:
+            k, u0, slope, tu0 = _pass_smooth_knots(times, values, interp, t, k, kb, u0, slope, tu0)
         for n in range(NY):
             y[n] = ynew[n]
             K[0, n] = K[6, n]

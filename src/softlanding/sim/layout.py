@@ -56,6 +56,25 @@ INPUT_CURRENT = 1
 
 INTERP_PREVIOUS = 0
 INTERP_LINEAR = 1
+#: Linear interpolation that the integrator evaluates inside its steps: a step ends only at a knot
+#: where the input is not smooth enough for the error control to see, i.e. at the first and last
+#: knot and at both ends of every segment shorter than :data:`MIN_SMOOTH_SEGMENT` (a step of the
+#: input written as a short ramp). Between them the kinks of the interpolant are left to the
+#: step-size control, which sees the input at every stage.
+INTERP_LINEAR_SMOOTH = 2
+
+#: ``stop_at_rest`` codes of the integrator: run to t_end; stop when the armature first comes to rest
+#: on a stop after a landing (True); stop once the armature rests on a stop past the input's last
+#: knot and provably stays there (RAM-FK: the flux then moves monotonically to its limit, and the
+#: holding force is checked at both ends and at zero flux, :func:`softlanding.sim.kernel._settled`)
+STOP_NEVER, STOP_AT_REST, STOP_SETTLED = 0, 1, 2
+INTERP_CODES = (INTERP_PREVIOUS, INTERP_LINEAR, INTERP_LINEAR_SMOOTH)
+#: With this interpolation ``atol`` may have a fifth entry, an absolute tolerance on the input (V or
+#: A): the step-size control then keeps the deviation of a step's stages from the input's kinks
+#: within it (see :func:`softlanding.sim.kernel.integrate`).
+#: Segments shorter than this [s] are steps of the input (the full-cycle signals write their jumps
+#: as 1 ns ramps; the finest sampling of a signal in the studies is 1 µs).
+MIN_SMOOTH_SEGMENT = 1e-7
 
 #: mechanical modes of Fig. 2.3; the reported mode is q_mech + 3 while the diode blocks (Fig. 3.2)
 MECH_LOWER = 1
@@ -153,7 +172,7 @@ class KernelInput(NamedTuple):
     blocked0: bool
     fixed: bool
     diode: bool
-    stop_at_rest: bool
+    stop_at_rest: int
     rtol: float
     atol: np.ndarray
     h_max: float
@@ -242,7 +261,7 @@ def _increasing(t: np.ndarray) -> bool:
 
 def kernel_input(*, model: int, input_kind: int, p, times, values, interp: int, t_end: float, y0, mech0: int,
                  rtol: float, atol, gp=None, memory: PreisachMemory | None = None, t_start: float = 0.0,
-                 blocked0: bool = False, fixed: bool = False, diode: bool = False, stop_at_rest: bool = False,
+                 blocked0: bool = False, fixed: bool = False, diode: bool = False, stop_at_rest: int = STOP_NEVER,
                  h_max: float = math.inf, max_steps: int = 2_000_000, record: bool = True,
                  cap: int = 4096) -> KernelInput:
     """Validated :class:`KernelInput` (codes, shapes, finiteness, tolerances) with contiguous float arrays.
@@ -255,8 +274,9 @@ def kernel_input(*, model: int, input_kind: int, p, times, values, interp: int, 
         raise SimulationError(f"model code {model!r} is not known; use one of the MODEL_* codes {MODEL_CODES}")
     if input_kind not in (INPUT_VOLTAGE, INPUT_CURRENT):
         raise SimulationError(f"input_kind {input_kind!r} is not known; use INPUT_VOLTAGE or INPUT_CURRENT")
-    if interp not in (INTERP_PREVIOUS, INTERP_LINEAR):
-        raise SimulationError(f"interp {interp!r} is not known; use INTERP_PREVIOUS or INTERP_LINEAR")
+    if interp not in INTERP_CODES:
+        raise SimulationError(f"interp {interp!r} is not known; use INTERP_PREVIOUS, INTERP_LINEAR or "
+                              "INTERP_LINEAR_SMOOTH")
     if mech0 not in (MECH_LOWER, MECH_MOTION, MECH_UPPER):
         raise SimulationError(f"mech0 = {mech0!r} is not a mechanical mode; use MECH_LOWER, MECH_MOTION or MECH_UPPER")
     p = _vector("p (packed parameters)", p, N_PARAMS)
@@ -275,11 +295,19 @@ def kernel_input(*, model: int, input_kind: int, p, times, values, interp: int, 
         raise SimulationError(f"t_end = {t_end!r} s must be a finite time after t_start = {t_start!r} s")
     if not (isinstance(rtol, (int, float)) and 1e-14 <= rtol < 1):
         raise SimulationError(f"rtol = {rtol!r} must lie in [1e-14, 1)")
-    atol = np.full(NX, float(atol)) if np.ndim(atol) == 0 else _vector("atol", atol, NX).copy()
+    if np.ndim(atol) == 0:
+        atol = np.full(NX, float(atol))
+    elif interp == INTERP_LINEAR_SMOOTH and np.shape(atol) == (NX + 1,):
+        atol = _vector("atol", atol, NX + 1).copy()  # z, v, e1, e2 and the input u
+    else:
+        atol = _vector("atol", atol, NX).copy()
     if not all(a > 0 and math.isfinite(a) for a in atol.tolist()):
-        raise SimulationError(f"atol = {atol.tolist()} must be 4 positive numbers (z, v, e1, e2)")
+        raise SimulationError(f"atol = {atol.tolist()} must be {atol.shape[0]} positive numbers (z, v, e1, e2"
+                              f"{', u' if atol.shape[0] > NX else ''})")
     if not (h_max > 0):
         raise SimulationError(f"max_step = {h_max!r} s must be positive")
+    if stop_at_rest not in (STOP_NEVER, STOP_AT_REST, STOP_SETTLED):
+        raise SimulationError(f"stop_at_rest = {stop_at_rest!r}: use False, True or STOP_SETTLED")
     if not (int(max_steps) > 0 and int(cap) > 0):
         raise SimulationError(f"max_steps = {max_steps!r} and cap = {cap!r} must be positive integers")
     if model == MODEL_GP:
@@ -293,5 +321,5 @@ def kernel_input(*, model: int, input_kind: int, p, times, values, interp: int, 
         # the RAM-GP arguments, which the other models ignore
         gp, stack, n_stack, direction = np.zeros(N_GP), np.zeros(0), 0, 1.0
     return KernelInput(int(model), int(input_kind), p, gp, times, values, int(interp), float(t_start), float(t_end),
-                       y0, int(mech0), bool(blocked0), bool(fixed), bool(diode), bool(stop_at_rest), float(rtol), atol,
+                       y0, int(mech0), bool(blocked0), bool(fixed), bool(diode), int(stop_at_rest), float(rtol), atol,
                        float(h_max), int(max_steps), bool(record), int(cap), stack, int(n_stack), float(direction))

@@ -112,7 +112,7 @@ def advance(plant, state, t0, t1, u):
     blocked = q > 3
     mech = q - 3 if blocked else q
     res = integrate(plant.model, plant.input_kind, plant.p, plant.gp, times, values, L.INTERP_PREVIOUS, t0, t1,
-                    state.y, mech, blocked, False, plant.diode, False, plant.rtol, plant.atol, math.inf,
+                    state.y, mech, blocked, False, plant.diode, L.STOP_NEVER, plant.rtol, plant.atol, math.inf,
                     plant.max_steps, False, 1, state.stack, int(state.memory[0]), state.memory[1])
     if res.status == OK:
         for j in range(L.NX):
