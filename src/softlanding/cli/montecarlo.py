@@ -100,8 +100,14 @@ def open_loop(
     actuator: str = typer.Option("thesis-table-3.1", "--actuator", "-a", help="Preset name or TOML file."),
     set_: Optional[List[str]] = typer.Option(None, "--set", help="Override a nominal parameter, e.g. --set c_f=0.8."),
     sigma_p: float = typer.Option(0.01, "--sigma-p", help="Relative std. deviation of the unit-to-unit variation (3.65)-(3.66)."),
-    signal_tolerance: float = typer.Option(1e-4, "--signal-tolerance",
-                                           help="Knot tolerance of the signals, relative to their range (0: every sample)."),
+    signal_tolerance: Optional[float] = typer.Option(
+        None, "--signal-tolerance",
+        help="Knot tolerance of the signals, relative to their range (0: every sample; default 0 with the smooth "
+             "input, 1e-4 with --input-tolerance 0)."),
+    input_tolerance: float = typer.Option(
+        1e-4, "--input-tolerance",
+        help="Step through the kinks of the signals within this tolerance, relative to their range (0: a step "
+             "ends at every knot, the method of version 0.2)."),
     hold_voltage: float = typer.Option(50.0, "--hold-voltage", help="Uncontrolled: making voltage [V] (current: V/R)."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar on stderr."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON: mean and quartiles of v_c,eq and the bounce fraction per operation."),
@@ -120,7 +126,8 @@ def open_loop(
 
     try:
         study = c3.open_loop_study(method, input, sigma_temperature, runs, seed, actuator=params, sigma_p=sigma_p,
-                                   signal_tolerance=signal_tolerance, hold_voltage=hold_voltage, chunk_size=chunk_size,
+                                   signal_tolerance=signal_tolerance, input_tolerance=input_tolerance,
+                                   hold_voltage=hold_voltage, chunk_size=chunk_size,
                                    workers=workers, scheduler=scheduler, local=local, store=store,
                                    progress=progress and not as_json)
     except KeyboardInterrupt:

@@ -861,12 +861,22 @@ class Commutation:
 def commutation_task(indices, rng_seeds, *, actuator, commutations: Sequence[Commutation], input: str = "voltage",
                      diode: bool = True, sigma_p: float = SIGMA_P_THESIS, sigma_temperature: float = 0.0,
                      alpha_R: float = ALPHA_R_COPPER, rtol: float = 1e-7, max_contacts: int = 512,
-                     stored_contacts: int = 8, max_steps: int = 400_000) -> dict:
+                     stored_contacts: int = 8, max_steps: int = 400_000, input_tolerance: float = 0.0) -> dict:
     """Monte Carlo task: the same open-loop input(s) applied to perturbed actuators (3.64)-(3.68).
 
     Each run draws one perturbed actuator (:func:`draw_parameters`) and simulates every
     commutation in ``commutations`` on it with the compiled batch kernel (RAM-FK, the six-mode
-    automaton of Fig. 3.2 when ``diode``).
+    automaton of Fig. 3.2 when ``diode``). A run ends once its armature rests on a stop past the
+    signal's last knot and provably stays there (``layout.STOP_SETTLED``): the outputs are those of
+    the run to ``t_end``.
+
+    ``input_tolerance`` > 0 integrates a piecewise-linear input through its kinks, evaluating it at
+    every stage of a step (``layout.INTERP_LINEAR_SMOOTH``): a step then ends only at the input's
+    jumps, not at each of its knots, and the step-size control keeps the input's deviation over a
+    step within ``input_tolerance`` × the signal's peak-to-peak range (an absolute tolerance on the
+    input beside ``atol``; give the tolerance the signal was compressed with,
+    :func:`compress_signal`). 0 (the default, which keeps the results of studies stored before) ends
+    a step at every knot.
 
     Returns
     -------
@@ -886,6 +896,8 @@ def commutation_task(indices, rng_seeds, *, actuator, commutations: Sequence[Com
 
     if input not in ("voltage", "current"):
         raise ParameterError(f"input = {input!r}: use voltage or current")
+    if not (math.isfinite(input_tolerance) and 0.0 <= input_tolerance < 0.01):
+        raise ParameterError(f"input_tolerance = {input_tolerance!r}: give a relative tolerance in [0, 0.01)")
     P = draw_parameters(actuator, rng_seeds, sigma_p=sigma_p, sigma_temperature=sigma_temperature, alpha_R=alpha_R)
     n = P.shape[0]
     atol = default_atol(actuator, rtol)
@@ -906,11 +918,18 @@ def commutation_task(indices, rng_seeds, *, actuator, commutations: Sequence[Com
             target = P[:, L.P_ZMAX]
         # the kernel picks the diode mode from the state and the input at t = 0 (q = 6 of (3.63)
         # when the de-energized coil sees no positive voltage): every run starts conducting
-        interp = L.INTERP_LINEAR if cm.interpolation == "linear" else L.INTERP_PREVIOUS
+        atol_cm = atol
+        if cm.interpolation != "linear":
+            interp = L.INTERP_PREVIOUS
+        elif input_tolerance > 0.0:
+            interp = L.INTERP_LINEAR_SMOOTH
+            atol_cm = np.append(atol, input_tolerance * max(float(np.ptp(cm.values)), 1e-300))
+        else:
+            interp = L.INTERP_LINEAR
         shared = L.kernel_input(model=L.MODEL_FK, input_kind=kind, p=P[0], times=cm.times, values=cm.values,
                                 interp=interp, t_end=float(cm.t_end), y0=Y0[0], mech0=int(mech0[0]),
-                                diode=bool(diode) and input == "voltage", rtol=float(rtol), atol=atol,
-                                max_steps=int(max_steps), record=False)
+                                diode=bool(diode) and input == "voltage", rtol=float(rtol), atol=atol_cm,
+                                max_steps=int(max_steps), record=False, stop_at_rest=L.STOP_SETTLED)
         res = integrator.integrate_rows(shared, P, Y0, mech0, max_contacts=int(max_contacts))
         C, nc, YF = res.contacts, res.n_contacts, res.final_state
         v = C[:, :, 2]

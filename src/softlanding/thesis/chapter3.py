@@ -54,6 +54,14 @@ THESIS_RUNS = 50_000
 #: 1.7 times faster study (10 times against the raw samples). 0 uses every sample.
 SIGNAL_TOLERANCE = 1e-4
 
+#: Default input tolerance of the open-loop studies, relative to each signal's range (9 mV of the
+#: 90 V range): the integrator steps through the kinks of the uncompressed signals
+#: (:func:`softlanding.sim.montecarlo.commutation_task`, ``input_tolerance``). Measured over 2,000
+#: valves (POS, voltage, σ_T = 5 K, benchmarks/bench_montecarlo.py --compare-input): per-run
+#: v_c,eq within 6e-6 (median) of the uncompressed signals applied knot by knot, against 1e-3 for
+#: the signals compressed at SIGNAL_TOLERANCE knot by knot, at 1.5-2 times the speed of the latter.
+INPUT_TOLERANCE = 1e-4
+
 #: Uncontrolled baseline: length of each commutation [s] (the armature lands within ~4 ms).
 UNCONTROLLED_TIME = 12e-3
 
@@ -349,10 +357,10 @@ def open_loop_commutations(actuator, method: str, input: str, *, signal_toleranc
 
 def open_loop_study(method: str = "pos", input: str = "voltage", sigma_temperature: float = 0.0,
                     n_runs: int = THESIS_RUNS, seed: int = 0, *, actuator=None, sigma_p: float = mc.SIGMA_P_THESIS,
-                    signal_tolerance: float = SIGNAL_TOLERANCE, rtol: float = 1e-7, hold_voltage: float = 50.0,
+                    signal_tolerance: float | None = None, rtol: float = 1e-7, hold_voltage: float = 50.0,
                     chunk_size: int = 2000, workers: int | None = None, scheduler: str | None = None, client=None,
                     local: str = "inline", local_workers: int | None = None, store=None, progress: bool = True,
-                    solve_kw: Mapping | None = None) -> dict:
+                    solve_kw: Mapping | None = None, input_tolerance: float = INPUT_TOLERANCE) -> dict:
     """One Monte Carlo case of Figs. 3.7-3.8: ``n_runs`` perturbed making and breaking commutations.
 
     Every run draws a perturbed valve (3.64)-(3.67) (σ_p, σ_T), applies the open-loop signals of
@@ -360,6 +368,13 @@ def open_loop_study(method: str = "pos", input: str = "voltage", sigma_temperatu
     operation are summarized by :func:`~softlanding.sim.montecarlo.summarize_commutations`.
     The same seed draws the same valves for every method, input and σ_T (σ_T only scales the
     resistance deviate), so cases are compared on common random numbers.
+
+    ``input_tolerance`` > 0 (default :data:`INPUT_TOLERANCE`) lets the integrator step through the
+    kinks of the piecewise-linear signals within that tolerance relative to their range (see
+    :func:`~softlanding.sim.montecarlo.commutation_task`), and the signals are then used as
+    computed (``signal_tolerance`` None → 0); ``input_tolerance = 0`` ends a step at every knot of
+    the signals compressed at ``signal_tolerance`` (None → :data:`SIGNAL_TOLERANCE`), the method
+    of version 0.2.
 
     Returns
     -------
@@ -370,12 +385,20 @@ def open_loop_study(method: str = "pos", input: str = "voltage", sigma_temperatu
         breaking commutations computed per second of wall time, NaN when all came from the store).
     """
     act = chapter3_actuator() if actuator is None else actuator
+    if not (math.isfinite(input_tolerance) and 0 <= input_tolerance < 0.01):
+        raise ParameterError(f"input_tolerance = {input_tolerance!r}: give a relative tolerance in [0, 0.01)")
+    if signal_tolerance is None:
+        signal_tolerance = 0.0 if input_tolerance > 0 else SIGNAL_TOLERANCE
     comms, info = open_loop_commutations(act, method, input, signal_tolerance=signal_tolerance,
                                          hold_voltage=hold_voltage, **dict(solve_kw or {}))
     params = dict(actuator=act, commutations=comms, input=input, diode=True, sigma_p=float(sigma_p),
                   sigma_temperature=float(sigma_temperature), rtol=float(rtol))
+    if input_tolerance > 0:
+        # only when set, so that a store written before this option existed keeps its fingerprint
+        params["input_tolerance"] = float(input_tolerance)
     desc = {"study": "chapter3 open-loop", "method": method, "input": input, "sigma_temperature": float(sigma_temperature),
-            "sigma_p": float(sigma_p), "actuator": act.name, "signal_tolerance": signal_tolerance, "rtol": rtol}
+            "sigma_p": float(sigma_p), "actuator": act.name, "signal_tolerance": signal_tolerance, "rtol": rtol,
+            "input_tolerance": float(input_tolerance)}
     t0 = time.perf_counter()
     res = mc.run_study(mc.commutation_task, n_runs, seed, chunk_size=chunk_size, params=params, workers=workers,
                        scheduler=scheduler, client=client, local=local, local_workers=local_workers, store=store,
