@@ -17,6 +17,15 @@ optimal solution (Fig. 3.6) — and must give bit-identical arrays (checked):
 
 Reported: wall time, commutations per second (2 per run) and the ratio to the Python loop. The
 optimal trajectories and signals are computed once before the timings (not timed).
+
+``--compare-input`` measures instead, alternating A/B ``--repeats`` times in this process on the same
+valves and reporting medians: the full-cycle study with a step ending at every knot of the signals
+(the code path of version 0.2, signals compressed at 1e-4), the uncompressed signals with the smooth
+input at each ``--input-tolerance`` (the integrator steps through their kinks), and the
+constant-voltage batch (50 V making, 0 V
+breaking from the 50 V steady state) on the same valves — its rate is the reference of the target
+ratio; with ``--reference`` also the differences of each study's results from the uncompressed
+signals applied knot by knot.
 """
 
 from __future__ import annotations
@@ -61,6 +70,66 @@ def python_loop(valve, comms, input, n, seed, sigma_temperature):
     return veq
 
 
+def compare_input(valve, a):
+    """Full-cycle study knot by knot vs. smooth input (each input tolerance) vs. constant voltage,
+    alternated, medians; results against the uncompressed signals applied knot by knot."""
+    from softlanding.sim import montecarlo as mc
+    from softlanding.thesis import chapter3 as c3
+
+    tolerances = a.input_tolerance or [c3.INPUT_TOLERANCE]
+    comms, info = c3.open_loop_commutations(valve, a.method, a.input)  # compressed at SIGNAL_TOLERANCE
+    exact, info_exact = c3.open_loop_commutations(valve, a.method, a.input, signal_tolerance=0.0)
+    square = (mc.Commutation.from_signal("making", 50.0, 12e-3),
+              mc.Commutation.from_signal("breaking", 0.0, 12e-3, hold=50.0))
+    base = dict(actuator=valve, input=a.input, sigma_temperature=a.sigma_temperature)
+    configs = {"0.2: signals compressed at 1e-4, a step ends at every knot": dict(base, commutations=comms)}
+    for tol in tolerances:
+        configs[f"uncompressed signals, smooth input, tolerance {tol:g}"] = dict(base, commutations=exact,
+                                                                               input_tolerance=tol)
+    const = "constant voltage (50 V / 0 V)"
+    configs[const] = dict(base, commutations=square)
+    n = a.runs
+    times = {k: [] for k in configs}
+    results = {}
+    for k, prm in configs.items():  # warm (compile or load the cache)
+        mc.commutation_task(np.arange(2), mc.run_seeds(0, [0, 1]), **prm)
+    for _ in range(a.repeats):
+        for k, prm in configs.items():
+            t0 = time.perf_counter()
+            results[k] = mc.run_study(mc.commutation_task, n, a.seed, chunk_size=a.chunk_size, params=prm,
+                                      progress=False)
+            times[k].append(time.perf_counter() - t0)
+    ref = None
+    if a.reference:
+        t0 = time.perf_counter()
+        ref = mc.run_study(mc.commutation_task, n, a.seed, chunk_size=a.chunk_size,
+                           params=dict(base, commutations=exact), progress=False)
+        t_ref = time.perf_counter() - t0
+    rows = []
+    ref_rate = 2 * n / float(np.median(times[const]))
+    sref = mc.summarize_commutations(ref) if ref is not None else None
+    for k in configs:
+        wall = float(np.median(times[k]))
+        row = {"configuration": k, "runs": n, "wall_time_median": wall, "wall_times": times[k],
+               "commutations_per_second": 2 * n / wall, "ratio_to_constant_voltage": 2 * n / wall / ref_rate}
+        if ref is not None and k != const:
+            sm = mc.summarize_commutations(results[k])
+            for op in ("making", "breaking"):
+                x, y = ref[f"{op}_equivalent_velocity"], results[k][f"{op}_equivalent_velocity"]
+                d = np.abs(y / x - 1)
+                row[op] = {"mean_relative_difference": sm[op]["mean"] / sref[op]["mean"] - 1,
+                           "bounce_fraction": sm[op]["bounce_fraction"],
+                           "bounce_fraction_reference": sref[op]["bounce_fraction"],
+                           "per_run_relative_difference_median": float(np.nanmedian(d)),
+                           "per_run_relative_difference_p99": float(np.nanquantile(d, 0.99)),
+                           "landed_identical": bool(np.array_equal(ref[f"{op}_landed"], results[k][f"{op}_landed"])),
+                           "failed_runs": sm[op]["failed_runs"]}
+        rows.append(row)
+    knots = {op: (info[op]["knots_compressed"], info_exact[op]["knots_compressed"]) for op in ("making", "breaking")}
+    return {"signal_knots_compressed_and_uncompressed": knots, "rows": rows,
+            "reference_wall_time": t_ref if ref is not None else None}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=50_000)
@@ -73,6 +142,15 @@ def main(argv=None):
     ap.add_argument("--no-dask", action="store_true")
     ap.add_argument("--quick", action="store_true", help="10,000 runs, 100 loop runs")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--signal-tolerance", type=float, default=None,
+                    help="knot tolerance of the signals relative to their range (default: the study's)")
+    ap.add_argument("--compare-input", action="store_true",
+                    help="knot by knot vs. smooth input vs. constant voltage (see the module docstring)")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--input-tolerance", type=float, nargs="+", default=None,
+                    help="--compare-input: input tolerances of the smooth input (default: the study's)")
+    ap.add_argument("--reference", action="store_true",
+                    help="--compare-input: compare with the uncompressed signals applied knot by knot (slow)")
     a = ap.parse_args(argv)
     if a.quick:
         a.runs, a.loop_runs = 10_000, 100
@@ -84,7 +162,30 @@ def main(argv=None):
 
     valve = c3.chapter3_actuator()
     t0 = time.perf_counter()
-    comms, info = c3.open_loop_commutations(valve, a.method, a.input)
+    if a.compare_input:
+        out = compare_input(valve, a)
+        out["study"] = {"method": a.method, "input": a.input, "sigma_temperature": a.sigma_temperature,
+                        "runs": a.runs, "repeats": a.repeats, "load_average": os.getloadavg()}
+        if a.json:
+            print(json.dumps(out, indent=2, default=float))
+            return 0
+        print(f"input handling: {a.method.upper()} {a.input}, sigma_T = {a.sigma_temperature:g} K, {a.runs} runs x2, "
+              f"medians of {a.repeats}; knots (compressed, uncompressed) "
+              f"{out['signal_knots_compressed_and_uncompressed']}; load average {os.getloadavg()[0]:.2f}")
+        for row in out["rows"]:
+            print(f"{row['configuration']:<60} {row['wall_time_median']:8.2f} s {row['commutations_per_second']:10,.0f}/s "
+                  f"{row['ratio_to_constant_voltage']:6.3f} of constant voltage; 50,000 valves: "
+                  f"{100_000 / row['commutations_per_second']:.1f} s")
+            for op in ("making", "breaking"):
+                if op in row:
+                    d = row[op]
+                    print(f"    {op}: mean v_c,eq {d['mean_relative_difference']:+.1e} against the uncompressed signals "
+                          f"knot by knot; bounce fraction {d['bounce_fraction']:.4f} ({d['bounce_fraction_reference']:.4f}); "
+                          f"per run median {d['per_run_relative_difference_median']:.1e}, p99 "
+                          f"{d['per_run_relative_difference_p99']:.1e}; landed identical {d['landed_identical']}")
+        return 0
+    kw = {} if a.signal_tolerance is None else {"signal_tolerance": a.signal_tolerance}
+    comms, info = c3.open_loop_commutations(valve, a.method, a.input, **kw)
     t_signals = time.perf_counter() - t0
     params = dict(actuator=valve, commutations=comms, input=a.input, sigma_temperature=a.sigma_temperature)
     # warm the compiled kernel (cache load) outside the timings
