@@ -53,7 +53,7 @@ def test_acquisition_matches_monte_carlo_and_gradient():
     s = _trained()
     P = np.array([[0.2, -0.4]])
     mu, var = s.posterior(P)
-    _, _, mu_X, _ = s._fit()
+    _, _, mu_X = s._fit()
     mu_min, dj = mu_X.min(), float(s.remaining)
     f = np.random.default_rng(1).normal(mu[0], math.sqrt(var[0]), 2_000_000)
     fs = np.maximum(f, 0)
@@ -62,7 +62,7 @@ def test_acquisition_matches_monte_carlo_and_gradient():
     assert acq == pytest.approx(inet.mean(), abs=4 * inet.std() / math.sqrt(f.size))
     # gradient against central differences
     m0, sf2, _ = s.hyper
-    Ainv, alpha, _, _ = s._fit()
+    Ainv, alpha, _ = s._fit()
     g = np.zeros(2)
     x = P[0].copy()
     BK.acquisition_grad(x, s.X, Ainv, alpha, m0, sf2, s.inv_l2, mu_min, dj, True, g, np.empty(len(alpha)),
@@ -75,7 +75,7 @@ def test_acquisition_matches_monte_carlo_and_gradient():
 def test_acquisition_maximized_over_box():
     s = _trained(n=20)
     m0, sf2, _ = s.hyper
-    Ainv, alpha, mu, _ = s._fit()
+    Ainv, alpha, mu = s._fit()
     lb, ub = np.array([-1.0, -0.5]), np.array([0.6, 1.0])
     g = np.linspace(0, 1, 401)
     G = np.array(np.meshgrid(lb[0] + g * (ub[0] - lb[0]), lb[1] + g * (ub[1] - lb[1]))).reshape(2, -1).T
@@ -178,3 +178,28 @@ def test_bad_input():
         s.tell(x, float("nan"))
     with pytest.raises(SearchError, match="c_shrink"):
         BayesianSearch(2, [0, 0], [1, 1], c_shrink=1.5)
+
+
+def test_memoized_fit_gives_the_same_decisions(monkeypatch):
+    """The posterior is memoized on the exact data; the decisions (ask) with and without the memo
+    must be bit-identical, through the Remove step (k_max exceeded)."""
+    def run():
+        s = BayesianSearch(2, -np.ones(2), np.ones(2), horizon=60, seed=5, k_max=12)
+        asks = []
+        for _ in range(40):
+            x = s.ask()
+            asks.append(x.copy())
+            s.tell(x, quad(x) + 1e-3 * math.sin(17 * x[0]))
+        return np.array(asks), s.X.copy()
+
+    a, Xa = run()
+    def variance(self):
+        Ainv, _, _, K = self._fit_uncached()
+        return np.maximum(self.hyper[1] - np.einsum("ij,jk,ik->i", K, Ainv, K), 1e-300)
+
+    monkeypatch.setattr(BayesianSearch, "_fit", lambda self: self._fit_uncached()[:3])
+    monkeypatch.setattr(BayesianSearch, "_stored_variance", variance)
+    b, Xb = run()
+    assert len(Xa) <= 12
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(Xa, Xb)

@@ -126,6 +126,18 @@ class BayesianSearch(Search):
 
     # ----------------------------------------------------------------------- GP
     def _fit(self):
+        """Posterior at the stored points: (A⁻¹, α, μ). Memoized on the exact data (X, Ψ, Σ and the
+        hyperparameters): a decision refits the data that the preceding observation left (measured: 3
+        fits per decision, 8.5 ms each at k_max = 50 on the loaded machine), with the same result."""
+        key = (self.X.tobytes(), self.Psi.tobytes(), self.Sig.tobytes(), self.hyper)
+        memo = getattr(self, "_fit_memo", None)
+        if memo is not None and memo[0] == key:
+            return memo[1][:3]
+        out = self._fit_uncached()
+        self._fit_memo = (key, out)
+        return out[:3]
+
+    def _fit_uncached(self):
         m0, sf2, _ = self.hyper
         K = BK.kernel_matrix(self.X, self.X, sf2, self.inv_l2)
         A = K + np.diag(self.Sig) + 1e-12 * sf2 * np.eye(len(self.Psi))
@@ -134,8 +146,14 @@ class BayesianSearch(Search):
         Ainv = Li.T @ Li
         alpha = Ainv @ (self.Psi - m0)
         mu = m0 + K @ alpha  # (4.20) at the stored points
-        var = sf2 - np.einsum("ij,jk,ik->i", K, Ainv, K)  # (4.21)
-        return Ainv, alpha, mu, np.maximum(var, 1e-300)
+        return Ainv, alpha, mu, K
+
+    def _stored_variance(self):
+        """Posterior variance (4.21) at the stored points (only the Remove step needs it)."""
+        self._fit()
+        Ainv, _, _, K = self._fit_memo[1]
+        var = self.hyper[1] - np.einsum("ij,jk,ik->i", K, Ainv, K)  # (4.21)
+        return np.maximum(var, 1e-300)
 
     def _set_hyper(self):
         o = self.opts
@@ -174,7 +192,7 @@ class BayesianSearch(Search):
             self._set_hyper()
             self.Sig = self.hyper[2] / np.maximum(counts, 1)
         # Bounds (Algorithm 4.3)
-        Ainv, alpha, mu, var = self._fit()
+        Ainv, alpha, mu = self._fit()
         if not o["preliminary"]:
             prev = self.best_point.copy()
             self.best_point = self.X[int(np.argmin(mu))].copy()
@@ -190,7 +208,7 @@ class BayesianSearch(Search):
                 if not keep.all():
                     self.X, self.Psi, self.Sig = self.X[keep], self.Psi[keep], self.Sig[keep]
             while len(self.Psi) > o["k_max"]:
-                _, _, _, var = self._fit()
+                var = self._stored_variance()
                 i = int(np.argmin(var / self.Sig))
                 keep = np.arange(len(self.Psi)) != i
                 self.X, self.Psi, self.Sig = self.X[keep], self.Psi[keep], self.Sig[keep]
@@ -200,7 +218,7 @@ class BayesianSearch(Search):
         if self.n_told < len(self.initial):
             return self.initial[self.n_told]
         m0, sf2, _ = self.hyper
-        Ainv, alpha, mu, _ = self._fit()
+        Ainv, alpha, mu = self._fit()
         mu_min = float(np.min(mu))  # (4.33)
         lb, ub = self.lb, self.ub
         n_c = o["n_candidates"]
@@ -220,7 +238,7 @@ class BayesianSearch(Search):
         if self.hyper is None:
             raise SearchError("the posterior exists once the initial design has been evaluated")
         m0, sf2, _ = self.hyper
-        Ainv, alpha, _, _ = self._fit()
+        Ainv, alpha, _ = self._fit()
         P = np.atleast_2d(np.asarray(points, float))
         k = BK.kernel_matrix(P, self.X, sf2, self.inv_l2)
         return m0 + k @ alpha, np.maximum(sf2 - np.einsum("ij,jk,ik->i", k, Ainv, k), 0.0)
@@ -228,7 +246,7 @@ class BayesianSearch(Search):
     def acquisition(self, points):
         """f_acqn (4.41) (or (4.38) if preliminary) at ``points`` for the current data."""
         m0, sf2, _ = self.hyper
-        Ainv, alpha, mu, _ = self._fit()
+        Ainv, alpha, mu = self._fit()
         P = np.ascontiguousarray(np.atleast_2d(np.asarray(points, float)))
         return BK.acquisition_batch(P, self.X, Ainv, alpha, m0, sf2, self.inv_l2, float(np.min(mu)),
                                     float(self.remaining), not self.opts["preliminary"])
@@ -237,7 +255,7 @@ class BayesianSearch(Search):
         if self.hyper is None:
             i = int(np.argmin(self.Psi))
             return self.X[i].copy(), float(self.Psi[i])
-        _, _, mu, _ = self._fit()
+        _, _, mu = self._fit()
         i = int(np.argmin(mu))
         return self.X[i].copy(), float(mu[i])
 
