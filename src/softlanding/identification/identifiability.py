@@ -191,9 +191,50 @@ def ja_identifiability(form: str = "reduced", seed: int = 1) -> IdentifiabilityR
     return IdentifiabilityResult("ja", "original", [str(o) for o in orig], len(Y), r, r == len(orig), s)
 
 
-def identifiability(model: str, form: str = "reduced") -> IdentifiabilityResult:
-    if model == "fk":
-        return fk_identifiability(form)
-    if model == "ja":
-        return ja_identifiability(form)
-    raise ValueError(f"model = {model!r}; use 'fk' or 'ja'")
+def _cache_file(model: str, form: str):
+    """Cache file of one rank result, keyed by the symbolic sources and the versions of sympy and
+    mpmath (any change there computes afresh): ``$XDG_CACHE_HOME/softlanding/identifiability/``."""
+    import hashlib
+    import os
+    from pathlib import Path
+
+    import mpmath
+    import sympy
+
+    h = hashlib.sha256()
+    for path in (Path(__file__), Path(S.__file__)):
+        h.update(path.read_bytes())
+    h.update(f"{sympy.__version__};{mpmath.__version__};{model};{form}".encode())
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base, "softlanding", "identifiability", f"{model}-{form}-{h.hexdigest()[:20]}.json")
+
+
+def identifiability(model: str, form: str = "reduced", *, cache: bool = True) -> IdentifiabilityResult:
+    """Rank test of ``model`` ("fk", "ja") in ``form`` ("reduced", "original").
+
+    The symbolic computation takes minutes (RAM-JA original); with ``cache`` the result is stored
+    on disk once, keyed by the hash of the symbolic sources (this module and
+    :mod:`softlanding.model.symbolic`) and the sympy/mpmath versions, and read back afterwards. An
+    unreadable cache file is recomputed and replaced."""
+    import json
+    import os
+
+    if model not in ("fk", "ja"):
+        raise ValueError(f"model = {model!r}; use 'fk' or 'ja'")
+    path = _cache_file(model, form) if cache else None
+    if path is not None and path.exists():
+        try:
+            d = json.loads(path.read_text())
+            return IdentifiabilityResult(**d)
+        except (OSError, ValueError, TypeError):
+            pass
+    res = fk_identifiability(form) if model == "fk" else ja_identifiability(form)
+    if path is not None:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_text(json.dumps(res.__dict__))
+            os.replace(tmp, path)
+        except OSError:
+            pass  # a read-only cache location: the result is still returned
+    return res
