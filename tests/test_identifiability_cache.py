@@ -6,17 +6,19 @@ import softlanding.identification.identifiability as ID
 def test_rank_is_computed_once_and_read_back(tmp_path, monkeypatch):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     calls = []
-    real = ID.fk_identifiability
+    # the rank computation itself is tested in test_chapter2.py; here a stand-in result (the cache
+    # must give back exactly what was computed)
+    fixed = ID.IdentifiabilityResult("fk", "reduced", ["lambda", "R"], 5, 2, True, [1.0, 0.1234567890123456789])
 
     def counting(form):
         calls.append(form)
-        return real(form)
+        return fixed
 
     monkeypatch.setattr(ID, "fk_identifiability", counting)
     a = ID.identifiability("fk", "reduced")
     b = ID.identifiability("fk", "reduced")
     assert calls == ["reduced"]
-    assert a == b and a.full_rank and a.rank == 6
+    assert a == b == fixed
     files = list((tmp_path / "softlanding" / "identifiability").glob("fk-reduced-*.json"))
     assert len(files) == 1
     # a damaged file is recomputed and replaced
