@@ -79,8 +79,9 @@ def compare_input(valve, a):
     tolerances = a.input_tolerance or [c3.INPUT_TOLERANCE]
     comms, info = c3.open_loop_commutations(valve, a.method, a.input)  # compressed at SIGNAL_TOLERANCE
     exact, info_exact = c3.open_loop_commutations(valve, a.method, a.input, signal_tolerance=0.0)
-    square = (mc.Commutation.from_signal("making", 50.0, 12e-3),
-              mc.Commutation.from_signal("breaking", 0.0, 12e-3, hold=50.0))
+    on = 50.0 if a.input == "voltage" else 50.0 / valve.R  # 50 V, or its steady current
+    square = (mc.Commutation.from_signal("making", on, 12e-3),
+              mc.Commutation.from_signal("breaking", 0.0, 12e-3, hold=on))
     base = dict(actuator=valve, input=a.input, sigma_temperature=a.sigma_temperature)
     configs = {"0.2: signals compressed at 1e-4, a step ends at every knot": dict(base, commutations=comms)}
     for tol in tolerances:

@@ -104,10 +104,10 @@ def open_loop(
         None, "--signal-tolerance",
         help="Knot tolerance of the signals, relative to their range (0: every sample; default 0 with the smooth "
              "input, 1e-4 with --input-tolerance 0)."),
-    input_tolerance: float = typer.Option(
-        1e-4, "--input-tolerance",
+    input_tolerance: Optional[float] = typer.Option(
+        None, "--input-tolerance",
         help="Step through the kinks of the signals within this tolerance, relative to their range (0: a step "
-             "ends at every knot, the method of version 0.2)."),
+             "ends at every knot, the method of version 0.2; default 1e-4 under voltage input, 0 under current)."),
     hold_voltage: float = typer.Option(50.0, "--hold-voltage", help="Uncontrolled: making voltage [V] (current: V/R)."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar on stderr."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON: mean and quartiles of v_c,eq and the bounce fraction per operation."),

@@ -59,7 +59,10 @@ SIGNAL_TOLERANCE = 1e-4
 #: (:func:`softlanding.sim.montecarlo.commutation_task`, ``input_tolerance``). Measured over 2,000
 #: valves (POS, voltage, σ_T = 5 K, benchmarks/bench_montecarlo.py --compare-input): per-run
 #: v_c,eq within 6e-6 (median) of the uncompressed signals applied knot by knot, against 1e-3 for
-#: the signals compressed at SIGNAL_TOLERANCE knot by knot, at 1.5-2 times the speed of the latter.
+#: the signals compressed at SIGNAL_TOLERANCE knot by knot, at 1.4 times the speed of the latter.
+#: Under current input (~11,000 knots per signal) the smooth input was measured 1.4 times slower
+#: than the compressed signals knot by knot (per run 3e-6 against 3e-3 from the uncompressed ones),
+#: so the default there stays the 0.2 method (input tolerance 0).
 INPUT_TOLERANCE = 1e-4
 
 #: Uncontrolled baseline: length of each commutation [s] (the armature lands within ~4 ms).
@@ -360,7 +363,7 @@ def open_loop_study(method: str = "pos", input: str = "voltage", sigma_temperatu
                     signal_tolerance: float | None = None, rtol: float = 1e-7, hold_voltage: float = 50.0,
                     chunk_size: int = 2000, workers: int | None = None, scheduler: str | None = None, client=None,
                     local: str = "inline", local_workers: int | None = None, store=None, progress: bool = True,
-                    solve_kw: Mapping | None = None, input_tolerance: float = INPUT_TOLERANCE) -> dict:
+                    solve_kw: Mapping | None = None, input_tolerance: float | None = None) -> dict:
     """One Monte Carlo case of Figs. 3.7-3.8: ``n_runs`` perturbed making and breaking commutations.
 
     Every run draws a perturbed valve (3.64)-(3.67) (σ_p, σ_T), applies the open-loop signals of
@@ -369,7 +372,8 @@ def open_loop_study(method: str = "pos", input: str = "voltage", sigma_temperatu
     The same seed draws the same valves for every method, input and σ_T (σ_T only scales the
     resistance deviate), so cases are compared on common random numbers.
 
-    ``input_tolerance`` > 0 (default :data:`INPUT_TOLERANCE`) lets the integrator step through the
+    ``input_tolerance`` > 0 (None: :data:`INPUT_TOLERANCE` under voltage input, 0 under current
+    input) lets the integrator step through the
     kinks of the piecewise-linear signals within that tolerance relative to their range (see
     :func:`~softlanding.sim.montecarlo.commutation_task`), and the signals are then used as
     computed (``signal_tolerance`` None → 0); ``input_tolerance = 0`` ends a step at every knot of
@@ -385,6 +389,8 @@ def open_loop_study(method: str = "pos", input: str = "voltage", sigma_temperatu
         breaking commutations computed per second of wall time, NaN when all came from the store).
     """
     act = chapter3_actuator() if actuator is None else actuator
+    if input_tolerance is None:
+        input_tolerance = INPUT_TOLERANCE if input == "voltage" else 0.0
     if not (math.isfinite(input_tolerance) and 0 <= input_tolerance < 0.01):
         raise ParameterError(f"input_tolerance = {input_tolerance!r}: give a relative tolerance in [0, 0.01)")
     if signal_tolerance is None:
@@ -393,6 +399,8 @@ def open_loop_study(method: str = "pos", input: str = "voltage", sigma_temperatu
                                          hold_voltage=hold_voltage, **dict(solve_kw or {}))
     params = dict(actuator=act, commutations=comms, input=input, diode=True, sigma_p=float(sigma_p),
                   sigma_temperature=float(sigma_temperature), rtol=float(rtol))
+    if method == "uncontrolled":
+        input_tolerance = 0.0  # constant signals: nothing to step through
     if input_tolerance > 0:
         # only when set, so that a store written before this option existed keeps its fingerprint
         params["input_tolerance"] = float(input_tolerance)
