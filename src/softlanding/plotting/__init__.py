@@ -11,7 +11,9 @@
 
 The functions draw what they are given (result objects, dicts and arrays; anything that is not
 drawing is done by the caller or by the result's own methods) and import nothing of softlanding
-but its exceptions, so that every other layer may call them. Each returns a
+but its exceptions — not even for type annotations (the result classes are named in the
+docstrings), so that every other layer may call them and ``SimulationResult.plot()`` closes no
+import cycle. Each returns a
 :class:`matplotlib.figure.Figure` and saves it when given a ``path``; no backend is selected and
 no pyplot state is kept, so they work headless and in notebooks alike. matplotlib is imported
 when the first figure is made.

@@ -3,7 +3,7 @@ and the sampled-data sliding-mode loop (Figs. 5.2-5.4)."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
@@ -11,8 +11,6 @@ from .base import save_figure, subplots
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
-
-    from ..control.flatness import CurrentParametrization
 
 OPERATIONS = ("making", "breaking")
 
@@ -66,7 +64,7 @@ def plot_normalized_costs(improvements: Mapping[str, Mapping], path=None, title:
     return save_figure(fig, path, dpi=110)
 
 
-def plot_references_and_currents(parametrizations: Mapping[str, CurrentParametrization], path=None) -> Figure:
+def plot_references_and_currents(parametrizations: Mapping[str, Any], path=None) -> Figure:
     """Fig. 4.1: desired position trajectories and nominal (χ = 0) current signals of the
     run-to-run input function (4.57)-(4.59), ``parametrizations[operation]``
     (:class:`~softlanding.control.flatness.CurrentParametrization`, whose ``motion_current``

@@ -3,7 +3,7 @@ the σ_z sweep and the phase portraits near the expected contact position."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
@@ -12,16 +12,13 @@ from .base import save_figure, subplots
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from ..design.fullcycle import FullCycleSignal
-    from ..design.optimal import OptimalTrajectory
-
 OPERATIONS = ("making", "breaking")
 
 
-def plot_optimal_trajectories(trajectories: Sequence[OptimalTrajectory], path=None,
+def plot_optimal_trajectories(trajectories: Sequence[Any], path=None,
                               title: str | None = None) -> Figure:
     """Fig. 3.3-style figure: u, ι and h# ((3.44), (3.43)), a_b,sat, v, z against time, one line
-    per trajectory; saved to ``path`` if given."""
+    per trajectory (:class:`~softlanding.design.optimal.OptimalTrajectory`); saved to ``path`` if given."""
     fig, axes = subplots(5, 1, figsize=(7, 10), sharex=True)
     for tr in trajectories:
         lab = f"{tr.method.upper()} {tr.operation}"
@@ -44,9 +41,10 @@ def plot_optimal_trajectories(trajectories: Sequence[OptimalTrajectory], path=No
     return save_figure(fig, path)
 
 
-def plot_full_cycle_signal(cycle: FullCycleSignal, path=None, title: str | None = None) -> Figure:
+def plot_full_cycle_signal(cycle: Any, path=None, title: str | None = None) -> Figure:
     """Fig. 3.6-style figure of one full-cycle signal: voltage and current with the interval
-    boundaries (take-off, end of the optimized interval), and the nominal position."""
+    boundaries (take-off, end of the optimized interval), and the nominal position
+    (``cycle``: a :class:`~softlanding.design.fullcycle.FullCycleSignal`)."""
     fig, axes = subplots(3, 1, figsize=(7, 7), sharex=True)
     tm = cycle.time * 1e3
     axes[0].plot(tm, cycle.voltage)
@@ -64,7 +62,7 @@ def plot_full_cycle_signal(cycle: FullCycleSignal, path=None, title: str | None 
     return save_figure(fig, path)
 
 
-def plot_eos_pos(trajectories: Mapping[str, Mapping[str, OptimalTrajectory]], path=None) -> Figure:
+def plot_eos_pos(trajectories: Mapping[str, Mapping[str, Any]], path=None) -> Figure:
     """Fig. 3.3: position, velocity, flux, voltage and current of EOS and POS, making and breaking.
 
     ``trajectories[operation][method]`` is an :class:`~softlanding.design.optimal.OptimalTrajectory`.
@@ -85,7 +83,7 @@ def plot_eos_pos(trajectories: Mapping[str, Mapping[str, OptimalTrajectory]], pa
     return save_figure(fig, path)
 
 
-def plot_full_cycles(cycles: Mapping[str, Mapping[str, FullCycleSignal]], path=None) -> Figure:
+def plot_full_cycles(cycles: Mapping[str, Mapping[str, Any]], path=None) -> Figure:
     """Fig. 3.6: full-cycle open-loop voltage and current signals, ``cycles[method][operation]``
     (:class:`~softlanding.design.fullcycle.FullCycleSignal`), with the optimized interval shaded."""
     fig, axes = subplots(2, 2, figsize=(10, 6), sharex="col")

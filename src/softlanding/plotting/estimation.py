@@ -4,7 +4,7 @@ case (Fig. 6.4)."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
@@ -13,16 +13,13 @@ from .base import save_figure, subplots
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from ..estimation.filters import EstimationResult
-    from ..estimation.fit import EstimatorCoreFit
-    from ..estimation.model import EstimatorModel
-
 OPERATIONS = ("making", "breaking")
 
 
-def plot_estimate(result: EstimationResult, path=None, title: str | None = None) -> Figure:
+def plot_estimate(result: Any, path=None, title: str | None = None) -> Figure:
     """Estimated position (±2σ band, the forward EKF pass of a smoother, the true position if
-    the record has it), velocity and the contact state q against time; saved at 120 dpi."""
+    the record has it), velocity and the contact state q against time; saved at 120 dpi
+    (``result``: an :class:`~softlanding.estimation.filters.EstimationResult`)."""
     t = result.time * 1e3
     fig, ax = subplots(3, 1, figsize=(9, 8), sharex=True)
     ax[0].fill_between(t, (result.position - 2 * result.position_std) * 1e3,
@@ -54,7 +51,7 @@ def plot_estimate(result: EstimationResult, path=None, title: str | None = None)
     return save_figure(fig, path)
 
 
-def plot_core_fit(fit: EstimatorCoreFit, model: EstimatorModel, z_norm, flux_linkage, current, path=None,
+def plot_core_fit(fit: Any, model: Any, z_norm, flux_linkage, current, path=None,
                   time=None) -> Figure:
     """Figure of the core fit (6.40): core current ι − R_g# λ against λ (reference loop and the
     fitted R_c# λ), and the current of the reference against h#(z#_ref, λ_ref, 0) (6.2) with the

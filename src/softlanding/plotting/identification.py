@@ -3,7 +3,7 @@ hysteresis loops of fitted core models (Fig. 2.9)."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
@@ -12,14 +12,11 @@ from .base import save_figure, subplots
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from ..identification.core import CoreFit
-    from ..identification.gap import GapFit
-    from ..identification.synthetic import GapTable
-
-
-def plot_gap_fit(table: GapTable, fit: GapFit, path=None) -> Figure:
+def plot_gap_fit(table: Any, fit: Any, path=None) -> Figure:
     """Fig. 2.7: R_g and R_g' of the (FEM-like) table as markers, the fitted (2.30), (2.32) as
-    lines (``fit.evaluate`` on 400 positions spanning the table); saved at 120 dpi."""
+    lines (``fit.evaluate`` on 400 positions spanning the table); saved at 120 dpi. ``table`` is a
+    :class:`~softlanding.identification.synthetic.GapTable`, ``fit`` a
+    :class:`~softlanding.identification.gap.GapFit`."""
     z = np.asarray(table.position)
     zz = np.linspace(z.min(), z.max(), 400)
     Rs, dRs = fit.evaluate(zz)
@@ -38,7 +35,7 @@ def plot_gap_fit(table: GapTable, fit: GapFit, path=None) -> Figure:
     return save_figure(fig, path)
 
 
-def plot_hysteresis_loops(fits: Mapping[str, CoreFit], loops: Mapping[str, Mapping], path=None,
+def plot_hysteresis_loops(fits: Mapping[str, Any], loops: Mapping[str, Mapping], path=None,
                           title: str | None = None) -> Figure:
     """Fig. 2.9-style ι-φ curves, one panel per fitted model: the record (flux estimate against
     current) and the fitted model, with the weighted NRMSE (2.100) of the fit; saved at 130 dpi.

@@ -2,17 +2,14 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 from .base import save_figure, subplots
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from ..sim.result import SimulationResult
-
-
-def plot_simulation(results: Sequence[SimulationResult], path=None, title: str | None = None,
+def plot_simulation(results: Sequence[Any], path=None, title: str | None = None,
                     labels: Sequence[str] | None = None) -> Figure:
     """Plot coil voltage, current, flux, position and velocity of one or more simulations.
 
@@ -65,7 +62,7 @@ def plot_simulation(results: Sequence[SimulationResult], path=None, title: str |
     return save_figure(fig, path)
 
 
-def plot_model_responses(results: Mapping[str, SimulationResult], path=None, title: str | None = None) -> Figure:
+def plot_model_responses(results: Mapping[str, Any], path=None, title: str | None = None) -> Figure:
     """Current (with the first result's voltage / 100 V), flux and position of the same input
     simulated with several models, e.g. the four-pulse run of Fig. 2.10.
 
