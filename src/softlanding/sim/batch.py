@@ -8,7 +8,6 @@ This is the building block of the Monte Carlo studies.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
@@ -28,9 +27,9 @@ PERTURBABLE = {name: L.PARAMETER_INDEX[name] for name in (
     "M_sat", "b", "kappa")}
 
 
-@dataclass
-class BatchResult:
-    """Outcome of a batch of commutations (one per parameter row).
+class BatchResult(L.BatchOutput):
+    """Outcome of a batch of commutations (one per parameter row): the integrator's
+    :class:`~softlanding.sim.layout.BatchOutput` with the quantities derived from it.
 
     Attributes
     ----------
@@ -48,13 +47,7 @@ class BatchResult:
     rhs_evaluations : ndarray of int
     """
 
-    status: np.ndarray
-    first_contact_velocity: np.ndarray
-    contacts: np.ndarray
-    n_contacts: np.ndarray
-    final_state: np.ndarray
-    final_mode: np.ndarray
-    rhs_evaluations: np.ndarray
+    __slots__ = ()
 
     def equivalent_contact_velocity(self) -> np.ndarray:
         """sqrt(Σ v_ci²) over the stored impacts of each run [m/s], (3.68)."""
