@@ -19,8 +19,11 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(VENV)/bin/softlanding demo
 
+# the suite on every core (pytest-xdist): a test file stays on one worker, so that its module-level
+# fixtures (the smoke reproduction, the tutorial run) are computed once; JOBS=0 runs it in-process
+JOBS ?= auto
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(JOBS) --dist loadfile
 
 bench: $(STAMP)
 	set -e; for f in benchmarks/bench_*.py; do echo "== $$f"; $(PY) $$f; done

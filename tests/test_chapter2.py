@@ -6,7 +6,7 @@ import pytest
 from typer.testing import CliRunner
 
 from softlanding.cli import app
-from softlanding.identification.identifiability import fk_identifiability
+from softlanding.identification.identifiability import identifiability
 from softlanding.thesis.chapter2 import compare_models, four_pulse_timing
 
 
@@ -45,8 +45,12 @@ def test_compare_models_over_records_summary():
 
 
 def test_fk_reduced_identifiable():
-    r = fk_identifiability("reduced")
-    assert r.full_rank and r.rank == 6
+    """The symbolic rank through the on-disk cache the report uses: computed (about a minute) the first
+    time these sources run on a machine, read back afterwards (the key is the hash of the symbolic
+    sources and the sympy/mpmath versions, so a changed source is computed again)."""
+    r = identifiability("fk", "reduced")
+    assert r.full_rank and r.rank == 6 and r.parameters[0] == "lambda"
+    assert min(r.singular_values) > 1e-25  # the rank threshold of _rank at 60 digits
 
 
 def test_rank_routine_sees_a_rank_deficiency():

@@ -86,6 +86,12 @@ def test_saturation_array_matches_scalar_inside_and_is_infinite_beyond():
     assert core_reluctance_fk_array(beyond, R_c0, phi_sat)[:3].tolist() == [math.inf] * 3
     assert core_mmf_fk_array(beyond, R_c0, phi_sat)[:3].tolist() == [math.inf, -math.inf, math.inf]
     assert core_reluctance_fk(2 * phi_sat, R_c0, phi_sat) == R_c0 / 1e-12
+    # floored (what a simulation result reports): the scalar form bit for bit, also at, beyond and NaN
+    edge = np.concatenate([phi, beyond, [-2 * phi_sat, 0.0, -0.0, math.nan, np.nextafter(phi_sat, 0.0)]])
+    floored = core_mmf_fk_array(edge, R_c0, phi_sat, floored=True)
+    scalar = np.array([core_mmf_fk(p, R_c0, phi_sat) for p in edge.tolist()])
+    assert np.array_equal(floored, scalar, equal_nan=True)
+    assert np.array_equal(np.signbit(floored), np.signbit(scalar))
 
 
 def test_force_forms_and_the_inverse_of_2_19():

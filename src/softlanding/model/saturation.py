@@ -140,14 +140,18 @@ def core_reluctance_fk_array(phi, R_c0, phi_sat):
     return np.where(inside, R_c0 / np.where(inside, d, 1.0), np.inf)
 
 
-def core_mmf_fk_array(phi, R_c0, phi_sat):
+def core_mmf_fk_array(phi, R_c0, phi_sat, *, floored: bool = False):
     """Core magnetomotive force F_c(φ) = R_c0 φ / (1 − |φ|/φ_sat) [A] of (2.37) on an array of fluxes.
 
     The numpy evaluation of the source of :func:`core_mmf_fk`; ±inf (the sign of φ) at or beyond
-    saturation, where there is no physical value (no floor).
+    saturation, where there is no physical value (no floor). ``floored=True`` floors the denominator
+    at 1e-12 as the integrator does: then the values are those of :func:`core_mmf_fk` element by
+    element, bit for bit.
     """
     phi = np.asarray(phi, dtype=float)
     d = _margin_array(phi, phi_sat)
+    if floored:
+        return R_c0 * phi / np.where(d < _FLOOR, _FLOOR, d)
     inside = d > 0.0
     if np.all(inside):
         return R_c0 * phi / d

@@ -26,7 +26,7 @@ from ..errors import ParameterError, SignalError, SimulationError
 from ..model.preisach import PreisachParameters, preisach_preset
 from ..model.reduced import reduce_fk, reduce_ja
 from ..model.reluctance import gap_reluctance
-from ..model.saturation import core_energy_fk, core_mmf_fk, flux_from_current_fk
+from ..model.saturation import core_energy_fk, core_mmf_fk_array, flux_from_current_fk
 from . import integrator
 from . import layout as L
 from .layout import KernelInput, KernelOutput, PreisachMemory
@@ -363,7 +363,7 @@ def _energy_terms(actuator, p, model_c, y0, yf, e):
 def _to_result(actuator, p, out: KernelOutput, y0, *, model, input, reduced, settings) -> SimulationResult:
     t, Y = out.time, out.state
     if model == "fk":
-        core = np.array([core_mmf_fk(x, p[L.P_RC0], p[L.P_PHISAT]) for x in Y[:, 2]]) if len(t) else np.zeros(0)
+        core = core_mmf_fk_array(Y[:, 2], p[L.P_RC0], p[L.P_PHISAT], floored=True)
     else:
         core = Y[:, 3].copy()
     cl = [Contact(float(c[0]), float(c[1]), float(c[2]), int(c[3])) for c in out.contacts]

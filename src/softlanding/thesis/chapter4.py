@@ -13,6 +13,7 @@ commutations; runs are independent and seeded by the engine (:func:`run_study`).
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from functools import lru_cache
@@ -95,6 +96,10 @@ def current_setup(*, reduce: str = "thesis", actuator: str = "thesis-table-3.1",
                   min_flux_fraction: float = 0.0, weights: tuple = R2R_REFERENCE_WEIGHTS) -> dict:
     """Input-function definition of Section 4.5.1 as plain (picklable) data.
 
+    The result is computed once per process for each valve and setting (Algorithm 4.4 takes seconds:
+    about a hundred constrained least-squares problems) and handed out as a fresh deep copy, so a
+    caller may change what it gets.
+
     ``reduce``: ``"thesis"`` runs Algorithm 4.4 (χ_tol = ``tol``) and stops at the thesis' d = 6
     (on the Section 4.5.1 setting it removes R_c0, k_eddy, k_sp#, the Appendix C.1 order, each
     within the tolerance); ``"auto"`` lets Algorithm 4.4 run until no variable is removable
@@ -102,11 +107,24 @@ def current_setup(*, reduce: str = "thesis", actuator: str = "thesis-table-3.1",
     reference trajectories (:data:`R2R_REFERENCE_WEIGHTS`). ``min_flux_fraction``: see
     :func:`softlanding.control.reduction.sensitivities` (0 = the thesis' reading).
     """
-    from ..control.reduction import reduce_dimension
-
     if reduce not in ("thesis", "auto", "none"):
         raise ParameterError(f"reduce = {reduce!r}: use thesis, auto or none")
-    actuator = actuator_spec(actuator)
+    spec = actuator_spec(actuator)
+    key = (_key(spec), reduce, float(tol), float(min_flux_fraction), tuple(float(w) for w in weights))
+    if key not in _SETUPS:
+        if len(_SETUPS) >= 8:
+            _SETUPS.pop(next(iter(_SETUPS)))
+        _SETUPS[key] = _current_setup(spec, reduce, tol, min_flux_fraction, tuple(weights))
+    return copy.deepcopy(_SETUPS[key])
+
+
+#: :func:`current_setup`'s results in this process, oldest first (at most 8 kept).
+_SETUPS: dict = {}
+
+
+def _current_setup(actuator, reduce, tol, min_flux_fraction, weights) -> dict:
+    from ..control.reduction import reduce_dimension
+
     out = {"input": "current", "actuator": actuator, "reduce": reduce, "reference_weights": list(weights),
            "operations": {}}
     for op in OPERATIONS:
