@@ -213,7 +213,9 @@ def compare_models(*, quick: bool = False, seed: int = 0, actuator=None, preisac
                "ja_over_gp_flux": table["ja"]["wNRMSE_flux_percent"] / table["gp"]["wNRMSE_flux_percent"],
                "ja_over_gp_current": table["ja"]["wNRMSE_current_percent"] / table["gp"]["wNRMSE_current_percent"],
                "fk_over_gp_flux": table["fk"]["wNRMSE_flux_percent"] / table["gp"]["wNRMSE_flux_percent"],
-               "fk_over_gp_current": table["fk"]["wNRMSE_current_percent"] / table["gp"]["wNRMSE_current_percent"]},
+               "fk_over_gp_current": table["fk"]["wNRMSE_current_percent"] / table["gp"]["wNRMSE_current_percent"],
+               "fk_over_ja_flux": table["fk"]["wNRMSE_flux_percent"] / table["ja"]["wNRMSE_flux_percent"],
+               "fk_over_ja_current": table["fk"]["wNRMSE_current_percent"] / table["ja"]["wNRMSE_current_percent"]},
            "fits": {m: f.as_dict() for m, f in fits.items()},
            "flux_estimate": flux.as_dict(),
            "truth": {"preisach": pr.as_dict()}}

@@ -1,0 +1,114 @@
+"""What the reproduction report judges, and on what: the Table 2.5 targets as restated in 0.3 (the
+records of RAM-GP's own core are shown, the cores no fitted model contains are judged at the full
+protocol) and the Section 2.5.3 timing targets (judged for the quadrature RAM-GP only). The studies
+themselves are replaced by stand-ins with known ratios, so each verdict can be checked exactly."""
+
+from __future__ import annotations
+
+import statistics
+
+import pytest
+
+from softlanding.thesis import chapter2, report_studies
+from softlanding.thesis.report import StudyContext
+
+
+def _comparison_run(fk, ja, gp, floor=(0.5, 1.8)):
+    """One compare_models result with the given (flux, current) errors [%] of each model."""
+    table = {m: {"wNRMSE_flux_percent": e[0], "wNRMSE_current_percent": e[1], "converged": True, "at_bounds": []}
+             for m, e in (("fk", fk), ("ja", ja), ("gp", gp))}
+    ratios = {f"{a}_over_{b}_{w}": table[a][f"wNRMSE_{w}_percent"] / table[b][f"wNRMSE_{w}_percent"]
+              for a, b in (("ja", "gp"), ("fk", "gp"), ("fk", "ja")) for w in ("flux", "current")}
+    return {"table_2_5": table, "ratios": ratios,
+            "noise_floor_percent": {"wNRMSE_flux": floor[0], "wNRMSE_current": floor[1]}}
+
+
+def _over(runs):
+    """compare_models_over_records' summary of ``runs`` (median; worst = max for JA/GP, min else)."""
+    summary = {}
+    for key in runs[0]["ratios"]:
+        vals = [r["ratios"][key] for r in runs]
+        summary[key] = {"per_record": vals, "median": statistics.median(vals),
+                        "worst": max(vals) if key.startswith("ja_") else min(vals)}
+    return {"seeds": list(range(len(runs))), "runs": runs, "ratios": summary}
+
+
+#: (fk, ja, gp) errors per core: on the Gaussian core FK's current error is only 3.5x RAM-JA's
+CORES = {
+    None: [((15.0, 11.0), (2.1, 2.1), (1.9, 1.5))],
+    "synthetic-valve-gaussian": [((18.0, 12.0), (3.0, 3.4), (1.4, 2.3)), ((17.0, 12.5), (3.2, 3.3), (1.5, 2.2))],
+    "synthetic-valve-coercive-interaction": [((15.0, 10.6), (2.3, 2.5), (2.0, 1.7))],
+}
+
+
+@pytest.fixture
+def stand_in(monkeypatch):
+    calls = []
+
+    def fake(seeds, *, quick=False, plot=None, progress=False, preisach=None):
+        calls.append((preisach, len(list(seeds)), quick))
+        errors = CORES[preisach]
+        return _over([_comparison_run(*e) for e in errors])
+
+    monkeypatch.setattr(chapter2, "compare_models_over_records", fake)
+    return calls
+
+
+def _run(tmp_path, size):
+    ctx = StudyContext(tmp_path, size, None, None, "ch2_models", False)
+    report_studies.model_comparison(ctx)
+    return {c.quantity: c for c in ctx.comparisons}
+
+
+def test_table_2_5_judged_on_cores_no_model_contains(tmp_path, stand_in):
+    comps = _run(tmp_path, "full")
+    # the records of RAM-GP's own core: shown, never judged
+    own = [c for q, c in comps.items() if "own Lorentzian core" in q]
+    assert len(own) == 2 and all(c.criterion == "none" and c.within is None for c in own)
+    gauss_current = comps["RAM-FK error at least 4x that of both hysteretic models (current), gaussian core, "
+                          "worst of 2 records"]
+    # worst record of FK/JA in current: min(12/3.4, 12.5/3.3) = 3.53 < 4: a MISS, the ratio shown
+    assert gauss_current.criterion == "at_least" and gauss_current.ours == pytest.approx(12.0 / 3.4)
+    assert gauss_current.within is False
+    coercive_flux = comps["RAM-FK error at least 4x that of both hysteretic models (flux), coercive-interaction "
+                          "core, one record"]
+    assert coercive_flux.within is True and coercive_flux.ours == pytest.approx(15.0 / 2.3)
+    ja = comps["RAM-JA error within 3x of RAM-GP's (flux), gaussian core, worst of 2 records"]
+    assert ja.criterion == "at_most" and ja.ours == pytest.approx(3.0 / 1.4) and ja.within is True
+    assert {p for p, _, _ in stand_in} == set(CORES)
+
+
+def test_table_2_5_reduced_protocol_shows_without_judging(tmp_path, stand_in):
+    comps = _run(tmp_path, "quick")
+    restated = [c for c in comps.values() if c.source == "Table 2.5 (restated)"]
+    assert len(restated) == 8 and all(c.criterion == "none" for c in restated)
+    assert all(quick for _, _, quick in stand_in)
+
+
+def test_smoke_size_runs_no_second_core(tmp_path, stand_in):
+    _run(tmp_path, "smoke")
+    assert [p for p, _, _ in stand_in] == [None]
+
+
+def test_timing_targets_judged_for_the_quadrature_ram_gp_only(tmp_path, monkeypatch):
+    def timing(ms):
+        t = {m: {"median_ms": v, "contacts": 6} for m, v in ms.items()}
+        t["gp_quadrature"]["preisach"] = "synthetic-valve-coercive-interaction"
+        t["ratio_gp_over_ja"] = ms["gp"] / ms["ja"]
+        t["ratio_gp_quadrature_over_ja"] = ms["gp_quadrature"] / ms["ja"]
+        return t
+
+    compiled = timing({"fk": 0.4, "ja": 1.2, "gp": 1.0, "gp_quadrature": 9.0})
+    compiled["interpreted"] = timing({"fk": 15.0, "ja": 16.0, "gp": 19.0, "gp_quadrature": 90.0})
+    monkeypatch.setattr(chapter2, "four_pulse_timing", lambda *a, **k: compiled)
+    ctx = StudyContext(tmp_path, "smoke", None, None, "ch2_four_pulse", False)
+    report_studies.four_pulse(ctx)
+    comps = {c.quantity: c for c in ctx.comparisons}
+    for label in ("compiled", "scipy RK45"):
+        closed = comps[f"RAM-GP at least 5x slower than RAM-JA, {label}, RAM-GP closed-form Lorentzian"]
+        quad = comps[f"RAM-GP at least 5x slower than RAM-JA, {label}, RAM-GP density integrated each step"]
+        assert closed.criterion == "none" and closed.within is None and "not judged" in closed.note
+        assert quad.criterion == "at_least" and quad.within is True
+        order = comps[f"run-time ordering, {label}, RAM-GP closed-form Lorentzian"]
+        assert order.criterion == "none" and order.within is None
+        assert comps[f"run-time ordering, {label}, RAM-GP density integrated each step"].within is True
