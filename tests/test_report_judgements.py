@@ -112,3 +112,27 @@ def test_timing_targets_judged_for_the_quadrature_ram_gp_only(tmp_path, monkeypa
         order = comps[f"run-time ordering, {label}, RAM-GP closed-form Lorentzian"]
         assert order.criterion == "none" and order.within is None
         assert comps[f"run-time ordering, {label}, RAM-GP density integrated each step"].within is True
+
+
+def test_sampling_sweep_says_whether_the_armature_touched(tmp_path):
+    """Fig. 5.3 at two periods (the smoke size): beside v_c,eq, whether each operation touched its
+    stop, the residual gap and the time to touch. At 10 µs the making hovers above z_min (no
+    landing, a gap of about a µm), at 100 µs it lands; breaking lands at both."""
+    ctx = StudyContext(tmp_path, "smoke", None, None, "ch5_sampling", False)
+    report_studies.smc_sampling(ctx)
+    comps = {c.quantity: c for c in ctx.comparisons}
+    hover = comps["making at T_s = 10 µs: the armature touched its stop"]
+    assert hover.ours == "no" and "never touched" in hover.note and "residual gap" in hover.note
+    assert comps["making at T_s = 100 µs: the armature touched its stop"].ours == "yes"
+    for period in (10, 100):
+        c = comps[f"breaking at T_s = {period} µs: the armature touched its stop"]
+        assert c.ours == "yes" and "reference motion ended" in c.note
+    rows = {r["sample_period"]: r for r in _csv_rows(tmp_path / ctx.tables["sampling_sweep"])}
+    assert rows[1e-5]["touch_delay_making"] == "" and float(rows[1e-5]["residual_gap_making"]) > 1e-7
+
+
+def _csv_rows(path):
+    import csv
+
+    with open(path, newline="") as f:
+        return [{**r, "sample_period": float(r["sample_period"])} for r in csv.DictReader(f)]

@@ -99,6 +99,12 @@ def closed_loop_row(result) -> dict:
     s = result.summary()
     mk = s["operations"].get("making", {})
     br = s["operations"].get("breaking", {})
+    motion_end = {op.kind: op.tf for op in result.trajectory.operations}
+
+    def touch_delay(kind, o):
+        # the landing impact's time after the reference motion ended [s]; None: it never touched
+        return None if o.get("contact_time") is None else o["contact_time"] - motion_end[kind]
+
     return {
         "sample_period": result.sample_period,
         "sample_rate": 1.0 / result.sample_period,
@@ -113,6 +119,8 @@ def closed_loop_row(result) -> dict:
         "n_contacts_breaking": br.get("n_contacts"),
         "residual_gap_making": mk.get("residual_gap"),
         "residual_gap_breaking": br.get("residual_gap"),
+        "touch_delay_making": touch_delay("making", mk) if mk else None,
+        "touch_delay_breaking": touch_delay("breaking", br) if br else None,
         "max_tracking_error": s["max_tracking_error"],
         "max_tracking_error_relative": s["max_tracking_error_relative"],
         "max_velocity_error": s["max_velocity_error"],

@@ -673,6 +673,18 @@ def smc_sampling(ctx):
                 criterion="equal", source="Section 5.3.2")
     ctx.compare("v_c,eq at 100 kHz (T_s = 10 µs)", None, fast["v_c_eq"], "m/s", criterion="none",
                 source="Fig. 5.3", note="the thesis gives no number, only 'very good, especially in making'")
+    # v_c,eq ≈ 0 may mean a soft landing or no landing: at fast rates the making hovers above z_min
+    for r in rows:
+        for op in ("making", "breaking"):
+            touched = bool(r[f"landed_{op}"])
+            delay = r[f"touch_delay_{op}"]
+            ctx.compare(f"{op} at T_s = {r['sample_period'] * 1e6:g} µs: the armature touched its stop", None,
+                        "yes" if touched else "no", criterion="none", source="Fig. 5.3",
+                        note=f"v_c,eq {r[f'v_c_eq_{op}']:.4g} m/s; residual gap at the window's end "
+                             f"{r[f'residual_gap_{op}'] * 1e6:.3g} µm; "
+                             + ("never touched within the window (v_c,eq counts no landing)" if not touched else
+                                f"touched {abs(delay) * 1e3:.3g} ms {'after' if delay >= 0 else 'before'} the "
+                                "reference motion ended"))
     fig = plot_sampling_sweep(sweep)
     monotone = all(b["v_c_eq"] >= a["v_c_eq"] * 0.8 for a, b in zip(rows, rows[1:]))
     ctx.figure(fig, "sampling_sweep", "Fig. 5.3",
