@@ -279,6 +279,26 @@ def table_3_3(ctx):
 
     act = chapter3_actuator()
     trajs = {op: {m: optimal_trajectory(act, op, m) for m in ("eos", "pos")} for op in ("making", "breaking")}
+    # Section 3.5.1: "both voltage signals saturate to u_lb = -45 V and u_ub = 45 V", read as the POS
+    # signals of Figs. 3.3a-b (making and breaking; the paragraph contrasts POS with EOS); EOS shown
+    reach = 1e-3  # a bound counts as reached within 0.1 % of it
+    for op in ("making", "breaking"):
+        for m in ("pos", "eos"):
+            tr = trajs[op][m]
+            both = bool(tr.u.max() >= act.u_max * (1 - reach) and tr.u.min() <= act.u_min * (1 - reach))
+            ctx.compare(f"{op} {m.upper()}: the optimal voltage reaches both bounds ±{act.u_max:g} V", "yes",
+                        "yes" if both else "no", criterion="equal" if m == "pos" else "none",
+                        source="Section 3.5.1, Fig. 3.3",
+                        note=f"range {tr.u.min():.2f} .. {tr.u.max():.2f} V; "
+                             + ("the thesis' sentence read as the POS signals" if m == "pos" else
+                                "not judged: the sentence is read as the POS signals"))
+            # "a noticeable discrepancy [of h# from the current], but small enough to justify the
+            # approximation": read as at most 10 % of the peak current
+            gap = float(abs(tr.h_aux - tr.i).max() / abs(tr.i).max())
+            ctx.compare(f"{op} {m.upper()}: auxiliary output h# (3.43) within 10 % of the peak current (3.44)",
+                        0.10, gap, "", criterion="at_most", source="Section 3.5.1, Figs. 3.3c-d",
+                        note="max |h# - ι| / max |ι|; the thesis: 'a noticeable discrepancy, but small enough'; "
+                             "10 % is our reading of 'small'")
     ctx.figure(plot_eos_pos(trajs), "eos_pos", "Fig. 3.3",
                "simulated EOS and POS operations: POS brakes earlier and harder and approaches the stop slowly "
                "over a wider band of positions, at a higher energy", None)
@@ -350,6 +370,39 @@ def open_loop_monte_carlo(ctx):
                 source="Section 3.5.2")
     ctx.compare("voltage input worsens as σ_T grows", "yes", "yes" if volt_worse else "no", criterion="equal",
                 source="Section 3.5.2")
+    fewer = all(all(v.values()) for v in f["pos_fewer_bounces"].values())
+    ctx.compare("POS has a smaller fraction of bounced commutations than EOS in every case", "yes",
+                "yes" if fewer else "no", criterion=judged, source="Section 3.5.2, Figs. 3.7-3.8",
+                note="; ".join(f"{k}: " + ", ".join(f"{op} {'yes' if ok else 'no'}" for op, ok in v.items())
+                               for k, v in f["pos_fewer_bounces"].items()))
+    worse, detail = True, []
+    for c in out:
+        for op in ("making", "breaking"):
+            sm = c["summary"][op]
+            if 0 < sm["bounce_fraction"] < 1:   # both kinds present
+                worse = worse and sm["mean_bounce"] > sm["mean_no_bounce"]
+                detail.append(f"{c['settings']['method']} {c['settings']['input']} {c['settings']['sigma_temperature']:g} "
+                              f"{op} {sm['mean_bounce']:.3f}/{sm['mean_no_bounce']:.3f}")
+    ctx.compare("bounced commutations worse on average than those without (every case with both)", "yes",
+                "yes" if worse else "no", criterion=judged, source="Section 3.5.2",
+                note="mean v_c,eq with / without bounces [m/s]: " + "; ".join(detail))
+    by = {(c["settings"]["method"], c["settings"]["input"], c["settings"]["sigma_temperature"]): c["summary"]
+          for c in out}
+    for m in ("eos", "pos"):
+        cur = by[(m, "current", 0.0)]
+        for op in ("making", "breaking"):
+            volt = {sT: sm[op]["mean"] for (mm, inp, sT), sm in by.items() if mm == m and inp == "voltage"}
+            from5 = all(v > cur[op]["mean"] for sT, v in volt.items() if sT >= 5.0)
+            ctx.compare(f"{m.upper()} {op}: current input better than voltage input for σ_T ≥ 5 °C", "yes",
+                        "yes" if from5 else "no", criterion=judged, source="Section 3.5.2",
+                        note=f"mean v_c,eq current {cur[op]['mean']:.4f} m/s; voltage "
+                             + ", ".join(f"σ_T = {sT:g}: {v:.4f}" for sT, v in sorted(volt.items()))
+                             + ("" if op == "making" else "; breaking: 'the conclusions ... are analogous'"))
+        ctx.compare(f"{m.upper()} making: voltage input without temperature change the best case", "yes",
+                    "yes" if by[(m, "voltage", 0.0)]["making"]["mean"] < cur["making"]["mean"] else "no",
+                    criterion=judged, source="Section 3.5.2, Fig. 3.7",
+                    note=f"mean v_c,eq voltage σ_T = 0: {by[(m, 'voltage', 0.0)]['making']['mean']:.4f} m/s, "
+                         f"current: {cur['making']['mean']:.4f} m/s")
     ctx.compare("commutations per second (making + breaking)", None, 2 * len(out) * n_runs / wall, "1/s",
                 criterion="none", note=f"{len(out)} cases × {n_runs} valves in {wall:.1f} s")
     holds = (pos_better and cur_same and volt_worse) if judged == "equal" else None
