@@ -136,3 +136,32 @@ def _csv_rows(path):
 
     with open(path, newline="") as f:
         return [{**r, "sample_period": float(r["sample_period"])} for r in csv.DictReader(f)]
+
+
+def test_section_4_5_3_conclusions(tmp_path, monkeypatch):
+    """Fig. 4.2's paragraph on stand-in studies: the costs grow with σ_p, the NM − BO gap grows, breaking
+    below making, BO's gain over NM smaller in breaking. One stand-in breaks the gap's growth."""
+    from softlanding.thesis import chapter4
+
+    final = {  # (σ_p, search) -> (making, breaking) mean running cost at j = J [m²/s²]
+        (1e-3, "bo"): (0.010, 0.004), (1e-3, "nm"): (0.020, 0.006), (1e-3, "ps"): (0.05, 0.02),
+        (1e-3, "baseline"): (0.03, 0.01),
+        (1e-2, "bo"): (0.030, 0.008), (1e-2, "nm"): (0.070, 0.009), (1e-2, "ps"): (0.09, 0.03),
+        (1e-2, "baseline"): (0.08, 0.02)}
+
+    def fake(ctx, store, search, *, sigma_p, **kw):
+        mk, br = final[(sigma_p, search)]
+        return {op: {"mean": [9.0, v], "p25": [9.0, v], "p75": [9.0, v]} for op, v in (("making", mk), ("breaking", br))}
+
+    monkeypatch.setattr(report_studies, "_r2r_summary", fake)
+    monkeypatch.setattr(report_studies, "plot_running_cost", lambda *a, **k: None)
+    monkeypatch.setattr(chapter4, "current_setup", lambda **k: {})
+    ctx = StudyContext(tmp_path, "quick", None, None, "ch4_r2r", False)
+    report_studies.r2r_comparison(ctx)
+    comps = {c.quantity: c for c in ctx.comparisons}
+    assert comps["making: every search's cost grows with σ_p"].within is True
+    assert comps["making: the gap R2R-NM − R2R-BO grows with σ_p"].within is True      # 0.01 -> 0.04
+    assert comps["breaking: the gap R2R-NM − R2R-BO grows with σ_p"].within is False   # 0.002 -> 0.001
+    assert comps["σ_p = 0.01: breaking costs below making for every search"].within is True
+    gain = comps["σ_p = 0.001: R2R-BO's improvement over R2R-NM smaller in breaking than in making"]
+    assert gain.within is True and "making 50 %, breaking 33 %" in gain.note

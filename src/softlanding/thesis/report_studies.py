@@ -491,6 +491,32 @@ def r2r_comparison(ctx):
                               "learns fastest, then R2R-NM, then R2R-PS, in making and breaking",
                               holds_all if judged == "equal" else None,
                               note=f"{runs} runs × {commutations} commutations, σ_p = {sigma_p:g}")
+    # the paragraph's other conclusions, at j = J (mean running cost (4.76))
+    final = {sp: {k: {op: summaries[sp][k][op]["mean"][-1] for op in ("making", "breaking")} for k in searches}
+             for sp in sigmas}
+    fmt = lambda v: f"{v:.3g}"  # noqa: E731
+    if len(sigmas) > 1:
+        for op in ("making", "breaking"):
+            worse = all(final[a][k][op] < final[b][k][op] for k in searches for a, b in zip(sigmas, sigmas[1:]))
+            ctx.compare(f"{op}: every search's cost grows with σ_p", "yes", "yes" if worse else "no",
+                        criterion=judged, source="Section 4.5.3",
+                        note="; ".join(f"{k}: " + " < ".join(fmt(final[sp][k][op]) for sp in sigmas) for k in searches))
+            gap = [final[sp]["nm"][op] - final[sp]["bo"][op] for sp in sigmas]
+            rel = [g / final[sp]["nm"][op] for g, sp in zip(gap, sigmas)]
+            ctx.compare(f"{op}: the gap R2R-NM − R2R-BO grows with σ_p", "yes",
+                        "yes" if all(a < b for a, b in zip(gap, gap[1:])) else "no", criterion=judged,
+                        source="Section 4.5.3", note="NM − BO at σ_p = " + ", ".join(
+                            f"{sp:g}: {fmt(g)} m²/s² ({100 * r:.0f} % of NM)" for sp, g, r in zip(sigmas, gap, rel)))
+    for sp in sigmas:
+        lower = all(final[sp][k]["breaking"] < final[sp][k]["making"] for k in searches)
+        ctx.compare(f"σ_p = {sp:g}: breaking costs below making for every search", "yes", "yes" if lower else "no",
+                    criterion=judged, source="Section 4.5.3",
+                    note="; ".join(f"{k} {fmt(final[sp][k]['breaking'])} vs {fmt(final[sp][k]['making'])}"
+                                   for k in searches))
+        gain = {op: (final[sp]["nm"][op] - final[sp]["bo"][op]) / final[sp]["nm"][op] for op in ("making", "breaking")}
+        ctx.compare(f"σ_p = {sp:g}: R2R-BO's improvement over R2R-NM smaller in breaking than in making", "yes",
+                    "yes" if gain["breaking"] < gain["making"] else "no", criterion=judged, source="Section 4.5.3",
+                    note=f"(NM − BO) / NM: making {100 * gain['making']:.0f} %, breaking {100 * gain['breaking']:.0f} %")
 
 
 def r2r_experiment(ctx):
