@@ -823,7 +823,20 @@ def estimation_study(ctx):
                         note=", ".join(f"{e} {v:.4f}" for e, v in pos.items()))
             ctx.compare(f"Δε = {r.delta_eps:g}, {op}: EKF has the highest (or close) position NRMSE", "yes",
                         "yes" if ekf_high else "no", criterion=judged, source="Fig. 6.3")
-            all_hold = all_hold and lowest == "ertss" and ekf_high
+            # the velocity errors (Figs. 6.3c-d): the same ordering, and larger than the position errors
+            vel = {e: summ[e][op]["mean_nrmse_velocity"] for e in ESTIMATORS}
+            lowest_v = min(vel, key=vel.get)
+            ekf_high_v = vel["ekf"] >= 0.9 * max(vel.values())
+            ctx.compare(f"Δε = {r.delta_eps:g}, {op}: ERTSS has the lowest mean velocity NRMSE", "ertss", lowest_v,
+                        criterion=judged, source="Fig. 6.3",
+                        note=", ".join(f"{e} {v:.4f}" for e, v in vel.items()))
+            ctx.compare(f"Δε = {r.delta_eps:g}, {op}: EKF has the highest (or close) velocity NRMSE", "yes",
+                        "yes" if ekf_high_v else "no", criterion=judged, source="Fig. 6.3")
+            larger = all(vel[e] > pos[e] for e in ESTIMATORS)
+            ctx.compare(f"Δε = {r.delta_eps:g}, {op}: velocity NRMSE larger than position NRMSE, every estimator",
+                        "yes", "yes" if larger else "no", criterion=judged, source="Section 6.4.4",
+                        note="the thesis: 'the velocity errors are consistently larger'")
+            all_hold = all_hold and lowest == "ertss" and ekf_high and lowest_v == "ertss" and ekf_high_v
     ctx.table("nrmse", rows)
     ctx.figure(plot_estimation_sweep(results), "sweep", "Fig. 6.3",
                "mean position and velocity NRMSE against Δε: ERTSS lowest in both operations for every Δε, the "
