@@ -25,6 +25,14 @@ THESIS_REMOVAL_ORDER = ("R_c0", "k_eddy", "k_sp_r")
 #: Appendix C.1: the first replacement vectors χ_\7 ((C.1) making, (C.2) breaking) [mA].
 THESIS_C1 = {"making": (108, 31, 25, 23, 26, -111, 0, 106, -7), "breaking": (43, 103, 23, 29, -15, -115, 0, 81, -22)}
 
+#: Appendix C.1: the replacement vectors of the three passes of Algorithm 4.4 [×1e-3], in the decision
+#: vector of each pass: χ_\7 ((C.1)/(C.2)), χ_\8 ((C.3) making, (C.4) breaking), χ_\3 ((C.5), (C.6)).
+THESIS_REPLACEMENT_VECTORS = {
+    "making": (THESIS_C1["making"], (-173, -34, -49, -56, -246, -144, 41, 0), (-273, -7, 0, 576, 177, -210, 147)),
+    "breaking": (THESIS_C1["breaking"], (-169, -366, -14, -255, -184, -249, 11, 0),
+                 (52, -226, 0, 473, 39, -211, 141)),
+}
+
 #: Table 3.3: expected contact velocity [m/s], expected bounced acceleration [m/s²] and energy [J]
 #: of the EOS and POS trajectories, per operation.
 THESIS_TABLE_3_3 = {

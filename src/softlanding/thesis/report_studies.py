@@ -608,7 +608,9 @@ def dimension_reduction(ctx):
     vectors against (C.1)-(C.2) and the removed variables against the thesis' R_c0, k_eddy, k_sp#."""
     from ..control.reduction import reduce_dimension, sensitivity_history
     from .chapter4 import R2R_REFERENCE_WEIGHTS, nominal_parametrization
-    from .published import THESIS_REDUCED_DIM
+    import numpy as np
+
+    from .published import THESIS_REDUCED_DIM, THESIS_REPLACEMENT_VECTORS
 
     rows = []
     histories = {"tolerance": 1e-3}
@@ -629,6 +631,27 @@ def dimension_reduction(ctx):
                     dev, "(χ units)", criterion="none", source="(C.1)-(C.2)",
                     note=f"ours {chi} ×1e-3, thesis {list(ref)} ×1e-3; the φ_sat# entry has the thesis' magnitude "
                          "and the opposite sign, as in every printed vector (a sign convention)")
+        # (C.1)-(C.6): every printed vector against ours, as the relative Euclidean distance after the
+        # φ_sat# sign convention. The first pass (C.1)-(C.2) sits at 0.08-0.11 (measured); the later
+        # vectors are judged at 0.25, about twice that.
+        for k, (st, printed) in enumerate(zip(r.steps, THESIS_REPLACEMENT_VECTORS[op])):
+            eq = ("(C.1)", "(C.3)", "(C.5)")[k] if op == "making" else ("(C.2)", "(C.4)", "(C.6)")[k]
+            ours = np.array(st.chi) * 1e3
+            ours[[j for j, nm in enumerate(st.names_before) if nm == "phi_sat_r"]] *= -1.0
+            ref_v = np.array(printed, dtype=float)
+            same_variable = st.removed == THESIS_REMOVED[k]
+            dist = float(np.linalg.norm(ours - ref_v) / np.linalg.norm(ref_v))
+            # how well the printed vector replicates our sensitivity of the removed variable
+            G = histories[op][1][k]["G"]
+            printed_ours = ref_v * 1e-3
+            printed_ours[[j for j, nm in enumerate(st.names_before) if nm == "phi_sat_r"]] *= -1.0
+            err_printed = float(np.max(np.abs(G[:, st.removed_index] - G @ printed_ours)))
+            ctx.compare(f"{op}: replacement vector {eq} of pass {k + 1}, relative distance", 0.25,
+                        dist if same_variable else None, "", criterion="at_most", source=f"Appendix C.1 {eq}",
+                        note=f"ours {[round(x) for x in ours]} ×1e-3 (φ_sat# sign flipped), thesis {list(printed)} "
+                             f"×1e-3; ours removes {st.removed}; the printed vector replicates our sensitivity of "
+                             f"it to {1e3 * err_printed:.2g} mA (ours: {1e3 * st.max_error:.2g} mA, χ_tol = 1 mA); "
+                             "the first pass agrees to 0.08-0.11, the later ones are judged at 0.25")
         ctx.compare(f"{op}: first three variables removed, in order", ", ".join(THESIS_REMOVED),
                     ", ".join(r.removed[:3]), criterion="equal", source="Appendix C.1",
                     note=f"POS reference weights ({w}); with Chapter 3's (1e6, 1, 1) k_eddy is not removable")
