@@ -165,3 +165,26 @@ def test_section_4_5_3_conclusions(tmp_path, monkeypatch):
     assert comps["σ_p = 0.01: breaking costs below making for every search"].within is True
     gain = comps["σ_p = 0.001: R2R-BO's improvement over R2R-NM smaller in breaking than in making"]
     assert gain.within is True and "making 50 %, breaking 33 %" in gain.note
+
+
+def test_costs_pooled_in_blocks_of_five(tmp_path):
+    """Fig. B.3's grouping: each point pools runs × 5 costs; checked against a direct computation,
+    with a trailing incomplete block dropped, and drawn."""
+    import numpy as np
+
+    from softlanding.errors import ParameterError
+    from softlanding.plotting import plot_grouped_costs
+    from softlanding.thesis.chapter4 import summarize_groups
+
+    rng = np.random.default_rng(3)
+    res = {"making_cost": rng.lognormal(size=(7, 23)), "breaking_cost": rng.lognormal(size=(7, 23))}
+    g = summarize_groups(res, 5)
+    assert g["making"]["last"] == [5, 10, 15, 20]
+    for k in range(4):
+        pooled = res["breaking_cost"][:, 5 * k:5 * k + 5].ravel()
+        assert g["breaking"]["mean"][k] == pytest.approx(pooled.mean(), rel=1e-14)
+        assert g["breaking"]["p75"][k] == pytest.approx(np.percentile(pooled, 75), rel=1e-14)
+    with pytest.raises(ParameterError, match="group"):
+        summarize_groups(res, 0)
+    fig = plot_grouped_costs({"bo": g, "ps": summarize_groups(res, 5)}, tmp_path / "b3.png", "test")
+    assert (tmp_path / "b3.png").stat().st_size > 10_000 and len(fig.axes) == 2

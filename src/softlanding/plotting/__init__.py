@@ -22,6 +22,7 @@ when the first figure is made.
 from .base import plot_image, save_figure, subplots
 from .control import (
     plot_closed_loop_states,
+    plot_grouped_costs,
     plot_normalized_costs,
     plot_reference_signals,
     plot_references_and_currents,
@@ -63,6 +64,7 @@ __all__ = [
     "plot_model_responses",
     "plot_normalized_costs",
     "plot_open_loop_case",
+    "plot_grouped_costs",
     "plot_open_loop_histograms",
     "plot_optimal_trajectories",
     "plot_phase_portraits",

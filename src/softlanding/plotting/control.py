@@ -41,6 +41,28 @@ def plot_running_cost(summaries: Mapping[str, Mapping], path=None, title: str = 
     return save_figure(fig, path)
 
 
+def plot_grouped_costs(summaries: Mapping[str, Mapping], path=None, title: str = "", group: int = 5) -> Figure:
+    """Fig. B.3-style plot: mean and 25-75 % band of the costs ψ pooled over blocks of ``group``
+    commutations of all runs, one line per search, making and breaking.
+
+    ``summaries[search][operation]`` holds the lists ``last``, ``mean``, ``p25``, ``p75`` of
+    :func:`softlanding.thesis.chapter4.summarize_groups`. Saved at 120 dpi.
+    """
+    fig, axes = subplots(1, 2, figsize=(10, 4))
+    for ax, op in zip(axes, OPERATIONS):
+        for name, s in summaries.items():
+            j = np.asarray(s[op]["last"])
+            line, = ax.plot(j, s[op]["mean"], label=f"R2R-{name.upper()}" if name.isalpha() else name)
+            ax.fill_between(j, s[op]["p25"], s[op]["p75"], color=line.get_color(), alpha=0.2)
+        ax.set_yscale("log")
+        ax.set_xlabel(f"commutations j (blocks of {group})")
+        ax.set_ylabel(r"cost $\psi$ [m$^2$/s$^2$], pooled per block")
+        ax.set_title(f"{op} {title}")
+        ax.legend()
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
 def plot_normalized_costs(improvements: Mapping[str, Mapping], path=None, title: str = "") -> Figure:
     """Fig. 4.3-style histograms of normalized making costs for the first N commutations, per search.
 

@@ -270,6 +270,25 @@ def summarize(result) -> dict:
     return out
 
 
+def summarize_groups(result, group: int = 5) -> dict:
+    """Per operation: mean, p25 and p75 of the costs ψ pooled over blocks of ``group`` commutations
+    of all runs (Fig. B.3: R2R-PS spends 5 commutations per iteration, so the thesis groups the costs
+    5 by 5; each point pools runs × ``group`` costs). ``last`` is the last commutation (1-based) of
+    each block; a trailing incomplete block is dropped."""
+    if int(group) < 1:
+        raise ParameterError(f"group = {group!r}: give a positive number of commutations")
+    group = int(group)
+    out = {}
+    for op in OPERATIONS:
+        c = np.asarray(result[f"{op}_cost"], dtype=float)
+        n = c.shape[1] // group
+        blocks = c[:, :n * group].reshape(c.shape[0], n, group).transpose(1, 0, 2).reshape(n, -1)
+        out[op] = {"last": [(k + 1) * group for k in range(n)], "mean": blocks.mean(axis=1).tolist(),
+                   "p25": np.percentile(blocks, 25, axis=1).tolist(),
+                   "p75": np.percentile(blocks, 75, axis=1).tolist()}
+    return out
+
+
 # ------------------------------------------------------------------ Section 4.5.4, simulated counterpart
 def _offset_plant(plant, offset: int):
     """A plant whose commutation j is commutation j + offset of ``plant`` (a new session on the

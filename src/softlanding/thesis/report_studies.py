@@ -16,6 +16,7 @@ from ..plotting import (
     plot_estimation_sweep,
     plot_full_cycles,
     plot_gap_fit,
+    plot_grouped_costs,
     plot_image,
     plot_model_responses,
     plot_normalized_costs,
@@ -436,15 +437,19 @@ def r2r_input(ctx):
                "making and breaking", ok, note="POS weights of the run-to-run setting (1e6, 1, 30)")
 
 
-def _r2r_summary(ctx, store: str, search: str, **study_kw) -> dict:
+def _r2r_summary(ctx, store: str, search: str, group: int | None = None, **study_kw) -> dict:
     """One run-to-run Monte Carlo study on the context's executor, stored under cache/``store``;
-    returns :func:`~softlanding.thesis.chapter4.summarize` of it."""
-    from .chapter4 import r2r_study, summarize
+    returns :func:`~softlanding.thesis.chapter4.summarize` of it (with ``group``, also the costs
+    pooled in blocks of ``group`` commutations under ``"groups"``)."""
+    from .chapter4 import r2r_study, summarize, summarize_groups
 
     res = r2r_study(search, seed=0, workers=ctx.workers, scheduler=ctx.scheduler, progress=False,
                     local="inline" if ctx.size == "smoke" else "processes",
                     store=ctx.out_dir / "cache" / f"{store}.sqlite", **study_kw)
-    return summarize(res)
+    out = summarize(res)
+    if group:
+        out["groups"] = summarize_groups(res, group)
+    return out
 
 
 def _final_rows(summary: dict, **labels) -> list[dict]:
@@ -580,7 +585,8 @@ def voltage_r2r(ctx):
         summaries = {}
         for search in ("bo", "nm", "ps"):
             summaries[search] = _r2r_summary(ctx, f"r2rv_{search}_{sigma_z:g}_{runs}x{commutations}", search,
-                                             input="voltage", runs=runs, commutations=commutations, sigma_z=sigma_z)
+                                             group=5, input="voltage", runs=runs, commutations=commutations,
+                                             sigma_z=sigma_z)
             rows += _final_rows(summaries[search], sigma_z=sigma_z, search=search, runs=runs,
                                 commutations=commutations)
         for op in ("making", "breaking"):
@@ -595,6 +601,20 @@ def voltage_r2r(ctx):
                               "running average cost of voltage run-to-run with bang-bang profiles: R2R-BO learns "
                               "fastest at every σ_z, costs grow with σ_z", holds if judged == "equal" else None,
                               note=f"{runs} runs × {commutations} commutations; BO settings for voltage are ours")
+        if sigma_z == sigmas[0]:
+            # Fig. B.3 as the thesis draws it: the costs themselves, pooled 5 commutations at a time
+            groups = {k: v["groups"] for k, v in summaries.items()}
+            ctx.table(f"grouped_costs_sigma_z_{sigma_z:g}", [
+                {"search": k, "operation": op, "last_commutation": j, "mean": m, "p25": a, "p75": b}
+                for k, g in groups.items() for op in ("making", "breaking")
+                for j, m, a, b in zip(g[op]["last"], g[op]["mean"], g[op]["p25"], g[op]["p75"])])
+            ctx.figure_written_by(
+                lambda path, g=groups, sz=sigma_z: plot_grouped_costs(g, path, f"voltage, σ_z = {sz:g} m", 5),
+                f"grouped_costs_sigma_z_{sigma_z:g}", "Fig. B.3",
+                "the costs ψ pooled 5 commutations at a time (R2R-PS spends 5 per iteration): R2R-PS reaches "
+                "costs close to zero in its 25th percentile but converges slowly in mean; R2R-NM and R2R-BO "
+                "converge faster, R2R-BO fastest", None,
+                note=f"{runs} runs × 5 commutations per point; the running averages are the figure above")
     ctx.table("running_cost_final", rows)
 
 
