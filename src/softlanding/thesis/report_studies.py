@@ -885,6 +885,29 @@ def estimation_study(ctx):
                "mean position and velocity NRMSE against Δε: ERTSS lowest in both operations for every Δε, the "
                "EKF highest, each ablation in between", all_hold if judged == "equal" else None,
                note=f"{n_runs} runs per Δε, Q tuned per estimator, Δε and operation ({q_kw['q_method']})")
+    # Section 6.4.2 ends each smoothing interval at the last motion sample; the default ends it at the
+    # landing sample (the sample that carries the position information of the contact). Both shown.
+    reset = sweep(deltas, n_runs, 0, reference=ref, model=model, landing="reset", **q_kw)
+    rows_reset = []
+    for r_default, r in zip(results, reset):
+        sd, sr = r_default.summary(), r.summary()
+        for op in OPERATIONS:
+            pos = {e: sr[e][op]["mean_nrmse_position"] for e in ESTIMATORS}
+            vel = {e: sr[e][op]["mean_nrmse_velocity"] for e in ESTIMATORS}
+            rows_reset.append({"delta_eps": r.delta_eps, "operation": op, "runs": r.n_runs,
+                               **{f"{e}_position": pos[e] for e in ESTIMATORS},
+                               **{f"{e}_velocity": vel[e] for e in ESTIMATORS},
+                               **{f"{e}_diverged": sr[e][op]["diverged_runs"] for e in ESTIMATORS}})
+            ctx.compare(f"Δε = {r.delta_eps:g}, {op}: ERTSS position / velocity NRMSE, smoothing to the last "
+                        f"motion sample (Section 6.4.2's reading)", None,
+                        f"{pos['ertss']:.4f} / {vel['ertss']:.4f}", criterion="none", source="Section 6.4.2",
+                        note=f"to the landing sample (the default): {sd['ertss'][op]['mean_nrmse_position']:.4f} / "
+                             f"{sd['ertss'][op]['mean_nrmse_velocity']:.4f}; lowest position NRMSE under this "
+                             f"reading: {min(pos, key=pos.get)}")
+    ctx.table("nrmse_smoothing_to_last_motion_sample", rows_reset)
+    ctx.figure(plot_estimation_sweep(reset), "sweep_last_motion_sample", "Fig. 6.3",
+               "the same comparison with each smoothing interval ended at the last motion sample, as Section "
+               "6.4.2 reads", None, note="the figure above ends it at the landing sample (the default)")
     worst = results[-1] if len(results) == 1 else min(results, key=lambda r: abs(r.delta_eps - 0.1))
     wc = worst_case_estimates(worst, ref, model)
     ctx.figure(plot_worst_case(wc), "worst_case", "Fig. 6.4",
