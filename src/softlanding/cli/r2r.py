@@ -342,6 +342,51 @@ def reduce_cmd(tol: float = typer.Option(1e-3, help="chi_tol of (4.55) [A]"),
         typer.echo(f"  kept (d = {len(kept)}): {', '.join(kept)}")
 
 
+@r2r_app.command("observability")
+@friendly
+def observability_cmd(tol: float = typer.Option(1e-3, help="chi_tol of (4.55) [A]: directions whose rms effect on "
+                                                           "the input is below it count as not observable"),
+                      energy_weight: Optional[float] = typer.Option(None, "--energy-weight",
+                                                                    help="POS weight w3 of the reference "
+                                                                         "trajectories (default 30)"),
+                      actuator: Optional[str] = actuator_option(None, _ACT_DEFAULT),
+                      set_: Optional[list[str]] = set_option(),
+                      json_out: bool = typer.Option(False, "--json")):
+    """Local observability (4.52)-(4.53) of the decision vector through the input function, at chi = 0.
+
+    Prints, per operation, the rank of the observability matrix O of (4.53) at d consecutive samples,
+    the rank of the Jacobian over every sample and the rms effect of each singular direction on the
+    input: a full rank does not mean that no variable is redundant (Algorithm 4.4, `r2r reduce`).
+    """
+    from ..control.reduction import observability
+    from ..errors import ParameterError
+    from ..thesis.chapter4 import R2R_REFERENCE_WEIGHTS, nominal_parametrization
+
+    if not (math.isfinite(tol) and tol > 0):
+        raise ParameterError(f"--tol {tol!r}: give chi_tol > 0 in A")
+    weights = R2R_REFERENCE_WEIGHTS
+    if energy_weight is not None:
+        if not (math.isfinite(energy_weight) and energy_weight > 0):
+            raise ParameterError(f"--energy-weight {energy_weight!r}: give a positive weight")
+        weights = (weights[0], weights[1], float(energy_weight))
+    a = _actuator(actuator, set_, "current")
+    res = {op: observability(nominal_parametrization(op, weights=weights, **({} if a is None else {"actuator": a})),
+                             tol).as_dict() for op in ("making", "breaking")}
+    if json_out:
+        _echo_json(_jsonable(res))
+        return
+    for op, o in res.items():
+        d = len(o["names"])
+        typer.echo(f"{op}: d = {d} ({', '.join(o['names'])})")
+        typer.echo(f"  O of (4.53) at {d} consecutive samples from t = {1e3 * o['consecutive_start']:.3g} ms: "
+                   f"rank {o['consecutive_rank']} of {d}")
+        typer.echo(f"  Jacobian over all {o['samples']} samples: rank {o['rank']} of {d}; rms effect per singular "
+                   f"direction [mA]: {' '.join(f'{1e3 * x:.3g}' for x in o['rms_effects'])}")
+        typer.echo(f"  directions above chi_tol = {1e3 * o['tolerance']:g} mA: {o['effective_rank']}")
+        weakest = sorted(zip(o["names"], o["directions"][-1]), key=lambda x: -abs(x[1]))[:3]
+        typer.echo("  weakest direction mostly " + ", ".join(f"{n} {v:+.2f}" for n, v in weakest))
+
+
 @r2r_app.command("show")
 @friendly
 def show(db: str = typer.Option(..., help="SQLite session file of r2r run (opened read-only)"),

@@ -36,7 +36,7 @@ from .r2r import (
     audio_cost,
     running_average,
 )
-from .reduction import ReductionResult, reduce_dimension
+from .reduction import Observability, ReductionResult, observability, reduce_dimension
 from .search import SEARCHES, Search, SearchError, make_search
 from .session import Session, SessionError
 from .sliding_mode import (
@@ -70,6 +70,7 @@ __all__ = [
     "FlatnessReport",
     "FlatnessWarning",
     "MotionReference",
+    "Observability",
     "Plant",
     "PlantError",
     "R2RLoop",
@@ -85,6 +86,7 @@ __all__ = [
     "audio_cost",
     "flatness_current",
     "flatness_current_theta",
+    "observability",
     "reduce_dimension",
     "running_average",
     "make_search",

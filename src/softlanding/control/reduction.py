@@ -54,8 +54,8 @@ import numpy as np
 from ..errors import ParameterError, SimulationError
 from .flatness import THETA_NAMES, CurrentParametrization, flatness_current_theta
 
-__all__ = ["ReductionStep", "ReductionResult", "sensitivities", "min_norm_replacement", "reduce_dimension",
-           "sensitivity_history"]
+__all__ = ["ReductionStep", "ReductionResult", "Observability", "sensitivities", "observability",
+           "min_norm_replacement", "reduce_dimension", "sensitivity_history"]
 
 
 def sensitivities(param: CurrentParametrization, step: float = 1e-4,
@@ -82,6 +82,92 @@ def sensitivities(param: CurrentParametrization, step: float = 1e-4,
         keep = phi >= min_flux_fraction * np.max(phi)
         G, t = G[keep], t[keep]
     return G, t
+
+
+@dataclass
+class Observability:
+    """Local observability of the decision vector through the input, (4.52)-(4.53), at χ = 0.
+
+    Attributes
+    ----------
+    names : list of str
+        The decision variables (columns).
+    consecutive_rank : int
+        Numerical rank of the d × d matrix O of (4.53) built from d consecutive samples
+        t_1 … t_d starting at ``consecutive_start`` [s] (relative tolerance ``rank_rtol``).
+    consecutive_singular_values : list of float
+        Its singular values [A per unit χ], largest first.
+    rank : int
+        Numerical rank of the Jacobian of every sampled t (rows ∇U(t_i), the "relatively simple
+        way" the thesis mentions before (4.55)), at the same relative tolerance.
+    rms_effects : list of float
+        Singular values of that Jacobian divided by √n_t [A]: the rms change of the input along
+        each right singular direction for a unit step in χ, largest first.
+    directions : list of list of float
+        The right singular vectors (rows, unit norm), in the order of ``rms_effects``.
+    effective_rank : int
+        Number of directions whose rms effect exceeds ``tolerance`` (χ_tol) [A]: those whose
+        effect on the input a χ_tol-sized current error cannot hide.
+    """
+
+    names: list
+    consecutive_start: float
+    consecutive_rank: int
+    consecutive_singular_values: list
+    rank: int
+    rms_effects: list
+    directions: list
+    effective_rank: int
+    tolerance: float
+    rank_rtol: float
+    samples: int
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def observability(param: CurrentParametrization, tol: float = 1e-3, *, step: float = 1e-4,
+                  rank_rtol: float = 1e-9, start: float | None = None) -> Observability:
+    """Local observability matrix (4.53) of the input function seen as the discrete-time system
+    (4.52) χ(t_{i+1}) = χ(t_i), u(t_i) = U(χ(t_i), t_i), at χ = 0.
+
+    Parameters
+    ----------
+    param : CurrentParametrization
+        The input function (its active decision variables are the columns).
+    tol : float
+        χ_tol [A] of (4.55): a direction whose rms effect on the input is below it counts as not
+        observable in practice (``effective_rank``).
+    step : float
+        Central-difference step of :func:`sensitivities` [unit χ].
+    rank_rtol : float
+        Singular values below ``rank_rtol`` × the largest count as zero (the numerical rank).
+    start : float, optional
+        First of the d consecutive samples of (4.53) [s]; default the sample where the first
+        column of ∇U is largest in magnitude (a generic point of the motion).
+
+    Returns
+    -------
+    Observability
+    """
+    if not (tol > 0.0):
+        raise ParameterError(f"tol = {tol!r}: give χ_tol > 0 in A")
+    if not (0.0 < rank_rtol < 1.0):
+        raise ParameterError(f"rank_rtol = {rank_rtol!r}: give a relative tolerance in (0, 1)")
+    G, t = sensitivities(param, step)
+    n, d = G.shape
+    if n < d:
+        raise ParameterError(f"observability: {n} time samples for {d} decision variables; refine the signal grid")
+    k0 = int(np.argmax(np.abs(G[:, 0]))) if start is None else int(np.searchsorted(t, start))
+    k0 = min(max(k0, 0), n - d)
+    O = G[k0:k0 + d]
+    s_o = np.linalg.svd(O, compute_uv=False)
+    _, s, vt = np.linalg.svd(G, full_matrices=False)
+    rms = s / np.sqrt(n)
+    names = [THETA_NAMES[a] for a in param.active]
+    return Observability(names, float(t[k0]), int(np.sum(s_o > rank_rtol * s_o[0])), s_o.tolist(),
+                         int(np.sum(s > rank_rtol * s[0])), rms.tolist(), vt.tolist(), int(np.sum(rms > tol)),
+                         float(tol), float(rank_rtol), int(n))
 
 
 def min_norm_replacement(G: np.ndarray, i: int, tol: float):

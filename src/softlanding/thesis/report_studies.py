@@ -625,11 +625,12 @@ def voltage_r2r(ctx):
 
 def dimension_reduction(ctx):
     """Appendix C.1: Algorithm 4.4 on the Section 4.5.1 setting (χ_tol = 1 mA), the replacement
-    vectors against (C.1)-(C.2) and the removed variables against the thesis' R_c0, k_eddy, k_sp#."""
-    from ..control.reduction import reduce_dimension, sensitivity_history
-    from .chapter4 import R2R_REFERENCE_WEIGHTS, nominal_parametrization
+    vectors against (C.1)-(C.6), the removed variables against the thesis' R_c0, k_eddy, k_sp#, and
+    the observability analysis (4.52)-(4.53) beside it."""
     import numpy as np
 
+    from ..control.reduction import observability, reduce_dimension, sensitivity_history
+    from .chapter4 import R2R_REFERENCE_WEIGHTS, nominal_parametrization
     from .published import THESIS_REDUCED_DIM, THESIS_REPLACEMENT_VECTORS
 
     rows = []
@@ -672,6 +673,16 @@ def dimension_reduction(ctx):
                              f"×1e-3; ours removes {st.removed}; the printed vector replicates our sensitivity of "
                              f"it to {1e3 * err_printed:.2g} mA (ours: {1e3 * st.max_error:.2g} mA, χ_tol = 1 mA); "
                              "the first pass agrees to 0.08-0.11, the later ones are judged at 0.25")
+        # (4.52)-(4.53): a full rank does not make the variables independent in practice
+        obs = observability(par, 1e-3)
+        ctx.compare(f"{op}: full-rank sensitivities, yet Algorithm 4.4 removes variables", "yes",
+                    "yes" if obs.rank == len(obs.names) and r.removed else "no", criterion="equal",
+                    source="Section 4.4.2, (4.52)-(4.53)",
+                    note=f"Jacobian over all {obs.samples} samples rank {obs.rank} of {len(obs.names)}; O of (4.53) "
+                         f"at {len(obs.names)} consecutive samples rank {obs.consecutive_rank} (relative tolerance "
+                         f"1e-9); rms effect per singular direction "
+                         + " ".join(f"{1e3 * x:.3g}" for x in obs.rms_effects)
+                         + f" mA, {obs.effective_rank} above χ_tol = 1 mA; Algorithm 4.4 keeps {len(r.kept)}")
         ctx.compare(f"{op}: first three variables removed, in order", ", ".join(THESIS_REMOVED),
                     ", ".join(r.removed[:3]), criterion="equal", source="Appendix C.1",
                     note=f"POS reference weights ({w}); with Chapter 3's (1e6, 1, 1) k_eddy is not removable")
