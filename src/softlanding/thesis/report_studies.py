@@ -630,6 +630,7 @@ def dimension_reduction(ctx):
     import numpy as np
 
     from ..control.reduction import observability, reduce_dimension, sensitivity_history
+    from ..design.optimal import DEFAULT_WEIGHTS
     from .chapter4 import R2R_REFERENCE_WEIGHTS, nominal_parametrization
     from .published import THESIS_REDUCED_DIM, THESIS_REPLACEMENT_VECTORS
 
@@ -689,6 +690,13 @@ def dimension_reduction(ctx):
         ctx.compare(f"{op}: d where Algorithm 4.4 stops by itself", THESIS_REDUCED_DIM, len(r.kept), criterion="equal",
                     source="Section 4.5.1", note=f"ours also removes {', '.join(r.removed[3:]) or '–'}; the studies "
                                                  f"stop at the thesis' d = {THESIS_REDUCED_DIM}")
+        # the other reading of the POS weights: Chapter 3's (1e6, 1, 1), which reproduces Table 3.3
+        r3 = reduce_dimension(nominal_parametrization(op, weights=DEFAULT_WEIGHTS), 1e-3)
+        ctx.compare(f"{op}: variables Algorithm 4.4 removes with Chapter 3's POS weights "
+                    f"({', '.join(f'{x:g}' for x in DEFAULT_WEIGHTS)})", ", ".join(THESIS_REMOVED),
+                    ", ".join(r3.removed) or "none", criterion="none", source="Appendix C.1 (both readings)",
+                    note=f"d = {len(r3.kept)}; with the run-to-run weights ({w}): {', '.join(r.removed)} "
+                         f"(d = {len(r.kept)}); the thesis names one table of weights for both chapters")
         for k, st in enumerate(r.steps):
             rows.append({"operation": op, "step": k + 1, "removed": st.removed, "max_error_A": st.max_error,
                          "norm": float(sum(c * c for c in st.chi) ** 0.5),
