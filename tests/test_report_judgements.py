@@ -155,7 +155,13 @@ def test_section_4_5_3_conclusions(tmp_path, monkeypatch):
 
     monkeypatch.setattr(report_studies, "_r2r_summary", fake)
     monkeypatch.setattr(report_studies, "plot_running_cost", lambda *a, **k: None)
-    monkeypatch.setattr(chapter4, "current_setup", lambda **k: {})
+    setups = []
+
+    def setup(**kw):
+        setups.append(kw)
+        return {"operations": {op: {"active": list(range(7 if kw else 6))} for op in ("making", "breaking")}}
+
+    monkeypatch.setattr(chapter4, "current_setup", setup)
     ctx = StudyContext(tmp_path, "quick", None, None, "ch4_r2r", False)
     report_studies.r2r_comparison(ctx)
     comps = {c.quantity: c for c in ctx.comparisons}
@@ -165,6 +171,10 @@ def test_section_4_5_3_conclusions(tmp_path, monkeypatch):
     assert comps["σ_p = 0.01: breaking costs below making for every search"].within is True
     gain = comps["σ_p = 0.001: R2R-BO's improvement over R2R-NM smaller in breaking than in making"]
     assert gain.within is True and "making 50 %, breaking 33 %" in gain.note
+    # the other reading of the POS weights: shown, not judged
+    assert setups == [{}, {"weights": (1e6, 1.0, 1.0)}]
+    other = comps["σ_p = 0.01, making: R2R-BO < R2R-NM < R2R-PS at j = 200, Chapter 3's POS weights"]
+    assert other.criterion == "none" and other.ours == "yes" and "d = 7" in other.note
 
 
 def test_costs_pooled_in_blocks_of_five(tmp_path):

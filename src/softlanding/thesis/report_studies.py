@@ -496,6 +496,35 @@ def r2r_comparison(ctx):
                               "learns fastest, then R2R-NM, then R2R-PS, in making and breaking",
                               holds_all if judged == "equal" else None,
                               note=f"{runs} runs × {commutations} commutations, σ_p = {sigma_p:g}")
+    # The other reading of the POS weights: Chapter 3's (1e6, 1, 1), which reproduces Table 3.3 (the
+    # run-to-run setting uses (1e6, 1, 30), with which Algorithm 4.4 removes the Appendix C.1
+    # variables). Shown, not judged, so that a reader sees whether BO < NM < PS depends on it.
+    if ctx.size != "smoke":
+        from ..design.optimal import DEFAULT_WEIGHTS
+
+        setup3 = current_setup(weights=DEFAULT_WEIGHTS)
+        dims = {op: len(setup3["operations"][op]["active"]) for op in ("making", "breaking")}
+        wtxt = ", ".join(f"{x:g}" for x in DEFAULT_WEIGHTS)
+        rows3 = []
+        for sigma_p in (1e-3, 1e-2):
+            s3 = {k: _r2r_summary(ctx, f"r2r_w1_{k}_{sigma_p:g}_{runs}x{commutations}", k, runs=runs,
+                                  commutations=commutations, sigma_p=sigma_p, setup=setup3) for k in ("bo", "nm", "ps")}
+            for op in ("making", "breaking"):
+                m3 = {k: s3[k][op]["mean"][-1] for k in s3}
+                ctx.compare(f"σ_p = {sigma_p:g}, {op}: R2R-BO < R2R-NM < R2R-PS at j = {commutations}, Chapter 3's "
+                            f"POS weights", "yes", "yes" if m3["bo"] < m3["nm"] < m3["ps"] else "no",
+                            criterion="none", source="Fig. 4.2 (both readings)",
+                            note=f"weights ({wtxt}), d = {dims[op]} after Algorithm 4.4; mean running cost BO "
+                                 f"{m3['bo']:.3g}, NM {m3['nm']:.3g}, PS {m3['ps']:.3g} m²/s²")
+            for k in s3:
+                rows3 += _final_rows(s3[k], sigma_p=sigma_p, search=k, runs=runs, commutations=commutations,
+                                     reference_weights=wtxt)
+            ctx.figure_written_by(lambda path, s=s3, sp=sigma_p: plot_running_cost(s, path, f"σ_p = {sp:g}, weights ({wtxt})"),
+                                  f"running_cost_chapter3_weights_sigma_{sigma_p:g}", "Fig. 4.2 (both readings)",
+                                  "the same comparison on reference trajectories with Chapter 3's POS weights", None,
+                                  note=f"{runs} runs × {commutations} commutations; d = {dims['making']} making, "
+                                       f"{dims['breaking']} breaking")
+        ctx.table("running_cost_final_chapter3_weights", rows3)
     # the paragraph's other conclusions, at j = J (mean running cost (4.76))
     final = {sp: {k: {op: summaries[sp][k][op]["mean"][-1] for op in ("making", "breaking")} for k in searches}
              for sp in sigmas}
@@ -746,6 +775,25 @@ def reduction_r2r(ctx):
                               note=f"{runs} runs × {commutations} commutations, σ_p = {sigma_p:g}; the d = 6 vector "
                                    "is Algorithm 4.4 stopped at the thesis' d = 6 (R_c0, k_eddy, k_sp# removed)")
     ctx.table("running_cost_final", rows)
+    # the other reading of the POS weights (Chapter 3's (1e6, 1, 1)): Algorithm 4.4 then keeps d = 7 / 8;
+    # the reduced R2R-BO shares the store of Fig. 4.2's second reading. Shown, not judged.
+    if ctx.size != "smoke":
+        from ..design.optimal import DEFAULT_WEIGHTS
+
+        wtxt = ", ".join(f"{x:g}" for x in DEFAULT_WEIGHTS)
+        reduced, full = current_setup(weights=DEFAULT_WEIGHTS), current_setup(reduce="none", weights=DEFAULT_WEIGHTS)
+        dims = {op: len(reduced["operations"][op]["active"]) for op in ("making", "breaking")}
+        for sigma_p in (1e-3, 1e-2):
+            s_red = _r2r_summary(ctx, f"r2r_w1_bo_{sigma_p:g}_{runs}x{commutations}", "bo", runs=runs,
+                                 commutations=commutations, sigma_p=sigma_p, setup=reduced)
+            s_full = _r2r_summary(ctx, f"r2r_w1_bo_d9_{sigma_p:g}_{runs}x{commutations}", "bo", runs=runs,
+                                  commutations=commutations, sigma_p=sigma_p, setup=full)
+            for op in ("making", "breaking"):
+                a, b = s_red[op]["mean"][-1], s_full[op]["mean"][-1]
+                ctx.compare(f"σ_p = {sigma_p:g}, {op}: R2R-BO after Algorithm 4.4 (d = {dims[op]}) below d = 9 at "
+                            f"j = {commutations}, Chapter 3's POS weights", "yes", "yes" if a < b else "no",
+                            criterion="none", source="Fig. C.7 (both readings)",
+                            note=f"weights ({wtxt}); d = {dims[op]} {a:.3g}, d = 9 {b:.3g} m²/s² (ratio {b / a:.2f})")
 
 
 # ------------------------------------------------------------------------------------ Chapter 5
