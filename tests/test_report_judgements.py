@@ -198,3 +198,24 @@ def test_costs_pooled_in_blocks_of_five(tmp_path):
         summarize_groups(res, 0)
     fig = plot_grouped_costs({"bo": g, "ps": summarize_groups(res, 5)}, tmp_path / "b3.png", "test")
     assert (tmp_path / "b3.png").stat().st_size > 10_000 and len(fig.axes) == 2
+
+
+def test_fig_c7_both_readings(tmp_path, monkeypatch):
+    from softlanding.thesis import chapter4
+
+    def fake(ctx, store, search, *, sigma_p, setup, **kw):
+        v = 0.02 if setup["reduce"] == "none" else 0.01     # d = 9 above the reduced vector
+        return {op: {"mean": [1.0, v], "p25": [1.0, v], "p75": [1.0, v]} for op in ("making", "breaking")}
+
+    def setup(reduce="thesis", weights=None):
+        d = 9 if reduce == "none" else (6 if weights is None else 7)
+        return {"reduce": reduce, "operations": {op: {"active": list(range(d))} for op in ("making", "breaking")}}
+
+    monkeypatch.setattr(report_studies, "_r2r_summary", fake)
+    monkeypatch.setattr(report_studies, "plot_running_cost", lambda *a, **k: None)
+    monkeypatch.setattr(chapter4, "current_setup", setup)
+    ctx = StudyContext(tmp_path, "quick", None, None, "appC_r2r", False)
+    report_studies.reduction_r2r(ctx)
+    comps = {c.quantity: c for c in ctx.comparisons}
+    c = comps["σ_p = 0.01, making: R2R-BO after Algorithm 4.4 (d = 7) below d = 9 at j = 200, Chapter 3's POS weights"]
+    assert c.criterion == "none" and c.ours == "yes" and "ratio 2.00" in c.note
