@@ -53,3 +53,6 @@ THESIS_U_MAX_REQUIRED = {4e-3: 45.56, 5e-3: 35.82}
 
 #: Section 5.3.2: contact velocity of the uncontrolled 50 V / 0 V commutations [m/s].
 THESIS_UNCONTROLLED = {"making": -1.572, "breaking": 0.873}
+
+#: Table 6.2: the core constants of (6.40) fitted to the Section 6.4.1 reference, R_c0# [1/H] and λ_sat [Wb].
+THESIS_TABLE_6_2_CORE = {"R_c0": 1.75, "lambda_sat": 0.0238}

@@ -892,6 +892,48 @@ def smc_sampling(ctx):
 # ------------------------------------------------------------------------------------ Chapter 6
 
 
+def _core_constants(ctx, ref, model):
+    """Table 6.2's R_c0# and λ_sat of (6.40): the default fit (every sample of the reference) beside
+    the choices the thesis leaves open, to show which moves them and by how much: the samples the fit
+    weighs (the RAM-JA reference is hysteretic, (6.40) is not) and the hold voltage of the reference
+    (not given in the thesis); the record's length and pre-motion barely move them (measured)."""
+    import numpy as np
+
+    from ..estimation.fit import fit_core_reluctance
+    from .chapter6 import nominal_estimator_model, reference_cycle
+    from .published import THESIS_TABLE_6_2_CORE as T
+
+    z, lam, cur = ref.normalized_position(), ref.flux_linkage(), ref.current
+    rising = np.gradient(lam) > 0
+    half = ref.time < 0.5 * ref.time[-1]
+    variants = {"every sample (the default)": None, "rising-flux samples": rising, "falling-flux samples": ~rising,
+                "the making half": half, "the breaking half": ~half}
+    rows = []
+    for label, mask in variants.items():
+        f = fit_core_reluctance(model, z, lam, cur) if mask is None else \
+            fit_core_reluctance(model, z[mask], lam[mask], cur[mask])
+        rows.append({"variant": f"fit to {label}", "R_c0": f.R_c0, "lambda_sat": f.lambda_sat,
+                     "rms_residual_A": f.rms_residual, "samples": f.n_samples})
+    for margin in (1.2, 2.0, 3.0):
+        r = reference_cycle(ref.actuator, hold_margin=margin)
+        _, f = nominal_estimator_model(r, return_fit=True)
+        rows.append({"variant": f"hold voltage {margin:g} x the gap's static current (default 1.5)", "R_c0": f.R_c0,
+                     "lambda_sat": f.lambda_sat, "rms_residual_A": f.rms_residual, "samples": f.n_samples})
+    ctx.table("table_6_2_core_constants", rows)
+    lo, hi = min(r["R_c0"] for r in rows), max(r["R_c0"] for r in rows)
+    best = min(rows, key=lambda r: abs(r["R_c0"] - T["R_c0"]))
+    ctx.compare("Table 6.2 R_c0# of (6.40), fitted to the reference", T["R_c0"], rows[0]["R_c0"], "1/H",
+                criterion="none", source="Table 6.2",
+                note=f"not judged: the fit of an anhysteretic (6.40) to a hysteretic RAM-JA reference depends on the "
+                     f"samples it weighs and on the reference's hold voltage, which the thesis does not give: "
+                     f"{lo:.2f} .. {hi:.2f} 1/H over the variants of the table, closest {best['R_c0']:.2f} "
+                     f"({best['variant']})")
+    ctx.compare("Table 6.2 λ_sat of (6.40), fitted to the reference", T["lambda_sat"], rows[0]["lambda_sat"], "Wb",
+                criterion="none", source="Table 6.2",
+                note="not judged, for the same reason: the variants of the table span "
+                     f"{min(r['lambda_sat'] for r in rows):.4f} .. {max(r['lambda_sat'] for r in rows):.4f} Wb")
+
+
 def estimation_study(ctx):
     """Figs. 6.2-6.4: reference data, the Monte Carlo comparison of EKF, ERTSS and the two ablations
     over the parameter-error interval Δε, and the worst ERTSS case."""
@@ -915,6 +957,7 @@ def estimation_study(ctx):
                "RAM-JA tracking 4 ms quintic making and breaking motions: position, current, velocity, contact "
                "state, φ-F_c hysteresis loop and the coil voltage that produces them", None,
                note="the voltage is ours (flux-ramp design, see thesis/chapter6.py); the thesis does not give it")
+    _core_constants(ctx, ref, model)
     results = sweep(deltas, n_runs, 0, reference=ref, model=model, **q_kw)
     rows = []
     all_hold = True
