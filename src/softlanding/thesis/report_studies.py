@@ -61,6 +61,23 @@ def four_pulse(ctx):
                     note="thesis: MATLAB; ours: compiled kernel, rtol 1e-8, median")
         ctx.compare(f"first (6 V) pulse moves the armature, RAM-{m.upper()}", "no", "yes" if first_moves else "no",
                     criterion="equal", source="Section 2.5.3")
+    # Fig. 2.10: "the larger discrepancy corresponds to RAM-FK ...; RAM-JA and RAM-GP match fairly
+    # well": rms differences between the models' trajectories on a common 10 µs grid, relative to the
+    # range of the quantity
+    import numpy as np
+
+    grid = np.arange(0.0, 100e-3, 10e-6)
+    traj = {m: {q: np.interp(grid, r.time, getattr(r, q)) for q in ("current", "flux", "position")}
+            for m, r in results.items()}
+    for q, label in (("current", "current"), ("flux", "flux"), ("position", "position")):
+        span = max(float(np.ptp(traj[m][q])) for m in traj)
+        d = {pair: float(np.sqrt(np.mean((traj[pair[0]][q] - traj[pair[1]][q]) ** 2)) / span)
+             for pair in (("fk", "ja"), ("fk", "gp"), ("ja", "gp"))}
+        ok = d[("ja", "gp")] < min(d[("fk", "ja")], d[("fk", "gp")])
+        ctx.compare(f"four-pulse {label}: RAM-JA and RAM-GP closer to each other than either to RAM-FK", "yes",
+                    "yes" if ok else "no", criterion="equal", source="Fig. 2.10",
+                    note="rms difference / range: " + ", ".join(f"{a.upper()}-{b.upper()} {v:.3g}"
+                                                                for (a, b), v in d.items()))
     quad = timing["gp_quadrature"]
     rows.append({"model": "gp_quadrature", **quad})
     ctx.compare("four-pulse run time, RAM-GP with its density integrated each step", THESIS_TIMING_MS["gp"],
