@@ -234,7 +234,7 @@ def run(plant: str = typer.Option("sim", help="'sim' or the command line of an e
               "reduce": reduce if input == "current" else None,
               "sim": {"sigma_p": sigma_p, "sigma_z": sigma_z, "noise": noise, "unit": unit} if plant == "sim" else None}
     if a is not None:  # the session records its valve; resuming with another one is refused
-        config["actuator"] = a.as_dict()
+        config["actuator"] = a.identity()
     ses = Session(db, config, unpinned=("plant_command",))
     try:
         setup = ses.get_meta("setup")

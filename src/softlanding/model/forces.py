@@ -34,6 +34,20 @@ def passive_force(z, v, k_sp, z_sp, c_f, f_coulomb):
 
 
 @njit(cache=True, error_model="numpy")
+def restitution_coefficient(gamma, speed, yield_speed):
+    """Coefficient of restitution γ(v) [-] of the impact reset (2.25), v⁺ = −γ(v) v.
+
+    ``yield_speed`` = 0 keeps γ constant (the thesis' models). Above a positive ``yield_speed`` v_y
+    [m/s] the impact deforms the contact plastically and γ falls as γ (|v|/v_y)^(−1/4), the law of
+    elastic-plastic impact of K. L. Johnson, *Contact Mechanics*, Cambridge University Press, 1985,
+    Section 11.4; below it γ is the elastic value ``gamma``.
+    """
+    if yield_speed > 0.0 and speed > yield_speed:
+        return gamma * (speed / yield_speed) ** -0.25
+    return gamma
+
+
+@njit(cache=True, error_model="numpy")
 def flux_for_force(dRg, force):
     """Flux magnitude φ = √(−2 F_mag / R_g') [Wb] whose magnetic force (2.19) is ``force`` [N].
 

@@ -155,6 +155,10 @@ _FIELD_LIST: tuple[FieldInfo, ...] = (
         ("restitution", "coefficient_of_restitution"), "mechanics", "fraction",
         required=False, default=0.0, equation="(2.25)",
         hint="0 is a perfectly inelastic impact, 1 a perfectly elastic one"),
+    _fi("gamma_yield_speed", "m/s", "impact speed above which the restitution falls (elastic-plastic impact)",
+        "v_y", ("restitution_yield_speed",), "mechanics", "nonnegative", required=False, default=0.0,
+        equation="(2.25)",
+        hint="0 keeps gamma constant; above v_y the coefficient is gamma (|v|/v_y)^(-1/4)"),
     # electrical -------------------------------------------------------------------------
     _fi("R", "Ohm", "coil resistance", "R", ("coil_resistance", "resistance"), "electrical",
         "positive", equation="(2.1)"),
@@ -409,6 +413,11 @@ def _check_notes(notes: Any) -> dict[str, str]:
 # The parameter set
 # --------------------------------------------------------------------------------------------
 
+#: Fields added after version 0.2, with the value that gives 0.2's behaviour. At that value a valve's
+#: :meth:`ActuatorParameters.identity` leaves them out (stores and sessions of 0.2 keep their identity).
+ADDED_FIELDS = {"gamma_yield_speed": 0.0}
+
+
 @dataclass(frozen=True, kw_only=True)
 class ActuatorParameters:
     """Immutable, validated parameter set of a single-coil reluctance actuator (SI units).
@@ -438,6 +447,9 @@ class ActuatorParameters:
         Position limits [m], ``0 <= z_min < z_max`` (Fig. 2.3).
     gamma : float, default 0
         Coefficient of restitution [-] of (2.25), in [0, 1].
+    gamma_yield_speed : float, default 0
+        Impact speed v_y [m/s] above which the restitution falls as γ (|v|/v_y)^(−1/4)
+        (:func:`softlanding.model.forces.restitution_coefficient`); 0 keeps γ constant.
     R : float
         Coil resistance [Ohm], (2.1).
     N : float
@@ -477,6 +489,7 @@ class ActuatorParameters:
     z_min: float
     z_max: float
     gamma: float = 0.0
+    gamma_yield_speed: float = 0.0
     # electrical
     R: float
     N: float
@@ -709,6 +722,12 @@ class ActuatorParameters:
                 f"does not define; add them (in the TOML file or as overrides){tip}",
                 missing[0])
         return self
+
+    def identity(self) -> dict[str, Any]:
+        """:meth:`as_dict` without the fields added after 0.2 while they hold the default that gives
+        the earlier behaviour (:data:`ADDED_FIELDS`): what identifies a valve in stores and sessions,
+        so that those written by 0.2 keep their identity."""
+        return {k: v for k, v in self.as_dict().items() if not (k in ADDED_FIELDS and v == ADDED_FIELDS[k])}
 
     def as_dict(self, *, include_notes: bool = False) -> dict[str, Any]:
         """All fields as a plain dict (``name``, ``description``, then numeric fields in

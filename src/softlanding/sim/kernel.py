@@ -25,7 +25,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from ..model.forces import magnetic_force, magnetic_force_inline
+from ..model.forces import magnetic_force, magnetic_force_inline, restitution_coefficient
 from ..model.jiles_atherton import ja_core_mmf_rate, ja_reduced_dMc_dlambda
 from ..model.preisach import N_GP, gp_core_mmf_rate, gp_state
 from ..model.reluctance import gap_reluctance, gap_reluctance_and_d1_inline
@@ -33,7 +33,7 @@ from ..model.saturation import core_mmf_fk_dphi_inline, core_mmf_fk_inline, flux
 from .layout import (
     INPUT_CURRENT, INPUT_VOLTAGE, INTERP_LINEAR_SMOOTH, INTERP_PREVIOUS, MECH_LOWER, MIN_SMOOTH_SEGMENT, MECH_MOTION, MECH_UPPER,
     MODEL_FK, MODEL_GP, STOP_AT_REST, STOP_SETTLED, MODEL_JA, MODEL_JA_REDUCED, N_ENERGY, N_INFO, N_PARAMS, NX, P_AC, P_ALPHA, P_B, P_C,
-    P_CF, P_DRG0, P_FC, P_GAMMA, P_K1, P_K2, P_KAPPA, P_KEDDY, P_KSP, P_LC, P_M, P_MSAT, P_N, P_PHISAT,
+    P_CF, P_DRG0, P_FC, P_GAMMA, P_GAMMA_YIELD, P_K1, P_K2, P_KAPPA, P_KEDDY, P_KSP, P_LC, P_M, P_MSAT, P_N, P_PHISAT,
     P_R, P_RC0, P_RG0, P_ZMAX, P_ZMIN, P_ZSP, KernelOutput, Status,
     INFO_ACCEPTED, INFO_DIRECTION, INFO_ENERGY, INFO_FINAL_MODE, INFO_FINAL_STATE, INFO_N_CONTACTS,
     INFO_N_STACK, INFO_REJECTED, INFO_REVERSALS, INFO_RHS, INFO_WIPE_OUTS,
@@ -46,16 +46,17 @@ _FM = {"contract", "arcp", "reassoc", "nsz"}
 # ----------------------------------------------------------------------------- work vector
 # the packed parameters (layout.P_*), then derived values filled in by _prepare (reciprocals and
 # logarithms, to save divisions in the right-hand side)
-P_INV_M, P_INV_DEN, P_LNK2, P_INV_PHISAT, P_INV_KEDDY = 24, 25, 26, 27, 28
+# (offsets from N_PARAMS, so that a new packed parameter cannot be overwritten by them)
+P_INV_M, P_INV_DEN, P_LNK2, P_INV_PHISAT, P_INV_KEDDY = (N_PARAMS + j for j in range(5))
 # discrete state kept in the work vector: direction δ of magnetization (RAM-JA, RAM-GP), +1 or -1
-P_MAG_DIRECTION = 29
+P_MAG_DIRECTION = N_PARAMS + 5
 # RAM-GP branch cache: last reversal point of H_e (the branch reference), wiping-out threshold of
 # the branch, 1.0 in the demagnetized state (no reversal in memory)
-Q_REF, Q_THR, Q_VIRGIN = 30, 31, 32
+Q_REF, Q_THR, Q_VIRGIN = N_PARAMS + 6, N_PARAMS + 7, N_PARAMS + 8
 # then the packed Preisach vector (RAM-GP): carried in the work vector, so that the functions of the
 # flow and the guards take one array (every further array argument costs each call, measured ~10 %
 # on RAM-JA)
-Q_GP = 33
+Q_GP = N_PARAMS + 9
 N_WORK = Q_GP + N_GP
 # number of guard functions: 0 z_min, 1 z_max, 2 stick/slip, 3 diode, 4 magnetization reversal,
 # 5 wiping out (RAM-GP)
@@ -1062,7 +1063,7 @@ def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y
                 contacts[n_contacts, 3] = bounce_counter
                 n_contacts += 1
                 y[0] = z_c
-                v_after = -p[P_GAMMA] * v_before
+                v_after = -restitution_coefficient(p[P_GAMMA], abs(v_before), p[P_GAMMA_YIELD]) * v_before
                 if p[P_GAMMA] == 0.0 or abs(v_after) < BOUNCE_REST_SPEED:
                     impact_energy += 0.5 * p[P_M] * v_before * v_before
                     y[1] = 0.0

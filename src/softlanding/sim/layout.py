@@ -38,10 +38,12 @@ P_R, P_N, P_KEDDY = 8, 9, 10
 P_RG0, P_DRG0, P_K1, P_K2 = 11, 12, 13, 14
 P_RC0, P_PHISAT = 15, 16
 P_MSAT, P_B, P_C, P_KAPPA, P_ALPHA, P_LC, P_AC = 17, 18, 19, 20, 21, 22, 23
-N_PARAMS = 24
+P_GAMMA_YIELD = 24
+N_PARAMS = 25
 #: names of the packed entries, in index order (the fields of ActuatorParameters they hold)
 PARAMETER_NAMES = ("m_mov", "k_sp", "z_sp", "c_f", "f_coulomb", "z_min", "z_max", "gamma", "R", "N", "k_eddy",
-                   "R_g0", "dR_g0", "k1", "k2", "R_c0", "phi_sat", "M_sat", "b", "c", "kappa", "alpha", "l_c", "A_c")
+                   "R_g0", "dR_g0", "k1", "k2", "R_c0", "phi_sat", "M_sat", "b", "c", "kappa", "alpha", "l_c", "A_c",
+                   "gamma_yield_speed")
 PARAMETER_INDEX = {name: j for j, name in enumerate(PARAMETER_NAMES)}
 
 # ----------------------------------------------------------------------------- codes

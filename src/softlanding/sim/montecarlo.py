@@ -63,6 +63,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from ..errors import ParameterError, SimulationError
+from ..model.parameters import ADDED_FIELDS, ActuatorParameters
 # the perturbed parameter vector p of (3.64), in the order in which the normal deviates are drawn
 # (the resistance, (3.67), is drawn after them)
 from .perturbation import PERTURBED_PARAMETERS
@@ -204,12 +205,18 @@ def _feed(h, obj) -> None:
     elif dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         h.update(f"dc:{_legacy_module(type(obj).__module__)}.{type(obj).__qualname__};".encode())
         for f in dataclasses.fields(obj):
-            if f.compare:
+            if f.compare and not _added_at_default(obj, f.name):
                 _feed(h, f.name)
                 value = getattr(obj, f.name)
                 _feed(h, _legacy_description(value) if f.name == "description" else value)
     else:
         h.update(f"repr:{type(obj).__qualname__}:{obj!r};".encode())
+
+
+def _added_at_default(obj, name: str) -> bool:
+    """A field added after stores were written, at the value that gives the earlier behaviour
+    (:data:`softlanding.model.parameters.ADDED_FIELDS`): left out of the fingerprint."""
+    return isinstance(obj, ActuatorParameters) and name in ADDED_FIELDS and getattr(obj, name) == ADDED_FIELDS[name]
 
 
 def study_fingerprint(task: Callable, seed: int, chunk_size: int, params: Mapping[str, Any]) -> str:

@@ -185,14 +185,14 @@ class _Const:
         "model", "reduced", "N", "k", "R", "D", "Rg0", "dRg0", "k1", "k2",
         "Rc0", "sat", "A_c", "l_c", "Msat", "b", "c", "kappa", "alpha", "mu_ar",
         "gK", "gHc", "gsig", "gMrev", "gHrev", "galpha", "eps_H", "ggauss", "gci", "gsigu",
-        "m", "ksp", "zsp", "cf", "fc", "zmin", "zmax", "gamma",
+        "m", "ksp", "zsp", "cf", "fc", "zmin", "zmax", "gamma", "gamma_yield",
         "input_kind", "diode", "fixed", "alg",
         "eps_z", "eps_v", "eps_F", "eps_i", "eps_phi", "eps_u", "eps_rate",
     )
 
 
 _COMMON = ("m_mov", "k_sp", "z_sp", "c_f", "f_coulomb", "z_min", "z_max", "gamma",
-           "R", "N", "k_eddy", "R_g0", "dR_g0", "k1", "k2")
+           "R", "N", "k_eddy", "R_g0", "dR_g0", "k1", "k2", "gamma_yield_speed")
 _FK = ("R_c0", "phi_sat")
 _JA = ("M_sat", "b", "c", "kappa", "alpha", "l_c", "A_c")
 _GP = ("l_c", "A_c")
@@ -305,6 +305,7 @@ def _build_const(params, model, reduced, input_kind, diode, fixed_position, prei
     C.k1, C.k2 = p["k1"], p["k2"]
     C.m, C.ksp, C.zsp, C.cf, C.fc = p["m_mov"], p["k_sp"], p["z_sp"], p["c_f"], p["f_coulomb"]
     C.zmin, C.zmax, C.gamma = p["z_min"], p["z_max"], p["gamma"]
+    C.gamma_yield = p["gamma_yield_speed"]
     C.Rc0 = C.sat = C.A_c = C.l_c = C.Msat = C.b = C.c = C.kappa = C.alpha = C.mu_ar = 0.0
     C.gK = C.gHc = C.gsig = C.gMrev = C.gHrev = C.galpha = C.eps_H = 0.0
     C.ggauss = C.gci = False
@@ -1119,7 +1120,11 @@ def simulate_reference(params, *, model="fk", reduced=False, input_kind="voltage
         v = float(yv[1])
         idx = d.bounce_next if d.bounce_stop == stop else 0
         contacts.append({"time": float(t), "position": stop, "velocity": v, "bounce_index": idx})
-        vplus = -C.gamma * v
+        # (2.25) with γ(v): the restitution law in plain Python (an independent evaluation)
+        g = C.gamma
+        if C.gamma_yield > 0.0 and abs(v) > C.gamma_yield:
+            g = C.gamma * (abs(v) / C.gamma_yield) ** -0.25
+        vplus = -g * v
         if C.gamma == 0.0 or abs(vplus) < V_REST:
             vplus = 0.0
             d.mech = LOW if stop == C.zmin else HIGH

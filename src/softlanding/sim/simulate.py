@@ -44,7 +44,7 @@ MMF_SCALE = 100.0  # A
 
 #: packed entries of every model: mechanics, coil and gap, (2.12)-(2.33)
 _COMMON = ("m_mov", "k_sp", "z_sp", "c_f", "f_coulomb", "z_min", "z_max", "gamma", "R", "N", "k_eddy", "R_g0",
-           "dR_g0", "k1", "k2")
+           "dR_g0", "k1", "k2", "gamma_yield_speed")
 #: and the core entries of each model
 _CORE = {"fk": ("R_c0", "phi_sat"), "ja": ("M_sat", "b", "c", "kappa", "alpha", "l_c", "A_c"), "gp": ("l_c", "A_c")}
 

@@ -850,6 +850,7 @@ def smc_convergence(ctx):
 
 def uncontrolled_velocities(ctx):
     """Section 5.3.2: impact velocities of the uncontrolled 50 V / 0 V square wave."""
+    from ..model.forces import restitution_coefficient
     from .chapter5 import uncontrolled_baseline
     from .published import THESIS_UNCONTROLLED
 
@@ -859,6 +860,31 @@ def uncontrolled_velocities(ctx):
                     source="Section 5.3.2", note="RAM-FK, Table 3.1, z_max = 1.4 mm")
     ctx.table("uncontrolled", [{"operation": op, "contact_velocity": b[op], "thesis": THESIS_UNCONTROLLED[op]}
                                for op in ("making", "breaking")])
+    # beyond the thesis' models (γ = 0): a restitution that depends on the impact speed, (2.25) with
+    # γ(v) = γ (|v|/v_y)^(-1/4) above v_y; bounces and impact losses of the same 50 V making
+    from ..sim import simulate
+    from .chapter5 import chapter5_actuator
+
+    rows = []
+    for gamma in (0.3, 0.6):
+        for v_y in (0.0, 1.0, 0.2, 0.05):
+            a = chapter5_actuator().with_overrides(gamma=gamma, gamma_yield_speed=v_y)
+            r = simulate(a, 50.0, operation="making", t_end=12e-3, rtol=1e-9)
+            eb = r.energy_balance()
+            rows.append({"gamma": gamma, "gamma_yield_speed": v_y, "first_impact_velocity": r.contacts[0].velocity,
+                         "first_rebound_velocity": -r.contacts[0].velocity * restitution_coefficient(
+                             gamma, abs(r.contacts[0].velocity), v_y),
+                         "bounces": r.bounces, "impact_loss_J": eb["impact"],
+                         "energy_relative_residual": eb["relative_residual"]})
+    ctx.table("restitution_bounces", rows)
+    for gamma in (0.3, 0.6):
+        sel = [r for r in rows if r["gamma"] == gamma]
+        ctx.compare(f"uncontrolled making, γ = {gamma:g}: bounces with constant γ / v_y = 1, 0.2, 0.05 m/s", None,
+                    " / ".join(str(r["bounces"]) for r in sel), criterion="none",
+                    source="(2.25) with γ(v), beyond the thesis",
+                    note="first rebound " + ", ".join(f"{r['first_rebound_velocity']:.3f}" for r in sel)
+                         + " m/s; the energy balance closes to "
+                         + f"{max(abs(r['energy_relative_residual']) for r in sel):.1e} (relative)")
 
 
 def smc_sampling(ctx):
