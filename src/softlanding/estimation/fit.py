@@ -12,7 +12,7 @@ by a bounded scalar search (λ_sat must exceed max |λ|); the result is polished
 
 * :func:`fit_core_reluctance` - on given z#, λ, ι (e.g. a simulated reference with its true
   position and flux, as the thesis' Table 6.2);
-* :func:`fit_core_to_record` - on a :class:`~softlanding.estimation.filters.MeasurementRecord`
+* :func:`fit_core_to_record` - on a :class:`~softlanding.records.Record`
   alone: λ from the record's voltage and current by the flux-linkage balance (6.13), z# from its
   position column if it has one, else from the contact state on the rest samples (z# = 0 on the
   lower stop, 1 on the upper stop);

@@ -1,8 +1,8 @@
 """Fitted parameters written into an actuator file, with the record of the fit.
 
 ``softlanding identify gap|core --out FILE`` writes the parameters of a converged fit into the
-actuator TOML file (every other field and comment kept, :func:`softlanding.model.parameters.
-update_actuator_file`) and records under ``[identification.gap]`` / ``[identification.core_fk]``, ``[identification.core_ja]``
+actuator TOML file (every other field and comment kept,
+:func:`softlanding.model.parameters.update_actuator_file`) and records under ``[identification.gap]`` / ``[identification.core_fk]``, ``[identification.core_ja]``
 what was fitted, from which data file (its name and SHA-256), the fit error and each parameter's
 standard deviation. A fit that did not converge is never written, and neither is a fit over a file
 that describes another valve than the one the fit used.

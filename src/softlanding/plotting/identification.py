@@ -44,9 +44,9 @@ def plot_hysteresis_loops(fits: Mapping[str, Any], loops: Mapping[str, Mapping],
     ----------
     fits : mapping of model name ("fk", "ja", "gp") to CoreFit
         Of :func:`softlanding.identification.core.fit_core` (its ``errors`` head the panels).
-    loops : mapping of model name to the curves of :meth:`CoreFit.loop
-        <softlanding.identification.core.CoreFit.loop>`: ``record_current`` [A], ``record_flux``
-        [Wb], ``model_current``, ``model_flux``.
+    loops : mapping of model name to the curves of a fit
+        Of :meth:`CoreFit.loop <softlanding.identification.core.CoreFit.loop>`: ``record_current``
+        [A], ``record_flux`` [Wb], ``model_current``, ``model_flux``.
     title : str, optional
         Heading of the figure (e.g. the records' true core).
     """
