@@ -18,6 +18,7 @@ from pathlib import Path
 DOCS = Path(__file__).resolve().parent
 ROOT = DOCS.parent
 sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(DOCS))  # sg_scraper
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 import softlanding  # noqa: E402  (after the path above, for a build from a plain checkout)
@@ -91,7 +92,7 @@ sphinx_gallery_conf = {
     "show_memory": False,
     "plot_gallery": "True",
     "matplotlib_animations": False,
-    "image_scrapers": ("matplotlib",),
+    "image_scrapers": ("sg_scraper",),
 }
 
 # ---------------------------------------------------------------------------------- API reference
