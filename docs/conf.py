@@ -33,7 +33,6 @@ extensions = [
     "sphinx.ext.autodoc",
     "sphinx.ext.autosummary",
     "sphinx.ext.mathjax",
-    "sphinx.ext.viewcode",
     "numpydoc",
     "myst_parser",
     "sphinx_gallery.gen_gallery",
@@ -41,8 +40,16 @@ extensions = [
 
 root_doc = "index"
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
-exclude_patterns = ["_build", "api/generated/*.examples", "gallery/*.md5", "gallery/*.py", "gallery/*.ipynb",
-                    "gallery/*.zip", "gallery/sg_execution_times.rst", "sg_execution_times.rst"]
+exclude_patterns = [
+    "_build",
+    "api/generated/*.examples",
+    "gallery/*.md5",
+    "gallery/*.py",
+    "gallery/*.ipynb",
+    "gallery/*.zip",
+    "gallery/sg_execution_times.rst",
+    "sg_execution_times.rst",
+]
 templates_path = ["_templates"]
 nitpicky = True
 html_theme = "pydata_sphinx_theme"
@@ -97,9 +104,18 @@ sphinx_gallery_conf = {
 
 # ---------------------------------------------------------------------------------- API reference
 #: the subpackages documented in the API reference, in the order of the layers (lowest first)
-API_PACKAGES = ["softlanding", "softlanding.model", "softlanding.records", "softlanding.sim",
-                "softlanding.design", "softlanding.control", "softlanding.estimation",
-                "softlanding.identification", "softlanding.plotting", "softlanding.thesis"]
+API_PACKAGES = [
+    "softlanding",
+    "softlanding.model",
+    "softlanding.records",
+    "softlanding.sim",
+    "softlanding.design",
+    "softlanding.control",
+    "softlanding.estimation",
+    "softlanding.identification",
+    "softlanding.plotting",
+    "softlanding.thesis",
+]
 
 
 def _kind(obj) -> str:
@@ -151,8 +167,11 @@ def _submodules(name: str) -> list[str]:
         return []
     # a module shadowed by a public name of its package (``softlanding.sim.simulate``, the function) is
     # described by that name's page
-    return [f"{name}.{info.name}" for info in pkgutil.iter_modules(module.__path__)
-            if not info.name.startswith("_") and not callable(getattr(module, info.name, None))]
+    return [
+        f"{name}.{info.name}"
+        for info in pkgutil.iter_modules(module.__path__)
+        if not info.name.startswith("_") and not callable(getattr(module, info.name, None))
+    ]
 
 
 def _write(page: Path, text: str) -> None:
@@ -173,20 +192,41 @@ def write_api_pages(app=None) -> None:
         shutil.rmtree(out)
     out.mkdir()
     home = _documented()
-    index = ["API reference", "=============", "",
-             "The public API: the names of ``softlanding`` and of the ``__all__`` of each subpackage,",
-             "lowest layer first (model, records, sim, design, control, estimation, identification,",
-             "plotting; the thesis' studies on top).", "", ".. toctree::", "   :maxdepth: 1", ""]
-    headings = {"class": "Classes", "function": "Functions", "data": "Constants", "module": "Modules",
-                "elsewhere": "Also exported here"}
+    index = [
+        "API reference",
+        "=============",
+        "",
+        "The public API: the names of ``softlanding`` and of the ``__all__`` of each subpackage,",
+        "lowest layer first (model, records, sim, design, control, estimation, identification,",
+        "plotting; the thesis' studies on top).",
+        "",
+        ".. toctree::",
+        "   :maxdepth: 1",
+        "",
+    ]
+    headings = {
+        "class": "Classes",
+        "function": "Functions",
+        "data": "Constants",
+        "module": "Modules",
+        "elsewhere": "Also exported here",
+    }
     for name in API_PACKAGES:
         groups: dict[str, list[str]] = {k: [] for k in headings}
         for n, obj in sorted(_public(name).items(), key=lambda item: item[0].lower()):
             documented_at = home[id(obj)]
             groups["elsewhere" if documented_at != f"{name}.{n}" else _kind(obj)].append(n)
         title = f"``{name}``"
-        lines = [title, "=" * len(title), "", f".. automodule:: {name}", "   :no-members:", "",
-                 f".. currentmodule:: {name}", ""]
+        lines = [
+            title,
+            "=" * len(title),
+            "",
+            f".. automodule:: {name}",
+            "   :no-members:",
+            "",
+            f".. currentmodule:: {name}",
+            "",
+        ]
         for kind, members in groups.items():
             if not members:
                 continue
@@ -198,15 +238,25 @@ def write_api_pages(app=None) -> None:
             lines += [f"   {m}" for m in members] + [""]
         submodules = _submodules(name)
         if submodules:
-            lines += ["Modules", "-------", "",
-                      "Where the names above are defined (each module's own description; the names are",
-                      "documented once, above).", "", ".. toctree::", "   :maxdepth: 1", ""]
+            lines += [
+                "Modules",
+                "-------",
+                "",
+                "Where the names above are defined (each module's own description; the names are",
+                "documented once, above).",
+                "",
+                ".. toctree::",
+                "   :maxdepth: 1",
+                "",
+            ]
             lines += [f"   modules/{m}" for m in submodules] + [""]
             (out / "modules").mkdir(exist_ok=True)
             for m in submodules:
                 title = f"``{m}``"
-                _write(out / "modules" / f"{m}.rst",
-                       "\n".join([title, "=" * len(title), "", f".. automodule:: {m}", "   :no-members:", ""]))
+                _write(
+                    out / "modules" / f"{m}.rst",
+                    "\n".join([title, "=" * len(title), "", f".. automodule:: {m}", "   :no-members:", ""]),
+                )
         text = "\n".join(lines)
         page = out / f"{name}.rst"
         if not page.exists() or page.read_text() != text:

@@ -23,8 +23,11 @@ def scrape(block, block_vars, gallery_conf, **kwargs):
     from matplotlib.figure import Figure
     from sphinx_gallery.scrapers import figure_rst
 
-    figures = [v for k, v in block_vars["example_globals"].items()
-               if isinstance(v, Figure) and not k.startswith("_") and v not in _saved]
+    figures = [
+        v
+        for k, v in block_vars["example_globals"].items()
+        if isinstance(v, Figure) and not k.startswith("_") and v not in _saved
+    ]
     figures.sort(key=lambda f: f.number if getattr(f, "number", None) is not None else id(f))
     paths = []
     iterator = block_vars["image_path_iterator"]

@@ -112,7 +112,6 @@ def test_update_refuses_invalid_values_and_leaves_the_file(tmp_path):
 # ------------------------------------------------------------------ identify --out
 import hashlib  # noqa: E402
 
-import numpy as np  # noqa: E402
 
 from softlanding.identification.synthetic import (  # noqa: E402
     generate_core_record,

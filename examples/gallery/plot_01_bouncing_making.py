@@ -26,12 +26,12 @@ fig = plot_simulation([result], title="making, 50 V step, gamma = 0.5")
 
 # %%
 # Where the delivered energy went [mJ]:
-terms = ["resistive", "eddy", "damping", "impact", "gap_field_change", "core_change", "kinetic_change",
-         "spring_change"]
+terms = ["resistive", "eddy", "damping", "impact", "gap_field_change", "core_change", "kinetic_change", "spring_change"]
 fig, ax = subplots(figsize=(7, 3.5))
 ax.barh(terms, [1e3 * balance[t] for t in terms])
 ax.axvline(0.0, color="k", lw=0.8)
 ax.set_xlabel("energy [mJ]")
-ax.set_title(f"terminal energy {1e3 * balance['terminal']:.2f} mJ, "
-             f"relative residual {balance['relative_residual']:.1e}")
+ax.set_title(
+    f"terminal energy {1e3 * balance['terminal']:.2f} mJ, relative residual {balance['relative_residual']:.1e}"
+)
 fig.tight_layout()

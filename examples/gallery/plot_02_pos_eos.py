@@ -12,8 +12,9 @@ from softlanding.plotting import plot_eos_pos
 from softlanding.thesis import chapter3
 
 valve = chapter3.chapter3_actuator()
-trajectories = {op: {m: chapter3.optimal_trajectory(valve, op, m) for m in ("eos", "pos")}
-                for op in ("making", "breaking")}
+trajectories = {
+    op: {m: chapter3.optimal_trajectory(valve, op, m) for m in ("eos", "pos")} for op in ("making", "breaking")
+}
 for op, by_method in trajectories.items():
     for method, traj in by_method.items():
         print(f"{op:8s} {method.upper()}: E[|v_c|] = {traj.expected_contact_velocity:.4f} m/s")

@@ -11,8 +11,9 @@ this example 200 (``softlanding montecarlo open-loop --runs 10000`` runs the ful
 from softlanding.plotting import plot_open_loop_histograms
 from softlanding.thesis import chapter3
 
-cases = [chapter3.open_loop_study(method, "voltage", 0.0, n_runs=200, seed=0, progress=False)
-         for method in ("eos", "pos")]
+cases = [
+    chapter3.open_loop_study(method, "voltage", 0.0, n_runs=200, seed=0, progress=False) for method in ("eos", "pos")
+]
 for case in cases:
     summary = case["summary"]["making"]
     print(case["settings"]["method"].upper(), {k: v for k, v in summary.items() if "velocity" in k or "bounce" in k})

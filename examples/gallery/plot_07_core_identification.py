@@ -19,5 +19,6 @@ flux = estimate_flux(record, N=valve.N)
 fit = fit_core(record, valve, "fk", flux=flux, n_starts=1)
 print({name: f"{value:.4g}" for name, value in fit.parameters.items()})
 
-fig = plot_hysteresis_loops({"fk": fit}, {"fk": fit.loop(record, valve, flux=flux)},
-                      title="RAM-FK fitted to a simulated RAM-JA record")
+fig = plot_hysteresis_loops(
+    {"fk": fit}, {"fk": fit.loop(record, valve, flux=flux)}, title="RAM-FK fitted to a simulated RAM-JA record"
+)

@@ -13,8 +13,15 @@ from softlanding.identification import NO_NOISE, generate_core_record
 from softlanding.plotting import subplots
 
 valve = sl.preset("thesis-table-2.2")
-record = generate_core_record(valve, "gp", preisach="synthetic-valve-gaussian", amplitudes=(9.0, 2.5), periods=1,
-                              sampling_rate=20e3, noise=NO_NOISE)
+record = generate_core_record(
+    valve,
+    "gp",
+    preisach="synthetic-valve-gaussian",
+    amplitudes=(9.0, 2.5),
+    periods=1,
+    sampling_rate=20e3,
+    noise=NO_NOISE,
+)
 current, flux = record.truth["current"], record.truth["flux"]
 half = current.size // 2  # the two sinusoids last equally long (one period each)
 

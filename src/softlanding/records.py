@@ -48,6 +48,7 @@ import difflib
 import io
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -474,7 +475,7 @@ class Record:
     # ----------------------------------------------------------------- sub-records
     def _subset(self, index, metadata) -> Record:
         n = self.time.size
-        sub = {c: (getattr(self, c)[index].copy() if getattr(self, c) is not None else None) for c in COLUMNS}
+        sub: dict[str, Any] = {c: (getattr(self, c)[index].copy() if getattr(self, c) is not None else None) for c in COLUMNS}
         truth = {k: (v[index].copy() if isinstance(v, np.ndarray) and v.shape == (n,) else v)
                  for k, v in self.truth.items()}
         return Record(**sub, metadata=metadata, truth=truth, extra={k: v[index].copy() for k, v in self.extra.items()},
@@ -494,7 +495,7 @@ class Record:
 
 
 # ----------------------------------------------------------------------------- CSV
-def _column_name(cell: str, path, *, legacy: bool) -> tuple[str, str]:
+def _column_name(cell: str, path, *, legacy: bool) -> tuple[str, str | None]:
     """(column name, unit) of a header cell; record columns by their aliases too."""
     cell = cell.strip()
     if legacy:
@@ -588,7 +589,9 @@ def read_record_csv(path) -> Record:
             rows.append(line)
             numbers.append(ln)
     data = _parse_rows(rows, numbers, names, path)
-    arrays, extra, extra_units = {}, {}, {}
+    arrays: dict[str, Any] = {}
+    extra: dict[str, np.ndarray] = {}
+    extra_units: dict[str, str] = {}
     for j, (name, unit) in enumerate(cols):
         if name in COLUMNS:
             s = 1.0 if unit is None else SCALE[name][unit]
@@ -596,7 +599,8 @@ def read_record_csv(path) -> Record:
         else:
             extra[name] = data[:, j].copy()
             extra_units[name] = "" if unit is None else unit
-    return Record(**{c: arrays.get(c) for c in COLUMNS}, metadata=meta, extra=extra, extra_units=extra_units,
+    columns: dict[str, Any] = {c: arrays.get(c) for c in COLUMNS}
+    return Record(**columns, metadata=meta, extra=extra, extra_units=extra_units,
                   source=str(path))
 
 
@@ -680,7 +684,9 @@ def read_record_hdf5(path) -> Record:
 
 
 def _read_hdf5(h5py, path: Path) -> Record:
-    arrays, extra, extra_units = {}, {}, {}
+    arrays: dict[str, Any] = {}
+    extra: dict[str, np.ndarray] = {}
+    extra_units: dict[str, str] = {}
     with h5py.File(path, "r") as f:
         for c in REQUIRED:
             if c not in f:
@@ -706,7 +712,8 @@ def _read_hdf5(h5py, path: Path) -> Record:
                 extra_units[c] = "" if unit is None else unit
         meta = {k: (v.decode() if isinstance(v, bytes) else (v.item() if hasattr(v, "item") else v))
                 for k, v in f.attrs.items()}
-    return Record(**{c: arrays.get(c) for c in COLUMNS}, metadata=meta, extra=extra, extra_units=extra_units,
+    columns: dict[str, Any] = {c: arrays.get(c) for c in COLUMNS}
+    return Record(**columns, metadata=meta, extra=extra, extra_units=extra_units,
                   source=str(path))
 
 

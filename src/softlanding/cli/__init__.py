@@ -28,6 +28,22 @@ app = typer.Typer(
     no_args_is_help=True,
     help="Soft-landing control of short-stroke single-coil reluctance actuators (solenoid valves, relays).",
 )
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        from .. import __version__
+
+        typer.echo(f"softlanding {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _options(version: bool = typer.Option(False, "--version", callback=_print_version, is_eager=True,
+                                          help="Print the version and exit.")) -> None:
+    """Soft-landing control of short-stroke single-coil reluctance actuators (solenoid valves, relays)."""
+
+
 app.add_typer(actuators_app, name="actuators")
 app.command("simulate")(simulate)
 app.command("demo")(demo)
@@ -45,7 +61,8 @@ app.command("compare-models")(compare_models_cmd)
 # swallow them ("Simulated time ."); set on every group, those added later included
 app.rich_markup_mode = None
 for _group in app.registered_groups:
-    _group.typer_instance.rich_markup_mode = None
+    if _group.typer_instance is not None:
+        _group.typer_instance.rich_markup_mode = None
 
 __all__ = ["app", "main"]
 

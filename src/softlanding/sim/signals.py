@@ -20,7 +20,7 @@ import csv
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable, Sequence, cast
 
 import numpy as np
 
@@ -171,11 +171,10 @@ def pulses(levels: Sequence[float], durations: Sequence[float], base: float = 0.
     durations = list(durations)
     if len(levels) != len(durations):
         raise SignalError("pulses: give one duration per level")
-    if np.isscalar(gaps):
-        gaps = [float(gaps)] * len(levels)
+    gap_values = [float(cast(float, gaps))] * len(levels) if np.isscalar(gaps) else cast(Sequence[float], gaps)
     t = t0
     times, values = [], []
-    for lv, d, g in zip(levels, durations, gaps):
+    for lv, d, g in zip(levels, durations, gap_values):
         if d <= 0:
             raise SignalError(f"pulses: duration {d!r} s must be positive")
         if g < 0:

@@ -18,7 +18,7 @@ reversal points of H_e), returned in ``result.settings["preisach_memory"]`` and 
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -91,15 +91,15 @@ def pack_parameters(actuator, model: str = "fk", reduced: bool = False) -> np.nd
             p[L.P_RC0] = r.R_c0_r
             p[L.P_PHISAT] = r.lambda_sat
         else:
-            r = reduce_ja(actuator)
-            p[L.P_KEDDY] = r.k_eddy_r
-            p[L.P_RG0] = r.R_g0_r
-            p[L.P_DRG0] = r.dR_g0_r
-            p[L.P_MSAT] = r.M_sat_r
-            p[L.P_B] = r.b_r
-            p[L.P_C] = r.c
-            p[L.P_KAPPA] = r.kappa_r
-            p[L.P_ALPHA] = r.alpha_r
+            rj = reduce_ja(actuator)
+            p[L.P_KEDDY] = rj.k_eddy_r
+            p[L.P_RG0] = rj.R_g0_r
+            p[L.P_DRG0] = rj.dR_g0_r
+            p[L.P_MSAT] = rj.M_sat_r
+            p[L.P_B] = rj.b_r
+            p[L.P_C] = rj.c
+            p[L.P_KAPPA] = rj.kappa_r
+            p[L.P_ALPHA] = rj.alpha_r
     return p
 
 
@@ -326,9 +326,9 @@ def simulate(actuator, signal, *, model: str = "fk", input: str = "voltage", ope
                            max_steps=max_steps, record=record, diode=diode, stop_at_rest=stop_at_rest, preisach=pr,
                            memory=memory)
     out = integrator.integrate(inp)
-    settings = {"operation": operation, "t_end": t_end, "rtol": rtol, "diode": diode,
+    settings: dict[str, Any] = {"operation": operation, "t_end": t_end, "rtol": rtol, "diode": diode,
                 "fixed_position": fixed_position, "hold_voltage": hold_voltage, "signal": sig.description}
-    if model == "gp":
+    if model == "gp" and pr is not None:  # (pr is resolved above for model "gp")
         settings["preisach"] = pr.as_dict()
         settings["preisach_memory"] = out.memory().as_dict()
     return _to_result(actuator, inp.p, out, y0, model=model, input=input, reduced=reduced, settings=settings)
