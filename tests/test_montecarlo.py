@@ -324,10 +324,38 @@ def test_failure_keeps_finished_chunks(toy_module, tmp_path):
     assert part.chunks_loaded == 2 and part["x"].shape == (4,)
 
 
-def test_progress_bar_writes_to_stderr(toy_module, capsys):
-    mc.run_study(toy_module.slow_task, 6, 0, chunk_size=2, progress=True)
+def test_progress_is_reported_to_a_callback_and_the_library_prints_nothing(toy_module, tmp_path, capsys):
+    calls = []
+    mc.run_study(toy_module.slow_task, 6, 0, chunk_size=2, progress=lambda done, total: calls.append((done, total)))
+    assert calls == [(0, 6), (2, 6), (4, 6), (6, 6)]
+    mc.run_study(toy_module.slow_task, 6, 0, chunk_size=2, progress=True)  # accepted, reports nothing
+    assert capsys.readouterr() == ("", "")
+    # a resumed study reports the runs read from its store first
+    path = tmp_path / "resume.sqlite"
+    with pytest.raises(SimulationError):
+        mc.run_study(toy_module.failing_task, 10, 0, chunk_size=2, store=path, progress=False)
+    calls.clear()
+    mc.run_study(toy_module.failing_task, 4, 0, chunk_size=2, store=path,
+                 progress=lambda done, total: calls.append((done, total)))
+    assert calls == [(4, 4)]
+    with pytest.raises(ParameterError, match="progress"):
+        mc.run_study(toy_module.slow_task, 2, 0, progress="yes")
+
+
+def test_cli_progress_bar_shows_count_rate_and_remaining_time(monkeypatch, capsys):
+    from softlanding.cli import progress as cli_progress
+
+    with cli_progress.progress_bar("runs", quiet=True) as bar:
+        assert bar is None
+    monkeypatch.setattr(cli_progress, "_stderr_is_terminal", lambda: False)
+    with cli_progress.progress_bar("runs") as bar:
+        assert bar is None  # stderr is not a terminal: quiet
+    monkeypatch.setattr(cli_progress, "_stderr_is_terminal", lambda: True)
+    with cli_progress.progress_bar("open-loop runs") as bar:
+        for done in (0, 2, 4, 6):
+            bar(done, 6)
     err = capsys.readouterr().err
-    assert "6/6 runs" in err and "[" in err
+    assert "open-loop runs" in err and "6/6" in err and "runs/s" in err and "left" in err
 
 
 # ------------------------------------------------------------------------------- bad input

@@ -33,7 +33,7 @@ def test_the_package_under_test_is_the_installed_one_when_asked():
 def test_presets_generated_code_and_typing_marker_are_shipped():
     from softlanding.model import list_presets, preset
 
-    names = list_presets()
+    names = [name for name, _ in list_presets()]
     assert {"thesis-table-2.2", "thesis-table-3.1", "thesis-table-6.1", "thesis-table-B.1"} <= set(names)
     for name in names:
         assert preset(name).name == name

@@ -22,6 +22,7 @@ from .reproduce import reproduce
 from .simulate import simulate
 from .smc import smc_app
 from .trajectory import trajectory
+from .warmup import cold_cache_notice, warmup
 
 app = typer.Typer(
     add_completion=False,
@@ -39,9 +40,11 @@ def _print_version(value: bool) -> None:
 
 
 @app.callback()
-def _options(version: bool = typer.Option(False, "--version", callback=_print_version, is_eager=True,
+def _options(ctx: typer.Context,
+             version: bool = typer.Option(False, "--version", callback=_print_version, is_eager=True,
                                           help="Print the version and exit.")) -> None:
     """Soft-landing control of short-stroke single-coil reluctance actuators (solenoid valves, relays)."""
+    cold_cache_notice(ctx.invoked_subcommand)
 
 
 app.add_typer(actuators_app, name="actuators")
@@ -56,6 +59,7 @@ app.add_typer(r2r_app, name="r2r")
 app.add_typer(identify_app, name="identify")
 app.command("identifiability")(identifiability_cmd)
 app.command("compare-models")(compare_models_cmd)
+app.command("warmup")(warmup)
 
 # help texts are plain text: the units in brackets ("[s]", "[m]") are not rich markup, which would
 # swallow them ("Simulated time ."); set on every group, those added later included

@@ -29,6 +29,7 @@ from typing import List, Optional
 import typer
 
 from .common import _echo_json, _load, actuator_option, friendly, set_option
+from .progress import progress_bar, quiet_option
 from ..errors import ParameterError
 
 estimate_app = typer.Typer(no_args_is_help=True,
@@ -171,7 +172,8 @@ def study(delta_eps: List[float] = typer.Option(..., "--delta-eps", help="Interv
           store: Optional[Path] = typer.Option(None, "--store", help="SQLite file: keep finished chunks, resume."),
           as_json: bool = typer.Option(False, "--json", help="Print mean/median NRMSE per estimator and operation."),
           plot: Optional[Path] = typer.Option(None, "--plot", help="Fig. 6.3 (sweep) or Fig. 6.4 (one delta-eps)."),
-          progress: bool = typer.Option(False, "--progress", help="Progress bar on stderr."),
+          progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar on stderr."),
+          quiet: bool = quiet_option(),
           actuator: Optional[str] = actuator_option(None, "default thesis-table-6.1 (Section 6.4.1); a RAM-JA "
                                                     "valve with gamma = 0, its reference cycle made by flatness"),
           set_: Optional[List[str]] = set_option()):
@@ -201,9 +203,10 @@ def study(delta_eps: List[float] = typer.Option(..., "--delta-eps", help="Interv
     model = nominal_estimator_model(ref)
     results = []
     for de in delta_eps:
-        results.append(monte_carlo(de, runs, seed, reference=ref, model=model, q_method=q_method, tune_runs=tune_runs,
-                                   per_operation=not q_shared, landing=landing,
-                                   store=None if store is None else str(store), progress=progress))
+        with progress_bar(f"estimation runs (delta_eps = {de:g})", quiet=quiet or not progress or as_json) as bar:
+            results.append(monte_carlo(de, runs, seed, reference=ref, model=model, q_method=q_method,
+                                       tune_runs=tune_runs, per_operation=not q_shared, landing=landing,
+                                       store=None if store is None else str(store), progress=bar))
     if plot is not None:
         if len(results) > 1:
             plot_estimation_sweep(results, plot)

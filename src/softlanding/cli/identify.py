@@ -9,6 +9,7 @@ from typing import Optional
 import typer
 
 from .common import _echo_json, _load, actuator_option, friendly, set_option
+from .progress import progress_bar, quiet_option
 
 identify_app = typer.Typer(help="Fit model parameters to measured or synthetic records (Section 2.5).",
                            no_args_is_help=True)
@@ -287,7 +288,8 @@ def compare_models_cmd(as_json: bool = typer.Option(False, "--json"),
                                                  help="true core of the records: 'gp' (RAM-GP's valve core, "
                                                       "synthetic-valve), 'gaussian' (a Gaussian-density "
                                                       "Preisach core that none of the fitted models contains) or "
-                                                      "'coercive-interaction' (a non-factorized Preisach core)")):
+                                                      "'coercive-interaction' (a non-factorized Preisach core)"),
+                       quiet: bool = quiet_option()):
     """Fit RAM-FK/JA/GP to RAM-GP records (Table 2.5) and time the four-pulse run (Fig. 2.10)."""
     from ..thesis.chapter2 import compare_models_over_records, four_pulse_timing
 
@@ -295,8 +297,9 @@ def compare_models_cmd(as_json: bool = typer.Option(False, "--json"),
              "coercive-interaction": "synthetic-valve-coercive-interaction"}
     if truth not in cores:
         raise typer.BadParameter(f"--truth {truth!r}: use one of {', '.join(map(repr, cores))}", param_hint="--truth")
-    over = compare_models_over_records(range(seed, seed + records), quick=quick, plot=plot,
-                                       progress=records > 1 and not as_json, preisach=cores[truth])
+    with progress_bar("records fitted", unit="records", quiet=quiet or records == 1 or as_json) as bar:
+        over = compare_models_over_records(range(seed, seed + records), quick=quick, plot=plot, progress=bar,
+                                           preisach=cores[truth])
     out = over["runs"][0]
     if records > 1:
         out["over_records"] = {"seeds": over["seeds"], "ratios": over["ratios"]}

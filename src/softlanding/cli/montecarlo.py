@@ -24,6 +24,7 @@ from typing import List, Optional
 import typer
 
 from .common import _echo_json, _load, actuator_option, friendly, set_option
+from .progress import progress_bar, quiet_option
 from ..errors import ParameterError
 
 montecarlo_app = typer.Typer(no_args_is_help=True,
@@ -110,6 +111,7 @@ def open_loop(
              "ends at every knot, the method of version 0.2; default 1e-4 under voltage input, 0 under current)."),
     hold_voltage: float = typer.Option(50.0, "--hold-voltage", help="Uncontrolled: making voltage [V] (current: V/R)."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar on stderr."),
+    quiet: bool = quiet_option(),
     as_json: bool = typer.Option(False, "--json", help="Print JSON: mean and quartiles of v_c,eq and the bounce fraction per operation."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Write the v_c,eq histograms (PNG/SVG/PDF)."),
 ):
@@ -125,11 +127,12 @@ def open_loop(
     from ..thesis import chapter3 as c3
 
     try:
-        study = c3.open_loop_study(method, input, sigma_temperature, runs, seed, actuator=params, sigma_p=sigma_p,
-                                   signal_tolerance=signal_tolerance, input_tolerance=input_tolerance,
-                                   hold_voltage=hold_voltage, chunk_size=chunk_size,
-                                   workers=workers, scheduler=scheduler, local=local, store=store,
-                                   progress=progress and not as_json)
+        with progress_bar(f"{method} open-loop runs", quiet=quiet or not progress or as_json) as bar:
+            study = c3.open_loop_study(method, input, sigma_temperature, runs, seed, actuator=params, sigma_p=sigma_p,
+                                       signal_tolerance=signal_tolerance, input_tolerance=input_tolerance,
+                                       hold_voltage=hold_voltage, chunk_size=chunk_size,
+                                       workers=workers, scheduler=scheduler, local=local, store=store,
+                                       progress=bar)
     except KeyboardInterrupt:
         _interrupted(store)
     if plot is not None:
@@ -161,6 +164,7 @@ def figures(
     actuator: str = actuator_option("thesis-table-3.1"),
     set_: Optional[List[str]] = set_option(),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar on stderr."),
+    quiet: bool = quiet_option(),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
 ):
     """Figs. 3.7-3.8: EOS and POS, voltage at sigma_T = 0, 5, 10 K and current input; stores per case in --out."""
@@ -173,8 +177,10 @@ def figures(
     t0 = time.perf_counter()
     store_dir = Path(out) / "stores"
     try:
-        grid = c3.open_loop_grid(n_runs=runs, seed=seed, store_dir=store_dir, actuator=params, chunk_size=chunk_size,
-                                 workers=workers, scheduler=scheduler, local=local, progress=progress and not as_json)
+        with progress_bar("open-loop runs (per case)", quiet=quiet or not progress or as_json) as bar:
+            grid = c3.open_loop_grid(n_runs=runs, seed=seed, store_dir=store_dir, actuator=params,
+                                     chunk_size=chunk_size, workers=workers, scheduler=scheduler, local=local,
+                                     progress=bar)
     except KeyboardInterrupt:
         _interrupted(store_dir)
     figs = [Path(out) / "fig3_7_making.png", Path(out) / "fig3_8_breaking.png"]

@@ -18,6 +18,7 @@ import typer
 r2r_app = typer.Typer(no_args_is_help=True, help="Run-to-run control (Chapter 4): studies, live sessions, reduction.")
 
 from .common import _echo_json, actuator_option, friendly, needed_by, set_option  # noqa: E402
+from .progress import progress_bar, quiet_option  # noqa: E402
 
 _ACT_DEFAULT = ("default thesis-table-3.1 with z_max = 1.4e-3 m (current input, Section 4.5.1) or "
                 "thesis-table-B.1 (voltage input, Appendix B); the reference trajectories, flatness "
@@ -103,7 +104,8 @@ def study(search: str = typer.Option("bo", help="bo | nm | ps | baseline"),
           processes: int = typer.Option(2, help="local worker processes (without dask)"),
           store: Optional[str] = typer.Option(None, help="SQLite store (resumable study)"),
           json_out: bool = typer.Option(False, "--json", help="print mean/p25/p75 per commutation as JSON"),
-          plot: Optional[str] = typer.Option(None, help="write a Fig. 4.2-style PNG")):
+          plot: Optional[str] = typer.Option(None, help="write a Fig. 4.2-style PNG"),
+          quiet: bool = quiet_option()):
     """Monte Carlo R2R study of one search and one sigma_p (or sigma_z)."""
     from ..control.search import SEARCHES
     from ..errors import ParameterError
@@ -116,9 +118,10 @@ def study(search: str = typer.Option("bo", help="bo | nm | ps | baseline"),
         raise ParameterError(f"--input {input!r}: use current or voltage")
     a = _actuator(actuator, set_, input)
     setup = None if a is None else _setup(input, reduce, a)
-    res = r2r_study(search, input=input, runs=runs, commutations=commutations, sigma_p=sigma_p, sigma_z=sigma_z,
-                    seed=seed, reduce=reduce, scheduler=scheduler, workers=workers, local_workers=processes,
-                    store=store, progress=not json_out, setup=setup)
+    with progress_bar(f"R2R-{search.upper()} runs", quiet=quiet or json_out) as bar:
+        res = r2r_study(search, input=input, runs=runs, commutations=commutations, sigma_p=sigma_p, sigma_z=sigma_z,
+                        seed=seed, reduce=reduce, scheduler=scheduler, workers=workers, local_workers=processes,
+                        store=store, progress=bar, setup=setup)
     sm = summarize(res)
     if plot:
         plot_running_cost({search: sm}, plot, f"({input}, sigma_p = {sigma_p:g})" if input == "current" else
@@ -151,7 +154,8 @@ def experiment(searches: str = typer.Option("ps,nm,bo", help="comma-separated se
                scheduler: Optional[str] = typer.Option(None, help="dask scheduler address"),
                workers: Optional[int] = typer.Option(None, help="local dask workers"),
                json_out: bool = typer.Option(False, "--json", help="print the improvements as JSON"),
-               plot: Optional[str] = typer.Option(None, help="write Fig. 4.3-style histograms (PNG)")):
+               plot: Optional[str] = typer.Option(None, help="write Fig. 4.3-style histograms (PNG)"),
+               quiet: bool = quiet_option()):
     """Simulated counterpart of the experiments of Section 4.5.4 (Fig. 4.3): normalized making costs."""
     from ..control.search import SEARCHES
     from ..errors import ParameterError
@@ -167,9 +171,10 @@ def experiment(searches: str = typer.Option("ps,nm,bo", help="comma-separated se
     imps, walls = {}, {}
     setup = current_setup()  # the input function is the same for every search
     for name in names:
-        res = experiment_study(name, units=units, sessions=sessions, commutations=commutations, sigma_p=sigma_p,
-                               uncontrolled_voltage=voltage, observation_noise=noise, seed=seed, setup=setup,
-                               scheduler=scheduler, workers=workers, progress=not json_out)
+        with progress_bar(f"R2R-{name.upper()} valves", unit="valves", quiet=quiet or json_out) as bar:
+            res = experiment_study(name, units=units, sessions=sessions, commutations=commutations, sigma_p=sigma_p,
+                                   uncontrolled_voltage=voltage, observation_noise=noise, seed=seed, setup=setup,
+                                   scheduler=scheduler, workers=workers, progress=bar)
         imps[name], walls[name] = improvements(res, firsts), res.wall_time
     if plot:
         plot_normalized_costs(imps, plot, f"{units} valves × {sessions} sessions (simulated)")

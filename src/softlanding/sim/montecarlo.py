@@ -16,7 +16,7 @@ Every later study (Section 3.5.2, Chapters 4 and 6) is a set of independent *run
 * writes every finished chunk into a SQLite file (``store=PATH``) in its own transaction, so an
   interrupted study keeps what is finished and a rerun with the same arguments computes only the
   missing chunks; :func:`load_study` reads a store back;
-* shows a progress bar on stderr.
+* reports its progress to a callback (the command line draws a progress bar on stderr).
 
 Storage format. SQLite comes with Python (no dependency such as pyarrow for Parquet), keeps a
 whole study in one file, and commits each chunk atomically: a process killed in the middle of a
@@ -54,7 +54,6 @@ import json
 import math
 import os
 import sqlite3
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -480,46 +479,18 @@ def load_study(path: str | os.PathLike, *, allow_partial: bool = False) -> Study
 
 
 # ------------------------------------------------------------------------------------- progress
-class _Progress:
-    """A small progress bar on stderr (runs done, rate, remaining time)."""
+def _progress_callback(progress):
+    """The ``progress(done, total)`` callback of :func:`run_study`, or None (no report).
 
-    def __init__(self, total: int, done: int = 0, enabled: bool = True, label: str = "runs", stream=None):
-        self.total, self.done, self.enabled, self.label = total, done, enabled, label
-        self.stream = stream or sys.stderr
-        self.t0 = time.perf_counter()
-        self.start_done = done
-        self.last = 0.0
-        self.drawn = -1
-        self._draw(force=True)
-
-    def update(self, n: int) -> None:
-        self.done += n
-        self._draw()
-
-    def _draw(self, force: bool = False) -> None:
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        if not force and now - self.last < 0.2 and self.done < self.total:
-            return
-        self.last = now
-        self.drawn = self.done
-        frac = self.done / self.total if self.total else 1.0
-        width = 30
-        bar = "#" * int(round(frac * width))
-        el = now - self.t0
-        rate = (self.done - self.start_done) / el if el > 0 else 0.0
-        eta = (self.total - self.done) / rate if rate > 0 else float("nan")
-        tail = f"{rate:,.0f} {self.label}/s, {eta:4.0f} s left" if math.isfinite(eta) else ""
-        self.stream.write(f"\r[{bar:<{width}}] {self.done:>{len(str(self.total))}}/{self.total} {self.label} {tail}   ")
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            if self.drawn != self.done:
-                self._draw(force=True)
-            self.stream.write("\n")
-            self.stream.flush()
+    The library does not print: the command line passes a rich progress bar's callback
+    (``softlanding.cli.progress``). ``True``/``False`` are accepted for compatibility and report
+    nothing.
+    """
+    if progress is None or isinstance(progress, (bool, np.bool_)):
+        return None
+    if not callable(progress):
+        raise ParameterError(f"progress = {progress!r}: give a callable progress(done, total) or None")
+    return progress
 
 
 # ------------------------------------------------------------------------------------ execution
@@ -571,7 +542,7 @@ def _process_pool(n: int):
 def run_study(task: Callable, n_runs: int, seed: int, *, chunk_size: int = 2000, params: Mapping | None = None,
               workers: int | None = None, scheduler: str | None = None, client=None, local: str = "inline",
               local_workers: int | None = None, numba_threads: int | None = None,
-              store: str | os.PathLike | None = None, progress: bool = True,
+              store: str | os.PathLike | None = None, progress: Callable[[int, int], None] | bool | None = None,
               description: Mapping | None = None) -> StudyResult:
     """Run ``n_runs`` independent seeded runs of ``task`` in chunks, locally or on dask.distributed.
 
@@ -603,8 +574,10 @@ def run_study(task: Callable, n_runs: int, seed: int, *, chunk_size: int = 2000,
         numba threads per chunk. Default: all cores inline, 1 in worker processes and dask workers.
     store : path, optional
         SQLite file; finished chunks are written as they arrive and reused by a rerun.
-    progress : bool
-        Progress bar on stderr.
+    progress : callable, optional
+        ``progress(done, total)``, called with the runs finished (those read from the store
+        included) before the first chunk and after every chunk; the library prints nothing (the
+        command line passes a rich progress bar). ``True``/``False`` are accepted and report nothing.
     description : mapping, optional
         JSON-serializable description recorded in the store (default: derived from ``params``).
 
@@ -666,52 +639,54 @@ def run_study(task: Callable, n_runs: int, seed: int, *, chunk_size: int = 2000,
             if results:
                 keys = list(next(iter(results.values())))
         todo = [(s, e) for s, e in needed if s not in results]
-        bar = _Progress(n_runs, sum(e - s for s, e in needed if s in results), enabled=progress)
+        report = _progress_callback(progress)
+        finished = sum(e - s for s, e in needed if s in results)
+        if report is not None:
+            report(finished, n_runs)
         executor = "inline"
 
         def accept(s, e, out, wall):
-            nonlocal keys
+            nonlocal keys, finished
             arrays = _check_output(task, out, s, e, keys)
             keys = list(arrays) if keys is None else keys
             results[s] = arrays
             if st is not None:
                 st.write_chunk(s, e, arrays, wall)
-            bar.update(e - s)
+            finished += e - s
+            if report is not None:
+                report(finished, n_runs)
 
-        try:
-            if todo and (client is not None or workers is not None or scheduler is not None):
-                executor = "dask"
-                _run_dask(task, todo, seed, params, accept, client=client, workers=workers, scheduler=scheduler,
-                          numba_threads=1 if numba_threads is None else numba_threads)
-            elif todo and local == "processes":
-                executor = "processes"
-                n_proc = local_workers or os.cpu_count() or 1
-                nt = 1 if numba_threads is None else numba_threads
-                with _process_pool(n_proc) as pool:
-                    futs = [pool.submit(_execute_chunk, task, s, e, seed, nt, params) for s, e in todo]
-                    try:
-                        import concurrent.futures as cf
+        if todo and (client is not None or workers is not None or scheduler is not None):
+            executor = "dask"
+            _run_dask(task, todo, seed, params, accept, client=client, workers=workers, scheduler=scheduler,
+                      numba_threads=1 if numba_threads is None else numba_threads)
+        elif todo and local == "processes":
+            executor = "processes"
+            n_proc = local_workers or os.cpu_count() or 1
+            nt = 1 if numba_threads is None else numba_threads
+            with _process_pool(n_proc) as pool:
+                futs = [pool.submit(_execute_chunk, task, s, e, seed, nt, params) for s, e in todo]
+                try:
+                    import concurrent.futures as cf
 
-                        for f in cf.as_completed(futs):
-                            accept(*_result_or_raise(task, f))
-                    except BaseException:
-                        for f in futs:
-                            f.cancel()
-                        raise
-            else:
-                for s, e in todo:
-                    try:
-                        out = _execute_chunk(task, s, e, seed, numba_threads, params)
-                    except (ParameterError, SimulationError):
-                        raise
-                    except Exception as exc:
-                        if _caused_by_interrupt(exc):
-                            raise KeyboardInterrupt from None
-                        raise SimulationError(f"task {_task_name(task)} failed on runs {s}-{e - 1}: "
-                                              f"{type(exc).__name__}: {exc}") from exc
-                    accept(*out)
-        finally:
-            bar.close()
+                    for f in cf.as_completed(futs):
+                        accept(*_result_or_raise(task, f))
+                except BaseException:
+                    for f in futs:
+                        f.cancel()
+                    raise
+        else:
+            for s, e in todo:
+                try:
+                    out = _execute_chunk(task, s, e, seed, numba_threads, params)
+                except (ParameterError, SimulationError):
+                    raise
+                except Exception as exc:
+                    if _caused_by_interrupt(exc):
+                        raise KeyboardInterrupt from None
+                    raise SimulationError(f"task {_task_name(task)} failed on runs {s}-{e - 1}: "
+                                          f"{type(exc).__name__}: {exc}") from exc
+                accept(*out)
         order = [s for s, _ in needed]
         computed_runs = sum(e - s for s, e in todo)
         res = StudyResult(arrays=_concat([results[s] for s in order]), n_runs=n_runs, seed=seed,

@@ -227,14 +227,14 @@ def compare_models(*, quick: bool = False, seed: int = 0, actuator=None, preisac
 
 
 def compare_models_over_records(seeds=(0, 1, 2, 3, 4), *, quick: bool = False, plot: str | None = None,
-                                progress: bool = False, preisach=None):
+                                progress=None, preisach=None):
     """:func:`compare_models` on several records that differ only in their probe noise (``seeds``).
 
     RAM-GP's refit sits on the noise floor, set in flux by the flux estimate's error, while RAM-JA's
     error is mostly model mismatch, so the JA/GP ratios vary with the record. Returns the runs and,
     per ratio, the values per record, the median and the worst (largest for JA/GP, smallest for
     FK/GP). ``plot`` draws the loops of the first record; ``preisach`` is the records' true core
-    (see :func:`compare_models`).
+    (see :func:`compare_models`). A callable ``progress(done, total)`` is told the records fitted.
     """
     seeds = [int(s) for s in seeds]
     if not seeds:
@@ -242,10 +242,8 @@ def compare_models_over_records(seeds=(0, 1, 2, 3, 4), *, quick: bool = False, p
     runs = []
     for k, s in enumerate(seeds):
         runs.append(compare_models(quick=quick, seed=s, plot=plot if k == 0 else None, preisach=preisach))
-        if progress:
-            r = runs[-1]["ratios"]
-            print(f"  record {k + 1}/{len(seeds)} (seed {s}): JA/GP {r['ja_over_gp_flux']:.3f} / "
-                  f"{r['ja_over_gp_current']:.3f}", flush=True)
+        if callable(progress):
+            progress(k + 1, len(seeds))
     summary = {}
     for key in runs[0]["ratios"]:
         vals = [r["ratios"][key] for r in runs]

@@ -362,7 +362,7 @@ def open_loop_study(method: str = "pos", input: str = "voltage", sigma_temperatu
                     n_runs: int = THESIS_RUNS, seed: int = 0, *, actuator=None, sigma_p: float = mc.SIGMA_P_THESIS,
                     signal_tolerance: float | None = None, rtol: float = 1e-7, hold_voltage: float = 50.0,
                     chunk_size: int = 2000, workers: int | None = None, scheduler: str | None = None, client=None,
-                    local: str = "inline", local_workers: int | None = None, store=None, progress: bool = True,
+                    local: str = "inline", local_workers: int | None = None, store=None, progress=None,
                     solve_kw: Mapping | None = None, input_tolerance: float | None = None) -> dict:
     """One Monte Carlo case of Figs. 3.7-3.8: ``n_runs`` perturbed making and breaking commutations.
 
@@ -424,15 +424,22 @@ def open_loop_grid(methods: Sequence[str] = ("eos", "pos"), cases: Sequence[tupl
     ``store_dir`` keeps one SQLite store per case (``<method>-<input>-T<σ_T>.sqlite``), so an
     interrupted grid resumes. Returns ``{"cases": [study dicts], "findings": ...}`` where the
     findings check the thesis' conclusions on the means of v_c,eq (see :func:`grid_findings`).
+    A callable ``progress(done, total)`` (in ``study_kw``) counts the runs of all cases together.
     """
     out = []
+    progress = study_kw.pop("progress", None)
+    n_cases = len(methods) * len(cases)
     for m in methods:
         for inp, sT in cases:
             store = None
             if store_dir is not None:
                 Path(store_dir).mkdir(parents=True, exist_ok=True)
                 store = Path(store_dir) / f"{m}-{inp}-T{sT:g}.sqlite"
-            out.append(open_loop_study(m, inp, sT, n_runs, seed, store=store, **study_kw))
+            case_progress = progress
+            if callable(progress):
+                def case_progress(done, total, before=len(out) * n_runs, report=progress):
+                    report(before + done, n_cases * n_runs)
+            out.append(open_loop_study(m, inp, sT, n_runs, seed, store=store, progress=case_progress, **study_kw))
     return {"cases": out, "findings": grid_findings(out)}
 
 

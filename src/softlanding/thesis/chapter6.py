@@ -730,7 +730,7 @@ def monte_carlo(delta_eps: float, n_runs: int = 10_000, seed: int = 0, *, refere
                 model=None, Q: dict | None = None, q_method: str = "search", tune_runs: int = 64,
                 per_operation: bool = True,
                 sigma_current: float = SIGMA_CURRENT, landing: str = "motion", chunk_size: int = 2000,
-                store=None, progress: bool = False, tune_kw: dict | None = None) -> MonteCarloResult:
+                store=None, progress=None, tune_kw: dict | None = None) -> MonteCarloResult:
     """Monte Carlo comparison of the four estimators for one interval length Δε (6.4.3-6.4.4).
 
     Parameters
@@ -790,7 +790,7 @@ def monte_carlo(delta_eps: float, n_runs: int = 10_000, seed: int = 0, *, refere
 
 
 def sweep(delta_eps_values=DEFAULT_SWEEP, n_runs: int = 10_000, seed: int = 0, *, reference=None, model=None,
-          progress: bool = False, **kw) -> list[MonteCarloResult]:
+          progress=None, **kw) -> list[MonteCarloResult]:
     """:func:`monte_carlo` for every Δε of the sweep (Fig. 6.3), on one reference and model."""
     ref = reference_cycle() if reference is None else reference
     m = nominal_estimator_model(ref) if model is None else model
