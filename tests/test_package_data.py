@@ -2,7 +2,7 @@
 
 ``.ci/package-check`` runs this file against the wheel installed into a fresh virtual environment
 outside the source tree (``SOFTLANDING_INSTALLED=1``), which catches package data missing from the
-sdist or the wheel: the presets (TOML), the generated code, the ``py.typed`` marker.
+sdist or the wheel: the presets (TOML), the generated code, the report template, ``py.typed``.
 """
 
 from __future__ import annotations
@@ -40,6 +40,7 @@ def test_presets_generated_code_and_typing_marker_are_shipped():
     for module in ("softlanding.design._optimal_generated", "softlanding.estimation._model_generated"):
         importlib.import_module(module)
     assert (PACKAGE / "py.typed").is_file()
+    assert (PACKAGE / "thesis" / "templates" / "report.html").is_file()  # the reproduction report's template
 
 
 def test_version_has_one_source():
@@ -50,8 +51,10 @@ def test_version_has_one_source():
     assert r.exit_code == 0 and r.output.strip() == f"softlanding {softlanding.__version__}"
     if not INSTALLED:  # the source tree: no second copy of the number
         pyproject = (ROOT / "pyproject.toml").read_text(encoding="utf-8")
-        assert re.search(r'^dynamic = \["version"\]', pyproject, flags=re.M)
-        assert not re.search(r"^version = ", pyproject, flags=re.M)
+        project = pyproject.split("\n[project]\n", 1)[1].split("\n[", 1)[0]  # the [project] table
+        assert re.search(r'^dynamic = \["version"\]', project, flags=re.M)
+        assert not re.search(r"^version = ", project, flags=re.M)
+        assert 'version = { attr = "softlanding.__version__" }' in pyproject
         cff = (ROOT / "CITATION.cff").read_text(encoding="utf-8")
         assert re.search(rf"^version: {re.escape(softlanding.__version__)}$", cff, flags=re.M), (
             "CITATION.cff names another version than softlanding.__version__"

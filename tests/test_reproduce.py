@@ -130,6 +130,22 @@ def test_failing_study_is_reported_and_others_still_run(tmp_path, monkeypatch):
     assert result.exit_code == 1 and "FAILED x_broken" in result.output
 
 
+def test_report_escapes_what_studies_write(tmp_path, monkeypatch):
+    """The report is a Jinja2 template with autoescaping: text from a study (a title, a note, an
+    error message) is shown as text, never read as markup."""
+    def marked_up(ctx):
+        ctx.compare("a <b>bold</b> quantity", 1.0, 1.0, "m & s", 0.1)
+        raise RuntimeError("<script>alert('x')</script>")
+
+    monkeypatch.setattr(report_studies, "STUDIES", [Study("x_markup", "9", "Study <i>with</i> markup", marked_up)])
+    run = reproduce(tmp_path, size="smoke", progress=False)
+    text = run.report.read_text()
+    assert "<script>alert" not in text and "&lt;script&gt;alert(&#39;x&#39;)&lt;/script&gt;" in text
+    assert "a &lt;b&gt;bold&lt;/b&gt; quantity" in text and "m &amp; s" in text
+    assert "Study &lt;i&gt;with&lt;/i&gt; markup" in text and "<i>" not in text
+    assert "<td class='ok'>within</td>" in text  # the verdict cell keeps its class
+
+
 def test_full_disk_is_reported(tmp_path, monkeypatch):
     """A full disk while a study saves its figure or its cache entry: the study is listed as failed
     with the OS message, the others are kept, the report is still written and the exit code is 1."""

@@ -17,7 +17,7 @@ from softlanding.control.session import read_session
 from softlanding.plotting import plot_session
 from softlanding.thesis.chapter4 import make_parametrizations, make_searches, nominal_actuator, voltage_setup
 
-commutations = 25
+commutations = 12
 setup = voltage_setup()
 parametrizations = make_parametrizations(setup)
 searches = make_searches("bo", "voltage", parametrizations, commutations, seed=0)

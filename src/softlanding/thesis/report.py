@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import base64
 import csv
-import html
 import json
 import math
 import os
@@ -253,12 +252,13 @@ def _plain(x):
 
 # ----------------------------------------------------------------------------------- report
 def _fmt(x, unit=""):
+    """A number of the report's tables as text (the template escapes it)."""
     if x is None:
         return "—"
     if isinstance(x, bool):
         return "yes" if x else "no"
     if isinstance(x, str):
-        return html.escape(x)
+        return x
     if isinstance(x, int):
         return f"{x}"
     a = abs(x)
@@ -266,47 +266,48 @@ def _fmt(x, unit=""):
     return s
 
 
-def _verdict(v) -> str:
-    if v is True:
-        return '<td class="ok">within</td>'
-    if v is False:
-        return '<td class="miss">MISS</td>'
-    return '<td class="na">no tolerance</td>'
+#: verdict of a comparison: (CSS class of its cell, text)
+_VERDICTS = {True: ("ok", "within"), False: ("miss", "MISS"), None: ("na", "no tolerance")}
+
+def _template():
+    """The report's Jinja2 template (``thesis/templates/report.html``), escaping every value."""
+    from jinja2 import Environment, PackageLoader, StrictUndefined, select_autoescape
+
+    env = Environment(loader=PackageLoader("softlanding.thesis", "templates"),
+                      autoescape=select_autoescape(["html"]), undefined=StrictUndefined,
+                      keep_trailing_newline=True)
+    return env.get_template("report.html")
 
 
-_CSS = """
-body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;max-width:1100px;margin:2em auto;
-padding:0 1em;color:#222;line-height:1.4}
-table{border-collapse:collapse;margin:0.6em 0 1.2em 0;font-size:0.92em}
-td,th{border:1px solid #ccc;padding:3px 7px;text-align:left;vertical-align:top}
-th{background:#f3f3f3} td.ok{background:#e5f6e5} td.miss{background:#fbe3e3;font-weight:bold}
-td.na{color:#777} .failed{background:#fbe3e3;padding:0.6em;border-left:4px solid #c00}
-figure{margin:1em 0;border:1px solid #ddd;padding:0.6em} figure img{max-width:100%}
-figcaption{font-size:0.92em} pre{white-space:pre-wrap;font-size:0.85em;background:#f7f7f7;padding:0.5em}
-nav a{margin-right:1em}
-"""
-
-_CHECK_JS = """
-<script>
-window.addEventListener('load', function () {
-  var imgs = document.querySelectorAll('img');
-  var bad = [];
-  imgs.forEach(function (im) { if (!(im.complete && im.naturalWidth > 0)) bad.push(im.getAttribute('alt')); });
-  var anchors = document.querySelectorAll('a[href^="#"]');
-  var broken = [];
-  anchors.forEach(function (a) { var id = a.getAttribute('href').slice(1); if (!document.getElementById(id)) broken.push(id); });
-  var d = document.getElementById('render-check');
-  d.setAttribute('data-images', imgs.length);
-  d.setAttribute('data-bad-images', bad.join('|'));
-  d.setAttribute('data-broken-anchors', broken.join('|'));
-  d.setAttribute('data-done', '1');
-});
-</script>
-"""
+def _study_context(o: StudyOutcome, out: Path) -> dict:
+    """What the template shows of one study: its comparison rows, figures and tables."""
+    rows = []
+    for c in o.comparisons:
+        d = c.relative_difference
+        tol = {"relative": f"±{c.tolerance * 100:g} %" if c.tolerance is not None else "—",
+               "at_most": "ours ≤ thesis", "at_least": "ours ≥ thesis", "equal": "same finding",
+               "none": "—"}.get(c.criterion, "—")
+        verdict_class, verdict = _VERDICTS[c.within if isinstance(c.within, bool) else None]
+        rows.append({"quantity": c.quantity, "thesis": _fmt(c.thesis), "ours": _fmt(c.ours), "unit": c.unit,
+                     "difference": "—" if d is None else f"{d * 100:+.1f} %", "tolerance": tol,
+                     "verdict_class": verdict_class, "verdict": verdict, "note": c.note})
+    figures = []
+    for f in o.figures:
+        try:
+            data = base64.b64encode((out / f.png).read_bytes()).decode("ascii")
+        except OSError:
+            data = None
+        verdict = {True: "the same conclusion holds", False: "the conclusion does NOT hold",
+                   None: "no conclusion to compare"}[f.conclusion_holds]
+        figures.append({"data": data, "alt": o.key + "/" + f.key, "png": f.png, "svg": f.svg,
+                        "thesis_figure": f.thesis_figure, "thesis_shows": f.thesis_shows, "verdict": verdict,
+                        "note": f.note})
+    return {"outcome": o, "rows": rows, "figures": figures, "tables": list(o.tables.items())}
 
 
 def write_report(run: ReproduceRun) -> Path:
-    """Write ``report.html`` and ``results.json`` for a finished (or partly finished) run."""
+    """Write ``report.html`` (the Jinja2 template ``thesis/templates/report.html``, every value
+    escaped) and ``results.json`` for a finished (or partly finished) run."""
     out = run.out_dir
     comps = run.comparisons()
     n_within = sum(1 for c in comps if c.within is True)
@@ -314,71 +315,17 @@ def write_report(run: ReproduceRun) -> Path:
     figs = [(o, f) for o in run.outcomes for f in o.figures]
     n_hold = sum(1 for _, f in figs if f.conclusion_holds is True)
     n_not = sum(1 for _, f in figs if f.conclusion_holds is False)
-    chapters = []
+    chapters: list[dict] = []
     for o in run.outcomes:
-        if o.chapter not in chapters:
-            chapters.append(o.chapter)
-    h = ["<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
-         "<title>softlanding: reproduction of the thesis' simulated results</title>",
-         f"<style>{_CSS}</style></head><body>",
-         "<h1>Reproduction of the thesis' simulated results</h1>",
-         f"<p>Run size <b>{run.size}</b>, {len(run.outcomes)} studies, wall time {run.wall_time:.1f} s "
-         f"(cached studies count with the time they took when run). Generated {time.strftime('%Y-%m-%d %H:%M:%S')} "
-         f"by <code>softlanding reproduce</code>.</p>",
-         f"<p><b>{n_within}</b> published numbers within their tolerance, <b>{n_miss}</b> outside "
-         f"(marked MISS), {len(comps) - n_within - n_miss} without a stated tolerance; "
-         f"{n_hold} figures reach the thesis' conclusion, {n_not} do not. "
-         f"{len(run.failed)} studies failed.</p>",
-         "<nav>" + "".join(f"<a href='#ch-{html.escape(c)}'>Chapter {html.escape(c)}</a>" for c in chapters)
-         + ("<a href='#failures'>Failures</a>" if run.failed else "") + "</nav>"]
-    if run.failed:
-        h.append("<h2 id='failures'>Failures</h2>")
-        for o in run.failed:
-            h.append(f"<div class='failed'><b>{html.escape(o.key)}</b> ({html.escape(o.title)}):"
-                     f"<pre>{html.escape(o.message)}</pre></div>")
-    for ch in chapters:
-        h.append(f"<h2 id='ch-{html.escape(ch)}'>Chapter {html.escape(ch)}</h2>")
-        for o in run.outcomes:
-            if o.chapter != ch:
-                continue
-            h.append(f"<h3 id='st-{html.escape(o.key)}'>{html.escape(o.title)}</h3>")
-            h.append(f"<p><small>study <code>{html.escape(o.key)}</code>, {o.status}, "
-                     f"{o.wall_time:.1f} s{' (cached)' if o.cached else ''}</small></p>")
-            if o.status != "ok":
-                h.append(f"<div class='failed'>This study failed: <pre>{html.escape(o.message)}</pre></div>")
-            if o.comparisons:
-                h.append("<table><tr><th>quantity</th><th>thesis</th><th>ours</th><th>unit</th>"
-                         "<th>rel. diff.</th><th>tolerance</th><th>verdict</th><th>note</th></tr>")
-                for c in o.comparisons:
-                    d = c.relative_difference
-                    tol = {"relative": f"±{c.tolerance * 100:g} %" if c.tolerance is not None else "—",
-                           "at_most": "ours ≤ thesis", "at_least": "ours ≥ thesis", "equal": "same finding",
-                           "none": "—"}.get(c.criterion, "—")
-                    h.append(f"<tr><td>{html.escape(c.quantity)}</td><td>{_fmt(c.thesis)}</td><td>{_fmt(c.ours)}</td>"
-                             f"<td>{html.escape(c.unit)}</td><td>{'—' if d is None else f'{d * 100:+.1f} %'}</td>"
-                             f"<td>{tol}</td>{_verdict(c.within)}<td>{html.escape(c.note)}</td></tr>")
-                h.append("</table>")
-            for f in o.figures:
-                src = out / f.png
-                try:
-                    b64 = base64.b64encode(src.read_bytes()).decode("ascii")
-                    img = f"<img alt='{html.escape(o.key + '/' + f.key)}' src='data:image/png;base64,{b64}'>"
-                except OSError:
-                    img = f"<p class='failed'>figure file {html.escape(f.png)} is missing</p>"
-                verdict = {True: "the same conclusion holds", False: "the conclusion does NOT hold",
-                           None: "no conclusion to compare"}[f.conclusion_holds]
-                h.append(f"<figure>{img}<figcaption><b>{html.escape(f.thesis_figure)}</b> in the thesis shows: "
-                         f"{html.escape(f.thesis_shows)} — <b>{verdict}</b>. {html.escape(f.note)} "
-                         f"[<a href='{html.escape(f.svg)}'>SVG</a>]</figcaption></figure>")
-            if o.tables:
-                h.append("<p>Raw results: " + ", ".join(
-                    f"<a href='{html.escape(p)}'>{html.escape(n)}.csv</a>" for n, p in o.tables.items()) + "</p>")
-    h.append("<div id='render-check'></div>")
-    h.append(_CHECK_JS)
-    h.append("</body></html>")
+        if not chapters or all(ch["name"] != o.chapter for ch in chapters):
+            chapters.append({"name": o.chapter, "studies": []})
+        next(ch for ch in chapters if ch["name"] == o.chapter)["studies"].append(_study_context(o, out))
+    text = _template().render(run=run, generated=time.strftime("%Y-%m-%d %H:%M:%S"),
+                              n_within=n_within, n_miss=n_miss, n_none=len(comps) - n_within - n_miss,
+                              n_hold=n_hold, n_not=n_not, chapters=chapters)
     report = out / "report.html"
     tmp = report.with_suffix(".html.tmp")
-    tmp.write_text("\n".join(h), encoding="utf-8")
+    tmp.write_text(text, encoding="utf-8")
     os.replace(tmp, report)
     results = {"size": run.size, "wall_time": run.wall_time, "ok": run.ok,
                "studies": [o.as_dict() for o in run.outcomes]}
