@@ -284,3 +284,40 @@ def test_hysteresis_loops_figure(fk_loop, tmp_path):
     np.testing.assert_array_equal(ax.lines[1].get_xdata(), loop["model_current"])
     np.testing.assert_array_equal(ax.lines[1].get_ydata(), 1e6 * loop["model_flux"])
     assert ax.get_title() == "RAM-FK: wNRMSE φ 0.10 %, ι 0.20 %"
+
+
+# ------------------------------------------------------------------------------------ ax=
+def test_every_plot_function_draws_into_the_callers_axes_when_asked():
+    names = [n for n in plotting.__all__ if n.startswith("plot_") and n != "plot_image"]
+    missing = [n for n in names if "ax" not in inspect.signature(getattr(plotting, n)).parameters]
+    assert not missing, f"plot functions without ax=: {missing}"
+
+
+def test_axes_for_takes_the_callers_axes_and_refuses_a_wrong_count():
+    from matplotlib.figure import Figure
+
+    from softlanding.errors import ParameterError
+
+    fig = Figure()
+    grid = fig.subplots(2, 3)
+    got_fig, axes = plotting.axes_for(2, 3, ax=grid)
+    assert got_fig is fig and axes.shape == (2, 3) and axes[1, 2] is grid[1, 2]
+    got_fig, one = plotting.axes_for(ax=grid[0, 0])
+    assert got_fig is fig and one is grid[0, 0]
+    _, row = plotting.axes_for(1, 3, ax=list(grid[0]))
+    assert row.shape == (3,)
+    with pytest.raises(ParameterError, match="ax: this plot draws 5 x 1"):
+        plotting.axes_for(5, 1, ax=grid)
+    with pytest.raises(ParameterError, match="ax"):
+        plotting.axes_for(ax="not axes")
+
+
+def test_plot_simulation_composes_into_a_larger_figure():
+    from matplotlib.figure import Figure
+
+    r = simulate(preset("thesis-table-3.1"), 50.0, operation="making")
+    fig = Figure(figsize=(12, 10))
+    grid = fig.subplots(5, 2)
+    out = plotting.plot_simulation([r], ax=grid[:, 0])  # the left column; the right one stays the caller's
+    assert out is fig
+    assert all(len(a.lines) > 0 for a in grid[:, 0]) and all(len(a.lines) == 0 for a in grid[:, 1])

@@ -7,19 +7,20 @@
 * :mod:`.estimation` - estimates, the core fit, the reference cycle, estimation sweeps;
 * :mod:`.identification` - the gap fit and hysteresis loops of fitted core models;
 * :mod:`.montecarlo` - histograms of open-loop Monte Carlo studies;
-* :mod:`.base` - figure creation (:func:`subplots`) and :func:`save_figure`.
+* :mod:`.base` - figure creation (:func:`subplots`, :func:`axes_for`) and :func:`save_figure`.
 
 The functions draw what they are given (result objects, dicts and arrays; anything that is not
 drawing is done by the caller or by the result's own methods) and import nothing of softlanding
 but its exceptions — not even for type annotations (the result classes are named in the
 docstrings), so that every other layer may call them and ``SimulationResult.plot()`` closes no
 import cycle. Each returns a
-:class:`matplotlib.figure.Figure` and saves it when given a ``path``; no backend is selected and
+:class:`matplotlib.figure.Figure` and saves it when given a ``path``; each draws into the caller's
+axes when given ``ax=`` (so figures compose); no backend is selected and
 no pyplot state is kept, so they work headless and in notebooks alike. matplotlib is imported
 when the first figure is made.
 """
 
-from .base import plot_image, save_figure, subplots
+from .base import axes_for, plot_image, save_figure, subplots
 from .control import (
     plot_closed_loop_states,
     plot_normalized_costs,
@@ -50,6 +51,7 @@ from .montecarlo import plot_open_loop_case, plot_open_loop_histograms
 from .simulation import plot_model_responses, plot_simulation
 
 __all__ = [
+    "axes_for",
     "plot_closed_loop_states",
     "plot_core_fit",
     "plot_eos_pos",

@@ -27,6 +27,40 @@ def subplots(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float] | N
     return fig, fig.subplots(nrows, ncols, **kwargs)
 
 
+def axes_for(nrows: int = 1, ncols: int = 1, *, ax=None, figsize: tuple[float, float] | None = None,
+             squeeze: bool = True, **kwargs):
+    """The figure and axes a plot function draws in: a new figure (as :func:`subplots`), or the
+    caller's ``ax`` so that figures compose.
+
+    ``ax`` is one :class:`matplotlib.axes.Axes` for a one-panel plot, or a sequence (or array) of
+    ``nrows * ncols`` axes, filled row by row; the figure they belong to is returned (layout
+    keywords such as ``sharex`` apply only to a new figure). Returns ``(figure, axes)`` shaped as
+    :func:`subplots` shapes them.
+    """
+    if ax is None:
+        return subplots(nrows, ncols, figsize=figsize, squeeze=squeeze, **kwargs)
+    import numpy as np
+
+    from ..errors import ParameterError
+
+    flat = np.empty(1, dtype=object)
+    flat[0] = ax
+    if isinstance(ax, (list, tuple, np.ndarray)):
+        flat = np.empty(len(np.ravel(np.asarray(ax, dtype=object))), dtype=object)
+        flat[:] = list(np.ravel(np.asarray(ax, dtype=object)))
+    if flat.size != nrows * ncols or not all(hasattr(a, "figure") and hasattr(a, "plot") for a in flat):
+        raise ParameterError(f"ax: this plot draws {nrows} x {ncols} panel(s); give {nrows * ncols} matplotlib "
+                             f"Axes (got {flat.size} object(s)), or none for a new figure")
+    grid = flat.reshape(nrows, ncols)
+    fig = grid[0, 0].figure
+    if squeeze:
+        if nrows * ncols == 1:
+            return fig, grid[0, 0]
+        if nrows == 1 or ncols == 1:
+            return fig, grid.ravel()
+    return fig, grid
+
+
 def save_figure(fig: Figure, path=None, dpi: float | None = 120) -> Figure:
     """Write ``fig`` to ``path`` (folders created; the format follows the suffix) and return it.
 

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
-from .base import save_figure, subplots
+from .base import axes_for, save_figure
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -16,15 +16,18 @@ OPERATIONS = ("making", "breaking")
 
 
 # ------------------------------------------------------------------------------- run-to-run
-def plot_running_cost(summaries: Mapping[str, Mapping], path=None, title: str = "") -> Figure:
+def plot_running_cost(summaries: Mapping[str, Mapping], path=None, title: str = "", ax=None) -> Figure:
     """Fig. 4.2-style plot: mean and 25-75 % band of the running average cost ψ̄ (4.76) against
     the commutation, one line per search, making and breaking.
 
     ``summaries[search][operation]`` holds the lists ``mean``, ``p25``, ``p75`` of
     :func:`softlanding.thesis.chapter4.summarize`; the key ``"baseline"`` is labelled optuna
     TPE, other alphabetic keys R2R-<KEY>, the rest as given. Saved at 120 dpi.
+
+    ``ax``: draw in these axes instead of a new figure (see
+    :func:`~softlanding.plotting.base.axes_for`); their figure is returned.
     """
-    fig, axes = subplots(1, 2, figsize=(10, 4))
+    fig, axes = axes_for(1, 2, figsize=(10, 4), ax=ax)
     for ax, op in zip(axes, OPERATIONS):
         for name, s in summaries.items():
             m = np.asarray(s[op]["mean"])
@@ -41,14 +44,17 @@ def plot_running_cost(summaries: Mapping[str, Mapping], path=None, title: str = 
     return save_figure(fig, path)
 
 
-def plot_normalized_costs(improvements: Mapping[str, Mapping], path=None, title: str = "") -> Figure:
+def plot_normalized_costs(improvements: Mapping[str, Mapping], path=None, title: str = "", ax=None) -> Figure:
     """Fig. 4.3-style histograms of normalized making costs for the first N commutations, per search.
 
     ``improvements[search][N]`` holds ``normalized`` (the costs) and ``improvement`` of
     :func:`softlanding.thesis.chapter4.improvements`. Saved at 110 dpi.
+
+    ``ax``: draw in these axes instead of a new figure (see
+    :func:`~softlanding.plotting.base.axes_for`); their figure is returned.
     """
     Ns = sorted({N for v in improvements.values() for N in v})
-    fig, axes = subplots(1, len(Ns), figsize=(3.2 * len(Ns), 3.4), squeeze=False)
+    fig, axes = axes_for(1, len(Ns), figsize=(3.2 * len(Ns), 3.4), squeeze=False, ax=ax)
     bins = np.linspace(0, 1.5, 31)
     for ax, N in zip(axes[0], Ns):
         for name, v in improvements.items():
@@ -64,12 +70,15 @@ def plot_normalized_costs(improvements: Mapping[str, Mapping], path=None, title:
     return save_figure(fig, path, dpi=110)
 
 
-def plot_references_and_currents(parametrizations: Mapping[str, Any], path=None) -> Figure:
+def plot_references_and_currents(parametrizations: Mapping[str, Any], path=None, ax=None) -> Figure:
     """Fig. 4.1: desired position trajectories and nominal (χ = 0) current signals of the
     run-to-run input function (4.57)-(4.59), ``parametrizations[operation]``
     (:class:`~softlanding.control.flatness.CurrentParametrization`, whose ``motion_current``
-    gives the current)."""
-    fig, axes = subplots(2, 2, figsize=(10, 5.5), sharex="col")
+    gives the current).
+
+    ``ax``: draw in these axes instead of a new figure (see
+    :func:`~softlanding.plotting.base.axes_for`); their figure is returned."""
+    fig, axes = axes_for(2, 2, figsize=(10, 5.5), sharex="col", ax=ax)
     for c, op in enumerate(OPERATIONS):
         p = parametrizations[op]
         ref = p.reference
@@ -86,18 +95,21 @@ def plot_references_and_currents(parametrizations: Mapping[str, Any], path=None)
     return save_figure(fig, path)
 
 
-def plot_sensitivities(histories: Mapping, which: str = "G", path=None) -> Figure:
+def plot_sensitivities(histories: Mapping, which: str = "G", path=None, ax=None) -> Figure:
     """Figs. C.1, C.3, C.5 (``which="G"``: sensitivities ∇U(t) before each removal) or C.2, C.4,
     C.6 (``which="error"``: ∇U_j − ∇U χ_\\j of each removed variable, with ±χ_tol) of
     Algorithm 4.4.
 
     ``histories[operation] = (times, passes)`` from
     :func:`~softlanding.control.reduction.sensitivity_history`; ``histories["tolerance"]`` [A].
+
+    ``ax``: draw in these axes instead of a new figure (see
+    :func:`~softlanding.plotting.base.axes_for`); their figure is returned.
     """
     tol = histories.get("tolerance")
     n = max(len(h[1]) - (1 if which == "error" else 0) for k, h in histories.items() if k in OPERATIONS)
     n = min(n, 3)
-    fig, axes = subplots(n, 2, figsize=(11, 3.0 * n), squeeze=False, sharex="col")
+    fig, axes = axes_for(n, 2, figsize=(11, 3.0 * n), squeeze=False, sharex="col", ax=ax)
     for c, op in enumerate(OPERATIONS):
         t, passes = histories[op]
         for r in range(n):
@@ -128,15 +140,18 @@ def plot_sensitivities(histories: Mapping, which: str = "G", path=None) -> Figur
 
 
 # ------------------------------------------------------------------------------- sliding mode
-def plot_reference_signals(signals: Mapping[float, Mapping], path=None) -> Figure:
+def plot_reference_signals(signals: Mapping[float, Mapping], path=None, ax=None) -> Figure:
     """Figure of the kind of Fig. 5.2: z_ref, F_mag,ref, v_ref, |B_a(x_ref)|, a_ref, |u_ref|
     against t/τ_mov, one line per motion duration.
 
     ``signals[tau_mov]`` is :func:`softlanding.control.sliding_mode.reference_signals` of the
     quintic cycle of that duration [s] (see
     :func:`softlanding.thesis.chapter5.reference_signal_sets`). Saved at the figure's dpi.
+
+    ``ax``: draw in these axes instead of a new figure (see
+    :func:`~softlanding.plotting.base.axes_for`); their figure is returned.
     """
-    fig, ax = subplots(3, 2, figsize=(10, 8), sharex=True)
+    fig, ax = axes_for(3, 2, figsize=(10, 8), sharex=True, ax=ax)
     panels = [("z_ref", 1e3, "z_ref [mm]"), ("F_mag_ref", 1.0, "F_mag,ref [N]"), ("v_ref", 1.0, "v_ref [m/s]"),
               ("B_a", 1.0, "|B_a(x_ref)| [m/(s³ V)]"), ("a_ref", 1.0, "a_ref [m/s²]"), ("u_ref", 1.0, "|u_ref| [V]")]
     for tau, sig in signals.items():
@@ -154,13 +169,16 @@ def plot_reference_signals(signals: Mapping[float, Mapping], path=None) -> Figur
     return save_figure(fig, path, dpi=None)
 
 
-def plot_sampling_sweep(sweep: Mapping, path=None) -> Figure:
+def plot_sampling_sweep(sweep: Mapping, path=None, ax=None) -> Figure:
     """Figure of the kind of Fig. 5.3: v_c,eq (5.42) of making and breaking against T_s, with the
     uncontrolled impacts as horizontal lines; ``sweep`` as returned by
-    :func:`softlanding.thesis.chapter5.sampling_rate_sweep`. Saved at the figure's dpi."""
+    :func:`softlanding.thesis.chapter5.sampling_rate_sweep`. Saved at the figure's dpi.
+
+    ``ax``: draw in these axes instead of a new figure (see
+    :func:`~softlanding.plotting.base.axes_for`); their figure is returned."""
     rows = sweep["rows"]
     Ts = np.array([r["sample_period"] for r in rows]) * 1e6
-    fig, ax = subplots(figsize=(6.5, 4.2))
+    fig, ax = axes_for(figsize=(6.5, 4.2), ax=ax)
     for key, label, color in (("v_c_eq_making", "making", "C0"), ("v_c_eq_breaking", "breaking", "C1")):
         y = np.array([r[key] for r in rows], dtype=float)
         ax.loglog(Ts, np.where(y > 0, y, np.nan), "o-", color=color, label=f"{label}, SMC")
@@ -177,7 +195,7 @@ def plot_sampling_sweep(sweep: Mapping, path=None) -> Figure:
     return save_figure(fig, path, dpi=None)
 
 
-def plot_closed_loop_states(results: Mapping, path=None, title: str | None = None) -> Figure:
+def plot_closed_loop_states(results: Mapping, path=None, title: str | None = None, ax=None) -> Figure:
     """Figure of the kind of Fig. 5.4: z (with z_ref), v (with v_ref), φ and u against time for a
     few closed-loop runs, the impacts marked. Saved at the figure's dpi.
 
@@ -188,8 +206,11 @@ def plot_closed_loop_states(results: Mapping, path=None, title: str | None = Non
     path : str or Path, optional
     title : str, optional
         Heading of the top panel.
+    ax : matplotlib Axes or sequence of Axes, optional
+        Draw in these axes instead of a new figure (see
+        :func:`~softlanding.plotting.base.axes_for`); their figure is returned.
     """
-    fig, ax = subplots(4, 1, figsize=(8, 9), sharex=True)
+    fig, ax = axes_for(4, 1, figsize=(8, 9), sharex=True, ax=ax)
     first = True
     for i, (T_s, r) in enumerate(sorted(results.items())):
         lab = f"T_s = {T_s * 1e6:g} µs"
@@ -220,14 +241,17 @@ def plot_closed_loop_states(results: Mapping, path=None, title: str | None = Non
     return save_figure(fig, path, dpi=None)
 
 
-def plot_session(session: Mapping, path=None, names: Mapping[str, list] | None = None) -> Figure:
+def plot_session(session: Mapping, path=None, names: Mapping[str, list] | None = None, ax=None) -> Figure:
     """A live R2R session so far: cost ψ per commutation, its running average (4.76) and the best
     so far (top), and the decision vector χ per commutation (bottom), making and breaking.
 
     ``session`` is :func:`softlanding.control.session.read_session`; ``names[operation]`` labels
     the decision components (default χ_1 ...). Saved at 120 dpi.
+
+    ``ax``: draw in these axes instead of a new figure (see
+    :func:`~softlanding.plotting.base.axes_for`); their figure is returned.
     """
-    fig, axes = subplots(2, 2, figsize=(11, 7), sharex="col")
+    fig, axes = axes_for(2, 2, figsize=(11, 7), sharex="col", ax=ax)
     for col, op in enumerate(OPERATIONS):
         d = session["operations"][op]
         j = np.asarray(d["commutation"]) + 1

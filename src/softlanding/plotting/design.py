@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
-from .base import save_figure, subplots
+from .base import axes_for, save_figure
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -16,10 +16,13 @@ OPERATIONS = ("making", "breaking")
 
 
 def plot_optimal_trajectories(trajectories: Sequence[Any], path=None,
-                              title: str | None = None) -> Figure:
+                              title: str | None = None, ax=None) -> Figure:
     """Fig. 3.3-style figure: u, ι and h# ((3.44), (3.43)), a_b,sat, v, z against time, one line
-    per trajectory (:class:`~softlanding.design.optimal.OptimalTrajectory`); saved to ``path`` if given."""
-    fig, axes = subplots(5, 1, figsize=(7, 10), sharex=True)
+    per trajectory (:class:`~softlanding.design.optimal.OptimalTrajectory`); saved to ``path`` if given.
+
+    ``ax``: draw in these axes instead of a new figure (see
+    :func:`~softlanding.plotting.base.axes_for`); their figure is returned."""
+    fig, axes = axes_for(5, 1, figsize=(7, 10), sharex=True, ax=ax)
     for tr in trajectories:
         lab = f"{tr.method.upper()} {tr.operation}"
         tm = tr.time * 1e3
@@ -41,11 +44,14 @@ def plot_optimal_trajectories(trajectories: Sequence[Any], path=None,
     return save_figure(fig, path)
 
 
-def plot_full_cycle_signal(cycle: Any, path=None, title: str | None = None) -> Figure:
+def plot_full_cycle_signal(cycle: Any, path=None, title: str | None = None, ax=None) -> Figure:
     """Fig. 3.6-style figure of one full-cycle signal: voltage and current with the interval
     boundaries (take-off, end of the optimized interval), and the nominal position
-    (``cycle``: a :class:`~softlanding.design.fullcycle.FullCycleSignal`)."""
-    fig, axes = subplots(3, 1, figsize=(7, 7), sharex=True)
+    (``cycle``: a :class:`~softlanding.design.fullcycle.FullCycleSignal`).
+
+    ``ax``: draw in these axes instead of a new figure (see
+    :func:`~softlanding.plotting.base.axes_for`); their figure is returned."""
+    fig, axes = axes_for(3, 1, figsize=(7, 7), sharex=True, ax=ax)
     tm = cycle.time * 1e3
     axes[0].plot(tm, cycle.voltage)
     axes[1].plot(tm, cycle.current)
@@ -62,14 +68,17 @@ def plot_full_cycle_signal(cycle: Any, path=None, title: str | None = None) -> F
     return save_figure(fig, path)
 
 
-def plot_eos_pos(trajectories: Mapping[str, Mapping[str, Any]], path=None) -> Figure:
+def plot_eos_pos(trajectories: Mapping[str, Mapping[str, Any]], path=None, ax=None) -> Figure:
     """Fig. 3.3: position, velocity, flux, voltage and current of EOS and POS, making and breaking.
 
     ``trajectories[operation][method]`` is an :class:`~softlanding.design.optimal.OptimalTrajectory`.
+
+    ``ax``: draw in these axes instead of a new figure (see
+    :func:`~softlanding.plotting.base.axes_for`); their figure is returned.
     """
     rows = (("z", 1e3, "z [mm]"), ("v", 1.0, "v [m/s]"), ("phi", 1e6, "φ [µWb]"), ("u", 1.0, "u [V]"),
             ("i", 1.0, "ι [A]"))
-    fig, axes = subplots(len(rows), 2, figsize=(10, 11), sharex="col")
+    fig, axes = axes_for(len(rows), 2, figsize=(10, 11), sharex="col", ax=ax)
     for c, op in enumerate(OPERATIONS):
         for method, tr in trajectories[op].items():
             for r, (name, scale, label) in enumerate(rows):
@@ -83,10 +92,13 @@ def plot_eos_pos(trajectories: Mapping[str, Mapping[str, Any]], path=None) -> Fi
     return save_figure(fig, path)
 
 
-def plot_full_cycles(cycles: Mapping[str, Mapping[str, Any]], path=None) -> Figure:
+def plot_full_cycles(cycles: Mapping[str, Mapping[str, Any]], path=None, ax=None) -> Figure:
     """Fig. 3.6: full-cycle open-loop voltage and current signals, ``cycles[method][operation]``
-    (:class:`~softlanding.design.fullcycle.FullCycleSignal`), with the optimized interval shaded."""
-    fig, axes = subplots(2, 2, figsize=(10, 6), sharex="col")
+    (:class:`~softlanding.design.fullcycle.FullCycleSignal`), with the optimized interval shaded.
+
+    ``ax``: draw in these axes instead of a new figure (see
+    :func:`~softlanding.plotting.base.axes_for`); their figure is returned."""
+    fig, axes = axes_for(2, 2, figsize=(10, 6), sharex="col", ax=ax)
     for c, op in enumerate(OPERATIONS):
         for method, by_op in cycles.items():
             cy = by_op[op]
@@ -105,15 +117,18 @@ def plot_full_cycles(cycles: Mapping[str, Mapping[str, Any]], path=None) -> Figu
     return save_figure(fig, path)
 
 
-def plot_sigma_z_sweep(sweep: Mapping, path=None) -> Figure:
+def plot_sigma_z_sweep(sweep: Mapping, path=None, ax=None) -> Figure:
     """Fig. 3.5: E[|V_c|] (top) and E[|A_b|] (bottom) of EOS and POS against σ_z.
 
     ``sweep`` as returned by :func:`softlanding.thesis.chapter3.sigma_z_sweep`: ``sigma_z`` [m]
     and, per operation and method, the lists ``expected_contact_velocity`` [m/s] and
     ``expected_bounced_acceleration`` [m/s²].
+
+    ``ax``: draw in these axes instead of a new figure (see
+    :func:`~softlanding.plotting.base.axes_for`); their figure is returned.
     """
     ops = [op for op in OPERATIONS if op in sweep]
-    fig, axes = subplots(2, len(ops), figsize=(5 * len(ops), 6.5), squeeze=False)
+    fig, axes = axes_for(2, len(ops), figsize=(5 * len(ops), 6.5), squeeze=False, ax=ax)
     s = np.asarray(sweep["sigma_z"])
     for j, op in enumerate(ops):
         for m, style in (("eos", "s--"), ("pos", "o-")):
@@ -133,13 +148,16 @@ def plot_sigma_z_sweep(sweep: Mapping, path=None) -> Figure:
     return save_figure(fig, path)
 
 
-def plot_phase_portraits(portraits: Mapping, path=None) -> Figure:
+def plot_phase_portraits(portraits: Mapping, path=None, ax=None) -> Figure:
     """Fig. 3.4: v(z) (top), a_b,sat(z) (middle) and the contact-position density ρ_Zc(z)
     (3.57) (bottom) around μ_z, making left, breaking right.
 
     ``portraits`` as returned by :func:`softlanding.thesis.chapter3.phase_portraits`.
+
+    ``ax``: draw in these axes instead of a new figure (see
+    :func:`~softlanding.plotting.base.axes_for`); their figure is returned.
     """
-    fig, axes = subplots(3, 2, figsize=(10, 8.5), sharex="col")
+    fig, axes = axes_for(3, 2, figsize=(10, 8.5), sharex="col", ax=ax)
     for j, op in enumerate(OPERATIONS):
         d = portraits[op]
         mu = d["mu_z"]

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
-from .base import save_figure, subplots
+from .base import axes_for, save_figure
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -16,12 +16,15 @@ if TYPE_CHECKING:
 OPERATIONS = ("making", "breaking")
 
 
-def plot_estimate(result: Any, path=None, title: str | None = None) -> Figure:
+def plot_estimate(result: Any, path=None, title: str | None = None, ax=None) -> Figure:
     """Estimated position (±2σ band, the forward EKF pass of a smoother, the true position if
     the record has it), velocity and the contact state q against time; saved at 120 dpi
-    (``result``: an :class:`~softlanding.estimation.filters.EstimationResult`)."""
+    (``result``: an :class:`~softlanding.estimation.filters.EstimationResult`).
+
+    ``ax``: draw in these axes instead of a new figure (see
+    :func:`~softlanding.plotting.base.axes_for`); their figure is returned."""
     t = result.time * 1e3
-    fig, ax = subplots(3, 1, figsize=(9, 8), sharex=True)
+    fig, ax = axes_for(3, 1, figsize=(9, 8), sharex=True, ax=ax)
     ax[0].fill_between(t, (result.position - 2 * result.position_std) * 1e3,
                        (result.position + 2 * result.position_std) * 1e3, color="C0", alpha=0.25, lw=0, label="±2σ")
     ax[0].plot(t, result.position * 1e3, "C0", label=result.estimator.upper())
@@ -52,7 +55,7 @@ def plot_estimate(result: Any, path=None, title: str | None = None) -> Figure:
 
 
 def plot_core_fit(fit: Any, model: Any, z_norm, flux_linkage, current, path=None,
-                  time=None) -> Figure:
+                  time=None, ax=None) -> Figure:
     """Figure of the core fit (6.40): core current ι − R_g# λ against λ (reference loop and the
     fitted R_c# λ), and the current of the reference against h#(z#_ref, λ_ref, 0) (6.2) with the
     fitted constants; saved at 120 dpi.
@@ -68,12 +71,15 @@ def plot_core_fit(fit: Any, model: Any, z_norm, flux_linkage, current, path=None
         Reference normalized position z#, flux linkage λ [Wb] and current [A].
     time : array_like, optional
         Sample times [s]; the abscissa of the right panel is the sample index without it.
+    ax : matplotlib Axes or sequence of Axes, optional
+        Draw in these axes instead of a new figure (see
+        :func:`~softlanding.plotting.base.axes_for`); their figure is returned.
     """
     zs = np.asarray(z_norm, dtype=float)
     lam = np.asarray(flux_linkage, dtype=float)
     cur = np.asarray(current, dtype=float)
     m = fit.apply(model)
-    fig, ax = subplots(1, 2, figsize=(10, 4))
+    fig, ax = axes_for(1, 2, figsize=(10, 4), ax=ax)
     ax[0].plot(lam * 1e3, (cur - model.gap_reluctance(zs) * lam) * 1e3, ".", ms=2, label="reference (RAM-JA)")
     grid = np.linspace(0.0, float(np.max(np.abs(lam))), 200)
     ax[0].plot(grid * 1e3, m.core_reluctance(grid) * grid * 1e3, "-",
@@ -93,13 +99,16 @@ def plot_core_fit(fit: Any, model: Any, z_norm, flux_linkage, current, path=None
     return save_figure(fig, path)
 
 
-def plot_reference_cycle(reference, path=None) -> Figure:
+def plot_reference_cycle(reference, path=None, ax=None) -> Figure:
     """Fig. 6.2: position, current, velocity, contact state, φ-F_c loop and voltage of the
     RAM-JA reference cycle (the ``dense`` signals of a
-    :class:`softlanding.thesis.chapter6.ReferenceCycle`); saved at 120 dpi."""
+    :class:`softlanding.thesis.chapter6.ReferenceCycle`); saved at 120 dpi.
+
+    ``ax``: draw in these axes instead of a new figure (see
+    :func:`~softlanding.plotting.base.axes_for`); their figure is returned."""
     D = reference.dense
     t = D["time"] * 1e3
-    fig, ax = subplots(3, 2, figsize=(11, 8))
+    fig, ax = axes_for(3, 2, figsize=(11, 8), ax=ax)
     motion = D["contact"] == 2
     ax[0, 0].plot(t, D["position"] * 1e3, "C0", lw=1)
     ax[0, 0].plot(t[motion], D["position"][motion] * 1e3, "C0.", ms=1.5)
@@ -123,11 +132,14 @@ def plot_reference_cycle(reference, path=None) -> Figure:
     return save_figure(fig, path)
 
 
-def plot_estimation_sweep(results: Sequence, path=None) -> Figure:
+def plot_estimation_sweep(results: Sequence, path=None, ax=None) -> Figure:
     """Fig. 6.3: mean NRMSE (6.52) of position and velocity against Δε, per operation and
     estimator, from each result's ``delta_eps`` and ``summary()`` (estimators in its order;
-    :class:`softlanding.thesis.chapter6.MonteCarloResult`); saved at 120 dpi."""
-    fig, ax = subplots(2, 2, figsize=(10, 7), sharex=True)
+    :class:`softlanding.thesis.chapter6.MonteCarloResult`); saved at 120 dpi.
+
+    ``ax``: draw in these axes instead of a new figure (see
+    :func:`~softlanding.plotting.base.axes_for`); their figure is returned."""
+    fig, ax = axes_for(2, 2, figsize=(10, 7), sharex=True, ax=ax)
     de = [r.delta_eps for r in results]
     summaries = [r.summary() for r in results]
     for qi, qn in enumerate(("position", "velocity")):
@@ -147,12 +159,15 @@ def plot_estimation_sweep(results: Sequence, path=None) -> Figure:
     return save_figure(fig, path)
 
 
-def plot_worst_case(worst: Mapping, path=None) -> Figure:
+def plot_worst_case(worst: Mapping, path=None, ax=None) -> Figure:
     """Fig. 6.4: position of the worst ERTSS run - reference, EKF and ERTSS; ``worst`` as returned
-    by :func:`softlanding.thesis.chapter6.worst_case_estimates`. Saved at 120 dpi."""
+    by :func:`softlanding.thesis.chapter6.worst_case_estimates`. Saved at 120 dpi.
+
+    ``ax``: draw in these axes instead of a new figure (see
+    :func:`~softlanding.plotting.base.axes_for`); their figure is returned."""
     rec = worst["record"]
     t = rec.time * 1e3
-    fig, ax = subplots(1, 1, figsize=(9, 4))
+    fig, ax = axes_for(1, 1, figsize=(9, 4), ax=ax)
     ax.plot(t, rec.position * 1e3, "k", lw=1.5, label="reference")
     ax.plot(t, worst["ekf"].position * 1e3, "C1", lw=1, label="EKF")
     ax.plot(t, worst["ertss"].position * 1e3, "C0--", lw=1, label="ERTSS")

@@ -7,20 +7,23 @@ from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
-from .base import save_figure, subplots
+from .base import axes_for, save_figure
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-def plot_gap_fit(table: Any, fit: Any, path=None) -> Figure:
+def plot_gap_fit(table: Any, fit: Any, path=None, ax=None) -> Figure:
     """Fig. 2.7: R_g and R_g' of the (FEM-like) table as markers, the fitted (2.30), (2.32) as
     lines (``fit.evaluate`` on 400 positions spanning the table); saved at 120 dpi. ``table`` is a
     :class:`~softlanding.identification.synthetic.GapTable`, ``fit`` a
-    :class:`~softlanding.identification.gap.GapFit`."""
+    :class:`~softlanding.identification.gap.GapFit`.
+
+    ``ax``: draw in these axes instead of a new figure (see
+    :func:`~softlanding.plotting.base.axes_for`); their figure is returned."""
     z = np.asarray(table.position)
     zz = np.linspace(z.min(), z.max(), 400)
     Rs, dRs = fit.evaluate(zz)
-    fig, axes = subplots(1, 2, figsize=(9, 3.6))
+    fig, axes = axes_for(1, 2, figsize=(9, 3.6), ax=ax)
     for ax, data, model, label, scale in ((axes[0], table.reluctance, Rs, r"$\mathcal{R}_g$ [1/µH]", 1e-6),
                                           (axes[1], table.derivative, dRs, r"$\mathcal{R}_g'$ [1/(µH mm)]", 1e-9)):
         ax.plot(1e3 * z, scale * np.asarray(data), "o", ms=4, mfc="none", label="table (generated geometry)")
@@ -36,7 +39,7 @@ def plot_gap_fit(table: Any, fit: Any, path=None) -> Figure:
 
 
 def plot_hysteresis_loops(fits: Mapping[str, Any], loops: Mapping[str, Mapping], path=None,
-                          title: str | None = None) -> Figure:
+                          title: str | None = None, ax=None) -> Figure:
     """Fig. 2.9-style ι-φ curves, one panel per fitted model: the record (flux estimate against
     current) and the fitted model, with the weighted NRMSE (2.100) of the fit; saved at 130 dpi.
 
@@ -49,8 +52,11 @@ def plot_hysteresis_loops(fits: Mapping[str, Any], loops: Mapping[str, Mapping],
         [A], ``record_flux`` [Wb], ``model_current``, ``model_flux``.
     title : str, optional
         Heading of the figure (e.g. the records' true core).
+    ax : matplotlib Axes or sequence of Axes, optional
+        Draw in these axes instead of a new figure (see
+        :func:`~softlanding.plotting.base.axes_for`); their figure is returned.
     """
-    fig, axes = subplots(1, len(fits), figsize=(4.2 * len(fits), 3.6), sharey=True)
+    fig, axes = axes_for(1, len(fits), figsize=(4.2 * len(fits), 3.6), sharey=True, ax=ax)
     axes = np.atleast_1d(axes)
     for ax, (m, f) in zip(axes, fits.items()):
         loop = loops[m]

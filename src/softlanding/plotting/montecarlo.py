@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Mapping, Sequence
 import numpy as np
 
 from ..errors import ParameterError
-from .base import save_figure, subplots
+from .base import axes_for, save_figure
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -17,7 +17,7 @@ OPERATIONS = ("making", "breaking")
 
 
 def plot_open_loop_histograms(cases: Sequence[Mapping], operation: str = "making", path=None, bins: int = 60,
-                              v_max: float | None = None) -> Figure:
+                              v_max: float | None = None, ax=None) -> Figure:
     """Figs. 3.7/3.8: relative-frequency histograms of v_c,eq (3.68), one panel per case.
 
     Rows are the (input, σ_T) cases, columns the methods (EOS left, POS right), as in the thesis.
@@ -37,6 +37,9 @@ def plot_open_loop_histograms(cases: Sequence[Mapping], operation: str = "making
         Number of bins from 0 to ``v_max``.
     v_max : float, optional
         Upper edge [m/s]; default 1.02 × the largest finite v_c,eq of all cases.
+    ax : matplotlib Axes or sequence of Axes, optional
+        Draw in these axes instead of a new figure (see
+        :func:`~softlanding.plotting.base.axes_for`); their figure is returned.
     """
     if operation not in OPERATIONS:
         raise ParameterError(f"operation = {operation!r}: use making or breaking")
@@ -56,8 +59,8 @@ def plot_open_loop_histograms(cases: Sequence[Mapping], operation: str = "making
         vals.append(v[np.isfinite(v)])
     hi = v_max if v_max is not None else 1.02 * max(float(v.max()) if v.size else 1.0 for v in vals)
     edges = np.linspace(0.0, hi, bins + 1)
-    fig, axes = subplots(len(rows), len(methods), figsize=(4.2 * len(methods), 2.3 * len(rows)),
-                         squeeze=False, sharex=True)
+    fig, axes = axes_for(len(rows), len(methods), figsize=(4.2 * len(methods), 2.3 * len(rows)),
+                         squeeze=False, sharex=True, ax=ax)
     for c, v in zip(cases, vals):
         s = c["settings"]
         ax = axes[rows.index((s["input"], s["sigma_temperature"])), methods.index(s["method"])]
@@ -87,13 +90,16 @@ def plot_open_loop_histograms(cases: Sequence[Mapping], operation: str = "making
     return save_figure(fig, path)
 
 
-def plot_open_loop_case(study: Mapping, path=None, bins: int = 60) -> Figure:
+def plot_open_loop_case(study: Mapping, path=None, bins: int = 60, ax=None) -> Figure:
     """Histograms of v_c,eq (3.68) of one open-loop study (making left, breaking right), bounce
     (dark) / no bounce (light), the mean as a dashed line; ``study`` as in
-    :func:`plot_open_loop_histograms`."""
+    :func:`plot_open_loop_histograms`.
+
+    ``ax``: draw in these axes instead of a new figure (see
+    :func:`~softlanding.plotting.base.axes_for`); their figure is returned."""
     res = study["result"]
     s = study["settings"]
-    fig, axes = subplots(1, 2, figsize=(10, 3.6))
+    fig, axes = axes_for(1, 2, figsize=(10, 3.6), ax=ax)
     for ax, op in zip(axes, OPERATIONS):
         key = f"{op}_equivalent_velocity"
         if key not in res:

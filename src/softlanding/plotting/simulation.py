@@ -4,13 +4,13 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
-from .base import save_figure, subplots
+from .base import axes_for, save_figure
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 def plot_simulation(results: Sequence[Any], path=None, title: str | None = None,
-                    labels: Sequence[str] | None = None) -> Figure:
+                    labels: Sequence[str] | None = None, ax=None) -> Figure:
     """Plot coil voltage, current, flux, position and velocity of one or more simulations.
 
     Parameters
@@ -24,12 +24,15 @@ def plot_simulation(results: Sequence[Any], path=None, title: str | None = None,
         Heading of the figure.
     labels : list of str, optional
         Legend entries, one per result.
+    ax : matplotlib Axes or sequence of Axes, optional
+        Draw in these axes instead of a new figure (see
+        :func:`~softlanding.plotting.base.axes_for`); their figure is returned.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
-    fig, axes = subplots(5, 1, figsize=(8, 10), sharex=True)
+    fig, axes = axes_for(5, 1, figsize=(8, 10), sharex=True, ax=ax)
     rows = [
         ("voltage", 1.0, "u = v_coil [V]"),
         ("current", 1.0, "ι [A]"),
@@ -62,7 +65,7 @@ def plot_simulation(results: Sequence[Any], path=None, title: str | None = None,
     return save_figure(fig, path)
 
 
-def plot_model_responses(results: Mapping[str, Any], path=None, title: str | None = None) -> Figure:
+def plot_model_responses(results: Mapping[str, Any], path=None, title: str | None = None, ax=None) -> Figure:
     """Current (with the first result's voltage / 100 V), flux and position of the same input
     simulated with several models, e.g. the four-pulse run of Fig. 2.10.
 
@@ -74,8 +77,11 @@ def plot_model_responses(results: Mapping[str, Any], path=None, title: str | Non
         Where to save the figure (120 dpi for raster formats).
     title : str, optional
         Heading of the figure.
+    ax : matplotlib Axes or sequence of Axes, optional
+        Draw in these axes instead of a new figure (see
+        :func:`~softlanding.plotting.base.axes_for`); their figure is returned.
     """
-    fig, ax = subplots(3, 1, figsize=(7, 7), sharex=True)
+    fig, ax = axes_for(3, 1, figsize=(7, 7), sharex=True, ax=ax)
     for m, r in results.items():
         ax[0].plot(r.time * 1e3, r.current, label=f"RAM-{m.upper()}")
         ax[1].plot(r.time * 1e3, r.flux * 1e6)
