@@ -77,7 +77,8 @@ autosummary_imported_members = True
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
-numpydoc_validation_checks: set[str] = set()
+# every documented object has a docstring (numpydoc's GL08; a warning, so an error under -W)
+numpydoc_validation_checks = {"GL08"}
 
 #: References outside the project are not checked (the site is built without network access, so
 #: there is no intersphinx inventory of numpy, scipy or the standard library to check them against).

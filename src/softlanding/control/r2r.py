@@ -301,6 +301,7 @@ class SimulatedPlant(Plant):
         return p, rng
 
     def evaluate(self, commutation: int, inp: CommutationInput) -> Evaluation:
+        """Simulate ``inp`` on this commutation's perturbed valve and return its cost (see :meth:`Plant.evaluate`)."""
         L = self.L
         p, rng = self.parameters(commutation)
         making = inp.operation == "making"
@@ -511,6 +512,7 @@ class ExternalPlant(Plant):
         return ans
 
     def evaluate(self, commutation: int, inp: CommutationInput) -> Evaluation:
+        """Send ``inp`` to the plant process and return the cost of its answer (see :meth:`Plant.evaluate`)."""
         ans = self._request({"type": "apply", "commutation": int(commutation), **inp.as_json()})
         if ans.get("type") != "result":
             raise PlantError(f"plant answered {json.dumps(ans)[:200]}; expected a 'result' message")

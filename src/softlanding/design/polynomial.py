@@ -288,6 +288,8 @@ class PiecewiseQuinticTrajectory(ReferenceTrajectory):
             raise ParameterError(f"t_end = {self.t_end:g} s ends before the last motion ({ops[-1].tf:g} s)")
 
     def evaluate(self, t):
+        """Reference (z_ref [m], v_ref [m/s], a_ref [m/s²], jerk_ref [m/s³]) at ``t`` [s] (see
+        :meth:`ReferenceTrajectory.evaluate`)."""
         t_arr = np.asarray(t, dtype=float)
         z = np.full(t_arr.shape, self.operations[0].z0)
         v = np.zeros(t_arr.shape)
@@ -416,6 +418,8 @@ class TabulatedTrajectory(ReferenceTrajectory):
         self.t_end = self._t1
 
     def evaluate(self, t):
+        """Reference (z_ref [m], v_ref [m/s], a_ref [m/s²], jerk_ref [m/s³]) at ``t`` [s] (see
+        :meth:`ReferenceTrajectory.evaluate`)."""
         t_arr = np.asarray(t, dtype=float)
         tc = np.clip(t_arr, self._t0, self._t1)
         inside = (t_arr >= self._t0) & (t_arr <= self._t1)

@@ -33,14 +33,23 @@ def gap_model(z, R_g0, dR_g0, k1, k2):
 
 @dataclass
 class GapFit:
+    """A fit of the gap reluctance (2.30), (2.32) to a table of R_g and R_g' against position.
+
+    ``parameters`` holds the fitted values (R_g0, R_g0', k1, k2) and ``std`` their standard
+    deviations; ``nrmse_reluctance`` and ``nrmse_derivative`` the normalized RMS errors of the fit;
+    ``converged`` and ``message`` the solver's verdict; ``at_bounds`` the parameters that ended on
+    the edge of their domain (the table's shape does not determine them; such a fit is not
+    converged).
+    """
+
     parameters: dict
     nrmse_reluctance: float
     nrmse_derivative: float
     std: dict
     converged: bool
     message: str
-    #: parameters that ended on the edge of their domain (R_g0, R_g0', k1 -> 0, k2 -> max z): the table's
-    #: shape does not determine them; such a fit is not converged
+    # parameters that ended on the edge of their domain (R_g0, R_g0', k1 -> 0, k2 -> max z): the table's
+    # shape does not determine them; such a fit is not converged
     at_bounds: list = None
 
     def __post_init__(self):
