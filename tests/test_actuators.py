@@ -36,6 +36,7 @@ from softlanding.model import (
     reduce_state_ja,
     reduced_magnetization_to_core_mmf,
 )
+from softlanding.model.parameters import ADDED_FIELDS
 from softlanding.errors import ParameterError
 
 PRESETS = ["thesis-table-2.2", "thesis-table-3.1", "thesis-table-6.1", "thesis-table-B.1"]
@@ -116,9 +117,10 @@ def test_preset_loads_and_matches_thesis(name):
         else:
             assert isinstance(got, float), field
             assert got == pytest.approx(value, rel=1e-12, abs=0), field
-    # every field is documented in the [source] notes
+    # every field is documented in the [source] notes (but a field added after 0.2 at the default
+    # that gives the thesis' model, which the preset files do not write)
     for field in PARAMETER_FIELDS:
-        if getattr(p, field) is not None:
+        if getattr(p, field) is not None and not (field in ADDED_FIELDS and getattr(p, field) == ADDED_FIELDS[field]):
             assert field in p.notes, field
     # re-validating gives the same object
     assert ActuatorParameters(**{f.name: getattr(p, f.name)
@@ -262,7 +264,7 @@ def test_toml_value_errors_name_file_and_key(tmp_path):
 
 VALID_VALUE = dict(
     m_mov=2e-3, k_sp=60.0, z_sp=0.02, c_f=0.5, f_coulomb=0.01, z_min=1e-4, z_max=1e-3,
-    gamma=0.5, R=40.0, N=1000.0, k_eddy=100.0, R_g0=5e6, dR_g0=1e11, k1=1000.0, k2=1e-2,
+    gamma=0.5, gamma_yield_speed=0.3, R=40.0, N=1000.0, k_eddy=100.0, R_g0=5e6, dR_g0=1e11, k1=1000.0, k2=1e-2,
     R_c0=2e6, phi_sat=2e-5, M_sat=1.4e6, b=2e-3, c=0.5, kappa=900.0, alpha=1e-2, l_c=0.05,
     A_c=1e-5, u_min=-10.0, u_max=10.0,
 )

@@ -44,7 +44,8 @@ def test_perturbed_parameters_rows_are_those_of_version_0_1(valve):
             5672649.567038965, 110476075391.8936, 1313.0937375664719, 0.009567734695143531, 4484168.506537441,
             2.649798076987941e-05] + [0.0] * 7]
     P = perturbed_parameters(valve, 5, 0.01, seed=3)
-    assert P[[0, 4]].tolist() == old
+    # 0.1's packed vector had 24 entries; 0.3 appended gamma_yield_speed (0: constant γ, as before)
+    assert P[[0, 4], :24].tolist() == old and not P[:, 24:].any()
 
 
 def test_perturbed_parameters_refuse_unphysical_rows(valve):

@@ -145,13 +145,14 @@ def test_draws_are_those_of_version_0_1():
             1618.190113027135, 5594000.0, 110500000000.0, 1318.0, 0.009735, 4376626.228083813,
             2.682147602638965e-05] + [0.0] * 7]
     P = mc.draw_parameters(valve, mc.run_seeds(3, [0, 1, 7]), sigma_p=0.01, sigma_temperature=10.0)
-    assert P.tolist() == old
+    # 0.1's packed vector had 24 entries; 0.3 appended gamma_yield_speed (0: constant γ, as before)
+    assert P[:, :24].tolist() == old and not P[:, 24:].any()
     ja_old = [0.001595999480097595, 61.83405881232644, 0.019028432626987613, 0.8007158980579062, 0.0,
               0.0003974815409193222, 0.0013965203399977774, 0.0, 47.872979205336975, 1196.01700895179,
               1651.835515192414, 5594000.0, 110500000000.0, 1318.0, 0.009735, 0.0, 0.0, 1450000.0, 0.00245, 0.736,
               942.0, 0.00366, 0.055, 1.26e-05]
     ja = mc.draw_parameters(preset("thesis-table-6.1"), mc.run_seeds(5, [2]), model="ja", sigma_temperature=5.0)
-    assert ja[0].tolist() == ja_old
+    assert ja[0, :24].tolist() == ja_old and not ja[0, 24:].any()
 
 
 @pytest.mark.parametrize("kw, word", [

@@ -192,7 +192,9 @@ class _Const:
 
 
 _COMMON = ("m_mov", "k_sp", "z_sp", "c_f", "f_coulomb", "z_min", "z_max", "gamma",
-           "R", "N", "k_eddy", "R_g0", "dR_g0", "k1", "k2", "gamma_yield_speed")
+           "R", "N", "k_eddy", "R_g0", "dR_g0", "k1", "k2")
+#: optional parameters and the value that leaves them out of the model
+_OPTIONAL = {"gamma_yield_speed": 0.0}
 _FK = ("R_c0", "phi_sat")
 _JA = ("M_sat", "b", "c", "kappa", "alpha", "l_c", "A_c")
 _GP = ("l_c", "A_c")
@@ -270,6 +272,7 @@ def _build_const(params, model, reduced, input_kind, diode, fixed_position, prei
             if g[n] < 0.0:
                 raise ParameterError(f"Preisach parameter '{n}' must be >= 0, got {g[n]}")
     p = {n: _get(params, n) for n in _COMMON + {"fk": _FK, "ja": _JA, "gp": _GP}[model]}
+    p.update({n: _get(params, n) if hasattr(params, n) else v for n, v in _OPTIONAL.items()})
     for n in ("m_mov", "N", "R_g0", "dR_g0", "k2"):
         if p[n] <= 0.0:
             raise ParameterError(f"parameter '{n}' must be > 0, got {p[n]}")
