@@ -288,3 +288,18 @@ def test_simulated_plant_refuses_an_unphysical_draw():
     with pytest.raises(ParameterError, match=r"plant of commutation \d+ is not physical .*; lower sigma_z"):
         for c in range(200):
             plant.parameters(c)
+
+
+def test_compiled_bo_decisions_give_the_sequential_costs():
+    """The Fig. 4.2 task (current input, making and breaking) with the BO decision compiled whole
+    against the numpy path it replaced: 2 runs × 20 commutations (13 design points, then BO
+    decisions with the adaptive Bounds), the same decisions and hence bit-identical costs."""
+    from softlanding.thesis.chapter4 import current_setup, r2r_task
+
+    setup = current_setup()
+    out = {e: r2r_task([0, 1], [[3, 0], [3, 1]], setup=setup, search="bo", commutations=20,
+                       search_extra={"engine": e}) for e in ("numpy", "compiled")}
+    for op in ("making", "breaking"):
+        a, b = out["numpy"][f"{op}_cost"], out["compiled"][f"{op}_cost"]
+        assert a.shape == (2, 20) and np.all(np.isfinite(a))
+        np.testing.assert_array_equal(a, b)

@@ -184,7 +184,7 @@ def test_memoized_fit_gives_the_same_decisions(monkeypatch):
     """The posterior is memoized on the exact data; the decisions (ask) with and without the memo
     must be bit-identical, through the Remove step (k_max exceeded)."""
     def run():
-        s = BayesianSearch(2, -np.ones(2), np.ones(2), horizon=60, seed=5, k_max=12)
+        s = BayesianSearch(2, -np.ones(2), np.ones(2), horizon=60, seed=5, k_max=12, engine="numpy")
         asks = []
         for _ in range(40):
             x = s.ask()
@@ -203,3 +203,103 @@ def test_memoized_fit_gives_the_same_decisions(monkeypatch):
     assert len(Xa) <= 12
     np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(Xa, Xb)
+
+
+def test_cholesky_inverse_against_numpy():
+    rng = np.random.default_rng(4)
+    for n in (1, 2, 7, 51):
+        B = rng.standard_normal((n, n))
+        A = B @ B.T + 1e-3 * np.eye(n)
+        Li = np.empty((n, n))
+        Lc, ok = BK.cholesky_inverse(A, Li)
+        assert ok
+        np.testing.assert_allclose(Lc, np.linalg.cholesky(A), rtol=1e-9, atol=1e-12 * np.abs(Lc).max())
+        np.testing.assert_allclose(Li @ Lc, np.eye(n), atol=1e-9)
+        assert np.all(np.triu(Li, 1) == 0)
+    # not positive definite: reported, not a NaN factor
+    _, ok = BK.cholesky_inverse(np.array([[1.0, 2.0], [2.0, 1.0]]), np.empty((2, 2)))
+    assert not ok
+
+
+def test_factored_acquisition_equals_inverse_form():
+    """The compiled decision's acquisition (from L⁻¹) against the A⁻¹ form, value and gradient,
+    and its gradient against central differences."""
+    s = _trained(n=20)
+    m0, sf2, _ = s.hyper
+    Ainv, alpha, mu = s._fit()
+    X = np.ascontiguousarray(s.X)
+    n = len(alpha)
+    K = BK.kernel_matrix(X, X, sf2, s.inv_l2)
+    Li, LiT = np.empty((n, n)), np.empty((n, n))
+    alpha2, mu2, ok = BK._fit_chol(X, s.Psi, s.Sig, K, m0, sf2, Li, LiT)
+    assert ok
+    np.testing.assert_allclose(alpha2, alpha, rtol=1e-8, atol=1e-10 * np.abs(alpha).max())
+    np.testing.assert_allclose(mu2, mu, rtol=1e-10)
+    b = [np.empty(n) for _ in range(3)]
+    for x in np.random.default_rng(2).uniform(-1, 1, (5, 2)):
+        g1, g2 = np.zeros(2), np.zeros(2)
+        f1 = BK.acquisition_grad(x, X, Ainv, alpha, m0, sf2, s.inv_l2, mu.min(), 30.0, True, g1, b[0], b[1])
+        f2 = BK.acquisition_chol(x, X, Li, LiT, alpha2, m0, sf2, s.inv_l2, mu.min(), 30.0, True, True, g2, *b)
+        f3 = BK.acquisition_chol(x, X, Li, LiT, alpha2, m0, sf2, s.inv_l2, mu.min(), 30.0, True, False, g2 * 0, *b)
+        assert f2 == pytest.approx(f1, rel=1e-9, abs=1e-12) and f3 == f2
+        np.testing.assert_allclose(g2, g1, rtol=1e-7, atol=1e-10)
+        h = 1e-6
+        fd = [(BK.acquisition_chol(x + h * e, X, Li, LiT, alpha2, m0, sf2, s.inv_l2, mu.min(), 30.0, True, False,
+                                   g2 * 0, *b)
+               - BK.acquisition_chol(x - h * e, X, Li, LiT, alpha2, m0, sf2, s.inv_l2, mu.min(), 30.0, True, False,
+                                     g2 * 0, *b)) / (2 * h) for e in np.eye(2)]
+        np.testing.assert_allclose(g2, fd, rtol=1e-4, atol=1e-8)
+
+
+@pytest.mark.parametrize("preliminary", [False, True])
+def test_compiled_decision_equals_numpy_path(preliminary):
+    """The decision compiled whole (engine "compiled") against the numpy path it replaces, through
+    Merge, the adaptive Bounds and Remove (k_max exceeded): the same decisions, stored points and
+    boxes. Floating-point order differs (a Cholesky in compiled code, L⁻¹ instead of A⁻¹), so a
+    decision could in principle round the other way; on this problem none does (an asymmetric cost:
+    a symmetric one has tied maxima of the acquisition that the rounding breaks either way)."""
+    centre, weight = np.array([0.3, -0.2, 0.1]), np.array([1.0, 0.6, 1.7])
+
+    def run(engine):
+        s = BayesianSearch(3, -np.ones(3), np.ones(3), horizon=80, seed=11, k_max=15, preliminary=preliminary,
+                           engine=engine)
+        asks = []
+        for _ in range(60):
+            x = s.ask()
+            asks.append(x.copy())
+            s.tell(x, float(np.sum(weight * (x - centre) ** 2)) + 1e-3 * math.sin(13 * x[1]))
+        return s, np.array(asks)
+
+    a, xa = run("numpy")
+    b, xb = run("compiled")
+    differ = np.flatnonzero(np.any(xa != xb, axis=1))
+    if differ.size == 0:
+        np.testing.assert_array_equal(a.X, b.X)
+        np.testing.assert_array_equal(a.Psi, b.Psi)
+        assert np.array_equal(a.ask(), b.ask())  # the numpy path proposes on ask, the compiled one on tell
+        assert b.last_acq == pytest.approx(a.last_acq, rel=1e-8, abs=1e-12)
+    else:
+        # identical through Merge, Bounds and several Remove steps (7 design points, k_max = 15) …
+        assert differ[0] >= 7 + 15 + 5
+        # … and the first difference is a decision rounded the other way, one unit of 1e-4
+        assert np.max(np.abs(xa[differ[0]] - xb[differ[0]])) <= 1.0001e-4
+    assert b.n_stored <= 15
+
+
+def test_state_resumes_across_engines():
+    """A state saved by one engine (the compiled one leaves its next point pending after tell)
+    resumes on the other with the same decisions; the engine is not part of the configuration."""
+    for first, second in (("compiled", "numpy"), ("numpy", "compiled")):
+        a = BayesianSearch(3, -np.ones(3), np.ones(3), horizon=40, seed=7, engine=first)
+        for _ in range(15):
+            x = a.ask()
+            a.tell(x, quad(x))
+        b = BayesianSearch(3, -np.ones(3), np.ones(3), horizon=40, seed=7, engine=second)
+        b.set_state(__import__("json").loads(__import__("json").dumps(a.get_state())))
+        for _ in range(10):
+            xa, xb = a.ask(), b.ask()
+            assert np.array_equal(xa, xb)
+            a.tell(xa, quad(xa))
+            b.tell(xb, quad(xb))
+    with pytest.raises(SearchError, match="engine"):
+        BayesianSearch(2, [0, 0], [1, 1], engine="fortran")

@@ -33,7 +33,10 @@ from . import _bo_kernel as BK
 from .base import Search, SearchError, decode_array, encode_array
 from .pattern import pattern_offsets
 
-__all__ = ["BayesianSearch", "merge_observations"]
+__all__ = ["BayesianSearch", "merge_observations", "ENGINES"]
+
+#: Ways of computing a decision (the same decisions up to rounding, see :class:`BayesianSearch`).
+ENGINES = ("compiled", "numpy")
 
 
 def merge_observations(psi_i, var_i, psi_k, var_k):
@@ -70,6 +73,13 @@ class BayesianSearch(Search):
         Appendix B.2 variant (fixed bounds, no (4.26), acquisition (4.38)).
     n_candidates, n_starts, max_iter : int
         Random candidates per acquisition, gradient-ascent starts and iterations per start.
+    engine : {"compiled", "numpy"}
+        How a decision is computed, not what it is (not part of the configuration, so a state
+        saved by either resumes on either): ``"compiled"`` runs Bounds, Remove and the
+        acquisition of a decision in one compiled call (:func:`._bo_kernel.bo_decision`, posterior
+        through L⁻¹ of the Cholesky factor); ``"numpy"`` is the earlier path (numpy factorization
+        and A⁻¹, one compiled call for the acquisition), kept as the reference the compiled one
+        is measured against (``benchmarks/bench_r2r.py``).
     """
 
     name = "bo"
@@ -77,8 +87,11 @@ class BayesianSearch(Search):
     def __init__(self, dim, lower, upper, *, horizon=200, seed=0, length_scale=0.5, prior_mean=None,
                  signal_std=None, noise_std=None, noise_fraction=0.05, k_max=50, c_shrink=0.98, w=0.1,
                  L_min=1e-3, L_max=2.0, merge_decimals=4, initial_points=None, preliminary=False,
-                 n_candidates=256, n_starts=4, max_iter=40):
+                 n_candidates=256, n_starts=4, max_iter=40, engine="compiled"):
         super().__init__(dim, lower, upper, horizon=horizon, seed=seed)
+        if engine not in ENGINES:
+            raise SearchError(f"engine = {engine!r}: use one of {', '.join(ENGINES)}")
+        self.engine = engine
         d = self.dim
         self.length_scale = np.broadcast_to(np.asarray(length_scale, float), (d,)).copy()
         if not np.all(self.length_scale > 0):
@@ -191,6 +204,12 @@ class BayesianSearch(Search):
             counts = np.array([len(np.flatnonzero(np.all(self.initial[: self.n_told] == r, axis=1))) for r in X])
             self._set_hyper()
             self.Sig = self.hyper[2] / np.maximum(counts, 1)
+        if self.engine == "compiled":
+            # Bounds, Remove and the next proposal in one call; the proposal becomes the pending
+            # point (as ask() would set it), so a state saved now resumes with it
+            x = self._decide(learn=True)
+            self._pending = np.clip(x, self.lower, self.upper)
+            return
         # Bounds (Algorithm 4.3)
         Ainv, alpha, mu = self._fit()
         if not o["preliminary"]:
@@ -213,10 +232,31 @@ class BayesianSearch(Search):
                 keep = np.arange(len(self.Psi)) != i
                 self.X, self.Psi, self.Sig = self.X[keep], self.Psi[keep], self.Sig[keep]
 
+    def _decide(self, learn: bool) -> np.ndarray:
+        """Bounds + Remove (if ``learn``) and the acquisition's maximizer, rounded, in one compiled call."""
+        o = self.opts
+        n_c = o["n_candidates"]
+        U = self.rng.random((n_c, self.dim))
+        Z = self.rng.standard_normal((max(n_c // 8, 1), self.dim))
+        m0, sf2, _ = self.hyper
+        X, Psi, Sig, x, f, ok = BK.bo_decision(
+            np.ascontiguousarray(self.X), self.Psi, self.Sig, m0, sf2, self.inv_l2, self.length_scale, self.lower,
+            self.upper, self.best_point, self.D, self.L, self.lb, self.ub, not o["preliminary"], o["w"],
+            o["c_shrink"], o["L_min"], o["L_max"], o["k_max"], learn, U, Z, o["n_starts"], o["max_iter"],
+            float(self.remaining))
+        if not ok:
+            raise SearchError("the Gaussian-process covariance K + Σ is not positive definite; "
+                              "increase noise_std or noise_fraction")
+        self.X, self.Psi, self.Sig = X, Psi, Sig
+        self.last_acq = float(f)
+        return np.round(x, o["merge_decimals"])
+
     def _propose(self):
         o = self.opts
         if self.n_told < len(self.initial):
             return self.initial[self.n_told]
+        if self.engine == "compiled":
+            return self._decide(learn=False)
         m0, sf2, _ = self.hyper
         Ainv, alpha, mu = self._fit()
         mu_min = float(np.min(mu))  # (4.33)
