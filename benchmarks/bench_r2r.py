@@ -44,7 +44,7 @@ def step_times(name, d=6, n=250, warm=60, **kw):
 
 def bench_decision(reps):
     print("one decision (tell + ask), d = 6, k_max = 50:")
-    med = {"numpy": [], "compiled": []}
+    med = {"numpy": [], "compiled": []}  # wall times of single steps (too short for the cpu clock)
     for r in range(reps):
         for engine in ("numpy", "compiled"):
             m, p90, k = step_times("bo", k_max=50, engine=engine)
@@ -68,15 +68,20 @@ def bench_study(runs, commutations, reps):
         C.r2r_task([0], [[9, 9]], commutations=16, setup=setup, search="bo", search_extra={"engine": engine})
     print(f"Fig. 4.2 task (current input, BO), {runs} runs x {commutations} commutations, making and breaking:")
     walls = {"numpy": [], "compiled": []}
+    cpus = {"numpy": [], "compiled": []}
     costs = {}
     for r in range(reps):
         for engine in ("numpy", "compiled"):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             costs[engine] = C.r2r_task(idx, seeds, search_extra={"engine": engine}, **kw)
             walls[engine].append(time.perf_counter() - t0)
-            print(f"  rep {r}  {engine:8s} {walls[engine][-1]:7.2f} s  ({walls[engine][-1] / runs:.3f} s per run)")
+            cpus[engine].append(time.process_time() - c0)
+            print(f"  rep {r}  {engine:8s} wall {walls[engine][-1]:7.2f} s  cpu {cpus[engine][-1]:7.2f} s  "
+                  f"({cpus[engine][-1] / runs:.3f} cpu-s per run)")
     a, b = np.median(walls["numpy"]), np.median(walls["compiled"])
-    print(f"  median: numpy {a:.2f} s, compiled {b:.2f} s, ratio {a / b:.2f}x")
+    ac, bc = np.median(cpus["numpy"]), np.median(cpus["compiled"])
+    print(f"  median wall: numpy {a:.2f} s, compiled {b:.2f} s, ratio {a / b:.2f}x; "
+          f"median cpu: numpy {ac:.2f} s, compiled {bc:.2f} s, ratio {ac / bc:.2f}x")
     for op in ("making", "breaking"):
         x, y = costs["numpy"][f"{op}_cost"], costs["compiled"][f"{op}_cost"]
         d = np.abs(x - y)
@@ -86,21 +91,20 @@ def bench_study(runs, commutations, reps):
     params = C.make_parametrizations(setup)
     a_nom = C.nominal_actuator(setup["actuator"])
     rng = np.random.default_rng(0)
-    t_plant = 0.0
+    t_plant = 0.0  # cpu seconds
     for run in idx:
         plant = SimulatedPlant(a_nom, sigma_p=1e-3, seed=0, run=run)
         for op in ("making", "breaking"):
             chis = rng.uniform(-0.3, 0.3, (commutations, params[op].dim))
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             for j, chi in enumerate(chis):
                 plant.evaluate(j, generate_input(params[op], chi))
-            t_plant += time.perf_counter() - t0
-    per_run = b / runs
-    print(f"  plant alone (input generation + simulation): {t_plant / runs:.3f} s per run "
-          f"({t_plant / b:.0%} of the compiled task)")
+            t_plant += time.process_time() - t0
+    print(f"  plant alone (input generation + simulation): {t_plant / runs:.3f} cpu-s per run "
+          f"({t_plant / bc:.0%} of the compiled task)")
     scale = 500 / 2 * 200 / commutations
-    print(f"  500 x 200 extrapolated on 2 processes: compiled {per_run * scale:.0f} s, numpy {a / runs * scale:.0f} s, "
-          f"the plant alone {t_plant / runs * scale:.0f} s (target < 90 s)")
+    print(f"  500 x 200 extrapolated from cpu time on 2 processes (2 free cores): compiled {bc / runs * scale:.0f} s, "
+          f"numpy {ac / runs * scale:.0f} s, the plant alone {t_plant / runs * scale:.0f} s (target < 90 s)")
 
 
 if __name__ == "__main__":
