@@ -9,7 +9,9 @@
   flatness-based current parametrization of Section 4.3 and its dimension reduction;
 * :mod:`~softlanding.control.feedforward` - the RAM-JA flatness feedforward of Chapter 6;
 * :mod:`~softlanding.control.sliding_mode` - the model-free sliding-mode position controller of
-  Chapter 5 (sampled-data closed loop, convergence bound (5.38), Monte Carlo worst case).
+  Chapter 5 (sampled-data closed loop, convergence bound (5.38), Monte Carlo worst case);
+* :mod:`~softlanding.control.sensorless` - that controller on a real-time EKF estimate from coil
+  voltage and current (beyond the thesis).
 """
 
 from .feedforward import RamJaFeedforward
@@ -39,6 +41,7 @@ from .r2r import (
 from .reduction import ReductionResult, reduce_dimension
 from .search import SEARCHES, Search, SearchError, make_search
 from .session import Session, SessionError
+from .sensorless import Measurement, SensorlessResult, sensorless_batch, simulate_sensorless
 from .sliding_mode import (
     MONTE_CARLO_FIELDS,
     ClosedLoopResult,
@@ -62,6 +65,10 @@ from .sliding_mode import (
 )
 
 __all__ = [
+    "Measurement",
+    "SensorlessResult",
+    "sensorless_batch",
+    "simulate_sensorless",
     "BangBangParametrization",
     "CommutationInput",
     "CurrentParametrization",

@@ -6,6 +6,8 @@
   :class:`softlanding.records.Record` (time, voltage, current, contact; checked by
   :meth:`~softlanding.records.Record.validate_for_estimation`); Q for the whole record or one per
   operation (:func:`operation_index`).
+* :class:`RealTimeEstimator` - the EKF for a sampled-data loop (the sensorless controller of
+  :mod:`softlanding.control.sensorless`).
 * :func:`fit_core_reluctance`, :class:`EstimatorCoreFit` - R_c0# and λ_sat of (6.40) fitted to a
   reference record.
 * :func:`fit_core_to_record`, :func:`estimator_model_for_record` - the same fit on a measured record alone.
@@ -27,6 +29,7 @@ from .filters import (
 )
 from .fit import EstimatorCoreFit, estimator_model_for_record, fit_core_reluctance, fit_core_to_record
 from .model import PERTURBED_PARAMETERS, EstimatorModel, perturbation_draws
+from .realtime import RealTimeEstimator, measurement_variance
 
 __all__ = [
     "ESTIMATORS",
@@ -34,11 +37,13 @@ __all__ = [
     "EstimationResult",
     "OPERATION_KINDS",
     "ProcessNoise",
+    "RealTimeEstimator",
     "EstimatorCoreFit",
     "PERTURBED_PARAMETERS",
     "estimate",
     "fit_core_reluctance",
     "fit_core_to_record",
+    "measurement_variance",
     "estimator_model_for_record",
     "operation_index",
     "perturbation_draws",

@@ -4,6 +4,7 @@ Array in, array out, no I/O (the user-facing API is :mod:`softlanding.estimation
 State x = (z#_k, z#_{k−1}, λ_k, e_ι,k, e_F,k) (6.6); the model functions and Jacobians are the
 generated code of :mod:`softlanding.estimation._model_generated`.
 
+* :func:`ekf_step` - one step of that EKF (the filter of a sampled-data loop calls it per sample);
 * :func:`forward_pass` - the EKF of Section 6.3.1: prediction (6.19)-(6.21), update (6.22)-(6.25)
   with the output vector (6.15)-(6.17) and covariance (6.50), constrained projection
   (6.26)-(6.30). The measurement noise covariance (6.50) is diag(σ_ι², 0): the two rows are
@@ -174,6 +175,128 @@ def forward_pass(variant, landing, p, Q, r_current, vc, cur, q, x0, P0, xf, Pf, 
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
+def ekf_step(variant, case, p, Qs, q_index, r_current, vc_k, cur_k, q_k, x, P, xb, Pb, F, T, W):
+    """One step k − 1 → k of the EKF with projection, Section 6.3.1, in place.
+
+    The step of :func:`forward_pass_scheduled` (which calls it once per sample) and of a filter
+    running inside a sampled-data loop (:mod:`softlanding.control._sensorless_loop`): the same
+    compiled code, so both give the same estimates on the same samples.
+
+    Parameters
+    ----------
+    variant, case : int
+        Model variant and case of (6.10) for this step (:func:`transition_case`).
+    p : (16,) float
+        Packed model parameters.
+    Qs : (n_q, 5, 5) float, q_index : int
+        Process noise covariances (6.20); this step uses ``Qs[q_index]``.
+    r_current : float
+        σ_ι² [A²], (6.50).
+    vc_k, cur_k : float
+        Coil voltage [V] over the step and measured current [A] at sample k.
+    q_k : int
+        Contact state 1, 2, 3 at sample k (6.9).
+    x, P : (5,), (5, 5)
+        In: x̂_k−1|k−1, P_k−1|k−1; out: the projected x̂_k|k, P_k|k (undefined when the step fails).
+    xb, Pb, F : (5,), (5, 5), (5, 5)
+        Out: the prediction x̄_k|k−1, P_k|k−1 (6.19)-(6.20) and the Jacobian F_k (6.21).
+    T, W : (5, 5), (4, 5)
+        Work arrays.
+
+    Returns
+    -------
+    (status, prior, z_unprojected) : (int, bool, float)
+        STATUS_OK, or the failure code with ``prior`` True when x̂_k−1|k−1 itself was not valid;
+        ``z_unprojected`` is z# of the update before the projection (6.26)-(6.30) (NaN if the
+        step failed before it).
+    """
+    H = W[0]
+    PH = W[1]
+    col = W[2]
+    hv = W[3, :1]
+    st = _state_status(x, p)
+    if st != STATUS_OK:
+        return st, True, np.nan
+    # ---- 1. prediction (6.19)-(6.21)
+    transition(variant, case, x, vc_k, p, xb, F)
+    # P = F P Fᵀ + Q, skipping the structural zeros of F (rows 1, 3, 4 are unit rows or zero)
+    for i in range(NX):
+        for j in range(NX):
+            T[i, j] = 0.0
+        for l in range(NX):
+            f = F[i, l]
+            if f != 0.0:
+                for j in range(NX):
+                    T[i, j] += f * P[l, j]
+    for i in range(NX):
+        for j in range(i, NX):
+            s = Qs[q_index, i, j]
+            for l in range(NX):
+                f = F[j, l]
+                if f != 0.0:
+                    s += T[i, l] * f
+            Pb[i, j] = s
+            Pb[j, i] = s
+    for i in range(NX):
+        x[i] = xb[i]
+        for j in range(NX):
+            T[i, j] = Pb[i, j]
+    st = _state_status(xb, p)
+    if st == STATUS_OK:
+        st = _cov_status(Pb)
+    if st != STATUS_OK:
+        return st, False, np.nan
+    # the update works on x (a copy of the prediction) and T (a copy of its covariance)
+    # ---- 2. update (6.22)-(6.25): current row ...
+    current_output(x, p, hv, H)
+    innov = cur_k - hv[0]
+    s = r_current
+    for i in range(NX):
+        acc = 0.0
+        for j in range(NX):
+            acc += T[i, j] * H[j]
+        PH[i] = acc
+        s += H[i] * acc
+    for i in range(NX):
+        x[i] += PH[i] / s * innov
+    for i in range(NX):
+        for j in range(NX):
+            T[i, j] -= PH[i] * PH[j] / s
+    # ... and the exactly observed position on a stop (6.15)-(6.17), (6.50)
+    if q_k != 2:
+        target = 0.0 if q_k == 1 else 1.0
+        s2 = T[0, 0]
+        if s2 > _VAR_TINY:
+            innov = target - x[0]
+            for i in range(NX):
+                col[i] = T[i, 0]
+            for i in range(NX):
+                x[i] += col[i] / s2 * innov
+            for i in range(NX):
+                for j in range(NX):
+                    T[i, j] -= col[i] * col[j] / s2
+            x[0] = target
+            for i in range(NX):
+                T[0, i] = 0.0
+                T[i, 0] = 0.0
+    for i in range(NX):
+        for j in range(i + 1, NX):
+            m = 0.5 * (T[i, j] + T[j, i])
+            T[i, j] = m
+            T[j, i] = m
+    z_unprojected = x[0]
+    # ---- 3. projection (6.26)-(6.30)
+    project(x, T)
+    st = _state_status(x, p)
+    if st == STATUS_OK:
+        st = _cov_status(T)
+    for i in range(NX):
+        for j in range(NX):
+            P[i, j] = T[i, j]
+    return st, False, z_unprojected
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FM)
 def forward_pass_scheduled(variant, landing, p, Qs, q_select, r_current, vc, cur, q, x0, P0, xf, Pf, xp, Pp, Fs,
                            store):
     """Extended Kalman filter with projection over a whole record, Section 6.3.1.
@@ -217,12 +340,10 @@ def forward_pass_scheduled(variant, landing, p, Qs, q_select, r_current, vc, cur
     x = np.empty(NX)
     xb = np.empty(NX)
     P = np.empty((NX, NX))
+    Pb = np.empty((NX, NX))
     T = np.empty((NX, NX))
     F = np.empty((NX, NX))
-    H = np.empty(NX)
-    PH = np.empty(NX)
-    col = np.empty(NX)
-    hv = np.empty(1)
+    W = np.empty((4, NX))
     for i in range(NX):
         x[i] = x0[i]
         xf[0, i] = x0[i]
@@ -233,89 +354,20 @@ def forward_pass_scheduled(variant, landing, p, Qs, q_select, r_current, vc, cur
             Pp[0, i, j] = P0[i, j]
             Fs[0, i, j] = 1.0 if i == j else 0.0
     for k in range(1, n):
-        st = _state_status(x, p)
-        if st != STATUS_OK:
+        st, prior, _ = ekf_step(variant, transition_case(q, k, landing), p, Qs, q_select[k], r_current, vc[k], cur[k],
+                                q[k], x, P, xb, Pb, F, T, W)
+        if prior:
             return st, k - 1
-        # ---- 1. prediction (6.19)-(6.21)
-        transition(variant, transition_case(q, k, landing), x, vc[k], p, xb, F)
-        # P = F P Fᵀ + Q, skipping the structural zeros of F (rows 1, 3, 4 are unit rows or zero)
-        for i in range(NX):
-            for j in range(NX):
-                T[i, j] = 0.0
-            for l in range(NX):
-                f = F[i, l]
-                if f != 0.0:
-                    for j in range(NX):
-                        T[i, j] += f * P[l, j]
-        qk_sel = q_select[k]
-        for i in range(NX):
-            for j in range(i, NX):
-                s = Qs[qk_sel, i, j]
-                for l in range(NX):
-                    f = F[j, l]
-                    if f != 0.0:
-                        s += T[i, l] * f
-                P[i, j] = s
-                P[j, i] = s
         if store[k]:
             for i in range(NX):
                 xp[k, i] = xb[i]
                 for j in range(NX):
-                    Pp[k, i, j] = P[i, j]
+                    Pp[k, i, j] = Pb[i, j]
                     Fs[k, i, j] = F[i, j]
-        st = _state_status(xb, p)
-        if st == STATUS_OK:
-            st = _cov_status(P)
-        if st != STATUS_OK:
-            return st, k
-        # ---- 2. update (6.22)-(6.25): current row ...
-        current_output(xb, p, hv, H)
-        innov = cur[k] - hv[0]
-        s = r_current
-        for i in range(NX):
-            acc = 0.0
-            for j in range(NX):
-                acc += P[i, j] * H[j]
-            PH[i] = acc
-            s += H[i] * acc
-        for i in range(NX):
-            xb[i] += PH[i] / s * innov
-        for i in range(NX):
-            for j in range(NX):
-                P[i, j] -= PH[i] * PH[j] / s
-        # ... and the exactly observed position on a stop (6.15)-(6.17), (6.50)
-        qk = q[k]
-        if qk != 2:
-            target = 0.0 if qk == 1 else 1.0
-            s2 = P[0, 0]
-            if s2 > _VAR_TINY:
-                innov = target - xb[0]
-                for i in range(NX):
-                    col[i] = P[i, 0]
-                for i in range(NX):
-                    xb[i] += col[i] / s2 * innov
-                for i in range(NX):
-                    for j in range(NX):
-                        P[i, j] -= col[i] * col[j] / s2
-                xb[0] = target
-                for i in range(NX):
-                    P[0, i] = 0.0
-                    P[i, 0] = 0.0
-        for i in range(NX):
-            for j in range(i + 1, NX):
-                m = 0.5 * (P[i, j] + P[j, i])
-                P[i, j] = m
-                P[j, i] = m
-        # ---- 3. projection (6.26)-(6.30)
-        project(xb, P)
-        st = _state_status(xb, p)
-        if st == STATUS_OK:
-            st = _cov_status(P)
         if st != STATUS_OK:
             return st, k
         for i in range(NX):
-            x[i] = xb[i]
-            xf[k, i] = xb[i]
+            xf[k, i] = x[i]
         if store[k]:
             for i in range(NX):
                 for j in range(NX):

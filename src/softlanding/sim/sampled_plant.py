@@ -164,3 +164,32 @@ def append_contacts(log, n, new):
             log[n, j] = new[c, j]
         n += 1
     return log, n
+
+
+def plant_rows(plant: HeldInputPlant, P) -> tuple[np.ndarray, np.ndarray]:
+    """Packed parameter rows ``P`` (n × N_PARAMS, e.g. perturbed valves of
+    :func:`softlanding.sim.montecarlo.draw_parameters`) and their work vectors, for
+    :func:`plant_with_row`: the batch form of :func:`held_input_plant` (same model, input kind,
+    diode and tolerances as ``plant``)."""
+    P = np.ascontiguousarray(np.atleast_2d(P), dtype=float)
+    if P.shape[1] != L.N_PARAMS or not np.all(np.isfinite(P)):
+        raise SimulationError(f"parameter rows must be finite, {L.N_PARAMS} per row (the packed layout)")
+    W = np.stack([_prepare(P[i], plant.gp, 1.0) for i in range(P.shape[0])]) if P.shape[0] else np.empty((0, 0))
+    return P, W
+
+
+@njit(cache=True, error_model="numpy")
+def plant_with_row(plant, p, work):
+    """``plant`` with the packed parameters ``p`` and work vector ``work`` of another valve
+    (:func:`plant_rows`)."""
+    return HeldInputPlant(plant.model, plant.input_kind, p, work, plant.gp, plant.diode, plant.rtol, plant.atol,
+                          plant.max_steps)
+
+
+@njit(cache=True, error_model="numpy")
+def plant_state_arrays(y0, mode, model):
+    """A :class:`PlantState` built inside compiled code: state ``y0`` (copied), mode q, the
+    demagnetized RAM-GP memory (``model`` is the plant's model code; unused otherwise)."""
+    memory = np.zeros(2)
+    memory[1] = 1.0
+    return PlantState(y0.copy(), np.full(1, mode, dtype=np.int64), np.zeros(L.STACK_CAPACITY), memory)
