@@ -4,7 +4,9 @@
   infeasibility detection and an optional Monte Carlo worst case;
 * ``smc simulate`` - one sampled-data closed-loop cycle: contact velocities per operation and
   v_c,eq (5.42);
-* ``smc sweep`` - the sampling-rate study of Section 5.3.2 (Fig. 5.3).
+* ``smc sweep`` - the sampling-rate study of Section 5.3.2 (Fig. 5.3);
+* ``smc sensorless`` - beyond the thesis: the law on a real-time EKF estimate from coil voltage and
+  current, against open loop and exact-state SMC on the same perturbed valves.
 
 Without ``--actuator`` the commands use the Chapter 5 setup: preset ``thesis-table-3.1`` with
 z_max = 1.4e-3 m (Section 5.3.1). With ``--actuator`` the parameter set is used as given (add
@@ -25,7 +27,8 @@ from ..errors import ParameterError
 # ``python -m softlanding.cli`` the package module softlanding.cli is then imported from here while
 # this module is still initializing; it finds smc_app already defined.
 smc_app = typer.Typer(no_args_is_help=True,
-                      help="Sliding-mode position control (Chapter 5): convergence bound, closed loop, sampling study.")
+                      help="Sliding-mode position control (Chapter 5): convergence bound, closed loop, sampling study, "
+                           "sensorless feedback.")
 
 from .common import _echo_json, _load, actuator_option, friendly, needed_by, set_option  # noqa: E402
 
@@ -245,3 +248,88 @@ def sweep(
     for f in (plot, plot_states):
         if f:
             typer.echo(f"  figure: {f}")
+
+
+# ----------------------------------------------------------------------------- sensorless
+def _number_list(flag: str, text: Optional[str], default, *, unit: str):
+    if not text:
+        return list(default)
+    try:
+        vals = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ParameterError(f"{flag} {text!r}: give comma-separated numbers ({unit})") from None
+    if not vals:
+        raise ParameterError(f"{flag}: give at least one value ({unit})")
+    return vals
+
+
+@smc_app.command("sensorless")
+@friendly
+def sensorless(
+    actuator: Optional[str] = actuator_option(None, _ACT_DEFAULT),
+    set_: Optional[List[str]] = set_option(),
+    valves: int = typer.Option(1000, "--valves", help="Perturbed valves, the same in every row (σ_p = 1 %)."),
+    rates: Optional[str] = typer.Option(None, "--rates", help="Comma-separated sample rates [Hz] "
+                                        "(default 20e3,50e3,100e3,1e6)."),
+    delta_eps: Optional[str] = typer.Option(None, "--delta-eps", help="Comma-separated estimator model errors Δε "
+                                            "(default 0.003,0.01,0.03,0.1)."),
+    sigma_current: float = typer.Option(2e-3, "--sigma-current", help="Probe noise on the current [A]."),
+    adc_step: float = typer.Option(0.0, "--adc-step", help="ADC quantization step of the current [A] (0: none)."),
+    contact: bool = typer.Option(True, "--contact/--no-contact", help="Whether a contact signal is measured."),
+    land_after_motion: bool = typer.Option(True, "--land-after-motion/--no-land-after-motion",
+                                           help="Apply the expert rules (5.31) once t >= t_f (else the making "
+                                                "armature hovers above z_min)."),
+    open_loop: bool = typer.Option(True, "--open-loop/--no-open-loop",
+                                   help="Include the uncontrolled pulse and the open-loop POS rows."),
+    diagnosis: bool = typer.Option(True, "--diagnosis/--no-diagnosis",
+                                   help="At 100 kHz and Δε = 0.01: switch noise, model error, lag off in turn."),
+    tuning_valves: int = typer.Option(8, "--tuning-valves", help="Valves (another seed) Q is tuned on."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the valves, estimator errors and probe noise."),
+    quick: bool = typer.Option(False, "--quick", help="Reduced size: 24 valves, 100 kHz and 1 MHz, Δε = 0.01, "
+                               "4 tuning valves."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="Write the comparison figure."),
+    progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress on stderr."),
+):
+    """Sensorless SMC (beyond the thesis): the Chapter 5 law on a real-time EKF estimate, against open loop."""
+    from .._startup import fast_numba_startup
+
+    fast_numba_startup()
+    from ..thesis import sensorless as S
+
+    R = _number_list("--rates", rates, (100e3, 1e6) if quick else S.DEFAULT_RATES, unit="Hz")
+    D = _number_list("--delta-eps", delta_eps, (0.01,) if quick else S.DEFAULT_DELTA_EPS, unit="-")
+    for r in R:
+        _positive_option("--rates", r, "Hz")
+    if not (valves >= 1):
+        raise ParameterError(f"--valves = {valves}: give at least 1 valve")
+    if quick:
+        valves = min(valves, 24)
+        tuning_valves = min(tuning_valves, 4)
+    params = _actuator(actuator, set_)
+
+    def say(stage, done, total):
+        if progress and not as_json:
+            typer.echo(f"  {stage}: {done}/{total}", err=True)
+
+    out = S.comparison(params, n_valves=valves, seed=seed, rates=R, delta_eps=D, sigma_current=sigma_current,
+                       adc_step=adc_step, contact=contact, land_after_motion=land_after_motion, open_loop=open_loop,
+                       tuning_valves=tuning_valves, diagnosis=diagnosis, progress=say)
+    out["findings"] = S.findings(out)
+    if plot:
+        from ..plotting.control import plot_sensorless_comparison
+
+        plot_sensorless_comparison(out, plot)
+    if as_json:
+        _echo_json(out)
+        return
+    typer.echo(f"{params.name}: {valves} perturbed valves, sigma_current = {sigma_current:g} A, "
+               f"adc_step = {adc_step:g} A, contact signal {'on' if contact else 'off'}; v_c,eq (5.42) over the "
+               "runs that landed")
+    for line in S.format_table(out):
+        typer.echo("  " + line)
+    for k, f in out["findings"].items():
+        typer.echo(f"  {k}: breaking mean {f['breaking_mean']:.4f} m/s, below POS: {f['below_pos']}, "
+                   f"ratio to exact-state SMC: {f['ratio_to_exact'] if f['ratio_to_exact'] is None else round(f['ratio_to_exact'], 2)}")
+    if plot:
+        typer.echo(f"  figure: {plot}")

@@ -192,7 +192,7 @@ def sensorless_closed_loop(plant, state, t_samples, s_ref, ds_ref, dds_ref, z_lo
 @njit(cache=True, parallel=True, error_model="numpy")
 def sensorless_batch(plant, Prow, Wrow, t_samples, s_ref, ds_ref, dds_ref, final_stop, land, op_index, u_max, rho1,
                      rho2, use_flux_sign, feedback, EP, Qs, q_select, r_current, landing, X0, noise, adc_step,
-                     use_contact, lag_compensation, max_contacts, out_status, out_est, out_contacts, out_nc, out_err,
+                     use_contact, lag_compensation, max_contacts, out_status, out_contacts, out_nc, out_err,
                      out_final_mode):
     """:func:`sensorless_closed_loop` for every valve (row of ``Prow``/``Wrow``, estimator row of
     ``EP``, ``X0``, noise row), in parallel; the valve starts at rest on its z_max, de-energized.

@@ -27,6 +27,7 @@ from .control import (
     plot_references_and_currents,
     plot_running_cost,
     plot_sampling_sweep,
+    plot_sensorless_comparison,
     plot_sensitivities,
     plot_session,
 )
@@ -71,6 +72,7 @@ __all__ = [
     "plot_references_and_currents",
     "plot_running_cost",
     "plot_sampling_sweep",
+    "plot_sensorless_comparison",
     "plot_sensitivities",
     "plot_session",
     "plot_sigma_z_sweep",

@@ -250,3 +250,38 @@ def plot_session(session: Mapping, path=None, names: Mapping[str, list] | None =
         ax.set_ylabel("decision χ")
     fig.tight_layout()
     return save_figure(fig, path)
+
+
+def plot_sensorless_comparison(study: Mapping, path=None) -> Figure:
+    """Mean v_c,eq (5.42) with the quartiles as error bars, per row of the sensorless comparison
+    (:func:`softlanding.thesis.sensorless.comparison`), making and breaking side by side; the
+    open-loop rows as horizontal lines, the SMC rows against the sample rate (exact state, and the
+    estimate for each Δε). Saved at the figure's dpi."""
+    rows = study["rows"]
+    fig, axes = subplots(1, 2, figsize=(10, 4.2), sharey=True)
+    for ax, op in zip(axes, ("making", "breaking")):
+        for i, r in enumerate(x for x in rows if "sample_rate" not in x):
+            s = r[op]
+            if s["valid_runs"] and np.isfinite(s["mean"]):
+                ax.axhline(s["mean"], color=f"C{7 + i}", ls="--", lw=1, label=r["row"])
+        groups = {}
+        for r in rows:
+            if "sample_rate" in r:
+                key = r["row"] + (f", Δε = {r['delta_eps']:g}" if "delta_eps" in r else "")
+                groups.setdefault(key, []).append(r)
+        for j, (key, rs) in enumerate(groups.items()):
+            f = np.array([r["sample_rate"] for r in rs]) / 1e3
+            m = np.array([r[op]["mean"] for r in rs], dtype=float)
+            lo = m - np.array([r[op]["q25"] for r in rs], dtype=float)
+            hi = np.array([r[op]["q75"] for r in rs], dtype=float) - m
+            ax.errorbar(f * (1 + 0.03 * j), m, yerr=[np.clip(lo, 0, None), np.clip(hi, 0, None)], marker="o",
+                        capsize=2, color="k" if "exact" in key else f"C{j}", label=key)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("sample rate [kHz]")
+        ax.set_title(op)
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].set_ylabel("v_c,eq [m/s] (mean, quartiles)")
+    axes[1].legend(fontsize=7)
+    fig.tight_layout()
+    return save_figure(fig, path, dpi=None)

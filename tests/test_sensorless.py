@@ -1,0 +1,172 @@
+"""Sensorless sliding-mode control: the Chapter 5 law on the real-time EKF of Chapter 6.
+
+References are independent of the loop under test: the offline EKF (the compiled forward pass
+and the validated front end ``estimate``) run afterwards on the recorded samples, the existing
+compiled sampled-data loop of Chapter 5 for the exact-state decisions, and single runs for the
+parallel batch.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from softlanding.control import Measurement, SlidingModeController, sensorless_batch, simulate_closed_loop, \
+    simulate_sensorless
+from softlanding.design import quintic_cycle
+from softlanding.errors import ParameterError
+from softlanding.estimation import EstimatorModel, ProcessNoise, RealTimeEstimator, estimate, measurement_variance
+from softlanding.estimation import kernels as K
+from softlanding.records import Record
+from softlanding.thesis import sensorless as S
+from softlanding.thesis.chapter5 import chapter5_actuator
+
+Q_MAKING = ProcessNoise(1e-12, 1e-8, 1e-9)
+Q_BREAKING = ProcessNoise(3e-13, 3e-8, 3e-9)
+
+
+@pytest.fixture(scope="module")
+def setup():
+    valve = chapter5_actuator()
+    traj = quintic_cycle(4e-3, actuator=valve)
+    ctrl = SlidingModeController(50.0, land_after_motion=True)
+    model = EstimatorModel.from_actuator(valve).perturbed(np.full(8, 0.005))
+    return valve, traj, ctrl, model
+
+
+def _offline(res, est, T_s):
+    p, Qs, r, landing, x0, P0 = est.compiled_arguments(T_s)
+    n = res.sample_time.size
+    xf, xp = np.empty((n, 5)), np.empty((n, 5))
+    Pf, Pp, Fs = np.empty((n, 5, 5)), np.empty((n, 5, 5)), np.empty((n, 5, 5))
+    st = K.forward_pass_scheduled(K.VARIANT_FULL, landing, p, Qs, res.q_select, r, res.voltage_measured,
+                                  res.current_measured, res.contact_signal, x0, P0, xf, Pf, xp, Pp, Fs,
+                                  np.ones(n, dtype=np.bool_))
+    return st, xf
+
+
+@pytest.mark.parametrize("feedback", ["estimate", "exact"])
+def test_in_loop_estimate_is_the_offline_ekf_on_the_same_samples(setup, feedback):
+    valve, traj, ctrl, model = setup
+    T_s = 1e-5
+    est = RealTimeEstimator(model, {"making": Q_MAKING, "breaking": Q_BREAKING}, measurement_variance(2e-3, 1e-3))
+    res = simulate_sensorless(valve, traj, ctrl, T_s, est, feedback=feedback,
+                              measurement=Measurement(sigma_current=2e-3, adc_step=1e-3, seed=3))
+    assert res.estimator_status == 0 and res.status == 0
+    st, xf = _offline(res, est, T_s)
+    assert st == (K.STATUS_OK, -1)
+    rel = np.abs(xf - res.estimate) / np.maximum(np.abs(xf), 1e-300)
+    assert np.max(rel[np.abs(xf) > 0]) <= 1e-12
+    # the quantized current is a multiple of the ADC step; the voltage the filter gets is the one held before
+    assert np.allclose(res.current_measured / 1e-3, np.round(res.current_measured / 1e-3), atol=1e-9)
+    np.testing.assert_array_equal(res.voltage_measured[1:], res.voltage[:-1])
+
+
+def test_in_loop_estimate_matches_the_validated_front_end(setup):
+    """``estimate(..., estimator="ekf")`` on a Record of the loop's samples (one Q for the record)."""
+    valve, traj, ctrl, model = setup
+    T_s = 2e-5
+    est = RealTimeEstimator(model, Q_MAKING, measurement_variance(2e-3))
+    res = simulate_sensorless(valve, traj, ctrl, T_s, est, measurement=Measurement(seed=1))
+    rec = Record(time=res.sample_time, voltage=res.voltage_measured, current=res.current_measured,
+                 contact=res.contact_signal)
+    off = estimate(rec, model, estimator="ekf", Q=Q_MAKING, sigma_current=2e-3, x0=model.initial_state(),
+                   P0=np.zeros((5, 5)))
+    np.testing.assert_allclose(off.filtered_state, res.estimate, rtol=1e-12, atol=0)
+
+
+def test_exact_feedback_takes_the_decisions_of_the_chapter5_loop(setup):
+    valve, traj, ctrl, model = setup
+    T_s = 1e-5
+    est = RealTimeEstimator(model, Q_MAKING, measurement_variance(2e-3))
+    res = simulate_sensorless(valve, traj, ctrl, T_s, est, feedback="exact")
+    ref = simulate_closed_loop(valve, traj, ctrl, T_s)
+    np.testing.assert_array_equal(res.voltage, ref.voltage[:-1])
+    np.testing.assert_array_equal(res.position, ref.position[:-1])
+    assert [c.velocity for c in res.contacts] == [c.velocity for c in ref.contacts]
+
+
+def test_batch_equals_single_runs_on_the_same_valves(setup):
+    valve, traj, ctrl, model = setup
+    T_s = 1e-5
+    seeds, rows = S.valve_rows(valve, 3, seed=5)
+    models = S.EstimatorModels(valve, rows, seed=5)
+    EP, X0 = models.rows(0.01, T_s)
+    Qs = np.array([Q_MAKING.matrix("ekf"), Q_BREAKING.matrix("ekf")])
+    meas = Measurement(sigma_current=0.0, adc_step=1e-3)
+    out = sensorless_batch(valve, traj, ctrl, T_s, rows, estimator_rows=EP, initial_estimates=X0, process_noise=Qs,
+                           r_current=measurement_variance(2e-3), measurement=meas)
+    for i, (row, m) in enumerate(zip(rows, models.perturbed(0.01))):
+        v = S._valve(valve, row)
+        est = RealTimeEstimator(m, {"making": Q_MAKING, "breaking": Q_BREAKING}, measurement_variance(2e-3))
+        one = simulate_sensorless(v, quintic_cycle(4e-3, actuator=v), ctrl, T_s, est, measurement=meas)
+        nc = out["n_contacts"][i]
+        assert nc == len(one.contacts)
+        np.testing.assert_allclose(out["contacts"][i, :nc, 2], [c.velocity for c in one.contacts], rtol=1e-12)
+        assert out["status"][i, 0] == one.status
+
+
+def test_diverged_estimate_is_detected_and_counted_not_averaged(setup):
+    valve, traj, ctrl, model = setup
+    T_s = 1e-5
+    bad = model.with_overrides(lambda_sat=model.lambda_sat * 0.05)   # the core saturates at 5 % of the real flux
+    est = RealTimeEstimator(bad, Q_MAKING, measurement_variance(2e-3))
+    res = simulate_sensorless(valve, traj, ctrl, T_s, est)
+    assert res.estimator_status in S_codes() and res.status == -1   # the run stops: it acts on no estimate
+    assert 0 < res.failed_sample < 1200 and res.sample_time.size == res.failed_sample
+    assert res.summary()["estimator_status"] == "flux linkage at lambda_sat"
+    # in a batch: counted per row, excluded from the statistics
+    seeds, rows = S.valve_rows(valve, 2, seed=0)
+    EP = np.array([bad.pack(T_s), model.pack(T_s)])
+    X0 = np.array([bad.initial_state(), model.initial_state()])
+    Qs = np.array([Q_MAKING.matrix("ekf")] * 2)
+    out = sensorless_batch(valve, traj, ctrl, T_s, rows, estimator_rows=EP, initial_estimates=X0, process_noise=Qs,
+                           r_current=measurement_variance(2e-3))
+    row = S._smc_row(out, traj, "test")
+    assert row["estimate_diverged"] == 1 and row["stopped_by_divergence"] == 1
+    assert row["breaking"]["valid_runs"] == 1 and row["breaking"]["runs"] == 2
+
+
+def S_codes():
+    from softlanding.control.sensorless import ESTIMATOR_STATUS
+
+    return set(ESTIMATOR_STATUS) - {0}
+
+
+def test_bad_measurement_and_estimator_inputs(setup):
+    valve, traj, ctrl, model = setup
+    with pytest.raises(ParameterError, match="sigma_current"):
+        Measurement(sigma_current=-1.0)
+    with pytest.raises(ParameterError, match="R"):
+        measurement_variance(0.0, 0.0)
+    with pytest.raises(ParameterError, match="Q"):
+        RealTimeEstimator(model, {"making": Q_MAKING}, 4e-6)
+    with pytest.raises(ParameterError, match="feedback"):
+        simulate_sensorless(valve, traj, ctrl, 1e-5, RealTimeEstimator(model, Q_MAKING, 4e-6), feedback="oracle")
+    with pytest.raises(ParameterError, match="compiled_arguments"):
+        simulate_sensorless(valve, traj, ctrl, 1e-5, object())
+
+
+def test_comparison_rows_share_the_valves_and_report_counts(setup):
+    valve = setup[0]
+    Q = {"making": Q_MAKING, "breaking": Q_BREAKING}
+    st = S.comparison(valve, n_valves=3, rates=(50e3,), delta_eps=(0.01,), open_loop=False, diagnosis=False,
+                      tuning={(50e3, 0.01): Q})
+    assert [r["row"] for r in st["rows"]] == ["SMC exact state", "SMC estimate"]
+    for r in st["rows"]:
+        assert r["runs"] == 3
+        for op in ("making", "breaking"):
+            assert r[op]["valid_runs"] + r["plant_failed"] + r["stopped_by_divergence"] == 3
+    json.dumps(st)
+    assert any("SMC estimate" in line for line in S.format_table(st))
+
+
+def test_cli_rejects_bad_rates():
+    from softlanding.cli import app
+
+    r = CliRunner().invoke(app, ["smc", "sensorless", "--rates", "0", "--no-open-loop"])
+    assert r.exit_code == 2
+    assert "--rates" in r.output
