@@ -38,7 +38,7 @@ def _setup(T_s=1e-5):
     ctrl = SlidingModeController(50.0, land_after_motion=True)
     model = EstimatorModel.from_actuator(valve).perturbed(np.full(8, 0.005))
     Q = {"making": ProcessNoise(1e-12, 1e-8, 1e-9), "breaking": ProcessNoise(3e-13, 3e-8, 3e-9)}
-    est = RealTimeEstimator(model, Q, measurement_variance(2e-3))
+    est = RealTimeEstimator(model, Q, measurement_variance(2e-3), eddy_gain=valve.k_eddy / valve.N ** 2)
     res = simulate_sensorless(valve, traj, ctrl, T_s, est, measurement=Measurement(seed=2))
     return valve, traj, ctrl, model, est, res
 
@@ -131,14 +131,15 @@ def main():
     a = ap.parse_args()
     from softlanding.control import Measurement, sensorless_batch, simulate_sensorless
     from softlanding.design import quintic_cycle
+    from softlanding.estimation import measurement_variance
     from softlanding.thesis import sensorless as S
 
     T_s = 1e-5
     valve, traj, ctrl, model, est, res = _setup(T_s)
-    p, Qs, r, landing, x0, P0 = est.compiled_arguments(T_s)
+    p, Qs, r, landing, x0, P0, g, kappa = est.compiled_arguments(T_s)
     zr, vr, ar, _ = traj.evaluate(res.sample_time)
     fs = np.where(np.asarray(traj.final_position(res.sample_time)) == valve.z_min, 1, 3).astype(np.int64)
-    args = (p, Qs, res.q_select, r, res.voltage_measured, res.current_measured, res.contact_signal, x0, P0,
+    args = (p, Qs, res.q_select, r, res.voltage_measured, res.current_filtered, res.contact_signal, x0, P0,
             np.ascontiguousarray(zr), np.ascontiguousarray(vr), np.ascontiguousarray(ar), fs, ctrl.u_max, ctrl.rho1,
             ctrl.rho2)
     _steps(*args, 1)
@@ -165,11 +166,11 @@ def main():
     seeds, rows = S.valve_rows(valve, a.valves, seed=0)
     models = S.EstimatorModels(valve, rows, seed=0)
     t0 = time.perf_counter()
-    EP, X0 = models.rows(0.01, T_s)
+    EP, X0 = models.rows(0.01, T_s, g)
     setup_s = time.perf_counter() - t0
     meas = Measurement(seed=0)
     sensorless_batch(valve, traj, ctrl, T_s, rows[:4], estimator_rows=EP[:4], initial_estimates=X0[:4],
-                     process_noise=Qs, r_current=r, measurement=meas)
+                     process_noise=Qs, r_current=r, eddy_gain=g, measurement=meas)
     batch, single = [], []
     m = min(a.python_valves, a.valves)
     from softlanding.estimation import RealTimeEstimator
@@ -178,12 +179,12 @@ def main():
     for _ in range(a.repeat):
         t0 = time.perf_counter()
         out = sensorless_batch(valve, traj, ctrl, T_s, rows, estimator_rows=EP, initial_estimates=X0,
-                               process_noise=Qs, r_current=r, measurement=meas)
+                               process_noise=Qs, r_current=r, eddy_gain=g, measurement=meas)
         batch.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
         for i in range(m):
             v = S._valve(valve, rows[i])
-            e = RealTimeEstimator(est_models[i], est.Q, r)
+            e = RealTimeEstimator(est_models[i], est.Q, measurement_variance(2e-3), eddy_gain=g)
             simulate_sensorless(v, quintic_cycle(4e-3, actuator=v), ctrl, T_s, e, measurement=meas)
         single.append((time.perf_counter() - t0) / m * a.valves)
     result = {

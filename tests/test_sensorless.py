@@ -1,7 +1,9 @@
 """Sensorless sliding-mode control: the Chapter 5 law on the real-time EKF of Chapter 6.
 
 References are independent of the loop under test: the offline EKF (the compiled forward pass
-and the validated front end ``estimate``) run afterwards on the recorded samples, the existing
+that ``softlanding.estimation.estimate`` runs) afterwards on the recorded samples (the front end
+itself refuses closed-loop records: its check of 10 samples per current transient counts the
+chattering of the law), the estimator model's own current formula for the eddy compensation, the existing
 compiled sampled-data loop of Chapter 5 for the exact-state decisions, and single runs for the
 parallel batch.
 """
@@ -18,9 +20,8 @@ from softlanding.control import Measurement, SlidingModeController, sensorless_b
     simulate_sensorless
 from softlanding.design import quintic_cycle
 from softlanding.errors import ParameterError
-from softlanding.estimation import EstimatorModel, ProcessNoise, RealTimeEstimator, estimate, measurement_variance
+from softlanding.estimation import EstimatorModel, ProcessNoise, RealTimeEstimator, measurement_variance
 from softlanding.estimation import kernels as K
-from softlanding.records import Record
 from softlanding.thesis import sensorless as S
 from softlanding.thesis.chapter5 import chapter5_actuator
 
@@ -38,44 +39,50 @@ def setup():
 
 
 def _offline(res, est, T_s):
-    p, Qs, r, landing, x0, P0 = est.compiled_arguments(T_s)
+    p, Qs, r, landing, x0, P0, _, _ = est.compiled_arguments(T_s)
     n = res.sample_time.size
     xf, xp = np.empty((n, 5)), np.empty((n, 5))
     Pf, Pp, Fs = np.empty((n, 5, 5)), np.empty((n, 5, 5)), np.empty((n, 5, 5))
     st = K.forward_pass_scheduled(K.VARIANT_FULL, landing, p, Qs, res.q_select, r, res.voltage_measured,
-                                  res.current_measured, res.contact_signal, x0, P0, xf, Pf, xp, Pp, Fs,
+                                  res.current_filtered, res.contact_signal, x0, P0, xf, Pf, xp, Pp, Fs,
                                   np.ones(n, dtype=np.bool_))
     return st, xf
 
 
-@pytest.mark.parametrize("feedback", ["estimate", "exact"])
-def test_in_loop_estimate_is_the_offline_ekf_on_the_same_samples(setup, feedback):
+@pytest.mark.parametrize("feedback, eddy", [("estimate", False), ("exact", False), ("estimate", True)])
+def test_in_loop_estimate_is_the_offline_ekf_on_the_same_samples(setup, feedback, eddy):
     valve, traj, ctrl, model = setup
     T_s = 1e-5
-    est = RealTimeEstimator(model, {"making": Q_MAKING, "breaking": Q_BREAKING}, measurement_variance(2e-3, 1e-3))
+    est = RealTimeEstimator(model, {"making": Q_MAKING, "breaking": Q_BREAKING}, measurement_variance(2e-3, 1e-3),
+                            eddy_gain=valve.k_eddy / valve.N ** 2 if eddy else 0.0)
     res = simulate_sensorless(valve, traj, ctrl, T_s, est, feedback=feedback,
                               measurement=Measurement(sigma_current=2e-3, adc_step=1e-3, seed=3))
     assert res.estimator_status == 0 and res.status == 0
     st, xf = _offline(res, est, T_s)
     assert st == (K.STATUS_OK, -1)
-    rel = np.abs(xf - res.estimate) / np.maximum(np.abs(xf), 1e-300)
-    assert np.max(rel[np.abs(xf) > 0]) <= 1e-12
+    # relative to each state component's scale over the record (e_iota and lambda cross zero, where an
+    # elementwise ratio is undefined); measured 0 (the same compiled step), bound from the issue
+    rel = np.abs(xf - res.estimate) / np.max(np.abs(xf), axis=0)
+    assert np.max(rel) <= 1e-12
     # the quantized current is a multiple of the ADC step; the voltage the filter gets is the one held before
     assert np.allclose(res.current_measured / 1e-3, np.round(res.current_measured / 1e-3), atol=1e-9)
-    np.testing.assert_array_equal(res.voltage_measured[1:], res.voltage[:-1])
+    np.testing.assert_allclose(res.voltage_measured[1:], res.voltage[:-1] / (1 + est.eddy_kappa), rtol=1e-15)
 
 
-def test_in_loop_estimate_matches_the_validated_front_end(setup):
-    """``estimate(..., estimator="ekf")`` on a Record of the loop's samples (one Q for the record)."""
-    valve, traj, ctrl, model = setup
-    T_s = 2e-5
-    est = RealTimeEstimator(model, Q_MAKING, measurement_variance(2e-3))
-    res = simulate_sensorless(valve, traj, ctrl, T_s, est, measurement=Measurement(seed=1))
-    rec = Record(time=res.sample_time, voltage=res.voltage_measured, current=res.current_measured,
-                 contact=res.contact_signal)
-    off = estimate(rec, model, estimator="ekf", Q=Q_MAKING, sigma_current=2e-3, x0=model.initial_state(),
-                   P0=np.zeros((5, 5)))
-    np.testing.assert_allclose(off.filtered_state, res.estimate, rtol=1e-12, atol=0)
+def test_eddy_compensated_current_is_the_model_current_of_the_true_state(setup):
+    """(2.15) rewritten: (1 + κ) ι − g u equals h#(z#, λ) of (6.2) at the true state (the plant's
+    current comes from the compiled simulator, h# from the estimator model's numpy functions)."""
+    valve, traj, ctrl, _ = setup
+    exact = EstimatorModel.from_actuator(valve)
+    g = valve.k_eddy / valve.N ** 2
+    est = RealTimeEstimator(exact, Q_MAKING, measurement_variance(2e-3), eddy_gain=g)
+    res = simulate_sensorless(valve, traj, ctrl, 1e-5, est, feedback="exact",
+                              measurement=Measurement(sigma_current=0.0))
+    zs = (res.position - valve.z_min) / (valve.z_max - valve.z_min)
+    h = exact.current(zs, valve.N * res.flux)
+    np.testing.assert_allclose(res.current_filtered[1:], h[1:], rtol=1e-9, atol=1e-12)
+    raw_err = np.max(np.abs(res.current_measured - h))
+    assert raw_err > 0.04   # without the compensation the current is off by k_eddy Δu/(N² + R k_eddy) ~ 54 mA
 
 
 def test_exact_feedback_takes_the_decisions_of_the_chapter5_loop(setup):

@@ -12,6 +12,13 @@ law (5.4), (5.19)-(5.20), (5.31) (:func:`softlanding.control._sampled_loop.switc
 * â = l_z f_v#(x̂_k) (the acceleration of the estimator's model (6.10), e_F included; 0 at rest),
 * sgn(λ̂) for sgn(φ), and the rest mode from the contact signal (or, without it, from ẑ# on a limit).
 
+Eddy currents: the estimator's current output (6.2) has no eddy-current term, while the RAM-FK
+current (2.15) ι = (N θ + k_eddy u)/(N² + R k_eddy) jumps with every switching of the law. With
+g = k_eddy/N² and κ = R g, (2.15) and (2.1) give exactly ι = (h + g u)/(1 + κ) and
+λ̇ = (u − R h)/(1 + κ) with h = θ/N the current of (6.2); so the filter of (6.2), (6.13) is exact
+for the eddy-current model when it receives h = (1 + κ) ι − g u, the voltage u/(1 + κ) and the
+resistance R/(1 + κ) (``eddy_gain`` g, ``eddy_kappa`` κ; 0 switches the compensation off).
+
 With ``feedback = FEEDBACK_EXACT`` the law uses the true state instead (the loop of
 :func:`softlanding.control._sampled_loop.sampled_closed_loop`) while the estimator runs beside it
 on the same measurements. The plant is advanced by :func:`softlanding.sim.sampled_plant.advance`.
@@ -56,7 +63,7 @@ def estimate_signals(est_p, x, lag_compensation, xo, F):
 @njit(cache=True, error_model="numpy")
 def sensorless_closed_loop(plant, state, t_samples, s_ref, ds_ref, dds_ref, z_low, stroke, final_stop, land, u_max,
                            rho1, rho2, use_flux_sign, feedback, est_p, Qs, q_select, r_current, landing, x0, P0, noise,
-                           adc_step, use_contact, lag_compensation):
+                           adc_step, use_contact, lag_compensation, eddy_gain, eddy_kappa):
     """Sampled-data sliding-mode loop with the EKF inside; see the module docstring.
 
     Parameters
@@ -86,19 +93,26 @@ def sensorless_closed_loop(plant, state, t_samples, s_ref, ds_ref, dds_ref, z_lo
         comes from ẑ#).
     lag_compensation : bool
         Add T_s/2 â to the velocity estimate.
+    eddy_gain, eddy_kappa : float
+        Eddy-current compensation of the filter's inputs (0, 0: none): g = k_eddy/N² [1/Ω·…] and
+        κ = R g of (2.15); the filter receives the current h = (1 + κ) ι − g u and the voltage
+        u/(1 + κ) (its model's R must then be R/(1 + κ), see
+        :class:`softlanding.estimation.RealTimeEstimator`).
 
     Returns
     -------
     tuple
         (status, failed_sample, est_status, est_sample, contacts[m, 4], X (n, 5) the estimates
-        x̂_k|k, vc (n,) the voltage over [t_k−1, t_k], cur (n,) the measured current, q (n,) the
-        contact signal given to the filter, Z (n, 4) the true (z, v, φ, mode) at t_k, U (n,) the
-        held voltage from t_k, ZE (n, 3) (ẑ, v̂, â)).
+        x̂_k|k, vc (n,) and cur (n,) the voltage over [t_k−1, t_k] and the current the filter
+        received, q (n,) the contact signal given to the filter, Z (n, 4) the true (z, v, φ, mode)
+        at t_k, U (n,) the held voltage from t_k, ZE (n, 3) (ẑ, v̂, â), RAW (n,) the measured
+        current (noise and quantization, before the eddy compensation)).
     """
     n = s_ref.shape[0]
     X = np.full((n, EX), np.nan)
     VC = np.zeros(n)
     CUR = np.zeros(n)
+    RAW = np.zeros(n)
     QC = np.full(n, 2, dtype=np.int64)
     Z = np.zeros((n, 4))
     U = np.zeros(n)
@@ -127,13 +141,14 @@ def sensorless_closed_loop(plant, state, t_samples, s_ref, ds_ref, dds_ref, z_lo
         cur = coil_current(plant, state, u) + noise[k]
         if adc_step > 0.0:
             cur = adc_step * math.floor(cur / adc_step + 0.5)
-        VC[k] = u
-        CUR[k] = cur
+        RAW[k] = cur
+        VC[k] = u / (1.0 + eddy_kappa)
+        CUR[k] = (1.0 + eddy_kappa) * cur - eddy_gain * u
         QC[k] = mech if use_contact else 2
         # ---- the estimator
         if k > 0 and est_alive:
             st, prior, z_un = ekf_step(VARIANT_FULL, transition_case(QC, k, landing), est_p, Qs, q_select[k],
-                                       r_current, VC[k], cur, QC[k], x, P, xb, Pb, F, T, W)
+                                       r_current, VC[k], CUR[k], QC[k], x, P, xb, Pb, F, T, W)
             if st == EST_OK and not (-1.0 <= z_un <= 2.0):
                 st = EST_OUTSIDE
             if st != EST_OK:
@@ -186,14 +201,14 @@ def sensorless_closed_loop(plant, state, t_samples, s_ref, ds_ref, dds_ref, z_lo
             failed = k
             break
         contacts, nc = append_contacts(contacts, nc, res.contacts)
-    return status, failed, est_status, est_k, contacts[:nc], X, VC, CUR, QC, Z, U, ZE
+    return status, failed, est_status, est_k, contacts[:nc], X, VC, CUR, QC, Z, U, ZE, RAW
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def sensorless_batch(plant, Prow, Wrow, t_samples, s_ref, ds_ref, dds_ref, final_stop, land, op_index, u_max, rho1,
                      rho2, use_flux_sign, feedback, EP, Qs, q_select, r_current, landing, X0, noise, adc_step,
-                     use_contact, lag_compensation, max_contacts, out_status, out_contacts, out_nc, out_err,
-                     out_final_mode):
+                     use_contact, lag_compensation, eddy_gain, eddy_kappa, max_contacts, out_status, out_contacts,
+                     out_nc, out_err, out_final_mode):
     """:func:`sensorless_closed_loop` for every valve (row of ``Prow``/``Wrow``, estimator row of
     ``EP``, ``X0``, noise row), in parallel; the valve starts at rest on its z_max, de-energized.
 
@@ -217,8 +232,9 @@ def sensorless_batch(plant, Prow, Wrow, t_samples, s_ref, ds_ref, dds_ref, final
         P0 = np.zeros((EX, EX))
         out = sensorless_closed_loop(pl, st, t_samples, s_ref, ds_ref, dds_ref, z_low, stroke, final_stop, land, u_max,
                                      rho1, rho2, use_flux_sign, feedback, EP[r], Qs, q_select, r_current, landing,
-                                     X0[r], P0, noise[r], adc_step, use_contact, lag_compensation)
-        status, failed, est_status, est_k, C, X, VC, CUR, QC, Z, U, ZE = out
+                                     X0[r], P0, noise[r], adc_step, use_contact, lag_compensation, eddy_gain,
+                                     eddy_kappa)
+        status, failed, est_status, est_k, C, X, VC, CUR, QC, Z, U, ZE, RAW = out
         out_status[r, 0] = status
         out_status[r, 1] = failed
         out_status[r, 2] = est_status

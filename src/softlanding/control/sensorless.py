@@ -115,8 +115,10 @@ class SensorlessResult:
     ----------
     sample_time : (n,) s
     position, velocity, flux : (n,) true z [m], v [m/s], φ [Wb]; ``mode`` (n,) q (1..6)
-    voltage : (n,) V held from t_k; ``voltage_measured`` (n,) the voltage over [t_k−1, t_k]
-    current_measured : (n,) A, noisy and quantized; ``contact_signal`` (n,) q_k given to the filter
+    voltage : (n,) V held from t_k; ``voltage_measured`` (n,) the voltage the filter received for
+        [t_k−1, t_k] (the held one, divided by 1 + κ with eddy-current compensation)
+    current_measured : (n,) A, noisy and quantized; ``current_filtered`` (n,) what the filter
+        received (the same without eddy-current compensation); ``contact_signal`` (n,) q_k given to the filter
     estimate : (n, 5) x̂_k|k of the EKF (NaN after a divergence)
     position_estimate, velocity_estimate, acceleration_estimate : (n,) ẑ [m], v̂ [m/s], â [m/s²]
     contacts : list of Contact; ``contact_operation`` the operation of each
@@ -132,6 +134,7 @@ class SensorlessResult:
     voltage: np.ndarray
     voltage_measured: np.ndarray
     current_measured: np.ndarray
+    current_filtered: np.ndarray
     contact_signal: np.ndarray
     estimate: np.ndarray
     position_estimate: np.ndarray
@@ -199,7 +202,7 @@ def simulate_sensorless(actuator, trajectory, controller: SlidingModeController,
     if L["mech0"] != MECH_UPPER:
         raise ParameterError("the sensorless loop starts at rest on z_max, de-energized: give a trajectory that "
                              "starts on z_max")
-    est_p, Qs, r_current, landing, x0, P0 = _estimator_arguments(estimator, L["T_s"])
+    est_p, Qs, r_current, landing, x0, P0, eddy_gain, eddy_kappa = _estimator_arguments(estimator, L["T_s"])
     plant = held_input_plant(actuator, model="fk", input="voltage", diode=False, rtol=float(rtol),
                              max_steps=int(max_steps))
     state = plant_state(L["y0"], int(L["mech0"]))
@@ -212,9 +215,9 @@ def simulate_sensorless(actuator, trajectory, controller: SlidingModeController,
                                    actuator.z_max - actuator.z_min, L["final_stop"], L["land"], controller.u_max,
                                    controller.rho1, controller.rho2, True, code, est_p, Qs, q_select, r_current,
                                    landing, x0, P0, noise, float(measurement.adc_step), bool(measurement.contact),
-                                   bool(measurement.lag_compensation))
+                                   bool(measurement.lag_compensation), float(eddy_gain), float(eddy_kappa))
     wall = _time.perf_counter() - t0
-    status, failed, est_status, est_k, C, X, VC, CUR, QC, Z, U, ZE = out
+    status, failed, est_status, est_k, C, X, VC, CUR, QC, Z, U, ZE, RAW = out
     if status not in (Status.OK, -1):
         raise SimulationError(f"sensorless loop: the plant failed in sampling interval {failed} "
                               f"(t = {L['t_samples'][failed]:.6g} s): {Status(status).message}; loosen rtol")
@@ -225,7 +228,7 @@ def simulate_sensorless(actuator, trajectory, controller: SlidingModeController,
     return SensorlessResult(
         sample_time=L["t_samples"][:m].copy(), position=Z[:m, 0].copy(), velocity=Z[:m, 1].copy(),
         flux=Z[:m, 2].copy(), mode=Z[:m, 3].astype(np.int64), voltage=U[:m].copy(), voltage_measured=VC[:m].copy(),
-        current_measured=CUR[:m].copy(), contact_signal=QC[:m].copy(), estimate=X[:m].copy(),
+        current_measured=RAW[:m].copy(), current_filtered=CUR[:m].copy(), contact_signal=QC[:m].copy(), estimate=X[:m].copy(),
         position_estimate=ZE[:m, 0].copy(), velocity_estimate=ZE[:m, 1].copy(),
         acceleration_estimate=ZE[:m, 2].copy(), z_ref=L["z_ref"][:m].copy(), contacts=contacts,
         contact_operation=kinds, status=int(status), failed_sample=int(failed), estimator_status=int(est_status),
@@ -237,7 +240,7 @@ def simulate_sensorless(actuator, trajectory, controller: SlidingModeController,
 
 def sensorless_batch(actuator, trajectory, controller: SlidingModeController, sample_period: float, valves, *,
                      estimator_rows=None, initial_estimates=None, process_noise=None, r_current: float = 4e-6,
-                     landing: int = 1, measurement: Measurement = Measurement(), feedback: str = "estimate",
+                     landing: int = 1, eddy_gain: float = 0.0, measurement: Measurement = Measurement(), feedback: str = "estimate",
                      rtol: float = 1e-8, max_steps: int = 1_000_000, max_contacts: int = 64, chunk_size: int = 250,
                      progress=None) -> dict:
     """The loop of :func:`simulate_sensorless` on many valves, in parallel (one thread per valve).
@@ -255,7 +258,10 @@ def sensorless_batch(actuator, trajectory, controller: SlidingModeController, sa
     process_noise : (2, 5, 5)
         Q of the making and of the breaking operation (:func:`operation_select`).
     r_current : float
-        R of (6.50) [A²].
+        R of (6.50) [A²] (times (1 + κ)² with eddy-current compensation).
+    eddy_gain : float
+        g = k_eddy/N² of the eddy-current compensation (0: none); ``estimator_rows`` must then carry
+        R/(1 + R g) (:func:`softlanding.estimation.realtime.eddy_packed`).
     landing : int
         Landing convention code of :mod:`softlanding.estimation.kernels` (1 = motion).
     measurement : Measurement
@@ -297,7 +303,7 @@ def sensorless_batch(actuator, trajectory, controller: SlidingModeController, sa
                            op_index.astype(np.int64), controller.u_max, controller.rho1, controller.rho2, True, code,
                            EP[a:b], Qs, q_select, float(r_current), int(landing), X0[a:b], noise,
                            float(measurement.adc_step), bool(measurement.contact), bool(measurement.lag_compensation),
-                           int(max_contacts), out["status"][a:b], out["contacts"][a:b], out["n_contacts"][a:b],
+                           float(eddy_gain), float(eddy_gain) * float(actuator.R), int(max_contacts), out["status"][a:b], out["contacts"][a:b], out["n_contacts"][a:b],
                            out["errors"][a:b], out["final_mode"][a:b])
         if progress is not None:
             progress(b, n_valves)

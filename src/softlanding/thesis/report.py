@@ -305,6 +305,15 @@ window.addEventListener('load', function () {
 """
 
 
+#: Report sections that are not chapters of the thesis, by their code.
+SECTION_TITLES = {"X": "Results beyond the thesis"}
+
+
+def section_title(chapter: str) -> str:
+    """Heading of a report section: "Chapter 5", or the title of a section beyond the thesis."""
+    return SECTION_TITLES.get(chapter, f"Chapter {chapter}")
+
+
 def write_report(run: ReproduceRun) -> Path:
     """Write ``report.html`` and ``results.json`` for a finished (or partly finished) run."""
     out = run.out_dir
@@ -329,7 +338,7 @@ def write_report(run: ReproduceRun) -> Path:
          f"(marked MISS), {len(comps) - n_within - n_miss} without a stated tolerance; "
          f"{n_hold} figures reach the thesis' conclusion, {n_not} do not. "
          f"{len(run.failed)} studies failed.</p>",
-         "<nav>" + "".join(f"<a href='#ch-{html.escape(c)}'>Chapter {html.escape(c)}</a>" for c in chapters)
+         "<nav>" + "".join(f"<a href='#ch-{html.escape(c)}'>{html.escape(section_title(c))}</a>" for c in chapters)
          + ("<a href='#failures'>Failures</a>" if run.failed else "") + "</nav>"]
     if run.failed:
         h.append("<h2 id='failures'>Failures</h2>")
@@ -337,7 +346,7 @@ def write_report(run: ReproduceRun) -> Path:
             h.append(f"<div class='failed'><b>{html.escape(o.key)}</b> ({html.escape(o.title)}):"
                      f"<pre>{html.escape(o.message)}</pre></div>")
     for ch in chapters:
-        h.append(f"<h2 id='ch-{html.escape(ch)}'>Chapter {html.escape(ch)}</h2>")
+        h.append(f"<h2 id='ch-{html.escape(ch)}'>{html.escape(section_title(ch))}</h2>")
         for o in run.outcomes:
             if o.chapter != ch:
                 continue

@@ -27,6 +27,7 @@ from ..plotting import (
     plot_running_cost,
     plot_sampling_sweep,
     plot_sensitivities,
+    plot_sensorless_comparison,
     plot_sigma_z_sweep,
     plot_worst_case,
 )
@@ -734,6 +735,48 @@ def estimation_study(ctx):
                "known contact positions", None, note=f"Δε = {worst.delta_eps:g}, run {wc['worst_case']['run']}")
 
 
+# ------------------------------------------------------------------------------------ beyond the thesis
+
+
+def _flat_rows(study):
+    out = []
+    for r in list(study["rows"]) + list(study.get("diagnosis", [])):
+        base = {k: r.get(k) for k in ("row", "sample_rate", "delta_eps", "runs", "plant_failed", "estimate_diverged",
+                                      "stopped_by_divergence")}
+        for op in ("making", "breaking"):
+            base.update({f"{op}_{k}": v for k, v in r[op].items()})
+        out.append(base)
+    return out
+
+
+def sensorless_smc(ctx):
+    """Beyond the thesis: the Chapter 5 law on a real-time EKF estimate (Chapter 6) from coil voltage
+    and current, against the uncontrolled pulse, open-loop POS and exact-state SMC on the same valves."""
+    from .sensorless import comparison, findings
+
+    kw = ctx.pick(dict(n_valves=8, rates=(100e3,), delta_eps=(0.01,), open_loop=False, diagnosis=False,
+                       tuning_valves=2),
+                  dict(n_valves=48, rates=(50e3, 100e3), delta_eps=(0.01, 0.1), tuning_valves=4),
+                  dict(n_valves=1000))
+    study = comparison(**kw)
+    ctx.table("rows", _flat_rows(study))
+    ctx.table("tuning", [{"sample_rate": t["sample_rate"], "delta_eps": t["delta_eps"], "plant": t["plant"],
+                          **{f"{op}_{k}": v for op in ("making", "breaking") for k, v in t["Q"][op].items()}}
+                         for t in study["tuning"]])
+    f = findings(study)
+    key = next((k for k in f if k.startswith("100 kHz, delta_eps 0.01")), None)
+    if key:
+        ctx.compare("100 kHz, Δε = 0.01: sensorless breaking mean v_c,eq", None, f[key]["breaking_mean"], "m/s",
+                    criterion="none", source="issue target: below open-loop POS, within 3x of exact-state SMC",
+                    note=f"below POS: {f[key]['below_pos']}, ratio to exact-state SMC: {f[key]['ratio_to_exact']}")
+    diverged = sum(r["estimate_diverged"] for r in study["rows"] if r["row"] == "SMC estimate")
+    ctx.compare("sensorless runs whose estimate diverged (excluded, counted)", None, diverged, "runs",
+                criterion="none", source="beyond the thesis")
+    ctx.figure(plot_sensorless_comparison(study), "comparison", "beyond the thesis",
+               "v_c,eq per operation of exact-state and sensorless SMC against the sample rate, with the open-loop "
+               "rows", None, note=f"{study['settings']['n_valves']} perturbed valves, the same in every row")
+
+
 STUDIES = [
     Study("ch2_four_pulse", "2", "Four-pulse simulation and run times (Section 2.5.3, Fig. 2.10)", four_pulse),
     Study("ch2_gap_fit", "2", "Gap reluctance fit (Table 2.3, (2.94)-(2.97))", gap_fit),
@@ -757,4 +800,5 @@ STUDIES = [
     Study("appC_reduction", "C", "Dimension reduction, Algorithm 4.4 (Appendix C.1)", dimension_reduction),
     Study("appC_r2r", "C", "R2R-BO with d = 9 against d = 6 (Appendix C.2, Fig. C.7)", reduction_r2r,
           uses_monte_carlo=True),
+    Study("x_sensorless", "X", "Sensorless sliding-mode control on a real-time EKF estimate", sensorless_smc),
 ]

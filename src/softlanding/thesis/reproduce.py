@@ -133,7 +133,7 @@ def reproduce(out_dir: str | Path = "out/reproduce", *, size: str = "quick", onl
     size : {"smoke", "quick", "full"}
         Monte Carlo and sweep sizes.
     only : iterable of str, optional
-        Chapters to run ("2", "3", "4", "5", "6", "B", "C"); default all.
+        Chapters to run ("2", "3", "4", "5", "6", "B", "C", and "X": results beyond the thesis); default all.
     scheduler, workers : optional
         dask.distributed scheduler address, or a local cluster of ``workers`` processes, for the
         Monte Carlo studies.

@@ -26,6 +26,11 @@ residuals of the true states (:func:`softlanding.thesis.chapter6.residual_proces
 of ``grid_step`` decades over ``span``, then bounded Nelder-Mead. The closed loop under the
 estimate is not used for tuning (its objective, v_c,eq, is what is compared).
 
+Eddy currents: the estimator's current output (6.2) has no eddy-current term; by default
+(``eddy_compensation``) the loop gives the filter the eddy-compensated current and voltage of
+:mod:`softlanding.control._sensorless_loop` with the nominal k_eddy/N² of the valve type (an exact
+rewrite of (2.15), (2.1)), and the diagnosis shows the loop without it.
+
 Per row and operation: mean and quartiles of v_c,eq (5.42) over the runs that landed (at rest on
 the final stop at the end of the operation's window), the landing fraction, the RMS tracking error
 |z − z_ref| relative to the stroke; and the counts of runs whose plant failed or whose estimate
@@ -86,10 +91,14 @@ class EstimatorModels:
         """The estimator's models of the valves for Δε (the valves' own models for Δε = 0)."""
         return [m.perturbed(delta_eps * u) if delta_eps > 0 else m for m, u in zip(self.models, self.unit)]
 
-    def rows(self, delta_eps: float, sample_period: float) -> tuple[np.ndarray, np.ndarray]:
-        """(packed models (n, 16), initial means (6.51) (n, 5))."""
+    def rows(self, delta_eps: float, sample_period: float, eddy_gain: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """(packed models (n, 16), initial means (6.51) (n, 5)); with ``eddy_gain`` the filter's R of
+        the eddy-current compensation (:func:`softlanding.estimation.realtime.eddy_packed`)."""
+        from ..estimation.realtime import eddy_packed
+
         ms = self.perturbed(delta_eps)
-        return (np.array([m.pack(sample_period) for m in ms]), np.array([m.initial_state() for m in ms]))
+        return (eddy_packed(np.array([m.pack(sample_period) for m in ms]), eddy_gain),
+                np.array([m.initial_state() for m in ms]))
 
 
 def _controller(u_max, land_after_motion):
@@ -101,10 +110,9 @@ def _controller(u_max, land_after_motion):
 # ------------------------------------------------------------------------------------- tuning
 def tune_estimator(actuator, tau_mov: float, controller, sample_period: float, delta_eps: float, *,
                    tuning_valves: int = 8, seed: int = 1, sigma_current: float = 2e-3, adc_step: float = 0.0,
-                   span=(-8.0, 4.0), grid_step: float = 4.0, max_evaluations: int = 60) -> tuple[dict, dict]:
+                   span=(-8.0, 4.0), grid_step: float = 1.0, sweeps: int = 2,
+                   max_evaluations: int = 30, eddy_gain: float = 0.0) -> tuple[dict, dict]:
     """Q per operation for one Δε and sample rate (module docstring); returns (Q, info)."""
-    import itertools
-
     from scipy.optimize import minimize
 
     from ..control.sensorless import Measurement, sensorless_batch, simulate_sensorless
@@ -117,9 +125,10 @@ def tune_estimator(actuator, tau_mov: float, controller, sample_period: float, d
     r_current = measurement_variance(sigma_current, adc_step)
     _, rows = valve_rows(actuator, tuning_valves, seed)
     models = EstimatorModels(actuator, rows, seed)
-    EP, X0 = models.rows(delta_eps, sample_period)
+    EP, X0 = models.rows(delta_eps, sample_period, eddy_gain)
     recs = []
-    placeholder = RealTimeEstimator(models.models[0], ProcessNoise(1e-12, 1e-6, 1e-12), r_current)
+    placeholder = RealTimeEstimator(models.models[0], ProcessNoise(1e-12, 1e-6, 1e-12), r_current,
+                                    eddy_gain=eddy_gain)
     Q0s = []
     for i, row in enumerate(rows):
         valve = _valve(actuator, row)
@@ -127,16 +136,18 @@ def tune_estimator(actuator, tau_mov: float, controller, sample_period: float, d
         clean = simulate_sensorless(valve, quintic_cycle(tau_mov, actuator=valve), controller, sample_period, placeholder, feedback="exact",
                                     measurement=Measurement(sigma_current=0.0, adc_step=0.0))
         noisy = np.random.default_rng([int(seed), 7, i]).normal(0.0, sigma_current, clean.sample_time.size)
-        cur = clean.current_measured + noisy
+        cur = clean.current_filtered + noisy
         if adc_step > 0:
             cur = adc_step * np.floor(cur / adc_step + 0.5)
         mode = np.where(clean.mode > 3, clean.mode - 3, clean.mode)
         recs.append((clean, cur, mode))
-        ref = ReferenceCycle(time=clean.sample_time, voltage=clean.voltage_measured, current=clean.current_measured,
+        ref = ReferenceCycle(time=clean.sample_time, voltage=clean.voltage_measured, current=clean.current_filtered,
                              position=clean.position, velocity=clean.velocity, flux=clean.flux,
                              core_mmf=np.zeros_like(clean.flux), contact=clean.contact_signal, operations=[], dense={},
                              actuator=valve, settings={"sample_period": sample_period})
-        Q0s.append(residual_process_noise(ref, models.models[i], delta_eps, n_runs=4, seed=seed)["ekf"].as_tuple())
+        m = models.models[i]
+        m = m.with_overrides(R=m.R / (1.0 + m.R * eddy_gain))   # the filter's resistance (RealTimeEstimator)
+        Q0s.append(residual_process_noise(ref, m, delta_eps, n_runs=4, seed=seed)["ekf"].as_tuple())
     x_start = np.log10(np.maximum(np.mean(Q0s, axis=0), 1e-30))
 
     traj = quintic_cycle(tau_mov, actuator=actuator)
@@ -146,7 +157,8 @@ def tune_estimator(actuator, tau_mov: float, controller, sample_period: float, d
         """Mean v_c,eq (5.42) of the operation over the tuning valves under the estimate (closed loop);
         a run that diverges or does not land counts as 1 m/s."""
         out = sensorless_batch(actuator, traj, controller, sample_period, rows, estimator_rows=EP, initial_estimates=X0,
-                               process_noise=Qs, r_current=r_current, measurement=meas, feedback="estimate")
+                               process_noise=Qs, r_current=r_current * (1.0 + actuator.R * eddy_gain) ** 2,
+                               eddy_gain=eddy_gain, measurement=meas, feedback="estimate")
         veq = _equivalent_velocities(out, traj, op)
         ok = (out["status"][:, 0] == 0) & (out["final_mode"][:, op] == _TARGET_MODE[OPERATIONS[op]])
         return float(np.mean(np.where(ok & np.isfinite(veq), veq, 1.0)))
@@ -164,15 +176,21 @@ def tune_estimator(actuator, tau_mov: float, controller, sample_period: float, d
 
         f_start = f(x_start)
         best_x, best_f = x_start.copy(), f_start
-        axes = [x_start[i] + np.arange(span[0], span[1] + 1e-9, grid_step) for i in range(3)]
-        for combo in itertools.product(*axes):
-            v = f(np.array(combo))
-            if v < best_f:
-                best_x, best_f = np.array(combo), v
+        # coordinate search: each variance in turn over a grid of grid_step decades within span, twice
+        for _ in range(int(sweeps)):
+            for i in range(3):
+                for xi in x_start[i] + np.arange(span[0], span[1] + 1e-9, grid_step):
+                    cand = best_x.copy()
+                    cand[i] = xi
+                    if np.allclose(cand, best_x):
+                        continue
+                    v = f(cand)
+                    if v < best_f:
+                        best_x, best_f = cand, v
         bounds = [(x_start[i] + span[0], x_start[i] + span[1]) for i in range(3)]
         res = minimize(f, best_x, method="Nelder-Mead", bounds=bounds,
                        options={"maxfev": int(max_evaluations), "xatol": 0.05, "fatol": 1e-6,
-                                "initial_simplex": np.array([best_x] + [best_x + np.eye(3)[i] * (-0.5 * grid_step)
+                                "initial_simplex": np.array([best_x] + [best_x + np.eye(3)[i] * (0.5 * grid_step)
                                                                         for i in range(3)])})
         if res.fun < best_f:
             best_x, best_f = np.asarray(res.x), float(res.fun)
@@ -181,7 +199,8 @@ def tune_estimator(actuator, tau_mov: float, controller, sample_period: float, d
                     "log10_start": x_start.tolist(), "log10_Q": best_x.tolist()}
     out = {op: ProcessNoise(*(10.0 ** Q[op])) for op in OPERATIONS}
     info["settings"] = {"tuning_valves": int(tuning_valves), "seed": int(seed), "r_current": r_current,
-                        "span": list(span), "grid_step": grid_step, "max_evaluations": int(max_evaluations),
+                        "span": list(span), "grid_step": grid_step, "sweeps": int(sweeps),
+                        "max_evaluations": int(max_evaluations),
                         "objective": "mean v_c,eq (5.42) of the operation over the tuning valves in the sensorless loop "
                                      "(1 m/s for a run that diverges or does not land)"}
     return out, info
@@ -268,7 +287,7 @@ def comparison(actuator=None, *, n_valves: int = 1000, seed: int = 0, rates: Seq
                delta_eps: Sequence[float] = DEFAULT_DELTA_EPS, tau_mov: float = 4e-3, u_max: float = 50.0,
                sigma_current: float = 2e-3, adc_step: float = 0.0, contact: bool = True,
                land_after_motion: bool = True, open_loop: bool = True, tuning_valves: int = 8,
-               tuning: Mapping | None = None, tuning_options: Mapping | None = None, diagnosis: bool = True, diagnosis_rate: float = 100e3,
+               eddy_compensation: bool = True, tuning: Mapping | None = None, tuning_options: Mapping | None = None, diagnosis: bool = True, diagnosis_rate: float = 100e3,
                diagnosis_delta_eps: float = 0.01, sigma_p: float = 0.01,
                progress: Callable[[str, int, int], None] | None = None) -> dict:
     """The comparison of the module docstring; every row on the same ``n_valves`` valves.
@@ -297,6 +316,7 @@ def comparison(actuator=None, *, n_valves: int = 1000, seed: int = 0, rates: Seq
     traj = quintic_cycle(tau_mov, actuator=act)
     ctrl = _controller(u_max, land_after_motion)
     seeds, rows = valve_rows(act, n_valves, seed, sigma_p)
+    eddy_gain = act.k_eddy / act.N ** 2 if eddy_compensation else 0.0
     act_plain = act.with_overrides(k_eddy=0.0)
     rows_plain = rows.copy()
     rows_plain[:, L.P_KEDDY] = 0.0  # the same valves without eddy currents (diagnosis)
@@ -308,26 +328,30 @@ def comparison(actuator=None, *, n_valves: int = 1000, seed: int = 0, rates: Seq
     t_start = time.perf_counter()
     say = progress or (lambda stage, done, total: None)
 
-    def q_for(rate, de, plant=""):
-        key = (float(rate), float(de)) + ((plant,) if plant else ())
+    def q_for(rate, de, plant="", g=0.0):
+        key = (float(rate), float(de)) + ((plant,) if plant else ()) + (("eddy compensation",) if g else ())
         if tuning and key in tuning:
             return tuning[key]
         if key not in tuned:
-            say(f"tuning Q at {rate / 1e3:g} kHz, delta_eps = {de:g} {plant}", 0, 1)
-            Q, info = tune_estimator(act if not plant else act_plain, tau_mov, ctrl, 1.0 / rate, de, tuning_valves=tuning_valves, seed=seed + 1,
-                                     sigma_current=sigma_current, adc_step=adc_step, **dict(tuning_options or {}))
+            say(f"tuning Q at {rate / 1e3:g} kHz, delta_eps = {de:g} {plant}{' (eddy compensation)' if g else ''}",
+                0, 1)
+            Q, info = tune_estimator(act if not plant else act_plain, tau_mov, ctrl, 1.0 / rate, de,
+                                     tuning_valves=tuning_valves, seed=seed + 1, sigma_current=sigma_current,
+                                     adc_step=adc_step, eddy_gain=g, **dict(tuning_options or {}))
             tuned[key] = (Q, info)
         return tuned[key][0]
 
     def qs(Q):
         return np.array([Q[op].matrix("ekf") for op in OPERATIONS])
 
-    def batch(rate, de, feedback, m=meas, plant=""):
-        EP, X0 = models.rows(de, 1.0 / rate)
-        Q = q_for(rate, de, plant)
+    def batch(rate, de, feedback, m=meas, plant="", g=None):
+        g = eddy_gain if g is None else g
+        EP, X0 = models.rows(de, 1.0 / rate, g)
+        Q = q_for(rate, de, plant, g)
         label = f"{feedback} {rate / 1e3:g} kHz" + (f" de={de:g}" if feedback == "estimate" else "")
         return sensorless_batch(act, traj, ctrl, 1.0 / rate, rows if not plant else rows_plain, estimator_rows=EP, initial_estimates=X0,
-                                process_noise=qs(Q), r_current=r_current, measurement=m, feedback=feedback,
+                                process_noise=qs(Q), r_current=r_current * (1.0 + act.R * g) ** 2, eddy_gain=g,
+                                measurement=m, feedback=feedback,
                                 progress=lambda d, t: say(label, d, t))
 
     if open_loop:
@@ -354,20 +378,24 @@ def comparison(actuator=None, *, n_valves: int = 1000, seed: int = 0, rates: Seq
             diag.append(_smc_row(batch(rate, d, "estimate", m=m), traj, f"diagnosis: {name}", sample_rate=rate,
                                  delta_eps=d))
         # the estimator's model has no eddy-current term (6.2): the plant without it, both feedbacks
-        diag.append(_smc_row(batch(rate, de, "exact", plant="no-eddy"), traj, "diagnosis: plant k_eddy = 0, exact",
-                             sample_rate=rate))
-        diag.append(_smc_row(batch(rate, de, "estimate", plant="no-eddy"), traj,
+        if eddy_gain:
+            diag.append(_smc_row(batch(rate, de, "estimate", g=0.0), traj, "diagnosis: eddy compensation off",
+                                 sample_rate=rate, delta_eps=de))
+        diag.append(_smc_row(batch(rate, de, "exact", plant="no-eddy", g=0.0), traj,
+                             "diagnosis: plant k_eddy = 0, exact", sample_rate=rate))
+        diag.append(_smc_row(batch(rate, de, "estimate", plant="no-eddy", g=0.0), traj,
                              "diagnosis: plant k_eddy = 0", sample_rate=rate, delta_eps=de))
     return {
         "rows": out_rows, "diagnosis": diag,
-        "tuning": [{"sample_rate": k[0], "delta_eps": k[1], "plant": k[2] if len(k) > 2 else "valves",
+        "tuning": [{"sample_rate": k[0], "delta_eps": k[1], "plant": " ".join(k[2:]) or "valves",
                     "Q": {op: dict(zip(("flux", "current_error", "force_error"), v[0][op].as_tuple()))
                           for op in OPERATIONS},
                     "objective": {op: v[1][op] for op in OPERATIONS}, "settings": v[1]["settings"]}
                    for k, v in tuned.items()],
         "settings": {"actuator": act.name, "n_valves": int(n_valves), "seed": int(seed), "sigma_p": sigma_p,
                      "tau_mov": tau_mov, "u_max": u_max, "sigma_current": sigma_current, "adc_step": adc_step,
-                     "contact": contact, "land_after_motion": land_after_motion, "rates": [float(r) for r in rates],
+                     "contact": contact, "land_after_motion": land_after_motion,
+                     "eddy_compensation": bool(eddy_compensation), "eddy_gain": eddy_gain, "rates": [float(r) for r in rates],
                      "delta_eps": [float(d) for d in delta_eps], "r_current": r_current},
         "wall_time": time.perf_counter() - t_start,
     }
