@@ -177,3 +177,32 @@ def test_cli_rejects_bad_rates():
     r = CliRunner().invoke(app, ["smc", "sensorless", "--rates", "0", "--no-open-loop"])
     assert r.exit_code == 2
     assert "--rates" in r.output
+
+
+def test_comparison_figure_draws_the_rows(tmp_path):
+    from softlanding.plotting import plot_sensorless_comparison
+
+    def st(m):
+        return {"mean": m, "q25": 0.8 * m, "q75": 1.2 * m, "valid_runs": 3, "landing_fraction": 1.0}
+
+    study = {"rows": [{"row": "open-loop POS", "making": st(0.3), "breaking": st(0.2)},
+                      {"row": "SMC exact state", "sample_rate": 50e3, "making": st(0.05), "breaking": st(0.06)},
+                      {"row": "SMC exact state", "sample_rate": 100e3, "making": st(0.03), "breaking": st(0.04)},
+                      {"row": "SMC estimate", "sample_rate": 100e3, "delta_eps": 0.01, "making": st(0.1),
+                       "breaking": st(0.12)}]}
+    fig = plot_sensorless_comparison(study, tmp_path / "c.png")
+    assert (tmp_path / "c.png").stat().st_size > 1000
+    ax = fig.axes[1]
+    ys = sorted(float(y) for line in ax.get_lines() for y in np.atleast_1d(line.get_ydata()) if np.isfinite(y))
+    for v in (0.2, 0.06, 0.04, 0.12):
+        assert any(abs(y - v) < 1e-12 for y in ys), v
+
+
+def test_without_a_contact_signal_the_filter_sees_motion_only(setup):
+    valve, traj, ctrl, model = setup
+    est = RealTimeEstimator(model, Q_MAKING, measurement_variance(2e-3))
+    res = simulate_sensorless(valve, traj, ctrl, 1e-5, est, measurement=Measurement(contact=False))
+    assert np.all(res.contact_signal == 2)
+    ok = np.isfinite(res.estimate[:, 0])
+    assert np.all((res.estimate[ok, 0] >= 0.0) & (res.estimate[ok, 0] <= 1.0))   # the projection (6.26)-(6.30)
+    assert res.estimator_status in {0} | S_codes()

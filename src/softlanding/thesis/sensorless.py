@@ -110,9 +110,11 @@ def _controller(u_max, land_after_motion):
 # ------------------------------------------------------------------------------------- tuning
 def tune_estimator(actuator, tau_mov: float, controller, sample_period: float, delta_eps: float, *,
                    tuning_valves: int = 8, seed: int = 1, sigma_current: float = 2e-3, adc_step: float = 0.0,
-                   span=(-8.0, 4.0), grid_step: float = 1.0, sweeps: int = 2,
+                   span=(-8.0, 4.0), coarse_step: float = 4.0, grid_step: float = 1.0, sweeps: int = 2,
                    max_evaluations: int = 30, eddy_gain: float = 0.0) -> tuple[dict, dict]:
     """Q per operation for one Δε and sample rate (module docstring); returns (Q, info)."""
+    import itertools
+
     from scipy.optimize import minimize
 
     from ..control.sensorless import Measurement, sensorless_batch, simulate_sensorless
@@ -176,7 +178,13 @@ def tune_estimator(actuator, tau_mov: float, controller, sample_period: float, d
 
         f_start = f(x_start)
         best_x, best_f = x_start.copy(), f_start
-        # coordinate search: each variance in turn over a grid of grid_step decades within span, twice
+        # a coarse grid of coarse_step decades over span (the closed-loop objective has several basins) ...
+        axes = [x_start[i] + np.arange(span[0], span[1] + 1e-9, coarse_step) for i in range(3)]
+        for combo in itertools.product(*axes):
+            v = f(np.array(combo))
+            if v < best_f:
+                best_x, best_f = np.array(combo), v
+        # ... then a coordinate search: each variance in turn over a grid of grid_step decades within span
         for _ in range(int(sweeps)):
             for i in range(3):
                 for xi in x_start[i] + np.arange(span[0], span[1] + 1e-9, grid_step):
@@ -199,7 +207,7 @@ def tune_estimator(actuator, tau_mov: float, controller, sample_period: float, d
                     "log10_start": x_start.tolist(), "log10_Q": best_x.tolist()}
     out = {op: ProcessNoise(*(10.0 ** Q[op])) for op in OPERATIONS}
     info["settings"] = {"tuning_valves": int(tuning_valves), "seed": int(seed), "r_current": r_current,
-                        "span": list(span), "grid_step": grid_step, "sweeps": int(sweeps),
+                        "span": list(span), "coarse_step": coarse_step, "grid_step": grid_step, "sweeps": int(sweeps),
                         "max_evaluations": int(max_evaluations),
                         "objective": "mean v_c,eq (5.42) of the operation over the tuning valves in the sensorless loop "
                                      "(1 m/s for a run that diverges or does not land)"}
