@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ParameterError, SimulationError
-from ..sim.layout import MECH_LOWER, MECH_UPPER, Status
+from ..sim.layout import MECH_UPPER, Status
 from ..sim.result import Contact
 from ..sim.sampled_plant import held_input_plant, plant_rows, plant_state
 from . import _sensorless_loop as K

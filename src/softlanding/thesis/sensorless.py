@@ -119,7 +119,6 @@ def tune_estimator(actuator, tau_mov: float, controller, sample_period: float, d
 
     from ..control.sensorless import Measurement, sensorless_batch, simulate_sensorless
     from ..design.polynomial import quintic_cycle
-    from ..estimation import kernels as Kn
     from ..estimation.filters import ProcessNoise
     from ..estimation.realtime import RealTimeEstimator, measurement_variance
     from .chapter6 import ReferenceCycle, residual_process_noise
