@@ -26,6 +26,10 @@ import time
 import numpy as np
 from numba import njit
 
+from softlanding.control._sampled_loop import switching_law
+from softlanding.control._sensorless_loop import estimate_signals
+from softlanding.estimation.kernels import ekf_step, transition_case
+
 
 def _setup(T_s=1e-5):
     from softlanding.control import Measurement, SlidingModeController, simulate_sensorless
@@ -45,10 +49,6 @@ def _setup(T_s=1e-5):
 
 @njit(cache=True)
 def _steps(p, Qs, q_select, r, vc, cur, q, x0, P0, z_ref, v_ref, a_ref, final_stop, u_max, rho1, rho2, repeat):
-    from softlanding.control._sampled_loop import switching_law
-    from softlanding.control._sensorless_loop import estimate_signals
-    from softlanding.estimation.kernels import ekf_step, transition_case
-
     n = vc.shape[0]
     xb = np.empty(5)
     Pb = np.empty((5, 5))
@@ -69,10 +69,6 @@ def _steps(p, Qs, q_select, r, vc, cur, q, x0, P0, z_ref, v_ref, a_ref, final_st
 
 
 def _python_steps(p, Qs, q_select, r, vc, cur, q, x0, P0, z_ref, v_ref, a_ref, final_stop, u_max, rho1, rho2):
-    from softlanding.control._sampled_loop import switching_law
-    from softlanding.control._sensorless_loop import estimate_signals
-    from softlanding.estimation.kernels import ekf_step, transition_case
-
     xb, Pb, F, T, W, xo = np.empty(5), np.empty((5, 5)), np.empty((5, 5)), np.empty((5, 5)), np.empty((4, 5)), np.empty(5)
     x, P = x0.copy(), P0.copy()
     acc = 0.0
