@@ -241,7 +241,7 @@ def simulate_sensorless(actuator, trajectory, controller: SlidingModeController,
 def sensorless_batch(actuator, trajectory, controller: SlidingModeController, sample_period: float, valves, *,
                      estimator_rows=None, initial_estimates=None, process_noise=None, r_current: float = 4e-6,
                      landing: int = 1, eddy_gain: float = 0.0, measurement: Measurement = Measurement(), feedback: str = "estimate",
-                     rtol: float = 1e-8, max_steps: int = 1_000_000, max_contacts: int = 64, chunk_size: int = 250,
+                     rtol: float = 1e-8, max_steps: int = 1_000_000, max_contacts: int = 1024, chunk_size: int = 250,
                      progress=None) -> dict:
     """The loop of :func:`simulate_sensorless` on many valves, in parallel (one thread per valve).
 
