@@ -206,3 +206,20 @@ def test_without_a_contact_signal_the_filter_sees_motion_only(setup):
     ok = np.isfinite(res.estimate[:, 0])
     assert np.all((res.estimate[ok, 0] >= 0.0) & (res.estimate[ok, 0] <= 1.0))   # the projection (6.26)-(6.30)
     assert res.estimator_status in {0} | S_codes()
+
+
+def test_a_sample_rate_too_low_for_the_estimator_is_detected_and_counted(setup):
+    """At 2 kHz the EKF (explicit Euler (6.10), (6.13) over 500 µs) leaves the gap model within a few
+    samples (measured: sample 5 at 2 kHz, 31 at 5 kHz; 10 kHz stays valid)."""
+    valve, traj, ctrl, model = setup
+    est = RealTimeEstimator(model, Q_MAKING, measurement_variance(2e-3), eddy_gain=valve.k_eddy / valve.N ** 2)
+    res = simulate_sensorless(valve, traj, ctrl, 1 / 2e3, est)
+    assert res.status == -1 and res.estimator_status in S_codes() and res.estimator_sample < 20
+    _, rows = S.valve_rows(valve, 2, seed=0)
+    EP, X0 = S.EstimatorModels(valve, rows, seed=0).rows(0.01, 1 / 2e3, valve.k_eddy / valve.N ** 2)
+    out = sensorless_batch(valve, traj, ctrl, 1 / 2e3, rows, estimator_rows=EP, initial_estimates=X0,
+                           process_noise=np.array([Q_MAKING.matrix("ekf")] * 2), r_current=4e-6,
+                           eddy_gain=valve.k_eddy / valve.N ** 2)
+    row = S._smc_row(out, traj, "2 kHz")
+    assert row["stopped_by_divergence"] == 2 and row["breaking"]["valid_runs"] == 0
+    assert np.isnan(row["breaking"]["mean"])
