@@ -305,6 +305,15 @@ def _study_context(o: StudyOutcome, out: Path) -> dict:
     return {"outcome": o, "rows": rows, "figures": figures, "tables": list(o.tables.items())}
 
 
+#: Report sections that are not chapters of the thesis, by their code.
+SECTION_TITLES = {"X": "Results beyond the thesis"}
+
+
+def section_title(chapter: str) -> str:
+    """Heading of a report section: "Chapter 5", or the title of a section beyond the thesis."""
+    return SECTION_TITLES.get(chapter, f"Chapter {chapter}")
+
+
 def write_report(run: ReproduceRun) -> Path:
     """Write ``report.html`` (the Jinja2 template ``thesis/templates/report.html``, every value
     escaped) and ``results.json`` for a finished (or partly finished) run."""
@@ -318,7 +327,7 @@ def write_report(run: ReproduceRun) -> Path:
     chapters: list[dict] = []
     for o in run.outcomes:
         if not chapters or all(ch["name"] != o.chapter for ch in chapters):
-            chapters.append({"name": o.chapter, "studies": []})
+            chapters.append({"name": o.chapter, "title": section_title(o.chapter), "studies": []})
         next(ch for ch in chapters if ch["name"] == o.chapter)["studies"].append(_study_context(o, out))
     text = _template().render(run=run, generated=time.strftime("%Y-%m-%d %H:%M:%S"),
                               n_within=n_within, n_miss=n_miss, n_none=len(comps) - n_within - n_miss,
