@@ -302,13 +302,17 @@ def plot_session(session: Mapping, path=None, names: Mapping[str, list] | None =
     return save_figure(fig, path)
 
 
-def plot_sensorless_comparison(study: Mapping, path=None) -> Figure:
+def plot_sensorless_comparison(study: Mapping, path=None, ax=None) -> Figure:
     """Mean v_c,eq (5.42) with the quartiles as error bars, per row of the sensorless comparison
     (:func:`softlanding.thesis.sensorless.comparison`), making and breaking side by side; the
     open-loop rows as horizontal lines, the SMC rows against the sample rate (exact state, and the
-    estimate for each Δε). Saved at the figure's dpi."""
+    estimate for each Δε). Saved at the figure's dpi.
+
+    ``ax``: draw in these two axes instead of a new figure (see
+    :func:`~softlanding.plotting.base.axes_for`); their figure is returned.
+    """
     rows = study["rows"]
-    fig, axes = subplots(1, 2, figsize=(10, 4.2), sharey=True)
+    fig, axes = axes_for(1, 2, figsize=(10, 4.2), sharey=True, ax=ax)
     for ax, op in zip(axes, ("making", "breaking")):
         for i, r in enumerate(x for x in rows if "sample_rate" not in x):
             s = r[op]
