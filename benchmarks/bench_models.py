@@ -34,19 +34,27 @@ def main(argv=None):
 
     for m in models:
         r = out[m]
-        print(f"{label(m)}: {r['median_ms']:.3f} ms per run ({r['rhs_evaluations']} RHS, {r['contacts']} contacts); "
-              f"thesis MATLAB {r['thesis_matlab_ms']} ms")
-    print(f"GP/JA = {out['ratio_gp_over_ja']:.2f}, GP-quad/JA = {out['ratio_gp_quadrature_over_ja']:.2f}, "
-          f"JA/FK = {out['ratio_ja_over_fk']:.2f}")
+        print(
+            f"{label(m)}: {r['median_ms']:.3f} ms per run ({r['rhs_evaluations']} RHS, {r['contacts']} contacts); "
+            f"thesis MATLAB {r['thesis_matlab_ms']} ms"
+        )
+    print(
+        f"GP/JA = {out['ratio_gp_over_ja']:.2f}, GP-quad/JA = {out['ratio_gp_quadrature_over_ja']:.2f}, "
+        f"JA/FK = {out['ratio_ja_over_fk']:.2f}"
+    )
     it = out.get("interpreted")
     if it:
         print(f"scipy reference path ({it['settings']}):")
         for m in models:
             r = it[m]
-            print(f"{label(m)}: {r['median_ms']:.1f} ms per run ({r['rhs_evaluations']} RHS, {r['contacts']} "
-                  f"contacts); compiled is {r['median_ms'] / out[m]['median_ms']:.0f}x faster")
-        print(f"GP/JA = {it['ratio_gp_over_ja']:.2f}, GP-quad/JA = {it['ratio_gp_quadrature_over_ja']:.2f}, "
-              f"JA/FK = {it['ratio_ja_over_fk']:.2f}")
+            print(
+                f"{label(m)}: {r['median_ms']:.1f} ms per run ({r['rhs_evaluations']} RHS, {r['contacts']} "
+                f"contacts); compiled is {r['median_ms'] / out[m]['median_ms']:.0f}x faster"
+            )
+        print(
+            f"GP/JA = {it['ratio_gp_over_ja']:.2f}, GP-quad/JA = {it['ratio_gp_quadrature_over_ja']:.2f}, "
+            f"JA/FK = {it['ratio_ja_over_fk']:.2f}"
+        )
 
 
 if __name__ == "__main__":

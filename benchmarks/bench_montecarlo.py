@@ -41,7 +41,8 @@ import numpy as np
 
 def _same(a, b) -> bool:
     return set(a.keys()) == set(b.keys()) and all(
-        np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind == "f") for k in a.keys())
+        np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind == "f") for k in a.keys()
+    )
 
 
 def python_loop(valve, comms, input, n, seed, sigma_temperature):
@@ -54,8 +55,10 @@ def python_loop(valve, comms, input, n, seed, sigma_temperature):
 
     idx = np.arange(n)
     P = mc.draw_parameters(valve, mc.run_seeds(seed, idx), sigma_temperature=sigma_temperature)
-    cols = {nm: PARAMETER_INDEX[nm] for nm in ("m_mov", "R", "z_min", "z_max", "k_sp", "z_sp", "c_f", "N", "R_c0",
-                                               "phi_sat", "k_eddy")}
+    cols = {
+        nm: PARAMETER_INDEX[nm]
+        for nm in ("m_mov", "R", "z_min", "z_max", "k_sp", "z_sp", "c_f", "N", "R_c0", "phi_sat", "k_eddy")
+    }
     atol = default_atol(valve, 1e-7)
     veq = {c.operation: np.empty(n) for c in comms}
     for r in range(n):
@@ -63,8 +66,18 @@ def python_loop(valve, comms, input, n, seed, sigma_temperature):
         for c in comms:
             sig = Signal(c.times, c.values, c.interpolation, input)
             hold = c.hold if input == "voltage" else c.hold * unit.R
-            res = simulate(unit, sig, input=input, operation=c.operation, t_end=c.t_end, hold_voltage=hold,
-                           diode=input == "voltage", rtol=1e-7, atol=atol, record=False)
+            res = simulate(
+                unit,
+                sig,
+                input=input,
+                operation=c.operation,
+                t_end=c.t_end,
+                hold_voltage=hold,
+                diode=input == "voltage",
+                rtol=1e-7,
+                atol=atol,
+                record=False,
+            )
             v = np.array([x.velocity for x in res.contacts])
             veq[c.operation][r] = np.sqrt(unit.m_mov / valve.m_mov * np.sum(v * v)) if v.size else np.nan
     return veq
@@ -80,13 +93,16 @@ def compare_input(valve, a):
     comms, info = c3.open_loop_commutations(valve, a.method, a.input)  # compressed at SIGNAL_TOLERANCE
     exact, info_exact = c3.open_loop_commutations(valve, a.method, a.input, signal_tolerance=0.0)
     on = 50.0 if a.input == "voltage" else 50.0 / valve.R  # 50 V, or its steady current
-    square = (mc.Commutation.from_signal("making", on, 12e-3),
-              mc.Commutation.from_signal("breaking", 0.0, 12e-3, hold=on))
+    square = (
+        mc.Commutation.from_signal("making", on, 12e-3),
+        mc.Commutation.from_signal("breaking", 0.0, 12e-3, hold=on),
+    )
     base = dict(actuator=valve, input=a.input, sigma_temperature=a.sigma_temperature)
     configs = {"0.2: signals compressed at 1e-4, a step ends at every knot": dict(base, commutations=comms)}
     for tol in tolerances:
-        configs[f"uncompressed signals, smooth input, tolerance {tol:g}"] = dict(base, commutations=exact,
-                                                                               input_tolerance=tol)
+        configs[f"uncompressed signals, smooth input, tolerance {tol:g}"] = dict(
+            base, commutations=exact, input_tolerance=tol
+        )
     const = "constant voltage (50 V / 0 V)"
     configs[const] = dict(base, commutations=square)
     n = a.runs
@@ -97,38 +113,56 @@ def compare_input(valve, a):
     for _ in range(a.repeats):
         for k, prm in configs.items():
             t0 = time.perf_counter()
-            results[k] = mc.run_study(mc.commutation_task, n, a.seed, chunk_size=a.chunk_size, params=prm,
-                                      progress=False)
+            results[k] = mc.run_study(
+                mc.commutation_task, n, a.seed, chunk_size=a.chunk_size, params=prm, progress=False
+            )
             times[k].append(time.perf_counter() - t0)
     ref = None
     if a.reference:
         t0 = time.perf_counter()
-        ref = mc.run_study(mc.commutation_task, n, a.seed, chunk_size=a.chunk_size,
-                           params=dict(base, commutations=exact), progress=False)
+        ref = mc.run_study(
+            mc.commutation_task,
+            n,
+            a.seed,
+            chunk_size=a.chunk_size,
+            params=dict(base, commutations=exact),
+            progress=False,
+        )
         t_ref = time.perf_counter() - t0
     rows = []
     ref_rate = 2 * n / float(np.median(times[const]))
     sref = mc.summarize_commutations(ref) if ref is not None else None
     for k in configs:
         wall = float(np.median(times[k]))
-        row = {"configuration": k, "runs": n, "wall_time_median": wall, "wall_times": times[k],
-               "commutations_per_second": 2 * n / wall, "ratio_to_constant_voltage": 2 * n / wall / ref_rate}
+        row = {
+            "configuration": k,
+            "runs": n,
+            "wall_time_median": wall,
+            "wall_times": times[k],
+            "commutations_per_second": 2 * n / wall,
+            "ratio_to_constant_voltage": 2 * n / wall / ref_rate,
+        }
         if ref is not None and k != const:
             sm = mc.summarize_commutations(results[k])
             for op in ("making", "breaking"):
                 x, y = ref[f"{op}_equivalent_velocity"], results[k][f"{op}_equivalent_velocity"]
                 d = np.abs(y / x - 1)
-                row[op] = {"mean_relative_difference": sm[op]["mean"] / sref[op]["mean"] - 1,
-                           "bounce_fraction": sm[op]["bounce_fraction"],
-                           "bounce_fraction_reference": sref[op]["bounce_fraction"],
-                           "per_run_relative_difference_median": float(np.nanmedian(d)),
-                           "per_run_relative_difference_p99": float(np.nanquantile(d, 0.99)),
-                           "landed_identical": bool(np.array_equal(ref[f"{op}_landed"], results[k][f"{op}_landed"])),
-                           "failed_runs": sm[op]["failed_runs"]}
+                row[op] = {
+                    "mean_relative_difference": sm[op]["mean"] / sref[op]["mean"] - 1,
+                    "bounce_fraction": sm[op]["bounce_fraction"],
+                    "bounce_fraction_reference": sref[op]["bounce_fraction"],
+                    "per_run_relative_difference_median": float(np.nanmedian(d)),
+                    "per_run_relative_difference_p99": float(np.nanquantile(d, 0.99)),
+                    "landed_identical": bool(np.array_equal(ref[f"{op}_landed"], results[k][f"{op}_landed"])),
+                    "failed_runs": sm[op]["failed_runs"],
+                }
         rows.append(row)
     knots = {op: (info[op]["knots_compressed"], info_exact[op]["knots_compressed"]) for op in ("making", "breaking")}
-    return {"signal_knots_compressed_and_uncompressed": knots, "rows": rows,
-            "reference_wall_time": t_ref if ref is not None else None}
+    return {
+        "signal_knots_compressed_and_uncompressed": knots,
+        "rows": rows,
+        "reference_wall_time": t_ref if ref is not None else None,
+    }
 
 
 def main(argv=None):
@@ -143,15 +177,30 @@ def main(argv=None):
     ap.add_argument("--no-dask", action="store_true")
     ap.add_argument("--quick", action="store_true", help="10,000 runs, 100 loop runs")
     ap.add_argument("--json", action="store_true")
-    ap.add_argument("--signal-tolerance", type=float, default=None,
-                    help="knot tolerance of the signals relative to their range (default: the study's)")
-    ap.add_argument("--compare-input", action="store_true",
-                    help="knot by knot vs. smooth input vs. constant voltage (see the module docstring)")
+    ap.add_argument(
+        "--signal-tolerance",
+        type=float,
+        default=None,
+        help="knot tolerance of the signals relative to their range (default: the study's)",
+    )
+    ap.add_argument(
+        "--compare-input",
+        action="store_true",
+        help="knot by knot vs. smooth input vs. constant voltage (see the module docstring)",
+    )
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--input-tolerance", type=float, nargs="+", default=None,
-                    help="--compare-input: input tolerances of the smooth input (default: the study's)")
-    ap.add_argument("--reference", action="store_true",
-                    help="--compare-input: compare with the uncompressed signals applied knot by knot (slow)")
+    ap.add_argument(
+        "--input-tolerance",
+        type=float,
+        nargs="+",
+        default=None,
+        help="--compare-input: input tolerances of the smooth input (default: the study's)",
+    )
+    ap.add_argument(
+        "--reference",
+        action="store_true",
+        help="--compare-input: compare with the uncompressed signals applied knot by knot (slow)",
+    )
     a = ap.parse_args(argv)
     if a.quick:
         a.runs, a.loop_runs = 10_000, 100
@@ -165,25 +214,37 @@ def main(argv=None):
     t0 = time.perf_counter()
     if a.compare_input:
         out = compare_input(valve, a)
-        out["study"] = {"method": a.method, "input": a.input, "sigma_temperature": a.sigma_temperature,
-                        "runs": a.runs, "repeats": a.repeats, "load_average": os.getloadavg()}
+        out["study"] = {
+            "method": a.method,
+            "input": a.input,
+            "sigma_temperature": a.sigma_temperature,
+            "runs": a.runs,
+            "repeats": a.repeats,
+            "load_average": os.getloadavg(),
+        }
         if a.json:
             print(json.dumps(out, indent=2, default=float))
             return 0
-        print(f"input handling: {a.method.upper()} {a.input}, sigma_T = {a.sigma_temperature:g} K, {a.runs} runs x2, "
-              f"medians of {a.repeats}; knots (compressed, uncompressed) "
-              f"{out['signal_knots_compressed_and_uncompressed']}; load average {os.getloadavg()[0]:.2f}")
+        print(
+            f"input handling: {a.method.upper()} {a.input}, sigma_T = {a.sigma_temperature:g} K, {a.runs} runs x2, "
+            f"medians of {a.repeats}; knots (compressed, uncompressed) "
+            f"{out['signal_knots_compressed_and_uncompressed']}; load average {os.getloadavg()[0]:.2f}"
+        )
         for row in out["rows"]:
-            print(f"{row['configuration']:<60} {row['wall_time_median']:8.2f} s {row['commutations_per_second']:10,.0f}/s "
-                  f"{row['ratio_to_constant_voltage']:6.3f} of constant voltage; 50,000 valves: "
-                  f"{100_000 / row['commutations_per_second']:.1f} s")
+            print(
+                f"{row['configuration']:<60} {row['wall_time_median']:8.2f} s {row['commutations_per_second']:10,.0f}/s "
+                f"{row['ratio_to_constant_voltage']:6.3f} of constant voltage; 50,000 valves: "
+                f"{100_000 / row['commutations_per_second']:.1f} s"
+            )
             for op in ("making", "breaking"):
                 if op in row:
                     d = row[op]
-                    print(f"    {op}: mean v_c,eq {d['mean_relative_difference']:+.1e} against the uncompressed signals "
-                          f"knot by knot; bounce fraction {d['bounce_fraction']:.4f} ({d['bounce_fraction_reference']:.4f}); "
-                          f"per run median {d['per_run_relative_difference_median']:.1e}, p99 "
-                          f"{d['per_run_relative_difference_p99']:.1e}; landed identical {d['landed_identical']}")
+                    print(
+                        f"    {op}: mean v_c,eq {d['mean_relative_difference']:+.1e} against the uncompressed signals "
+                        f"knot by knot; bounce fraction {d['bounce_fraction']:.4f} ({d['bounce_fraction_reference']:.4f}); "
+                        f"per run median {d['per_run_relative_difference_median']:.1e}, p99 "
+                        f"{d['per_run_relative_difference_p99']:.1e}; landed identical {d['landed_identical']}"
+                    )
         return 0
     kw = {} if a.signal_tolerance is None else {"signal_tolerance": a.signal_tolerance}
     comms, info = c3.open_loop_commutations(valve, a.method, a.input, **kw)
@@ -211,19 +272,30 @@ def main(argv=None):
     ref = mc.run_study(mc.commutation_task, n, a.seed, chunk_size=a.chunk_size, params=params, progress=False)
     inline = record(f"engine inline, {threads} numba threads", time.perf_counter() - t0, n)
     # the loop computes the same numbers (same draws, same kernel through simulate)
-    lm = {op: np.allclose(loop[op], ref[f"{op}_equivalent_velocity"][:a.loop_runs], rtol=1e-9, equal_nan=True)
-          for op in loop}
+    lm = {
+        op: np.allclose(loop[op], ref[f"{op}_equivalent_velocity"][: a.loop_runs], rtol=1e-9, equal_nan=True)
+        for op in loop
+    }
     rows[0]["agrees_with_engine"] = all(lm.values())
     # 2. inline, one thread
     t0 = time.perf_counter()
-    r = mc.run_study(mc.commutation_task, n, a.seed, chunk_size=a.chunk_size, params=params, progress=False,
-                     numba_threads=1)
+    r = mc.run_study(
+        mc.commutation_task, n, a.seed, chunk_size=a.chunk_size, params=params, progress=False, numba_threads=1
+    )
     record("engine inline, 1 numba thread", time.perf_counter() - t0, n, r, ref)
     numba.set_num_threads(threads)
     # 4. local processes
     t0 = time.perf_counter()
-    r = mc.run_study(mc.commutation_task, n, a.seed, chunk_size=a.chunk_size, params=params, progress=False,
-                     local="processes", local_workers=os.cpu_count())
+    r = mc.run_study(
+        mc.commutation_task,
+        n,
+        a.seed,
+        chunk_size=a.chunk_size,
+        params=params,
+        progress=False,
+        local="processes",
+        local_workers=os.cpu_count(),
+    )
     record(f"engine, {os.cpu_count()} spawned processes x 1 thread", time.perf_counter() - t0, n, r, ref)
     # 5. dask LocalCluster
     if not a.no_dask:
@@ -233,37 +305,64 @@ def main(argv=None):
             distributed = None
         if distributed is not None:
             t0 = time.perf_counter()
-            r = mc.run_study(mc.commutation_task, n, a.seed, chunk_size=a.chunk_size, params=params, progress=False,
-                             workers=2)
+            r = mc.run_study(
+                mc.commutation_task, n, a.seed, chunk_size=a.chunk_size, params=params, progress=False, workers=2
+            )
             record("dask LocalCluster 2 workers (start included)", time.perf_counter() - t0, n, r, ref)
-            with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                          silence_logs=40) as cl, distributed.Client(cl) as client:
-                mc.run_study(mc.commutation_task, 4, a.seed, chunk_size=2, params=params, progress=False,
-                             client=client)  # warm the workers (imports, kernel cache)
+            with (
+                distributed.LocalCluster(
+                    n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+                ) as cl,
+                distributed.Client(cl) as client,
+            ):
+                mc.run_study(
+                    mc.commutation_task, 4, a.seed, chunk_size=2, params=params, progress=False, client=client
+                )  # warm the workers (imports, kernel cache)
                 t0 = time.perf_counter()
-                r = mc.run_study(mc.commutation_task, n, a.seed, chunk_size=a.chunk_size, params=params,
-                                 progress=False, client=client)
+                r = mc.run_study(
+                    mc.commutation_task,
+                    n,
+                    a.seed,
+                    chunk_size=a.chunk_size,
+                    params=params,
+                    progress=False,
+                    client=client,
+                )
                 record("dask LocalCluster 2 workers (running)", time.perf_counter() - t0, n, r, ref)
     base = rows[0]["commutations_per_second"]
     for row in rows:
         row["speedup_vs_loop"] = row["commutations_per_second"] / base
-    out = {"study": {"method": a.method, "input": a.input, "sigma_temperature": a.sigma_temperature, "runs": n,
-                     "chunk_size": a.chunk_size, "signal_knots": {op: (info[op].get("knots"), info[op].get("knots_compressed"))
-                                                                 for op in ("making", "breaking")},
-                     "signals_time": t_signals, "cpu_count": os.cpu_count(),
-                     "load_average": os.getloadavg()},
-           "rows": rows,
-           "summary": mc.summarize_commutations(ref)}
+    out = {
+        "study": {
+            "method": a.method,
+            "input": a.input,
+            "sigma_temperature": a.sigma_temperature,
+            "runs": n,
+            "chunk_size": a.chunk_size,
+            "signal_knots": {
+                op: (info[op].get("knots"), info[op].get("knots_compressed")) for op in ("making", "breaking")
+            },
+            "signals_time": t_signals,
+            "cpu_count": os.cpu_count(),
+            "load_average": os.getloadavg(),
+        },
+        "rows": rows,
+        "summary": mc.summarize_commutations(ref),
+    }
     if a.json:
         print(json.dumps(out, indent=2, default=float))
         return 0
-    print(f"open-loop Monte Carlo: {a.method.upper()} {a.input}, sigma_T = {a.sigma_temperature:g} K, {n} runs "
-          f"(x2 commutations), chunk {a.chunk_size}; load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(
+        f"open-loop Monte Carlo: {a.method.upper()} {a.input}, sigma_T = {a.sigma_temperature:g} K, {n} runs "
+        f"(x2 commutations), chunk {a.chunk_size}; load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores"
+    )
     print(f"{'configuration':<48} {'runs':>7} {'wall [s]':>9} {'commut./s':>10} {'vs loop':>8} {'identical':>9}")
     for row in rows:
         ident = row.get("identical_to_inline", row.get("agrees_with_engine", ""))
-        print(f"{row['configuration']:<48} {row['runs']:7d} {row['wall_time']:9.2f} {row['commutations_per_second']:10,.0f} "
-              f"{row['speedup_vs_loop']:8.1f} {str(ident):>9}")
+        print(
+            f"{row['configuration']:<48} {row['runs']:7d} {row['wall_time']:9.2f} {row['commutations_per_second']:10,.0f} "
+            f"{row['speedup_vs_loop']:8.1f} {str(ident):>9}"
+        )
     print(f"inline: 50,000 runs (100,000 commutations) would take {100_000 / inline['commutations_per_second']:.1f} s")
     return 0
 

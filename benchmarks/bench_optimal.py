@@ -38,9 +38,13 @@ def main(argv=None):
             for jac in ("analytic", "finite-difference"):
                 t0 = time.perf_counter()
                 tr = solve_optimal(valve, op, method, jacobian=jac)
-                row[jac] = {"seconds": time.perf_counter() - t0, "E|Vc|": tr.expected_contact_velocity,
-                            "E|Ab|": tr.expected_bounced_acceleration, "energy": tr.energy,
-                            "solves": len(tr.continuation)}
+                row[jac] = {
+                    "seconds": time.perf_counter() - t0,
+                    "E|Vc|": tr.expected_contact_velocity,
+                    "E|Ab|": tr.expected_bounced_acceleration,
+                    "energy": tr.energy,
+                    "solves": len(tr.continuation),
+                }
             row["speedup"] = row["finite-difference"]["seconds"] / row["analytic"]["seconds"]
             row["E|Vc| relative difference"] = abs(row["analytic"]["E|Vc|"] / row["finite-difference"]["E|Vc|"] - 1)
             out["bvp"].append(row)
@@ -55,9 +59,14 @@ def main(argv=None):
             g = solve_optimal(valve, "making", "pos", sigma_z=s, initial_guess=g)
             warm.append(g)
         t_warm = time.perf_counter() - t0
-        out["sweep"] = {"sigma_z": sigmas, "cold_seconds": t_cold, "warm_seconds": t_warm,
-                        "max_relative_difference_E|Vc|": max(abs(w.expected_contact_velocity / c.expected_contact_velocity - 1)
-                                                             for w, c in zip(warm, cold))}
+        out["sweep"] = {
+            "sigma_z": sigmas,
+            "cold_seconds": t_cold,
+            "warm_seconds": t_warm,
+            "max_relative_difference_E|Vc|": max(
+                abs(w.expected_contact_velocity / c.expected_contact_velocity - 1) for w, c in zip(warm, cold)
+            ),
+        }
         try:
             from softlanding.design.collocation import solve_collocation
         except ImportError:  # pragma: no cover
@@ -69,38 +78,53 @@ def main(argv=None):
                 bvp = solve_optimal(valve, "making", "pos", smoothing=(0.02, 1.0))
                 t0 = time.perf_counter()
                 col = solve_collocation(valve, "making", "pos", eps_acc=1.0, n_intervals=120)
-                out["collocation"] = {"seconds": time.perf_counter() - t0, "bvp_seconds": bvp.solve_time,
-                                      "cost_relative_difference": abs(col.cost / bvp.cost - 1),
-                                      "E|Vc|_relative_difference": abs(col.expected_contact_velocity
-                                                                       / bvp.expected_contact_velocity - 1)}
+                out["collocation"] = {
+                    "seconds": time.perf_counter() - t0,
+                    "bvp_seconds": bvp.solve_time,
+                    "cost_relative_difference": abs(col.cost / bvp.cost - 1),
+                    "E|Vc|_relative_difference": abs(col.expected_contact_velocity / bvp.expected_contact_velocity - 1),
+                }
             except ImportError:
                 pass
     for op in ("making", "breaking"):
         t0 = time.perf_counter()
-        res = subprocess.run([sys.executable, "-m", "softlanding", "trajectory", "--operation", op, "--method", "pos",
-                              "--json"], capture_output=True, text=True, check=True)
+        res = subprocess.run(
+            [sys.executable, "-m", "softlanding", "trajectory", "--operation", op, "--method", "pos", "--json"],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
         wall = time.perf_counter() - t0
-        out["cli"].append({"operation": op, "process_seconds": wall,
-                           "solve_time": json.loads(res.stdout)["solve_time"]})
+        out["cli"].append(
+            {"operation": op, "process_seconds": wall, "solve_time": json.loads(res.stdout)["solve_time"]}
+        )
     if args.json:
         print(json.dumps(out, indent=2))
         return
     print("BVP solves (analytic sympy Jacobian vs solve_bvp finite differences):")
     for r in out["bvp"]:
-        print(f"  {r['method'].upper()} {r['operation']:<9} analytic {r['analytic']['seconds']:6.2f} s  "
-              f"finite-difference {r['finite-difference']['seconds']:6.2f} s  speed-up x{r['speedup']:.2f}  "
-              f"(E|Vc| differs by {r['E|Vc| relative difference']:.1e})")
+        print(
+            f"  {r['method'].upper()} {r['operation']:<9} analytic {r['analytic']['seconds']:6.2f} s  "
+            f"finite-difference {r['finite-difference']['seconds']:6.2f} s  speed-up x{r['speedup']:.2f}  "
+            f"(E|Vc| differs by {r['E|Vc| relative difference']:.1e})"
+        )
     if out["sweep"]:
         sw = out["sweep"]
-        print(f"sigma_z sweep of {len(sw['sigma_z'])} points: cold {sw['cold_seconds']:.2f} s, warm-started "
-              f"{sw['warm_seconds']:.2f} s (E|Vc| differs by at most {sw['max_relative_difference_E|Vc|']:.1e})")
+        print(
+            f"sigma_z sweep of {len(sw['sigma_z'])} points: cold {sw['cold_seconds']:.2f} s, warm-started "
+            f"{sw['warm_seconds']:.2f} s (E|Vc| differs by at most {sw['max_relative_difference_E|Vc|']:.1e})"
+        )
     if out["collocation"]:
         c = out["collocation"]
-        print(f"collocation (CasADi/IPOPT, 120 intervals): {c['seconds']:.2f} s vs BVP {c['bvp_seconds']:.2f} s; "
-              f"cost differs by {c['cost_relative_difference']:.1e}, E|Vc| by {c['E|Vc|_relative_difference']:.1e}")
+        print(
+            f"collocation (CasADi/IPOPT, 120 intervals): {c['seconds']:.2f} s vs BVP {c['bvp_seconds']:.2f} s; "
+            f"cost differs by {c['cost_relative_difference']:.1e}, E|Vc| by {c['E|Vc|_relative_difference']:.1e}"
+        )
     for c in out["cli"]:
-        print(f"softlanding trajectory POS {c['operation']} in a fresh process: {c['process_seconds']:.2f} s "
-              f"(solve {c['solve_time']:.2f} s)")
+        print(
+            f"softlanding trajectory POS {c['operation']} in a fresh process: {c['process_seconds']:.2f} s "
+            f"(solve {c['solve_time']:.2f} s)"
+        )
 
 
 if __name__ == "__main__":

@@ -76,12 +76,16 @@ def bench_study(runs, commutations, reps):
             costs[engine] = C.r2r_task(idx, seeds, search_extra={"engine": engine}, **kw)
             walls[engine].append(time.perf_counter() - t0)
             cpus[engine].append(time.process_time() - c0)
-            print(f"  rep {r}  {engine:8s} wall {walls[engine][-1]:7.2f} s  cpu {cpus[engine][-1]:7.2f} s  "
-                  f"({cpus[engine][-1] / runs:.3f} cpu-s per run)")
+            print(
+                f"  rep {r}  {engine:8s} wall {walls[engine][-1]:7.2f} s  cpu {cpus[engine][-1]:7.2f} s  "
+                f"({cpus[engine][-1] / runs:.3f} cpu-s per run)"
+            )
     a, b = np.median(walls["numpy"]), np.median(walls["compiled"])
     ac, bc = np.median(cpus["numpy"]), np.median(cpus["compiled"])
-    print(f"  median wall: numpy {a:.2f} s, compiled {b:.2f} s, ratio {a / b:.2f}x; "
-          f"median cpu: numpy {ac:.2f} s, compiled {bc:.2f} s, ratio {ac / bc:.2f}x")
+    print(
+        f"  median wall: numpy {a:.2f} s, compiled {b:.2f} s, ratio {a / b:.2f}x; "
+        f"median cpu: numpy {ac:.2f} s, compiled {bc:.2f} s, ratio {ac / bc:.2f}x"
+    )
     for op in ("making", "breaking"):
         x, y = costs["numpy"][f"{op}_cost"], costs["compiled"][f"{op}_cost"]
         d = np.abs(x - y)
@@ -100,11 +104,15 @@ def bench_study(runs, commutations, reps):
             for j, chi in enumerate(chis):
                 plant.evaluate(j, generate_input(params[op], chi))
             t_plant += time.process_time() - t0
-    print(f"  plant alone (input generation + simulation): {t_plant / runs:.3f} cpu-s per run "
-          f"({t_plant / bc:.0%} of the compiled task)")
+    print(
+        f"  plant alone (input generation + simulation): {t_plant / runs:.3f} cpu-s per run "
+        f"({t_plant / bc:.0%} of the compiled task)"
+    )
     scale = 500 / 2 * 200 / commutations
-    print(f"  500 x 200 extrapolated from cpu time on 2 processes (2 free cores): compiled {bc / runs * scale:.0f} s, "
-          f"numpy {ac / runs * scale:.0f} s, the plant alone {t_plant / runs * scale:.0f} s (target < 90 s)")
+    print(
+        f"  500 x 200 extrapolated from cpu time on 2 processes (2 free cores): compiled {bc / runs * scale:.0f} s, "
+        f"numpy {ac / runs * scale:.0f} s, the plant alone {t_plant / runs * scale:.0f} s (target < 90 s)"
+    )
 
 
 if __name__ == "__main__":

@@ -43,8 +43,7 @@ def four_pulse_signal():
     from softlanding.sim import pulses
 
     # 6 V for 10 ms (too weak to pull in), then three 24 V pulses of 10 ms, 15 ms apart
-    return pulses([6.0, 24.0, 24.0, 24.0], [10e-3] * 4, base=0.0, gaps=[0.0, 10e-3, 15e-3, 15e-3],
-                  quantity="voltage")
+    return pulses([6.0, 24.0, 24.0, 24.0], [10e-3] * 4, base=0.0, gaps=[0.0, 10e-3, 15e-3, 15e-3], quantity="voltage")
 
 
 def bench_commutations(quick):
@@ -78,19 +77,33 @@ def bench_commutations(quick):
         ts_stop, _ = _timeit(lambda: compiled(True), repeat=7, number=50 if quick else 200)
 
         def ref():
-            return simulate_reference(valve, model="fk", input_kind="voltage", times=tt, values=vv,
-                                      interpolation="previous", t_end=t_end, initial_state=tuple(y0), rtol=1e-8,
-                                      atol=atol)
+            return simulate_reference(
+                valve,
+                model="fk",
+                input_kind="voltage",
+                times=tt,
+                values=vv,
+                interpolation="previous",
+                t_end=t_end,
+                initial_state=tuple(y0),
+                rtol=1e-8,
+                atol=atol,
+            )
 
         r = ref()
         v_ref = r["contacts"][0]["velocity"]
         tr, _ = _timeit(ref, repeat=3 if quick else 5)
-        out[name] = {"compiled_us": tc * 1e6, "compiled_until_rest_us": ts_stop * 1e6, "scipy_us": tr * 1e6,
-                     "speedup": tr / tc, "contact_velocity_compiled": float(v_comp),
-                     "contact_velocity_scipy": float(v_ref),
-                     "relative_difference": abs(v_comp - v_ref) / abs(v_ref),
-                     "scipy_rhs_evaluations": int(r.get("n_rhs_evaluations", -1)),
-                     "compiled_rhs_evaluations": run.rhs_evaluations}
+        out[name] = {
+            "compiled_us": tc * 1e6,
+            "compiled_until_rest_us": ts_stop * 1e6,
+            "scipy_us": tr * 1e6,
+            "speedup": tr / tc,
+            "contact_velocity_compiled": float(v_comp),
+            "contact_velocity_scipy": float(v_ref),
+            "relative_difference": abs(v_comp - v_ref) / abs(v_ref),
+            "scipy_rhs_evaluations": int(r.get("n_rhs_evaluations", -1)),
+            "compiled_rhs_evaluations": run.rhs_evaluations,
+        }
     comp = (out["making"]["compiled_us"] + out["breaking"]["compiled_us"]) / 2
     sci = (out["making"]["scipy_us"] + out["breaking"]["scipy_us"]) / 2
     return out, comp, sci
@@ -114,10 +127,15 @@ def bench_batch(n_total):
     rb = run_batch(Pb, 0.0, operation="breaking")
     wall = time.perf_counter() - t0
     ok = int(np.sum(rm.status == 0) + np.sum(rb.status == 0))
-    return {"commutations": 2 * n, "threads": numba.get_num_threads(), "wall_s": wall,
-            "commutations_per_s": 2 * n / wall, "all_converged": ok == 2 * n,
-            "making_contact_velocity_mean": float(np.nanmean(rm.first_contact_velocity)),
-            "breaking_contact_velocity_mean": float(np.nanmean(rb.first_contact_velocity))}
+    return {
+        "commutations": 2 * n,
+        "threads": numba.get_num_threads(),
+        "wall_s": wall,
+        "commutations_per_s": 2 * n / wall,
+        "all_converged": ok == 2 * n,
+        "making_contact_velocity_mean": float(np.nanmean(rm.first_contact_velocity)),
+        "breaking_contact_velocity_mean": float(np.nanmean(rb.first_contact_velocity)),
+    }
 
 
 def bench_four_pulse(quick):
@@ -134,13 +152,26 @@ def bench_four_pulse(quick):
         run = lambda: simulate(valve, sig, model=model, operation="making", t_end=t_end, rtol=1e-6)
         r = run()
         tc, _ = _timeit(run, repeat=5, number=5 if quick else 20)
-        ref = lambda: simulate_reference(valve, model=model, input_kind="voltage", times=sig.times,
-                                         values=sig.values, interpolation="previous", t_end=t_end,
-                                         rtol=1e-6, atol=default_atol(valve, 1e-6))
+        ref = lambda: simulate_reference(
+            valve,
+            model=model,
+            input_kind="voltage",
+            times=sig.times,
+            values=sig.values,
+            interpolation="previous",
+            t_end=t_end,
+            rtol=1e-6,
+            atol=default_atol(valve, 1e-6),
+        )
         tr, _ = _timeit(ref, repeat=1 if quick else 3)
-        out[model] = {"compiled_ms": tc * 1e3, "scipy_ms": tr * 1e3, "thesis_matlab_ms": thesis_ms,
-                      "contacts": len(r.contacts), "speedup_vs_scipy": tr / tc,
-                      "first_pulse_moves": bool(r.contacts and r.contacts[0].time < 10e-3)}
+        out[model] = {
+            "compiled_ms": tc * 1e3,
+            "scipy_ms": tr * 1e3,
+            "thesis_matlab_ms": thesis_ms,
+            "contacts": len(r.contacts),
+            "speedup_vs_scipy": tr / tc,
+            "first_pulse_moves": bool(r.contacts and r.contacts[0].time < 10e-3),
+        }
     return out
 
 
@@ -179,22 +210,32 @@ def main(argv=None):
     if a.json:
         print(json.dumps(result, indent=2))
         return
-    print(f"one commutation (rtol 1e-8, 5 ms): compiled {comp:.1f} µs, scipy solve_ivp {sci:.0f} µs, "
-          f"speedup {sci / comp:.0f}x")
+    print(
+        f"one commutation (rtol 1e-8, 5 ms): compiled {comp:.1f} µs, scipy solve_ivp {sci:.0f} µs, "
+        f"speedup {sci / comp:.0f}x"
+    )
     for k, v in per_case.items():
-        print(f"  {k:<8}: compiled {v['compiled_us']:.1f} µs ({v['compiled_until_rest_us']:.1f} µs until rest), "
-              f"scipy {v['scipy_us']:.0f} µs, v_c {v['contact_velocity_compiled']:+.6f} vs "
-              f"{v['contact_velocity_scipy']:+.6f} m/s (rel. diff {v['relative_difference']:.1e})")
+        print(
+            f"  {k:<8}: compiled {v['compiled_us']:.1f} µs ({v['compiled_until_rest_us']:.1f} µs until rest), "
+            f"scipy {v['scipy_us']:.0f} µs, v_c {v['contact_velocity_compiled']:+.6f} vs "
+            f"{v['contact_velocity_scipy']:+.6f} m/s (rel. diff {v['relative_difference']:.1e})"
+        )
     b = result["batch"]
-    print(f"batch: {b['commutations']} perturbed commutations on {b['threads']} threads in {b['wall_s']:.2f} s "
-          f"= {b['commutations_per_s']:,.0f} per second")
+    print(
+        f"batch: {b['commutations']} perturbed commutations on {b['threads']} threads in {b['wall_s']:.2f} s "
+        f"= {b['commutations_per_s']:,.0f} per second"
+    )
     for k, v in result["four_pulse"].items():
-        print(f"four-pulse RAM-{k.upper()}: compiled {v['compiled_ms']:.2f} ms, scipy {v['scipy_ms']:.0f} ms "
-              f"(thesis MATLAB {v['thesis_matlab_ms']} ms), {v['contacts']} contacts")
+        print(
+            f"four-pulse RAM-{k.upper()}: compiled {v['compiled_ms']:.2f} ms, scipy {v['scipy_ms']:.0f} ms "
+            f"(thesis MATLAB {v['thesis_matlab_ms']} ms), {v['contacts']} contacts"
+        )
     if "startup" in result:
         s = result["startup"]
-        print(f"start-up: softlanding simulate warm {s['warm_cache_simulate_s']:.2f} s, "
-              f"cold first use {s['cold_first_use_s']:.1f} s")
+        print(
+            f"start-up: softlanding simulate warm {s['warm_cache_simulate_s']:.2f} s, "
+            f"cold first use {s['cold_first_use_s']:.1f} s"
+        )
 
 
 if __name__ == "__main__":

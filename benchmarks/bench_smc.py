@@ -44,8 +44,13 @@ def _setup():
 
 def python_loop_compiled_integrator(valve, traj, ctrl, T_s, t_end, rtol=1e-8):
     """Alternative 2: decisions in Python, the compiled plant advance called once per sample from Python."""
-    from softlanding.control._sampled_loop import (STOP_LOWER, STOP_NONE, STOP_UPPER, measured_acceleration,
-                                                   switching_law)
+    from softlanding.control._sampled_loop import (
+        STOP_LOWER,
+        STOP_NONE,
+        STOP_UPPER,
+        measured_acceleration,
+        switching_law,
+    )
     from softlanding.sim import layout as L
     from softlanding.sim.sampled_plant import advance, held_input_plant, plant_state
 
@@ -83,13 +88,15 @@ def _median_time(fn, repeat):
 
 def bench_fresh_process():
     """One 1 MHz cycle in a fresh interpreter (warm numba cache): import + cache load + run."""
-    code = ("import time; t0 = time.perf_counter();"
-            "from softlanding.control import SlidingModeController, simulate_closed_loop;"
-            "from softlanding.design import quintic_cycle;"
-            "from softlanding.thesis.chapter5 import chapter5_actuator;"
-            "a = chapter5_actuator(); tr = quintic_cycle(4e-3, actuator=a); t1 = time.perf_counter();"
-            "r = simulate_closed_loop(a, tr, SlidingModeController(50.0), 1e-6); t2 = time.perf_counter();"
-            "print(t1 - t0, t2 - t1)")
+    code = (
+        "import time; t0 = time.perf_counter();"
+        "from softlanding.control import SlidingModeController, simulate_closed_loop;"
+        "from softlanding.design import quintic_cycle;"
+        "from softlanding.thesis.chapter5 import chapter5_actuator;"
+        "a = chapter5_actuator(); tr = quintic_cycle(4e-3, actuator=a); t1 = time.perf_counter();"
+        "r = simulate_closed_loop(a, tr, SlidingModeController(50.0), 1e-6); t2 = time.perf_counter();"
+        "print(t1 - t0, t2 - t1)"
+    )
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)  # fill the cache
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout.split()
     return {"import_s": float(out[0]), "first_cycle_s": float(out[1])}
@@ -99,8 +106,12 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print JSON")
     ap.add_argument("--quick", action="store_true", help="fewer repetitions, 0.5 ms reduced length")
-    ap.add_argument("--reduced-length", type=float, default=None,
-                    help="simulated time [s] of the slow alternatives (default 1.5e-3, quick 0.5e-3)")
+    ap.add_argument(
+        "--reduced-length",
+        type=float,
+        default=None,
+        help="simulated time [s] of the slow alternatives (default 1.5e-3, quick 0.5e-3)",
+    )
     a = ap.parse_args(argv)
     from softlanding.control import simulate_closed_loop, simulate_closed_loop_reference
 
@@ -126,11 +137,22 @@ def main(argv=None):
     scipy_t = time.perf_counter() - t0
 
     fresh = bench_fresh_process()
-    per = {"compiled_loop": red / n_red, "python_loop_compiled_integrator": pyloop / n_red,
-           "python_loop_scipy": scipy_t / n_red}
+    per = {
+        "compiled_loop": red / n_red,
+        "python_loop_compiled_integrator": pyloop / n_red,
+        "python_loop_scipy": scipy_t / n_red,
+    }
     result = {
-        "case": {"actuator": valve.name, "z_max": valve.z_max, "tau_mov": 4e-3, "u_max": 50.0, "sample_period": T_s,
-                 "samples_full_cycle": n_full, "reduced_length_s": t_red, "samples_reduced": n_red},
+        "case": {
+            "actuator": valve.name,
+            "z_max": valve.z_max,
+            "tau_mov": 4e-3,
+            "u_max": 50.0,
+            "sample_period": T_s,
+            "samples_full_cycle": n_full,
+            "reduced_length_s": t_red,
+            "samples_reduced": n_red,
+        },
         "compiled_full_cycle_s": full,
         "fresh_process": fresh,
         "per_sample_us": {k: v * 1e6 for k, v in per.items()},
@@ -150,19 +172,30 @@ def main(argv=None):
     if a.json:
         print(json.dumps(result, indent=2))
         return
-    print(f"sampled-data SMC, {valve.name} z_max = {valve.z_max * 1e3:g} mm, tau_mov = 4 ms cycle, T_s = 1 µs "
-          f"({n_full} samples)")
-    print(f"  compiled loop, full cycle: {full * 1e3:.1f} ms warm; fresh process: import {fresh['import_s']:.2f} s "
-          f"+ first cycle {fresh['first_cycle_s']:.2f} s (numba cache load)")
+    print(
+        f"sampled-data SMC, {valve.name} z_max = {valve.z_max * 1e3:g} mm, tau_mov = 4 ms cycle, T_s = 1 µs "
+        f"({n_full} samples)"
+    )
+    print(
+        f"  compiled loop, full cycle: {full * 1e3:.1f} ms warm; fresh process: import {fresh['import_s']:.2f} s "
+        f"+ first cycle {fresh['first_cycle_s']:.2f} s (numba cache load)"
+    )
     print(f"  per sample over the first {t_red * 1e3:g} ms ({n_red} samples):")
-    names = {"compiled_loop": "compiled loop (numba)", "python_loop_compiled_integrator":
-             "Python loop + compiled integrate", "python_loop_scipy": "Python loop + scipy solve_ivp"}
+    names = {
+        "compiled_loop": "compiled loop (numba)",
+        "python_loop_compiled_integrator": "Python loop + compiled integrate",
+        "python_loop_scipy": "Python loop + scipy solve_ivp",
+    }
     for k, v in per.items():
-        print(f"    {names[k]:<34} {v * 1e6:9.2f} µs   x{v / per['compiled_loop']:8.1f}   "
-              f"full cycle ~ {v * n_full:8.3f} s")
+        print(
+            f"    {names[k]:<34} {v * 1e6:9.2f} µs   x{v / per['compiled_loop']:8.1f}   "
+            f"full cycle ~ {v * n_full:8.3f} s"
+        )
     ag = result["agreement"]
-    print(f"  same decisions: Python loop {ag['python_loop_same_decisions']}, scipy {ag['scipy_same_decisions']} "
-          f"(max |dz| {ag['scipy_max_position_difference_m']:.1e} m)")
+    print(
+        f"  same decisions: Python loop {ag['python_loop_same_decisions']}, scipy {ag['scipy_same_decisions']} "
+        f"(max |dz| {ag['scipy_max_position_difference_m']:.1e} m)"
+    )
 
 
 if __name__ == "__main__":

@@ -57,8 +57,7 @@ def test_filled_template_loads_back_as_the_preset(tmp_path):
     assert r.exit_code == 0, r.output
     from softlanding.model import load_actuator
 
-    assert load_actuator(str(path)) == ref.__class__(**{**ref.as_dict(), "name": "v",
-                                                        "description": ""})
+    assert load_actuator(str(path)) == ref.__class__(**{**ref.as_dict(), "name": "v", "description": ""})
 
 
 def test_missing_field_names_field_unit_and_command(tmp_path):
@@ -80,10 +79,11 @@ def test_missing_field_names_field_unit_and_command(tmp_path):
 def test_update_keeps_other_fields_and_comments(tmp_path):
     path = tmp_path / "v.toml"
     text = fill(actuator_template("v"), {"m_mov": 2e-3, "z_min": 0.0, "z_max": 1e-3})
-    text = text.replace("[source]", "# my own comment\n[source]\nm_mov = \"weighed\"", 1)
+    text = text.replace("[source]", '# my own comment\n[source]\nm_mov = "weighed"', 1)
     path.write_text(text)
-    update_actuator_file(path, {"k1": 100.0, "k2": 5e-3}, record=("gap", {"data": "g.csv", "nrmse": 0.01}),
-                         notes={"k1": "fitted"})
+    update_actuator_file(
+        path, {"k1": 100.0, "k2": 5e-3}, record=("gap", {"data": "g.csv", "nrmse": 0.01}), notes={"k1": "fitted"}
+    )
     new = path.read_text()
     assert "# my own comment" in new and 'm_mov = "weighed"' in new
     assert new.count("# k1 [1/m]") == 1 and "#k1 =" not in new
@@ -128,8 +128,11 @@ GAP = ("R_g0", "dR_g0", "k1", "k2")
 
 def _known_file(path, skip=()):
     """A filled-in template of the Table 2.2 valve without the fields in ``skip`` and without a core."""
-    values = {f: getattr(VALVE, f) for f in FIELD_INFO
-              if FIELD_INFO[f].group not in ("fk", "ja") and getattr(VALVE, f) is not None and f not in skip}
+    values = {
+        f: getattr(VALVE, f)
+        for f in FIELD_INFO
+        if FIELD_INFO[f].group not in ("fk", "ja") and getattr(VALVE, f) is not None and f not in skip
+    }
     text = fill(actuator_template("lab"), values).replace("[source]", "# kept comment\n[source]", 1)
     path.write_text(text)
     return path
@@ -159,11 +162,11 @@ def test_identify_gap_writes_fit_and_record(tmp_path):
     assert g["nrmse_reluctance"] == out["NRMSE_reluctance"] and g["converged"] is True
     text = path.read_text()
     assert "# kept comment" in text and "# k1 [1/m]" in text
-    assert load_actuator(str(path)).k1 == values["k1"]      # complete now: loads
+    assert load_actuator(str(path)).k1 == values["k1"]  # complete now: loads
 
 
 def test_identify_gap_refuses_a_table_of_another_stroke(tmp_path):
-    data = write_gap_table_csv(tmp_path / "gap.csv", generate_gap_table(seed=0))   # 0 .. 0.9 mm
+    data = write_gap_table_csv(tmp_path / "gap.csv", generate_gap_table(seed=0))  # 0 .. 0.9 mm
     path = _known_file(tmp_path / "lab.toml", skip=GAP + ("z_max",))
     path.write_text(path.read_text().replace("#z_max =", "z_max = 3e-3", 1))
     before = path.read_text()
@@ -174,8 +177,7 @@ def test_identify_gap_refuses_a_table_of_another_stroke(tmp_path):
 
 def test_identify_core_fk_writes_converged_fit(tmp_path, fk_record):
     path = _known_file(tmp_path / "lab.toml")
-    r = run("identify", "core", "--model", "fk", "--data", fk_record, "--actuator", path, "--out", path,
-            "--starts", 1)
+    r = run("identify", "core", "--model", "fk", "--data", fk_record, "--actuator", path, "--out", path, "--starts", 1)
     assert r.exit_code == 0, r.output
     values, ident = read_actuator_table(path)
     entry = ident["core_fk"]
@@ -196,27 +198,65 @@ def test_identify_core_fk_writes_converged_fit(tmp_path, fk_record):
 def test_identify_core_refuses_unconverged_fit_and_other_valve(tmp_path, fk_record):
     path = _known_file(tmp_path / "lab.toml")
     before = path.read_text()
-    r = run("identify", "core", "--model", "fk", "--data", fk_record, "--actuator", path, "--out", path,
-            "--starts", 1, "--max-nfev", 2)
+    r = run(
+        "identify",
+        "core",
+        "--model",
+        "fk",
+        "--data",
+        fk_record,
+        "--actuator",
+        path,
+        "--out",
+        path,
+        "--starts",
+        1,
+        "--max-nfev",
+        2,
+    )
     assert r.exit_code == 2 and "no parameters reported" in r.output
     assert path.read_text() == before
     # a fit made with the Table 2.2 valve, written over a file of a valve with another coil
     other = _known_file(tmp_path / "other.toml", skip=("N",))
     other.write_text(other.read_text().replace("#N =", "N = 900.0", 1))
     before = other.read_text()
-    r = run("identify", "core", "--model", "fk", "--data", fk_record, "--actuator", "thesis-table-2.2",
-            "--out", other, "--starts", 1)
+    r = run(
+        "identify",
+        "core",
+        "--model",
+        "fk",
+        "--data",
+        fk_record,
+        "--actuator",
+        "thesis-table-2.2",
+        "--out",
+        other,
+        "--starts",
+        1,
+    )
     assert r.exit_code == 2 and "N = 900" in r.output and "not of that file's valve" in r.output
     assert other.read_text() == before
 
 
 def test_identify_core_new_out_file_from_a_preset(tmp_path, fk_record):
     out = tmp_path / "new.toml"
-    r = run("identify", "core", "--model", "fk", "--data", fk_record, "--actuator", "thesis-table-2.2",
-            "--out", out, "--starts", 1)
+    r = run(
+        "identify",
+        "core",
+        "--model",
+        "fk",
+        "--data",
+        fk_record,
+        "--actuator",
+        "thesis-table-2.2",
+        "--out",
+        out,
+        "--starts",
+        1,
+    )
     assert r.exit_code == 0, r.output
     a = load_actuator(str(out))
-    assert a.M_sat == VALVE.M_sat and a.l_c == VALVE.l_c        # the preset's other fields kept
+    assert a.M_sat == VALVE.M_sat and a.l_c == VALVE.l_c  # the preset's other fields kept
     assert a.R_c0 != VALVE.R_c0 and abs(a.R_c0 / VALVE.R_c0 - 1) < 0.05
 
 

@@ -38,9 +38,19 @@ def files(tmp_path_factory):
 
 
 def test_shared_definition_in_help():
-    for cmd in (["simulate"], ["trajectory"], ["montecarlo", "open-loop"], ["smc", "convergence"],
-                ["smc", "simulate"], ["smc", "sweep"], ["r2r", "run"], ["r2r", "study"], ["r2r", "reduce"],
-                ["estimate", "run"], ["estimate", "study"]):
+    for cmd in (
+        ["simulate"],
+        ["trajectory"],
+        ["montecarlo", "open-loop"],
+        ["smc", "convergence"],
+        ["smc", "simulate"],
+        ["smc", "sweep"],
+        ["r2r", "run"],
+        ["r2r", "study"],
+        ["r2r", "reduce"],
+        ["estimate", "run"],
+        ["estimate", "study"],
+    ):
         r = run(*cmd, "--help")
         assert r.exit_code == 0, cmd
         text = " ".join(r.output.split())
@@ -49,30 +59,57 @@ def test_shared_definition_in_help():
 
 def test_simulate_file_equals_preset_with_set(files):
     a = ok_json("simulate", "--actuator", files["heavy"], "--voltage", "50")
-    b = ok_json("simulate", "--actuator", "thesis-table-3.1", "--set", f"m_mov={1.05 * 1.6e-3!r}",
-                "--set", "z_max=1.4e-3", "--voltage", "50")
+    b = ok_json(
+        "simulate",
+        "--actuator",
+        "thesis-table-3.1",
+        "--set",
+        f"m_mov={1.05 * 1.6e-3!r}",
+        "--set",
+        "z_max=1.4e-3",
+        "--voltage",
+        "50",
+    )
     assert a["contacts"] == b["contacts"]
     c = ok_json("simulate", "--actuator", "thesis-table-3.1", "--set", "z_max=1.4e-3", "--voltage", "50")
-    assert c["contacts"][0]["time"] < a["contacts"][0]["time"]      # the heavier armature is slower
+    assert c["contacts"][0]["time"] < a["contacts"][0]["time"]  # the heavier armature is slower
 
 
 def test_trajectory_file_equals_preset_with_set(files):
     a = ok_json("trajectory", "--actuator", files["heavy"], "--operation", "making", "--t-final", "3.5e-3")
-    b = ok_json("trajectory", "--set", f"m_mov={1.05 * 1.6e-3!r}", "--set", "z_max=1.4e-3",
-                "--operation", "making", "--t-final", "3.5e-3")
+    b = ok_json(
+        "trajectory",
+        "--set",
+        f"m_mov={1.05 * 1.6e-3!r}",
+        "--set",
+        "z_max=1.4e-3",
+        "--operation",
+        "making",
+        "--t-final",
+        "3.5e-3",
+    )
     assert a["expected_contact_velocity"] == pytest.approx(b["expected_contact_velocity"], rel=1e-9)
 
 
 def test_montecarlo_open_loop_with_file(files):
-    out = ok_json("montecarlo", "open-loop", "--actuator", files["heavy"], "--method", "uncontrolled", "--runs", "8",
-                  "--no-progress")
+    out = ok_json(
+        "montecarlo",
+        "open-loop",
+        "--actuator",
+        files["heavy"],
+        "--method",
+        "uncontrolled",
+        "--runs",
+        "8",
+        "--no-progress",
+    )
     assert out["actuator"] == "heavy" and out["n_runs"] == 8
 
 
 def test_smc_commands_with_file(files):
     a = ok_json("smc", "simulate", "--actuator", files["heavy"], "--sample-rate", "1e5")
     b = ok_json("smc", "simulate", "--set", f"m_mov={1.05 * 1.6e-3!r}", "--sample-rate", "1e5")
-    assert a["operations"] == b["operations"]        # smc's default is Table 3.1 with z_max = 1.4 mm
+    assert a["operations"] == b["operations"]  # smc's default is Table 3.1 with z_max = 1.4 mm
     c = ok_json("smc", "convergence", "--actuator", files["heavy"], "--tau-mov", "4e-3")
     assert c["tau_mov"] == 4e-3
     s = ok_json("smc", "sweep", "--actuator", files["heavy"], "--periods", "1e-5")
@@ -82,12 +119,36 @@ def test_smc_commands_with_file(files):
 def test_r2r_reduce_study_and_run_with_file(files, tmp_path):
     red = ok_json("r2r", "reduce", "--actuator", files["heavy"])
     assert set(red) == {"making", "breaking"} and red["making"]
-    st = ok_json("r2r", "study", "--actuator", files["heavy"], "--runs", "2", "--commutations", "3",
-                 "--processes", "1", "--search", "nm")
+    st = ok_json(
+        "r2r",
+        "study",
+        "--actuator",
+        files["heavy"],
+        "--runs",
+        "2",
+        "--commutations",
+        "3",
+        "--processes",
+        "1",
+        "--search",
+        "nm",
+    )
     assert st["actuator"] == "heavy" and len(st["making"]["mean"]) == 3
     db = tmp_path / "s.sqlite"
-    r = run("r2r", "run", "--actuator", files["b1"], "--input", "voltage", "--db", db, "--commutations", "3",
-            "--search", "nm")
+    r = run(
+        "r2r",
+        "run",
+        "--actuator",
+        files["b1"],
+        "--input",
+        "voltage",
+        "--db",
+        db,
+        "--commutations",
+        "3",
+        "--search",
+        "nm",
+    )
     assert r.exit_code == 0, r.output
     lines = [x for x in r.stderr.splitlines() if x.startswith("commutation")]
     assert len(lines) == 6 and "running average" in lines[-1] and "best so far" in lines[-1]
@@ -99,8 +160,22 @@ def test_r2r_reduce_study_and_run_with_file(files, tmp_path):
     con.close()
     assert config["actuator"]["name"] == "b1-file" and setup["actuator"]["name"] == "b1-file"
     # resuming the session with another valve is refused
-    r = run("r2r", "run", "--actuator", files["b1"], "--set", "R=60", "--input", "voltage", "--db", db,
-            "--commutations", "4", "--search", "nm")
+    r = run(
+        "r2r",
+        "run",
+        "--actuator",
+        files["b1"],
+        "--set",
+        "R=60",
+        "--input",
+        "voltage",
+        "--db",
+        db,
+        "--commutations",
+        "4",
+        "--search",
+        "nm",
+    )
     assert r.exit_code == 2 and "actuator" in r.output
 
 
@@ -117,6 +192,18 @@ def test_estimate_run_and_study_with_file(files, tmp_path):
     a = ok_json("estimate", "run", "--data", rec, "--actuator", files["t61"], "--no-plot", "--out", tmp_path / "a.csv")
     b = ok_json("estimate", "run", "--data", rec, "--no-plot", "--out", tmp_path / "b.csv")
     assert a["nrmse"] == b["nrmse"]
-    s = ok_json("estimate", "study", "--actuator", files["t61"], "--delta-eps", "0.1", "--runs", "4",
-                "--tune-runs", "2", "--q-method", "residual")
+    s = ok_json(
+        "estimate",
+        "study",
+        "--actuator",
+        files["t61"],
+        "--delta-eps",
+        "0.1",
+        "--runs",
+        "4",
+        "--tune-runs",
+        "2",
+        "--q-method",
+        "residual",
+    )
     assert set(s["estimators"]) == {"ekf", "ertss", "ertss-no-ei", "ertss-no-ef"}

@@ -45,23 +45,99 @@ FAST = settings(max_examples=30, deadline=None)
 # the values of the thesis tables (as corrected in docs/thesis-corrections.md), SI
 EXPECTED = {
     "thesis-table-2.2": dict(
-        N=1200, k_eddy=1630, l_c=0.055, A_c=1.26e-5, gamma=0, m_mov=1.6e-3, k_sp=55,
-        z_sp=0.015, z_min=0, z_max=9e-4, c_f=0, R_g0=5.594e6, dR_g0=1.105e11, k1=1318,
-        k2=9.735e-3, R_c0=1.950e6, phi_sat=1.907e-5, M_sat=1.45e6, b=2.45e-3, c=0.736,
-        kappa=943, alpha=3.66e-3, R=48, u_min=None, u_max=None),
+        N=1200,
+        k_eddy=1630,
+        l_c=0.055,
+        A_c=1.26e-5,
+        gamma=0,
+        m_mov=1.6e-3,
+        k_sp=55,
+        z_sp=0.015,
+        z_min=0,
+        z_max=9e-4,
+        c_f=0,
+        R_g0=5.594e6,
+        dR_g0=1.105e11,
+        k1=1318,
+        k2=9.735e-3,
+        R_c0=1.950e6,
+        phi_sat=1.907e-5,
+        M_sat=1.45e6,
+        b=2.45e-3,
+        c=0.736,
+        kappa=943,
+        alpha=3.66e-3,
+        R=48,
+        u_min=None,
+        u_max=None,
+    ),
     "thesis-table-3.1": dict(
-        R=50, k_eddy=1630, R_c0=4.41e6, phi_sat=2.63e-5, R_g0=5.594e6, dR_g0=1.105e11,
-        k1=1318, k2=9.735e-3, N=1200, m_mov=1.63e-3, k_sp=61.8, z_sp=1.92e-2, c_f=0.806,
-        z_min=3.99e-4, z_max=1.60e-3, gamma=0, u_min=-45, u_max=45, M_sat=None),
+        R=50,
+        k_eddy=1630,
+        R_c0=4.41e6,
+        phi_sat=2.63e-5,
+        R_g0=5.594e6,
+        dR_g0=1.105e11,
+        k1=1318,
+        k2=9.735e-3,
+        N=1200,
+        m_mov=1.63e-3,
+        k_sp=61.8,
+        z_sp=1.92e-2,
+        c_f=0.806,
+        z_min=3.99e-4,
+        z_max=1.60e-3,
+        gamma=0,
+        u_min=-45,
+        u_max=45,
+        M_sat=None,
+    ),
     "thesis-table-6.1": dict(
-        m_mov=1.6e-3, k_sp=61.8, z_sp=0.0192, c_f=0.8, z_min=4e-4, z_max=1.4e-3,
-        R_g0=5.594e6, dR_g0=1.105e11, k1=1318, k2=9.735e-3, N=1200, R=48, k_eddy=1630,
-        l_c=0.055, A_c=1.26e-5, M_sat=1.45e6, b=2.45e-3, c=0.736, kappa=942, alpha=3.66e-3,
-        R_c0=None, phi_sat=None, gamma=0),
+        m_mov=1.6e-3,
+        k_sp=61.8,
+        z_sp=0.0192,
+        c_f=0.8,
+        z_min=4e-4,
+        z_max=1.4e-3,
+        R_g0=5.594e6,
+        dR_g0=1.105e11,
+        k1=1318,
+        k2=9.735e-3,
+        N=1200,
+        R=48,
+        k_eddy=1630,
+        l_c=0.055,
+        A_c=1.26e-5,
+        M_sat=1.45e6,
+        b=2.45e-3,
+        c=0.736,
+        kappa=942,
+        alpha=3.66e-3,
+        R_c0=None,
+        phi_sat=None,
+        gamma=0,
+    ),
     "thesis-table-B.1": dict(
-        R=55, N=1200, R_c0=2.32e6, phi_sat=2e-5, R_g0=5.594e6, dR_g0=1.105e11, k1=1318,
-        k2=9.735e-3, m_mov=1.6e-3, k_sp=74.05, z_sp=1.5e-2, c_f=0, z_min=3e-4, z_max=1.3e-3,
-        u_min=-50, u_max=50, k_eddy=0, gamma=0, M_sat=None),
+        R=55,
+        N=1200,
+        R_c0=2.32e6,
+        phi_sat=2e-5,
+        R_g0=5.594e6,
+        dR_g0=1.105e11,
+        k1=1318,
+        k2=9.735e-3,
+        m_mov=1.6e-3,
+        k_sp=74.05,
+        z_sp=1.5e-2,
+        c_f=0,
+        z_min=3e-4,
+        z_max=1.3e-3,
+        u_min=-50,
+        u_max=50,
+        k_eddy=0,
+        gamma=0,
+        M_sat=None,
+    ),
 }
 
 POSITIVE = [n for n, i in FIELD_INFO.items() if i.rule == "positive"]
@@ -88,6 +164,7 @@ def rel_close(a: float, b: float, tol: float) -> bool:
 
 # ------------------------------------------------------------------ gap reluctance (2.30)
 
+
 def Rg(z, R_g0, dR_g0, k1, k2):
     return R_g0 if z <= 0 else R_g0 + dR_g0 * z / (1 + k1 * z * math.log(k2 / z))
 
@@ -98,6 +175,7 @@ def dRg(z, dR_g0, k1, k2):  # (2.32)
 
 
 # ====================================================================== presets
+
 
 def test_preset_list():
     names = [n for n, _ in list_presets()]
@@ -123,8 +201,7 @@ def test_preset_loads_and_matches_thesis(name):
         if getattr(p, field) is not None and not (field in ADDED_FIELDS and getattr(p, field) == ADDED_FIELDS[field]):
             assert field in p.notes, field
     # re-validating gives the same object
-    assert ActuatorParameters(**{f.name: getattr(p, f.name)
-                                 for f in dataclasses.fields(p)}) == p
+    assert ActuatorParameters(**{f.name: getattr(p, f.name) for f in dataclasses.fields(p)}) == p
 
 
 def test_preset_groups_and_documented_choices():
@@ -163,6 +240,7 @@ def test_load_actuator_name_and_path(tmp_path):
 
 # ====================================================================== TOML
 
+
 @pytest.mark.parametrize("name", PRESETS)
 def test_toml_round_trip(tmp_path, name):
     p = preset(name).with_overrides(z_max=preset(name).z_max * 0.999)
@@ -174,8 +252,13 @@ def test_toml_round_trip(tmp_path, name):
 
 
 @FAST
-@given(m=st.floats(1e-5, 1.0), z_sp=st.floats(-1.0, 1.0), c_f=st.floats(0.0, 10.0),
-       gamma=st.floats(0.0, 1.0), k1=st.floats(0.0, 1e3))
+@given(
+    m=st.floats(1e-5, 1.0),
+    z_sp=st.floats(-1.0, 1.0),
+    c_f=st.floats(0.0, 10.0),
+    gamma=st.floats(0.0, 1.0),
+    k1=st.floats(0.0, 1e3),
+)
 def test_toml_round_trip_random_values(tmp_path_factory, m, z_sp, c_f, gamma, k1):
     p = full().with_overrides(m_mov=m, z_sp=z_sp, c_f=c_f, gamma=gamma, k1=k1)
     path = tmp_path_factory.mktemp("rt") / "p.toml"
@@ -189,8 +272,7 @@ def _write(tmp_path, body: str, name="act.toml"):
     return path
 
 
-def _toml_body(p: ActuatorParameters, replace: dict[str, str] | None = None,
-               drop: tuple[str, ...] = ()) -> str:
+def _toml_body(p: ActuatorParameters, replace: dict[str, str] | None = None, drop: tuple[str, ...] = ()) -> str:
     lines = ["[actuator]", f'name = "{p.name}"']
     replace = replace or {}
     for field in PARAMETER_FIELDS:
@@ -216,13 +298,16 @@ def test_toml_name_defaults_to_file_stem(tmp_path):
     assert ActuatorParameters.from_toml(_write(tmp_path, body, "my-valve.toml")).name == "my-valve"
 
 
-@pytest.mark.parametrize("body, words", [
-    ("[actuator]\nname = 'x'\nz_mx = 1.0\n", ["z_mx", "did you mean 'z_max'"]),
-    ("[actuatr]\nname = 'x'\n", ["actuatr", "actuator"]),
-    ("name = 'x'\n", ["name", "[actuator]"]),
-    ("[actuator\n", ["invalid TOML"]),
-    ("[source]\nm_mov = 'a'\n", ["[actuator]"]),
-])
+@pytest.mark.parametrize(
+    "body, words",
+    [
+        ("[actuator]\nname = 'x'\nz_mx = 1.0\n", ["z_mx", "did you mean 'z_max'"]),
+        ("[actuatr]\nname = 'x'\n", ["actuatr", "actuator"]),
+        ("name = 'x'\n", ["name", "[actuator]"]),
+        ("[actuator\n", ["invalid TOML"]),
+        ("[source]\nm_mov = 'a'\n", ["[actuator]"]),
+    ],
+)
 def test_toml_structure_errors_name_file_and_key(tmp_path, body, words):
     path = _write(tmp_path, body)
     err = raises_naming(str(path), ActuatorParameters.from_toml, path)
@@ -237,8 +322,7 @@ def test_toml_value_errors_name_file_and_key(tmp_path):
     err = raises_naming("k_sp", ActuatorParameters.from_toml, path)
     assert str(path) in str(err)
     # invalid value given through an alias: both names appear
-    body = _toml_body(p, replace={"m_mov": "moving_mass"}).replace(
-        f"moving_mass = {p.m_mov!r}", "moving_mass = -1.0")
+    body = _toml_body(p, replace={"m_mov": "moving_mass"}).replace(f"moving_mass = {p.m_mov!r}", "moving_mass = -1.0")
     path = _write(tmp_path, body)
     err = raises_naming("moving_mass", ActuatorParameters.from_toml, path)
     assert "m_mov" in str(err) and str(path) in str(err)
@@ -251,11 +335,11 @@ def test_toml_value_errors_name_file_and_key(tmp_path):
     err = raises_naming("R", ActuatorParameters.from_toml, _write(tmp_path, body))
     assert "twice" in str(err)
     # unknown note key and non-text note
-    err = raises_naming("zz_top", ActuatorParameters.from_toml,
-                        _write(tmp_path, _toml_body(p) + "[source]\nzz_top = 'x'\n"))
+    err = raises_naming(
+        "zz_top", ActuatorParameters.from_toml, _write(tmp_path, _toml_body(p) + "[source]\nzz_top = 'x'\n")
+    )
     assert "[source]" in str(err)
-    raises_naming("m_mov", ActuatorParameters.from_toml,
-                  _write(tmp_path, _toml_body(p) + "[source]\nm_mov = 3\n"))
+    raises_naming("m_mov", ActuatorParameters.from_toml, _write(tmp_path, _toml_body(p) + "[source]\nm_mov = 3\n"))
     # file not found
     raises_naming("nope.toml", ActuatorParameters.from_toml, tmp_path / "nope.toml")
 
@@ -263,10 +347,33 @@ def test_toml_value_errors_name_file_and_key(tmp_path):
 # ====================================================================== overrides, names
 
 VALID_VALUE = dict(
-    m_mov=2e-3, k_sp=60.0, z_sp=0.02, c_f=0.5, f_coulomb=0.01, z_min=1e-4, z_max=1e-3,
-    gamma=0.5, gamma_yield_speed=0.3, R=40.0, N=1000.0, k_eddy=100.0, R_g0=5e6, dR_g0=1e11, k1=1000.0, k2=1e-2,
-    R_c0=2e6, phi_sat=2e-5, M_sat=1.4e6, b=2e-3, c=0.5, kappa=900.0, alpha=1e-2, l_c=0.05,
-    A_c=1e-5, u_min=-10.0, u_max=10.0,
+    m_mov=2e-3,
+    k_sp=60.0,
+    z_sp=0.02,
+    c_f=0.5,
+    f_coulomb=0.01,
+    z_min=1e-4,
+    z_max=1e-3,
+    gamma=0.5,
+    gamma_yield_speed=0.3,
+    R=40.0,
+    N=1000.0,
+    k_eddy=100.0,
+    R_g0=5e6,
+    dR_g0=1e11,
+    k1=1000.0,
+    k2=1e-2,
+    R_c0=2e6,
+    phi_sat=2e-5,
+    M_sat=1.4e6,
+    b=2e-3,
+    c=0.5,
+    kappa=900.0,
+    alpha=1e-2,
+    l_c=0.05,
+    A_c=1e-5,
+    u_min=-10.0,
+    u_max=10.0,
 )
 
 
@@ -307,26 +414,38 @@ def test_unknown_name_suggests_alias():
     assert "moving_mass" in str(err) and "m_mov" in str(err)
 
 
-@pytest.mark.parametrize("text, expected", [
-    ("z_max=1.4e-3", ("z_max", 1.4e-3)),
-    (" max_position = 1.4e-3 ", ("z_max", 1.4e-3)),
-    ("u_min=-45", ("u_min", -45.0)),
-    ("N=1200", ("N", 1200.0)),
-])
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("z_max=1.4e-3", ("z_max", 1.4e-3)),
+        (" max_position = 1.4e-3 ", ("z_max", 1.4e-3)),
+        ("u_min=-45", ("u_min", -45.0)),
+        ("N=1200", ("N", 1200.0)),
+    ],
+)
 def test_parse_override(text, expected):
     assert parse_override(text) == expected
 
 
-@pytest.mark.parametrize("text, word", [
-    ("z_max", "="), ("=1", "name"), ("z_max=", "z_max"), ("z_max=abc", "abc"),
-    ("z_max=nan", "finite"), ("z_max=inf", "finite"), ("zmax=1", "z_max"),
-    ("z_max=1=2", "z_max"),
-])
+@pytest.mark.parametrize(
+    "text, word",
+    [
+        ("z_max", "="),
+        ("=1", "name"),
+        ("z_max=", "z_max"),
+        ("z_max=abc", "abc"),
+        ("z_max=nan", "finite"),
+        ("z_max=inf", "finite"),
+        ("zmax=1", "z_max"),
+        ("z_max=1=2", "z_max"),
+    ],
+)
 def test_parse_override_errors(text, word):
     raises_naming(word, parse_override, text)
 
 
 # ====================================================================== validation rules
+
 
 @pytest.mark.parametrize("field", POSITIVE)
 @pytest.mark.parametrize("value", [0.0, -1.0])
@@ -340,9 +459,17 @@ def test_nonnegative_fields(field):
     assert getattr(full().with_overrides(**{field: 0.0}), field) == 0.0
 
 
-@pytest.mark.parametrize("field, value", [
-    ("gamma", -0.1), ("gamma", 1.1), ("c", -0.1), ("c", 1.0), ("alpha", -0.1), ("alpha", 1.0),
-])
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("gamma", -0.1),
+        ("gamma", 1.1),
+        ("c", -0.1),
+        ("c", 1.0),
+        ("alpha", -0.1),
+        ("alpha", 1.0),
+    ],
+)
 def test_fraction_fields(field, value):
     raises_naming(field, full().with_overrides, **{field: value})
 
@@ -359,8 +486,7 @@ def test_non_numeric_and_non_finite(field, value):
 
 
 @FAST
-@given(field=st.sampled_from(PARAMETER_FIELDS),
-       value=st.sampled_from([math.nan, math.inf, -math.inf]))
+@given(field=st.sampled_from(PARAMETER_FIELDS), value=st.sampled_from([math.nan, math.inf, -math.inf]))
 def test_non_finite_random(field, value):
     raises_naming(field, full().with_overrides, **{field: value})
 
@@ -372,8 +498,7 @@ def test_non_positive_random(field, value):
 
 
 @FAST
-@given(field=st.sampled_from(NONNEGATIVE),
-       value=st.floats(max_value=-1e-300, allow_nan=False, allow_infinity=False))
+@given(field=st.sampled_from(NONNEGATIVE), value=st.floats(max_value=-1e-300, allow_nan=False, allow_infinity=False))
 def test_negative_random(field, value):
     raises_naming(field, full().with_overrides, **{field: value})
 
@@ -387,8 +512,7 @@ def test_numpy_scalars_become_floats():
 
 def test_position_limits_order():
     err = raises_naming("z_min", full().with_overrides, z_min=2e-3, z_max=1.4e-3)
-    assert str(err) == ("z_min = 0.002 m must be smaller than z_max = 0.0014 m; "
-                        "lower z_min or raise z_max")
+    assert str(err) == ("z_min = 0.002 m must be smaller than z_max = 0.0014 m; lower z_min or raise z_max")
     raises_naming("z_max", full().with_overrides, z_min=1e-3, z_max=1e-3)
 
 
@@ -411,8 +535,9 @@ def test_fk_group_all_or_none():
 @pytest.mark.parametrize("field", JA_FIELDS)
 def test_ja_group_all_or_none(field):
     raises_naming(field, preset("thesis-table-6.1").with_overrides, **{field: None})
-    raises_naming(field, preset("thesis-table-3.1").with_overrides,
-                  **{f: VALID_VALUE[f] for f in JA_FIELDS if f != field})
+    raises_naming(
+        field, preset("thesis-table-3.1").with_overrides, **{f: VALID_VALUE[f] for f in JA_FIELDS if f != field}
+    )
 
 
 def test_supply_limits_order_and_single_limit():
@@ -432,6 +557,7 @@ def test_required_field_missing_in_mapping():
 
 
 # ====================================================================== queries
+
 
 def test_require():
     p = preset("thesis-table-3.1")
@@ -468,16 +594,29 @@ def test_field_info_metadata():
         assert info.name == name and info.unit and info.long_name and info.symbol
         for alias in info.aliases:
             assert ALIASES[alias] == name
-    for alias, canon in {"moving_mass": "m_mov", "spring_stiffness": "k_sp",
-                         "spring_rest_position": "z_sp", "damping_coefficient": "c_f",
-                         "coulomb_friction": "f_coulomb", "min_position": "z_min",
-                         "max_position": "z_max", "restitution": "gamma",
-                         "coil_resistance": "R", "turns": "N", "eddy_coefficient": "k_eddy",
-                         "gap_reluctance_offset": "R_g0", "gap_reluctance_slope": "dR_g0",
-                         "core_reluctance": "R_c0", "saturation_flux": "phi_sat",
-                         "saturation_magnetization": "M_sat", "reversibility": "c",
-                         "pinning": "kappa", "coupling": "alpha", "core_length": "l_c",
-                         "core_area": "A_c"}.items():
+    for alias, canon in {
+        "moving_mass": "m_mov",
+        "spring_stiffness": "k_sp",
+        "spring_rest_position": "z_sp",
+        "damping_coefficient": "c_f",
+        "coulomb_friction": "f_coulomb",
+        "min_position": "z_min",
+        "max_position": "z_max",
+        "restitution": "gamma",
+        "coil_resistance": "R",
+        "turns": "N",
+        "eddy_coefficient": "k_eddy",
+        "gap_reluctance_offset": "R_g0",
+        "gap_reluctance_slope": "dR_g0",
+        "core_reluctance": "R_c0",
+        "saturation_flux": "phi_sat",
+        "saturation_magnetization": "M_sat",
+        "reversibility": "c",
+        "pinning": "kappa",
+        "coupling": "alpha",
+        "core_length": "l_c",
+        "core_area": "A_c",
+    }.items():
         assert ALIASES[alias] == canon
     assert FK_FIELDS == ("R_c0", "phi_sat")
 
@@ -485,17 +624,32 @@ def test_field_info_metadata():
 # ====================================================================== reduced models
 
 fk_params = st.builds(
-    lambda R, N, k_eddy, R_g0, dR_g0, k1, R_c0, phi_sat: preset("thesis-table-3.1")
-    .with_overrides(R=R, N=N, k_eddy=k_eddy, R_g0=R_g0, dR_g0=dR_g0, k1=k1, R_c0=R_c0,
-                    phi_sat=phi_sat),
-    st.floats(1.0, 200.0), st.floats(10.0, 5000.0), st.floats(0.0, 1e4), st.floats(1e5, 1e8),
-    st.floats(1e9, 1e12), st.floats(0.0, 3000.0), st.floats(1e5, 1e8), st.floats(1e-6, 1e-4))
+    lambda R, N, k_eddy, R_g0, dR_g0, k1, R_c0, phi_sat: preset("thesis-table-3.1").with_overrides(
+        R=R, N=N, k_eddy=k_eddy, R_g0=R_g0, dR_g0=dR_g0, k1=k1, R_c0=R_c0, phi_sat=phi_sat
+    ),
+    st.floats(1.0, 200.0),
+    st.floats(10.0, 5000.0),
+    st.floats(0.0, 1e4),
+    st.floats(1e5, 1e8),
+    st.floats(1e9, 1e12),
+    st.floats(0.0, 3000.0),
+    st.floats(1e5, 1e8),
+    st.floats(1e-6, 1e-4),
+)
 
 ja_params = st.builds(
-    lambda N, M_sat, b, c, kappa, alpha, l_c, A_c: preset("thesis-table-6.1")
-    .with_overrides(N=N, M_sat=M_sat, b=b, c=c, kappa=kappa, alpha=alpha, l_c=l_c, A_c=A_c),
-    st.floats(10.0, 5000.0), st.floats(1e5, 2e6), st.floats(1e-4, 1e-1), st.floats(0.0, 0.95),
-    st.floats(10.0, 1e4), st.floats(0.0, 0.1), st.floats(1e-3, 0.5), st.floats(1e-7, 1e-3))
+    lambda N, M_sat, b, c, kappa, alpha, l_c, A_c: preset("thesis-table-6.1").with_overrides(
+        N=N, M_sat=M_sat, b=b, c=c, kappa=kappa, alpha=alpha, l_c=l_c, A_c=A_c
+    ),
+    st.floats(10.0, 5000.0),
+    st.floats(1e5, 2e6),
+    st.floats(1e-4, 1e-1),
+    st.floats(0.0, 0.95),
+    st.floats(10.0, 1e4),
+    st.floats(0.0, 0.1),
+    st.floats(1e-3, 0.5),
+    st.floats(1e-7, 1e-3),
+)
 
 
 def _assert_fields_close(d: dict, p: ActuatorParameters, tol=1e-12):
@@ -547,8 +701,7 @@ def test_reduce_ja_presets(name):
 @given(p=ja_params)
 def test_reduce_ja_round_trip_random(p):
     d = reduce_ja(p).to_original(p.N, p.A_c, p.l_c)
-    for key in ("R", "N", "k_eddy", "dR_g0", "k1", "k2", "M_sat", "b", "c", "kappa", "l_c",
-                "A_c"):
+    for key in ("R", "N", "k_eddy", "dR_g0", "k1", "k2", "M_sat", "b", "c", "kappa", "l_c", "A_c"):
         assert rel_close(d[key], getattr(p, key), 1e-12), key
     # R_g0 and alpha come back through a difference: compare the absolute error against
     # the size of the terms that cancel
@@ -564,8 +717,7 @@ def test_reduce_requires_core():
 
 
 @FAST
-@given(p=fk_params, s=st.floats(0.0, 1.0), frac=st.floats(-0.95, 0.95),
-       u=st.floats(-50.0, 50.0))
+@given(p=fk_params, s=st.floats(0.0, 1.0), frac=st.floats(-0.95, 0.95), u=st.floats(-50.0, 50.0))
 def test_reduced_fk_dynamics_equal_original(p, s, frac, u):
     """(2.13)/(2.15)/(2.19) in (z, phi) equal (2.64)/(2.69)/(2.67) in (z, lambda)."""
     z = p.z_min + s * (p.z_max - p.z_min)
@@ -617,34 +769,34 @@ def test_reduced_ja_dynamics_equal_original(name):
         theta = Rg(z, p.R_g0, p.dR_g0, p.k1, p.k2) * phi + F_c
         phi_dot = (-p.R * theta + N * u) / (N**2 + p.R * p.k_eddy)
         B, M = phi / A, core_magnetization(phi, F_c, A, L)
-        B_e = B - MU0 * (1 - p.alpha) * M                                   # (2.43)
+        B_e = B - MU0 * (1 - p.alpha) * M  # (2.43)
         Lx, dLx = _langevin(B_e / p.b)
-        M_an, dM_an = p.M_sat * Lx, p.M_sat / p.b * dLx                      # (2.44)-(2.45)
-        M_irr = (M - p.c * M_an) / (1 - p.c)                                  # (2.48)
+        M_an, dM_an = p.M_sat * Lx, p.M_sat / p.b * dLx  # (2.44)-(2.45)
+        M_irr = (M - p.c * M_an) / (1 - p.c)  # (2.48)
         delta = 1.0 if phi_dot >= 0 else -1.0
-        dM_irr = max(delta * (M_an - M_irr), 0.0) / (MU0 * p.kappa)           # (2.47), guarded
-        dM_dBe = (1 - p.c) * dM_irr + p.c * dM_an                            # (2.50), corrected
-        dB_dBe = 1 + MU0 * (1 - p.alpha) * dM_dBe                            # (2.51)
-        M_dot = dM_dBe / dB_dBe * phi_dot / A                                 # (2.49), (2.54)
+        dM_irr = max(delta * (M_an - M_irr), 0.0) / (MU0 * p.kappa)  # (2.47), guarded
+        dM_dBe = (1 - p.c) * dM_irr + p.c * dM_an  # (2.50), corrected
+        dB_dBe = 1 + MU0 * (1 - p.alpha) * dM_dBe  # (2.51)
+        M_dot = dM_dBe / dB_dBe * phi_dot / A  # (2.49), (2.54)
         # ---- reduced: (2.70)-(2.74)
         lam, Mc = reduce_state_ja(p, phi, F_c)
         theta_r = Rg(z, r.R_g0_r, r.dR_g0_r, r.k1, r.k2) * lam - Mc
-        lam_dot = (-r.R * theta_r + u) / (1 + r.R * r.k_eddy_r)              # (2.72)
-        lam_e = lam - MU0 * r.alpha_r * Mc                                    # (2.74a)
+        lam_dot = (-r.R * theta_r + u) / (1 + r.R * r.k_eddy_r)  # (2.72)
+        lam_e = lam - MU0 * r.alpha_r * Mc  # (2.74a)
         Lx_r, dLx_r = _langevin(lam_e / r.b_r)
-        M_an_r, dM_an_r = r.M_sat_r * Lx_r, r.M_sat_r / r.b_r * dLx_r        # (2.74b)-(2.74c)
-        M_irr_r = (Mc - r.c * M_an_r) / (1 - r.c)                             # (2.74d)
+        M_an_r, dM_an_r = r.M_sat_r * Lx_r, r.M_sat_r / r.b_r * dLx_r  # (2.74b)-(2.74c)
+        M_irr_r = (Mc - r.c * M_an_r) / (1 - r.c)  # (2.74d)
         delta_r = 1.0 if lam_dot >= 0 else -1.0
         dM_irr_r = max(delta_r * (M_an_r - M_irr_r), 0.0) / (MU0 * r.kappa_r)  # (2.74e)
-        dMc_dle = (1 - r.c) * dM_irr_r + r.c * dM_an_r                        # (2.74f)
-        dl_dle = 1 + MU0 * r.alpha_r * dMc_dle                                # (2.74g)
-        Mc_dot = dMc_dle / dl_dle * lam_dot                                   # (2.73), (2.74h)
+        dMc_dle = (1 - r.c) * dM_irr_r + r.c * dM_an_r  # (2.74f)
+        dl_dle = 1 + MU0 * r.alpha_r * dMc_dle  # (2.74g)
+        Mc_dot = dMc_dle / dl_dle * lam_dot  # (2.73), (2.74h)
         # ---- compare
         cancel = (L * abs(phi) / (MU0 * A) + abs(F_c)) / N  # size of the cancelling terms
         assert abs(theta_r - theta / N) <= 1e-12 * cancel
         assert lam_dot == pytest.approx(N * phi_dot, rel=1e-8)
-        assert lam_e == pytest.approx(N * A * B_e, rel=1e-8)                 # (2.75)
-        assert M_an_r == pytest.approx(L / N * M_an, rel=1e-8)               # (2.76)
+        assert lam_e == pytest.approx(N * A * B_e, rel=1e-8)  # (2.75)
+        assert M_an_r == pytest.approx(L / N * M_an, rel=1e-8)  # (2.76)
         assert Mc_dot == pytest.approx(L / N * M_dot, rel=1e-7, abs=1e-12)
         # state maps invert each other
         phi_back, F_back = expand_state_ja(p, lam, Mc)
@@ -657,31 +809,54 @@ def test_state_maps_elementwise():
     phi, F_c = 1.5e-5, 20.0
     Mc = core_mmf_to_reduced_magnetization(phi, F_c, N, A, L)
     assert Mc == pytest.approx(L * core_magnetization(phi, F_c, A, L) / N, rel=1e-14)
-    assert reduced_magnetization_to_core_mmf(N * phi, Mc, N, A, L) == pytest.approx(
-        F_c, rel=1e-9)
+    assert reduced_magnetization_to_core_mmf(N * phi, Mc, N, A, L) == pytest.approx(F_c, rel=1e-9)
 
 
 # ====================================================================== angular armatures
 
 angular_params = st.builds(
     lambda I, r, kt, tsp, ct, tc, tmin, span, Rg0, dR, k1, k2: AngularActuatorParameters(
-        name="relay", I_mov=I, radius=r, k_theta=kt, theta_sp=tsp, c_theta=ct, tau_coulomb=tc,
-        theta_min=tmin, theta_max=tmin + span, R=20.0, N=800, k_eddy=10.0, R_g0=Rg0,
-        dR_g0_per_rad=dR, k1_per_rad=k1, k2_rad=k2, R_c0=1e6, phi_sat=3e-5),
-    st.floats(1e-8, 1e-5), st.floats(2e-3, 5e-2), st.floats(0.0, 1.0), st.floats(0.0, 0.5),
-    st.floats(0.0, 1e-3), st.floats(0.0, 1e-3), st.floats(0.0, 0.01), st.floats(0.01, 0.1),
-    st.floats(1e5, 1e8), st.floats(1e8, 1e11), st.floats(0.0, 50.0), st.floats(0.2, 1.0))
+        name="relay",
+        I_mov=I,
+        radius=r,
+        k_theta=kt,
+        theta_sp=tsp,
+        c_theta=ct,
+        tau_coulomb=tc,
+        theta_min=tmin,
+        theta_max=tmin + span,
+        R=20.0,
+        N=800,
+        k_eddy=10.0,
+        R_g0=Rg0,
+        dR_g0_per_rad=dR,
+        k1_per_rad=k1,
+        k2_rad=k2,
+        R_c0=1e6,
+        phi_sat=3e-5,
+    ),
+    st.floats(1e-8, 1e-5),
+    st.floats(2e-3, 5e-2),
+    st.floats(0.0, 1.0),
+    st.floats(0.0, 0.5),
+    st.floats(0.0, 1e-3),
+    st.floats(0.0, 1e-3),
+    st.floats(0.0, 0.01),
+    st.floats(0.01, 0.1),
+    st.floats(1e5, 1e8),
+    st.floats(1e8, 1e11),
+    st.floats(0.0, 50.0),
+    st.floats(0.2, 1.0),
+)
 
 
 @FAST
-@given(a=angular_params, s=st.floats(0.05, 0.95), phi=st.floats(-3e-5, 3e-5),
-       w_dot=st.floats(-50.0, 50.0))
+@given(a=angular_params, s=st.floats(0.05, 0.95), phi=st.floats(-3e-5, 3e-5), w_dot=st.floats(-50.0, 50.0))
 def test_angular_to_linear(a, s, phi, w_dot):
     p = a.to_linear()
     r = a.radius
     assert p.m_mov == pytest.approx(a.I_mov / r**2, rel=1e-14)
-    assert p.z_min == pytest.approx(r * a.theta_min) and p.z_max == pytest.approx(
-        r * a.theta_max)
+    assert p.z_min == pytest.approx(r * a.theta_min) and p.z_max == pytest.approx(r * a.theta_max)
     w = a.theta_min + s * (a.theta_max - a.theta_min)
     z = r * w
     gap_w = (a.R_g0, a.dR_g0_per_rad, a.k1_per_rad, a.k2_rad)
@@ -701,27 +876,48 @@ def test_angular_to_linear(a, s, phi, w_dot):
     tau_pas = a.k_theta * (a.theta_sp - w) - a.c_theta * w_dot - a.tau_coulomb * sgn
     v = r * w_dot
     f_pas = p.k_sp * (p.z_sp - z) - p.c_f * v - p.f_coulomb * sgn
-    assert f_pas * r == pytest.approx(tau_pas, rel=1e-9, abs=1e-12 * (
-        a.k_theta * (abs(a.theta_sp) + abs(w)) + a.c_theta * abs(w_dot) + a.tau_coulomb))
+    assert f_pas * r == pytest.approx(
+        tau_pas, rel=1e-9, abs=1e-12 * (a.k_theta * (abs(a.theta_sp) + abs(w)) + a.c_theta * abs(w_dot) + a.tau_coulomb)
+    )
     # electrical and core parameters unchanged
     assert (p.R, p.N, p.k_eddy, p.R_c0, p.phi_sat) == (a.R, a.N, a.k_eddy, a.R_c0, a.phi_sat)
 
 
 def _angular(**kw):
-    base = dict(I_mov=1e-7, radius=1e-2, k_theta=0.05, theta_sp=0.3, c_theta=1e-5,
-                theta_min=0.0, theta_max=0.05, R=20.0, N=800, k_eddy=10.0, R_g0=1e6,
-                dR_g0_per_rad=1e9, k1_per_rad=10.0, k2_rad=0.5)
+    base = dict(
+        I_mov=1e-7,
+        radius=1e-2,
+        k_theta=0.05,
+        theta_sp=0.3,
+        c_theta=1e-5,
+        theta_min=0.0,
+        theta_max=0.05,
+        R=20.0,
+        N=800,
+        k_eddy=10.0,
+        R_g0=1e6,
+        dR_g0_per_rad=1e9,
+        k1_per_rad=10.0,
+        k2_rad=0.5,
+    )
     base.update(kw)
     return AngularActuatorParameters(**base)
 
 
-@pytest.mark.parametrize("kw, field", [
-    (dict(I_mov=0.0), "I_mov"), (dict(radius=-1.0), "radius"), (dict(k_theta=-1.0), "k_theta"),
-    (dict(theta_min=0.06), "theta_min"), (dict(theta_min=-0.01), "theta_min"),
-    (dict(k1_per_rad=1e4, k2_rad=0.01), "k1_per_rad"), (dict(dR_g0_per_rad=math.nan),
-                                                        "dR_g0_per_rad"),
-    (dict(R_c0=1e6), "phi_sat"), (dict(c_theta=True), "c_theta"),
-])
+@pytest.mark.parametrize(
+    "kw, field",
+    [
+        (dict(I_mov=0.0), "I_mov"),
+        (dict(radius=-1.0), "radius"),
+        (dict(k_theta=-1.0), "k_theta"),
+        (dict(theta_min=0.06), "theta_min"),
+        (dict(theta_min=-0.01), "theta_min"),
+        (dict(k1_per_rad=1e4, k2_rad=0.01), "k1_per_rad"),
+        (dict(dR_g0_per_rad=math.nan), "dR_g0_per_rad"),
+        (dict(R_c0=1e6), "phi_sat"),
+        (dict(c_theta=True), "c_theta"),
+    ],
+)
 def test_angular_validation(kw, field):
     raises_naming(field, _angular, **kw)
 

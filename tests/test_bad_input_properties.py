@@ -63,7 +63,7 @@ REQUIRED = ("m_mov", "k_sp", "z_sp", "c_f", "z_min", "z_max", "R", "N", "R_g0", 
 
 bad_value = st.one_of(
     st.sampled_from(["nan", "inf", "-inf", "[1, 2]", "{ a = 1 }", "true", "1979-05-27"]),
-    st.text(max_size=12).map(json.dumps),                      # a quoted string
+    st.text(max_size=12).map(json.dumps),  # a quoted string
 )
 
 
@@ -106,8 +106,9 @@ def test_broken_parameter_files_refused(tmp_path, case):
     f = d / "valve.toml"
     f.write_text(text, encoding="utf-8", errors="surrogatepass")
     before = _snapshot(d)
-    r = runner.invoke(app, ["simulate", "--actuator", str(f), "--voltage", "50", "--t-end", "1e-3",
-                            "--csv", str(d / "out.csv")])
+    r = runner.invoke(
+        app, ["simulate", "--actuator", str(f), "--voltage", "50", "--t-end", "1e-3", "--csv", str(d / "out.csv")]
+    )
     _assert_refused(r, d, before)
 
 
@@ -197,7 +198,7 @@ def broken_record(draw):
         # the estimator starts at rest on a stop: a record that starts in motion
         lines = [lines[0]] + [ln.rsplit(",", 1)[0] + ",2" for ln in lines[1:]]
     else:
-        lines = lines[:draw(st.integers(1, 2))]
+        lines = lines[: draw(st.integers(1, 2))]
     if kind in ("value", "contact", "time", "fields"):
         lines[k] = ",".join(cells)
     return kind, "\n".join(lines) + "\n"
@@ -211,8 +212,9 @@ def test_broken_records_refused(tmp_path, case):
     f = d / "record.csv"
     f.write_text(text)
     before = _snapshot(d)
-    r = runner.invoke(app, ["estimate", "run", "--data", str(f), "--actuator", "thesis-table-3.1",
-                            "--set", "z_max=1.4e-3"])
+    r = runner.invoke(
+        app, ["estimate", "run", "--data", str(f), "--actuator", "thesis-table-3.1", "--set", "z_max=1.4e-3"]
+    )
     _assert_refused(r, d, before)
 
 
@@ -240,11 +242,18 @@ PLANT = textwrap.dedent("""
 """)
 
 BAD_LINES = [
-    "not json at all", "[1, 2, 3]", '"result"', '{"type": "result", "id": ID}',
-    '{"type": "result", "id": ID, "cost": "0.1"}', '{"type": "result", "id": ID, "cost": true}',
-    '{"type": "result", "id": ID, "cost": NaN}', '{"type": "result", "id": ID, "cost": Infinity}',
-    '{"type": "result", "id": 999, "cost": 0.1}', '{"type": "result", "cost": 0.1}',
-    '{"type": "error", "id": ID, "message": "sensor unplugged"}', '{"type": "hello", "id": ID, "protocol": 2}',
+    "not json at all",
+    "[1, 2, 3]",
+    '"result"',
+    '{"type": "result", "id": ID}',
+    '{"type": "result", "id": ID, "cost": "0.1"}',
+    '{"type": "result", "id": ID, "cost": true}',
+    '{"type": "result", "id": ID, "cost": NaN}',
+    '{"type": "result", "id": ID, "cost": Infinity}',
+    '{"type": "result", "id": 999, "cost": 0.1}',
+    '{"type": "result", "cost": 0.1}',
+    '{"type": "error", "id": ID, "message": "sensor unplugged"}',
+    '{"type": "hello", "id": ID, "protocol": 2}',
     '{"type": "result", "id": ID, "audio": {"samples": "loud", "sample_rate": 48000}}',
     '{"type": "result", "id": ID, "audio": {"samples": [0.1, null], "sample_rate": 48000}}',
     '{"type": "result", "id": ID, "audio": {"samples": [0.1], "sample_rate": -1}}',
@@ -274,9 +283,26 @@ def test_bad_plant_answers_refused_and_nothing_wrong_stored(tmp_path, case):
     (d / "answers.json").write_text(json.dumps(script))
     before = _snapshot(d)
     db = d / "session.sqlite"
-    r = runner.invoke(app, ["r2r", "run", "--plant", f"{sys.executable} {d / 'plant.py'} {d / 'answers.json'}",
-                            "--db", str(db), "--commutations", "2", "--search", "nm", "--input", "voltage",
-                            "--timeout", "20", "--json"])
+    r = runner.invoke(
+        app,
+        [
+            "r2r",
+            "run",
+            "--plant",
+            f"{sys.executable} {d / 'plant.py'} {d / 'answers.json'}",
+            "--db",
+            str(db),
+            "--commutations",
+            "2",
+            "--search",
+            "nm",
+            "--input",
+            "voltage",
+            "--timeout",
+            "20",
+            "--json",
+        ],
+    )
     _assert_refused(r, d, before, may_write=("session.sqlite",))
     rows = sqlite3.connect(db).execute("SELECT cost FROM evaluations ORDER BY rowid").fetchall()
     got = [c for (c,) in rows]

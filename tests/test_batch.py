@@ -16,8 +16,22 @@ def valve():
 
 
 def _as_actuator(valve, row):
-    names = ("m_mov", "k_sp", "z_sp", "c_f", "z_min", "z_max", "R", "k_eddy", "R_g0", "dR_g0", "k1", "k2", "R_c0",
-             "phi_sat")
+    names = (
+        "m_mov",
+        "k_sp",
+        "z_sp",
+        "c_f",
+        "z_min",
+        "z_max",
+        "R",
+        "k_eddy",
+        "R_g0",
+        "dR_g0",
+        "k1",
+        "k2",
+        "R_c0",
+        "phi_sat",
+    )
     return valve.with_overrides(**{k: float(row[L.PARAMETER_INDEX[k]]) for k in names})
 
 
@@ -35,14 +49,48 @@ def test_perturbed_parameters_reproducible(valve):
 def test_perturbed_parameters_rows_are_those_of_version_0_1(valve):
     """Rows 0 and 4 of perturbed_parameters(valve, 5, 0.01, seed=3), computed once with the code
     before the perturbation model was shared (the pre-move checkout) and pinned: bit for bit."""
-    old = [[0.0016632669816785783, 60.22059901064783, 0.01928027497857135, 0.8014237769746089, 0.0,
-            0.00039719392932447935, 0.0013969816397167434, 0.0, 48.99000693542637, 1200.0, 1626.2195022443998,
-            5545599.98051318, 114171914465.8926, 1320.9758675623439, 0.009700671392170847, 4397595.224859525,
-            2.6124303810973343e-05] + [0.0] * 7,
-           [0.0015948245123039429, 61.49221137594369, 0.019262979857768175, 0.801089717928124, 0.0,
-            0.00040534665452297933, 0.0013833228264573509, 0.0, 50.177265973143456, 1200.0, 1612.9109900477245,
-            5672649.567038965, 110476075391.8936, 1313.0937375664719, 0.009567734695143531, 4484168.506537441,
-            2.649798076987941e-05] + [0.0] * 7]
+    old = [
+        [
+            0.0016632669816785783,
+            60.22059901064783,
+            0.01928027497857135,
+            0.8014237769746089,
+            0.0,
+            0.00039719392932447935,
+            0.0013969816397167434,
+            0.0,
+            48.99000693542637,
+            1200.0,
+            1626.2195022443998,
+            5545599.98051318,
+            114171914465.8926,
+            1320.9758675623439,
+            0.009700671392170847,
+            4397595.224859525,
+            2.6124303810973343e-05,
+        ]
+        + [0.0] * 7,
+        [
+            0.0015948245123039429,
+            61.49221137594369,
+            0.019262979857768175,
+            0.801089717928124,
+            0.0,
+            0.00040534665452297933,
+            0.0013833228264573509,
+            0.0,
+            50.177265973143456,
+            1200.0,
+            1612.9109900477245,
+            5672649.567038965,
+            110476075391.8936,
+            1313.0937375664719,
+            0.009567734695143531,
+            4484168.506537441,
+            2.649798076987941e-05,
+        ]
+        + [0.0] * 7,
+    ]
     P = perturbed_parameters(valve, 5, 0.01, seed=3)
     # 0.1's packed vector had 24 entries; 0.3 appended gamma_yield_speed (0: constant γ, as before)
     assert P[[0, 4], :24].tolist() == old and not P[:, 24:].any()
@@ -52,8 +100,9 @@ def test_perturbed_parameters_refuse_unphysical_rows(valve):
     """A draw that is not physical is refused, naming the row (neither redrawn nor reset to nominal)."""
     # rel_sigma = 0.29 on 15 parameters of 2,000 rows: some 1 + 0.29 ε fall below 0 (ε < -3.45, p = 2.8e-4)
     names = [n for n in PERTURBABLE if n not in ("z_min", "z_max")]
-    with pytest.raises(ParameterError,
-                       match=r"row \d+ of perturbed_parameters is not physical .* <= 0\); lower rel_sigma"):
+    with pytest.raises(
+        ParameterError, match=r"row \d+ of perturbed_parameters is not physical .* <= 0\); lower rel_sigma"
+    ):
         perturbed_parameters(valve, 2000, 0.29, seed=0, names=names)
     # only z_min and z_max perturbed: with a 7 % spread, z_min = 0.4 mm meets z_max = 1.4 mm in some row
     close = valve.with_overrides(z_min=1.2e-3)

@@ -67,7 +67,7 @@ def test_rank_routine_sees_a_rank_deficiency():
     rank, rel = _rank(deficient, subs, exact=False)
     assert rank == 2 and rel[-1] < 1e-40
     nearly = deficient.copy()
-    nearly[0, 1] = 2 * a * (1 + sp.Rational(1, 10 ** 20))
+    nearly[0, 1] = 2 * a * (1 + sp.Rational(1, 10**20))
     assert _rank(nearly, subs, exact=False)[0] == 3
 
 
@@ -84,7 +84,9 @@ def test_cli_identify_gap(tmp_path):
     assert res.exit_code == 2 and "unit" in res.output
 
 
-@pytest.mark.parametrize("name", ["synthetic-valve", "synthetic-valve-gaussian", "synthetic-valve-coercive-interaction"])
+@pytest.mark.parametrize(
+    "name", ["synthetic-valve", "synthetic-valve-gaussian", "synthetic-valve-coercive-interaction"]
+)
 def test_valve_preisach_preset_is_the_derived_fit(name):
     """The synthetic RAM-GP truth is RAM-GP (α_mf included) fitted to the RAM-JA Table 2.4b record, the
     Gaussian and coercive-interaction cores the same fit with their densities. Refitting from the
@@ -132,11 +134,14 @@ def test_compare_models_on_a_core_no_model_contains():
     faint = ProbeNoise(current_rms=1e-6, current_offset=0.0, voltage_rms=1e-5, bits=0)  # not flat: not "clipped"
     start = {k: getattr(VALVE_PREISACH, k) for k in PARAMS["gp"]}
     fits = {}
-    for name, truth in (("lorentzian", VALVE_PREISACH.with_overrides(H_c=300.0, sigma=350.0)),
-                        ("gaussian", preisach_preset("synthetic-valve-gaussian"))):
+    for name, truth in (
+        ("lorentzian", VALVE_PREISACH.with_overrides(H_c=300.0, sigma=350.0)),
+        ("gaussian", preisach_preset("synthetic-valve-gaussian")),
+    ):
         rec = generate_core_record(valve, "gp", preisach=truth, amplitudes=(2.0, 9.0), noise=faint)
-        fits[name] = fit_core(rec, valve, "gp", flux=estimate_flux(rec, N=valve.N), initial=start, n_starts=1,
-                              max_nfev=60, strict=False)
+        fits[name] = fit_core(
+            rec, valve, "gp", flux=estimate_flux(rec, N=valve.N), initial=start, n_starts=1, max_nfev=60, strict=False
+        )
         assert fits[name].converged and not fits[name].at_bounds
     lor, gau = fits["lorentzian"].errors, fits["gaussian"].errors
     assert lor["wNRMSE_flux"] <= 1.1 * lor["noise_floor"]["wNRMSE_flux"]

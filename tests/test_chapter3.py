@@ -42,8 +42,11 @@ def grid(valve):
 # ------------------------------------------------------------------------------- Table 3.3
 def test_table_3_3_ordering_and_thesis_values(table):
     for op, o in table["ordering"].items():
-        assert o == {"pos_lower_contact_velocity": True, "pos_lower_bounced_acceleration": True,
-                     "pos_higher_energy": True}, op
+        assert o == {
+            "pos_lower_contact_velocity": True,
+            "pos_lower_bounced_acceleration": True,
+            "pos_higher_energy": True,
+        }, op
     assert len(table["rows"]) == 4
     for r in table["rows"]:
         assert r["converged"]
@@ -169,11 +172,15 @@ def test_monte_carlo_reproduces_the_thesis_findings(grid):
     for case, ops in f["pos_better"].items():
         assert ops == {"making": True, "breaking": True}, case
     # current input is unaffected by σ_T: the same v_c,eq in every run
-    assert f["current_unaffected"] == {"eos": {"making": True, "breaking": True},
-                                       "pos": {"making": True, "breaking": True}}
+    assert f["current_unaffected"] == {
+        "eos": {"making": True, "breaking": True},
+        "pos": {"making": True, "breaking": True},
+    }
     # voltage input worsens as σ_T grows
-    assert f["voltage_worsens"] == {"eos": {"making": True, "breaking": True},
-                                    "pos": {"making": True, "breaking": True}}
+    assert f["voltage_worsens"] == {
+        "eos": {"making": True, "breaking": True},
+        "pos": {"making": True, "breaking": True},
+    }
     for c in grid["cases"]:
         for op, s in c["summary"].items():
             assert s["failed_runs"] == 0 and s["no_contact"] == 0 and s["not_landed"] == 0, (c["settings"], op)
@@ -184,8 +191,10 @@ def test_monte_carlo_reproduces_the_thesis_findings(grid):
 def test_monte_carlo_voltage_without_temperature_spread_is_best_for_making(grid):
     """Section 3.5.2: the best making results are with voltage input and σ_T = 0; for σ_T ≥ 5 K the
     current is the better input."""
-    by = {(c["settings"]["method"], c["settings"]["input"], c["settings"]["sigma_temperature"]): c["summary"]
-          for c in grid["cases"]}
+    by = {
+        (c["settings"]["method"], c["settings"]["input"], c["settings"]["sigma_temperature"]): c["summary"]
+        for c in grid["cases"]
+    }
     for m in ("eos", "pos"):
         cur = by[(m, "current", 0.0)]["making"]["mean"]
         assert by[(m, "voltage", 0.0)]["making"]["mean"] < cur
@@ -215,9 +224,32 @@ def _json(r):
 def test_cli_open_loop_json_store_and_show(tmp_path):
     store = tmp_path / "pos.sqlite"
     fig = tmp_path / "pos.png"
-    out = _json(runner.invoke(app, ["montecarlo", "open-loop", "--method", "pos", "--input", "voltage",
-                                    "--sigma-temperature", "5", "--runs", "300", "--seed", "2", "--chunk-size", "100",
-                                    "--store", str(store), "--json", "--plot", str(fig)]))
+    out = _json(
+        runner.invoke(
+            app,
+            [
+                "montecarlo",
+                "open-loop",
+                "--method",
+                "pos",
+                "--input",
+                "voltage",
+                "--sigma-temperature",
+                "5",
+                "--runs",
+                "300",
+                "--seed",
+                "2",
+                "--chunk-size",
+                "100",
+                "--store",
+                str(store),
+                "--json",
+                "--plot",
+                str(fig),
+            ],
+        )
+    )
     for op in ("making", "breaking"):
         s = out["operations"][op]
         for key in ("mean", "q25", "median", "q75", "bounce_fraction"):
@@ -227,20 +259,47 @@ def test_cli_open_loop_json_store_and_show(tmp_path):
     shown = _json(runner.invoke(app, ["montecarlo", "show", str(store), "--json"]))
     assert shown["operations"] == out["operations"] and shown["complete"]
     # rerun: all chunks come from the store, same numbers
-    again = _json(runner.invoke(app, ["montecarlo", "open-loop", "--method", "pos", "--sigma-temperature", "5",
-                                      "--runs", "300", "--seed", "2", "--chunk-size", "100", "--store", str(store),
-                                      "--json"]))
+    again = _json(
+        runner.invoke(
+            app,
+            [
+                "montecarlo",
+                "open-loop",
+                "--method",
+                "pos",
+                "--sigma-temperature",
+                "5",
+                "--runs",
+                "300",
+                "--seed",
+                "2",
+                "--chunk-size",
+                "100",
+                "--store",
+                str(store),
+                "--json",
+            ],
+        )
+    )
     assert again["operations"] == out["operations"] and again["executor"] == "store"
     text = runner.invoke(app, ["montecarlo", "open-loop", "--method", "uncontrolled", "--runs", "50", "--no-progress"])
     assert text.exit_code == 0 and "making" in text.stdout and "commutations/s" in text.stdout
 
 
-@pytest.mark.parametrize("args, word", [
-    (["--method", "pid"], "--method"), (["--input", "flux"], "--input"), (["--runs", "0"], "--runs"),
-    (["--sigma-temperature", "-1"], "--sigma-temperature"), (["--workers", "0"], "--workers"),
-    (["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "either"), (["--chunk-size", "0"], "--chunk-size"),
-    (["--sigma-p", "0.5"], "sigma_p"), (["--local", "threads"], "--local"),
-])
+@pytest.mark.parametrize(
+    "args, word",
+    [
+        (["--method", "pid"], "--method"),
+        (["--input", "flux"], "--input"),
+        (["--runs", "0"], "--runs"),
+        (["--sigma-temperature", "-1"], "--sigma-temperature"),
+        (["--workers", "0"], "--workers"),
+        (["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "either"),
+        (["--chunk-size", "0"], "--chunk-size"),
+        (["--sigma-p", "0.5"], "sigma_p"),
+        (["--local", "threads"], "--local"),
+    ],
+)
 def test_cli_open_loop_bad_input(args, word):
     r = runner.invoke(app, ["montecarlo", "open-loop", "--method", "uncontrolled", "--runs", "10", *args])
     assert r.exit_code == 2
@@ -260,12 +319,29 @@ def test_cli_ctrl_c_keeps_chunks_and_resumes(tmp_path):
     import time
 
     store = tmp_path / "int.sqlite"
-    args = ["montecarlo", "open-loop", "--method", "uncontrolled", "--runs", "12000", "--chunk-size", "400",
-            "--store", str(store), "--no-progress", "--json"]
+    args = [
+        "montecarlo",
+        "open-loop",
+        "--method",
+        "uncontrolled",
+        "--runs",
+        "12000",
+        "--chunk-size",
+        "400",
+        "--store",
+        str(store),
+        "--no-progress",
+        "--json",
+    ]
     # a test run started as a background job without job control inherits SIGINT ignored, and so would
     # the child (Python then installs no KeyboardInterrupt handler): give the child the default action
-    p = subprocess.Popen([sys.executable, "-m", "softlanding", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    p = subprocess.Popen(
+        [sys.executable, "-m", "softlanding", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     try:
         # no deadline: a cold compile cache may delay the first chunk by a minute
         while p.poll() is None:

@@ -44,8 +44,17 @@ def test_reduction_removes_redundant_and_augments_bounds():
 
 
 def test_voltage_study_reduced_size():
-    res = r2r_study("bo", input="voltage", runs=2, commutations=12, sigma_z=1e-6, seed=1, local="inline",
-                    progress=False, setup=voltage_setup())
+    res = r2r_study(
+        "bo",
+        input="voltage",
+        runs=2,
+        commutations=12,
+        sigma_z=1e-6,
+        seed=1,
+        local="inline",
+        progress=False,
+        setup=voltage_setup(),
+    )
     sm = summarize(res)
     for op in ("making", "breaking"):
         c = res[f"{op}_cost"]
@@ -55,8 +64,17 @@ def test_voltage_study_reduced_size():
         assert np.allclose(sm[op]["mean"], ra.mean(axis=0))
         assert np.all(np.asarray(sm[op]["p25"]) <= np.asarray(sm[op]["p75"]) + 1e-15)
     # the engine's seeding: the same study gives the same numbers
-    res2 = r2r_study("bo", input="voltage", runs=2, commutations=12, sigma_z=1e-6, seed=1, local="inline",
-                     progress=False, setup=voltage_setup())
+    res2 = r2r_study(
+        "bo",
+        input="voltage",
+        runs=2,
+        commutations=12,
+        sigma_z=1e-6,
+        seed=1,
+        local="inline",
+        progress=False,
+        setup=voltage_setup(),
+    )
     assert np.array_equal(res["making_cost"], res2["making_cost"])
 
 
@@ -66,8 +84,11 @@ def voltage_plant():
     from softlanding.thesis.chapter4 import nominal_actuator
 
     a = nominal_actuator("thesis-table-B.1")
-    return a, SimulatedPlant(a, sigma_z=0.0, unit_spread=0.0), {op: BangBangParametrization(op) for op in
-                                                                ("making", "breaking")}
+    return (
+        a,
+        SimulatedPlant(a, sigma_z=0.0, unit_spread=0.0),
+        {op: BangBangParametrization(op) for op in ("making", "breaking")},
+    )
 
 
 @pytest.mark.parametrize("op", ["making", "breaking"])
@@ -81,8 +102,12 @@ def test_bang_bang_nominal_commutation_lands_softly(voltage_plant, op):
 
     a, plant, param = voltage_plant
     u = 50.0 if op == "making" else 0.0  # uncontrolled square wave
-    unc = plant.evaluate(0, CommutationInput(op, "voltage", np.array([0.0, 0.01]), np.array([u, u]), "previous",
-                                             0.01, 50.0 if op == "breaking" else 0.0))
+    unc = plant.evaluate(
+        0,
+        CommutationInput(
+            op, "voltage", np.array([0.0, 0.01]), np.array([u, u]), "previous", 0.01, 50.0 if op == "breaking" else 0.0
+        ),
+    )
     v_unc = abs(unc.info["first_velocity"])
     assert unc.info["landed"] and v_unc > 0.8  # the uncontrolled impact is hard (about 1.6 / 1.1 m/s)
 
@@ -100,8 +125,16 @@ def test_bang_bang_nominal_commutation_lands_softly(voltage_plant, op):
     assert np.all(np.abs(np.clip(r.x, 0, 1) - 0.5) < 0.35)  # near the nominal decision (0.5, 0.5)
     # the reference path of the same automaton agrees on the contact velocity of the optimum
     inp = generate_input(param[op], np.clip(r.x, 0, 1))
-    ref = simulate(a, piecewise_constant(inp.times, inp.values), model="fk", input="voltage", operation=op,
-                   t_end=inp.t_end, hold_voltage=50.0, diode=True)
+    ref = simulate(
+        a,
+        piecewise_constant(inp.times, inp.values),
+        model="fk",
+        input="voltage",
+        operation=op,
+        t_end=inp.t_end,
+        hold_voltage=50.0,
+        diode=True,
+    )
     assert abs(ref.contacts[0].velocity) < 0.01 * v_unc
 
 
@@ -114,10 +147,18 @@ def test_bang_bang_fall_back_onto_start_stop_still_lands(voltage_plant):
     a, plant, param = voltage_plant
     inp = generate_input(param["making"], [0.2, 0.5])
     ev = plant.evaluate(0, inp)
-    ref = simulate(a, piecewise_constant(inp.times, inp.values), model="fk", input="voltage", operation="making",
-                   t_end=inp.t_end, hold_voltage=50.0, diode=True)
+    ref = simulate(
+        a,
+        piecewise_constant(inp.times, inp.values),
+        model="fk",
+        input="voltage",
+        operation="making",
+        t_end=inp.t_end,
+        hold_voltage=50.0,
+        diode=True,
+    )
     assert ev.info["landed"] and ref.contacts[0].position == pytest.approx(a.z_max)
-    assert ev.cost == pytest.approx(sum(c.velocity ** 2 for c in ref.contacts), rel=1e-3)
+    assert ev.cost == pytest.approx(sum(c.velocity**2 for c in ref.contacts), rel=1e-3)
 
 
 # (C.1), (C.2): χ_\7 of the first removal (R_c0) in Appendix C.1, ×1e-3
@@ -230,9 +271,10 @@ def test_experiment_counterpart_normalization_and_sessions():
     for c in range(10):
         p, _ = plant.parameters(1_000_000 + c)
         unit_c = nominal_actuator().with_overrides(**{k: float(p[L.PARAMETER_INDEX[k]]) for k in PERTURBED})
-        r = simulate(unit_c, 60.0, operation="making", diode=True, t_end=pulse.t_end, stop_at_rest=True,
-                     rtol=plant.rtol)
-        independent.append(sum(x.velocity ** 2 for x in r.contacts))
+        r = simulate(
+            unit_c, 60.0, operation="making", diode=True, t_end=pulse.t_end, stop_at_rest=True, rtol=plant.rtol
+        )
+        independent.append(sum(x.velocity**2 for x in r.contacts))
     assert unc[2] == pytest.approx(np.mean(independent), rel=1e-6)
     assert unc[0] == unc[1] and unc[0] != unc[2]  # one reference per unit, shared by its sessions
     assert not np.array_equal(cost[0], cost[1])  # sessions differ (fresh cycles, fresh search seed)
@@ -260,21 +302,104 @@ def test_simulated_plant_draws_are_those_of_version_0_1():
     from softlanding.thesis.chapter4 import nominal_actuator
 
     plant = SimulatedPlant(nominal_actuator(), sigma_p=1e-3, seed=0, run=1)
-    assert plant.mean.tolist() == [0.0004238323675364908, 0.001363982162940791, 62.76698036577631,
-                                   0.01899329234255921, 0.84250303435025, 1245.4569751442677, 4446856.6858652495,
-                                   2.695587773692468e-05, 1615.0992805725716, 0.0017319010374658669]
-    old = [[0.0017306612062665072, 62.778612266069096, 0.01899132286382399, 0.8411804982930625, 0.0,
-            0.0004244661985237163, 0.0013644064082862601, 0.0, 50.0, 1245.5117250799317, 1614.425540360445,
-            5594000.0, 110500000000.0, 1318.0, 0.009735, 4448068.962296692, 2.691835312961366e-05] + [0.0] * 7,
-           [0.00173055589744748, 62.78679764734994, 0.01899210565102574, 0.8433115016191569, 0.0,
-            0.0004244189318685123, 0.0013658086983530712, 0.0, 50.0, 1246.0728471628488, 1615.886882893866,
-            5594000.0, 110500000000.0, 1318.0, 0.009735, 4453826.060168084, 2.6951725029357566e-05] + [0.0] * 7]
+    assert plant.mean.tolist() == [
+        0.0004238323675364908,
+        0.001363982162940791,
+        62.76698036577631,
+        0.01899329234255921,
+        0.84250303435025,
+        1245.4569751442677,
+        4446856.6858652495,
+        2.695587773692468e-05,
+        1615.0992805725716,
+        0.0017319010374658669,
+    ]
+    old = [
+        [
+            0.0017306612062665072,
+            62.778612266069096,
+            0.01899132286382399,
+            0.8411804982930625,
+            0.0,
+            0.0004244661985237163,
+            0.0013644064082862601,
+            0.0,
+            50.0,
+            1245.5117250799317,
+            1614.425540360445,
+            5594000.0,
+            110500000000.0,
+            1318.0,
+            0.009735,
+            4448068.962296692,
+            2.691835312961366e-05,
+        ]
+        + [0.0] * 7,
+        [
+            0.00173055589744748,
+            62.78679764734994,
+            0.01899210565102574,
+            0.8433115016191569,
+            0.0,
+            0.0004244189318685123,
+            0.0013658086983530712,
+            0.0,
+            50.0,
+            1246.0728471628488,
+            1615.886882893866,
+            5594000.0,
+            110500000000.0,
+            1318.0,
+            0.009735,
+            4453826.060168084,
+            2.6951725029357566e-05,
+        ]
+        + [0.0] * 7,
+    ]
     assert [plant.parameters(c)[0].tolist() for c in (0, 5)] == old
     b = SimulatedPlant(preset("thesis-table-B.1"), sigma_z=2e-6, seed=3, run=2)
-    old_b = [[0.0016, 74.05, 0.015, 0.0, 0.0, 0.0002981775906898224, 0.001299986962976951, 0.0, 55.0, 1200.0, 0.0,
-              5594000.0, 110500000000.0, 1318.0, 0.009735, 2320000.0, 2e-05] + [0.0] * 7,
-             [0.0016, 74.05, 0.015, 0.0, 0.0, 0.00030154882187598346, 0.001300028008243989, 0.0, 55.0, 1200.0, 0.0,
-              5594000.0, 110500000000.0, 1318.0, 0.009735, 2320000.0, 2e-05] + [0.0] * 7]
+    old_b = [
+        [
+            0.0016,
+            74.05,
+            0.015,
+            0.0,
+            0.0,
+            0.0002981775906898224,
+            0.001299986962976951,
+            0.0,
+            55.0,
+            1200.0,
+            0.0,
+            5594000.0,
+            110500000000.0,
+            1318.0,
+            0.009735,
+            2320000.0,
+            2e-05,
+        ]
+        + [0.0] * 7,
+        [
+            0.0016,
+            74.05,
+            0.015,
+            0.0,
+            0.0,
+            0.00030154882187598346,
+            0.001300028008243989,
+            0.0,
+            55.0,
+            1200.0,
+            0.0,
+            5594000.0,
+            110500000000.0,
+            1318.0,
+            0.009735,
+            2320000.0,
+            2e-05,
+        ]
+        + [0.0] * 7,
+    ]
     assert [b.parameters(c)[0].tolist() for c in (0, 9)] == old_b
 
 
@@ -297,8 +422,10 @@ def test_compiled_bo_decisions_give_the_sequential_costs():
     from softlanding.thesis.chapter4 import current_setup, r2r_task
 
     setup = current_setup()
-    out = {e: r2r_task([0, 1], [[3, 0], [3, 1]], setup=setup, search="bo", commutations=20,
-                       search_extra={"engine": e}) for e in ("numpy", "compiled")}
+    out = {
+        e: r2r_task([0, 1], [[3, 0], [3, 1]], setup=setup, search="bo", commutations=20, search_extra={"engine": e})
+        for e in ("numpy", "compiled")
+    }
     for op in ("making", "breaking"):
         a, b = out["numpy"][f"{op}_cost"], out["compiled"][f"{op}_cost"]
         assert a.shape == (2, 20) and np.all(np.isfinite(a))

@@ -60,12 +60,19 @@ def test_flatness_voltage_makes_ram_ja_follow_the_reference(ref):
 
     D = ref.dense
     a = ref.actuator
-    res = simulate(a, piecewise_linear(D["time"], D["voltage"], "voltage"), model="ja", t_end=20e-3,
-                   initial_state=[a.z_max, 0.0, D["flux"][0], D["core_mmf"][0]], rtol=1e-9, max_step=2e-6)
+    res = simulate(
+        a,
+        piecewise_linear(D["time"], D["voltage"], "voltage"),
+        model="ja",
+        t_end=20e-3,
+        initial_state=[a.z_max, 0.0, D["flux"][0], D["core_mmf"][0]],
+        rtol=1e-9,
+        max_step=2e-6,
+    )
     z_ref = np.interp(res.time, D["time"], D["position"])
     i_ref = np.interp(res.time, D["time"], D["current"])
-    assert np.max(np.abs(res.position - z_ref)) < 1e-7      # 0.01 % of the 1 mm travel
-    assert np.max(np.abs(res.current - i_ref)) < 1e-4       # 0.1 mA, against 2 mA noise
+    assert np.max(np.abs(res.position - z_ref)) < 1e-7  # 0.01 % of the 1 mm travel
+    assert np.max(np.abs(res.current - i_ref)) < 1e-4  # 0.1 mA, against 2 mA noise
     landings = [c.time for c in res.contacts if c.position == a.z_min]
     assert landings and abs(landings[0] - 5e-3) < 40e-6
 
@@ -117,7 +124,7 @@ def test_monte_carlo_small_is_deterministic_and_smoothers_beat_the_ekf(ref, mode
     Q, _ = C6.tune_process_noise(ref, model, 0.1, method="residual")
     r1 = C6.monte_carlo(0.1, 120, 3, reference=ref, model=model, Q=Q, chunk_size=50)
     r2 = C6.monte_carlo(0.1, 120, 3, reference=ref, model=model, Q=Q, chunk_size=120)
-    np.testing.assert_array_equal(r1.nrmse, r2.nrmse)          # independent of the chunking
+    np.testing.assert_array_equal(r1.nrmse, r2.nrmse)  # independent of the chunking
     np.testing.assert_array_equal(r1.eps, r2.eps)
     assert np.all(np.abs(r1.eps) <= 0.05)
     assert np.all(r1.status == 0)
@@ -136,8 +143,9 @@ def test_monte_carlo_small_is_deterministic_and_smoothers_beat_the_ekf(ref, mode
 
 def test_tuning_search_does_not_worsen_the_objective(ref, model):
     # one Q per operation (default): each tuned on its own operation's NRMSE
-    Q, info = C6.tune_process_noise(ref, model, 0.1, n_runs=6, seed=2, estimators=("ertss",), span=(-2.0, 2.0),
-                                    grid_step=2.0, max_evaluations=4)
+    Q, info = C6.tune_process_noise(
+        ref, model, 0.1, n_runs=6, seed=2, estimators=("ertss",), span=(-2.0, 2.0), grid_step=2.0, max_evaluations=4
+    )
     assert set(Q["ertss"]) == {"making", "breaking"}
     for op in C6.OPERATIONS:
         assert info["ertss"][op]["objective"] <= info["ertss"][op]["objective_start"]
@@ -147,8 +155,18 @@ def test_tuning_search_does_not_worsen_the_objective(ref, model):
     r = C6.monte_carlo(0.1, 6, 0, reference=ref, model=model, Q=Q, tune_runs=6)
     assert np.all(r.status == 0)
     # one Q for the whole record
-    Qs, info_s = C6.tune_process_noise(ref, model, 0.1, n_runs=6, seed=2, estimators=("ertss",), span=(-2.0, 2.0),
-                                       grid_step=2.0, max_evaluations=4, per_operation=False)
+    Qs, info_s = C6.tune_process_noise(
+        ref,
+        model,
+        0.1,
+        n_runs=6,
+        seed=2,
+        estimators=("ertss",),
+        span=(-2.0, 2.0),
+        grid_step=2.0,
+        max_evaluations=4,
+        per_operation=False,
+    )
     from softlanding.estimation import ProcessNoise
 
     assert isinstance(Qs["ertss"], ProcessNoise)
@@ -161,9 +179,9 @@ def test_operation_index_switches_at_each_landing(ref):
 
     oi = operation_index(ref.contact)
     ops = {o["kind"]: o for o in ref.operations}
-    land = ops["making"]["kf"] + 1                     # first sample on z_min after the making motion
+    land = ops["making"]["kf"] + 1  # first sample on z_min after the making motion
     assert ref.contact[land] == 1 and ref.contact[land - 1] == 2
-    assert np.all(oi[:land + 1] == 0) and np.all(oi[land + 1:] == 1)
+    assert np.all(oi[: land + 1] == 0) and np.all(oi[land + 1 :] == 1)
     # two cycles, a record that starts in motion, and a record without motion
     q = np.array([3, 3, 2, 2, 1, 1, 2, 2, 3, 3, 2, 1, 1, 2, 3])
     np.testing.assert_array_equal(operation_index(q), [0, 0, 0, 0, 0, 1, 1, 1, 1, 0, 0, 0, 1, 1, 1])
@@ -186,8 +204,8 @@ def test_per_operation_q_selects_per_operation(ref, model):
     np.testing.assert_array_equal(one.state, two.state)
     mixed = estimate(rec, model, estimator="ertss", Q={"making": qa, "breaking": qb}, x0=x0, P0=P0)
     land = ref.operations[0]["kf"] + 1
-    np.testing.assert_array_equal(mixed.state[:land + 1], one.state[:land + 1])
-    assert np.max(np.abs(mixed.state[land + 1:, 0] - one.state[land + 1:, 0])) > 1e-6
+    np.testing.assert_array_equal(mixed.state[: land + 1], one.state[: land + 1])
+    assert np.max(np.abs(mixed.state[land + 1 :, 0] - one.state[land + 1 :, 0])) > 1e-6
     assert set(mixed.settings["Q"]) == {"making", "breaking"}
     with pytest.raises(ParameterError, match="per-operation"):
         estimate(rec, model, Q={"making": qa})
@@ -287,15 +305,35 @@ def test_cli_run_bad_record(tmp_path):
 
 
 def test_cli_study_json(tmp_path):
-    r = runner.invoke(app, ["estimate", "study", "--delta-eps", "0.1", "--runs", "30", "--seed", "4", "--q-method",
-                            "residual", "--json", "--plot", str(tmp_path / "wc.png")])
+    r = runner.invoke(
+        app,
+        [
+            "estimate",
+            "study",
+            "--delta-eps",
+            "0.1",
+            "--runs",
+            "30",
+            "--seed",
+            "4",
+            "--q-method",
+            "residual",
+            "--json",
+            "--plot",
+            str(tmp_path / "wc.png"),
+        ],
+    )
     assert r.exit_code == 0, r.output
     d = json.loads(r.output)
     assert set(d["estimators"]) == {"ekf", "ertss", "ertss-no-ei", "ertss-no-ef"}
     for e in d["estimators"].values():
         for op in ("making", "breaking"):
-            assert {"mean_nrmse_position", "median_nrmse_position", "mean_nrmse_velocity",
-                    "median_nrmse_velocity"} <= set(e[op])
+            assert {
+                "mean_nrmse_position",
+                "median_nrmse_position",
+                "mean_nrmse_velocity",
+                "median_nrmse_velocity",
+            } <= set(e[op])
     assert (tmp_path / "wc.png").stat().st_size > 0
     r = runner.invoke(app, ["estimate", "study", "--delta-eps", "3", "--runs", "5"])
     assert r.exit_code == 2 and "--delta-eps" in r.output

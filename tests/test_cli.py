@@ -35,8 +35,20 @@ def test_actuators_show_with_units_and_override():
 
 def test_simulate_json_contract(tmp_path):
     fig = tmp_path / "sim.png"
-    r = run("simulate", "--actuator", "thesis-table-3.1", "--set", "z_max=1.4e-3", "--operation", "making",
-            "--voltage", "50", "--json", "--plot", str(fig))
+    r = run(
+        "simulate",
+        "--actuator",
+        "thesis-table-3.1",
+        "--set",
+        "z_max=1.4e-3",
+        "--operation",
+        "making",
+        "--voltage",
+        "50",
+        "--json",
+        "--plot",
+        str(fig),
+    )
     assert r.exit_code == 0, r.output
     out = json.loads(r.output)
     assert set(out) >= {"contacts", "bounces"}
@@ -63,13 +75,25 @@ def test_simulate_csv_is_a_record(tmp_path):
     from softlanding.records import read_record
 
     f = tmp_path / "sim.csv"
-    r = run("simulate", "--set", "z_max=1.4e-3", "--voltage", "50", "--t-end", "0.004", "--sample-period", "2e-5",
-            "--csv", str(f))
+    r = run(
+        "simulate",
+        "--set",
+        "z_max=1.4e-3",
+        "--voltage",
+        "50",
+        "--t-end",
+        "0.004",
+        "--sample-period",
+        "2e-5",
+        "--csv",
+        str(f),
+    )
     assert r.exit_code == 0, r.output
     text = f.read_text().splitlines()
     header = [line for line in text if not line.startswith("#")][0]
-    assert header == ("time [s],voltage [V],current [A],position [m],contact [-],velocity [m/s],flux [Wb],"
-                      "core_mmf [A],mode [-]")
+    assert header == (
+        "time [s],voltage [V],current [A],position [m],contact [-],velocity [m/s],flux [Wb],core_mmf [A],mode [-]"
+    )
     rec = read_record(f)
     assert rec.n_samples == 201 and rec.sample_period == pytest.approx(2e-5, rel=1e-12)
     assert rec.metadata["actuator"] == "thesis-table-3.1" and rec.metadata["operation"] == "making"
@@ -137,7 +161,8 @@ def test_signal_csv_with_a_byte_order_mark(tmp_path):
 
 def test_bad_parameter_file(tmp_path):
     f = tmp_path / "valve.toml"
-    f.write_text(textwrap.dedent("""
+    f.write_text(
+        textwrap.dedent("""
         [actuator]
         name = "broken"
         description = "z_min above z_max"
@@ -156,7 +181,8 @@ def test_bad_parameter_file(tmp_path):
         k2 = 9.735e-3
         R_c0 = 4.41e6
         phi_sat = 2.63e-5
-    """))
+    """)
+    )
     r = run("simulate", "--actuator", str(f), "--voltage", "50")
     assert r.exit_code == 2
     assert "z_min" in r.output and len(r.output.strip().splitlines()) == 1
@@ -164,17 +190,21 @@ def test_bad_parameter_file(tmp_path):
 
 def test_console_script_exit_code():
     """The real entry point (a fresh process) exits non-zero with one line on stderr."""
-    p = subprocess.run([sys.executable, "-m", "softlanding.cli", "simulate", "--set", "c=2", "--voltage", "1"],
-                       capture_output=True, text=True)
+    p = subprocess.run(
+        [sys.executable, "-m", "softlanding.cli", "simulate", "--set", "c=2", "--voltage", "1"],
+        capture_output=True,
+        text=True,
+    )
     assert p.returncode == 2
     assert p.stderr.strip().startswith("error:") and len(p.stderr.strip().splitlines()) == 1
 
 
 def test_r2r_experiment_and_reduce_commands():
-    res = run("r2r", "experiment", "--searches", "nm,bo", "--units", "1", "--sessions", "1", "--commutations", "5",
-              "--json")
+    res = run(
+        "r2r", "experiment", "--searches", "nm,bo", "--units", "1", "--sessions", "1", "--commutations", "5", "--json"
+    )
     assert res.exit_code == 0, res.output
-    d = json.loads(res.output[res.output.index("{"):])
+    d = json.loads(res.output[res.output.index("{") :])
     assert set(d["improvement"]) == {"nm", "bo"} and set(d["improvement"]["bo"]) == {"5"}
     # an improvement of the normalized making cost, 1 - psi/psi_uncontrolled, is below 1 (a cost is >= 0);
     # (the published values the output carries beside it are a table, not a result to test)
@@ -197,8 +227,9 @@ def test_unknown_figure_type_refused_before_the_work(tmp_path):
     csv = tmp_path / "out.csv"
     r = run("simulate", "--voltage", "50", "--plot", str(tmp_path / "x.xyz"), "--csv", str(csv))
     assert r.exit_code == 2
-    assert r.output.strip().splitlines() == [f"error: --plot '{tmp_path / 'x.xyz'}': cannot write a figure of type "
-                                             ".xyz; end the name in .png, .svg or .pdf"]
+    assert r.output.strip().splitlines() == [
+        f"error: --plot '{tmp_path / 'x.xyz'}': cannot write a figure of type .xyz; end the name in .png, .svg or .pdf"
+    ]
     assert not csv.exists()
 
 

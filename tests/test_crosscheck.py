@@ -21,9 +21,19 @@ def _both(act, sig, *, model="fk", input="voltage", operation="making", t_end=8e
         y0 = tuple(steady_state(act, model=model, input=input, value=50.0 if input == "voltage" else 50.0 / act.R))
     else:
         y0 = (act.z_max, 0.0, 0.0, 0.0)
-    ref = simulate_reference(act, model=model, input_kind=input, times=sig.times, values=sig.values,
-                             interpolation=sig.interpolation, t_end=t_end, initial_state=y0, diode=diode,
-                             rtol=RTOL, atol=default_atol(act, RTOL))
+    ref = simulate_reference(
+        act,
+        model=model,
+        input_kind=input,
+        times=sig.times,
+        values=sig.values,
+        interpolation=sig.interpolation,
+        t_end=t_end,
+        initial_state=y0,
+        diode=diode,
+        rtol=RTOL,
+        atol=default_atol(act, RTOL),
+    )
     return r, ref
 
 
@@ -91,12 +101,33 @@ def test_zero_eddy_fig_b2():
 # ------------------------------------------------------------------------------------ RAM-GP
 def _gp_both(act, pr, sig, *, t_end, y0=None, memory=None, fixed=False, diode=False):
     y0 = (act.z_max, 0.0, 0.0, 0.0) if y0 is None else tuple(y0)
-    r = simulate(act, sig, model="gp", preisach=pr, memory=memory, t_end=t_end, initial_state=y0,
-                 fixed_position=fixed, diode=diode, rtol=RTOL)
-    ref = simulate_reference(act, model="gp", preisach=pr, times=sig.times, values=sig.values,
-                             interpolation=sig.interpolation, t_end=t_end, initial_state=y0, fixed_position=fixed,
-                             diode=diode, rtol=RTOL, atol=default_atol(act, RTOL),
-                             preisach_memory=None if memory is None else memory.as_dict())
+    r = simulate(
+        act,
+        sig,
+        model="gp",
+        preisach=pr,
+        memory=memory,
+        t_end=t_end,
+        initial_state=y0,
+        fixed_position=fixed,
+        diode=diode,
+        rtol=RTOL,
+    )
+    ref = simulate_reference(
+        act,
+        model="gp",
+        preisach=pr,
+        times=sig.times,
+        values=sig.values,
+        interpolation=sig.interpolation,
+        t_end=t_end,
+        initial_state=y0,
+        fixed_position=fixed,
+        diode=diode,
+        rtol=RTOL,
+        atol=default_atol(act, RTOL),
+        preisach_memory=None if memory is None else memory.as_dict(),
+    )
     return r, ref
 
 
@@ -131,8 +162,9 @@ def test_gp_minor_loops_mean_field_against_reference(distribution):
     from softlanding.model.preisach import PreisachParameters
 
     act = preset("thesis-table-2.2")
-    pr = PreisachParameters(M_s=8e5, H_c=150.0, sigma=200.0, M_rev=3e5, H_rev=900.0, alpha=2e-4,
-                            distribution=distribution)
+    pr = PreisachParameters(
+        M_s=8e5, H_c=150.0, sigma=200.0, M_rev=3e5, H_rev=900.0, alpha=2e-4, distribution=distribution
+    )
     lv = [6.0, -3.0, 4.0, -1.0, 2.0, 9.0, -9.0, 1.0, 24.0, 12.0]
     times = np.arange(len(lv)) * 12e-3
     sig = piecewise_constant(times, lv, "voltage")
@@ -141,8 +173,9 @@ def test_gp_minor_loops_mean_field_against_reference(distribution):
     assert r.stats["reversals"] >= 6 and r.stats["wipe_outs"] >= 2
     _assert_same_memory(r, ref)
     ends = times[1:] - 1e-6
-    assert np.interp(ends, r.time, r.current) == pytest.approx(np.interp(ends, ref["t"], ref["current"]), rel=1e-5,
-                                                               abs=1e-7)
+    assert np.interp(ends, r.time, r.current) == pytest.approx(
+        np.interp(ends, ref["t"], ref["current"]), rel=1e-5, abs=1e-7
+    )
     assert np.interp(ends, r.time, r.flux) == pytest.approx(np.interp(ends, ref["t"], ref["e1"]), rel=1e-5, abs=1e-10)
     # release from the held state with its memory (the breaking operation) and the diode path
     from softlanding.sim import PreisachMemory
@@ -168,8 +201,16 @@ def test_summary_runs_against_reference(valve):
     run = SummaryRun(rtol=RTOL, atol=default_atol(act, RTOL), max_contacts=8)
     y0 = np.array([act.z_max, 0.0, 0.0, 0.0])
     status = run.run(pack_parameters(act), sig.times, sig.values, L.INTERP_PREVIOUS, 8e-3, y0, L.MECH_UPPER)
-    ref = simulate_reference(act, model="fk", times=sig.times, values=sig.values, t_end=8e-3,
-                             initial_state=tuple(y0), rtol=RTOL, atol=default_atol(act, RTOL))
+    ref = simulate_reference(
+        act,
+        model="fk",
+        times=sig.times,
+        values=sig.values,
+        t_end=8e-3,
+        initial_state=tuple(y0),
+        rtol=RTOL,
+        atol=default_atol(act, RTOL),
+    )
     assert status == L.Status.OK and run.n_contacts == len(ref["contacts"]) >= 2
     for c, rc in zip(run.contacts, ref["contacts"][:8]):
         assert c[2] == pytest.approx(rc["velocity"], rel=1e-5)
@@ -188,8 +229,17 @@ def test_sampled_plant_against_reference(valve):
     for k, u in enumerate([50.0, 50.0, -50.0, 0.0, 30.0]):
         t0, t1 = k * 1.5e-3, (k + 1) * 1.5e-3
         res = S.advance(plant, state, t0, t1, u)
-        ref = simulate_reference(valve, model="fk", times=[0.0], values=[u], t_end=t1 - t0, initial_state=tuple(y),
-                                 diode=True, rtol=RTOL, atol=default_atol(valve, RTOL))
+        ref = simulate_reference(
+            valve,
+            model="fk",
+            times=[0.0],
+            values=[u],
+            t_end=t1 - t0,
+            initial_state=tuple(y),
+            diode=True,
+            rtol=RTOL,
+            atol=default_atol(valve, RTOL),
+        )
         assert res.status == 0 and res.contacts.shape[0] == len(ref["contacts"])
         y = np.array([ref["z"][-1], ref["v"][-1], ref["e1"][-1], 0.0])
         mode = int(ref["mode"][-1])

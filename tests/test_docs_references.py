@@ -26,8 +26,11 @@ ALLOWED = ('LEGACY_DESCRIPTION_TERM = ("docs/thesis-corrections.md", "ERRATA")  
 def _text_files():
     files = [ROOT / "README.md", ROOT / "Makefile", ROOT / "pyproject.toml"]
     for folder in ("src", "tests", "docs", "benchmarks"):
-        files += [p for p in sorted((ROOT / folder).rglob("*"))
-                  if p.is_file() and p.suffix in TEXT_SUFFIXES and "__pycache__" not in p.parts]
+        files += [
+            p
+            for p in sorted((ROOT / folder).rglob("*"))
+            if p.is_file() and p.suffix in TEXT_SUFFIXES and "__pycache__" not in p.parts
+        ]
     return [p for p in files if p.exists() and p.resolve() != Path(__file__).resolve()]
 
 
@@ -70,8 +73,12 @@ def test_anchors_are_unique_and_every_entry_is_complete():
     for anchor, entry in zip(ids, entries):
         entry = entry.split("\n## ")[0]
         assert anchor.startswith("c-"), anchor
-        for part in ("**Printed:**", "**Why:**" if "**Measured:**" not in entry else "**Measured:**",
-                     "**Evidence:**", "**Code:**"):
+        for part in (
+            "**Printed:**",
+            "**Why:**" if "**Measured:**" not in entry else "**Measured:**",
+            "**Evidence:**",
+            "**Code:**",
+        ):
             assert part in entry, (anchor, part)
         assert "**Used:**" in entry, anchor
 
@@ -95,8 +102,11 @@ def test_tests_named_in_the_corrections_exist():
     text = CORRECTIONS.read_text(encoding="utf-8")
     named = set(re.findall(r"(tests/[\w/]+\.py)::(\w+)", text))
     assert len(named) >= 30
-    missing = [f"{f}::{t}" for f, t in sorted(named)
-               if not (ROOT / f).exists() or not re.search(rf"^def {t}\(", (ROOT / f).read_text(encoding="utf-8"), re.M)]
+    missing = [
+        f"{f}::{t}"
+        for f, t in sorted(named)
+        if not (ROOT / f).exists() or not re.search(rf"^def {t}\(", (ROOT / f).read_text(encoding="utf-8"), re.M)
+    ]
     assert not missing, missing
 
 
@@ -128,12 +138,15 @@ def test_code_and_files_named_in_the_corrections_exist():
     assert not bad, bad
 
 
-@pytest.mark.parametrize("name, fingerprint", [
-    ("thesis-table-2.2", "6653ca1913b521a905fae63d6e98b6fa9481791a4e8386eab047814f549f2af9"),
-    ("thesis-table-3.1", "4479f0de771e0883d714aad647ccce7b64efa48735e5ed8cad349883f84a778b"),
-    ("thesis-table-6.1", "dcf4e70ac7d2865ffb3088366e212471021ba1c956bb8c5b5c974d163991caff"),
-    ("thesis-table-B.1", "4ba57d7ed5481d70fe7c87e8055c0c313865e065be60b6bac9f6f996c2de65e8"),
-])
+@pytest.mark.parametrize(
+    "name, fingerprint",
+    [
+        ("thesis-table-2.2", "6653ca1913b521a905fae63d6e98b6fa9481791a4e8386eab047814f549f2af9"),
+        ("thesis-table-3.1", "4479f0de771e0883d714aad647ccce7b64efa48735e5ed8cad349883f84a778b"),
+        ("thesis-table-6.1", "dcf4e70ac7d2865ffb3088366e212471021ba1c956bb8c5b5c974d163991caff"),
+        ("thesis-table-B.1", "4ba57d7ed5481d70fe7c87e8055c0c313865e065be60b6bac9f6f996c2de65e8"),
+    ],
+)
 def test_preset_descriptions_keep_their_study_fingerprints(name, fingerprint):
     """The preset descriptions now cite docs/thesis-corrections.md; the fingerprints of Monte Carlo
     studies on them are those computed before that change (pinned here), so stores written

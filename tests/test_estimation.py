@@ -48,10 +48,13 @@ def test_gap_functions_scale_and_derivative(model):
 
     for zs in (0.0, 0.3, 1.0):
         z = a.z_min + zs * model.travel
-        assert model.gap_reluctance(zs) == pytest.approx(gap_reluctance(z, a.R_g0, a.dR_g0, a.k1, a.k2) / a.N ** 2, rel=1e-12)
+        assert model.gap_reluctance(zs) == pytest.approx(
+            gap_reluctance(z, a.R_g0, a.dR_g0, a.k1, a.k2) / a.N**2, rel=1e-12
+        )
         # (6.4): R'_g# = R'_g l_z / N^2
         assert model.gap_reluctance_d1(zs) == pytest.approx(
-            gap_reluctance_d1(z, a.R_g0, a.dR_g0, a.k1, a.k2) * model.travel / a.N ** 2, rel=1e-12)
+            gap_reluctance_d1(z, a.R_g0, a.dR_g0, a.k1, a.k2) * model.travel / a.N**2, rel=1e-12
+        )
 
 
 def test_perturbation_6_48_6_49_consistent(model):
@@ -89,7 +92,8 @@ def test_generated_module_is_up_to_date():
     from softlanding.estimation import _model_sym
 
     assert _model_sym.GENERATED_PATH.read_text() == _model_sym.generate_source(), (
-        "regenerate with python -m softlanding.estimation._model_sym")
+        "regenerate with python -m softlanding.estimation._model_sym"
+    )
 
 
 # ----------------------------------------------------------------------------- Jacobians
@@ -110,8 +114,15 @@ def test_transition_jacobian_against_finite_differences(model, variant, case):
     p = model.perturbed(rng.uniform(-0.1, 0.1, 8)).pack(TS)
     for _ in range(5):
         z = rng.uniform(0.05, 0.95)
-        x = np.array([z, z - rng.uniform(-0.02, 0.02), rng.uniform(0.002, 0.018), rng.uniform(-0.02, 0.02),
-                      rng.uniform(-1e-3, 1e-3)])
+        x = np.array(
+            [
+                z,
+                z - rng.uniform(-0.02, 0.02),
+                rng.uniform(0.002, 0.018),
+                rng.uniform(-0.02, 0.02),
+                rng.uniform(-1e-3, 1e-3),
+            ]
+        )
         vc = rng.uniform(-5, 40)
         _, F = _transition_py(variant, case, x, vc, p)
         for j in range(5):
@@ -131,13 +142,13 @@ def test_transition_values_follow_the_equations(model):
     vc = 20.0
     xo, _ = _transition_py(0, 2, x, vc, p)
     v = (x[0] - x[1]) / TS
-    z_new = 2 * x[0] - x[1] + TS ** 2 * model.acceleration(x[0], v, x[2], x[4])
+    z_new = 2 * x[0] - x[1] + TS**2 * model.acceleration(x[0], v, x[2], x[4])
     lam_new = x[2] + TS * (vc - model.R * model.current(x[0], x[2], x[3]))
     np.testing.assert_allclose(xo, [z_new, x[0], lam_new, x[3], x[4]], rtol=1e-12)
     xo, _ = _transition_py(0, 1, x, vc, p)
-    assert xo[0] == pytest.approx(TS ** 2 * model.acceleration(0.0, 0.0, x[2], x[4]), rel=1e-12)
+    assert xo[0] == pytest.approx(TS**2 * model.acceleration(0.0, 0.0, x[2], x[4]), rel=1e-12)
     xo, _ = _transition_py(0, 3, x, vc, p)
-    assert xo[0] == pytest.approx(1.0 + TS ** 2 * model.acceleration(1.0, 0.0, x[2], x[4]), rel=1e-12)
+    assert xo[0] == pytest.approx(1.0 + TS**2 * model.acceleration(1.0, 0.0, x[2], x[4]), rel=1e-12)
     # ablations (6.41)-(6.43)
     xo, _ = _transition_py(1, 2, x, vc, p)
     assert xo[3] == 0.0
@@ -146,7 +157,7 @@ def test_transition_values_follow_the_equations(model):
     xo, _ = _transition_py(2, 3, x, vc, p)
     assert xo[0] == 1.0
     xo, _ = _transition_py(2, 2, x, vc, p)
-    assert xo[0] == pytest.approx(2 * x[0] - x[1] + TS ** 2 * model.acceleration(x[0], v, x[2], 0.0), rel=1e-12)
+    assert xo[0] == pytest.approx(2 * x[0] - x[1] + TS**2 * model.acceleration(x[0], v, x[2], 0.0), rel=1e-12)
 
 
 def test_output_gradient_against_finite_differences(model):
@@ -206,8 +217,9 @@ def test_solve_psd_matches_dense_and_pseudo_inverse():
     A0 = A.copy()
     A0[3, :] = A0[:, 3] = 0.0
     K.solve_psd(A0, R, X, S, L, act)
-    np.testing.assert_allclose(X, np.linalg.pinv(A0, rcond=1e-14) @ R, rtol=1e-7,
-                               atol=1e-7 * np.abs(np.linalg.pinv(A0) @ R).max())
+    np.testing.assert_allclose(
+        X, np.linalg.pinv(A0, rcond=1e-14) @ R, rtol=1e-7, atol=1e-7 * np.abs(np.linalg.pinv(A0) @ R).max()
+    )
     assert not act[3]
 
 
@@ -227,12 +239,25 @@ TS_LIN = 1.0
 
 def _linear_model():
     # R_g# constant (dR_g0 = k1 = 0) and no core term (R_c0# = 0): f and h are affine
-    return EstimatorModel(m_mov=1.0, k_sp=0.2, z_sp=0.5, c_f=0.6, R_c0=0.0, lambda_sat=1e3, R=0.5,
-                          R_g0=1.0, dR_g0=0.0, k1=0.0, k2=1e-2, z_min=4e-4, z_max=1.4e-3)
+    return EstimatorModel(
+        m_mov=1.0,
+        k_sp=0.2,
+        z_sp=0.5,
+        c_f=0.6,
+        R_c0=0.0,
+        lambda_sat=1e3,
+        R=0.5,
+        R_g0=1.0,
+        dR_g0=0.0,
+        k1=0.0,
+        k2=1e-2,
+        z_min=4e-4,
+        z_max=1.4e-3,
+    )
 
 
 def _linear_matrices(m, Ts):
-    g = Ts ** 2 / m.m_mov
+    g = Ts**2 / m.m_mov
     A = np.zeros((5, 5))
     A[0] = [2 - g * m.k_sp - g * m.c_f / Ts, -1 + g * m.c_f / Ts, 0, 0, g]
     A[1, 0] = 1
@@ -276,16 +301,16 @@ def _batch_posterior(A, C, b, Q, P0, m0, y, r, upto):
         Pkk.append(A @ Pkk[-1] @ A.T + Q)
     S = np.zeros((5 * n, 5 * n))
     for j in range(n):
-        S[5 * j:5 * j + 5, 5 * j:5 * j + 5] = Pkk[j]
+        S[5 * j : 5 * j + 5, 5 * j : 5 * j + 5] = Pkk[j]
         M = Pkk[j]
         for k in range(j + 1, n):
-            M = A @ M                       # cov(x_k, x_j) = A^{k-j} P_j
-            S[5 * k:5 * k + 5, 5 * j:5 * j + 5] = M
-            S[5 * j:5 * j + 5, 5 * k:5 * k + 5] = M.T
+            M = A @ M  # cov(x_k, x_j) = A^{k-j} P_j
+            S[5 * k : 5 * k + 5, 5 * j : 5 * j + 5] = M
+            S[5 * j : 5 * j + 5, 5 * k : 5 * k + 5] = M.T
     obs = list(range(1, upto + 1))
     Hbig = np.zeros((len(obs), 5 * n))
     for i, k in enumerate(obs):
-        Hbig[i, 5 * k:5 * k + 5] = C[0]
+        Hbig[i, 5 * k : 5 * k + 5] = C[0]
     Syy = Hbig @ S @ Hbig.T + r * np.eye(len(obs))
     Kg = np.linalg.solve(Syy, Hbig @ S).T
     mean = mu.ravel() + Kg @ (y[obs] - Hbig @ mu.ravel())
@@ -296,11 +321,19 @@ def _batch_posterior(A, C, b, Q, P0, m0, y, r, upto):
 def _run_linear(m, vc, y, Q, P0, m0, smoothed=True):
     n = y.size
     q = np.full(n, 2, dtype=np.int64)
-    arrs = [np.empty((n, 5)), np.empty((n, 5, 5)), np.empty((n, 5)), np.empty((n, 5, 5)), np.empty((n, 5, 5)),
-            np.empty((n, 5)), np.empty((n, 5, 5))]
+    arrs = [
+        np.empty((n, 5)),
+        np.empty((n, 5, 5)),
+        np.empty((n, 5)),
+        np.empty((n, 5, 5)),
+        np.empty((n, 5, 5)),
+        np.empty((n, 5)),
+        np.empty((n, 5, 5)),
+    ]
     iv = smoothing_intervals(q, "motion")
-    st, k, stage = K.run_one(0, smoothed, K.LANDING_MOTION, m.pack(TS_LIN), Q, R_LIN, vc, y, q, m0, P0, iv, *arrs,
-                             K.store_mask(n, iv, True))
+    st, k, stage = K.run_one(
+        0, smoothed, K.LANDING_MOTION, m.pack(TS_LIN), Q, R_LIN, vc, y, q, m0, P0, iv, *arrs, K.store_mask(n, iv, True)
+    )
     assert st == K.STATUS_OK
     return arrs
 
@@ -317,12 +350,12 @@ def test_linear_gaussian_equals_exact_kalman_filter_and_rts_smoother():
     mean, cov = _batch_posterior(A, C, b, Q, P0, m0, y, R_LIN, n - 1)
     for k in range(n):
         _close(xs[k], mean[k], 1e-10, 1e-10 * scale)
-        _close(Ps[k], cov[5 * k:5 * k + 5, 5 * k:5 * k + 5], 1e-10, 1e-10 * np.outer(scale, scale))
+        _close(Ps[k], cov[5 * k : 5 * k + 5, 5 * k : 5 * k + 5], 1e-10, 1e-10 * np.outer(scale, scale))
     # filter: condition on observations up to k
     for k in (1, 7, 40, n - 1):
         mean_k, cov_k = _batch_posterior(A, C, b, Q, P0, m0, y, R_LIN, k)
         _close(xf[k], mean_k[k], 1e-10, 1e-10 * scale)
-        _close(Pf[k], cov_k[5 * k:5 * k + 5, 5 * k:5 * k + 5], 1e-10, 1e-10 * np.outer(scale, scale))
+        _close(Pf[k], cov_k[5 * k : 5 * k + 5, 5 * k : 5 * k + 5], 1e-10, 1e-10 * np.outer(scale, scale))
 
 
 def test_linear_gaussian_forward_pass_equals_filterpy():
@@ -424,8 +457,13 @@ def test_record_validation_names_the_column():
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.integers(0, 199), st.one_of(st.integers(-5, 9).filter(lambda v: v not in (1, 2, 3)),
-                                      st.floats(allow_nan=True, allow_infinity=True).filter(lambda v: v not in (1, 2, 3))))
+@given(
+    st.integers(0, 199),
+    st.one_of(
+        st.integers(-5, 9).filter(lambda v: v not in (1, 2, 3)),
+        st.floats(allow_nan=True, allow_infinity=True).filter(lambda v: v not in (1, 2, 3)),
+    ),
+)
 def test_bad_contact_values_always_rejected(row, value):
     d = _record()
     q = d["contact"].astype(float)

@@ -32,7 +32,7 @@ def test_from_actuator_uses_table_2_1a():
     assert (m.R_g0, m.dR_g0, m.k1, m.k2) == (a.R_g0 / n2, a.dR_g0 / n2, a.k1, a.k2)
     assert (m.R_c0, m.lambda_sat) == (a.R_c0 / n2, a.N * a.phi_sat)
     lz = a.z_max - a.z_min
-    assert (m.m_mov, m.k_sp, m.c_f) == (a.m_mov * lz ** 2, a.k_sp * lz ** 2, a.c_f * lz ** 2)
+    assert (m.m_mov, m.k_sp, m.c_f) == (a.m_mov * lz**2, a.k_sp * lz**2, a.c_f * lz**2)
     # a RAM-JA-only actuator needs the fitted constants
     with pytest.raises(ParameterError, match="fit_core_to_record"):
         EstimatorModel.from_actuator(preset("thesis-table-6.1"))
@@ -43,7 +43,7 @@ def test_force_and_core_term_of_6_2_6_3():
     zs = np.linspace(0.0, 1.0, 11)
     vs = np.linspace(-300.0, 300.0, 11)
     lam = np.linspace(0.0, 0.02, 11)
-    f = m.k_sp * (m.z_sp - zs) - m.c_f * vs - 0.5 * m.gap_reluctance_d1(zs) * lam ** 2
+    f = m.k_sp * (m.z_sp - zs) - m.c_f * vs - 0.5 * m.gap_reluctance_d1(zs) * lam**2
     assert m.force(zs, vs, lam) == pytest.approx(f, rel=1e-14, abs=1e-18)
     assert m.acceleration(zs, vs, lam, 2e-6) == pytest.approx((f + 2e-6) / m.m_mov, rel=1e-14)
     assert m.core_reluctance(np.array([0.01, -0.01])) == pytest.approx(1.75 / (1 - 0.01 / 0.0238), rel=1e-15)
@@ -92,8 +92,9 @@ def test_core_fit_from_a_record_recovers_the_constants(with_position):
 def test_core_fit_needs_known_positions():
     truth = EstimatorModel.from_actuator(preset("thesis-table-6.1"), R_c0=1.6, lambda_sat=0.025)
     rec, _ = _synthetic_record(truth, False)
-    moving = Record(time=rec.time, voltage=rec.voltage, current=rec.current,
-                    contact=np.r_[3, np.full(rec.n_samples - 1, 2)])
+    moving = Record(
+        time=rec.time, voltage=rec.voltage, current=rec.current, contact=np.r_[3, np.full(rec.n_samples - 1, 2)]
+    )
     with pytest.raises(ParameterError, match="at rest"):
         fit_core_to_record(truth, moving)
 
@@ -104,11 +105,13 @@ def test_estimate_run_needs_no_thesis_code(tmp_path):
     rec, _ = _synthetic_record(truth, False)
     f = tmp_path / "rec.csv"
     write_record(f, rec)
-    code = ("import json, sys\nfrom typer.testing import CliRunner\nfrom softlanding.cli import app\n"
-            f"r = CliRunner().invoke(app, ['estimate', 'run', '--data', {str(f)!r}, '--no-plot', '--json'])\n"
-            "assert r.exit_code == 0, r.output\n"
-            "print(json.dumps({'summary': json.loads(r.output), "
-            "'thesis': sorted(m for m in sys.modules if m.startswith('softlanding.thesis'))}))\n")
+    code = (
+        "import json, sys\nfrom typer.testing import CliRunner\nfrom softlanding.cli import app\n"
+        f"r = CliRunner().invoke(app, ['estimate', 'run', '--data', {str(f)!r}, '--no-plot', '--json'])\n"
+        "assert r.exit_code == 0, r.output\n"
+        "print(json.dumps({'summary': json.loads(r.output), "
+        "'thesis': sorted(m for m in sys.modules if m.startswith('softlanding.thesis'))}))\n"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, check=False)
     assert out.returncode == 0, out.stderr[-2000:]
     d = json.loads(out.stdout.strip().splitlines()[-1])

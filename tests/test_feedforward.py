@@ -34,7 +34,7 @@ def test_motion_flux_balances_the_forces(ff):
     for t in np.linspace(T_RAMP, T_RAMP + TAU, 13)[1:-1]:
         z, v, acc, jerk = motion(t)
         phi, dphi = ff.motion_flux(z, v, acc, jerk)
-        f_mag = -0.5 * gap_reluctance_d1(z, a.R_g0, a.dR_g0, a.k1, a.k2) * phi ** 2
+        f_mag = -0.5 * gap_reluctance_d1(z, a.R_g0, a.dR_g0, a.k1, a.k2) * phi**2
         assert a.m_mov * acc == pytest.approx(a.k_sp * (a.z_sp - z) - a.c_f * v + f_mag, rel=1e-10, abs=1e-12)
         # φ̇ by central differences along the motion (step 1e-7 s: truncation ~1e-9 relative)
         h = 1e-7
@@ -67,8 +67,15 @@ def test_feedforward_voltage_moves_the_simulated_actuator(ff):
     out = np.array([ev1(x) for x in t1] + [ev2(x) for x in t2])
     z_ref, u = out[:, 0], out[:, 5]
     assert np.all(np.isfinite(u))
-    res = simulate(VALVE, piecewise_linear(t, u, "voltage"), model="ja", t_end=T_RAMP + 0.95 * TAU,
-                   initial_state=[Z0, 0.0, 0.0, 0.0], rtol=1e-10, max_step=1e-6)
+    res = simulate(
+        VALVE,
+        piecewise_linear(t, u, "voltage"),
+        model="ja",
+        t_end=T_RAMP + 0.95 * TAU,
+        initial_state=[Z0, 0.0, 0.0, 0.0],
+        rtol=1e-10,
+        max_step=1e-6,
+    )
     err = np.abs(res.position - np.interp(res.time, t, z_ref))
     assert err.max() < 1e-7
     # the simulated current is the feedforward's (2.12)

@@ -1,14 +1,22 @@
 """Flatness feedforward (4.42)-(4.59): independent checks by simulation, finite differences, the
 optimal trajectory's own current, and the infeasible case (4.47)/(4.50)."""
 
-
 import numpy as np
 import pytest
 
 from softlanding.model import preset
-from softlanding.control.flatness import (CurrentParametrization, FlatnessWarning, MotionReference, THETA_NAMES,
-                                          denormalize, flatness_current, flatness_current_theta, normalize,
-                                          theta_bounds, theta_nominal)
+from softlanding.control.flatness import (
+    CurrentParametrization,
+    FlatnessWarning,
+    MotionReference,
+    THETA_NAMES,
+    denormalize,
+    flatness_current,
+    flatness_current_theta,
+    normalize,
+    theta_bounds,
+    theta_nominal,
+)
 from softlanding.errors import ParameterError
 from softlanding.sim import simulate
 
@@ -30,8 +38,9 @@ def test_nominal_plant_tracks_reference(valve, pos, op):
     ref = MotionReference.from_optimal(pos[op])
     cp = CurrentParametrization.for_actuator(valve, ref, sample_period=5e-6)
     sig = cp.signal(np.zeros(cp.dim))
-    r = simulate(valve, sig, input="current", operation=op, hold_voltage=cp.hold_current * valve.R,
-                 t_end=cp.t_end(), rtol=1e-9)
+    r = simulate(
+        valve, sig, input="current", operation=op, hold_voltage=cp.hold_current * valve.R, t_end=cp.t_end(), rtol=1e-9
+    )
     t_on = cp.transition_time + cp.settle_time
     m = (r.time > t_on) & (r.time < t_on + 0.95 * ref.duration)
     err = np.abs(r.position[m] - np.interp(r.time[m] - t_on, ref.time, ref.z))
@@ -110,11 +119,13 @@ def test_bad_input(valve):
     with pytest.raises(ParameterError, match="9 finite entries|entries"):
         cp.signal(np.zeros(3))
     with pytest.raises(ParameterError, match="strictly increasing"):
-        MotionReference(np.r_[0, 0, 1, 2, 3, 4.0], np.linspace(1, 0.5, 6), np.zeros(6), np.zeros(6), np.zeros(6),
-                        "making")
+        MotionReference(
+            np.r_[0, 0, 1, 2, 3, 4.0], np.linspace(1, 0.5, 6), np.zeros(6), np.zeros(6), np.zeros(6), "making"
+        )
     with pytest.raises(ParameterError, match="move down"):
         MotionReference.quintic("breaking", valve.z_min, valve.z_max, 3e-3).__class__(
-            ref.time, ref.z[::-1], ref.v, ref.a, ref.jerk, "making")
+            ref.time, ref.z[::-1], ref.v, ref.a, ref.jerk, "making"
+        )
     with pytest.raises(ParameterError, match="theta"):
         flatness_current_theta(np.full(9, np.nan), np.ones(4), ref)
 

@@ -52,7 +52,7 @@ def test_bad_records(tmp_path, ja_record):
     with pytest.raises(RecordError, match="sampling rate"):
         coarse.validate_for_identification()
     r.validate_for_identification()  # the original passes
-    assert r.require_fixed_position() == VALVE.z_min   # from its metadata
+    assert r.require_fixed_position() == VALVE.z_min  # from its metadata
 
 
 def test_flux_estimation_error(ja_record):
@@ -78,7 +78,7 @@ def test_flux_error_made_in_one_block_stays_there():
     rec = generate_core_record(VALVE, "fk", seed=0, noise=NO_NOISE)
     clean = flux_estimation_error(estimate_flux(rec, N=VALVE.N), rec)["per_block_rms_relative"]
     t9 = rec.truth["blocks"][-1][0]
-    k = int(np.argmin(np.abs(rec.time - (t9 + 0.1 + 0.075))))   # the -9 V -> 0 edge of the second period
+    k = int(np.argmin(np.abs(rec.time - (t9 + 0.1 + 0.075))))  # the -9 V -> 0 edge of the second period
     assert rec.voltage[k - 1] == pytest.approx(-9.0) and rec.voltage[k] == pytest.approx(0.0)
     bad = Record(rec.time, rec.voltage.copy(), rec.current, metadata=rec.metadata, truth=rec.truth)
     bad.voltage[k] = -9.0
@@ -166,8 +166,11 @@ def test_noise_free_protocol_record_is_not_taken_as_clipped():
 
     r = generate_core_record(VALVE, "ja", noise=NO_NOISE, seed=0)
     r.validate_for_identification()
-    rest = Record(np.arange(400) * 1e-5, np.r_[np.full(100, 5.0), np.zeros(300)],
-                  np.r_[np.full(100, 0.5), 0.5 * np.exp(-np.arange(300) / 20.0)])
+    rest = Record(
+        np.arange(400) * 1e-5,
+        np.r_[np.full(100, 5.0), np.zeros(300)],
+        np.r_[np.full(100, 0.5), 0.5 * np.exp(-np.arange(300) / 20.0)],
+    )
     rest.check_acquisition("identification")
     # the same plateaus with the current frozen are clipping
     frozen = Record(r.time, np.minimum(r.voltage, 0.8 * r.voltage.max()), r.current.copy())

@@ -53,7 +53,7 @@ def test_gap_array_matches_scalar_and_an_independent_formula():
         assert Rg[k] == pytest.approx(s[0], rel=1e-15, abs=0)
         assert d1[k] == pytest.approx(s[1], rel=2e-15, abs=0)
         assert d2[k] == pytest.approx(s[2], rel=1e-13, abs=0)
-        D = 1.0 + k1 * z * math.log(k2 / z)     # the printed form: equal within rounding
+        D = 1.0 + k1 * z * math.log(k2 / z)  # the printed form: equal within rounding
         assert s[0] == pytest.approx(R_g0 + dR_g0 * z / D, rel=1e-15, abs=0)
         assert gap_denominator(z, k1, k2) == pytest.approx(D, rel=1e-15, abs=0)
     # subnormal positions: ln k2 - ln z stays finite where k2 / z overflows (D -> 1, the limit (2.33))
@@ -127,7 +127,8 @@ def test_symbolic_forms_match_the_numerics():
     assert rc(-1e-4, 2e6, 1.7e-4) == pytest.approx(core_reluctance_fk(-1e-4, 2e6, 1.7e-4), rel=1e-15)
     dRg, flux = sp.symbols("dRg flux", real=True)
     assert _lam(symbolic.magnetic_force(dRg, flux), dRg, flux)(3e10, 1e-4) == pytest.approx(
-        magnetic_force_array(3e10, 1e-4), rel=1e-15)
+        magnetic_force_array(3e10, 1e-4), rel=1e-15
+    )
     # the circuit (2.13), (2.15) with numbers
     u, mmf, R, N, k = 12.0, 250.0, 3.1, 700.0, 2e-3
     assert symbolic.flux_rate(u, mmf, R, N, k) == pytest.approx((N * u - R * mmf) / (N * N + R * k), rel=1e-15)
@@ -142,7 +143,7 @@ def test_symbolic_jiles_atherton_slope_matches_the_compiled_one(reduced):
     near zero) where the guard of (2.47) is inactive; tolerance from the series truncation, 1e-9."""
     x, m, d = sp.symbols("x m d", real=True)
     if reduced:
-        pars = (80.0, 3e-5, 0.7, 0.01, 1e-7)       # M_sat#, b#, c, kappa#, alpha#
+        pars = (80.0, 3e-5, 0.7, 0.01, 1e-7)  # M_sat#, b#, c, kappa#, alpha#
         coupling = pars[4]
         f = lambda xx, mm, dd: ja_reduced_dMc_dlambda(xx, mm, dd, *pars)
         pts = [(1.5e-5, 2.0, 1.0), (-2e-5, -3.0, -1.0), (4e-5, 1.0, 1.0), (1e-5, 40.0, -1.0)]
@@ -170,10 +171,12 @@ def test_reduced_gap_rows_of_table_2_1a():
     a = preset("thesis-table-3.1")
     fk = reduce_fk(a)
     assert reduce_gap(a) == (fk.R_g0_r, fk.dR_g0_r, fk.k1, fk.k2)
-    assert reduce_gap(a) == (a.R_g0 / a.N ** 2, a.dR_g0 / a.N ** 2, a.k1, a.k2)
+    assert reduce_gap(a) == (a.R_g0 / a.N**2, a.dR_g0 / a.N**2, a.k1, a.k2)
 
 
-@pytest.mark.parametrize("name", ["synthetic-valve", "synthetic-valve-gaussian", "synthetic-valve-coercive-interaction"])
+@pytest.mark.parametrize(
+    "name", ["synthetic-valve", "synthetic-valve-gaussian", "synthetic-valve-coercive-interaction"]
+)
 def test_preisach_density_matches_an_independent_formula(name):
     p = preisach_preset(name)
     A, B = np.meshgrid(np.linspace(-1500, 1500, 31), np.linspace(-1500, 1500, 31))

@@ -18,7 +18,7 @@ from softlanding.sim import simulate
 from softlanding.sim.simulate import default_atol
 from softlanding.sim import montecarlo as mc
 
-SLOW_TASK = textwrap.dedent('''
+SLOW_TASK = textwrap.dedent("""
     import time
     import numpy as np
 
@@ -34,7 +34,7 @@ SLOW_TASK = textwrap.dedent('''
         if indices[0] >= 4:
             raise RuntimeError("boom")
         return {"x": np.zeros(len(indices))}
-''')
+""")
 
 
 @pytest.fixture(scope="module")
@@ -97,8 +97,16 @@ def test_draw_statistics_follow_3_65_to_3_67(valve):
         assert abs(P[:, j].mean() - nom) < 4 * 0.01 * stroke / math.sqrt(n)
         assert P[:, j].std() == pytest.approx(0.01 * stroke, rel=0.03)
     # (3.66): relative spread σ_p
-    for name, j in (("k_sp", K.P_KSP), ("z_sp", K.P_ZSP), ("c_f", K.P_CF), ("N", K.P_N), ("R_c0", K.P_RC0),
-                    ("phi_sat", K.P_PHISAT), ("k_eddy", K.P_KEDDY), ("m_mov", K.P_M)):
+    for name, j in (
+        ("k_sp", K.P_KSP),
+        ("z_sp", K.P_ZSP),
+        ("c_f", K.P_CF),
+        ("N", K.P_N),
+        ("R_c0", K.P_RC0),
+        ("phi_sat", K.P_PHISAT),
+        ("k_eddy", K.P_KEDDY),
+        ("m_mov", K.P_M),
+    ):
         nom = getattr(valve, name)
         assert P[:, j].std() / nom == pytest.approx(0.01, rel=0.03), name
         assert abs(P[:, j].mean() / nom - 1) < 4 * 0.01 / math.sqrt(n), name
@@ -132,34 +140,112 @@ def test_draws_are_those_of_version_0_1():
     (the pre-move checkout, softlanding.studies.montecarlo) and pinned: existing stores and the
     reproduction report depend on the draws staying the same bit for bit."""
     valve = preset("thesis-table-3.1").with_overrides(z_max=1.4e-3)
-    old = [[0.00162478057647746, 61.61479204988349, 0.019150936602147645, 0.8017051139339805, 0.0,
-            0.00039145865754098983, 0.0014084289306234446, 0.0, 49.41588707843388, 1201.0850070231277,
-            1629.6947340201928, 5594000.0, 110500000000.0, 1318.0, 0.009735, 4491274.000170671,
-            2.6291375055559136e-05] + [0.0] * 7,
-           [0.0016150197494759738, 62.09466316914586, 0.019427298063126562, 0.797278950530359, 0.0,
-            0.00039348656528851, 0.0014186485033220602, 0.0, 47.65123315618678, 1189.8543915235468,
-            1649.0236397599333, 5594000.0, 110500000000.0, 1318.0, 0.009735, 4409236.123869528,
-            2.6131859411870652e-05] + [0.0] * 7,
-           [0.0016242746885102757, 62.35912368931834, 0.019141216041633966, 0.7959015464837416, 0.0,
-            0.0003978492879339587, 0.0013916498274626453, 0.0, 47.497014678059884, 1191.5712874341543,
-            1618.190113027135, 5594000.0, 110500000000.0, 1318.0, 0.009735, 4376626.228083813,
-            2.682147602638965e-05] + [0.0] * 7]
+    old = [
+        [
+            0.00162478057647746,
+            61.61479204988349,
+            0.019150936602147645,
+            0.8017051139339805,
+            0.0,
+            0.00039145865754098983,
+            0.0014084289306234446,
+            0.0,
+            49.41588707843388,
+            1201.0850070231277,
+            1629.6947340201928,
+            5594000.0,
+            110500000000.0,
+            1318.0,
+            0.009735,
+            4491274.000170671,
+            2.6291375055559136e-05,
+        ]
+        + [0.0] * 7,
+        [
+            0.0016150197494759738,
+            62.09466316914586,
+            0.019427298063126562,
+            0.797278950530359,
+            0.0,
+            0.00039348656528851,
+            0.0014186485033220602,
+            0.0,
+            47.65123315618678,
+            1189.8543915235468,
+            1649.0236397599333,
+            5594000.0,
+            110500000000.0,
+            1318.0,
+            0.009735,
+            4409236.123869528,
+            2.6131859411870652e-05,
+        ]
+        + [0.0] * 7,
+        [
+            0.0016242746885102757,
+            62.35912368931834,
+            0.019141216041633966,
+            0.7959015464837416,
+            0.0,
+            0.0003978492879339587,
+            0.0013916498274626453,
+            0.0,
+            47.497014678059884,
+            1191.5712874341543,
+            1618.190113027135,
+            5594000.0,
+            110500000000.0,
+            1318.0,
+            0.009735,
+            4376626.228083813,
+            2.682147602638965e-05,
+        ]
+        + [0.0] * 7,
+    ]
     P = mc.draw_parameters(valve, mc.run_seeds(3, [0, 1, 7]), sigma_p=0.01, sigma_temperature=10.0)
     # 0.1's packed vector had 24 entries; 0.3 appended gamma_yield_speed (0: constant γ, as before)
     assert P[:, :24].tolist() == old and not P[:, 24:].any()
-    ja_old = [0.001595999480097595, 61.83405881232644, 0.019028432626987613, 0.8007158980579062, 0.0,
-              0.0003974815409193222, 0.0013965203399977774, 0.0, 47.872979205336975, 1196.01700895179,
-              1651.835515192414, 5594000.0, 110500000000.0, 1318.0, 0.009735, 0.0, 0.0, 1450000.0, 0.00245, 0.736,
-              942.0, 0.00366, 0.055, 1.26e-05]
+    ja_old = [
+        0.001595999480097595,
+        61.83405881232644,
+        0.019028432626987613,
+        0.8007158980579062,
+        0.0,
+        0.0003974815409193222,
+        0.0013965203399977774,
+        0.0,
+        47.872979205336975,
+        1196.01700895179,
+        1651.835515192414,
+        5594000.0,
+        110500000000.0,
+        1318.0,
+        0.009735,
+        0.0,
+        0.0,
+        1450000.0,
+        0.00245,
+        0.736,
+        942.0,
+        0.00366,
+        0.055,
+        1.26e-05,
+    ]
     ja = mc.draw_parameters(preset("thesis-table-6.1"), mc.run_seeds(5, [2]), model="ja", sigma_temperature=5.0)
     assert ja[0, :24].tolist() == ja_old and not ja[0, 24:].any()
 
 
-@pytest.mark.parametrize("kw, word", [
-    ({"sigma_p": -0.01}, "sigma_p"), ({"sigma_p": 0.5}, "sigma_p"), ({"sigma_p": float("nan")}, "sigma_p"),
-    ({"sigma_temperature": -1.0}, "sigma_temperature"), ({"sigma_temperature": 100.0}, "sigma_temperature"),
-    ({"alpha_R": -0.004}, "alpha_R"),
-])
+@pytest.mark.parametrize(
+    "kw, word",
+    [
+        ({"sigma_p": -0.01}, "sigma_p"),
+        ({"sigma_p": 0.5}, "sigma_p"),
+        ({"sigma_p": float("nan")}, "sigma_p"),
+        ({"sigma_temperature": -1.0}, "sigma_temperature"),
+        ({"sigma_temperature": 100.0}, "sigma_temperature"),
+        ({"alpha_R": -0.004}, "alpha_R"),
+    ],
+)
 def test_draw_rejects_bad_spreads(valve, kw, word):
     with pytest.raises(ParameterError, match=word):
         mc.draw_parameters(valve, mc.run_seeds(0, range(3)), **kw)
@@ -182,8 +268,16 @@ def test_commutation_task_matches_single_simulations(valve, square_params):
         unit = valve.with_overrides(**{nm: float(out[f"param_{nm}"][k]) for nm in names})
         for op, sig in (("making", 50.0), ("breaking", 0.0)):
             # the task uses the nominal unit's absolute tolerances for every run
-            r = simulate(unit, sig, operation=op, hold_voltage=50.0, t_end=8e-3, diode=True, rtol=1e-7,
-                         atol=default_atol(valve, 1e-7))
+            r = simulate(
+                unit,
+                sig,
+                operation=op,
+                hold_voltage=50.0,
+                t_end=8e-3,
+                diode=True,
+                rtol=1e-7,
+                atol=default_atol(valve, 1e-7),
+            )
             v = np.array([c.velocity for c in r.contacts])
             n = out[f"{op}_n_contacts"][k]
             assert n == len(v) >= 1
@@ -218,11 +312,20 @@ def test_same_bits_inline_processes_chunks_threads(square_params):
     import numba
 
     before = numba.get_num_threads()
-    one_thread = mc.run_study(mc.commutation_task, 600, 21, chunk_size=200, params=square_params, progress=False,
-                              numba_threads=1)
+    one_thread = mc.run_study(
+        mc.commutation_task, 600, 21, chunk_size=200, params=square_params, progress=False, numba_threads=1
+    )
     assert numba.get_num_threads() == before  # the caller's thread count is restored
-    procs = mc.run_study(mc.commutation_task, 600, 21, chunk_size=200, params=square_params, progress=False,
-                         local="processes", local_workers=2)
+    procs = mc.run_study(
+        mc.commutation_task,
+        600,
+        21,
+        chunk_size=200,
+        params=square_params,
+        progress=False,
+        local="processes",
+        local_workers=2,
+    )
     assert procs.executor == "processes"
     for r in (other_chunks, one_thread, procs):
         _same(ref, r)
@@ -234,17 +337,37 @@ def test_same_bits_inline_processes_chunks_threads(square_params):
 def test_local_cluster_two_workers_identical(square_params, tmp_path):
     distributed = pytest.importorskip("distributed")
     ref = mc.run_study(mc.commutation_task, 500, 4, chunk_size=100, params=square_params, progress=False)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                  silence_logs=40) as cluster, distributed.Client(cluster) as client:
-        viaclient = mc.run_study(mc.commutation_task, 500, 4, chunk_size=100, params=square_params, progress=False,
-                                 client=client, store=tmp_path / "dask.sqlite")
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        viaclient = mc.run_study(
+            mc.commutation_task,
+            500,
+            4,
+            chunk_size=100,
+            params=square_params,
+            progress=False,
+            client=client,
+            store=tmp_path / "dask.sqlite",
+        )
         assert viaclient.executor == "dask"
         _same(ref, viaclient)
         # the address form used by --scheduler
-        viaaddr = mc.run_study(mc.commutation_task, 200, 4, chunk_size=100, params=square_params, progress=False,
-                               scheduler=cluster.scheduler_address)
-        _same(viaaddr, type(ref)(arrays={k: v[:200] for k, v in ref.arrays.items()}, n_runs=200, seed=4,
-                                 chunk_size=100))
+        viaaddr = mc.run_study(
+            mc.commutation_task,
+            200,
+            4,
+            chunk_size=100,
+            params=square_params,
+            progress=False,
+            scheduler=cluster.scheduler_address,
+        )
+        _same(
+            viaaddr, type(ref)(arrays={k: v[:200] for k, v in ref.arrays.items()}, n_runs=200, seed=4, chunk_size=100)
+        )
     _same(ref, mc.load_study(tmp_path / "dask.sqlite"))
 
 
@@ -283,9 +406,11 @@ def test_store_roundtrip_and_reuse(toy_module, tmp_path):
 def test_resume_after_kill(toy_module, tmp_path):
     """Kill a study part-way (SIGKILL), rerun it: finished chunks are kept, the result is identical."""
     path = tmp_path / "killed.sqlite"
-    code = (f"import sys; sys.path.insert(0, {str(tmp_path)!r}); import mc_toy_tasks as t; "
-            "from softlanding.sim.montecarlo import run_study; "
-            f"run_study(t.slow_task, 40, 5, chunk_size=4, params={{'delay': 0.25}}, store={str(path)!r}, progress=False)")
+    code = (
+        f"import sys; sys.path.insert(0, {str(tmp_path)!r}); import mc_toy_tasks as t; "
+        "from softlanding.sim.montecarlo import run_study; "
+        f"run_study(t.slow_task, 40, 5, chunk_size=4, params={{'delay': 0.25}}, store={str(path)!r}, progress=False)"
+    )
     proc = subprocess.Popen([sys.executable, "-c", code])
     try:
         done = 0
@@ -308,8 +433,9 @@ def test_resume_after_kill(toy_module, tmp_path):
     assert not partial.complete and 3 <= partial.chunks_loaded < 10
     with pytest.raises(ParameterError, match="incomplete"):
         mc.load_study(path)
-    resumed = mc.run_study(toy_module.slow_task, 40, 5, chunk_size=4, params={"delay": 0.25}, store=path,
-                           progress=False)
+    resumed = mc.run_study(
+        toy_module.slow_task, 40, 5, chunk_size=4, params={"delay": 0.25}, store=path, progress=False
+    )
     assert resumed.chunks_loaded == partial.chunks_loaded
     assert resumed.chunks_computed == 10 - partial.chunks_loaded
     fresh = mc.run_study(toy_module.slow_task, 40, 5, chunk_size=4, params={"delay": 0.0}, progress=False)
@@ -336,8 +462,14 @@ def test_progress_is_reported_to_a_callback_and_the_library_prints_nothing(toy_m
     with pytest.raises(SimulationError):
         mc.run_study(toy_module.failing_task, 10, 0, chunk_size=2, store=path, progress=False)
     calls.clear()
-    mc.run_study(toy_module.failing_task, 4, 0, chunk_size=2, store=path,
-                 progress=lambda done, total: calls.append((done, total)))
+    mc.run_study(
+        toy_module.failing_task,
+        4,
+        0,
+        chunk_size=2,
+        store=path,
+        progress=lambda done, total: calls.append((done, total)),
+    )
     assert calls == [(4, 4)]
     with pytest.raises(ParameterError, match="progress"):
         mc.run_study(toy_module.slow_task, 2, 0, progress="yes")
@@ -360,13 +492,24 @@ def test_cli_progress_bar_shows_count_rate_and_remaining_time(monkeypatch, capsy
 
 
 # ------------------------------------------------------------------------------- bad input
-@pytest.mark.parametrize("kw, word", [
-    ({"n_runs": 0}, "n_runs"), ({"n_runs": -3}, "n_runs"), ({"n_runs": 2.5}, "n_runs"), ({"n_runs": True}, "n_runs"),
-    ({"seed": -1}, "seed"), ({"seed": "x"}, "seed"), ({"seed": 1.0}, "seed"),
-    ({"chunk_size": 0}, "chunk_size"), ({"workers": 0}, "workers"),
-    ({"workers": 2, "scheduler": "tcp://127.0.0.1:1"}, "either"),
-    ({"local": "threads"}, "local"), ({"numba_threads": 0}, "numba_threads"), ({"local_workers": 0}, "local_workers"),
-])
+@pytest.mark.parametrize(
+    "kw, word",
+    [
+        ({"n_runs": 0}, "n_runs"),
+        ({"n_runs": -3}, "n_runs"),
+        ({"n_runs": 2.5}, "n_runs"),
+        ({"n_runs": True}, "n_runs"),
+        ({"seed": -1}, "seed"),
+        ({"seed": "x"}, "seed"),
+        ({"seed": 1.0}, "seed"),
+        ({"chunk_size": 0}, "chunk_size"),
+        ({"workers": 0}, "workers"),
+        ({"workers": 2, "scheduler": "tcp://127.0.0.1:1"}, "either"),
+        ({"local": "threads"}, "local"),
+        ({"numba_threads": 0}, "numba_threads"),
+        ({"local_workers": 0}, "local_workers"),
+    ],
+)
 def test_run_study_rejects_bad_arguments(toy_module, kw, word):
     args = {"n_runs": 4, "seed": 0, "chunk_size": 2, "progress": False}
     args.update(kw)
@@ -444,15 +587,21 @@ def test_fingerprints_survive_the_module_move():
     from softlanding.thesis.chapter4 import r2r_task
 
     a = preset("thesis-table-3.1")
-    assert study_fingerprint(commutation_task, 7, 100, {"actuator": a, "sigma_p": 0.01}) == \
-        "4479f0de771e0883d714aad647ccce7b64efa48735e5ed8cad349883f84a778b"
-    assert study_fingerprint(r2r_task, 3, 10, {"search": "bo", "commutations": 5}) == \
-        "4076a454cc2e26bbd5a4ff2b3137ce0c225feec1e1a1527447c78f63fcb30a9a"
+    assert (
+        study_fingerprint(commutation_task, 7, 100, {"actuator": a, "sigma_p": 0.01})
+        == "4479f0de771e0883d714aad647ccce7b64efa48735e5ed8cad349883f84a778b"
+    )
+    assert (
+        study_fingerprint(r2r_task, 3, 10, {"search": "bo", "commutations": 5})
+        == "4076a454cc2e26bbd5a4ff2b3137ce0c225feec1e1a1527447c78f63fcb30a9a"
+    )
     # the RAM-GP memory moved from softlanding.sim.gp (0.1) to softlanding.sim.layout
     from softlanding.sim import PreisachMemory
 
-    assert study_fingerprint(commutation_task, 7, 100, {"memory": PreisachMemory((12.5, -3.0), -1.0)}) == \
-        "d3f63b394905a001b2823914c2e46554864de2f3a1e095f5cfcbe37d76732591"
+    assert (
+        study_fingerprint(commutation_task, 7, 100, {"memory": PreisachMemory((12.5, -3.0), -1.0)})
+        == "d3f63b394905a001b2823914c2e46554864de2f3a1e095f5cfcbe37d76732591"
+    )
 
 
 # --------------------------------------------------------------------------- store identity
@@ -469,10 +618,10 @@ def test_unrelated_sqlite_database_refused_untouched(toy_module, tmp_path):
     """An unrelated database used to get the study's tables and a study written into it (exit 0)."""
     db = _foreign_sqlite(tmp_path / "lab.sqlite")
     before = db.read_bytes()
-    for call in (lambda: mc.run_study(toy_module.slow_task, 4, 0, store=db, progress=False),
-                 lambda: mc.load_study(db)):
-        with pytest.raises(ParameterError, match="SQLite file of another application .tables: customers.; "
-                                                 "it was not changed"):
+    for call in (lambda: mc.run_study(toy_module.slow_task, 4, 0, store=db, progress=False), lambda: mc.load_study(db)):
+        with pytest.raises(
+            ParameterError, match="SQLite file of another application .tables: customers.; it was not changed"
+        ):
             call()
     assert db.read_bytes() == before
 

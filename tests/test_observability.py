@@ -30,7 +30,7 @@ def test_ranks_and_effects_match_a_second_algorithm(making):
     assert np.allclose(np.array(o.rms_effects) ** 2 * n, ev, rtol=1e-6, atol=1e-12 * ev[0])
     assert o.rank == np.linalg.matrix_rank(G, tol=1e-9 * np.sqrt(ev[0])) == d
     k0 = int(np.searchsorted(t, o.consecutive_start))
-    assert o.consecutive_rank == np.linalg.matrix_rank(G[k0:k0 + d], tol=1e-9 * o.consecutive_singular_values[0])
+    assert o.consecutive_rank == np.linalg.matrix_rank(G[k0 : k0 + d], tol=1e-9 * o.consecutive_singular_values[0])
     # unit right singular vectors, and the effective rank counts the effects above χ_tol
     assert np.allclose(np.linalg.norm(o.directions, axis=1), 1.0)
     assert o.effective_rank == sum(x > 1e-3 for x in o.rms_effects) and 0 < o.effective_rank < d

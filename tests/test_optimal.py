@@ -53,21 +53,20 @@ def _H_numpy(x, b, u, prm, a=VALVE):
     Rg = gap_reluctance(z, a.R_g0, a.dR_g0, a.k1, a.k2)
     dRg = gap_reluctance_d1(z, a.R_g0, a.dR_g0, a.k1, a.k2)
     Rc = a.R_c0 / (1.0 - abs(phi) / a.phi_sat)
-    den = a.N ** 2 + a.R * a.k_eddy
-    fv = (a.k_sp * (a.z_sp - z) - a.c_f * v - 0.5 * dRg * phi ** 2) / a.m_mov
+    den = a.N**2 + a.R * a.k_eddy
+    fv = (a.k_sp * (a.z_sp - z) - a.c_f * v - 0.5 * dRg * phi**2) / a.m_mov
     fphi = (-a.R * (Rg + Rc) * phi + a.N * u) / den
-    ab = (a.k_sp * (a.z_sp - z) - 0.5 * dRg * phi ** 2) / a.m_mov
+    ab = (a.k_sp * (a.z_sp - z) - 0.5 * dRg * phi**2) / a.m_mov
     s, eps = q["direction"], q["eps_acc"]
-    ab_sat = 0.5 * (ab - s * math.sqrt(ab ** 2 + eps ** 2))
-    rho = math.exp(-(z - q["mu_z"]) ** 2 / (2 * q["sigma_z"] ** 2)) / (q["sigma_z"] * math.sqrt(2 * math.pi))
+    ab_sat = 0.5 * (ab - s * math.sqrt(ab**2 + eps**2))
+    rho = math.exp(-((z - q["mu_z"]) ** 2) / (2 * q["sigma_z"] ** 2)) / (q["sigma_z"] * math.sqrt(2 * math.pi))
 
     # h# = (R_g + R_c) φ / N (3.43): partial derivatives by hand
     h_z = dRg * phi / a.N
     h_p = (Rg + Rc + phi * a.R_c0 * np.sign(phi) / a.phi_sat / (1.0 - abs(phi) / a.phi_sat) ** 2) / a.N
     hdot = h_z * v + h_p * fphi  # (3.39)
     P = q["p_contact"]
-    V = (q["w_energy"] * u ** 2 + q["w1"] / P * v ** 2 * rho - q["w2"] / P * v * ab_sat * rho
-         + q["w3"] * hdot ** 2)
+    V = q["w_energy"] * u**2 + q["w1"] / P * v**2 * rho - q["w2"] / P * v * ab_sat * rho + q["w3"] * hdot**2
     return V + b[0] * v + b[1] * fv + b[2] * fphi, (v, fv, fphi)
 
 
@@ -123,7 +122,7 @@ def test_u_sharp_minimizes_the_hamiltonian(case):
         Hp = _H_numpy(x, b[:, k], us[0, k] + du, prm)[0]
         assert Hm > H0 and Hp > H0
         # curvature (constant in u) against the second difference
-        assert (Hp - 2 * H0 + Hm) / du ** 2 == pytest.approx(us[7, k], rel=1e-3)
+        assert (Hp - 2 * H0 + Hm) / du**2 == pytest.approx(us[7, k], rel=1e-3)
 
 
 @pytest.mark.parametrize("case", sorted(PARAMS))
@@ -154,9 +153,24 @@ def test_bvp_jacobian_with_smooth_saturation_matches_finite_differences():
     from softlanding.design.optimal import _Setup
 
     prm = PARAMS["pos-making"]
-    setup = _Setup(actuator=VALVE, operation="making", method="pos", t_final=3.5e-3, z0=VALVE.z_max,
-                   zf=VALVE.z_min, mu_z=VALVE.z_min, sigma_z=3e-4, weights=(1e6, 1, 1), u_lb=-45, u_ub=45,
-                   eps_u=2.0, eps_acc=5.0, p_contact=0.5, phi0=1e-5, phif=1e-5)
+    setup = _Setup(
+        actuator=VALVE,
+        operation="making",
+        method="pos",
+        t_final=3.5e-3,
+        z0=VALVE.z_max,
+        zf=VALVE.z_min,
+        mu_z=VALVE.z_min,
+        sigma_z=3e-4,
+        weights=(1e6, 1, 1),
+        u_lb=-45,
+        u_ub=45,
+        eps_u=2.0,
+        eps_acc=5.0,
+        p_contact=0.5,
+        phi0=1e-5,
+        phif=1e-5,
+    )
     S = np.array([1e-3, 0.3, 2e-5, 1e7, 1e4, 1e7])
     bvp = _BVP(setup, prm, 2.0, -45.0, 45.0, S)
     rng = np.random.default_rng(4)
@@ -275,11 +289,20 @@ def test_forward_integration_reproduces_the_trajectory(solutions, op):
 
     def rhs(t, x):
         u = np.interp(t, tr.time, tr.u)
-        F = G.rhs(*[np.array([xx]) for xx in x], np.array([0.0]), np.array([0.0]), np.array([0.0]), np.array([u]), tr._p)
+        F = G.rhs(
+            *[np.array([xx]) for xx in x], np.array([0.0]), np.array([0.0]), np.array([0.0]), np.array([u]), tr._p
+        )
         return F[:3, 0]
 
-    sol = solve_ivp(rhs, (0, tr.t_final), [tr.z[0], 0.0, tr.phi[0]], t_eval=tr.time[::50], rtol=1e-10,
-                    atol=[1e-12, 1e-9, 1e-14], max_step=2e-6)
+    sol = solve_ivp(
+        rhs,
+        (0, tr.t_final),
+        [tr.z[0], 0.0, tr.phi[0]],
+        t_eval=tr.time[::50],
+        rtol=1e-10,
+        atol=[1e-12, 1e-9, 1e-14],
+        max_step=2e-6,
+    )
     assert np.max(np.abs(sol.y[0] - tr.z[::50])) < 2e-3 * (a.z_max - a.z_min)
     assert np.max(np.abs(sol.y[2] - tr.phi[::50])) < 2e-3 * a.phi_sat
 
@@ -293,8 +316,9 @@ def test_compiled_simulator_reproduces_trajectory_and_energy(solutions, op):
     tr = solutions[(op, "eos")]
     a = VALVE
     y0 = [tr.z[0], 0.0, tr.phi[0], core_mmf_fk(tr.phi[0], a.R_c0, a.phi_sat)]
-    r = simulate(a, piecewise_linear(tr.time, tr.u), input="voltage", initial_state=y0,
-                 t_end=tr.t_final * (1 - 1e-6), rtol=1e-10)
+    r = simulate(
+        a, piecewise_linear(tr.time, tr.u), input="voltage", initial_state=y0, t_end=tr.t_final * (1 - 1e-6), rtol=1e-10
+    )
     z = np.interp(tr.time[:-5], r.time, r.position)
     assert np.max(np.abs(z - tr.z[:-5])) < 1e-3 * (a.z_max - a.z_min)
     assert r.energy_balance()["terminal"] == pytest.approx(tr.energy, rel=2e-3)
@@ -334,7 +358,9 @@ def test_expectation_quadrature_is_converged(solutions):
 
     def integrand(t):
         d = tr.at([t])
-        rho = math.exp(-(d["z"][0] - q["mu_z"]) ** 2 / (2 * q["sigma_z"] ** 2)) / (q["sigma_z"] * math.sqrt(2 * math.pi))
+        rho = math.exp(-((d["z"][0] - q["mu_z"]) ** 2) / (2 * q["sigma_z"] ** 2)) / (
+            q["sigma_z"] * math.sqrt(2 * math.pi)
+        )
         return d["v"][0] ** 2 * rho
 
     val, _ = quad(integrand, 0.0, tr.t_final, limit=400, points=[2.5e-3, 3e-3])
@@ -387,14 +413,17 @@ def test_bounds_that_cannot_hold_the_armature_are_rejected():
         solve_optimal(VALVE, "making", "eos", voltage_bounds=(45.0, -45.0))
 
 
-@pytest.mark.parametrize("kw, match", [
-    ({"operation": "closing"}, "operation"),
-    ({"method": "fast"}, "method"),
-    ({"weights": (1e6, 1.0, 0.0)}, "w3"),
-    ({"weights": (1e6, -1.0, 1.0)}, "weights"),
-    ({"t_final": 0.0}, "t_final"),
-    ({"z_final": 5e-3}, "z_final"),
-])
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        ({"operation": "closing"}, "operation"),
+        ({"method": "fast"}, "method"),
+        ({"weights": (1e6, 1.0, 0.0)}, "w3"),
+        ({"weights": (1e6, -1.0, 1.0)}, "weights"),
+        ({"t_final": 0.0}, "t_final"),
+        ({"z_final": 5e-3}, "z_final"),
+    ],
+)
 def test_bad_arguments_name_the_argument(kw, match):
     args = {"operation": "making", "method": "pos", **kw}
     with pytest.raises(ParameterError, match=match):
@@ -410,8 +439,13 @@ def test_non_convergence_raises_with_what_was_tried():
 
 # ------------------------------------------------------------------ Proposition 3.3, helpers
 @settings(max_examples=60, deadline=None)
-@given(rmin=st.floats(0.6, 1.0), rmax=st.floats(1.0, 1.4), r_real=st.floats(0.0, 1.0), frac_u=st.floats(0, 1),
-       frac_i=st.floats(0, 1))
+@given(
+    rmin=st.floats(0.6, 1.0),
+    rmax=st.floats(1.0, 1.4),
+    r_real=st.floats(0.0, 1.0),
+    frac_u=st.floats(0, 1),
+    frac_i=st.floats(0, 1),
+)
 def test_feasible_bounds_keep_the_real_voltage_in_the_supply(rmin, rmax, r_real, frac_u, frac_i):
     """(3.48): any u* in [u_lb, u_ub] with 0 <= ι <= u_ub/R needs v_coil in [u_min, u_max] for R_real in range."""
     R = 50.0
@@ -436,7 +470,7 @@ def test_takeoff_flux_balances_the_spring():
     a = VALVE
     for z in (a.z_min, a.z_max):
         phi = takeoff_flux(a, z)
-        assert 0.5 * gap_reluctance_d1(z, a.R_g0, a.dR_g0, a.k1, a.k2) * phi ** 2 == pytest.approx(a.k_sp * (a.z_sp - z))
+        assert 0.5 * gap_reluctance_d1(z, a.R_g0, a.dR_g0, a.k1, a.k2) * phi**2 == pytest.approx(a.k_sp * (a.z_sp - z))
 
 
 # ----------------------------------------------------------------------------------- CLI

@@ -42,7 +42,9 @@ def test_gap_derivatives_match_finite_differences(z):
     assert gap_reluctance_d1(z, *GAP) == pytest.approx(d1, rel=1e-7)
     assert gap_reluctance_d2(z, *GAP) == pytest.approx(d2, rel=1e-6)
     Rg, a, b = gap_reluctance_all(z, *GAP)
-    assert (Rg, a, b) == pytest.approx((gap_reluctance(z, *GAP), gap_reluctance_d1(z, *GAP), gap_reluctance_d2(z, *GAP)))
+    assert (Rg, a, b) == pytest.approx(
+        (gap_reluctance(z, *GAP), gap_reluctance_d1(z, *GAP), gap_reluctance_d2(z, *GAP))
+    )
     assert gap_reluctance_and_d1(z, *GAP) == pytest.approx((Rg, a))
 
 

@@ -53,17 +53,34 @@ print(json.dumps({{"before": before, "after": matplotlib.get_backend(), "rc": ma
 def _run_user(select: str, tmp_path: Path) -> dict:
     env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}  # the script's choice only
     env["PYTHONPATH"] = os.pathsep.join([str(SRC.parent), env.get("PYTHONPATH", "")])
-    out = subprocess.run([sys.executable, "-c", _USER_SCRIPT.format(select=select), str(tmp_path / "sim.png"),
-                          str(tmp_path / "sweep.svg")], capture_output=True, text=True, env=env, timeout=600)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            _USER_SCRIPT.format(select=select),
+            str(tmp_path / "sim.png"),
+            str(tmp_path / "sweep.svg"),
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=600,
+    )
     assert out.returncode == 0, out.stderr
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.parametrize("select, backend", [
-    ('matplotlib.use("svg")', "svg"),
-    # a name that no module answers to: any attempt to load the backend would fail
-    ('matplotlib.rcParams["backend"] = "module://softlanding_no_such_backend"', "module://softlanding_no_such_backend"),
-])
+@pytest.mark.parametrize(
+    "select, backend",
+    [
+        ('matplotlib.use("svg")', "svg"),
+        # a name that no module answers to: any attempt to load the backend would fail
+        (
+            'matplotlib.rcParams["backend"] = "module://softlanding_no_such_backend"',
+            "module://softlanding_no_such_backend",
+        ),
+    ],
+)
 def test_figures_leave_the_users_backend_alone(select, backend, tmp_path):
     r = _run_user(select, tmp_path)
     assert r["before"] == backend
@@ -115,13 +132,25 @@ def test_plotting_imports_nothing_of_softlanding_at_run_time():
 
 
 def test_importing_plotting_loads_no_other_layer():
-    code = ("import sys, softlanding.plotting; print(sorted(m for m in sys.modules if m.startswith('softlanding')"
-            " and not m.startswith('softlanding.plotting')))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         env={**os.environ, "PYTHONPATH": str(SRC.parent)})
+    code = (
+        "import sys, softlanding.plotting; print(sorted(m for m in sys.modules if m.startswith('softlanding')"
+        " and not m.startswith('softlanding.plotting')))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        env={**os.environ, "PYTHONPATH": str(SRC.parent)},
+    )
     assert json.loads(out.stdout.replace("'", '"')) == ["softlanding", "softlanding.errors"]
-    out = subprocess.run([sys.executable, "-c", "import sys, softlanding.plotting; print('matplotlib' in sys.modules)"],
-                         capture_output=True, text=True, check=True, env={**os.environ, "PYTHONPATH": str(SRC.parent)})
+    out = subprocess.run(
+        [sys.executable, "-c", "import sys, softlanding.plotting; print('matplotlib' in sys.modules)"],
+        capture_output=True,
+        text=True,
+        check=True,
+        env={**os.environ, "PYTHONPATH": str(SRC.parent)},
+    )
     assert out.stdout.strip() == "False"  # matplotlib is imported by the first figure
 
 
@@ -149,8 +178,11 @@ def test_all_lists_every_public_figure_function():
     public = set()
     for name in ("base", "control", "design", "estimation", "identification", "montecarlo", "simulation"):
         mod = getattr(plotting, name)
-        public |= {n for n, f in vars(mod).items()
-                   if inspect.isfunction(f) and f.__module__ == mod.__name__ and not n.startswith("_")}
+        public |= {
+            n
+            for n, f in vars(mod).items()
+            if inspect.isfunction(f) and f.__module__ == mod.__name__ and not n.startswith("_")
+        }
     assert set(plotting.__all__) == public
     assert all(callable(getattr(plotting, n)) for n in plotting.__all__)
 
@@ -201,8 +233,12 @@ own, ax = subplots()
 save_figure(own, sys.argv[2])
 print(plt.get_fignums(), own.canvas.manager)
 """
-    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "a.png"), str(tmp_path / "b.png")],
-                         capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(SRC.parent)})
+    out = subprocess.run(
+        [sys.executable, "-c", code, str(tmp_path / "a.png"), str(tmp_path / "b.png")],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(SRC.parent)},
+    )
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["[]", "None"]
     assert (tmp_path / "a.png").stat().st_size > 1000 and (tmp_path / "b.png").stat().st_size > 1000
@@ -248,8 +284,17 @@ def fk_loop():
     valve = preset("thesis-table-2.2")
     rec = generate_core_record(valve, "fk", periods=2, amplitudes=(2.0, 9.0), noise=NO_NOISE)
     truth = {"R_c0": valve.R_c0, "phi_sat": valve.phi_sat}
-    fit = CoreFit(model="fk", parameters=truth, ci95={}, std={}, converged=True, at_bounds=[], message="",
-                  cost=0.0, errors={"wNRMSE_flux": 0.001, "wNRMSE_current": 0.002})
+    fit = CoreFit(
+        model="fk",
+        parameters=truth,
+        ci95={},
+        std={},
+        converged=True,
+        at_bounds=[],
+        message="",
+        cost=0.0,
+        errors={"wNRMSE_flux": 0.001, "wNRMSE_current": 0.002},
+    )
     flux = estimate_flux(rec, N=valve.N)
     return valve, rec, fit, flux
 

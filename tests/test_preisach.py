@@ -1,6 +1,5 @@
 """RAM-GP: generalized Preisach core (model/preisach.py) and the compiled integrator (sim/kernel.py) running it."""
 
-
 import numpy as np
 import pytest
 
@@ -81,8 +80,9 @@ def test_coercive_interaction_normalization_and_quadrature():
     virgin = branch_susceptibility(400.0, 1.0, 0.0, True, K, Hc, s, PR_CI.shape, su)
     assert virgin == pytest.approx(branch_susceptibility(400.0, 1.0, -400.0, False, K, Hc, s, PR_CI.shape, su))
     assert branch_susceptibility(300.0, 1.0, 300.0, False, K, Hc, s, PR_CI.shape, su) == 0.0
-    assert PR_CI.max_susceptibility() >= max(virgin, 2.0 * K * quad(lambda b: float(PR_CI.density(0.0, b) / K),
-                                                                        -1e4, 0.0, limit=200)[0])
+    assert PR_CI.max_susceptibility() >= max(
+        virgin, 2.0 * K * quad(lambda b: float(PR_CI.density(0.0, b) / K), -1e4, 0.0, limit=200)[0]
+    )
 
 
 @ALL
@@ -92,8 +92,17 @@ def test_gp_trajectory_matches_hysteron_grid(pr):
     lv = [6.0, -3.0, 4.0, -1.0, 2.0, 9.0, -9.0, 1.0]
     times = np.arange(len(lv)) * 15e-3
     sig = piecewise_constant(times, lv, "voltage")
-    r = simulate(valve, sig, model="gp", preisach=pr, t_end=times[-1] + 15e-3, initial_state=[0, 0, 0, 0],
-                 fixed_position=True, rtol=1e-10, max_step=2e-5)
+    r = simulate(
+        valve,
+        sig,
+        model="gp",
+        preisach=pr,
+        t_end=times[-1] + 15e-3,
+        initial_state=[0, 0, 0, 0],
+        fixed_position=True,
+        rtol=1e-10,
+        max_step=2e-5,
+    )
     H = r.core_mmf / valve.l_c
     M = r.flux / (MU0 * valve.A_c) - H
     assert r.stats["reversals"] >= 6 and r.stats["wipe_outs"] >= 2
@@ -121,8 +130,10 @@ def test_gp_energy_balance_and_making():
     assert b.contacts and b.contacts[0].velocity > 0
     # the hold is reached by a monotonic rise from the demagnetized core (no reversal yet); switching
     # off reverses H_e once, at its maximum, and leaves it decreasing
-    assert steady_state(valve, model="gp", value=24.0, with_memory=True)[1].as_dict() == \
-        {"reversals": [], "direction": 1.0}
+    assert steady_state(valve, model="gp", value=24.0, with_memory=True)[1].as_dict() == {
+        "reversals": [],
+        "direction": 1.0,
+    }
     mem = b.settings["preisach_memory"]
     assert len(mem["reversals"]) == 1 and mem["reversals"][0] > 0 and mem["direction"] == -1.0
     # hysteresis: with the coil current gone the core keeps a remanent flux (an anhysteretic core
@@ -151,11 +162,16 @@ def test_bad_input():
     # at the largest accepted ratio the quadrature still resolves the coercive factor
     from scipy.integrate import quad
 
-    wide = PreisachParameters(M_s=1e6, H_c=100.0, sigma=10.0, distribution="coercive-interaction",
-                              sigma_interaction=200.0)
+    wide = PreisachParameters(
+        M_s=1e6, H_c=100.0, sigma=10.0, distribution="coercive-interaction", sigma_interaction=200.0
+    )
     chi = branch_susceptibility(150.0, 1.0, -900.0, False, wide.amplitude, 100.0, 10.0, wide.shape, 200.0)
-    exact = 2.0 * quad(lambda b: float(wide.density(150.0, b)), -900.0, 150.0, points=[-50.0], epsabs=0.0,
-                       epsrel=1e-12, limit=400)[0]
+    exact = (
+        2.0
+        * quad(
+            lambda b: float(wide.density(150.0, b)), -900.0, 150.0, points=[-50.0], epsabs=0.0, epsrel=1e-12, limit=400
+        )[0]
+    )
     assert chi == pytest.approx(exact, rel=1e-8)
     from softlanding.identification import IdentificationError
 
@@ -163,8 +179,12 @@ def test_bad_input():
         from softlanding.identification.core import fit_core
         from softlanding.identification.synthetic import generate_core_record
 
-        fit_core(generate_core_record(preset("thesis-table-2.2"), "fk", amplitudes=(2.0,), periods=1,
-                                      sampling_rate=10e3), preset("thesis-table-2.2"), "fk", preisach_base=PR)
+        fit_core(
+            generate_core_record(preset("thesis-table-2.2"), "fk", amplitudes=(2.0,), periods=1, sampling_rate=10e3),
+            preset("thesis-table-2.2"),
+            "fk",
+            preisach_base=PR,
+        )
 
 
 def test_gp_results_match_the_former_separate_integrator():
@@ -179,9 +199,14 @@ def test_gp_results_match_the_former_separate_integrator():
 
     valve = preset("thesis-table-2.2")
     r = simulate(valve, four_pulse_signal(), model="gp", operation="making", t_end=0.1)
-    old_contacts = [[0.022765754596758968, -1.781848726010751], [0.041107646986894904, 0.8863371511008103],
-                    [0.0476819004364302, -1.8102507920961017], [0.06610764585790416, 0.8863371543743164],
-                    [0.0726819004843186, -1.8102507374072263], [0.0911076447306052, 0.8863371575885556]]
+    old_contacts = [
+        [0.022765754596758968, -1.781848726010751],
+        [0.041107646986894904, 0.8863371511008103],
+        [0.0476819004364302, -1.8102507920961017],
+        [0.06610764585790416, 0.8863371543743164],
+        [0.0726819004843186, -1.8102507374072263],
+        [0.0911076447306052, 0.8863371575885556],
+    ]
     np.testing.assert_allclose([[c.time, c.velocity] for c in r.contacts], old_contacts, rtol=1e-9, atol=0)
     assert r.settings["preisach_memory"]["direction"] == -1.0
     assert r.settings["preisach_memory"]["reversals"] == pytest.approx([9577.371129519819], rel=1e-9)
@@ -190,23 +215,49 @@ def test_gp_results_match_the_former_separate_integrator():
     # nested minor loops at a fixed position, Gaussian core
     lv = [6.0, -3.0, 4.0, -1.0, 2.0, 9.0, -9.0, 1.0, 24.0, 12.0]
     times = np.arange(len(lv)) * 12e-3
-    m = simulate(valve, piecewise_constant(times, lv, "voltage"), model="gp", preisach="synthetic-valve-gaussian",
-                 initial_state=(valve.z_max, 0, 0, 0), fixed_position=True, t_end=times[-1] + 12e-3)
-    old_current = [0.12499978154842346, -0.06249967179154096, 0.08333313933355904, -0.020833213452488775,
-                   0.04166661898937199, 0.18749976552705339, -0.1874993813338664, 0.020832922237025545,
-                   0.4999999998139512]
-    old_flux = [4.165533181861886e-06, -1.997042002267508e-06, 2.7518375546818477e-06, -5.851520091477592e-07,
-                1.3819196553274897e-06, 6.321573718528859e-06, -6.321559960764186e-06, 4.825844696190814e-07,
-                1.468457648046751e-05]
+    m = simulate(
+        valve,
+        piecewise_constant(times, lv, "voltage"),
+        model="gp",
+        preisach="synthetic-valve-gaussian",
+        initial_state=(valve.z_max, 0, 0, 0),
+        fixed_position=True,
+        t_end=times[-1] + 12e-3,
+    )
+    old_current = [
+        0.12499978154842346,
+        -0.06249967179154096,
+        0.08333313933355904,
+        -0.020833213452488775,
+        0.04166661898937199,
+        0.18749976552705339,
+        -0.1874993813338664,
+        0.020832922237025545,
+        0.4999999998139512,
+    ]
+    old_flux = [
+        4.165533181861886e-06,
+        -1.997042002267508e-06,
+        2.7518375546818477e-06,
+        -5.851520091477592e-07,
+        1.3819196553274897e-06,
+        6.321573718528859e-06,
+        -6.321559960764186e-06,
+        4.825844696190814e-07,
+        1.468457648046751e-05,
+    ]
     ends = times[1:] - 1e-6
     assert np.max(np.abs(np.interp(ends, m.time, m.current) - old_current)) < 1e-7 * np.ptp(old_current)
     assert np.max(np.abs(np.interp(ends, m.time, m.flux) - old_flux)) < 1e-7 * np.ptp(old_flux)
-    assert m.settings["preisach_memory"] == {"reversals": pytest.approx([3502.209158410807], rel=1e-9),
-                                             "direction": -1.0}
+    assert m.settings["preisach_memory"] == {
+        "reversals": pytest.approx([3502.209158410807], rel=1e-9),
+        "direction": -1.0,
+    }
     # breaking from the steady state with its memory
     b = simulate(valve, 0.0, model="gp", operation="breaking", hold_voltage=24.0, t_end=30e-3)
-    np.testing.assert_allclose([[c.time, c.velocity] for c in b.contacts], [[0.011107646261867618, 0.886337153187704]],
-                               rtol=1e-9, atol=0)
+    np.testing.assert_allclose(
+        [[c.time, c.velocity] for c in b.contacts], [[0.011107646261867618, 0.886337153187704]], rtol=1e-9, atol=0
+    )
     assert b.settings["preisach_memory"]["reversals"] == pytest.approx([9577.371142790957], rel=1e-9)
 
 
@@ -216,22 +267,33 @@ def test_memory_round_trip_and_bad_memory():
 
     valve = preset("thesis-table-2.2")
     sig = piecewise_constant([0.0, 10e-3, 20e-3], [6.0, -3.0, 2.0], "voltage")
-    whole = simulate(valve, sig, model="gp", initial_state=(valve.z_max, 0, 0, 0), fixed_position=True, t_end=30e-3,
-                     rtol=1e-10)
-    first = simulate(valve, sig, model="gp", initial_state=(valve.z_max, 0, 0, 0), fixed_position=True, t_end=15e-3,
-                     rtol=1e-10)
+    whole = simulate(
+        valve, sig, model="gp", initial_state=(valve.z_max, 0, 0, 0), fixed_position=True, t_end=30e-3, rtol=1e-10
+    )
+    first = simulate(
+        valve, sig, model="gp", initial_state=(valve.z_max, 0, 0, 0), fixed_position=True, t_end=15e-3, rtol=1e-10
+    )
     y = (valve.z_max, 0.0, first.flux[-1], first.core_mmf[-1])
     rest = piecewise_constant([0.0, 5e-3], [-3.0, 2.0], "voltage")
     for memory in (first.settings["preisach_memory"], PreisachMemory.coerce(first.settings["preisach_memory"])):
-        second = simulate(valve, rest, model="gp", initial_state=y, memory=memory, fixed_position=True, t_end=15e-3,
-                          rtol=1e-10)
+        second = simulate(
+            valve, rest, model="gp", initial_state=y, memory=memory, fixed_position=True, t_end=15e-3, rtol=1e-10
+        )
         assert second.flux[-1] == pytest.approx(whole.flux[-1], rel=1e-7)
         assert second.settings["preisach_memory"]["reversals"] == pytest.approx(
-            whole.settings["preisach_memory"]["reversals"], rel=1e-7)
+            whole.settings["preisach_memory"]["reversals"], rel=1e-7
+        )
     from softlanding.errors import SimulationError
 
     with pytest.raises(SimulationError, match="memory="):
         simulate(valve, rest, model="gp", initial_state=y, fixed_position=True, t_end=1e-3)
     with pytest.raises(ParameterError, match="capacity"):
-        simulate(valve, rest, model="gp", initial_state=y, memory=PreisachMemory(tuple(range(300)), 1.0),
-                 fixed_position=True, t_end=1e-3)
+        simulate(
+            valve,
+            rest,
+            model="gp",
+            initial_state=y,
+            memory=PreisachMemory(tuple(range(300)), 1.0),
+            fixed_position=True,
+            t_end=1e-3,
+        )

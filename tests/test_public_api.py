@@ -8,18 +8,29 @@ import pytest
 
 import softlanding as sl
 
-SUBPACKAGES = ["softlanding.model", "softlanding.records", "softlanding.sim", "softlanding.design",
-               "softlanding.control", "softlanding.control.search", "softlanding.estimation",
-               "softlanding.identification", "softlanding.plotting", "softlanding.thesis", "softlanding.cli"]
+SUBPACKAGES = [
+    "softlanding.model",
+    "softlanding.records",
+    "softlanding.sim",
+    "softlanding.design",
+    "softlanding.control",
+    "softlanding.control.search",
+    "softlanding.estimation",
+    "softlanding.identification",
+    "softlanding.plotting",
+    "softlanding.thesis",
+    "softlanding.cli",
+]
 
 
 def test_first_simulation_from_the_top_level():
     result = sl.simulate(sl.preset("thesis-table-3.1"), 50.0)
     assert isinstance(result, sl.SimulationResult)
     first = result.contacts[0]
-    assert isinstance(first, sl.Contact) and first.velocity < 0.0   # a making operation closes
+    assert isinstance(first, sl.Contact) and first.velocity < 0.0  # a making operation closes
     # the same function as the sim package's, not a copy
     from softlanding.sim import simulate
+
     assert sl.simulate is simulate
 
 
@@ -36,7 +47,8 @@ def test_every_name_in_all_exists(module):
     names = getattr(mod, "__all__", None)
     assert names, f"{module} has no __all__"
     assert len(names) == len(set(names)), f"{module}.__all__ lists a name twice"
-    def defined(name):   # a name of the module, or a submodule that __all__ lists (softlanding.thesis)
+
+    def defined(name):  # a name of the module, or a submodule that __all__ lists (softlanding.thesis)
         if hasattr(mod, name):
             return True
         try:
@@ -64,7 +76,18 @@ def test_importing_softlanding_loads_no_numerics():
 def test_control_exports_the_run_to_run_loop():
     import softlanding.control as control
 
-    for name in ("R2RLoop", "SimulatedPlant", "ExternalPlant", "Plant", "Session", "make_search", "SEARCHES",
-                 "CurrentParametrization", "MotionReference", "reduce_dimension", "RamJaFeedforward",
-                 "SlidingModeController"):
+    for name in (
+        "R2RLoop",
+        "SimulatedPlant",
+        "ExternalPlant",
+        "Plant",
+        "Session",
+        "make_search",
+        "SEARCHES",
+        "CurrentParametrization",
+        "MotionReference",
+        "reduce_dimension",
+        "RamJaFeedforward",
+        "SlidingModeController",
+    ):
         assert name in control.__all__, name

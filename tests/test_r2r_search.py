@@ -6,8 +6,15 @@ import math
 import numpy as np
 import pytest
 
-from softlanding.control.search import (BayesianSearch, NelderMeadSearch, PatternSearch, SearchError, make_search,
-                                        merge_observations, regular_simplex)
+from softlanding.control.search import (
+    BayesianSearch,
+    NelderMeadSearch,
+    PatternSearch,
+    SearchError,
+    make_search,
+    merge_observations,
+    regular_simplex,
+)
 from softlanding.control.search import _bo_kernel as BK
 
 
@@ -19,7 +26,7 @@ def test_merge_is_bayesian_product():
     psi, var = merge_observations(1.0, 0.5, 2.0, 0.25)
     # product of two Gaussian densities, numerically
     g = np.linspace(-5, 8, 200001)
-    dens = np.exp(-(g - 1) ** 2 / (2 * 0.5) - (g - 2) ** 2 / (2 * 0.25))
+    dens = np.exp(-((g - 1) ** 2) / (2 * 0.5) - (g - 2) ** 2 / (2 * 0.25))
     dens /= dens.sum()
     m = (g * dens).sum()
     assert psi == pytest.approx(m, rel=1e-6)
@@ -38,7 +45,7 @@ def test_posterior_matches_direct_formula():
     s = _trained()
     m0, sf2, sn2 = s.hyper
     X, Psi = s.X, s.Psi
-    l2 = s.length_scale ** 2
+    l2 = s.length_scale**2
     k = lambda A, B: sf2 * np.exp(-0.5 * (((A[:, None, :] - B[None, :, :]) ** 2) / l2).sum(-1))
     P = np.random.default_rng(0).uniform(-1, 1, (7, 2))
     A = k(X, X) + np.diag(s.Sig)
@@ -65,8 +72,9 @@ def test_acquisition_matches_monte_carlo_and_gradient():
     Ainv, alpha, _ = s._fit()
     g = np.zeros(2)
     x = P[0].copy()
-    BK.acquisition_grad(x, s.X, Ainv, alpha, m0, sf2, s.inv_l2, mu_min, dj, True, g, np.empty(len(alpha)),
-                        np.empty(len(alpha)))
+    BK.acquisition_grad(
+        x, s.X, Ainv, alpha, m0, sf2, s.inv_l2, mu_min, dj, True, g, np.empty(len(alpha)), np.empty(len(alpha))
+    )
     h = 1e-6
     fd = [(s.acquisition([x + h * e])[0] - s.acquisition([x - h * e])[0]) / (2 * h) for e in np.eye(2)]
     assert np.allclose(g, fd, rtol=1e-4, atol=1e-8)
@@ -79,8 +87,9 @@ def test_acquisition_maximized_over_box():
     lb, ub = np.array([-1.0, -0.5]), np.array([0.6, 1.0])
     g = np.linspace(0, 1, 401)
     G = np.array(np.meshgrid(lb[0] + g * (ub[0] - lb[0]), lb[1] + g * (ub[1] - lb[1]))).reshape(2, -1).T
-    dense = BK.acquisition_batch(np.ascontiguousarray(G), s.X, Ainv, alpha, m0, sf2, s.inv_l2, mu.min(),
-                                 float(s.remaining), True).max()
+    dense = BK.acquisition_batch(
+        np.ascontiguousarray(G), s.X, Ainv, alpha, m0, sf2, s.inv_l2, mu.min(), float(s.remaining), True
+    ).max()
     C = lb + (ub - lb) * np.random.default_rng(5).random((64, 2))
     x, f, _ = BK.maximize_box(C, 4, lb, ub, s.X, Ainv, alpha, m0, sf2, s.inv_l2, mu.min(), float(s.remaining), True, 60)
     assert np.all(x >= lb) and np.all(x <= ub)
@@ -183,6 +192,7 @@ def test_bad_input():
 def test_memoized_fit_gives_the_same_decisions(monkeypatch):
     """The posterior is memoized on the exact data; the decisions (ask) with and without the memo
     must be bit-identical, through the Remove step (k_max exceeded)."""
+
     def run():
         s = BayesianSearch(2, -np.ones(2), np.ones(2), horizon=60, seed=5, k_max=12, engine="numpy")
         asks = []
@@ -193,6 +203,7 @@ def test_memoized_fit_gives_the_same_decisions(monkeypatch):
         return np.array(asks), s.X.copy()
 
     a, Xa = run()
+
     def variance(self):
         Ainv, _, _, K = self._fit_uncached()
         return np.maximum(self.hyper[1] - np.einsum("ij,jk,ik->i", K, Ainv, K), 1e-300)
@@ -244,10 +255,18 @@ def test_factored_acquisition_equals_inverse_form():
         assert f2 == pytest.approx(f1, rel=1e-9, abs=1e-12) and f3 == f2
         np.testing.assert_allclose(g2, g1, rtol=1e-7, atol=1e-10)
         h = 1e-6
-        fd = [(BK.acquisition_chol(x + h * e, X, Li, LiT, alpha2, m0, sf2, s.inv_l2, mu.min(), 30.0, True, False,
-                                   g2 * 0, *b)
-               - BK.acquisition_chol(x - h * e, X, Li, LiT, alpha2, m0, sf2, s.inv_l2, mu.min(), 30.0, True, False,
-                                     g2 * 0, *b)) / (2 * h) for e in np.eye(2)]
+        fd = [
+            (
+                BK.acquisition_chol(
+                    x + h * e, X, Li, LiT, alpha2, m0, sf2, s.inv_l2, mu.min(), 30.0, True, False, g2 * 0, *b
+                )
+                - BK.acquisition_chol(
+                    x - h * e, X, Li, LiT, alpha2, m0, sf2, s.inv_l2, mu.min(), 30.0, True, False, g2 * 0, *b
+                )
+            )
+            / (2 * h)
+            for e in np.eye(2)
+        ]
         np.testing.assert_allclose(g2, fd, rtol=1e-4, atol=1e-8)
 
 
@@ -261,8 +280,9 @@ def test_compiled_decision_equals_numpy_path(preliminary):
     centre, weight = np.array([0.3, -0.2, 0.1]), np.array([1.0, 0.6, 1.7])
 
     def run(engine):
-        s = BayesianSearch(3, -np.ones(3), np.ones(3), horizon=80, seed=11, k_max=15, preliminary=preliminary,
-                           engine=engine)
+        s = BayesianSearch(
+            3, -np.ones(3), np.ones(3), horizon=80, seed=11, k_max=15, preliminary=preliminary, engine=engine
+        )
         asks = []
         for _ in range(60):
             x = s.ask()

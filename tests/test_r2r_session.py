@@ -13,8 +13,14 @@ import time
 import numpy as np
 import pytest
 
-from softlanding.control.r2r import (BangBangParametrization, ExternalPlant, PlantError, PlantProtocolWarning,
-                                     audio_cost, voltage_input)
+from softlanding.control.r2r import (
+    BangBangParametrization,
+    ExternalPlant,
+    PlantError,
+    PlantProtocolWarning,
+    audio_cost,
+    voltage_input,
+)
 from softlanding.control.session import Session, SessionError
 
 PY = sys.executable
@@ -70,16 +76,33 @@ def plant_script(tmp_path):
 
 
 def _cmd(db, plant_script, J, search="bo"):
-    return [PY, "-m", "softlanding", "r2r", "run", "--plant", f"{PY} {plant_script}", "--db", str(db),
-            "--commutations", str(J), "--search", search, "--input", "voltage", "--json"]
+    return [
+        PY,
+        "-m",
+        "softlanding",
+        "r2r",
+        "run",
+        "--plant",
+        f"{PY} {plant_script}",
+        "--db",
+        str(db),
+        "--commutations",
+        str(J),
+        "--search",
+        search,
+        "--input",
+        "voltage",
+        "--json",
+    ]
 
 
 def _decisions(db):
     import sqlite3
 
     con = sqlite3.connect(db)
-    rows = con.execute("SELECT commutation, operation, decision, cost FROM evaluations "
-                       "ORDER BY commutation, operation").fetchall()
+    rows = con.execute(
+        "SELECT commutation, operation, decision, cost FROM evaluations ORDER BY commutation, operation"
+    ).fetchall()
     con.close()
     return rows
 
@@ -99,8 +122,9 @@ def test_sigkill_and_resume_identical(tmp_path, plant_script, search):
     # 10 ms) reliably catches the session mid-way even when the machine is loaded
     slow = {**os.environ, "PLANT_DELAY": "0.01"}
     for attempt in range(12):
-        p = subprocess.Popen(_cmd(db, plant_script, J, search), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                             text=True, env=slow)
+        p = subprocess.Popen(
+            _cmd(db, plant_script, J, search), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=slow
+        )
         # kill after a random number of committed operations beyond the current count
         before = len(_decisions(db)) if db.exists() and db.stat().st_size else 0
         goal = before + int(rng.integers(1, 8))
@@ -167,7 +191,7 @@ def test_audio_cost_formula():
     t = np.arange(0, 0.05, 1 / fs)
     x = np.where(t >= 0.01, np.exp(-(t - 0.01) / 0.002), 0.0)
     # analytic ∫_0^0.01 exp(-2 s/0.002) ds = 0.001 (1 - e^-10)
-    assert audio_cost(x, fs) == pytest.approx(0.001 * (1 - math.e ** -10), rel=0.03)
+    assert audio_cost(x, fs) == pytest.approx(0.001 * (1 - math.e**-10), rel=0.03)
     with pytest.raises(PlantError, match="sample_rate"):
         audio_cost(x, -1)
 
@@ -235,15 +259,24 @@ def test_version_1_plant_served_with_a_warning(plant_script):
 
 def test_out_of_step_plant_stores_nothing_wrong_via_cli(tmp_path, plant_script):
     db = tmp_path / "s.sqlite"
-    r = subprocess.run(_cmd(db, plant_script, 3), capture_output=True, text=True,
-                       env=dict(os.environ, PLANT_MODE="extra"), timeout=300)
+    r = subprocess.run(
+        _cmd(db, plant_script, 3), capture_output=True, text=True, env=dict(os.environ, PLANT_MODE="extra"), timeout=300
+    )
     assert r.returncode == 2 and "out of step" in r.stderr, r.stderr
     assert len(r.stderr.strip().splitlines()[-1]) > 0
     assert [(j, op) for j, op, _, _ in _decisions(db)] == [(0, "making")]  # the extra value was not stored
 
 
-@pytest.mark.parametrize("audio", ['{"samples": "loud", "sample_rate": 1000}', '{"samples": [1, [2]], "sample_rate": 1}',
-                                   '{"samples": [0.1, 0.2]}', '[1, 2, 3]', '{"samples": [0.1], "sample_rate": "fast"}'])
+@pytest.mark.parametrize(
+    "audio",
+    [
+        '{"samples": "loud", "sample_rate": 1000}',
+        '{"samples": [1, [2]], "sample_rate": 1}',
+        '{"samples": [0.1, 0.2]}',
+        "[1, 2, 3]",
+        '{"samples": [0.1], "sample_rate": "fast"}',
+    ],
+)
 def test_malformed_audio_is_one_plant_error(plant_script, audio):
     with ExternalPlant([PY, str(plant_script)], env=dict(os.environ, PLANT_MODE="audio:" + audio)) as pl:
         with pytest.raises(PlantError, match="plant 'audio' must be"):
@@ -266,16 +299,27 @@ def test_bad_timeout_refused_before_the_plant_starts(timeout):
         ExternalPlant(["/nonexistent/plant"], timeout=timeout)
 
 
-@pytest.mark.parametrize("args,message", [(["--timeout", "-1"], "timeout = -1.0 s"),
-                                          (["--plant", "python 'unbalanced"], "cannot be parsed")])
+@pytest.mark.parametrize(
+    "args,message", [(["--timeout", "-1"], "timeout = -1.0 s"), (["--plant", "python 'unbalanced"], "cannot be parsed")]
+)
 def test_bad_plant_options_refused_before_the_session_file_is_written(tmp_path, plant_script, args, message):
     from typer.testing import CliRunner
 
     from softlanding.cli import app
 
     db = tmp_path / "s.sqlite"
-    base = ["r2r", "run", "--plant", f"{PY} {plant_script}", "--db", str(db), "--commutations", "2",
-            "--input", "voltage"]
+    base = [
+        "r2r",
+        "run",
+        "--plant",
+        f"{PY} {plant_script}",
+        "--db",
+        str(db),
+        "--commutations",
+        "2",
+        "--input",
+        "voltage",
+    ]
     r = CliRunner().invoke(app, base + args)
     assert r.exit_code == 2
     assert message in r.output and len(r.output.strip().splitlines()) == 1
@@ -284,8 +328,9 @@ def test_bad_plant_options_refused_before_the_session_file_is_written(tmp_path, 
 
 def test_version_1_plant_warned_by_the_cli(tmp_path, plant_script):
     db = tmp_path / "s.sqlite"
-    r = subprocess.run(_cmd(db, plant_script, 1), capture_output=True, text=True,
-                       env=dict(os.environ, PLANT_PROTOCOL="1"), timeout=300)
+    r = subprocess.run(
+        _cmd(db, plant_script, 1), capture_output=True, text=True, env=dict(os.environ, PLANT_PROTOCOL="1"), timeout=300
+    )
     assert r.returncode == 0, r.stderr
     assert "warning: the plant speaks protocol version 1" in r.stderr
 
@@ -299,8 +344,26 @@ def test_second_process_on_a_session_is_refused_naming_the_holder(tmp_path, plan
             Session(db, {"a": 1})
         mark = tmp_path / "plant-started"
         plant = f"{PY} -c \"open('{mark}', 'w')\""
-        r = subprocess.run([PY, "-m", "softlanding", "r2r", "run", "--plant", plant, "--db", str(db),
-                            "--commutations", "1", "--input", "voltage"], capture_output=True, text=True, timeout=300)
+        r = subprocess.run(
+            [
+                PY,
+                "-m",
+                "softlanding",
+                "r2r",
+                "run",
+                "--plant",
+                plant,
+                "--db",
+                str(db),
+                "--commutations",
+                "1",
+                "--input",
+                "voltage",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         assert r.returncode == 2 and f"PID {os.getpid()}" in r.stderr
         assert len(r.stderr.strip().splitlines()) == 1
         assert not mark.exists()  # refused before its plant started
@@ -351,8 +414,24 @@ def test_plant_command_can_be_corrected_and_session_extended(tmp_path, plant_scr
     import sqlite3
 
     db = tmp_path / "s.sqlite"
-    typo = [PY, "-m", "softlanding", "r2r", "run", "--plant", f"{PY} {plant_script}.typo", "--db", str(db),
-            "--commutations", "2", "--search", "nm", "--input", "voltage", "--json"]
+    typo = [
+        PY,
+        "-m",
+        "softlanding",
+        "r2r",
+        "run",
+        "--plant",
+        f"{PY} {plant_script}.typo",
+        "--db",
+        str(db),
+        "--commutations",
+        "2",
+        "--search",
+        "nm",
+        "--input",
+        "voltage",
+        "--json",
+    ]
     r = subprocess.run(typo, capture_output=True, text=True, timeout=300)
     assert r.returncode == 2
     r = subprocess.run(_cmd(db, plant_script, 2, "nm"), capture_output=True, text=True, timeout=300)
@@ -361,5 +440,4 @@ def test_plant_command_can_be_corrected_and_session_extended(tmp_path, plant_scr
     assert r.returncode == 0, r.stderr
     assert len(_decisions(db)) == 6
     changes = json.loads(sqlite3.connect(db).execute("SELECT value FROM meta WHERE key='changes'").fetchone()[0])
-    assert [(c["change"], c["to"]) for c in changes] == [("plant_command", f"{PY} {plant_script}"),
-                                                         ("commutations", 3)]
+    assert [(c["change"], c["to"]) for c in changes] == [("plant_command", f"{PY} {plant_script}"), ("commutations", 3)]

@@ -39,9 +39,29 @@ def test_show_while_the_session_runs(tmp_path):
     plant.write_text(SLOW_PLANT)
     db = tmp_path / "s.sqlite"
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
-    proc = subprocess.Popen([PY, "-m", "softlanding", "r2r", "run", "--plant", f"{PY} {plant}", "--db", str(db),
-                             "--commutations", "12", "--search", "nm", "--input", "voltage"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    proc = subprocess.Popen(
+        [
+            PY,
+            "-m",
+            "softlanding",
+            "r2r",
+            "run",
+            "--plant",
+            f"{PY} {plant}",
+            "--db",
+            str(db),
+            "--commutations",
+            "12",
+            "--search",
+            "nm",
+            "--input",
+            "voltage",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     try:
         seen = []
         deadline = time.monotonic() + 240
@@ -77,8 +97,9 @@ def test_show_while_the_session_runs(tmp_path):
 
 def test_show_reads_without_writing(tmp_path):
     db = tmp_path / "s.sqlite"
-    r = runner.invoke(app, ["r2r", "run", "--db", str(db), "--commutations", "3", "--search", "nm", "--input",
-                            "voltage", "--json"])
+    r = runner.invoke(
+        app, ["r2r", "run", "--db", str(db), "--commutations", "3", "--search", "nm", "--input", "voltage", "--json"]
+    )
     assert r.exit_code == 0, r.output
     before = db.read_bytes()
     os.chmod(db, 0o444)
@@ -108,11 +129,12 @@ def test_signal_out_checked_against_supply_range(tmp_path):
     r = runner.invoke(app, ["trajectory", "--set", "z_max=1.4e-3", "--bounds", "-80,80", "--signal-out", str(awg)])
     assert r.exit_code == 2 and "outside the supply range" in r.output and "u_max = 45" in r.output
     assert not awg.exists()
-    r = runner.invoke(app, ["trajectory", "--set", "z_max=1.4e-3", "--signal-out", str(awg), "--sample-rate", "5e5",
-                            "--json"])
+    r = runner.invoke(
+        app, ["trajectory", "--set", "z_max=1.4e-3", "--signal-out", str(awg), "--sample-rate", "5e5", "--json"]
+    )
     assert r.exit_code == 0, r.output
     fc = json.loads(r.stdout)["full_cycle"]
     lo, hi = fc["voltage_range"]
     assert -45.0 <= lo and hi <= 45.0 and fc["sample_rate"] == 5e5
     t = np.loadtxt(awg, delimiter=",", comments="#", skiprows=1, usecols=0)
-    assert np.allclose(np.diff(t)[:-1], 2e-6)   # the last sample is t_end (design/fullcycle.py)
+    assert np.allclose(np.diff(t)[:-1], 2e-6)  # the last sample is t_end (design/fullcycle.py)

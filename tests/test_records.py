@@ -29,9 +29,16 @@ def _estimation_like(n=300, Ts=2e-5):
     q[200:] = 1
     rng = np.random.default_rng(0)
     z = np.where(q == 3, 1.4e-3, np.where(q == 1, 4e-4, np.linspace(1.4e-3, 4e-4, n)))
-    return Record(time=t, voltage=rng.normal(10.0, 1.0, n), current=rng.normal(0.1, 0.01, n), position=z,
-                  contact=q, audio=rng.normal(0.0, 1.0, n), metadata={"description": "test, with = sign", "seed": 0},
-                  extra={"velocity": rng.normal(0.0, 0.1, n)})
+    return Record(
+        time=t,
+        voltage=rng.normal(10.0, 1.0, n),
+        current=rng.normal(0.1, 0.01, n),
+        position=z,
+        contact=q,
+        audio=rng.normal(0.0, 1.0, n),
+        metadata={"description": "test, with = sign", "seed": 0},
+        extra={"velocity": rng.normal(0.0, 0.1, n)},
+    )
 
 
 # ----------------------------------------------------------------------------- the format
@@ -55,13 +62,15 @@ def test_csv_layout(tmp_path):
     text = write_record(tmp_path / "r.csv", rec).read_text().splitlines()
     assert text[:2] == ["# description = test, with = sign", "# seed = 0"]
     assert text[2] == "time [s],voltage [V],current [A],position [m],contact [-],audio [-],velocity [m/s]"
-    assert text[3].split(",")[4] == "3"     # the contact state as a whole number
+    assert text[3].split(",")[4] == "3"  # the contact state as a whole number
 
 
 def test_units_are_converted_to_si(tmp_path):
     f = tmp_path / "u.csv"
-    f.write_text("# position = 0.0004\ntime [ms],voltage [mV],current [mA],position [mm]\n"
-                 "0,1000,250,0.4\n1,2000,500,0.4\n2,3000,750,0.4\n")
+    f.write_text(
+        "# position = 0.0004\ntime [ms],voltage [mV],current [mA],position [mm]\n"
+        "0,1000,250,0.4\n1,2000,500,0.4\n2,3000,750,0.4\n"
+    )
     r = read_record(f)
     # exact products of the written numbers and the unit factors
     np.testing.assert_array_equal(r.time, [0.0, 1.0 * 1e-3, 2.0 * 1e-3])
@@ -74,9 +83,11 @@ def test_units_are_converted_to_si(tmp_path):
 def test_legacy_plain_header_is_read(tmp_path):
     """The file 'estimate reference' wrote before this format: no units, SI, contact before position."""
     f = tmp_path / "legacy.csv"
-    f.write_text("time,voltage,current,contact,position\n0.0,0.028879386973114263,0.001292822279402786,3,0.0014\n"
-                 "2e-05,0.2022945731497145,0.0024641065819095884,3,0.0014\n"
-                 "4e-05,0.375,0.0036,2,0.00139\n")
+    f.write_text(
+        "time,voltage,current,contact,position\n0.0,0.028879386973114263,0.001292822279402786,3,0.0014\n"
+        "2e-05,0.2022945731497145,0.0024641065819095884,3,0.0014\n"
+        "4e-05,0.375,0.0036,2,0.00139\n"
+    )
     r = read_record(f)
     assert r.time[1] == 2e-05 and r.voltage[0] == 0.028879386973114263 and r.current[2] == 0.0036
     np.testing.assert_array_equal(r.contact, [3, 3, 2])
@@ -99,20 +110,32 @@ def test_extra_columns_are_tolerated_and_typos_are_not(tmp_path):
         read_record(f)
 
 
-@pytest.mark.parametrize("content, needle", [
-    ("", "no header row"),
-    ("# a = 1\n", "no header row"),
-    ("time [s],voltage [V]\n0,1\n", r"column 'current \[A\]' is missing"),
-    ("time [s],voltage [kV],current [A]\n0,1,1\n", "unit 'kV' of column 'voltage' is not supported; use one of V, mV"),
-    ("time,voltage [V],current [A]\n0,1,2\n", "column 'time' has no unit"),
-    ("time [s],voltage [V],current [A],i [A]\n0,1,1,1\n", "column 'current' appears twice"),
-    ("time [s],voltage [V],current [A]\n0,1,1\n1e-5,1\n", "line 3: 2 fields, the header has 3 columns"),
-    ("time [s],voltage [V],current [A]\n0,1,1\n1e-5,1,x\n", "line 3: column 'current' has 'x', not a number"),
-    ("time [s],voltage [V],current [A]\n0,1,1\n1e-5,nan,1\n", r"column 'voltage' has 1 non-finite .* row 1 \(t = 1e-05 s\)"),
-    ("time [s],voltage [V],current [A]\n0,1,1\n0,1,1\n", "'time' must increase strictly, but row 1"),
-    ("time [s],voltage [V],current [A]\n0,1,1\n", "1 sample"),
-    ("time [s],voltage [V],current [A],contact [-]\n0,1,1,1\n1e-5,1,1,1.5\n", "'contact' has the value 1.5 at row 1"),
-])
+@pytest.mark.parametrize(
+    "content, needle",
+    [
+        ("", "no header row"),
+        ("# a = 1\n", "no header row"),
+        ("time [s],voltage [V]\n0,1\n", r"column 'current \[A\]' is missing"),
+        (
+            "time [s],voltage [kV],current [A]\n0,1,1\n",
+            "unit 'kV' of column 'voltage' is not supported; use one of V, mV",
+        ),
+        ("time,voltage [V],current [A]\n0,1,2\n", "column 'time' has no unit"),
+        ("time [s],voltage [V],current [A],i [A]\n0,1,1,1\n", "column 'current' appears twice"),
+        ("time [s],voltage [V],current [A]\n0,1,1\n1e-5,1\n", "line 3: 2 fields, the header has 3 columns"),
+        ("time [s],voltage [V],current [A]\n0,1,1\n1e-5,1,x\n", "line 3: column 'current' has 'x', not a number"),
+        (
+            "time [s],voltage [V],current [A]\n0,1,1\n1e-5,nan,1\n",
+            r"column 'voltage' has 1 non-finite .* row 1 \(t = 1e-05 s\)",
+        ),
+        ("time [s],voltage [V],current [A]\n0,1,1\n0,1,1\n", "'time' must increase strictly, but row 1"),
+        ("time [s],voltage [V],current [A]\n0,1,1\n", "1 sample"),
+        (
+            "time [s],voltage [V],current [A],contact [-]\n0,1,1,1\n1e-5,1,1,1.5\n",
+            "'contact' has the value 1.5 at row 1",
+        ),
+    ],
+)
 def test_bad_files_give_one_line(tmp_path, content, needle):
     f = tmp_path / "bad.csv"
     f.write_text(content)
@@ -156,7 +179,7 @@ def test_fixed_position_checks():
     t = np.arange(n) * 1e-5
     base = dict(time=t, voltage=np.ones(n), current=np.ones(n))
     assert Record(**base).require_fixed_position() is None
-    assert Record(**base, contact=np.ones(n)).require_fixed_position() is None   # resting on z_min
+    assert Record(**base, contact=np.ones(n)).require_fixed_position() is None  # resting on z_min
     q = np.ones(n)
     q[150:] = 3
     with pytest.raises(RecordError, match="changes from 1 to 3 at row 150"):
@@ -191,8 +214,9 @@ def test_estimation_checks_and_motion_intervals():
 def making():
     from softlanding.sim import simulate
 
-    return simulate(preset("thesis-table-3.1").with_overrides(z_max=1.4e-3), 50.0, model="fk", operation="making",
-                    t_end=8e-3)
+    return simulate(
+        preset("thesis-table-3.1").with_overrides(z_max=1.4e-3), 50.0, model="fk", operation="making", t_end=8e-3
+    )
 
 
 def test_to_record_samples_the_trajectory(making):
@@ -200,8 +224,17 @@ def test_to_record_samples_the_trajectory(making):
     Ts = 1e-5
     rec = res.to_record(Ts)
     np.testing.assert_array_equal(rec.time, np.arange(801) * Ts)
-    assert rec.columns() == ["time", "voltage", "current", "position", "contact", "velocity", "flux", "core_mmf",
-                             "mode"]
+    assert rec.columns() == [
+        "time",
+        "voltage",
+        "current",
+        "position",
+        "contact",
+        "velocity",
+        "flux",
+        "core_mmf",
+        "mode",
+    ]
     # between the integrator's points: linear interpolation, checked against np.interp away from the
     # duplicated (event) times
     dup = res.time[1:][np.diff(res.time) == 0]
@@ -241,12 +274,28 @@ def test_to_record_of_a_fixed_armature():
 def written(tmp_path_factory):
     """The record of every command that writes one, and a file in the legacy format."""
     d = tmp_path_factory.mktemp("records")
-    files = {"simulate": d / "sim.csv", "reference": d / "ref.csv", "reference-h5": d / "ref.h5",
-             "synthetic": d / "syn.csv", "legacy": d / "legacy.csv"}
-    cmds = {"simulate": ["simulate", "--set", "z_max=1.4e-3", "--voltage", "50", "--t-end", "0.008",
-                         "--csv", str(files["simulate"])],
-            "reference": ["estimate", "reference", "--out", str(files["reference"])],
-            "synthetic": ["identify", "synthetic", "--out", str(files["synthetic"]), "--model", "fk"]}
+    files = {
+        "simulate": d / "sim.csv",
+        "reference": d / "ref.csv",
+        "reference-h5": d / "ref.h5",
+        "synthetic": d / "syn.csv",
+        "legacy": d / "legacy.csv",
+    }
+    cmds = {
+        "simulate": [
+            "simulate",
+            "--set",
+            "z_max=1.4e-3",
+            "--voltage",
+            "50",
+            "--t-end",
+            "0.008",
+            "--csv",
+            str(files["simulate"]),
+        ],
+        "reference": ["estimate", "reference", "--out", str(files["reference"])],
+        "synthetic": ["identify", "synthetic", "--out", str(files["synthetic"]), "--model", "fk"],
+    }
     if _have_h5py():
         cmds["reference-h5"] = ["estimate", "reference", "--out", str(files["reference-h5"])]
     else:  # pragma: no cover - depends on the environment
@@ -257,9 +306,12 @@ def written(tmp_path_factory):
     # the plain-header format that 'estimate reference' wrote before (values of the same record)
     ref = read_record(files["reference"])
     lines = ["time,voltage,current,contact,position"]
-    lines += [f"{t!r},{v!r},{i!r},{q},{z!r}" for t, v, i, q, z in
-              zip(ref.time.tolist(), ref.voltage.tolist(), ref.current.tolist(), ref.contact.tolist(),
-                  ref.position.tolist())]
+    lines += [
+        f"{t!r},{v!r},{i!r},{q},{z!r}"
+        for t, v, i, q, z in zip(
+            ref.time.tolist(), ref.voltage.tolist(), ref.current.tolist(), ref.contact.tolist(), ref.position.tolist()
+        )
+    ]
     files["legacy"].write_text("\n".join(lines) + "\n")
     return files
 
@@ -313,7 +365,7 @@ def test_every_writer_is_read_by_every_reader(written, tmp_path, writer, reader)
         assert r.exit_code == 0, r.output
         out = json.loads(r.output)
         if reader == "estimate run":
-            assert all(m["nrmse_position"] < 0.05 for m in out["nrmse"])   # every record has the true position
+            assert all(m["nrmse_position"] < 0.05 for m in out["nrmse"])  # every record has the true position
         elif reader == "identify core":
             assert out["converged"]
     else:
@@ -350,8 +402,11 @@ def test_estimation_refuses_a_clipped_current(estimation_record, tmp_path):
 
     r = estimation_record
     clipped = dataclasses.replace(r, current=np.minimum(r.current, 0.8 * r.current.max()))
-    with pytest.raises(RecordError, match="column 'current' is stuck at its extreme value .* the channel looks "
-                                          "clipped, which the estimator cannot use"):
+    with pytest.raises(
+        RecordError,
+        match="column 'current' is stuck at its extreme value .* the channel looks "
+        "clipped, which the estimator cannot use",
+    ):
         clipped.validate_for_estimation()
     path = tmp_path / "clipped.csv"
     write_record(path, clipped)
@@ -363,8 +418,11 @@ def test_estimation_refuses_a_clipped_current(estimation_record, tmp_path):
 
 def test_estimation_names_the_sampling_rate_it_needs(estimation_record):
     """A 2 kHz record used to end in "filter diverged ... check parameters"."""
-    with pytest.raises(RecordError, match=r"the sampling rate 2000 Hz is too low for the dynamics \(the estimator\)"
-                                          r".*sample at 1e\+04 Hz or faster"):
+    with pytest.raises(
+        RecordError,
+        match=r"the sampling rate 2000 Hz is too low for the dynamics \(the estimator\)"
+        r".*sample at 1e\+04 Hz or faster",
+    ):
         estimation_record.decimate(25).validate_for_estimation()
     estimation_record.validate_for_estimation()  # the 50 kHz original passes
 

@@ -18,18 +18,51 @@ from softlanding.sim.signals import MIN_KNOT_SPACING, Signal
 
 # Table 3.1 (k_eddy = 1630 1/Ohm, docs/thesis-corrections.md#c-t3-1-k-eddy), with z_max = 1.4 mm (Section 5.3).
 TABLE_3_1 = dict(
-    R=50.0, k_eddy=1630.0, R_c0=4.41e6, phi_sat=2.63e-5, R_g0=5.594e6, dR_g0=1.105e11,
-    k1=1318.0, k2=9.735e-3, N=1200.0, m_mov=1.63e-3, k_sp=61.8, z_sp=1.92e-2, c_f=0.806,
-    z_min=3.99e-4, z_max=1.4e-3, gamma=0.0, f_coulomb=0.0,
+    R=50.0,
+    k_eddy=1630.0,
+    R_c0=4.41e6,
+    phi_sat=2.63e-5,
+    R_g0=5.594e6,
+    dR_g0=1.105e11,
+    k1=1318.0,
+    k2=9.735e-3,
+    N=1200.0,
+    m_mov=1.63e-3,
+    k_sp=61.8,
+    z_sp=1.92e-2,
+    c_f=0.806,
+    z_min=3.99e-4,
+    z_max=1.4e-3,
+    gamma=0.0,
+    f_coulomb=0.0,
 )
 # Table 6.1: Table 3.1 plus the Jiles-Atherton core, with m_mov, c_f, z_min and R of Chapter 6.
 TABLE_6_1 = dict(
-    TABLE_3_1, l_c=0.055, A_c=1.26e-5, M_sat=1.45e6, b=2.45e-3, c=0.736, kappa=942.0,
-    alpha=3.66e-3, m_mov=1.6e-3, c_f=0.8, z_min=4e-4, R=48.0,
+    TABLE_3_1,
+    l_c=0.055,
+    A_c=1.26e-5,
+    M_sat=1.45e6,
+    b=2.45e-3,
+    c=0.736,
+    kappa=942.0,
+    alpha=3.66e-3,
+    m_mov=1.6e-3,
+    c_f=0.8,
+    z_min=4e-4,
+    R=48.0,
 )
 
-ENERGY_TERMS = ("resistive", "eddy", "gap_field_change", "core_change", "kinetic_change",
-                "spring_change", "damping", "friction", "impact")
+ENERGY_TERMS = (
+    "resistive",
+    "eddy",
+    "gap_field_change",
+    "core_change",
+    "kinetic_change",
+    "spring_change",
+    "damping",
+    "friction",
+    "impact",
+)
 
 
 def params(model="fk", **kw):
@@ -67,9 +100,16 @@ def ja_hold_state(p):
     """50 V steady state of RAM-JA at z_min, from a fixed-position pre-simulation."""
     key = (p.z_min, p.R)
     if key not in _JA_HOLD:
-        pre = simulate_reference(p, model="ja", times=[0.0], values=[50.0], t_end=0.08,
-                                 initial_state=(p.z_min, 0.0, 0.0, 0.0), fixed_position=True,
-                                 rtol=1e-10)
+        pre = simulate_reference(
+            p,
+            model="ja",
+            times=[0.0],
+            values=[50.0],
+            t_end=0.08,
+            initial_state=(p.z_min, 0.0, 0.0, 0.0),
+            fixed_position=True,
+            rtol=1e-10,
+        )
         assert abs(pre["current"][-1] - 50.0 / p.R) < 1e-8 * 50.0 / p.R
         _JA_HOLD[key] = (float(pre["e1"][-1]), float(pre["e2"][-1]))
     return _JA_HOLD[key]
@@ -92,8 +132,7 @@ def test_langevin_series_and_limits():
     mpmath.mp.dps = 50
     L0, dL0 = ref._langevin(0.0)
     assert L0 == 0.0 and dL0 == pytest.approx(1.0 / 3.0, rel=1e-15)
-    for x in [1e-12, 1e-6, 1e-3, 0.1, 0.3, 0.4999, 0.5, 0.5001, 0.9, 2.0, 10.0, 50.0, 400.0,
-              -0.2, -3.0]:
+    for x in [1e-12, 1e-6, 1e-3, 0.1, 0.3, 0.4999, 0.5, 0.5001, 0.9, 2.0, 10.0, 50.0, 400.0, -0.2, -3.0]:
         xm = mpmath.mpf(x)
         L_ex = mpmath.coth(xm) - 1 / xm
         dL_ex = 1 / xm**2 - 1 / mpmath.sinh(xm) ** 2
@@ -128,8 +167,13 @@ def test_ja_rate_matches_thesis_form_and_reduced_form():
     C = ref._build_const(p, "ja", False, "voltage", False, False)
     Cr = ref._build_const(p, "ja", True, "voltage", False, False)
     N = p.N
-    for phi, fc, up in [(1e-5, 200.0, True), (2e-5, 790.0, False), (3e-7, -12.0, True),
-                        (-1e-5, -300.0, False), (0.0, 0.0, True)]:
+    for phi, fc, up in [
+        (1e-5, 200.0, True),
+        (2e-5, 790.0, False),
+        (3e-7, -12.0, True),
+        (-1e-5, -300.0, False),
+        (0.0, 0.0, True),
+    ]:
         # direct transcription of (2.42)-(2.54) with (2.47) and (2.50) corrected (docs/thesis-corrections.md)
         B = phi / p.A_c
         M = B / MU0 - fc / p.l_c
@@ -150,7 +194,7 @@ def test_ja_rate_matches_thesis_form_and_reduced_form():
         # reduced: Θ#λ-slope N² (Rg# λ − M_c#)' equals the original (Rg φ + F_c)' slope
         lam, mc = N * phi, p.l_c * M / N
         dmc_dlam = ref._ja_rate(Cr, lam, mc, up)
-        core_red = (p.l_c / (MU0 * p.A_c) - N * N * dmc_dlam)  # d(core part of N Θ#)/dφ
+        core_red = p.l_c / (MU0 * p.A_c) - N * N * dmc_dlam  # d(core part of N Θ#)/dφ
         assert core_red == pytest.approx(dF_dphi, rel=1e-6)
 
 
@@ -162,23 +206,22 @@ def test_ja_rate_matches_thesis_form_and_reduced_form():
 @pytest.mark.parametrize("model", ["fk", "ja"])
 def test_energy_balance_making(model):
     p = params(model)
-    res = simulate_reference(p, model=model, times=[0.0], values=[50.0], t_end=15e-3,
-                             rtol=1e-10)
+    res = simulate_reference(p, model=model, times=[0.0], values=[50.0], t_end=15e-3, rtol=1e-10)
     assert res["status"] == "ok"
     assert abs(energy_residual(res)) < 1e-6
     assert len(res["contacts"]) == 1 and res["contacts"][0]["position"] == p.z_min
     assert res["contacts"][0]["velocity"] < 0 and res["bounces"] == 0
     assert res["mode"][0] == 3 and res["mode"][-1] == 1
     assert res["z"][-1] == p.z_min and res["v"][-1] == 0.0
-    assert res["energy"]["impact"] == pytest.approx(
-        0.5 * p.m_mov * res["contacts"][0]["velocity"] ** 2, rel=1e-12)
+    assert res["energy"]["impact"] == pytest.approx(0.5 * p.m_mov * res["contacts"][0]["velocity"] ** 2, rel=1e-12)
 
 
 @pytest.mark.parametrize("model", ["fk", "ja"])
 def test_energy_balance_breaking(model):
     p = params(model)
-    res = simulate_reference(p, model=model, times=[0.0], values=[0.0], t_end=15e-3,
-                             initial_state=hold_state(p, model), rtol=1e-10)
+    res = simulate_reference(
+        p, model=model, times=[0.0], values=[0.0], t_end=15e-3, initial_state=hold_state(p, model), rtol=1e-10
+    )
     assert res["energy"]["terminal"] == 0.0
     assert abs(energy_residual(res)) < 1e-6
     assert res["mode"][0] == 1 and res["mode"][-1] == 3
@@ -188,8 +231,7 @@ def test_energy_balance_breaking(model):
 @pytest.mark.parametrize("model", ["fk", "ja"])
 def test_energy_balance_with_bounces(model):
     p = params(model, gamma=0.5)
-    res = simulate_reference(p, model=model, times=[0.0, 8e-3], values=[50.0, 0.0],
-                             t_end=20e-3, rtol=1e-10)
+    res = simulate_reference(p, model=model, times=[0.0, 8e-3], values=[50.0, 0.0], t_end=20e-3, rtol=1e-10)
     assert abs(energy_residual(res)) < 1e-6
     contacts = res["contacts"]
     assert res["bounces"] >= 5
@@ -216,8 +258,9 @@ def test_energy_balance_with_bounces(model):
 @pytest.mark.parametrize("model", ["fk", "ja"])
 def test_energy_balance_with_diode(model):
     p = params(model)
-    res = simulate_reference(p, model=model, times=[0.0, 8e-3], values=[50.0, -50.0],
-                             t_end=20e-3, diode=True, rtol=1e-10)
+    res = simulate_reference(
+        p, model=model, times=[0.0, 8e-3], values=[50.0, -50.0], t_end=20e-3, diode=True, rtol=1e-10
+    )
     assert abs(energy_residual(res)) < 1e-6
     modes = set(res["mode"].tolist())
     assert {1, 3}.issubset(modes) and modes & {4, 5, 6}
@@ -228,8 +271,7 @@ def test_energy_balance_with_diode(model):
     assert np.all(res["voltage"][blocked] <= 0.0)
     assert [c["position"] for c in res["contacts"]] == [p.z_min, p.z_max]
     # without the diode the current goes negative and the armature is re-attracted
-    nod = simulate_reference(p, model=model, times=[0.0, 8e-3], values=[50.0, -50.0],
-                             t_end=20e-3, rtol=1e-10)
+    nod = simulate_reference(p, model=model, times=[0.0, 8e-3], values=[50.0, -50.0], t_end=20e-3, rtol=1e-10)
     assert nod["current"].min() < -0.5
     assert abs(energy_residual(nod)) < 1e-6
 
@@ -247,8 +289,9 @@ def test_energy_balance_special_cases():
     rgp = p.dR_g0 * (1 + p.k1 * z) / dz**2
     phi = math.sqrt(2 * p.k_sp * (p.z_sp - z) / rgp)
     u = p.R * (gap(p, z) + p.R_c0 / (1 - phi / p.phi_sat)) * phi / p.N
-    res = simulate_reference(p, times=[0.0, 5e-3], values=[u, 0.0], t_end=12e-3, rtol=1e-10,
-                             initial_state=(z, 0.1, phi, 0.0))
+    res = simulate_reference(
+        p, times=[0.0, 5e-3], values=[u, 0.0], t_end=12e-3, rtol=1e-10, initial_state=(z, 0.1, phi, 0.0)
+    )
     stuck = (res["mode"] == 2) & (res["v"] == 0.0) & (res["z"] > z) & (res["z"] < p.z_max)
     assert stuck.sum() > 5
     t_stuck = res["t"][stuck]
@@ -258,17 +301,27 @@ def test_energy_balance_special_cases():
     assert abs(energy_residual(res)) < 1e-6
     # k_eddy = 0, voltage input with diode (Fig. B.2), linear interpolation
     p0 = params(k_eddy=0.0)
-    res = simulate_reference(p0, times=[0.0, 8e-3, 12e-3], values=[50.0, -50.0, 20.0],
-                             interpolation="linear", t_end=20e-3, diode=True, rtol=1e-10)
+    res = simulate_reference(
+        p0,
+        times=[0.0, 8e-3, 12e-3],
+        values=[50.0, -50.0, 20.0],
+        interpolation="linear",
+        t_end=20e-3,
+        diode=True,
+        rtol=1e-10,
+    )
     assert abs(energy_residual(res)) < 1e-6
     assert res["energy"]["eddy"] == 0.0
     blocked = res["mode"] >= 4
     assert blocked.any() and np.all(res["e1"][blocked] == 0.0)
     # k_eddy = 0, current input: algebraic flux (ZOH jumps and linear ramps)
-    for interp, tt, vv in [("previous", [0.0, 8e-3], [1.0, 0.0]),
-                           ("linear", [0.0, 2e-3, 8e-3, 9e-3], [0.0, 1.0, 1.0, 0.0])]:
-        res = simulate_reference(p0, input_kind="current", times=tt, values=vv,
-                                 interpolation=interp, t_end=20e-3, rtol=1e-10)
+    for interp, tt, vv in [
+        ("previous", [0.0, 8e-3], [1.0, 0.0]),
+        ("linear", [0.0, 2e-3, 8e-3, 9e-3], [0.0, 1.0, 1.0, 0.0]),
+    ]:
+        res = simulate_reference(
+            p0, input_kind="current", times=tt, values=vv, interpolation=interp, t_end=20e-3, rtol=1e-10
+        )
         assert abs(energy_residual(res)) < 1e-6
         assert len(res["contacts"]) == 2
         # the flux satisfies the FK quadratic everywhere
@@ -277,13 +330,15 @@ def test_energy_balance_special_cases():
         rc = p0.R_c0 / (1 - abs(e1) / p0.phi_sat)
         assert (gap(p0, z) + rc) * e1 == pytest.approx(p0.N * i, rel=1e-12)
     # current input with eddy currents
-    res = simulate_reference(params(), input_kind="current", times=[0.0, 8e-3],
-                             values=[1.0, 0.0], t_end=20e-3, rtol=1e-10)
+    res = simulate_reference(
+        params(), input_kind="current", times=[0.0, 8e-3], values=[1.0, 0.0], t_end=20e-3, rtol=1e-10
+    )
     assert abs(energy_residual(res)) < 1e-6
     # reduced forms
     for model in ("fk", "ja"):
-        res = simulate_reference(params(model), model=model, reduced=True, times=[0.0, 8e-3],
-                                 values=[50.0, 0.0], t_end=20e-3, rtol=1e-10)
+        res = simulate_reference(
+            params(model), model=model, reduced=True, times=[0.0, 8e-3], values=[50.0, 0.0], t_end=20e-3, rtol=1e-10
+        )
         assert abs(energy_residual(res)) < 1e-6
 
 
@@ -297,9 +352,16 @@ def test_fixed_position_linear_rl_circuit():
     p = params(phi_sat=1e3)
     z0, u = 1.0e-3, 1e-3  # tiny voltage → tiny currents
     # fluxes are ~1e-9 Wb here: scale the flux atol accordingly (the default assumes ~1e-4 Wb)
-    res = simulate_reference(p, times=[0.0], values=[u], t_end=5e-3, fixed_position=True,
-                             initial_state=(z0, 0.0, 0.0, 0.0), rtol=1e-11,
-                             atol=[1e-14, 1e-11, 1e-22, 1e-9])
+    res = simulate_reference(
+        p,
+        times=[0.0],
+        values=[u],
+        t_end=5e-3,
+        fixed_position=True,
+        initial_state=(z0, 0.0, 0.0, 0.0),
+        rtol=1e-11,
+        atol=[1e-14, 1e-11, 1e-22, 1e-9],
+    )
     assert np.all(res["z"] == z0) and np.all(res["v"] == 0.0) and not res["contacts"]
     assert np.all(res["mode"] == 2)
     r_tot = gap(p, z0) + p.R_c0
@@ -310,8 +372,7 @@ def test_fixed_position_linear_rl_circuit():
     t = res["t"]
     i_ex = u / p.R - (u / p.R - p.k_eddy * u / (p.N**2 + p.R * p.k_eddy)) * np.exp(-t / tau)
     assert np.max(np.abs(res["current"] - i_ex)) < 1e-8 * (u / p.R)
-    assert res["current"][0] == pytest.approx(p.k_eddy * u / (p.N**2 + p.R * p.k_eddy),
-                                              rel=1e-12)
+    assert res["current"][0] == pytest.approx(p.k_eddy * u / (p.N**2 + p.R * p.k_eddy), rel=1e-12)
     assert abs(energy_residual(res)) < 1e-6
 
 
@@ -329,8 +390,9 @@ def test_reduced_matches_original(model):
     period = 4e-3
     tt = np.linspace(0.0, 3 * period, 3 * 24 + 1)
     uu = 30.0 * np.sin(2 * np.pi * tt / period) + 20.0  # periodic, both signs
-    common = dict(model=model, times=tt, values=uu, interpolation="linear", t_end=tt[-1],
-                  fixed_position=True, rtol=1e-12)
+    common = dict(
+        model=model, times=tt, values=uu, interpolation="linear", t_end=tt[-1], fixed_position=True, rtol=1e-12
+    )
     orig = simulate_reference(p, initial_state=(z0, 0.0, 0.0, 0.0), **common)
     atol_red = None
     if model == "ja":
@@ -339,8 +401,7 @@ def test_reduced_matches_original(model):
         # the same current accuracy needs absolute tolerances ~100 times tighter on λ and M_c#
         # than the default rtol·[.., 1e-4 N, 100] (with the default: ~2e-9 here).
         atol_red = 1e-12 * np.array([p.z_max, 1.0, 1e-6 * p.N, 1e-2])
-    red = simulate_reference(p, reduced=True, initial_state=(z0, 0.0, 0.0, 0.0), atol=atol_red,
-                             **common)
+    red = simulate_reference(p, reduced=True, initial_state=(z0, 0.0, 0.0, 0.0), atol=atol_red, **common)
     knots = tt[1:-1]
     i_o, i_r = _knot_values(orig, knots), _knot_values(red, knots)
     scale = np.max(np.abs(orig["current"]))
@@ -365,15 +426,28 @@ def test_fast_guards_do_not_chatter(ramp):
     # hysteresis offset; the transition decided by the event must not be undone at once.
     # JA branch reversal during a steep voltage ramp from the 50 V hold:
     p = params("ja")
-    res = simulate_reference(p, model="ja", times=[0.0, 10e-3, 10e-3 + ramp],
-                             values=[50.0, 50.0, 0.0], interpolation="linear", t_end=15e-3,
-                             rtol=1e-10)
+    res = simulate_reference(
+        p,
+        model="ja",
+        times=[0.0, 10e-3, 10e-3 + ramp],
+        values=[50.0, 50.0, 0.0],
+        interpolation="linear",
+        t_end=15e-3,
+        rtol=1e-10,
+    )
     assert abs(energy_residual(res)) < 1e-6
     # diode blocking during a steep ramp to −50 V:
     for model in ("fk", "ja"):
-        res = simulate_reference(params(model), model=model, times=[0.0, 10e-3, 10e-3 + ramp],
-                                 values=[50.0, 50.0, -50.0], interpolation="linear",
-                                 t_end=15e-3, diode=True, rtol=1e-10)
+        res = simulate_reference(
+            params(model),
+            model=model,
+            times=[0.0, 10e-3, 10e-3 + ramp],
+            values=[50.0, 50.0, -50.0],
+            interpolation="linear",
+            t_end=15e-3,
+            diode=True,
+            rtol=1e-10,
+        )
         assert abs(energy_residual(res)) < 1e-6
         assert 6 in res["mode"] and res["current"].min() > -1e-9
 
@@ -382,8 +456,7 @@ def test_fast_guards_do_not_chatter(ramp):
 @given(
     model=st.sampled_from(["fk", "ja"]),
     knots=st.lists(st.floats(0.0, 15e-3), min_size=0, max_size=8),
-    levels=st.lists(st.sampled_from([-50.0, -20.0, 0.0, 10.0, 30.0, 50.0]), min_size=9,
-                    max_size=9),
+    levels=st.lists(st.sampled_from([-50.0, -20.0, 0.0, 10.0, 30.0, 50.0]), min_size=9, max_size=9),
     gamma=st.sampled_from([0.0, 0.3, 0.7]),
     f_coulomb=st.sampled_from([0.0, 0.1, 0.4]),
     no_eddy=st.booleans(),
@@ -392,8 +465,9 @@ def test_fast_guards_do_not_chatter(ramp):
     current=st.booleans(),
     reduced=st.booleans(),
 )
-def test_random_signals_energy_balance(model, knots, levels, gamma, f_coulomb, no_eddy, diode,
-                                       linear, current, reduced):
+def test_random_signals_energy_balance(
+    model, knots, levels, gamma, f_coulomb, no_eddy, diode, linear, current, reduced
+):
     kw = dict(gamma=gamma, f_coulomb=f_coulomb)
     if no_eddy and model == "fk":
         kw["k_eddy"] = 0.0
@@ -404,15 +478,29 @@ def test_random_signals_energy_balance(model, knots, levels, gamma, f_coulomb, n
     if times.size > 1 and np.diff(times).min() < MIN_KNOT_SPACING:
         # repeated or sub-femtosecond knots are refused by both paths with the same message
         with pytest.raises(SignalError, match="apart|increase strictly"):
-            simulate_reference(params(model, **kw), model=model, times=times, values=values,
-                               interpolation="linear" if linear else "previous", t_end=20e-3)
+            simulate_reference(
+                params(model, **kw),
+                model=model,
+                times=times,
+                values=values,
+                interpolation="linear" if linear else "previous",
+                t_end=20e-3,
+            )
         with pytest.raises(SignalError, match="apart|increase strictly"):
             Signal(times, values, "linear" if linear else "previous")
         return
-    res = simulate_reference(params(model, **kw), model=model, times=times, values=values,
-                             interpolation="linear" if linear else "previous", t_end=20e-3,
-                             diode=diode, input_kind="current" if current else "voltage",
-                             reduced=reduced, rtol=1e-10)
+    res = simulate_reference(
+        params(model, **kw),
+        model=model,
+        times=times,
+        values=values,
+        interpolation="linear" if linear else "previous",
+        t_end=20e-3,
+        diode=diode,
+        input_kind="current" if current else "voltage",
+        reduced=reduced,
+        rtol=1e-10,
+    )
     e = res["energy"]
     scale = max(1e-6, max(abs(v) for v in e.values()))  # J; below that it is rounding noise
     assert abs(e["terminal"] - sum(e[k] for k in ENERGY_TERMS)) < 1e-6 * scale
@@ -457,8 +545,9 @@ def test_custom_atol_and_methods():
     base = simulate_reference(p, times=[0.0], values=[50.0], t_end=6e-3, rtol=1e-10)
     v_ref = base["contacts"][0]["velocity"]
     for method in ("DOP853", "Radau", "LSODA"):
-        res = simulate_reference(p, times=[0.0], values=[50.0], t_end=6e-3, rtol=1e-8,
-                                 method=method, atol=[1e-12, 1e-8, 1e-13, 1e-6])
+        res = simulate_reference(
+            p, times=[0.0], values=[50.0], t_end=6e-3, rtol=1e-8, method=method, atol=[1e-12, 1e-8, 1e-13, 1e-6]
+        )
         assert res["contacts"][0]["velocity"] == pytest.approx(v_ref, rel=1e-5)
     res = simulate_reference(p, times=[0.0], values=[50.0], t_end=6e-3, max_step=1e-5)
     assert np.max(np.diff(res["t"])) <= 1e-5 * (1 + 1e-12)
@@ -467,8 +556,7 @@ def test_custom_atol_and_methods():
 def test_initial_state_at_stop_with_pushing_force_starts_moving():
     # at z_min, de-energized: the spring pushes it away at once → motion from t = 0
     p = params()
-    res = simulate_reference(p, times=[0.0], values=[0.0], t_end=8e-3,
-                             initial_state=(p.z_min, 0.0, 0.0, 0.0))
+    res = simulate_reference(p, times=[0.0], values=[0.0], t_end=8e-3, initial_state=(p.z_min, 0.0, 0.0, 0.0))
     assert res["mode"][0] == 2
     assert len(res["contacts"]) == 1 and res["contacts"][0]["position"] == p.z_max
     # at z_max with u < 0 and a diode: blocked from the start (mode 6)
@@ -479,8 +567,9 @@ def test_initial_state_at_stop_with_pushing_force_starts_moving():
 def test_errors():
     p = params()
     with pytest.raises(SimulationError):
-        simulate_reference(params("ja", k_eddy=0.0), model="ja", input_kind="current",
-                           times=[0.0], values=[1.0], t_end=1e-3)
+        simulate_reference(
+            params("ja", k_eddy=0.0), model="ja", input_kind="current", times=[0.0], values=[1.0], t_end=1e-3
+        )
     with pytest.raises(ParameterError, match="R_c0"):
         q = params()
         del q.R_c0
@@ -490,8 +579,7 @@ def test_errors():
     with pytest.raises(SignalError):
         simulate_reference(p, times=[0.0, 1e-3], values=[1.0], t_end=2e-3)
     with pytest.raises(ParameterError):
-        simulate_reference(p, times=[0.0], values=[1.0], t_end=1e-3,
-                           initial_state=(0.0, 0.0, 0.0, 0.0))
+        simulate_reference(p, times=[0.0], values=[1.0], t_end=1e-3, initial_state=(0.0, 0.0, 0.0, 0.0))
     with pytest.raises(ParameterError):
         simulate_reference(p, times=[0.0], values=[1.0], t_end=1e-3, atol=np.nan)
 
@@ -520,17 +608,20 @@ def test_smoke_contact_velocities(capsys):
     t0 = time.perf_counter()
     making = simulate_reference(p, times=[0.0], values=[50.0], t_end=15e-3, rtol=1e-8)
     t1 = time.perf_counter()
-    breaking = simulate_reference(p, times=[0.0], values=[0.0], t_end=15e-3,
-                                  initial_state=hold_state(p, "fk"), rtol=1e-8)
+    breaking = simulate_reference(
+        p, times=[0.0], values=[0.0], t_end=15e-3, initial_state=hold_state(p, "fk"), rtol=1e-8
+    )
     t2 = time.perf_counter()
     v_make = making["contacts"][0]["velocity"]
     v_break = breaking["contacts"][0]["velocity"]
     with capsys.disabled():
-        print(f"\n[reference] RAM-FK Table 3.1, z_max = 1.4 mm: making 50 V contact velocity "
-              f"{v_make:.4f} m/s at t = {making['contacts'][0]['time'] * 1e3:.4f} ms "
-              f"({t1 - t0:.3f} s, {making['n_rhs_evaluations']} RHS evaluations); "
-              f"breaking 0 V contact velocity {v_break:.4f} m/s at t = "
-              f"{breaking['contacts'][0]['time'] * 1e3:.4f} ms ({t2 - t1:.3f} s, "
-              f"{breaking['n_rhs_evaluations']} RHS evaluations); thesis: -1.572, 0.873")
+        print(
+            f"\n[reference] RAM-FK Table 3.1, z_max = 1.4 mm: making 50 V contact velocity "
+            f"{v_make:.4f} m/s at t = {making['contacts'][0]['time'] * 1e3:.4f} ms "
+            f"({t1 - t0:.3f} s, {making['n_rhs_evaluations']} RHS evaluations); "
+            f"breaking 0 V contact velocity {v_break:.4f} m/s at t = "
+            f"{breaking['contacts'][0]['time'] * 1e3:.4f} ms ({t2 - t1:.3f} s, "
+            f"{breaking['n_rhs_evaluations']} RHS evaluations); thesis: -1.572, 0.873"
+        )
     assert v_make == pytest.approx(-1.572, rel=0.05)
     assert v_break == pytest.approx(0.873, rel=0.05)

@@ -15,12 +15,20 @@ from softlanding.thesis.report import StudyContext
 
 def _comparison_run(fk, ja, gp, floor=(0.5, 1.8)):
     """One compare_models result with the given (flux, current) errors [%] of each model."""
-    table = {m: {"wNRMSE_flux_percent": e[0], "wNRMSE_current_percent": e[1], "converged": True, "at_bounds": []}
-             for m, e in (("fk", fk), ("ja", ja), ("gp", gp))}
-    ratios = {f"{a}_over_{b}_{w}": table[a][f"wNRMSE_{w}_percent"] / table[b][f"wNRMSE_{w}_percent"]
-              for a, b in (("ja", "gp"), ("fk", "gp"), ("fk", "ja")) for w in ("flux", "current")}
-    return {"table_2_5": table, "ratios": ratios,
-            "noise_floor_percent": {"wNRMSE_flux": floor[0], "wNRMSE_current": floor[1]}}
+    table = {
+        m: {"wNRMSE_flux_percent": e[0], "wNRMSE_current_percent": e[1], "converged": True, "at_bounds": []}
+        for m, e in (("fk", fk), ("ja", ja), ("gp", gp))
+    }
+    ratios = {
+        f"{a}_over_{b}_{w}": table[a][f"wNRMSE_{w}_percent"] / table[b][f"wNRMSE_{w}_percent"]
+        for a, b in (("ja", "gp"), ("fk", "gp"), ("fk", "ja"))
+        for w in ("flux", "current")
+    }
+    return {
+        "table_2_5": table,
+        "ratios": ratios,
+        "noise_floor_percent": {"wNRMSE_flux": floor[0], "wNRMSE_current": floor[1]},
+    }
 
 
 def _over(runs):
@@ -28,8 +36,11 @@ def _over(runs):
     summary = {}
     for key in runs[0]["ratios"]:
         vals = [r["ratios"][key] for r in runs]
-        summary[key] = {"per_record": vals, "median": statistics.median(vals),
-                        "worst": max(vals) if key.startswith("ja_") else min(vals)}
+        summary[key] = {
+            "per_record": vals,
+            "median": statistics.median(vals),
+            "worst": max(vals) if key.startswith("ja_") else min(vals),
+        }
     return {"seeds": list(range(len(runs))), "runs": runs, "ratios": summary}
 
 
@@ -65,13 +76,15 @@ def test_table_2_5_judged_on_cores_no_model_contains(tmp_path, stand_in):
     # the records of RAM-GP's own core: shown, never judged
     own = [c for q, c in comps.items() if "own Lorentzian core" in q]
     assert len(own) == 2 and all(c.criterion == "none" and c.within is None for c in own)
-    gauss_current = comps["RAM-FK error at least 4x that of both hysteretic models (current), gaussian core, "
-                          "worst of 2 records"]
+    gauss_current = comps[
+        "RAM-FK error at least 4x that of both hysteretic models (current), gaussian core, worst of 2 records"
+    ]
     # worst record of FK/JA in current: min(12/3.4, 12.5/3.3) = 3.53 < 4: a MISS, the ratio shown
     assert gauss_current.criterion == "at_least" and gauss_current.ours == pytest.approx(12.0 / 3.4)
     assert gauss_current.within is False
-    coercive_flux = comps["RAM-FK error at least 4x that of both hysteretic models (flux), coercive-interaction "
-                          "core, one record"]
+    coercive_flux = comps[
+        "RAM-FK error at least 4x that of both hysteretic models (flux), coercive-interaction core, one record"
+    ]
     assert coercive_flux.within is True and coercive_flux.ours == pytest.approx(15.0 / 2.3)
     ja = comps["RAM-JA error within 3x of RAM-GP's (flux), gaussian core, worst of 2 records"]
     assert ja.criterion == "at_most" and ja.ours == pytest.approx(3.0 / 1.4) and ja.within is True
@@ -144,14 +157,21 @@ def test_section_4_5_3_conclusions(tmp_path, monkeypatch):
     from softlanding.thesis import chapter4
 
     final = {  # (σ_p, search) -> (making, breaking) mean running cost at j = J [m²/s²]
-        (1e-3, "bo"): (0.010, 0.004), (1e-3, "nm"): (0.020, 0.006), (1e-3, "ps"): (0.05, 0.02),
+        (1e-3, "bo"): (0.010, 0.004),
+        (1e-3, "nm"): (0.020, 0.006),
+        (1e-3, "ps"): (0.05, 0.02),
         (1e-3, "baseline"): (0.03, 0.01),
-        (1e-2, "bo"): (0.030, 0.008), (1e-2, "nm"): (0.070, 0.009), (1e-2, "ps"): (0.09, 0.03),
-        (1e-2, "baseline"): (0.08, 0.02)}
+        (1e-2, "bo"): (0.030, 0.008),
+        (1e-2, "nm"): (0.070, 0.009),
+        (1e-2, "ps"): (0.09, 0.03),
+        (1e-2, "baseline"): (0.08, 0.02),
+    }
 
     def fake(ctx, store, search, *, sigma_p, **kw):
         mk, br = final[(sigma_p, search)]
-        return {op: {"mean": [9.0, v], "p25": [9.0, v], "p75": [9.0, v]} for op, v in (("making", mk), ("breaking", br))}
+        return {
+            op: {"mean": [9.0, v], "p25": [9.0, v], "p75": [9.0, v]} for op, v in (("making", mk), ("breaking", br))
+        }
 
     monkeypatch.setattr(report_studies, "_r2r_summary", fake)
     monkeypatch.setattr(report_studies, "plot_running_cost", lambda *a, **k: None)
@@ -166,8 +186,8 @@ def test_section_4_5_3_conclusions(tmp_path, monkeypatch):
     report_studies.r2r_comparison(ctx)
     comps = {c.quantity: c for c in ctx.comparisons}
     assert comps["making: every search's cost grows with σ_p"].within is True
-    assert comps["making: the gap R2R-NM − R2R-BO grows with σ_p"].within is True      # 0.01 -> 0.04
-    assert comps["breaking: the gap R2R-NM − R2R-BO grows with σ_p"].within is False   # 0.002 -> 0.001
+    assert comps["making: the gap R2R-NM − R2R-BO grows with σ_p"].within is True  # 0.01 -> 0.04
+    assert comps["breaking: the gap R2R-NM − R2R-BO grows with σ_p"].within is False  # 0.002 -> 0.001
     assert comps["σ_p = 0.01: breaking costs below making for every search"].within is True
     gain = comps["σ_p = 0.001: R2R-BO's improvement over R2R-NM smaller in breaking than in making"]
     assert gain.within is True and "making 50 %, breaking 33 %" in gain.note
@@ -191,7 +211,7 @@ def test_costs_pooled_in_blocks_of_five(tmp_path):
     g = summarize_groups(res, 5)
     assert g["making"]["last"] == [5, 10, 15, 20]
     for k in range(4):
-        pooled = res["breaking_cost"][:, 5 * k:5 * k + 5].ravel()
+        pooled = res["breaking_cost"][:, 5 * k : 5 * k + 5].ravel()
         assert g["breaking"]["mean"][k] == pytest.approx(pooled.mean(), rel=1e-14)
         assert g["breaking"]["p75"][k] == pytest.approx(np.percentile(pooled, 75), rel=1e-14)
     with pytest.raises(ParameterError, match="group"):
@@ -204,7 +224,7 @@ def test_fig_c7_both_readings(tmp_path, monkeypatch):
     from softlanding.thesis import chapter4
 
     def fake(ctx, store, search, *, sigma_p, setup, **kw):
-        v = 0.02 if setup["reduce"] == "none" else 0.01     # d = 9 above the reduced vector
+        v = 0.02 if setup["reduce"] == "none" else 0.01  # d = 9 above the reduced vector
         return {op: {"mean": [1.0, v], "p25": [1.0, v], "p75": [1.0, v]} for op in ("making", "breaking")}
 
     def setup(reduce="thesis", weights=None):

@@ -75,8 +75,7 @@ def _timed(c) -> bool:
 def test_every_deterministic_comparison(smoke_run):
     """Each judged comparison that does not measure time is within its tolerance, except the known
     misses above (a new miss fails, and so does a known miss that is now within: update the list)."""
-    judged = [(o.key, c) for o in smoke_run.outcomes for c in o.comparisons
-              if c.within is not None and not _timed(c)]
+    judged = [(o.key, c) for o in smoke_run.outcomes for c in o.comparisons if c.within is not None and not _timed(c)]
     misses = {(key, c.quantity) for key, c in judged if c.within is False}
     assert misses == KNOWN_MISS, sorted(misses ^ KNOWN_MISS)
     assert len(judged) >= 30  # measured: 32 judged, 30 within, at smoke size
@@ -116,8 +115,11 @@ def test_failing_study_is_reported_and_others_still_run(tmp_path, monkeypatch):
     def fine(ctx):
         ctx.compare("another number", 2.0, 2.02, "m", 0.05)
 
-    monkeypatch.setattr(report_studies, "STUDIES", [Study("x_broken", "9", "Broken study", broken),
-                                              Study("x_fine", "9", "Fine study", fine)])
+    monkeypatch.setattr(
+        report_studies,
+        "STUDIES",
+        [Study("x_broken", "9", "Broken study", broken), Study("x_fine", "9", "Fine study", fine)],
+    )
     run = reproduce(tmp_path, size="smoke", progress=False)
     assert not run.ok and [o.key for o in run.failed] == ["x_broken"]
     text = run.report.read_text()
@@ -133,6 +135,7 @@ def test_failing_study_is_reported_and_others_still_run(tmp_path, monkeypatch):
 def test_report_escapes_what_studies_write(tmp_path, monkeypatch):
     """The report is a Jinja2 template with autoescaping: text from a study (a title, a note, an
     error message) is shown as text, never read as markup."""
+
     def marked_up(ctx):
         ctx.compare("a <b>bold</b> quantity", 1.0, 1.0, "m & s", 0.1)
         raise RuntimeError("<script>alert('x')</script>")
@@ -167,8 +170,11 @@ def test_full_disk_is_reported(tmp_path, monkeypatch):
     def no_space(*a, **k):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(report_studies, "STUDIES", [Study("x_fine", "9", "Fine study", fine),
-                                              Study("x_plots", "9", "Study with a figure", plots)])
+    monkeypatch.setattr(
+        report_studies,
+        "STUDIES",
+        [Study("x_fine", "9", "Fine study", fine), Study("x_plots", "9", "Study with a figure", plots)],
+    )
     real_save = R._save_cache
     monkeypatch.setattr(R, "_save_cache", lambda out, o: no_space() if o.key == "x_fine" else real_save(out, o))
     import matplotlib.figure
@@ -200,8 +206,9 @@ def test_bad_input(tmp_path):
         reproduce(tmp_path, size="huge")
     r = CliRunner().invoke(app, ["reproduce", "--only", "12", "--out", str(tmp_path)])
     assert r.exit_code == 2 and "unknown chapter" in r.output and "Traceback" not in r.output
-    r = CliRunner().invoke(app, ["reproduce", "--only", "5", "--scheduler", "tcp://127.0.0.1:9",
-                                 "--out", str(tmp_path)])
+    r = CliRunner().invoke(
+        app, ["reproduce", "--only", "5", "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path)]
+    )
     assert r.exit_code == 2 and "cannot connect" in r.output
 
 
@@ -210,8 +217,15 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shuti
 
 @pytest.mark.skipif(CHROMIUM is None, reason="headless Chromium is not installed (.ci/run installs it)")
 def test_report_renders_in_headless_chromium(smoke_run):
-    cmd = [CHROMIUM, "--headless=new", "--no-sandbox", "--disable-gpu", "--virtual-time-budget=10000",
-           "--dump-dom", smoke_run.report.resolve().as_uri()]
+    cmd = [
+        CHROMIUM,
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--virtual-time-budget=10000",
+        "--dump-dom",
+        smoke_run.report.resolve().as_uri(),
+    ]
     dom = subprocess.run(cmd, capture_output=True, text=True, timeout=120).stdout
     m = re.search(r'<div id="render-check"([^>]*)>', dom)
     assert m, "the report's check script did not run"

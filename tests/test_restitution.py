@@ -24,7 +24,7 @@ def test_the_law(gamma, speed, yield_speed):
     assert 0.0 <= g <= gamma
     expected = gamma if speed <= yield_speed else gamma * (speed / yield_speed) ** -0.25
     assert g == pytest.approx(expected, rel=1e-14, abs=0.0)
-    assert restitution_coefficient(gamma, speed, 0.0) == gamma          # 0: constant γ
+    assert restitution_coefficient(gamma, speed, 0.0) == gamma  # 0: constant γ
     # continuous at the yield speed
     assert restitution_coefficient(gamma, yield_speed * (1 + 1e-12), yield_speed) == pytest.approx(gamma, rel=1e-11)
 
@@ -37,9 +37,18 @@ def valve():
 def test_kernel_against_the_scipy_path(valve):
     sig = piecewise_constant([0.0], [50.0], "voltage")
     r = simulate(valve, sig, operation="making", t_end=8e-3, rtol=1e-8)
-    ref = simulate_reference(valve, model="fk", input_kind="voltage", times=sig.times, values=sig.values,
-                             interpolation=sig.interpolation, t_end=8e-3, initial_state=(valve.z_max, 0, 0, 0),
-                             rtol=1e-8, atol=default_atol(valve, 1e-8))
+    ref = simulate_reference(
+        valve,
+        model="fk",
+        input_kind="voltage",
+        times=sig.times,
+        values=sig.values,
+        interpolation=sig.interpolation,
+        t_end=8e-3,
+        initial_state=(valve.z_max, 0, 0, 0),
+        rtol=1e-8,
+        atol=default_atol(valve, 1e-8),
+    )
     # the last of the ~25 rebounds are a few mm/s and their count depends on the integration error
     # (measured: 27 compiled, 26 scipy); the first ones are compared as in test_crosscheck.py
     assert r.bounces >= 5 and abs(r.bounces - ref["bounces"]) <= 1
@@ -61,7 +70,7 @@ def test_energy_balance_and_fewer_bounces_than_constant_gamma(valve):
     v0 = abs(plastic.contacts[0].velocity)
     g = restitution_coefficient(0.6, v0, 0.2)
     assert g < 0.6
-    first_loss = 0.5 * valve.m_mov * v0 ** 2 * (1 - g ** 2)
+    first_loss = 0.5 * valve.m_mov * v0**2 * (1 - g**2)
     assert plastic.energy_balance()["impact"] >= first_loss * (1 - 1e-9)
     assert plastic.bounces < elastic.bounces
 

@@ -1,6 +1,5 @@
 """The compiled hybrid simulator: physics checks (energy, limits, invariants) and bad input."""
 
-
 import numpy as np
 import pytest
 
@@ -27,8 +26,9 @@ def ja_valve():
 def test_kernel_gap_form_equals_the_reference_form(valve):
     """The kernel's (2.30)/(2.32) with ln k2 precomputed and one division, against the direct form."""
     for z in (0.0, 1e-6, 4e-4, 1e-3, 1.4e-3):
-        assert gap_reluctance_and_d1_inline(z, valve.R_g0, valve.dR_g0, valve.k1, math.log(valve.k2)) == \
-            pytest.approx(gap_reluctance_and_d1(z, valve.R_g0, valve.dR_g0, valve.k1, valve.k2), rel=1e-13)
+        assert gap_reluctance_and_d1_inline(z, valve.R_g0, valve.dR_g0, valve.k1, math.log(valve.k2)) == pytest.approx(
+            gap_reluctance_and_d1(z, valve.R_g0, valve.dR_g0, valve.k1, valve.k2), rel=1e-13
+        )
 
 
 # --------------------------------------------------------------- one validated path for every model
@@ -36,11 +36,14 @@ MODEL_CASES = [("fk", "thesis-table-3.1"), ("ja", "thesis-table-6.1"), ("gp", "t
 
 
 @pytest.mark.parametrize("model,name", MODEL_CASES)
-@pytest.mark.parametrize("kwargs,error,message", [
-    ({"input": "Voltage"}, SignalError, "input = 'Voltage' is not known; use 'voltage' or 'current'"),
-    ({"input": "amps"}, SignalError, "input = 'amps' is not known; use 'voltage' or 'current'"),
-    ({"operation": "Breaking"}, ParameterError, "operation = 'Breaking' is not known; use 'making' or 'breaking'"),
-])
+@pytest.mark.parametrize(
+    "kwargs,error,message",
+    [
+        ({"input": "Voltage"}, SignalError, "input = 'Voltage' is not known; use 'voltage' or 'current'"),
+        ({"input": "amps"}, SignalError, "input = 'amps' is not known; use 'voltage' or 'current'"),
+        ({"operation": "Breaking"}, ParameterError, "operation = 'Breaking' is not known; use 'making' or 'breaking'"),
+    ],
+)
 def test_bad_spellings_refused_alike_by_every_model(model, name, kwargs, error, message):
     """RAM-GP used to run "Voltage" as a 5 A current and "Breaking" as a making operation."""
     with pytest.raises(error) as info:
@@ -61,8 +64,7 @@ def test_steady_state_of_every_model_is_at_rest_and_settled(model, name):
     act = preset(name)
     y, memory = steady_state(act, model=model, value=24.0, with_memory=True)
     assert (memory is None) == (model != "gp")
-    r = simulate(act, 24.0, model=model, initial_state=y, fixed_position=True, t_end=2e-3, memory=memory,
-                 rtol=1e-10)
+    r = simulate(act, 24.0, model=model, initial_state=y, fixed_position=True, t_end=2e-3, memory=memory, rtol=1e-10)
     assert r.flux[-1] == pytest.approx(y[2], rel=1e-6)
     assert r.current[-1] == pytest.approx(24.0 / act.R, rel=1e-6)
 
@@ -160,8 +162,14 @@ def test_algebraic_flux_is_limit_of_small_eddy(valve):
 
 def test_current_input_output_voltage(valve):
     """Under current input the output voltage satisfies (2.16): v = R ι + N φ̇."""
-    r = simulate(valve, piecewise_linear([0, 2e-3, 1.0], [0, 0.8, 0.8]), input="current",
-                 operation="making", t_end=8e-3, rtol=1e-10)
+    r = simulate(
+        valve,
+        piecewise_linear([0, 2e-3, 1.0], [0, 0.8, 0.8]),
+        input="current",
+        operation="making",
+        t_end=8e-3,
+        rtol=1e-10,
+    )
     t, phi = r.time, r.flux
     keep = np.flatnonzero(np.diff(t) > 0)
     dphi = np.gradient(phi[keep], t[keep])
@@ -180,8 +188,16 @@ def test_steady_state_breaking_start(valve):
 def _sine_record(act, f, n_cycles, ts, rtol, reduced=False, amplitude=6.0):
     t = np.arange(0.0, n_cycles / f, ts)
     sig = sampled(amplitude * np.sin(2 * np.pi * f * t), ts, hold=True)
-    r = simulate(act, sig, model="ja", initial_state=(act.z_min, 0.0, 0.0, 0.0), fixed_position=True,
-                 t_end=n_cycles / f, rtol=rtol, reduced=reduced)
+    r = simulate(
+        act,
+        sig,
+        model="ja",
+        initial_state=(act.z_min, 0.0, 0.0, 0.0),
+        fixed_position=True,
+        t_end=n_cycles / f,
+        rtol=rtol,
+        reduced=reduced,
+    )
     idx = np.searchsorted(r.time, t, side="right") - 1  # the post-knot point of every knot
     return t, r, idx
 
@@ -214,9 +230,9 @@ def test_ja_settles_to_closed_hysteresis_loop(ja_valve):
     t, full, idx = _sine_record(ja_valve, f, n_cycles, ts, 1e-10)
     n = int(round(1 / f / ts))
     phi_k, fc_k = full.flux[idx], full.core_mmf[idx]
-    d_last = np.max(np.abs(phi_k[-n:] - phi_k[-2 * n:-n])) / np.max(np.abs(phi_k))
-    d_fc = np.max(np.abs(fc_k[-n:] - fc_k[-2 * n:-n])) / np.max(np.abs(fc_k))
-    d_first = np.max(np.abs(phi_k[n:2 * n] - phi_k[:n])) / np.max(np.abs(phi_k))
+    d_last = np.max(np.abs(phi_k[-n:] - phi_k[-2 * n : -n])) / np.max(np.abs(phi_k))
+    d_fc = np.max(np.abs(fc_k[-n:] - fc_k[-2 * n : -n])) / np.max(np.abs(fc_k))
+    d_first = np.max(np.abs(phi_k[n : 2 * n] - phi_k[:n])) / np.max(np.abs(phi_k))
     assert d_last < 1e-3 and d_fc < 1e-2
     assert d_last < d_first
     seg = slice(np.searchsorted(full.time, t[-n]), None)
@@ -286,10 +302,24 @@ def _clapper(radius):
     """A clapper relay (Fig. 2.1c) with a RAM-FK core, its position measured as arc length at ``radius``."""
     from softlanding.model.angular import AngularActuatorParameters
 
-    return AngularActuatorParameters(I_mov=1e-7, radius=radius, k_theta=0.05, theta_sp=0.3, c_theta=1e-5,
-                                     theta_min=0.0, theta_max=0.05, R=20.0, N=800, k_eddy=10.0, R_g0=1e6,
-                                     dR_g0_per_rad=1e9, k1_per_rad=10.0, k2_rad=0.5, R_c0=1e6,
-                                     phi_sat=5e-5).to_linear()
+    return AngularActuatorParameters(
+        I_mov=1e-7,
+        radius=radius,
+        k_theta=0.05,
+        theta_sp=0.3,
+        c_theta=1e-5,
+        theta_min=0.0,
+        theta_max=0.05,
+        R=20.0,
+        N=800,
+        k_eddy=10.0,
+        R_g0=1e6,
+        dR_g0_per_rad=1e9,
+        k1_per_rad=10.0,
+        k2_rad=0.5,
+        R_c0=1e6,
+        phi_sat=5e-5,
+    ).to_linear()
 
 
 def test_angular_actuator_simulates_as_linear():
@@ -321,13 +351,15 @@ def test_signal_quantity_must_agree_with_input(tmp_path, model, name, column, in
     sig = read_signal_csv(path)
     with pytest.raises(SignalError) as info:
         simulate(preset(name), sig, model=model, input=input, t_end=1e-3)
-    assert str(info.value) == (f"input = {input!r} but the signal is a {column} (from signal.csv); "
-                               f"pass input={column!r} or a {input} signal")
+    assert str(info.value) == (
+        f"input = {input!r} but the signal is a {column} (from signal.csv); pass input={column!r} or a {input} signal"
+    )
 
 
 def test_batch_refuses_a_signal_of_the_other_quantity(valve):
     from softlanding.sim.batch import perturbed_parameters, run_batch
 
     with pytest.raises(SignalError, match="input = 'current' but the signal is a voltage"):
-        run_batch(perturbed_parameters(valve, 2), piecewise_constant([0.0], [5.0], "voltage"), input="current",
-                  t_end=1e-3)
+        run_batch(
+            perturbed_parameters(valve, 2), piecewise_constant([0.0], [5.0], "voltage"), input="current", t_end=1e-3
+        )

@@ -43,11 +43,13 @@ PENDING_SIM: set[str] = set()
 
 _NAME = r"[\w.\[\]\"']"
 GAP_DENOMINATOR = re.compile(
-    r"(?i)\blog\s*\([^()\n]*k2\b[^()\n]*/"          # ln(k2 / z)
-    r"|lnk2\b" + _NAME + r"*\s*-\s*[\w.]*log\s*\(")    # ln k2 - ln z, with ln k2 precomputed
+    r"(?i)\blog\s*\([^()\n]*k2\b[^()\n]*/"  # ln(k2 / z)
+    r"|lnk2\b" + _NAME + r"*\s*-\s*[\w.]*log\s*\("
+)  # ln k2 - ln z, with ln k2 precomputed
 SATURATION = re.compile(
-    r"(?i)\b1(?:\.0)?\s*-\s*(?:" + _NAME + r"|[ *]|\(" + _NAME + r"*\))*?"   # 1 - |phi| (abs(...) allowed)
-    r"[*/]\s*" + _NAME + r"*(?:sat|phis)\b")                                    # / phi_sat or * (1/phi_sat)
+    r"(?i)\b1(?:\.0)?\s*-\s*(?:" + _NAME + r"|[ *]|\(" + _NAME + r"*\))*?"  # 1 - |phi| (abs(...) allowed)
+    r"[*/]\s*" + _NAME + r"*(?:sat|phis)\b"
+)  # / phi_sat or * (1/phi_sat)
 PATTERNS = {"(2.30) 1 + k1 z ln(k2/z)": GAP_DENOMINATOR, "(2.37) 1 - |phi|/phi_sat": SATURATION}
 
 
@@ -111,40 +113,49 @@ def test_pending_simulator_entries_still_match():
     assert not stale, f"no copy left in {stale}: remove them from PENDING_SIM"
 
 
-@pytest.mark.parametrize("code", [
-    "D = 1.0 + k1 * z * math.log(k2 / z)",
-    "D = 1 + self.k1 * zz * np.log(self.k2 / zz)",
-    "Rg = a.R_g0 + a.dR_g0 * z / (1 + a.k1 * z * ca.log(a.k2 / z))",
-    "L = numpy.log(p.k2/x)",
-    "D = 1.0 + P[:, K.P_K1] * z * np.log(P[:, K.P_K2] / z)",
-    "invD = 1.0 / (1.0 + k1z * (p[P_LNK2] - math.log(z)))",
-])
+@pytest.mark.parametrize(
+    "code",
+    [
+        "D = 1.0 + k1 * z * math.log(k2 / z)",
+        "D = 1 + self.k1 * zz * np.log(self.k2 / zz)",
+        "Rg = a.R_g0 + a.dR_g0 * z / (1 + a.k1 * z * ca.log(a.k2 / z))",
+        "L = numpy.log(p.k2/x)",
+        "D = 1.0 + P[:, K.P_K1] * z * np.log(P[:, K.P_K2] / z)",
+        "invD = 1.0 / (1.0 + k1z * (p[P_LNK2] - math.log(z)))",
+    ],
+)
 def test_the_gap_pattern_finds_the_usual_spellings(code):
     assert GAP_DENOMINATOR.search(code)
 
 
-@pytest.mark.parametrize("code", [
-    "d = max(1.0 - abs(phi) / a.phi_sat, 1e-9)",
-    "return self.R_c0 / (1.0 - np.abs(lam) / self.lambda_sat)",
-    'Rc = P["R_c0"] / (1 - sp.Abs(phi) / P["phi_sat"])',
-    'Rc = P["R_c0"] / (1 - s * lam / P["lambda_sat"])',
-    "s = 1.0 - p / phis",
-    "Rc = a.R_c0 / (1 - phi / a.phi_sat)",
-    "d = 1.0 - abs(phi) * p[P_INV_PHISAT]",
-])
+@pytest.mark.parametrize(
+    "code",
+    [
+        "d = max(1.0 - abs(phi) / a.phi_sat, 1e-9)",
+        "return self.R_c0 / (1.0 - np.abs(lam) / self.lambda_sat)",
+        'Rc = P["R_c0"] / (1 - sp.Abs(phi) / P["phi_sat"])',
+        'Rc = P["R_c0"] / (1 - s * lam / P["lambda_sat"])',
+        "s = 1.0 - p / phis",
+        "Rc = a.R_c0 / (1 - phi / a.phi_sat)",
+        "d = 1.0 - abs(phi) * p[P_INV_PHISAT]",
+    ],
+)
 def test_the_saturation_pattern_finds_the_usual_spellings(code):
     assert SATURATION.search(code)
 
 
-@pytest.mark.parametrize("code", [
-    "x = math.log(v)",
-    "k = np.log(k1)",
-    "hi = model.lambda_sat * (1.0 - 1e-12)",
-    "if np.abs(phi) >= actuator.phi_sat:",
-    "y = 1.0 - t / tau",
-    "phi_max = (1.0 - margin) * a.phi_sat",
-    "q[P_LNK2] = math.log(p[P_K2])",
-])
+@pytest.mark.parametrize(
+    "code",
+    [
+        "x = math.log(v)",
+        "k = np.log(k1)",
+        "hi = model.lambda_sat * (1.0 - 1e-12)",
+        "if np.abs(phi) >= actuator.phi_sat:",
+        "y = 1.0 - t / tau",
+        "phi_max = (1.0 - margin) * a.phi_sat",
+        "q[P_LNK2] = math.log(p[P_K2])",
+    ],
+)
 def test_the_patterns_leave_other_code_alone(code):
     assert not GAP_DENOMINATOR.search(code) and not SATURATION.search(code)
 

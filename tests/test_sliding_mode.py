@@ -28,7 +28,13 @@ from softlanding.control import (
     simulate_closed_loop_reference,
     switching_law,
 )
-from softlanding.design import Operation, PiecewiseQuinticTrajectory, TabulatedTrajectory, quintic_coefficients, quintic_cycle
+from softlanding.design import (
+    Operation,
+    PiecewiseQuinticTrajectory,
+    TabulatedTrajectory,
+    quintic_coefficients,
+    quintic_cycle,
+)
 from softlanding.errors import ParameterError
 from softlanding.model import core_mmf_fk, gap_reluctance, gap_reluctance_d1, magnetic_force, passive_force
 from softlanding.sim import simulate
@@ -47,7 +53,7 @@ def f_v(a, z, v, phi):
 def f_phi(a, z, phi):
     """Flux drift of (2.13) with u = 0: −R Θ / (N² + R k_eddy), Θ = R_g φ + F_c(φ)."""
     th = gap_reluctance(z, a.R_g0, a.dR_g0, a.k1, a.k2) * phi + core_mmf_fk(phi, a.R_c0, a.phi_sat)
-    return -a.R * th / (a.N ** 2 + a.R * a.k_eddy)
+    return -a.R * th / (a.N**2 + a.R * a.k_eddy)
 
 
 def phi_by_root(a, z, v, acc):
@@ -81,8 +87,14 @@ def test_quintic_cycle_timeline_and_derivatives():
     assert (br.t_begin, br.t0, br.tf, br.t_end) == pytest.approx((3 * tau / 2, 7 * tau / 4, 11 * tau / 4, 3 * tau))
     assert traj.t_end == pytest.approx(3 * tau)
     # rests are exact, both ends of each motion have v = a = 0 (5.32)
-    for t, z in ((0.0, VALVE.z_max), (mk.t0, VALVE.z_max), (mk.tf, VALVE.z_min), (br.t0, VALVE.z_min),
-                 (br.tf, VALVE.z_max), (3 * tau, VALVE.z_max)):
+    for t, z in (
+        (0.0, VALVE.z_max),
+        (mk.t0, VALVE.z_max),
+        (mk.tf, VALVE.z_min),
+        (br.t0, VALVE.z_min),
+        (br.tf, VALVE.z_max),
+        (3 * tau, VALVE.z_max),
+    ):
         zz, vv, aa, _ = traj.evaluate(t)
         assert isinstance(zz, float)
         assert zz == z and abs(vv) < 1e-12 and abs(aa) < 1e-9
@@ -121,7 +133,7 @@ def test_reference_magnetic_force_matches_finite_differences():
     h = 2e-7
     z = traj.z_ref(TIMES)
     zp, zm = traj.z_ref(TIMES + h), traj.z_ref(TIMES - h)
-    acc = (zp - 2 * z + zm) / h ** 2
+    acc = (zp - 2 * z + zm) / h**2
     vel = (zp - zm) / (2 * h)
     expected = VALVE.m_mov * acc - (VALVE.k_sp * (VALVE.z_sp - z) - VALVE.c_f * vel)
     F = reference_magnetic_force(VALVE, z, traj.v_ref(TIMES), traj.a_ref(TIMES))
@@ -135,8 +147,9 @@ def test_reference_flux_solves_the_force_balance():
     phi = reference_flux(VALVE, z, reference_magnetic_force(VALVE, z, v, a))
     phi_root = np.array([phi_by_root(VALVE, zi, vi, ai) for zi, vi, ai in zip(z, v, a)])
     assert np.allclose(phi, phi_root, rtol=1e-9)
-    assert np.allclose(reference_flux(VALVE, z, reference_magnetic_force(VALVE, z, v, a), sign=-1), -phi_root,
-                       rtol=1e-9)
+    assert np.allclose(
+        reference_flux(VALVE, z, reference_magnetic_force(VALVE, z, v, a), sign=-1), -phi_root, rtol=1e-9
+    )
     # no flux produces a repelling force
     assert np.isnan(reference_flux(VALVE, np.array([1e-3]), np.array([0.1]))).all()
 
@@ -145,7 +158,7 @@ def test_input_gain_and_drift_match_finite_differences():
     traj = quintic_cycle(4e-3, actuator=VALVE)
     z, v, a, _ = traj.evaluate(TIMES)
     phi = np.array([phi_by_root(VALVE, zi, vi, ai) for zi, vi, ai in zip(z, v, a)])
-    B_phi = VALVE.N / (VALVE.N ** 2 + VALVE.R * VALVE.k_eddy)
+    B_phi = VALVE.N / (VALVE.N**2 + VALVE.R * VALVE.k_eddy)
     for zi, vi, pi, Ba, fa in zip(z, v, phi, input_gain(VALVE, z, phi), acceleration_drift(VALVE, z, v, phi)):
         hp, hz, hv = 1e-12, 1e-10, 1e-7
         dfdphi = (f_v(VALVE, zi, vi, pi + hp) - f_v(VALVE, zi, vi, pi - hp)) / (2 * hp)
@@ -153,8 +166,9 @@ def test_input_gain_and_drift_match_finite_differences():
         dfdv = (f_v(VALVE, zi, vi + hv, pi) - f_v(VALVE, zi, vi - hv, pi)) / (2 * hv)
         # (5.8c): B_a = −(∂f_v/∂φ) B_φ ; (5.8b): f_a = ∂f_v/∂x · f(x)
         assert Ba == pytest.approx(-dfdphi * B_phi, rel=1e-6)
-        assert fa == pytest.approx(dfdz * vi + dfdv * f_v(VALVE, zi, vi, pi) + dfdphi * f_phi(VALVE, zi, pi),
-                                   rel=1e-5, abs=1e-3)
+        assert fa == pytest.approx(
+            dfdz * vi + dfdv * f_v(VALVE, zi, vi, pi) + dfdphi * f_phi(VALVE, zi, pi), rel=1e-5, abs=1e-3
+        )
 
 
 def test_reference_voltage_drives_the_reference_flux():
@@ -164,7 +178,7 @@ def test_reference_voltage_drives_the_reference_flux():
     phi = reference_flux(VALVE, z, reference_magnetic_force(VALVE, z, v, a))
     u = reference_voltage(VALVE, z, v, phi, j)
     h = 1e-8
-    B_phi = VALVE.N / (VALVE.N ** 2 + VALVE.R * VALVE.k_eddy)
+    B_phi = VALVE.N / (VALVE.N**2 + VALVE.R * VALVE.k_eddy)
     for t, ui, zi, pi in zip(TIMES, u, z, phi):
         ph = [phi_by_root(VALVE, *traj.evaluate(t + s * h)[:3]) for s in (-1, 1)]
         dphi = (ph[1] - ph[0]) / (2 * h)
@@ -173,7 +187,8 @@ def test_reference_voltage_drives_the_reference_flux():
     zr, _, _, _ = traj.evaluate(0.0)
     sig = reference_signals(VALVE, traj, times=np.array([0.0]))
     th = gap_reluctance(zr, VALVE.R_g0, VALVE.dR_g0, VALVE.k1, VALVE.k2) * sig["phi_ref"][0] + core_mmf_fk(
-        sig["phi_ref"][0], VALVE.R_c0, VALVE.phi_sat)
+        sig["phi_ref"][0], VALVE.R_c0, VALVE.phi_sat
+    )
     assert sig["u_ref"][0] == pytest.approx(VALVE.R * th / VALVE.N, rel=1e-9)
 
 
@@ -186,8 +201,13 @@ def test_reference_voltage_reproduces_the_trajectory_in_open_loop(kind):
     op = [o for o in traj.operations if o.kind == kind][0]
     t = np.linspace(op.t0, op.tf, 4001)
     sig = reference_signals(VALVE, traj, times=t)
-    r = simulate(VALVE, piecewise_linear(t - op.t0, sig["u_ref"]), initial_state=(op.z0, 0.0, sig["phi_ref"][0], 0.0),
-                 t_end=op.tf - op.t0, rtol=1e-10)
+    r = simulate(
+        VALVE,
+        piecewise_linear(t - op.t0, sig["u_ref"]),
+        initial_state=(op.z0, 0.0, sig["phi_ref"][0], 0.0),
+        t_end=op.tf - op.t0,
+        rtol=1e-10,
+    )
     err = np.abs(r.position - traj.z_ref(r.time + op.t0))
     assert err.max() < 1e-4 * STROKE
     assert abs(r.position[-1] - op.zf) < 1e-4 * STROKE
@@ -203,7 +223,7 @@ def test_bound_reproduces_the_thesis():
     assert b4.u_max_required > b5.u_max_required
     # (5.38)-(5.41) by hand: max|v_ref| = 15/8 h/τ, max|a_ref| = 10/√3 h/τ², corrected pairing of (5.39)
     h, tau = STROKE, 4e-3
-    eps = 6000.0 * 0.1 * (10 / math.sqrt(3) * h / tau ** 2) + 9e6 * 0.1 * (15 / 8 * h / tau)
+    eps = 6000.0 * 0.1 * (10 / math.sqrt(3) * h / tau**2) + 9e6 * 0.1 * (15 / 8 * h / tau)
     assert b4.eps_max == pytest.approx(eps, rel=1e-6)
     assert b4.u_max_required == pytest.approx(b4.max_abs_u_ref + (b4.eps_max + 1e5) / b4.min_abs_Ba, rel=1e-12)
     # the extrema agree with a dense evaluation of the reference signals
@@ -236,8 +256,14 @@ def test_monte_carlo_worst_case():
     worst = mc["worst_parameters"]
     assert set(worst) == set(mc["fields"])
     assert all(abs(worst[f] / getattr(VALVE, f) - 1.0) <= 0.05 for f in worst)
-    direct = convergence_bound(VALVE.with_overrides(**worst), traj, n_points=2001, refine=False,
-                               v_err_max=mc["nominal"]["v_err_max"], a_err_max=mc["nominal"]["a_err_max"]).u_max_required
+    direct = convergence_bound(
+        VALVE.with_overrides(**worst),
+        traj,
+        n_points=2001,
+        refine=False,
+        v_err_max=mc["nominal"]["v_err_max"],
+        a_err_max=mc["nominal"]["a_err_max"],
+    ).u_max_required
     assert max(direct, nominal) == pytest.approx(mc["u_max_required"], rel=1e-12)
     assert mc["quantiles"]["50%"] <= mc["quantiles"]["99%"] <= mc["u_max_required"]
     with pytest.raises(ParameterError, match="n_samples"):
@@ -297,14 +323,15 @@ def test_closed_loop_1mhz_tracks_and_lands_softly(loop_1mhz):
 def test_making_hover_gap_matches_the_sampling_analysis(loop_1mhz):
     """Without the landing extension the making ends hovering at z̃ = T_s f_a(x_hold) / (ρ₁ρ₂) above z_min."""
     r = loop_1mhz
-    phi_hold = reference_flux(VALVE, np.array([VALVE.z_min]),
-                              reference_magnetic_force(VALVE, np.array([VALVE.z_min]), 0.0, 0.0))
+    phi_hold = reference_flux(
+        VALVE, np.array([VALVE.z_min]), reference_magnetic_force(VALVE, np.array([VALVE.z_min]), 0.0, 0.0)
+    )
     f_a = acceleration_drift(VALVE, np.array([VALVE.z_min]), np.array([0.0]), phi_hold)[0]
     mk = r.trajectory.operations[0]
     late = (r.time > mk.tf + 0.25e-3) & (r.time < mk.t_end)
     gap = np.mean(r.position[late]) - VALVE.z_min
     assert r.landing("making") is None
-    assert gap == pytest.approx(1e-6 * f_a / 3000.0 ** 2, rel=0.05)
+    assert gap == pytest.approx(1e-6 * f_a / 3000.0**2, rel=0.05)
     assert np.mean(r.surface[late[:-1]]) == pytest.approx(1e-6 * f_a, rel=0.05)
 
 
@@ -345,7 +372,7 @@ def test_compiled_loop_matches_the_scipy_loop():
     assert n > 0.9 * fast.time.size, f"decisions differ from t = {fast.time[n]:.6g} s"
     assert np.max(np.abs(fast.position[:n] - slow.position[:n])) < 1e-9
     assert np.max(np.abs(fast.flux[:n] - slow.flux[:n])) < 1e-11
-    assert np.allclose(fast.surface[:n - 1], slow.surface[:n - 1], rtol=1e-5, atol=1e-2)
+    assert np.allclose(fast.surface[: n - 1], slow.surface[: n - 1], rtol=1e-5, atol=1e-2)
     # every operation that lands before the first flipped decision is compared (measured here: no
     # decision flips, equivalent velocities agree to 1.3e-5 making, 1.1e-6 breaking); the making
     # always has its impacts before a flip
@@ -354,17 +381,23 @@ def test_compiled_loop_matches_the_scipy_loop():
     for kind in ("making", "breaking"):
         cs = fast.operation_contacts(kind)
         if cs and max(c.time for c in cs) < t_flip:
-            assert fast.equivalent_contact_velocity(kind) == pytest.approx(slow.equivalent_contact_velocity(kind),
-                                                                           rel=1e-4, abs=1e-6)
+            assert fast.equivalent_contact_velocity(kind) == pytest.approx(
+                slow.equivalent_contact_velocity(kind), rel=1e-4, abs=1e-6
+            )
             compared.append(kind)
     assert "making" in compared
 
 
 # ----------------------------------------------------------------------------- bad input
-@pytest.mark.parametrize("kwargs, name", [
-    ({"u_max": 0.0}, "u_max"), ({"u_max": -5.0}, "u_max"), ({"u_max": 50.0, "rho1": 0.0}, "rho1"),
-    ({"u_max": 50.0, "rho2": -1.0}, "rho2"),
-])
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        ({"u_max": 0.0}, "u_max"),
+        ({"u_max": -5.0}, "u_max"),
+        ({"u_max": 50.0, "rho1": 0.0}, "rho1"),
+        ({"u_max": 50.0, "rho2": -1.0}, "rho2"),
+    ],
+)
 def test_bad_controller_arguments(kwargs, name):
     with pytest.raises(ParameterError, match=name):
         SlidingModeController(**kwargs)
@@ -415,8 +448,20 @@ def _cli():
 def test_cli_convergence_and_simulate(tmp_path):
     runner = CliRunner()
     app = _cli()
-    r = runner.invoke(app, ["smc", "convergence", "--actuator", "thesis-table-3.1", "--set", "z_max=1.4e-3",
-                            "--tau-mov", "4e-3", "--json"])
+    r = runner.invoke(
+        app,
+        [
+            "smc",
+            "convergence",
+            "--actuator",
+            "thesis-table-3.1",
+            "--set",
+            "z_max=1.4e-3",
+            "--tau-mov",
+            "4e-3",
+            "--json",
+        ],
+    )
     assert r.exit_code == 0, r.output
     out = json.loads(r.output)
     assert {"u_max_required", "feasible", "max_abs_u_ref", "min_abs_Ba"} <= out.keys()
@@ -441,19 +486,22 @@ def test_cli_sweep_json_and_plot(tmp_path):
     assert fig.stat().st_size > 1000
 
 
-@pytest.mark.parametrize("args, word", [
-    (["simulate", "--u-max", "0"], "--u-max"),
-    (["simulate", "--u-max", "-3"], "--u-max"),
-    (["simulate", "--sample-rate", "100"], "--sample-rate"),
-    (["simulate", "--rho1", "0"], "rho1"),
-    (["sweep", "--periods", "1e-6,5e-3"], "--periods"),
-    (["sweep", "--periods", "1e-6,abc"], "--periods"),
-    (["sweep", "--u-max", "0"], "--u-max"),
-    (["convergence", "--tau-mov", "0"], "--tau-mov"),
-    (["convergence", "--tau-mov", "4e-3", "--set", "m_mov=-1"], "m_mov"),
-    (["convergence", "--tau-mov", "4e-3", "--eta", "-1"], "eta"),
-    (["convergence", "--tau-mov", "4e-3", "--rho2", "0"], "rho2"),
-])
+@pytest.mark.parametrize(
+    "args, word",
+    [
+        (["simulate", "--u-max", "0"], "--u-max"),
+        (["simulate", "--u-max", "-3"], "--u-max"),
+        (["simulate", "--sample-rate", "100"], "--sample-rate"),
+        (["simulate", "--rho1", "0"], "rho1"),
+        (["sweep", "--periods", "1e-6,5e-3"], "--periods"),
+        (["sweep", "--periods", "1e-6,abc"], "--periods"),
+        (["sweep", "--u-max", "0"], "--u-max"),
+        (["convergence", "--tau-mov", "0"], "--tau-mov"),
+        (["convergence", "--tau-mov", "4e-3", "--set", "m_mov=-1"], "m_mov"),
+        (["convergence", "--tau-mov", "4e-3", "--eta", "-1"], "eta"),
+        (["convergence", "--tau-mov", "4e-3", "--rho2", "0"], "rho2"),
+    ],
+)
 def test_cli_bad_input_is_one_line(args, word):
     r = CliRunner().invoke(_cli(), ["smc", *args])
     assert r.exit_code == 2
@@ -465,7 +513,10 @@ def test_cli_fresh_process_entry_point():
     import subprocess
     import sys
 
-    p = subprocess.run([sys.executable, "-m", "softlanding.cli", "smc", "convergence", "--tau-mov", "4e-3",
-                        "--eta", "0"], capture_output=True, text=True)
+    p = subprocess.run(
+        [sys.executable, "-m", "softlanding.cli", "smc", "convergence", "--tau-mov", "4e-3", "--eta", "0"],
+        capture_output=True,
+        text=True,
+    )
     assert p.returncode == 2, p.stderr
     assert p.stderr.count("\n") == 1 and "eta" in p.stderr and "Traceback" not in p.stderr

@@ -43,9 +43,22 @@ def _sampled_signal(period=2e-6):
 
 def _run(valve, t, v, interp, rtol, atol, stop=L.STOP_NEVER, record=False):
     p = pack_parameters(valve)
-    inp = L.kernel_input(model=L.MODEL_FK, input_kind=L.INPUT_VOLTAGE, p=p, times=t, values=v, interp=interp,
-                         t_end=8e-3, y0=np.array([valve.z_max, 0.0, 0.0, 0.0]), mech0=L.MECH_UPPER, diode=True,
-                         rtol=rtol, atol=atol, record=record, stop_at_rest=stop)
+    inp = L.kernel_input(
+        model=L.MODEL_FK,
+        input_kind=L.INPUT_VOLTAGE,
+        p=p,
+        times=t,
+        values=v,
+        interp=interp,
+        t_end=8e-3,
+        y0=np.array([valve.z_max, 0.0, 0.0, 0.0]),
+        mech0=L.MECH_UPPER,
+        diode=True,
+        rtol=rtol,
+        atol=atol,
+        record=record,
+        stop_at_rest=stop,
+    )
     return integrator.integrate(inp)
 
 
@@ -93,13 +106,34 @@ def test_collinear_knots_cost_no_steps(valve):
 
 def test_zero_order_hold_and_linear_unchanged_by_the_fifth_tolerance(valve):
     with pytest.raises(SimulationError, match="atol"):
-        L.kernel_input(model=L.MODEL_FK, input_kind=L.INPUT_VOLTAGE, p=pack_parameters(valve), times=[0.0], values=[1.0],
-                       interp=L.INTERP_LINEAR, t_end=1e-3, y0=np.zeros(4), mech0=L.MECH_UPPER, rtol=1e-6,
-                       atol=np.ones(5))
+        L.kernel_input(
+            model=L.MODEL_FK,
+            input_kind=L.INPUT_VOLTAGE,
+            p=pack_parameters(valve),
+            times=[0.0],
+            values=[1.0],
+            interp=L.INTERP_LINEAR,
+            t_end=1e-3,
+            y0=np.zeros(4),
+            mech0=L.MECH_UPPER,
+            rtol=1e-6,
+            atol=np.ones(5),
+        )
     with pytest.raises(SimulationError, match="stop_at_rest"):
-        L.kernel_input(model=L.MODEL_FK, input_kind=L.INPUT_VOLTAGE, p=pack_parameters(valve), times=[0.0], values=[1.0],
-                       interp=L.INTERP_LINEAR, t_end=1e-3, y0=np.zeros(4), mech0=L.MECH_UPPER, rtol=1e-6,
-                       atol=1e-9, stop_at_rest=3)
+        L.kernel_input(
+            model=L.MODEL_FK,
+            input_kind=L.INPUT_VOLTAGE,
+            p=pack_parameters(valve),
+            times=[0.0],
+            values=[1.0],
+            interp=L.INTERP_LINEAR,
+            t_end=1e-3,
+            y0=np.zeros(4),
+            mech0=L.MECH_UPPER,
+            rtol=1e-6,
+            atol=1e-9,
+            stop_at_rest=3,
+        )
 
 
 @pytest.mark.parametrize("operation", ["making", "breaking"])
@@ -123,9 +157,22 @@ def test_settled_stop_gives_the_outputs_of_the_full_run(valve, operation):
             mech0 = np.full(n, L.MECH_LOWER)
         out = {}
         for stop in (L.STOP_NEVER, L.STOP_SETTLED):
-            inp = L.kernel_input(model=L.MODEL_FK, input_kind=L.INPUT_VOLTAGE, p=P[0], times=t, values=v,
-                                 interp=L.INTERP_PREVIOUS, t_end=10e-3, y0=Y0[0], mech0=int(mech0[0]), diode=True,
-                                 rtol=1e-7, atol=atol, record=False, stop_at_rest=stop)
+            inp = L.kernel_input(
+                model=L.MODEL_FK,
+                input_kind=L.INPUT_VOLTAGE,
+                p=P[0],
+                times=t,
+                values=v,
+                interp=L.INTERP_PREVIOUS,
+                t_end=10e-3,
+                y0=Y0[0],
+                mech0=int(mech0[0]),
+                diode=True,
+                rtol=1e-7,
+                atol=atol,
+                record=False,
+                stop_at_rest=stop,
+            )
             out[stop] = integrator.integrate_rows(inp, P, Y0, mech0, max_contacts=64)
         a, b = out[L.STOP_NEVER], out[L.STOP_SETTLED]
         np.testing.assert_array_equal(a.n_contacts, b.n_contacts)

@@ -52,21 +52,23 @@ def test_2_50_reversible_path_keeps_the_irreversible_magnetization():
 
     def printed(B, M):
         Be = B - MU0 * (1.0 - alpha) * M
-        dM_dBe = c * M_sat * langevin(Be / b) / Be          # (2.50) as printed, irreversible term off
+        dM_dBe = c * M_sat * langevin(Be / b) / Be  # (2.50) as printed, irreversible term off
         return dM_dBe / (1.0 + MU0 * (1.0 - alpha) * dM_dBe)
 
-    for x0 in (1.0, 2.0, 4.0):                              # B_e/b at the start
+    for x0 in (1.0, 2.0, 4.0):  # B_e/b at the start
         M_an0 = M_sat * langevin(x0)
-        M_irr0 = M_an0 - 0.05 * M_sat                        # lagging: inactive while B decreases
+        M_irr0 = M_an0 - 0.05 * M_sat  # lagging: inactive while B decreases
         M0 = (1.0 - c) * M_irr0 + c * M_an0
         B0 = x0 * b + MU0 * (1.0 - alpha) * M0
         Bs = np.linspace(B0, B0 - 0.02, 41)
         drift = {}
-        for label, rate in (("used", lambda B, y: [ja_dM_dB(B, y[0], -1.0, M_sat, b, c, kappa, alpha)]),
-                            ("printed", lambda B, y: [printed(B, y[0])])):
+        for label, rate in (
+            ("used", lambda B, y: [ja_dM_dB(B, y[0], -1.0, M_sat, b, c, kappa, alpha)]),
+            ("printed", lambda B, y: [printed(B, y[0])]),
+        ):
             M = solve_ivp(rate, (Bs[0], Bs[-1]), [M0], rtol=1e-12, atol=1e-3, dense_output=True).sol(Bs)[0]
             M_an = _anhysteretic(Bs, M, M_sat, b, alpha)
-            assert np.all(M_an > M_irr0)                     # the irreversible term stayed off
+            assert np.all(M_an > M_irr0)  # the irreversible term stayed off
             drift[label] = np.max(np.abs((M - c * M_an) / (1.0 - c) - M_irr0)) / M_sat
         assert drift["used"] < 1e-8, (x0, drift)
         assert drift["printed"] > 3e-3, (x0, drift)
@@ -90,7 +92,7 @@ def test_2_47_irreversible_magnetization_waits_for_the_anhysteretic_after_a_reve
         M = B / MU0 - F_c / l_c
         x = (B - MU0 * (1.0 - alpha) * M) / b
         M_an, dM_an = M_sat * langevin(x), M_sat / b * langevin_d1(x)
-        dM_irr = direction * (M_an - (M - c * M_an) / (1.0 - c)) / (MU0 * kappa)   # (2.47) as printed
+        dM_irr = direction * (M_an - (M - c * M_an) / (1.0 - c)) / (MU0 * kappa)  # (2.47) as printed
         dM_dBe = (1.0 - c) * dM_irr + c * dM_an
         return (1.0 / MU0 - dM_dBe / (1.0 + MU0 * (1.0 - alpha) * dM_dBe)) * l_c / A_c
 
@@ -106,11 +108,19 @@ def test_2_47_irreversible_magnetization_waits_for_the_anhysteretic_after_a_reve
     for phi_max in (0.8e-5, 1.5e-5):
         drift = {}
         for label, rate in (("guarded", guarded), ("unguarded", unguarded)):
-            up = solve_ivp(lambda p, y: [rate(p, y[0], 1.0)], (0.0, phi_max), [0.0], rtol=1e-10, atol=1e-6,
-                           max_step=phi_max / 400)
+            up = solve_ivp(
+                lambda p, y: [rate(p, y[0], 1.0)], (0.0, phi_max), [0.0], rtol=1e-10, atol=1e-6, max_step=phi_max / 400
+            )
             phis = np.linspace(phi_max, -phi_max, 2001)
-            down = solve_ivp(lambda p, y: [rate(p, y[0], -1.0)], (phi_max, -phi_max), [up.y[0, -1]], rtol=1e-10,
-                             atol=1e-6, max_step=phi_max / 200, dense_output=True).sol(phis)[0]
+            down = solve_ivp(
+                lambda p, y: [rate(p, y[0], -1.0)],
+                (phi_max, -phi_max),
+                [up.y[0, -1]],
+                rtol=1e-10,
+                atol=1e-6,
+                max_step=phi_max / 200,
+                dense_output=True,
+            ).sol(phis)[0]
             M_irr, M_an = irreversible(phis, down)
             first_crossing = int(np.argmax(M_an < M_irr))
             assert first_crossing > 10
@@ -131,7 +141,7 @@ def test_2_93_spring_pushes_towards_the_open_stop():
         assert a.z_sp > a.z_max, name
         for z in np.linspace(a.z_min, a.z_max, 11):
             assert passive_force(z, 0.0, a.k_sp, a.z_sp, a.c_f, a.f_coulomb) > 0.0, (name, z)
-            assert a.k_sp * (z - a.z_sp) < 0.0                 # (2.93) as printed
+            assert a.k_sp * (z - a.z_sp) < 0.0  # (2.93) as printed
 
 
 def test_table_2_4a_core_reluctance_lets_the_core_saturate():
@@ -147,10 +157,10 @@ def test_table_2_4a_core_reluctance_lets_the_core_saturate():
     for volts in (1.0, 9.0):
         i = volts / a.R
         used = flux_from_current_fk(i, a.N, Rg, a.R_c0, a.phi_sat) / a.phi_sat
-        literal = flux_from_current_fk(i, a.N, Rg, a.R_c0 * a.N ** 2, a.phi_sat) / a.phi_sat
+        literal = flux_from_current_fk(i, a.N, Rg, a.R_c0 * a.N**2, a.phi_sat) / a.phi_sat
         assert 0.1 < used < 0.95, (volts, used)
         assert literal < 1e-5, (volts, literal)
-    assert 0.5 < (a.R_c0 / a.N ** 2) / 1.75 < 2.0
+    assert 0.5 < (a.R_c0 / a.N**2) / 1.75 < 2.0
 
 
 # ------------------------------------------------------------------------------- Chapter 3
@@ -172,7 +182,7 @@ def test_table_3_1_k_eddy_reproduces_the_section_5_3_2_impacts():
         r = simulate(printed, 50.0 if op == "making" else 0.0, operation=op, t_end=15e-3)
         assert not r.contacts, op
     Rg = gap_reluctance(valve.z_max, valve.R_g0, valve.dR_g0, valve.k1, valve.k2)
-    tau = [(valve.N ** 2 + valve.R * k) / (valve.R * (Rg + valve.R_c0)) for k in (valve.k_eddy, 1630e3)]
+    tau = [(valve.N**2 + valve.R * k) / (valve.R * (Rg + valve.R_c0)) for k in (valve.k_eddy, 1630e3)]
     assert tau[0] == pytest.approx(0.69e-3, rel=0.02) and tau[1] == pytest.approx(38e-3, rel=0.02)
 
 
@@ -185,7 +195,7 @@ def test_table_3_3_energy_is_the_electrical_energy():
     from softlanding.design.optimal import solve_optimal
 
     valve = preset("thesis-table-3.1")
-    table = {"making": (0.0467, 0.0524), "breaking": (0.0298, 0.0355)}   # Table 3.3, EOS and POS [J]
+    table = {"making": (0.0467, 0.0524), "breaking": (0.0298, 0.0355)}  # Table 3.3, EOS and POS [J]
     for op, (eos_ref, pos_ref) in table.items():
         eos, pos = solve_optimal(valve, op, "eos"), solve_optimal(valve, op, "pos")
         assert pos.energy / eos.energy == pytest.approx(pos_ref / eos_ref, rel=0.02), op
@@ -209,8 +219,8 @@ def test_6_13_flux_transition_settles_at_ohms_law():
     lam_printed = 0.0
     for _ in range(3000):
         K.transition(K.VARIANT_FULL, 1, x, v, p, xo, F)
-        x = np.array([0.0, 0.0, xo[2], 0.0, 0.0])              # keep the armature on the stop
+        x = np.array([0.0, 0.0, xo[2], 0.0, 0.0])  # keep the armature on the stop
         if lam_printed < m.lambda_sat:
-            lam_printed += Ts * (v + m.R * float(m.current(0.0, lam_printed, 0.0)))   # (6.13) as printed
+            lam_printed += Ts * (v + m.R * float(m.current(0.0, lam_printed, 0.0)))  # (6.13) as printed
     assert float(m.current(0.0, x[2], 0.0)) == pytest.approx(v / m.R, rel=1e-9)
     assert lam_printed >= m.lambda_sat

@@ -55,8 +55,15 @@ def tutorial_run(tmp_path_factory):
 def test_every_block_runs_and_makes_its_files(tutorial_run):
     work, outputs = tutorial_run
     assert len(outputs) >= 15
-    for name in ("my-valve.toml", "gap.csv", "record.csv", "awg-making.csv", "awg-breaking.csv",
-                 "session.sqlite", "motion.csv"):
+    for name in (
+        "my-valve.toml",
+        "gap.csv",
+        "record.csv",
+        "awg-making.csv",
+        "awg-breaking.csv",
+        "session.sqlite",
+        "motion.csv",
+    ):
         assert (work / name).stat().st_size > 0, name
     for fig in ("core-fit.png", "pos-making.png", "r2r-session.png"):
         assert (work / fig).stat().st_size > 10_000, fig

@@ -9,6 +9,7 @@ import pytest
 from typer.testing import CliRunner
 
 from softlanding.cli import app
+
 W = importlib.import_module("softlanding.cli.warmup")  # the module (softlanding.cli.warmup is also the command)
 
 
@@ -40,8 +41,9 @@ def test_cold_cache_notice_goes_to_a_terminal_only(tmp_path, monkeypatch, capsys
 
 def test_warmup_runs_every_group_and_lists_the_times(monkeypatch):
     done = []
-    monkeypatch.setattr(W, "_steps", lambda: [("first group", lambda: done.append(1)),
-                                              ("second group", lambda: done.append(2))])
+    monkeypatch.setattr(
+        W, "_steps", lambda: [("first group", lambda: done.append(1)), ("second group", lambda: done.append(2))]
+    )
     r = CliRunner().invoke(app, ["warmup", "--quiet"])
     assert r.exit_code == 0, r.output
     assert done == [1, 2] and "first group" in r.output and "2 groups of kernels" in r.output

@@ -13,17 +13,17 @@ import sys
 from pathlib import Path
 
 DATASHEET = {
-    "m_mov": 2.1e-3,      # kg, weighed with the spring seat (true 2.2e-3)
-    "k_sp": 85.0,         # N/m, spring maker's nominal (true 90)
-    "z_sp": 1.5e-2,       # m, spring rest position from the drawing
-    "c_f": 1.0,           # N s/m, a guess (true 1.1)
-    "z_min": 3.0e-4,      # m, residual gap of the drawing
-    "z_max": 1.2e-3,      # m, stroke stop of the drawing
-    "R": 36.5,            # Ohm, measured at room temperature (true 36)
-    "N": 1000,            # turns, coil maker
-    "k_eddy": 1000.0,     # 1/Ohm, a guess from a similar valve (true 1200)
-    "u_min": -40.0,       # V, driver
-    "u_max": 40.0,        # V, driver
+    "m_mov": 2.1e-3,  # kg, weighed with the spring seat (true 2.2e-3)
+    "k_sp": 85.0,  # N/m, spring maker's nominal (true 90)
+    "z_sp": 1.5e-2,  # m, spring rest position from the drawing
+    "c_f": 1.0,  # N s/m, a guess (true 1.1)
+    "z_min": 3.0e-4,  # m, residual gap of the drawing
+    "z_max": 1.2e-3,  # m, stroke stop of the drawing
+    "R": 36.5,  # Ohm, measured at room temperature (true 36)
+    "N": 1000,  # turns, coil maker
+    "k_eddy": 1000.0,  # 1/Ohm, a guess from a similar valve (true 1200)
+    "u_min": -40.0,  # V, driver
+    "u_max": 40.0,  # V, driver
 }
 
 

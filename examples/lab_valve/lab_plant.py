@@ -27,9 +27,15 @@ def main() -> None:
         if msg["type"] == "hello":
             print(json.dumps({"type": "hello", "protocol": 1, "device": TRUE.name}), flush=True)
         elif msg["type"] == "apply":
-            inp = CommutationInput(msg["operation"], msg["quantity"], np.asarray(msg["time"], float),
-                                   np.asarray(msg["value"], float), msg["interpolation"], float(msg["t_end"]),
-                                   float(msg.get("hold", 0.0)))
+            inp = CommutationInput(
+                msg["operation"],
+                msg["quantity"],
+                np.asarray(msg["time"], float),
+                np.asarray(msg["value"], float),
+                msg["interpolation"],
+                float(msg["t_end"]),
+                float(msg.get("hold", 0.0)),
+            )
             ev = plant.evaluate(int(msg["commutation"]), inp)
             print(json.dumps({"type": "result", "cost": ev.cost}), flush=True)
         elif msg["type"] == "close":

@@ -22,8 +22,15 @@ def main(out: str, seed: int = 0, relative_noise: float = 5e-4) -> None:
     rng = np.random.default_rng(seed)
     R = R * (1 + relative_noise * rng.standard_normal(z.size))
     dR = dR * (1 + relative_noise * rng.standard_normal(z.size))
-    write_gap_table_csv(out, GapTable(z, R, dR, {"description": "lab valve gap table (synthetic FEM)",
-                                                 "relative_noise": relative_noise, "seed": seed}))
+    write_gap_table_csv(
+        out,
+        GapTable(
+            z,
+            R,
+            dR,
+            {"description": "lab valve gap table (synthetic FEM)", "relative_noise": relative_noise, "seed": seed},
+        ),
+    )
     print(f"wrote {out}")
 
 

@@ -54,9 +54,22 @@ import numpy as np
 
 from .errors import SignalError
 
-__all__ = ["COLUMNS", "CONTACT_STATES", "OPTIONAL", "REQUIRED", "SI_UNIT", "Record", "RecordError", "motion_runs",
-           "read_record", "read_record_csv", "read_record_hdf5", "write_record", "write_record_csv",
-           "write_record_hdf5"]
+__all__ = [
+    "COLUMNS",
+    "CONTACT_STATES",
+    "OPTIONAL",
+    "REQUIRED",
+    "SI_UNIT",
+    "Record",
+    "RecordError",
+    "motion_runs",
+    "read_record",
+    "read_record_csv",
+    "read_record_hdf5",
+    "write_record",
+    "write_record_csv",
+    "write_record_hdf5",
+]
 
 REQUIRED = ("time", "voltage", "current")
 OPTIONAL = ("position", "contact", "audio")
@@ -71,9 +84,20 @@ SCALE = {
     "audio": {"-": 1.0, "": 1.0, "1": 1.0, "V": 1.0},
 }
 #: Column names also accepted in a header (the legacy estimation reader's aliases).
-ALIASES = {"t": "time", "time_s": "time", "v_coil": "voltage", "u": "voltage", "voltage_v": "voltage",
-           "i": "current", "i_coil": "current", "current_a": "current", "q": "contact", "contact_state": "contact",
-           "z": "position", "position_m": "position"}
+ALIASES = {
+    "t": "time",
+    "time_s": "time",
+    "v_coil": "voltage",
+    "u": "voltage",
+    "voltage_v": "voltage",
+    "i": "current",
+    "i_coil": "current",
+    "current_a": "current",
+    "q": "contact",
+    "contact_state": "contact",
+    "z": "position",
+    "position_m": "position",
+}
 #: Units of the extra columns that :meth:`softlanding.sim.result.SimulationResult.to_record` writes.
 EXTRA_UNITS = {"velocity": "m/s", "flux": "Wb", "flux_linkage": "Wb", "core_mmf": "A", "mode": "-"}
 #: Contact state q of (6.9) / Fig. 2.3.
@@ -172,8 +196,9 @@ class Record:
         if arr.ndim == 2 and 1 in arr.shape:
             arr = arr.ravel()
         if arr.ndim != 1:
-            raise RecordError(f"{self._name}: column '{col}' must be one-dimensional (one value per sample), "
-                              f"got shape {arr.shape}")
+            raise RecordError(
+                f"{self._name}: column '{col}' must be one-dimensional (one value per sample), got shape {arr.shape}"
+            )
         return np.ascontiguousarray(arr)
 
     # ----------------------------------------------------------------- basic properties
@@ -205,29 +230,37 @@ class Record:
         for col in self.columns():
             a = self._column(col)
             if a.shape != (n,):
-                raise RecordError(f"{self._name}: column '{col}' has {a.size} rows but 'time' has {n}; every column "
-                                  "needs one value per sample")
+                raise RecordError(
+                    f"{self._name}: column '{col}' has {a.size} rows but 'time' has {n}; every column "
+                    "needs one value per sample"
+                )
             bad = np.flatnonzero(~np.isfinite(a))
             if bad.size:
                 k = int(bad[0])
                 at = f" (t = {self.time[k]:.9g} s)" if col != "time" else ""
-                raise RecordError(f"{self._name}: column '{col}' has {bad.size} non-finite value(s) (NaN or inf), "
-                                  f"the first at row {k}{at}; fill or remove them")
+                raise RecordError(
+                    f"{self._name}: column '{col}' has {bad.size} non-finite value(s) (NaN or inf), "
+                    f"the first at row {k}{at}; fill or remove them"
+                )
         if n < 2:
             raise RecordError(f"{self._name}: {n} sample(s); a record needs at least 2")
         t = self.time
         bad = np.flatnonzero(np.diff(t) <= 0)
         if bad.size:
             j = int(bad[0]) + 1
-            raise RecordError(f"{self._name}: column 'time' must increase strictly, but row {j} has t = {t[j]:.9g} s "
-                              f"after t = {t[j - 1]:.9g} s; sort the rows and remove duplicates")
+            raise RecordError(
+                f"{self._name}: column 'time' must increase strictly, but row {j} has t = {t[j]:.9g} s "
+                f"after t = {t[j - 1]:.9g} s; sort the rows and remove duplicates"
+            )
         if self.contact is not None and self.contact.dtype.kind != "i":
             q = self.contact
-            bad = np.flatnonzero((q != np.round(q)) | (np.abs(q) > 2.0 ** 53))
+            bad = np.flatnonzero((q != np.round(q)) | (np.abs(q) > 2.0**53))
             if bad.size:
                 k = int(bad[0])
-                raise RecordError(f"{self._name}: column 'contact' has the value {q[k]:g} at row {k} "
-                                  f"(t = {t[k]:.9g} s); the contact state is a small whole number: {self._states()}")
+                raise RecordError(
+                    f"{self._name}: column 'contact' has the value {q[k]:g} at row {k} "
+                    f"(t = {t[k]:.9g} s); the contact state is a small whole number: {self._states()}"
+                )
             self.contact = q.astype(np.int64)
         return self
 
@@ -255,29 +288,36 @@ class Record:
             raise RecordError(
                 f"{self._name}: column 'time' is not sampled at a constant period: a gap/irregular step of "
                 f"{d[j - 1]:.6g} s between rows {j - 1} and {j} (t = {t[j - 1]:.9g} s), sample period {Ts:.6g} s; "
-                f"{use} needs uniformly sampled records without missing samples: resample to a fixed rate")
+                f"{use} needs uniformly sampled records without missing samples: resample to a fixed rate"
+            )
         return self
 
     def require_contact(self, use: str) -> np.ndarray:
         """The contact column, present and coded as q ∈ {1, 2, 3} (6.9); returned as int64."""
         if self.contact is None:
-            raise RecordError(f"{self._name}: column 'contact' is missing; {use} needs the contact state at every "
-                              f"sample, {self._states()}: add a column 'contact [-]'")
+            raise RecordError(
+                f"{self._name}: column 'contact' is missing; {use} needs the contact state at every "
+                f"sample, {self._states()}: add a column 'contact [-]'"
+            )
         q = self.contact
         bad = np.flatnonzero(~np.isin(q, tuple(CONTACT_STATES)))
         if bad.size:
             k = int(bad[0])
-            raise RecordError(f"{self._name}: column 'contact' has the value {q[k]:g} at row {k} "
-                              f"(t = {self.time[k]:.9g} s); allowed are {self._states()}")
+            raise RecordError(
+                f"{self._name}: column 'contact' has the value {q[k]:g} at row {k} "
+                f"(t = {self.time[k]:.9g} s); allowed are {self._states()}"
+            )
         return q
 
     def require_start_at_rest(self, use: str) -> Record:
         """The first contact state is a stop (q = 1 or 3), so that the initial state (6.51) is known."""
         q = self.require_contact(use)
         if q[0] == 2:
-            raise RecordError(f"{self._name}: column 'contact' starts in motion (q = 2) at row 0; the record must "
-                              "start at rest on a stop (q = 1 or 3) so that the initial state (6.51) is known: "
-                              "start the record before the motion")
+            raise RecordError(
+                f"{self._name}: column 'contact' starts in motion (q = 2) at row 0; the record must "
+                "start at rest on a stop (q = 1 or 3) so that the initial state (6.51) is known: "
+                "start the record before the motion"
+            )
         return self
 
     def require_fixed_position(self, tolerance: float = FIXED_POSITION_TOLERANCE) -> float | None:
@@ -294,19 +334,24 @@ class Record:
             moving = np.flatnonzero(q == 2)
             if moving.size:
                 k = int(moving[0])
-                raise RecordError(f"{self._name}: column 'contact' is 2 (motion) at row {k} (t = {self.time[k]:.9g} s): "
-                                  f"the armature moves, but {use}")
+                raise RecordError(
+                    f"{self._name}: column 'contact' is 2 (motion) at row {k} (t = {self.time[k]:.9g} s): "
+                    f"the armature moves, but {use}"
+                )
             if np.any(q == 1) and np.any(q == 3):
                 k = int(np.flatnonzero(q != q[0])[0])
-                raise RecordError(f"{self._name}: column 'contact' changes from {q[0]} to {q[k]} at row {k} "
-                                  f"(t = {self.time[k]:.9g} s): the armature moves between the stops, but {use}")
+                raise RecordError(
+                    f"{self._name}: column 'contact' changes from {q[0]} to {q[k]} at row {k} "
+                    f"(t = {self.time[k]:.9g} s): the armature moves between the stops, but {use}"
+                )
         z = self.metadata.get("position")
         if z is not None:
             try:
                 z = float(z)
             except (TypeError, ValueError):
-                raise RecordError(f"{self._name}: metadata 'position' = {z!r} is not a number; write it in m, "
-                                  "e.g. '# position = 0.0'") from None
+                raise RecordError(
+                    f"{self._name}: metadata 'position' = {z!r} is not a number; write it in m, e.g. '# position = 0.0'"
+                ) from None
         if self.position is not None:
             p = self.position
             ref = float(p[0]) if z is None else z
@@ -314,10 +359,15 @@ class Record:
             bad = np.flatnonzero(dev > tolerance)
             if bad.size:
                 k = int(bad[0])
-                what = (f"differs from the metadata position {z:g} m" if self.metadata.get("position") is not None
-                        else f"moves from {ref:g} m")
-                raise RecordError(f"{self._name}: column 'position' is {p[k]:g} m at row {k} (t = {self.time[k]:.9g} s) "
-                                  f"and {what} by more than {tolerance:g} m: {use}")
+                what = (
+                    f"differs from the metadata position {z:g} m"
+                    if self.metadata.get("position") is not None
+                    else f"moves from {ref:g} m"
+                )
+                raise RecordError(
+                    f"{self._name}: column 'position' is {p[k]:g} m at row {k} (t = {self.time[k]:.9g} s) "
+                    f"and {what} by more than {tolerance:g} m: {use}"
+                )
             z = ref
         return z
 
@@ -371,7 +421,7 @@ class Record:
 
     def _changing(self, col, run) -> bool:
         """Whether column ``col`` drifts over the rows ``run`` by more than its sample-to-sample noise."""
-        a = getattr(self, col)[run[0]:run[-1] + 1]
+        a = getattr(self, col)[run[0] : run[-1] + 1]
         d = np.abs(np.diff(getattr(self, col)))
         noise = float(np.median(d[d > 0])) if np.any(d > 0) else 0.0
         q = max(a.size // 4, 1)
@@ -388,7 +438,8 @@ class Record:
                 raise RecordError(
                     f"{name}: {int(hit.sum())} samples of column '{col}' are clipped at the acquisition range "
                     f"[{lo:g}, {hi:g}] {SI_UNIT[col]} (the first at row {k}, t = {self.time[k]:g} s); "
-                    "repeat the measurement with a larger range")
+                    "repeat the measurement with a larger range"
+                )
             return
         d = np.abs(np.diff(a))
         typical = float(np.median(d[d > 0])) if np.any(d > 0) else 0.0
@@ -413,7 +464,8 @@ class Record:
                             f"{name}: column '{col}' is stuck at its extreme value {ext:g} {SI_UNIT[col]} for "
                             f"{run.size} samples from row {run[0]} (t = {self.time[run[0]]:g} s), entered by a jump of "
                             f"{jump:g}: the channel looks clipped, which {use} cannot use; repeat the measurement "
-                            "with a larger range (Python: clip_limits= gives the acquisition range instead)")
+                            "with a larger range (Python: clip_limits= gives the acquisition range instead)"
+                        )
 
     def _check_sampling_rate(self, use: str = "identification"):
         """Each large voltage step must be followed by ≥ MIN_SAMPLES_PER_TRANSIENT samples before the
@@ -429,7 +481,7 @@ class Record:
         for s in steps[:20]:
             i0 = i[s]
             j_end = min(i.size - 1, s + 20000)
-            seg = i[s + 1:j_end]
+            seg = i[s + 1 : j_end]
             if seg.size < 4:
                 continue
             # the settled value: mean of the last tenth before the next large step
@@ -439,7 +491,7 @@ class Record:
             if stop - s < 10:
                 counts.append(stop - s)
                 continue
-            tail = i[s + 1 + int(0.9 * (stop - s - 1)):stop]
+            tail = i[s + 1 + int(0.9 * (stop - s - 1)) : stop]
             i_end = float(np.mean(tail))
             if abs(i_end - i0) < 1e-9 + 0.05 * (abs(i).max()):
                 continue
@@ -452,7 +504,8 @@ class Record:
             raise RecordError(
                 f"{self._name}: the sampling rate {self.sampling_rate:g} Hz is too low for the dynamics ({use}): the "
                 f"current covers 63 % of a step response in a median of {np.median(counts):.0f} samples (need at least "
-                f"{MIN_SAMPLES_PER_TRANSIENT}); sample at {self.sampling_rate * factor:.3g} Hz or faster")
+                f"{MIN_SAMPLES_PER_TRANSIENT}); sample at {self.sampling_rate * factor:.3g} Hz or faster"
+            )
 
     # ----------------------------------------------------------------- contact state
     def motion_intervals(self) -> list[tuple[str, int, int]]:
@@ -475,11 +528,20 @@ class Record:
     # ----------------------------------------------------------------- sub-records
     def _subset(self, index, metadata) -> Record:
         n = self.time.size
-        sub: dict[str, Any] = {c: (getattr(self, c)[index].copy() if getattr(self, c) is not None else None) for c in COLUMNS}
-        truth = {k: (v[index].copy() if isinstance(v, np.ndarray) and v.shape == (n,) else v)
-                 for k, v in self.truth.items()}
-        return Record(**sub, metadata=metadata, truth=truth, extra={k: v[index].copy() for k, v in self.extra.items()},
-                      extra_units=dict(self.extra_units), source=self.source)
+        sub: dict[str, Any] = {
+            c: (getattr(self, c)[index].copy() if getattr(self, c) is not None else None) for c in COLUMNS
+        }
+        truth = {
+            k: (v[index].copy() if isinstance(v, np.ndarray) and v.shape == (n,) else v) for k, v in self.truth.items()
+        }
+        return Record(
+            **sub,
+            metadata=metadata,
+            truth=truth,
+            extra={k: v[index].copy() for k, v in self.extra.items()},
+            extra_units=dict(self.extra_units),
+            source=self.source,
+        )
 
     def window(self, t0: float, t1: float) -> Record:
         """The samples with t0 ≤ t ≤ t1 [s]."""
@@ -502,20 +564,26 @@ def _column_name(cell: str, path, *, legacy: bool) -> tuple[str, str | None]:
         name, unit = cell.lower(), None
     else:
         if "[" not in cell or not cell.endswith("]"):
-            raise RecordError(f"{path}: column '{cell}' has no unit; write it as 'name [unit]', e.g. 'time [s]', "
-                              "'voltage [V]', 'current [A]'")
+            raise RecordError(
+                f"{path}: column '{cell}' has no unit; write it as 'name [unit]', e.g. 'time [s]', "
+                "'voltage [V]', 'current [A]'"
+            )
         name, unit = cell[:-1].split("[", 1)
         name, unit = name.strip().lower(), unit.strip()
     name = ALIASES.get(name, name)
     if name in COLUMNS:
         if unit is not None and unit not in SCALE[name]:
-            raise RecordError(f"{path}: unit '{unit}' of column '{name}' is not supported; use one of "
-                              f"{', '.join(u for u in SCALE[name] if u)}")
+            raise RecordError(
+                f"{path}: unit '{unit}' of column '{name}' is not supported; use one of "
+                f"{', '.join(u for u in SCALE[name] if u)}"
+            )
     elif not legacy:
         close = difflib.get_close_matches(name, COLUMNS, n=1, cutoff=0.8)
         if close:
-            raise RecordError(f"{path}: column '{name}' is not a record column; did you mean '{close[0]}'? (rename "
-                              "it; columns other than " + ", ".join(COLUMNS) + " are kept as extra columns)")
+            raise RecordError(
+                f"{path}: column '{name}' is not a record column; did you mean '{close[0]}'? (rename "
+                "it; columns other than " + ", ".join(COLUMNS) + " are kept as extra columns)"
+            )
     return name, unit
 
 
@@ -534,16 +602,19 @@ def _parse_rows(lines, line_numbers, names, path) -> np.ndarray:
     for line, ln in zip(lines, line_numbers):
         fields = next(csv.reader([line]))
         if len(fields) != ncol:
-            raise RecordError(f"{path}, line {ln}: {len(fields)} fields, the header has {ncol} columns "
-                              f"({', '.join(names)})")
+            raise RecordError(
+                f"{path}, line {ln}: {len(fields)} fields, the header has {ncol} columns ({', '.join(names)})"
+            )
         for name, val in zip(names, fields):
             s = val.strip()
             try:
                 float(s)
             except ValueError:
                 what = "an empty field" if not s else f"{val!r}, not a number"
-                raise RecordError(f"{path}, line {ln}: column '{name}' has {what}; every field must be a number "
-                                  "(write NaN rows out of the file)") from None
+                raise RecordError(
+                    f"{path}, line {ln}: column '{name}' has {what}; every field must be a number "
+                    "(write NaN rows out of the file)"
+                ) from None
     raise RecordError(f"{path}: unreadable data rows")  # pragma: no cover - loadtxt and the scan disagree
 
 
@@ -565,8 +636,10 @@ def read_record_csv(path) -> Record:
                 meta[key.strip()] = val
         k += 1
     if k >= len(lines):
-        raise RecordError(f"{path}: no header row; the first line that is not '# key = value' must name the columns, "
-                          "e.g. 'time [s],voltage [V],current [A]'")
+        raise RecordError(
+            f"{path}: no header row; the first line that is not '# key = value' must name the columns, "
+            "e.g. 'time [s],voltage [V],current [A]'"
+        )
     header = next(csv.reader([lines[k]]))
     legacy = not any("[" in c for c in header)
     cols = [_column_name(c, path, legacy=legacy) for c in header]
@@ -581,10 +654,11 @@ def read_record_csv(path) -> Record:
                 raise RecordError(
                     f"{path}: column '{req}' is missing; a header without units is read as the legacy format "
                     f"'time,voltage,current,contact' (SI units), otherwise give every column a unit, e.g. "
-                    f"'time [s],voltage [V],current [A]' (found: {', '.join(names)})")
+                    f"'time [s],voltage [V],current [A]' (found: {', '.join(names)})"
+                )
             raise RecordError(f"{path}: column '{req} [{SI_UNIT[req]}]' is missing (found: {', '.join(names)})")
     rows, numbers = [], []
-    for ln, line in enumerate(lines[k + 1:], start=k + 2):
+    for ln, line in enumerate(lines[k + 1 :], start=k + 2):
         if line.strip() and not line.lstrip().startswith("#"):
             rows.append(line)
             numbers.append(ln)
@@ -600,8 +674,7 @@ def read_record_csv(path) -> Record:
             extra[name] = data[:, j].copy()
             extra_units[name] = "" if unit is None else unit
     columns: dict[str, Any] = {c: arrays.get(c) for c in COLUMNS}
-    return Record(**columns, metadata=meta, extra=extra, extra_units=extra_units,
-                  source=str(path))
+    return Record(**columns, metadata=meta, extra=extra, extra_units=extra_units, source=str(path))
 
 
 def _extra_unit(record: Record, name: str) -> str:
@@ -679,8 +752,10 @@ def read_record_hdf5(path) -> Record:
     except (OSError, KeyError, ValueError, TypeError, RuntimeError) as exc:
         # a truncated or corrupt file, or a dataset that is not numbers
         reason = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
-        raise RecordError(f"{path}: not a readable HDF5 record ({reason}); write it again (the file is damaged "
-                          "or truncated) or export the record as CSV") from None
+        raise RecordError(
+            f"{path}: not a readable HDF5 record ({reason}); write it again (the file is damaged "
+            "or truncated) or export the record as CSV"
+        ) from None
 
 
 def _read_hdf5(h5py, path: Path) -> Record:
@@ -699,22 +774,24 @@ def _read_hdf5(h5py, path: Path) -> Record:
             unit = None if unit is None else (unit.decode() if isinstance(unit, bytes) else str(unit))
             if c in COLUMNS:
                 if unit is None:
-                    raise RecordError(f"{path}: dataset '/{c}' has no 'units' attribute; set it to e.g. "
-                                      f"'{SI_UNIT[c]}'")
+                    raise RecordError(f"{path}: dataset '/{c}' has no 'units' attribute; set it to e.g. '{SI_UNIT[c]}'")
                 if unit not in SCALE[c]:
-                    raise RecordError(f"{path}: unit '{unit}' of dataset '/{c}' is not supported; use one of "
-                                      f"{', '.join(u for u in SCALE[c] if u)}")
+                    raise RecordError(
+                        f"{path}: unit '{unit}' of dataset '/{c}' is not supported; use one of "
+                        f"{', '.join(u for u in SCALE[c] if u)}"
+                    )
                 s = SCALE[c][unit]
                 a = np.asarray(d[()], dtype=float)
                 arrays[c] = a * s if s != 1.0 else a
             else:
                 extra[c] = np.asarray(d[()], dtype=float)
                 extra_units[c] = "" if unit is None else unit
-        meta = {k: (v.decode() if isinstance(v, bytes) else (v.item() if hasattr(v, "item") else v))
-                for k, v in f.attrs.items()}
+        meta = {
+            k: (v.decode() if isinstance(v, bytes) else (v.item() if hasattr(v, "item") else v))
+            for k, v in f.attrs.items()
+        }
     columns: dict[str, Any] = {c: arrays.get(c) for c in COLUMNS}
-    return Record(**columns, metadata=meta, extra=extra, extra_units=extra_units,
-                  source=str(path))
+    return Record(**columns, metadata=meta, extra=extra, extra_units=extra_units, source=str(path))
 
 
 # ----------------------------------------------------------------------------- by extension

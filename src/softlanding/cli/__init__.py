@@ -40,9 +40,12 @@ def _print_version(value: bool) -> None:
 
 
 @app.callback()
-def _options(ctx: typer.Context,
-             version: bool = typer.Option(False, "--version", callback=_print_version, is_eager=True,
-                                          help="Print the version and exit.")) -> None:
+def _options(
+    ctx: typer.Context,
+    version: bool = typer.Option(
+        False, "--version", callback=_print_version, is_eager=True, help="Print the version and exit."
+    ),
+) -> None:
     """Soft-landing control of short-stroke single-coil reluctance actuators (solenoid valves, relays)."""
     cold_cache_notice(ctx.invoked_subcommand)
 

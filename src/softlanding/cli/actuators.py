@@ -9,14 +9,16 @@ import typer
 
 from .common import _echo_json, _load, friendly, set_option
 
-actuators_app = typer.Typer(help="List the built-in actuator presets, or show one with units.",
-                            invoke_without_command=True)
+actuators_app = typer.Typer(
+    help="List the built-in actuator presets, or show one with units.", invoke_without_command=True
+)
 
 
 @actuators_app.callback()
 @friendly
-def actuators_list(ctx: typer.Context,
-                   as_json: bool = typer.Option(False, "--json", help="Print JSON instead of a table.")):
+def actuators_list(
+    ctx: typer.Context, as_json: bool = typer.Option(False, "--json", help="Print JSON instead of a table.")
+):
     """List the built-in presets (named after the thesis tables)."""
     if ctx.invoked_subcommand is not None:
         return
@@ -33,9 +35,11 @@ def actuators_list(ctx: typer.Context,
 
 @actuators_app.command("show")
 @friendly
-def actuators_show(name: str = typer.Argument(..., metavar="NAME_OR_FILE", help="Preset name or TOML file."),
-                   set_: Optional[List[str]] = set_option(),
-                   as_json: bool = typer.Option(False, "--json", help="Print JSON.")):
+def actuators_show(
+    name: str = typer.Argument(..., metavar="NAME_OR_FILE", help="Preset name or TOML file."),
+    set_: Optional[List[str]] = set_option(),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+):
     """Print one parameter set with symbols and SI units."""
     p = _load(name, set_)
     if as_json:
@@ -53,10 +57,12 @@ def actuators_show(name: str = typer.Argument(..., metavar="NAME_OR_FILE", help=
 
 @actuators_app.command("new")
 @friendly
-def actuators_new(out: Path = typer.Option(..., "--out", help="The TOML file to write (not overwritten)."),
-                  name: Optional[str] = typer.Option(None, "--name", help="Actuator name (default: the file stem)."),
-                  description: str = typer.Option("", "--description", help="Free-text description."),
-                  force: bool = typer.Option(False, "--force", help="Replace an existing file.")):
+def actuators_new(
+    out: Path = typer.Option(..., "--out", help="The TOML file to write (not overwritten)."),
+    name: Optional[str] = typer.Option(None, "--name", help="Actuator name (default: the file stem)."),
+    description: str = typer.Option("", "--description", help="Free-text description."),
+    force: bool = typer.Option(False, "--force", help="Replace an existing file."),
+):
     """Write an actuator template: every field with unit, symbol, equation and the models that need it."""
     from ..errors import ParameterError
     from ..model.parameters import actuator_template
@@ -68,5 +74,6 @@ def actuators_new(out: Path = typer.Option(..., "--out", help="The TOML file to 
         out.write_text(text, encoding="utf-8")
     except OSError as exc:
         raise ParameterError(f"{out}: cannot write ({exc.strerror})") from None
-    typer.echo(f"wrote {out}: uncomment and fill the REQUIRED fields (SI units); "
-               f"'softlanding actuators show {out}' checks it")
+    typer.echo(
+        f"wrote {out}: uncomment and fill the REQUIRED fields (SI units); 'softlanding actuators show {out}' checks it"
+    )

@@ -53,8 +53,10 @@ def check_figure_options(options: dict) -> None:
         suffix = Path(value).suffix.lower().lstrip(".")
         if suffix not in known:
             flag = "--" + name.replace("_", "-")
-            raise ParameterError(f"{flag} {str(value)!r}: cannot write a figure of type "
-                                 f"{'.' + suffix if suffix else '(no suffix)'}; end the name in .png, .svg or .pdf")
+            raise ParameterError(
+                f"{flag} {str(value)!r}: cannot write a figure of type "
+                f"{'.' + suffix if suffix else '(no suffix)'}; end the name in .png, .svg or .pdf"
+            )
 
 
 def writable_folder(path: Path, flag: str) -> Path:
@@ -67,14 +69,14 @@ def writable_folder(path: Path, flag: str) -> Path:
         with tempfile.NamedTemporaryFile(dir=path, prefix=".write-test-"):
             pass
     except OSError as exc:
-        raise ParameterError(f"{flag} {str(path)!r}: cannot write there ({exc.strerror or exc}); give a folder "
-                             "you can write to") from None
+        raise ParameterError(
+            f"{flag} {str(path)!r}: cannot write there ({exc.strerror or exc}); give a folder you can write to"
+        ) from None
     return path
 
 
 #: Help text of ``--actuator`` on every command that takes it.
-ACTUATOR_HELP = ("Actuator: a preset name (softlanding actuators) or a TOML file "
-                 "(softlanding actuators new --out FILE)")
+ACTUATOR_HELP = "Actuator: a preset name (softlanding actuators) or a TOML file (softlanding actuators new --out FILE)"
 #: Help text of ``--set`` on every command that takes it.
 SET_HELP = "Override an actuator field NAME=VALUE in SI units, e.g. --set z_max=1.4e-3 (repeatable)."
 
@@ -86,8 +88,9 @@ def actuator_option(default: Optional[str], default_text: Optional[str] = None):
     described by ``default_text``).
     """
     what = default_text or (f"default {default}" if default else None)
-    return typer.Option(default, "--actuator", "-a", metavar="NAME_OR_FILE",
-                        help=ACTUATOR_HELP + (f"; {what}." if what else "."))
+    return typer.Option(
+        default, "--actuator", "-a", metavar="NAME_OR_FILE", help=ACTUATOR_HELP + (f"; {what}." if what else ".")
+    )
 
 
 def set_option():

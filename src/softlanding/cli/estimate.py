@@ -32,16 +32,15 @@ from .common import _echo_json, _load, actuator_option, friendly, set_option
 from .progress import progress_bar, quiet_option
 from ..errors import ParameterError
 
-estimate_app = typer.Typer(no_args_is_help=True,
-                           help="Position estimation from voltage, current and contact state (Chapter 6): EKF and ERTSS.")
+estimate_app = typer.Typer(
+    no_args_is_help=True, help="Position estimation from voltage, current and contact state (Chapter 6): EKF and ERTSS."
+)
 
 #: Default process noise of ``estimate run`` [Wb², A², (N m)²]: the search-tuned ERTSS values of
 #: ``softlanding estimate study --delta-eps 0.1 --runs 2000 --seed 0 --q-shared`` on the Chapter 6
 #: reference (its ``--json`` prints them; one Q for both operations); any record other than that
 #: reference should be tuned afresh.
 DEFAULT_Q = (7.4e-9, 5.2e-5, 2.7e-9)
-
-
 
 
 def _model(actuator: str, set_: Optional[List[str]], rc0: Optional[float], lambda_sat: Optional[float], record):
@@ -64,24 +63,34 @@ def _model(actuator: str, set_: Optional[List[str]], rc0: Optional[float], lambd
 
 @estimate_app.command("run")
 @friendly
-def run(data: Path = typer.Option(..., "--data", help="Record (.csv or .h5) with columns time [s], voltage [V], current "
-                                  "[A], contact (1 lower stop, 2 motion, 3 upper stop), optional position [m]."),
-        estimator: str = typer.Option("ertss", "--estimator", help="ekf, ertss, ertss-no-ei or ertss-no-ef."),
-        actuator: str = actuator_option("thesis-table-6.1"),
-        set_: Optional[List[str]] = set_option(),
-        rc0: Optional[float] = typer.Option(None, "--rc0", help="R_c0# of (6.40) [1/H] (default: the actuator's RAM-FK "
-                                            "core, or fitted to the record's rest samples)."),
-        lambda_sat: Optional[float] = typer.Option(None, "--lambda-sat", help="lambda_sat of (6.40) [Wb]."),
-        q_flux: float = typer.Option(DEFAULT_Q[0], "--q-flux", help="Process noise variance of lambda [Wb^2]."),
-        q_current: float = typer.Option(DEFAULT_Q[1], "--q-current-error", help="Variance of e_iota [A^2]."),
-        q_force: float = typer.Option(DEFAULT_Q[2], "--q-force-error", help="Variance of e_F [(N m)^2]."),
-        sigma_current: float = typer.Option(2e-3, "--sigma-current", help="Current measurement noise std [A]."),
-        landing: str = typer.Option("motion", "--landing", help="Landing-step convention: motion or reset."),
-        out: Optional[Path] = typer.Option(None, "--out", help="Output CSV (default: DATA stem + '_estimate.csv')."),
-        plot: Optional[Path] = typer.Option(None, "--plot", help="Plot of the estimates (PNG/PDF; default: DATA stem + "
-                                            "'_estimate.png')."),
-        no_plot: bool = typer.Option(False, "--no-plot", help="Do not write the plot."),
-        as_json: bool = typer.Option(False, "--json", help="Print a JSON summary.")):
+def run(
+    data: Path = typer.Option(
+        ...,
+        "--data",
+        help="Record (.csv or .h5) with columns time [s], voltage [V], current "
+        "[A], contact (1 lower stop, 2 motion, 3 upper stop), optional position [m].",
+    ),
+    estimator: str = typer.Option("ertss", "--estimator", help="ekf, ertss, ertss-no-ei or ertss-no-ef."),
+    actuator: str = actuator_option("thesis-table-6.1"),
+    set_: Optional[List[str]] = set_option(),
+    rc0: Optional[float] = typer.Option(
+        None,
+        "--rc0",
+        help="R_c0# of (6.40) [1/H] (default: the actuator's RAM-FK core, or fitted to the record's rest samples).",
+    ),
+    lambda_sat: Optional[float] = typer.Option(None, "--lambda-sat", help="lambda_sat of (6.40) [Wb]."),
+    q_flux: float = typer.Option(DEFAULT_Q[0], "--q-flux", help="Process noise variance of lambda [Wb^2]."),
+    q_current: float = typer.Option(DEFAULT_Q[1], "--q-current-error", help="Variance of e_iota [A^2]."),
+    q_force: float = typer.Option(DEFAULT_Q[2], "--q-force-error", help="Variance of e_F [(N m)^2]."),
+    sigma_current: float = typer.Option(2e-3, "--sigma-current", help="Current measurement noise std [A]."),
+    landing: str = typer.Option("motion", "--landing", help="Landing-step convention: motion or reset."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Output CSV (default: DATA stem + '_estimate.csv')."),
+    plot: Optional[Path] = typer.Option(
+        None, "--plot", help="Plot of the estimates (PNG/PDF; default: DATA stem + '_estimate.png')."
+    ),
+    no_plot: bool = typer.Option(False, "--no-plot", help="Do not write the plot."),
+    as_json: bool = typer.Option(False, "--json", help="Print a JSON summary."),
+):
     """Estimate position and velocity with their standard deviations from a measured record."""
     from ..estimation import ProcessNoise, estimate
     from ..records import read_record
@@ -89,8 +98,14 @@ def run(data: Path = typer.Option(..., "--data", help="Record (.csv or .h5) with
     rec = read_record(data).validate_for_estimation()
     model, core_src = _model(actuator, set_, rc0, lambda_sat, rec)
     t0 = time.perf_counter()
-    res = estimate(rec, model, estimator=estimator, Q=ProcessNoise(q_flux, q_current, q_force),
-                   sigma_current=sigma_current, landing=landing)
+    res = estimate(
+        rec,
+        model,
+        estimator=estimator,
+        Q=ProcessNoise(q_flux, q_current, q_force),
+        sigma_current=sigma_current,
+        landing=landing,
+    )
     dt = time.perf_counter() - t0
     out = Path(out) if out is not None else data.with_name(data.stem + "_estimate.csv")
     res.to_csv(out)
@@ -102,38 +117,53 @@ def run(data: Path = typer.Option(..., "--data", help="Record (.csv or .h5) with
         from ..plotting.estimation import plot_estimate
 
         plot_estimate(res, plot, title=f"{estimator} on {data.name}")
-    summary = {"estimator": estimator, "samples": rec.n_samples, "sample_period": rec.sample_period,
-               "motions": [{"operation": k, "k0": a, "kf": b} for k, a, b in rec.motion_intervals()],
-               "core_constants": {"R_c0": model.R_c0, "lambda_sat": model.lambda_sat, "source": core_src},
-               "Q": {"flux": q_flux, "current_error": q_current, "force_error": q_force},
-               "estimation_time": dt, "output": str(out), "plot": None if plot is None else str(plot)}
+    summary = {
+        "estimator": estimator,
+        "samples": rec.n_samples,
+        "sample_period": rec.sample_period,
+        "motions": [{"operation": k, "k0": a, "kf": b} for k, a, b in rec.motion_intervals()],
+        "core_constants": {"R_c0": model.R_c0, "lambda_sat": model.lambda_sat, "source": core_src},
+        "Q": {"flux": q_flux, "current_error": q_current, "force_error": q_force},
+        "estimation_time": dt,
+        "output": str(out),
+        "plot": None if plot is None else str(plot),
+    }
     summary["contact_velocities"] = res.contact_velocities()
     if rec.position is not None:
         summary["nrmse"] = res.nrmse()
     if as_json:
         _echo_json(summary)
         return
-    typer.echo(f"{estimator}: {rec.n_samples} samples at T_s = {rec.sample_period * 1e6:.4g} us, "
-               f"{len(summary['motions'])} motion(s), estimated in {dt * 1e3:.1f} ms")
+    typer.echo(
+        f"{estimator}: {rec.n_samples} samples at T_s = {rec.sample_period * 1e6:.4g} us, "
+        f"{len(summary['motions'])} motion(s), estimated in {dt * 1e3:.1f} ms"
+    )
     typer.echo(f"core (6.40): R_c0# = {model.R_c0:.4g} 1/H, lambda_sat = {model.lambda_sat:.4g} Wb ({core_src})")
     for d in summary.get("nrmse", []):
-        typer.echo(f"  {d['operation']:>8} samples {d['k0']}-{d['kf']}: NRMSE position {d['nrmse_position']:.4g}, "
-                   f"velocity {d['nrmse_velocity']:.4g}")
+        typer.echo(
+            f"  {d['operation']:>8} samples {d['k0']}-{d['kf']}: NRMSE position {d['nrmse_position']:.4g}, "
+            f"velocity {d['nrmse_velocity']:.4g}"
+        )
     for c in summary["contact_velocities"]:
-        typer.echo(f"  {c['operation']:>8} estimated contact velocity {c['velocity']:+.4f} ± {c['velocity_std']:.3g} m/s "
-                   f"at t = {1e3 * c['time']:.3f} ms")
+        typer.echo(
+            f"  {c['operation']:>8} estimated contact velocity {c['velocity']:+.4f} ± {c['velocity_std']:.3g} m/s "
+            f"at t = {1e3 * c['time']:.3f} ms"
+        )
     typer.echo(f"wrote {out}" + (f" and {plot}" if plot is not None else ""))
 
 
 @estimate_app.command("reference")
 @friendly
-def reference(out: Path = typer.Option(..., "--out", help="Record to write, .csv or .h5 (time, voltage, current, "
-                                       "position, contact)."),
-              seed: int = typer.Option(0, "--seed", help="Seed of the current noise."),
-              sigma_current: float = typer.Option(2e-3, "--sigma-current", help="Current noise std [A]."),
-              plot: Optional[Path] = typer.Option(None, "--plot", help="Write Fig. 6.2 (reference signals)."),
-              fit_plot: Optional[Path] = typer.Option(None, "--fit-plot", help="Write the R_c0#/lambda_sat fit plot."),
-              as_json: bool = typer.Option(False, "--json", help="Print a JSON summary.")):
+def reference(
+    out: Path = typer.Option(
+        ..., "--out", help="Record to write, .csv or .h5 (time, voltage, current, position, contact)."
+    ),
+    seed: int = typer.Option(0, "--seed", help="Seed of the current noise."),
+    sigma_current: float = typer.Option(2e-3, "--sigma-current", help="Current noise std [A]."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="Write Fig. 6.2 (reference signals)."),
+    fit_plot: Optional[Path] = typer.Option(None, "--fit-plot", help="Write the R_c0#/lambda_sat fit plot."),
+    as_json: bool = typer.Option(False, "--json", help="Print a JSON summary."),
+):
     """Write the RAM-JA reference record of Section 6.4.1 (Table 6.1) with noisy current."""
     from ..plotting.estimation import plot_core_fit, plot_reference_cycle
     from ..records import write_record
@@ -148,35 +178,49 @@ def reference(out: Path = typer.Option(..., "--out", help="Record to write, .csv
         plot_reference_cycle(ref, plot)
     if fit_plot is not None:
         plot_core_fit(fit, model, ref.normalized_position(), ref.flux_linkage(), ref.current, fit_plot, time=ref.time)
-    summary = {"output": str(out), **ref.summary(), "table_6_2": {k: v for k, v, _ in model.table()},
-               "core_fit": fit.as_dict()}
+    summary = {
+        "output": str(out),
+        **ref.summary(),
+        "table_6_2": {k: v for k, v, _ in model.table()},
+        "core_fit": fit.as_dict(),
+    }
     if as_json:
         _echo_json(summary)
         return
-    typer.echo(f"wrote {out}: {ref.n_samples} samples at {ref.sample_period * 1e6:g} us, current noise {sigma_current:g} A")
+    typer.echo(
+        f"wrote {out}: {ref.n_samples} samples at {ref.sample_period * 1e6:g} us, current noise {sigma_current:g} A"
+    )
     typer.echo("Table 6.2 (reduced model): " + ", ".join(f"{k} = {v:.4g} {u}" for k, v, u in model.table()))
     typer.echo(f"core fit: rms residual {fit.rms_residual * 1e3:.2f} mA over {fit.n_samples} samples")
 
 
 @estimate_app.command("study")
 @friendly
-def study(delta_eps: List[float] = typer.Option(..., "--delta-eps", help="Interval length of the relative parameter "
-                                                "errors (6.47); repeat for a sweep."),
-          runs: int = typer.Option(10_000, "--runs", help="Monte Carlo runs per delta-eps (one making + one breaking)."),
-          seed: int = typer.Option(0, "--seed", help="Study seed."),
-          tune_runs: int = typer.Option(64, "--tune-runs", help="Runs used to tune Q (q-method search)."),
-          q_method: str = typer.Option("search", "--q-method", help="search (minimize NRMSE) or residual (Section 6.5)."),
-          q_shared: bool = typer.Option(False, "--q-shared", help="Tune one Q per estimator for the whole record "
-                                        "instead of one per operation (making, breaking)."),
-          landing: str = typer.Option("motion", "--landing", help="Landing-step convention: motion or reset."),
-          store: Optional[Path] = typer.Option(None, "--store", help="SQLite file: keep finished chunks, resume."),
-          as_json: bool = typer.Option(False, "--json", help="Print mean/median NRMSE per estimator and operation."),
-          plot: Optional[Path] = typer.Option(None, "--plot", help="Fig. 6.3 (sweep) or Fig. 6.4 (one delta-eps)."),
-          progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar on stderr."),
-          quiet: bool = quiet_option(),
-          actuator: Optional[str] = actuator_option(None, "default thesis-table-6.1 (Section 6.4.1); a RAM-JA "
-                                                    "valve with gamma = 0, its reference cycle made by flatness"),
-          set_: Optional[List[str]] = set_option()):
+def study(
+    delta_eps: List[float] = typer.Option(
+        ..., "--delta-eps", help="Interval length of the relative parameter errors (6.47); repeat for a sweep."
+    ),
+    runs: int = typer.Option(10_000, "--runs", help="Monte Carlo runs per delta-eps (one making + one breaking)."),
+    seed: int = typer.Option(0, "--seed", help="Study seed."),
+    tune_runs: int = typer.Option(64, "--tune-runs", help="Runs used to tune Q (q-method search)."),
+    q_method: str = typer.Option("search", "--q-method", help="search (minimize NRMSE) or residual (Section 6.5)."),
+    q_shared: bool = typer.Option(
+        False,
+        "--q-shared",
+        help="Tune one Q per estimator for the whole record instead of one per operation (making, breaking).",
+    ),
+    landing: str = typer.Option("motion", "--landing", help="Landing-step convention: motion or reset."),
+    store: Optional[Path] = typer.Option(None, "--store", help="SQLite file: keep finished chunks, resume."),
+    as_json: bool = typer.Option(False, "--json", help="Print mean/median NRMSE per estimator and operation."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="Fig. 6.3 (sweep) or Fig. 6.4 (one delta-eps)."),
+    progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar on stderr."),
+    quiet: bool = quiet_option(),
+    actuator: Optional[str] = actuator_option(
+        None,
+        "default thesis-table-6.1 (Section 6.4.1); a RAM-JA valve with gamma = 0, its reference cycle made by flatness",
+    ),
+    set_: Optional[List[str]] = set_option(),
+):
     """Monte Carlo comparison of EKF, ERTSS, ERTSS\\e_iota, ERTSS\\e_F (Sections 6.4.3-6.4.4)."""
     from ..plotting.estimation import plot_estimation_sweep, plot_worst_case
     from ..thesis.chapter6 import (
@@ -204,9 +248,21 @@ def study(delta_eps: List[float] = typer.Option(..., "--delta-eps", help="Interv
     results = []
     for de in delta_eps:
         with progress_bar(f"estimation runs (delta_eps = {de:g})", quiet=quiet or not progress or as_json) as bar:
-            results.append(monte_carlo(de, runs, seed, reference=ref, model=model, q_method=q_method,
-                                       tune_runs=tune_runs, per_operation=not q_shared, landing=landing,
-                                       store=None if store is None else str(store), progress=bar))
+            results.append(
+                monte_carlo(
+                    de,
+                    runs,
+                    seed,
+                    reference=ref,
+                    model=model,
+                    q_method=q_method,
+                    tune_runs=tune_runs,
+                    per_operation=not q_shared,
+                    landing=landing,
+                    store=None if store is None else str(store),
+                    progress=bar,
+                )
+            )
     if plot is not None:
         if len(results) > 1:
             plot_estimation_sweep(results, plot)
@@ -219,8 +275,10 @@ def study(delta_eps: List[float] = typer.Option(..., "--delta-eps", help="Interv
     for line in format_table(results):
         typer.echo(line)
     for r in results:
-        typer.echo(f"delta_eps = {r.delta_eps:g}: {r.n_runs} runs, evaluation {r.evaluation_time:.2f} s, "
-                   f"Q tuning {r.tuning_time:.2f} s ({q_method}), diverged runs per estimator "
-                   f"{[int((r.status[:, j] != 0).sum()) for j in range(4)]}")
+        typer.echo(
+            f"delta_eps = {r.delta_eps:g}: {r.n_runs} runs, evaluation {r.evaluation_time:.2f} s, "
+            f"Q tuning {r.tuning_time:.2f} s ({q_method}), diverged runs per estimator "
+            f"{[int((r.status[:, j] != 0).sum()) for j in range(4)]}"
+        )
     if plot is not None:
         typer.echo(f"wrote {plot}")

@@ -11,18 +11,26 @@ import typer
 from .common import _echo_json, _load, actuator_option, friendly, set_option
 from .progress import progress_bar, quiet_option
 
-identify_app = typer.Typer(help="Fit model parameters to measured or synthetic records (Section 2.5).",
-                           no_args_is_help=True)
+identify_app = typer.Typer(
+    help="Fit model parameters to measured or synthetic records (Section 2.5).", no_args_is_help=True
+)
 
 
 @identify_app.command("gap")
 @friendly
-def identify_gap(data: str = typer.Option(..., "--data", help="CSV: position [m],reluctance [1/H],derivative [1/(H m)]"),
-                 actuator: Optional[str] = actuator_option(None, "checks that the table covers its stroke and is "
-                                                                 "the base of a new --out file"),
-                 out: Optional[Path] = typer.Option(None, "--out", help="Write R_g0, dR_g0, k1, k2 into this actuator "
-                                                    "TOML file (an update: every other field and comment is kept)."),
-                 as_json: bool = typer.Option(False, "--json")):
+def identify_gap(
+    data: str = typer.Option(..., "--data", help="CSV: position [m],reluctance [1/H],derivative [1/(H m)]"),
+    actuator: Optional[str] = actuator_option(
+        None, "checks that the table covers its stroke and is the base of a new --out file"
+    ),
+    out: Optional[Path] = typer.Option(
+        None,
+        "--out",
+        help="Write R_g0, dR_g0, k1, k2 into this actuator "
+        "TOML file (an update: every other field and comment is kept).",
+    ),
+    as_json: bool = typer.Option(False, "--json"),
+):
     """Fit R_g0, R_g0', k1, k2 of (2.30) to a gap table, (2.94)-(2.97); --out writes them into an actuator file."""
     from ..identification.gap import fit_gap
     from ..identification.synthetic import read_gap_table_csv
@@ -40,8 +48,9 @@ def identify_gap(data: str = typer.Option(..., "--data", help="CSV: position [m]
     for k, v in d["parameters"].items():
         typer.echo(f"{k:6s} = {v['value']:.5g} ± {v['std']:.2g} {v['unit']}")
     thesis = " (thesis, Table 2.3 fit: 0.436 %, 0.226 %)" if actuator is None or not Path(actuator).is_file() else ""
-    typer.echo(f"NRMSE R_g = {100 * fit.nrmse_reluctance:.3f} %, NRMSE R_g' = {100 * fit.nrmse_derivative:.3f} %"
-               + thesis)
+    typer.echo(
+        f"NRMSE R_g = {100 * fit.nrmse_reluctance:.3f} %, NRMSE R_g' = {100 * fit.nrmse_derivative:.3f} %" + thesis
+    )
     if not fit.converged:
         typer.echo(f"warning: not converged: {fit.message}", err=True)
     if written is not None:
@@ -73,23 +82,33 @@ def _write_gap(fit, table, data, actuator, out):
 
 @identify_app.command("core")
 @friendly
-def identify_core(data: str = typer.Option(..., "--data", help="record (.csv or .h5), armature held at one position"),
-                  model: str = typer.Option("ja", "--model", help="fk | ja"),
-                  actuator: str = actuator_option("thesis-table-2.2", "default thesis-table-2.2; the known "
-                                                  "(non-core) fields of the valve"),
-                  override: Optional[list[str]] = set_option(),
-                  position: Optional[float] = typer.Option(None, "--position", help="armature position [m]"),
-                  resistance: str = typer.Option("actuator", "--resistance",
-                                                 help="coil resistance of the fit: 'actuator' (its R) or 'record' "
-                                                      "(R estimated from the record's voltage and current, written "
-                                                      "with --out; the coil's R at the record's temperature)"),
-                  starts: int = typer.Option(3, "--starts"),
-                  max_nfev: int = typer.Option(60, "--max-nfev"),
-                  out: Optional[Path] = typer.Option(None, "--out", help="Write the fitted core parameters into this "
-                                                     "actuator TOML file (an update: every other field and comment "
-                                                     "is kept); refused unless the fit converged."),
-                  as_json: bool = typer.Option(False, "--json"),
-                  plot: Optional[str] = typer.Option(None, "--plot", help="write the ι-φ loop figure here")):
+def identify_core(
+    data: str = typer.Option(..., "--data", help="record (.csv or .h5), armature held at one position"),
+    model: str = typer.Option("ja", "--model", help="fk | ja"),
+    actuator: str = actuator_option(
+        "thesis-table-2.2", "default thesis-table-2.2; the known (non-core) fields of the valve"
+    ),
+    override: Optional[list[str]] = set_option(),
+    position: Optional[float] = typer.Option(None, "--position", help="armature position [m]"),
+    resistance: str = typer.Option(
+        "actuator",
+        "--resistance",
+        help="coil resistance of the fit: 'actuator' (its R) or 'record' "
+        "(R estimated from the record's voltage and current, written "
+        "with --out; the coil's R at the record's temperature)",
+    ),
+    starts: int = typer.Option(3, "--starts"),
+    max_nfev: int = typer.Option(60, "--max-nfev"),
+    out: Optional[Path] = typer.Option(
+        None,
+        "--out",
+        help="Write the fitted core parameters into this "
+        "actuator TOML file (an update: every other field and comment "
+        "is kept); refused unless the fit converged.",
+    ),
+    as_json: bool = typer.Option(False, "--json"),
+    plot: Optional[str] = typer.Option(None, "--plot", help="write the ι-φ loop figure here"),
+):
     """Fit the core parameters (2.98)-(2.100) to a record of the Section 2.5.2 protocol."""
     from ..identification import IdentificationError
     from ..identification.core import fit_core
@@ -123,8 +142,10 @@ def identify_core(data: str = typer.Option(..., "--data", help="record (.csv or 
             values["R"] = float(flux.resistance)
             entry["R_from_record"] = float(flux.resistance)
             entry["R_std"] = float(flux.resistance_std)
-            notes["R"] = (f"estimated from {Path(data).name} by identify core --resistance record, "
-                          f"std {flux.resistance_std:.3g} Ohm")
+            notes["R"] = (
+                f"estimated from {Path(data).name} by identify core --resistance record, "
+                f"std {flux.resistance_std:.3g} Ohm"
+            )
         used = {k: v for k, v in act.as_dict().items() if k not in ("name", "description")}
         written = write_fit(out, values, f"core_{model}", entry, notes, base_text=_base(actuator)[1], used=used)
         d["written"] = str(written)
@@ -139,8 +160,10 @@ def identify_core(data: str = typer.Option(..., "--data", help="record (.csv or 
     e = fit.errors
     typer.echo(f"wNRMSE flux = {100 * e['wNRMSE_flux']:.3f} %, current = {100 * e['wNRMSE_current']:.3f} %")
     if "noise_floor" in e:
-        typer.echo(f"noise floor: flux {100 * e['noise_floor']['wNRMSE_flux']:.3f} %, current "
-                   f"{100 * e['noise_floor']['wNRMSE_current']:.3f} %")
+        typer.echo(
+            f"noise floor: flux {100 * e['noise_floor']['wNRMSE_flux']:.3f} %, current "
+            f"{100 * e['noise_floor']['wNRMSE_current']:.3f} %"
+        )
     if written is not None:
         typer.echo(f"wrote {', '.join(fit.parameters)} into {written} ([identification.core_{model}] records the fit)")
 
@@ -166,8 +189,10 @@ def _core_actuator(actuator: str, override, model: str):
             for key in ("l_c", "A_c"):
                 if key not in values:
                     info = FIELD_INFO[key]
-                    err = ParameterError(f"{actuator}: {key} [{info.unit}] ({info.long_name}, {info.equation}) is "
-                                         f"missing: the RAM-JA core fit needs the core geometry l_c, A_c; add it")
+                    err = ParameterError(
+                        f"{actuator}: {key} [{info.unit}] ({info.long_name}, {info.equation}) is "
+                        f"missing: the RAM-JA core fit needs the core geometry l_c, A_c; add it"
+                    )
                     err.field = key
                     raise err
         fitted = PARAMS[model]
@@ -183,10 +208,12 @@ def _core_actuator(actuator: str, override, model: str):
 
 @identify_app.command("flux")
 @friendly
-def identify_flux(data: str = typer.Option(..., "--data", help="record (.csv or .h5)"),
-                  actuator: str = typer.Option("thesis-table-2.2", "--actuator"),
-                  reference: str = typer.Option("auto", "--reference", help="auto | symmetric | start"),
-                  as_json: bool = typer.Option(False, "--json")):
+def identify_flux(
+    data: str = typer.Option(..., "--data", help="record (.csv or .h5)"),
+    actuator: str = typer.Option("thesis-table-2.2", "--actuator"),
+    reference: str = typer.Option("auto", "--reference", help="auto | symmetric | start"),
+    as_json: bool = typer.Option(False, "--json"),
+):
     """Estimate R, the probe offset and λ(t) from v and ι; errors against the truth of synthetic records."""
     from ..identification.flux import estimate_flux, flux_estimation_error
     from ..records import read_record
@@ -198,32 +225,46 @@ def identify_flux(data: str = typer.Option(..., "--data", help="record (.csv or 
     if as_json:
         _echo_json(d)
         return
-    typer.echo(f"R = {est.resistance:.5g} ± {est.resistance_std:.2g} Ohm, current offset = {1e3 * est.current_offset:.4g} mA")
-    kind = {"per block": f"linear in each of {est.correction_knots.size - 1} amplitude blocks",
-            "linear": "one line over the record", "constant": "a constant (no periodicity pairs)"}[est.correction_kind]
-    typer.echo(f"drift correction: {kind}, fitted to {est.n_known_states} known states; mean drift rate = "
-               f"{est.drift_rate:.3g} V, offset = {est.offset:.3g} Wb ({est.reference} reference)")
-    typer.echo(f"max |lambda| = {abs(est.flux_linkage).max():.5g} Wb; remanence " +
-               ", ".join(f"{k}: {v:.4g} Wb" for k, v in est.remanence.items()))
+    typer.echo(
+        f"R = {est.resistance:.5g} ± {est.resistance_std:.2g} Ohm, current offset = {1e3 * est.current_offset:.4g} mA"
+    )
+    kind = {
+        "per block": f"linear in each of {est.correction_knots.size - 1} amplitude blocks",
+        "linear": "one line over the record",
+        "constant": "a constant (no periodicity pairs)",
+    }[est.correction_kind]
+    typer.echo(
+        f"drift correction: {kind}, fitted to {est.n_known_states} known states; mean drift rate = "
+        f"{est.drift_rate:.3g} V, offset = {est.offset:.3g} Wb ({est.reference} reference)"
+    )
+    typer.echo(
+        f"max |lambda| = {abs(est.flux_linkage).max():.5g} Wb; remanence "
+        + ", ".join(f"{k}: {v:.4g} Wb" for k, v in est.remanence.items())
+    )
     if rec.truth:
         typer.echo(str(flux_estimation_error(est, rec)))
 
 
 @identify_app.command("synthetic")
 @friendly
-def identify_synthetic(out: str = typer.Option(..., "--out", help="output file (.csv, .h5)"),
-                       kind: str = typer.Option("core", "--kind", help="core | gap"),
-                       model: str = typer.Option("gp", "--model", help="generator model fk | ja | gp"),
-                       actuator: str = typer.Option("thesis-table-2.2", "--actuator"),
-                       seed: int = typer.Option(0, "--seed"),
-                       noiseless: bool = typer.Option(False, "--noiseless"),
-                       amplitudes: Optional[str] = typer.Option(None, "--amplitudes",
-                                                                help="core: comma-separated voltage amplitudes [V] of "
-                                                                     "the protocol (default 1,2,4,6,9)"),
-                       core: str = typer.Option("synthetic-valve", "--core",
-                                                help="Preisach core of --model gp: synthetic-valve (RAM-GP's), "
-                                                     "synthetic-valve-gaussian (a core no fitted model contains) or "
-                                                     "synthetic-valve-coercive-interaction")):
+def identify_synthetic(
+    out: str = typer.Option(..., "--out", help="output file (.csv, .h5)"),
+    kind: str = typer.Option("core", "--kind", help="core | gap"),
+    model: str = typer.Option("gp", "--model", help="generator model fk | ja | gp"),
+    actuator: str = typer.Option("thesis-table-2.2", "--actuator"),
+    seed: int = typer.Option(0, "--seed"),
+    noiseless: bool = typer.Option(False, "--noiseless"),
+    amplitudes: Optional[str] = typer.Option(
+        None, "--amplitudes", help="core: comma-separated voltage amplitudes [V] of the protocol (default 1,2,4,6,9)"
+    ),
+    core: str = typer.Option(
+        "synthetic-valve",
+        "--core",
+        help="Preisach core of --model gp: synthetic-valve (RAM-GP's), "
+        "synthetic-valve-gaussian (a core no fitted model contains) or "
+        "synthetic-valve-coercive-interaction",
+    ),
+):
     """Write a documented synthetic record (Section 2.5.2 protocol) or FEM-like gap table."""
     from ..records import write_record
     from ..identification.synthetic import (
@@ -248,19 +289,22 @@ def identify_synthetic(out: str = typer.Option(..., "--out", help="output file (
             try:
                 kw["amplitudes"] = tuple(float(x) for x in amplitudes.split(","))
             except ValueError:
-                raise IdentificationError(f"--amplitudes {amplitudes!r}: give comma-separated volts, e.g. 4,8,16") \
-                    from None
+                raise IdentificationError(
+                    f"--amplitudes {amplitudes!r}: give comma-separated volts, e.g. 4,8,16"
+                ) from None
             if not kw["amplitudes"] or not all(0 < a < 1e4 for a in kw["amplitudes"]):
                 raise IdentificationError(f"--amplitudes {amplitudes!r}: give positive volts, e.g. 4,8,16")
-        rec = generate_core_record(act, model, seed=seed, noise=NO_NOISE if noiseless else ProbeNoise(), preisach=pr,
-                                   **kw)
+        rec = generate_core_record(
+            act, model, seed=seed, noise=NO_NOISE if noiseless else ProbeNoise(), preisach=pr, **kw
+        )
         write_record(out, rec)
     typer.echo(f"wrote {out}")
 
 
 @friendly
-def identifiability_cmd(model: str = typer.Option("fk", "--model", help="fk | ja"),
-                        as_json: bool = typer.Option(False, "--json")):
+def identifiability_cmd(
+    model: str = typer.Option("fk", "--model", help="fk | ja"), as_json: bool = typer.Option(False, "--json")
+):
     """Rank of the identifiability Jacobian (2.82)/(2.92) for the reduced and original forms (sympy)."""
     from ..identification import IdentificationError
     from ..identification.identifiability import identifiability
@@ -272,34 +316,48 @@ def identifiability_cmd(model: str = typer.Option("fk", "--model", help="fk | ja
         _echo_json(res)
         return
     for r in res:
-        typer.echo(f"RAM-{model.upper()} {r['form']:8s}: rank {r['rank']} of {r['n_parameters']} -> "
-                   f"{'identifiable' if r['identifiable'] else 'NOT identifiable'} ({', '.join(r['parameters'])})")
+        typer.echo(
+            f"RAM-{model.upper()} {r['form']:8s}: rank {r['rank']} of {r['n_parameters']} -> "
+            f"{'identifiable' if r['identifiable'] else 'NOT identifiable'} ({', '.join(r['parameters'])})"
+        )
 
 
 @friendly
-def compare_models_cmd(as_json: bool = typer.Option(False, "--json"),
-                       plot: Optional[str] = typer.Option(None, "--plot"),
-                       quick: bool = typer.Option(False, "--quick", help="reduced protocol (seconds instead of minutes)"),
-                       seed: int = typer.Option(0, "--seed"),
-                       records: int = typer.Option(1, "--records", min=1,
-                                                   help="fit N records (seeds seed..seed+N-1, differing in probe "
-                                                        "noise) and print the JA/GP ratios per record"),
-                       truth: str = typer.Option("gp", "--truth",
-                                                 help="true core of the records: 'gp' (RAM-GP's valve core, "
-                                                      "synthetic-valve), 'gaussian' (a Gaussian-density "
-                                                      "Preisach core that none of the fitted models contains) or "
-                                                      "'coercive-interaction' (a non-factorized Preisach core)"),
-                       quiet: bool = quiet_option()):
+def compare_models_cmd(
+    as_json: bool = typer.Option(False, "--json"),
+    plot: Optional[str] = typer.Option(None, "--plot"),
+    quick: bool = typer.Option(False, "--quick", help="reduced protocol (seconds instead of minutes)"),
+    seed: int = typer.Option(0, "--seed"),
+    records: int = typer.Option(
+        1,
+        "--records",
+        min=1,
+        help="fit N records (seeds seed..seed+N-1, differing in probe noise) and print the JA/GP ratios per record",
+    ),
+    truth: str = typer.Option(
+        "gp",
+        "--truth",
+        help="true core of the records: 'gp' (RAM-GP's valve core, "
+        "synthetic-valve), 'gaussian' (a Gaussian-density "
+        "Preisach core that none of the fitted models contains) or "
+        "'coercive-interaction' (a non-factorized Preisach core)",
+    ),
+    quiet: bool = quiet_option(),
+):
     """Fit RAM-FK/JA/GP to RAM-GP records (Table 2.5) and time the four-pulse run (Fig. 2.10)."""
     from ..thesis.chapter2 import compare_models_over_records, four_pulse_timing
 
-    cores = {"gp": "synthetic-valve", "gaussian": "synthetic-valve-gaussian",
-             "coercive-interaction": "synthetic-valve-coercive-interaction"}
+    cores = {
+        "gp": "synthetic-valve",
+        "gaussian": "synthetic-valve-gaussian",
+        "coercive-interaction": "synthetic-valve-coercive-interaction",
+    }
     if truth not in cores:
         raise typer.BadParameter(f"--truth {truth!r}: use one of {', '.join(map(repr, cores))}", param_hint="--truth")
     with progress_bar("records fitted", unit="records", quiet=quiet or records == 1 or as_json) as bar:
-        over = compare_models_over_records(range(seed, seed + records), quick=quick, plot=plot, progress=bar,
-                                           preisach=cores[truth])
+        over = compare_models_over_records(
+            range(seed, seed + records), quick=quick, plot=plot, progress=bar, preisach=cores[truth]
+        )
     out = over["runs"][0]
     if records > 1:
         out["over_records"] = {"seeds": over["seeds"], "ratios": over["ratios"]}
@@ -307,32 +365,46 @@ def compare_models_cmd(as_json: bool = typer.Option(False, "--json"),
     if as_json:
         _echo_json(out)
         return
-    typer.echo(f"records: {records} made with the {out['truth']['preisach']['name']} core "
-               f"({out['truth']['preisach']['distribution']} Preisach density)")
+    typer.echo(
+        f"records: {records} made with the {out['truth']['preisach']['name']} core "
+        f"({out['truth']['preisach']['distribution']} Preisach density)"
+    )
     typer.echo("model   wNRMSE_flux  wNRMSE_current   (thesis Table 2.5)")
     for m, row in out["table_2_5"].items():
-        typer.echo(f"RAM-{m.upper()}  {row['wNRMSE_flux_percent']:8.3f} %  {row['wNRMSE_current_percent']:8.3f} %   "
-                   f"({row['thesis_percent'][0]} %, {row['thesis_percent'][1]} %)"
-                   + ("" if row["converged"] else "  [not converged]"))
+        typer.echo(
+            f"RAM-{m.upper()}  {row['wNRMSE_flux_percent']:8.3f} %  {row['wNRMSE_current_percent']:8.3f} %   "
+            f"({row['thesis_percent'][0]} %, {row['thesis_percent'][1]} %)"
+            + ("" if row["converged"] else "  [not converged]")
+        )
     nf = out["noise_floor_percent"]
-    typer.echo(f"noise floor: {nf.get('wNRMSE_flux', float('nan')):.3f} %, {nf.get('wNRMSE_current', float('nan')):.3f} %")
+    typer.echo(
+        f"noise floor: {nf.get('wNRMSE_flux', float('nan')):.3f} %, {nf.get('wNRMSE_current', float('nan')):.3f} %"
+    )
     tm = out["four_pulse_timing"]
 
     def label(m):
         return "RAM-GP-quad" if m == "gp_quadrature" else f"RAM-{m.upper()}"
 
     models = ("fk", "ja", "gp", "gp_quadrature")
-    typer.echo("four-pulse run: " + ", ".join(f"{label(m)} {tm[m]['median_ms']:.3f} ms (MATLAB {tm[m]['thesis_matlab_ms']} ms)"
-                                          for m in models)
-               + f" (GP/JA {tm['ratio_gp_over_ja']:.2f}, GP-quad/JA {tm['ratio_gp_quadrature_over_ja']:.2f})")
+    typer.echo(
+        "four-pulse run: "
+        + ", ".join(f"{label(m)} {tm[m]['median_ms']:.3f} ms (MATLAB {tm[m]['thesis_matlab_ms']} ms)" for m in models)
+        + f" (GP/JA {tm['ratio_gp_over_ja']:.2f}, GP-quad/JA {tm['ratio_gp_quadrature_over_ja']:.2f})"
+    )
     it = tm.get("interpreted")
     if it:
-        typer.echo("four-pulse run, scipy RK45 at ode45 tolerances: "
-                   + ", ".join(f"{label(m)} {it[m]['median_ms']:.1f} ms" for m in models)
-                   + f" (GP/JA {it['ratio_gp_over_ja']:.2f}, GP-quad/JA {it['ratio_gp_quadrature_over_ja']:.2f})")
-    typer.echo("RAM-GP-quad: the coercive-interaction core, branch integrals by quadrature at every step "
-               "(the thesis' GPM); RAM-GP: closed-form Lorentzian")
+        typer.echo(
+            "four-pulse run, scipy RK45 at ode45 tolerances: "
+            + ", ".join(f"{label(m)} {it[m]['median_ms']:.1f} ms" for m in models)
+            + f" (GP/JA {it['ratio_gp_over_ja']:.2f}, GP-quad/JA {it['ratio_gp_quadrature_over_ja']:.2f})"
+        )
+    typer.echo(
+        "RAM-GP-quad: the coercive-interaction core, branch integrals by quadrature at every step "
+        "(the thesis' GPM); RAM-GP: closed-form Lorentzian"
+    )
     if records > 1:
         for key, v in over["ratios"].items():
-            typer.echo(f"{key}: median {v['median']:.3f}, worst {v['worst']:.3f} over {records} records "
-                       f"({', '.join(f'{x:.2f}' for x in v['per_record'])})")
+            typer.echo(
+                f"{key}: median {v['median']:.3f}, worst {v['worst']:.3f} over {records} records "
+                f"({', '.join(f'{x:.2f}' for x in v['per_record'])})"
+            )

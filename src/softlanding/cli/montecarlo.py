@@ -27,10 +27,9 @@ from .common import _echo_json, _load, actuator_option, friendly, set_option
 from .progress import progress_bar, quiet_option
 from ..errors import ParameterError
 
-montecarlo_app = typer.Typer(no_args_is_help=True,
-                             help="Monte Carlo studies of open-loop control (Section 3.5.2, Figs. 3.7-3.8).")
-
-
+montecarlo_app = typer.Typer(
+    no_args_is_help=True, help="Monte Carlo studies of open-loop control (Section 3.5.2, Figs. 3.7-3.8)."
+)
 
 
 def _check_choice(flag, value, choices):
@@ -57,62 +56,99 @@ def _start():
 
 
 def _interrupted(store):
-    where = f"finished chunks are kept in {store}; rerun the same command to resume" if store else \
-        "nothing was kept (give --store FILE to keep finished chunks)"
+    where = (
+        f"finished chunks are kept in {store}; rerun the same command to resume"
+        if store
+        else "nothing was kept (give --store FILE to keep finished chunks)"
+    )
     typer.echo(f"\ninterrupted: {where}", err=True)
     raise typer.Exit(130)
 
 
 def _case_lines(study) -> list[str]:
     s = study["settings"]
-    lines = [f"{s['actuator']}: {s['method'].upper()} open loop, {s['input']} input, sigma_T = {s['sigma_temperature']:g} K, "
-             f"sigma_p = {s['sigma_p']:g}, {s['n_runs']} runs (seed {s['seed']})",
-             f"  {'operation':<9} {'mean':>8} {'q25':>8} {'median':>8} {'q75':>8} {'bounce':>7} {'failed':>6} "
-             f"{'no contact':>10} {'chatter':>7}   v_c,eq [m/s] (3.68)"]
+    lines = [
+        f"{s['actuator']}: {s['method'].upper()} open loop, {s['input']} input, sigma_T = {s['sigma_temperature']:g} K, "
+        f"sigma_p = {s['sigma_p']:g}, {s['n_runs']} runs (seed {s['seed']})",
+        f"  {'operation':<9} {'mean':>8} {'q25':>8} {'median':>8} {'q75':>8} {'bounce':>7} {'failed':>6} "
+        f"{'no contact':>10} {'chatter':>7}   v_c,eq [m/s] (3.68)",
+    ]
     for op, r in study["summary"].items():
-        lines.append(f"  {op:<9} {r['mean']:8.4f} {r['q25']:8.4f} {r['median']:8.4f} {r['q75']:8.4f} "
-                     f"{r['bounce_fraction']:7.1%} {r['failed_runs']:6d} {r['no_contact']:10d} "
-                     f"{r['contact_overflow']:7d}")
-    lines.append("  (failed: integrator tolerance not met; no contact: never reached the stop; chatter: more than "
-                 "512 impacts, v_c,eq not computed — all excluded from the statistics)")
+        lines.append(
+            f"  {op:<9} {r['mean']:8.4f} {r['q25']:8.4f} {r['median']:8.4f} {r['q75']:8.4f} "
+            f"{r['bounce_fraction']:7.1%} {r['failed_runs']:6d} {r['no_contact']:10d} "
+            f"{r['contact_overflow']:7d}"
+        )
+    lines.append(
+        "  (failed: integrator tolerance not met; no contact: never reached the stop; chatter: more than "
+        "512 impacts, v_c,eq not computed — all excluded from the statistics)"
+    )
     return lines
 
 
 def _case_json(study) -> dict:
-    out = {**study["settings"], "operations": study["summary"], "signals": study.get("signals", {}),
-           "wall_time": study.get("wall_time"), "commutations_per_second": study.get("commutations_per_second"),
-           "executor": study.get("executor"), "store": study["result"].store}
+    out = {
+        **study["settings"],
+        "operations": study["summary"],
+        "signals": study.get("signals", {}),
+        "wall_time": study.get("wall_time"),
+        "commutations_per_second": study.get("commutations_per_second"),
+        "executor": study.get("executor"),
+        "store": study["result"].store,
+    }
     return out
 
 
 @montecarlo_app.command("open-loop")
 @friendly
 def open_loop(
-    method: str = typer.Option("pos", "--method", help="pos, eos (full-cycle optimal signals, Fig. 3.6) or uncontrolled (square wave)."),
-    input: str = typer.Option("voltage", "--input", help="voltage (diode automaton) or current (ideal current source)."),
-    sigma_temperature: float = typer.Option(0.0, "--sigma-temperature", help="Std. deviation of the coil temperature sigma_T [K] (3.67)."),
+    method: str = typer.Option(
+        "pos", "--method", help="pos, eos (full-cycle optimal signals, Fig. 3.6) or uncontrolled (square wave)."
+    ),
+    input: str = typer.Option(
+        "voltage", "--input", help="voltage (diode automaton) or current (ideal current source)."
+    ),
+    sigma_temperature: float = typer.Option(
+        0.0, "--sigma-temperature", help="Std. deviation of the coil temperature sigma_T [K] (3.67)."
+    ),
     runs: int = typer.Option(50_000, "--runs", help="Number of perturbed valves (each: one making and one breaking)."),
-    seed: int = typer.Option(0, "--seed", min=0, help="Study seed; the same seed draws the same valves for every case."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Address of a running dask scheduler (tcp://host:8786)."),
-    workers: Optional[int] = typer.Option(None, "--workers", help="Start a local dask cluster with N worker processes."),
-    store: Optional[Path] = typer.Option(None, "--store", help="SQLite file for the results (written per chunk; resumes)."),
+    seed: int = typer.Option(
+        0, "--seed", min=0, help="Study seed; the same seed draws the same valves for every case."
+    ),
+    scheduler: Optional[str] = typer.Option(
+        None, "--scheduler", help="Address of a running dask scheduler (tcp://host:8786)."
+    ),
+    workers: Optional[int] = typer.Option(
+        None, "--workers", help="Start a local dask cluster with N worker processes."
+    ),
+    store: Optional[Path] = typer.Option(
+        None, "--store", help="SQLite file for the results (written per chunk; resumes)."
+    ),
     chunk_size: int = typer.Option(2000, "--chunk-size", help="Runs per chunk (scheduling and storage unit)."),
     local: str = typer.Option("inline", "--local", help="Without dask: inline (numba threads) or processes."),
     actuator: str = actuator_option("thesis-table-3.1"),
     set_: Optional[List[str]] = set_option(),
-    sigma_p: float = typer.Option(0.01, "--sigma-p", help="Relative std. deviation of the unit-to-unit variation (3.65)-(3.66)."),
+    sigma_p: float = typer.Option(
+        0.01, "--sigma-p", help="Relative std. deviation of the unit-to-unit variation (3.65)-(3.66)."
+    ),
     signal_tolerance: Optional[float] = typer.Option(
-        None, "--signal-tolerance",
+        None,
+        "--signal-tolerance",
         help="Knot tolerance of the signals, relative to their range (0: every sample; default 0 with the smooth "
-             "input, 1e-4 with --input-tolerance 0)."),
+        "input, 1e-4 with --input-tolerance 0).",
+    ),
     input_tolerance: Optional[float] = typer.Option(
-        None, "--input-tolerance",
+        None,
+        "--input-tolerance",
         help="Step through the kinks of the signals within this tolerance, relative to their range (0: a step "
-             "ends at every knot, the method of version 0.2; default 1e-4 under voltage input, 0 under current)."),
+        "ends at every knot, the method of version 0.2; default 1e-4 under voltage input, 0 under current).",
+    ),
     hold_voltage: float = typer.Option(50.0, "--hold-voltage", help="Uncontrolled: making voltage [V] (current: V/R)."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar on stderr."),
     quiet: bool = quiet_option(),
-    as_json: bool = typer.Option(False, "--json", help="Print JSON: mean and quartiles of v_c,eq and the bounce fraction per operation."),
+    as_json: bool = typer.Option(
+        False, "--json", help="Print JSON: mean and quartiles of v_c,eq and the bounce fraction per operation."
+    ),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Write the v_c,eq histograms (PNG/SVG/PDF)."),
 ):
     """One open-loop Monte Carlo case: v_c,eq (3.68) statistics and bounces of making and breaking."""
@@ -128,11 +164,24 @@ def open_loop(
 
     try:
         with progress_bar(f"{method} open-loop runs", quiet=quiet or not progress or as_json) as bar:
-            study = c3.open_loop_study(method, input, sigma_temperature, runs, seed, actuator=params, sigma_p=sigma_p,
-                                       signal_tolerance=signal_tolerance, input_tolerance=input_tolerance,
-                                       hold_voltage=hold_voltage, chunk_size=chunk_size,
-                                       workers=workers, scheduler=scheduler, local=local, store=store,
-                                       progress=bar)
+            study = c3.open_loop_study(
+                method,
+                input,
+                sigma_temperature,
+                runs,
+                seed,
+                actuator=params,
+                sigma_p=sigma_p,
+                signal_tolerance=signal_tolerance,
+                input_tolerance=input_tolerance,
+                hold_voltage=hold_voltage,
+                chunk_size=chunk_size,
+                workers=workers,
+                scheduler=scheduler,
+                local=local,
+                store=store,
+                progress=bar,
+            )
     except KeyboardInterrupt:
         _interrupted(store)
     if plot is not None:
@@ -158,7 +207,9 @@ def figures(
     seed: int = typer.Option(0, "--seed", min=0, help="Study seed (common to all cases)."),
     out: Path = typer.Option(Path("out/chapter3"), "--out", help="Folder for Figs. 3.7 and 3.8 and the stores."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Address of a running dask scheduler."),
-    workers: Optional[int] = typer.Option(None, "--workers", help="Start a local dask cluster with N worker processes."),
+    workers: Optional[int] = typer.Option(
+        None, "--workers", help="Start a local dask cluster with N worker processes."
+    ),
     chunk_size: int = typer.Option(2000, "--chunk-size", help="Runs per chunk."),
     local: str = typer.Option("inline", "--local", help="Without dask: inline (numba threads) or processes."),
     actuator: str = actuator_option("thesis-table-3.1"),
@@ -178,9 +229,17 @@ def figures(
     store_dir = Path(out) / "stores"
     try:
         with progress_bar("open-loop runs (per case)", quiet=quiet or not progress or as_json) as bar:
-            grid = c3.open_loop_grid(n_runs=runs, seed=seed, store_dir=store_dir, actuator=params,
-                                     chunk_size=chunk_size, workers=workers, scheduler=scheduler, local=local,
-                                     progress=bar)
+            grid = c3.open_loop_grid(
+                n_runs=runs,
+                seed=seed,
+                store_dir=store_dir,
+                actuator=params,
+                chunk_size=chunk_size,
+                workers=workers,
+                scheduler=scheduler,
+                local=local,
+                progress=bar,
+            )
     except KeyboardInterrupt:
         _interrupted(store_dir)
     figs = [Path(out) / "fig3_7_making.png", Path(out) / "fig3_8_breaking.png"]
@@ -188,15 +247,23 @@ def figures(
     plot_open_loop_histograms(grid["cases"], "breaking", figs[1])
     wall = time.perf_counter() - t0
     if as_json:
-        _echo_json({"cases": [_case_json(c) for c in grid["cases"]], "findings": grid["findings"],
-                    "figures": [str(f) for f in figs], "wall_time": wall})
+        _echo_json(
+            {
+                "cases": [_case_json(c) for c in grid["cases"]],
+                "findings": grid["findings"],
+                "figures": [str(f) for f in figs],
+                "wall_time": wall,
+            }
+        )
         return
     for line in c3.format_grid(grid):
         typer.echo(line)
     f = grid["findings"]
     typer.echo("findings (means of v_c,eq):")
     typer.echo(f"  POS better than EOS in every case: {all(all(v.values()) for v in f['pos_better'].values())}")
-    typer.echo(f"  POS fewer bounces than EOS in every case: {all(all(v.values()) for v in f['pos_fewer_bounces'].values())}")
+    typer.echo(
+        f"  POS fewer bounces than EOS in every case: {all(all(v.values()) for v in f['pos_fewer_bounces'].values())}"
+    )
     typer.echo(f"  voltage input worsens as sigma_T grows: {f['voltage_worsens']}")
     typer.echo(f"  current input better than voltage from sigma_T [K]: {f['current_better_at']}")
     typer.echo(f"figures: {figs[0]}, {figs[1]}; stores in {store_dir}; wall time {wall:.1f} s")
@@ -206,7 +273,9 @@ def figures(
 @friendly
 def show(
     store: Path = typer.Argument(..., help="SQLite file written by open-loop --store."),
-    allow_partial: bool = typer.Option(False, "--partial", help="Summarize the finished chunks of an interrupted study."),
+    allow_partial: bool = typer.Option(
+        False, "--partial", help="Summarize the finished chunks of an interrupted study."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Write the v_c,eq histograms."),
 ):
@@ -218,15 +287,28 @@ def show(
     if "making_equivalent_velocity" not in res and "breaking_equivalent_velocity" not in res:
         raise ParameterError(f"{store}: not an open-loop commutation study (no equivalent velocities stored)")
     p = dict(res.params)
-    settings = {"method": p.get("method", "?"), "input": p.get("input", "?"),
-                "sigma_temperature": p.get("sigma_temperature", math.nan), "sigma_p": p.get("sigma_p", math.nan),
-                "actuator": p.get("actuator", "?"), "n_runs": int(res.run_index.size), "seed": res.seed}
+    settings = {
+        "method": p.get("method", "?"),
+        "input": p.get("input", "?"),
+        "sigma_temperature": p.get("sigma_temperature", math.nan),
+        "sigma_p": p.get("sigma_p", math.nan),
+        "actuator": p.get("actuator", "?"),
+        "n_runs": int(res.run_index.size),
+        "seed": res.seed,
+    }
     study = {"summary": mc.summarize_commutations(res), "result": res, "settings": settings}
     if plot is not None:
         plot_open_loop_case(study, plot)
     if as_json:
-        _echo_json({**settings, "operations": study["summary"], "complete": res.complete, "store": str(store),
-                    "compute_time": res.compute_time})
+        _echo_json(
+            {
+                **settings,
+                "operations": study["summary"],
+                "complete": res.complete,
+                "store": str(store),
+                "compute_time": res.compute_time,
+            }
+        )
         return
     for line in _case_lines(study):
         typer.echo(line)

@@ -20,7 +20,9 @@ ProgressCallback = Callable[[int, int], None]
 
 def quiet_option():
     """``--quiet`` / ``-q``: no progress bar (the bar is also off when stderr is not a terminal)."""
-    return typer.Option(False, "--quiet", "-q", help="No progress bar (there is none either when stderr is not a terminal).")
+    return typer.Option(
+        False, "--quiet", "-q", help="No progress bar (there is none either when stderr is not a terminal)."
+    )
 
 
 def _stderr_is_terminal() -> bool:
@@ -47,8 +49,15 @@ def progress_bar(description: str, *, unit: str = "runs", quiet: bool = False) -
         yield None
         return
     from rich.console import Console
-    from rich.progress import (BarColumn, MofNCompleteColumn, Progress, ProgressColumn, TextColumn,
-                               TimeElapsedColumn, TimeRemainingColumn)
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        ProgressColumn,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
     from rich.table import Column
     from rich.text import Text
 
@@ -60,8 +69,15 @@ def progress_bar(description: str, *, unit: str = "runs", quiet: bool = False) -
             speed = task.finished_speed or task.speed
             return Text(f"{speed:,.1f} {unit}/s" if speed else f"- {unit}/s", style="progress.data.speed")
 
-    columns = (TextColumn("{task.description}"), BarColumn(bar_width=None), MofNCompleteColumn(), RateColumn(),
-               TimeElapsedColumn(), TextColumn("left"), TimeRemainingColumn())
+    columns = (
+        TextColumn("{task.description}"),
+        BarColumn(bar_width=None),
+        MofNCompleteColumn(),
+        RateColumn(),
+        TimeElapsedColumn(),
+        TextColumn("left"),
+        TimeRemainingColumn(),
+    )
     with Progress(*columns, console=Console(stderr=True), transient=False) as bar:
         task = bar.add_task(description, total=None)
         started = False

@@ -20,9 +20,11 @@ r2r_app = typer.Typer(no_args_is_help=True, help="Run-to-run control (Chapter 4)
 from .common import _echo_json, actuator_option, friendly, needed_by, set_option  # noqa: E402
 from .progress import progress_bar, quiet_option  # noqa: E402
 
-_ACT_DEFAULT = ("default thesis-table-3.1 with z_max = 1.4e-3 m (current input, Section 4.5.1) or "
-                "thesis-table-B.1 (voltage input, Appendix B); the reference trajectories, flatness "
-                "feedforward, dimension reduction and bounds are derived from it")
+_ACT_DEFAULT = (
+    "default thesis-table-3.1 with z_max = 1.4e-3 m (current input, Section 4.5.1) or "
+    "thesis-table-B.1 (voltage input, Appendix B); the reference trajectories, flatness "
+    "feedforward, dimension reduction and bounds are derived from it"
+)
 
 
 def _actuator(actuator: Optional[str], set_, input: str):
@@ -68,8 +70,10 @@ def _derivation_lines(setup) -> list[str]:
         kept = [THETA_NAMES[i] for i in d["active"]]
         removed = [s["removed"] for s in d["reduction"]]
         ref = d["reference"]
-        lines.append(f"{op:9s} POS reference {1e3 * (ref['time'][-1] - ref['time'][0]):.3f} ms; Algorithm 4.4 "
-                     f"removed {', '.join(removed) or 'nothing'}; d = {len(kept)} ({', '.join(kept)})")
+        lines.append(
+            f"{op:9s} POS reference {1e3 * (ref['time'][-1] - ref['time'][0]):.3f} ms; Algorithm 4.4 "
+            f"removed {', '.join(removed) or 'nothing'}; d = {len(kept)} ({', '.join(kept)})"
+        )
     return lines
 
 
@@ -89,23 +93,25 @@ def _jsonable(setup):
 
 @r2r_app.command("study")
 @friendly
-def study(search: str = typer.Option("bo", help="bo | nm | ps | baseline"),
-          input: str = typer.Option("current", help="current (flatness, Chapter 4) or voltage (bang-bang, App. B)"),
-          actuator: Optional[str] = actuator_option(None, _ACT_DEFAULT),
-          set_: Optional[list[str]] = set_option(),
-          runs: int = typer.Option(500, help="Monte Carlo runs (simulated units)"),
-          commutations: int = typer.Option(200, help="commutations J per run"),
-          sigma_p: float = typer.Option(1e-3, "--sigma-p", help="cycle-to-cycle relative deviation (4.72)-(4.73)"),
-          sigma_z: float = typer.Option(1e-6, "--sigma-z", help="voltage input: position-limit noise (B.7) [m]"),
-          seed: int = typer.Option(0, help="study seed"),
-          reduce: str = typer.Option("thesis", help="current input: thesis | auto | none (d = 9, Fig. C.7)"),
-          scheduler: Optional[str] = typer.Option(None, help="dask scheduler address"),
-          workers: Optional[int] = typer.Option(None, help="local dask workers"),
-          processes: int = typer.Option(2, help="local worker processes (without dask)"),
-          store: Optional[str] = typer.Option(None, help="SQLite store (resumable study)"),
-          json_out: bool = typer.Option(False, "--json", help="print mean/p25/p75 per commutation as JSON"),
-          plot: Optional[str] = typer.Option(None, help="write a Fig. 4.2-style PNG"),
-          quiet: bool = quiet_option()):
+def study(
+    search: str = typer.Option("bo", help="bo | nm | ps | baseline"),
+    input: str = typer.Option("current", help="current (flatness, Chapter 4) or voltage (bang-bang, App. B)"),
+    actuator: Optional[str] = actuator_option(None, _ACT_DEFAULT),
+    set_: Optional[list[str]] = set_option(),
+    runs: int = typer.Option(500, help="Monte Carlo runs (simulated units)"),
+    commutations: int = typer.Option(200, help="commutations J per run"),
+    sigma_p: float = typer.Option(1e-3, "--sigma-p", help="cycle-to-cycle relative deviation (4.72)-(4.73)"),
+    sigma_z: float = typer.Option(1e-6, "--sigma-z", help="voltage input: position-limit noise (B.7) [m]"),
+    seed: int = typer.Option(0, help="study seed"),
+    reduce: str = typer.Option("thesis", help="current input: thesis | auto | none (d = 9, Fig. C.7)"),
+    scheduler: Optional[str] = typer.Option(None, help="dask scheduler address"),
+    workers: Optional[int] = typer.Option(None, help="local dask workers"),
+    processes: int = typer.Option(2, help="local worker processes (without dask)"),
+    store: Optional[str] = typer.Option(None, help="SQLite store (resumable study)"),
+    json_out: bool = typer.Option(False, "--json", help="print mean/p25/p75 per commutation as JSON"),
+    plot: Optional[str] = typer.Option(None, help="write a Fig. 4.2-style PNG"),
+    quiet: bool = quiet_option(),
+):
     """Monte Carlo R2R study of one search and one sigma_p (or sigma_z)."""
     from ..control.search import SEARCHES
     from ..errors import ParameterError
@@ -119,43 +125,73 @@ def study(search: str = typer.Option("bo", help="bo | nm | ps | baseline"),
     a = _actuator(actuator, set_, input)
     setup = None if a is None else _setup(input, reduce, a)
     with progress_bar(f"R2R-{search.upper()} runs", quiet=quiet or json_out) as bar:
-        res = r2r_study(search, input=input, runs=runs, commutations=commutations, sigma_p=sigma_p, sigma_z=sigma_z,
-                        seed=seed, reduce=reduce, scheduler=scheduler, workers=workers, local_workers=processes,
-                        store=store, progress=bar, setup=setup)
+        res = r2r_study(
+            search,
+            input=input,
+            runs=runs,
+            commutations=commutations,
+            sigma_p=sigma_p,
+            sigma_z=sigma_z,
+            seed=seed,
+            reduce=reduce,
+            scheduler=scheduler,
+            workers=workers,
+            local_workers=processes,
+            store=store,
+            progress=bar,
+            setup=setup,
+        )
     sm = summarize(res)
     if plot:
-        plot_running_cost({search: sm}, plot, f"({input}, sigma_p = {sigma_p:g})" if input == "current" else
-                          f"(voltage, sigma_z = {sigma_z:g} m)")
+        plot_running_cost(
+            {search: sm},
+            plot,
+            f"({input}, sigma_p = {sigma_p:g})" if input == "current" else f"(voltage, sigma_z = {sigma_z:g} m)",
+        )
     if json_out:
-        _echo_json({"search": search, "input": input, "runs": runs, "commutations": commutations,
-                    "actuator": None if a is None else a.name,
-                    "sigma_p": sigma_p, "sigma_z": sigma_z if input == "voltage" else None, "seed": seed,
-                    "wall_time": res.wall_time, **sm})
+        _echo_json(
+            {
+                "search": search,
+                "input": input,
+                "runs": runs,
+                "commutations": commutations,
+                "actuator": None if a is None else a.name,
+                "sigma_p": sigma_p,
+                "sigma_z": sigma_z if input == "voltage" else None,
+                "seed": seed,
+                "wall_time": res.wall_time,
+                **sm,
+            }
+        )
     else:
         if setup is not None:
             typer.echo(f"{a.name}: " + "; ".join(_derivation_lines(setup)))
         for op in ("making", "breaking"):
             m = sm[op]
-            typer.echo(f"{op:9s} running average cost at j = {commutations}: mean {m['mean'][-1]:.4g} m²/s², "
-                       f"p25 {m['p25'][-1]:.4g}, p75 {m['p75'][-1]:.4g}")
+            typer.echo(
+                f"{op:9s} running average cost at j = {commutations}: mean {m['mean'][-1]:.4g} m²/s², "
+                f"p25 {m['p25'][-1]:.4g}, p75 {m['p75'][-1]:.4g}"
+            )
         typer.echo(f"wall time {res.wall_time:.1f} s ({res.executor})")
 
 
 @r2r_app.command("experiment")
 @friendly
-def experiment(searches: str = typer.Option("ps,nm,bo", help="comma-separated searches (bo, nm, ps, baseline)"),
-               units: int = typer.Option(5, help="simulated valves (unit-to-unit draws (4.74)-(4.75))"),
-               sessions: int = typer.Option(10, help="R2R sessions per valve and search"),
-               commutations: int = typer.Option(200, help="commutations J per session"),
-               sigma_p: float = typer.Option(1e-3, "--sigma-p", help="cycle-to-cycle relative deviation"),
-               voltage: float = typer.Option(60.0, help="uncontrolled square pulse [V] (the normalizing cost)"),
-               noise: float = typer.Option(0.0, help="observation noise std of the cost [m²/s²]"),
-               seed: int = typer.Option(0, help="study seed"),
-               scheduler: Optional[str] = typer.Option(None, help="dask scheduler address"),
-               workers: Optional[int] = typer.Option(None, help="local dask workers"),
-               json_out: bool = typer.Option(False, "--json", help="print the improvements as JSON"),
-               plot: Optional[str] = typer.Option(None, help="write Fig. 4.3-style histograms (PNG)"),
-               quiet: bool = quiet_option()):
+def experiment(
+    searches: str = typer.Option("ps,nm,bo", help="comma-separated searches (bo, nm, ps, baseline)"),
+    units: int = typer.Option(5, help="simulated valves (unit-to-unit draws (4.74)-(4.75))"),
+    sessions: int = typer.Option(10, help="R2R sessions per valve and search"),
+    commutations: int = typer.Option(200, help="commutations J per session"),
+    sigma_p: float = typer.Option(1e-3, "--sigma-p", help="cycle-to-cycle relative deviation"),
+    voltage: float = typer.Option(60.0, help="uncontrolled square pulse [V] (the normalizing cost)"),
+    noise: float = typer.Option(0.0, help="observation noise std of the cost [m²/s²]"),
+    seed: int = typer.Option(0, help="study seed"),
+    scheduler: Optional[str] = typer.Option(None, help="dask scheduler address"),
+    workers: Optional[int] = typer.Option(None, help="local dask workers"),
+    json_out: bool = typer.Option(False, "--json", help="print the improvements as JSON"),
+    plot: Optional[str] = typer.Option(None, help="write Fig. 4.3-style histograms (PNG)"),
+    quiet: bool = quiet_option(),
+):
     """Simulated counterpart of the experiments of Section 4.5.4 (Fig. 4.3): normalized making costs."""
     from ..control.search import SEARCHES
     from ..errors import ParameterError
@@ -172,52 +208,77 @@ def experiment(searches: str = typer.Option("ps,nm,bo", help="comma-separated se
     setup = current_setup()  # the input function is the same for every search
     for name in names:
         with progress_bar(f"R2R-{name.upper()} valves", unit="valves", quiet=quiet or json_out) as bar:
-            res = experiment_study(name, units=units, sessions=sessions, commutations=commutations, sigma_p=sigma_p,
-                                   uncontrolled_voltage=voltage, observation_noise=noise, seed=seed, setup=setup,
-                                   scheduler=scheduler, workers=workers, progress=bar)
+            res = experiment_study(
+                name,
+                units=units,
+                sessions=sessions,
+                commutations=commutations,
+                sigma_p=sigma_p,
+                uncontrolled_voltage=voltage,
+                observation_noise=noise,
+                seed=seed,
+                setup=setup,
+                scheduler=scheduler,
+                workers=workers,
+                progress=bar,
+            )
         imps[name], walls[name] = improvements(res, firsts), res.wall_time
     if plot:
         plot_normalized_costs(imps, plot, f"{units} valves × {sessions} sessions (simulated)")
     if json_out:
-        _echo_json({"units": units, "sessions": sessions, "commutations": commutations, "sigma_p": sigma_p,
-                    "uncontrolled_voltage": voltage, "seed": seed, "wall_time": walls,
-                    "improvement": {k: {str(N): v["improvement"] for N, v in d.items()} for k, d in imps.items()},
-                    "thesis_measured": {str(N): d for N, d in THESIS_EXPERIMENT_IMPROVEMENT.items()}})
+        _echo_json(
+            {
+                "units": units,
+                "sessions": sessions,
+                "commutations": commutations,
+                "sigma_p": sigma_p,
+                "uncontrolled_voltage": voltage,
+                "seed": seed,
+                "wall_time": walls,
+                "improvement": {k: {str(N): v["improvement"] for N, v in d.items()} for k, d in imps.items()},
+                "thesis_measured": {str(N): d for N, d in THESIS_EXPERIMENT_IMPROVEMENT.items()},
+            }
+        )
     else:
-        typer.echo("average improvement of the normalized making cost over the uncontrolled valve "
-                   "(thesis: measured on real valves, audio cost)")
+        typer.echo(
+            "average improvement of the normalized making cost over the uncontrolled valve "
+            "(thesis: measured on real valves, audio cost)"
+        )
         for name, d in imps.items():
             cells = []
             for N, v in d.items():
                 th = THESIS_EXPERIMENT_IMPROVEMENT.get(N, {}).get(name)
-                cells.append(f"first {N}: {100 * v['improvement']:5.1f} %" + (f" (thesis {100 * th:.0f} %)" if th else ""))
+                cells.append(
+                    f"first {N}: {100 * v['improvement']:5.1f} %" + (f" (thesis {100 * th:.0f} %)" if th else "")
+                )
             typer.echo(f"  R2R-{name.upper():8s} " + "; ".join(cells) + f"   [{walls[name]:.1f} s]")
 
 
 @r2r_app.command("run")
 @friendly
-def run(plant: str = typer.Option("sim", help="'sim' or the command line of an external plant process"),
-        db: str = typer.Option(..., help="SQLite session file (created, or resumed if it exists)"),
-        commutations: int = typer.Option(..., help="total commutations J of the session"),
-        search: str = typer.Option("bo", help="bo | nm | ps | baseline"),
-        input: str = typer.Option("current", help="current or voltage"),
-        actuator: Optional[str] = actuator_option(None, _ACT_DEFAULT),
-        set_: Optional[list[str]] = set_option(),
-        reduce: str = typer.Option("thesis", help="current input: thesis | auto | none"),
-        sigma_p: float = typer.Option(1e-3, "--sigma-p", help="simulated plant: cycle-to-cycle deviation"),
-        sigma_z: float = typer.Option(1e-6, "--sigma-z", help="simulated voltage plant: limit noise [m]"),
-        noise: float = typer.Option(0.0, help="simulated plant: observation noise std [m²/s²]"),
-        seed: int = typer.Option(0, help="seed of the plant draws and the searches"),
-        unit: int = typer.Option(0, help="simulated plant: unit index n (its unit-to-unit draw)"),
-        timeout: float = typer.Option(30.0, help="external plant: seconds to wait for each answer"),
-        json_out: bool = typer.Option(False, "--json", help="print the session summary as JSON")):
+def run(
+    plant: str = typer.Option("sim", help="'sim' or the command line of an external plant process"),
+    db: str = typer.Option(..., help="SQLite session file (created, or resumed if it exists)"),
+    commutations: int = typer.Option(..., help="total commutations J of the session"),
+    search: str = typer.Option("bo", help="bo | nm | ps | baseline"),
+    input: str = typer.Option("current", help="current or voltage"),
+    actuator: Optional[str] = actuator_option(None, _ACT_DEFAULT),
+    set_: Optional[list[str]] = set_option(),
+    reduce: str = typer.Option("thesis", help="current input: thesis | auto | none"),
+    sigma_p: float = typer.Option(1e-3, "--sigma-p", help="simulated plant: cycle-to-cycle deviation"),
+    sigma_z: float = typer.Option(1e-6, "--sigma-z", help="simulated voltage plant: limit noise [m]"),
+    noise: float = typer.Option(0.0, help="simulated plant: observation noise std [m²/s²]"),
+    seed: int = typer.Option(0, help="seed of the plant draws and the searches"),
+    unit: int = typer.Option(0, help="simulated plant: unit index n (its unit-to-unit draw)"),
+    timeout: float = typer.Option(30.0, help="external plant: seconds to wait for each answer"),
+    json_out: bool = typer.Option(False, "--json", help="print the session summary as JSON"),
+):
     """Live, resumable R2R session (kill it at any time; rerun the same command to continue)."""
     import warnings
 
     import numpy as np
 
-    from ..control.r2r import (OPERATIONS, ExternalPlant, PlantProtocolWarning, R2RLoop, SimulatedPlant,
-                               running_average)
+    from ..control.r2r import OPERATIONS, ExternalPlant, PlantProtocolWarning, R2RLoop, SimulatedPlant, running_average
     from ..control.search import SEARCHES
     from ..control.session import Session
     from ..errors import ParameterError
@@ -234,10 +295,15 @@ def run(plant: str = typer.Option("sim", help="'sim' or the command line of an e
         ExternalPlant.check_timeout(timeout)
     a = _actuator(actuator, set_, input)
     # the external plant's command line may change between runs (a typo fixed, a new path): recorded
-    config = {"input": input, "search": search, "seed": seed, "plant": "sim" if plant == "sim" else "external",
-              "plant_command": None if plant == "sim" else plant,
-              "reduce": reduce if input == "current" else None,
-              "sim": {"sigma_p": sigma_p, "sigma_z": sigma_z, "noise": noise, "unit": unit} if plant == "sim" else None}
+    config = {
+        "input": input,
+        "search": search,
+        "seed": seed,
+        "plant": "sim" if plant == "sim" else "external",
+        "plant_command": None if plant == "sim" else plant,
+        "reduce": reduce if input == "current" else None,
+        "sim": {"sigma_p": sigma_p, "sigma_z": sigma_z, "noise": noise, "unit": unit} if plant == "sim" else None,
+    }
     if a is not None:  # the session records its valve; resuming with another one is refused
         config["actuator"] = a.identity()
     ses = Session(db, config, unpinned=("plant_command",))
@@ -263,9 +329,11 @@ def run(plant: str = typer.Option("sim", help="'sim' or the command line of an e
         done = ses.done()
         if plant == "sim":
             a = nominal_actuator(setup["actuator"])
-            pl = (SimulatedPlant(a, sigma_z=sigma_z, unit_spread=0.0, seed=seed, run=unit, observation_noise=noise)
-                  if input == "voltage" else
-                  SimulatedPlant(a, sigma_p=sigma_p, seed=seed, run=unit, observation_noise=noise))
+            pl = (
+                SimulatedPlant(a, sigma_z=sigma_z, unit_spread=0.0, seed=seed, run=unit, observation_noise=noise)
+                if input == "voltage"
+                else SimulatedPlant(a, sigma_p=sigma_p, seed=seed, run=unit, observation_noise=noise)
+            )
         else:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always", PlantProtocolWarning)
@@ -280,8 +348,11 @@ def run(plant: str = typer.Option("sim", help="'sim' or the command line of an e
             seen[op].append(float(ev.cost))
             if not json_out:
                 c = seen[op]
-                typer.echo(f"commutation {j + 1:4d}/{commutations} {op:8s} cost {ev.cost:.4g} m²/s², running "
-                           f"average {sum(c) / len(c):.4g}, best so far {min(c):.4g}", err=True)
+                typer.echo(
+                    f"commutation {j + 1:4d}/{commutations} {op:8s} cost {ev.cost:.4g} m²/s², running "
+                    f"average {sum(c) / len(c):.4g}, best so far {min(c):.4g}",
+                    err=True,
+                )
 
         with pl:
             R2RLoop(params, searches, pl, on_evaluation=commit).run(commutations, skip=done)
@@ -289,34 +360,45 @@ def run(plant: str = typer.Option("sim", help="'sim' or the command line of an e
         for op in OPERATIONS:
             h = ses.history(op)
             c = h["cost"][:commutations]
-            out[op] = {"evaluated": int(c.size), "last_cost": float(c[-1]) if c.size else None,
-                       "running_average": float(running_average(c)[-1]) if c.size else None,
-                       "best_decision": h["decision"][int(np.argmin(c))].tolist() if c.size else None}
+            out[op] = {
+                "evaluated": int(c.size),
+                "last_cost": float(c[-1]) if c.size else None,
+                "running_average": float(running_average(c)[-1]) if c.size else None,
+                "best_decision": h["decision"][int(np.argmin(c))].tolist() if c.size else None,
+            }
         if json_out:
             _echo_json(out)
         else:
             for op in OPERATIONS:
-                typer.echo(f"{op:9s} {out[op]['evaluated']} evaluated, running average cost "
-                           f"{out[op]['running_average']:.4g}")
+                typer.echo(
+                    f"{op:9s} {out[op]['evaluated']} evaluated, running average cost {out[op]['running_average']:.4g}"
+                )
     finally:
         ses.close()
 
 
 @r2r_app.command("reduce")
 @friendly
-def reduce_cmd(tol: float = typer.Option(1e-3, help="chi_tol of (4.55) [A]"),
-               order: str = typer.Option("auto", help="auto (Algorithm 4.4 until nothing is removable) or thesis "
-                                                      "(Algorithm 4.4 stopped at the thesis' d = 6)"),
-               energy_weight: Optional[float] = typer.Option(None, "--energy-weight",
-                                                             help="POS weight w3 of the reference trajectories "
-                                                                  "(default 30, see R2R_REFERENCE_WEIGHTS; "
-                                                                  "Chapter 3 uses 1)"),
-               min_flux_fraction: float = typer.Option(0.0, "--min-flux-fraction",
-                                                       help="drop samples where the nominal flux is below this "
-                                                            "fraction of its maximum (diagnostic; 0 = thesis)"),
-               actuator: Optional[str] = actuator_option(None, _ACT_DEFAULT),
-               set_: Optional[list[str]] = set_option(),
-               json_out: bool = typer.Option(False, "--json")):
+def reduce_cmd(
+    tol: float = typer.Option(1e-3, help="chi_tol of (4.55) [A]"),
+    order: str = typer.Option(
+        "auto",
+        help="auto (Algorithm 4.4 until nothing is removable) or thesis (Algorithm 4.4 stopped at the thesis' d = 6)",
+    ),
+    energy_weight: Optional[float] = typer.Option(
+        None,
+        "--energy-weight",
+        help="POS weight w3 of the reference trajectories (default 30, see R2R_REFERENCE_WEIGHTS; Chapter 3 uses 1)",
+    ),
+    min_flux_fraction: float = typer.Option(
+        0.0,
+        "--min-flux-fraction",
+        help="drop samples where the nominal flux is below this fraction of its maximum (diagnostic; 0 = thesis)",
+    ),
+    actuator: Optional[str] = actuator_option(None, _ACT_DEFAULT),
+    set_: Optional[list[str]] = set_option(),
+    json_out: bool = typer.Option(False, "--json"),
+):
     """Dimension reduction (Algorithm 4.4) on the Section 4.5.1 setting (or --actuator), step by step."""
     from ..errors import ParameterError
     from ..thesis.chapter4 import R2R_REFERENCE_WEIGHTS, current_setup
@@ -329,8 +411,13 @@ def reduce_cmd(tol: float = typer.Option(1e-3, help="chi_tol of (4.55) [A]"),
             raise ParameterError(f"--energy-weight {energy_weight!r}: give a positive weight")
         weights = (weights[0], weights[1], float(energy_weight))
     a = _actuator(actuator, set_, "current")
-    setup = current_setup(reduce=order, tol=tol, min_flux_fraction=min_flux_fraction, weights=weights,
-                          **({} if a is None else {"actuator": a}))
+    setup = current_setup(
+        reduce=order,
+        tol=tol,
+        min_flux_fraction=min_flux_fraction,
+        weights=weights,
+        **({} if a is None else {"actuator": a}),
+    )
     res = {op: setup["operations"][op]["reduction"] for op in ("making", "breaking")}
     if json_out:
         _echo_json(_jsonable(res))
@@ -341,22 +428,27 @@ def reduce_cmd(tol: float = typer.Option(1e-3, help="chi_tol of (4.55) [A]"),
         typer.echo(f"{op}:")
         for k, s in enumerate(steps, 1):
             chi = " ".join(f"{1e3 * x:.0f}" for x in s["chi"])
-            typer.echo(f"  step {k}: remove {s['removed']} (index {s['removed_index']} of {len(s['names_before'])}), "
-                       f"chi_\\j = [{chi}] x 1e-3, max error {1e3 * s['max_error']:.3g} mA")
+            typer.echo(
+                f"  step {k}: remove {s['removed']} (index {s['removed_index']} of {len(s['names_before'])}), "
+                f"chi_\\j = [{chi}] x 1e-3, max error {1e3 * s['max_error']:.3g} mA"
+            )
         kept = [THETA_NAMES[i] for i in setup["operations"][op]["active"]]
         typer.echo(f"  kept (d = {len(kept)}): {', '.join(kept)}")
 
 
 @r2r_app.command("observability")
 @friendly
-def observability_cmd(tol: float = typer.Option(1e-3, help="chi_tol of (4.55) [A]: directions whose rms effect on "
-                                                           "the input is below it count as not observable"),
-                      energy_weight: Optional[float] = typer.Option(None, "--energy-weight",
-                                                                    help="POS weight w3 of the reference "
-                                                                         "trajectories (default 30)"),
-                      actuator: Optional[str] = actuator_option(None, _ACT_DEFAULT),
-                      set_: Optional[list[str]] = set_option(),
-                      json_out: bool = typer.Option(False, "--json")):
+def observability_cmd(
+    tol: float = typer.Option(
+        1e-3, help="chi_tol of (4.55) [A]: directions whose rms effect on the input is below it count as not observable"
+    ),
+    energy_weight: Optional[float] = typer.Option(
+        None, "--energy-weight", help="POS weight w3 of the reference trajectories (default 30)"
+    ),
+    actuator: Optional[str] = actuator_option(None, _ACT_DEFAULT),
+    set_: Optional[list[str]] = set_option(),
+    json_out: bool = typer.Option(False, "--json"),
+):
     """Local observability (4.52)-(4.53) of the decision vector through the input function, at chi = 0.
 
     Prints, per operation, the rank of the observability matrix O of (4.53) at d consecutive samples,
@@ -375,18 +467,26 @@ def observability_cmd(tol: float = typer.Option(1e-3, help="chi_tol of (4.55) [A
             raise ParameterError(f"--energy-weight {energy_weight!r}: give a positive weight")
         weights = (weights[0], weights[1], float(energy_weight))
     a = _actuator(actuator, set_, "current")
-    res = {op: observability(nominal_parametrization(op, weights=weights, **({} if a is None else {"actuator": a})),
-                             tol).as_dict() for op in ("making", "breaking")}
+    res = {
+        op: observability(
+            nominal_parametrization(op, weights=weights, **({} if a is None else {"actuator": a})), tol
+        ).as_dict()
+        for op in ("making", "breaking")
+    }
     if json_out:
         _echo_json(_jsonable(res))
         return
     for op, o in res.items():
         d = len(o["names"])
         typer.echo(f"{op}: d = {d} ({', '.join(o['names'])})")
-        typer.echo(f"  O of (4.53) at {d} consecutive samples from t = {1e3 * o['consecutive_start']:.3g} ms: "
-                   f"rank {o['consecutive_rank']} of {d}")
-        typer.echo(f"  Jacobian over all {o['samples']} samples: rank {o['rank']} of {d}; rms effect per singular "
-                   f"direction [mA]: {' '.join(f'{1e3 * x:.3g}' for x in o['rms_effects'])}")
+        typer.echo(
+            f"  O of (4.53) at {d} consecutive samples from t = {1e3 * o['consecutive_start']:.3g} ms: "
+            f"rank {o['consecutive_rank']} of {d}"
+        )
+        typer.echo(
+            f"  Jacobian over all {o['samples']} samples: rank {o['rank']} of {d}; rms effect per singular "
+            f"direction [mA]: {' '.join(f'{1e3 * x:.3g}' for x in o['rms_effects'])}"
+        )
         typer.echo(f"  directions above chi_tol = {1e3 * o['tolerance']:g} mA: {o['effective_rank']}")
         weakest = sorted(zip(o["names"], o["directions"][-1]), key=lambda x: -abs(x[1]))[:3]
         typer.echo("  weakest direction mostly " + ", ".join(f"{n} {v:+.2f}" for n, v in weakest))
@@ -394,9 +494,11 @@ def observability_cmd(tol: float = typer.Option(1e-3, help="chi_tol of (4.55) [A
 
 @r2r_app.command("show")
 @friendly
-def show(db: str = typer.Option(..., help="SQLite session file of r2r run (opened read-only)"),
-         plot: Optional[str] = typer.Option(None, help="write the costs and decisions per commutation (PNG/SVG/PDF)"),
-         json_out: bool = typer.Option(False, "--json", help="print the session so far as JSON")):
+def show(
+    db: str = typer.Option(..., help="SQLite session file of r2r run (opened read-only)"),
+    plot: Optional[str] = typer.Option(None, help="write the costs and decisions per commutation (PNG/SVG/PDF)"),
+    json_out: bool = typer.Option(False, "--json", help="print the session so far as JSON"),
+):
     """Summarize (and plot) a session so far, also while another process runs it."""
     import numpy as np
 
@@ -414,29 +516,43 @@ def show(db: str = typer.Option(..., help="SQLite session file of r2r run (opene
         plot_session(s, plot, names)
     act = setup.get("actuator")
     act_name = act.get("name") if isinstance(act, dict) else act
-    summary = {"db": db, "actuator": act_name, "input": cfg.get("input"), "search": cfg.get("search"),
-               "plant": cfg.get("plant"), "commutations": s["commutations"], "created": s["created"],
-               "operations": {}}
+    summary = {
+        "db": db,
+        "actuator": act_name,
+        "input": cfg.get("input"),
+        "search": cfg.get("search"),
+        "plant": cfg.get("plant"),
+        "commutations": s["commutations"],
+        "created": s["created"],
+        "operations": {},
+    }
     for op, d in s["operations"].items():
         c = d["cost"]
         k = int(np.argmin(c)) if c.size else None
         summary["operations"][op] = {
-            "evaluated": int(c.size), "cost": c.tolist(), "running_average": d["running_average"].tolist(),
+            "evaluated": int(c.size),
+            "cost": c.tolist(),
+            "running_average": d["running_average"].tolist(),
             "best_cost": None if k is None else float(c[k]),
             "best_commutation": None if k is None else int(d["commutation"][k]) + 1,
             "best_decision": None if k is None else d["decision"][k],
             "last_decision": d["decision"][-1] if c.size else None,
-            "decision_names": (names or {}).get(op)}
+            "decision_names": (names or {}).get(op),
+        }
     if json_out:
         _echo_json(summary)
         return
-    typer.echo(f"{db}: {summary['search']} search, {summary['input']} input, valve {act_name}, plant "
-               f"{summary['plant']!r}, J = {summary['commutations']}")
+    typer.echo(
+        f"{db}: {summary['search']} search, {summary['input']} input, valve {act_name}, plant "
+        f"{summary['plant']!r}, J = {summary['commutations']}"
+    )
     for op, o in summary["operations"].items():
         if not o["evaluated"]:
             typer.echo(f"  {op:9s} nothing evaluated yet")
             continue
-        typer.echo(f"  {op:9s} {o['evaluated']} evaluated: last cost {o['cost'][-1]:.4g} m²/s², running average "
-                   f"{o['running_average'][-1]:.4g}, best {o['best_cost']:.4g} at commutation {o['best_commutation']}")
+        typer.echo(
+            f"  {op:9s} {o['evaluated']} evaluated: last cost {o['cost'][-1]:.4g} m²/s², running average "
+            f"{o['running_average'][-1]:.4g}, best {o['best_cost']:.4g} at commutation {o['best_commutation']}"
+        )
     if plot:
         typer.echo(f"  figure: {plot}")

@@ -26,13 +26,13 @@ from ..errors import ParameterError
 # Defined BEFORE importing from .cli: cli.py imports this module at its end, and under
 # ``python -m softlanding.cli`` the package module softlanding.cli is then imported from here while
 # this module is still initializing; it finds smc_app already defined.
-smc_app = typer.Typer(no_args_is_help=True,
-                      help="Sliding-mode position control (Chapter 5): convergence bound, closed loop, sampling study, "
-                           "sensorless feedback.")
+smc_app = typer.Typer(
+    no_args_is_help=True,
+    help="Sliding-mode position control (Chapter 5): convergence bound, closed loop, sampling study, "
+    "sensorless feedback.",
+)
 
 from .common import _echo_json, _load, actuator_option, friendly, needed_by, set_option  # noqa: E402
-
-
 
 
 def _actuator(actuator: Optional[str], set_: Optional[List[str]]):
@@ -74,9 +74,15 @@ def convergence(
     v_err_rel: float = typer.Option(0.1, "--v-err-rel", help="max|ṽ| as a fraction of max|v_ref| (5.41)."),
     a_err_rel: float = typer.Option(0.1, "--a-err-rel", help="max|ã| as a fraction of max|a_ref| (5.41)."),
     v_err: Optional[float] = typer.Option(None, "--v-err", help="Absolute bound max|ṽ| [m/s] (overrides --v-err-rel)."),
-    a_err: Optional[float] = typer.Option(None, "--a-err", help="Absolute bound max|ã| [m/s²] (overrides --a-err-rel)."),
-    monte_carlo: int = typer.Option(0, "--monte-carlo", help="Also take the worst case over N perturbed parameter sets."),
-    spread: float = typer.Option(0.05, "--spread", help="Monte Carlo: relative half-width of the uniform perturbation."),
+    a_err: Optional[float] = typer.Option(
+        None, "--a-err", help="Absolute bound max|ã| [m/s²] (overrides --a-err-rel)."
+    ),
+    monte_carlo: int = typer.Option(
+        0, "--monte-carlo", help="Also take the worst case over N perturbed parameter sets."
+    ),
+    spread: float = typer.Option(
+        0.05, "--spread", help="Monte Carlo: relative half-width of the uniform perturbation."
+    ),
     seed: int = typer.Option(0, "--seed", help="Monte Carlo: random seed."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Write the reference signals (Fig. 5.2 kind)."),
@@ -90,8 +96,7 @@ def convergence(
         raise ParameterError(f"--monte-carlo = {monte_carlo} must be >= 0")
     params = _actuator(actuator, set_)
     traj = quintic_cycle(tau_mov, actuator=params)
-    kw = dict(rho1=rho1, rho2=rho2, eta=eta, v_err_rel=v_err_rel, a_err_rel=a_err_rel, v_err_max=v_err,
-              a_err_max=a_err)
+    kw = dict(rho1=rho1, rho2=rho2, eta=eta, v_err_rel=v_err_rel, a_err_rel=a_err_rel, v_err_max=v_err, a_err_max=a_err)
     b = convergence_bound(params, traj, **kw)
     out = b.as_dict()
     out["tau_mov"] = tau_mov
@@ -107,23 +112,31 @@ def convergence(
     if as_json:
         _echo_json(out)
         return
-    typer.echo(f"{params.name} (z_max = {params.z_max * 1e3:g} mm), quintic cycle, tau_mov = {tau_mov * 1e3:g} ms, "
-               f"rho1 = {b.rho1:g} 1/s, rho2 = {b.rho2:g} 1/s, eta = {b.eta:g} m/s^3")
+    typer.echo(
+        f"{params.name} (z_max = {params.z_max * 1e3:g} mm), quintic cycle, tau_mov = {tau_mov * 1e3:g} ms, "
+        f"rho1 = {b.rho1:g} 1/s, rho2 = {b.rho2:g} 1/s, eta = {b.eta:g} m/s^3"
+    )
     for op in b.operations:
         state = "feasible" if op["feasible"] else "INFEASIBLE (required magnetic force not attractive)"
         typer.echo(f"  {op['kind']:<9} max F_mag,ref = {op['max_F_mag_ref']:+.4f} N  {state}")
     if b.feasible:
-        typer.echo(f"  max|u_ref| = {b.max_abs_u_ref:.3f} V, min|B_a| = {b.min_abs_Ba:.4g} m/(s^3 V), "
-                   f"max|eps| <= {b.eps_max:.4g} m/s^3")
+        typer.echo(
+            f"  max|u_ref| = {b.max_abs_u_ref:.3f} V, min|B_a| = {b.min_abs_Ba:.4g} m/(s^3 V), "
+            f"max|eps| <= {b.eps_max:.4g} m/s^3"
+        )
         typer.echo(f"  u_max >= {b.u_max_required:.3f} V  (5.38)")
     else:
         for iv in b.infeasible_intervals:
-            typer.echo(f"  infeasible in the {iv['operation']} operation, t = {iv['t_start'] * 1e3:.4f} .. "
-                       f"{iv['t_end'] * 1e3:.4f} ms: no u_max guarantees convergence")
+            typer.echo(
+                f"  infeasible in the {iv['operation']} operation, t = {iv['t_start'] * 1e3:.4f} .. "
+                f"{iv['t_end'] * 1e3:.4f} ms: no u_max guarantees convergence"
+            )
     if monte_carlo:
         mc = out["monte_carlo"]
-        typer.echo(f"  Monte Carlo ({mc['n_samples']} sets, ±{spread:g} relative): worst u_max >= "
-                   f"{mc['u_max_required']:.3f} V, feasible in {mc['feasible_fraction']:.1%}")
+        typer.echo(
+            f"  Monte Carlo ({mc['n_samples']} sets, ±{spread:g} relative): worst u_max >= "
+            f"{mc['u_max_required']:.3f} V, feasible in {mc['feasible_fraction']:.1%}"
+        )
     if plot:
         typer.echo(f"  figure: {plot}")
 
@@ -140,8 +153,11 @@ def simulate(
     rho1: float = typer.Option(3000.0, "--rho1", help="Sliding-surface pole ρ₁ [1/s]."),
     rho2: float = typer.Option(3000.0, "--rho2", help="Sliding-surface pole ρ₂ [1/s]."),
     diode: bool = typer.Option(False, "--diode/--no-diode", help="Non-negative current (diode); sgn(φ) = +1."),
-    land_after_motion: bool = typer.Option(False, "--land-after-motion/--no-land-after-motion",
-                                           help="Extension: apply the expert rules (5.31) once t >= t_f."),
+    land_after_motion: bool = typer.Option(
+        False,
+        "--land-after-motion/--no-land-after-motion",
+        help="Extension: apply the expert rules (5.31) once t >= t_f.",
+    ),
     rtol: float = typer.Option(1e-8, "--rtol", help="Relative tolerance of the integrator."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Write z, v, φ, u against time (Fig. 5.4 kind)."),
@@ -157,8 +173,10 @@ def simulate(
     _positive_option("--u-max", u_max, "V")
     _positive_option("--sample-rate", sample_rate, "Hz")
     if 1.0 / sample_rate > tau_mov:
-        raise ParameterError(f"--sample-rate = {sample_rate:g} Hz gives a sampling period of {1e3 / sample_rate:g} ms, "
-                             f"longer than the motion (--tau-mov = {tau_mov * 1e3:g} ms)")
+        raise ParameterError(
+            f"--sample-rate = {sample_rate:g} Hz gives a sampling period of {1e3 / sample_rate:g} ms, "
+            f"longer than the motion (--tau-mov = {tau_mov * 1e3:g} ms)"
+        )
     params = _actuator(actuator, set_)
     traj = quintic_cycle(tau_mov, actuator=params)
     ctrl = SlidingModeController(u_max, rho1, rho2, nonnegative_current=diode, land_after_motion=land_after_motion)
@@ -169,20 +187,27 @@ def simulate(
     if plot:
         from ..plotting.control import plot_closed_loop_states
 
-        plot_closed_loop_states({res.sample_period: res}, plot,
-                                title=f"SMC, T_s = {T_s * 1e6:g} µs, u_max = {u_max:g} V")
+        plot_closed_loop_states(
+            {res.sample_period: res}, plot, title=f"SMC, T_s = {T_s * 1e6:g} µs, u_max = {u_max:g} V"
+        )
     if as_json:
         _echo_json(s)
         return
-    typer.echo(f"{params.name} (z_max = {params.z_max * 1e3:g} mm), quintic cycle tau_mov = {tau_mov * 1e3:g} ms, "
-               f"u_max = {u_max:g} V, T_s = {T_s * 1e6:g} us")
+    typer.echo(
+        f"{params.name} (z_max = {params.z_max * 1e3:g} mm), quintic cycle tau_mov = {tau_mov * 1e3:g} ms, "
+        f"u_max = {u_max:g} V, T_s = {T_s * 1e6:g} us"
+    )
     for kind, op in s["operations"].items():
         extra = "" if op["landed"] else f" (residual gap {op['residual_gap'] * 1e6:.3f} um)"
-        typer.echo(f"  {kind:<9} v_c = {_fmt_v(op['contact_velocity'])}{extra}, v_c,eq = "
-                   f"{op['equivalent_contact_velocity']:.4f} m/s over {op['n_contacts']} impacts")
-    typer.echo(f"  v_c,eq (all) = {s['equivalent_contact_velocity']:.4f} m/s, max|z - z_ref| = "
-               f"{s['max_tracking_error'] * 1e6:.3f} um ({s['max_tracking_error_relative']:.3%} of the stroke), "
-               f"wall time {s['wall_time'] * 1e3:.1f} ms")
+        typer.echo(
+            f"  {kind:<9} v_c = {_fmt_v(op['contact_velocity'])}{extra}, v_c,eq = "
+            f"{op['equivalent_contact_velocity']:.4f} m/s over {op['n_contacts']} impacts"
+        )
+    typer.echo(
+        f"  v_c,eq (all) = {s['equivalent_contact_velocity']:.4f} m/s, max|z - z_ref| = "
+        f"{s['max_tracking_error'] * 1e6:.3f} um ({s['max_tracking_error_relative']:.3%} of the stroke), "
+        f"wall time {s['wall_time'] * 1e3:.1f} ms"
+    )
     if plot:
         typer.echo(f"  figure: {plot}")
 
@@ -195,14 +220,19 @@ def sweep(
     set_: Optional[List[str]] = set_option(),
     tau_mov: float = typer.Option(4e-3, "--tau-mov", help="Motion duration of the quintic cycle [s]."),
     u_max: float = typer.Option(50.0, "--u-max", help="Switching amplitude u_max [V]."),
-    periods: Optional[str] = typer.Option(None, "--periods",
-                                          help="Comma-separated sampling periods [s] (default 1e-6 ... 1e-4)."),
-    land_after_motion: bool = typer.Option(False, "--land-after-motion/--no-land-after-motion",
-                                           help="Extension: apply the expert rules (5.31) once t >= t_f."),
+    periods: Optional[str] = typer.Option(
+        None, "--periods", help="Comma-separated sampling periods [s] (default 1e-6 ... 1e-4)."
+    ),
+    land_after_motion: bool = typer.Option(
+        False,
+        "--land-after-motion/--no-land-after-motion",
+        help="Extension: apply the expert rules (5.31) once t >= t_f.",
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Write v_c,eq against T_s (Fig. 5.3 kind)."),
-    plot_states: Optional[Path] = typer.Option(None, "--plot-states",
-                                               help="Write z, v, φ, u for 1, 10, 100 µs (Fig. 5.4 kind)."),
+    plot_states: Optional[Path] = typer.Option(
+        None, "--plot-states", help="Write z, v, φ, u for 1, 10, 100 µs (Fig. 5.4 kind)."
+    ),
 ):
     """Sampling-rate study (Section 5.3.2): v_c and v_c,eq per operation for T_s = 1 µs ... 100 µs."""
     from .._startup import fast_numba_startup
@@ -223,14 +253,16 @@ def sweep(
         for x in Ts:
             _positive_option("--periods", x, "s")
             if x > tau_mov:
-                raise ParameterError(f"--periods: the sampling period {x:g} s is longer than the motion "
-                                     f"(--tau-mov = {tau_mov:g} s)")
+                raise ParameterError(
+                    f"--periods: the sampling period {x:g} s is longer than the motion (--tau-mov = {tau_mov:g} s)"
+                )
     else:
         Ts = list(c5.DEFAULT_SAMPLE_PERIODS)
     params = _actuator(actuator, set_)
     keep = [x for x in Ts if any(math.isclose(x, k) for k in (1e-6, 1e-5, 1e-4))] if plot_states else []
-    out = c5.sampling_rate_sweep(params, tau_mov=tau_mov, u_max=u_max, sample_periods=Ts,
-                                 land_after_motion=land_after_motion, keep=keep)
+    out = c5.sampling_rate_sweep(
+        params, tau_mov=tau_mov, u_max=u_max, sample_periods=Ts, land_after_motion=land_after_motion, keep=keep
+    )
     results = out.pop("results", {})
     if plot:
         plot_sampling_sweep(out, plot)
@@ -239,10 +271,14 @@ def sweep(
     if as_json:
         _echo_json(out)
         return
-    typer.echo(f"{params.name} (z_max = {params.z_max * 1e3:g} mm), quintic cycle tau_mov = {tau_mov * 1e3:g} ms, "
-               f"u_max = {u_max:g} V{' with --land-after-motion' if land_after_motion else ''}")
-    typer.echo("  (v_c: landing velocity on the final stop; 'gap': never touched it, gap left at the end of the "
-               "operation; eq: (5.42) over all impacts of the operation)")
+    typer.echo(
+        f"{params.name} (z_max = {params.z_max * 1e3:g} mm), quintic cycle tau_mov = {tau_mov * 1e3:g} ms, "
+        f"u_max = {u_max:g} V{' with --land-after-motion' if land_after_motion else ''}"
+    )
+    typer.echo(
+        "  (v_c: landing velocity on the final stop; 'gap': never touched it, gap left at the end of the "
+        "operation; eq: (5.42) over all impacts of the operation)"
+    )
     for line in c5.format_sweep_table(out):
         typer.echo("  " + line)
     for f in (plot, plot_states):
@@ -269,24 +305,31 @@ def sensorless(
     actuator: Optional[str] = actuator_option(None, _ACT_DEFAULT),
     set_: Optional[List[str]] = set_option(),
     valves: int = typer.Option(1000, "--valves", help="Perturbed valves, the same in every row (σ_p = 1 %)."),
-    rates: Optional[str] = typer.Option(None, "--rates", help="Comma-separated sample rates [Hz] "
-                                        "(default 20e3,50e3,100e3,1e6)."),
-    delta_eps: Optional[str] = typer.Option(None, "--delta-eps", help="Comma-separated estimator model errors Δε "
-                                            "(default 0.003,0.01,0.03,0.1)."),
+    rates: Optional[str] = typer.Option(
+        None, "--rates", help="Comma-separated sample rates [Hz] (default 20e3,50e3,100e3,1e6)."
+    ),
+    delta_eps: Optional[str] = typer.Option(
+        None, "--delta-eps", help="Comma-separated estimator model errors Δε (default 0.003,0.01,0.03,0.1)."
+    ),
     sigma_current: float = typer.Option(2e-3, "--sigma-current", help="Probe noise on the current [A]."),
     adc_step: float = typer.Option(0.0, "--adc-step", help="ADC quantization step of the current [A] (0: none)."),
     contact: bool = typer.Option(True, "--contact/--no-contact", help="Whether a contact signal is measured."),
-    land_after_motion: bool = typer.Option(True, "--land-after-motion/--no-land-after-motion",
-                                           help="Apply the expert rules (5.31) once t >= t_f (else the making "
-                                                "armature hovers above z_min)."),
-    open_loop: bool = typer.Option(True, "--open-loop/--no-open-loop",
-                                   help="Include the uncontrolled pulse and the open-loop POS rows."),
-    diagnosis: bool = typer.Option(True, "--diagnosis/--no-diagnosis",
-                                   help="At 100 kHz and Δε = 0.01: switch noise, model error, lag off in turn."),
+    land_after_motion: bool = typer.Option(
+        True,
+        "--land-after-motion/--no-land-after-motion",
+        help="Apply the expert rules (5.31) once t >= t_f (else the making armature hovers above z_min).",
+    ),
+    open_loop: bool = typer.Option(
+        True, "--open-loop/--no-open-loop", help="Include the uncontrolled pulse and the open-loop POS rows."
+    ),
+    diagnosis: bool = typer.Option(
+        True, "--diagnosis/--no-diagnosis", help="At 100 kHz and Δε = 0.01: switch noise, model error, lag off in turn."
+    ),
     tuning_valves: int = typer.Option(8, "--tuning-valves", help="Valves (another seed) Q is tuned on."),
     seed: int = typer.Option(0, "--seed", help="Seed of the valves, estimator errors and probe noise."),
-    quick: bool = typer.Option(False, "--quick", help="Reduced size: 24 valves, 100 kHz and 1 MHz, Δε = 0.01, "
-                               "4 tuning valves."),
+    quick: bool = typer.Option(
+        False, "--quick", help="Reduced size: 24 valves, 100 kHz and 1 MHz, Δε = 0.01, 4 tuning valves."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Write the comparison figure."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress on stderr."),
@@ -312,9 +355,21 @@ def sensorless(
         if progress and not as_json:
             typer.echo(f"  {stage}: {done}/{total}", err=True)
 
-    out = S.comparison(params, n_valves=valves, seed=seed, rates=R, delta_eps=D, sigma_current=sigma_current,
-                       adc_step=adc_step, contact=contact, land_after_motion=land_after_motion, open_loop=open_loop,
-                       tuning_valves=tuning_valves, diagnosis=diagnosis, progress=say)
+    out = S.comparison(
+        params,
+        n_valves=valves,
+        seed=seed,
+        rates=R,
+        delta_eps=D,
+        sigma_current=sigma_current,
+        adc_step=adc_step,
+        contact=contact,
+        land_after_motion=land_after_motion,
+        open_loop=open_loop,
+        tuning_valves=tuning_valves,
+        diagnosis=diagnosis,
+        progress=say,
+    )
     out["findings"] = S.findings(out)
     if plot:
         from ..plotting.control import plot_sensorless_comparison
@@ -323,13 +378,17 @@ def sensorless(
     if as_json:
         _echo_json(out)
         return
-    typer.echo(f"{params.name}: {valves} perturbed valves, sigma_current = {sigma_current:g} A, "
-               f"adc_step = {adc_step:g} A, contact signal {'on' if contact else 'off'}; v_c,eq (5.42) over the "
-               "runs that landed")
+    typer.echo(
+        f"{params.name}: {valves} perturbed valves, sigma_current = {sigma_current:g} A, "
+        f"adc_step = {adc_step:g} A, contact signal {'on' if contact else 'off'}; v_c,eq (5.42) over the "
+        "runs that landed"
+    )
     for line in S.format_table(out):
         typer.echo("  " + line)
     for k, f in out["findings"].items():
-        typer.echo(f"  {k}: breaking mean {f['breaking_mean']:.4f} m/s, below POS: {f['below_pos']}, "
-                   f"ratio to exact-state SMC: {f['ratio_to_exact'] if f['ratio_to_exact'] is None else round(f['ratio_to_exact'], 2)}")
+        typer.echo(
+            f"  {k}: breaking mean {f['breaking_mean']:.4f} m/s, below POS: {f['below_pos']}, "
+            f"ratio to exact-state SMC: {f['ratio_to_exact'] if f['ratio_to_exact'] is None else round(f['ratio_to_exact'], 2)}"
+        )
     if plot:
         typer.echo(f"  figure: {plot}")

@@ -44,9 +44,12 @@ def cold_cache_notice(command: str | None) -> None:
     except (AttributeError, ValueError):
         terminal = False
     if terminal:
-        typer.echo(f"first use: compiling the numerical kernels (numba) once, about 30-60 s per group of "
-                   f"them; they are cached in {numba_cache()} for later runs ('softlanding warmup' compiles "
-                   "all of them ahead)", err=True)
+        typer.echo(
+            f"first use: compiling the numerical kernels (numba) once, about 30-60 s per group of "
+            f"them; they are cached in {numba_cache()} for later runs ('softlanding warmup' compiles "
+            "all of them ahead)",
+            err=True,
+        )
 
 
 def _steps():
@@ -58,8 +61,9 @@ def _steps():
     def simulator_fk():
         valve = sl.preset("thesis-table-3.1")
         sl.simulate(valve, 50.0, operation="making")
-        sl.simulate(valve, sl.piecewise_constant([0.0, 4e-3], [50.0, -50.0]), operation="making", t_end=8e-3,
-                    diode=True)
+        sl.simulate(
+            valve, sl.piecewise_constant([0.0, 4e-3], [50.0, -50.0]), operation="making", t_end=8e-3, diode=True
+        )
 
     def simulator_current():
         sl.simulate(sl.preset("thesis-table-3.1"), 1.0, input="current", operation="making", t_end=5e-3)
@@ -70,8 +74,15 @@ def _steps():
     def simulator_gp():
         from ..identification import NO_NOISE, generate_core_record
 
-        generate_core_record(sl.preset("thesis-table-2.2"), "gp", preisach="synthetic-valve", amplitudes=(2.0,),
-                             periods=1, sampling_rate=5e3, noise=NO_NOISE)
+        generate_core_record(
+            sl.preset("thesis-table-2.2"),
+            "gp",
+            preisach="synthetic-valve",
+            amplitudes=(2.0,),
+            periods=1,
+            sampling_rate=5e3,
+            noise=NO_NOISE,
+        )
 
     def batch():
         from ..thesis import chapter3
@@ -100,10 +111,16 @@ def _steps():
             chi = search.ask()
             search.tell(chi, float(np.sum((np.asarray(chi) - 0.3) ** 2)))
 
-    return [("simulator, RAM-FK (voltage, diode)", simulator_fk), ("simulator, current input", simulator_current),
-            ("simulator, RAM-JA", simulator_ja), ("simulator, RAM-GP", simulator_gp),
-            ("batch runs (Monte Carlo)", batch), ("sliding-mode sampled-data loop", sliding_mode),
-            ("estimators (EKF, ERTSS)", estimators), ("run-to-run Bayesian optimization", bayesian_search)]
+    return [
+        ("simulator, RAM-FK (voltage, diode)", simulator_fk),
+        ("simulator, current input", simulator_current),
+        ("simulator, RAM-JA", simulator_ja),
+        ("simulator, RAM-GP", simulator_gp),
+        ("batch runs (Monte Carlo)", batch),
+        ("sliding-mode sampled-data loop", sliding_mode),
+        ("estimators (EKF, ERTSS)", estimators),
+        ("run-to-run Bayesian optimization", bayesian_search),
+    ]
 
 
 @friendly

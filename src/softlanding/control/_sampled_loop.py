@@ -77,8 +77,9 @@ def measured_acceleration(p, mech, z, v, phi):
 
 
 @njit(cache=True)
-def sampled_closed_loop(plant, state, t_samples, z_ref, v_ref, a_ref, final_stop, land, u_max, rho1, rho2,
-                        use_flux_sign, substeps):
+def sampled_closed_loop(
+    plant, state, t_samples, z_ref, v_ref, a_ref, final_stop, land, u_max, rho1, rho2, use_flux_sign, substeps
+):
     """Sampled-data closed loop: decide u at every t_k, hold it, advance the plant to t_k+1.
 
     Parameters

@@ -61,9 +61,36 @@ def estimate_signals(est_p, x, lag_compensation, xo, F):
 
 
 @njit(cache=True, error_model="numpy")
-def sensorless_closed_loop(plant, state, t_samples, s_ref, ds_ref, dds_ref, z_low, stroke, final_stop, land, u_max,
-                           rho1, rho2, use_flux_sign, feedback, est_p, Qs, q_select, r_current, landing, x0, P0, noise,
-                           adc_step, use_contact, lag_compensation, eddy_gain, eddy_kappa):
+def sensorless_closed_loop(
+    plant,
+    state,
+    t_samples,
+    s_ref,
+    ds_ref,
+    dds_ref,
+    z_low,
+    stroke,
+    final_stop,
+    land,
+    u_max,
+    rho1,
+    rho2,
+    use_flux_sign,
+    feedback,
+    est_p,
+    Qs,
+    q_select,
+    r_current,
+    landing,
+    x0,
+    P0,
+    noise,
+    adc_step,
+    use_contact,
+    lag_compensation,
+    eddy_gain,
+    eddy_kappa,
+):
     """Sampled-data sliding-mode loop with the EKF inside; see the module docstring.
 
     Parameters
@@ -147,8 +174,24 @@ def sensorless_closed_loop(plant, state, t_samples, s_ref, ds_ref, dds_ref, z_lo
         QC[k] = mech if use_contact else 2
         # ---- the estimator
         if k > 0 and est_alive:
-            st, prior, z_un = ekf_step(VARIANT_FULL, transition_case(QC, k, landing), est_p, Qs, q_select[k],
-                                       r_current, VC[k], CUR[k], QC[k], x, P, xb, Pb, F, T, W)
+            st, prior, z_un = ekf_step(
+                VARIANT_FULL,
+                transition_case(QC, k, landing),
+                est_p,
+                Qs,
+                q_select[k],
+                r_current,
+                VC[k],
+                CUR[k],
+                QC[k],
+                x,
+                P,
+                xb,
+                Pb,
+                F,
+                T,
+                W,
+            )
             if st == EST_OK and not (-1.0 <= z_un <= 2.0):
                 st = EST_OUTSIDE
             if st != EST_OK:
@@ -205,10 +248,41 @@ def sensorless_closed_loop(plant, state, t_samples, s_ref, ds_ref, dds_ref, z_lo
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def sensorless_batch(plant, Prow, Wrow, t_samples, s_ref, ds_ref, dds_ref, final_stop, land, op_index, u_max, rho1,
-                     rho2, use_flux_sign, feedback, EP, Qs, q_select, r_current, landing, X0, noise, adc_step,
-                     use_contact, lag_compensation, eddy_gain, eddy_kappa, max_contacts, out_status, out_contacts,
-                     out_nc, out_err, out_final_mode):
+def sensorless_batch(
+    plant,
+    Prow,
+    Wrow,
+    t_samples,
+    s_ref,
+    ds_ref,
+    dds_ref,
+    final_stop,
+    land,
+    op_index,
+    u_max,
+    rho1,
+    rho2,
+    use_flux_sign,
+    feedback,
+    EP,
+    Qs,
+    q_select,
+    r_current,
+    landing,
+    X0,
+    noise,
+    adc_step,
+    use_contact,
+    lag_compensation,
+    eddy_gain,
+    eddy_kappa,
+    max_contacts,
+    out_status,
+    out_contacts,
+    out_nc,
+    out_err,
+    out_final_mode,
+):
     """:func:`sensorless_closed_loop` for every valve (row of ``Prow``/``Wrow``, estimator row of
     ``EP``, ``X0``, noise row), in parallel; the valve starts at rest on its z_max, de-energized.
 
@@ -230,10 +304,36 @@ def sensorless_batch(plant, Prow, Wrow, t_samples, s_ref, ds_ref, dds_ref, final
         z_low = Prow[r, L.P_ZMIN]
         stroke = Prow[r, L.P_ZMAX] - Prow[r, L.P_ZMIN]
         P0 = np.zeros((EX, EX))
-        out = sensorless_closed_loop(pl, st, t_samples, s_ref, ds_ref, dds_ref, z_low, stroke, final_stop, land, u_max,
-                                     rho1, rho2, use_flux_sign, feedback, EP[r], Qs, q_select, r_current, landing,
-                                     X0[r], P0, noise[r], adc_step, use_contact, lag_compensation, eddy_gain,
-                                     eddy_kappa)
+        out = sensorless_closed_loop(
+            pl,
+            st,
+            t_samples,
+            s_ref,
+            ds_ref,
+            dds_ref,
+            z_low,
+            stroke,
+            final_stop,
+            land,
+            u_max,
+            rho1,
+            rho2,
+            use_flux_sign,
+            feedback,
+            EP[r],
+            Qs,
+            q_select,
+            r_current,
+            landing,
+            X0[r],
+            P0,
+            noise[r],
+            adc_step,
+            use_contact,
+            lag_compensation,
+            eddy_gain,
+            eddy_kappa,
+        )
         status, failed, est_status, est_k, C, X, VC, CUR, QC, Z, U, ZE, RAW = out
         out_status[r, 0] = status
         out_status[r, 1] = failed

@@ -71,16 +71,17 @@ class RamJaFeedforward:
             actuator cannot produce; ``t`` [s], if given, is named in the message.
         """
         a = self.actuator
-        G = a.k_sp * (a.z_sp - z) - a.c_f * v - a.m_mov * acc      # F_pas − m a = −F_mag, (2.24)
+        G = a.k_sp * (a.z_sp - z) - a.c_f * v - a.m_mov * acc  # F_pas − m a = −F_mag, (2.24)
         dG = -a.k_sp * v - a.c_f * acc - a.m_mov * jerk
         _, d1, d2 = self.gap(z)
         if G <= 0.0:
             at = "" if t is None else f"at t = {t:.6g} s "
             raise SimulationError(
                 f"the motion {at}needs a repelling magnetic force (m a - F_pas = {-G:.3g} N > 0 at z = {z:.6g} m); "
-                "a reluctance actuator cannot follow it: slow the motion down")
-        phi = float(flux_for_force(d1, -G))                           # (2.19)
-        dphi = (dG * d1 - G * d2 * v) / (d1 * d1 * phi)                # time derivative of (2.19)
+                "a reluctance actuator cannot follow it: slow the motion down"
+            )
+        phi = float(flux_for_force(d1, -G))  # (2.19)
+        dphi = (dG * d1 - G * d2 * v) / (d1 * d1 * phi)  # time derivative of (2.19)
         return phi, dphi
 
     def core_rate(self, phi, core_mmf, dphi):
@@ -107,8 +108,16 @@ class RamJaFeedforward:
             phi, dphi = flux_path(t)[:2]
             return [self.core_rate(phi, y[0], dphi)]
 
-        sol = solve_ivp(rhs, (t0, t1), [core_mmf0], method="DOP853", rtol=self.rtol, atol=1e-9 * 100,
-                        dense_output=True, max_step=(t1 - t0) / 200)
+        sol = solve_ivp(
+            rhs,
+            (t0, t1),
+            [core_mmf0],
+            method="DOP853",
+            rtol=self.rtol,
+            atol=1e-9 * 100,
+            dense_output=True,
+            max_step=(t1 - t0) / 200,
+        )
         if not sol.success:
             raise SimulationError(f"feedforward: integration of the core MMF failed on [{t0}, {t1}] s: {sol.message}")
         return sol
@@ -125,13 +134,23 @@ class RamJaFeedforward:
         Rg = self.gap(z)[0]
 
         def rhs(t, y):
-            dphi = symbolic.flux_rate(u, Rg * y[0] + y[1], a.R, a.N, a.k_eddy)    # (2.13)
+            dphi = symbolic.flux_rate(u, Rg * y[0] + y[1], a.R, a.N, a.k_eddy)  # (2.13)
             return [dphi, self.core_rate(y[0], y[1], dphi)]
 
-        sol = solve_ivp(rhs, (t0, t1), list(state0), method="DOP853", rtol=self.rtol, atol=[1e-15, 1e-7],
-                        dense_output=True, max_step=(t1 - t0) / 200)
+        sol = solve_ivp(
+            rhs,
+            (t0, t1),
+            list(state0),
+            method="DOP853",
+            rtol=self.rtol,
+            atol=[1e-15, 1e-7],
+            dense_output=True,
+            max_step=(t1 - t0) / 200,
+        )
         if not sol.success:
-            raise SimulationError(f"feedforward: integration at constant voltage failed on [{t0}, {t1}] s: {sol.message}")
+            raise SimulationError(
+                f"feedforward: integration at constant voltage failed on [{t0}, {t1}] s: {sol.message}"
+            )
         return sol
 
     def flux_driven(self, flux_path, core_solution):
@@ -143,6 +162,7 @@ class RamJaFeedforward:
             core_mmf = float(core_solution.sol(t)[0])
             i = self.current(z, phi, core_mmf, dphi)
             return z, v, phi, core_mmf, i, a.R * i + a.N * dphi
+
         return evaluate
 
     def voltage_driven(self, solution, u: float, z: float):
@@ -153,12 +173,15 @@ class RamJaFeedforward:
         def evaluate(t):
             phi, core_mmf = (float(x) for x in solution.sol(t))
             return z, 0.0, phi, core_mmf, symbolic.coil_current(u, Rg * phi + core_mmf, a.R, a.N, a.k_eddy), u
+
         return evaluate
 
     def motion_path(self, motion, t_offset: float = 0.0):
         """Flux path t -> (φ, φ̇, z, v) of a motion ``motion(t) -> (z, v, a, jerk)`` (floats, SI)."""
+
         def path(t):
             z, v, acc, jerk = (float(x) for x in motion(t))
             phi, dphi = self.motion_flux(z, v, acc, jerk, t=t + t_offset)
             return phi, dphi, z, v
+
         return path

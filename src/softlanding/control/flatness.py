@@ -88,8 +88,17 @@ def _flat_kernel(theta, gap, z0, zf, z, v, a, jerk, cur, phi_r, dphi_r, ok):
     ok : bool[n]
         Output: flatness condition (4.47) holds (and the core is below saturation).
     """
-    y0, yf, ksp, zsp, cf, Nr, Rc0, phis, keddy = (theta[0], theta[1], theta[2], theta[3], theta[4],
-                                                    theta[5], theta[6], theta[7], theta[8])
+    y0, yf, ksp, zsp, cf, Nr, Rc0, phis, keddy = (
+        theta[0],
+        theta[1],
+        theta[2],
+        theta[3],
+        theta[4],
+        theta[5],
+        theta[6],
+        theta[7],
+        theta[8],
+    )
     yp = (yf - y0) / (zf - z0)  # (4.48)
     for n in range(z.shape[0]):
         y = yp * (z[n] - z0) + y0
@@ -202,8 +211,15 @@ class MotionReference:
         """
         t = np.asarray(trajectory.time, float)
         acc = np.asarray(trajectory.acceleration, float)
-        ref = cls(t - t[0], trajectory.z, trajectory.v, acc, np.gradient(acc, t), trajectory.operation,
-                  f"{trajectory.method.upper()} optimal trajectory")
+        ref = cls(
+            t - t[0],
+            trajectory.z,
+            trajectory.v,
+            acc,
+            np.gradient(acc, t),
+            trajectory.operation,
+            f"{trajectory.method.upper()} optimal trajectory",
+        )
         return ref if sample_period is None else ref.resampled(sample_period)
 
     @classmethod
@@ -233,8 +249,12 @@ class MotionReference:
             raise ParameterError(f"sample_period = {sample_period!r} s must be positive")
         n = max(int(round(self.duration / sample_period)) + 1, 6)
         t = np.linspace(self.time[0], self.time[-1], n)
-        return MotionReference(t, *(np.interp(t, self.time, getattr(self, k)) for k in ("z", "v", "a", "jerk")),
-                               operation=self.operation, source=self.source)
+        return MotionReference(
+            t,
+            *(np.interp(t, self.time, getattr(self, k)) for k in ("z", "v", "a", "jerk")),
+            operation=self.operation,
+            source=self.source,
+        )
 
 
 # ---------------------------------------------------------------------------------- theta
@@ -243,8 +263,19 @@ def theta_nominal(actuator, reference: MotionReference) -> np.ndarray:
     actuator.require("fk")
     m = actuator.m_mov
     sm = math.sqrt(m)
-    return np.array([reference.z0, reference.zf, actuator.k_sp / m, actuator.z_sp, actuator.c_f / m,
-                     actuator.N / sm, actuator.R_c0, actuator.phi_sat / sm, actuator.k_eddy])
+    return np.array(
+        [
+            reference.z0,
+            reference.zf,
+            actuator.k_sp / m,
+            actuator.z_sp,
+            actuator.c_f / m,
+            actuator.N / sm,
+            actuator.R_c0,
+            actuator.phi_sat / sm,
+            actuator.k_eddy,
+        ]
+    )
 
 
 def theta_bounds(theta_nom, travel: float, rel: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
@@ -297,9 +328,11 @@ class FlatnessReport:
             return "flatness condition (4.47) holds on the whole motion"
         iv = ", ".join(f"[{a * 1e3:.4g}, {b * 1e3:.4g}] ms" for a, b in self.intervals[:5])
         more = "" if len(self.intervals) <= 5 else f" and {len(self.intervals) - 5} more"
-        return (f"flatness condition (4.47) fails on {iv}{more} ({100 * self.fraction:.3g} % of the motion): "
-                "the required magnetic force has the wrong sign there (or the core would saturate); "
-                "zero flux is used there, (4.50)")
+        return (
+            f"flatness condition (4.47) fails on {iv}{more} ({100 * self.fraction:.3g} % of the motion): "
+            "the required magnetic force has the wrong sign there (or the core would saturate); "
+            "zero flux is used there, (4.50)"
+        )
 
 
 def _intervals(t, ok) -> list:
@@ -330,8 +363,20 @@ def flatness_current_theta(theta, gap, reference: MotionReference, *, warn: bool
     n = reference.time.size
     cur, pr, dpr = np.empty(n), np.empty(n), np.empty(n)
     ok = np.empty(n, dtype=np.bool_)
-    _flat_kernel(th, np.ascontiguousarray(gap, dtype=float), reference.z0, reference.zf, reference.z,
-                 reference.v, reference.a, reference.jerk, cur, pr, dpr, ok)
+    _flat_kernel(
+        th,
+        np.ascontiguousarray(gap, dtype=float),
+        reference.z0,
+        reference.zf,
+        reference.z,
+        reference.v,
+        reference.a,
+        reference.jerk,
+        cur,
+        pr,
+        dpr,
+        ok,
+    )
     iv = _intervals(reference.time, ok)
     rep = FlatnessReport(not iv, iv, float(np.mean(~ok)))
     if iv and warn:
@@ -339,8 +384,9 @@ def flatness_current_theta(theta, gap, reference: MotionReference, *, warn: bool
     return cur, pr, dpr, rep
 
 
-def flatness_current(actuator, reference: MotionReference, *, y0: float | None = None,
-                     yf: float | None = None, warn: bool = True):
+def flatness_current(
+    actuator, reference: MotionReference, *, y0: float | None = None, yf: float | None = None, warn: bool = True
+):
     """Current feedforward (4.42)-(4.50) of an actuator along a reference motion.
 
     Parameters
@@ -367,9 +413,17 @@ def flatness_current(actuator, reference: MotionReference, *, y0: float | None =
     cur, pr, dpr, rep = flatness_current_theta(th, gap, reference, warn=warn)
     yp = (th[1] - th[0]) / (reference.zf - reference.z0)
     sm = math.sqrt(actuator.m_mov)
-    return {"time": reference.time, "y": yp * (reference.z - reference.z0) + th[0], "y_dot": yp * reference.v,
-            "y_ddot": yp * reference.a, "y_dddot": yp * reference.jerk, "phi": pr * sm, "phi_dot": dpr * sm,
-            "current": cur, "report": rep}
+    return {
+        "time": reference.time,
+        "y": yp * (reference.z - reference.z0) + th[0],
+        "y_dot": yp * reference.v,
+        "y_ddot": yp * reference.a,
+        "y_dddot": yp * reference.jerk,
+        "phi": pr * sm,
+        "phi_dot": dpr * sm,
+        "current": cur,
+        "report": rep,
+    }
 
 
 # ------------------------------------------------------------------------- parametrization
@@ -427,8 +481,9 @@ class CurrentParametrization:
             raise ParameterError(f"active = {self.active}: give distinct indices 0..8 of {THETA_NAMES}")
         if any(self.theta_ub[i] <= self.theta_lb[i] for i in self.active):
             bad = [THETA_NAMES[i] for i in self.active if self.theta_ub[i] <= self.theta_lb[i]]
-            raise ParameterError(f"decision parameters {bad} have empty bounds (a nominal value of 0?); "
-                                 "leave them out of `active`")
+            raise ParameterError(
+                f"decision parameters {bad} have empty bounds (a nominal value of 0?); leave them out of `active`"
+            )
         for nm in ("hold_current", "transition_time", "settle_time", "post_time", "sample_period"):
             val = getattr(self, nm)
             if not (math.isfinite(val) and val > 0):
@@ -460,10 +515,19 @@ class CurrentParametrization:
 
     def reduced(self, active: Sequence[int], theta_lb=None, theta_ub=None) -> "CurrentParametrization":
         """A copy with other decision variables (and optionally augmented bounds)."""
-        return CurrentParametrization(self.reference, self.theta_nom, self.theta_lb if theta_lb is None else theta_lb,
-                                      self.theta_ub if theta_ub is None else theta_ub, self.gap, active,
-                                      self.hold_current, self.transition_time, self.settle_time, self.post_time,
-                                      self.sample_period)
+        return CurrentParametrization(
+            self.reference,
+            self.theta_nom,
+            self.theta_lb if theta_lb is None else theta_lb,
+            self.theta_ub if theta_ub is None else theta_ub,
+            self.gap,
+            active,
+            self.hold_current,
+            self.transition_time,
+            self.settle_time,
+            self.post_time,
+            self.sample_period,
+        )
 
     def theta(self, chi) -> np.ndarray:
         """Full θ (4.60) of a decision vector χ (inactive entries at their nominal values)."""
@@ -517,8 +581,9 @@ class CurrentParametrization:
         end = self.hold_current if self.operation == "making" else 0.0
         t_on = tr + st
         step = 1e-8  # the current step at t0 that adds the eddy term (an ideal current source)
-        times = np.concatenate([[0.0, tr, t_on - step], t_on + t_m,
-                                [t_on + t_m[-1] + tr, t_on + t_m[-1] + tr + self.post_time]])
+        times = np.concatenate(
+            [[0.0, tr, t_on - step], t_on + t_m, [t_on + t_m[-1] + tr, t_on + t_m[-1] + tr + self.post_time]]
+        )
         vals = np.concatenate([[start, i_takeoff, i_takeoff], cur, [end, end]])
         return times, vals, t_on, rep
 
@@ -534,10 +599,23 @@ class CurrentParametrization:
         return Signal(times, vals, LINEAR, "current", f"flatness feedforward {self.operation}")
 
     def as_dict(self) -> dict:
-        return {"operation": self.operation, "active": list(self.active), "names": list(self.names),
-                "theta_nom": self.theta_nom.tolist(), "theta_lb": self.theta_lb.tolist(),
-                "theta_ub": self.theta_ub.tolist(), "gap": self.gap.tolist(), "hold_current": self.hold_current,
-                "transition_time": self.transition_time, "settle_time": self.settle_time,
-                "post_time": self.post_time, "sample_period": self.sample_period,
-                "reference": {"source": self.reference.source, "duration": self.reference.duration,
-                              "z0": self.reference.z0, "zf": self.reference.zf}}
+        return {
+            "operation": self.operation,
+            "active": list(self.active),
+            "names": list(self.names),
+            "theta_nom": self.theta_nom.tolist(),
+            "theta_lb": self.theta_lb.tolist(),
+            "theta_ub": self.theta_ub.tolist(),
+            "gap": self.gap.tolist(),
+            "hold_current": self.hold_current,
+            "transition_time": self.transition_time,
+            "settle_time": self.settle_time,
+            "post_time": self.post_time,
+            "sample_period": self.sample_period,
+            "reference": {
+                "source": self.reference.source,
+                "duration": self.reference.duration,
+                "z0": self.reference.z0,
+                "zf": self.reference.zf,
+            },
+        }

@@ -94,9 +94,15 @@ class CommutationInput:
     hold: float = 0.0
 
     def as_json(self) -> dict:
-        return {"operation": self.operation, "quantity": self.quantity, "interpolation": self.interpolation,
-                "t_end": self.t_end, "hold": self.hold, "time": [float(x) for x in self.times],
-                "value": [float(x) for x in self.values]}
+        return {
+            "operation": self.operation,
+            "quantity": self.quantity,
+            "interpolation": self.interpolation,
+            "t_end": self.t_end,
+            "hold": self.hold,
+            "time": [float(x) for x in self.times],
+            "value": [float(x) for x in self.values],
+        }
 
 
 @dataclass(frozen=True)
@@ -111,8 +117,15 @@ class Evaluation:
 def current_input(param, chi, *, warn: bool = False) -> CommutationInput:
     """GenerateInput for the flatness parametrization (current)."""
     times, vals, _, rep = param.signal_knots(chi, warn=warn)
-    return CommutationInput(param.operation, "current", times, vals, "linear", float(times[-1]),
-                            param.hold_current if param.operation == "breaking" else 0.0)
+    return CommutationInput(
+        param.operation,
+        "current",
+        times,
+        vals,
+        "linear",
+        float(times[-1]),
+        param.hold_current if param.operation == "breaking" else 0.0,
+    )
 
 
 @dataclass
@@ -162,8 +175,9 @@ class BangBangParametrization:
 
     def signal_knots(self, chi, warn=False):
         t1, t2 = self.intervals(chi)
-        first, second, after = ((self.u_max, self.u_min, self.u_max) if self.operation == "making"
-                                else (self.u_min, self.u_max, 0.0))
+        first, second, after = (
+            (self.u_max, self.u_min, self.u_max) if self.operation == "making" else (self.u_min, self.u_max, 0.0)
+        )
         times, vals = [0.0], [first]
         if t1 > 0:
             times.append(t1)
@@ -183,15 +197,27 @@ class BangBangParametrization:
         return self.tau_max + self.post_time
 
     def as_dict(self):
-        return {"operation": self.operation, "u_min": self.u_min, "u_max": self.u_max, "tau_max": self.tau_max,
-                "post_time": self.post_time}
+        return {
+            "operation": self.operation,
+            "u_min": self.u_min,
+            "u_max": self.u_max,
+            "tau_max": self.tau_max,
+            "post_time": self.post_time,
+        }
 
 
 def voltage_input(param: BangBangParametrization, chi, *, hold_voltage: float | None = None) -> CommutationInput:
     times, vals, _, _ = param.signal_knots(chi)
     hold = param.u_max if hold_voltage is None else hold_voltage
-    return CommutationInput(param.operation, "voltage", times, vals, "previous", param.t_end(),
-                            hold if param.operation == "breaking" else 0.0)
+    return CommutationInput(
+        param.operation,
+        "voltage",
+        times,
+        vals,
+        "previous",
+        param.t_end(),
+        hold if param.operation == "breaking" else 0.0,
+    )
 
 
 def generate_input(param, chi) -> CommutationInput:
@@ -249,17 +275,31 @@ class SimulatedPlant(Plant):
         Integrator tolerance.
     """
 
-    def __init__(self, actuator, *, sigma_p: float = 1e-3, unit_spread: float = 0.07, sigma_z: float | None = None,
-                 observation_noise: float = 0.0, seed: int = 0, run: int = 0, failure_cost: float = 4.0,
-                 rtol: float = 1e-6, diode: bool | None = None):
+    def __init__(
+        self,
+        actuator,
+        *,
+        sigma_p: float = 1e-3,
+        unit_spread: float = 0.07,
+        sigma_z: float | None = None,
+        observation_noise: float = 0.0,
+        seed: int = 0,
+        run: int = 0,
+        failure_cost: float = 4.0,
+        rtol: float = 1e-6,
+        diode: bool | None = None,
+    ):
         from ..sim import layout as L
         from ..sim.integrator import SummaryRun
         from ..sim.perturbation import cycle_to_cycle, stop_noise, unit_means
         from ..sim.simulate import default_atol, pack_parameters
 
         actuator.require("fk")
-        for nm, v, top in (("sigma_p", sigma_p, 0.2), ("unit_spread", unit_spread, 0.5),
-                           ("observation_noise", observation_noise, math.inf)):
+        for nm, v, top in (
+            ("sigma_p", sigma_p, 0.2),
+            ("unit_spread", unit_spread, 0.5),
+            ("observation_noise", observation_noise, math.inf),
+        ):
             if not (math.isfinite(v) and 0 <= v < top):
                 raise ParameterError(f"{nm} = {v!r}: give a non-negative number below {top:g}")
         if sigma_z is not None and not (math.isfinite(sigma_z) and sigma_z >= 0):
@@ -280,16 +320,31 @@ class SimulatedPlant(Plant):
         unit = unit_means(self.base, self.travel, self.unit_spread)
         self.nom = unit.mean.copy()
         # (4.74)-(4.75), or the nominal unit of Appendix B
-        self.mean = self.nom if sigma_z is not None else unit.rows(2 * u - 1, draw=f"unit of run {self.run}")[
-            list(unit.columns)]
-        self.perturbation = (stop_noise(self.base, sigma_z) if sigma_z is not None
-                             else cycle_to_cycle(self.base, self.mean, self.travel, self.sigma_p))
+        self.mean = (
+            self.nom
+            if sigma_z is not None
+            else unit.rows(2 * u - 1, draw=f"unit of run {self.run}")[list(unit.columns)]
+        )
+        self.perturbation = (
+            stop_noise(self.base, sigma_z)
+            if sigma_z is not None
+            else cycle_to_cycle(self.base, self.mean, self.travel, self.sigma_p)
+        )
         self._sim = SummaryRun(model=L.MODEL_FK, rtol=self.rtol, atol=self.atol, max_steps=100_000, max_contacts=64)
 
     def describe(self):
-        return {"plant": "simulated", "actuator": getattr(self.actuator, "name", ""), "sigma_p": self.sigma_p,
-                "unit_spread": self.unit_spread, "sigma_z": self.sigma_z, "observation_noise": self.observation_noise,
-                "seed": self.seed, "run": self.run, "failure_cost": self.failure_cost, "rtol": self.rtol}
+        return {
+            "plant": "simulated",
+            "actuator": getattr(self.actuator, "name", ""),
+            "sigma_p": self.sigma_p,
+            "unit_spread": self.unit_spread,
+            "sigma_z": self.sigma_z,
+            "observation_noise": self.observation_noise,
+            "seed": self.seed,
+            "run": self.run,
+            "failure_cost": self.failure_cost,
+            "rtol": self.rtol,
+        }
 
     def parameters(self, commutation: int) -> tuple[np.ndarray, np.random.Generator]:
         """Packed parameters p^{n,j} of commutation j, (4.72)-(4.73) or (B.7), and the stream left."""
@@ -328,19 +383,28 @@ class SimulatedPlant(Plant):
             zf, vf = sim.final_state[0], sim.final_state[1]
             return bool(abs(zf - target) <= 1e-12 and vf == 0.0)
 
-        status = sim.run(p, times, values, interp, float(inp.t_end), y0, mech, input_kind=kind, diode=diode,
-                         stop_at_rest=True)
+        status = sim.run(
+            p, times, values, interp, float(inp.t_end), y0, mech, input_kind=kind, diode=diode, stop_at_rest=True
+        )
         if status == L.Status.OK and not landed():
             # the kernel stops at the first rest on *a* stop; an armature that fell back onto its
             # starting stop (e.g. a bang-bang making profile whose braking interval came too early)
             # may still be pulled to the target by the rest of the signal: integrate to t_end
-            status = sim.run(p, times, values, interp, float(inp.t_end), y0, mech, input_kind=kind, diode=diode,
-                             stop_at_rest=False)
+            status = sim.run(
+                p, times, values, interp, float(inp.t_end), y0, mech, input_kind=kind, diode=diode, stop_at_rest=False
+            )
         if status != L.Status.OK:
             # e.g. a chattering input that exhausts the step budget: a failed commutation, not a crash
-            return Evaluation(self.failure_cost, {"true_cost": self.failure_cost, "contacts": -1,
-                                                  "first_velocity": math.nan, "landed": False,
-                                                  "integrator_status": int(status)})
+            return Evaluation(
+                self.failure_cost,
+                {
+                    "true_cost": self.failure_cost,
+                    "contacts": -1,
+                    "first_velocity": math.nan,
+                    "landed": False,
+                    "integrator_status": int(status),
+                },
+            )
         nc = sim.n_contacts
         v = sim.contacts[:, 2]
         cost = float(np.sum(v * v))
@@ -348,8 +412,10 @@ class SimulatedPlant(Plant):
         if not ok:
             cost = self.failure_cost
         noise = self.observation_noise * rng.standard_normal(2)[0 if making else 1] if self.observation_noise else 0.0
-        return Evaluation(cost + noise, {"true_cost": cost, "contacts": nc,
-                                         "first_velocity": float(v[0]) if nc else math.nan, "landed": ok})
+        return Evaluation(
+            cost + noise,
+            {"true_cost": cost, "contacts": nc, "first_velocity": float(v[0]) if nc else math.nan, "landed": ok},
+        )
 
 
 def audio_cost(samples, sample_rate: float, window: float = 0.01, trigger_fraction: float = 0.2) -> float:
@@ -368,7 +434,7 @@ def audio_cost(samples, sample_rate: float, window: float = 0.01, trigger_fracti
         return 0.0
     k = int(np.argmax(x > trigger_fraction * peak))
     n = max(int(round(window * sample_rate)), 1)
-    seg = x[k:k + n]
+    seg = x[k : k + n]
     return float(np.sum(seg * seg) / sample_rate)
 
 
@@ -403,8 +469,15 @@ class ExternalPlant(Plant):
         self._next_id = 0
         self._line_number = 0
         try:
-            self.proc = subprocess.Popen(self.command, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                         stderr=subprocess.PIPE, text=True, bufsize=1, env=env)
+            self.proc = subprocess.Popen(
+                self.command,
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+                bufsize=1,
+                env=env,
+            )
         except OSError as exc:
             raise PlantError(f"plant command {self.command[0]!r} could not be started: {exc}") from exc
         self._lines: queue.Queue = queue.Queue()
@@ -415,17 +488,25 @@ class ExternalPlant(Plant):
         version = hello.get("protocol")
         if hello.get("type") != "hello" or version not in self.SUPPORTED_PROTOCOLS or isinstance(version, bool):
             self.close()
-            raise PlantError(f"plant answered the handshake with {json.dumps(hello)[:200]}; expected "
-                             f'{{"type": "hello", "protocol": {self.PROTOCOL}, "id": 0}}')
+            raise PlantError(
+                f"plant answered the handshake with {json.dumps(hello)[:200]}; expected "
+                f'{{"type": "hello", "protocol": {self.PROTOCOL}, "id": 0}}'
+            )
         if version == 2 and hello.get("id") != 0:
             self.close()
-            raise PlantError(f"plant answered the handshake without echoing its id: {json.dumps(hello)[:200]}; "
-                             'answer {"type": "hello", "protocol": 2, "id": <the id of the request>}')
+            raise PlantError(
+                f"plant answered the handshake without echoing its id: {json.dumps(hello)[:200]}; "
+                'answer {"type": "hello", "protocol": 2, "id": <the id of the request>}'
+            )
         self.protocol = int(version)
         if self.protocol == 1:
-            warnings.warn("the plant speaks protocol version 1 (no request ids): an answer out of step is "
-                          "detected only when it arrives before the next request; echo \"id\" and answer "
-                          '"protocol": 2 (docs/r2r-plant-protocol.md)', PlantProtocolWarning, stacklevel=2)
+            warnings.warn(
+                "the plant speaks protocol version 1 (no request ids): an answer out of step is "
+                'detected only when it arrives before the next request; echo "id" and answer '
+                '"protocol": 2 (docs/r2r-plant-protocol.md)',
+                PlantProtocolWarning,
+                stacklevel=2,
+            )
         self.info = hello
 
     @staticmethod
@@ -435,8 +516,9 @@ class ExternalPlant(Plant):
             try:
                 args = shlex.split(command)
             except ValueError as exc:
-                raise ParameterError(f"plant command {command!r} cannot be parsed ({exc}); balance its quotes") \
-                    from None
+                raise ParameterError(
+                    f"plant command {command!r} cannot be parsed ({exc}); balance its quotes"
+                ) from None
         else:
             args = [str(a) for a in command]
         if not args:
@@ -445,8 +527,9 @@ class ExternalPlant(Plant):
 
     @staticmethod
     def check_timeout(timeout) -> float:
-        if isinstance(timeout, bool) or not (isinstance(timeout, (int, float)) and math.isfinite(timeout)
-                                             and timeout > 0):
+        if isinstance(timeout, bool) or not (
+            isinstance(timeout, (int, float)) and math.isfinite(timeout) and timeout > 0
+        ):
             raise ParameterError(f"timeout = {timeout!r} s: give a positive number of seconds to wait for each answer")
         return float(timeout)
 
@@ -473,8 +556,10 @@ class ExternalPlant(Plant):
             self._lines.put(None)
             return
         n, line = item
-        raise PlantError(f"plant is out of step: its output line {n} {line.strip()[:200]!r} was written before "
-                         f"request {msg['id']} ({msg['type']}) was sent; answer every request with exactly one line")
+        raise PlantError(
+            f"plant is out of step: its output line {n} {line.strip()[:200]!r} was written before "
+            f"request {msg['id']} ({msg['type']}) was sent; answer every request with exactly one line"
+        )
 
     def _request(self, msg: dict, check_id: bool = True) -> dict:
         msg = {**msg, "id": self._next_id}
@@ -500,13 +585,16 @@ class ExternalPlant(Plant):
         try:
             ans = json.loads(line)
         except json.JSONDecodeError:
-            raise PlantError(f"plant answered garbage (not JSON) on its output line {n}: {line.strip()[:200]!r}") \
-                from None
+            raise PlantError(
+                f"plant answered garbage (not JSON) on its output line {n}: {line.strip()[:200]!r}"
+            ) from None
         if not isinstance(ans, dict):
             raise PlantError(f"plant answered {line.strip()[:200]!r} on its output line {n}; expected a JSON object")
         if check_id and self.protocol >= 2 and ans.get("id") != msg["id"]:
-            raise PlantError(f"plant is out of step: its output line {n} answers id {ans.get('id')!r}, the request "
-                             f"was id {msg['id']} ({msg['type']}); answer every request once, echoing its \"id\"")
+            raise PlantError(
+                f"plant is out of step: its output line {n} answers id {ans.get('id')!r}, the request "
+                f'was id {msg["id"]} ({msg["type"]}); answer every request once, echoing its "id"'
+            )
         if ans.get("type") == "error":
             raise PlantError(f"plant reported an error: {ans.get('message', '')}")
         return ans
@@ -528,8 +616,12 @@ class ExternalPlant(Plant):
                 samples, rate = a["samples"], a["sample_rate"]
             except (KeyError, TypeError):
                 raise PlantError(f"{shape}; got {json.dumps(a)[:120]}") from None
-            if (isinstance(rate, bool) or not isinstance(rate, (int, float)) or not isinstance(samples, list)
-                    or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in samples)):
+            if (
+                isinstance(rate, bool)
+                or not isinstance(rate, (int, float))
+                or not isinstance(samples, list)
+                or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in samples)
+            ):
                 raise PlantError(f"{shape}; got {json.dumps(a)[:120]}")
             return Evaluation(audio_cost(samples, float(rate)), {"source": "audio", "samples": len(samples)})
         raise PlantError(f"plant result has neither 'cost' nor 'audio': {json.dumps(ans)[:200]}")

@@ -54,12 +54,21 @@ import numpy as np
 from ..errors import ParameterError, SimulationError
 from .flatness import THETA_NAMES, CurrentParametrization, flatness_current_theta
 
-__all__ = ["ReductionStep", "ReductionResult", "Observability", "sensitivities", "observability",
-           "min_norm_replacement", "reduce_dimension", "sensitivity_history"]
+__all__ = [
+    "ReductionStep",
+    "ReductionResult",
+    "Observability",
+    "sensitivities",
+    "observability",
+    "min_norm_replacement",
+    "reduce_dimension",
+    "sensitivity_history",
+]
 
 
-def sensitivities(param: CurrentParametrization, step: float = 1e-4,
-                  min_flux_fraction: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def sensitivities(
+    param: CurrentParametrization, step: float = 1e-4, min_flux_fraction: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """∇U(t) (n_t × d) [A per unit χ] at χ = 0 by central differences, (4.54), and the times [s].
 
     ``min_flux_fraction`` > 0 keeps only the samples where the nominal flux φ#(t) is at least
@@ -126,8 +135,14 @@ class Observability:
         return dict(self.__dict__)
 
 
-def observability(param: CurrentParametrization, tol: float = 1e-3, *, step: float = 1e-4,
-                  rank_rtol: float = 1e-9, start: float | None = None) -> Observability:
+def observability(
+    param: CurrentParametrization,
+    tol: float = 1e-3,
+    *,
+    step: float = 1e-4,
+    rank_rtol: float = 1e-9,
+    start: float | None = None,
+) -> Observability:
     """Local observability matrix (4.53) of the input function seen as the discrete-time system
     (4.52) χ(t_{i+1}) = χ(t_i), u(t_i) = U(χ(t_i), t_i), at χ = 0.
 
@@ -160,14 +175,24 @@ def observability(param: CurrentParametrization, tol: float = 1e-3, *, step: flo
         raise ParameterError(f"observability: {n} time samples for {d} decision variables; refine the signal grid")
     k0 = int(np.argmax(np.abs(G[:, 0]))) if start is None else int(np.searchsorted(t, start))
     k0 = min(max(k0, 0), n - d)
-    O = G[k0:k0 + d]
+    O = G[k0 : k0 + d]
     s_o = np.linalg.svd(O, compute_uv=False)
     _, s, vt = np.linalg.svd(G, full_matrices=False)
     rms = s / np.sqrt(n)
     names = [THETA_NAMES[a] for a in param.active]
-    return Observability(names, float(t[k0]), int(np.sum(s_o > rank_rtol * s_o[0])), s_o.tolist(),
-                         int(np.sum(s > rank_rtol * s[0])), rms.tolist(), vt.tolist(), int(np.sum(rms > tol)),
-                         float(tol), float(rank_rtol), int(n))
+    return Observability(
+        names,
+        float(t[k0]),
+        int(np.sum(s_o > rank_rtol * s_o[0])),
+        s_o.tolist(),
+        int(np.sum(s > rank_rtol * s[0])),
+        rms.tolist(),
+        vt.tolist(),
+        int(np.sum(rms > tol)),
+        float(tol),
+        float(rank_rtol),
+        int(n),
+    )
 
 
 def min_norm_replacement(G: np.ndarray, i: int, tol: float):
@@ -196,10 +221,18 @@ def min_norm_replacement(G: np.ndarray, i: int, tol: float):
     if e_min > tol:
         return None, e_min
     x0 = lp.x[:m]
-    cons = [{"type": "ineq", "fun": lambda x: tol - (b - A @ x), "jac": lambda x: A},
-            {"type": "ineq", "fun": lambda x: tol + (b - A @ x), "jac": lambda x: -A}]
-    qp = minimize(lambda x: x @ x, x0, jac=lambda x: 2 * x, constraints=cons, method="SLSQP",
-                  options={"maxiter": 500, "ftol": 1e-14})
+    cons = [
+        {"type": "ineq", "fun": lambda x: tol - (b - A @ x), "jac": lambda x: A},
+        {"type": "ineq", "fun": lambda x: tol + (b - A @ x), "jac": lambda x: -A},
+    ]
+    qp = minimize(
+        lambda x: x @ x,
+        x0,
+        jac=lambda x: 2 * x,
+        constraints=cons,
+        method="SLSQP",
+        options={"maxiter": 500, "ftol": 1e-14},
+    )
     x = qp.x if qp.success else x0
     err = float(np.max(np.abs(b - A @ x)))
     if err > tol * (1 + 1e-6):  # SLSQP left the feasible set: fall back to the feasible LP point
@@ -221,8 +254,14 @@ class ReductionStep:
     names_before: list
 
     def as_dict(self):
-        return {"removed": self.removed, "removed_index": self.removed_index + 1, "chi": self.chi,
-                "norms": self.norms, "max_error": self.max_error, "names_before": self.names_before}
+        return {
+            "removed": self.removed,
+            "removed_index": self.removed_index + 1,
+            "chi": self.chi,
+            "norms": self.norms,
+            "max_error": self.max_error,
+            "names_before": self.names_before,
+        }
 
 
 @dataclass
@@ -244,14 +283,26 @@ class ReductionResult:
 
     def as_dict(self):
         p = self.parametrization
-        return {"operation": self.operation, "tolerance": self.tolerance, "removed": self.removed,
-                "kept": self.kept, "steps": [s.as_dict() for s in self.steps],
-                "theta_lb": {THETA_NAMES[i]: float(p.theta_lb[i]) for i in p.active},
-                "theta_ub": {THETA_NAMES[i]: float(p.theta_ub[i]) for i in p.active}}
+        return {
+            "operation": self.operation,
+            "tolerance": self.tolerance,
+            "removed": self.removed,
+            "kept": self.kept,
+            "steps": [s.as_dict() for s in self.steps],
+            "theta_lb": {THETA_NAMES[i]: float(p.theta_lb[i]) for i in p.active},
+            "theta_ub": {THETA_NAMES[i]: float(p.theta_ub[i]) for i in p.active},
+        }
 
 
-def reduce_dimension(param: CurrentParametrization, tol: float = 1e-3, *, step: float = 1e-4,
-                     min_dim: int = 1, order=None, min_flux_fraction: float = 0.0) -> ReductionResult:
+def reduce_dimension(
+    param: CurrentParametrization,
+    tol: float = 1e-3,
+    *,
+    step: float = 1e-4,
+    min_dim: int = 1,
+    order=None,
+    min_flux_fraction: float = 0.0,
+) -> ReductionResult:
     """Algorithm 4.4 on a current parametrization; returns the reduced parametrization.
 
     Parameters
@@ -278,8 +329,9 @@ def reduce_dimension(param: CurrentParametrization, tol: float = 1e-3, *, step: 
     while len(active) > min_dim:
         d = len(active)
         sols = [min_norm_replacement(G, i, tol) for i in range(d)]
-        norms = {THETA_NAMES[active[i]]: (None if s[0] is None else float(np.linalg.norm(s[0])))
-                 for i, s in enumerate(sols)}
+        norms = {
+            THETA_NAMES[active[i]]: (None if s[0] is None else float(np.linalg.norm(s[0]))) for i, s in enumerate(sols)
+        }
         if order is not None:
             if len(steps) >= len(order):
                 break

@@ -32,16 +32,26 @@ from . import _sensorless_loop as K
 from ._sampled_loop import STOP_LOWER, STOP_UPPER
 from .sliding_mode import SlidingModeController, _loop_setup
 
-__all__ = ["Measurement", "SensorlessResult", "simulate_sensorless", "sensorless_batch", "ESTIMATOR_STATUS",
-           "FEEDBACKS"]
+__all__ = [
+    "Measurement",
+    "SensorlessResult",
+    "simulate_sensorless",
+    "sensorless_batch",
+    "ESTIMATOR_STATUS",
+    "FEEDBACKS",
+]
 
 #: feedback sources of the law
 FEEDBACKS = ("exact", "estimate")
 
 #: what an estimator status code means (0 = ok)
-ESTIMATOR_STATUS = {0: "ok", 1: "non-finite state or covariance", 2: "flux linkage at lambda_sat",
-                    3: "position outside the gap model (gap <= 0)",
-                    4: "position before projection more than one stroke outside the limits"}
+ESTIMATOR_STATUS = {
+    0: "ok",
+    1: "non-finite state or covariance",
+    2: "flux linkage at lambda_sat",
+    3: "position outside the gap model (gap <= 0)",
+    4: "position before projection more than one stroke outside the limits",
+}
 
 
 @dataclass(frozen=True)
@@ -76,8 +86,13 @@ class Measurement:
                 raise ParameterError(f"{name} = {v!r} A must be a non-negative finite number")
 
     def as_dict(self) -> dict:
-        return {"sigma_current": self.sigma_current, "adc_step": self.adc_step, "contact": self.contact,
-                "lag_compensation": self.lag_compensation, "seed": self.seed}
+        return {
+            "sigma_current": self.sigma_current,
+            "adc_step": self.adc_step,
+            "contact": self.contact,
+            "lag_compensation": self.lag_compensation,
+            "seed": self.seed,
+        }
 
 
 def _feedback_code(feedback: str) -> int:
@@ -102,8 +117,9 @@ def _estimator_arguments(estimator, T_s):
     try:
         args = estimator.compiled_arguments(T_s)
     except AttributeError:
-        raise ParameterError("estimator must provide compiled_arguments(sample_period), e.g. "
-                             "softlanding.estimation.RealTimeEstimator") from None
+        raise ParameterError(
+            "estimator must provide compiled_arguments(sample_period), e.g. softlanding.estimation.RealTimeEstimator"
+        ) from None
     return args
 
 
@@ -155,26 +171,41 @@ class SensorlessResult:
 
     def equivalent_contact_velocity(self, kind: str) -> float:
         """v_c,eq (5.42) over the impacts in the window of operation ``kind`` [m/s]."""
-        return float(math.sqrt(sum(c.velocity ** 2 for c, op in zip(self.contacts, self.contact_operation)
-                                   if op == kind)))
+        return float(
+            math.sqrt(sum(c.velocity**2 for c, op in zip(self.contacts, self.contact_operation) if op == kind))
+        )
 
     def summary(self) -> dict:
         ok = np.isfinite(self.position_estimate)
         err = self.position_estimate[ok] - self.position[ok]
-        return {"status": int(self.status), "failed_sample": int(self.failed_sample),
-                "estimator_status": ESTIMATOR_STATUS.get(int(self.estimator_status), str(self.estimator_status)),
-                "estimator_sample": int(self.estimator_sample),
-                "v_c_eq_making": self.equivalent_contact_velocity("making"),
-                "v_c_eq_breaking": self.equivalent_contact_velocity("breaking"),
-                "max_tracking_error_relative": float(np.max(np.abs(self.position - self.z_ref)) / self.stroke),
-                "rms_estimation_error_relative": float(np.sqrt(np.mean(err ** 2)) / self.stroke) if err.size else None,
-                "samples": int(self.sample_time.size), "sample_period": self.sample_period,
-                "wall_time": self.wall_time, "settings": self.settings}
+        return {
+            "status": int(self.status),
+            "failed_sample": int(self.failed_sample),
+            "estimator_status": ESTIMATOR_STATUS.get(int(self.estimator_status), str(self.estimator_status)),
+            "estimator_sample": int(self.estimator_sample),
+            "v_c_eq_making": self.equivalent_contact_velocity("making"),
+            "v_c_eq_breaking": self.equivalent_contact_velocity("breaking"),
+            "max_tracking_error_relative": float(np.max(np.abs(self.position - self.z_ref)) / self.stroke),
+            "rms_estimation_error_relative": float(np.sqrt(np.mean(err**2)) / self.stroke) if err.size else None,
+            "samples": int(self.sample_time.size),
+            "sample_period": self.sample_period,
+            "wall_time": self.wall_time,
+            "settings": self.settings,
+        }
 
 
-def simulate_sensorless(actuator, trajectory, controller: SlidingModeController, sample_period: float, estimator, *,
-                        measurement: Measurement = Measurement(), feedback: str = "estimate", rtol: float = 1e-8,
-                        max_steps: int = 1_000_000) -> SensorlessResult:
+def simulate_sensorless(
+    actuator,
+    trajectory,
+    controller: SlidingModeController,
+    sample_period: float,
+    estimator,
+    *,
+    measurement: Measurement = Measurement(),
+    feedback: str = "estimate",
+    rtol: float = 1e-8,
+    max_steps: int = 1_000_000,
+) -> SensorlessResult:
     """Sampled-data sliding-mode control of the RAM-FK automaton on a real-time EKF estimate.
 
     Parameters
@@ -200,49 +231,116 @@ def simulate_sensorless(actuator, trajectory, controller: SlidingModeController,
         raise ParameterError("the sensorless loop models no diode: use a controller with nonnegative_current=False")
     L = _loop_setup(actuator, trajectory, controller, sample_period, None, None, rtol)
     if L["mech0"] != MECH_UPPER:
-        raise ParameterError("the sensorless loop starts at rest on z_max, de-energized: give a trajectory that "
-                             "starts on z_max")
+        raise ParameterError(
+            "the sensorless loop starts at rest on z_max, de-energized: give a trajectory that starts on z_max"
+        )
     est_p, Qs, r_current, landing, x0, P0, eddy_gain, eddy_kappa = _estimator_arguments(estimator, L["T_s"])
-    plant = held_input_plant(actuator, model="fk", input="voltage", diode=False, rtol=float(rtol),
-                             max_steps=int(max_steps))
+    plant = held_input_plant(
+        actuator, model="fk", input="voltage", diode=False, rtol=float(rtol), max_steps=int(max_steps)
+    )
     state = plant_state(L["y0"], int(L["mech0"]))
     s, ds, dds = _normalized_reference(actuator, L)
     n = s.size
     noise = np.random.default_rng(measurement.seed).normal(0.0, 1.0, n) * measurement.sigma_current
     q_select = operation_select(L["final_stop"])
     t0 = _time.perf_counter()
-    out = K.sensorless_closed_loop(plant, state, L["t_samples"], s, ds, dds, actuator.z_min,
-                                   actuator.z_max - actuator.z_min, L["final_stop"], L["land"], controller.u_max,
-                                   controller.rho1, controller.rho2, True, code, est_p, Qs, q_select, r_current,
-                                   landing, x0, P0, noise, float(measurement.adc_step), bool(measurement.contact),
-                                   bool(measurement.lag_compensation), float(eddy_gain), float(eddy_kappa))
+    out = K.sensorless_closed_loop(
+        plant,
+        state,
+        L["t_samples"],
+        s,
+        ds,
+        dds,
+        actuator.z_min,
+        actuator.z_max - actuator.z_min,
+        L["final_stop"],
+        L["land"],
+        controller.u_max,
+        controller.rho1,
+        controller.rho2,
+        True,
+        code,
+        est_p,
+        Qs,
+        q_select,
+        r_current,
+        landing,
+        x0,
+        P0,
+        noise,
+        float(measurement.adc_step),
+        bool(measurement.contact),
+        bool(measurement.lag_compensation),
+        float(eddy_gain),
+        float(eddy_kappa),
+    )
     wall = _time.perf_counter() - t0
     status, failed, est_status, est_k, C, X, VC, CUR, QC, Z, U, ZE, RAW = out
     if status not in (Status.OK, -1):
-        raise SimulationError(f"sensorless loop: the plant failed in sampling interval {failed} "
-                              f"(t = {L['t_samples'][failed]:.6g} s): {Status(status).message}; loosen rtol")
+        raise SimulationError(
+            f"sensorless loop: the plant failed in sampling interval {failed} "
+            f"(t = {L['t_samples'][failed]:.6g} s): {Status(status).message}; loosen rtol"
+        )
     m = n if status == Status.OK else failed
     contacts = [Contact(float(c[0]), float(c[1]), float(c[2]), int(c[3])) for c in C]
     idx = trajectory.operation_index(np.array([c.time for c in contacts])) if contacts else []
     kinds = [trajectory.operations[int(i)].kind if i >= 0 else "" for i in np.atleast_1d(idx)] if contacts else []
     return SensorlessResult(
-        sample_time=L["t_samples"][:m].copy(), position=Z[:m, 0].copy(), velocity=Z[:m, 1].copy(),
-        flux=Z[:m, 2].copy(), mode=Z[:m, 3].astype(np.int64), voltage=U[:m].copy(), voltage_measured=VC[:m].copy(),
-        current_measured=RAW[:m].copy(), current_filtered=CUR[:m].copy(), contact_signal=QC[:m].copy(), estimate=X[:m].copy(),
-        position_estimate=ZE[:m, 0].copy(), velocity_estimate=ZE[:m, 1].copy(),
-        acceleration_estimate=ZE[:m, 2].copy(), z_ref=L["z_ref"][:m].copy(), contacts=contacts,
-        contact_operation=kinds, status=int(status), failed_sample=int(failed), estimator_status=int(est_status),
-        estimator_sample=int(est_k), sample_period=L["T_s"], stroke=actuator.z_max - actuator.z_min,
-        q_select=q_select[:m].copy(), wall_time=wall,
-        settings={"feedback": feedback, "measurement": measurement.as_dict(), "rtol": rtol,
-                  "controller": controller.as_dict()})
+        sample_time=L["t_samples"][:m].copy(),
+        position=Z[:m, 0].copy(),
+        velocity=Z[:m, 1].copy(),
+        flux=Z[:m, 2].copy(),
+        mode=Z[:m, 3].astype(np.int64),
+        voltage=U[:m].copy(),
+        voltage_measured=VC[:m].copy(),
+        current_measured=RAW[:m].copy(),
+        current_filtered=CUR[:m].copy(),
+        contact_signal=QC[:m].copy(),
+        estimate=X[:m].copy(),
+        position_estimate=ZE[:m, 0].copy(),
+        velocity_estimate=ZE[:m, 1].copy(),
+        acceleration_estimate=ZE[:m, 2].copy(),
+        z_ref=L["z_ref"][:m].copy(),
+        contacts=contacts,
+        contact_operation=kinds,
+        status=int(status),
+        failed_sample=int(failed),
+        estimator_status=int(est_status),
+        estimator_sample=int(est_k),
+        sample_period=L["T_s"],
+        stroke=actuator.z_max - actuator.z_min,
+        q_select=q_select[:m].copy(),
+        wall_time=wall,
+        settings={
+            "feedback": feedback,
+            "measurement": measurement.as_dict(),
+            "rtol": rtol,
+            "controller": controller.as_dict(),
+        },
+    )
 
 
-def sensorless_batch(actuator, trajectory, controller: SlidingModeController, sample_period: float, valves, *,
-                     estimator_rows=None, initial_estimates=None, process_noise=None, r_current: float = 4e-6,
-                     landing: int = 1, eddy_gain: float = 0.0, measurement: Measurement = Measurement(), feedback: str = "estimate",
-                     rtol: float = 1e-8, max_steps: int = 1_000_000, max_contacts: int = 1024, chunk_size: int = 250,
-                     progress=None) -> dict:
+def sensorless_batch(
+    actuator,
+    trajectory,
+    controller: SlidingModeController,
+    sample_period: float,
+    valves,
+    *,
+    estimator_rows=None,
+    initial_estimates=None,
+    process_noise=None,
+    r_current: float = 4e-6,
+    landing: int = 1,
+    eddy_gain: float = 0.0,
+    measurement: Measurement = Measurement(),
+    feedback: str = "estimate",
+    rtol: float = 1e-8,
+    max_steps: int = 1_000_000,
+    max_contacts: int = 1024,
+    chunk_size: int = 250,
+    progress=None,
+) -> dict:
     """The loop of :func:`simulate_sensorless` on many valves, in parallel (one thread per valve).
 
     Parameters
@@ -277,34 +375,72 @@ def sensorless_batch(actuator, trajectory, controller: SlidingModeController, sa
     """
     code = _feedback_code(feedback)
     L = _loop_setup(actuator, trajectory, controller, sample_period, None, None, rtol)
-    plant = held_input_plant(actuator, model="fk", input="voltage", diode=False, rtol=float(rtol),
-                             max_steps=int(max_steps))
+    plant = held_input_plant(
+        actuator, model="fk", input="voltage", diode=False, rtol=float(rtol), max_steps=int(max_steps)
+    )
     Prow, Wrow = plant_rows(plant, valves)
     n_valves = Prow.shape[0]
     EP = np.ascontiguousarray(estimator_rows, dtype=float)
     X0 = np.ascontiguousarray(initial_estimates, dtype=float)
     Qs = np.ascontiguousarray(process_noise, dtype=float)
     if EP.shape != (n_valves, 16) or X0.shape != (n_valves, 5) or Qs.shape != (2, 5, 5):
-        raise ParameterError("sensorless_batch: estimator_rows (n, 16), initial_estimates (n, 5) and "
-                             "process_noise (2, 5, 5) must match the valves")
+        raise ParameterError(
+            "sensorless_batch: estimator_rows (n, 16), initial_estimates (n, 5) and "
+            "process_noise (2, 5, 5) must match the valves"
+        )
     s, ds, dds = _normalized_reference(actuator, L)
     n = s.size
     q_select = operation_select(L["final_stop"])
     op_index = np.where(L["final_stop"] == STOP_LOWER, 0, np.where(L["final_stop"] == STOP_UPPER, 1, -1))
-    out = {"status": np.zeros((n_valves, 4), dtype=np.int64), "contacts": np.full((n_valves, max_contacts, 4), np.nan),
-           "n_contacts": np.zeros(n_valves, dtype=np.int64), "errors": np.zeros((n_valves, 2, 5)),
-           "final_mode": np.zeros((n_valves, 2), dtype=np.int64)}
+    out = {
+        "status": np.zeros((n_valves, 4), dtype=np.int64),
+        "contacts": np.full((n_valves, max_contacts, 4), np.nan),
+        "n_contacts": np.zeros(n_valves, dtype=np.int64),
+        "errors": np.zeros((n_valves, 2, 5)),
+        "final_mode": np.zeros((n_valves, 2), dtype=np.int64),
+    }
     t0 = _time.perf_counter()
     for a in range(0, n_valves, int(chunk_size)):
         b = min(a + int(chunk_size), n_valves)
-        noise = np.stack([np.random.default_rng([int(measurement.seed), i]).normal(0.0, 1.0, n)
-                          for i in range(a, b)]) * measurement.sigma_current
-        K.sensorless_batch(plant, Prow[a:b], Wrow[a:b], L["t_samples"], s, ds, dds, L["final_stop"], L["land"],
-                           op_index.astype(np.int64), controller.u_max, controller.rho1, controller.rho2, True, code,
-                           EP[a:b], Qs, q_select, float(r_current), int(landing), X0[a:b], noise,
-                           float(measurement.adc_step), bool(measurement.contact), bool(measurement.lag_compensation),
-                           float(eddy_gain), float(eddy_gain) * float(actuator.R), int(max_contacts), out["status"][a:b], out["contacts"][a:b], out["n_contacts"][a:b],
-                           out["errors"][a:b], out["final_mode"][a:b])
+        noise = (
+            np.stack([np.random.default_rng([int(measurement.seed), i]).normal(0.0, 1.0, n) for i in range(a, b)])
+            * measurement.sigma_current
+        )
+        K.sensorless_batch(
+            plant,
+            Prow[a:b],
+            Wrow[a:b],
+            L["t_samples"],
+            s,
+            ds,
+            dds,
+            L["final_stop"],
+            L["land"],
+            op_index.astype(np.int64),
+            controller.u_max,
+            controller.rho1,
+            controller.rho2,
+            True,
+            code,
+            EP[a:b],
+            Qs,
+            q_select,
+            float(r_current),
+            int(landing),
+            X0[a:b],
+            noise,
+            float(measurement.adc_step),
+            bool(measurement.contact),
+            bool(measurement.lag_compensation),
+            float(eddy_gain),
+            float(eddy_gain) * float(actuator.R),
+            int(max_contacts),
+            out["status"][a:b],
+            out["contacts"][a:b],
+            out["n_contacts"][a:b],
+            out["errors"][a:b],
+            out["final_mode"][a:b],
+        )
         if progress is not None:
             progress(b, n_valves)
     out["wall_time"] = _time.perf_counter() - t0

@@ -81,16 +81,20 @@ class Session:
             try:
                 fh = open(lock_path, "a+")
             except OSError as exc:
-                raise SessionError(f"cannot create the lock file {str(lock_path)!r} ({exc.strerror}); "
-                                   "give a --db path in a writable folder") from None
+                raise SessionError(
+                    f"cannot create the lock file {str(lock_path)!r} ({exc.strerror}); "
+                    "give a --db path in a writable folder"
+                ) from None
             try:
                 fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError:
                 fh.seek(0)
                 holder = fh.read().strip() or "unknown"
                 fh.close()
-                raise SessionError(f"{str(self.path)!r} is in use by another process (PID {holder}); wait for it "
-                                   "to finish or stop it, or give another --db path") from None
+                raise SessionError(
+                    f"{str(self.path)!r} is in use by another process (PID {holder}); wait for it "
+                    "to finish or stop it, or give another --db path"
+                ) from None
             try:  # the holder may have removed the lock file between our open and our lock: retry
                 same = os.fstat(fh.fileno()).st_ino == os.stat(lock_path).st_ino
             except FileNotFoundError:
@@ -121,8 +125,10 @@ class Session:
             with open(self.path, "rb") as fh:
                 head = fh.read(16)
             if head != b"SQLite format 3\x00":
-                raise SessionError(f"{str(self.path)!r} is not a softlanding R2R session (not an SQLite file); "
-                                   "give another --db path or delete the file")
+                raise SessionError(
+                    f"{str(self.path)!r} is not a softlanding R2R session (not an SQLite file); "
+                    "give another --db path or delete the file"
+                )
         try:
             if exists:
                 # read-only until the file is known to be ours and sound: nothing is written into a
@@ -131,15 +137,19 @@ class Session:
                 try:
                     app = ro.execute("PRAGMA application_id").fetchone()[0]
                     if app != APPLICATION_ID:
-                        raise SessionError(f"{str(self.path)!r} is an SQLite file of another application "
-                                           "(no softlanding R2R session); give another --db path")
+                        raise SessionError(
+                            f"{str(self.path)!r} is an SQLite file of another application "
+                            "(no softlanding R2R session); give another --db path"
+                        )
                     try:
                         check = [r[0] for r in ro.execute("PRAGMA quick_check").fetchall()]
                     except sqlite3.DatabaseError as exc:
                         check = [str(exc)]
                     if check != ["ok"]:
-                        raise SessionError(f"{str(self.path)!r} is damaged (SQLite quick_check: {check[0][:120]}); "
-                                           "restore it from a backup or start a new session with another --db path")
+                        raise SessionError(
+                            f"{str(self.path)!r} is damaged (SQLite quick_check: {check[0][:120]}); "
+                            "restore it from a backup or start a new session with another --db path"
+                        )
                 finally:
                     ro.close()
             self.con = sqlite3.connect(str(self.path), isolation_level=None)
@@ -147,17 +157,23 @@ class Session:
             if exists:
                 ver = self.con.execute("PRAGMA user_version").fetchone()[0]
                 if ver != SCHEMA_VERSION:
-                    raise SessionError(f"{str(self.path)!r} has session schema {ver}, this version reads "
-                                       f"{SCHEMA_VERSION}")
+                    raise SessionError(
+                        f"{str(self.path)!r} has session schema {ver}, this version reads {SCHEMA_VERSION}"
+                    )
                 row = self.con.execute("SELECT value FROM meta WHERE key='config'").fetchone()
                 if row is None:
                     raise SessionError(f"{str(self.path)!r} has no session configuration (damaged file)")
                 stored = _upgrade_config(json.loads(row[0]), self.config)
-                diff = sorted(k for k in set(stored) | set(self.config)
-                              if stored.get(k) != self.config.get(k) and k not in self.unpinned)
+                diff = sorted(
+                    k
+                    for k in set(stored) | set(self.config)
+                    if stored.get(k) != self.config.get(k) and k not in self.unpinned
+                )
                 if diff:
-                    raise SessionError(f"{str(self.path)!r} holds a session with another configuration "
-                                       f"(differs in: {', '.join(diff)}); use the same options or another --db")
+                    raise SessionError(
+                        f"{str(self.path)!r} holds a session with another configuration "
+                        f"(differs in: {', '.join(diff)}); use the same options or another --db"
+                    )
                 changed = sorted(k for k in self.unpinned if stored.get(k) != self.config.get(k))
                 if changed:
                     for k in changed:
@@ -168,16 +184,19 @@ class Session:
                 self.con.execute(f"PRAGMA application_id={APPLICATION_ID}")
                 self.con.execute(f"PRAGMA user_version={SCHEMA_VERSION}")
                 self.con.execute("CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
-                self.con.execute("CREATE TABLE evaluations (commutation INTEGER NOT NULL, operation TEXT NOT NULL, "
-                                 "decision TEXT NOT NULL, cost REAL NOT NULL, info TEXT NOT NULL, "
-                                 "search_state TEXT, wall_time REAL NOT NULL, "
-                                 "PRIMARY KEY (commutation, operation))")
+                self.con.execute(
+                    "CREATE TABLE evaluations (commutation INTEGER NOT NULL, operation TEXT NOT NULL, "
+                    "decision TEXT NOT NULL, cost REAL NOT NULL, info TEXT NOT NULL, "
+                    "search_state TEXT, wall_time REAL NOT NULL, "
+                    "PRIMARY KEY (commutation, operation))"
+                )
                 self.con.execute("INSERT INTO meta VALUES ('config', ?)", (json.dumps(self.config, sort_keys=True),))
                 self.con.execute("INSERT INTO meta VALUES ('created', ?)", (time.strftime("%Y-%m-%dT%H:%M:%S"),))
                 self.con.execute("COMMIT")
         except sqlite3.DatabaseError as exc:
-            raise SessionError(f"{str(self.path)!r} is corrupt or not a session file ({exc}); "
-                               "give another --db path") from exc
+            raise SessionError(
+                f"{str(self.path)!r} is corrupt or not a session file ({exc}); give another --db path"
+            ) from exc
 
     def note(self, event: dict) -> None:
         """Append ``event`` (with the time and the number of stored operations) to the session's changes."""
@@ -187,22 +206,39 @@ class Session:
         self.set_meta("changes", changes)
 
     # ------------------------------------------------------------------------------ writing
-    def commit(self, commutation: int, operation: str, decision, cost: float, info: dict, state: dict | None,
-               keep_previous_state: bool = True) -> None:
+    def commit(
+        self,
+        commutation: int,
+        operation: str,
+        decision,
+        cost: float,
+        info: dict,
+        state: dict | None,
+        keep_previous_state: bool = True,
+    ) -> None:
         """Store one evaluated operation (one transaction)."""
         try:
             self.con.execute("BEGIN IMMEDIATE")
             if not keep_previous_state:
                 self.con.execute("UPDATE evaluations SET search_state=NULL WHERE operation=?", (operation,))
-            self.con.execute("INSERT INTO evaluations VALUES (?,?,?,?,?,?,?)",
-                             (int(commutation), operation, json.dumps([float(x) for x in np.ravel(decision)]),
-                              float(cost), json.dumps(info, default=float),
-                              None if state is None else json.dumps(state), time.time()))
+            self.con.execute(
+                "INSERT INTO evaluations VALUES (?,?,?,?,?,?,?)",
+                (
+                    int(commutation),
+                    operation,
+                    json.dumps([float(x) for x in np.ravel(decision)]),
+                    float(cost),
+                    json.dumps(info, default=float),
+                    None if state is None else json.dumps(state),
+                    time.time(),
+                ),
+            )
             self.con.execute("COMMIT")
         except sqlite3.IntegrityError as exc:
             self.con.execute("ROLLBACK")
-            raise SessionError(f"commutation {commutation} ({operation}) is already stored in {str(self.path)!r}") \
-                from exc
+            raise SessionError(
+                f"commutation {commutation} ({operation}) is already stored in {str(self.path)!r}"
+            ) from exc
 
     def set_meta(self, key: str, value) -> None:
         self.con.execute("INSERT OR REPLACE INTO meta VALUES (?, ?)", (key, json.dumps(value)))
@@ -218,8 +254,11 @@ class Session:
     def last_state(self, operation: str, horizon: int | None = None):
         """The search state after the last stored operation; ``horizon`` (a session extended to more
         commutations) replaces the planned number of commutations the state was saved with."""
-        row = self.con.execute("SELECT search_state FROM evaluations WHERE operation=? AND search_state IS NOT NULL "
-                               "ORDER BY commutation DESC LIMIT 1", (operation,)).fetchone()
+        row = self.con.execute(
+            "SELECT search_state FROM evaluations WHERE operation=? AND search_state IS NOT NULL "
+            "ORDER BY commutation DESC LIMIT 1",
+            (operation,),
+        ).fetchone()
         if row is None:
             return None
         state = json.loads(row[0])
@@ -228,11 +267,16 @@ class Session:
         return state
 
     def history(self, operation: str) -> dict:
-        rows = self.con.execute("SELECT commutation, decision, cost, info FROM evaluations WHERE operation=? "
-                                "ORDER BY commutation", (operation,)).fetchall()
-        return {"commutation": np.array([r[0] for r in rows], int),
-                "decision": np.array([json.loads(r[1]) for r in rows], float),
-                "cost": np.array([r[2] for r in rows], float), "info": [json.loads(r[3]) for r in rows]}
+        rows = self.con.execute(
+            "SELECT commutation, decision, cost, info FROM evaluations WHERE operation=? ORDER BY commutation",
+            (operation,),
+        ).fetchall()
+        return {
+            "commutation": np.array([r[0] for r in rows], int),
+            "decision": np.array([json.loads(r[1]) for r in rows], float),
+            "cost": np.array([r[2] for r in rows], float),
+            "info": [json.loads(r[3]) for r in rows],
+        }
 
     def close(self):
         try:
@@ -297,17 +341,27 @@ def read_session(path, *, timeout: float = 10.0) -> dict:
             raise SessionError(f"{str(p)!r} has no session configuration (damaged file)")
         ops = {}
         for op in ("making", "breaking"):
-            rows = con.execute("SELECT commutation, decision, cost FROM evaluations WHERE operation=? "
-                               "ORDER BY commutation", (op,)).fetchall()
+            rows = con.execute(
+                "SELECT commutation, decision, cost FROM evaluations WHERE operation=? ORDER BY commutation", (op,)
+            ).fetchall()
             cost = np.array([r[2] for r in rows], float)
-            ops[op] = {"commutation": np.array([r[0] for r in rows], int),
-                       "decision": [json.loads(r[1]) for r in rows], "cost": cost,
-                       "running_average": running_average(cost),
-                       "best": np.minimum.accumulate(cost) if cost.size else cost}
+            ops[op] = {
+                "commutation": np.array([r[0] for r in rows], int),
+                "decision": [json.loads(r[1]) for r in rows],
+                "cost": cost,
+                "running_average": running_average(cost),
+                "best": np.minimum.accumulate(cost) if cost.size else cost,
+            }
         con.execute("COMMIT")
     except sqlite3.DatabaseError as exc:
         raise SessionError(f"{str(p)!r} is corrupt or not a session file ({exc})") from exc
     finally:
         con.close()
-    return {"path": str(p), "config": meta["config"], "setup": meta.get("setup"),
-            "commutations": meta.get("commutations"), "created": meta.get("created"), "operations": ops}
+    return {
+        "path": str(p),
+        "config": meta["config"],
+        "setup": meta.get("setup"),
+        "commutations": meta.get("commutations"),
+        "created": meta.get("created"),
+        "operations": ops,
+    }

@@ -79,7 +79,6 @@ __all__ = [
 ]
 
 
-
 def _positive(name: str, value, unit: str = "") -> float:
     try:
         x = float(value)
@@ -154,12 +153,18 @@ class SlidingModeController:
 
     def action(self, s: float, phi: float, q_mech: int, final_stop: int = STOP_NONE) -> float:
         """Voltage [V] of (5.19)-(5.20), (5.31); see :func:`switching_law`."""
-        return float(switching_law(float(s), float(phi), int(q_mech), int(final_stop), self.u_max,
-                                   not self.nonnegative_current))
+        return float(
+            switching_law(float(s), float(phi), int(q_mech), int(final_stop), self.u_max, not self.nonnegative_current)
+        )
 
     def as_dict(self) -> dict:
-        return {"u_max": self.u_max, "rho1": self.rho1, "rho2": self.rho2,
-                "nonnegative_current": self.nonnegative_current, "land_after_motion": self.land_after_motion}
+        return {
+            "u_max": self.u_max,
+            "rho1": self.rho1,
+            "rho2": self.rho2,
+            "nonnegative_current": self.nonnegative_current,
+            "land_after_motion": self.land_after_motion,
+        }
 
 
 @dataclass
@@ -260,7 +265,7 @@ class ClosedLoopResult:
         An operation without any impact contributes 0 (the empty sum); see :meth:`landing`.
         """
         cs = self.contacts if kind is None else self.operation_contacts(kind)
-        return float(math.sqrt(sum(c.velocity ** 2 for c in cs)))
+        return float(math.sqrt(sum(c.velocity**2 for c in cs)))
 
     def summary(self) -> dict:
         """JSON-ready summary: contacts per operation, v_c, v_c,eq, tracking errors, timing.
@@ -310,12 +315,22 @@ def _initial_state(actuator, z0: float, u_max: float):
         phi = flux_from_current_fk(u_max / actuator.R, actuator.N, Rg, actuator.R_c0, actuator.phi_sat)
         return np.array([actuator.z_min, 0.0, phi]), MECH_LOWER
     raise ParameterError(
-        f"initial_state: the trajectory starts at z = {z0:g} m, not on a stop; give initial_state=(z, v, phi)")
+        f"initial_state: the trajectory starts at z = {z0:g} m, not on a stop; give initial_state=(z, v, phi)"
+    )
 
 
-def simulate_closed_loop(actuator, trajectory, controller: SlidingModeController, sample_period: float, *,
-                         t_end: float | None = None, initial_state: Sequence[float] | None = None,
-                         rtol: float = 1e-8, substeps: int = 1, max_steps: int = 1_000_000) -> ClosedLoopResult:
+def simulate_closed_loop(
+    actuator,
+    trajectory,
+    controller: SlidingModeController,
+    sample_period: float,
+    *,
+    t_end: float | None = None,
+    initial_state: Sequence[float] | None = None,
+    rtol: float = 1e-8,
+    substeps: int = 1,
+    max_steps: int = 1_000_000,
+) -> ClosedLoopResult:
     """Sampled-data sliding-mode control of the RAM-FK hybrid automaton (Fig. 5.1).
 
     At every sampling instant t_k = k T_s the controller reads z, v, a (the true state of the
@@ -353,24 +368,55 @@ def simulate_closed_loop(actuator, trajectory, controller: SlidingModeController
     if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
         raise ParameterError(f"substeps = {substeps!r} must be a positive integer")
     L = _loop_setup(actuator, trajectory, controller, sample_period, t_end, initial_state, rtol)
-    plant = held_input_plant(actuator, model="fk", input="voltage", diode=controller.nonnegative_current,
-                             rtol=float(rtol), max_steps=int(max_steps))
+    plant = held_input_plant(
+        actuator,
+        model="fk",
+        input="voltage",
+        diode=controller.nonnegative_current,
+        rtol=float(rtol),
+        max_steps=int(max_steps),
+    )
     state = plant_state(L["y0"], int(L["mech0"]))
     t0 = _time.perf_counter()
-    out = sampled_closed_loop(plant, state, L["t_samples"], L["z_ref"], L["v_ref"], L["a_ref"], L["final_stop"],
-                              L["land"], controller.u_max, controller.rho1, controller.rho2,
-                              not controller.nonnegative_current, int(substeps))
+    out = sampled_closed_loop(
+        plant,
+        state,
+        L["t_samples"],
+        L["z_ref"],
+        L["v_ref"],
+        L["a_ref"],
+        L["final_stop"],
+        L["land"],
+        controller.u_max,
+        controller.rho1,
+        controller.rho2,
+        not controller.nonnegative_current,
+        int(substeps),
+    )
     wall = _time.perf_counter() - t0
     status, failed, n_rec, traj, A, S, C = out
     if status != Status.OK:
         raise SimulationError(
             f"closed-loop simulation failed in sampling interval {failed} (t = {L['t_samples'][failed]:.6g} s): "
-            f"{Status(status).message}; loosen rtol or check the parameters")
+            f"{Status(status).message}; loosen rtol or check the parameters"
+        )
     contacts = [Contact(float(c[0]), float(c[1]), float(c[2]), int(c[3])) for c in C]
-    return _make_result(actuator, trajectory, controller, L, traj.time[:n_rec].copy(), traj.state[:n_rec, :3].copy(),
-                        traj.input[:n_rec].copy(), traj.current[:n_rec].copy(), traj.mode[:n_rec].copy(), A.copy(),
-                        S.copy(), contacts, wall,
-                        {"rtol": rtol, "substeps": int(substeps), "t_end": L["t_end"], "engine": "compiled"})
+    return _make_result(
+        actuator,
+        trajectory,
+        controller,
+        L,
+        traj.time[:n_rec].copy(),
+        traj.state[:n_rec, :3].copy(),
+        traj.input[:n_rec].copy(),
+        traj.current[:n_rec].copy(),
+        traj.mode[:n_rec].copy(),
+        A.copy(),
+        S.copy(),
+        contacts,
+        wall,
+        {"rtol": rtol, "substeps": int(substeps), "t_end": L["t_end"], "engine": "compiled"},
+    )
 
 
 def _loop_setup(actuator, trajectory, controller, sample_period, t_end, initial_state, rtol) -> dict:
@@ -384,7 +430,8 @@ def _loop_setup(actuator, trajectory, controller, sample_period, t_end, initial_
     if durations and T_s > min(durations):
         raise ParameterError(
             f"sample_period = {T_s:g} s is longer than the motion (tau_mov = {min(durations):g} s); "
-            "sample at least once per motion")
+            "sample at least once per motion"
+        )
     t_end = float(trajectory.t_end) if t_end is None else _positive("t_end", t_end, "s")
     if T_s > t_end:
         raise ParameterError(f"sample_period = {T_s:g} s is longer than the simulated time t_end = {t_end:g} s")
@@ -397,10 +444,10 @@ def _loop_setup(actuator, trajectory, controller, sample_period, t_end, initial_
         if y0.shape != (3,) or not np.all(np.isfinite(y0)):
             raise ParameterError("initial_state must be 3 finite numbers (z [m], v [m/s], phi [Wb])")
         if not (actuator.z_min <= y0[0] <= actuator.z_max):
-            raise ParameterError(f"initial_state: z = {y0[0]:g} m is outside [z_min, z_max] = "
-                                 f"[{actuator.z_min:g}, {actuator.z_max:g}] m")
-        mech0 = (MECH_LOWER if y0[0] <= actuator.z_min else MECH_UPPER if y0[0] >= actuator.z_max
-                 else MECH_MOTION)
+            raise ParameterError(
+                f"initial_state: z = {y0[0]:g} m is outside [z_min, z_max] = [{actuator.z_min:g}, {actuator.z_max:g}] m"
+            )
+        mech0 = MECH_LOWER if y0[0] <= actuator.z_min else MECH_UPPER if y0[0] >= actuator.z_max else MECH_MOTION
     y0 = np.concatenate([y0, [0.0]])
 
     n = int(math.ceil(t_end / T_s - 1e-9))
@@ -408,16 +455,28 @@ def _loop_setup(actuator, trajectory, controller, sample_period, t_end, initial_
     zr, vr, ar, _ = trajectory.evaluate(t_samples[:-1])
     zf = np.asarray(trajectory.final_position(t_samples[:-1]), dtype=float)
     tol = 1e-12 * max(1.0, abs(actuator.z_max))
-    final_stop = np.where(np.abs(zf - actuator.z_min) <= tol, STOP_LOWER,
-                          np.where(np.abs(zf - actuator.z_max) <= tol, STOP_UPPER, STOP_NONE)).astype(np.int64)
+    final_stop = np.where(
+        np.abs(zf - actuator.z_min) <= tol,
+        STOP_LOWER,
+        np.where(np.abs(zf - actuator.z_max) <= tol, STOP_UPPER, STOP_NONE),
+    ).astype(np.int64)
     land = np.zeros(n, dtype=np.bool_)
     if controller.land_after_motion:
         idx = np.asarray(trajectory.operation_index(t_samples[:-1]))
         tf = np.array([op.tf for op in trajectory.operations] + [np.inf])
         land = t_samples[:-1] >= tf[np.where(idx >= 0, idx, len(trajectory.operations))]
-    return {"T_s": T_s, "t_end": t_end, "t_samples": t_samples, "z_ref": np.ascontiguousarray(zr, dtype=float),
-            "v_ref": np.ascontiguousarray(vr, dtype=float), "a_ref": np.ascontiguousarray(ar, dtype=float),
-            "final_stop": final_stop, "land": land, "y0": y0, "mech0": int(mech0)}
+    return {
+        "T_s": T_s,
+        "t_end": t_end,
+        "t_samples": t_samples,
+        "z_ref": np.ascontiguousarray(zr, dtype=float),
+        "v_ref": np.ascontiguousarray(vr, dtype=float),
+        "a_ref": np.ascontiguousarray(ar, dtype=float),
+        "final_stop": final_stop,
+        "land": land,
+        "y0": y0,
+        "mech0": int(mech0),
+    }
 
 
 def _make_result(actuator, trajectory, controller, L, T, Y, U, I, Q, A, S, contacts, wall, settings):
@@ -425,11 +484,27 @@ def _make_result(actuator, trajectory, controller, L, T, Y, U, I, Q, A, S, conta
     op_idx = trajectory.operation_index(np.array([c.time for c in contacts])) if contacts else []
     kinds = [trajectory.operations[int(i)].kind if i >= 0 else "" for i in np.atleast_1d(op_idx)] if contacts else []
     return ClosedLoopResult(
-        time=T, position=Y[:, 0].copy(), velocity=Y[:, 1].copy(), flux=Y[:, 2].copy(), current=I,
-        voltage=U, mode=Q, z_ref=np.asarray(zref_rec), v_ref=np.asarray(vref_rec),
-        sample_time=L["t_samples"][:-1].copy(), acceleration=A, surface=S, contacts=contacts,
-        contact_operation=kinds, sample_period=L["T_s"], controller=controller, trajectory=trajectory,
-        z_min=actuator.z_min, z_max=actuator.z_max, actuator_name=getattr(actuator, "name", ""), wall_time=wall,
+        time=T,
+        position=Y[:, 0].copy(),
+        velocity=Y[:, 1].copy(),
+        flux=Y[:, 2].copy(),
+        current=I,
+        voltage=U,
+        mode=Q,
+        z_ref=np.asarray(zref_rec),
+        v_ref=np.asarray(vref_rec),
+        sample_time=L["t_samples"][:-1].copy(),
+        acceleration=A,
+        surface=S,
+        contacts=contacts,
+        contact_operation=kinds,
+        sample_period=L["T_s"],
+        controller=controller,
+        trajectory=trajectory,
+        z_min=actuator.z_min,
+        z_max=actuator.z_max,
+        actuator_name=getattr(actuator, "name", ""),
+        wall_time=wall,
         settings=settings,
     )
 
@@ -445,9 +520,16 @@ def _law_python(s, phi, q_mech, final_stop, u_max, use_flux_sign):
     return u_max * sgn_q * sgn_phi
 
 
-def simulate_closed_loop_reference(actuator, trajectory, controller: SlidingModeController, sample_period: float,
-                                   *, t_end: float | None = None, initial_state: Sequence[float] | None = None,
-                                   rtol: float = 1e-8) -> ClosedLoopResult:
+def simulate_closed_loop_reference(
+    actuator,
+    trajectory,
+    controller: SlidingModeController,
+    sample_period: float,
+    *,
+    t_end: float | None = None,
+    initial_state: Sequence[float] | None = None,
+    rtol: float = 1e-8,
+) -> ClosedLoopResult:
     """The same sampled-data loop as :func:`simulate_closed_loop`, in plain Python with scipy.
 
     Slow (one :func:`softlanding.sim.reference.simulate_reference` / ``solve_ivp`` run per
@@ -463,7 +545,7 @@ def simulate_closed_loop_reference(actuator, trajectory, controller: SlidingMode
     mech = L["mech0"]
     blocked = False
     use_sign = not controller.nonnegative_current
-    den = actuator.N ** 2 + actuator.R * actuator.k_eddy
+    den = actuator.N**2 + actuator.R * actuator.k_eddy
     T, Y, U, I, Q = [], [], [], [], []
     A = np.zeros(n)
     S = np.zeros(n)
@@ -472,8 +554,11 @@ def simulate_closed_loop_reference(actuator, trajectory, controller: SlidingMode
     t0 = _time.perf_counter()
     for k in range(n):
         a = float(motion_acceleration(actuator, y[0], y[1], y[2])) if mech == MECH_MOTION else 0.0
-        s = float(sliding_surface(controller.rho1, controller.rho2, y[0], y[1], a, L["z_ref"][k], L["v_ref"][k],
-                                  L["a_ref"][k]))
+        s = float(
+            sliding_surface(
+                controller.rho1, controller.rho2, y[0], y[1], a, L["z_ref"][k], L["v_ref"][k], L["a_ref"][k]
+            )
+        )
         q_law = L["final_stop"][k] if (L["land"][k] and mech == MECH_MOTION) else mech
         u = _law_python(s, y[2], q_law, L["final_stop"][k], controller.u_max, use_sign)
         A[k], S[k] = a, s
@@ -484,9 +569,17 @@ def simulate_closed_loop_reference(actuator, trajectory, controller: SlidingMode
         U.append(u)
         I.append(0.0 if blocked else (actuator.N * theta + actuator.k_eddy * u) / den)
         Q.append(mech + (3 if blocked else 0))
-        r = simulate_reference(actuator, model="fk", input_kind="voltage", times=[0.0], values=[u],
-                               t_end=ts[k + 1] - ts[k], initial_state=y, diode=controller.nonnegative_current,
-                               rtol=rtol)
+        r = simulate_reference(
+            actuator,
+            model="fk",
+            input_kind="voltage",
+            times=[0.0],
+            values=[u],
+            t_end=ts[k + 1] - ts[k],
+            initial_state=y,
+            diode=controller.nonnegative_current,
+            rtol=rtol,
+        )
         for c in r["contacts"]:
             contacts.append(Contact(ts[k] + c["time"], c["position"], c["velocity"], int(c["bounce_index"])))
         y = np.array([r["z"][-1], r["v"][-1], r["e1"][-1], 0.0])
@@ -501,9 +594,22 @@ def simulate_closed_loop_reference(actuator, trajectory, controller: SlidingMode
     U.append(u)
     I.append(0.0 if blocked else (actuator.N * theta + actuator.k_eddy * u) / den)
     Q.append(mech + (3 if blocked else 0))
-    return _make_result(actuator, trajectory, controller, L, np.array(T), np.array(Y), np.array(U), np.array(I),
-                        np.array(Q, dtype=np.int64), A, S, contacts, wall,
-                        {"rtol": rtol, "substeps": 1, "t_end": L["t_end"], "engine": "scipy"})
+    return _make_result(
+        actuator,
+        trajectory,
+        controller,
+        L,
+        np.array(T),
+        np.array(Y),
+        np.array(U),
+        np.array(I),
+        np.array(Q, dtype=np.int64),
+        A,
+        S,
+        contacts,
+        wall,
+        {"rtol": rtol, "substeps": 1, "t_end": L["t_end"], "engine": "scipy"},
+    )
 
 
 # ============================================================================ model functions
@@ -535,7 +641,7 @@ def flux_drift(actuator, z, phi):
     """f_φ(x) = −R (R_g(z) + R_c(φ)) φ / (N² + R k_eddy) [Wb/s], (5.3b)."""
     Rg, _, _ = _gap_all(actuator, z)
     phi = np.asarray(phi, dtype=float)
-    return -actuator.R * (Rg + _core_reluctance(actuator, phi)) * phi / (actuator.N ** 2 + actuator.R * actuator.k_eddy)
+    return -actuator.R * (Rg + _core_reluctance(actuator, phi)) * phi / (actuator.N**2 + actuator.R * actuator.k_eddy)
 
 
 def acceleration_drift(actuator, z, v, phi):
@@ -550,14 +656,18 @@ def acceleration_drift(actuator, z, v, phi):
     _, d1, d2 = _gap_all(actuator, z)
     fv = motion_acceleration(actuator, z, v, phi)
     fphi = flux_drift(actuator, z, phi)
-    return (-actuator.k_sp * v - actuator.c_f * fv - 0.5 * d2 * phi ** 2 * v - d1 * phi * fphi) / actuator.m_mov
+    return (-actuator.k_sp * v - actuator.c_f * fv - 0.5 * d2 * phi**2 * v - d1 * phi * fphi) / actuator.m_mov
 
 
 def input_gain(actuator, z, phi):
     """B_a(x) = N R_g'(z) φ / (m_mov (N² + R k_eddy)) [m/(s³ V)], (5.8c): ȧ = f_a − B_a u (5.12)."""
     _, d1, _ = _gap_all(actuator, z)
-    return actuator.N * d1 * np.asarray(phi, dtype=float) / (
-        actuator.m_mov * (actuator.N ** 2 + actuator.R * actuator.k_eddy))
+    return (
+        actuator.N
+        * d1
+        * np.asarray(phi, dtype=float)
+        / (actuator.m_mov * (actuator.N**2 + actuator.R * actuator.k_eddy))
+    )
 
 
 def reference_magnetic_force(actuator, z_ref, v_ref, a_ref):
@@ -610,8 +720,18 @@ def reference_signals(actuator, trajectory, times=None, n_points: int = 20001) -
         Ba = input_gain(actuator, z, phi)
         fa = acceleration_drift(actuator, z, v, phi)
         u = reference_voltage(actuator, z, v, phi, j)
-    return {"time": t, "z_ref": np.asarray(z), "v_ref": np.asarray(v), "a_ref": np.asarray(a),
-            "jerk_ref": np.asarray(j), "F_mag_ref": F, "phi_ref": phi, "B_a": np.abs(Ba), "f_a": fa, "u_ref": u}
+    return {
+        "time": t,
+        "z_ref": np.asarray(z),
+        "v_ref": np.asarray(v),
+        "a_ref": np.asarray(a),
+        "jerk_ref": np.asarray(j),
+        "F_mag_ref": F,
+        "phi_ref": phi,
+        "B_a": np.abs(Ba),
+        "f_a": fa,
+        "u_ref": u,
+    }
 
 
 # ============================================================================ convergence bound
@@ -661,8 +781,24 @@ class ConvergenceBound:
 #: trajectory is designed between the stops).
 MONTE_CARLO_FIELDS = ("m_mov", "k_sp", "z_sp", "c_f", "R", "k_eddy", "R_g0", "dR_g0", "k1", "k2", "R_c0", "phi_sat")
 
-_BOUND_PARAMETERS = ("m_mov", "k_sp", "z_sp", "c_f", "f_coulomb", "z_min", "z_max", "R", "N", "k_eddy", "R_g0",
-                     "dR_g0", "k1", "k2", "R_c0", "phi_sat")
+_BOUND_PARAMETERS = (
+    "m_mov",
+    "k_sp",
+    "z_sp",
+    "c_f",
+    "f_coulomb",
+    "z_min",
+    "z_max",
+    "R",
+    "N",
+    "k_eddy",
+    "R_g0",
+    "dR_g0",
+    "k1",
+    "k2",
+    "R_c0",
+    "phi_sat",
+)
 
 
 def _intervals(t, mask):
@@ -688,18 +824,27 @@ def _refine(fun, t, i, sense):
     best_t, best = float(t[i]), float(fun(t[i]))
     if hi <= lo:
         return best_t, best
-    r = minimize_scalar(lambda x: -sense * float(fun(x)), bounds=(lo, hi), method="bounded",
-                        options={"xatol": 1e-12})
+    r = minimize_scalar(lambda x: -sense * float(fun(x)), bounds=(lo, hi), method="bounded", options={"xatol": 1e-12})
     val = -sense * r.fun
     if np.isfinite(val) and sense * val > sense * best:
         return float(r.x), float(val)
     return best_t, best
 
 
-def convergence_bound(actuator, trajectory, *, rho1: float = 3000.0, rho2: float = 3000.0, eta: float = 1e5,
-                      v_err_max: float | None = None, a_err_max: float | None = None,
-                      v_err_rel: float = 0.1, a_err_rel: float = 0.1, n_points: int = 20001,
-                      refine: bool = True) -> ConvergenceBound:
+def convergence_bound(
+    actuator,
+    trajectory,
+    *,
+    rho1: float = 3000.0,
+    rho2: float = 3000.0,
+    eta: float = 1e5,
+    v_err_max: float | None = None,
+    a_err_max: float | None = None,
+    v_err_rel: float = 0.1,
+    a_err_rel: float = 0.1,
+    n_points: int = 20001,
+    refine: bool = True,
+) -> ConvergenceBound:
     """Sufficient switching amplitude u_max for a trajectory, (5.38)-(5.39).
 
     u_max ≥ max|u_ref| + (max|ε| + η) / min|B_a(x_ref)| with
@@ -760,7 +905,9 @@ def convergence_bound(actuator, trajectory, *, rho1: float = 3000.0, rho2: float
 
     def Ba_of(x):
         zz, vv, aa, _ = trajectory.evaluate(x)
-        return np.abs(input_gain(actuator, zz, reference_flux(actuator, zz, reference_magnetic_force(actuator, zz, vv, aa))))
+        return np.abs(
+            input_gain(actuator, zz, reference_flux(actuator, zz, reference_magnetic_force(actuator, zz, vv, aa)))
+        )
 
     def u_of(x):
         zz, vv, aa, jj = trajectory.evaluate(x)
@@ -780,13 +927,18 @@ def convergence_bound(actuator, trajectory, *, rho1: float = 3000.0, rho2: float
         tj = t[sel]
         Fj = F[sel]
         i = int(np.argmax(Fj))
-        tF, Fmax = (_refine(F_of, tj, i, +1) if refine else (float(tj[i]), float(Fj[i])))
+        tF, Fmax = _refine(F_of, tj, i, +1) if refine else (float(tj[i]), float(Fj[i]))
         F_max_all = max(F_max_all, Fmax)
         bad_j = bad[sel].copy()
         if Fmax >= 0.0 and not np.any(bad_j):
             bad_j[i] = True  # a positive peak between grid points
-        entry = {"kind": op.kind, "tau_mov": op.duration, "max_F_mag_ref": Fmax, "t_max_F_mag_ref": tF,
-                 "feasible": not np.any(bad_j)}
+        entry = {
+            "kind": op.kind,
+            "tau_mov": op.duration,
+            "max_F_mag_ref": Fmax,
+            "t_max_F_mag_ref": tF,
+            "feasible": not np.any(bad_j),
+        }
         if np.any(bad_j):
             infeasible_ops.append(op.kind)
             for a0, b0 in _intervals(tj, bad_j):
@@ -797,10 +949,12 @@ def convergence_bound(actuator, trajectory, *, rho1: float = 3000.0, rho2: float
             Bj = Ba[sel]
             iu = int(np.argmax(uj))
             ib = int(np.argmin(Bj))
-            entry["t_max_abs_u_ref"], entry["max_abs_u_ref"] = (_refine(u_of, tj, iu, +1) if refine
-                                                                 else (float(tj[iu]), float(uj[iu])))
-            entry["t_min_abs_Ba"], entry["min_abs_Ba"] = (_refine(Ba_of, tj, ib, -1) if refine
-                                                           else (float(tj[ib]), float(Bj[ib])))
+            entry["t_max_abs_u_ref"], entry["max_abs_u_ref"] = (
+                _refine(u_of, tj, iu, +1) if refine else (float(tj[iu]), float(uj[iu]))
+            )
+            entry["t_min_abs_Ba"], entry["min_abs_Ba"] = (
+                _refine(Ba_of, tj, ib, -1) if refine else (float(tj[ib]), float(Bj[ib]))
+            )
         per_op.append(entry)
     feasible = not infeasible_ops
     if feasible:
@@ -814,18 +968,39 @@ def convergence_bound(actuator, trajectory, *, rho1: float = 3000.0, rho2: float
     else:
         max_u, t_u, min_B, t_B, u_req = math.inf, math.nan, 0.0, math.nan, math.inf
     return ConvergenceBound(
-        u_max_required=float(u_req), feasible=feasible, max_abs_u_ref=float(max_u), min_abs_Ba=float(min_B),
-        eps_max=float(eps_max), rho1=rho1, rho2=rho2, eta=eta, v_err_max=float(v_err), a_err_max=float(a_err),
-        max_abs_v_ref=vmax, max_abs_a_ref=amax, t_max_abs_u_ref=float(t_u), t_min_abs_Ba=float(t_B),
-        max_F_mag_ref=float(F_max_all), operations=per_op, infeasible_intervals=intervals,
+        u_max_required=float(u_req),
+        feasible=feasible,
+        max_abs_u_ref=float(max_u),
+        min_abs_Ba=float(min_B),
+        eps_max=float(eps_max),
+        rho1=rho1,
+        rho2=rho2,
+        eta=eta,
+        v_err_max=float(v_err),
+        a_err_max=float(a_err),
+        max_abs_v_ref=vmax,
+        max_abs_a_ref=amax,
+        t_max_abs_u_ref=float(t_u),
+        t_min_abs_Ba=float(t_B),
+        max_F_mag_ref=float(F_max_all),
+        operations=per_op,
+        infeasible_intervals=intervals,
         infeasible_operations=infeasible_ops,
         parameters={k: getattr(actuator, k) for k in _BOUND_PARAMETERS} | {"name": getattr(actuator, "name", "")},
     )
 
 
-def monte_carlo_bound(actuator, trajectory, *, n_samples: int = 200, spread: float | Mapping[str, float] = 0.05,
-                      fields: Sequence[str] = MONTE_CARLO_FIELDS, seed: int | None = 0, n_points: int = 4001,
-                      **bound_kw) -> dict:
+def monte_carlo_bound(
+    actuator,
+    trajectory,
+    *,
+    n_samples: int = 200,
+    spread: float | Mapping[str, float] = 0.05,
+    fields: Sequence[str] = MONTE_CARLO_FIELDS,
+    seed: int | None = 0,
+    n_points: int = 4001,
+    **bound_kw,
+) -> dict:
     """Worst case of (5.38) over randomly perturbed parameters (end of Section 5.3.1).
 
     Each sample sets p = p_nom (1 + ε) with ε ~ U(−Δ, +Δ) independently for every field in
@@ -887,8 +1062,9 @@ def monte_carlo_bound(actuator, trajectory, *, n_samples: int = 200, spread: flo
         try:
             pk = actuator.with_overrides(**over)
         except ParameterError as exc:
-            raise ParameterError(f"Monte Carlo sample {k}: the perturbed parameters are invalid ({exc}); "
-                                 "reduce spread") from None
+            raise ParameterError(
+                f"Monte Carlo sample {k}: the perturbed parameters are invalid ({exc}); reduce spread"
+            ) from None
         val = convergence_bound(pk, trajectory, n_points=n_points, refine=False, **kw).u_max_required
         values[k] = val
         if val > worst:

@@ -44,11 +44,30 @@ from ..model import symbolic as S
 
 #: Order of the parameter vector passed to the generated functions.
 PARAMETER_NAMES = (
-    "m_mov", "k_sp", "z_sp", "c_f", "R", "N", "k_eddy", "R_g0", "dR_g0", "k1", "k2", "R_c0",
+    "m_mov",
+    "k_sp",
+    "z_sp",
+    "c_f",
+    "R",
+    "N",
+    "k_eddy",
+    "R_g0",
+    "dR_g0",
+    "k1",
+    "k2",
+    "R_c0",
     "phi_sat",
     # cost (3.10): energy weight, w1, w2, w3, contact density (3.57), P(t0 <= Tc <= tf),
     # direction s = sgn(V_c), smoothing of (3.30)
-    "w_energy", "w1", "w2", "w3", "sigma_z", "mu_z", "p_contact", "direction", "eps_acc",
+    "w_energy",
+    "w1",
+    "w2",
+    "w3",
+    "sigma_z",
+    "mu_z",
+    "p_contact",
+    "direction",
+    "eps_acc",
 )
 
 STATE_NAMES = ("z", "v", "phi")
@@ -83,20 +102,38 @@ def model():
     f = [v, f_v, f_phi]  # (3.1)
     a_b = f_v.subs(v, 0)  # (3.27) with the worst-case bounced velocity v_b = 0, (3.28)-(3.29)
     s = P["direction"]
-    a_b_sat = (a_b - s * sp.sqrt(a_b ** 2 + P["eps_acc"] ** 2)) / 2  # smooth (3.30)
+    a_b_sat = (a_b - s * sp.sqrt(a_b**2 + P["eps_acc"] ** 2)) / 2  # smooth (3.30)
     sig, mu = P["sigma_z"], P["mu_z"]
-    rho = sp.exp(-(z - mu) ** 2 / (2 * sig ** 2)) / (sig * sp.sqrt(2 * sp.pi))  # (3.57)
+    rho = sp.exp(-((z - mu) ** 2) / (2 * sig**2)) / (sig * sp.sqrt(2 * sp.pi))  # (3.57)
     h = mmf / P["N"]  # (3.43)
     h_dot = sp.diff(h, z) * v + sp.diff(h, phi) * f_phi  # (3.39)
-    V1 = P["w1"] / P["p_contact"] * v ** 2 * rho  # (3.26)
+    V1 = P["w1"] / P["p_contact"] * v**2 * rho  # (3.26)
     V2 = -P["w2"] / P["p_contact"] * v * a_b_sat * rho  # (3.37b)
-    V3 = P["w3"] * h_dot ** 2  # (3.38)
-    V = P["w_energy"] * u ** 2 + V1 + V2 + V3  # (3.10), (3.61)
+    V3 = P["w3"] * h_dot**2  # (3.38)
+    V = P["w_energy"] * u**2 + V1 + V2 + V3  # (3.10), (3.61)
     H = V + b1 * f[0] + b2 * f[1] + b3 * f[2]  # (3.5)
     current = S.coil_current(u, mmf, P["R"], P["N"], P["k_eddy"])  # (3.44)
-    return dict(x=(z, v, phi), b=(b1, b2, b3), u=u, p=P, f=f, Rg=Rg, dRg=dRg, Rc=Rc, a_b=a_b,
-                a_b_sat=a_b_sat, rho=rho, h=h, h_dot=h_dot, V1=V1, V2=V2, V3=V3, V=V, H=H,
-                current=current)
+    return dict(
+        x=(z, v, phi),
+        b=(b1, b2, b3),
+        u=u,
+        p=P,
+        f=f,
+        Rg=Rg,
+        dRg=dRg,
+        Rc=Rc,
+        a_b=a_b,
+        a_b_sat=a_b_sat,
+        rho=rho,
+        h=h,
+        h_dot=h_dot,
+        V1=V1,
+        V2=V2,
+        V3=V3,
+        V=V,
+        H=H,
+        current=current,
+    )
 
 
 def _drop_dirac(expr):
@@ -128,8 +165,9 @@ def derive():
     c0 = dH_du.subs(u, 0)
     u_sharp = _drop_dirac(-c0 / c1)  # (3.53)
     du_sharp_dy = [_drop_dirac(sp.diff(u_sharp, yj)) for yj in y]
-    return dict(M, F=F, dF_dy=dF_dy, dF_du=dF_du, u_sharp=u_sharp, du_sharp_dy=du_sharp_dy,
-                d2H_du2=_drop_dirac(c1), y=y)
+    return dict(
+        M, F=F, dF_dy=dF_dy, dF_du=dF_du, u_sharp=u_sharp, du_sharp_dy=du_sharp_dy, d2H_du2=_drop_dirac(c1), y=y
+    )
 
 
 # ------------------------------------------------------------------------------- code printing
@@ -178,25 +216,56 @@ def generate_source() -> str:
     ys = xs + ["b1", "b2", "b3"]
     shape = "z, v, phi, b1, b2, b3"
     parts = [_HEADER.format(names=PARAMETER_NAMES, sympy_version=sp.__version__)]
-    parts.append(_function_source(
-        "rhs", ys + ["u"], D["F"],
-        "BVP right-hand side (3.7a): (dz/dt, dv/dt, dphi/dt, db1/dt, db2/dt, db3/dt) at input u.",
-        shape))
+    parts.append(
+        _function_source(
+            "rhs",
+            ys + ["u"],
+            D["F"],
+            "BVP right-hand side (3.7a): (dz/dt, dv/dt, dphi/dt, db1/dt, db2/dt, db3/dt) at input u.",
+            shape,
+        )
+    )
     flatJ = [e for row in D["dF_dy"] for e in row]
-    parts.append(_function_source(
-        "rhs_jacobian", ys + ["u"], flatJ + list(D["dF_du"]),
-        "Partial derivatives of rhs at fixed u: 36 entries of dF/dy (row-major), then 6 of dF/du.",
-        shape))
-    parts.append(_function_source(
-        "u_sharp", ys, [D["u_sharp"]] + list(D["du_sharp_dy"]) + [D["d2H_du2"]],
-        "Unconstrained minimizer u# of H (3.53), its 6 partial derivatives, and d2H/du2.", shape))
-    parts.append(_function_source(
-        "cost_terms", xs + ["u"],
-        [D["V1"], D["V2"], D["V3"], D["a_b"], D["a_b_sat"], D["rho"], D["h"], D["h_dot"],
-         D["current"], D["f"][1], D["f"][2]],
-        "Running costs V1 (3.26), V2 (3.37b), V3 (3.38); a_b (3.27), smooth a_b,sat (3.30), "
-        "rho (3.57), h# (3.43), dh#/dt (3.39), current (3.44), dv/dt (3.40a), dphi/dt (3.40b).",
-        "z, v, phi"))
+    parts.append(
+        _function_source(
+            "rhs_jacobian",
+            ys + ["u"],
+            flatJ + list(D["dF_du"]),
+            "Partial derivatives of rhs at fixed u: 36 entries of dF/dy (row-major), then 6 of dF/du.",
+            shape,
+        )
+    )
+    parts.append(
+        _function_source(
+            "u_sharp",
+            ys,
+            [D["u_sharp"]] + list(D["du_sharp_dy"]) + [D["d2H_du2"]],
+            "Unconstrained minimizer u# of H (3.53), its 6 partial derivatives, and d2H/du2.",
+            shape,
+        )
+    )
+    parts.append(
+        _function_source(
+            "cost_terms",
+            xs + ["u"],
+            [
+                D["V1"],
+                D["V2"],
+                D["V3"],
+                D["a_b"],
+                D["a_b_sat"],
+                D["rho"],
+                D["h"],
+                D["h_dot"],
+                D["current"],
+                D["f"][1],
+                D["f"][2],
+            ],
+            "Running costs V1 (3.26), V2 (3.37b), V3 (3.38); a_b (3.27), smooth a_b,sat (3.30), "
+            "rho (3.57), h# (3.43), dh#/dt (3.39), current (3.44), dv/dt (3.40a), dphi/dt (3.40b).",
+            "z, v, phi",
+        )
+    )
     return "\n\n".join(parts)
 
 

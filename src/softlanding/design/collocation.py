@@ -105,35 +105,56 @@ def _model(ca, a, method, operation, sigma_z, mu_z, weights, p_contact, eps_acc)
     dphi = S.flux_rate(u, (Rg + Rc) * phi, a.R, a.N, a.k_eddy)  # (3.40b)
     a_b = ca.substitute(acc, v, 0)  # (3.27), v_b = 0
     s = -1.0 if operation == "making" else 1.0
-    a_sat_smooth = 0.5 * (a_b - s * ca.sqrt(a_b ** 2 + eps_acc ** 2))
+    a_sat_smooth = 0.5 * (a_b - s * ca.sqrt(a_b**2 + eps_acc**2))
     a_sat_hard = ca.if_else(s * a_b <= 0, a_b, 0)  # (3.30)
-    rho = ca.exp(-(z - mu_z) ** 2 / (2 * sigma_z ** 2)) / (sigma_z * math.sqrt(2 * math.pi))  # (3.57)
+    rho = ca.exp(-((z - mu_z) ** 2) / (2 * sigma_z**2)) / (sigma_z * math.sqrt(2 * math.pi))  # (3.57)
     h = (Rg + Rc) * phi / a.N  # (3.43)
     h_dot = ca.gradient(h, z) * v + ca.gradient(h, phi) * dphi  # (3.39)
     current = S.coil_current(u, (Rg + Rc) * phi, a.R, a.N, a.k_eddy)  # (3.44)
     w1, w2, w3 = weights
-    V1 = w1 / p_contact * v ** 2 * rho
+    V1 = w1 / p_contact * v**2 * rho
     V2 = -w2 / p_contact * v * a_sat_smooth * rho
-    V3 = w3 * h_dot ** 2
+    V3 = w3 * h_dot**2
     x = ca.vertcat(z, v, phi)
     f = ca.Function("f", [x, u], [ca.vertcat(v, acc, dphi)])
     if method == "pos":
         L = V1 + V2 + V3
     else:
-        L = u ** 2
-    terms = ca.Function("terms", [x, u], [ca.vertcat(V1, V2, V3, u ** 2, v ** 2 * rho / p_contact,
-                                                     ca.fabs(v) * ca.fabs(a_sat_hard) * rho / p_contact,
-                                                     u * current)])
+        L = u**2
+    terms = ca.Function(
+        "terms",
+        [x, u],
+        [
+            ca.vertcat(
+                V1,
+                V2,
+                V3,
+                u**2,
+                v**2 * rho / p_contact,
+                ca.fabs(v) * ca.fabs(a_sat_hard) * rho / p_contact,
+                u * current,
+            )
+        ],
+    )
     return f, ca.Function("L", [x, u], [L]), terms
 
 
-def solve_collocation(actuator, operation: str = "making", method: str = "pos", *,
-                      sigma_z: float = DEFAULT_SIGMA_Z, t_final: float = DEFAULT_T_FINAL,
-                      weights: Sequence[float] = DEFAULT_WEIGHTS,
-                      voltage_bounds: tuple[float, float] | None = None,
-                      eps_acc: float = 1.0, n_intervals: int = 200,
-                      sigma_continuation: Sequence[float] | None = None, max_iter: int = 3000,
-                      print_level: int = 0, ipopt_options: dict | None = None) -> CollocationResult:
+def solve_collocation(
+    actuator,
+    operation: str = "making",
+    method: str = "pos",
+    *,
+    sigma_z: float = DEFAULT_SIGMA_Z,
+    t_final: float = DEFAULT_T_FINAL,
+    weights: Sequence[float] = DEFAULT_WEIGHTS,
+    voltage_bounds: tuple[float, float] | None = None,
+    eps_acc: float = 1.0,
+    n_intervals: int = 200,
+    sigma_continuation: Sequence[float] | None = None,
+    max_iter: int = 3000,
+    print_level: int = 0,
+    ipopt_options: dict | None = None,
+) -> CollocationResult:
     """Solve the POS or EOS problem by direct collocation with IPOPT.
 
     Parameters
@@ -207,10 +228,10 @@ def solve_collocation(actuator, operation: str = "making", method: str = "pos", 
 
     # initial guess: quintic rest-to-rest motion with the quasi-static flux
     tg = np.linspace(0.0, 1.0, n + 1)
-    sm = 10 * tg ** 3 - 15 * tg ** 4 + 6 * tg ** 5
+    sm = 10 * tg**3 - 15 * tg**4 + 6 * tg**5
     zg = z0 + (zf - z0) * sm
-    vg = (zf - z0) * (30 * tg ** 2 - 60 * tg ** 3 + 30 * tg ** 4) / T
-    ag = (zf - z0) * (60 * tg - 180 * tg ** 2 + 120 * tg ** 3) / T ** 2
+    vg = (zf - z0) * (30 * tg**2 - 60 * tg**3 + 30 * tg**4) / T
+    ag = (zf - z0) * (60 * tg - 180 * tg**2 + 120 * tg**3) / T**2
 
     d1 = np.array([gap_reluctance_d1(float(zz), a.R_g0, a.dR_g0, a.k1, a.k2) for zz in zg])
     pg = np.sqrt(np.maximum(2 * (a.k_sp * (a.z_sp - zg) - a.c_f * vg - a.m_mov * ag) / d1, (1e-3 * a.phi_sat) ** 2))
@@ -220,8 +241,9 @@ def solve_collocation(actuator, operation: str = "making", method: str = "pos", 
     def run(path, guess_X, guess_U):
         stats = Xc_val = terms = None
         for sig in path:
-            f, L, terms = _model(ca, a, method, operation, sig, mu_z, tuple(float(w) for w in weights), p_contact,
-                                 eps_acc)
+            f, L, terms = _model(
+                ca, a, method, operation, sig, mu_z, tuple(float(w) for w in weights), p_contact, eps_acc
+            )
             opti = ca.Opti()
             X = opti.variable(3, n + 1)
             Xc = [opti.variable(3, n) for _ in range(d)]
@@ -258,15 +280,27 @@ def solve_collocation(actuator, operation: str = "making", method: str = "pos", 
             for r in range(d):
                 opti.set_initial(Xc[r], 0.5 * (guess_X[:, :-1] + guess_X[:, 1:]))
             opti.set_initial(U, guess_U)
-            opti.solver("ipopt", {"print_time": False},
-                        {"print_level": print_level, "max_iter": max_iter, "tol": 1e-8, "acceptable_tol": 1e-5,
-                         "acceptable_iter": 10, "mu_strategy": "adaptive", "sb": "yes", **(ipopt_options or {})})
+            opti.solver(
+                "ipopt",
+                {"print_time": False},
+                {
+                    "print_level": print_level,
+                    "max_iter": max_iter,
+                    "tol": 1e-8,
+                    "acceptable_tol": 1e-5,
+                    "acceptable_iter": 10,
+                    "mu_strategy": "adaptive",
+                    "sb": "yes",
+                    **(ipopt_options or {}),
+                },
+            )
             try:
                 sol = opti.solve()
             except RuntimeError as exc:
                 raise OptimalControlError(
                     f"collocation ({method.upper()} {operation}, sigma_z = {sig:g} m, {n} intervals): IPOPT did not "
-                    f"converge ({opti.stats().get('return_status', exc)}); raise max_iter or n_intervals") from None
+                    f"converge ({opti.stats().get('return_status', exc)}); raise max_iter or n_intervals"
+                ) from None
             stats = sol.stats()
             guess_X = np.array(sol.value(X)).reshape(3, n + 1)
             guess_U = np.array(sol.value(U)).reshape(n)
@@ -293,11 +327,27 @@ def solve_collocation(actuator, operation: str = "making", method: str = "pos", 
     cost = (J1 + J2 + J3) if method == "pos" else u2
     t = np.linspace(0.0, T, n + 1)
     return CollocationResult(
-        operation=operation, method=method, time=t, z=guess_X[0] * zs, v=guess_X[1] * vs, phi=guess_X[2] * ps,
-        u=guess_U * us, cost=cost, cost_terms={"J1": J1, "J2": J2, "J3": J3, "input_energy": u2},
-        expected_contact_velocity=ev, expected_bounced_acceleration=ea, energy=energy,
-        converged=bool(stats.get("success", False)), solve_time=solve_time,
+        operation=operation,
+        method=method,
+        time=t,
+        z=guess_X[0] * zs,
+        v=guess_X[1] * vs,
+        phi=guess_X[2] * ps,
+        u=guess_U * us,
+        cost=cost,
+        cost_terms={"J1": J1, "J2": J2, "J3": J3, "input_energy": u2},
+        expected_contact_velocity=ev,
+        expected_bounced_acceleration=ea,
+        energy=energy,
+        converged=bool(stats.get("success", False)),
+        solve_time=solve_time,
         message=f"IPOPT: {stats.get('return_status')}, {stats.get('iter_count')} iterations (last solve)",
-        settings={"n_intervals": n, "degree": d, "sigma_path": sig_path, "eps_acc": eps_acc,
-                  "voltage_bounds": [u_lb, u_ub], "weights": list(weights)},
+        settings={
+            "n_intervals": n,
+            "degree": d,
+            "sigma_path": sig_path,
+            "eps_acc": eps_acc,
+            "voltage_bounds": [u_lb, u_ub],
+            "weights": list(weights),
+        },
     )

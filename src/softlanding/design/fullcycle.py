@@ -43,8 +43,9 @@ def _gap(actuator, z):
     return gap_reluctance(float(z), actuator.R_g0, actuator.dR_g0, actuator.k1, actuator.k2)
 
 
-def pre_takeoff_time(actuator, z: float, phi_start: float, phi_takeoff: float, voltage: float,
-                     t_max: float = 0.1) -> float:
+def pre_takeoff_time(
+    actuator, z: float, phi_start: float, phi_takeoff: float, voltage: float, t_max: float = 0.1
+) -> float:
     """Time [s] for the flux to go from ``phi_start`` to ``phi_takeoff`` at fixed position ``z``.
 
     Integrates (3.40b) under the constant ``voltage`` with the diode of Fig. 3.2: when the
@@ -84,7 +85,8 @@ def pre_takeoff_time(actuator, z: float, phi_start: float, phi_takeoff: float, v
         raise ParameterError(
             f"the constant voltage {voltage:g} V does not bring the flux from {phi_start:.4g} Wb to the take-off flux "
             f"{phi_takeoff:.4g} Wb at z = {z:g} m within {t_max:g} s; the armature would never take off — use a "
-            "voltage bound of larger magnitude")
+            "voltage bound of larger magnitude"
+        )
     return float(sol.t_events[0][0])
 
 
@@ -135,8 +137,11 @@ class FullCycleSignal:
     @property
     def intervals(self) -> dict[str, tuple[float, float]]:
         """The three intervals of Fig. 3.6: ``pre_takeoff``, ``optimized``, ``hold`` [s]."""
-        return {"pre_takeoff": (0.0, self.t_takeoff), "optimized": (self.t_takeoff, self.t_optimized_end),
-                "hold": (self.t_optimized_end, self.t_end)}
+        return {
+            "pre_takeoff": (0.0, self.t_takeoff),
+            "optimized": (self.t_takeoff, self.t_optimized_end),
+            "hold": (self.t_optimized_end, self.t_end),
+        }
 
     def voltage_signal(self):
         """The voltage as a :class:`softlanding.sim.Signal` (exact optimal samples, linear).
@@ -152,8 +157,9 @@ class FullCycleSignal:
 
         Apply with ``simulate(actuator, sig, input="current", **self.simulate_options("current", actuator))``.
         """
-        return Signal(self.time, self.current, LINEAR, "current",
-                      f"{self.method.upper()} {self.operation} full-cycle current")
+        return Signal(
+            self.time, self.current, LINEAR, "current", f"{self.method.upper()} {self.operation} full-cycle current"
+        )
 
     def simulate_options(self, input: str = "voltage", actuator=None) -> dict:
         """Keyword arguments of :func:`softlanding.sim.simulate` that reproduce the cycle's setup.
@@ -193,8 +199,15 @@ class FullCycleSignal:
         write_signal_csv(path, self.time, voltage=self.voltage, current=self.current)
 
 
-def full_cycle(actuator, operation: str, trajectory, *, hold_time: float | None = None,
-               sample_period: float = 1e-6, rtol: float = 1e-9) -> FullCycleSignal:
+def full_cycle(
+    actuator,
+    operation: str,
+    trajectory,
+    *,
+    hold_time: float | None = None,
+    sample_period: float = 1e-6,
+    rtol: float = 1e-9,
+) -> FullCycleSignal:
     """Build the full-cycle voltage and current signals of one operation (Fig. 3.6).
 
     Parameters
@@ -221,7 +234,8 @@ def full_cycle(actuator, operation: str, trajectory, *, hold_time: float | None 
     if getattr(trajectory, "operation", None) != operation:
         raise ParameterError(
             f"the trajectory is a {getattr(trajectory, 'operation', '?')} solution but operation = {operation!r}; "
-            "solve the trajectory for the same operation")
+            "solve the trajectory for the same operation"
+        )
     if not getattr(trajectory, "converged", False):
         raise ParameterError("the trajectory did not converge; a full-cycle signal needs a converged optimal solution")
     if not (sample_period > 0 and math.isfinite(sample_period)):
@@ -266,8 +280,17 @@ def full_cycle(actuator, operation: str, trajectory, *, hold_time: float | None 
     vsig = Signal(kt, kv, LINEAR, "voltage")
     # steps no longer than the output spacing: linear interpolation of longer (smooth-stretch) steps
     # would miss the curvature of the current by milliamperes
-    sim = simulate(a, vsig, input="voltage", operation=operation, hold_voltage=u_ub, diode=True, t_end=t_end,
-                   rtol=rtol, max_step=sample_period)
+    sim = simulate(
+        a,
+        vsig,
+        input="voltage",
+        operation=operation,
+        hold_voltage=u_ub,
+        diode=True,
+        t_end=t_end,
+        rtol=rtol,
+        max_step=sample_period,
+    )
     n = int(math.floor(t_end / sample_period + 1e-9)) + 1
     t_grid = np.arange(n) * sample_period
     if t_end - t_grid[-1] > 1e-12:
@@ -277,7 +300,21 @@ def full_cycle(actuator, operation: str, trajectory, *, hold_time: float | None 
     ts, idx = np.unique(sim.time, return_index=True)
     cur = np.interp(t_grid, ts, sim.current[idx])
     cur = np.maximum(cur, 0.0)  # the diode: exact zeros instead of round-off negatives
-    return FullCycleSignal(operation=operation, method=trajectory.method, time=t_grid, voltage=volt, current=cur,
-                           t_takeoff=t_pre, t_optimized_end=t_opt_end, t_end=t_end, pre_voltage=pre_v,
-                           post_voltage=post_v, hold_voltage=u_ub, initial_state=y0, simulation=sim,
-                           trajectory=trajectory, actuator=a, _voltage_knots=(kt, kv))
+    return FullCycleSignal(
+        operation=operation,
+        method=trajectory.method,
+        time=t_grid,
+        voltage=volt,
+        current=cur,
+        t_takeoff=t_pre,
+        t_optimized_end=t_opt_end,
+        t_end=t_end,
+        pre_voltage=pre_v,
+        post_voltage=post_v,
+        hold_voltage=u_ub,
+        initial_state=y0,
+        simulation=sim,
+        trajectory=trajectory,
+        actuator=a,
+        _voltage_knots=(kt, kv),
+    )

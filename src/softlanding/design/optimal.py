@@ -113,7 +113,8 @@ def takeoff_flux(actuator, z: float) -> float:
     if not f_spring > 0.0:
         raise ParameterError(
             f"the spring force k_sp (z_sp - z) = {f_spring:g} N at z = {z:g} m is not positive, so no "
-            "magnetic flux balances it; check k_sp and z_sp (z_sp must exceed z_max)")
+            "magnetic flux balances it; check k_sp and z_sp (z_sp must exceed z_max)"
+        )
 
     return float(flux_for_force(_gap_d1(actuator, z), -f_spring))  # (2.19) solved for φ
 
@@ -124,8 +125,7 @@ def _holding_voltage(actuator, z, phi):
     return actuator.R * (Rg + _core_reluctance(actuator, phi)) * phi / actuator.N
 
 
-def feasible_voltage_bounds(u_min: float, u_max: float, R: float, R_min: float,
-                            R_max: float) -> tuple[float, float]:
+def feasible_voltage_bounds(u_min: float, u_max: float, R: float, R_min: float, R_max: float) -> tuple[float, float]:
     """Bounds (u_lb, u_ub) of the optimal voltage that keep a designed current feasible, (3.48).
 
     With supply limits ``u_min ≤ v_coil ≤ u_max`` and a real coil resistance in
@@ -144,7 +144,8 @@ def feasible_voltage_bounds(u_min: float, u_max: float, R: float, R_min: float,
     if not (0.0 < R_min <= R <= R_max):
         raise ParameterError(
             f"resistance range [R_min, R_max] = [{R_min:g}, {R_max:g}] Ohm must be positive and contain the "
-            f"design resistance R = {R:g} Ohm (3.47)")
+            f"design resistance R = {R:g} Ohm (3.47)"
+        )
     if not u_min < 0.0 < u_max:
         raise ParameterError(f"supply limits u_min = {u_min:g} V, u_max = {u_max:g} V must satisfy u_min < 0 < u_max")
     u_ub = R / R_max * u_max
@@ -152,7 +153,8 @@ def feasible_voltage_bounds(u_min: float, u_max: float, R: float, R_min: float,
     if not u_lb < u_ub:
         raise ParameterError(
             f"the resistance range [{R_min:g}, {R_max:g}] Ohm is too wide for the supply [{u_min:g}, {u_max:g}] V: "
-            f"(3.48) gives u_lb = {u_lb:g} V >= u_ub = {u_ub:g} V; narrow the range or widen the supply")
+            f"(3.48) gives u_lb = {u_lb:g} V >= u_ub = {u_ub:g} V; narrow the range or widen the supply"
+        )
     return float(u_lb), float(u_ub)
 
 
@@ -170,7 +172,7 @@ def minimum_travel_time(actuator, operation: str, u_lb: float, u_ub: float, t_ma
     making = operation == "making"
     z0, zf = (a.z_max, a.z_min) if making else (a.z_min, a.z_max)
     phi0 = takeoff_flux(a, z0)
-    den = a.N ** 2 + a.R * a.k_eddy
+    den = a.N**2 + a.R * a.k_eddy
 
     def rhs(t, y):
         z, v, phi = y
@@ -191,16 +193,25 @@ def minimum_travel_time(actuator, operation: str, u_lb: float, u_ub: float, t_ma
         return y[0] - zf
 
     arrive.terminal = True
-    sol = solve_ivp(rhs, (0.0, t_max), [z0, 0.0, phi0], events=arrive, rtol=1e-8, atol=[1e-9, 1e-6, 1e-10],
-                    max_step=1e-4)
+    sol = solve_ivp(
+        rhs, (0.0, t_max), [z0, 0.0, phi0], events=arrive, rtol=1e-8, atol=[1e-9, 1e-6, 1e-10], max_step=1e-4
+    )
     if sol.t_events[0].size:
         return float(sol.t_events[0][0])
     return math.inf
 
 
-def problem_parameters(actuator, operation: str, method: str, *, sigma_z: float = DEFAULT_SIGMA_Z,
-                       weights: Sequence[float] = DEFAULT_WEIGHTS, mu_z: float | None = None,
-                       p_contact: float = 0.5, eps_acc: float = DEFAULT_SMOOTHING[1]) -> np.ndarray:
+def problem_parameters(
+    actuator,
+    operation: str,
+    method: str,
+    *,
+    sigma_z: float = DEFAULT_SIGMA_Z,
+    weights: Sequence[float] = DEFAULT_WEIGHTS,
+    mu_z: float | None = None,
+    p_contact: float = 0.5,
+    eps_acc: float = DEFAULT_SMOOTHING[1],
+) -> np.ndarray:
     """Parameter vector of the generated functions, in the order of ``PARAMETER_NAMES``.
 
     POS uses the weights (w1, w2, w3) and no energy term; EOS uses the energy cost (3.61) only.
@@ -208,11 +219,30 @@ def problem_parameters(actuator, operation: str, method: str, *, sigma_z: float 
     a = actuator
     mu = (a.z_min if operation == "making" else a.z_max) if mu_z is None else mu_z
     w1, w2, w3 = (0.0, 0.0, 0.0) if method == "eos" else (float(w) for w in weights)
-    vals = dict(m_mov=a.m_mov, k_sp=a.k_sp, z_sp=a.z_sp, c_f=a.c_f, R=a.R, N=a.N, k_eddy=a.k_eddy,
-                R_g0=a.R_g0, dR_g0=a.dR_g0, k1=a.k1, k2=a.k2, R_c0=a.R_c0, phi_sat=a.phi_sat,
-                w_energy=1.0 if method == "eos" else 0.0, w1=w1, w2=w2, w3=w3, sigma_z=sigma_z,
-                mu_z=mu, p_contact=p_contact, direction=-1.0 if operation == "making" else 1.0,
-                eps_acc=eps_acc)
+    vals = dict(
+        m_mov=a.m_mov,
+        k_sp=a.k_sp,
+        z_sp=a.z_sp,
+        c_f=a.c_f,
+        R=a.R,
+        N=a.N,
+        k_eddy=a.k_eddy,
+        R_g0=a.R_g0,
+        dR_g0=a.dR_g0,
+        k1=a.k1,
+        k2=a.k2,
+        R_c0=a.R_c0,
+        phi_sat=a.phi_sat,
+        w_energy=1.0 if method == "eos" else 0.0,
+        w1=w1,
+        w2=w2,
+        w3=w3,
+        sigma_z=sigma_z,
+        mu_z=mu,
+        p_contact=p_contact,
+        direction=-1.0 if operation == "making" else 1.0,
+        eps_acc=eps_acc,
+    )
     return np.array([float(vals[n]) for n in _gen.PARAMETER_NAMES])
 
 
@@ -230,8 +260,19 @@ def hamiltonian_terms(y: np.ndarray, u: np.ndarray, p: np.ndarray) -> dict[str, 
     ``a_b`` (3.27), ``a_b_sat_smooth``, ``rho`` (3.57), ``h_aux`` (3.43), ``h_aux_dot`` (3.39),
     ``current`` (3.44), ``acceleration`` (3.40a) and ``flux_rate`` (3.40b).
     """
-    names = ("V1", "V2", "V3", "a_b", "a_b_sat_smooth", "rho", "h_aux", "h_aux_dot", "current",
-             "acceleration", "flux_rate")
+    names = (
+        "V1",
+        "V2",
+        "V3",
+        "a_b",
+        "a_b_sat_smooth",
+        "rho",
+        "h_aux",
+        "h_aux_dot",
+        "current",
+        "acceleration",
+        "flux_rate",
+    )
     out = _gen.cost_terms(y[0], y[1], y[2], u, p)
     return dict(zip(names, out))
 
@@ -257,8 +298,9 @@ class _Setup:
     phif: float
 
     def params(self, **over):
-        kw = dict(sigma_z=self.sigma_z, weights=self.weights, mu_z=self.mu_z, p_contact=self.p_contact,
-                  eps_acc=self.eps_acc)
+        kw = dict(
+            sigma_z=self.sigma_z, weights=self.weights, mu_z=self.mu_z, p_contact=self.p_contact, eps_acc=self.eps_acc
+        )
         kw.update(over)
         return problem_parameters(self.actuator, self.operation, self.method, **kw)
 
@@ -330,10 +372,10 @@ def _quintic_guess(setup: _Setup, n: int = 101):
     tau = np.linspace(0.0, 1.0, n)
     T = setup.t_final
     dz = setup.zf - setup.z0
-    s = 10 * tau ** 3 - 15 * tau ** 4 + 6 * tau ** 5
+    s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
     z = setup.z0 + dz * s
-    v = dz * (30 * tau ** 2 - 60 * tau ** 3 + 30 * tau ** 4) / T
-    acc = dz * (60 * tau - 180 * tau ** 2 + 120 * tau ** 3) / T ** 2
+    v = dz * (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
+    acc = dz * (60 * tau - 180 * tau**2 + 120 * tau**3) / T**2
     d1 = np.array([_gap_d1(a, zz) for zz in z])
     force = a.k_sp * (a.z_sp - z) - a.c_f * v - a.m_mov * acc
     # floor: the costate guess divides by ∂f_v/∂φ ∝ φ (a flux-free stretch has no force to steer)
@@ -375,8 +417,7 @@ def _safe_div(a, b):
 
 def _scale_of(y: np.ndarray, setup: _Setup) -> np.ndarray:
     a = setup.actuator
-    floor = np.array([abs(setup.zf - setup.z0), abs(setup.zf - setup.z0) / setup.t_final, a.phi_sat,
-                      0.0, 0.0, 0.0])
+    floor = np.array([abs(setup.zf - setup.z0), abs(setup.zf - setup.z0) / setup.t_final, a.phi_sat, 0.0, 0.0, 0.0])
     S = np.abs(y).max(axis=1)
     S[:3] = np.maximum(S[:3], floor[:3])
     S[3:] = np.where(S[3:] > 0, S[3:], 1.0)
@@ -405,8 +446,16 @@ def _solve_once(setup, p, eps_u, u_lb, u_ub, tau, y, tol, max_nodes):
     bvp = _BVP(setup, p, eps_u, u_lb, u_ub, S)
     analytic = _jacobian_mode[0] == "analytic"
     with np.errstate(all="ignore"):
-        r = solve_bvp(bvp.fun, bvp.bc, tau, y / S[:, None], fun_jac=bvp.jac if analytic else None,
-                      bc_jac=bvp.bc_jac if analytic else None, tol=tol, max_nodes=max_nodes)
+        r = solve_bvp(
+            bvp.fun,
+            bvp.bc,
+            tau,
+            y / S[:, None],
+            fun_jac=bvp.jac if analytic else None,
+            bc_jac=bvp.bc_jac if analytic else None,
+            tol=tol,
+            max_nodes=max_nodes,
+        )
     ok = r.status == 0 and np.all(np.isfinite(r.y))
     if ok:
         yp = r.y * S[:, None]
@@ -420,8 +469,22 @@ def _solve_once(setup, p, eps_u, u_lb, u_ub, tau, y, tol, max_nodes):
     return r, bvp, ok
 
 
-def _continuation(setup, stage, start, target, make, tau, y, tol, max_nodes, log, deadline, min_step=1.0 / 64,
-                  first_step=1.0, keep_nodes=400):
+def _continuation(
+    setup,
+    stage,
+    start,
+    target,
+    make,
+    tau,
+    y,
+    tol,
+    max_nodes,
+    log,
+    deadline,
+    min_step=1.0 / 64,
+    first_step=1.0,
+    keep_nodes=400,
+):
     """Adaptive continuation λ: 0 → 1 of a parameter tuple interpolated geometrically.
 
     ``make(values)`` returns (p, eps_u, u_lb, u_ub) of the problem at the interpolated values.
@@ -438,8 +501,7 @@ def _continuation(setup, stage, start, target, make, tau, y, tol, max_nodes, log
         vals = _interp(start, target, trial)
         p, eps_u, u_lb, u_ub = make(vals)
         r, bvp, ok = _solve_once(setup, p, eps_u, u_lb, u_ub, tau, y, tol, max_nodes)
-        log.append(_Attempt(stage, ", ".join(f"{v:.3g}" for v in vals), int(r.status), int(r.x.size),
-                            r.message))
+        log.append(_Attempt(stage, ", ".join(f"{v:.3g}" for v in vals), int(r.status), int(r.x.size), r.message))
         if ok:
             lam = trial
             tau, y = _thin(r.x, r.y * bvp.S[:, None], keep_nodes if lam < 1.0 else None)
@@ -450,7 +512,8 @@ def _continuation(setup, stage, start, target, make, tau, y, tol, max_nodes, log
             if step < min_step:
                 raise _ContinuationFailed(
                     f"{stage}: no convergence beyond λ = {lam:.3g} (step {step:.3g}; last: {r.message})",
-                    (tau, y, last) if last is not None else None)
+                    (tau, y, last) if last is not None else None,
+                )
     return tau, y, last
 
 
@@ -497,14 +560,19 @@ def _usable_guess(guess, setup):
     if not isinstance(guess, OptimalTrajectory) or not guess.converged:
         raise ParameterError("initial_guess must be a converged OptimalTrajectory from solve_optimal")
     st = guess.settings
-    same = (guess.operation == setup.operation and guess.method == setup.method
-            and abs(st["t_final"] - setup.t_final) <= 1e-12 * setup.t_final
-            and abs(st["zf"] - setup.zf) <= 1e-12 and list(st["voltage_bounds"]) == [setup.u_lb, setup.u_ub])
+    same = (
+        guess.operation == setup.operation
+        and guess.method == setup.method
+        and abs(st["t_final"] - setup.t_final) <= 1e-12 * setup.t_final
+        and abs(st["zf"] - setup.zf) <= 1e-12
+        and list(st["voltage_bounds"]) == [setup.u_lb, setup.u_ub]
+    )
     if not same:
         raise ParameterError(
             "initial_guess must solve the same operation, method, t_final, z_final and voltage bounds; "
             f"it is {guess.method.upper()} {guess.operation} with t_final = {st['t_final']:g} s, "
-            f"bounds {st['voltage_bounds']}")
+            f"bounds {st['voltage_bounds']}"
+        )
     mesh = guess._sol["mesh"]
     return mesh[0].copy(), mesh[1].copy()
 
@@ -615,8 +683,7 @@ class OptimalTrajectory:
         y = sc["sol"]((t - self.t0) / (self.t_final - self.t0)) * sc["S"][:, None]
         u = _smooth_clip(_gen.u_sharp(*y, self._p)[0], sc["u_lb"], sc["u_ub"], sc["eps_u"])[0]
         terms = hamiltonian_terms(y[:3], u, self._p)
-        return {"time": t, "z": y[0], "v": y[1], "phi": y[2], "u": u, "i": terms["current"],
-                "costates": y[3:]}
+        return {"time": t, "z": y[0], "v": y[1], "phi": y[2], "u": u, "i": terms["current"], "costates": y[3:]}
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready summary (scalars and settings, no arrays)."""
@@ -640,10 +707,23 @@ class OptimalTrajectory:
 
     def to_csv(self, path) -> None:
         """Write time, z, v, phi, u, i, h_aux, acceleration and a_b,sat as CSV (SI units)."""
-        header = ("time [s],position [m],velocity [m/s],flux [Wb],voltage [V],current [A],h_aux [A],"
-                  "acceleration [m/s^2],bounced_acceleration [m/s^2]")
-        data = np.column_stack([self.time, self.z, self.v, self.phi, self.u, self.i, self.h_aux,
-                                self.acceleration, self.bounced_acceleration])
+        header = (
+            "time [s],position [m],velocity [m/s],flux [Wb],voltage [V],current [A],h_aux [A],"
+            "acceleration [m/s^2],bounced_acceleration [m/s^2]"
+        )
+        data = np.column_stack(
+            [
+                self.time,
+                self.z,
+                self.v,
+                self.phi,
+                self.u,
+                self.i,
+                self.h_aux,
+                self.acceleration,
+                self.bounced_acceleration,
+            ]
+        )
         np.savetxt(path, data, delimiter=",", header=header, comments="", fmt="%.10g")
 
 
@@ -652,7 +732,9 @@ def _validate(actuator, operation, method, sigma_z, t_final, z_final, weights, u
     if operation not in OPERATIONS:
         raise ParameterError(f"operation = {operation!r} is not known; use 'making' or 'breaking'")
     if method not in METHODS:
-        raise ParameterError(f"method = {method!r} is not known; use 'pos' (probability-based) or 'eos' (energy-optimal)")
+        raise ParameterError(
+            f"method = {method!r} is not known; use 'pos' (probability-based) or 'eos' (energy-optimal)"
+        )
     try:
         actuator.require("fk")
     except AttributeError:  # pragma: no cover - duck-typed actuators
@@ -661,22 +743,29 @@ def _validate(actuator, operation, method, sigma_z, t_final, z_final, weights, u
         if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
             raise ParameterError(f"{name} = {val!r} must be a positive number (SI: m for sigma_z, s for t_final)")
     if len(weights) != 3 or not all(math.isfinite(w) and w >= 0 for w in weights):
-        raise ParameterError(f"weights = {tuple(weights)!r} must be three numbers w1, w2, w3 >= 0 (3.25), (3.36), (3.38)")
+        raise ParameterError(
+            f"weights = {tuple(weights)!r} must be three numbers w1, w2, w3 >= 0 (3.25), (3.36), (3.38)"
+        )
     if method == "pos" and not weights[2] > 0:
-        raise ParameterError("weights: w3 must be > 0 for POS; V3 (3.38) is the only term quadratic in u, "
-                             "without it the Hamiltonian is affine in u (Section 3.3.3)")
+        raise ParameterError(
+            "weights: w3 must be > 0 for POS; V3 (3.38) is the only term quadratic in u, "
+            "without it the Hamiltonian is affine in u (Section 3.3.3)"
+        )
     if method == "pos" and not (weights[0] > 0 or weights[1] > 0):
         raise ParameterError("weights: w1 or w2 must be > 0 for POS, otherwise nothing drives soft landing")
     if u_lb is None or u_ub is None:
         raise ParameterError(
             "the voltage bounds u_lb, u_ub are not set: give voltage_bounds=(u_lb, u_ub) or set u_min/u_max in "
-            "the actuator (Table 3.2: -45, 45 V)")
+            "the actuator (Table 3.2: -45, 45 V)"
+        )
     if not (math.isfinite(u_lb) and math.isfinite(u_ub) and u_lb < u_ub):
         raise ParameterError(f"voltage bounds (u_lb, u_ub) = ({u_lb!r}, {u_ub!r}) V must be finite with u_lb < u_ub")
     if not (u_ub > 0):
         raise ParameterError(f"u_ub = {u_ub:g} V must be positive: a positive voltage is needed to hold the armature")
     if z_final is not None and not (actuator.z_min <= z_final <= actuator.z_max):
-        raise ParameterError(f"z_final = {z_final!r} m must lie in [z_min, z_max] = [{actuator.z_min:g}, {actuator.z_max:g}] m")
+        raise ParameterError(
+            f"z_final = {z_final!r} m must lie in [z_min, z_max] = [{actuator.z_min:g}, {actuator.z_max:g}] m"
+        )
     eu, ea = smoothing
     if not (eu > 0 and ea > 0 and math.isfinite(eu) and math.isfinite(ea)):
         raise ParameterError(f"smoothing = {smoothing!r} must be two positive widths (V, m/s²)")
@@ -691,44 +780,58 @@ def _check_feasible(setup: _Setup) -> None:
         if phi >= a.phi_sat:
             raise OptimalControlError(
                 f"the flux that balances the spring at z = {z:g} m ({phi:g} Wb) exceeds phi_sat = {a.phi_sat:g} Wb: "
-                f"the actuator cannot {what} that position; lower k_sp or change z")
+                f"the actuator cannot {what} that position; lower k_sp or change z"
+            )
     # the armature must be holdable at z_min within the voltage bounds (making end, breaking start)
     phi_hold = takeoff_flux(a, a.z_min)
     u_hold = _holding_voltage(a, a.z_min, phi_hold)
     if u_hold >= setup.u_ub:
         raise OptimalControlError(
             f"bounds cannot hold the armature: keeping it at z_min = {a.z_min:g} m needs a steady voltage above "
-            f"{u_hold:.4g} V, but u_ub = {setup.u_ub:g} V; raise u_ub (voltage_bounds or u_max) above {u_hold:.4g} V")
+            f"{u_hold:.4g} V, but u_ub = {setup.u_ub:g} V; raise u_ub (voltage_bounds or u_max) above {u_hold:.4g} V"
+        )
     u_take = _holding_voltage(a, a.z_max, takeoff_flux(a, a.z_max))
     if u_take >= setup.u_ub:
         raise OptimalControlError(
             f"bounds cannot start a making operation: lifting the armature off z_max = {a.z_max:g} m needs more "
-            f"than {u_take:.4g} V steady, but u_ub = {setup.u_ub:g} V; raise u_ub above {u_take:.4g} V")
+            f"than {u_take:.4g} V steady, but u_ub = {setup.u_ub:g} V; raise u_ub above {u_take:.4g} V"
+        )
     if setup.operation == "breaking" and not setup.u_lb < u_hold:
         raise OptimalControlError(
             f"u_lb = {setup.u_lb:g} V cannot release the armature held at z_min (holding needs {u_hold:.4g} V); "
-            "lower u_lb")
+            "lower u_lb"
+        )
     if abs(setup.zf - setup.z0) > 0:
-        t_min = minimum_travel_time(a, setup.operation, setup.u_lb, setup.u_ub,
-                                    t_max=max(0.1, 20 * setup.t_final))
+        t_min = minimum_travel_time(a, setup.operation, setup.u_lb, setup.u_ub, t_max=max(0.1, 20 * setup.t_final))
         if setup.t_final <= t_min:
             raise OptimalControlError(
                 f"t_final = {setup.t_final:g} s is too short: even at the voltage bounds [{setup.u_lb:g}, "
                 f"{setup.u_ub:g}] V the armature needs {t_min:.4g} s to travel from z0 = {setup.z0:g} m to "
                 f"z_f = {setup.zf:g} m; use t_final > {t_min:.3g} s (soft landing needs margin, e.g. "
-                f"{1.5 * t_min:.2g} s) or widen the bounds")
+                f"{1.5 * t_min:.2g} s) or widen the bounds"
+            )
 
 
-def solve_optimal(actuator, operation: str = "making", method: str = "pos", *,
-                  sigma_z: float = DEFAULT_SIGMA_Z, t_final: float = DEFAULT_T_FINAL,
-                  z_final: float | None = None, weights: Sequence[float] = DEFAULT_WEIGHTS,
-                  voltage_bounds: tuple[float, float] | None = None,
-                  resistance_range: tuple[float, float] | None = None,
-                  smoothing: tuple[float, float] = DEFAULT_SMOOTHING, tol: float = 1e-6,
-                  max_nodes: int = 30000, sample_period: float = 1e-6, time_budget: float = 120.0,
-                  raise_on_failure: bool = True,
-                  initial_guess: "OptimalTrajectory | None" = None,
-                  jacobian: str = "analytic") -> OptimalTrajectory:
+def solve_optimal(
+    actuator,
+    operation: str = "making",
+    method: str = "pos",
+    *,
+    sigma_z: float = DEFAULT_SIGMA_Z,
+    t_final: float = DEFAULT_T_FINAL,
+    z_final: float | None = None,
+    weights: Sequence[float] = DEFAULT_WEIGHTS,
+    voltage_bounds: tuple[float, float] | None = None,
+    resistance_range: tuple[float, float] | None = None,
+    smoothing: tuple[float, float] = DEFAULT_SMOOTHING,
+    tol: float = 1e-6,
+    max_nodes: int = 30000,
+    sample_period: float = 1e-6,
+    time_budget: float = 120.0,
+    raise_on_failure: bool = True,
+    initial_guess: "OptimalTrajectory | None" = None,
+    jacobian: str = "analytic",
+) -> OptimalTrajectory:
     """Solve the POS or EOS soft-landing optimal-control problem of one operation.
 
     Parameters
@@ -795,16 +898,48 @@ def solve_optimal(actuator, operation: str = "making", method: str = "pos", *,
         raise ParameterError(f"jacobian = {jacobian!r}: use one of {', '.join(JACOBIAN_MODES)}")
     _jacobian_mode[0] = jacobian
     try:
-        return _solve_optimal(actuator, operation, method, sigma_z, t_final, z_final, weights, voltage_bounds,
-                              resistance_range, smoothing, tol, max_nodes, sample_period, time_budget,
-                              raise_on_failure, initial_guess, t_start)
+        return _solve_optimal(
+            actuator,
+            operation,
+            method,
+            sigma_z,
+            t_final,
+            z_final,
+            weights,
+            voltage_bounds,
+            resistance_range,
+            smoothing,
+            tol,
+            max_nodes,
+            sample_period,
+            time_budget,
+            raise_on_failure,
+            initial_guess,
+            t_start,
+        )
     finally:
         _jacobian_mode[0] = "analytic"
 
 
-def _solve_optimal(actuator, operation, method, sigma_z, t_final, z_final, weights, voltage_bounds,
-                   resistance_range, smoothing, tol, max_nodes, sample_period, time_budget, raise_on_failure,
-                   initial_guess, t_start):
+def _solve_optimal(
+    actuator,
+    operation,
+    method,
+    sigma_z,
+    t_final,
+    z_final,
+    weights,
+    voltage_bounds,
+    resistance_range,
+    smoothing,
+    tol,
+    max_nodes,
+    sample_period,
+    time_budget,
+    raise_on_failure,
+    initial_guess,
+    t_start,
+):
     if voltage_bounds is None:
         voltage_bounds = (getattr(actuator, "u_min", None), getattr(actuator, "u_max", None))
     u_lb, u_ub = voltage_bounds
@@ -829,11 +964,26 @@ def _solve_optimal(actuator, operation, method, sigma_z, t_final, z_final, weigh
     if p_contact < 1e-6:
         raise ParameterError(
             f"z_final = {zf:g} m leaves almost no probability of contact before t_f (P = {p_contact:.2g}); "
-            "choose z_final at or beyond mu_z")
-    setup = _Setup(actuator=a, operation=operation, method=method, t_final=float(t_final), z0=z0, zf=zf,
-                   mu_z=mu_z, sigma_z=float(sigma_z), weights=weights, u_lb=u_lb, u_ub=u_ub,
-                   eps_u=float(smoothing[0]), eps_acc=float(smoothing[1]), p_contact=p_contact,
-                   phi0=takeoff_flux(a, z0), phif=takeoff_flux(a, zf))
+            "choose z_final at or beyond mu_z"
+        )
+    setup = _Setup(
+        actuator=a,
+        operation=operation,
+        method=method,
+        t_final=float(t_final),
+        z0=z0,
+        zf=zf,
+        mu_z=mu_z,
+        sigma_z=float(sigma_z),
+        weights=weights,
+        u_lb=u_lb,
+        u_ub=u_ub,
+        eps_u=float(smoothing[0]),
+        eps_acc=float(smoothing[1]),
+        p_contact=p_contact,
+        phi0=takeoff_flux(a, z0),
+        phif=takeoff_flux(a, zf),
+    )
     _check_feasible(setup)
 
     log: list[_Attempt] = []
@@ -853,13 +1003,34 @@ def _solve_optimal(actuator, operation, method, sigma_z, t_final, z_final, weigh
             g_w = tuple(g["weights"]) if method == "pos" else weights
             g_sig = float(g["sigma_z"])
             tau, y, last = _continuation(
-                setup, "warm start", [g_sig, *g_w], [sigma_z, *weights],
+                setup,
+                "warm start",
+                [g_sig, *g_w],
+                [sigma_z, *weights],
                 lambda vals: (setup.params(sigma_z=vals[0], weights=tuple(vals[1:])), setup.eps_u, u_lb, u_ub),
-                tau, y, loose, loose_nodes, log, deadline, first_step=1.0, min_step=1.0 / 32)
+                tau,
+                y,
+                loose,
+                loose_nodes,
+                log,
+                deadline,
+                first_step=1.0,
+                min_step=1.0 / 32,
+            )
             if tol < loose:  # final tolerance on the full mesh budget
                 tau, y, last = _continuation(
-                    setup, "warm final", [sigma_z], [sigma_z],
-                    lambda vals: (setup.params(), setup.eps_u, u_lb, u_ub), tau, y, tol, max_nodes, log, deadline)
+                    setup,
+                    "warm final",
+                    [sigma_z],
+                    [sigma_z],
+                    lambda vals: (setup.params(), setup.eps_u, u_lb, u_ub),
+                    tau,
+                    y,
+                    tol,
+                    max_nodes,
+                    log,
+                    deadline,
+                )
         except _ContinuationFailed:
             last = None
     try:
@@ -875,10 +1046,23 @@ def _solve_optimal(actuator, operation, method, sigma_z, t_final, z_final, weigh
         # bounds relaxed by a factor that is 1 at the target, so a hard direct solve is step λ=1
         try:
             tau, y, last = _continuation(
-                eos, "EOS bounds", [8.0, eps_u0], [1.0, eps_u0],
-                lambda vals: (p_eos, vals[1], 0.5 * (u_lb + u_ub) - 0.5 * width * vals[0],
-                              0.5 * (u_lb + u_ub) + 0.5 * width * vals[0]),
-                tau, y, loose, loose_nodes, log, deadline)
+                eos,
+                "EOS bounds",
+                [8.0, eps_u0],
+                [1.0, eps_u0],
+                lambda vals: (
+                    p_eos,
+                    vals[1],
+                    0.5 * (u_lb + u_ub) - 0.5 * width * vals[0],
+                    0.5 * (u_lb + u_ub) + 0.5 * width * vals[0],
+                ),
+                tau,
+                y,
+                loose,
+                loose_nodes,
+                log,
+                deadline,
+            )
         except _ContinuationFailed as exc:
             # POS does not have to stop at z_f: the EOS states with relaxed bounds (or the quintic
             # guess) still serve as its initial guess
@@ -888,8 +1072,18 @@ def _solve_optimal(actuator, operation, method, sigma_z, t_final, z_final, weigh
                 tau, y, _ = exc.state
         if method == "eos":
             tau, y, last = _continuation(
-                eos, "EOS smoothing", [eps_u0], [setup.eps_u],
-                lambda vals: (p_eos, vals[0], u_lb, u_ub), tau, y, tol, max_nodes, log, deadline)
+                eos,
+                "EOS smoothing",
+                [eps_u0],
+                [setup.eps_u],
+                lambda vals: (p_eos, vals[0], u_lb, u_ub),
+                tau,
+                y,
+                tol,
+                max_nodes,
+                log,
+                deadline,
+            )
             final_setup = eos
         else:
             # ---- stage 2: POS with reduced weights and a wide density, from the EOS states
@@ -902,32 +1096,71 @@ def _solve_optimal(actuator, operation, method, sigma_z, t_final, z_final, weigh
                 p0 = setup.params(sigma_z=sig0, weights=(w1 * f0, w2 * f0, w3), eps_acc=eps_a0)
                 y0 = _costate_guess(setup, p0, tau, y[0], y[1], y[2])
                 r, bvp, ok = _solve_once(setup, p0, eps_u0, u_lb, u_ub, tau, y0, loose, loose_nodes)
-                log.append(_Attempt("POS start", f"weights x{f0:g}, sigma_z={sig0:.3g}", int(r.status),
-                                    int(r.x.size), r.message))
+                log.append(
+                    _Attempt(
+                        "POS start", f"weights x{f0:g}, sigma_z={sig0:.3g}", int(r.status), int(r.x.size), r.message
+                    )
+                )
                 if ok:
                     tau, y = r.x, r.y * bvp.S[:, None]
                     last = (r, bvp)
                     started = True
                     break
             if not started:
-                raise _ContinuationFailed("POS start: no convergence from the EOS trajectory with weights "
-                                          f"scaled by {starts} and sigma_z = {sig0:.3g} m")
+                raise _ContinuationFailed(
+                    "POS start: no convergence from the EOS trajectory with weights "
+                    f"scaled by {starts} and sigma_z = {sig0:.3g} m"
+                )
             wmin = 1e-300
             tau, y, last = _continuation(
-                setup, "POS weights", [max(w1 * f0, wmin), max(w2 * f0, wmin)], [max(w1, wmin), max(w2, wmin)],
-                lambda vals: (setup.params(sigma_z=sig0, weights=(vals[0], vals[1], w3), eps_acc=eps_a0),
-                              eps_u0, u_lb, u_ub),
-                tau, y, loose, loose_nodes, log, deadline, first_step=0.5)
+                setup,
+                "POS weights",
+                [max(w1 * f0, wmin), max(w2 * f0, wmin)],
+                [max(w1, wmin), max(w2, wmin)],
+                lambda vals: (
+                    setup.params(sigma_z=sig0, weights=(vals[0], vals[1], w3), eps_acc=eps_a0),
+                    eps_u0,
+                    u_lb,
+                    u_ub,
+                ),
+                tau,
+                y,
+                loose,
+                loose_nodes,
+                log,
+                deadline,
+                first_step=0.5,
+            )
             # ---- stage 3: narrow the contact density to sigma_z
             tau, y, last = _continuation(
-                setup, "POS sigma_z", [sig0], [sigma_z],
+                setup,
+                "POS sigma_z",
+                [sig0],
+                [sigma_z],
                 lambda vals: (setup.params(sigma_z=vals[0], eps_acc=eps_a0), eps_u0, u_lb, u_ub),
-                tau, y, loose, loose_nodes, log, deadline, min_step=1.0 / 256, first_step=0.25)
+                tau,
+                y,
+                loose,
+                loose_nodes,
+                log,
+                deadline,
+                min_step=1.0 / 256,
+                first_step=0.25,
+            )
             # ---- stage 4: sharpen the saturations, final tolerance
             tau, y, last = _continuation(
-                setup, "POS smoothing", [eps_u0, eps_a0], [setup.eps_u, setup.eps_acc],
+                setup,
+                "POS smoothing",
+                [eps_u0, eps_a0],
+                [setup.eps_u, setup.eps_acc],
                 lambda vals: (setup.params(eps_acc=vals[1]), vals[0], u_lb, u_ub),
-                tau, y, tol, max_nodes, log, deadline)
+                tau,
+                y,
+                tol,
+                max_nodes,
+                log,
+                deadline,
+            )
             final_setup = setup
     except _WarmDone:
         pass
@@ -937,13 +1170,16 @@ def _solve_optimal(actuator, operation, method, sigma_z, t_final, z_final, weigh
             last = exc.state[2]
 
     solve_time = _time.perf_counter() - t_start
-    tried = "; ".join(f"{at.stage} [{at.value}]: {'ok' if at.status == 0 else 'failed'} ({at.nodes} nodes)"
-                      for at in log[-6:])
+    tried = "; ".join(
+        f"{at.stage} [{at.value}]: {'ok' if at.status == 0 else 'failed'} ({at.nodes} nodes)" for at in log[-6:]
+    )
     if failure is not None:
-        msg = (f"{method.upper()} {operation}: the boundary value problem did not converge ({failure}). Tried "
-               f"{len(log)} solves, last: {tried}. Change: a longer t_final (now {t_final:g} s), a larger sigma_z "
-               f"(now {sigma_z:g} m), wider voltage bounds, larger smoothing, or a larger max_nodes "
-               f"(now {max_nodes})")
+        msg = (
+            f"{method.upper()} {operation}: the boundary value problem did not converge ({failure}). Tried "
+            f"{len(log)} solves, last: {tried}. Change: a longer t_final (now {t_final:g} s), a larger sigma_z "
+            f"(now {sigma_z:g} m), wider voltage bounds, larger smoothing, or a larger max_nodes "
+            f"(now {max_nodes})"
+        )
         if raise_on_failure or last is None:
             raise OptimalControlError(msg)
         final_setup = setup
@@ -951,8 +1187,10 @@ def _solve_optimal(actuator, operation, method, sigma_z, t_final, z_final, weigh
     else:
         converged = True
         worst = float(np.max(last[0].rms_residuals))
-        msg = (f"{method.upper()} {operation}: converged after {len(log)} BVP solves "
-               f"({last[0].x.size} mesh nodes, largest RMS collocation residual {worst:.2g})")
+        msg = (
+            f"{method.upper()} {operation}: converged after {len(log)} BVP solves "
+            f"({last[0].x.size} mesh nodes, largest RMS collocation residual {worst:.2g})"
+        )
     r, bvp = last
     return _build_result(final_setup, r, bvp, converged, solve_time, msg, log, supply, sample_period, tol)
 
@@ -986,7 +1224,7 @@ def _build_result(setup, r, bvp, converged, solve_time, msg, log, supply, sample
     ev = float(simpson(yq[1] ** 2 * rho, x=tf_) / P)
     ea = float(simpson(np.abs(yq[1]) * np.abs(a_sat) * rho, x=tf_) / P)
     energy = float(simpson(uq * hq["current"], x=tf_))
-    u2 = float(simpson(uq ** 2, x=tf_))
+    u2 = float(simpson(uq**2, x=tf_))
     if setup.method == "pos":
         J1 = float(simpson(hq["V1"], x=tf_))
         J2 = float(simpson(hq["V2"], x=tf_))
@@ -998,26 +1236,59 @@ def _build_result(setup, r, bvp, converged, solve_time, msg, log, supply, sample
     # Assumption 3.2: monotonic position
     backwards = float(np.max(-s * yq[1]))
     if backwards > 1e-6 * np.max(np.abs(yq[1])) + 1e-9:
-        msg += (f"; note: the velocity changes sign (up to {backwards:.3g} m/s against the motion), so Assumption "
-                "3.2 behind (3.20) and (3.31) does not hold exactly")
+        msg += (
+            f"; note: the velocity changes sign (up to {backwards:.3g} m/s against the motion), so Assumption "
+            "3.2 behind (3.20) and (3.31) does not hold exactly"
+        )
     y, u, h = evaluate(t)
     ab = h["a_b"]
     settings = {
-        "z0": setup.z0, "zf": setup.zf, "mu_z": setup.mu_z, "sigma_z": setup.sigma_z,
-        "t_final": setup.t_final, "weights": list(setup.weights) if setup.method == "pos" else None,
-        "voltage_bounds": [bvp.u_lb, bvp.u_ub], "supply_bounds": list(supply),
+        "z0": setup.z0,
+        "zf": setup.zf,
+        "mu_z": setup.mu_z,
+        "sigma_z": setup.sigma_z,
+        "t_final": setup.t_final,
+        "weights": list(setup.weights) if setup.method == "pos" else None,
+        "voltage_bounds": [bvp.u_lb, bvp.u_ub],
+        "supply_bounds": list(supply),
         "smoothing": {"input_V": bvp.eps_u, "bounced_acceleration_m_s2": float(p[_P["eps_acc"]])},
-        "takeoff_flux": setup.phi0, "final_flux_eos": setup.phif if setup.method == "eos" else None,
-        "tol": tol, "mesh_nodes": int(r.x.size),
+        "takeoff_flux": setup.phi0,
+        "final_flux_eos": setup.phif if setup.method == "eos" else None,
+        "tol": tol,
+        "mesh_nodes": int(r.x.size),
     }
     return OptimalTrajectory(
-        actuator=a, operation=setup.operation, method=setup.method, time=t, z=y[0], v=y[1], phi=y[2], u=u,
-        i=h["current"], h_aux=h["h_aux"], acceleration=h["acceleration"],
-        bounced_acceleration=np.where(s * ab <= 0.0, ab, 0.0), costates=y[3:].copy(),
-        expected_contact_velocity=ev, expected_bounced_acceleration=ea, energy=energy, cost=cost,
-        cost_terms={"J1": J1, "J2": J2, "J3": J3, "input_energy": u2}, probability_of_contact=setup.p_contact,
-        converged=converged, solve_time=solve_time, message=msg, settings=settings,
+        actuator=a,
+        operation=setup.operation,
+        method=setup.method,
+        time=t,
+        z=y[0],
+        v=y[1],
+        phi=y[2],
+        u=u,
+        i=h["current"],
+        h_aux=h["h_aux"],
+        acceleration=h["acceleration"],
+        bounced_acceleration=np.where(s * ab <= 0.0, ab, 0.0),
+        costates=y[3:].copy(),
+        expected_contact_velocity=ev,
+        expected_bounced_acceleration=ea,
+        energy=energy,
+        cost=cost,
+        cost_terms={"J1": J1, "J2": J2, "J3": J3, "input_energy": u2},
+        probability_of_contact=setup.p_contact,
+        converged=converged,
+        solve_time=solve_time,
+        message=msg,
+        settings=settings,
         continuation=[at.__dict__ for at in log],
-        _sol={"sol": r.sol, "S": S.copy(), "u_lb": bvp.u_lb, "u_ub": bvp.u_ub, "eps_u": bvp.eps_u,
-              "mesh": (r.x.copy(), r.y * S[:, None])}, _p=p,
+        _sol={
+            "sol": r.sol,
+            "S": S.copy(),
+            "u_lb": bvp.u_lb,
+            "u_ub": bvp.u_ub,
+            "eps_u": bvp.eps_u,
+            "mesh": (r.x.copy(), r.y * S[:, None]),
+        },
+        _p=p,
     )

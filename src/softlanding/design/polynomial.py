@@ -74,8 +74,15 @@ class Operation:
         return self.tf - self.t0
 
     def as_dict(self) -> dict:
-        return {"kind": self.kind, "t_begin": self.t_begin, "t0": self.t0, "tf": self.tf,
-                "t_end": self.t_end, "z0": self.z0, "zf": self.zf}
+        return {
+            "kind": self.kind,
+            "t_begin": self.t_begin,
+            "t0": self.t0,
+            "tf": self.tf,
+            "t_end": self.t_end,
+            "z0": self.z0,
+            "zf": self.zf,
+        }
 
 
 def _check_finite(name: str, value: float, *, positive: bool = False, nonnegative: bool = False) -> float:
@@ -194,8 +201,11 @@ class ReferenceTrajectory(ABC):
         return np.column_stack([z, v, a, j])
 
     def as_dict(self) -> dict:
-        return {"type": type(self).__name__, "t_end": self.t_end,
-                "operations": [op.as_dict() for op in self.operations]}
+        return {
+            "type": type(self).__name__,
+            "t_end": self.t_end,
+            "operations": [op.as_dict() for op in self.operations],
+        }
 
 
 # ------------------------------------------------------------------------------ quintic pieces
@@ -240,8 +250,8 @@ def quintic_motion(s, h: float, tau: float):
     s3 = s2 * sc
     dz = h * s3 * (10.0 - 15.0 * sc + 6.0 * s2)
     v = h / tau * 30.0 * s2 * (1.0 - sc) ** 2
-    a = h / tau ** 2 * 60.0 * sc * (1.0 - sc) * (1.0 - 2.0 * sc)
-    j = np.where(inside, h / tau ** 3 * 60.0 * (1.0 - 6.0 * sc + 6.0 * s2), 0.0)
+    a = h / tau**2 * 60.0 * sc * (1.0 - sc) * (1.0 - 2.0 * sc)
+    j = np.where(inside, h / tau**3 * 60.0 * (1.0 - 6.0 * sc + 6.0 * s2), 0.0)
     return dz, v, a, j
 
 
@@ -271,15 +281,19 @@ class PiecewiseQuinticTrajectory(ReferenceTrajectory):
             if not (op.t_begin <= op.t0 < op.tf <= op.t_end):
                 raise ParameterError(
                     f"operations[{j}]: need t_begin <= t0 < tf <= t_end, got {op.t_begin:g}, {op.t0:g}, "
-                    f"{op.tf:g}, {op.t_end:g} s")
+                    f"{op.tf:g}, {op.t_end:g} s"
+                )
             if op.t_begin < prev_end - 1e-15:
-                raise ParameterError(f"operations[{j}]: window starts at {op.t_begin:g} s, before the previous "
-                                     f"one ends ({prev_end:g} s)")
+                raise ParameterError(
+                    f"operations[{j}]: window starts at {op.t_begin:g} s, before the previous one ends ({prev_end:g} s)"
+                )
             if prev_zf is not None and op.z0 != prev_zf:
                 raise ParameterError(f"operations[{j}].z0 = {op.z0:g} m differs from the previous zf = {prev_zf:g} m")
             if (op.kind == "making") != (op.zf < op.z0):
-                raise ParameterError(f"operations[{j}]: a {op.kind} operation must move "
-                                     f"{'down' if op.kind == 'making' else 'up'} (z0 = {op.z0:g} m, zf = {op.zf:g} m)")
+                raise ParameterError(
+                    f"operations[{j}]: a {op.kind} operation must move "
+                    f"{'down' if op.kind == 'making' else 'up'} (z0 = {op.z0:g} m, zf = {op.zf:g} m)"
+                )
             prev_end = op.t_end
             prev_zf = op.zf
         self.operations = ops
@@ -318,8 +332,9 @@ class PiecewiseQuinticTrajectory(ReferenceTrajectory):
         return d
 
 
-def quintic_cycle(tau_mov: float, z_min: float | None = None, z_max: float | None = None, *,
-                  actuator=None, rest: float | None = None) -> PiecewiseQuinticTrajectory:
+def quintic_cycle(
+    tau_mov: float, z_min: float | None = None, z_max: float | None = None, *, actuator=None, rest: float | None = None
+) -> PiecewiseQuinticTrajectory:
     """The making-then-breaking reference cycle of Section 5.3.1.
 
     Timeline (rests of ``rest`` = τ_mov/4 before and after each operation, total 3 τ_mov for the
@@ -408,12 +423,14 @@ class TabulatedTrajectory(ReferenceTrajectory):
             if not (self._t0 <= op.t_begin <= op.t0 < op.tf <= op.t_end <= self._t1 + 1e-12):
                 raise ParameterError(
                     f"operations[{j}]: need times[0] <= t_begin <= t0 < tf <= t_end <= times[-1], got "
-                    f"{op.t_begin:g}, {op.t0:g}, {op.tf:g}, {op.t_end:g} s")
+                    f"{op.t_begin:g}, {op.t0:g}, {op.tf:g}, {op.t_end:g} s"
+                )
             for nm, tt, zz in (("z0", op.t0, op.z0), ("zf", op.tf, op.zf)):
                 zs = float(self._spl(tt))
                 if abs(zs - zz) > tol:
-                    raise ParameterError(f"operations[{j}].{nm} = {zz:g} m, but the tabulated position at "
-                                         f"t = {tt:g} s is {zs:g} m")
+                    raise ParameterError(
+                        f"operations[{j}].{nm} = {zz:g} m, but the tabulated position at t = {tt:g} s is {zs:g} m"
+                    )
         self.operations = ops
         self.t_end = self._t1
 

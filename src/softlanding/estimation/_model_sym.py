@@ -40,8 +40,22 @@ from ..model import symbolic as S
 
 #: Order of the parameter vector of the estimation model (see :func:`softlanding.estimation.model.pack`).
 PARAMETER_NAMES = (
-    "m_mov", "k_sp", "z_sp", "c_f", "R_c0", "lambda_sat", "R", "Ts",
-    "R_g0", "dR_g0", "k1", "k2", "z_min", "l_z", "Rg_offset", "dRg_offset",
+    "m_mov",
+    "k_sp",
+    "z_sp",
+    "c_f",
+    "R_c0",
+    "lambda_sat",
+    "R",
+    "Ts",
+    "R_g0",
+    "dR_g0",
+    "k1",
+    "k2",
+    "z_min",
+    "l_z",
+    "Rg_offset",
+    "dRg_offset",
 )
 
 STATE_NAMES = ("z", "zp", "lam", "ei", "eF")
@@ -76,41 +90,47 @@ def model():
 
     def gap(zs):
         zz = P["z_min"] + P["l_z"] * zs
-        return (S.gap_reluctance(zz, P["R_g0"], P["dR_g0"], P["k1"], P["k2"]) + P["Rg_offset"]
-                + (zs - sp.Rational(1, 2)) * P["dRg_offset"])
+        return (
+            S.gap_reluctance(zz, P["R_g0"], P["dR_g0"], P["k1"], P["k2"])
+            + P["Rg_offset"]
+            + (zs - sp.Rational(1, 2)) * P["dRg_offset"]
+        )
 
     Rg = gap(z)
-    dRg_z = sp.diff(Rg, z)                                                  # (6.4), (6.49)
+    dRg_z = sp.diff(Rg, z)  # (6.4), (6.49)
 
     def dRg_fun(zs):
         return dRg_z.subs(z, zs)
 
-    Rc = S.core_reluctance_fk(s * lam, P["R_c0"], P["lambda_sat"])          # (6.40)
-    h = (Rg + Rc) * lam + ei                                                # (6.2)
+    Rc = S.core_reluctance_fk(s * lam, P["R_c0"], P["lambda_sat"])  # (6.40)
+    h = (Rg + Rc) * lam + ei  # (6.2)
 
-    def f_v(zs, vs, lm, ef):                                                # (6.3), (6.38)
-        return (S.passive_force(zs, vs, P["k_sp"], P["z_sp"], P["c_f"]) + S.magnetic_force(dRg_fun(zs), lm)
-                + ef) / P["m_mov"]
+    def f_v(zs, vs, lm, ef):  # (6.3), (6.38)
+        return (S.passive_force(zs, vs, P["k_sp"], P["z_sp"], P["c_f"]) + S.magnetic_force(dRg_fun(zs), lm) + ef) / P[
+            "m_mov"
+        ]
 
     Ts = P["Ts"]
-    v_prev = (z - zp) / Ts                                                  # (6.11)
-    f_lam = lam + Ts * (vc - P["R"] * h)                                    # (6.13), sign of (2.1)
+    v_prev = (z - zp) / Ts  # (6.11)
+    f_lam = lam + Ts * (vc - P["R"] * h)  # (6.13), sign of (2.1)
     f = {}
     for variant in VARIANTS:
         ef = sp.S.Zero if variant == "no_ef" else eF
         cases = {}
         for case in CASES:
-            if variant == "no_ef":                                          # (6.43)
-                fz = {"lower": sp.S.Zero,
-                      "motion": 2 * z - zp + Ts ** 2 * f_v(z, v_prev, lam, 0),
-                      "upper": sp.S.One}[case]
-            else:                                                           # (6.10)
-                fz = {"lower": Ts ** 2 * f_v(sp.S.Zero, 0, lam, ef),
-                      "motion": 2 * z - zp + Ts ** 2 * f_v(z, v_prev, lam, ef),
-                      "upper": 1 + Ts ** 2 * f_v(sp.S.One, 0, lam, ef)}[case]
-            fei = sp.S.Zero if variant == "no_ei" else ei                   # (6.14), (6.41)
-            fef = sp.S.Zero if variant == "no_ef" else eF                   # (6.14), (6.42)
-            cases[case] = [fz, z, f_lam, fei, fef]                          # (6.7), (6.12)
+            if variant == "no_ef":  # (6.43)
+                fz = {"lower": sp.S.Zero, "motion": 2 * z - zp + Ts**2 * f_v(z, v_prev, lam, 0), "upper": sp.S.One}[
+                    case
+                ]
+            else:  # (6.10)
+                fz = {
+                    "lower": Ts**2 * f_v(sp.S.Zero, 0, lam, ef),
+                    "motion": 2 * z - zp + Ts**2 * f_v(z, v_prev, lam, ef),
+                    "upper": 1 + Ts**2 * f_v(sp.S.One, 0, lam, ef),
+                }[case]
+            fei = sp.S.Zero if variant == "no_ei" else ei  # (6.14), (6.41)
+            fef = sp.S.Zero if variant == "no_ef" else eF  # (6.14), (6.42)
+            cases[case] = [fz, z, f_lam, fei, fef]  # (6.7), (6.12)
         f[variant] = cases
     return dict(x=(z, zp, lam, ei, eF), vc=vc, s=s, p=P, Rg=Rg, dRg=dRg_fun(z), Rc=Rc, h=h, f_v=f_v, f=f)
 
@@ -160,11 +180,15 @@ def _printer():
 def _function_source(name, exprs, jac, doc):
     """Source of one njit function writing f (or h) to ``out`` and its Jacobian to ``J``."""
     pr = _printer()
-    flat = [sp.sympify(e) for e in exprs] + [sp.sympify(e) for row in jac for e in (row if isinstance(row, list) else [row])]
+    flat = [sp.sympify(e) for e in exprs] + [
+        sp.sympify(e) for row in jac for e in (row if isinstance(row, list) else [row])
+    ]
     reps, reduced = sp.cse(flat, symbols=sp.numbered_symbols("_t"), optimizations="basic")
-    lines = ['@njit(cache=True, error_model="numpy", fastmath=_FM)',
-             f"def {name}(z, zp, lam, ei, eF, vc, slam, p, out, J):",
-             f'    """{doc}"""']
+    lines = [
+        '@njit(cache=True, error_model="numpy", fastmath=_FM)',
+        f"def {name}(z, zp, lam, ei, eF, vc, slam, p, out, J):",
+        f'    """{doc}"""',
+    ]
     for j, nm in enumerate(PARAMETER_NAMES):
         lines.append(f"    {nm} = p[{j}]")
     for sym, e in reps:
@@ -190,13 +214,23 @@ def generate_source() -> str:
     for v in VARIANTS:
         for c in CASES:
             q = CASES.index(c) + 1
-            parts.append(_function_source(
-                f"transition_{v}_{c}", D["f"][v][c], D["F"][v][c],
-                f"Transition f (q = {q}, {c}) of the {v} model and its Jacobian F (5 x 5, row-major) "
-                f"at x_(k-1); vc = v_coil,k."))
-    parts.append(_function_source(
-        "current_output", [D["h"]], D["H"],
-        "Current output h# (6.2) at x_k and its gradient (6.24) (5 entries); vc is unused."))
+            parts.append(
+                _function_source(
+                    f"transition_{v}_{c}",
+                    D["f"][v][c],
+                    D["F"][v][c],
+                    f"Transition f (q = {q}, {c}) of the {v} model and its Jacobian F (5 x 5, row-major) "
+                    f"at x_(k-1); vc = v_coil,k.",
+                )
+            )
+    parts.append(
+        _function_source(
+            "current_output",
+            [D["h"]],
+            D["H"],
+            "Current output h# (6.2) at x_k and its gradient (6.24) (5 entries); vc is unused.",
+        )
+    )
     return "\n\n".join(parts)
 
 

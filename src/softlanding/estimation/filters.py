@@ -34,9 +34,11 @@ LANDING_CONVENTIONS = ("motion", "reset")
 _VARIANT = {"ekf": 0, "ertss": 0, "ertss-no-ei": 1, "ertss-no-ef": 2}
 _SMOOTHED = {"ekf": False, "ertss": True, "ertss-no-ei": True, "ertss-no-ef": True}
 STATE_LABELS = ("z#", "z#_prev", "lambda", "e_iota", "e_F")
-_STATUS_TEXT = {1: "the state or its covariance became non-finite (NaN or inf)",
-                2: "the flux-linkage estimate reached lambda_sat (the core term (6.40) is singular there)",
-                3: "the position estimate left the range where the gap reluctance (2.30) is defined (gap <= 0)"}
+_STATUS_TEXT = {
+    1: "the state or its covariance became non-finite (NaN or inf)",
+    2: "the flux-linkage estimate reached lambda_sat (the core term (6.40) is singular there)",
+    3: "the position estimate left the range where the gap reluctance (2.30) is defined (gap <= 0)",
+}
 
 
 # ============================================================================= noise covariances
@@ -58,22 +60,27 @@ def _psd_matrix(name, M, n, *, definite=False):
     dg = np.diag(A).copy()
     if np.any(dg < 0):
         i = int(np.flatnonzero(dg < 0)[0])
-        raise ParameterError(f"{name} is not positive semi-definite: diagonal entry ({i}, {i}) = {dg[i]:g} is a negative "
-                             "variance")
+        raise ParameterError(
+            f"{name} is not positive semi-definite: diagonal entry ({i}, {i}) = {dg[i]:g} is a negative variance"
+        )
     if definite and np.any(dg <= 0):
         i = int(np.flatnonzero(dg <= 0)[0])
         raise ParameterError(f"{name} must be positive definite: diagonal entry ({i}, {i}) is zero")
     s = np.where(dg > 0, 1.0 / np.sqrt(np.where(dg > 0, dg, 1.0)), 0.0)
     C = A * s[:, None] * s[None, :]
-    off = (dg == 0)
+    off = dg == 0
     if np.any(np.abs(A[off, :]) > 0) or np.any(np.abs(A[:, off]) > 0):
         i = int(np.flatnonzero(off & (np.any(A != 0, axis=1)))[0])
-        raise ParameterError(f"{name} is not positive semi-definite: row {i} has a zero variance but non-zero covariances")
+        raise ParameterError(
+            f"{name} is not positive semi-definite: row {i} has a zero variance but non-zero covariances"
+        )
     w = np.linalg.eigvalsh(C)
     if w.min() < -1e-10:
-        raise ParameterError(f"{name} is not positive {'definite' if definite else 'semi-definite'}: its correlation "
-                             f"matrix has the eigenvalue {w.min():.3g} < 0 (a correlation outside [-1, 1] or an "
-                             "inconsistent set of covariances)")
+        raise ParameterError(
+            f"{name} is not positive {'definite' if definite else 'semi-definite'}: its correlation "
+            f"matrix has the eigenvalue {w.min():.3g} < 0 (a correlation outside [-1, 1] or an "
+            "inconsistent set of covariances)"
+        )
     if definite and w.min() <= 1e-14:
         raise ParameterError(f"{name} must be positive definite but is singular")
     return A
@@ -97,8 +104,10 @@ class ProcessNoise:
         for nm in ("flux", "current_error", "force_error"):
             v = getattr(self, nm)
             if not (isinstance(v, (int, float, np.floating)) and math.isfinite(float(v)) and float(v) >= 0.0):
-                raise ParameterError(f"Q (process noise covariance): the {nm} variance = {v!r} must be a finite number >= 0 "
-                                     "(a negative variance makes Q not positive semi-definite)")
+                raise ParameterError(
+                    f"Q (process noise covariance): the {nm} variance = {v!r} must be a finite number >= 0 "
+                    "(a negative variance makes Q not positive semi-definite)"
+                )
             object.__setattr__(self, nm, float(v))
 
     def matrix(self, estimator: str = "ertss") -> np.ndarray:
@@ -204,26 +213,53 @@ class EstimationResult:
             k = int(kf) + 1
             if k >= n:
                 continue
-            out.append({"operation": kind, "sample": k, "time": float(self.time[k]),
-                        "velocity": float(self.velocity[k]), "velocity_std": float(self.velocity_std[k])})
+            out.append(
+                {
+                    "operation": kind,
+                    "sample": k,
+                    "time": float(self.time[k]),
+                    "velocity": float(self.velocity[k]),
+                    "velocity_std": float(self.velocity_std[k]),
+                }
+            )
         return out
 
     def to_csv(self, path) -> Path:
         path = Path(path)
-        cols = ["time", "position", "position_std", "velocity", "velocity_std", "flux_linkage", "current_error",
-                "force_error", "contact"]
+        cols = [
+            "time",
+            "position",
+            "position_std",
+            "velocity",
+            "velocity_std",
+            "flux_linkage",
+            "current_error",
+            "force_error",
+            "contact",
+        ]
         lz = self.model.travel
         with path.open("w", newline="") as fh:
-            fh.write(f"# estimator = {self.estimator}; units: time s, position m, velocity m/s, flux_linkage Wb, "
-                     f"current_error A, force_error N m (normalized e_F of (6.3), physical force = e_F / l_z with "
-                     f"l_z = {lz:g} m)\n")
+            fh.write(
+                f"# estimator = {self.estimator}; units: time s, position m, velocity m/s, flux_linkage Wb, "
+                f"current_error A, force_error N m (normalized e_F of (6.3), physical force = e_F / l_z with "
+                f"l_z = {lz:g} m)\n"
+            )
             w = csv.writer(fh)
             w.writerow(cols)
             for k in range(self.time.size):
-                w.writerow([repr(float(self.time[k])), repr(float(self.position[k])), repr(float(self.position_std[k])),
-                            repr(float(self.velocity[k])), repr(float(self.velocity_std[k])),
-                            repr(float(self.state[k, 2])), repr(float(self.state[k, 3])), repr(float(self.state[k, 4])),
-                            int(self.contact[k])])
+                w.writerow(
+                    [
+                        repr(float(self.time[k])),
+                        repr(float(self.position[k])),
+                        repr(float(self.position_std[k])),
+                        repr(float(self.velocity[k])),
+                        repr(float(self.velocity_std[k])),
+                        repr(float(self.state[k, 2])),
+                        repr(float(self.state[k, 3])),
+                        repr(float(self.state[k, 4])),
+                        int(self.contact[k]),
+                    ]
+                )
         return path
 
 
@@ -252,7 +288,7 @@ def operation_index(contact) -> np.ndarray:
         else:
             kind = 0 if (e + 1 < n and q[e + 1] == 1) else 1
         land = min(e + 1, n - 1)
-        out[lo:land + 1] = kind
+        out[lo : land + 1] = kind
         lo = land + 1
     if starts.size and lo < n:
         out[lo:] = out[lo - 1]
@@ -271,8 +307,10 @@ def process_noise_schedule(Q, estimator: str, contact) -> tuple[np.ndarray, np.n
         bad = set(Q) - set(OPERATION_KINDS)
         missing = [k for k in OPERATION_KINDS if k not in Q]
         if bad or missing:
-            raise ParameterError(f"Q: a per-operation process noise needs exactly the keys {list(OPERATION_KINDS)} "
-                                 f"(got {sorted(map(str, Q))})")
+            raise ParameterError(
+                f"Q: a per-operation process noise needs exactly the keys {list(OPERATION_KINDS)} "
+                f"(got {sorted(map(str, Q))})"
+            )
         Qs = np.array([process_noise_matrix(Q[k], estimator) for k in OPERATION_KINDS])
         return np.ascontiguousarray(Qs), operation_index(contact)
     return np.ascontiguousarray(process_noise_matrix(Q, estimator)[None]), np.zeros(n, dtype=np.int64)
@@ -316,15 +354,26 @@ def default_initial_state(model, record: Record, sigma_current: float):
         f = lambda l: float(model.current(zs, l)) - abs(i0)
         hi = model.lambda_sat * (1.0 - 1e-12)
         if f(hi) <= 0.0:
-            raise SimulationError(f"record: the first current sample {i0:g} A exceeds what the model can carry below "
-                                  "lambda_sat; check the units of the current column and the core constants")
+            raise SimulationError(
+                f"record: the first current sample {i0:g} A exceeds what the model can carry below "
+                "lambda_sat; check the units of the current column and the core constants"
+            )
         lam = math.copysign(brentq(f, 0.0, hi, xtol=1e-15), i0)
-    eF = -(model.k_sp * (model.z_sp - zs) - 0.5 * float(model.gap_reluctance_d1(zs)) * lam ** 2)
+    eF = -(model.k_sp * (model.z_sp - zs) - 0.5 * float(model.gap_reluctance_d1(zs)) * lam**2)
     return np.array([zs, zs, lam, 0.0, eF]), np.zeros((5, 5))
 
 
-def estimate(record: Record, model, *, estimator: str = "ertss", Q=None, sigma_current: float = 2e-3,
-             x0=None, P0=None, landing: str = "motion") -> EstimationResult:
+def estimate(
+    record: Record,
+    model,
+    *,
+    estimator: str = "ertss",
+    Q=None,
+    sigma_current: float = 2e-3,
+    x0=None,
+    P0=None,
+    landing: str = "motion",
+) -> EstimationResult:
     """Estimate position and velocity on ``record`` (Sections 6.2-6.3).
 
     Parameters
@@ -358,18 +407,23 @@ def estimate(record: Record, model, *, estimator: str = "ertss", Q=None, sigma_c
     from . import kernels as K
 
     if not isinstance(record, Record):
-        raise ParameterError("estimate: record must be a softlanding.records.Record (see softlanding.records.read_record)")
+        raise ParameterError(
+            "estimate: record must be a softlanding.records.Record (see softlanding.records.read_record)"
+        )
     record.validate_for_estimation()
     contact = np.ascontiguousarray(record.contact, dtype=np.int64)
     if estimator not in ESTIMATORS:
         raise ParameterError(f"estimator = {estimator!r}: use one of {', '.join(ESTIMATORS)}")
     if Q is None:
-        raise ParameterError("estimate: Q (process noise covariance) is required, e.g. ProcessNoise(flux, current_error, "
-                             "force_error)")
+        raise ParameterError(
+            "estimate: Q (process noise covariance) is required, e.g. ProcessNoise(flux, current_error, force_error)"
+        )
     Qs, q_select = process_noise_schedule(Q, estimator, contact)
     if not (isinstance(sigma_current, (int, float)) and math.isfinite(sigma_current) and sigma_current > 0):
-        raise ParameterError(f"R (measurement noise covariance) must be positive definite: sigma_current = "
-                             f"{sigma_current!r} A must be a positive number")
+        raise ParameterError(
+            f"R (measurement noise covariance) must be positive definite: sigma_current = "
+            f"{sigma_current!r} A must be a positive number"
+        )
     lcode = _landing_code(landing)
     if x0 is None or P0 is None:
         dx0, dP0 = default_initial_state(model, record, sigma_current)
@@ -391,26 +445,61 @@ def estimate(record: Record, model, *, estimator: str = "ertss", Q=None, sigma_c
     Ps = np.empty((n, 5, 5))
     intervals = smoothing_intervals(contact, landing)
     smoothed = _SMOOTHED[estimator]
-    st, k, stage = K.run_one_scheduled(_VARIANT[estimator], smoothed, lcode, p, Qs, q_select, sigma_current ** 2,
-                                       record.voltage, record.current, contact, x0, np.ascontiguousarray(P0),
-                                       intervals, xf, Pf, xp, Pp, Fs, xs, Ps, K.store_mask(n, intervals, True))
+    st, k, stage = K.run_one_scheduled(
+        _VARIANT[estimator],
+        smoothed,
+        lcode,
+        p,
+        Qs,
+        q_select,
+        sigma_current**2,
+        record.voltage,
+        record.current,
+        contact,
+        x0,
+        np.ascontiguousarray(P0),
+        intervals,
+        xf,
+        Pf,
+        xp,
+        Pp,
+        Fs,
+        xs,
+        Ps,
+        K.store_mask(n, intervals, True),
+    )
     if st != K.STATUS_OK:
         where = "forward filter" if stage == 0 else "backward smoother"
         kk = max(int(k), 0)
         raise SimulationError(
             f"estimate ({estimator}): the {where} diverged at sample {kk} (t = {record.time[kk]:.9g} s): "
-            f"{_STATUS_TEXT.get(int(st), 'invalid state')}; check the model parameters, the units of the record and Q")
+            f"{_STATUS_TEXT.get(int(st), 'invalid state')}; check the model parameters, the units of the record and Q"
+        )
     X = xs if smoothed else xf
     P = Ps if smoothed else Pf
     lz = model.travel
     var_z = np.clip(P[:, 0, 0], 0.0, None)
     var_v = np.clip(P[:, 0, 0] + P[:, 1, 1] - 2.0 * P[:, 0, 1], 0.0, None)
     return EstimationResult(
-        time=record.time.copy(), position=model.z_min + lz * X[:, 0], position_std=lz * np.sqrt(var_z),
-        velocity=lz * (X[:, 0] - X[:, 1]) / Ts, velocity_std=lz * np.sqrt(var_v) / Ts, state=X.copy(), covariance=P.copy(),
-        filtered_state=xf, filtered_covariance=Pf, contact=contact.copy(), estimator=estimator, model=model,
-        intervals=record.motion_intervals(), smoothed_intervals=[tuple(map(int, r)) for r in intervals] if smoothed else [],
+        time=record.time.copy(),
+        position=model.z_min + lz * X[:, 0],
+        position_std=lz * np.sqrt(var_z),
+        velocity=lz * (X[:, 0] - X[:, 1]) / Ts,
+        velocity_std=lz * np.sqrt(var_v) / Ts,
+        state=X.copy(),
+        covariance=P.copy(),
+        filtered_state=xf,
+        filtered_covariance=Pf,
+        contact=contact.copy(),
+        estimator=estimator,
+        model=model,
+        intervals=record.motion_intervals(),
+        smoothed_intervals=[tuple(map(int, r)) for r in intervals] if smoothed else [],
         reference_position=None if record.position is None else record.position.copy(),
-        settings={"Q": (Qs[0].tolist() if Qs.shape[0] == 1 else
-                        {k: Qs[j].tolist() for j, k in enumerate(OPERATION_KINDS)}),
-                  "sigma_current": sigma_current, "landing": landing, "sample_period": Ts})
+        settings={
+            "Q": (Qs[0].tolist() if Qs.shape[0] == 1 else {k: Qs[j].tolist() for j, k in enumerate(OPERATION_KINDS)}),
+            "sigma_current": sigma_current,
+            "landing": landing,
+            "sample_period": Ts,
+        },
+    )

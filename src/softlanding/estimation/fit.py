@@ -86,11 +86,11 @@ def fit_core_reluctance(model, z_norm, flux_linkage, current, mask=None) -> Esti
         zs, lam, cur = zs[m], lam[m], cur[m]
     if zs.size < 3 or np.ptp(np.abs(lam)) <= 0.0:
         raise ParameterError("fit_core_reluctance: needs at least 3 samples with varying flux linkage")
-    y = cur - model.gap_reluctance(zs) * lam   # current that the core term must carry
+    y = cur - model.gap_reluctance(zs) * lam  # current that the core term must carry
     lam_max = float(np.max(np.abs(lam)))
 
     def rc0_for(ls):
-        basis = core_mmf_fk_array(lam, 1.0, ls)   # F_c#/R_c0# = λ / (1 − |λ|/λ_sat)
+        basis = core_mmf_fk_array(lam, 1.0, ls)  # F_c#/R_c0# = λ / (1 − |λ|/λ_sat)
         return float(basis @ y / (basis @ basis)), basis
 
     def sse(log_ratio):
@@ -106,15 +106,29 @@ def fit_core_reluctance(model, z_norm, flux_linkage, current, mask=None) -> Esti
     def resid(p):
         return core_reluctance_fk_array(lam, p[0], p[1]) * lam - y
 
-    sol = least_squares(resid, [rc00, ls0], bounds=([-np.inf, lam_max * (1 + 1e-9)], [np.inf, np.inf]),
-                        x_scale=[max(abs(rc00), 1e-12), ls0], xtol=1e-14, ftol=1e-14, gtol=1e-14)
+    sol = least_squares(
+        resid,
+        [rc00, ls0],
+        bounds=([-np.inf, lam_max * (1 + 1e-9)], [np.inf, np.inf]),
+        x_scale=[max(abs(rc00), 1e-12), ls0],
+        xtol=1e-14,
+        ftol=1e-14,
+        gtol=1e-14,
+    )
     rc0, ls = (float(v) for v in sol.x)
     if rc0 < 0.0:
-        raise ParameterError(f"fit_core_reluctance: the fitted R_c0# = {rc0:g} 1/H is negative; the record does not "
-                             "show a saturating core (check the gap parameters and the current units)")
+        raise ParameterError(
+            f"fit_core_reluctance: the fitted R_c0# = {rc0:g} 1/H is negative; the record does not "
+            "show a saturating core (check the gap parameters and the current units)"
+        )
     r = resid(sol.x)
-    return EstimatorCoreFit(R_c0=rc0, lambda_sat=ls, rms_residual=float(np.sqrt(np.mean(r ** 2))),
-                   max_residual=float(np.max(np.abs(r))), n_samples=int(zs.size))
+    return EstimatorCoreFit(
+        R_c0=rc0,
+        lambda_sat=ls,
+        rms_residual=float(np.sqrt(np.mean(r**2))),
+        max_residual=float(np.max(np.abs(r))),
+        n_samples=int(zs.size),
+    )
 
 
 def record_flux_linkage(record, R: float) -> np.ndarray:
@@ -153,8 +167,10 @@ def fit_core_to_record(model, record) -> EstimatorCoreFit:
     q = np.asarray(record.contact)
     rest = q != 2
     if np.count_nonzero(rest) < 3:
-        raise ParameterError("fit_core_to_record: the record has no position column and fewer than 3 samples at rest "
-                             "on a stop (contact 1 or 3), where the position is known")
+        raise ParameterError(
+            "fit_core_to_record: the record has no position column and fewer than 3 samples at rest "
+            "on a stop (contact 1 or 3), where the position is known"
+        )
     zs = np.where(q == 1, 0.0, 1.0)
     return fit_core_reluctance(model, zs[rest], lam[rest], current[rest])
 

@@ -170,8 +170,25 @@ def forward_pass(variant, landing, p, Q, r_current, vc, cur, q, x0, P0, xf, Pf, 
 
     :func:`forward_pass_scheduled` with a single Q; see there for the arguments.
     """
-    return forward_pass_scheduled(variant, landing, p, _single_q(Q), np.zeros(vc.shape[0], dtype=np.int64), r_current,
-                                  vc, cur, q, x0, P0, xf, Pf, xp, Pp, Fs, store)
+    return forward_pass_scheduled(
+        variant,
+        landing,
+        p,
+        _single_q(Q),
+        np.zeros(vc.shape[0], dtype=np.int64),
+        r_current,
+        vc,
+        cur,
+        q,
+        x0,
+        P0,
+        xf,
+        Pf,
+        xp,
+        Pp,
+        Fs,
+        store,
+    )
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
@@ -297,8 +314,7 @@ def ekf_step(variant, case, p, Qs, q_index, r_current, vc_k, cur_k, q_k, x, P, x
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
-def forward_pass_scheduled(variant, landing, p, Qs, q_select, r_current, vc, cur, q, x0, P0, xf, Pf, xp, Pp, Fs,
-                           store):
+def forward_pass_scheduled(variant, landing, p, Qs, q_select, r_current, vc, cur, q, x0, P0, xf, Pf, xp, Pp, Fs, store):
     """Extended Kalman filter with projection over a whole record, Section 6.3.1.
 
     Parameters
@@ -354,8 +370,24 @@ def forward_pass_scheduled(variant, landing, p, Qs, q_select, r_current, vc, cur
             Pp[0, i, j] = P0[i, j]
             Fs[0, i, j] = 1.0 if i == j else 0.0
     for k in range(1, n):
-        st, prior, _ = ekf_step(variant, transition_case(q, k, landing), p, Qs, q_select[k], r_current, vc[k], cur[k],
-                                q[k], x, P, xb, Pb, F, T, W)
+        st, prior, _ = ekf_step(
+            variant,
+            transition_case(q, k, landing),
+            p,
+            Qs,
+            q_select[k],
+            r_current,
+            vc[k],
+            cur[k],
+            q[k],
+            x,
+            P,
+            xb,
+            Pb,
+            F,
+            T,
+            W,
+        )
         if prior:
             return st, k - 1
         if store[k]:
@@ -488,7 +520,7 @@ def smooth_interval(k0, kf, xf, Pf, xp, Pp, Fs, xs, Ps):
                     s += T[i, l] * X[l, j]
                 Pk[i, j] = s
                 Pk[j, i] = s
-        project(xk, Pk)                                   # (6.35)-(6.36)
+        project(xk, Pk)  # (6.35)-(6.36)
         for i in range(NX):
             if not math.isfinite(xk[i]):
                 return STATUS_NONFINITE, k
@@ -552,19 +584,63 @@ def store_mask(n, intervals, all_samples):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
-def run_one(variant, smoothed, landing, p, Q, r_current, vc, cur, q, x0, P0, intervals,
-            xf, Pf, xp, Pp, Fs, xs, Ps, store):
+def run_one(
+    variant, smoothed, landing, p, Q, r_current, vc, cur, q, x0, P0, intervals, xf, Pf, xp, Pp, Fs, xs, Ps, store
+):
     """Forward pass and (if ``smoothed``) the per-interval smoother; returns (status, k, stage)."""
-    return run_one_scheduled(variant, smoothed, landing, p, _single_q(Q), np.zeros(vc.shape[0], dtype=np.int64),
-                             r_current, vc, cur, q, x0, P0, intervals, xf, Pf, xp, Pp, Fs, xs, Ps, store)
+    return run_one_scheduled(
+        variant,
+        smoothed,
+        landing,
+        p,
+        _single_q(Q),
+        np.zeros(vc.shape[0], dtype=np.int64),
+        r_current,
+        vc,
+        cur,
+        q,
+        x0,
+        P0,
+        intervals,
+        xf,
+        Pf,
+        xp,
+        Pp,
+        Fs,
+        xs,
+        Ps,
+        store,
+    )
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
-def run_one_scheduled(variant, smoothed, landing, p, Qs, q_select, r_current, vc, cur, q, x0, P0, intervals,
-                      xf, Pf, xp, Pp, Fs, xs, Ps, store):
+def run_one_scheduled(
+    variant,
+    smoothed,
+    landing,
+    p,
+    Qs,
+    q_select,
+    r_current,
+    vc,
+    cur,
+    q,
+    x0,
+    P0,
+    intervals,
+    xf,
+    Pf,
+    xp,
+    Pp,
+    Fs,
+    xs,
+    Ps,
+    store,
+):
     """:func:`run_one` with a process noise covariance per operation (``Qs[q_select[k]]``)."""
-    st, k = forward_pass_scheduled(variant, landing, p, Qs, q_select, r_current, vc, cur, q, x0, P0, xf, Pf, xp, Pp,
-                                   Fs, store)
+    st, k = forward_pass_scheduled(
+        variant, landing, p, Qs, q_select, r_current, vc, cur, q, x0, P0, xf, Pf, xp, Pp, Fs, store
+    )
     if st != STATUS_OK:
         return st, k, 0
     if smoothed:
@@ -575,8 +651,26 @@ def run_one_scheduled(variant, smoothed, landing, p, Qs, q_select, r_current, vc
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=_FM)
-def study_batch(P_runs, X0_runs, noise, vc, cur, q, zr, vr, ops, intervals, Qs, q_select, active, r_current, landing,
-                out_nrmse, out_status, out_k):
+def study_batch(
+    P_runs,
+    X0_runs,
+    noise,
+    vc,
+    cur,
+    q,
+    zr,
+    vr,
+    ops,
+    intervals,
+    Qs,
+    q_select,
+    active,
+    r_current,
+    landing,
+    out_nrmse,
+    out_status,
+    out_k,
+):
     """Monte Carlo runs of the four estimators (6.4.2) on one reference record, in parallel.
 
     Parameters
@@ -632,9 +726,29 @@ def study_batch(P_runs, X0_runs, noise, vc, cur, q, zr, vr, ops, intervals, Qs, 
                 out_status[r, e] = -1
                 out_k[r, e] = -1
                 continue
-            st, k, stage = run_one_scheduled(ESTIMATOR_VARIANT[e], ESTIMATOR_SMOOTHED[e], landing, P_runs[r], Qs[e],
-                                             q_select, r_current, vc, y, q, X0_runs[r], P0, intervals, xf, Pf, xp, Pp,
-                                             Fs, xs, Ps, smask if ESTIMATOR_SMOOTHED[e] else nomask)
+            st, k, stage = run_one_scheduled(
+                ESTIMATOR_VARIANT[e],
+                ESTIMATOR_SMOOTHED[e],
+                landing,
+                P_runs[r],
+                Qs[e],
+                q_select,
+                r_current,
+                vc,
+                y,
+                q,
+                X0_runs[r],
+                P0,
+                intervals,
+                xf,
+                Pf,
+                xp,
+                Pp,
+                Fs,
+                xs,
+                Ps,
+                smask if ESTIMATOR_SMOOTHED[e] else nomask,
+            )
             out_status[r, e] = st
             out_k[r, e] = k
             for o in range(n_ops):

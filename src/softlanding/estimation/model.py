@@ -51,13 +51,43 @@ from ..model.saturation import core_reluctance_fk_array
 PERTURBED_PARAMETERS = ("m_mov", "k_sp", "z_sp", "c_f", "R_c0", "lambda_sat", "mean_Rg", "mean_dRg")
 
 #: Order of the packed parameter vector consumed by the compiled kernels.
-PACKED_NAMES = ("m_mov", "k_sp", "z_sp", "c_f", "R_c0", "lambda_sat", "R", "Ts",
-                "R_g0", "dR_g0", "k1", "k2", "z_min", "l_z", "Rg_offset", "dRg_offset")
+PACKED_NAMES = (
+    "m_mov",
+    "k_sp",
+    "z_sp",
+    "c_f",
+    "R_c0",
+    "lambda_sat",
+    "R",
+    "Ts",
+    "R_g0",
+    "dR_g0",
+    "k1",
+    "k2",
+    "z_min",
+    "l_z",
+    "Rg_offset",
+    "dRg_offset",
+)
 N_PACKED = len(PACKED_NAMES)
 
-_UNITS = {"m_mov": "kg m^2", "k_sp": "N m", "z_sp": "-", "c_f": "N m s", "R_c0": "1/H", "lambda_sat": "Wb",
-          "R": "Ohm", "R_g0": "1/H", "dR_g0": "1/(H m)", "k1": "1/m", "k2": "m", "z_min": "m", "z_max": "m",
-          "Rg_offset": "1/H", "dRg_offset": "1/H"}
+_UNITS = {
+    "m_mov": "kg m^2",
+    "k_sp": "N m",
+    "z_sp": "-",
+    "c_f": "N m s",
+    "R_c0": "1/H",
+    "lambda_sat": "Wb",
+    "R": "Ohm",
+    "R_g0": "1/H",
+    "dR_g0": "1/(H m)",
+    "k1": "1/m",
+    "k2": "m",
+    "z_min": "m",
+    "z_max": "m",
+    "Rg_offset": "1/H",
+    "dRg_offset": "1/H",
+}
 
 
 def _finite(name: str, value, *, positive: bool = False, nonnegative: bool = False) -> float:
@@ -102,13 +132,15 @@ class EstimatorModel:
         for f in dataclasses.fields(self):
             positive = f.name in ("m_mov", "lambda_sat", "R", "k2", "z_max")
             nonneg = f.name in ("k_sp", "c_f", "R_c0", "R_g0", "dR_g0", "k1", "z_min")
-            object.__setattr__(self, f.name, _finite(f.name, getattr(self, f.name), positive=positive,
-                                                     nonnegative=nonneg))
+            object.__setattr__(
+                self, f.name, _finite(f.name, getattr(self, f.name), positive=positive, nonnegative=nonneg)
+            )
         if not self.z_max > self.z_min:
             raise ParameterError(f"estimator parameter z_max = {self.z_max:g} m must exceed z_min = {self.z_min:g} m")
         if self.z_min <= 0.0 and (self.dR_g0 > 0.0 and self.k1 > 0.0):
-            raise ParameterError("estimator parameter z_min must be positive: the fringing term of (2.30) "
-                                 "needs ln(k2/z) at z = z_min")
+            raise ParameterError(
+                "estimator parameter z_min must be positive: the fringing term of (2.30) needs ln(k2/z) at z = z_min"
+            )
         _check_gap_denominator(self.z_min, self.z_max, self.k1, self.k2)
 
     # ------------------------------------------------------------------ construction
@@ -128,25 +160,38 @@ class EstimatorModel:
             :func:`softlanding.estimation.fit.fit_core_reluctance`).
         """
         lz = actuator.z_max - actuator.z_min
-        R_g0_r, dR_g0_r, k1, k2 = reduce_gap(actuator)                      # Table 2.1(a), (6.4)
+        R_g0_r, dR_g0_r, k1, k2 = reduce_gap(actuator)  # Table 2.1(a), (6.4)
         if R_c0 is None or lambda_sat is None:
             if actuator.R_c0 is None or actuator.phi_sat is None:
                 raise ParameterError(
                     f"actuator {actuator.name!r} has no RAM-FK core (R_c0, phi_sat): give R_c0# and lambda_sat of (6.40), "
-                    "e.g. fitted to a record with softlanding.estimation.fit.fit_core_to_record")
-            core = reduce_fk(actuator)                                          # Table 2.1(a)
+                    "e.g. fitted to a record with softlanding.estimation.fit.fit_core_to_record"
+                )
+            core = reduce_fk(actuator)  # Table 2.1(a)
             R_c0 = core.R_c0_r if R_c0 is None else R_c0
             lambda_sat = core.lambda_sat if lambda_sat is None else lambda_sat
-        return cls(m_mov=actuator.m_mov * lz ** 2, k_sp=actuator.k_sp * lz ** 2,
-                   z_sp=(actuator.z_sp - actuator.z_min) / lz, c_f=actuator.c_f * lz ** 2,
-                   R_c0=R_c0, lambda_sat=lambda_sat, R=actuator.R, R_g0=R_g0_r, dR_g0=dR_g0_r, k1=k1, k2=k2,
-                   z_min=actuator.z_min, z_max=actuator.z_max)
+        return cls(
+            m_mov=actuator.m_mov * lz**2,
+            k_sp=actuator.k_sp * lz**2,
+            z_sp=(actuator.z_sp - actuator.z_min) / lz,
+            c_f=actuator.c_f * lz**2,
+            R_c0=R_c0,
+            lambda_sat=lambda_sat,
+            R=actuator.R,
+            R_g0=R_g0_r,
+            dR_g0=dR_g0_r,
+            k1=k1,
+            k2=k2,
+            z_min=actuator.z_min,
+            z_max=actuator.z_max,
+        )
 
     def with_overrides(self, **kw) -> "EstimatorModel":
         unknown = set(kw) - {f.name for f in dataclasses.fields(self)}
         if unknown:
-            raise ParameterError(f"unknown estimator parameter(s) {sorted(unknown)}; known: "
-                                 f"{[f.name for f in dataclasses.fields(self)]}")
+            raise ParameterError(
+                f"unknown estimator parameter(s) {sorted(unknown)}; known: {[f.name for f in dataclasses.fields(self)]}"
+            )
         return dataclasses.replace(self, **kw)
 
     # ------------------------------------------------------------------ derived quantities
@@ -215,9 +260,16 @@ class EstimatorModel:
         mg = self.mean_gap_reluctance()
         mdg = self.mean_gap_reluctance_d1()
         return dataclasses.replace(
-            self, m_mov=self.m_mov * (1 + e[0]), k_sp=self.k_sp * (1 + e[1]), z_sp=self.z_sp * (1 + e[2]),
-            c_f=self.c_f * (1 + e[3]), R_c0=self.R_c0 * (1 + e[4]), lambda_sat=self.lambda_sat * (1 + e[5]),
-            Rg_offset=self.Rg_offset + mg * e[6], dRg_offset=self.dRg_offset + mdg * e[7])
+            self,
+            m_mov=self.m_mov * (1 + e[0]),
+            k_sp=self.k_sp * (1 + e[1]),
+            z_sp=self.z_sp * (1 + e[2]),
+            c_f=self.c_f * (1 + e[3]),
+            R_c0=self.R_c0 * (1 + e[4]),
+            lambda_sat=self.lambda_sat * (1 + e[5]),
+            Rg_offset=self.Rg_offset + mg * e[6],
+            dRg_offset=self.dRg_offset + mdg * e[7],
+        )
 
     # ------------------------------------------------------------------ packing
     def pack(self, sample_period: float) -> np.ndarray:

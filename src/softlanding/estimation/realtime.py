@@ -31,8 +31,9 @@ def measurement_variance(sigma_current: float, adc_step: float = 0.0) -> float:
             raise ParameterError(f"{name} = {v!r} A must be a non-negative finite number")
     r = float(sigma_current) ** 2 + float(adc_step) ** 2 / 12.0
     if not r > 0:
-        raise ParameterError("R (measurement noise covariance) must be positive: give sigma_current > 0 or an "
-                             "adc_step > 0")
+        raise ParameterError(
+            "R (measurement noise covariance) must be positive: give sigma_current > 0 or an adc_step > 0"
+        )
     return r
 
 
@@ -98,8 +99,16 @@ class RealTimeEstimator:
 
         code = Kn.LANDING_MOTION if self.landing == "motion" else Kn.LANDING_RESET
         k = self.eddy_kappa
-        return (self.packed(sample_period), self.process_noise(), float(self.r_current) * (1.0 + k) ** 2, code,
-                self.model.initial_state(), np.zeros((5, 5)), float(self.eddy_gain), k)
+        return (
+            self.packed(sample_period),
+            self.process_noise(),
+            float(self.r_current) * (1.0 + k) ** 2,
+            code,
+            self.model.initial_state(),
+            np.zeros((5, 5)),
+            float(self.eddy_gain),
+            k,
+        )
 
 
 def eddy_packed(P, eddy_gain: float) -> np.ndarray:

@@ -47,16 +47,34 @@ PARAMS = {
     "ja": ("M_sat", "b", "c", "kappa", "alpha"),
     "gp": ("M_s", "H_c", "sigma", "M_rev", "H_rev", "alpha"),
 }
-UNITS = {"R_c0": "1/H", "phi_sat": "Wb", "M_sat": "A/m", "b": "T", "c": "-", "kappa": "A/m", "alpha": "-",
-         "M_s": "A/m", "H_c": "A/m", "sigma": "A/m", "M_rev": "A/m", "H_rev": "A/m"}
+UNITS = {
+    "R_c0": "1/H",
+    "phi_sat": "Wb",
+    "M_sat": "A/m",
+    "b": "T",
+    "c": "-",
+    "kappa": "A/m",
+    "alpha": "-",
+    "M_s": "A/m",
+    "H_c": "A/m",
+    "sigma": "A/m",
+    "M_rev": "A/m",
+    "H_rev": "A/m",
+}
 #: default (low, high) bounds of the fitted parameters, per model. RAM-GP's alpha is the mean-field
 #: coupling α_mf of H_e = H + α_mf M (docs/ram-gp.md), limited by α_mf χ_e < 0.95, i.e. a few 1e-4 for a
 #: valve core, far below RAM-JA's α.
 BOUNDS = {
     "fk": {"R_c0": (1e4, 1e8), "phi_sat": (1e-6, 1e-4)},
     "ja": {"M_sat": (2e5, 3e6), "b": (1e-4, 5e-2), "c": (0.01, 0.99), "kappa": (10.0, 2e4), "alpha": (1e-5, 2e-2)},
-    "gp": {"M_s": (1e5, 3e6), "H_c": (1.0, 5e3), "sigma": (1.0, 5e3), "M_rev": (1e3, 2e6), "H_rev": (10.0, 1e5),
-           "alpha": (1e-7, 2e-3)},
+    "gp": {
+        "M_s": (1e5, 3e6),
+        "H_c": (1.0, 5e3),
+        "sigma": (1.0, 5e3),
+        "M_rev": (1e3, 2e6),
+        "H_rev": (10.0, 1e5),
+        "alpha": (1e-7, 2e-3),
+    },
 }
 LINEAR = {"c"}
 
@@ -119,12 +137,23 @@ class CoreFit:
         return {"record_current": prob.i_exp, "record_flux": prob.phi_exp, "model_current": i, "model_flux": phi}
 
     def as_dict(self):
-        out = {"model": self.model, "converged": self.converged, "at_bounds": self.at_bounds, "message": self.message,
-               "cost": self.cost, "errors": self.errors, "n_evaluations": self.n_evaluations,
-               "covariance_inflation": self.inflation, "starts": self.starts, "flux_estimate": self.flux_estimate}
+        out = {
+            "model": self.model,
+            "converged": self.converged,
+            "at_bounds": self.at_bounds,
+            "message": self.message,
+            "cost": self.cost,
+            "errors": self.errors,
+            "n_evaluations": self.n_evaluations,
+            "covariance_inflation": self.inflation,
+            "starts": self.starts,
+            "flux_estimate": self.flux_estimate,
+        }
         if self.parameters is not None:
-            out["parameters"] = {k: {"value": v, "unit": UNITS[k], "std": self.std.get(k),
-                                     "ci95": list(self.ci95.get(k, (None, None)))} for k, v in self.parameters.items()}
+            out["parameters"] = {
+                k: {"value": v, "unit": UNITS[k], "std": self.std.get(k), "ci95": list(self.ci95.get(k, (None, None)))}
+                for k, v in self.parameters.items()
+            }
         else:
             out["parameters"] = None
             out["last_iterate_not_fitted"] = self.last_iterate
@@ -177,9 +206,19 @@ def weighted_errors(t_idx_blocks, w, phi_sim, phi_exp, i_sim, i_exp):
 class CoreProblem:
     """The data and the model evaluation of a core fit (also used for metrics of a given model)."""
 
-    def __init__(self, record: Record, actuator, model: str, *, flux: FluxEstimate | None = None,
-                 position: float | None = None, stride: int | None = None, input_mode: str = "plateaus",
-                 rtol: float = 1e-7, preisach_base=None):
+    def __init__(
+        self,
+        record: Record,
+        actuator,
+        model: str,
+        *,
+        flux: FluxEstimate | None = None,
+        position: float | None = None,
+        stride: int | None = None,
+        input_mode: str = "plateaus",
+        rtol: float = 1e-7,
+        preisach_base=None,
+    ):
         if model not in PARAMS:
             raise IdentificationError(f"model = {model!r}; use 'fk', 'ja' or 'gp'")
         self.record = record
@@ -191,8 +230,10 @@ class CoreProblem:
         held = record.require_fixed_position()
         z = float((actuator.z_min if held is None else held) if position is None else position)
         if not (actuator.z_min <= z <= actuator.z_max):
-            raise IdentificationError(f"position = {z:g} m is outside [z_min, z_max] = [{actuator.z_min:g}, "
-                                      f"{actuator.z_max:g}] m of actuator '{actuator.name}'")
+            raise IdentificationError(
+                f"position = {z:g} m is outside [z_min, z_max] = [{actuator.z_min:g}, "
+                f"{actuator.z_max:g}] m of actuator '{actuator.name}'"
+            )
         self.position = z
         T = record.sample_period
         if stride is None:
@@ -224,9 +265,17 @@ class CoreProblem:
             kw["preisach"] = base.with_overrides(**values)
         else:
             act = act.with_overrides(**values)
-        r = simulate(act, self.signal, model=self.model, t_end=self.t_end,
-                     initial_state=[self.position, 0.0, 0.0, 0.0], fixed_position=True, rtol=self.rtol,
-                     max_step=self.max_step, **kw)
+        r = simulate(
+            act,
+            self.signal,
+            model=self.model,
+            t_end=self.t_end,
+            initial_state=[self.position, 0.0, 0.0, 0.0],
+            fixed_position=True,
+            rtol=self.rtol,
+            max_step=self.max_step,
+            **kw,
+        )
         return sample_trajectory(r.time, r.flux, self.ts), sample_trajectory(r.time, r.current, self.ts)
 
     def residuals(self, values: dict) -> np.ndarray:
@@ -256,8 +305,11 @@ class CoreProblem:
 def _error_summary(per):
     ef = [p[0] for p in per]
     ei = [p[1] for p in per]
-    return {"wNRMSE_flux": float(np.mean(ef)), "wNRMSE_current": float(np.mean(ei)),
-            "per_block": [{"wNRMSE_flux": a, "wNRMSE_current": b} for a, b in per]}
+    return {
+        "wNRMSE_flux": float(np.mean(ef)),
+        "wNRMSE_current": float(np.mean(ei)),
+        "per_block": [{"wNRMSE_flux": a, "wNRMSE_current": b} for a, b in per],
+    }
 
 
 def _to_x(name, v):
@@ -275,7 +327,7 @@ def _autocorr_time(r: np.ndarray, max_lag: int = 2000) -> float:
     if n < 4 or not np.any(r):
         return 1.0
     f = np.fft.rfft(r, 2 * n)
-    ac = np.fft.irfft(f * np.conj(f))[:min(n, max_lag)]
+    ac = np.fft.irfft(f * np.conj(f))[: min(n, max_lag)]
     ac = ac / ac[0]
     tau = 1.0
     for k in range(1, ac.size):
@@ -285,10 +337,25 @@ def _autocorr_time(r: np.ndarray, max_lag: int = 2000) -> float:
     return float(tau)
 
 
-def fit_core(record: Record, actuator, model: str, *, initial: dict | None = None, bounds: dict | None = None,
-             n_starts: int = 3, seed: int = 0, flux: FluxEstimate | None = None, position: float | None = None,
-             stride: int | None = None, input_mode: str = "plateaus", max_nfev: int = 60, strict: bool = True,
-             rtol: float = 1e-7, fixed: dict | None = None, preisach_base=None) -> CoreFit:
+def fit_core(
+    record: Record,
+    actuator,
+    model: str,
+    *,
+    initial: dict | None = None,
+    bounds: dict | None = None,
+    n_starts: int = 3,
+    seed: int = 0,
+    flux: FluxEstimate | None = None,
+    position: float | None = None,
+    stride: int | None = None,
+    input_mode: str = "plateaus",
+    max_nfev: int = 60,
+    strict: bool = True,
+    rtol: float = 1e-7,
+    fixed: dict | None = None,
+    preisach_base=None,
+) -> CoreFit:
     """Fit the core parameters of ``model`` to a record, (2.98)-(2.100).
 
     Parameters
@@ -316,8 +383,17 @@ def fit_core(record: Record, actuator, model: str, *, initial: dict | None = Non
 
     if preisach_base is not None and model != "gp":
         raise IdentificationError(f"preisach_base is only used with model='gp', not {model!r}")
-    prob = CoreProblem(record, actuator, model, flux=flux, position=position, stride=stride, input_mode=input_mode,
-                       rtol=rtol, preisach_base=preisach_base)
+    prob = CoreProblem(
+        record,
+        actuator,
+        model,
+        flux=flux,
+        position=position,
+        stride=stride,
+        input_mode=input_mode,
+        rtol=rtol,
+        preisach_base=preisach_base,
+    )
     fixed = dict(fixed or {})
     names = [n for n in PARAMS[model] if n not in fixed]
     bnd = dict(BOUNDS[model])
@@ -339,7 +415,10 @@ def fit_core(record: Record, actuator, model: str, *, initial: dict | None = Non
             lo, hi = bnd[n]
             x0[n] = 0.5 * (lo + hi) if n in LINEAR else math.sqrt(lo * hi)
         lo, hi = bnd[n]
-        x0[n] = min(max(x0[n], lo * (1 + 1e-6) if n not in LINEAR else lo + 1e-6), hi * (1 - 1e-6) if n not in LINEAR else hi - 1e-6)
+        x0[n] = min(
+            max(x0[n], lo * (1 + 1e-6) if n not in LINEAR else lo + 1e-6),
+            hi * (1 - 1e-6) if n not in LINEAR else hi - 1e-6,
+        )
     lb = np.array([_to_x(n, bnd[n][0]) for n in names])
     ub = np.array([_to_x(n, bnd[n][1]) for n in names])
 
@@ -373,8 +452,18 @@ def fit_core(record: Record, actuator, model: str, *, initial: dict | None = Non
     log = []
     for k, xs in enumerate(starts):
         try:
-            res = least_squares(fun, xs, bounds=(lb, ub), method="trf", x_scale="jac", diff_step=1e-3,
-                                max_nfev=max_nfev, xtol=1e-8, ftol=1e-8, gtol=1e-8)
+            res = least_squares(
+                fun,
+                xs,
+                bounds=(lb, ub),
+                method="trf",
+                x_scale="jac",
+                diff_step=1e-3,
+                max_nfev=max_nfev,
+                xtol=1e-8,
+                ftol=1e-8,
+                gtol=1e-8,
+            )
         except Exception as exc:  # optimizer breakdown: record and go on
             log.append({"start": k, "converged": False, "message": f"{type(exc).__name__}: {exc}"})
             continue
@@ -384,9 +473,14 @@ def fit_core(record: Record, actuator, model: str, *, initial: dict | None = Non
             # the residual is the stand-in of a failed simulation: a flat region, not a minimum
             ok = False
             message = "the model could not be simulated at this start (no minimum found)"
-        log.append({"start": k, "cost": float(2 * res.cost), "converged": ok, "message": message,
-                    "nfev": int(res.nfev)})
-        if best is None or (ok and (not best[1] or res.cost < best[0].cost)) or (not best[1] and res.cost < best[0].cost):
+        log.append(
+            {"start": k, "cost": float(2 * res.cost), "converged": ok, "message": message, "nfev": int(res.nfev)}
+        )
+        if (
+            best is None
+            or (ok and (not best[1] or res.cost < best[0].cost))
+            or (not best[1] and res.cost < best[0].cost)
+        ):
             best = (res, ok, message)
     if best is None:
         raise IdentificationError(f"core fit of RAM-{model.upper()}: every start failed ({log[-1]['message']})")
@@ -405,7 +499,7 @@ def fit_core(record: Record, actuator, model: str, *, initial: dict | None = Non
     for a, b in prob.blocks:
         for _ in range(2):
             n_ = b - a
-            taus.append(_autocorr_time(r[off:off + n_]))
+            taus.append(_autocorr_time(r[off : off + n_]))
             off += n_
     tau = float(np.mean(taus))
     try:
@@ -433,12 +527,27 @@ def fit_core(record: Record, actuator, model: str, *, initial: dict | None = Non
     if at_b:
         msg += f"; parameter(s) {', '.join(at_b)} on their bounds " + ", ".join(f"{n} in {bnd[n]}" for n in at_b)
     failed = (not ok) or bool(at_b)
-    fit = CoreFit(model=model, parameters=None if failed else {k: float(v) for k, v in vals.items()},
-                  ci95=ci, std=std, errors=errs, converged=ok, at_bounds=at_b, message=msg, cost=float(2 * res.cost),
-                  starts=log, last_iterate={k: float(v) for k, v in vals.items()}, n_evaluations=prob.n_eval,
-                  inflation=tau, flux_estimate=prob.flux.as_dict())
+    fit = CoreFit(
+        model=model,
+        parameters=None if failed else {k: float(v) for k, v in vals.items()},
+        ci95=ci,
+        std=std,
+        errors=errs,
+        converged=ok,
+        at_bounds=at_b,
+        message=msg,
+        cost=float(2 * res.cost),
+        starts=log,
+        last_iterate={k: float(v) for k, v in vals.items()},
+        n_evaluations=prob.n_eval,
+        inflation=tau,
+        flux_estimate=prob.flux.as_dict(),
+    )
     if failed and strict:
-        hint = ("widen the bounds (bounds=...) or check the record and the known parameters" if at_b
-                else "raise max_nfev or give better initial values")
+        hint = (
+            "widen the bounds (bounds=...) or check the record and the known parameters"
+            if at_b
+            else "raise max_nfev or give better initial values"
+        )
         raise IdentificationError(f"core fit of RAM-{model.upper()} failed, no parameters reported: {msg}; {hint}")
     return fit

@@ -71,12 +71,20 @@ class FluxEstimate:
         return self._current
 
     def as_dict(self):
-        return {"resistance": self.resistance, "resistance_std": self.resistance_std,
-                "current_offset": self.current_offset, "drift_rate": self.drift_rate, "offset": self.offset,
-                "reference": self.reference, "remanence": self.remanence, "n_steady_samples": self.n_steady_samples,
-                "n_known_states": self.n_known_states, "correction_kind": self.correction_kind,
-                "correction_knots_s": None if self.correction_knots is None else self.correction_knots.tolist(),
-                "correction_values_Wb": None if self.correction_values is None else self.correction_values.tolist()}
+        return {
+            "resistance": self.resistance,
+            "resistance_std": self.resistance_std,
+            "current_offset": self.current_offset,
+            "drift_rate": self.drift_rate,
+            "offset": self.offset,
+            "reference": self.reference,
+            "remanence": self.remanence,
+            "n_steady_samples": self.n_steady_samples,
+            "n_known_states": self.n_known_states,
+            "correction_kind": self.correction_kind,
+            "correction_knots_s": None if self.correction_knots is None else self.correction_knots.tolist(),
+            "correction_values_Wb": None if self.correction_values is None else self.correction_values.tolist(),
+        }
 
 
 def plateaus(voltage: np.ndarray, *, step_fraction: float = 0.2, min_length: int = 20):
@@ -109,7 +117,7 @@ class _Correction:
         return np.interp(t, self.knots, self.values)
 
 
-_ZERO_AFTER = 10 ** 6   # state code of a zero-voltage plateau, signed by the polarity before it
+_ZERO_AFTER = 10**6  # state code of a zero-voltage plateau, signed by the polarity before it
 
 
 def _blocks_and_states(key):
@@ -171,8 +179,10 @@ def _fit_correction(t, tmid, vals, block, label, knots, ref, lambda0):
                 pos, neg = js[1:], occ[(b, -lab)][1:]
                 symmetric += list(zip(pos, neg))
         if not symmetric:
-            raise IdentificationError("reference = 'symmetric': each polarity must occur at least twice per level "
-                                      "(use 'start' for a record from a known state)")
+            raise IdentificationError(
+                "reference = 'symmetric': each polarity must occur at least twice per level "
+                "(use 'start' for a record from a known state)"
+            )
     blocks_with_pairs = {int(block[j1]) for j1, _ in periodic}
     if blocks_with_pairs == set(range(int(block.max()) + 1)):
         candidates = [knots, np.array([t[0], t[-1]])]
@@ -190,8 +200,10 @@ def _fit_correction(t, tmid, vals, block, label, knots, ref, lambda0):
     for kn in candidates + [None]:
         # equations: periodicity (not for the constant), symmetry, start; one row per equation
         per_kn = per if kn is not None else per[:0]
-        blocks_A = [basis(tmid[per_kn[:, 1]], kn) - basis(tmid[per_kn[:, 0]], kn),
-                    basis(tmid[sym[:, 0]], kn) + basis(tmid[sym[:, 1]], kn)]
+        blocks_A = [
+            basis(tmid[per_kn[:, 1]], kn) - basis(tmid[per_kn[:, 0]], kn),
+            basis(tmid[sym[:, 0]], kn) + basis(tmid[sym[:, 1]], kn),
+        ]
         blocks_b = [vals[per_kn[:, 1]] - vals[per_kn[:, 0]], vals[sym[:, 0]] + vals[sym[:, 1]]]
         if ref == "start":
             blocks_A.append(basis(t[:1], kn))
@@ -206,8 +218,15 @@ def _fit_correction(t, tmid, vals, block, label, knots, ref, lambda0):
     raise IdentificationError("the known states of the record do not fix the flux offset")  # pragma: no cover
 
 
-def estimate_flux(record: Record, *, N: float | None = None, reference: str = "auto", lambda0: float = 0.0,
-                  steady_fraction: float = 0.2, resistance: float | None = None) -> FluxEstimate:
+def estimate_flux(
+    record: Record,
+    *,
+    N: float | None = None,
+    reference: str = "auto",
+    lambda0: float = 0.0,
+    steady_fraction: float = 0.2,
+    resistance: float | None = None,
+) -> FluxEstimate:
     """Estimate λ(t) from a record (see the module docstring).
 
     Parameters
@@ -229,8 +248,10 @@ def estimate_flux(record: Record, *, N: float | None = None, reference: str = "a
     t, v, i = record.time, record.voltage, record.current
     segs = plateaus(v)
     if len(segs) < 2:
-        raise IdentificationError("the record has no steps of the applied voltage: flux estimation needs steady "
-                                  "intervals of at least two voltage levels (the Section 2.5.2 pulse protocol)")
+        raise IdentificationError(
+            "the record has no steps of the applied voltage: flux estimation needs steady "
+            "intervals of at least two voltage levels (the Section 2.5.2 pulse protocol)"
+        )
     steady = np.zeros(t.size, bool)
     ends = []
     for a, b, lvl in segs:
@@ -253,8 +274,10 @@ def estimate_flux(record: Record, *, N: float | None = None, reference: str = "a
         c = float(np.mean(vs - R * is_))
         R_std = 0.0
     if not (R > 0):
-        raise IdentificationError(f"the steady intervals give a non-positive resistance R = {R:g} Ohm; check the "
-                                  "current's sign convention and the voltage channel")
+        raise IdentificationError(
+            f"the steady intervals give a non-positive resistance R = {R:g} Ohm; check the "
+            "current's sign convention and the voltage channel"
+        )
     i0 = -c / R
     ic = i - i0
     rate = v - R * ic
@@ -284,10 +307,24 @@ def estimate_flux(record: Record, *, N: float | None = None, reference: str = "a
         if key[j] == 0 and key[j - 1] > 0:
             rem.setdefault(f"{levels[j - 1]:.3g} V", []).append(float(vals[j]))
     rem = {k: float(np.mean(v_[1:] if len(v_) > 1 else v_)) for k, v_ in rem.items()}
-    est = FluxEstimate(time=t, flux_linkage=lam, flux_linkage_rate=rate, resistance=R, resistance_std=R_std,
-                       current_offset=float(i0), drift_rate=drift, offset=offset, reference=ref, remanence=rem,
-                       N=N, n_steady_samples=int(steady.sum()), correction_kind=correction.kind,
-                       correction_knots=correction.knots, correction_values=correction.values, n_known_states=n_eq)
+    est = FluxEstimate(
+        time=t,
+        flux_linkage=lam,
+        flux_linkage_rate=rate,
+        resistance=R,
+        resistance_std=R_std,
+        current_offset=float(i0),
+        drift_rate=drift,
+        offset=offset,
+        reference=ref,
+        remanence=rem,
+        N=N,
+        n_steady_samples=int(steady.sum()),
+        correction_kind=correction.kind,
+        correction_knots=correction.knots,
+        correction_values=correction.values,
+        n_known_states=n_eq,
+    )
     est._current = ic
     return est
 

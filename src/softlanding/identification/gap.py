@@ -61,9 +61,14 @@ class GapFit:
         return gap_model(z, **self.parameters)
 
     def as_dict(self):
-        return {"parameters": {k: {"value": v, "unit": UNITS[k], "std": self.std[k]} for k, v in self.parameters.items()},
-                "NRMSE_reluctance": self.nrmse_reluctance, "NRMSE_derivative": self.nrmse_derivative,
-                "converged": self.converged, "at_bounds": list(self.at_bounds), "message": self.message}
+        return {
+            "parameters": {k: {"value": v, "unit": UNITS[k], "std": self.std[k]} for k, v in self.parameters.items()},
+            "NRMSE_reluctance": self.nrmse_reluctance,
+            "NRMSE_derivative": self.nrmse_derivative,
+            "converged": self.converged,
+            "at_bounds": list(self.at_bounds),
+            "message": self.message,
+        }
 
 
 def fit_gap(table: GapTable, *, n_starts: int = 6, seed: int = 0) -> GapFit:
@@ -72,7 +77,7 @@ def fit_gap(table: GapTable, *, n_starts: int = 6, seed: int = 0) -> GapFit:
 
     table.validate()
     z, R, dR = table.position, table.reluctance, table.derivative
-    nR, ndR = float(np.sqrt(np.sum(R ** 2))), float(np.sqrt(np.sum(dR ** 2)))
+    nR, ndR = float(np.sqrt(np.sum(R**2))), float(np.sqrt(np.sum(dR**2)))
     zmax = float(z.max())
 
     def fun(x):
@@ -96,8 +101,9 @@ def fit_gap(table: GapTable, *, n_starts: int = 6, seed: int = 0) -> GapFit:
             x0 = x0 + rng.normal(0, [0.3, 0.3, 1.5, 1.5])
         try:
             with np.errstate(over="ignore"):  # a start far off squares residuals beyond 1e154
-                res = least_squares(fun, x0, method="trf", x_scale="jac", max_nfev=2000, xtol=1e-14, ftol=1e-14,
-                                    gtol=1e-14)
+                res = least_squares(
+                    fun, x0, method="trf", x_scale="jac", max_nfev=2000, xtol=1e-14, ftol=1e-14, gtol=1e-14
+                )
         except Exception:  # noqa: BLE001 - try the next start
             continue
         if res.status > 0 and (best is None or res.cost < best.cost):
@@ -119,18 +125,31 @@ def fit_gap(table: GapTable, *, n_starts: int = 6, seed: int = 0) -> GapFit:
         cx = np.sqrt(np.diag(s2 * np.linalg.inv(J.T @ J)))
     except np.linalg.LinAlgError:
         cx = np.full(4, np.inf)
-    std = {"R_g0": vals["R_g0"] * cx[0], "dR_g0": vals["dR_g0"] * cx[1], "k1": vals["k1"] * cx[2],
-           "k2": (vals["k2"] - zmax) * cx[3]}
+    std = {
+        "R_g0": vals["R_g0"] * cx[0],
+        "dR_g0": vals["dR_g0"] * cx[1],
+        "k1": vals["k1"] * cx[2],
+        "k2": (vals["k2"] - zmax) * cx[3],
+    }
     Rs, dRs = gap_model(z, **vals)
-    e1 = float(np.sqrt(np.sum((Rs - R) ** 2) / np.sum(R ** 2)))
-    e2 = float(np.sqrt(np.sum((dRs - dR) ** 2) / np.sum(dR ** 2)))
+    e1 = float(np.sqrt(np.sum((Rs - R) ** 2) / np.sum(R**2)))
+    e2 = float(np.sqrt(np.sum((dRs - dR) ** 2) / np.sum(dR**2)))
     undetermined = [k for k, v in std.items() if not math.isfinite(v)]
     converged = not at_bounds and not undetermined
     message = str(best.message)
     if at_bounds:
-        message += (f"; parameter(s) {', '.join(at_bounds)} ended on the edge of their domain (R_g0, R_g0', k1 -> 0, "
-                    "k2 -> max z): the table's shape does not follow (2.30); check the table (units, sign, ripple)")
+        message += (
+            f"; parameter(s) {', '.join(at_bounds)} ended on the edge of their domain (R_g0, R_g0', k1 -> 0, "
+            "k2 -> max z): the table's shape does not follow (2.30); check the table (units, sign, ripple)"
+        )
     if undetermined:
         message += f"; no standard deviation for {', '.join(undetermined)} (the fit does not determine them)"
-    return GapFit({k: float(v) for k, v in vals.items()}, e1, e2, {k: float(v) for k, v in std.items()}, converged,
-                  message, at_bounds)
+    return GapFit(
+        {k: float(v) for k, v in vals.items()},
+        e1,
+        e2,
+        {k: float(v) for k, v in std.items()},
+        converged,
+        message,
+        at_bounds,
+    )

@@ -39,9 +39,16 @@ class IdentifiabilityResult:
     singular_values: list
 
     def as_dict(self):
-        return {"model": self.model, "form": self.form, "parameters": self.parameters, "outputs": self.n_outputs,
-                "rank": self.rank, "n_parameters": len(self.parameters), "identifiable": self.full_rank,
-                "singular_values_relative": self.singular_values}
+        return {
+            "model": self.model,
+            "form": self.form,
+            "parameters": self.parameters,
+            "outputs": self.n_outputs,
+            "rank": self.rank,
+            "n_parameters": len(self.parameters),
+            "identifiable": self.full_rank,
+            "singular_values_relative": self.singular_values,
+        }
 
 
 def _derivatives(y, states_flows, u_syms, order):
@@ -69,8 +76,14 @@ def _rank(J, subs, exact):
     keys = list(subs.keys())
     if keys:
         f = sp.lambdify(keys, J, modules="mpmath")
-        M = f(*[mpmath.mpf(sp.Rational(subs[k]).p) / sp.Rational(subs[k]).q if sp.Rational(subs[k]).q != 1
-                else mpmath.mpf(sp.Rational(subs[k]).p) for k in keys])
+        M = f(
+            *[
+                mpmath.mpf(sp.Rational(subs[k]).p) / sp.Rational(subs[k]).q
+                if sp.Rational(subs[k]).q != 1
+                else mpmath.mpf(sp.Rational(subs[k]).p)
+                for k in keys
+            ]
+        )
         Mf = mpmath.matrix(M.tolist() if hasattr(M, "tolist") else M)
     else:
         Mf = mpmath.matrix([[mpmath.mpf(str(J[i, j])) for j in range(J.shape[1])] for i in range(J.shape[0])])
@@ -100,20 +113,27 @@ def fk_identifiability(form: str = "reduced", seed: int = 1) -> IdentifiabilityR
     if form == "reduced":
         lam, R, k, Rc0, ls, Rg = sp.symbols("lambda R k_eddy_r R_c0_r lambda_sat R_g_r", positive=True)
         Th = (Rg + S.core_reluctance_fk(lam, Rc0, ls)) * lam  # (2.65)
-        f = S.flux_rate(u[0], Th, R, 1, k)                    # (2.64)
-        y = S.coil_current(u[0], Th, R, 1, k)                 # (2.69)
+        f = S.flux_rate(u[0], Th, R, 1, k)  # (2.64)
+        y = S.coil_current(u[0], Th, R, 1, k)  # (2.69)
         theta = [lam, R, k, Rc0, ls, Rg]
-        Y = _derivatives(y, [(lam, f)], u, 5)                 # (2.80)
+        Y = _derivatives(y, [(lam, f)], u, 5)  # (2.80)
         vals = {lam: rnd(0.1, 0.5), R: rnd(1, 3), k: rnd(1, 3), Rc0: rnd(1, 3), ls: rnd(1, 2), Rg: rnd(1, 3)}
     elif form == "original":
         phi, R, k, Rc0, ps, Rg, N = sp.symbols("phi R k_eddy R_c0 phi_sat R_g N", positive=True)
         Th = (Rg + S.core_reluctance_fk(phi, Rc0, ps)) * phi  # (2.12), (2.37)
-        f = S.flux_rate(u[0], Th, R, N, k)                    # (2.13)
-        y = S.coil_current(u[0], Th, R, N, k)                 # (2.15)
+        f = S.flux_rate(u[0], Th, R, N, k)  # (2.13)
+        y = S.coil_current(u[0], Th, R, N, k)  # (2.15)
         theta = [phi, R, k, Rc0, ps, Rg, N]
         Y = _derivatives(y, [(phi, f)], u, 6)
-        vals = {phi: rnd(0.1, 0.5), R: rnd(1, 3), k: rnd(1, 3), Rc0: rnd(1, 3), ps: rnd(1, 2), Rg: rnd(1, 3),
-                N: rnd(1, 3)}
+        vals = {
+            phi: rnd(0.1, 0.5),
+            R: rnd(1, 3),
+            k: rnd(1, 3),
+            Rc0: rnd(1, 3),
+            ps: rnd(1, 2),
+            Rg: rnd(1, 3),
+            N: rnd(1, 3),
+        }
     else:
         raise ValueError(f"form = {form!r}; use 'reduced' or 'original'")
     for j in range(len(u)):
@@ -129,23 +149,25 @@ def _ja_reduced_outputs():
 
     lam, R, k = sp.symbols("lambda R k_eddy_r", positive=True)
     Mc, Ms, b, c, kap, al, Rg = sp.symbols("M_c_r M_sat_r b_r c kappa_r alpha_r R_g_r", positive=True)
-    mu0 = sp.Rational(1, 2)   # μ0 scales α# only; any positive constant gives the same rank
+    mu0 = sp.Rational(1, 2)  # μ0 scales α# only; any positive constant gives the same rank
     up = sp.symbols("up0:5")
     um = sp.symbols("um0:5")
 
     def flows(u0, delta):
-        fl = S.flux_rate(u0, Rg * lam - Mc, R, 1, k)               # (2.72)
+        fl = S.flux_rate(u0, Rg * lam - Mc, R, 1, k)  # (2.72)
         return fl, S.ja_slope(lam, Mc, delta, Ms, b, c, kap, al, mu0) * fl  # (2.73), (2.74a)-(2.74h)
 
     def y_of(u0):
-        return S.coil_current(u0, Rg * lam - Mc, R, 1, k)          # (2.78) with R_g#: docs/thesis-corrections.md#c-2-78-reduced-gap
+        return S.coil_current(
+            u0, Rg * lam - Mc, R, 1, k
+        )  # (2.78) with R_g#: docs/thesis-corrections.md#c-2-78-reduced-gap
 
     fp, mp = flows(up[0], 1)
     fm, mm = flows(um[0], -1)
     Yp = _derivatives(y_of(up[0]), [(lam, fp), (Mc, mp)], up, 3)
     Ym = _derivatives(y_of(um[0]), [(lam, fm), (Mc, mm)], um, 3)
-    Y = [Yp[0], Ym[1], Yp[1], Ym[2], Yp[2], Ym[3], Yp[3]]     # (2.91)
-    theta = [Mc, Ms, b, c, kap, al, Rg]                         # (2.89)
+    Y = [Yp[0], Ym[1], Yp[1], Ym[2], Yp[2], Ym[3], Yp[3]]  # (2.91)
+    theta = [Mc, Ms, b, c, kap, al, Rg]  # (2.89)
     return Y, theta, (lam, R, k, up, um), mu0
 
 
@@ -158,8 +180,15 @@ def ja_identifiability(form: str = "reduced", seed: int = 1) -> IdentifiabilityR
     rnd = lambda lo, hi: sp.Rational(rng.randint(int(lo * 1000), int(hi * 1000)), 1000)  # noqa: E731
     vals = {lam: rnd(0.3, 0.6), R: rnd(1, 2), k: rnd(1, 2)}
     # θ' at a point where both branches are physical-looking: M_c between the bounds
-    red = {theta[0]: rnd(0.05, 0.15), theta[1]: rnd(1.0, 2.0), theta[2]: rnd(0.2, 0.5), theta[3]: rnd(0.2, 0.6),
-           theta[4]: rnd(0.5, 1.5), theta[5]: rnd(0.1, 0.5), theta[6]: rnd(1, 2)}
+    red = {
+        theta[0]: rnd(0.05, 0.15),
+        theta[1]: rnd(1.0, 2.0),
+        theta[2]: rnd(0.2, 0.5),
+        theta[3]: rnd(0.2, 0.6),
+        theta[4]: rnd(0.5, 1.5),
+        theta[5]: rnd(0.1, 0.5),
+        theta[6]: rnd(1, 2),
+    }
     for j in range(len(up)):
         vals[up[j]] = rnd(0.5, 2.0)
         vals[um[j]] = -rnd(0.5, 2.0)
@@ -171,10 +200,18 @@ def ja_identifiability(form: str = "reduced", seed: int = 1) -> IdentifiabilityR
     if form != "original":
         raise ValueError(f"form = {form!r}; use 'reduced' or 'original'")
     # original parameters and the Table 2.1(b) map to the reduced ones (λ = Nφ known)
-    Mc_o, Ms_o, b_o, c_o, kap_o, al_o, Rg_o, N, A, l = sp.symbols("M_c M_sat b c_o kappa alpha R_g N A_c l_c",
-                                                                  positive=True)
-    mapping = [l * Mc_o / N, l * Ms_o / N, N * A * b_o, c_o, N * A * kap_o, N ** 2 * A * (1 - al_o) / l,
-               (Rg_o + l / (mu0 * A)) / N ** 2]
+    Mc_o, Ms_o, b_o, c_o, kap_o, al_o, Rg_o, N, A, l = sp.symbols(
+        "M_c M_sat b c_o kappa alpha R_g N A_c l_c", positive=True
+    )
+    mapping = [
+        l * Mc_o / N,
+        l * Ms_o / N,
+        N * A * b_o,
+        c_o,
+        N * A * kap_o,
+        N**2 * A * (1 - al_o) / l,
+        (Rg_o + l / (mu0 * A)) / N**2,
+    ]
     orig = [Mc_o, Ms_o, b_o, c_o, kap_o, al_o, Rg_o, N, A, l]
     T = sp.Matrix([[m.diff(o) for o in orig] for m in mapping])
     ovals = {N: rnd(1, 2), A: rnd(0.5, 1.5), l: rnd(0.5, 1.5), c_o: red[theta[3]], al_o: rnd(0.1, 0.4)}

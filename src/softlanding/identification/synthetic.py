@@ -39,11 +39,11 @@ AMPLITUDES = (1.0, 2.0, 4.0, 6.0, 9.0)
 class ProbeNoise:
     """Measurement chain of the synthetic records (SI)."""
 
-    current_rms: float = 5e-4       # A, white
-    current_offset: float = 2e-4    # A, probe DC offset
-    voltage_rms: float = 5e-3       # V, white
-    bits: int = 12                  # ADC resolution of both channels
-    headroom: float = 1.25          # range = ± headroom × max |signal|
+    current_rms: float = 5e-4  # A, white
+    current_offset: float = 2e-4  # A, probe DC offset
+    voltage_rms: float = 5e-3  # V, white
+    bits: int = 12  # ADC resolution of both channels
+    headroom: float = 1.25  # range = ± headroom × max |signal|
 
     def as_dict(self):
         return asdict(self)
@@ -78,7 +78,7 @@ def protocol_signal(amplitudes=AMPLITUDES, frequency: float = 10.0, periods: int
 def _quantize(x, rng, bits):
     if bits <= 0:
         return x
-    lsb = 2.0 * rng / (2 ** bits)
+    lsb = 2.0 * rng / (2**bits)
     return np.clip(np.round(x / lsb) * lsb, -rng, rng - lsb)
 
 
@@ -92,10 +92,21 @@ def _snap_to_samples(sig, T):
     return piecewise_constant(times, sig.values, "voltage")
 
 
-def generate_core_record(actuator, model: str = "ja", *, preisach=None, amplitudes=AMPLITUDES, frequency=10.0,
-                         periods: int = 3, bipolar: bool = True, sampling_rate: float = 100e3,
-                         noise: ProbeNoise = ProbeNoise(), position: float | None = None, seed: int = 0,
-                         rtol: float = 1e-9) -> Record:
+def generate_core_record(
+    actuator,
+    model: str = "ja",
+    *,
+    preisach=None,
+    amplitudes=AMPLITUDES,
+    frequency=10.0,
+    periods: int = 3,
+    bipolar: bool = True,
+    sampling_rate: float = 100e3,
+    noise: ProbeNoise = ProbeNoise(),
+    position: float | None = None,
+    seed: int = 0,
+    rtol: float = 1e-9,
+) -> Record:
     """Simulate the Section 2.5.2 protocol with a known model and add the probe chain.
 
     Returns a :class:`Record` whose ``truth`` holds the noise-free ``flux`` [Wb] and ``current`` [A],
@@ -108,8 +119,17 @@ def generate_core_record(actuator, model: str = "ja", *, preisach=None, amplitud
     t = np.arange(n) * T
     sig = _snap_to_samples(sig, T)
     kw = {"preisach": preisach} if model == "gp" else {}
-    res = simulate(actuator, sig, model=model, t_end=t_end, initial_state=[z, 0.0, 0.0, 0.0], fixed_position=True,
-                   rtol=rtol, max_step=T, **kw)
+    res = simulate(
+        actuator,
+        sig,
+        model=model,
+        t_end=t_end,
+        initial_state=[z, 0.0, 0.0, 0.0],
+        fixed_position=True,
+        rtol=rtol,
+        max_step=T,
+        **kw,
+    )
     idx = np.clip(np.searchsorted(res.time, t, side="right") - 1, 0, res.time.size - 1)
     # value at the sample instant: interpolate within the step that contains it
     phi = np.interp(t, res.time, res.flux)
@@ -128,17 +148,38 @@ def generate_core_record(actuator, model: str = "ja", *, preisach=None, amplitud
         core = {k: getattr(actuator, k) for k in ("M_sat", "b", "c", "kappa", "alpha")}
     else:
         core = res.settings["preisach"]
-    meta = {"description": f"synthetic Section 2.5.2 record generated with RAM-{model.upper()}",
-            "position": z, "frequency": frequency, "periods": periods, "bipolar": int(bipolar),
-            "amplitudes": " ".join(f"{a:g}" for a in amplitudes), "seed": seed, "generator_model": model,
-            "actuator": getattr(actuator, "name", "")}
+    meta = {
+        "description": f"synthetic Section 2.5.2 record generated with RAM-{model.upper()}",
+        "position": z,
+        "frequency": frequency,
+        "periods": periods,
+        "bipolar": int(bipolar),
+        "amplitudes": " ".join(f"{a:g}" for a in amplitudes),
+        "seed": seed,
+        "generator_model": model,
+        "actuator": getattr(actuator, "name", ""),
+    }
     if model == "gp":
-        meta["description"] += (f" and the {core.get('name', '?')} core "
-                                f"({core.get('distribution', 'lorentzian')} Preisach density)")
+        meta["description"] += (
+            f" and the {core.get('name', '?')} core ({core.get('distribution', 'lorentzian')} Preisach density)"
+        )
         meta["preisach_core"] = core.get("name", "")
-    return Record(time=t, voltage=v_meas, current=i_meas, metadata=meta,
-                  truth={"flux": phi, "current": i_true, "voltage": v_true, "model": model, "core": core,
-                         "blocks": blocks, "noise": noise.as_dict(), "R": actuator.R})
+    return Record(
+        time=t,
+        voltage=v_meas,
+        current=i_meas,
+        metadata=meta,
+        truth={
+            "flux": phi,
+            "current": i_true,
+            "voltage": v_true,
+            "model": model,
+            "core": core,
+            "blocks": blocks,
+            "noise": noise.as_dict(),
+            "R": actuator.R,
+        },
+    )
 
 
 # ----------------------------------------------------------------------------- gap tables
@@ -147,11 +188,11 @@ class GapGeometry:
     """Plunger geometry for FEM-like gap tables (SI): gaps of length c_i z and area A_i in parallel,
     in series with a constant side gap, McLyman fringing (2.27) with the winding length l_w."""
 
-    slopes: tuple = (1.0, 0.7)                 # l_i = c_i z
-    areas: tuple = (4.5e-6, 2.0e-6)            # A_g,0 of each position-dependent gap [m²]
-    side_length: float = 0.15e-3               # constant side gap [m]
-    side_area: float = 2.0e-5                  # [m²]
-    winding_length: float = 0.01               # l_w [m]
+    slopes: tuple = (1.0, 0.7)  # l_i = c_i z
+    areas: tuple = (4.5e-6, 2.0e-6)  # A_g,0 of each position-dependent gap [m²]
+    side_length: float = 0.15e-3  # constant side gap [m]
+    side_area: float = 2.0e-5  # [m²]
+    winding_length: float = 0.01  # l_w [m]
 
     def reluctance(self, z):
         """R_g(z) [1/H] of the geometry, (2.26)-(2.27) per gap."""
@@ -169,7 +210,9 @@ class GapGeometry:
 
     def reluctance_derivative(self, z, dz: float = 1e-8):
         z = np.asarray(z, float)
-        return (self.reluctance(z + dz) - self.reluctance(np.maximum(z - dz, 1e-12))) / (z + dz - np.maximum(z - dz, 1e-12))
+        return (self.reluctance(z + dz) - self.reluctance(np.maximum(z - dz, 1e-12))) / (
+            z + dz - np.maximum(z - dz, 1e-12)
+        )
 
 
 @dataclass
@@ -197,15 +240,19 @@ class GapTable:
         return self
 
 
-def generate_gap_table(geometry: GapGeometry = GapGeometry(), positions=None, relative_noise: float = 5e-4,
-                       seed: int = 0) -> GapTable:
+def generate_gap_table(
+    geometry: GapGeometry = GapGeometry(), positions=None, relative_noise: float = 5e-4, seed: int = 0
+) -> GapTable:
     """FEM-like table of (z, R_g, R_g') from :class:`GapGeometry` (default 18 positions 0.05-0.9 mm)."""
     z = np.linspace(0.05e-3, 0.9e-3, 18) if positions is None else np.asarray(positions, float)
     rng = np.random.default_rng(seed)
     R = geometry.reluctance(z) * (1.0 + relative_noise * rng.standard_normal(z.size))
     dR = geometry.reluctance_derivative(z) * (1.0 + relative_noise * rng.standard_normal(z.size))
-    md = {"description": "synthetic FEM-like gap table (GapGeometry, McLyman fringing)",
-          "relative_noise": relative_noise, "seed": seed}
+    md = {
+        "description": "synthetic FEM-like gap table (GapGeometry, McLyman fringing)",
+        "relative_noise": relative_noise,
+        "seed": seed,
+    }
     md.update({k: (" ".join(map(str, v)) if isinstance(v, tuple) else v) for k, v in asdict(geometry).items()})
     return GapTable(z, R, dR, md)
 
@@ -215,12 +262,17 @@ def write_gap_table_csv(path, table: GapTable):
         for k, v in table.metadata.items():
             fh.write(f"# {k} = {v}\n")
         fh.write("position [m],reluctance [1/H],derivative [1/(H m)]\n")
-        np.savetxt(fh, np.column_stack([table.position, table.reluctance, table.derivative]), delimiter=",", fmt="%.12g")
+        np.savetxt(
+            fh, np.column_stack([table.position, table.reluctance, table.derivative]), delimiter=",", fmt="%.12g"
+        )
     return path
 
 
-_GAP_UNITS = {"position": {"m": 1.0, "mm": 1e-3}, "reluctance": {"1/H": 1.0, "H^-1": 1.0},
-              "derivative": {"1/(H m)": 1.0, "H^-1/m": 1.0, "1/(H mm)": 1e3}}
+_GAP_UNITS = {
+    "position": {"m": 1.0, "mm": 1e-3},
+    "reluctance": {"1/H": 1.0, "H^-1": 1.0},
+    "derivative": {"1/(H m)": 1.0, "H^-1/m": 1.0, "1/(H mm)": 1e3},
+}
 
 
 def read_gap_table_csv(path) -> GapTable:
@@ -244,18 +296,21 @@ def read_gap_table_csv(path) -> GapTable:
     for j, cell in enumerate(header):
         cell = cell.strip()
         if "[" not in cell:
-            raise IdentificationError(f"{path}: column '{cell}' has no unit; use 'position [m]', 'reluctance [1/H]', "
-                                      "'derivative [1/(H m)]'")
+            raise IdentificationError(
+                f"{path}: column '{cell}' has no unit; use 'position [m]', 'reluctance [1/H]', 'derivative [1/(H m)]'"
+            )
         name, unit = cell[:-1].split("[", 1)
         name, unit = name.strip().lower(), unit.strip()
         if name not in _GAP_UNITS:
             raise IdentificationError(f"{path}: unknown column '{name}'; need position, reluctance, derivative")
         if unit not in _GAP_UNITS[name]:
-            raise IdentificationError(f"{path}: unit '{unit}' of '{name}' not supported; use {', '.join(_GAP_UNITS[name])}")
+            raise IdentificationError(
+                f"{path}: unit '{unit}' of '{name}' not supported; use {', '.join(_GAP_UNITS[name])}"
+            )
         cols[name] = (j, _GAP_UNITS[name][unit])
     for need in _GAP_UNITS:
         if need not in cols:
             raise IdentificationError(f"{path}: column '{need}' is missing")
-    data = np.atleast_2d(np.genfromtxt(lines[k + 1:], delimiter=",", dtype=float))
+    data = np.atleast_2d(np.genfromtxt(lines[k + 1 :], delimiter=",", dtype=float))
     get = lambda name: data[:, cols[name][0]] * cols[name][1]  # noqa: E731
     return GapTable(get("position"), get("reluctance"), get("derivative"), meta).validate(str(path))

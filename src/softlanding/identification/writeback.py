@@ -21,8 +21,7 @@ from ..model import FIELD_INFO
 from ..model.parameters import read_actuator_table, update_actuator_file
 from . import IdentificationError
 
-__all__ = ["file_sha256", "gap_fit_entry", "core_fit_entry", "check_gap_covers_stroke", "check_same_valve",
-           "write_fit"]
+__all__ = ["file_sha256", "gap_fit_entry", "core_fit_entry", "check_gap_covers_stroke", "check_same_valve", "write_fit"]
 
 #: Relative difference above which a known field of the ``--out`` file counts as another valve.
 SAME_VALVE_RTOL = 1e-9
@@ -58,14 +57,26 @@ def gap_fit_entry(fit, data_path) -> tuple[dict, dict, dict]:
         raise IdentificationError(f"the gap fit did not converge ({fit.message}); nothing written")
     bad = [k for k, s in fit.std.items() if not math.isfinite(s)]
     if bad:
-        raise IdentificationError(f"the gap fit leaves {', '.join(bad)} undetermined (infinite standard deviation); "
-                                  f"nothing written; check the table covers the stroke")
-    entry = {"command": "identify gap", "equation": "(2.30), fit (2.94)-(2.97)", "fitted": list(fit.parameters),
-             **_data_entry(data_path), "converged": True, "message": fit.message,
-             "nrmse_reluctance": fit.nrmse_reluctance, "nrmse_derivative": fit.nrmse_derivative,
-             "std": dict(fit.std)}
-    notes = {k: f"identify gap from {Path(data_path).name} (sha256 {entry['data_sha256'][:12]}), "
-                f"std {fit.std[k]:.3g} {FIELD_INFO[k].unit}" for k in fit.parameters}
+        raise IdentificationError(
+            f"the gap fit leaves {', '.join(bad)} undetermined (infinite standard deviation); "
+            f"nothing written; check the table covers the stroke"
+        )
+    entry = {
+        "command": "identify gap",
+        "equation": "(2.30), fit (2.94)-(2.97)",
+        "fitted": list(fit.parameters),
+        **_data_entry(data_path),
+        "converged": True,
+        "message": fit.message,
+        "nrmse_reluctance": fit.nrmse_reluctance,
+        "nrmse_derivative": fit.nrmse_derivative,
+        "std": dict(fit.std),
+    }
+    notes = {
+        k: f"identify gap from {Path(data_path).name} (sha256 {entry['data_sha256'][:12]}), "
+        f"std {fit.std[k]:.3g} {FIELD_INFO[k].unit}"
+        for k in fit.parameters
+    }
     return dict(fit.parameters), entry, notes
 
 
@@ -78,20 +89,32 @@ def core_fit_entry(fit, data_path, *, position: float, known_from: str) -> tuple
         If the fit did not converge, sits on a bound or has no parameters.
     """
     if not fit.converged or fit.at_bounds or fit.parameters is None:
-        raise IdentificationError(f"the RAM-{fit.model.upper()} core fit did not converge ({fit.message}); "
-                                  f"nothing written")
+        raise IdentificationError(
+            f"the RAM-{fit.model.upper()} core fit did not converge ({fit.message}); nothing written"
+        )
     e = fit.errors
-    entry = {"command": f"identify core --model {fit.model}", "model": fit.model,
-             "equation": "(2.98)-(2.100)", "fitted": list(fit.parameters), **_data_entry(data_path),
-             "position": float(position), "known_parameters_from": str(known_from), "converged": True,
-             "message": fit.message, "wnrmse_flux": float(e["wNRMSE_flux"]),
-             "wnrmse_current": float(e["wNRMSE_current"]), "covariance_inflation": float(fit.inflation),
-             "std": {k: float(fit.std[k]) for k in fit.parameters},
-             "ci95_low": {k: float(fit.ci95[k][0]) for k in fit.parameters},
-             "ci95_high": {k: float(fit.ci95[k][1]) for k in fit.parameters}}
-    notes = {k: f"identify core --model {fit.model} from {Path(data_path).name} "
-                f"(sha256 {entry['data_sha256'][:12]}), std {fit.std[k]:.3g} {FIELD_INFO[k].unit}"
-             for k in fit.parameters}
+    entry = {
+        "command": f"identify core --model {fit.model}",
+        "model": fit.model,
+        "equation": "(2.98)-(2.100)",
+        "fitted": list(fit.parameters),
+        **_data_entry(data_path),
+        "position": float(position),
+        "known_parameters_from": str(known_from),
+        "converged": True,
+        "message": fit.message,
+        "wnrmse_flux": float(e["wNRMSE_flux"]),
+        "wnrmse_current": float(e["wNRMSE_current"]),
+        "covariance_inflation": float(fit.inflation),
+        "std": {k: float(fit.std[k]) for k in fit.parameters},
+        "ci95_low": {k: float(fit.ci95[k][0]) for k in fit.parameters},
+        "ci95_high": {k: float(fit.ci95[k][1]) for k in fit.parameters},
+    }
+    notes = {
+        k: f"identify core --model {fit.model} from {Path(data_path).name} "
+        f"(sha256 {entry['data_sha256'][:12]}), std {fit.std[k]:.3g} {FIELD_INFO[k].unit}"
+        for k in fit.parameters
+    }
     return dict(fit.parameters), entry, notes
 
 
@@ -107,7 +130,8 @@ def check_gap_covers_stroke(position, z_min: float | None, z_max: float | None, 
     if lo > z_min + margin * stroke or hi < z_max - margin * stroke:
         raise IdentificationError(
             f"the gap table covers z = {lo:g} .. {hi:g} m but the actuator's stroke is z_min = {z_min:g} .. "
-            f"z_max = {z_max:g} m: the table is of another valve or too short; nothing written")
+            f"z_max = {z_max:g} m: the table is of another valve or too short; nothing written"
+        )
 
 
 def check_same_valve(used: Mapping[str, Any], target: Mapping[str, Any], fitted, *, label: str) -> None:
@@ -121,11 +145,20 @@ def check_same_valve(used: Mapping[str, Any], target: Mapping[str, Any], fitted,
             unit = FIELD_INFO[key].unit
             raise IdentificationError(
                 f"{label}: {key} = {other:g} {unit} there, but the fit used {key} = {value:g} {unit}: the record is "
-                f"not of that file's valve; nothing written (give the same --actuator and --out, or fix {key})")
+                f"not of that file's valve; nothing written (give the same --actuator and --out, or fix {key})"
+            )
 
 
-def write_fit(out, values: Mapping[str, float], entry_key: str, entry: Mapping[str, Any], notes: Mapping[str, str],
-              *, base_text: str | None, used: Mapping[str, Any] | None = None) -> Path:
+def write_fit(
+    out,
+    values: Mapping[str, float],
+    entry_key: str,
+    entry: Mapping[str, Any],
+    notes: Mapping[str, str],
+    *,
+    base_text: str | None,
+    used: Mapping[str, Any] | None = None,
+) -> Path:
     """Write a converged fit into ``out`` (an update if the file exists, else ``base_text``)."""
     out = Path(out)
     if out.exists() and used is not None:

@@ -16,7 +16,6 @@
   (:mod:`~softlanding.model.forces`).
 """
 
-
 # parameters first: the other modules build on it
 from .parameters import (
     ALIASES,

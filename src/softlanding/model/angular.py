@@ -55,30 +55,59 @@ from softlanding.model.parameters import (
 __all__ = ["AngularActuatorParameters", "ANGULAR_FIELD_INFO"]
 
 
-def _ai(name: str, unit: str, long_name: str, symbol: str, rule: str, *,
-        required: bool = True, default: float | None = None, hint: str = "") -> FieldInfo:
-    return FieldInfo(name, unit, long_name, symbol, (), "angular", rule, required, default,
-                     "(2.21)-(2.22)", hint)
+def _ai(
+    name: str,
+    unit: str,
+    long_name: str,
+    symbol: str,
+    rule: str,
+    *,
+    required: bool = True,
+    default: float | None = None,
+    hint: str = "",
+) -> FieldInfo:
+    return FieldInfo(name, unit, long_name, symbol, (), "angular", rule, required, default, "(2.21)-(2.22)", hint)
 
 
-_SHARED = ("gamma", "R", "N", "k_eddy", "R_g0", "R_c0", "phi_sat", "M_sat", "b", "c", "kappa",
-           "alpha", "l_c", "A_c", "u_min", "u_max")
+_SHARED = (
+    "gamma",
+    "R",
+    "N",
+    "k_eddy",
+    "R_g0",
+    "R_c0",
+    "phi_sat",
+    "M_sat",
+    "b",
+    "c",
+    "kappa",
+    "alpha",
+    "l_c",
+    "A_c",
+    "u_min",
+    "u_max",
+)
 
 #: Metadata of the numeric fields of :class:`AngularActuatorParameters`.
 ANGULAR_FIELD_INFO: Mapping[str, FieldInfo] = {
-    i.name: i for i in (
+    i.name: i
+    for i in (
         _ai("I_mov", "kg m^2", "moment of inertia of the armature", "I_mov", "positive"),
         _ai("radius", "m", "arm radius r of the equivalent point mass", "r", "positive"),
         _ai("k_theta", "N m/rad", "torsional spring stiffness", "k_θ", "nonnegative"),
         _ai("theta_sp", "rad", "spring rest angle", "θ_sp", "real"),
         _ai("c_theta", "N m s/rad", "rotational viscous damping", "c_θ", "nonnegative"),
-        _ai("tau_coulomb", "N m", "Coulomb friction torque", "τ_C", "nonnegative",
-            required=False, default=0.0),
-        _ai("theta_min", "rad", "lower angle limit (minimum gap angle)", "ω_min", "nonnegative",
-            hint="the angle measures the gap, so it cannot be negative"),
+        _ai("tau_coulomb", "N m", "Coulomb friction torque", "τ_C", "nonnegative", required=False, default=0.0),
+        _ai(
+            "theta_min",
+            "rad",
+            "lower angle limit (minimum gap angle)",
+            "ω_min",
+            "nonnegative",
+            hint="the angle measures the gap, so it cannot be negative",
+        ),
         _ai("theta_max", "rad", "upper angle limit (maximum gap angle)", "ω_max", "real"),
-        _ai("dR_g0_per_rad", "1/(H rad)", "gap reluctance slope per radian", "∂ℛ_g/∂ω|0",
-            "positive"),
+        _ai("dR_g0_per_rad", "1/(H rad)", "gap reluctance slope per radian", "∂ℛ_g/∂ω|0", "positive"),
         _ai("k1_per_rad", "1/rad", "fringing coefficient per radian", "k_1,ω", "nonnegative"),
         _ai("k2_rad", "rad", "fringing angle", "k_2,ω", "positive"),
         *(FIELD_INFO[n] for n in _SHARED),
@@ -170,14 +199,12 @@ class AngularActuatorParameters:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "name", _check_text("name", self.name, allow_empty=False))
-        object.__setattr__(self, "description",
-                           _check_text("description", self.description, allow_empty=True))
+        object.__setattr__(self, "description", _check_text("description", self.description, allow_empty=True))
         for fname, info in ANGULAR_FIELD_INFO.items():
             value = getattr(self, fname)
             if value is None:
                 if info.required:
-                    raise _error(f"{fname} [{info.unit}] ({info.long_name}) is required; "
-                                 f"give it a value", fname)
+                    raise _error(f"{fname} [{info.unit}] ({info.long_name}) is required; give it a value", fname)
                 if info.default is None:
                     continue
                 value = info.default
@@ -185,15 +212,20 @@ class AngularActuatorParameters:
         if not self.theta_min < self.theta_max:
             raise _error(
                 f"theta_min = {_fmt(self.theta_min)} rad must be smaller than theta_max = "
-                f"{_fmt(self.theta_max)} rad; lower theta_min or raise theta_max", "theta_min")
-        _check_gap_denominator(self.theta_min, self.theta_max, self.k1_per_rad, self.k2_rad,
-                               "k1_per_rad", "k2_rad", "rad")
+                f"{_fmt(self.theta_max)} rad; lower theta_min or raise theta_max",
+                "theta_min",
+            )
+        _check_gap_denominator(
+            self.theta_min, self.theta_max, self.k1_per_rad, self.k2_rad, "k1_per_rad", "k2_rad", "rad"
+        )
         _check_group(self, "fk", FK_FIELDS)
         _check_group(self, "ja", JA_FIELDS)
         if self.u_min is not None and self.u_max is not None and not self.u_min < self.u_max:
             raise _error(
                 f"u_min = {_fmt(self.u_min)} V must be smaller than u_max = {_fmt(self.u_max)} V;"
-                f" lower u_min or raise u_max", "u_min")
+                f" lower u_min or raise u_max",
+                "u_min",
+            )
         object.__setattr__(self, "notes", _check_notes(self.notes))
 
     def with_overrides(self, **kwargs: Any) -> AngularActuatorParameters:
@@ -203,8 +235,9 @@ class AngularActuatorParameters:
             if key not in valid:
                 close = difflib.get_close_matches(key, sorted(valid), n=1, cutoff=0.5)
                 hint = f"; did you mean '{close[0]}'?" if close else ""
-                raise _error(f"unknown angular-actuator parameter '{key}'{hint} valid names are "
-                             f"{', '.join(ANGULAR_FIELD_INFO)}")
+                raise _error(
+                    f"unknown angular-actuator parameter '{key}'{hint} valid names are {', '.join(ANGULAR_FIELD_INFO)}"
+                )
         return dataclasses.replace(self, **kwargs)
 
     def to_linear(self) -> ActuatorParameters:
@@ -224,16 +257,24 @@ class AngularActuatorParameters:
         r2 = r * r
         shared = {n: getattr(self, n) for n in _SHARED}
         notes = dict(self.notes)
-        for lin, expr in (("m_mov", "I_mov/r^2"), ("k_sp", "k_theta/r^2"),
-                          ("z_sp", "r theta_sp"), ("c_f", "c_theta/r^2"),
-                          ("f_coulomb", "tau_coulomb/r"), ("z_min", "r theta_min"),
-                          ("z_max", "r theta_max"), ("dR_g0", "dR_g0_per_rad/r"),
-                          ("k1", "k1_per_rad/r"), ("k2", "k2_rad r")):
+        for lin, expr in (
+            ("m_mov", "I_mov/r^2"),
+            ("k_sp", "k_theta/r^2"),
+            ("z_sp", "r theta_sp"),
+            ("c_f", "c_theta/r^2"),
+            ("f_coulomb", "tau_coulomb/r"),
+            ("z_min", "r theta_min"),
+            ("z_max", "r theta_max"),
+            ("dR_g0", "dR_g0_per_rad/r"),
+            ("k1", "k1_per_rad/r"),
+            ("k2", "k2_rad r"),
+        ):
             notes.setdefault(lin, f"angular armature, (2.22): {expr}, r = {_fmt(r)} m")
         return ActuatorParameters(
             name=self.name,
-            description=(f"{self.description} [linear equivalent of an angular armature, "
-                         f"z = r w with r = {_fmt(r)} m, (2.22)]").strip(),
+            description=(
+                f"{self.description} [linear equivalent of an angular armature, z = r w with r = {_fmt(r)} m, (2.22)]"
+            ).strip(),
             m_mov=self.I_mov / r2,
             k_sp=self.k_theta / r2,
             z_sp=r * self.theta_sp,

@@ -57,16 +57,16 @@ def _ja_slope(x, m, direction, m_sat, b, c, kappa, coupling):
     x_e = x − μ0 coupling m: 1 − α for (2.43), α# for (2.74a). The other parameters are those of
     the respective set.
     """
-    xe = x - MU0 * coupling * m                            # (2.43) / (2.74a)
+    xe = x - MU0 * coupling * m  # (2.43) / (2.74a)
     s = xe / b
-    m_an = m_sat * langevin(s)                             # (2.44) / (2.74b)
-    dman = m_sat / b * langevin_d1(s)                      # (2.45) / (2.74c)
-    m_irr = (m - c * m_an) / (1.0 - c)                     # from (2.48) / (2.74d)
+    m_an = m_sat * langevin(s)  # (2.44) / (2.74b)
+    dman = m_sat / b * langevin_d1(s)  # (2.45) / (2.74c)
+    m_irr = (m - c * m_an) / (1.0 - c)  # from (2.48) / (2.74d)
     g = direction * (m_an - m_irr)
-    dmirr = g / (MU0 * kappa) if g > 0.0 else 0.0          # (2.47) / (2.74e), guarded
-    dm_dxe = (1.0 - c) * dmirr + c * dman                  # (2.50) corrected / (2.74f)
-    dx_dxe = 1.0 + MU0 * coupling * dm_dxe                 # (2.51) / (2.74g)
-    return dm_dxe / dx_dxe                                 # (2.49) / (2.74h)
+    dmirr = g / (MU0 * kappa) if g > 0.0 else 0.0  # (2.47) / (2.74e), guarded
+    dm_dxe = (1.0 - c) * dmirr + c * dman  # (2.50) corrected / (2.74f)
+    dx_dxe = 1.0 + MU0 * coupling * dm_dxe  # (2.51) / (2.74g)
+    return dm_dxe / dx_dxe  # (2.49) / (2.74h)
 
 
 @njit(cache=True, error_model="numpy")

@@ -133,77 +133,289 @@ def _fi(*args: Any, **kwargs: Any) -> FieldInfo:
 
 _FIELD_LIST: tuple[FieldInfo, ...] = (
     # mechanics --------------------------------------------------------------------------
-    _fi("m_mov", "kg", "moving mass", "m_mov", ("moving_mass", "mass"), "mechanics",
-        "positive", equation="(2.18)"),
-    _fi("k_sp", "N/m", "spring stiffness", "k_sp", ("spring_stiffness", "spring_constant"),
-        "mechanics", "nonnegative", equation="(3.40a)"),
-    _fi("z_sp", "m", "spring rest position", "z_sp", ("spring_rest_position",),
-        "mechanics", "real", equation="(3.40a)",
-        hint="the spring force k_sp (z_sp - z) pushes towards z_max when z_sp > z"),
-    _fi("c_f", "N s/m", "viscous damping coefficient", "c_f",
-        ("damping_coefficient", "viscous_damping", "damping"), "mechanics", "nonnegative",
-        equation="(3.40a)"),
-    _fi("f_coulomb", "N", "Coulomb friction force", "F_C", ("coulomb_friction",
-        "coulomb_friction_force"), "mechanics", "nonnegative", required=False, default=0.0,
-        equation="(2.18), Section 2.2.3", hint="use 0 to neglect dry friction"),
-    _fi("z_min", "m", "lower position limit (minimum gap)", "z_min",
-        ("min_position", "minimum_position"), "mechanics", "nonnegative",
-        equation="(2.25), Fig. 2.3", hint="the position is the gap length, so it cannot be negative"),
-    _fi("z_max", "m", "upper position limit (maximum gap)", "z_max",
-        ("max_position", "maximum_position"), "mechanics", "real", equation="(2.25), Fig. 2.3"),
-    _fi("gamma", "-", "coefficient of restitution", "γ",
-        ("restitution", "coefficient_of_restitution"), "mechanics", "fraction",
-        required=False, default=0.0, equation="(2.25)",
-        hint="0 is a perfectly inelastic impact, 1 a perfectly elastic one"),
-    _fi("gamma_yield_speed", "m/s", "impact speed above which the restitution falls (elastic-plastic impact)",
-        "v_y", ("restitution_yield_speed",), "mechanics", "nonnegative", required=False, default=0.0,
+    _fi("m_mov", "kg", "moving mass", "m_mov", ("moving_mass", "mass"), "mechanics", "positive", equation="(2.18)"),
+    _fi(
+        "k_sp",
+        "N/m",
+        "spring stiffness",
+        "k_sp",
+        ("spring_stiffness", "spring_constant"),
+        "mechanics",
+        "nonnegative",
+        equation="(3.40a)",
+    ),
+    _fi(
+        "z_sp",
+        "m",
+        "spring rest position",
+        "z_sp",
+        ("spring_rest_position",),
+        "mechanics",
+        "real",
+        equation="(3.40a)",
+        hint="the spring force k_sp (z_sp - z) pushes towards z_max when z_sp > z",
+    ),
+    _fi(
+        "c_f",
+        "N s/m",
+        "viscous damping coefficient",
+        "c_f",
+        ("damping_coefficient", "viscous_damping", "damping"),
+        "mechanics",
+        "nonnegative",
+        equation="(3.40a)",
+    ),
+    _fi(
+        "f_coulomb",
+        "N",
+        "Coulomb friction force",
+        "F_C",
+        ("coulomb_friction", "coulomb_friction_force"),
+        "mechanics",
+        "nonnegative",
+        required=False,
+        default=0.0,
+        equation="(2.18), Section 2.2.3",
+        hint="use 0 to neglect dry friction",
+    ),
+    _fi(
+        "z_min",
+        "m",
+        "lower position limit (minimum gap)",
+        "z_min",
+        ("min_position", "minimum_position"),
+        "mechanics",
+        "nonnegative",
+        equation="(2.25), Fig. 2.3",
+        hint="the position is the gap length, so it cannot be negative",
+    ),
+    _fi(
+        "z_max",
+        "m",
+        "upper position limit (maximum gap)",
+        "z_max",
+        ("max_position", "maximum_position"),
+        "mechanics",
+        "real",
+        equation="(2.25), Fig. 2.3",
+    ),
+    _fi(
+        "gamma",
+        "-",
+        "coefficient of restitution",
+        "γ",
+        ("restitution", "coefficient_of_restitution"),
+        "mechanics",
+        "fraction",
+        required=False,
+        default=0.0,
         equation="(2.25)",
-        hint="0 keeps gamma constant; above v_y the coefficient is gamma (|v|/v_y)^(-1/4)"),
+        hint="0 is a perfectly inelastic impact, 1 a perfectly elastic one",
+    ),
+    _fi(
+        "gamma_yield_speed",
+        "m/s",
+        "impact speed above which the restitution falls (elastic-plastic impact)",
+        "v_y",
+        ("restitution_yield_speed",),
+        "mechanics",
+        "nonnegative",
+        required=False,
+        default=0.0,
+        equation="(2.25)",
+        hint="0 keeps gamma constant; above v_y the coefficient is gamma (|v|/v_y)^(-1/4)",
+    ),
     # electrical -------------------------------------------------------------------------
-    _fi("R", "Ohm", "coil resistance", "R", ("coil_resistance", "resistance"), "electrical",
-        "positive", equation="(2.1)"),
-    _fi("N", "-", "number of coil turns", "N", ("turns", "number_of_turns", "coil_turns"),
-        "electrical", "positive", equation="(2.1), (2.3)"),
-    _fi("k_eddy", "1/Ohm", "eddy-current coefficient", "k_eddy",
-        ("eddy_coefficient", "eddy_current_coefficient"), "electrical", "nonnegative",
-        equation="(2.4)", hint="use 0 to neglect eddy currents"),
+    _fi(
+        "R",
+        "Ohm",
+        "coil resistance",
+        "R",
+        ("coil_resistance", "resistance"),
+        "electrical",
+        "positive",
+        equation="(2.1)",
+    ),
+    _fi(
+        "N",
+        "-",
+        "number of coil turns",
+        "N",
+        ("turns", "number_of_turns", "coil_turns"),
+        "electrical",
+        "positive",
+        equation="(2.1), (2.3)",
+    ),
+    _fi(
+        "k_eddy",
+        "1/Ohm",
+        "eddy-current coefficient",
+        "k_eddy",
+        ("eddy_coefficient", "eddy_current_coefficient"),
+        "electrical",
+        "nonnegative",
+        equation="(2.4)",
+        hint="use 0 to neglect eddy currents",
+    ),
     # gap reluctance ---------------------------------------------------------------------
-    _fi("R_g0", "1/H", "gap reluctance offset (position-independent gaps)", "ℛ_g,0",
-        ("gap_reluctance_offset",), "gap", "positive", equation="(2.30)"),
-    _fi("dR_g0", "1/(H m)", "gap reluctance slope at zero gap", "ℛ'_g,0",
-        ("gap_reluctance_slope",), "gap", "positive", equation="(2.30), (2.31)"),
-    _fi("k1", "1/m", "fringing coefficient k1", "k_1", ("fringing_coefficient",), "gap",
-        "nonnegative", equation="(2.30), (2.31)", hint="use 0 to neglect flux fringing"),
-    _fi("k2", "m", "fringing length k2", "k_2", ("fringing_length",), "gap", "positive",
-        equation="(2.30), (2.31)"),
+    _fi(
+        "R_g0",
+        "1/H",
+        "gap reluctance offset (position-independent gaps)",
+        "ℛ_g,0",
+        ("gap_reluctance_offset",),
+        "gap",
+        "positive",
+        equation="(2.30)",
+    ),
+    _fi(
+        "dR_g0",
+        "1/(H m)",
+        "gap reluctance slope at zero gap",
+        "ℛ'_g,0",
+        ("gap_reluctance_slope",),
+        "gap",
+        "positive",
+        equation="(2.30), (2.31)",
+    ),
+    _fi(
+        "k1",
+        "1/m",
+        "fringing coefficient k1",
+        "k_1",
+        ("fringing_coefficient",),
+        "gap",
+        "nonnegative",
+        equation="(2.30), (2.31)",
+        hint="use 0 to neglect flux fringing",
+    ),
+    _fi("k2", "m", "fringing length k2", "k_2", ("fringing_length",), "gap", "positive", equation="(2.30), (2.31)"),
     # RAM-FK core ------------------------------------------------------------------------
-    _fi("R_c0", "1/H", "core reluctance at zero flux (RAM-FK)", "ℛ_c,0", ("core_reluctance",),
-        "fk", "positive", required=False, equation="(2.37), (2.38)"),
-    _fi("phi_sat", "Wb", "saturation flux (RAM-FK)", "φ_sat", ("saturation_flux",), "fk",
-        "positive", required=False, equation="(2.37), (2.38)"),
+    _fi(
+        "R_c0",
+        "1/H",
+        "core reluctance at zero flux (RAM-FK)",
+        "ℛ_c,0",
+        ("core_reluctance",),
+        "fk",
+        "positive",
+        required=False,
+        equation="(2.37), (2.38)",
+    ),
+    _fi(
+        "phi_sat",
+        "Wb",
+        "saturation flux (RAM-FK)",
+        "φ_sat",
+        ("saturation_flux",),
+        "fk",
+        "positive",
+        required=False,
+        equation="(2.37), (2.38)",
+    ),
     # RAM-JA core ------------------------------------------------------------------------
-    _fi("M_sat", "A/m", "saturation magnetization (RAM-JA)", "M_sat",
-        ("saturation_magnetization",), "ja", "positive", required=False, equation="(2.44)"),
-    _fi("b", "T", "anhysteretic shape parameter (RAM-JA)", "b",
-        ("anhysteretic_shape", "langevin_parameter"), "ja", "positive", required=False,
-        equation="(2.44), (2.45)"),
-    _fi("c", "-", "reversibility factor (RAM-JA)", "c", ("reversibility",), "ja",
-        "fraction_open", required=False, equation="(2.48)",
-        hint="c = 1 would make the magnetization purely anhysteretic and (2.74d) singular"),
-    _fi("kappa", "A/m", "pinning factor (RAM-JA)", "κ", ("pinning", "pinning_factor"), "ja",
-        "positive", required=False, equation="(2.47)"),
-    _fi("alpha", "-", "interdomain coupling (RAM-JA)", "α", ("coupling",
-        "interdomain_coupling"), "ja", "fraction_open", required=False, equation="(2.42)",
-        hint="realistic values are small, e.g. 3.66e-3 (Table 2.4b)"),
-    _fi("l_c", "m", "mean core path length", "l_c", ("core_length",), "ja", "positive",
-        required=False, equation="(2.52)-(2.54)"),
-    _fi("A_c", "m^2", "mean core cross-sectional area", "A_c", ("core_area",), "ja",
-        "positive", required=False, equation="(2.52)-(2.54)"),
+    _fi(
+        "M_sat",
+        "A/m",
+        "saturation magnetization (RAM-JA)",
+        "M_sat",
+        ("saturation_magnetization",),
+        "ja",
+        "positive",
+        required=False,
+        equation="(2.44)",
+    ),
+    _fi(
+        "b",
+        "T",
+        "anhysteretic shape parameter (RAM-JA)",
+        "b",
+        ("anhysteretic_shape", "langevin_parameter"),
+        "ja",
+        "positive",
+        required=False,
+        equation="(2.44), (2.45)",
+    ),
+    _fi(
+        "c",
+        "-",
+        "reversibility factor (RAM-JA)",
+        "c",
+        ("reversibility",),
+        "ja",
+        "fraction_open",
+        required=False,
+        equation="(2.48)",
+        hint="c = 1 would make the magnetization purely anhysteretic and (2.74d) singular",
+    ),
+    _fi(
+        "kappa",
+        "A/m",
+        "pinning factor (RAM-JA)",
+        "κ",
+        ("pinning", "pinning_factor"),
+        "ja",
+        "positive",
+        required=False,
+        equation="(2.47)",
+    ),
+    _fi(
+        "alpha",
+        "-",
+        "interdomain coupling (RAM-JA)",
+        "α",
+        ("coupling", "interdomain_coupling"),
+        "ja",
+        "fraction_open",
+        required=False,
+        equation="(2.42)",
+        hint="realistic values are small, e.g. 3.66e-3 (Table 2.4b)",
+    ),
+    _fi(
+        "l_c",
+        "m",
+        "mean core path length",
+        "l_c",
+        ("core_length",),
+        "ja",
+        "positive",
+        required=False,
+        equation="(2.52)-(2.54)",
+    ),
+    _fi(
+        "A_c",
+        "m^2",
+        "mean core cross-sectional area",
+        "A_c",
+        ("core_area",),
+        "ja",
+        "positive",
+        required=False,
+        equation="(2.52)-(2.54)",
+    ),
     # supply -----------------------------------------------------------------------------
-    _fi("u_min", "V", "minimum supply voltage", "u_min", ("min_voltage", "minimum_voltage"),
-        "supply", "real", required=False, equation="Tables 3.2, B.1"),
-    _fi("u_max", "V", "maximum supply voltage", "u_max", ("max_voltage", "maximum_voltage"),
-        "supply", "real", required=False, equation="Tables 3.2, B.1"),
+    _fi(
+        "u_min",
+        "V",
+        "minimum supply voltage",
+        "u_min",
+        ("min_voltage", "minimum_voltage"),
+        "supply",
+        "real",
+        required=False,
+        equation="Tables 3.2, B.1",
+    ),
+    _fi(
+        "u_max",
+        "V",
+        "maximum supply voltage",
+        "u_max",
+        ("max_voltage", "maximum_voltage"),
+        "supply",
+        "real",
+        required=False,
+        equation="Tables 3.2, B.1",
+    ),
 )
 
 #: Metadata of every numeric field, keyed by canonical name, in the canonical (packing) order.
@@ -234,9 +446,9 @@ GROUP_USES: Mapping[str, str] = {
     "electrical": "every model and every command that simulates or designs a motion; N also 'identify core'",
     "gap": "every model; written by 'identify gap', needed by 'identify core' and every simulating command",
     "fk": "RAM-FK (--model fk: simulate, trajectory, montecarlo open-loop, smc, r2r --input current, "
-          "estimate run); written by 'identify core --model fk'",
+    "estimate run); written by 'identify core --model fk'",
     "ja": "RAM-JA (--model ja: simulate, identify core --model ja, estimate); M_sat, b, c, kappa, alpha "
-          "written by 'identify core --model ja', l_c and A_c (geometry) needed by it",
+    "written by 'identify core --model ja', l_c and A_c (geometry) needed by it",
     "supply": "trajectory (default voltage bounds, --signal-out range check), r2r --input voltage",
 }
 
@@ -245,13 +457,13 @@ GROUP_USES: Mapping[str, str] = {
 _EXTRA_TABLES = ("source", "identification")
 
 _TEXT_FIELDS = ("name", "description")
-_GROUP_TITLES = {"fk": "RAM-FK core (2.37)", "ja": "RAM-JA core (2.42)-(2.54)",
-                 "supply": "supply limits"}
+_GROUP_TITLES = {"fk": "RAM-FK core (2.37)", "ja": "RAM-JA core (2.42)-(2.54)", "supply": "supply limits"}
 
 
 # --------------------------------------------------------------------------------------------
 # Helpers
 # --------------------------------------------------------------------------------------------
+
 
 def _fmt(value: float) -> str:
     """Compact number format used in messages (6 significant digits)."""
@@ -322,22 +534,25 @@ def _coerce(name: str, value: Any, info: FieldInfo) -> float:
     in_unit = "" if info.unit == "-" else f" in {info.unit}"
     if isinstance(value, bool) or type(value).__name__ == "bool_":
         raise _error(
-            f"{name} must be a number{in_unit} ({info.long_name}), got the boolean {value!r}; "
-            f"write a plain number", name)
+            f"{name} must be a number{in_unit} ({info.long_name}), got the boolean {value!r}; write a plain number",
+            name,
+        )
     if not isinstance(value, numbers.Real):
         raise _error(
             f"{name} must be a number{in_unit} ({info.long_name}), got "
-            f"{type(value).__name__} {value!r}; write a plain number without quotes", name)
+            f"{type(value).__name__} {value!r}; write a plain number without quotes",
+            name,
+        )
     x = float(value)
     if not math.isfinite(x):
-        raise _error(
-            f"{name} = {x} is not finite; give the {info.long_name} as a finite "
-            f"number{in_unit}", name)
+        raise _error(f"{name} = {x} is not finite; give the {info.long_name} as a finite number{in_unit}", name)
     rule = info.rule
-    bad = ((rule == "positive" and not x > 0.0)
-           or (rule == "nonnegative" and not x >= 0.0)
-           or (rule == "fraction" and not 0.0 <= x <= 1.0)
-           or (rule == "fraction_open" and not 0.0 <= x < 1.0))
+    bad = (
+        (rule == "positive" and not x > 0.0)
+        or (rule == "nonnegative" and not x >= 0.0)
+        or (rule == "fraction" and not 0.0 <= x <= 1.0)
+        or (rule == "fraction_open" and not 0.0 <= x < 1.0)
+    )
     if bad:
         allowed, fix = {
             "positive": ("must be > 0", "give a positive value"),
@@ -346,15 +561,13 @@ def _coerce(name: str, value: Any, info: FieldInfo) -> float:
             "fraction_open": ("must lie in [0, 1)", "give a value >= 0 and below 1"),
         }[rule]
         hint = f" ({info.hint})" if info.hint else ""
-        raise _error(
-            f"{name} = {info.with_unit(x)} {allowed}{hint}; {fix} for the {info.long_name}"
-            f"{in_unit}", name)
+        raise _error(f"{name} = {info.with_unit(x)} {allowed}{hint}; {fix} for the {info.long_name}{in_unit}", name)
     return x
 
 
-def _check_gap_denominator(z_min: float, z_max: float, k1: float, k2: float,
-                           name_k1: str = "k1", name_k2: str = "k2",
-                           unit: str = "m") -> None:
+def _check_gap_denominator(
+    z_min: float, z_max: float, k1: float, k2: float, name_k1: str = "k1", name_k2: str = "k2", unit: str = "m"
+) -> None:
     """Check that D(z) = 1 + k1 z ln(k2 / z) > 0 on [z_min, z_max] ((2.30), (2.32)).
 
     D is concave in z (D'' = -k1 / z), so its minimum over an interval is at an end point;
@@ -367,7 +580,9 @@ def _check_gap_denominator(z_min: float, z_max: float, k1: float, k2: float,
                 f"{name_k1} = {_fmt(k1)} and {name_k2} = {_fmt(k2)} make the gap-reluctance "
                 f"denominator 1 + k1 z ln(k2/z) = {_fmt(d)} <= 0 at z = {label} = {_fmt(z)} "
                 f"{unit} ((2.30) would be singular); lower {name_k1}, raise {name_k2} or "
-                f"shorten the stroke", name_k1)
+                f"shorten the stroke",
+                name_k1,
+            )
 
 
 def _check_group(obj: Any, group: str, fields: tuple[str, ...]) -> None:
@@ -379,7 +594,9 @@ def _check_group(obj: Any, group: str, fields: tuple[str, ...]) -> None:
         raise _error(
             f"{missing[0]} is missing: the {_GROUP_TITLES[group]} parameters must be given "
             f"all together or not at all ({', '.join(given)} given, {spec} missing); add the "
-            f"missing values or remove {', '.join(given)}", missing[0])
+            f"missing values or remove {', '.join(given)}",
+            missing[0],
+        )
 
 
 def _check_text(name: str, value: Any, *, allow_empty: bool) -> str:
@@ -394,17 +611,17 @@ def _check_notes(notes: Any) -> dict[str, str]:
     if notes is None:
         return {}
     if not isinstance(notes, Mapping):
-        raise _error(f"notes must be a mapping of field name -> text, got "
-                     f"{type(notes).__name__}", "notes")
+        raise _error(f"notes must be a mapping of field name -> text, got {type(notes).__name__}", "notes")
     out: dict[str, str] = {}
     for key, text in notes.items():
         canon = canonical_name(key, allow_text=True)
         if not isinstance(text, str):
-            raise _error(f"the note on {canon} must be text, got {type(text).__name__} "
-                         f"{text!r}; quote it in the [source] table", canon)
+            raise _error(
+                f"the note on {canon} must be text, got {type(text).__name__} {text!r}; quote it in the [source] table",
+                canon,
+            )
         if canon in out:
-            raise _error(f"two notes are given for {canon} (as canonical name and alias); "
-                         f"keep one", canon)
+            raise _error(f"two notes are given for {canon} (as canonical name and alias); keep one", canon)
         out[canon] = text
     return out
 
@@ -519,14 +736,12 @@ class ActuatorParameters:
     # ---------------------------------------------------------------- validation
     def __post_init__(self) -> None:
         object.__setattr__(self, "name", _check_text("name", self.name, allow_empty=False))
-        object.__setattr__(self, "description",
-                           _check_text("description", self.description, allow_empty=True))
+        object.__setattr__(self, "description", _check_text("description", self.description, allow_empty=True))
         for fname, info in FIELD_INFO.items():
             value = getattr(self, fname)
             if value is None:
                 if info.required:
-                    raise _error(f"{fname} [{info.unit}] ({info.long_name}) is required; "
-                                 f"give it a value", fname)
+                    raise _error(f"{fname} [{info.unit}] ({info.long_name}) is required; give it a value", fname)
                 if info.default is not None:
                     value = info.default
                 else:
@@ -535,20 +750,23 @@ class ActuatorParameters:
         if not self.z_min < self.z_max:
             raise _error(
                 f"z_min = {_fmt(self.z_min)} m must be smaller than z_max = {_fmt(self.z_max)} m;"
-                f" lower z_min or raise z_max", "z_min")
+                f" lower z_min or raise z_max",
+                "z_min",
+            )
         _check_gap_denominator(self.z_min, self.z_max, self.k1, self.k2)
         _check_group(self, "fk", FK_FIELDS)
         _check_group(self, "ja", JA_FIELDS)
         if self.u_min is not None and self.u_max is not None and not self.u_min < self.u_max:
             raise _error(
                 f"u_min = {_fmt(self.u_min)} V must be smaller than u_max = {_fmt(self.u_max)} V;"
-                f" lower u_min or raise u_max", "u_min")
+                f" lower u_min or raise u_max",
+                "u_min",
+            )
         object.__setattr__(self, "notes", _check_notes(self.notes))
 
     # ---------------------------------------------------------------- construction
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], *,
-                  notes: Mapping[str, str] | None = None) -> ActuatorParameters:
+    def from_dict(cls, data: Mapping[str, Any], *, notes: Mapping[str, str] | None = None) -> ActuatorParameters:
         """Build a parameter set from a mapping whose keys are canonical names or aliases.
 
         Parameters
@@ -570,11 +788,11 @@ class ActuatorParameters:
         kwargs = _resolve_keys(data)
         missing = [f for f, i in FIELD_INFO.items() if i.required and f not in kwargs]
         if missing:
-            spec = ", ".join(f"{f} [{FIELD_INFO[f].unit}] ({FIELD_INFO[f].long_name}, "
-                             f"{FIELD_INFO[f].equation})" for f in missing)
+            spec = ", ".join(
+                f"{f} [{FIELD_INFO[f].unit}] ({FIELD_INFO[f].long_name}, {FIELD_INFO[f].equation})" for f in missing
+            )
             uses = GROUP_USES[FIELD_INFO[missing[0]].group]
-            raise _error(f"missing required parameter(s): {spec}; needed by {uses}; add them in "
-                         f"SI units", missing[0])
+            raise _error(f"missing required parameter(s): {spec}; needed by {uses}; add them in SI units", missing[0])
         return cls(**kwargs, notes=dict(notes or {}))
 
     @classmethod
@@ -610,8 +828,10 @@ class ActuatorParameters:
         try:
             text = p.read_text(encoding="utf-8")
         except FileNotFoundError:
-            raise _error(f"{p}: actuator file not found; give an existing .toml file or a "
-                         f"preset name ({', '.join(n for n, _ in list_presets())})") from None
+            raise _error(
+                f"{p}: actuator file not found; give an existing .toml file or a "
+                f"preset name ({', '.join(n for n, _ in list_presets())})"
+            ) from None
         except (OSError, UnicodeDecodeError) as exc:
             raise _error(f"{p}: cannot read actuator file ({exc})") from None
         return _from_toml_text(text, str(p), default_name=p.stem)
@@ -708,19 +928,18 @@ class ActuatorParameters:
         key = {"ram-fk": "fk", "ram-ja": "ja"}.get(key, key)
         groups = {"fk": FK_FIELDS, "ja": JA_FIELDS, "supply": SUPPLY_FIELDS}
         if key not in groups:
-            raise _error(f"unknown model '{model}'; use 'fk' (RAM-FK), 'ja' (RAM-JA) or "
-                         f"'supply'")
+            raise _error(f"unknown model '{model}'; use 'fk' (RAM-FK), 'ja' (RAM-JA) or 'supply'")
         missing = [f for f in groups[key] if getattr(self, f) is None]
         if missing:
             spec = ", ".join(f"{f} [{FIELD_INFO[f].unit}]" for f in missing)
-            title = {"fk": "the RAM-FK model", "ja": "the RAM-JA model",
-                     "supply": "supply-voltage limits"}[key]
+            title = {"fk": "the RAM-FK model", "ja": "the RAM-JA model", "supply": "supply-voltage limits"}[key]
             others = _presets_with(groups[key])
             tip = f" or use a preset that has them ({', '.join(others)})" if others else ""
             raise _error(
                 f"{missing[0]} is missing: {title} needs {spec}, which actuator '{self.name}' "
                 f"does not define; add them (in the TOML file or as overrides){tip}",
-                missing[0])
+                missing[0],
+            )
         return self
 
     def identity(self) -> dict[str, Any]:
@@ -738,8 +957,7 @@ class ActuatorParameters:
             out["notes"] = dict(self.notes)
         return out
 
-    def describe(self, *, include_unset: bool = False
-                 ) -> list[tuple[str, str, str, float | None, str]]:
+    def describe(self, *, include_unset: bool = False) -> list[tuple[str, str, str, float | None, str]]:
         """Rows ``(field, symbol, long name, value, unit)`` for printing, in canonical order.
 
         Parameters
@@ -763,8 +981,7 @@ def _resolve_keys(data: Mapping[str, Any]) -> dict[str, Any]:
     for key, value in data.items():
         canon = canonical_name(key, allow_text=True)
         if canon in out:
-            raise _error(f"{canon} is given twice (as '{given_as[canon]}' and '{key}'); "
-                         f"keep one", canon)
+            raise _error(f"{canon} is given twice (as '{given_as[canon]}' and '{key}'); keep one", canon)
         out[canon] = value
         given_as[canon] = key
     return out
@@ -787,15 +1004,18 @@ def _from_toml_text(text: str, label: str, *, default_name: str) -> ActuatorPara
     if unknown:
         key = unknown[0]
         hint = _suggest(key, ["actuator", *_EXTRA_TABLES])
-        raise _error(f"{label}: unknown table or key '{key}' at top level{hint} an actuator file "
-                     f"has an [actuator] table and optional [source] and [identification] tables")
+        raise _error(
+            f"{label}: unknown table or key '{key}' at top level{hint} an actuator file "
+            f"has an [actuator] table and optional [source] and [identification] tables"
+        )
     if not isinstance(doc.get("identification", {}), dict):
-        raise _error(f"{label}: 'identification' must be a table ([identification.gap], "
-                     f"[identification.core_fk]), as written by 'softlanding identify'")
+        raise _error(
+            f"{label}: 'identification' must be a table ([identification.gap], "
+            f"[identification.core_fk]), as written by 'softlanding identify'"
+        )
     table = doc.get("actuator")
     if not isinstance(table, dict):
-        raise _error(f"{label}: missing [actuator] table; put the parameters under a line "
-                     f"'[actuator]'")
+        raise _error(f"{label}: missing [actuator] table; put the parameters under a line '[actuator]'")
     source = doc.get("source", {})
     if not isinstance(source, dict):
         raise _error(f"{label}: 'source' must be a table of notes ([source])")
@@ -833,14 +1053,12 @@ def _preset_files() -> dict[str, Any]:
 
 
 def _load_preset_entry(name: str, entry: Any) -> ActuatorParameters:
-    return _from_toml_text(entry.read_text(encoding="utf-8"), f"preset '{name}'",
-                           default_name=name)
+    return _from_toml_text(entry.read_text(encoding="utf-8"), f"preset '{name}'", default_name=name)
 
 
 def list_presets() -> list[tuple[str, str]]:
     """The bundled presets as ``(name, description)`` pairs, sorted by name."""
-    return [(name, _load_preset_entry(name, entry).description)
-            for name, entry in _preset_files().items()]
+    return [(name, _load_preset_entry(name, entry).description) for name, entry in _preset_files().items()]
 
 
 def _presets_with(fields: tuple[str, ...]) -> list[str]:
@@ -874,8 +1092,10 @@ def preset(name: str) -> ActuatorParameters:
     lowered = {n.lower(): n for n in files}
     if key.lower() not in lowered:
         hint = _suggest(key, list(files))
-        raise _error(f"unknown actuator preset '{name}'{hint} available presets are "
-                     f"{', '.join(files)}; or give the path of a .toml file")
+        raise _error(
+            f"unknown actuator preset '{name}'{hint} available presets are "
+            f"{', '.join(files)}; or give the path of a .toml file"
+        )
     real = lowered[key.lower()]
     return _load_preset_entry(real, files[real])
 
@@ -895,14 +1115,14 @@ def load_actuator(name_or_path: str | os.PathLike[str]) -> ActuatorParameters:
     if isinstance(name_or_path, os.PathLike):
         return ActuatorParameters.from_toml(name_or_path)
     if not isinstance(name_or_path, str):
-        raise _error(f"actuator must be a preset name or a .toml path, got "
-                     f"{type(name_or_path).__name__} {name_or_path!r}")
+        raise _error(
+            f"actuator must be a preset name or a .toml path, got {type(name_or_path).__name__} {name_or_path!r}"
+        )
     text = name_or_path.strip()
     key = text[:-5] if text.lower().endswith(".toml") else text
     if key.lower() in {n.lower() for n in _preset_files()} and not Path(text).is_file():
         return preset(key)
-    looks_like_path = (text.lower().endswith(".toml") or "/" in text or os.sep in text
-                       or Path(text).is_file())
+    looks_like_path = text.lower().endswith(".toml") or "/" in text or os.sep in text or Path(text).is_file()
     if looks_like_path:
         return ActuatorParameters.from_toml(text)
     return preset(text)
@@ -923,28 +1143,26 @@ def parse_override(text: str) -> tuple[str, float]:
         not a finite number.
     """
     if not isinstance(text, str):
-        raise _error(f"an override must be a string 'name=value', got "
-                     f"{type(text).__name__} {text!r}")
+        raise _error(f"an override must be a string 'name=value', got {type(text).__name__} {text!r}")
     if "=" not in text:
         raise _error(f"override '{text}' has no '='; write it as name=value, e.g. z_max=1.4e-3")
     key, _, raw = text.partition("=")
     key, raw = key.strip(), raw.strip()
     if not key:
-        raise _error(f"override '{text}' has no parameter name before '='; write it as "
-                     f"name=value, e.g. z_max=1.4e-3")
+        raise _error(f"override '{text}' has no parameter name before '='; write it as name=value, e.g. z_max=1.4e-3")
     canon = canonical_name(key)
     info = FIELD_INFO[canon]
     if not raw:
-        raise _error(f"{canon}: override '{text}' has no value after '='; give a number in "
-                     f"{info.unit}", canon)
+        raise _error(f"{canon}: override '{text}' has no value after '='; give a number in {info.unit}", canon)
     try:
         value = float(raw)
     except ValueError:
-        raise _error(f"{canon}: override value '{raw}' is not a number; give a plain number in "
-                     f"{info.unit}, e.g. {canon}=1.5e-3", canon) from None
+        raise _error(
+            f"{canon}: override value '{raw}' is not a number; give a plain number in {info.unit}, e.g. {canon}=1.5e-3",
+            canon,
+        ) from None
     if not math.isfinite(value):
-        raise _error(f"{canon}: override value '{raw}' is not finite; give a finite number in "
-                     f"{info.unit}", canon)
+        raise _error(f"{canon}: override value '{raw}' is not finite; give a finite number in {info.unit}", canon)
     return canon, value
 
 
@@ -991,8 +1209,7 @@ def actuator_template(name: str = "my-valve", description: str = "") -> str:
         "# Long aliases are accepted instead of the short names (e.g. moving_mass for m_mov).",
         "#",
         "# Which fields each model needs:",
-        "#   every model (RAM-FK, RAM-JA): " + ", ".join(
-            n for n, i in FIELD_INFO.items() if i.required),
+        "#   every model (RAM-FK, RAM-JA): " + ", ".join(n for n, i in FIELD_INFO.items() if i.required),
         "#   RAM-FK (--model fk):          + " + ", ".join(FK_FIELDS),
         "#   RAM-JA (--model ja):          + " + ", ".join(JA_FIELDS),
         "#   supply-range checks:          + " + ", ".join(SUPPLY_FIELDS),
@@ -1010,17 +1227,17 @@ def actuator_template(name: str = "my-valve", description: str = "") -> str:
     for fname, info in FIELD_INFO.items():
         if info.group != group:
             group = info.group
-            lines += ["", f"# ---- {_GROUP_HEADINGS[group]}",
-                      f"# needed by: {GROUP_USES[group]}"]
-        need = "REQUIRED" if info.required else (
-            f"optional, default {_fmt(info.default)}" if info.default is not None else "optional")
+            lines += ["", f"# ---- {_GROUP_HEADINGS[group]}", f"# needed by: {GROUP_USES[group]}"]
+        need = (
+            "REQUIRED"
+            if info.required
+            else (f"optional, default {_fmt(info.default)}" if info.default is not None else "optional")
+        )
         hint = f"; {info.hint}" if info.hint else ""
-        lines.append(f"# {fname} [{info.unit}]: {info.long_name}, symbol {info.symbol}, "
-                     f"{info.equation}; {need}{hint}")
+        lines.append(f"# {fname} [{info.unit}]: {info.long_name}, symbol {info.symbol}, {info.equation}; {need}{hint}")
         example = f" {_fmt(info.default)}" if info.default is not None else ""
         lines.append(f"#{fname} ={example}")
-    lines += ["", "# Free-text notes per field (where a value comes from), e.g. m_mov = \"weighed\".",
-              "[source]", ""]
+    lines += ["", '# Free-text notes per field (where a value comes from), e.g. m_mov = "weighed".', "[source]", ""]
     return "\n".join(lines)
 
 
@@ -1060,8 +1277,7 @@ def _read_table_text(text: str, label: str) -> tuple[dict[str, Any], dict[str, A
         raise _error(f"{label}: invalid TOML ({exc})") from None
     table = doc.get("actuator")
     if not isinstance(table, dict):
-        raise _error(f"{label}: missing [actuator] table; put the parameters under a line "
-                     f"'[actuator]'")
+        raise _error(f"{label}: missing [actuator] table; put the parameters under a line '[actuator]'")
     try:
         data = _resolve_keys(table)
     except ParameterError as exc:
@@ -1079,9 +1295,14 @@ def _read_table_text(text: str, label: str) -> tuple[dict[str, Any], dict[str, A
     return out, dict(ident) if isinstance(ident, dict) else {}
 
 
-def update_actuator_file(path: str | os.PathLike[str], values: Mapping[str, float], *,
-                         base_text: str | None = None, record: tuple[str, Mapping[str, Any]] | None = None,
-                         notes: Mapping[str, str] | None = None) -> Path:
+def update_actuator_file(
+    path: str | os.PathLike[str],
+    values: Mapping[str, float],
+    *,
+    base_text: str | None = None,
+    record: tuple[str, Mapping[str, Any]] | None = None,
+    notes: Mapping[str, str] | None = None,
+) -> Path:
     """Write ``values`` into an actuator file, keeping every other field, table and comment.
 
     The text updated is the existing file at ``path``, or ``base_text`` when ``path`` does not

@@ -55,8 +55,11 @@ N_GP = 10
 
 #: codes of the Preisach density's shape in the compiled vector (``G_SHAPE``)
 SHAPE_LORENTZIAN, SHAPE_GAUSSIAN, SHAPE_COERCIVE_INTERACTION = 0.0, 1.0, 2.0
-DISTRIBUTIONS = {"lorentzian": SHAPE_LORENTZIAN, "gaussian": SHAPE_GAUSSIAN,
-                 "coercive-interaction": SHAPE_COERCIVE_INTERACTION}
+DISTRIBUTIONS = {
+    "lorentzian": SHAPE_LORENTZIAN,
+    "gaussian": SHAPE_GAUSSIAN,
+    "coercive-interaction": SHAPE_COERCIVE_INTERACTION,
+}
 #: composite Gauss-Legendre rule of the coercive-interaction branch integral: 4 nodes per panel,
 #: panels no wider than a quarter of the narrower width, the interaction factor cut at 9 σ_u
 _GL_X1, _GL_X2 = 0.3399810435848563, 0.8611363115940526
@@ -204,9 +207,9 @@ def gp_state(phi, F_c, gp):
 @njit(cache=True, error_model="numpy")
 def gp_susceptibility(He, direction, ref, virgin, gp):
     """Differential susceptibility χ = dM/dH = χ_e / (1 − α_mf χ_e), χ_e = dM/dH_e."""
-    chi_e = branch_susceptibility(He, direction, ref, virgin, gp[G_K], gp[G_HC], gp[G_SIGMA], gp[G_SHAPE],
-                                 gp[G_SIGU]) \
-        + reversible_susceptibility(He, gp[G_MREV], gp[G_HREV])
+    chi_e = branch_susceptibility(
+        He, direction, ref, virgin, gp[G_K], gp[G_HC], gp[G_SIGMA], gp[G_SHAPE], gp[G_SIGU]
+    ) + reversible_susceptibility(He, gp[G_MREV], gp[G_HREV])
     return chi_e / (1.0 - gp[G_ALPHA] * chi_e)
 
 
@@ -270,21 +273,27 @@ class PreisachParameters:
 
     def __post_init__(self):
         if self.distribution not in DISTRIBUTIONS:
-            raise ParameterError(f"Preisach distribution = {self.distribution!r} is not known; use one of "
-                                 f"{', '.join(repr(d) for d in DISTRIBUTIONS)}")
+            raise ParameterError(
+                f"Preisach distribution = {self.distribution!r} is not known; use one of "
+                f"{', '.join(repr(d) for d in DISTRIBUTIONS)}"
+            )
         for f in self.FIELDS:
             v = getattr(self, f)
             if not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(float(v)):
                 raise ParameterError(f"Preisach parameter {f} = {v!r} must be a finite number [{self.UNITS[f]}]")
         su = self.sigma_interaction
-        if su is not None and (not isinstance(su, (int, float, np.floating, np.integer)) or not math.isfinite(float(su))
-                               or su <= 0):
-            raise ParameterError(f"Preisach parameter sigma_interaction = {su!r} A/m must be a positive number "
-                                 "(or None for sigma)")
+        if su is not None and (
+            not isinstance(su, (int, float, np.floating, np.integer)) or not math.isfinite(float(su)) or su <= 0
+        ):
+            raise ParameterError(
+                f"Preisach parameter sigma_interaction = {su!r} A/m must be a positive number (or None for sigma)"
+            )
         if su is not None and self.distribution == "coercive-interaction" and su > 20.0 * self.sigma:
-            raise ParameterError(f"Preisach parameter sigma_interaction = {su!r} A/m is more than 20 times sigma = "
-                                 f"{self.sigma!r} A/m: the branch quadrature cannot resolve the coercive factor; "
-                                 "widen sigma or narrow sigma_interaction")
+            raise ParameterError(
+                f"Preisach parameter sigma_interaction = {su!r} A/m is more than 20 times sigma = "
+                f"{self.sigma!r} A/m: the branch quadrature cannot resolve the coercive factor; "
+                "widen sigma or narrow sigma_interaction"
+            )
         if self.M_s <= 0:
             raise ParameterError(f"Preisach parameter M_s = {self.M_s!r} A/m must be positive")
         if self.H_c < 0:
@@ -301,7 +310,8 @@ class PreisachParameters:
             raise ParameterError(
                 f"Preisach parameter alpha = {self.alpha:g} is too large: alpha times the largest "
                 f"susceptibility ({self.max_susceptibility():.4g}) must stay below 0.95, or the mean-field "
-                "feedback makes dM/dH infinite; lower alpha or widen sigma")
+                "feedback makes dM/dH infinite; lower alpha or widen sigma"
+            )
 
     # ------------------------------------------------------------------ derived
     @property
@@ -336,15 +346,20 @@ class PreisachParameters:
         """Upper bound of χ_e = dM/dH_e (2 K σ times the range of the primitive, π or √(2π), plus the
         reversible slope at 0; for the coercive-interaction density 2 K times 2 ∫_0^∞ f_c)."""
         if self.distribution == "coercive-interaction":
-            return 2.0 * self.amplitude * _coercive_line_mass(self.H_c, self.sigma) + self.M_rev * _TWO_OVER_PI / self.H_rev
+            return (
+                2.0 * self.amplitude * _coercive_line_mass(self.H_c, self.sigma)
+                + self.M_rev * _TWO_OVER_PI / self.H_rev
+            )
         span = math.pi if self.distribution == "lorentzian" else math.sqrt(2.0 * math.pi)
         return 2.0 * self.amplitude * self.sigma * span + self.M_rev * _TWO_OVER_PI / self.H_rev
 
     def pack(self, l_c: float, A_c: float) -> np.ndarray:
         """Vector for the compiled kernels (indices ``G_*``), with the core length and area."""
         if not (l_c and l_c > 0 and A_c and A_c > 0):
-            raise ParameterError(f"RAM-GP needs the core length l_c > 0 [m] and area A_c > 0 [m^2] of the "
-                                 f"actuator (got l_c = {l_c!r}, A_c = {A_c!r})")
+            raise ParameterError(
+                f"RAM-GP needs the core length l_c > 0 [m] and area A_c > 0 [m^2] of the "
+                f"actuator (got l_c = {l_c!r}, A_c = {A_c!r})"
+            )
         out = np.zeros(N_GP)
         out[G_K] = self.amplitude
         out[G_HC] = self.H_c
@@ -378,15 +393,29 @@ class PreisachParameters:
         if self.distribution == "coercive-interaction":
             from scipy.integrate import dblquad
 
-            val, _ = dblquad(lambda b, a: float(self.density(a, b)), beta, alpha, lambda a: beta, lambda a: a,
-                             epsabs=0.0, epsrel=1e-10)
+            val, _ = dblquad(
+                lambda b, a: float(self.density(a, b)),
+                beta,
+                alpha,
+                lambda a: beta,
+                lambda a: a,
+                epsabs=0.0,
+                epsrel=1e-10,
+            )
             return val
         Hc, s, shape = self.H_c, self.sigma, self.shape
         Gb = s * _primitive((beta + Hc) / s, shape)
         # break points at the peaks of f and g so that narrow densities are not stepped over
         peaks = sorted({x for x in (Hc - 3 * s, Hc, Hc + 3 * s, -Hc) if beta < x < alpha}) or None
-        val, _ = quad(lambda a: (s * _primitive((a + Hc) / s, shape) - Gb) * _profile((a - Hc) / s, shape),
-                      beta, alpha, limit=400, epsabs=0.0, epsrel=1e-11, points=peaks)
+        val, _ = quad(
+            lambda a: (s * _primitive((a + Hc) / s, shape) - Gb) * _profile((a - Hc) / s, shape),
+            beta,
+            alpha,
+            limit=400,
+            epsabs=0.0,
+            epsrel=1e-11,
+            points=peaks,
+        )
         return self.amplitude * val
 
     def major_loop(self, H_max: float, n: int = 200) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -422,15 +451,24 @@ def _unit_mass(Hc: float, sigma: float, distribution: str = "lorentzian", sigma_
     s = sigma
     shape = DISTRIBUTIONS[distribution]
     low = _primitive(-np.inf, shape)
-    val, _ = quad(lambda x: (_primitive(x + 2.0 * Hc / s, shape) - low) * _profile(x, shape), -np.inf, np.inf,
-                  limit=400, epsabs=0.0, epsrel=1e-12)
+    val, _ = quad(
+        lambda x: (_primitive(x + 2.0 * Hc / s, shape) - low) * _profile(x, shape),
+        -np.inf,
+        np.inf,
+        limit=400,
+        epsabs=0.0,
+        epsrel=1e-12,
+    )
     return s * s * val
 
 
 #: Names of the module's Preisach parameter sets, built on first use (:func:`_presets`): their
 #: validation evaluates the density (quadrature), which importing the simulator should not pay.
-_PRESET_NAMES = {"VALVE_PREISACH": "synthetic-valve", "VALVE_GAUSSIAN_CORE": "synthetic-valve-gaussian",
-                 "VALVE_COERCIVE_INTERACTION": "synthetic-valve-coercive-interaction"}
+_PRESET_NAMES = {
+    "VALVE_PREISACH": "synthetic-valve",
+    "VALVE_GAUSSIAN_CORE": "synthetic-valve-gaussian",
+    "VALVE_COERCIVE_INTERACTION": "synthetic-valve-coercive-interaction",
+}
 _PRESET_CACHE: dict = {}
 
 
@@ -445,25 +483,41 @@ def _presets() -> dict:
     # ``thesis-table-2.2`` valve), values rounded to four digits. The thesis fitted both models to the same
     # measured core; with no measured core the RAM-JA of Table 2.4b stands in for it (docs/ram-gp.md). An
     # input of the synthetic world.
-    valve = PreisachParameters(M_s=4.985e5, H_c=220.5, sigma=441.8, M_rev=7.179e5, H_rev=1326.0,
-                               alpha=4.456e-4, name="synthetic-valve")
+    valve = PreisachParameters(
+        M_s=4.985e5, H_c=220.5, sigma=441.8, M_rev=7.179e5, H_rev=1326.0, alpha=4.456e-4, name="synthetic-valve"
+    )
 
     # A core that none of the fitted models contains: a Preisach core with a factorized *Gaussian*
     # density, obtained the same way as :data:`VALVE_PREISACH` (``derive_valve_preisach(distribution=
     # "gaussian")``, values rounded to four digits). Records made with it stand in for a measured core in
     # the model comparison (``compare_models(preisach="synthetic-valve-gaussian")``): RAM-GP's
     # Lorentzian refit no longer contains the truth. An input of the synthetic world.
-    gaussian = PreisachParameters(M_s=3.030e5, H_c=33.99, sigma=832.7, M_rev=9.520e5, H_rev=2121.0,
-                                  alpha=1.113e-3, name="synthetic-valve-gaussian", distribution="gaussian")
+    gaussian = PreisachParameters(
+        M_s=3.030e5,
+        H_c=33.99,
+        sigma=832.7,
+        M_rev=9.520e5,
+        H_rev=2121.0,
+        alpha=1.113e-3,
+        name="synthetic-valve-gaussian",
+        distribution="gaussian",
+    )
 
     # RAM-GP with a density whose branch integrals need quadrature: the coercive-interaction density
     # (Lorentzian in h_c = (α − β)/2, Gaussian in h_u = (α + β)/2, σ_u = σ), fitted the same way as
     # :data:`VALVE_PREISACH` (``derive_valve_preisach(distribution="coercive-interaction")``, values
     # rounded to four digits). The thesis' GPM "requires numerical integration in each time step"; this
     # core times that cost (``four_pulse_timing``). An input of the synthetic world.
-    coercive = PreisachParameters(M_s=4.088e5, H_c=193.0, sigma=343.9, M_rev=7.897e5, H_rev=1520.0,
-                                  alpha=5.103e-4, name="synthetic-valve-coercive-interaction",
-                                  distribution="coercive-interaction")
+    coercive = PreisachParameters(
+        M_s=4.088e5,
+        H_c=193.0,
+        sigma=343.9,
+        M_rev=7.897e5,
+        H_rev=1520.0,
+        alpha=5.103e-4,
+        name="synthetic-valve-coercive-interaction",
+        distribution="coercive-interaction",
+    )
     for p in (valve, gaussian, coercive):
         _PRESET_CACHE[p.name] = p
     return _PRESET_CACHE

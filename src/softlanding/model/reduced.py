@@ -76,7 +76,8 @@ def _info(name: str, unit: str, long_name: str, rule: str) -> FieldInfo:
 
 
 _REDUCED_INFO: dict[str, FieldInfo] = {
-    i.name: i for i in (
+    i.name: i
+    for i in (
         _info("R", "Ohm", "coil resistance", "positive"),
         _info("k_eddy_r", "1/Ohm", "reduced eddy-current coefficient", "nonnegative"),
         _info("R_g0_r", "1/H", "reduced gap reluctance offset", "positive"),
@@ -96,8 +97,7 @@ _REDUCED_INFO: dict[str, FieldInfo] = {
 
 def _validate(obj: Any) -> None:
     for f in dataclasses.fields(obj):
-        object.__setattr__(obj, f.name, _coerce(f.name, getattr(obj, f.name),
-                                                _REDUCED_INFO[f.name]))
+        object.__setattr__(obj, f.name, _coerce(f.name, getattr(obj, f.name), _REDUCED_INFO[f.name]))
 
 
 def _positive(name: str, value: Any, unit: str) -> float:
@@ -330,6 +330,7 @@ def reduce_ja(params: ActuatorParameters) -> ReducedJA:
 # State maps (work element-wise on floats and numpy arrays)
 # --------------------------------------------------------------------------------------------
 
+
 def flux_to_linkage(phi: Any, N: float) -> Any:
     """Flux linkage ``lambda = N phi`` [Wb], (2.62)."""
     return N * phi
@@ -345,8 +346,7 @@ def core_magnetization(phi: Any, F_c: Any, A_c: float, l_c: float) -> Any:
     return phi / (MU0 * A_c) - F_c / l_c
 
 
-def core_mmf_to_reduced_magnetization(phi: Any, F_c: Any, N: float, A_c: float,
-                                      l_c: float) -> Any:
+def core_mmf_to_reduced_magnetization(phi: Any, F_c: Any, N: float, A_c: float, l_c: float) -> Any:
     """Reduced magnetization ``M_c# = l_c M / N`` [A], (2.70) with M from (2.54).
 
     Equivalently ``M_c# = (l_c phi / (mu0 A_c) - F_c) / N``.
@@ -354,8 +354,7 @@ def core_mmf_to_reduced_magnetization(phi: Any, F_c: Any, N: float, A_c: float,
     return (l_c * phi / (MU0 * A_c) - F_c) / N
 
 
-def reduced_magnetization_to_core_mmf(lam: Any, M_c_r: Any, N: float, A_c: float,
-                                      l_c: float) -> Any:
+def reduced_magnetization_to_core_mmf(lam: Any, M_c_r: Any, N: float, A_c: float, l_c: float) -> Any:
     """Core magnetomotive force ``F_c = l_c phi/(mu0 A_c) - N M_c#`` [A], inverse of (2.70),
     with ``phi = lambda / N``."""
     return l_c * (lam / N) / (MU0 * A_c) - N * M_c_r
@@ -364,13 +363,16 @@ def reduced_magnetization_to_core_mmf(lam: Any, M_c_r: Any, N: float, A_c: float
 def reduce_state_ja(params: ActuatorParameters, phi: Any, F_c: Any) -> tuple[Any, Any]:
     """Map the RAM-JA state ``(phi, F_c)`` to the reduced state ``(lambda, M_c#)``, (2.70)."""
     params.require("ja")
-    return (flux_to_linkage(phi, params.N),
-            core_mmf_to_reduced_magnetization(phi, F_c, params.N, params.A_c, params.l_c))
+    return (
+        flux_to_linkage(phi, params.N),
+        core_mmf_to_reduced_magnetization(phi, F_c, params.N, params.A_c, params.l_c),
+    )
 
 
 def expand_state_ja(params: ActuatorParameters, lam: Any, M_c_r: Any) -> tuple[Any, Any]:
     """Map the reduced RAM-JA state ``(lambda, M_c#)`` back to ``(phi, F_c)``, (2.70)."""
     params.require("ja")
-    return (linkage_to_flux(lam, params.N),
-            reduced_magnetization_to_core_mmf(lam, M_c_r, params.N, params.A_c, params.l_c))
-
+    return (
+        linkage_to_flux(lam, params.N),
+        reduced_magnetization_to_core_mmf(lam, M_c_r, params.N, params.A_c, params.l_c),
+    )

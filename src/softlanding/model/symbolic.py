@@ -75,7 +75,7 @@ def magnetic_force(dRg, flux):
 
     Written as −(R_g' φ²/2), the form that keeps the generated code of the model as it was.
     """
-    return -(dRg * flux ** 2 / 2)
+    return -(dRg * flux**2 / 2)
 
 
 def passive_force(z, v, k_sp, z_sp, c_f):
@@ -89,12 +89,12 @@ def flux_rate(u, mmf, R, N, k_eddy):
     ``mmf`` is the total magnetomotive force Θ = R_g φ + F_c [A] of (2.12); with N = 1 and the
     reduced parameters it is the flux-linkage rate (2.64).
     """
-    return (N * u - R * mmf) / (N ** 2 + R * k_eddy)
+    return (N * u - R * mmf) / (N**2 + R * k_eddy)
 
 
 def coil_current(u, mmf, R, N, k_eddy):
     """Coil current ι = (N Θ + k_eddy u) / (N² + R k_eddy) [A], (2.15) (reduced: (2.69))."""
-    return (N * mmf + k_eddy * u) / (N ** 2 + R * k_eddy)
+    return (N * mmf + k_eddy * u) / (N**2 + R * k_eddy)
 
 
 def langevin(x, *, coth=None):
@@ -106,7 +106,7 @@ def langevin(x, *, coth=None):
 def langevin_d1(x, *, coth=None):
     """Its derivative L'(x) = 1 − coth²(x) + 1/x², (2.45)."""
     coth = _sympy_function("coth") if coth is None else coth
-    return 1 - coth(x) ** 2 + 1 / x ** 2
+    return 1 - coth(x) ** 2 + 1 / x**2
 
 
 def ja_slope(x, m, direction, m_sat, b, c, kappa, coupling, mu0, *, coth=None):
@@ -117,12 +117,12 @@ def ja_slope(x, m, direction, m_sat, b, c, kappa, coupling, mu0, *, coth=None):
     irreversible slope is δ (M_an − M_irr)/(μ0 κ) without the guard (it applies where that is
     positive). ``mu0`` is passed so that a rank test may use a convenient positive constant.
     """
-    xe = x - mu0 * coupling * m                                 # (2.43) / (2.74a)
+    xe = x - mu0 * coupling * m  # (2.43) / (2.74a)
     s = xe / b
-    m_an = m_sat * langevin(s, coth=coth)                       # (2.44) / (2.74b)
-    dm_an = m_sat / b * langevin_d1(s, coth=coth)               # (2.45) / (2.74c)
-    m_irr = (m - c * m_an) / (1 - c)                            # (2.48) / (2.74d)
-    dm_irr = (m_an - m_irr) / (mu0 * kappa) * direction         # (2.47) / (2.74e)
-    dm_dxe = (1 - c) * dm_irr + c * dm_an                       # (2.50) / (2.74f)
-    dx_dxe = 1 + mu0 * coupling * dm_dxe                        # (2.51) / (2.74g)
-    return dm_dxe / dx_dxe                                      # (2.49) / (2.74h)
+    m_an = m_sat * langevin(s, coth=coth)  # (2.44) / (2.74b)
+    dm_an = m_sat / b * langevin_d1(s, coth=coth)  # (2.45) / (2.74c)
+    m_irr = (m - c * m_an) / (1 - c)  # (2.48) / (2.74d)
+    dm_irr = (m_an - m_irr) / (mu0 * kappa) * direction  # (2.47) / (2.74e)
+    dm_dxe = (1 - c) * dm_irr + c * dm_an  # (2.50) / (2.74f)
+    dx_dxe = 1 + mu0 * coupling * dm_dxe  # (2.51) / (2.74g)
+    return dm_dxe / dx_dxe  # (2.49) / (2.74h)

@@ -27,8 +27,15 @@ def subplots(nrows: int = 1, ncols: int = 1, *, figsize: tuple[float, float] | N
     return fig, fig.subplots(nrows, ncols, **kwargs)
 
 
-def axes_for(nrows: int = 1, ncols: int = 1, *, ax=None, figsize: tuple[float, float] | None = None,
-             squeeze: bool = True, **kwargs):
+def axes_for(
+    nrows: int = 1,
+    ncols: int = 1,
+    *,
+    ax=None,
+    figsize: tuple[float, float] | None = None,
+    squeeze: bool = True,
+    **kwargs,
+):
     """The figure and axes a plot function draws in: a new figure (as :func:`subplots`), or the
     caller's ``ax`` so that figures compose.
 
@@ -49,8 +56,10 @@ def axes_for(nrows: int = 1, ncols: int = 1, *, ax=None, figsize: tuple[float, f
         flat = np.empty(len(np.ravel(np.asarray(ax, dtype=object))), dtype=object)
         flat[:] = list(np.ravel(np.asarray(ax, dtype=object)))
     if flat.size != nrows * ncols or not all(hasattr(a, "figure") and hasattr(a, "plot") for a in flat):
-        raise ParameterError(f"ax: this plot draws {nrows} x {ncols} panel(s); give {nrows * ncols} matplotlib "
-                             f"Axes (got {flat.size} object(s)), or none for a new figure")
+        raise ParameterError(
+            f"ax: this plot draws {nrows} x {ncols} panel(s); give {nrows * ncols} matplotlib "
+            f"Axes (got {flat.size} object(s)), or none for a new figure"
+        )
     grid = flat.reshape(nrows, ncols)
     fig = grid[0, 0].figure
     if squeeze:

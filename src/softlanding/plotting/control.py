@@ -33,7 +33,7 @@ def plot_running_cost(summaries: Mapping[str, Mapping], path=None, title: str = 
             m = np.asarray(s[op]["mean"])
             j = np.arange(1, m.size + 1)
             label = "optuna TPE" if name == "baseline" else (f"R2R-{name.upper()}" if name.isalpha() else name)
-            line, = ax.plot(j, m, label=label)
+            (line,) = ax.plot(j, m, label=label)
             ax.fill_between(j, s[op]["p25"], s[op]["p75"], color=line.get_color(), alpha=0.2)
         ax.set_yscale("log")
         ax.set_xlabel("commutations j")
@@ -44,8 +44,7 @@ def plot_running_cost(summaries: Mapping[str, Mapping], path=None, title: str = 
     return save_figure(fig, path)
 
 
-def plot_grouped_costs(summaries: Mapping[str, Mapping], path=None, title: str = "", group: int = 5,
-                       ax=None) -> Figure:
+def plot_grouped_costs(summaries: Mapping[str, Mapping], path=None, title: str = "", group: int = 5, ax=None) -> Figure:
     """Fig. B.3-style plot: mean and 25-75 % band of the costs ψ pooled over blocks of ``group``
     commutations of all runs, one line per search, making and breaking.
 
@@ -59,7 +58,7 @@ def plot_grouped_costs(summaries: Mapping[str, Mapping], path=None, title: str =
     for ax, op in zip(axes, OPERATIONS):
         for name, s in summaries.items():
             j = np.asarray(s[op]["last"])
-            line, = ax.plot(j, s[op]["mean"], label=f"R2R-{name.upper()}" if name.isalpha() else name)
+            (line,) = ax.plot(j, s[op]["mean"], label=f"R2R-{name.upper()}" if name.isalpha() else name)
             ax.fill_between(j, s[op]["p25"], s[op]["p75"], color=line.get_color(), alpha=0.2)
         ax.set_yscale("log")
         ax.set_xlabel(f"commutations j (blocks of {group})")
@@ -85,8 +84,13 @@ def plot_normalized_costs(improvements: Mapping[str, Mapping], path=None, title:
     for ax, N in zip(axes[0], Ns):
         for name, v in improvements.items():
             if N in v:
-                ax.hist(np.clip(v[N]["normalized"], 0, 1.5), bins=bins, alpha=0.45, density=True,
-                        label=f"R2R-{name.upper()} ({100 * v[N]['improvement']:.0f} %)")
+                ax.hist(
+                    np.clip(v[N]["normalized"], 0, 1.5),
+                    bins=bins,
+                    alpha=0.45,
+                    density=True,
+                    label=f"R2R-{name.upper()} ({100 * v[N]['improvement']:.0f} %)",
+                )
         ax.set_title(f"first {N} commutations")
         ax.set_xlabel("normalized making cost")
         ax.legend(fontsize=7)
@@ -178,8 +182,14 @@ def plot_reference_signals(signals: Mapping[float, Mapping], path=None, ax=None)
     :func:`~softlanding.plotting.base.axes_for`); their figure is returned.
     """
     fig, ax = axes_for(3, 2, figsize=(10, 8), sharex=True, ax=ax)
-    panels = [("z_ref", 1e3, "z_ref [mm]"), ("F_mag_ref", 1.0, "F_mag,ref [N]"), ("v_ref", 1.0, "v_ref [m/s]"),
-              ("B_a", 1.0, "|B_a(x_ref)| [m/(s³ V)]"), ("a_ref", 1.0, "a_ref [m/s²]"), ("u_ref", 1.0, "|u_ref| [V]")]
+    panels = [
+        ("z_ref", 1e3, "z_ref [mm]"),
+        ("F_mag_ref", 1.0, "F_mag,ref [N]"),
+        ("v_ref", 1.0, "v_ref [m/s]"),
+        ("B_a", 1.0, "|B_a(x_ref)| [m/(s³ V)]"),
+        ("a_ref", 1.0, "a_ref [m/s²]"),
+        ("u_ref", 1.0, "|u_ref| [V]"),
+    ]
     for tau, sig in signals.items():
         x = sig["time"] / tau
         for k, (key, scale, label) in enumerate(panels):
@@ -251,8 +261,9 @@ def plot_closed_loop_states(results: Mapping, path=None, title: str | None = Non
         ax[3].step(r.time * 1e3, r.voltage, where="post", color=col, lw=0.5, alpha=0.6)
         hits = [c for c in r.contacts if abs(c.velocity) > 1e-3]
         if hits:
-            ax[1].plot([c.time * 1e3 for c in hits], [c.velocity for c in hits], "x", color=col, ms=6,
-                       label=f"impacts, {lab}")
+            ax[1].plot(
+                [c.time * 1e3 for c in hits], [c.velocity for c in hits], "x", color=col, ms=6, label=f"impacts, {lab}"
+            )
     ax[0].set_ylabel("z [mm]")
     ax[1].set_ylabel("v [m/s]")
     ax[2].set_ylabel("φ [µWb]")
@@ -328,8 +339,15 @@ def plot_sensorless_comparison(study: Mapping, path=None, ax=None) -> Figure:
             m = np.array([r[op]["mean"] for r in rs], dtype=float)
             lo = m - np.array([r[op]["q25"] for r in rs], dtype=float)
             hi = np.array([r[op]["q75"] for r in rs], dtype=float) - m
-            ax.errorbar(f * (1 + 0.03 * j), m, yerr=[np.clip(lo, 0, None), np.clip(hi, 0, None)], marker="o",
-                        capsize=2, color="k" if "exact" in key else f"C{j}", label=key)
+            ax.errorbar(
+                f * (1 + 0.03 * j),
+                m,
+                yerr=[np.clip(lo, 0, None), np.clip(hi, 0, None)],
+                marker="o",
+                capsize=2,
+                color="k" if "exact" in key else f"C{j}",
+                label=key,
+            )
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("sample rate [kHz]")

@@ -15,8 +15,7 @@ if TYPE_CHECKING:
 OPERATIONS = ("making", "breaking")
 
 
-def plot_optimal_trajectories(trajectories: Sequence[Any], path=None,
-                              title: str | None = None, ax=None) -> Figure:
+def plot_optimal_trajectories(trajectories: Sequence[Any], path=None, title: str | None = None, ax=None) -> Figure:
     """Fig. 3.3-style figure: u, ι and h# ((3.44), (3.43)), a_b,sat, v, z against time, one line
     per trajectory (:class:`~softlanding.design.optimal.OptimalTrajectory`); saved to ``path`` if given.
 
@@ -27,7 +26,7 @@ def plot_optimal_trajectories(trajectories: Sequence[Any], path=None,
         lab = f"{tr.method.upper()} {tr.operation}"
         tm = tr.time * 1e3
         axes[0].plot(tm, tr.u, label=lab)
-        ln, = axes[1].plot(tm, tr.i, label=f"{lab} ι (3.44)")
+        (ln,) = axes[1].plot(tm, tr.i, label=f"{lab} ι (3.44)")
         axes[1].plot(tm, tr.h_aux, "--", color=ln.get_color(), lw=0.8, label=f"{lab} h# (3.43)")
         axes[2].plot(tm, tr.bounced_acceleration, label=lab)
         axes[3].plot(tm, tr.v, label=lab)
@@ -76,8 +75,13 @@ def plot_eos_pos(trajectories: Mapping[str, Mapping[str, Any]], path=None, ax=No
     ``ax``: draw in these axes instead of a new figure (see
     :func:`~softlanding.plotting.base.axes_for`); their figure is returned.
     """
-    rows = (("z", 1e3, "z [mm]"), ("v", 1.0, "v [m/s]"), ("phi", 1e6, "φ [µWb]"), ("u", 1.0, "u [V]"),
-            ("i", 1.0, "ι [A]"))
+    rows = (
+        ("z", 1e3, "z [mm]"),
+        ("v", 1.0, "v [m/s]"),
+        ("phi", 1e6, "φ [µWb]"),
+        ("u", 1.0, "u [V]"),
+        ("i", 1.0, "ι [A]"),
+    )
     fig, axes = axes_for(len(rows), 2, figsize=(10, 11), sharex="col", ax=ax)
     for c, op in enumerate(OPERATIONS):
         for method, tr in trajectories[op].items():
@@ -165,11 +169,15 @@ def plot_phase_portraits(portraits: Mapping, path=None, ax=None) -> Figure:
             z = (np.asarray(d[m]["z"]) - mu) * 1e6
             for i, key in ((0, "v"), (1, "a_b_sat")):
                 y = np.asarray(d[m][key])
-                ln, = axes[i, j].plot(z, y, style, label=m.upper())
+                (ln,) = axes[i, j].plot(z, y, style, label=m.upper())
                 if len(z) > 8:  # arrows: direction of motion in time
                     k = len(z) // 2
-                    axes[i, j].annotate("", xy=(z[k + 1], y[k + 1]), xytext=(z[k - 1], y[k - 1]),
-                                        arrowprops={"arrowstyle": "->", "color": ln.get_color()})
+                    axes[i, j].annotate(
+                        "",
+                        xy=(z[k + 1], y[k + 1]),
+                        xytext=(z[k - 1], y[k - 1]),
+                        arrowprops={"arrowstyle": "->", "color": ln.get_color()},
+                    )
         axes[2, j].plot((np.asarray(d["z_density"]) - mu) * 1e6, d["density"], "k-")
         axes[0, j].set_title(f"{op} (μ_z = {mu * 1e3:.3f} mm)")
         axes[0, j].set_ylabel("v [m/s]")

@@ -25,19 +25,33 @@ def plot_estimate(result: Any, path=None, title: str | None = None, ax=None) -> 
     :func:`~softlanding.plotting.base.axes_for`); their figure is returned."""
     t = result.time * 1e3
     fig, ax = axes_for(3, 1, figsize=(9, 8), sharex=True, ax=ax)
-    ax[0].fill_between(t, (result.position - 2 * result.position_std) * 1e3,
-                       (result.position + 2 * result.position_std) * 1e3, color="C0", alpha=0.25, lw=0, label="±2σ")
+    ax[0].fill_between(
+        t,
+        (result.position - 2 * result.position_std) * 1e3,
+        (result.position + 2 * result.position_std) * 1e3,
+        color="C0",
+        alpha=0.25,
+        lw=0,
+        label="±2σ",
+    )
     ax[0].plot(t, result.position * 1e3, "C0", label=result.estimator.upper())
     if result.estimator != "ekf":
         m = result.model
-        ax[0].plot(t, (m.z_min + m.travel * result.filtered_state[:, 0]) * 1e3, "C1--", lw=1,
-                   label="EKF (forward pass)")
+        ax[0].plot(
+            t, (m.z_min + m.travel * result.filtered_state[:, 0]) * 1e3, "C1--", lw=1, label="EKF (forward pass)"
+        )
     if result.reference_position is not None:
         ax[0].plot(t, result.reference_position * 1e3, "k:", lw=1.2, label="true")
     ax[0].set_ylabel("position [mm]")
     ax[0].legend(fontsize=8)
-    ax[1].fill_between(t, result.velocity - 2 * result.velocity_std, result.velocity + 2 * result.velocity_std,
-                       color="C0", alpha=0.25, lw=0)
+    ax[1].fill_between(
+        t,
+        result.velocity - 2 * result.velocity_std,
+        result.velocity + 2 * result.velocity_std,
+        color="C0",
+        alpha=0.25,
+        lw=0,
+    )
     ax[1].plot(t, result.velocity, "C0")
     if result.reference_position is not None:
         vr = np.zeros_like(result.reference_position)
@@ -54,8 +68,7 @@ def plot_estimate(result: Any, path=None, title: str | None = None, ax=None) -> 
     return save_figure(fig, path)
 
 
-def plot_core_fit(fit: Any, model: Any, z_norm, flux_linkage, current, path=None,
-                  time=None, ax=None) -> Figure:
+def plot_core_fit(fit: Any, model: Any, z_norm, flux_linkage, current, path=None, time=None, ax=None) -> Figure:
     """Figure of the core fit (6.40): core current ι − R_g# λ against λ (reference loop and the
     fitted R_c# λ), and the current of the reference against h#(z#_ref, λ_ref, 0) (6.2) with the
     fitted constants; saved at 120 dpi.
@@ -82,8 +95,12 @@ def plot_core_fit(fit: Any, model: Any, z_norm, flux_linkage, current, path=None
     fig, ax = axes_for(1, 2, figsize=(10, 4), ax=ax)
     ax[0].plot(lam * 1e3, (cur - model.gap_reluctance(zs) * lam) * 1e3, ".", ms=2, label="reference (RAM-JA)")
     grid = np.linspace(0.0, float(np.max(np.abs(lam))), 200)
-    ax[0].plot(grid * 1e3, m.core_reluctance(grid) * grid * 1e3, "-",
-               label=f"fit: R_c0# = {fit.R_c0:.3g} 1/H, λ_sat = {fit.lambda_sat:.4g} Wb")
+    ax[0].plot(
+        grid * 1e3,
+        m.core_reluctance(grid) * grid * 1e3,
+        "-",
+        label=f"fit: R_c0# = {fit.R_c0:.3g} 1/H, λ_sat = {fit.lambda_sat:.4g} Wb",
+    )
     ax[0].set_xlabel("flux linkage λ [mWb]")
     ax[0].set_ylabel("ι − R_g#(z#) λ [mA]")
     ax[0].set_title("core term of h# (6.2), (6.40)")
@@ -146,8 +163,12 @@ def plot_estimation_sweep(results: Sequence, path=None, ax=None) -> Figure:
         for o, op in enumerate(OPERATIONS):
             a = ax[qi, o]
             for e in summaries[0]:
-                a.plot(de, [s[e][op][f"mean_nrmse_{qn}"] for s in summaries], "o-", label=e.upper().replace(
-                    "-NO-EI", "\\e_ι").replace("-NO-EF", "\\e_F"))
+                a.plot(
+                    de,
+                    [s[e][op][f"mean_nrmse_{qn}"] for s in summaries],
+                    "o-",
+                    label=e.upper().replace("-NO-EI", "\\e_ι").replace("-NO-EF", "\\e_F"),
+                )
             a.set_xscale("log")
             a.set_yscale("log")
             a.set_title(f"({'abcd'[2 * qi + o]}) {op}: NRMSE of {qn}")

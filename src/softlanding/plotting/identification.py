@@ -12,6 +12,7 @@ from .base import axes_for, save_figure
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
+
 def plot_gap_fit(table: Any, fit: Any, path=None, ax=None) -> Figure:
     """Fig. 2.7: R_g and R_g' of the (FEM-like) table as markers, the fitted (2.30), (2.32) as
     lines (``fit.evaluate`` on 400 positions spanning the table); saved at 120 dpi. ``table`` is a
@@ -24,8 +25,10 @@ def plot_gap_fit(table: Any, fit: Any, path=None, ax=None) -> Figure:
     zz = np.linspace(z.min(), z.max(), 400)
     Rs, dRs = fit.evaluate(zz)
     fig, axes = axes_for(1, 2, figsize=(9, 3.6), ax=ax)
-    for ax, data, model, label, scale in ((axes[0], table.reluctance, Rs, r"$\mathcal{R}_g$ [1/µH]", 1e-6),
-                                          (axes[1], table.derivative, dRs, r"$\mathcal{R}_g'$ [1/(µH mm)]", 1e-9)):
+    for ax, data, model, label, scale in (
+        (axes[0], table.reluctance, Rs, r"$\mathcal{R}_g$ [1/µH]", 1e-6),
+        (axes[1], table.derivative, dRs, r"$\mathcal{R}_g'$ [1/(µH mm)]", 1e-9),
+    ):
         ax.plot(1e3 * z, scale * np.asarray(data), "o", ms=4, mfc="none", label="table (generated geometry)")
         ax.plot(1e3 * zz, scale * model, "-", label="fit (2.30)")
         ax.set_xlabel("z [mm]")
@@ -38,8 +41,9 @@ def plot_gap_fit(table: Any, fit: Any, path=None, ax=None) -> Figure:
     return save_figure(fig, path)
 
 
-def plot_hysteresis_loops(fits: Mapping[str, Any], loops: Mapping[str, Mapping], path=None,
-                          title: str | None = None, ax=None) -> Figure:
+def plot_hysteresis_loops(
+    fits: Mapping[str, Any], loops: Mapping[str, Mapping], path=None, title: str | None = None, ax=None
+) -> Figure:
     """Fig. 2.9-style ι-φ curves, one panel per fitted model: the record (flux estimate against
     current) and the fitted model, with the weighted NRMSE (2.100) of the fit; saved at 130 dpi.
 
@@ -60,12 +64,14 @@ def plot_hysteresis_loops(fits: Mapping[str, Any], loops: Mapping[str, Mapping],
     axes = np.atleast_1d(axes)
     for ax, (m, f) in zip(axes, fits.items()):
         loop = loops[m]
-        ax.plot(loop["record_current"], 1e6 * loop["record_flux"], ".", ms=1, color="0.6",
-                label="record (estimated φ)")
+        ax.plot(loop["record_current"], 1e6 * loop["record_flux"], ".", ms=1, color="0.6", label="record (estimated φ)")
         ax.plot(loop["model_current"], 1e6 * loop["model_flux"], "-", lw=0.8, label=f"RAM-{m.upper()} fit")
         ax.set_xlabel("ι [A]")
-        ax.set_title(f"RAM-{m.upper()}: wNRMSE φ {100 * f.errors['wNRMSE_flux']:.2f} %, ι "
-                     f"{100 * f.errors['wNRMSE_current']:.2f} %", fontsize=8)
+        ax.set_title(
+            f"RAM-{m.upper()}: wNRMSE φ {100 * f.errors['wNRMSE_flux']:.2f} %, ι "
+            f"{100 * f.errors['wNRMSE_current']:.2f} %",
+            fontsize=8,
+        )
         ax.legend(fontsize=7)
     axes[0].set_ylabel("φ [µWb]")
     if title:

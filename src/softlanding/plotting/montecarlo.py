@@ -16,8 +16,9 @@ if TYPE_CHECKING:
 OPERATIONS = ("making", "breaking")
 
 
-def plot_open_loop_histograms(cases: Sequence[Mapping], operation: str = "making", path=None, bins: int = 60,
-                              v_max: float | None = None, ax=None) -> Figure:
+def plot_open_loop_histograms(
+    cases: Sequence[Mapping], operation: str = "making", path=None, bins: int = 60, v_max: float | None = None, ax=None
+) -> Figure:
     """Figs. 3.7/3.8: relative-frequency histograms of v_c,eq (3.68), one panel per case.
 
     Rows are the (input, σ_T) cases, columns the methods (EOS left, POS right), as in the thesis.
@@ -59,8 +60,9 @@ def plot_open_loop_histograms(cases: Sequence[Mapping], operation: str = "making
         vals.append(v[np.isfinite(v)])
     hi = v_max if v_max is not None else 1.02 * max(float(v.max()) if v.size else 1.0 for v in vals)
     edges = np.linspace(0.0, hi, bins + 1)
-    fig, axes = axes_for(len(rows), len(methods), figsize=(4.2 * len(methods), 2.3 * len(rows)),
-                         squeeze=False, sharex=True, ax=ax)
+    fig, axes = axes_for(
+        len(rows), len(methods), figsize=(4.2 * len(methods), 2.3 * len(rows)), squeeze=False, sharex=True, ax=ax
+    )
     for c, v in zip(cases, vals):
         s = c["settings"]
         ax = axes[rows.index((s["input"], s["sigma_temperature"])), methods.index(s["method"])]
@@ -70,14 +72,22 @@ def plot_open_loop_histograms(cases: Sequence[Mapping], operation: str = "making
         b = np.asarray(res[f"{operation}_bounced"])[ok]
         x = np.clip(veq[ok], 0.0, hi)
         w = np.full(x.size, 1.0 / max(veq.size, 1))
-        ax.hist([x[b], x[~b]], bins=edges, weights=[w[b], w[~b]], stacked=True,
-                color=["#1f4e79", "#9dc3e6"], label=["bounce", "no bounce"])
+        ax.hist(
+            [x[b], x[~b]],
+            bins=edges,
+            weights=[w[b], w[~b]],
+            stacked=True,
+            color=["#1f4e79", "#9dc3e6"],
+            label=["bounce", "no bounce"],
+        )
         summ = c["summary"][operation]
         ax.axvline(summ["mean"], color="k", lw=0.8, ls="--")
         inp = "voltage" if s["input"] == "voltage" else "current"
         tlab = f", σ_T = {s['sigma_temperature']:g} °C" if s["input"] == "voltage" else ""
-        ax.set_title(f"{s['method'].upper()}, {inp}{tlab}: mean {summ['mean']:.3f} m/s, "
-                     f"{summ['bounce_fraction']:.0%} bounce", fontsize=8)
+        ax.set_title(
+            f"{s['method'].upper()}, {inp}{tlab}: mean {summ['mean']:.3f} m/s, {summ['bounce_fraction']:.0%} bounce",
+            fontsize=8,
+        )
         ax.grid(True, alpha=0.3)
     for ax in axes[-1]:
         ax.set_xlabel("v_c,eq [m/s]")
@@ -111,8 +121,14 @@ def plot_open_loop_case(study: Mapping, path=None, bins: int = 60, ax=None) -> F
         x = veq[ok]
         w = np.full(x.size, 1.0 / max(veq.size, 1))
         edges = np.linspace(0.0, 1.02 * float(x.max()) if x.size else 1.0, bins + 1)
-        ax.hist([x[b], x[~b]], bins=edges, weights=[w[b], w[~b]], stacked=True, color=["#1f4e79", "#9dc3e6"],
-                label=["bounce", "no bounce"])
+        ax.hist(
+            [x[b], x[~b]],
+            bins=edges,
+            weights=[w[b], w[~b]],
+            stacked=True,
+            color=["#1f4e79", "#9dc3e6"],
+            label=["bounce", "no bounce"],
+        )
         summ = study["summary"][op]
         ax.axvline(summ["mean"], color="k", lw=0.8, ls="--", label=f"mean {summ['mean']:.3f} m/s")
         ax.set_title(f"{op}: {summ['bounce_fraction']:.0%} with bounces", fontsize=9)
@@ -120,7 +136,10 @@ def plot_open_loop_case(study: Mapping, path=None, bins: int = 60, ax=None) -> F
         ax.set_ylabel("relative frequency")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
-    fig.suptitle(f"{str(s.get('method', '')).upper()} open loop, {s.get('input')} input, "
-                 f"σ_T = {s.get('sigma_temperature')} K, {s.get('n_runs')} runs", fontsize=10)
+    fig.suptitle(
+        f"{str(s.get('method', '')).upper()} open loop, {s.get('input')} input, "
+        f"σ_T = {s.get('sigma_temperature')} K, {s.get('n_runs')} runs",
+        fontsize=10,
+    )
     fig.tight_layout()
     return save_figure(fig, path)

@@ -9,8 +9,10 @@ from .base import axes_for, save_figure
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-def plot_simulation(results: Sequence[Any], path=None, title: str | None = None,
-                    labels: Sequence[str] | None = None, ax=None) -> Figure:
+
+def plot_simulation(
+    results: Sequence[Any], path=None, title: str | None = None, labels: Sequence[str] | None = None, ax=None
+) -> Figure:
     """Plot coil voltage, current, flux, position and velocity of one or more simulations.
 
     Parameters
@@ -54,8 +56,13 @@ def plot_simulation(results: Sequence[Any], path=None, title: str | None = None,
         for c in r.contacts:
             axes[3].plot(c.time * 1e3, c.position * 1e3, "kx", ms=7)
             axes[4].plot(c.time * 1e3, c.velocity, "rv" if c.velocity < 0 else "r^", ms=7)
-            axes[4].annotate(f"{c.velocity:+.3f} m/s", (c.time * 1e3, c.velocity), textcoords="offset points",
-                             xytext=(4, 4), fontsize=8)
+            axes[4].annotate(
+                f"{c.velocity:+.3f} m/s",
+                (c.time * 1e3, c.velocity),
+                textcoords="offset points",
+                xytext=(4, 4),
+                fontsize=8,
+            )
     axes[-1].set_xlabel("t [ms]")
     if labels:
         axes[0].legend(loc="best", fontsize=8)

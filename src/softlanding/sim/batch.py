@@ -22,9 +22,28 @@ from .signals import Signal
 from .simulate import as_signal, check_choices, input_code, model_code, pack_parameters
 
 #: Parameters perturbed by :func:`perturbed_parameters` (names and packed indices, in the order of the deviates).
-PERTURBABLE = {name: L.PARAMETER_INDEX[name] for name in (
-    "m_mov", "k_sp", "z_sp", "c_f", "z_min", "z_max", "R", "k_eddy", "R_g0", "dR_g0", "k1", "k2", "R_c0", "phi_sat",
-    "M_sat", "b", "kappa")}
+PERTURBABLE = {
+    name: L.PARAMETER_INDEX[name]
+    for name in (
+        "m_mov",
+        "k_sp",
+        "z_sp",
+        "c_f",
+        "z_min",
+        "z_max",
+        "R",
+        "k_eddy",
+        "R_g0",
+        "dR_g0",
+        "k1",
+        "k2",
+        "R_c0",
+        "phi_sat",
+        "M_sat",
+        "b",
+        "kappa",
+    )
+}
 
 
 class BatchResult(L.BatchOutput):
@@ -55,8 +74,9 @@ class BatchResult(L.BatchOutput):
         return np.sqrt(np.sum(v * v, axis=1))
 
 
-def perturbed_parameters(actuator, n: int, rel_sigma: float = 0.01, seed: int = 0, model: str = "fk",
-                         names=None) -> np.ndarray:
+def perturbed_parameters(
+    actuator, n: int, rel_sigma: float = 0.01, seed: int = 0, model: str = "fk", names=None
+) -> np.ndarray:
     """Parameter matrix (n × N_PARAMS) with each listed parameter multiplied by 1 + rel_sigma·N(0, 1).
 
     Draws come from ``numpy.random.default_rng(seed)`` in a fixed order (one row of ``len(names)``
@@ -76,8 +96,9 @@ def perturbed_parameters(actuator, n: int, rel_sigma: float = 0.01, seed: int = 
             raise ParameterError(f"{nm}: not a perturbable parameter; use one of {', '.join(PERTURBABLE)}")
     rng = np.random.default_rng(seed)
     eps = rng.standard_normal((n, len(names)))
-    return relative(base, names, rel_sigma).rows(eps, draw="row {} of perturbed_parameters",
-                                                 fix=f"lower rel_sigma = {rel_sigma:g}")
+    return relative(base, names, rel_sigma).rows(
+        eps, draw="row {} of perturbed_parameters", fix=f"lower rel_sigma = {rel_sigma:g}"
+    )
 
 
 @njit(cache=True, error_model="numpy")
@@ -100,10 +121,24 @@ def steady_states_fk(P: np.ndarray, hold_current: np.ndarray | float) -> np.ndar
     return Y
 
 
-def run_batch(P: np.ndarray, signal, *, model: str = "fk", input: str = "voltage", operation: str = "making",
-              hold_voltage: float = 50.0, initial_states: np.ndarray | None = None, t_end: float = 20e-3,
-              rtol: float = 1e-8, diode: bool = False, stop_at_rest: bool = True, max_steps: int = 200_000,
-              max_contacts: int = 16, threads: int | None = None, atol=None) -> BatchResult:
+def run_batch(
+    P: np.ndarray,
+    signal,
+    *,
+    model: str = "fk",
+    input: str = "voltage",
+    operation: str = "making",
+    hold_voltage: float = 50.0,
+    initial_states: np.ndarray | None = None,
+    t_end: float = 20e-3,
+    rtol: float = 1e-8,
+    diode: bool = False,
+    stop_at_rest: bool = True,
+    max_steps: int = 200_000,
+    max_contacts: int = 16,
+    threads: int | None = None,
+    atol=None,
+) -> BatchResult:
     """Run one commutation per parameter row in parallel.
 
     Parameters
@@ -142,15 +177,29 @@ def run_batch(P: np.ndarray, signal, *, model: str = "fk", input: str = "voltage
         Y0 = steady_states_fk(P, hold)
     else:
         raise ParameterError(f"operation = {operation!r}: use making or breaking")
-    mech0 = np.where(Y0[:, 0] <= P[:, L.P_ZMIN], L.MECH_LOWER,
-                     np.where(Y0[:, 0] >= P[:, L.P_ZMAX], L.MECH_UPPER, L.MECH_MOTION)).astype(np.int64)
+    mech0 = np.where(
+        Y0[:, 0] <= P[:, L.P_ZMIN], L.MECH_LOWER, np.where(Y0[:, 0] >= P[:, L.P_ZMAX], L.MECH_UPPER, L.MECH_MOTION)
+    ).astype(np.int64)
     if atol is None:
         atol = rtol * np.array([float(np.median(P[:, L.P_ZMAX])), 1.0, 1e-4, 100.0])
     if threads is not None:
         numba.set_num_threads(int(threads))
-    shared = L.kernel_input(model=model_code(model, False), input_kind=input_code(input), p=P[0], times=sig.times,
-                            values=sig.values, interp=sig.interp_code, t_end=float(t_end), y0=Y0[0],
-                            mech0=int(mech0[0]), diode=diode, stop_at_rest=stop_at_rest, rtol=rtol, atol=atol,
-                            max_steps=max_steps, record=False)
+    shared = L.kernel_input(
+        model=model_code(model, False),
+        input_kind=input_code(input),
+        p=P[0],
+        times=sig.times,
+        values=sig.values,
+        interp=sig.interp_code,
+        t_end=float(t_end),
+        y0=Y0[0],
+        mech0=int(mech0[0]),
+        diode=diode,
+        stop_at_rest=stop_at_rest,
+        rtol=rtol,
+        atol=atol,
+        max_steps=max_steps,
+        record=False,
+    )
     out = integrator.integrate_rows(shared, P, Y0, mech0, max_contacts=max_contacts)
     return BatchResult(*out)

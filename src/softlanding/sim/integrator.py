@@ -19,11 +19,30 @@ import numpy as np
 
 from ..errors import ParameterError, SimulationError
 from . import kernel
-from .layout import (INFO_ENERGY, INFO_FINAL_MODE, INFO_FINAL_STATE, INFO_N_CONTACTS, INFO_RHS, INPUT_VOLTAGE,
-                     INTERP_PREVIOUS, MECH_MOTION, MODEL_FK, MODEL_GP, N_ENERGY, N_INFO, N_PARAMS, NX,
-                     BatchOutput, KernelInput, KernelOutput, Status, kernel_input)
+from .layout import (
+    INFO_ENERGY,
+    INFO_FINAL_MODE,
+    INFO_FINAL_STATE,
+    INFO_N_CONTACTS,
+    INFO_RHS,
+    INPUT_VOLTAGE,
+    INTERP_PREVIOUS,
+    MECH_MOTION,
+    MODEL_FK,
+    MODEL_GP,
+    N_ENERGY,
+    N_INFO,
+    N_PARAMS,
+    NX,
+    BatchOutput,
+    KernelInput,
+    KernelOutput,
+    Status,
+    kernel_input,
+)
 
 __all__ = ["SummaryRun", "failure", "integrate", "integrate_rows"]
+
 
 def failure(status: int, inp: KernelInput, t_fail: float = math.nan) -> SimulationError:
     """The error for a run that ended with ``status`` (not OK)."""
@@ -32,7 +51,8 @@ def failure(status: int, inp: KernelInput, t_fail: float = math.nan) -> Simulati
     where = f" (last recorded t = {t_fail:.6g} s)" if math.isfinite(t_fail) else ""
     return SimulationError(
         f"simulation could not meet rtol = {inp.rtol:g}: {st.message}{budget}{where}; loosen rtol/atol, raise "
-        "max_steps, or check the parameters and input for non-physical values")
+        "max_steps, or check the parameters and input for non-physical values"
+    )
 
 
 # ----------------------------------------------------------------------------- entries
@@ -64,16 +84,39 @@ def integrate_rows(inp: KernelInput, P, Y0, mech0, blocked0=None, *, max_contact
     if Y0.shape != (n, NX):
         raise SimulationError(f"initial_states must be an ({n}, {NX}) matrix, not shape {Y0.shape}")
     mech0 = np.ascontiguousarray(np.broadcast_to(mech0, (n,)), dtype=np.int64)
-    blocked0 = np.zeros(n, dtype=np.bool_) if blocked0 is None else np.ascontiguousarray(
-        np.broadcast_to(blocked0, (n,)), dtype=np.bool_)
+    blocked0 = (
+        np.zeros(n, dtype=np.bool_)
+        if blocked0 is None
+        else np.ascontiguousarray(np.broadcast_to(blocked0, (n,)), dtype=np.bool_)
+    )
     if not (np.all(np.isfinite(P)) and np.all(np.isfinite(Y0))):
         raise ParameterError("P, initial_states: every packed parameter and initial state must be finite")
     if int(max_contacts) < 1:
         raise SimulationError(f"max_contacts = {max_contacts!r} must be a positive integer")
-    return BatchOutput(*kernel.integrate_batch(
-        inp.model, inp.input_kind, P, inp.gp, inp.times, inp.values, inp.interp, inp.t_start, inp.t_end, Y0, mech0,
-        blocked0, inp.fixed, inp.diode, inp.stop_at_rest, inp.rtol, inp.atol, inp.h_max, inp.max_steps,
-        int(max_contacts)))
+    return BatchOutput(
+        *kernel.integrate_batch(
+            inp.model,
+            inp.input_kind,
+            P,
+            inp.gp,
+            inp.times,
+            inp.values,
+            inp.interp,
+            inp.t_start,
+            inp.t_end,
+            Y0,
+            mech0,
+            blocked0,
+            inp.fixed,
+            inp.diode,
+            inp.stop_at_rest,
+            inp.rtol,
+            inp.atol,
+            inp.h_max,
+            inp.max_steps,
+            int(max_contacts),
+        )
+    )
 
 
 class SummaryRun:
@@ -94,23 +137,60 @@ class SummaryRun:
         Rows of the contact buffer.
     """
 
-    def __init__(self, *, model: int = MODEL_FK, input_kind: int = INPUT_VOLTAGE, rtol: float, atol,
-                 max_steps: int = 100_000, h_max: float = math.inf, diode: bool = False, fixed: bool = False,
-                 max_contacts: int = 64):
+    def __init__(
+        self,
+        *,
+        model: int = MODEL_FK,
+        input_kind: int = INPUT_VOLTAGE,
+        rtol: float,
+        atol,
+        max_steps: int = 100_000,
+        h_max: float = math.inf,
+        diode: bool = False,
+        fixed: bool = False,
+        max_contacts: int = 64,
+    ):
         if model == MODEL_GP:
             raise SimulationError("model: summary runs take RAM-FK or RAM-JA")
-        probe = kernel_input(model=model, input_kind=input_kind, p=np.ones(N_PARAMS), times=[0.0], values=[0.0],
-                             interp=INTERP_PREVIOUS, t_end=1.0, y0=np.zeros(NX), mech0=MECH_MOTION, rtol=rtol,
-                             atol=atol, h_max=h_max, max_steps=max_steps, diode=diode, fixed=fixed, record=False)
+        probe = kernel_input(
+            model=model,
+            input_kind=input_kind,
+            p=np.ones(N_PARAMS),
+            times=[0.0],
+            values=[0.0],
+            interp=INTERP_PREVIOUS,
+            t_end=1.0,
+            y0=np.zeros(NX),
+            mech0=MECH_MOTION,
+            rtol=rtol,
+            atol=atol,
+            h_max=h_max,
+            max_steps=max_steps,
+            diode=diode,
+            fixed=fixed,
+            record=False,
+        )
         self._kernel = kernel
         self._inp = probe
         self._contact_buffer = np.zeros((int(max_contacts), 4))
         self._info = np.zeros(N_INFO)
         self.status = int(Status.OK)
 
-    def run(self, p: np.ndarray, times: np.ndarray, values: np.ndarray, interp: int, t_end: float, y0: np.ndarray,
-            mech0: int, *, input_kind: int | None = None, diode: bool | None = None, stop_at_rest: bool = False,
-            blocked0: bool = False) -> int:
+    def run(
+        self,
+        p: np.ndarray,
+        times: np.ndarray,
+        values: np.ndarray,
+        interp: int,
+        t_end: float,
+        y0: np.ndarray,
+        mech0: int,
+        *,
+        input_kind: int | None = None,
+        diode: bool | None = None,
+        stop_at_rest: bool = False,
+        blocked0: bool = False,
+    ) -> int:
         """Integrate from t = 0 to ``t_end`` and return the status (a :class:`Status` value; the
         results are in the attributes).
 
@@ -120,9 +200,31 @@ class SummaryRun:
         """
         i = self._inp
         self.status = self._kernel.integrate_summary(
-            i.model, i.input_kind if input_kind is None else input_kind, p, i.gp, times, values, interp, 0.0, t_end,
-            y0, mech0, blocked0, i.fixed, i.diode if diode is None else diode, int(stop_at_rest), i.rtol, i.atol, i.h_max,
-            i.max_steps, i.stack, 0, 1.0, self._contact_buffer, self._info)
+            i.model,
+            i.input_kind if input_kind is None else input_kind,
+            p,
+            i.gp,
+            times,
+            values,
+            interp,
+            0.0,
+            t_end,
+            y0,
+            mech0,
+            blocked0,
+            i.fixed,
+            i.diode if diode is None else diode,
+            int(stop_at_rest),
+            i.rtol,
+            i.atol,
+            i.h_max,
+            i.max_steps,
+            i.stack,
+            0,
+            1.0,
+            self._contact_buffer,
+            self._info,
+        )
         return self.status
 
     @property
@@ -133,12 +235,12 @@ class SummaryRun:
     @property
     def contacts(self) -> np.ndarray:
         """The stored impacts of the last run, rows (time, position, velocity before impact, bounce index)."""
-        return self._contact_buffer[:min(self.n_contacts, self._contact_buffer.shape[0])]
+        return self._contact_buffer[: min(self.n_contacts, self._contact_buffer.shape[0])]
 
     @property
     def final_state(self) -> np.ndarray:
         """(z, v, e1, e2) at the end of the last run (a view into the buffer)."""
-        return self._info[INFO_FINAL_STATE:INFO_FINAL_STATE + NX]
+        return self._info[INFO_FINAL_STATE : INFO_FINAL_STATE + NX]
 
     @property
     def final_mode(self) -> int:
@@ -147,7 +249,7 @@ class SummaryRun:
     @property
     def energy(self) -> np.ndarray:
         """Energy terms of the last run (:data:`ENERGY_NAMES`) [J]."""
-        return self._info[INFO_ENERGY:INFO_ENERGY + N_ENERGY]
+        return self._info[INFO_ENERGY : INFO_ENERGY + N_ENERGY]
 
     @property
     def rhs_evaluations(self) -> int:

@@ -31,12 +31,62 @@ from ..model.preisach import N_GP, gp_core_mmf_rate, gp_state
 from ..model.reluctance import gap_reluctance, gap_reluctance_and_d1_inline
 from ..model.saturation import core_mmf_fk_dphi_inline, core_mmf_fk_inline, flux_from_current_fk
 from .layout import (
-    INPUT_CURRENT, INPUT_VOLTAGE, INTERP_LINEAR_SMOOTH, INTERP_PREVIOUS, MECH_LOWER, MIN_SMOOTH_SEGMENT, MECH_MOTION, MECH_UPPER,
-    MODEL_FK, MODEL_GP, STOP_AT_REST, STOP_SETTLED, MODEL_JA, MODEL_JA_REDUCED, N_ENERGY, N_INFO, N_PARAMS, NX, P_AC, P_ALPHA, P_B, P_C,
-    P_CF, P_DRG0, P_FC, P_GAMMA, P_GAMMA_YIELD, P_K1, P_K2, P_KAPPA, P_KEDDY, P_KSP, P_LC, P_M, P_MSAT, P_N, P_PHISAT,
-    P_R, P_RC0, P_RG0, P_ZMAX, P_ZMIN, P_ZSP, KernelOutput, Status,
-    INFO_ACCEPTED, INFO_DIRECTION, INFO_ENERGY, INFO_FINAL_MODE, INFO_FINAL_STATE, INFO_N_CONTACTS,
-    INFO_N_STACK, INFO_REJECTED, INFO_REVERSALS, INFO_RHS, INFO_WIPE_OUTS,
+    INPUT_CURRENT,
+    INPUT_VOLTAGE,
+    INTERP_LINEAR_SMOOTH,
+    INTERP_PREVIOUS,
+    MECH_LOWER,
+    MIN_SMOOTH_SEGMENT,
+    MECH_MOTION,
+    MECH_UPPER,
+    MODEL_FK,
+    MODEL_GP,
+    STOP_AT_REST,
+    STOP_SETTLED,
+    MODEL_JA,
+    MODEL_JA_REDUCED,
+    N_ENERGY,
+    N_INFO,
+    N_PARAMS,
+    NX,
+    P_AC,
+    P_ALPHA,
+    P_B,
+    P_C,
+    P_CF,
+    P_DRG0,
+    P_FC,
+    P_GAMMA,
+    P_GAMMA_YIELD,
+    P_K1,
+    P_K2,
+    P_KAPPA,
+    P_KEDDY,
+    P_KSP,
+    P_LC,
+    P_M,
+    P_MSAT,
+    P_N,
+    P_PHISAT,
+    P_R,
+    P_RC0,
+    P_RG0,
+    P_ZMAX,
+    P_ZMIN,
+    P_ZSP,
+    KernelOutput,
+    Status,
+    INFO_ACCEPTED,
+    INFO_DIRECTION,
+    INFO_ENERGY,
+    INFO_FINAL_MODE,
+    INFO_FINAL_STATE,
+    INFO_N_CONTACTS,
+    INFO_N_STACK,
+    INFO_REJECTED,
+    INFO_REVERSALS,
+    INFO_RHS,
+    INFO_WIPE_OUTS,
 )
 
 # Fast-math flags that keep IEEE semantics for NaN/inf (the non-finite checks must survive) and
@@ -98,15 +148,17 @@ _E1, _E3, _E4, _E5, _E6, _E7 = (
     1.0 / 40.0,
 )
 # the same tableau as arrays; row 6 of _A is the 5th-order solution (FSAL)
-_A = np.array([
-    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    [_A21, 0.0, 0.0, 0.0, 0.0, 0.0],
-    [_A31, _A32, 0.0, 0.0, 0.0, 0.0],
-    [_A41, _A42, _A43, 0.0, 0.0, 0.0],
-    [_A51, _A52, _A53, _A54, 0.0, 0.0],
-    [_A61, _A62, _A63, _A64, _A65, 0.0],
-    [_B1, 0.0, _B3, _B4, _B5, _B6],
-])
+_A = np.array(
+    [
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [_A21, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [_A31, _A32, 0.0, 0.0, 0.0, 0.0],
+        [_A41, _A42, _A43, 0.0, 0.0, 0.0],
+        [_A51, _A52, _A53, _A54, 0.0, 0.0],
+        [_A61, _A62, _A63, _A64, _A65, 0.0],
+        [_B1, 0.0, _B3, _B4, _B5, _B6],
+    ]
+)
 _CC = np.array([0.0, _C2, _C3, _C4, _C5, 1.0, 1.0])
 _EE = np.array([_E1, 0.0, _E3, _E4, _E5, _E6, _E7])
 # dense output (Shampine), rows = stages 1..7, columns = θ, θ², θ³, θ⁴
@@ -584,8 +636,7 @@ def _pick_modes(model, p, input_kind, fixed, diode, y, u, mech_in, blocked_in, s
 
     Returns (mech, blocked, stuck, n_stack); n_stack = -1 when the RAM-GP stack is full."""
     if model != MODEL_FK:
-        de1, de2, i, vc, Rg, dRg, e1 = _electrical(model, p, input_kind, blocked_in, y[0], y[1], y[2], y[3], u,
-                                                   0.0)
+        de1, de2, i, vc, Rg, dRg, e1 = _electrical(model, p, input_kind, blocked_in, y[0], y[1], y[2], y[3], u, 0.0)
         if de1 * p[P_MAG_DIRECTION] < 0.0:
             if model == MODEL_GP:
                 n_stack = _reverse(p, y, stack, n_stack)
@@ -622,8 +673,34 @@ def _pick_modes(model, p, input_kind, fixed, diode, y, u, mech_in, blocked_in, s
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
-def _locate(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t_old, yold, K, h, u0, slope, t0,
-            gold, gnew, which, ytmp, gtmp, times, values, interp, k, kb):
+def _locate(
+    model,
+    p,
+    input_kind,
+    mech,
+    blocked,
+    stuck,
+    fixed,
+    diode,
+    vsign,
+    t_old,
+    yold,
+    K,
+    h,
+    u0,
+    slope,
+    t0,
+    gold,
+    gnew,
+    which,
+    ytmp,
+    gtmp,
+    times,
+    values,
+    interp,
+    k,
+    kb,
+):
     """Earliest guard root in (t_old, t_old + h]; returns θ ∈ (0, 1] and the guard index (-1: none).
 
     A guard that starts at exactly 0 (just after a reset at a stop) or ends non-negative is
@@ -647,8 +724,23 @@ def _locate(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t_o
                 th = s / nsamp
                 _dense(yold, K, h, th, ytmp)
                 us, dus, tus = _input_in_step(times, values, interp, t_old + th * h, k, kb, u0, slope, t0)
-                _guards(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t_old + th * h, ytmp,
-                        us, dus, tus, gtmp)
+                _guards(
+                    model,
+                    p,
+                    input_kind,
+                    mech,
+                    blocked,
+                    stuck,
+                    fixed,
+                    diode,
+                    vsign,
+                    t_old + th * h,
+                    ytmp,
+                    us,
+                    dus,
+                    tus,
+                    gtmp,
+                )
                 if gtmp[j] < 0.0:
                     b = th
                     gb = gtmp[j]
@@ -667,8 +759,9 @@ def _locate(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t_o
                 c = 0.5 * (a + b)
             _dense(yold, K, h, c, ytmp)
             us, dus, tus = _input_in_step(times, values, interp, t_old + c * h, k, kb, u0, slope, t0)
-            _guards(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t_old + c * h, ytmp,
-                    us, dus, tus, gtmp)
+            _guards(
+                model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t_old + c * h, ytmp, us, dus, tus, gtmp
+            )
             gc = gtmp[j]
             if gc < 0.0:
                 b = c
@@ -689,8 +782,32 @@ def _locate(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t_o
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
-def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y0, mech0, blocked0,
-              fixed, diode, stop_at_rest, rtol, atol, h_max, max_steps, record, cap, stack0, n_stack0, direction0):
+def integrate(
+    model,
+    input_kind,
+    p,
+    gp,
+    times,
+    values,
+    interp,
+    t_start,
+    t_end,
+    y0,
+    mech0,
+    blocked0,
+    fixed,
+    diode,
+    stop_at_rest,
+    rtol,
+    atol,
+    h_max,
+    max_steps,
+    record,
+    cap,
+    stack0,
+    n_stack0,
+    direction0,
+):
     """Integrate the hybrid automaton from ``t_start`` to ``t_end``.
 
     The arguments are those of :class:`softlanding.sim.layout.KernelInput`, in its order (build
@@ -806,16 +923,21 @@ def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y
     k_const = n_knots - 1
     while k_const > 0 and values[k_const - 1] == values[n_knots - 1]:
         k_const -= 1
-    mech, blocked, stuck, n_stack = _pick_modes(model, p, input_kind, fixed, diode, y, u0 + slope * (t - tu0),
-                                                mech, blocked, stuck, stack, n_stack)
+    mech, blocked, stuck, n_stack = _pick_modes(
+        model, p, input_kind, fixed, diode, y, u0 + slope * (t - tu0), mech, blocked, stuck, stack, n_stack
+    )
     if n_stack < 0:
         status = STATUS_STACK_FULL
         n_stack = stack.shape[0]
     if _algebraic(model, p, input_kind):
         Rg = gap_reluctance(y[0], p[P_RG0], p[P_DRG0], p[P_K1], p[P_K2])
         y[2] = flux_from_current_fk(u0 + slope * (t - tu0), p[P_N], Rg, p[P_RC0], p[P_PHISAT])
-    stop_now = stop_at_rest == STOP_SETTLED and k >= k_const and k >= 0 and _settled(
-        model, p, input_kind, fixed, diode, mech, y, u0 + slope * (t - tu0))
+    stop_now = (
+        stop_at_rest == STOP_SETTLED
+        and k >= k_const
+        and k >= 0
+        and _settled(model, p, input_kind, fixed, diode, mech, y, u0 + slope * (t - tu0))
+    )
 
     n_acc = 0
     n_rej = 0
@@ -847,8 +969,9 @@ def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y
                 Y_out[n_out, n] = y[n]
             m_out[n_out] = mech + (3 if blocked else 0)
             uu = u0 + slope * (t - tu0)
-            de1, de2, ii, vc, Rg_, dRg_, e1_ = _electrical(model, p, input_kind, blocked, y[0], y[1], y[2], y[3],
-                                                           uu, slope)
+            de1, de2, ii, vc, Rg_, dRg_, e1_ = _electrical(
+                model, p, input_kind, blocked, y[0], y[1], y[2], y[3], uu, slope
+            )
             i_out[n_out] = ii
             v_out[n_out] = vc
             n_out += 1
@@ -862,8 +985,9 @@ def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y
             u0, slope, tu0 = _input_at(times, values, interp, t, k)
             kb = _next_break(times, interp, k)
             direction_before = p[P_MAG_DIRECTION]
-            mech, blocked, stuck, n_stack = _pick_modes(model, p, input_kind, fixed, diode, y,
-                                                        u0 + slope * (t - tu0), mech, blocked, stuck, stack, n_stack)
+            mech, blocked, stuck, n_stack = _pick_modes(
+                model, p, input_kind, fixed, diode, y, u0 + slope * (t - tu0), mech, blocked, stuck, stack, n_stack
+            )
             if p[P_MAG_DIRECTION] != direction_before:
                 n_rev += 1
             if n_stack < 0:
@@ -875,8 +999,11 @@ def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y
                 y[2] = flux_from_current_fk(u0 + slope * (t - tu0), p[P_N], Rg, p[P_RC0], p[P_PHISAT])
             need_k1 = True
             g_valid = False
-            if stop_at_rest == STOP_SETTLED and k >= k_const and _settled(
-                    model, p, input_kind, fixed, diode, mech, y, u0 + slope * (t - tu0)):
+            if (
+                stop_at_rest == STOP_SETTLED
+                and k >= k_const
+                and _settled(model, p, input_kind, fixed, diode, mech, y, u0 + slope * (t - tu0))
+            ):
                 stop_now = True
             continue  # record the post-knot point
         t_stop = t_end
@@ -969,13 +1096,13 @@ def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y
                 err = 1e10
             if err <= 1.0:
                 n_acc += 1
-                fac = 10.0 if err == 0.0 else min(10.0, 0.9 * err ** -0.2)
+                fac = 10.0 if err == 0.0 else min(10.0, 0.9 * err**-0.2)
                 h_next = min(h * fac, h_max)
                 if hit_stop and h_next < h:
                     h_next = h
                 break
             n_rej += 1
-            h = h * max(0.2, 0.9 * err ** -0.2)
+            h = h * max(0.2, 0.9 * err**-0.2)
         if status != STATUS_OK:
             break
         for n in range(NY):
@@ -1003,8 +1130,34 @@ def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y
         ev_j = -1
         theta = 1.0
         if any_event:
-            theta, ev_j = _locate(model, p, input_kind, mech, blocked, stuck, fixed, diode, vsign, t, y, K, h,
-                                  u0, slope, tu0, g_old, g_new, which, ytmp, gtmp, times, values, interp, k, kb)
+            theta, ev_j = _locate(
+                model,
+                p,
+                input_kind,
+                mech,
+                blocked,
+                stuck,
+                fixed,
+                diode,
+                vsign,
+                t,
+                y,
+                K,
+                h,
+                u0,
+                slope,
+                tu0,
+                g_old,
+                g_new,
+                which,
+                ytmp,
+                gtmp,
+                times,
+                values,
+                interp,
+                k,
+                kb,
+            )
         if ev_j >= 0:
             _dense(y, K, h, theta, ytmp)
             t = t + theta * h
@@ -1069,16 +1222,30 @@ def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y
                     y[1] = 0.0
                     mech = rest_mode
                     bounce_counter = 0
-                    mech, blocked, stuck, n_stack = _pick_modes(model, p, input_kind, fixed, diode, y,
-                                                                u0 + slope * (t - tu0), mech, blocked, stuck, stack,
-                                                                n_stack)
+                    mech, blocked, stuck, n_stack = _pick_modes(
+                        model,
+                        p,
+                        input_kind,
+                        fixed,
+                        diode,
+                        y,
+                        u0 + slope * (t - tu0),
+                        mech,
+                        blocked,
+                        stuck,
+                        stack,
+                        n_stack,
+                    )
                     if n_stack < 0:
                         status = STATUS_STACK_FULL
                         n_stack = stack.shape[0]
                     if stop_at_rest == STOP_AT_REST and mech != MECH_MOTION:
                         stop_now = True
-                    elif stop_at_rest == STOP_SETTLED and k >= k_const and _settled(
-                            model, p, input_kind, fixed, diode, mech, y, u0 + slope * (t - tu0)):
+                    elif (
+                        stop_at_rest == STOP_SETTLED
+                        and k >= k_const
+                        and _settled(model, p, input_kind, fixed, diode, mech, y, u0 + slope * (t - tu0))
+                    ):
                         stop_now = True
                 else:
                     impact_energy += 0.5 * p[P_M] * (v_before * v_before - v_after * v_after)
@@ -1120,14 +1287,51 @@ def integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y
     yf = np.zeros(NX)
     for n in range(NX):
         yf[n] = y[n]
-    return KernelOutput(status, t_out[:n_out], Y_out[:n_out], m_out[:n_out], i_out[:n_out], v_out[:n_out],
-                        contacts[:n_contacts], energy, yf, mech + (3 if blocked else 0), n_acc, n_rej, n_rhs,
-                        stack, n_stack, p[P_MAG_DIRECTION], n_rev, n_wipe)
+    return KernelOutput(
+        status,
+        t_out[:n_out],
+        Y_out[:n_out],
+        m_out[:n_out],
+        i_out[:n_out],
+        v_out[:n_out],
+        contacts[:n_contacts],
+        energy,
+        yf,
+        mech + (3 if blocked else 0),
+        n_acc,
+        n_rej,
+        n_rhs,
+        stack,
+        n_stack,
+        p[P_MAG_DIRECTION],
+        n_rev,
+        n_wipe,
+    )
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath=_FM)
-def integrate_batch(model, input_kind, P, gp, times, values, interp, t_start, t_end, Y0, mech0, blocked0,
-                    fixed, diode, stop_at_rest, rtol, atol, h_max, max_steps, max_contacts):
+def integrate_batch(
+    model,
+    input_kind,
+    P,
+    gp,
+    times,
+    values,
+    interp,
+    t_start,
+    t_end,
+    Y0,
+    mech0,
+    blocked0,
+    fixed,
+    diode,
+    stop_at_rest,
+    rtol,
+    atol,
+    h_max,
+    max_steps,
+    max_contacts,
+):
     """Integrate many parameter sets in parallel (one row of ``P`` and ``Y0`` each), RAM-FK or RAM-JA.
 
     Returns the fields of a :class:`softlanding.sim.layout.BatchOutput` as a plain tuple (see
@@ -1145,9 +1349,32 @@ def integrate_batch(model, input_kind, P, gp, times, values, interp, t_start, t_
         # Private copies: the hot loop passes these arrays to inner functions, and numba's atomic
         # reference counting on arrays shared between threads serializes the threads (measured:
         # 2 threads slower than 1 without the copies).
-        res = integrate(model, input_kind, P[r].copy(), gp.copy(), times.copy(), values.copy(), interp, t_start,
-                        t_end, Y0[r].copy(), mech0[r], blocked0[r], fixed, diode, stop_at_rest, rtol, atol.copy(),
-                        h_max, max_steps, False, 1, np.zeros(0), 0, 1.0)
+        res = integrate(
+            model,
+            input_kind,
+            P[r].copy(),
+            gp.copy(),
+            times.copy(),
+            values.copy(),
+            interp,
+            t_start,
+            t_end,
+            Y0[r].copy(),
+            mech0[r],
+            blocked0[r],
+            fixed,
+            diode,
+            stop_at_rest,
+            rtol,
+            atol.copy(),
+            h_max,
+            max_steps,
+            False,
+            1,
+            np.zeros(0),
+            0,
+            1.0,
+        )
         status[r] = res.status
         cts = res.contacts
         m = cts.shape[0]
@@ -1166,9 +1393,32 @@ def integrate_batch(model, input_kind, P, gp, times, values, interp, t_start, t_
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
-def integrate_unboxed(model, input_kind, p, gp, times, values, interp, t_start, t_end, y0, mech0, blocked0,
-                      fixed, diode, stop_at_rest, rtol, atol, h_max, max_steps, record, cap, stack0, n_stack0,
-                      direction0):
+def integrate_unboxed(
+    model,
+    input_kind,
+    p,
+    gp,
+    times,
+    values,
+    interp,
+    t_start,
+    t_end,
+    y0,
+    mech0,
+    blocked0,
+    fixed,
+    diode,
+    stop_at_rest,
+    rtol,
+    atol,
+    h_max,
+    max_steps,
+    record,
+    cap,
+    stack0,
+    n_stack0,
+    direction0,
+):
     """:func:`integrate` for a caller in Python: the results as a plain tuple, in the order of
     :class:`softlanding.sim.layout.KernelOutput` (which the caller builds from it).
 
@@ -1177,18 +1427,81 @@ def integrate_unboxed(model, input_kind, p, gp, times, values, interp, t_start, 
     check, and the process dies with a segmentation fault (measured: 4 of 6 interrupted Monte Carlo
     studies). A plain tuple is returned without running Python code.
     """
-    r = integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y0, mech0, blocked0,
-                  fixed, diode, stop_at_rest, rtol, atol, h_max, max_steps, record, cap, stack0, n_stack0,
-                  direction0)
-    return (r.status, r.time, r.state, r.mode, r.current, r.voltage, r.contacts, r.energy, r.final_state,
-            r.final_mode, r.accepted_steps, r.rejected_steps, r.rhs_evaluations, r.stack, r.n_stack,
-            r.direction, r.reversals, r.wipe_outs)
+    r = integrate(
+        model,
+        input_kind,
+        p,
+        gp,
+        times,
+        values,
+        interp,
+        t_start,
+        t_end,
+        y0,
+        mech0,
+        blocked0,
+        fixed,
+        diode,
+        stop_at_rest,
+        rtol,
+        atol,
+        h_max,
+        max_steps,
+        record,
+        cap,
+        stack0,
+        n_stack0,
+        direction0,
+    )
+    return (
+        r.status,
+        r.time,
+        r.state,
+        r.mode,
+        r.current,
+        r.voltage,
+        r.contacts,
+        r.energy,
+        r.final_state,
+        r.final_mode,
+        r.accepted_steps,
+        r.rejected_steps,
+        r.rhs_evaluations,
+        r.stack,
+        r.n_stack,
+        r.direction,
+        r.reversals,
+        r.wipe_outs,
+    )
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FM)
-def integrate_summary(model, input_kind, p, gp, times, values, interp, t_start, t_end, y0, mech0, blocked0,
-                      fixed, diode, stop_at_rest, rtol, atol, h_max, max_steps, stack0, n_stack0, direction0,
-                      C_out, info):
+def integrate_summary(
+    model,
+    input_kind,
+    p,
+    gp,
+    times,
+    values,
+    interp,
+    t_start,
+    t_end,
+    y0,
+    mech0,
+    blocked0,
+    fixed,
+    diode,
+    stop_at_rest,
+    rtol,
+    atol,
+    h_max,
+    max_steps,
+    stack0,
+    n_stack0,
+    direction0,
+    C_out,
+    info,
+):
     """Like :func:`integrate` without a trajectory, writing into caller-owned buffers.
 
     Returning numpy arrays from compiled code to Python costs ~1.5 µs each, more than a short
@@ -1197,8 +1510,32 @@ def integrate_summary(model, input_kind, p, gp, times, values, interp, t_start, 
     contacts (all, even beyond m), the step counts and the RAM-GP memory size and direction
     (``layout.INFO_*``).
     """
-    res = integrate(model, input_kind, p, gp, times, values, interp, t_start, t_end, y0, mech0, blocked0,
-                    fixed, diode, stop_at_rest, rtol, atol, h_max, max_steps, False, 1, stack0, n_stack0, direction0)
+    res = integrate(
+        model,
+        input_kind,
+        p,
+        gp,
+        times,
+        values,
+        interp,
+        t_start,
+        t_end,
+        y0,
+        mech0,
+        blocked0,
+        fixed,
+        diode,
+        stop_at_rest,
+        rtol,
+        atol,
+        h_max,
+        max_steps,
+        False,
+        1,
+        stack0,
+        n_stack0,
+        direction0,
+    )
     cts = res.contacts
     m = cts.shape[0]
     for j in range(min(m, C_out.shape[0])):

@@ -41,9 +41,33 @@ P_MSAT, P_B, P_C, P_KAPPA, P_ALPHA, P_LC, P_AC = 17, 18, 19, 20, 21, 22, 23
 P_GAMMA_YIELD = 24
 N_PARAMS = 25
 #: names of the packed entries, in index order (the fields of ActuatorParameters they hold)
-PARAMETER_NAMES = ("m_mov", "k_sp", "z_sp", "c_f", "f_coulomb", "z_min", "z_max", "gamma", "R", "N", "k_eddy",
-                   "R_g0", "dR_g0", "k1", "k2", "R_c0", "phi_sat", "M_sat", "b", "c", "kappa", "alpha", "l_c", "A_c",
-                   "gamma_yield_speed")
+PARAMETER_NAMES = (
+    "m_mov",
+    "k_sp",
+    "z_sp",
+    "c_f",
+    "f_coulomb",
+    "z_min",
+    "z_max",
+    "gamma",
+    "R",
+    "N",
+    "k_eddy",
+    "R_g0",
+    "dR_g0",
+    "k1",
+    "k2",
+    "R_c0",
+    "phi_sat",
+    "M_sat",
+    "b",
+    "c",
+    "kappa",
+    "alpha",
+    "l_c",
+    "A_c",
+    "gamma_yield_speed",
+)
 PARAMETER_INDEX = {name: j for j, name in enumerate(PARAMETER_NAMES)}
 
 # ----------------------------------------------------------------------------- codes
@@ -93,10 +117,10 @@ ENERGY_NAMES = ("terminal", "resistive", "eddy", "damping", "friction", "core_in
 STACK_CAPACITY = 256
 
 #: layout of the ``info`` buffer of :func:`softlanding.sim.kernel.integrate_summary`
-INFO_ENERGY = 0              # energy[0:7]
-INFO_FINAL_STATE = 7         # y_final[7:11]
+INFO_ENERGY = 0  # energy[0:7]
+INFO_FINAL_STATE = 7  # y_final[7:11]
 INFO_FINAL_MODE = 11
-INFO_N_CONTACTS = 13         # all contacts, also those beyond the contact buffer
+INFO_N_CONTACTS = 13  # all contacts, also those beyond the contact buffer
 INFO_ACCEPTED, INFO_REJECTED, INFO_RHS = 14, 15, 16
 INFO_N_STACK, INFO_DIRECTION, INFO_REVERSALS, INFO_WIPE_OUTS = 17, 18, 19, 20
 N_INFO = 21
@@ -120,7 +144,7 @@ class Status(IntEnum):
             Status.MAX_STEPS: "the step budget (max_steps) was exhausted",
             Status.NONFINITE: "the state became non-finite (NaN or inf)",
             Status.STACK_FULL: f"more than {STACK_CAPACITY} nested reversals of the magnetization (the Preisach "
-                               "memory is full; the input oscillates without wiping out)",
+            "memory is full; the input oscillates without wiping out)",
         }[self]
 
 
@@ -150,8 +174,10 @@ class PreisachMemory:
         """(stack of capacity STACK_CAPACITY, number of points, direction) for the integrator."""
         n = len(self.reversals)
         if n > STACK_CAPACITY:
-            raise ParameterError(f"memory holds {n} reversal points, more than the capacity {STACK_CAPACITY}; "
-                                 "start from a memory with fewer nested minor loops")
+            raise ParameterError(
+                f"memory holds {n} reversal points, more than the capacity {STACK_CAPACITY}; "
+                "start from a memory with fewer nested minor loops"
+            )
         s = np.zeros(STACK_CAPACITY)
         s[:n] = self.reversals
         return s, n, 1.0 if self.direction >= 0.0 else -1.0
@@ -217,7 +243,7 @@ class KernelOutput(NamedTuple):
 
     def memory(self) -> PreisachMemory:
         """The RAM-GP hysteresis memory at the end of the run."""
-        return PreisachMemory(tuple(float(x) for x in self.stack[:self.n_stack]), float(self.direction))
+        return PreisachMemory(tuple(float(x) for x in self.stack[: self.n_stack]), float(self.direction))
 
 
 class BatchOutput(NamedTuple):
@@ -241,8 +267,10 @@ class BatchOutput(NamedTuple):
 def _vector(name: str, a, n: int | None = None) -> np.ndarray:
     x = np.ascontiguousarray(a, dtype=float)
     if x.ndim != 1 or (n is not None and x.shape[0] != n) or x.shape[0] == 0:
-        raise SimulationError(f"{name} must be a vector of {n if n is not None else 'one or more'} numbers, "
-                              f"not an array of shape {x.shape}")
+        raise SimulationError(
+            f"{name} must be a vector of {n if n is not None else 'one or more'} numbers, "
+            f"not an array of shape {x.shape}"
+        )
     return x
 
 
@@ -261,11 +289,31 @@ def _increasing(t: np.ndarray) -> bool:
     return bool((t[1:] > t[:-1]).all())
 
 
-def kernel_input(*, model: int, input_kind: int, p, times, values, interp: int, t_end: float, y0, mech0: int,
-                 rtol: float, atol, gp=None, memory: PreisachMemory | None = None, t_start: float = 0.0,
-                 blocked0: bool = False, fixed: bool = False, diode: bool = False, stop_at_rest: int = STOP_NEVER,
-                 h_max: float = math.inf, max_steps: int = 2_000_000, record: bool = True,
-                 cap: int = 4096) -> KernelInput:
+def kernel_input(
+    *,
+    model: int,
+    input_kind: int,
+    p,
+    times,
+    values,
+    interp: int,
+    t_end: float,
+    y0,
+    mech0: int,
+    rtol: float,
+    atol,
+    gp=None,
+    memory: PreisachMemory | None = None,
+    t_start: float = 0.0,
+    blocked0: bool = False,
+    fixed: bool = False,
+    diode: bool = False,
+    stop_at_rest: int = STOP_NEVER,
+    h_max: float = math.inf,
+    max_steps: int = 2_000_000,
+    record: bool = True,
+    cap: int = 4096,
+) -> KernelInput:
     """Validated :class:`KernelInput` (codes, shapes, finiteness, tolerances) with contiguous float arrays.
 
     ``gp`` is the packed Preisach vector (:meth:`~softlanding.model.preisach.PreisachParameters.pack`),
@@ -277,19 +325,23 @@ def kernel_input(*, model: int, input_kind: int, p, times, values, interp: int, 
     if input_kind not in (INPUT_VOLTAGE, INPUT_CURRENT):
         raise SimulationError(f"input_kind {input_kind!r} is not known; use INPUT_VOLTAGE or INPUT_CURRENT")
     if interp not in INTERP_CODES:
-        raise SimulationError(f"interp {interp!r} is not known; use INTERP_PREVIOUS, INTERP_LINEAR or "
-                              "INTERP_LINEAR_SMOOTH")
+        raise SimulationError(
+            f"interp {interp!r} is not known; use INTERP_PREVIOUS, INTERP_LINEAR or INTERP_LINEAR_SMOOTH"
+        )
     if mech0 not in (MECH_LOWER, MECH_MOTION, MECH_UPPER):
         raise SimulationError(f"mech0 = {mech0!r} is not a mechanical mode; use MECH_LOWER, MECH_MOTION or MECH_UPPER")
     p = _vector("p (packed parameters)", p, N_PARAMS)
     if not _finite(p):
-        raise SimulationError(f"p: packed parameter {PARAMETER_NAMES[int(np.flatnonzero(~np.isfinite(p))[0])]} "
-                              "is not finite; check the actuator parameters")
+        raise SimulationError(
+            f"p: packed parameter {PARAMETER_NAMES[int(np.flatnonzero(~np.isfinite(p))[0])]} "
+            "is not finite; check the actuator parameters"
+        )
     times = _vector("times", times)
     values = _vector("values", values, times.shape[0])
     if not (_finite(times) and _finite(values) and _increasing(times)):
-        raise SimulationError("times, values: the input table must be finite with increasing times; build it "
-                              "with softlanding.sim.signals")
+        raise SimulationError(
+            "times, values: the input table must be finite with increasing times; build it with softlanding.sim.signals"
+        )
     y0 = _vector("y0 (initial state)", y0, NX)
     if not _finite(y0):
         raise SimulationError("y0 (initial state) must be 4 finite numbers (z, v, e1, e2)")
@@ -304,8 +356,10 @@ def kernel_input(*, model: int, input_kind: int, p, times, values, interp: int, 
     else:
         atol = _vector("atol", atol, NX).copy()
     if not all(a > 0 and math.isfinite(a) for a in atol.tolist()):
-        raise SimulationError(f"atol = {atol.tolist()} must be {atol.shape[0]} positive numbers (z, v, e1, e2"
-                              f"{', u' if atol.shape[0] > NX else ''})")
+        raise SimulationError(
+            f"atol = {atol.tolist()} must be {atol.shape[0]} positive numbers (z, v, e1, e2"
+            f"{', u' if atol.shape[0] > NX else ''})"
+        )
     if not (h_max > 0):
         raise SimulationError(f"max_step = {h_max!r} s must be positive")
     if stop_at_rest not in (STOP_NEVER, STOP_AT_REST, STOP_SETTLED):
@@ -322,6 +376,29 @@ def kernel_input(*, model: int, input_kind: int, p, times, values, interp: int, 
             raise ParameterError("memory= applies to model = 'gp' only")
         # the RAM-GP arguments, which the other models ignore
         gp, stack, n_stack, direction = np.zeros(N_GP), np.zeros(0), 0, 1.0
-    return KernelInput(int(model), int(input_kind), p, gp, times, values, int(interp), float(t_start), float(t_end),
-                       y0, int(mech0), bool(blocked0), bool(fixed), bool(diode), int(stop_at_rest), float(rtol), atol,
-                       float(h_max), int(max_steps), bool(record), int(cap), stack, int(n_stack), float(direction))
+    return KernelInput(
+        int(model),
+        int(input_kind),
+        p,
+        gp,
+        times,
+        values,
+        int(interp),
+        float(t_start),
+        float(t_end),
+        y0,
+        int(mech0),
+        bool(blocked0),
+        bool(fixed),
+        bool(diode),
+        int(stop_at_rest),
+        float(rtol),
+        atol,
+        float(h_max),
+        int(max_steps),
+        bool(record),
+        int(cap),
+        stack,
+        int(n_stack),
+        float(direction),
+    )

@@ -63,6 +63,7 @@ import numpy as np
 
 from ..errors import ParameterError, SimulationError
 from ..model.parameters import ADDED_FIELDS, ActuatorParameters
+
 # the perturbed parameter vector p of (3.64), in the order in which the normal deviates are drawn
 # (the resistance, (3.67), is drawn after them)
 from .perturbation import PERTURBED_PARAMETERS
@@ -112,9 +113,15 @@ def chunk_ranges(n_runs: int, chunk_size: int) -> list[tuple[int, int]]:
 
 
 # ------------------------------------------------------------------------------- perturbed draws
-def draw_parameters(actuator, rng_seeds: np.ndarray, *, sigma_p: float = SIGMA_P_THESIS,
-                    sigma_temperature: float = 0.0, alpha_R: float = ALPHA_R_COPPER,
-                    model: str = "fk") -> np.ndarray:
+def draw_parameters(
+    actuator,
+    rng_seeds: np.ndarray,
+    *,
+    sigma_p: float = SIGMA_P_THESIS,
+    sigma_temperature: float = 0.0,
+    alpha_R: float = ALPHA_R_COPPER,
+    model: str = "fk",
+) -> np.ndarray:
     """Packed kernel parameters of perturbed actuators, one row per run, (3.64)-(3.67).
 
     Parameters
@@ -162,19 +169,28 @@ def draw_parameters(actuator, rng_seeds: np.ndarray, *, sigma_p: float = SIGMA_P
     if alpha_R * sigma_temperature >= 0.2:
         raise ParameterError(
             f"alpha_R·sigma_temperature = {alpha_R * sigma_temperature:g}: the relative spread of R must stay "
-            "below 0.2 (a normal draw could make R negative); lower sigma_temperature")
+            "below 0.2 (a normal draw could make R negative); lower sigma_temperature"
+        )
     seeds = np.asarray(rng_seeds)
     if seeds.ndim != 2 or seeds.shape[1] != 4:
         raise ParameterError("rng_seeds must be an (n, 4) array of state words from run_seeds")
-    perturbation = unit_to_unit(pack_parameters(actuator, model), actuator.z_max - actuator.z_min, sigma_p=sigma_p,
-                                sigma_temperature=sigma_temperature, alpha_R=alpha_R, core_perturbed=model == "fk")
+    perturbation = unit_to_unit(
+        pack_parameters(actuator, model),
+        actuator.z_max - actuator.z_min,
+        sigma_p=sigma_p,
+        sigma_temperature=sigma_temperature,
+        alpha_R=alpha_R,
+        core_perturbed=model == "fk",
+    )
     n = seeds.shape[0]
     eps = np.empty((n, len(PERTURBED_PARAMETERS) + 1))
     for i in range(n):
         eps[i] = np.random.default_rng(seeds[i]).standard_normal(len(PERTURBED_PARAMETERS) + 1)
-    return perturbation.rows(eps, draw="draw {} of this chunk",
-                             fix=f"with sigma_p = {sigma_p:g}, sigma_temperature = {sigma_temperature:g} K, use "
-                                 "smaller standard deviations")
+    return perturbation.rows(
+        eps,
+        draw="draw {} of this chunk",
+        fix=f"with sigma_p = {sigma_p:g}, sigma_temperature = {sigma_temperature:g} K, use smaller standard deviations",
+    )
 
 
 # ---------------------------------------------------------------------------------- fingerprint
@@ -306,12 +322,18 @@ class StudyStore:
             with self.db:
                 self.db.execute(f"PRAGMA application_id={STORE_APPLICATION_ID}")
                 self.db.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
-                self.db.execute("CREATE TABLE IF NOT EXISTS chunks (start INTEGER PRIMARY KEY, stop INTEGER NOT NULL, "
-                                "wall_time REAL NOT NULL, created REAL NOT NULL)")
-                self.db.execute("CREATE TABLE IF NOT EXISTS arrays (start INTEGER NOT NULL, name TEXT NOT NULL, "
-                                "data BLOB NOT NULL, PRIMARY KEY (start, name))")
+                self.db.execute(
+                    "CREATE TABLE IF NOT EXISTS chunks (start INTEGER PRIMARY KEY, stop INTEGER NOT NULL, "
+                    "wall_time REAL NOT NULL, created REAL NOT NULL)"
+                )
+                self.db.execute(
+                    "CREATE TABLE IF NOT EXISTS arrays (start INTEGER NOT NULL, name TEXT NOT NULL, "
+                    "data BLOB NOT NULL, PRIMARY KEY (start, name))"
+                )
         except sqlite3.DatabaseError as exc:
-            raise ParameterError(f"store = {str(self.path)!r} is not a study file ({exc}); give another --store") from None
+            raise ParameterError(
+                f"store = {str(self.path)!r} is not a study file ({exc}); give another --store"
+            ) from None
 
     def _identify(self) -> bool:
         """Refuse an existing file that is not a store (read-only look); True for a store without id."""
@@ -326,14 +348,21 @@ class StudyStore:
                 return False
             tag = app.to_bytes(4, "big", signed=app < 0).decode("latin-1") if app else ""
             if tag.startswith("SL") and tag.isprintable():  # the toolkit's other files, e.g. "SLR2" R2R sessions
-                raise ParameterError(f"{where} is another softlanding file (application id {tag!r}, e.g. an R2R "
-                                     "session), not a Monte Carlo store; it was not changed; give another --store")
+                raise ParameterError(
+                    f"{where} is another softlanding file (application id {tag!r}, e.g. an R2R "
+                    "session), not a Monte Carlo store; it was not changed; give another --store"
+                )
             tables = {r[0] for r in ro.execute("SELECT name FROM sqlite_master WHERE type='table'")}
-            if app == 0 and tables == _STORE_TABLES and \
-                    ro.execute("SELECT 1 FROM meta WHERE key='fingerprint'").fetchone() is not None:
+            if (
+                app == 0
+                and tables == _STORE_TABLES
+                and ro.execute("SELECT 1 FROM meta WHERE key='fingerprint'").fetchone() is not None
+            ):
                 return True
-            raise ParameterError(f"{where} is an SQLite file of another application (tables: "
-                                 f"{', '.join(sorted(tables)) or 'none'}); it was not changed; give another --store")
+            raise ParameterError(
+                f"{where} is an SQLite file of another application (tables: "
+                f"{', '.join(sorted(tables)) or 'none'}); it was not changed; give another --store"
+            )
         finally:
             ro.close()
 
@@ -355,10 +384,14 @@ class StudyStore:
         """Store one chunk in a single transaction (all of it or nothing)."""
         with self.db:
             self.db.execute("DELETE FROM arrays WHERE start = ?", (start,))
-            self.db.execute("INSERT OR REPLACE INTO chunks (start, stop, wall_time, created) VALUES (?, ?, ?, ?)",
-                            (start, stop, float(wall_time), time.time()))
-            self.db.executemany("INSERT INTO arrays (start, name, data) VALUES (?, ?, ?)",
-                                [(start, k, sqlite3.Binary(_encode(np.asarray(v)))) for k, v in arrays.items()])
+            self.db.execute(
+                "INSERT OR REPLACE INTO chunks (start, stop, wall_time, created) VALUES (?, ?, ?, ?)",
+                (start, stop, float(wall_time), time.time()),
+            )
+            self.db.executemany(
+                "INSERT INTO arrays (start, name, data) VALUES (?, ?, ?)",
+                [(start, k, sqlite3.Binary(_encode(np.asarray(v)))) for k, v in arrays.items()],
+            )
 
     def read_chunk(self, start: int) -> dict[str, np.ndarray]:
         out = {}
@@ -366,8 +399,10 @@ class StudyStore:
             try:
                 out[k] = _decode(b)
             except (ValueError, TypeError, EOFError, OSError) as exc:
-                raise ParameterError(f"store = {str(self.path)!r}: array {k!r} of the chunk from run {start} is "
-                                     f"damaged ({str(exc)[:80]}); rerun the study into a new --store") from None
+                raise ParameterError(
+                    f"store = {str(self.path)!r}: array {k!r} of the chunk from run {start} is "
+                    f"damaged ({str(exc)[:80]}); rerun the study into a new --store"
+                ) from None
         return out
 
     def chunk_wall_time(self) -> float:
@@ -474,13 +509,23 @@ def load_study(path: str | os.PathLike, *, allow_partial: bool = False) -> Study
             raise ParameterError(
                 f"store = {str(path)!r} is incomplete: {len(have)} of {len(needed)} chunks finished; rerun the "
                 "same study command to resume it, or read the finished chunks (montecarlo show --partial; "
-                "load_study(allow_partial=True))")
+                "load_study(allow_partial=True))"
+            )
         parts = [st.read_chunk(s) for s, _ in have]
         idx = np.concatenate([np.arange(s, e) for s, e in have]) if have else np.zeros(0, dtype=np.int64)
-        return StudyResult(arrays=_concat(parts), n_runs=n_runs, seed=int(meta["seed"]), chunk_size=cs,
-                           params=meta.get("params", {}), run_index=idx, compute_time=st.chunk_wall_time(),
-                           chunks_loaded=len(have), executor="store", complete=len(have) == len(needed),
-                           store=str(path))
+        return StudyResult(
+            arrays=_concat(parts),
+            n_runs=n_runs,
+            seed=int(meta["seed"]),
+            chunk_size=cs,
+            params=meta.get("params", {}),
+            run_index=idx,
+            compute_time=st.chunk_wall_time(),
+            chunks_loaded=len(have),
+            executor="store",
+            complete=len(have) == len(needed),
+            store=str(path),
+        )
     finally:
         st.close()
 
@@ -529,12 +574,16 @@ def _check_output(task, out, start: int, stop: int, keys) -> dict[str, np.ndarra
         if a.dtype == object:
             raise SimulationError(f"task {name}: array {k!r} has dtype object; return numeric or boolean arrays")
         if a.ndim == 0 or a.shape[0] != stop - start:
-            raise SimulationError(f"task {name}: array {k!r} has shape {a.shape}; its first axis must have one "
-                                  f"row per run of the chunk ({stop - start})")
+            raise SimulationError(
+                f"task {name}: array {k!r} has shape {a.shape}; its first axis must have one "
+                f"row per run of the chunk ({stop - start})"
+            )
         arrays[str(k)] = a
     if keys is not None and set(arrays) != set(keys):
-        raise SimulationError(f"task {name}: chunk {start}-{stop} returned arrays {sorted(arrays)}, others returned "
-                              f"{sorted(keys)}; every chunk must return the same arrays")
+        raise SimulationError(
+            f"task {name}: chunk {start}-{stop} returned arrays {sorted(arrays)}, others returned "
+            f"{sorted(keys)}; every chunk must return the same arrays"
+        )
     return arrays
 
 
@@ -546,11 +595,23 @@ def _process_pool(n: int):
     return cf.ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"))
 
 
-def run_study(task: Callable, n_runs: int, seed: int, *, chunk_size: int = 2000, params: Mapping | None = None,
-              workers: int | None = None, scheduler: str | None = None, client=None, local: str = "inline",
-              local_workers: int | None = None, numba_threads: int | None = None,
-              store: str | os.PathLike | None = None, progress: Callable[[int, int], None] | bool | None = None,
-              description: Mapping | None = None) -> StudyResult:
+def run_study(
+    task: Callable,
+    n_runs: int,
+    seed: int,
+    *,
+    chunk_size: int = 2000,
+    params: Mapping | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    client=None,
+    local: str = "inline",
+    local_workers: int | None = None,
+    numba_threads: int | None = None,
+    store: str | os.PathLike | None = None,
+    progress: Callable[[int, int], None] | bool | None = None,
+    description: Mapping | None = None,
+) -> StudyResult:
     """Run ``n_runs`` independent seeded runs of ``task`` in chunks, locally or on dask.distributed.
 
     Parameters
@@ -606,18 +667,23 @@ def run_study(task: Callable, n_runs: int, seed: int, *, chunk_size: int = 2000,
         raise ParameterError(f"chunk_size = {chunk_size!r}: give a positive integer")
     n_runs, chunk_size, seed = int(n_runs), int(chunk_size), _check_seed(seed)
     if not callable(task):
-        raise ParameterError(f"task = {task!r} is not callable; give a top-level function task(indices, seeds, **params)")
+        raise ParameterError(
+            f"task = {task!r} is not callable; give a top-level function task(indices, seeds, **params)"
+        )
     if getattr(task, "__name__", "") == "<lambda>" or "<locals>" in getattr(task, "__qualname__", ""):
-        raise ParameterError(f"task {_task_name(task)} is not a top-level function; define it at module level so "
-                             "worker processes can import it")
+        raise ParameterError(
+            f"task {_task_name(task)} is not a top-level function; define it at module level so "
+            "worker processes can import it"
+        )
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1):
         raise ParameterError(f"workers = {workers!r}: give a positive number of dask workers")
     if workers is not None and scheduler is not None:
         raise ParameterError("give either workers (a local dask cluster) or scheduler (an address), not both")
     if local not in ("inline", "processes"):
         raise ParameterError(f"local = {local!r}: use 'inline' or 'processes'")
-    if local_workers is not None and (isinstance(local_workers, bool) or not isinstance(local_workers, (int, np.integer))
-                                      or local_workers < 1):
+    if local_workers is not None and (
+        isinstance(local_workers, bool) or not isinstance(local_workers, (int, np.integer)) or local_workers < 1
+    ):
         raise ParameterError(f"local_workers = {local_workers!r}: give a positive number of processes")
     if numba_threads is not None and (not isinstance(numba_threads, (int, np.integer)) or numba_threads < 1):
         raise ParameterError(f"numba_threads = {numba_threads!r}: give a positive integer")
@@ -634,10 +700,19 @@ def run_study(task: Callable, n_runs: int, seed: int, *, chunk_size: int = 2000,
             meta = st.meta()
             desc = dict(description) if description is not None else _describe(params)
             if meta and meta.get("fingerprint") != fp:
-                raise ParameterError(f"store = {str(st.path)!r} holds another study ({_differences(meta, task, seed, chunk_size, desc)}); "
-                                     "use the options it was run with, or give another --store")
-            st.set_meta(fingerprint=fp, task=_task_name(task), seed=seed, chunk_size=chunk_size, n_runs=n_runs,
-                        params=desc, schema=SCHEMA_VERSION)
+                raise ParameterError(
+                    f"store = {str(st.path)!r} holds another study ({_differences(meta, task, seed, chunk_size, desc)}); "
+                    "use the options it was run with, or give another --store"
+                )
+            st.set_meta(
+                fingerprint=fp,
+                task=_task_name(task),
+                seed=seed,
+                chunk_size=chunk_size,
+                n_runs=n_runs,
+                params=desc,
+                schema=SCHEMA_VERSION,
+            )
             done = st.finished()
             for s, e in needed:
                 if done.get(s) == e:
@@ -665,8 +740,17 @@ def run_study(task: Callable, n_runs: int, seed: int, *, chunk_size: int = 2000,
 
         if todo and (client is not None or workers is not None or scheduler is not None):
             executor = "dask"
-            _run_dask(task, todo, seed, params, accept, client=client, workers=workers, scheduler=scheduler,
-                      numba_threads=1 if numba_threads is None else numba_threads)
+            _run_dask(
+                task,
+                todo,
+                seed,
+                params,
+                accept,
+                client=client,
+                workers=workers,
+                scheduler=scheduler,
+                numba_threads=1 if numba_threads is None else numba_threads,
+            )
         elif todo and local == "processes":
             executor = "processes"
             n_proc = local_workers or os.cpu_count() or 1
@@ -691,17 +775,28 @@ def run_study(task: Callable, n_runs: int, seed: int, *, chunk_size: int = 2000,
                 except Exception as exc:
                     if _caused_by_interrupt(exc):
                         raise KeyboardInterrupt from None
-                    raise SimulationError(f"task {_task_name(task)} failed on runs {s}-{e - 1}: "
-                                          f"{type(exc).__name__}: {exc}") from exc
+                    raise SimulationError(
+                        f"task {_task_name(task)} failed on runs {s}-{e - 1}: {type(exc).__name__}: {exc}"
+                    ) from exc
                 accept(*out)
         order = [s for s, _ in needed]
         computed_runs = sum(e - s for s, e in todo)
-        res = StudyResult(arrays=_concat([results[s] for s in order]), n_runs=n_runs, seed=seed,
-                          chunk_size=chunk_size, params=_describe(params) if description is None else dict(description),
-                          run_index=np.arange(n_runs), wall_time=time.perf_counter() - t_start,
-                          compute_time=st.chunk_wall_time() if st is not None else float("nan"),
-                          chunks_computed=len(todo), chunks_loaded=loaded, executor=executor if todo else "store",
-                          complete=True, store=None if st is None else str(st.path), computed_runs=computed_runs)
+        res = StudyResult(
+            arrays=_concat([results[s] for s in order]),
+            n_runs=n_runs,
+            seed=seed,
+            chunk_size=chunk_size,
+            params=_describe(params) if description is None else dict(description),
+            run_index=np.arange(n_runs),
+            wall_time=time.perf_counter() - t_start,
+            compute_time=st.chunk_wall_time() if st is not None else float("nan"),
+            chunks_computed=len(todo),
+            chunks_loaded=loaded,
+            executor=executor if todo else "store",
+            complete=True,
+            store=None if st is None else str(st.path),
+            computed_runs=computed_runs,
+        )
         return res
     finally:
         if st is not None:
@@ -730,15 +825,19 @@ def _result_or_raise(task, fut):
     except (ParameterError, SimulationError):
         raise
     except Exception as exc:
-        raise SimulationError(f"task {_task_name(task)} failed in a worker process: {type(exc).__name__}: {exc}") from exc
+        raise SimulationError(
+            f"task {_task_name(task)} failed in a worker process: {type(exc).__name__}: {exc}"
+        ) from exc
 
 
 def _run_dask(task, todo, seed, params, accept, *, client, workers, scheduler, numba_threads):
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
-        raise ParameterError("dask.distributed is not installed; pip install 'softlanding[distributed]' or run "
-                             "without --workers/--scheduler") from None
+        raise ParameterError(
+            "dask.distributed is not installed; pip install 'softlanding[distributed]' or run "
+            "without --workers/--scheduler"
+        ) from None
     own_cluster = own_client = None
     try:
         if client is None:
@@ -746,18 +845,24 @@ def _run_dask(task, todo, seed, params, accept, *, client, workers, scheduler, n
                 try:
                     own_client = client = Client(scheduler, timeout="5s")
                 except Exception as exc:  # OSError, TimeoutError, ValueError on a malformed address
-                    raise ParameterError(f"scheduler = {scheduler!r}: could not connect ({type(exc).__name__}: {exc}); "
-                                         "start one with `dask scheduler` and workers with `dask worker ADDRESS`, "
-                                         "or use --workers N for a local cluster") from None
+                    raise ParameterError(
+                        f"scheduler = {scheduler!r}: could not connect ({type(exc).__name__}: {exc}); "
+                        "start one with `dask scheduler` and workers with `dask worker ADDRESS`, "
+                        "or use --workers N for a local cluster"
+                    ) from None
             else:
-                own_cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
-                                           dashboard_address=None, silence_logs=40)
+                own_cluster = LocalCluster(
+                    n_workers=int(workers),
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    silence_logs=40,
+                )
                 own_client = client = Client(own_cluster)
         # one future for the whole parameter dict (scattering the dict itself would use its keys,
         # "actuator", ..., as data keys shared by successive studies on the same client)
         p_fut = client.scatter([params], broadcast=True, hash=False)[0] if params else {}
-        futs = [client.submit(_execute_chunk_dask, task, s, e, seed, numba_threads, p_fut, pure=False)
-                for s, e in todo]
+        futs = [client.submit(_execute_chunk_dask, task, s, e, seed, numba_threads, p_fut, pure=False) for s, e in todo]
         try:
             for f in as_completed(futs):
                 try:
@@ -765,8 +870,9 @@ def _run_dask(task, todo, seed, params, accept, *, client, workers, scheduler, n
                 except (ParameterError, SimulationError):
                     raise
                 except Exception as exc:
-                    raise SimulationError(f"task {_task_name(task)} failed on a dask worker: "
-                                          f"{type(exc).__name__}: {exc}") from exc
+                    raise SimulationError(
+                        f"task {_task_name(task)} failed on a dask worker: {type(exc).__name__}: {exc}"
+                    ) from exc
                 accept(*out)
         except BaseException:
             client.cancel(futs)
@@ -785,8 +891,11 @@ def _execute_chunk_dask(task, start, stop, seed, numba_threads, params):
 def _differences(meta: Mapping, task, seed: int, chunk_size: int, desc: Mapping) -> str:
     """What differs between a stored study and the requested one, named option by option."""
     out = []
-    for name, stored, asked in (("task", meta.get("task"), _task_name(task)), ("seed", meta.get("seed"), seed),
-                                ("chunk size", meta.get("chunk_size"), chunk_size)):
+    for name, stored, asked in (
+        ("task", meta.get("task"), _task_name(task)),
+        ("seed", meta.get("seed"), seed),
+        ("chunk size", meta.get("chunk_size"), chunk_size),
+    ):
         if stored != asked:
             out.append(f"{name} {stored!r} stored, {asked!r} asked")
     old = meta.get("params") or {}
@@ -799,6 +908,7 @@ def _differences(meta: Mapping, task, seed: int, chunk_size: int, desc: Mapping)
 
 def _describe(params: Mapping) -> dict:
     """JSON-friendly summary of task parameters for the store's metadata."""
+
     def one(v):
         if v is None or isinstance(v, (bool, int, str)):
             return v
@@ -814,6 +924,7 @@ def _describe(params: Mapping) -> dict:
             return [one(x) for x in v]
         name = getattr(v, "name", None)
         return f"{type(v).__name__}({name})" if isinstance(name, str) else type(v).__name__
+
     return {str(k): one(v) for k, v in params.items()}
 
 
@@ -855,9 +966,9 @@ def compress_signal(signal, tolerance: float):
         i, j = stack.pop()
         if j <= i + 1:
             continue
-        tt = t[i + 1:j]
+        tt = t[i + 1 : j]
         line = v[i] + (v[j] - v[i]) * ((tt - t[i]) / (t[j] - t[i]))
-        err = np.abs(v[i + 1:j] - line)
+        err = np.abs(v[i + 1 : j] - line)
         k = int(np.argmax(err))
         if err[k] > tol:
             m = i + 1 + k
@@ -904,14 +1015,33 @@ class Commutation:
         if not (math.isfinite(t_end) and t_end > 0):
             raise ParameterError(f"t_end = {t_end!r} s: give a positive duration")
         s = as_signal(signal, t_end)
-        return cls(operation, np.asarray(s.times, float), np.asarray(s.values, float), s.interpolation,
-                   float(t_end), float(hold))
+        return cls(
+            operation,
+            np.asarray(s.times, float),
+            np.asarray(s.values, float),
+            s.interpolation,
+            float(t_end),
+            float(hold),
+        )
 
 
-def commutation_task(indices, rng_seeds, *, actuator, commutations: Sequence[Commutation], input: str = "voltage",
-                     diode: bool = True, sigma_p: float = SIGMA_P_THESIS, sigma_temperature: float = 0.0,
-                     alpha_R: float = ALPHA_R_COPPER, rtol: float = 1e-7, max_contacts: int = 512,
-                     stored_contacts: int = 8, max_steps: int = 400_000, input_tolerance: float = 0.0) -> dict:
+def commutation_task(
+    indices,
+    rng_seeds,
+    *,
+    actuator,
+    commutations: Sequence[Commutation],
+    input: str = "voltage",
+    diode: bool = True,
+    sigma_p: float = SIGMA_P_THESIS,
+    sigma_temperature: float = 0.0,
+    alpha_R: float = ALPHA_R_COPPER,
+    rtol: float = 1e-7,
+    max_contacts: int = 512,
+    stored_contacts: int = 8,
+    max_steps: int = 400_000,
+    input_tolerance: float = 0.0,
+) -> dict:
     """Monte Carlo task: the same open-loop input(s) applied to perturbed actuators (3.64)-(3.68).
 
     Each run draws one perturbed actuator (:func:`draw_parameters`) and simulates every
@@ -976,10 +1106,23 @@ def commutation_task(indices, rng_seeds, *, actuator, commutations: Sequence[Com
             atol_cm = np.append(atol, input_tolerance * max(float(np.ptp(cm.values)), 1e-300))
         else:
             interp = L.INTERP_LINEAR
-        shared = L.kernel_input(model=L.MODEL_FK, input_kind=kind, p=P[0], times=cm.times, values=cm.values,
-                                interp=interp, t_end=float(cm.t_end), y0=Y0[0], mech0=int(mech0[0]),
-                                diode=bool(diode) and input == "voltage", rtol=float(rtol), atol=atol_cm,
-                                max_steps=int(max_steps), record=False, stop_at_rest=L.STOP_SETTLED)
+        shared = L.kernel_input(
+            model=L.MODEL_FK,
+            input_kind=kind,
+            p=P[0],
+            times=cm.times,
+            values=cm.values,
+            interp=interp,
+            t_end=float(cm.t_end),
+            y0=Y0[0],
+            mech0=int(mech0[0]),
+            diode=bool(diode) and input == "voltage",
+            rtol=float(rtol),
+            atol=atol_cm,
+            max_steps=int(max_steps),
+            record=False,
+            stop_at_rest=L.STOP_SETTLED,
+        )
         res = integrator.integrate_rows(shared, P, Y0, mech0, max_contacts=int(max_contacts))
         C, nc, YF = res.contacts, res.n_contacts, res.final_state
         v = C[:, :, 2]
@@ -1028,7 +1171,9 @@ def summarize_commutations(result, operations=("making", "breaking")) -> dict:
             "no_contact": int((nc == 0).sum()),
             "contact_overflow": int((~good & (nc > 0)).sum()),
             "mean": float(veq[good].mean()) if good.any() else math.nan,
-            "q25": float(q[0]), "median": float(q[1]), "q75": float(q[2]),
+            "q25": float(q[0]),
+            "median": float(q[1]),
+            "q75": float(q[2]),
             "bounce_fraction": float(bounced[nc > 0].mean()) if (nc > 0).any() else math.nan,
             "mean_no_bounce": float(veq[good & ~bounced].mean()) if (good & ~bounced).any() else math.nan,
             "mean_bounce": float(veq[good & bounced].mean()) if (good & bounced).any() else math.nan,

@@ -83,8 +83,9 @@ class Perturbation:
         single = e.ndim == 1
         e = np.atleast_2d(e)
         if e.shape[1] != len(self.columns):
-            raise ParameterError(f"eps must hold {len(self.columns)} deviates per row, one per perturbed parameter "
-                                 f"(got {e.shape[1]})")
+            raise ParameterError(
+                f"eps must hold {len(self.columns)} deviates per row, one per perturbed parameter (got {e.shape[1]})"
+            )
         P = np.tile(self.base, (e.shape[0], 1))
         cols = np.asarray(self.columns, dtype=np.int64)
         ab = ~self.relative
@@ -121,8 +122,15 @@ def _columns(names) -> tuple:
     return tuple(L.PARAMETER_INDEX[n] for n in names)
 
 
-def unit_to_unit(base: np.ndarray, stroke: float, *, sigma_p: float, sigma_temperature: float = 0.0,
-                 alpha_R: float = 0.004, core_perturbed: bool = True) -> Perturbation:
+def unit_to_unit(
+    base: np.ndarray,
+    stroke: float,
+    *,
+    sigma_p: float,
+    sigma_temperature: float = 0.0,
+    alpha_R: float = 0.004,
+    core_perturbed: bool = True,
+) -> Perturbation:
     """Unit-to-unit variation of the Monte Carlo studies, (3.64)-(3.67).
 
     Deviates: one per entry of :data:`PERTURBED_PARAMETERS`, then one for R. ``base`` is the packed
@@ -137,8 +145,13 @@ def unit_to_unit(base: np.ndarray, stroke: float, *, sigma_p: float, sigma_tempe
     sd[0] = sd[1] = stroke * sigma_p  # (3.65)
     if not core_perturbed:
         sd[6] = sd[7] = 0.0
-    return Perturbation(base, cols + (L.P_R,), np.append(nom, base[L.P_R]), np.append(sd, alpha_R * sigma_temperature),
-                        np.append(np.zeros(len(cols), dtype=bool), True))
+    return Perturbation(
+        base,
+        cols + (L.P_R,),
+        np.append(nom, base[L.P_R]),
+        np.append(sd, alpha_R * sigma_temperature),
+        np.append(np.zeros(len(cols), dtype=bool), True),
+    )
 
 
 def unit_means(base: np.ndarray, stroke: float, unit_spread: float) -> Perturbation:
@@ -174,5 +187,6 @@ def relative(base: np.ndarray, names, rel_sigma: float) -> Perturbation:
     if not (math.isfinite(rel_sigma) and rel_sigma >= 0):
         raise ParameterError(f"rel_sigma = {rel_sigma!r}: give a non-negative relative standard deviation")
     cols = _columns(names)
-    return Perturbation(base, cols, base[list(cols)], np.full(len(cols), float(rel_sigma)),
-                        np.ones(len(cols), dtype=bool))
+    return Perturbation(
+        base, cols, base[list(cols)], np.full(len(cols), float(rel_sigma)), np.ones(len(cols), dtype=bool)
+    )

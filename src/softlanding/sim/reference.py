@@ -125,9 +125,7 @@ def _bernoulli(nmax: int) -> list[Fraction]:
 def _langevin_series_coeffs(nterms: int):
     # coth x = 1/x + Σ_{n≥1} 2^{2n} B_{2n} x^{2n-1} / (2n)!  ⇒  L(x) = Σ a_n x^{2n-1}
     bern = _bernoulli(2 * nterms)
-    a = [
-        Fraction(2 ** (2 * n)) * bern[2 * n] / math.factorial(2 * n) for n in range(1, nterms + 1)
-    ]
+    a = [Fraction(2 ** (2 * n)) * bern[2 * n] / math.factorial(2 * n) for n in range(1, nterms + 1)]
     la = [float(c) for c in a]  # L(x)/x   = Σ a_n x2^(n-1)
     da = [float((2 * n - 1) * c) for n, c in zip(range(1, nterms + 1), a)]  # L'(x) = Σ (2n-1) a_n x2^(n-1)
     return tuple(reversed(la)), tuple(reversed(da))
@@ -182,17 +180,76 @@ class _Const:
     """All constants of one simulation (model parameters already reduced if requested)."""
 
     __slots__ = (
-        "model", "reduced", "N", "k", "R", "D", "Rg0", "dRg0", "k1", "k2",
-        "Rc0", "sat", "A_c", "l_c", "Msat", "b", "c", "kappa", "alpha", "mu_ar",
-        "gK", "gHc", "gsig", "gMrev", "gHrev", "galpha", "eps_H", "ggauss", "gci", "gsigu",
-        "m", "ksp", "zsp", "cf", "fc", "zmin", "zmax", "gamma", "gamma_yield",
-        "input_kind", "diode", "fixed", "alg",
-        "eps_z", "eps_v", "eps_F", "eps_i", "eps_phi", "eps_u", "eps_rate",
+        "model",
+        "reduced",
+        "N",
+        "k",
+        "R",
+        "D",
+        "Rg0",
+        "dRg0",
+        "k1",
+        "k2",
+        "Rc0",
+        "sat",
+        "A_c",
+        "l_c",
+        "Msat",
+        "b",
+        "c",
+        "kappa",
+        "alpha",
+        "mu_ar",
+        "gK",
+        "gHc",
+        "gsig",
+        "gMrev",
+        "gHrev",
+        "galpha",
+        "eps_H",
+        "ggauss",
+        "gci",
+        "gsigu",
+        "m",
+        "ksp",
+        "zsp",
+        "cf",
+        "fc",
+        "zmin",
+        "zmax",
+        "gamma",
+        "gamma_yield",
+        "input_kind",
+        "diode",
+        "fixed",
+        "alg",
+        "eps_z",
+        "eps_v",
+        "eps_F",
+        "eps_i",
+        "eps_phi",
+        "eps_u",
+        "eps_rate",
     )
 
 
-_COMMON = ("m_mov", "k_sp", "z_sp", "c_f", "f_coulomb", "z_min", "z_max", "gamma",
-           "R", "N", "k_eddy", "R_g0", "dR_g0", "k1", "k2")
+_COMMON = (
+    "m_mov",
+    "k_sp",
+    "z_sp",
+    "c_f",
+    "f_coulomb",
+    "z_min",
+    "z_max",
+    "gamma",
+    "R",
+    "N",
+    "k_eddy",
+    "R_g0",
+    "dR_g0",
+    "k1",
+    "k2",
+)
 #: optional parameters and the value that leaves them out of the model
 _OPTIONAL = {"gamma_yield_speed": 0.0}
 _FK = ("R_c0", "phi_sat")
@@ -224,8 +281,14 @@ def _lorentzian_mass(Hc: float, sigma: float) -> float:
     θ ∈ (−π/2, π/2) (the compiled model integrates over the real line instead)."""
 
     r = 2.0 * Hc / sigma
-    val, _ = quad(lambda th: math.atan(math.tan(th) + r) + 0.5 * math.pi, -0.5 * math.pi, 0.5 * math.pi,
-                  limit=400, epsabs=0.0, epsrel=1e-12)
+    val, _ = quad(
+        lambda th: math.atan(math.tan(th) + r) + 0.5 * math.pi,
+        -0.5 * math.pi,
+        0.5 * math.pi,
+        limit=400,
+        epsabs=0.0,
+        epsrel=1e-12,
+    )
     return sigma * sigma * val
 
 
@@ -253,13 +316,16 @@ def _build_const(params, model, reduced, input_kind, diode, fixed_position, prei
         if reduced:
             raise ParameterError("model 'gp' has no reduced form: use reduced=False")
         if preisach is None:
-            raise ParameterError("model 'gp' needs preisach= (an object with M_s, H_c, sigma, M_rev, H_rev "
-                                 "[A/m] and alpha [-], e.g. softlanding.model.preisach.preisach_preset())")
+            raise ParameterError(
+                "model 'gp' needs preisach= (an object with M_s, H_c, sigma, M_rev, H_rev "
+                "[A/m] and alpha [-], e.g. softlanding.model.preisach.preisach_preset())"
+            )
         g = {n: _get(preisach, n) for n in _GP_FIELDS}
         dist = getattr(preisach, "distribution", "lorentzian")
         if dist not in ("lorentzian", "gaussian", "coercive-interaction"):
-            raise ParameterError("Preisach distribution must be 'lorentzian', 'gaussian' or 'coercive-interaction', "
-                                 f"got {dist!r}")
+            raise ParameterError(
+                f"Preisach distribution must be 'lorentzian', 'gaussian' or 'coercive-interaction', got {dist!r}"
+            )
         gauss, ci = dist == "gaussian", dist == "coercive-interaction"
         su = getattr(preisach, "sigma_interaction", None)
         su = g["sigma"] if su is None else float(su)
@@ -528,8 +594,7 @@ def _ekind(C: _Const, blocked: bool) -> int:
     return _E_V
 
 
-def _electro(C: _Const, ek: int, z: float, v: float, e1: float, e2: float, u: float, du: float,
-             moving: bool):
+def _electro(C: _Const, ek: int, z: float, v: float, e1: float, e2: float, u: float, du: float, moving: bool):
     """Return (e1_eff, Θ, i, v_coil, ė1) for one point (output equations (2.15), (2.16), (3.44), (3.45))."""
     Rg, Rgp = _gap(C, z)
     e1 = _flux(C, z, e1, u)
@@ -583,8 +648,17 @@ def _w_core_fk(C: _Const, e1: float) -> float:
 # ---------------------------------------------------------------------------------------------
 
 
-def _make_rhs(C: _Const, mech: int, s: float, blocked: bool, delta: float, u0: float, du: float,
-              ta: float, branch=(0.0, 0.0, True)):
+def _make_rhs(
+    C: _Const,
+    mech: int,
+    s: float,
+    blocked: bool,
+    delta: float,
+    u0: float,
+    du: float,
+    ta: float,
+    branch=(0.0, 0.0, True),
+):
     N, k, R, D = C.N, C.k, C.R, C.D
     Rg0, dRg0, k1, k2 = C.Rg0, C.dRg0, C.k1, C.k2
     m, ksp, zsp, cf = C.m, C.ksp, C.zsp, C.cf
@@ -676,8 +750,18 @@ def _event(fun, direction):
     return fun
 
 
-def _make_events(C: _Const, mech: int, s: float, blocked: bool, delta: float, u0: float,
-                 du: float, ta: float, t_start: float, branch=(0.0, 0.0, True)):
+def _make_events(
+    C: _Const,
+    mech: int,
+    s: float,
+    blocked: bool,
+    delta: float,
+    u0: float,
+    du: float,
+    ta: float,
+    t_start: float,
+    branch=(0.0, 0.0, True),
+):
     """Terminal guards of the current mode; returns (list of event functions, list of tags)."""
     evs, tags = [], []
     zmin, zmax = C.zmin, C.zmax
@@ -706,18 +790,23 @@ def _make_events(C: _Const, mech: int, s: float, blocked: bool, delta: float, u0
             evs.append(_event(lambda t, y: s * y[1] + ev, -1.0))
             tags.append("v_zero")
     elif mech == LOW:
+
         def g_low(t, y):
             e1 = _flux(C, zmin, y[2], u0 + du * (t - ta))
             return _fnet_rest(C, zmin, e1) - fc - eF
+
         evs.append(_event(g_low, 1.0))
         tags.append("launch")
     elif mech == HIGH:
+
         def g_high(t, y):
             e1 = _flux(C, zmax, y[2], u0 + du * (t - ta))
             return -_fnet_rest(C, zmax, e1) - fc - eF
+
         evs.append(_event(g_high, 1.0))
         tags.append("launch")
     elif mech == STUCK:
+
         def g_sp(t, y):
             e1 = _flux(C, y[0], y[2], u0 + du * (t - ta))
             return _fnet_rest(C, y[0], e1) - fc - eF
@@ -725,6 +814,7 @@ def _make_events(C: _Const, mech: int, s: float, blocked: bool, delta: float, u0
         def g_sm(t, y):
             e1 = _flux(C, y[0], y[2], u0 + du * (t - ta))
             return -_fnet_rest(C, y[0], e1) - fc - eF
+
         evs.append(_event(g_sp, 1.0))
         tags.append("unstick")
         evs.append(_event(g_sm, 1.0))
@@ -741,6 +831,7 @@ def _make_events(C: _Const, mech: int, s: float, blocked: bool, delta: float, u0
 
         def g_rev(t, y):
             return delta * _flux_rate(C, ek, y, u0 + du * (t - ta), du, moving) + er
+
         evs.append(_event(g_rev, -1.0))
         tags.append("reverse")
     if C.model == "gp" and not branch[2]:
@@ -788,8 +879,7 @@ def _make_events(C: _Const, mech: int, s: float, blocked: bool, delta: float, u0
 
 
 class _Disc:
-    __slots__ = ("mech", "s", "blocked", "bounce_stop", "bounce_next", "delta", "stack", "n_reversals",
-                 "n_wipes")
+    __slots__ = ("mech", "s", "blocked", "bounce_stop", "bounce_next", "delta", "stack", "n_reversals", "n_wipes")
 
     def __init__(self):
         self.mech = MOTION
@@ -905,9 +995,7 @@ def _prepare_signal(times, values, interpolation, t_end):
     except (TypeError, ValueError):
         raise SignalError("times and values must be arrays of real numbers") from None
     if tt.size == 0 or tt.size != vv.size:
-        raise SignalError(
-            f"times and values must be non-empty and of equal length, got {tt.size} and {vv.size}"
-        )
+        raise SignalError(f"times and values must be non-empty and of equal length, got {tt.size} and {vv.size}")
     # the same validation as the compiled path: finite, strictly increasing, knots >= 1 fs apart
     from softlanding.sim.signals import Signal
 
@@ -942,11 +1030,26 @@ def _prepare_signal(times, values, interpolation, t_end):
 # ---------------------------------------------------------------------------------------------
 
 
-def simulate_reference(params, *, model="fk", reduced=False, input_kind="voltage",
-                       times, values, interpolation="previous", t_end,
-                       initial_state=None, diode=False, fixed_position=False,
-                       rtol=1e-8, atol=None, method="RK45", max_step=None, preisach=None,
-                       preisach_memory=None) -> dict:
+def simulate_reference(
+    params,
+    *,
+    model="fk",
+    reduced=False,
+    input_kind="voltage",
+    times,
+    values,
+    interpolation="previous",
+    t_end,
+    initial_state=None,
+    diode=False,
+    fixed_position=False,
+    rtol=1e-8,
+    atol=None,
+    method="RK45",
+    max_step=None,
+    preisach=None,
+    preisach_memory=None,
+) -> dict:
     """Simulate the hybrid automaton of docs/automaton.md with scipy's ``solve_ivp``.
 
     Parameters
@@ -1061,14 +1164,18 @@ def simulate_reference(params, *, model="fk", reduced=False, input_kind="voltage
     if preisach_memory is not None:
         if C.model != "gp":
             raise ParameterError("preisach_memory is only used with model='gp'")
-        get = preisach_memory.get if isinstance(preisach_memory, dict) else (
-            lambda k, dflt: getattr(preisach_memory, k, dflt))
+        get = (
+            preisach_memory.get
+            if isinstance(preisach_memory, dict)
+            else (lambda k, dflt: getattr(preisach_memory, k, dflt))
+        )
         try:
             d.stack = [float(x) for x in get("reversals", ())]
             d.delta = 1.0 if float(get("direction", 1.0)) >= 0.0 else -1.0
         except (TypeError, ValueError):
-            raise ParameterError("preisach_memory must hold 'reversals' (a list of H_e [A/m]) and "
-                                 "'direction' (+1 or -1)") from None
+            raise ParameterError(
+                "preisach_memory must hold 'reversals' (a list of H_e [A/m]) and 'direction' (+1 or -1)"
+            ) from None
         if not all(math.isfinite(x) for x in d.stack):
             raise ParameterError("preisach_memory['reversals'] must be finite fields [A/m]")
     contacts: list[dict] = []
@@ -1080,9 +1187,7 @@ def simulate_reference(params, *, model="fk", reduced=False, input_kind="voltage
         d.mech = FIXED
         y[1] = 0.0
     elif z0 < C.zmin - tolz or z0 > C.zmax + tolz:
-        raise ParameterError(
-            f"initial_state z = {z0} is outside [z_min, z_max] = [{C.zmin}, {C.zmax}]"
-        )
+        raise ParameterError(f"initial_state z = {z0} is outside [z_min, z_max] = [{C.zmin}, {C.zmax}]")
     elif z0 <= C.zmin + tolz:
         y[0] = C.zmin
         if y[1] < 0.0:
@@ -1165,8 +1270,9 @@ def simulate_reference(params, *, model="fk", reduced=False, input_kind="voltage
                 e1_old = float(y[2])
                 if e1_new != e1_old:
                     z = float(y[0])
-                    jump_energy += (_w_gap(C, z, e1_new) + _w_core_fk(C, e1_new)
-                                    - _w_gap(C, z, e1_old) - _w_core_fk(C, e1_old))
+                    jump_energy += (
+                        _w_gap(C, z, e1_new) + _w_core_fk(C, e1_new) - _w_gap(C, z, e1_old) - _w_core_fk(C, e1_old)
+                    )
                     y[2] = e1_new
             _settle(C, d, y, u0)
         t = ta
@@ -1176,8 +1282,16 @@ def simulate_reference(params, *, model="fk", reduced=False, input_kind="voltage
             evs, tags = _make_events(C, d.mech, d.s, d.blocked, d.delta, u0, du, ta, t, br)
             yfull = np.concatenate([y, acc])
             try:
-                sol = solve_ivp(rhs, (t, tb), yfull, method=method, rtol=rtol_eff, atol=atol_eff,
-                                events=evs if evs else None, max_step=max_step)
+                sol = solve_ivp(
+                    rhs,
+                    (t, tb),
+                    yfull,
+                    method=method,
+                    rtol=rtol_eff,
+                    atol=atol_eff,
+                    events=evs if evs else None,
+                    max_step=max_step,
+                )
             except (ValueError, ZeroDivisionError, OverflowError, FloatingPointError) as exc:
                 raise SimulationError(
                     f"solve_ivp failed at t = {t:.9g} s (mode {_q_mech(C, d, float(y[0])) + 3 * d.blocked}): {exc}"
@@ -1202,9 +1316,7 @@ def simulate_reference(params, *, model="fk", reduced=False, input_kind="voltage
                 n_events += 1
                 stalled = stalled + 1 if t_new - t <= 1e-14 * max(1.0, abs(t_new)) else 0
                 if n_events > _MAX_EVENTS or stalled > _MAX_STALLED_EVENTS:
-                    raise SimulationError(
-                        f"too many discrete events near t = {t_new:.9g} s (Zeno behaviour?)"
-                    )
+                    raise SimulationError(f"too many discrete events near t = {t_new:.9g} s (Zeno behaviour?)")
                 tag = None
                 for kev, te in enumerate(sol.t_events):
                     if len(te) and float(te[-1]) == t_new:
@@ -1257,12 +1369,11 @@ def simulate_reference(params, *, model="fk", reduced=False, input_kind="voltage
     volt = np.empty(T.size)
     e1_out = Y[2].copy()
     pos = 0
-    for (u0, du, ta, moving, ek, n) in out_u:
-        tl = T[pos:pos + n].tolist()
-        zl, vl, e1l, e2l = (Y[r, pos:pos + n].tolist() for r in range(4))
+    for u0, du, ta, moving, ek, n in out_u:
+        tl = T[pos : pos + n].tolist()
+        zl, vl, e1l, e2l = (Y[r, pos : pos + n].tolist() for r in range(4))
         for jj in range(n):
-            e1e, _, i, vc, _ = _electro(C, ek, zl[jj], vl[jj], e1l[jj], e2l[jj],
-                                        u0 + du * (tl[jj] - ta), du, moving)
+            e1e, _, i, vc, _ = _electro(C, ek, zl[jj], vl[jj], e1l[jj], e2l[jj], u0 + du * (tl[jj] - ta), du, moving)
             cur[pos + jj] = i
             volt[pos + jj] = vc
             e1_out[pos + jj] = e1e

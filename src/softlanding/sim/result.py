@@ -56,8 +56,12 @@ class Contact:
     bounce_index: int
 
     def as_dict(self) -> dict:
-        return {"time": self.time, "position": self.position, "velocity": self.velocity,
-                "bounce_index": self.bounce_index}
+        return {
+            "time": self.time,
+            "position": self.position,
+            "velocity": self.velocity,
+            "bounce_index": self.bounce_index,
+        }
 
 
 @dataclass
@@ -129,8 +133,17 @@ class SimulationResult:
         terminal − Σ(rest), ``relative_residual`` = residual / max(|terminal|, Σ|terms|).
         """
         e = dict(self.energy)
-        terms = ["resistive", "eddy", "damping", "friction", "impact", "gap_field_change", "core_change",
-                 "kinetic_change", "spring_change"]
+        terms = [
+            "resistive",
+            "eddy",
+            "damping",
+            "friction",
+            "impact",
+            "gap_field_change",
+            "core_change",
+            "kinetic_change",
+            "spring_change",
+        ]
         total = sum(e[k] for k in terms)
         scale = max(abs(e["terminal"]), sum(abs(e[k]) for k in terms), 1e-300)
         e["residual"] = e["terminal"] - total
@@ -145,8 +158,10 @@ class SimulationResult:
             "actuator": self.actuator_name,
             "model": self.model,
             "input": self.input,
-            "contacts": [{"time": c.time, "position": c.position, "velocity": c.velocity,
-                          "bounce_index": c.bounce_index} for c in self.contacts],
+            "contacts": [
+                {"time": c.time, "position": c.position, "velocity": c.velocity, "bounce_index": c.bounce_index}
+                for c in self.contacts
+            ],
             "bounces": self.bounces,
             "equivalent_contact_velocity": self.equivalent_contact_velocity(),
             "final_position": float(self.position[-1]),
@@ -177,28 +192,43 @@ class SimulationResult:
         t0, t1 = float(self.time[0]), float(self.time[-1])
         n = int(math.floor((t1 - t0) / sample_period * (1.0 + 1e-12))) + 1
         if n < 2:
-            raise SignalError(f"sample_period = {sample_period:g} s is longer than the simulated time "
-                              f"{t1 - t0:g} s; choose a shorter one")
+            raise SignalError(
+                f"sample_period = {sample_period:g} s is longer than the simulated time "
+                f"{t1 - t0:g} s; choose a shorter one"
+            )
         ts = t0 + np.arange(n) * sample_period
         k = np.clip(np.searchsorted(self.time, ts, side="right") - 1, 0, self.time.size - 1)
         mode = self.mode[k].astype(np.int64)
         fixed = bool(self.settings.get("fixed_position", False))
         position = sample_trajectory(self.time, self.position, ts)
-        meta = {"description": f"simulated: {self.actuator_name}, RAM-{self.model.upper()}"
-                               f"{' (reduced form)' if self.reduced else ''}, {self.input} input",
-                "actuator": self.actuator_name, "model": self.model, "input": self.input,
-                "sample_period": float(sample_period)}
+        meta = {
+            "description": f"simulated: {self.actuator_name}, RAM-{self.model.upper()}"
+            f"{' (reduced form)' if self.reduced else ''}, {self.input} input",
+            "actuator": self.actuator_name,
+            "model": self.model,
+            "input": self.input,
+            "sample_period": float(sample_period),
+        }
         if self.settings.get("operation"):
             meta["operation"] = self.settings["operation"]
         if fixed:
             meta["position"] = float(self.position[0])
-        extra = {"velocity": sample_trajectory(self.time, self.velocity, ts),
-                 ("flux_linkage" if self.reduced else "flux"): sample_trajectory(self.time, self.flux, ts),
-                 "core_mmf": sample_trajectory(self.time, self.core_mmf, ts), "mode": mode}
-        return Record(time=ts, voltage=sample_trajectory(self.time, self.voltage, ts),
-                      current=sample_trajectory(self.time, self.current, ts), position=position,
-                      contact=None if fixed else (mode - 1) % 3 + 1, metadata=meta, extra=extra,
-                      source=f"simulation of {self.actuator_name}")
+        extra = {
+            "velocity": sample_trajectory(self.time, self.velocity, ts),
+            ("flux_linkage" if self.reduced else "flux"): sample_trajectory(self.time, self.flux, ts),
+            "core_mmf": sample_trajectory(self.time, self.core_mmf, ts),
+            "mode": mode,
+        }
+        return Record(
+            time=ts,
+            voltage=sample_trajectory(self.time, self.voltage, ts),
+            current=sample_trajectory(self.time, self.current, ts),
+            position=position,
+            contact=None if fixed else (mode - 1) % 3 + 1,
+            metadata=meta,
+            extra=extra,
+            source=f"simulation of {self.actuator_name}",
+        )
 
     def to_csv(self, path, sample_period: float = RECORD_SAMPLE_PERIOD):
         """Write :meth:`to_record` as a record CSV (docs/records.md); returns the path."""

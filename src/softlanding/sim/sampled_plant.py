@@ -73,15 +73,46 @@ class SampledTrajectory(NamedTuple):
     mode: np.ndarray
 
 
-def held_input_plant(actuator, *, model: str = "fk", input: str = "voltage", diode: bool = False,
-                     rtol: float = 1e-8, atol=None, max_steps: int = 1_000_000, preisach=None) -> HeldInputPlant:
+def held_input_plant(
+    actuator,
+    *,
+    model: str = "fk",
+    input: str = "voltage",
+    diode: bool = False,
+    rtol: float = 1e-8,
+    atol=None,
+    max_steps: int = 1_000_000,
+    preisach=None,
+) -> HeldInputPlant:
     """The validated plant of ``actuator`` for :func:`advance` (arguments as in
     :func:`softlanding.sim.simulate`; ``max_steps`` is the step budget of one interval)."""
-    inp = simulation_input(actuator, constant(0.0), model=model, input=input, t_end=1.0, y0=np.zeros(L.NX),
-                           mech0=L.MECH_MOTION, fixed=False, rtol=rtol, atol=atol, max_steps=max_steps,
-                           record=False, diode=diode, preisach=preisach)
-    return HeldInputPlant(inp.model, inp.input_kind, inp.p, _prepare(inp.p, inp.gp, 1.0), inp.gp, inp.diode, inp.rtol,
-                          inp.atol, inp.max_steps)
+    inp = simulation_input(
+        actuator,
+        constant(0.0),
+        model=model,
+        input=input,
+        t_end=1.0,
+        y0=np.zeros(L.NX),
+        mech0=L.MECH_MOTION,
+        fixed=False,
+        rtol=rtol,
+        atol=atol,
+        max_steps=max_steps,
+        record=False,
+        diode=diode,
+        preisach=preisach,
+    )
+    return HeldInputPlant(
+        inp.model,
+        inp.input_kind,
+        inp.p,
+        _prepare(inp.p, inp.gp, 1.0),
+        inp.gp,
+        inp.diode,
+        inp.rtol,
+        inp.atol,
+        inp.max_steps,
+    )
 
 
 def plant_state(y0, mode: int, memory=None) -> PlantState:
@@ -109,9 +140,32 @@ def advance(plant, state, t0, t1, u):
     q = state.mode[0]
     blocked = q > 3
     mech = q - 3 if blocked else q
-    res = integrate(plant.model, plant.input_kind, plant.p, plant.gp, times, values, L.INTERP_PREVIOUS, t0, t1,
-                    state.y, mech, blocked, False, plant.diode, L.STOP_NEVER, plant.rtol, plant.atol, math.inf,
-                    plant.max_steps, False, 1, state.stack, int(state.memory[0]), state.memory[1])
+    res = integrate(
+        plant.model,
+        plant.input_kind,
+        plant.p,
+        plant.gp,
+        times,
+        values,
+        L.INTERP_PREVIOUS,
+        t0,
+        t1,
+        state.y,
+        mech,
+        blocked,
+        False,
+        plant.diode,
+        L.STOP_NEVER,
+        plant.rtol,
+        plant.atol,
+        math.inf,
+        plant.max_steps,
+        False,
+        1,
+        state.stack,
+        int(state.memory[0]),
+        state.memory[1],
+    )
     if res.status == OK:
         for j in range(L.NX):
             state.y[j] = res.final_state[j]
@@ -130,8 +184,9 @@ def coil_current(plant, state, u):
     blocks, (3.45); u itself under current input)."""
     y = state.y
     blocked = state.mode[0] > 3
-    de1, de2, i, vc, Rg, dRg, e1 = _electrical(plant.model, plant.work, plant.input_kind, blocked, y[0], y[1], y[2],
-                                               y[3], u, 0.0)
+    de1, de2, i, vc, Rg, dRg, e1 = _electrical(
+        plant.model, plant.work, plant.input_kind, blocked, y[0], y[1], y[2], y[3], u, 0.0
+    )
     return i
 
 
@@ -182,8 +237,9 @@ def plant_rows(plant: HeldInputPlant, P) -> tuple[np.ndarray, np.ndarray]:
 def plant_with_row(plant, p, work):
     """``plant`` with the packed parameters ``p`` and work vector ``work`` of another valve
     (:func:`plant_rows`)."""
-    return HeldInputPlant(plant.model, plant.input_kind, p, work, plant.gp, plant.diode, plant.rtol, plant.atol,
-                          plant.max_steps)
+    return HeldInputPlant(
+        plant.model, plant.input_kind, p, work, plant.gp, plant.diode, plant.rtol, plant.atol, plant.max_steps
+    )
 
 
 @njit(cache=True, error_model="numpy")

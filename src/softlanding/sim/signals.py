@@ -65,17 +65,21 @@ class Signal:
             raise SignalError(f"signal: {t.size} times but {v.size} values; give one value per time")
         bad = np.flatnonzero(~np.isfinite(t))
         if bad.size:
-            raise SignalError(f"signal: time at row {bad[0]} is not finite ({t[bad[0]]}); every time must be a number in s")
+            raise SignalError(
+                f"signal: time at row {bad[0]} is not finite ({t[bad[0]]}); every time must be a number in s"
+            )
         bad = np.flatnonzero(~np.isfinite(v))
         if bad.size:
-            raise SignalError(f"signal: value at row {bad[0]} (t = {t[bad[0]]:g} s) is not finite ({v[bad[0]]}); remove or fill it")
+            raise SignalError(
+                f"signal: value at row {bad[0]} (t = {t[bad[0]]:g} s) is not finite ({v[bad[0]]}); remove or fill it"
+            )
         if t.size > 1:
             d = np.diff(t)
             bad = np.flatnonzero(d <= 0)
             if bad.size:
                 j = bad[0] + 1
                 raise SignalError(
-                    f"signal: time must increase strictly, but row {j} has t = {t[j]:g} s after t = {t[j-1]:g} s; sort or deduplicate the rows"
+                    f"signal: time must increase strictly, but row {j} has t = {t[j]:g} s after t = {t[j - 1]:g} s; sort or deduplicate the rows"
                 )
             bad = np.flatnonzero(d < MIN_KNOT_SPACING)
             if bad.size:
@@ -131,8 +135,9 @@ def piecewise_linear(times: Sequence[float], values: Sequence[float], quantity: 
     return Signal(np.asarray(times, float), np.asarray(values, float), LINEAR, quantity, "piecewise linear")
 
 
-def sampled(values: Sequence[float], sample_period: float, t0: float = 0.0, hold: bool = True,
-            quantity: str = "") -> Signal:
+def sampled(
+    values: Sequence[float], sample_period: float, t0: float = 0.0, hold: bool = True, quantity: str = ""
+) -> Signal:
     """An array sampled every ``sample_period`` seconds from ``t0``; held (ZOH) or linear."""
     if not (sample_period > 0 and math.isfinite(sample_period)):
         raise SignalError(f"sample_period = {sample_period!r} s must be a positive number")
@@ -141,8 +146,9 @@ def sampled(values: Sequence[float], sample_period: float, t0: float = 0.0, hold
     return Signal(t, v, PREVIOUS if hold else LINEAR, quantity, f"sampled every {sample_period:g} s")
 
 
-def from_callable(func: Callable[[float], float], t_end: float, sample_period: float = 1e-6,
-                  t0: float = 0.0, quantity: str = "") -> Signal:
+def from_callable(
+    func: Callable[[float], float], t_end: float, sample_period: float = 1e-6, t0: float = 0.0, quantity: str = ""
+) -> Signal:
     """Sample ``func(t)`` on [t0, t_end] every ``sample_period`` s and interpolate linearly.
 
     The compiled integrator cannot call Python, so a callable is tabulated; with the default
@@ -164,8 +170,14 @@ def from_callable(func: Callable[[float], float], t_end: float, sample_period: f
     return Signal(t, v, LINEAR, quantity, f"callable sampled every {sample_period:g} s")
 
 
-def pulses(levels: Sequence[float], durations: Sequence[float], base: float = 0.0,
-           gaps: Sequence[float] | float = 0.0, t0: float = 0.0, quantity: str = "") -> Signal:
+def pulses(
+    levels: Sequence[float],
+    durations: Sequence[float],
+    base: float = 0.0,
+    gaps: Sequence[float] | float = 0.0,
+    t0: float = 0.0,
+    quantity: str = "",
+) -> Signal:
     """Rectangular pulses: level ``levels[k]`` for ``durations[k]`` s, separated by ``gaps`` at ``base``."""
     levels = list(levels)
     durations = list(durations)
@@ -210,8 +222,9 @@ def read_signal_csv(path: str | Path, interpolation: str = LINEAR, quantity: str
             # (line number in the file, fields): comments and blank lines are skipped but counted
             numbered = [(fh_line, r) for fh_line, r in _numbered_rows(fh)]
     except UnicodeDecodeError as exc:
-        raise SignalError(f"{path}: not a text file (byte {exc.start} is not UTF-8); save the signal as CSV text") \
-            from None
+        raise SignalError(
+            f"{path}: not a text file (byte {exc.start} is not UTF-8); save the signal as CSV text"
+        ) from None
     rows = [r for _, r in numbered]
     lines = [n for n, _ in numbered]
     if not rows:
@@ -245,8 +258,9 @@ def read_signal_csv(path: str | Path, interpolation: str = LINEAR, quantity: str
     ts, vs = [], []
     for j, r in zip(lines[1:], rows[1:]):
         if len(r) != len(names):
-            raise SignalError(f"{path}: line {j} has {len(r)} fields, the header has {len(names)}; give one value "
-                              "per column")
+            raise SignalError(
+                f"{path}: line {j} has {len(r)} fields, the header has {len(names)}; give one value per column"
+            )
         try:
             ts.append(float(r[it]) * unit_scale[scales[it]])
             vs.append(float(r[iv]) * unit_scale[scales[iv]])
@@ -260,13 +274,15 @@ def read_signal_csv(path: str | Path, interpolation: str = LINEAR, quantity: str
     for arr, nm in ((t, "time"), (v, qty)):
         bad = np.flatnonzero(~np.isfinite(arr))
         if bad.size:
-            raise SignalError(f"{path}: line {data_lines[bad[0]]}: {nm} is not finite ({arr[bad[0]]}); remove or fill it")
+            raise SignalError(
+                f"{path}: line {data_lines[bad[0]]}: {nm} is not finite ({arr[bad[0]]}); remove or fill it"
+            )
     if t.size > 1:
         bad = np.flatnonzero(np.diff(t) <= 0)
         if bad.size:
             j = bad[0] + 1
             raise SignalError(
-                f"{path}: line {data_lines[j]}: time {t[j]:g} s does not increase (previous {t[j-1]:g} s); time must "
+                f"{path}: line {data_lines[j]}: time {t[j]:g} s does not increase (previous {t[j - 1]:g} s); time must "
                 "increase strictly"
             )
     return Signal(t, v, interpolation, qty, f"from {path.name}")

@@ -43,8 +43,24 @@ FLUX_SCALE = 1e-4  # Wb
 MMF_SCALE = 100.0  # A
 
 #: packed entries of every model: mechanics, coil and gap, (2.12)-(2.33)
-_COMMON = ("m_mov", "k_sp", "z_sp", "c_f", "f_coulomb", "z_min", "z_max", "gamma", "R", "N", "k_eddy", "R_g0",
-           "dR_g0", "k1", "k2", "gamma_yield_speed")
+_COMMON = (
+    "m_mov",
+    "k_sp",
+    "z_sp",
+    "c_f",
+    "f_coulomb",
+    "z_min",
+    "z_max",
+    "gamma",
+    "R",
+    "N",
+    "k_eddy",
+    "R_g0",
+    "dR_g0",
+    "k1",
+    "k2",
+    "gamma_yield_speed",
+)
 #: and the core entries of each model
 _CORE = {"fk": ("R_c0", "phi_sat"), "ja": ("M_sat", "b", "c", "kappa", "alpha", "l_c", "A_c"), "gp": ("l_c", "A_c")}
 
@@ -74,8 +90,10 @@ def pack_parameters(actuator, model: str = "fk", reduced: bool = False) -> np.nd
             raise ParameterError("reduced = True is not defined for model = 'gp' (RAM-GP has no reduced form)")
         missing = [f for f in ("l_c", "A_c") if getattr(actuator, f) is None]
         if missing:
-            raise ParameterError(f"{missing[0]} is missing: RAM-GP needs the core length l_c [m] and area A_c "
-                                 "[m^2]; add them to the actuator (e.g. preset thesis-table-2.2)")
+            raise ParameterError(
+                f"{missing[0]} is missing: RAM-GP needs the core length l_c [m] and area A_c "
+                "[m^2]; add them to the actuator (e.g. preset thesis-table-2.2)"
+            )
     else:
         actuator.require(model)
     p = np.zeros(L.N_PARAMS)
@@ -133,7 +151,8 @@ def as_signal(signal, t_end: float | None = None, quantity: str = "") -> Signal:
         if quantity and signal.quantity and signal.quantity != quantity:
             raise SignalError(
                 f"input = {quantity!r} but the signal is a {signal.quantity} ({signal.description or 'signal'}); "
-                f"pass input={signal.quantity!r} or a {quantity} signal")
+                f"pass input={signal.quantity!r} or a {quantity} signal"
+            )
         return signal
     if isinstance(signal, (int, float, np.floating, np.integer)) and not isinstance(signal, bool):
         if not math.isfinite(float(signal)):
@@ -162,11 +181,30 @@ def preisach_parameters(preisach) -> PreisachParameters:
     return preisach
 
 
-def simulation_input(actuator, sig: Signal, *, model: str, input: str, t_end: float, y0, mech0: int, fixed: bool,
-                     rtol: float, reduced: bool = False, atol=None, h_max=None, max_steps: int = 2_000_000,
-                     record: bool = True, diode: bool = False, blocked0: bool = False, t_start: float = 0.0,
-                     cap: int = 4096, stop_at_rest: bool = False, preisach=None,
-                     memory: PreisachMemory | None = None) -> KernelInput:
+def simulation_input(
+    actuator,
+    sig: Signal,
+    *,
+    model: str,
+    input: str,
+    t_end: float,
+    y0,
+    mech0: int,
+    fixed: bool,
+    rtol: float,
+    reduced: bool = False,
+    atol=None,
+    h_max=None,
+    max_steps: int = 2_000_000,
+    record: bool = True,
+    diode: bool = False,
+    blocked0: bool = False,
+    t_start: float = 0.0,
+    cap: int = 4096,
+    stop_at_rest: bool = False,
+    preisach=None,
+    memory: PreisachMemory | None = None,
+) -> KernelInput:
     """The validated kernel input of one simulation of ``actuator`` (see :func:`simulate`)."""
     check_choices(model, input)
     p = pack_parameters(actuator, model, reduced)
@@ -175,19 +213,48 @@ def simulation_input(actuator, sig: Signal, *, model: str, input: str, t_end: fl
     if model != "fk" and input == "current" and actuator.k_eddy == 0.0:
         raise SimulationError(
             f"RAM-{model.upper()} with k_eddy = 0 under current input is a differential-algebraic system that "
-            "needs the current's derivative; set k_eddy > 0 or use voltage input")
+            "needs the current's derivative; set k_eddy > 0 or use voltage input"
+        )
     gp = preisach_parameters(preisach).pack(actuator.l_c, actuator.A_c) if model == "gp" else None
-    return L.kernel_input(model=model_code(model, reduced), input_kind=input_code(input), p=p, gp=gp,
-                          memory=PreisachMemory.coerce(memory) if model == "gp" else None,
-                          times=sig.times, values=sig.values, interp=sig.interp_code, t_start=t_start, t_end=t_end,
-                          y0=y0, mech0=mech0, blocked0=blocked0, fixed=fixed, diode=diode, stop_at_rest=stop_at_rest,
-                          rtol=rtol, atol=atol, h_max=math.inf if h_max is None else h_max, max_steps=max_steps,
-                          record=record, cap=cap)
+    return L.kernel_input(
+        model=model_code(model, reduced),
+        input_kind=input_code(input),
+        p=p,
+        gp=gp,
+        memory=PreisachMemory.coerce(memory) if model == "gp" else None,
+        times=sig.times,
+        values=sig.values,
+        interp=sig.interp_code,
+        t_start=t_start,
+        t_end=t_end,
+        y0=y0,
+        mech0=mech0,
+        blocked0=blocked0,
+        fixed=fixed,
+        diode=diode,
+        stop_at_rest=stop_at_rest,
+        rtol=rtol,
+        atol=atol,
+        h_max=math.inf if h_max is None else h_max,
+        max_steps=max_steps,
+        record=record,
+        cap=cap,
+    )
 
 
-def steady_state(actuator, *, model: str = "fk", input: str = "voltage", value: float = 50.0,
-                 position: float | None = None, reduced: bool = False, settle_time: float | None = None,
-                 rtol: float = 1e-10, preisach=None, with_memory: bool = False):
+def steady_state(
+    actuator,
+    *,
+    model: str = "fk",
+    input: str = "voltage",
+    value: float = 50.0,
+    position: float | None = None,
+    reduced: bool = False,
+    settle_time: float | None = None,
+    rtol: float = 1e-10,
+    preisach=None,
+    with_memory: bool = False,
+):
     """State (z, v, e1, e2) at rest at ``position`` (default z_min) in the steady state of a
     constant voltage (ι = V/R) or current ``value``.
 
@@ -208,11 +275,24 @@ def steady_state(actuator, *, model: str = "fk", input: str = "voltage", value: 
         return (y, None) if with_memory else y
     Rg = gap_reluctance(z, actuator.R_g0, actuator.dR_g0, actuator.k1, actuator.k2)
     # electrical time constant with the unsaturated, gap-dominated inductance N²/R_g (2.13)
-    tau = actuator.N ** 2 / Rg / actuator.R + 1e-4
+    tau = actuator.N**2 / Rg / actuator.R + 1e-4
     t_settle = settle_time if settle_time is not None else 40.0 * tau
-    out = integrator.integrate(simulation_input(actuator, constant(value), model=model, input=input, t_end=t_settle,
-                                       y0=np.array([z, 0.0, 0.0, 0.0]), mech0=L.MECH_MOTION, fixed=True,
-                                       reduced=reduced, rtol=rtol, record=False, preisach=preisach))
+    out = integrator.integrate(
+        simulation_input(
+            actuator,
+            constant(value),
+            model=model,
+            input=input,
+            t_end=t_settle,
+            y0=np.array([z, 0.0, 0.0, 0.0]),
+            mech0=L.MECH_MOTION,
+            fixed=True,
+            reduced=reduced,
+            rtol=rtol,
+            record=False,
+            preisach=preisach,
+        )
+    )
     y = out.final_state.copy()
     y[0] = z
     y[1] = 0.0
@@ -229,12 +309,28 @@ def initial_mech_mode(actuator, z: float) -> int:
     return L.MECH_MOTION
 
 
-def simulate(actuator, signal, *, model: str = "fk", input: str = "voltage", operation: str | None = None,
-             t_end: float | None = None, initial_state: Sequence[float] | None = None,
-             hold_voltage: float = 50.0, diode: bool = False, fixed_position: bool = False,
-             reduced: bool = False, rtol: float = 1e-8, atol=None, max_step: float | None = None,
-             max_steps: int = 2_000_000, record: bool = True, stop_at_rest: bool = False,
-             preisach=None, memory=None) -> SimulationResult:
+def simulate(
+    actuator,
+    signal,
+    *,
+    model: str = "fk",
+    input: str = "voltage",
+    operation: str | None = None,
+    t_end: float | None = None,
+    initial_state: Sequence[float] | None = None,
+    hold_voltage: float = 50.0,
+    diode: bool = False,
+    fixed_position: bool = False,
+    reduced: bool = False,
+    rtol: float = 1e-8,
+    atol=None,
+    max_step: float | None = None,
+    max_steps: int = 2_000_000,
+    record: bool = True,
+    stop_at_rest: bool = False,
+    preisach=None,
+    memory=None,
+) -> SimulationResult:
     """Simulate the actuator's hybrid automaton under an input signal.
 
     Parameters
@@ -309,25 +405,56 @@ def simulate(actuator, signal, *, model: str = "fk", input: str = "voltage", ope
                 f"initial position z = {y0[0]:g} m is outside [z_min, z_max] = [{actuator.z_min:g}, {actuator.z_max:g}] m"
             )
         if model == "gp" and memory is None and (y0[2] != 0.0 or y0[3] != 0.0):
-            raise SimulationError("RAM-GP: an initial_state with phi or F_c != 0 needs the matching Preisach "
-                                  "memory= (take it from result.settings['preisach_memory'] of the run that "
-                                  "produced the state); the empty memory means the demagnetized core")
+            raise SimulationError(
+                "RAM-GP: an initial_state with phi or F_c != 0 needs the matching Preisach "
+                "memory= (take it from result.settings['preisach_memory'] of the run that "
+                "produced the state); the empty memory means the demagnetized core"
+            )
     elif operation == "breaking":
-        y0, held = steady_state(actuator, model=model, input=input,
-                                value=hold_voltage if input == "voltage" else hold_voltage / actuator.R,
-                                reduced=reduced, preisach=pr, with_memory=True)
+        y0, held = steady_state(
+            actuator,
+            model=model,
+            input=input,
+            value=hold_voltage if input == "voltage" else hold_voltage / actuator.R,
+            reduced=reduced,
+            preisach=pr,
+            with_memory=True,
+        )
         if model == "gp":
             memory = held
     else:
         y0 = np.array([actuator.z_max, 0.0, 0.0, 0.0])
     mech0 = initial_mech_mode(actuator, y0[0]) if not fixed_position else L.MECH_MOTION
-    inp = simulation_input(actuator, sig, model=model, input=input, t_end=t_end, y0=y0, mech0=mech0,
-                           fixed=fixed_position, reduced=reduced, rtol=rtol, atol=atol, h_max=max_step,
-                           max_steps=max_steps, record=record, diode=diode, stop_at_rest=stop_at_rest, preisach=pr,
-                           memory=memory)
+    inp = simulation_input(
+        actuator,
+        sig,
+        model=model,
+        input=input,
+        t_end=t_end,
+        y0=y0,
+        mech0=mech0,
+        fixed=fixed_position,
+        reduced=reduced,
+        rtol=rtol,
+        atol=atol,
+        h_max=max_step,
+        max_steps=max_steps,
+        record=record,
+        diode=diode,
+        stop_at_rest=stop_at_rest,
+        preisach=pr,
+        memory=memory,
+    )
     out = integrator.integrate(inp)
-    settings: dict[str, Any] = {"operation": operation, "t_end": t_end, "rtol": rtol, "diode": diode,
-                "fixed_position": fixed_position, "hold_voltage": hold_voltage, "signal": sig.description}
+    settings: dict[str, Any] = {
+        "operation": operation,
+        "t_end": t_end,
+        "rtol": rtol,
+        "diode": diode,
+        "fixed_position": fixed_position,
+        "hold_voltage": hold_voltage,
+        "signal": sig.description,
+    }
     if model == "gp" and pr is not None:  # (pr is resolved above for model "gp")
         settings["preisach"] = pr.as_dict()
         settings["preisach_memory"] = out.memory().as_dict()
@@ -336,6 +463,7 @@ def simulate(actuator, signal, *, model: str = "fk", input: str = "voltage", ope
 
 def _energy_terms(actuator, p, model_c, y0, yf, e):
     """Energy bookkeeping from the kernel accumulators and the end states."""
+
     def gap_energy(y):
         Rg = gap_reluctance(y[0], p[L.P_RG0], p[L.P_DRG0], p[L.P_K1], p[L.P_K2])
         return 0.5 * Rg * y[2] ** 2
@@ -353,8 +481,9 @@ def _energy_terms(actuator, p, model_c, y0, yf, e):
         "core_integral": float(e[5]),
     }
     if model_c == L.MODEL_FK:
-        out["core_change"] = float(core_energy_fk(yf[2], p[L.P_RC0], p[L.P_PHISAT])
-                                   - core_energy_fk(y0[2], p[L.P_RC0], p[L.P_PHISAT]))
+        out["core_change"] = float(
+            core_energy_fk(yf[2], p[L.P_RC0], p[L.P_PHISAT]) - core_energy_fk(y0[2], p[L.P_RC0], p[L.P_PHISAT])
+        )
     else:
         out["core_change"] = float(e[5])
     return out
@@ -367,13 +496,28 @@ def _to_result(actuator, p, out: KernelOutput, y0, *, model, input, reduced, set
     else:
         core = Y[:, 3].copy()
     cl = [Contact(float(c[0]), float(c[1]), float(c[2]), int(c[3])) for c in out.contacts]
-    stats = {"accepted_steps": int(out.accepted_steps), "rejected_steps": int(out.rejected_steps),
-             "rhs_evaluations": int(out.rhs_evaluations)}
+    stats = {
+        "accepted_steps": int(out.accepted_steps),
+        "rejected_steps": int(out.rejected_steps),
+        "rhs_evaluations": int(out.rhs_evaluations),
+    }
     if model == "gp":
         stats.update(reversals=int(out.reversals), wipe_outs=int(out.wipe_outs))
     return SimulationResult(
-        time=t.copy(), position=Y[:, 0].copy(), velocity=Y[:, 1].copy(), flux=Y[:, 2].copy(), core_mmf=core,
-        current=out.current.copy(), voltage=out.voltage.copy(), mode=out.mode.copy(), contacts=cl,
-        energy=_energy_terms(actuator, p, model_code(model, reduced), y0, out.final_state, out.energy), model=model,
-        input=input, reduced=reduced, actuator_name=getattr(actuator, "name", ""), settings=settings, stats=stats,
+        time=t.copy(),
+        position=Y[:, 0].copy(),
+        velocity=Y[:, 1].copy(),
+        flux=Y[:, 2].copy(),
+        core_mmf=core,
+        current=out.current.copy(),
+        voltage=out.voltage.copy(),
+        mode=out.mode.copy(),
+        contacts=cl,
+        energy=_energy_terms(actuator, p, model_code(model, reduced), y0, out.final_state, out.energy),
+        model=model,
+        input=input,
+        reduced=reduced,
+        actuator_name=getattr(actuator, "name", ""),
+        settings=settings,
+        stats=stats,
     )

@@ -98,8 +98,7 @@ def optimal_trajectory(actuator, operation: str, method: str, **solve_kw):
     return _CACHE[k]
 
 
-def full_cycle_signals(actuator, method: str, operations: Sequence[str] = ("making", "breaking"),
-                       **solve_kw) -> dict:
+def full_cycle_signals(actuator, method: str, operations: Sequence[str] = ("making", "breaking"), **solve_kw) -> dict:
     """Full-cycle open-loop signals (Fig. 3.6) of an optimal solution, one per operation (memoized)."""
     from ..design.fullcycle import full_cycle
 
@@ -136,8 +135,13 @@ def current_signal(cycle):
     sim = simulate(cycle.actuator, cycle.voltage_signal(), input="voltage", max_step=dt, rtol=1e-9, **opts)
     ts, idx = np.unique(sim.time, return_index=True)
     cur = np.maximum(np.interp(cycle.time, ts, sim.current[idx]), 0.0)  # the diode: no round-off negatives
-    return Signal(cycle.time, cur, LINEAR, "current", f"{cycle.method.upper()} {cycle.operation} full-cycle current "
-                  "(dense nominal simulation)")
+    return Signal(
+        cycle.time,
+        cur,
+        LINEAR,
+        "current",
+        f"{cycle.method.upper()} {cycle.operation} full-cycle current (dense nominal simulation)",
+    )
 
 
 def _cached_current(cycle):
@@ -174,13 +178,18 @@ def table_3_3(actuator=None, **solve_kw) -> dict:
             vals = [float(getattr(tr, f)) for f in TABLE_FIELDS]
             ref = THESIS_TABLE_3_3[op][m]
             got[m] = vals
-            rows.append({
-                "operation": op, "method": m,
-                **dict(zip(TABLE_FIELDS, vals)),
-                "converged": bool(tr.converged), "solve_time": float(tr.solve_time), "wall_time": wall,
-                "thesis": dict(zip(TABLE_FIELDS, ref)),
-                "relative_difference": {f: _rel(v, r) for f, v, r in zip(TABLE_FIELDS, vals, ref)},
-            })
+            rows.append(
+                {
+                    "operation": op,
+                    "method": m,
+                    **dict(zip(TABLE_FIELDS, vals)),
+                    "converged": bool(tr.converged),
+                    "solve_time": float(tr.solve_time),
+                    "wall_time": wall,
+                    "thesis": dict(zip(TABLE_FIELDS, ref)),
+                    "relative_difference": {f: _rel(v, r) for f, v, r in zip(TABLE_FIELDS, vals, ref)},
+                }
+            )
         ordering[op] = {
             "pos_lower_contact_velocity": got["pos"][0] < got["eos"][0],
             "pos_lower_bounced_acceleration": got["pos"][1] < got["eos"][1],
@@ -191,9 +200,11 @@ def table_3_3(actuator=None, **solve_kw) -> dict:
 
 def format_table_3_3(table: Mapping) -> list[str]:
     """Text lines of :func:`table_3_3` beside the thesis' figures."""
-    lines = [f"{'operation':<9} {'method':<6} {'E|Vc| [m/s]':>12} {'thesis':>8} {'diff':>7}  "
-             f"{'E|Ab| [m/s2]':>12} {'thesis':>9} {'diff':>7}  {'energy [J]':>10} {'thesis':>7} {'diff':>7}  "
-             f"{'solve [s]':>9}"]
+    lines = [
+        f"{'operation':<9} {'method':<6} {'E|Vc| [m/s]':>12} {'thesis':>8} {'diff':>7}  "
+        f"{'E|Ab| [m/s2]':>12} {'thesis':>9} {'diff':>7}  {'energy [J]':>10} {'thesis':>7} {'diff':>7}  "
+        f"{'solve [s]':>9}"
+    ]
     for r in table["rows"]:
         th, d = r["thesis"], r["relative_difference"]
         lines.append(
@@ -201,14 +212,19 @@ def format_table_3_3(table: Mapping) -> list[str]:
             f"{th['expected_contact_velocity']:8.4f} {d['expected_contact_velocity']:+7.1%}  "
             f"{r['expected_bounced_acceleration']:12.2f} {th['expected_bounced_acceleration']:9.2f} "
             f"{d['expected_bounced_acceleration']:+7.1%}  {r['energy']:10.4f} {th['energy']:7.4f} "
-            f"{d['energy']:+7.1%}  {r['solve_time']:9.2f}")
+            f"{d['energy']:+7.1%}  {r['solve_time']:9.2f}"
+        )
     return lines
 
 
 # ------------------------------------------------------------------------------- Fig. 3.5
-def sigma_z_sweep(actuator=None, sigmas: Iterable[float] = DEFAULT_SIGMAS,
-                  operations: Sequence[str] = ("making", "breaking"), methods: Sequence[str] = ("eos", "pos"),
-                  **solve_kw) -> dict:
+def sigma_z_sweep(
+    actuator=None,
+    sigmas: Iterable[float] = DEFAULT_SIGMAS,
+    operations: Sequence[str] = ("making", "breaking"),
+    methods: Sequence[str] = ("eos", "pos"),
+    **solve_kw,
+) -> dict:
     """E[|V_c|] and E[|A_b|] of EOS and POS for each σ_z (Fig. 3.5).
 
     Each σ_z is a separate problem for POS (the density (3.57) enters the cost); the EOS
@@ -276,20 +292,36 @@ def phase_portraits(actuator=None, n_sigma: float = 4.0, **solve_kw) -> dict:
             tr = optimal_trajectory(act, op, m, **solve_kw)
             mu, sz = tr.settings["mu_z"], tr.settings["sigma_z"]
             sel = np.abs(tr.z - mu) <= n_sigma * sz
-            rec[m] = {"z": tr.z[sel].tolist(), "v": tr.v[sel].tolist(), "a_b_sat": tr.bounced_acceleration[sel].tolist(),
-                      "time": tr.time[sel].tolist(), "v_at_mu": float(tr.v[-1]),
-                      "a_b_sat_at_mu": float(tr.bounced_acceleration[-1])}
+            rec[m] = {
+                "z": tr.z[sel].tolist(),
+                "v": tr.v[sel].tolist(),
+                "a_b_sat": tr.bounced_acceleration[sel].tolist(),
+                "time": tr.time[sel].tolist(),
+                "v_at_mu": float(tr.v[-1]),
+                "a_b_sat_at_mu": float(tr.bounced_acceleration[-1]),
+            }
         zz = np.linspace(mu - n_sigma * sz, mu + n_sigma * sz, 401)
-        rec.update(mu_z=mu, sigma_z=sz, z_density=zz.tolist(),
-                   density=(np.exp(-0.5 * ((zz - mu) / sz) ** 2) / (sz * math.sqrt(2 * math.pi))).tolist())
+        rec.update(
+            mu_z=mu,
+            sigma_z=sz,
+            z_density=zz.tolist(),
+            density=(np.exp(-0.5 * ((zz - mu) / sz) ** 2) / (sz * math.sqrt(2 * math.pi))).tolist(),
+        )
         out[op] = rec
     return out
 
 
 # --------------------------------------------------------------------- Monte Carlo (Figs. 3.7-3.8)
-def open_loop_commutations(actuator, method: str, input: str, *, signal_tolerance: float = SIGNAL_TOLERANCE,
-                           hold_voltage: float = 50.0, uncontrolled_time: float = UNCONTROLLED_TIME,
-                           **solve_kw) -> tuple[tuple, dict]:
+def open_loop_commutations(
+    actuator,
+    method: str,
+    input: str,
+    *,
+    signal_tolerance: float = SIGNAL_TOLERANCE,
+    hold_voltage: float = 50.0,
+    uncontrolled_time: float = UNCONTROLLED_TIME,
+    **solve_kw,
+) -> tuple[tuple, dict]:
     """The open-loop commutations of one Monte Carlo case.
 
     Parameters
@@ -329,10 +361,14 @@ def open_loop_commutations(actuator, method: str, input: str, *, signal_toleranc
         if not (math.isfinite(hold_voltage) and hold_voltage > 0):
             raise ParameterError(f"hold_voltage = {hold_voltage!r} V: give a positive voltage")
         on = hold_voltage if input == "voltage" else hold_voltage / actuator.R
-        comms = (mc.Commutation.from_signal("making", on, uncontrolled_time),
-                 mc.Commutation.from_signal("breaking", 0.0, uncontrolled_time, hold=on))
-        info.update(making={"value": on, "t_end": uncontrolled_time},
-                    breaking={"value": 0.0, "hold": on, "t_end": uncontrolled_time})
+        comms = (
+            mc.Commutation.from_signal("making", on, uncontrolled_time),
+            mc.Commutation.from_signal("breaking", 0.0, uncontrolled_time, hold=on),
+        )
+        info.update(
+            making={"value": on, "t_end": uncontrolled_time},
+            breaking={"value": 0.0, "hold": on, "t_end": uncontrolled_time},
+        )
         return comms, info
     if method not in ("pos", "eos"):
         raise ParameterError(f"method = {method!r}: use pos, eos or uncontrolled")
@@ -349,21 +385,44 @@ def open_loop_commutations(actuator, method: str, input: str, *, signal_toleranc
         else:
             hold = 0.0
         comms.append(mc.Commutation.from_signal(op, small, fc.t_end, hold=hold))
-        info[op] = {"knots": int(sig.times.size), "knots_compressed": int(small.times.size),
-                    "tolerance": tol, "t_end": fc.t_end, "t_takeoff": fc.t_takeoff,
-                    "t_optimized_end": fc.t_optimized_end, "hold": hold,
-                    "expected_contact_velocity": float(fc.trajectory.expected_contact_velocity),
-                    "nominal_contacts": [c.velocity for c in fc.simulation.contacts]}
+        info[op] = {
+            "knots": int(sig.times.size),
+            "knots_compressed": int(small.times.size),
+            "tolerance": tol,
+            "t_end": fc.t_end,
+            "t_takeoff": fc.t_takeoff,
+            "t_optimized_end": fc.t_optimized_end,
+            "hold": hold,
+            "expected_contact_velocity": float(fc.trajectory.expected_contact_velocity),
+            "nominal_contacts": [c.velocity for c in fc.simulation.contacts],
+        }
     info["making_end_current"] = making_end_current
     return tuple(comms), info
 
 
-def open_loop_study(method: str = "pos", input: str = "voltage", sigma_temperature: float = 0.0,
-                    n_runs: int = THESIS_RUNS, seed: int = 0, *, actuator=None, sigma_p: float = mc.SIGMA_P_THESIS,
-                    signal_tolerance: float | None = None, rtol: float = 1e-7, hold_voltage: float = 50.0,
-                    chunk_size: int = 2000, workers: int | None = None, scheduler: str | None = None, client=None,
-                    local: str = "inline", local_workers: int | None = None, store=None, progress=None,
-                    solve_kw: Mapping | None = None, input_tolerance: float | None = None) -> dict:
+def open_loop_study(
+    method: str = "pos",
+    input: str = "voltage",
+    sigma_temperature: float = 0.0,
+    n_runs: int = THESIS_RUNS,
+    seed: int = 0,
+    *,
+    actuator=None,
+    sigma_p: float = mc.SIGMA_P_THESIS,
+    signal_tolerance: float | None = None,
+    rtol: float = 1e-7,
+    hold_voltage: float = 50.0,
+    chunk_size: int = 2000,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    client=None,
+    local: str = "inline",
+    local_workers: int | None = None,
+    store=None,
+    progress=None,
+    solve_kw: Mapping | None = None,
+    input_tolerance: float | None = None,
+) -> dict:
     """One Monte Carlo case of Figs. 3.7-3.8: ``n_runs`` perturbed making and breaking commutations.
 
     Every run draws a perturbed valve (3.64)-(3.67) (σ_p, σ_T), applies the open-loop signals of
@@ -395,30 +454,72 @@ def open_loop_study(method: str = "pos", input: str = "voltage", sigma_temperatu
         raise ParameterError(f"input_tolerance = {input_tolerance!r}: give a relative tolerance in [0, 0.01)")
     if signal_tolerance is None:
         signal_tolerance = 0.0 if input_tolerance > 0 else SIGNAL_TOLERANCE
-    comms, info = open_loop_commutations(act, method, input, signal_tolerance=signal_tolerance,
-                                         hold_voltage=hold_voltage, **dict(solve_kw or {}))
-    params = dict(actuator=act, commutations=comms, input=input, diode=True, sigma_p=float(sigma_p),
-                  sigma_temperature=float(sigma_temperature), rtol=float(rtol))
+    comms, info = open_loop_commutations(
+        act, method, input, signal_tolerance=signal_tolerance, hold_voltage=hold_voltage, **dict(solve_kw or {})
+    )
+    params = dict(
+        actuator=act,
+        commutations=comms,
+        input=input,
+        diode=True,
+        sigma_p=float(sigma_p),
+        sigma_temperature=float(sigma_temperature),
+        rtol=float(rtol),
+    )
     if method == "uncontrolled":
         input_tolerance = 0.0  # constant signals: nothing to step through
     if input_tolerance > 0:
         # only when set, so that a store written before this option existed keeps its fingerprint
         params["input_tolerance"] = float(input_tolerance)
-    desc = {"study": "chapter3 open-loop", "method": method, "input": input, "sigma_temperature": float(sigma_temperature),
-            "sigma_p": float(sigma_p), "actuator": act.name, "signal_tolerance": signal_tolerance, "rtol": rtol,
-            "input_tolerance": float(input_tolerance)}
+    desc = {
+        "study": "chapter3 open-loop",
+        "method": method,
+        "input": input,
+        "sigma_temperature": float(sigma_temperature),
+        "sigma_p": float(sigma_p),
+        "actuator": act.name,
+        "signal_tolerance": signal_tolerance,
+        "rtol": rtol,
+        "input_tolerance": float(input_tolerance),
+    }
     t0 = time.perf_counter()
-    res = mc.run_study(mc.commutation_task, n_runs, seed, chunk_size=chunk_size, params=params, workers=workers,
-                       scheduler=scheduler, client=client, local=local, local_workers=local_workers, store=store,
-                       progress=progress, description=desc)
+    res = mc.run_study(
+        mc.commutation_task,
+        n_runs,
+        seed,
+        chunk_size=chunk_size,
+        params=params,
+        workers=workers,
+        scheduler=scheduler,
+        client=client,
+        local=local,
+        local_workers=local_workers,
+        store=store,
+        progress=progress,
+        description=desc,
+    )
     wall = time.perf_counter() - t0
     summary = mc.summarize_commutations(res)
-    return {"summary": summary, "result": res, "signals": info, "settings": {**desc, "n_runs": n_runs, "seed": seed},
-            "wall_time": wall, "commutations_per_second": 2 * res.runs_per_second, "executor": res.executor}
+    return {
+        "summary": summary,
+        "result": res,
+        "signals": info,
+        "settings": {**desc, "n_runs": n_runs, "seed": seed},
+        "wall_time": wall,
+        "commutations_per_second": 2 * res.runs_per_second,
+        "executor": res.executor,
+    }
 
 
-def open_loop_grid(methods: Sequence[str] = ("eos", "pos"), cases: Sequence[tuple[str, float]] = MC_CASES,
-                   n_runs: int = THESIS_RUNS, seed: int = 0, *, store_dir=None, **study_kw) -> dict:
+def open_loop_grid(
+    methods: Sequence[str] = ("eos", "pos"),
+    cases: Sequence[tuple[str, float]] = MC_CASES,
+    n_runs: int = THESIS_RUNS,
+    seed: int = 0,
+    *,
+    store_dir=None,
+    **study_kw,
+) -> dict:
     """All cases of Figs. 3.7-3.8: every method × (input, σ_T) (default 2 × 4 studies).
 
     ``store_dir`` keeps one SQLite store per case (``<method>-<input>-T<σ_T>.sqlite``), so an
@@ -437,8 +538,10 @@ def open_loop_grid(methods: Sequence[str] = ("eos", "pos"), cases: Sequence[tupl
                 store = Path(store_dir) / f"{m}-{inp}-T{sT:g}.sqlite"
             case_progress = progress
             if callable(progress):
+
                 def case_progress(done, total, before=len(out) * n_runs, report=progress):
                     report(before + done, n_cases * n_runs)
+
             out.append(open_loop_study(m, inp, sT, n_runs, seed, store=store, progress=case_progress, **study_kw))
     return {"cases": out, "findings": grid_findings(out)}
 
@@ -454,8 +557,13 @@ def grid_findings(cases: Sequence[Mapping]) -> dict:
     """
     by = {(c["settings"]["method"], c["settings"]["input"], c["settings"]["sigma_temperature"]): c for c in cases}
     ops = ("making", "breaking")
-    f: dict = {"pos_better": {}, "pos_fewer_bounces": {}, "voltage_worsens": {}, "current_unaffected": {},
-               "current_better_at": {}}
+    f: dict = {
+        "pos_better": {},
+        "pos_fewer_bounces": {},
+        "voltage_worsens": {},
+        "current_unaffected": {},
+        "current_better_at": {},
+    }
     for (m, inp, sT), c in by.items():
         if m == "pos" and ("eos", inp, sT) in by:
             e = by[("eos", inp, sT)]["summary"]
@@ -466,13 +574,26 @@ def grid_findings(cases: Sequence[Mapping]) -> dict:
     for m in {k[0] for k in by}:
         volt = sorted((sT, c) for (mm, inp, sT), c in by.items() if mm == m and inp == "voltage")
         if len(volt) > 1:
-            f["voltage_worsens"][m] = {op: all(volt[k][1]["summary"][op]["mean"] < volt[k + 1][1]["summary"][op]["mean"]
-                                               for k in range(len(volt) - 1)) for op in ops}
+            f["voltage_worsens"][m] = {
+                op: all(
+                    volt[k][1]["summary"][op]["mean"] < volt[k + 1][1]["summary"][op]["mean"]
+                    for k in range(len(volt) - 1)
+                )
+                for op in ops
+            }
         cur = sorted((sT, c) for (mm, inp, sT), c in by.items() if mm == m and inp == "current")
         if len(cur) > 1:
-            f["current_unaffected"][m] = {op: all(np.array_equal(cur[0][1]["result"][f"{op}_equivalent_velocity"],
-                                                                 x[1]["result"][f"{op}_equivalent_velocity"], equal_nan=True)
-                                                  for x in cur[1:]) for op in ops}
+            f["current_unaffected"][m] = {
+                op: all(
+                    np.array_equal(
+                        cur[0][1]["result"][f"{op}_equivalent_velocity"],
+                        x[1]["result"][f"{op}_equivalent_velocity"],
+                        equal_nan=True,
+                    )
+                    for x in cur[1:]
+                )
+                for op in ops
+            }
         if cur and volt:
             f["current_better_at"][m] = {}
             for op in ops:
@@ -484,15 +605,19 @@ def grid_findings(cases: Sequence[Mapping]) -> dict:
 
 def format_grid(grid: Mapping) -> list[str]:
     """Text table of a grid: per case and operation, mean/quartiles of v_c,eq and the bounce fraction."""
-    lines = [f"{'method':<6} {'input':<8} {'σ_T':>4} {'operation':<9} {'mean':>8} {'q25':>8} {'median':>8} "
-             f"{'q75':>8} {'bounce':>7} {'no-b mean':>9} {'b mean':>8} {'failed':>6}"]
+    lines = [
+        f"{'method':<6} {'input':<8} {'σ_T':>4} {'operation':<9} {'mean':>8} {'q25':>8} {'median':>8} "
+        f"{'q75':>8} {'bounce':>7} {'no-b mean':>9} {'b mean':>8} {'failed':>6}"
+    ]
     for c in grid["cases"]:
         s = c["settings"]
         for op, r in c["summary"].items():
-            lines.append(f"{s['method'].upper():<6} {s['input']:<8} {s['sigma_temperature']:4g} {op:<9} "
-                         f"{r['mean']:8.4f} {r['q25']:8.4f} {r['median']:8.4f} {r['q75']:8.4f} "
-                         f"{r['bounce_fraction']:7.1%} {r['mean_no_bounce']:9.4f} {r['mean_bounce']:8.4f} "
-                         f"{r['failed_runs']:6d}")
+            lines.append(
+                f"{s['method'].upper():<6} {s['input']:<8} {s['sigma_temperature']:4g} {op:<9} "
+                f"{r['mean']:8.4f} {r['q25']:8.4f} {r['median']:8.4f} {r['q75']:8.4f} "
+                f"{r['bounce_fraction']:7.1%} {r['mean_no_bounce']:9.4f} {r['mean_bounce']:8.4f} "
+                f"{r['failed_runs']:6d}"
+            )
     return lines
 
 

@@ -23,9 +23,21 @@ import numpy as np
 from ..errors import ParameterError
 from .published import THESIS_REDUCED_DIM
 
-__all__ = ["nominal_actuator", "actuator_spec", "current_setup", "voltage_setup", "r2r_task", "r2r_study", "summarize",
-           "experiment_study", "experiment_task", "improvements", "uncontrolled_making_input",
-           "search_options", "make_parametrizations"]
+__all__ = [
+    "nominal_actuator",
+    "actuator_spec",
+    "current_setup",
+    "voltage_setup",
+    "r2r_task",
+    "r2r_study",
+    "summarize",
+    "experiment_study",
+    "experiment_task",
+    "improvements",
+    "uncontrolled_making_input",
+    "search_options",
+    "make_parametrizations",
+]
 
 OPERATIONS = ("making", "breaking")
 
@@ -82,18 +94,25 @@ def _pos_reference(actuator_name: str, operation: str, weights: tuple = R2R_REFE
     return MotionReference.from_optimal(solve_optimal(a, operation, "pos", weights=tuple(weights)))
 
 
-def nominal_parametrization(operation: str, *, actuator: str = "thesis-table-3.1",
-                            weights: tuple = R2R_REFERENCE_WEIGHTS):
+def nominal_parametrization(
+    operation: str, *, actuator: str = "thesis-table-3.1", weights: tuple = R2R_REFERENCE_WEIGHTS
+):
     """The d = 9 input function (4.57)-(4.62) of Section 4.5.1 on the POS reference of ``operation``."""
     from ..control.flatness import CurrentParametrization
 
-    return CurrentParametrization.for_actuator(nominal_actuator(actuator),
-                                               _pos_reference(_key(actuator_spec(actuator)), operation,
-                                                              tuple(weights)))
+    return CurrentParametrization.for_actuator(
+        nominal_actuator(actuator), _pos_reference(_key(actuator_spec(actuator)), operation, tuple(weights))
+    )
 
 
-def current_setup(*, reduce: str = "thesis", actuator: str = "thesis-table-3.1", tol: float = 1e-3,
-                  min_flux_fraction: float = 0.0, weights: tuple = R2R_REFERENCE_WEIGHTS) -> dict:
+def current_setup(
+    *,
+    reduce: str = "thesis",
+    actuator: str = "thesis-table-3.1",
+    tol: float = 1e-3,
+    min_flux_fraction: float = 0.0,
+    weights: tuple = R2R_REFERENCE_WEIGHTS,
+) -> dict:
     """Input-function definition of Section 4.5.1 as plain (picklable) data.
 
     The result is computed once per process for each valve and setting (Algorithm 4.4 takes seconds:
@@ -125,29 +144,46 @@ _SETUPS: dict = {}
 def _current_setup(actuator, reduce, tol, min_flux_fraction, weights) -> dict:
     from ..control.reduction import reduce_dimension
 
-    out = {"input": "current", "actuator": actuator, "reduce": reduce, "reference_weights": list(weights),
-           "operations": {}}
+    out = {
+        "input": "current",
+        "actuator": actuator,
+        "reduce": reduce,
+        "reference_weights": list(weights),
+        "operations": {},
+    }
     for op in OPERATIONS:
         p = nominal_parametrization(op, actuator=actuator, weights=weights)
         ref = p.reference
         steps = []
         if reduce != "none":
-            r = reduce_dimension(p, tol, min_dim=THESIS_REDUCED_DIM if reduce == "thesis" else 1,
-                                 min_flux_fraction=min_flux_fraction)
+            r = reduce_dimension(
+                p, tol, min_dim=THESIS_REDUCED_DIM if reduce == "thesis" else 1, min_flux_fraction=min_flux_fraction
+            )
             p = r.parametrization
             steps = [s.as_dict() for s in r.steps]
-        out["operations"][op] = {"reference": {k: getattr(ref, k) for k in ("time", "z", "v", "a", "jerk")},
-                                 "theta_nom": p.theta_nom, "theta_lb": p.theta_lb, "theta_ub": p.theta_ub,
-                                 "gap": p.gap, "active": list(p.active), "hold_current": p.hold_current,
-                                 "reduction": steps}
+        out["operations"][op] = {
+            "reference": {k: getattr(ref, k) for k in ("time", "z", "v", "a", "jerk")},
+            "theta_nom": p.theta_nom,
+            "theta_lb": p.theta_lb,
+            "theta_ub": p.theta_ub,
+            "gap": p.gap,
+            "active": list(p.active),
+            "hold_current": p.hold_current,
+            "reduction": steps,
+        }
     return out
 
 
 def voltage_setup(*, actuator: str = "thesis-table-B.1", tau_max: float = 3e-3) -> dict:
     """Appendix B: bang-bang (B.1) on the Table B.1 valve."""
     a = nominal_actuator(actuator).require("supply")
-    return {"input": "voltage", "actuator": actuator_spec(actuator), "u_min": a.u_min, "u_max": a.u_max,
-            "tau_max": tau_max}
+    return {
+        "input": "voltage",
+        "actuator": actuator_spec(actuator),
+        "u_min": a.u_min,
+        "u_max": a.u_max,
+        "tau_max": tau_max,
+    }
 
 
 def make_parametrizations(setup: dict) -> dict:
@@ -160,8 +196,9 @@ def make_parametrizations(setup: dict) -> dict:
     for op, d in setup["operations"].items():
         r = d["reference"]
         ref = MotionReference(r["time"], r["z"], r["v"], r["a"], r["jerk"], op, "POS")
-        out[op] = CurrentParametrization(ref, d["theta_nom"], d["theta_lb"], d["theta_ub"], d["gap"], d["active"],
-                                         hold_current=d["hold_current"])
+        out[op] = CurrentParametrization(
+            ref, d["theta_nom"], d["theta_lb"], d["theta_ub"], d["gap"], d["active"], hold_current=d["hold_current"]
+        )
     return out
 
 
@@ -169,8 +206,12 @@ def search_options(search: str, input: str, dim: int) -> dict:
     """Constants of Section 4.5.2 ((4.63)-(4.70)) and Appendix B.2 ((B.2)-(B.6))."""
     if input == "current":
         lo, hi = -np.ones(dim), np.ones(dim)
-        opts = {"bo": {}, "ps": {"step": 1.0, "step_min": 1e-3, "step_max": 2.0},
-                "nm": {"radius": 1.0}, "baseline": {}}[search]
+        opts = {
+            "bo": {},
+            "ps": {"step": 1.0, "step_min": 1e-3, "step_max": 2.0},
+            "nm": {"radius": 1.0},
+            "baseline": {},
+        }[search]
     else:
         lo, hi = np.zeros(dim), np.ones(dim)
         # Appendix B.2 specifies m, l, σ_f "for each case" without values. Chosen by small tuning
@@ -180,10 +221,18 @@ def search_options(search: str, input: str, dim: int) -> dict:
         # (≈ 2.5 making, 1.2 breaking) keeps the expected improvement from sending the search
         # across the flat plateaus where the armature lands uncontrolled. (Default l = 0.5 and m
         # from the first cost gave running averages of 0.6-1.3 m²/s² at j = 200, l = 0.1 about 0.15.)
-        opts = {"bo": {"preliminary": True, "initial_points": [[0.5, 0.5]], "length_scale": [0.05, 0.2],
-                       "prior_mean": 2.0, "signal_std": 1.0},
-                "ps": {"step": 0.25, "step_min": 1e-3, "step_max": 1.0},
-                "nm": {"radius": 0.5}, "baseline": {}}[search]
+        opts = {
+            "bo": {
+                "preliminary": True,
+                "initial_points": [[0.5, 0.5]],
+                "length_scale": [0.05, 0.2],
+                "prior_mean": 2.0,
+                "signal_std": 1.0,
+            },
+            "ps": {"step": 0.25, "step_min": 1e-3, "step_max": 1.0},
+            "nm": {"radius": 0.5},
+            "baseline": {},
+        }[search]
     return {"lower": lo, "upper": hi, **opts}
 
 
@@ -202,9 +251,19 @@ def make_searches(search: str, input: str, params: dict, horizon: int, seed: int
     return out
 
 
-def r2r_task(indices, rng_seeds, *, setup: dict, search: str, commutations: int, sigma_p: float = 1e-3,
-             sigma_z: float = 1e-6, observation_noise: float = 0.0, study_seed: int = 0,
-             search_extra: dict | None = None) -> dict:
+def r2r_task(
+    indices,
+    rng_seeds,
+    *,
+    setup: dict,
+    search: str,
+    commutations: int,
+    sigma_p: float = 1e-3,
+    sigma_z: float = 1e-6,
+    observation_noise: float = 0.0,
+    study_seed: int = 0,
+    search_extra: dict | None = None,
+) -> dict:
     """Monte Carlo task: one R2R session (J commutations, making and breaking) per run.
 
     Returns per run the cost arrays ``making_cost``, ``breaking_cost`` (runs × J) [m²/s²], the
@@ -221,11 +280,13 @@ def r2r_task(indices, rng_seeds, *, setup: dict, search: str, commutations: int,
     for r, (run, seeds) in enumerate(zip(indices, rng_seeds)):
         run_seed = int(np.random.SeedSequence(seeds).generate_state(1)[0])
         if setup["input"] == "voltage":
-            plant = SimulatedPlant(a, sigma_z=sigma_z, unit_spread=0.0, seed=study_seed, run=int(run),
-                                   observation_noise=observation_noise)
+            plant = SimulatedPlant(
+                a, sigma_z=sigma_z, unit_spread=0.0, seed=study_seed, run=int(run), observation_noise=observation_noise
+            )
         else:
-            plant = SimulatedPlant(a, sigma_p=sigma_p, seed=study_seed, run=int(run),
-                                   observation_noise=observation_noise)
+            plant = SimulatedPlant(
+                a, sigma_p=sigma_p, seed=study_seed, run=int(run), observation_noise=observation_noise
+            )
         loop = R2RLoop(params, make_searches(search, setup["input"], params, J, run_seed, search_extra), plant)
         t0 = time.perf_counter()
         c = loop.run(J)
@@ -235,11 +296,26 @@ def r2r_task(indices, rng_seeds, *, setup: dict, search: str, commutations: int,
     return out
 
 
-def r2r_study(search: str = "bo", *, input: str = "current", runs: int = 500, commutations: int = 200,
-              sigma_p: float = 1e-3, sigma_z: float = 1e-6, seed: int = 0, reduce: str = "thesis",
-              chunk_size: int | None = None, workers: int | None = None, scheduler: str | None = None,
-              local: str = "processes", local_workers: int | None = None, store=None, progress: bool = True,
-              setup: dict | None = None, search_extra: dict | None = None):
+def r2r_study(
+    search: str = "bo",
+    *,
+    input: str = "current",
+    runs: int = 500,
+    commutations: int = 200,
+    sigma_p: float = 1e-3,
+    sigma_z: float = 1e-6,
+    seed: int = 0,
+    reduce: str = "thesis",
+    chunk_size: int | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    local: str = "processes",
+    local_workers: int | None = None,
+    store=None,
+    progress: bool = True,
+    setup: dict | None = None,
+    search_extra: dict | None = None,
+):
     """Run one R2R Monte Carlo study (one search, one σ_p or σ_z) on :func:`run_study`."""
     from ..sim.montecarlo import run_study
 
@@ -249,13 +325,39 @@ def r2r_study(search: str = "bo", *, input: str = "current", runs: int = 500, co
         setup = current_setup(reduce=reduce) if input == "current" else voltage_setup()
     if chunk_size is None:
         chunk_size = max(1, min(25, math.ceil(runs / 4)))
-    params = {"setup": setup, "search": search, "commutations": int(commutations), "sigma_p": float(sigma_p),
-              "sigma_z": float(sigma_z), "study_seed": int(seed), "search_extra": dict(search_extra or {})}
-    desc = {"study": "r2r", "search": search, "input": input, "runs": runs, "commutations": commutations,
-            "sigma_p": sigma_p, "sigma_z": sigma_z, "reduce": reduce if input == "current" else None}
-    return run_study(r2r_task, runs, seed, chunk_size=chunk_size, params=params, workers=workers,
-                     scheduler=scheduler, local=local if workers is None and scheduler is None else "inline",
-                     local_workers=local_workers, store=store, progress=progress, description=desc)
+    params = {
+        "setup": setup,
+        "search": search,
+        "commutations": int(commutations),
+        "sigma_p": float(sigma_p),
+        "sigma_z": float(sigma_z),
+        "study_seed": int(seed),
+        "search_extra": dict(search_extra or {}),
+    }
+    desc = {
+        "study": "r2r",
+        "search": search,
+        "input": input,
+        "runs": runs,
+        "commutations": commutations,
+        "sigma_p": sigma_p,
+        "sigma_z": sigma_z,
+        "reduce": reduce if input == "current" else None,
+    }
+    return run_study(
+        r2r_task,
+        runs,
+        seed,
+        chunk_size=chunk_size,
+        params=params,
+        workers=workers,
+        scheduler=scheduler,
+        local=local if workers is None and scheduler is None else "inline",
+        local_workers=local_workers,
+        store=store,
+        progress=progress,
+        description=desc,
+    )
 
 
 def summarize(result) -> dict:
@@ -265,8 +367,11 @@ def summarize(result) -> dict:
     out = {}
     for op in OPERATIONS:
         ra = running_average(result[f"{op}_cost"])
-        out[op] = {"mean": ra.mean(axis=0).tolist(), "p25": np.percentile(ra, 25, axis=0).tolist(),
-                   "p75": np.percentile(ra, 75, axis=0).tolist()}
+        out[op] = {
+            "mean": ra.mean(axis=0).tolist(),
+            "p25": np.percentile(ra, 25, axis=0).tolist(),
+            "p75": np.percentile(ra, 75, axis=0).tolist(),
+        }
     return out
 
 
@@ -282,10 +387,13 @@ def summarize_groups(result, group: int = 5) -> dict:
     for op in OPERATIONS:
         c = np.asarray(result[f"{op}_cost"], dtype=float)
         n = c.shape[1] // group
-        blocks = c[:, :n * group].reshape(c.shape[0], n, group).transpose(1, 0, 2).reshape(n, -1)
-        out[op] = {"last": [(k + 1) * group for k in range(n)], "mean": blocks.mean(axis=1).tolist(),
-                   "p25": np.percentile(blocks, 25, axis=1).tolist(),
-                   "p75": np.percentile(blocks, 75, axis=1).tolist()}
+        blocks = c[:, : n * group].reshape(c.shape[0], n, group).transpose(1, 0, 2).reshape(n, -1)
+        out[op] = {
+            "last": [(k + 1) * group for k in range(n)],
+            "mean": blocks.mean(axis=1).tolist(),
+            "p25": np.percentile(blocks, 25, axis=1).tolist(),
+            "p75": np.percentile(blocks, 75, axis=1).tolist(),
+        }
     return out
 
 
@@ -312,13 +420,25 @@ def uncontrolled_making_input(voltage: float = 60.0, duration: float = 0.02):
 
     if not (math.isfinite(voltage) and voltage > 0):
         raise ParameterError(f"uncontrolled voltage = {voltage!r} V: give a positive voltage")
-    return CommutationInput("making", "voltage", np.array([0.0, duration]), np.array([voltage, voltage]),
-                            "previous", float(duration), 0.0)
+    return CommutationInput(
+        "making", "voltage", np.array([0.0, duration]), np.array([voltage, voltage]), "previous", float(duration), 0.0
+    )
 
 
-def experiment_task(indices, rng_seeds, *, setup: dict, search: str, commutations: int, sessions: int,
-                    sigma_p: float = 1e-3, uncontrolled_voltage: float = 60.0, uncontrolled_cycles: int = 10,
-                    observation_noise: float = 0.0, study_seed: int = 0) -> dict:
+def experiment_task(
+    indices,
+    rng_seeds,
+    *,
+    setup: dict,
+    search: str,
+    commutations: int,
+    sessions: int,
+    sigma_p: float = 1e-3,
+    uncontrolled_voltage: float = 60.0,
+    uncontrolled_cycles: int = 10,
+    observation_noise: float = 0.0,
+    study_seed: int = 0,
+) -> dict:
     """Monte Carlo task of the Section 4.5.4 counterpart: run k is session ``k % sessions`` on unit
     ``k // sessions``. Returns the making costs (runs × J), normalized by the unit's mean
     uncontrolled making cost (``uncontrolled_cycles`` square-voltage commutations), and that mean.
@@ -329,8 +449,13 @@ def experiment_task(indices, rng_seeds, *, setup: dict, search: str, commutation
     a = nominal_actuator(setup["actuator"])
     J = int(commutations)
     n = len(indices)
-    out = {"making_normalized": np.zeros((n, J)), "making_cost": np.zeros((n, J)), "uncontrolled_cost": np.zeros(n),
-           "unit": np.zeros(n, dtype=np.int64), "session": np.zeros(n, dtype=np.int64)}
+    out = {
+        "making_normalized": np.zeros((n, J)),
+        "making_cost": np.zeros((n, J)),
+        "uncontrolled_cost": np.zeros(n),
+        "unit": np.zeros(n, dtype=np.int64),
+        "session": np.zeros(n, dtype=np.int64),
+    }
     pulse = uncontrolled_making_input(uncontrolled_voltage)
     for r, (run, seeds) in enumerate(zip(indices, rng_seeds)):
         unit, session = divmod(int(run), int(sessions))
@@ -348,10 +473,23 @@ def experiment_task(indices, rng_seeds, *, setup: dict, search: str, commutation
     return out
 
 
-def experiment_study(search: str = "bo", *, units: int = 5, sessions: int = 10, commutations: int = 200,
-                     sigma_p: float = 1e-3, uncontrolled_voltage: float = 60.0, seed: int = 0,
-                     observation_noise: float = 0.0, workers: int | None = None, scheduler: str | None = None,
-                     local: str = "processes", store=None, progress: bool = True, setup: dict | None = None):
+def experiment_study(
+    search: str = "bo",
+    *,
+    units: int = 5,
+    sessions: int = 10,
+    commutations: int = 200,
+    sigma_p: float = 1e-3,
+    uncontrolled_voltage: float = 60.0,
+    seed: int = 0,
+    observation_noise: float = 0.0,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    local: str = "processes",
+    store=None,
+    progress: bool = True,
+    setup: dict | None = None,
+):
     """Simulated counterpart of the experiments of Section 4.5.4 (Fig. 4.3): ``units`` perturbed
     valves ((4.74)-(4.75)), ``sessions`` R2R sessions of ``commutations`` each per valve and search,
     making costs normalized by the valve's mean uncontrolled cost (square pulse of
@@ -366,14 +504,38 @@ def experiment_study(search: str = "bo", *, units: int = 5, sessions: int = 10, 
     if setup is None:
         setup = current_setup()
     runs = int(units) * int(sessions)
-    params = {"setup": setup, "search": search, "commutations": int(commutations), "sessions": int(sessions),
-              "sigma_p": float(sigma_p), "uncontrolled_voltage": float(uncontrolled_voltage),
-              "observation_noise": float(observation_noise), "study_seed": int(seed)}
-    desc = {"study": "r2r-experiment", "search": search, "units": units, "sessions": sessions,
-            "commutations": commutations, "sigma_p": sigma_p, "uncontrolled_voltage": uncontrolled_voltage}
-    return run_study(experiment_task, runs, seed, chunk_size=max(1, min(10, math.ceil(runs / 4))), params=params,
-                     workers=workers, scheduler=scheduler, local=local if workers is None and scheduler is None else "inline",
-                     store=store, progress=progress, description=desc)
+    params = {
+        "setup": setup,
+        "search": search,
+        "commutations": int(commutations),
+        "sessions": int(sessions),
+        "sigma_p": float(sigma_p),
+        "uncontrolled_voltage": float(uncontrolled_voltage),
+        "observation_noise": float(observation_noise),
+        "study_seed": int(seed),
+    }
+    desc = {
+        "study": "r2r-experiment",
+        "search": search,
+        "units": units,
+        "sessions": sessions,
+        "commutations": commutations,
+        "sigma_p": sigma_p,
+        "uncontrolled_voltage": uncontrolled_voltage,
+    }
+    return run_study(
+        experiment_task,
+        runs,
+        seed,
+        chunk_size=max(1, min(10, math.ceil(runs / 4))),
+        params=params,
+        workers=workers,
+        scheduler=scheduler,
+        local=local if workers is None and scheduler is None else "inline",
+        store=store,
+        progress=progress,
+        description=desc,
+    )
 
 
 def improvements(result, firsts=(25, 50, 100, 200)) -> dict:
@@ -384,6 +546,9 @@ def improvements(result, firsts=(25, 50, 100, 200)) -> dict:
     for N in firsts:
         if N <= y.shape[1]:
             vals = y[:, :N].ravel()
-            out[int(N)] = {"improvement": float(1.0 - vals.mean()), "median_normalized": float(np.median(vals)),
-                           "normalized": vals}
+            out[int(N)] = {
+                "improvement": float(1.0 - vals.mean()),
+                "median_normalized": float(np.median(vals)),
+                "normalized": vals,
+            }
     return out

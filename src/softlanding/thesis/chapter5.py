@@ -59,18 +59,20 @@ def convergence_study(actuator=None, tau_movs: Sequence[float] = (3e-3, 4e-3, 5e
         b = convergence_bound(act, quintic_cycle(tau, actuator=act), **bound_kw)
         params = b.parameters
         ref = THESIS_U_MAX_REQUIRED.get(round(tau, 9))
-        rows.append({
-            "tau_mov": tau,
-            "u_max_required": _finite_or_none(b.u_max_required),
-            "feasible": b.feasible,
-            "infeasible_operations": b.infeasible_operations,
-            "max_abs_u_ref": _finite_or_none(b.max_abs_u_ref),
-            "min_abs_Ba": b.min_abs_Ba,
-            "eps_max": b.eps_max,
-            "max_F_mag_ref": b.max_F_mag_ref,
-            "thesis": ref,
-            "relative_difference": (b.u_max_required - ref) / ref if (ref and b.feasible) else None,
-        })
+        rows.append(
+            {
+                "tau_mov": tau,
+                "u_max_required": _finite_or_none(b.u_max_required),
+                "feasible": b.feasible,
+                "infeasible_operations": b.infeasible_operations,
+                "max_abs_u_ref": _finite_or_none(b.max_abs_u_ref),
+                "min_abs_Ba": b.min_abs_Ba,
+                "eps_max": b.eps_max,
+                "max_F_mag_ref": b.max_F_mag_ref,
+                "thesis": ref,
+                "relative_difference": (b.u_max_required - ref) / ref if (ref and b.feasible) else None,
+            }
+        )
     return {"rows": rows, "parameters": params, "settings": dict(bound_kw)}
 
 
@@ -88,7 +90,8 @@ def uncontrolled_baseline(actuator=None, u_on: float = 50.0, u_off: float = 0.0,
         "breaking": br.first_contact.velocity if br.contacts else None,
         "making_equivalent": mk.equivalent_contact_velocity(),
         "breaking_equivalent": br.equivalent_contact_velocity(),
-        "u_on": u_on, "u_off": u_off,
+        "u_on": u_on,
+        "u_off": u_off,
         "thesis": dict(THESIS_UNCONTROLLED),
     }
 
@@ -128,11 +131,21 @@ def closed_loop_row(result) -> dict:
     }
 
 
-def sampling_rate_sweep(actuator=None, *, tau_mov: float = 4e-3, u_max: float = 50.0,
-                        sample_periods: Iterable[float] = DEFAULT_SAMPLE_PERIODS, rho1: float = 3000.0,
-                        rho2: float = 3000.0, nonnegative_current: bool = False, land_after_motion: bool = False,
-                        record_interval: float | None = 1e-6, rtol: float = 1e-8, keep: Sequence[float] = (),
-                        baseline: bool = True) -> dict:
+def sampling_rate_sweep(
+    actuator=None,
+    *,
+    tau_mov: float = 4e-3,
+    u_max: float = 50.0,
+    sample_periods: Iterable[float] = DEFAULT_SAMPLE_PERIODS,
+    rho1: float = 3000.0,
+    rho2: float = 3000.0,
+    nonnegative_current: bool = False,
+    land_after_motion: bool = False,
+    record_interval: float | None = 1e-6,
+    rtol: float = 1e-8,
+    keep: Sequence[float] = (),
+    baseline: bool = True,
+) -> dict:
     """Sampling-rate study of Section 5.3.2 (Fig. 5.3).
 
     The quintic cycle of τ_mov (default 4 ms) is tracked by the sliding-mode controller with
@@ -168,8 +181,9 @@ def sampling_rate_sweep(actuator=None, *, tau_mov: float = 4e-3, u_max: float = 
 
     act = chapter5_actuator() if actuator is None else actuator
     traj = quintic_cycle(tau_mov, actuator=act)
-    ctrl = SlidingModeController(u_max, rho1, rho2, nonnegative_current=nonnegative_current,
-                                 land_after_motion=land_after_motion)
+    ctrl = SlidingModeController(
+        u_max, rho1, rho2, nonnegative_current=nonnegative_current, land_after_motion=land_after_motion
+    )
     rows = []
     kept = {}
     keep = [float(k) for k in keep]
@@ -183,9 +197,18 @@ def sampling_rate_sweep(actuator=None, *, tau_mov: float = 4e-3, u_max: float = 
             kept[T_s] = res
     out = {
         "rows": rows,
-        "settings": {"actuator": getattr(act, "name", ""), "z_max": act.z_max, "tau_mov": tau_mov, "u_max": u_max,
-                     "rho1": rho1, "rho2": rho2, "nonnegative_current": nonnegative_current,
-                     "land_after_motion": land_after_motion, "record_interval": record_interval, "rtol": rtol},
+        "settings": {
+            "actuator": getattr(act, "name", ""),
+            "z_max": act.z_max,
+            "tau_mov": tau_mov,
+            "u_max": u_max,
+            "rho1": rho1,
+            "rho2": rho2,
+            "nonnegative_current": nonnegative_current,
+            "land_after_motion": land_after_motion,
+            "record_interval": record_interval,
+            "rtol": rtol,
+        },
         "wall_time": time.perf_counter() - t0,
     }
     if baseline:
@@ -196,8 +219,7 @@ def sampling_rate_sweep(actuator=None, *, tau_mov: float = 4e-3, u_max: float = 
 
 
 # ------------------------------------------------------------------------------ Fig. 5.2
-def reference_signal_sets(actuator=None, tau_movs: Sequence[float] = (3e-3, 4e-3, 5e-3),
-                          n_points: int = 6001) -> dict:
+def reference_signal_sets(actuator=None, tau_movs: Sequence[float] = (3e-3, 4e-3, 5e-3), n_points: int = 6001) -> dict:
     """Reference signals of Fig. 5.2 (:func:`softlanding.control.sliding_mode.reference_signals`)
     of the quintic cycle of each motion duration [s], on ``n_points`` instants; keyed by τ_mov,
     in the given order, for :func:`softlanding.plotting.plot_reference_signals`."""
@@ -215,21 +237,28 @@ def format_sweep_table(sweep: Mapping) -> list[str]:
     touched it, the column shows the gap left at the end of the operation (``gap 0.152um``).
     ``eq`` columns are (5.42) over every impact inside the operation window.
     """
+
     def vc(r, kind):
         x = r[f"v_c_{kind}"]
         if x is None:
             return f"gap {r[f'residual_gap_{kind}'] * 1e6:.3g}um"
         return format(x, "+.4f")
 
-    lines = [f"{'T_s [µs]':>8} {'v_c mk [m/s]':>13} {'v_c br [m/s]':>13} {'eq mk':>8} {'eq br':>8} "
-             f"{'v_c,eq':>8} {'max|z~|/stroke':>14}"]
+    lines = [
+        f"{'T_s [µs]':>8} {'v_c mk [m/s]':>13} {'v_c br [m/s]':>13} {'eq mk':>8} {'eq br':>8} "
+        f"{'v_c,eq':>8} {'max|z~|/stroke':>14}"
+    ]
     for r in sweep["rows"]:
-        lines.append(f"{r['sample_period'] * 1e6:8g} {vc(r, 'making'):>13} {vc(r, 'breaking'):>13} "
-                     f"{r['v_c_eq_making']:8.4f} {r['v_c_eq_breaking']:8.4f} {r['v_c_eq']:8.4f} "
-                     f"{r['max_tracking_error_relative'] * 100:13.3f}%")
+        lines.append(
+            f"{r['sample_period'] * 1e6:8g} {vc(r, 'making'):>13} {vc(r, 'breaking'):>13} "
+            f"{r['v_c_eq_making']:8.4f} {r['v_c_eq_breaking']:8.4f} {r['v_c_eq']:8.4f} "
+            f"{r['max_tracking_error_relative'] * 100:13.3f}%"
+        )
     base = sweep.get("baseline")
     if base:
-        lines.append(f"uncontrolled {base['u_on']:g} V / {base['u_off']:g} V: making {base['making']:+.4f} m/s, "
-                     f"breaking {base['breaking']:+.4f} m/s (thesis {THESIS_UNCONTROLLED['making']:+.3f}, "
-                     f"{THESIS_UNCONTROLLED['breaking']:+.3f})")
+        lines.append(
+            f"uncontrolled {base['u_on']:g} V / {base['u_off']:g} V: making {base['making']:+.4f} m/s, "
+            f"breaking {base['breaking']:+.4f} m/s (thesis {THESIS_UNCONTROLLED['making']:+.3f}, "
+            f"{THESIS_UNCONTROLLED['breaking']:+.3f})"
+        )
     return lines

@@ -136,17 +136,28 @@ class ReferenceCycle:
         from ..records import Record
 
         description = f"RAM-JA reference (Section 6.4.1), sigma_current = {sigma:g} A"
-        return Record(time=self.time, voltage=self.voltage, current=self.measured_current(rng, sigma),
-                      contact=self.contact, position=self.position,
-                      metadata={"description": description, "sample_period": self.sample_period},
-                      source=description)
+        return Record(
+            time=self.time,
+            voltage=self.voltage,
+            current=self.measured_current(rng, sigma),
+            contact=self.contact,
+            position=self.position,
+            metadata={"description": description, "sample_period": self.sample_period},
+            source=description,
+        )
 
     def summary(self) -> dict:
-        out = {"n_samples": self.n_samples, "sample_period": self.sample_period,
-               "t_end": float(self.time[-1]), "initial_flux": float(self.flux[0]),
-               "max_flux": float(self.flux.max()), "max_current": float(self.current.max()),
-               "min_voltage": float(self.voltage.min()), "max_voltage": float(self.voltage.max()),
-               "operations": self.operations}
+        out = {
+            "n_samples": self.n_samples,
+            "sample_period": self.sample_period,
+            "t_end": float(self.time[-1]),
+            "initial_flux": float(self.flux[0]),
+            "max_flux": float(self.flux.max()),
+            "max_current": float(self.current.max()),
+            "min_voltage": float(self.voltage.min()),
+            "max_voltage": float(self.voltage.max()),
+            "operations": self.operations,
+        }
         out.update({k: v for k, v in self.settings.items() if k != "sample_period"})
         return out
 
@@ -160,9 +171,11 @@ def _quintic(t, t0, tau, x0, x1):
 
 def _flux_ramp(phi0, phi1, t0, duration, z):
     """Quintic flux ramp φ0 → φ1 on [t0, t0 + duration] at rest on ``z``: t -> (φ, φ̇, z, 0)."""
+
     def fl(t):
         phi, dphi, _, _ = _quintic(t, t0, duration, phi0, phi1)
         return float(phi), float(dphi), z, 0.0
+
     return fl
 
 
@@ -217,7 +230,8 @@ class _Cycle:
         if np.min(sol.y[0]) < phi_land * (1.0 - 1e-9):
             raise SimulationError(
                 f"hold_voltage = {u_hold:g} V does not keep the armature on z_min (the flux falls below the landing "
-                f"value {phi_land:.4g} Wb); raise hold_voltage")
+                f"value {phi_land:.4g} Wb); raise hold_voltage"
+            )
         segs.append((tm + tau, tb - tp, ff.voltage_driven(sol, u_hold, a.z_min)))
         phi, Fc = (float(x) for x in sol.y[:, -1])
         # de-energize at rest on z_min until the force balances the spring at tb
@@ -238,10 +252,21 @@ class _Cycle:
         return segs, (float(sol.y[0, -1]), float(sol.y[1, -1]))
 
 
-def reference_cycle(actuator=None, *, tau_mov: float = 4e-3, t_making: float = 1e-3, t_breaking: float = 11e-3,
-                    pre_motion: float = 1e-3, t_end: float = 20e-3, sample_period: float = SAMPLE_PERIOD,
-                    hold_voltage: float | None = None, hold_margin: float = 1.5, pre_cycles: int = 1,
-                    dense_step: float = 2e-6, rtol: float = 1e-10) -> ReferenceCycle:
+def reference_cycle(
+    actuator=None,
+    *,
+    tau_mov: float = 4e-3,
+    t_making: float = 1e-3,
+    t_breaking: float = 11e-3,
+    pre_motion: float = 1e-3,
+    t_end: float = 20e-3,
+    sample_period: float = SAMPLE_PERIOD,
+    hold_voltage: float | None = None,
+    hold_margin: float = 1.5,
+    pre_cycles: int = 1,
+    dense_step: float = 2e-6,
+    rtol: float = 1e-10,
+) -> ReferenceCycle:
     """RAM-JA reference making/breaking cycle of Section 6.4.1 (Fig. 6.2), by flatness.
 
     Parameters
@@ -276,16 +301,40 @@ def reference_cycle(actuator=None, *, tau_mov: float = 4e-3, t_making: float = 1
     """
     a = chapter6_actuator() if actuator is None else actuator
     a.require("ja")
-    key = (tuple(sorted(a.as_dict().items(), key=lambda kv: kv[0])), tau_mov, t_making, t_breaking, pre_motion, t_end,
-           sample_period, hold_voltage, hold_margin, pre_cycles, dense_step, rtol)
+    key = (
+        tuple(sorted(a.as_dict().items(), key=lambda kv: kv[0])),
+        tau_mov,
+        t_making,
+        t_breaking,
+        pre_motion,
+        t_end,
+        sample_period,
+        hold_voltage,
+        hold_margin,
+        pre_cycles,
+        dense_step,
+        rtol,
+    )
     try:
         hit = _REFERENCE_CACHE.get(key)
     except TypeError:  # unhashable field values: no caching
         hit, key = None, None
     if hit is not None:
         return hit
-    ref = _reference_cycle(a, tau_mov, t_making, t_breaking, pre_motion, t_end, sample_period, hold_voltage,
-                           hold_margin, pre_cycles, dense_step, rtol)
+    ref = _reference_cycle(
+        a,
+        tau_mov,
+        t_making,
+        t_breaking,
+        pre_motion,
+        t_end,
+        sample_period,
+        hold_voltage,
+        hold_margin,
+        pre_cycles,
+        dense_step,
+        rtol,
+    )
     if key is not None:
         if len(_REFERENCE_CACHE) >= 8:
             _REFERENCE_CACHE.clear()
@@ -296,8 +345,20 @@ def reference_cycle(actuator=None, *, tau_mov: float = 4e-3, t_making: float = 1
 _REFERENCE_CACHE: dict = {}
 
 
-def _reference_cycle(a, tau_mov, t_making, t_breaking, pre_motion, t_end, sample_period, hold_voltage, hold_margin,
-                     pre_cycles, dense_step, rtol) -> ReferenceCycle:
+def _reference_cycle(
+    a,
+    tau_mov,
+    t_making,
+    t_breaking,
+    pre_motion,
+    t_end,
+    sample_period,
+    hold_voltage,
+    hold_margin,
+    pre_cycles,
+    dense_step,
+    rtol,
+) -> ReferenceCycle:
     Ts = float(sample_period)
     for nm, val in (("tau_mov", tau_mov), ("sample_period", Ts), ("pre_motion", pre_motion), ("t_end", t_end)):
         if not (math.isfinite(val) and val > 0):
@@ -310,9 +371,12 @@ def _reference_cycle(a, tau_mov, t_making, t_breaking, pre_motion, t_end, sample
     if not (tp > 0 and tm + tau <= tb - tp and tb + tau < te):
         raise ParameterError(
             f"reference cycle timing: need pre_motion <= t_making, t_making + tau_mov <= t_breaking - pre_motion and "
-            f"t_breaking + tau_mov < t_end (got {tm:g}, {tau:g}, {tb:g}, {tp:g}, {te:g} s)")
+            f"t_breaking + tau_mov < t_end (got {tm:g}, {tau:g}, {tb:g}, {tp:g}, {te:g} s)"
+        )
     if a.gamma != 0.0:
-        raise ParameterError(f"gamma = {a.gamma:g}: the Chapter 6 reference uses perfectly inelastic stops (6.37), gamma = 0")
+        raise ParameterError(
+            f"gamma = {a.gamma:g}: the Chapter 6 reference uses perfectly inelastic stops (6.37), gamma = 0"
+        )
     cyc = _Cycle(a, tau, tm, tb, tp, te, 0.0, rtol)
     if hold_voltage is None:
         phi_land = cyc.motion(tm, a.z_max, a.z_min)(tm + tau)[0]
@@ -364,11 +428,31 @@ def _reference_cycle(a, tau_mov, t_making, t_breaking, pre_motion, t_end, sample
         ops.append({"kind": kind, "t0": t0, "tf": t0 + tau, "k0": int(idx[0]), "kf": int(idx[-1])})
     names = ("position", "velocity", "flux", "core_mmf", "current", "voltage")
     dense = {"time": t_d, **{nm: Dn[:, j].copy() for j, nm in enumerate(names)}, "contact": contact(t_d)}
-    settings = {"sample_period": Ts, "tau_mov": tau, "t_making": tm, "t_breaking": tb, "pre_motion": tp, "t_end": te,
-                "hold_voltage": cyc.hold_voltage, "pre_cycles": int(pre_cycles), "method": "flatness of RAM-JA"}
-    return ReferenceCycle(time=t_s, voltage=S[:, 5].copy(), current=S[:, 4].copy(), position=S[:, 0].copy(),
-                          velocity=S[:, 1].copy(), flux=S[:, 2].copy(), core_mmf=S[:, 3].copy(), contact=q,
-                          operations=ops, dense=dense, actuator=a, settings=settings)
+    settings = {
+        "sample_period": Ts,
+        "tau_mov": tau,
+        "t_making": tm,
+        "t_breaking": tb,
+        "pre_motion": tp,
+        "t_end": te,
+        "hold_voltage": cyc.hold_voltage,
+        "pre_cycles": int(pre_cycles),
+        "method": "flatness of RAM-JA",
+    }
+    return ReferenceCycle(
+        time=t_s,
+        voltage=S[:, 5].copy(),
+        current=S[:, 4].copy(),
+        position=S[:, 0].copy(),
+        velocity=S[:, 1].copy(),
+        flux=S[:, 2].copy(),
+        core_mmf=S[:, 3].copy(),
+        contact=q,
+        operations=ops,
+        dense=dense,
+        actuator=a,
+        settings=settings,
+    )
 
 
 # =============================================================================== estimator model
@@ -451,8 +535,9 @@ def draw_runs(rng_seeds, delta_eps: float, n_samples: int, sigma_current: float)
     return eps, noise
 
 
-def estimation_task(indices, rng_seeds, *, delta_eps, sigma_current, base, mean_gap, mean_dgap, arrays, Q, active,
-                    landing):
+def estimation_task(
+    indices, rng_seeds, *, delta_eps, sigma_current, base, mean_gap, mean_dgap, arrays, Q, active, landing
+):
     """Monte Carlo task (for :func:`softlanding.sim.montecarlo.run_study`): runs ``indices``.
 
     Each run draws its parameter errors and current noise (:func:`draw_runs`), perturbs the
@@ -477,11 +562,26 @@ def estimation_task(indices, rng_seeds, *, delta_eps, sigma_current, base, mean_
     out = np.empty((n, 4, n_ops, 2))
     st = np.empty((n, 4), dtype=np.int64)
     kk = np.empty((n, 4), dtype=np.int64)
-    K.study_batch(P, X0, noise, arrays["voltage"], arrays["current"], arrays["contact"], arrays["z_ref"],
-                  arrays["v_ref"], arrays["operations"], arrays["intervals"], np.ascontiguousarray(Q, dtype=float),
-                  np.ascontiguousarray(arrays["q_select"], dtype=np.int64), np.asarray(active, dtype=np.bool_),
-                  float(sigma_current) ** 2,
-                  K.LANDING_MOTION if landing == "motion" else K.LANDING_RESET, out, st, kk)
+    K.study_batch(
+        P,
+        X0,
+        noise,
+        arrays["voltage"],
+        arrays["current"],
+        arrays["contact"],
+        arrays["z_ref"],
+        arrays["v_ref"],
+        arrays["operations"],
+        arrays["intervals"],
+        np.ascontiguousarray(Q, dtype=float),
+        np.ascontiguousarray(arrays["q_select"], dtype=np.int64),
+        np.asarray(active, dtype=np.bool_),
+        float(sigma_current) ** 2,
+        K.LANDING_MOTION if landing == "motion" else K.LANDING_RESET,
+        out,
+        st,
+        kk,
+    )
     return {"nrmse": out, "status": st, "fail_sample": kk, "eps": eps}
 
 
@@ -504,8 +604,9 @@ def _q_dict(q) -> dict:
 
 
 # ------------------------------------------------------------------------------- process noise Q
-def residual_process_noise(reference: ReferenceCycle, model, delta_eps: float, *, n_runs: int = 32, seed: int = 0,
-                           landing: str = "motion") -> dict:
+def residual_process_noise(
+    reference: ReferenceCycle, model, delta_eps: float, *, n_runs: int = 32, seed: int = 0, landing: str = "motion"
+) -> dict:
     """Q from the one-step residuals of the true states (Section 6.5: "all the available simulated data").
 
     For each of ``n_runs`` perturbed models (6.46)-(6.49) the true state sequence of the reference
@@ -518,8 +619,13 @@ def residual_process_noise(reference: ReferenceCycle, model, delta_eps: float, *
     from ..estimation.filters import ProcessNoise
 
     rng = np.random.default_rng(seed)
-    zs, lam, cur, vc, q = (reference.normalized_position(), reference.flux_linkage(), reference.current,
-                           reference.voltage, reference.contact)
+    zs, lam, cur, vc, q = (
+        reference.normalized_position(),
+        reference.flux_linkage(),
+        reference.current,
+        reference.voltage,
+        reference.contact,
+    )
     Ts = reference.sample_period
     case = q.copy()
     if landing == "motion":
@@ -537,22 +643,38 @@ def residual_process_noise(reference: ReferenceCycle, model, delta_eps: float, *
         vv = np.where(c == 2, (zs[k - 1] - zs[k - 2]) / Ts, 0.0)
         base_z = np.where(c == 2, 2 * zs[k - 1] - zs[k - 2], zc)
         f_rest = m.force(zc, vv, lam[k - 1])
-        eF = m.m_mov * (zs[k] - base_z) / Ts ** 2 - f_rest
+        eF = m.m_mov * (zs[k] - base_z) / Ts**2 - f_rest
         w_lam = lam[1:] - (lam[:-1] + Ts * (vc[1:] - m.R * cur[:-1]))
         w_lam_noei = lam[1:] - (lam[:-1] + Ts * (vc[1:] - m.R * h0[:-1]))
-        acc["full"].append([np.mean(w_lam ** 2), np.mean(np.diff(ei) ** 2), np.mean(np.diff(eF) ** 2)])
-        acc["no_ei"].append([np.mean(w_lam_noei ** 2), 0.0, np.mean(np.diff(eF) ** 2)])
+        acc["full"].append([np.mean(w_lam**2), np.mean(np.diff(ei) ** 2), np.mean(np.diff(eF) ** 2)])
+        acc["no_ei"].append([np.mean(w_lam_noei**2), 0.0, np.mean(np.diff(eF) ** 2)])
     full = np.mean(acc["full"], axis=0)
     noei = np.mean(acc["no_ei"], axis=0)
-    return {"ekf": ProcessNoise(*full), "ertss": ProcessNoise(*full), "ertss-no-ei": ProcessNoise(*noei),
-            "ertss-no-ef": ProcessNoise(full[0], full[1], 0.0)}
+    return {
+        "ekf": ProcessNoise(*full),
+        "ertss": ProcessNoise(*full),
+        "ertss-no-ei": ProcessNoise(*noei),
+        "ertss-no-ef": ProcessNoise(full[0], full[1], 0.0),
+    }
 
 
-def tune_process_noise(reference: ReferenceCycle, model, delta_eps: float, *, n_runs: int = 64, seed: int = 1,
-                       method: str = "search", estimators=ESTIMATORS, max_evaluations: int = 60,
-                       sigma_current: float = SIGMA_CURRENT, landing: str = "motion", span=(-8.0, 5.0),
-                       grid_step: float = 2.0, start: dict | None = None,
-                       per_operation: bool = True) -> tuple[dict, dict]:
+def tune_process_noise(
+    reference: ReferenceCycle,
+    model,
+    delta_eps: float,
+    *,
+    n_runs: int = 64,
+    seed: int = 1,
+    method: str = "search",
+    estimators=ESTIMATORS,
+    max_evaluations: int = 60,
+    sigma_current: float = SIGMA_CURRENT,
+    landing: str = "motion",
+    span=(-8.0, 5.0),
+    grid_step: float = 2.0,
+    start: dict | None = None,
+    per_operation: bool = True,
+) -> tuple[dict, dict]:
     """Process noise Q per estimator for one Δε ("optimally calculated for each Δε", 6.4.3).
 
     ``method = "residual"``: :func:`residual_process_noise` (one Q for the whole record).
@@ -592,8 +714,15 @@ def tune_process_noise(reference: ReferenceCycle, model, delta_eps: float, *, n_
     arrays = study_arrays(reference, landing)
     base = model.pack(reference.sample_period)
     seeds = run_seeds(seed, np.arange(int(n_runs)))
-    kw = dict(delta_eps=delta_eps, sigma_current=sigma_current, base=base, mean_gap=model.mean_gap_reluctance(),
-              mean_dgap=model.mean_gap_reluctance_d1(), arrays=arrays, landing=landing)
+    kw = dict(
+        delta_eps=delta_eps,
+        sigma_current=sigma_current,
+        base=base,
+        mean_gap=model.mean_gap_reluctance(),
+        mean_dgap=model.mean_gap_reluctance_d1(),
+        arrays=arrays,
+        landing=landing,
+    )
     groups = [(op,) for op in range(len(OPERATIONS))] if per_operation else [tuple(range(len(OPERATIONS)))]
     Q = {e: ({op: q for op in OPERATIONS} if per_operation else q) for e, q in Q0.items()}
     info = {}
@@ -609,7 +738,7 @@ def tune_process_noise(reference: ReferenceCycle, model, delta_eps: float, *, n_
             def candidate(lx):
                 x = x0.copy()
                 x[free] = lx
-                q = ProcessNoise(*(10.0 ** x))
+                q = ProcessNoise(*(10.0**x))
                 if not per_operation:
                     return q
                 return {**Q[e], OPERATIONS[ops[0]]: q}
@@ -629,18 +758,34 @@ def tune_process_noise(reference: ReferenceCycle, model, delta_eps: float, *, n_
                 if f < best_f:
                     best_x, best_f = np.array(combo), f
             bounds = [(x0[i] + span[0], x0[i] + span[1]) for i in free]
-            simplex = [best_x] + [best_x + np.where(np.arange(len(free)) == i, -0.5 * grid_step, 0.0)
-                                  for i in range(len(free))]
+            simplex = [best_x] + [
+                best_x + np.where(np.arange(len(free)) == i, -0.5 * grid_step, 0.0) for i in range(len(free))
+            ]
             simplex = [np.clip(v, [b[0] for b in bounds], [b[1] for b in bounds]) for v in simplex]
-            res = minimize(objective, best_x, method="Nelder-Mead", bounds=bounds,
-                           options={"initial_simplex": np.array(simplex), "maxfev": int(max_evaluations),
-                                    "xatol": 0.05, "fatol": 1e-6})
+            res = minimize(
+                objective,
+                best_x,
+                method="Nelder-Mead",
+                bounds=bounds,
+                options={
+                    "initial_simplex": np.array(simplex),
+                    "maxfev": int(max_evaluations),
+                    "xatol": 0.05,
+                    "fatol": 1e-6,
+                },
+            )
             if res.fun < best_f:
                 best_x, best_f = res.x, float(res.fun)
             Q[e] = candidate(best_x)
-            entry = {"method": "search", "objective_start": f_start, "objective": best_f, "evaluations": n_eval[0],
-                     "tuning_runs": int(n_runs), "tuning_seed": int(seed),
-                     "objective_operations": [OPERATIONS[o] for o in ops]}
+            entry = {
+                "method": "search",
+                "objective_start": f_start,
+                "objective": best_f,
+                "evaluations": n_eval[0],
+                "tuning_runs": int(n_runs),
+                "tuning_seed": int(seed),
+                "objective_operations": [OPERATIONS[o] for o in ops],
+            }
             if per_operation:
                 info.setdefault(e, {})[OPERATIONS[ops[0]]] = entry
             else:
@@ -695,11 +840,13 @@ class MonteCarloResult:
                 z = self.nrmse[:, j, o, 0]
                 v = self.nrmse[:, j, o, 1]
                 ok = np.isfinite(z) & np.isfinite(v)
-                d[op] = {"mean_nrmse_position": float(np.mean(z[ok])) if ok.any() else float("nan"),
-                         "median_nrmse_position": float(np.median(z[ok])) if ok.any() else float("nan"),
-                         "mean_nrmse_velocity": float(np.mean(v[ok])) if ok.any() else float("nan"),
-                         "median_nrmse_velocity": float(np.median(v[ok])) if ok.any() else float("nan"),
-                         "diverged_runs": int(np.sum(self.status[:, j] != 0))}
+                d[op] = {
+                    "mean_nrmse_position": float(np.mean(z[ok])) if ok.any() else float("nan"),
+                    "median_nrmse_position": float(np.median(z[ok])) if ok.any() else float("nan"),
+                    "mean_nrmse_velocity": float(np.mean(v[ok])) if ok.any() else float("nan"),
+                    "median_nrmse_velocity": float(np.median(v[ok])) if ok.any() else float("nan"),
+                    "diverged_runs": int(np.sum(self.status[:, j] != 0)),
+                }
             out[e] = d
         return out
 
@@ -717,20 +864,43 @@ class MonteCarloResult:
         return {"run": int(r), "operation": OPERATIONS[o], "nrmse_position": float(self.nrmse[r, j, o, 0])}
 
     def as_dict(self) -> dict:
-        return {"delta_eps": self.delta_eps, "n_runs": self.n_runs, "seed": self.seed, "landing": self.landing,
-                "sigma_current": self.sigma_current,
-                "Q": {e: _q_dict(q) for e, q in self.Q.items()},
-                "tuning": self.tuning, "estimators": self.summary(),
-                "worst_case_ertss": self.worst_case("ertss"),
-                "timing": {"wall_time": self.wall_time, "evaluation_time": self.evaluation_time,
-                           "tuning_time": self.tuning_time, "executor": self.executor}}
+        return {
+            "delta_eps": self.delta_eps,
+            "n_runs": self.n_runs,
+            "seed": self.seed,
+            "landing": self.landing,
+            "sigma_current": self.sigma_current,
+            "Q": {e: _q_dict(q) for e, q in self.Q.items()},
+            "tuning": self.tuning,
+            "estimators": self.summary(),
+            "worst_case_ertss": self.worst_case("ertss"),
+            "timing": {
+                "wall_time": self.wall_time,
+                "evaluation_time": self.evaluation_time,
+                "tuning_time": self.tuning_time,
+                "executor": self.executor,
+            },
+        }
 
 
-def monte_carlo(delta_eps: float, n_runs: int = 10_000, seed: int = 0, *, reference: ReferenceCycle | None = None,
-                model=None, Q: dict | None = None, q_method: str = "search", tune_runs: int = 64,
-                per_operation: bool = True,
-                sigma_current: float = SIGMA_CURRENT, landing: str = "motion", chunk_size: int = 2000,
-                store=None, progress=None, tune_kw: dict | None = None) -> MonteCarloResult:
+def monte_carlo(
+    delta_eps: float,
+    n_runs: int = 10_000,
+    seed: int = 0,
+    *,
+    reference: ReferenceCycle | None = None,
+    model=None,
+    Q: dict | None = None,
+    q_method: str = "search",
+    tune_runs: int = 64,
+    per_operation: bool = True,
+    sigma_current: float = SIGMA_CURRENT,
+    landing: str = "motion",
+    chunk_size: int = 2000,
+    store=None,
+    progress=None,
+    tune_kw: dict | None = None,
+) -> MonteCarloResult:
     """Monte Carlo comparison of the four estimators for one interval length Δε (6.4.3-6.4.4).
 
     Parameters
@@ -768,34 +938,79 @@ def monte_carlo(delta_eps: float, n_runs: int = 10_000, seed: int = 0, *, refere
     m = nominal_estimator_model(ref) if model is None else model
     t1 = _time.perf_counter()
     if Q is None:
-        Q, info = tune_process_noise(ref, m, float(delta_eps), n_runs=tune_runs, seed=_tuning_seed(seed),
-                                     method=q_method, sigma_current=sigma_current, landing=landing,
-                                     **{"per_operation": per_operation, **(tune_kw or {})})
+        Q, info = tune_process_noise(
+            ref,
+            m,
+            float(delta_eps),
+            n_runs=tune_runs,
+            seed=_tuning_seed(seed),
+            method=q_method,
+            sigma_current=sigma_current,
+            landing=landing,
+            **{"per_operation": per_operation, **(tune_kw or {})},
+        )
     else:
         missing = [e for e in ESTIMATORS if e not in Q]
         if missing:
             raise ParameterError(f"Q: missing process noise for {missing}")
         info = {e: {"method": "given"} for e in ESTIMATORS}
     t2 = _time.perf_counter()
-    params = dict(delta_eps=float(delta_eps), sigma_current=float(sigma_current), base=m.pack(ref.sample_period),
-                  mean_gap=m.mean_gap_reluctance(), mean_dgap=m.mean_gap_reluctance_d1(),
-                  arrays=study_arrays(ref, landing), Q=_q_matrices(Q), active=np.ones(4, dtype=bool), landing=landing)
-    res = run_study(estimation_task, int(n_runs), int(seed), chunk_size=int(chunk_size), params=params, store=store,
-                    progress=progress)
+    params = dict(
+        delta_eps=float(delta_eps),
+        sigma_current=float(sigma_current),
+        base=m.pack(ref.sample_period),
+        mean_gap=m.mean_gap_reluctance(),
+        mean_dgap=m.mean_gap_reluctance_d1(),
+        arrays=study_arrays(ref, landing),
+        Q=_q_matrices(Q),
+        active=np.ones(4, dtype=bool),
+        landing=landing,
+    )
+    res = run_study(
+        estimation_task,
+        int(n_runs),
+        int(seed),
+        chunk_size=int(chunk_size),
+        params=params,
+        store=store,
+        progress=progress,
+    )
     t3 = _time.perf_counter()
-    return MonteCarloResult(delta_eps=float(delta_eps), n_runs=int(n_runs), seed=int(seed), nrmse=res["nrmse"],
-                            status=res["status"], fail_sample=res["fail_sample"], eps=res["eps"], Q=dict(Q),
-                            tuning=info, landing=landing, sigma_current=float(sigma_current), wall_time=t3 - t0,
-                            evaluation_time=t3 - t2, tuning_time=t2 - t1, executor=res.executor)
+    return MonteCarloResult(
+        delta_eps=float(delta_eps),
+        n_runs=int(n_runs),
+        seed=int(seed),
+        nrmse=res["nrmse"],
+        status=res["status"],
+        fail_sample=res["fail_sample"],
+        eps=res["eps"],
+        Q=dict(Q),
+        tuning=info,
+        landing=landing,
+        sigma_current=float(sigma_current),
+        wall_time=t3 - t0,
+        evaluation_time=t3 - t2,
+        tuning_time=t2 - t1,
+        executor=res.executor,
+    )
 
 
-def sweep(delta_eps_values=DEFAULT_SWEEP, n_runs: int = 10_000, seed: int = 0, *, reference=None, model=None,
-          progress=None, **kw) -> list[MonteCarloResult]:
+def sweep(
+    delta_eps_values=DEFAULT_SWEEP,
+    n_runs: int = 10_000,
+    seed: int = 0,
+    *,
+    reference=None,
+    model=None,
+    progress=None,
+    **kw,
+) -> list[MonteCarloResult]:
     """:func:`monte_carlo` for every Δε of the sweep (Fig. 6.3), on one reference and model."""
     ref = reference_cycle() if reference is None else reference
     m = nominal_estimator_model(ref) if model is None else model
-    return [monte_carlo(float(de), n_runs, seed, reference=ref, model=m, progress=progress, **kw)
-            for de in delta_eps_values]
+    return [
+        monte_carlo(float(de), n_runs, seed, reference=ref, model=m, progress=progress, **kw) for de in delta_eps_values
+    ]
 
 
 def worst_case_estimates(result: MonteCarloResult, reference: ReferenceCycle, model, estimator: str = "ertss") -> dict:
@@ -808,13 +1023,26 @@ def worst_case_estimates(result: MonteCarloResult, reference: ReferenceCycle, mo
     seeds = run_seeds(result.seed, [wc["run"]])
     eps, noise = draw_runs(seeds, result.delta_eps, reference.n_samples, result.sigma_current)
     mp = model.perturbed(eps[0])
-    rec = Record(time=reference.time, voltage=reference.voltage, current=reference.current + noise[0],
-                 contact=reference.contact, position=reference.position,
-                 source=f"worst {estimator} run {wc['run']} of the Monte Carlo study")
+    rec = Record(
+        time=reference.time,
+        voltage=reference.voltage,
+        current=reference.current + noise[0],
+        contact=reference.contact,
+        position=reference.position,
+        source=f"worst {estimator} run {wc['run']} of the Monte Carlo study",
+    )
     out = {"worst_case": wc, "record": rec, "model": mp}
     for e in ("ekf", estimator):
-        out[e] = estimate(rec, mp, estimator=e, Q=result.Q[e], sigma_current=result.sigma_current,
-                          x0=mp.initial_state(), P0=np.zeros((5, 5)), landing=result.landing)
+        out[e] = estimate(
+            rec,
+            mp,
+            estimator=e,
+            Q=result.Q[e],
+            sigma_current=result.sigma_current,
+            x0=mp.initial_state(),
+            P0=np.zeros((5, 5)),
+            landing=result.landing,
+        )
     return out
 
 

@@ -47,14 +47,17 @@ def run_demo(out: Path | str = "out/demo", half_period: float = 15e-3) -> dict:
         for c in contacts[:1]:
             ref = THESIS_UNCONTROLLED[op]
             diff = (c.velocity - ref) / abs(ref)
-            rows.append({"operation": op, "time": c.time, "velocity": c.velocity, "thesis": ref,
-                         "relative_difference": diff})
+            rows.append(
+                {"operation": op, "time": c.time, "velocity": c.velocity, "thesis": ref, "relative_difference": diff}
+            )
             lines.append(f"{op:<10} {c.time * 1e3:15.4f} {c.velocity:11.4f} {ref:13.3f} {diff:+7.1%}")
     bc = breaking.first_contact
     if bc is not None:
-        lines.append(f"{'breaking*':<10} {bc.time * 1e3:15.4f} {bc.velocity:11.4f} "
-                     f"{THESIS_UNCONTROLLED['breaking']:13.3f} "
-                     f"{(bc.velocity - THESIS_UNCONTROLLED['breaking']) / THESIS_UNCONTROLLED['breaking']:+7.1%}")
+        lines.append(
+            f"{'breaking*':<10} {bc.time * 1e3:15.4f} {bc.velocity:11.4f} "
+            f"{THESIS_UNCONTROLLED['breaking']:13.3f} "
+            f"{(bc.velocity - THESIS_UNCONTROLLED['breaking']) / THESIS_UNCONTROLLED['breaking']:+7.1%}"
+        )
         lines.append("  * from the exact 50 V steady state at z_min (t counted from the switch-off)")
     eb = cycle.energy_balance()
     lines += [
@@ -70,8 +73,14 @@ def run_demo(out: Path | str = "out/demo", half_period: float = 15e-3) -> dict:
     lines.append(f"figure: {fig}")
     pos = pos_open_loop(out)
     lines += [""] + pos["lines"]
-    return {"contacts": rows, "energy": eb, "figures": [str(fig)] + pos["figures"], "lines": lines,
-            "wall_time": wall, "pos_open_loop": pos["rows"]}
+    return {
+        "contacts": rows,
+        "energy": eb,
+        "figures": [str(fig)] + pos["figures"],
+        "lines": lines,
+        "wall_time": wall,
+        "pos_open_loop": pos["rows"],
+    }
 
 
 def pos_open_loop(out: Path | str = "out/demo") -> dict:
@@ -89,13 +98,17 @@ def pos_open_loop(out: Path | str = "out/demo") -> dict:
     t0 = time.perf_counter()
     cycles = full_cycle_signals(valve, "pos")
     t_solve = time.perf_counter() - t0
-    unc = {"making": simulate(valve, 50.0, operation="making", t_end=12e-3, diode=True),
-           "breaking": simulate(valve, 0.0, operation="breaking", hold_voltage=50.0, t_end=12e-3, diode=True)}
-    lines = [f"{valve.name} (z_max = {valve.z_max * 1e3:.1f} mm), POS open loop (Table 3.2 settings) vs uncontrolled "
-             "50 V / 0 V, RAM-FK with diode (Fig. 3.2)",
-             "",
-             f"{'operation':<10} {'E|Vc| POS':>10} {'POS voltage':>12} {'POS current':>12} {'uncontrolled':>13}   "
-             "first contact velocity [m/s]"]
+    unc = {
+        "making": simulate(valve, 50.0, operation="making", t_end=12e-3, diode=True),
+        "breaking": simulate(valve, 0.0, operation="breaking", hold_voltage=50.0, t_end=12e-3, diode=True),
+    }
+    lines = [
+        f"{valve.name} (z_max = {valve.z_max * 1e3:.1f} mm), POS open loop (Table 3.2 settings) vs uncontrolled "
+        "50 V / 0 V, RAM-FK with diode (Fig. 3.2)",
+        "",
+        f"{'operation':<10} {'E|Vc| POS':>10} {'POS voltage':>12} {'POS current':>12} {'uncontrolled':>13}   "
+        "first contact velocity [m/s]",
+    ]
     rows = []
     figures = []
     for op in ("making", "breaking"):
@@ -105,15 +118,27 @@ def pos_open_loop(out: Path | str = "out/demo") -> dict:
         # signal (u_ub/R); the signal's first sample already carries the jump of (3.44) at t = 0
         cur_kw = {"hold_voltage": fc.hold_voltage} if op == "breaking" else {}
         by_i = simulate(valve, current_signal(fc), input="current", operation=op, t_end=fc.t_end, **cur_kw)
-        first = {k: (r.first_contact.velocity if r.first_contact is not None else float("nan"))
-                 for k, r in (("voltage", by_v), ("current", by_i), ("uncontrolled", unc[op]))}
+        first = {
+            k: (r.first_contact.velocity if r.first_contact is not None else float("nan"))
+            for k, r in (("voltage", by_v), ("current", by_i), ("uncontrolled", unc[op]))
+        }
         ev = fc.trajectory.expected_contact_velocity
-        rows.append({"operation": op, "expected_contact_velocity": ev, "voltage_input": first["voltage"],
-                     "current_input": first["current"], "uncontrolled": first["uncontrolled"],
-                     "bounces_voltage": max(len(by_v.contacts) - 1, 0), "bounces_current": max(len(by_i.contacts) - 1, 0),
-                     "t_takeoff": fc.t_takeoff, "t_optimized_end": fc.t_optimized_end})
-        lines.append(f"{op:<10} {ev:10.4f} {first['voltage']:12.4f} {first['current']:12.4f} "
-                     f"{first['uncontrolled']:13.4f}")
+        rows.append(
+            {
+                "operation": op,
+                "expected_contact_velocity": ev,
+                "voltage_input": first["voltage"],
+                "current_input": first["current"],
+                "uncontrolled": first["uncontrolled"],
+                "bounces_voltage": max(len(by_v.contacts) - 1, 0),
+                "bounces_current": max(len(by_i.contacts) - 1, 0),
+                "t_takeoff": fc.t_takeoff,
+                "t_optimized_end": fc.t_optimized_end,
+            }
+        )
+        lines.append(
+            f"{op:<10} {ev:10.4f} {first['voltage']:12.4f} {first['current']:12.4f} {first['uncontrolled']:13.4f}"
+        )
         fig = out / f"pos_{op}_full_cycle.png"
         plot_full_cycle_signal(fc, fig, title=f"{valve.name}: POS {op}, full-cycle open-loop signals (Fig. 3.6)")
         figures.append(str(fig))

@@ -9,8 +9,17 @@ citation in ``docs/index.md``); the corrections applied to the thesis' equations
 
 from __future__ import annotations
 
-__all__ = ["THESIS_C1", "THESIS_EXPERIMENT_IMPROVEMENT", "THESIS_REDUCED_DIM", "THESIS_REMOVAL_ORDER",
-           "THESIS_TABLE_2_5", "THESIS_TABLE_3_3", "THESIS_TIMING_MS", "THESIS_UNCONTROLLED", "THESIS_U_MAX_REQUIRED"]
+__all__ = [
+    "THESIS_C1",
+    "THESIS_EXPERIMENT_IMPROVEMENT",
+    "THESIS_REDUCED_DIM",
+    "THESIS_REMOVAL_ORDER",
+    "THESIS_TABLE_2_5",
+    "THESIS_TABLE_3_3",
+    "THESIS_TIMING_MS",
+    "THESIS_UNCONTROLLED",
+    "THESIS_U_MAX_REQUIRED",
+]
 
 #: Table 2.5: weighted NRMSE [%] of each model over the hysteresis records (current, flux columns).
 THESIS_TABLE_2_5 = {"fk": (9.536, 11.752), "ja": (2.055, 3.218), "gp": (2.671, 2.104)}
@@ -29,8 +38,7 @@ THESIS_C1 = {"making": (108, 31, 25, 23, 26, -111, 0, 106, -7), "breaking": (43,
 #: vector of each pass: χ_\7 ((C.1)/(C.2)), χ_\8 ((C.3) making, (C.4) breaking), χ_\3 ((C.5), (C.6)).
 THESIS_REPLACEMENT_VECTORS = {
     "making": (THESIS_C1["making"], (-173, -34, -49, -56, -246, -144, 41, 0), (-273, -7, 0, 576, 177, -210, 147)),
-    "breaking": (THESIS_C1["breaking"], (-169, -366, -14, -255, -184, -249, 11, 0),
-                 (52, -226, 0, 473, 39, -211, 141)),
+    "breaking": (THESIS_C1["breaking"], (-169, -366, -14, -255, -184, -249, 11, 0), (52, -226, 0, 473, 39, -211, 141)),
 }
 
 #: Table 3.3: expected contact velocity [m/s], expected bounced acceleration [m/s²] and energy [J]
@@ -45,8 +53,7 @@ THESIS_REDUCED_DIM = 6
 
 #: Section 4.5.4: average improvement of the normalized making cost over the uncontrolled case after
 #: 25 and 200 iterations, measured on five real valves (ten sessions each).
-THESIS_EXPERIMENT_IMPROVEMENT = {25: {"ps": 0.13, "nm": 0.15, "bo": 0.25},
-                                 200: {"ps": 0.35, "nm": 0.44, "bo": 0.64}}
+THESIS_EXPERIMENT_IMPROVEMENT = {25: {"ps": 0.13, "nm": 0.15, "bo": 0.25}, 200: {"ps": 0.35, "nm": 0.44, "bo": 0.64}}
 
 #: Section 5.3.1: voltage bound required by the sliding-mode controller for two strokes [V].
 THESIS_U_MAX_REQUIRED = {4e-3: 45.56, 5e-3: 35.82}

@@ -103,10 +103,17 @@ class StudyOutcome:
 
     def as_dict(self) -> dict:
         return {
-            "key": self.key, "chapter": self.chapter, "title": self.title, "status": self.status,
+            "key": self.key,
+            "chapter": self.chapter,
+            "title": self.title,
+            "status": self.status,
             "comparisons": [c.as_dict() for c in self.comparisons],
-            "figures": [asdict(f) for f in self.figures], "tables": dict(self.tables),
-            "message": self.message, "wall_time": self.wall_time, "size": self.size, "cached": self.cached,
+            "figures": [asdict(f) for f in self.figures],
+            "tables": dict(self.tables),
+            "message": self.message,
+            "wall_time": self.wall_time,
+            "size": self.size,
+            "cached": self.cached,
         }
 
     @classmethod
@@ -115,17 +122,25 @@ class StudyOutcome:
         for c in d.get("comparisons", []):
             c = {k: v for k, v in c.items() if k not in ("relative_difference", "within")}
             comps.append(Comparison(**c))
-        return cls(key=d["key"], chapter=d["chapter"], title=d["title"], status=d["status"], comparisons=comps,
-                   figures=[FigureEntry(**f) for f in d.get("figures", [])], tables=dict(d.get("tables", {})),
-                   message=d.get("message", ""), wall_time=float(d.get("wall_time", 0.0)),
-                   size=d.get("size", "quick"), cached=True)
+        return cls(
+            key=d["key"],
+            chapter=d["chapter"],
+            title=d["title"],
+            status=d["status"],
+            comparisons=comps,
+            figures=[FigureEntry(**f) for f in d.get("figures", [])],
+            tables=dict(d.get("tables", {})),
+            message=d.get("message", ""),
+            wall_time=float(d.get("wall_time", 0.0)),
+            size=d.get("size", "quick"),
+            cached=True,
+        )
 
 
 class StudyContext:
     """What a study receives: the run size, the output folders and the Monte Carlo settings."""
 
-    def __init__(self, out_dir: Path, size: str, scheduler: str | None, workers: int | None, key: str,
-                 progress: bool):
+    def __init__(self, out_dir: Path, size: str, scheduler: str | None, workers: int | None, key: str, progress: bool):
         self.out_dir = Path(out_dir)
         self.size = size
         self.scheduler = scheduler
@@ -148,22 +163,36 @@ class StudyContext:
         self.comparisons.append(c)
         return c
 
-    def figure(self, fig, name: str, thesis_figure: str, thesis_shows: str, conclusion_holds: bool | None,
-               note: str = "") -> FigureEntry:
+    def figure(
+        self, fig, name: str, thesis_figure: str, thesis_shows: str, conclusion_holds: bool | None, note: str = ""
+    ) -> FigureEntry:
         """Save a matplotlib figure as PNG (110 dpi) and SVG and register it."""
         stem = f"{self.key}_{name}"
         png = self.out_dir / "figures" / f"{stem}.png"
         svg = self.out_dir / "figures" / f"{stem}.svg"
         fig.savefig(png, dpi=110)
         save_figure(fig, svg, dpi=None)
-        entry = FigureEntry(name, thesis_figure, thesis_shows,
-                            None if conclusion_holds is None else bool(conclusion_holds), note,
-                            str(png.relative_to(self.out_dir)), str(svg.relative_to(self.out_dir)))
+        entry = FigureEntry(
+            name,
+            thesis_figure,
+            thesis_shows,
+            None if conclusion_holds is None else bool(conclusion_holds),
+            note,
+            str(png.relative_to(self.out_dir)),
+            str(svg.relative_to(self.out_dir)),
+        )
         self.figures.append(entry)
         return entry
 
-    def figure_written_by(self, writer: Callable[[Path], None], name: str, thesis_figure: str,
-                          thesis_shows: str, conclusion_holds: bool | None, note: str = "") -> FigureEntry:
+    def figure_written_by(
+        self,
+        writer: Callable[[Path], None],
+        name: str,
+        thesis_figure: str,
+        thesis_shows: str,
+        conclusion_holds: bool | None,
+        note: str = "",
+    ) -> FigureEntry:
         """Register a figure that a study's own plot function writes: ``writer(path)`` is called
         for the PNG and the SVG path."""
         stem = f"{self.key}_{name}"
@@ -171,9 +200,15 @@ class StudyContext:
         svg = self.out_dir / "figures" / f"{stem}.svg"
         writer(png)
         writer(svg)
-        entry = FigureEntry(name, thesis_figure, thesis_shows,
-                            None if conclusion_holds is None else bool(conclusion_holds), note,
-                            str(png.relative_to(self.out_dir)), str(svg.relative_to(self.out_dir)))
+        entry = FigureEntry(
+            name,
+            thesis_figure,
+            thesis_shows,
+            None if conclusion_holds is None else bool(conclusion_holds),
+            note,
+            str(png.relative_to(self.out_dir)),
+            str(svg.relative_to(self.out_dir)),
+        )
         self.figures.append(entry)
         return entry
 
@@ -269,13 +304,17 @@ def _fmt(x, unit=""):
 #: verdict of a comparison: (CSS class of its cell, text)
 _VERDICTS = {True: ("ok", "within"), False: ("miss", "MISS"), None: ("na", "no tolerance")}
 
+
 def _template():
     """The report's Jinja2 template (``thesis/templates/report.html``), escaping every value."""
     from jinja2 import Environment, PackageLoader, StrictUndefined, select_autoescape
 
-    env = Environment(loader=PackageLoader("softlanding.thesis", "templates"),
-                      autoescape=select_autoescape(["html"]), undefined=StrictUndefined,
-                      keep_trailing_newline=True)
+    env = Environment(
+        loader=PackageLoader("softlanding.thesis", "templates"),
+        autoescape=select_autoescape(["html"]),
+        undefined=StrictUndefined,
+        keep_trailing_newline=True,
+    )
     return env.get_template("report.html")
 
 
@@ -284,24 +323,50 @@ def _study_context(o: StudyOutcome, out: Path) -> dict:
     rows = []
     for c in o.comparisons:
         d = c.relative_difference
-        tol = {"relative": f"±{c.tolerance * 100:g} %" if c.tolerance is not None else "—",
-               "at_most": "ours ≤ thesis", "at_least": "ours ≥ thesis", "equal": "same finding",
-               "none": "—"}.get(c.criterion, "—")
+        tol = {
+            "relative": f"±{c.tolerance * 100:g} %" if c.tolerance is not None else "—",
+            "at_most": "ours ≤ thesis",
+            "at_least": "ours ≥ thesis",
+            "equal": "same finding",
+            "none": "—",
+        }.get(c.criterion, "—")
         verdict_class, verdict = _VERDICTS[c.within if isinstance(c.within, bool) else None]
-        rows.append({"quantity": c.quantity, "thesis": _fmt(c.thesis), "ours": _fmt(c.ours), "unit": c.unit,
-                     "difference": "—" if d is None else f"{d * 100:+.1f} %", "tolerance": tol,
-                     "verdict_class": verdict_class, "verdict": verdict, "note": c.note})
+        rows.append(
+            {
+                "quantity": c.quantity,
+                "thesis": _fmt(c.thesis),
+                "ours": _fmt(c.ours),
+                "unit": c.unit,
+                "difference": "—" if d is None else f"{d * 100:+.1f} %",
+                "tolerance": tol,
+                "verdict_class": verdict_class,
+                "verdict": verdict,
+                "note": c.note,
+            }
+        )
     figures = []
     for f in o.figures:
         try:
             data = base64.b64encode((out / f.png).read_bytes()).decode("ascii")
         except OSError:
             data = None
-        verdict = {True: "the same conclusion holds", False: "the conclusion does NOT hold",
-                   None: "no conclusion to compare"}[f.conclusion_holds]
-        figures.append({"data": data, "alt": o.key + "/" + f.key, "png": f.png, "svg": f.svg,
-                        "thesis_figure": f.thesis_figure, "thesis_shows": f.thesis_shows, "verdict": verdict,
-                        "note": f.note})
+        verdict = {
+            True: "the same conclusion holds",
+            False: "the conclusion does NOT hold",
+            None: "no conclusion to compare",
+        }[f.conclusion_holds]
+        figures.append(
+            {
+                "data": data,
+                "alt": o.key + "/" + f.key,
+                "png": f.png,
+                "svg": f.svg,
+                "thesis_figure": f.thesis_figure,
+                "thesis_shows": f.thesis_shows,
+                "verdict": verdict,
+                "note": f.note,
+            }
+        )
     return {"outcome": o, "rows": rows, "figures": figures, "tables": list(o.tables.items())}
 
 
@@ -329,14 +394,25 @@ def write_report(run: ReproduceRun) -> Path:
         if not chapters or all(ch["name"] != o.chapter for ch in chapters):
             chapters.append({"name": o.chapter, "title": section_title(o.chapter), "studies": []})
         next(ch for ch in chapters if ch["name"] == o.chapter)["studies"].append(_study_context(o, out))
-    text = _template().render(run=run, generated=time.strftime("%Y-%m-%d %H:%M:%S"),
-                              n_within=n_within, n_miss=n_miss, n_none=len(comps) - n_within - n_miss,
-                              n_hold=n_hold, n_not=n_not, chapters=chapters)
+    text = _template().render(
+        run=run,
+        generated=time.strftime("%Y-%m-%d %H:%M:%S"),
+        n_within=n_within,
+        n_miss=n_miss,
+        n_none=len(comps) - n_within - n_miss,
+        n_hold=n_hold,
+        n_not=n_not,
+        chapters=chapters,
+    )
     report = out / "report.html"
     tmp = report.with_suffix(".html.tmp")
     tmp.write_text(text, encoding="utf-8")
     os.replace(tmp, report)
-    results = {"size": run.size, "wall_time": run.wall_time, "ok": run.ok,
-               "studies": [o.as_dict() for o in run.outcomes]}
+    results = {
+        "size": run.size,
+        "wall_time": run.wall_time,
+        "ok": run.ok,
+        "studies": [o.as_dict() for o in run.outcomes],
+    }
     (out / "results.json").write_text(json.dumps(results, indent=1, default=_plain))
     return report

@@ -17,7 +17,6 @@ always written for what finished, and :func:`reproduce` reports failure through 
 (the CLI turns it into exit code 1).
 """
 
-
 from __future__ import annotations
 
 import functools
@@ -45,8 +44,20 @@ from .report import (
     write_report,
 )
 
-__all__ = ["Comparison", "FigureEntry", "ReproduceRun", "Study", "StudyContext", "StudyOutcome", "SIZES",
-           "chapters_available", "code_stamp", "reproduce", "select_studies", "write_report"]
+__all__ = [
+    "Comparison",
+    "FigureEntry",
+    "ReproduceRun",
+    "Study",
+    "StudyContext",
+    "StudyOutcome",
+    "SIZES",
+    "chapters_available",
+    "code_stamp",
+    "reproduce",
+    "select_studies",
+    "write_report",
+]
 
 
 def chapters_available() -> list[str]:
@@ -120,9 +131,17 @@ def _save_cache(out_dir: Path, outcome: StudyOutcome) -> None:
 # ----------------------------------------------------------------------------------- driver
 
 
-def reproduce(out_dir: str | Path = "out/reproduce", *, size: str = "quick", only: Iterable[str] | None = None,
-              scheduler: str | None = None, workers: int | None = None, force: bool = False,
-              progress: bool = True, echo: Callable[[str], None] | None = None) -> ReproduceRun:
+def reproduce(
+    out_dir: str | Path = "out/reproduce",
+    *,
+    size: str = "quick",
+    only: Iterable[str] | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    force: bool = False,
+    progress: bool = True,
+    echo: Callable[[str], None] | None = None,
+) -> ReproduceRun:
     """Run the registered studies and write the report.
 
     Parameters
@@ -180,8 +199,10 @@ def reproduce(out_dir: str | Path = "out/reproduce", *, size: str = "quick", onl
             except OSError as exc:  # e.g. a full disk: keep going, say so in the report
                 outcome.status = "failed"
                 outcome.message = f"could not write the cache ({exc})"
-        echo(f"      {outcome.status} in {outcome.wall_time:.1f} s"
-             + (f": {outcome.message.splitlines()[0]}" if outcome.status != "ok" else ""))
+        echo(
+            f"      {outcome.status} in {outcome.wall_time:.1f} s"
+            + (f": {outcome.message.splitlines()[0]}" if outcome.status != "ok" else "")
+        )
         outcomes.append(outcome)
     wall = time.perf_counter() - t_all
     report = out_dir / "report.html"
@@ -199,5 +220,7 @@ def _check_scheduler(address: str) -> None:
         c = Client(address, timeout=10)
         c.close()
     except Exception as exc:  # OSError, TimeoutError, ValueError
-        raise ParameterError(f"--scheduler {address!r}: cannot connect ({type(exc).__name__}: {exc}); "
-                             "start one with `dask scheduler` or drop the option") from None
+        raise ParameterError(
+            f"--scheduler {address!r}: cannot connect ({type(exc).__name__}: {exc}); "
+            "start one with `dask scheduler` or drop the option"
+        ) from None

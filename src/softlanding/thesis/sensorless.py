@@ -97,8 +97,10 @@ class EstimatorModels:
         from ..estimation.realtime import eddy_packed
 
         ms = self.perturbed(delta_eps)
-        return (eddy_packed(np.array([m.pack(sample_period) for m in ms]), eddy_gain),
-                np.array([m.initial_state() for m in ms]))
+        return (
+            eddy_packed(np.array([m.pack(sample_period) for m in ms]), eddy_gain),
+            np.array([m.initial_state() for m in ms]),
+        )
 
 
 def _controller(u_max, land_after_motion):
@@ -108,10 +110,24 @@ def _controller(u_max, land_after_motion):
 
 
 # ------------------------------------------------------------------------------------- tuning
-def tune_estimator(actuator, tau_mov: float, controller, sample_period: float, delta_eps: float, *,
-                   tuning_valves: int = 8, seed: int = 1, sigma_current: float = 2e-3, adc_step: float = 0.0,
-                   span=(-8.0, 4.0), coarse_step: float = 4.0, grid_step: float = 1.0, sweeps: int = 2,
-                   max_evaluations: int = 30, eddy_gain: float = 0.0) -> tuple[dict, dict]:
+def tune_estimator(
+    actuator,
+    tau_mov: float,
+    controller,
+    sample_period: float,
+    delta_eps: float,
+    *,
+    tuning_valves: int = 8,
+    seed: int = 1,
+    sigma_current: float = 2e-3,
+    adc_step: float = 0.0,
+    span=(-8.0, 4.0),
+    coarse_step: float = 4.0,
+    grid_step: float = 1.0,
+    sweeps: int = 2,
+    max_evaluations: int = 30,
+    eddy_gain: float = 0.0,
+) -> tuple[dict, dict]:
     """Q per operation for one Δε and sample rate (module docstring); returns (Q, info)."""
     import itertools
 
@@ -128,26 +144,42 @@ def tune_estimator(actuator, tau_mov: float, controller, sample_period: float, d
     models = EstimatorModels(actuator, rows, seed)
     EP, X0 = models.rows(delta_eps, sample_period, eddy_gain)
     recs = []
-    placeholder = RealTimeEstimator(models.models[0], ProcessNoise(1e-12, 1e-6, 1e-12), r_current,
-                                    eddy_gain=eddy_gain)
+    placeholder = RealTimeEstimator(models.models[0], ProcessNoise(1e-12, 1e-6, 1e-12), r_current, eddy_gain=eddy_gain)
     Q0s = []
     for i, row in enumerate(rows):
         valve = _valve(actuator, row)
         # exact-state loop: the trajectory does not depend on the probe noise; noise-free current for the residuals
-        clean = simulate_sensorless(valve, quintic_cycle(tau_mov, actuator=valve), controller, sample_period, placeholder, feedback="exact",
-                                    measurement=Measurement(sigma_current=0.0, adc_step=0.0))
+        clean = simulate_sensorless(
+            valve,
+            quintic_cycle(tau_mov, actuator=valve),
+            controller,
+            sample_period,
+            placeholder,
+            feedback="exact",
+            measurement=Measurement(sigma_current=0.0, adc_step=0.0),
+        )
         noisy = np.random.default_rng([int(seed), 7, i]).normal(0.0, sigma_current, clean.sample_time.size)
         cur = clean.current_filtered + noisy
         if adc_step > 0:
             cur = adc_step * np.floor(cur / adc_step + 0.5)
         mode = np.where(clean.mode > 3, clean.mode - 3, clean.mode)
         recs.append((clean, cur, mode))
-        ref = ReferenceCycle(time=clean.sample_time, voltage=clean.voltage_measured, current=clean.current_filtered,
-                             position=clean.position, velocity=clean.velocity, flux=clean.flux,
-                             core_mmf=np.zeros_like(clean.flux), contact=clean.contact_signal, operations=[], dense={},
-                             actuator=valve, settings={"sample_period": sample_period})
+        ref = ReferenceCycle(
+            time=clean.sample_time,
+            voltage=clean.voltage_measured,
+            current=clean.current_filtered,
+            position=clean.position,
+            velocity=clean.velocity,
+            flux=clean.flux,
+            core_mmf=np.zeros_like(clean.flux),
+            contact=clean.contact_signal,
+            operations=[],
+            dense={},
+            actuator=valve,
+            settings={"sample_period": sample_period},
+        )
         m = models.models[i]
-        m = m.with_overrides(R=m.R / (1.0 + m.R * eddy_gain))   # the filter's resistance (RealTimeEstimator)
+        m = m.with_overrides(R=m.R / (1.0 + m.R * eddy_gain))  # the filter's resistance (RealTimeEstimator)
         Q0s.append(residual_process_noise(ref, m, delta_eps, n_runs=4, seed=seed)["ekf"].as_tuple())
     x_start = np.log10(np.maximum(np.mean(Q0s, axis=0), 1e-30))
 
@@ -157,9 +189,20 @@ def tune_estimator(actuator, tau_mov: float, controller, sample_period: float, d
     def objective(op, Qs):
         """Mean v_c,eq (5.42) of the operation over the tuning valves under the estimate (closed loop);
         a run that diverges or does not land counts as 1 m/s."""
-        out = sensorless_batch(actuator, traj, controller, sample_period, rows, estimator_rows=EP, initial_estimates=X0,
-                               process_noise=Qs, r_current=r_current * (1.0 + actuator.R * eddy_gain) ** 2,
-                               eddy_gain=eddy_gain, measurement=meas, feedback="estimate")
+        out = sensorless_batch(
+            actuator,
+            traj,
+            controller,
+            sample_period,
+            rows,
+            estimator_rows=EP,
+            initial_estimates=X0,
+            process_noise=Qs,
+            r_current=r_current * (1.0 + actuator.R * eddy_gain) ** 2,
+            eddy_gain=eddy_gain,
+            measurement=meas,
+            feedback="estimate",
+        )
         veq = _equivalent_velocities(out, traj, op)
         ok = (out["status"][:, 0] == 0) & (out["final_mode"][:, op] == _TARGET_MODE[OPERATIONS[op]])
         return float(np.mean(np.where(ok & np.isfinite(veq), veq, 1.0)))
@@ -170,8 +213,9 @@ def tune_estimator(actuator, tau_mov: float, controller, sample_period: float, d
         n_eval = [0]
 
         def f(lx):
-            Qs = np.array([ProcessNoise(*(10.0 ** Q[o] if o != op else 10.0 ** np.asarray(lx))).matrix("ekf")
-                           for o in OPERATIONS])
+            Qs = np.array(
+                [ProcessNoise(*(10.0 ** Q[o] if o != op else 10.0 ** np.asarray(lx))).matrix("ekf") for o in OPERATIONS]
+            )
             n_eval[0] += 1
             return objective(j, Qs)
 
@@ -195,21 +239,41 @@ def tune_estimator(actuator, tau_mov: float, controller, sample_period: float, d
                     if v < best_f:
                         best_x, best_f = cand, v
         bounds = [(x_start[i] + span[0], x_start[i] + span[1]) for i in range(3)]
-        res = minimize(f, best_x, method="Nelder-Mead", bounds=bounds,
-                       options={"maxfev": int(max_evaluations), "xatol": 0.05, "fatol": 1e-6,
-                                "initial_simplex": np.array([best_x] + [best_x + np.eye(3)[i] * (0.5 * grid_step)
-                                                                        for i in range(3)])})
+        res = minimize(
+            f,
+            best_x,
+            method="Nelder-Mead",
+            bounds=bounds,
+            options={
+                "maxfev": int(max_evaluations),
+                "xatol": 0.05,
+                "fatol": 1e-6,
+                "initial_simplex": np.array([best_x] + [best_x + np.eye(3)[i] * (0.5 * grid_step) for i in range(3)]),
+            },
+        )
         if res.fun < best_f:
             best_x, best_f = np.asarray(res.x), float(res.fun)
         Q[op] = best_x
-        info[op] = {"objective_start": f_start, "objective": best_f, "evaluations": n_eval[0],
-                    "log10_start": x_start.tolist(), "log10_Q": best_x.tolist()}
+        info[op] = {
+            "objective_start": f_start,
+            "objective": best_f,
+            "evaluations": n_eval[0],
+            "log10_start": x_start.tolist(),
+            "log10_Q": best_x.tolist(),
+        }
     out = {op: ProcessNoise(*(10.0 ** Q[op])) for op in OPERATIONS}
-    info["settings"] = {"tuning_valves": int(tuning_valves), "seed": int(seed), "r_current": r_current,
-                        "span": list(span), "coarse_step": coarse_step, "grid_step": grid_step, "sweeps": int(sweeps),
-                        "max_evaluations": int(max_evaluations),
-                        "objective": "mean v_c,eq (5.42) of the operation over the tuning valves in the sensorless loop "
-                                     "(1 m/s for a run that diverges or does not land)"}
+    info["settings"] = {
+        "tuning_valves": int(tuning_valves),
+        "seed": int(seed),
+        "r_current": r_current,
+        "span": list(span),
+        "coarse_step": coarse_step,
+        "grid_step": grid_step,
+        "sweeps": int(sweeps),
+        "max_evaluations": int(max_evaluations),
+        "objective": "mean v_c,eq (5.42) of the operation over the tuning valves in the sensorless loop "
+        "(1 m/s for a run that diverges or does not land)",
+    }
     return out, info
 
 
@@ -217,9 +281,15 @@ def tune_estimator(actuator, tau_mov: float, controller, sample_period: float, d
 def _stats(veq, landed, ok):
     good = ok & landed & np.isfinite(veq)
     q = np.quantile(veq[good], [0.25, 0.5, 0.75]) if good.any() else [math.nan] * 3
-    return {"mean": float(veq[good].mean()) if good.any() else math.nan, "q25": float(q[0]), "median": float(q[1]),
-            "q75": float(q[2]), "landing_fraction": float(landed[ok].mean()) if ok.any() else math.nan,
-            "runs": int(ok.size), "valid_runs": int(ok.sum())}
+    return {
+        "mean": float(veq[good].mean()) if good.any() else math.nan,
+        "q25": float(q[0]),
+        "median": float(q[1]),
+        "q75": float(q[2]),
+        "landing_fraction": float(landed[ok].mean()) if ok.any() else math.nan,
+        "runs": int(ok.size),
+        "valid_runs": int(ok.sum()),
+    }
 
 
 def _equivalent_velocities(out, trajectory, j):
@@ -232,10 +302,10 @@ def _equivalent_velocities(out, trajectory, j):
     veq = np.zeros(n)
     for r in range(n):
         if nc[r]:
-            idx = np.asarray(trajectory.operation_index(C[r, :nc[r], 0]))
-            sel = (idx >= 0)
+            idx = np.asarray(trajectory.operation_index(C[r, : nc[r], 0]))
+            sel = idx >= 0
             sel[sel] = kinds[idx[sel]] == OPERATIONS[j]
-            veq[r] = math.sqrt(float(np.sum(C[r, :nc[r], 2][sel] ** 2)))
+            veq[r] = math.sqrt(float(np.sum(C[r, : nc[r], 2][sel] ** 2)))
     veq[out["n_contacts"] > C.shape[1]] = np.nan
     return veq
 
@@ -247,10 +317,16 @@ def _smc_row(out, trajectory, label, **extra):
     est_stopped = status[:, 0] == -1
     est_diverged = status[:, 2] != 0
     ok = ~plant_failed & ~est_stopped
-    row = {"row": label, **extra, "runs": n, "plant_failed": int(plant_failed.sum()),
-           "estimate_diverged": int(est_diverged.sum()), "stopped_by_divergence": int(est_stopped.sum()),
-           "divergence_codes": {str(int(c)): int((status[:, 2] == c).sum()) for c in np.unique(status[:, 2]) if c != 0},
-           "wall_time": out["wall_time"]}
+    row = {
+        "row": label,
+        **extra,
+        "runs": n,
+        "plant_failed": int(plant_failed.sum()),
+        "estimate_diverged": int(est_diverged.sum()),
+        "stopped_by_divergence": int(est_stopped.sum()),
+        "divergence_codes": {str(int(c)): int((status[:, 2] == c).sum()) for c in np.unique(status[:, 2]) if c != 0},
+        "wall_time": out["wall_time"],
+    }
     for j, op in enumerate(OPERATIONS):
         veq = _equivalent_velocities(out, trajectory, j)
         overflow = out["n_contacts"] > out["contacts"].shape[1]
@@ -275,28 +351,60 @@ def _open_loop_row(actuator, method, seeds, sigma_p, u_max, label):
 
     t0 = time.perf_counter()
     comms, _ = open_loop_commutations(actuator, method, "voltage", signal_tolerance=0.0, hold_voltage=u_max)
-    res = mc.commutation_task(np.arange(len(seeds)), seeds, actuator=actuator, commutations=comms, input="voltage",
-                              diode=True, sigma_p=sigma_p, rtol=1e-8)
-    row = {"row": label, "runs": len(seeds), "plant_failed": 0, "estimate_diverged": 0, "stopped_by_divergence": 0,
-           "wall_time": time.perf_counter() - t0}
+    res = mc.commutation_task(
+        np.arange(len(seeds)),
+        seeds,
+        actuator=actuator,
+        commutations=comms,
+        input="voltage",
+        diode=True,
+        sigma_p=sigma_p,
+        rtol=1e-8,
+    )
+    row = {
+        "row": label,
+        "runs": len(seeds),
+        "plant_failed": 0,
+        "estimate_diverged": 0,
+        "stopped_by_divergence": 0,
+        "wall_time": time.perf_counter() - t0,
+    }
     for op in OPERATIONS:
         ok = res[f"{op}_status"] == 0
         row["plant_failed"] += int((~ok).sum())
         st = _stats(np.asarray(res[f"{op}_equivalent_velocity"]), np.asarray(res[f"{op}_landed"]), ok)
-        st.update(tracking_error_rms_relative=None, tracking_error_max_relative=None,
-                  estimation_error_rms_relative=None)
+        st.update(
+            tracking_error_rms_relative=None, tracking_error_max_relative=None, estimation_error_rms_relative=None
+        )
         row[op] = st
     return row
 
 
 # ------------------------------------------------------------------------------------- the study
-def comparison(actuator=None, *, n_valves: int = 1000, seed: int = 0, rates: Sequence[float] = DEFAULT_RATES,
-               delta_eps: Sequence[float] = DEFAULT_DELTA_EPS, tau_mov: float = 4e-3, u_max: float = 50.0,
-               sigma_current: float = 2e-3, adc_step: float = 0.0, contact: bool = True,
-               land_after_motion: bool = True, open_loop: bool = True, tuning_valves: int = 8,
-               eddy_compensation: bool = True, tuning: Mapping | None = None, tuning_options: Mapping | None = None, diagnosis: bool = True, diagnosis_rate: float = 100e3,
-               diagnosis_delta_eps: float = 0.01, sigma_p: float = 0.01,
-               progress: Callable[[str, int, int], None] | None = None) -> dict:
+def comparison(
+    actuator=None,
+    *,
+    n_valves: int = 1000,
+    seed: int = 0,
+    rates: Sequence[float] = DEFAULT_RATES,
+    delta_eps: Sequence[float] = DEFAULT_DELTA_EPS,
+    tau_mov: float = 4e-3,
+    u_max: float = 50.0,
+    sigma_current: float = 2e-3,
+    adc_step: float = 0.0,
+    contact: bool = True,
+    land_after_motion: bool = True,
+    open_loop: bool = True,
+    tuning_valves: int = 8,
+    eddy_compensation: bool = True,
+    tuning: Mapping | None = None,
+    tuning_options: Mapping | None = None,
+    diagnosis: bool = True,
+    diagnosis_rate: float = 100e3,
+    diagnosis_delta_eps: float = 0.01,
+    sigma_p: float = 0.01,
+    progress: Callable[[str, int, int], None] | None = None,
+) -> dict:
     """The comparison of the module docstring; every row on the same ``n_valves`` valves.
 
     ``diagnosis``: at ``diagnosis_rate`` and ``diagnosis_delta_eps``, the sensorless row again with
@@ -323,7 +431,7 @@ def comparison(actuator=None, *, n_valves: int = 1000, seed: int = 0, rates: Seq
     traj = quintic_cycle(tau_mov, actuator=act)
     ctrl = _controller(u_max, land_after_motion)
     seeds, rows = valve_rows(act, n_valves, seed, sigma_p)
-    eddy_gain = act.k_eddy / act.N ** 2 if eddy_compensation else 0.0
+    eddy_gain = act.k_eddy / act.N**2 if eddy_compensation else 0.0
     act_plain = act.with_overrides(k_eddy=0.0)
     rows_plain = rows.copy()
     rows_plain[:, L.P_KEDDY] = 0.0  # the same valves without eddy currents (diagnosis)
@@ -340,11 +448,22 @@ def comparison(actuator=None, *, n_valves: int = 1000, seed: int = 0, rates: Seq
         if tuning and key in tuning:
             return tuning[key]
         if key not in tuned:
-            say(f"tuning Q at {rate / 1e3:g} kHz, delta_eps = {de:g} {plant}{' (eddy compensation)' if g else ''}",
-                0, 1)
-            Q, info = tune_estimator(act if not plant else act_plain, tau_mov, ctrl, 1.0 / rate, de,
-                                     tuning_valves=tuning_valves, seed=seed + 1, sigma_current=sigma_current,
-                                     adc_step=adc_step, eddy_gain=g, **dict(tuning_options or {}))
+            say(
+                f"tuning Q at {rate / 1e3:g} kHz, delta_eps = {de:g} {plant}{' (eddy compensation)' if g else ''}", 0, 1
+            )
+            Q, info = tune_estimator(
+                act if not plant else act_plain,
+                tau_mov,
+                ctrl,
+                1.0 / rate,
+                de,
+                tuning_valves=tuning_valves,
+                seed=seed + 1,
+                sigma_current=sigma_current,
+                adc_step=adc_step,
+                eddy_gain=g,
+                **dict(tuning_options or {}),
+            )
             tuned[key] = (Q, info)
         return tuned[key][0]
 
@@ -356,10 +475,21 @@ def comparison(actuator=None, *, n_valves: int = 1000, seed: int = 0, rates: Seq
         EP, X0 = models.rows(de, 1.0 / rate, g)
         Q = q_for(rate, de, plant, g)
         label = f"{feedback} {rate / 1e3:g} kHz" + (f" de={de:g}" if feedback == "estimate" else "")
-        return sensorless_batch(act, traj, ctrl, 1.0 / rate, rows if not plant else rows_plain, estimator_rows=EP, initial_estimates=X0,
-                                process_noise=qs(Q), r_current=r_current * (1.0 + act.R * g) ** 2, eddy_gain=g,
-                                measurement=m, feedback=feedback,
-                                progress=lambda d, t: say(label, d, t))
+        return sensorless_batch(
+            act,
+            traj,
+            ctrl,
+            1.0 / rate,
+            rows if not plant else rows_plain,
+            estimator_rows=EP,
+            initial_estimates=X0,
+            process_noise=qs(Q),
+            r_current=r_current * (1.0 + act.R * g) ** 2,
+            eddy_gain=g,
+            measurement=m,
+            feedback=feedback,
+            progress=lambda d, t: say(label, d, t),
+        )
 
     if open_loop:
         say("uncontrolled pulse", 0, 1)
@@ -370,40 +500,101 @@ def comparison(actuator=None, *, n_valves: int = 1000, seed: int = 0, rates: Seq
         de0 = float(delta_eps[0]) if len(delta_eps) else 0.0
         out_rows.append(_smc_row(batch(rate, de0, "exact"), traj, "SMC exact state", sample_rate=float(rate)))
         for de in delta_eps:
-            out_rows.append(_smc_row(batch(rate, float(de), "estimate"), traj, "SMC estimate", sample_rate=float(rate),
-                                     delta_eps=float(de)))
+            out_rows.append(
+                _smc_row(
+                    batch(rate, float(de), "estimate"),
+                    traj,
+                    "SMC estimate",
+                    sample_rate=float(rate),
+                    delta_eps=float(de),
+                )
+            )
     diag = []
     if diagnosis:
         rate, de = float(diagnosis_rate), float(diagnosis_delta_eps)
         quiet = Measurement(sigma_current=0.0, adc_step=0.0, contact=contact, seed=seed)
-        cases = [("all sources", de, meas), ("noise off", de, quiet), ("model error off", 0.0, meas),
-                 ("lag off", de, Measurement(sigma_current=sigma_current, adc_step=adc_step, contact=contact,
-                                            seed=seed, lag_compensation=True)),
-                 ("all off", 0.0, Measurement(sigma_current=0.0, adc_step=0.0, contact=contact, seed=seed,
-                                              lag_compensation=True))]
+        cases = [
+            ("all sources", de, meas),
+            ("noise off", de, quiet),
+            ("model error off", 0.0, meas),
+            (
+                "lag off",
+                de,
+                Measurement(
+                    sigma_current=sigma_current, adc_step=adc_step, contact=contact, seed=seed, lag_compensation=True
+                ),
+            ),
+            (
+                "all off",
+                0.0,
+                Measurement(sigma_current=0.0, adc_step=0.0, contact=contact, seed=seed, lag_compensation=True),
+            ),
+        ]
         for name, d, m in cases:
-            diag.append(_smc_row(batch(rate, d, "estimate", m=m), traj, f"diagnosis: {name}", sample_rate=rate,
-                                 delta_eps=d))
+            diag.append(
+                _smc_row(batch(rate, d, "estimate", m=m), traj, f"diagnosis: {name}", sample_rate=rate, delta_eps=d)
+            )
         # the estimator's model has no eddy-current term (6.2): the plant without it, both feedbacks
         if eddy_gain:
-            diag.append(_smc_row(batch(rate, de, "estimate", g=0.0), traj, "diagnosis: eddy compensation off",
-                                 sample_rate=rate, delta_eps=de))
-        diag.append(_smc_row(batch(rate, de, "exact", plant="no-eddy", g=0.0), traj,
-                             "diagnosis: plant k_eddy = 0, exact", sample_rate=rate))
-        diag.append(_smc_row(batch(rate, de, "estimate", plant="no-eddy", g=0.0), traj,
-                             "diagnosis: plant k_eddy = 0", sample_rate=rate, delta_eps=de))
+            diag.append(
+                _smc_row(
+                    batch(rate, de, "estimate", g=0.0),
+                    traj,
+                    "diagnosis: eddy compensation off",
+                    sample_rate=rate,
+                    delta_eps=de,
+                )
+            )
+        diag.append(
+            _smc_row(
+                batch(rate, de, "exact", plant="no-eddy", g=0.0),
+                traj,
+                "diagnosis: plant k_eddy = 0, exact",
+                sample_rate=rate,
+            )
+        )
+        diag.append(
+            _smc_row(
+                batch(rate, de, "estimate", plant="no-eddy", g=0.0),
+                traj,
+                "diagnosis: plant k_eddy = 0",
+                sample_rate=rate,
+                delta_eps=de,
+            )
+        )
     return {
-        "rows": out_rows, "diagnosis": diag,
-        "tuning": [{"sample_rate": k[0], "delta_eps": k[1], "plant": " ".join(k[2:]) or "valves",
-                    "Q": {op: dict(zip(("flux", "current_error", "force_error"), v[0][op].as_tuple()))
-                          for op in OPERATIONS},
-                    "objective": {op: v[1][op] for op in OPERATIONS}, "settings": v[1]["settings"]}
-                   for k, v in tuned.items()],
-        "settings": {"actuator": act.name, "n_valves": int(n_valves), "seed": int(seed), "sigma_p": sigma_p,
-                     "tau_mov": tau_mov, "u_max": u_max, "sigma_current": sigma_current, "adc_step": adc_step,
-                     "contact": contact, "land_after_motion": land_after_motion,
-                     "eddy_compensation": bool(eddy_compensation), "eddy_gain": eddy_gain, "rates": [float(r) for r in rates],
-                     "delta_eps": [float(d) for d in delta_eps], "r_current": r_current},
+        "rows": out_rows,
+        "diagnosis": diag,
+        "tuning": [
+            {
+                "sample_rate": k[0],
+                "delta_eps": k[1],
+                "plant": " ".join(k[2:]) or "valves",
+                "Q": {
+                    op: dict(zip(("flux", "current_error", "force_error"), v[0][op].as_tuple())) for op in OPERATIONS
+                },
+                "objective": {op: v[1][op] for op in OPERATIONS},
+                "settings": v[1]["settings"],
+            }
+            for k, v in tuned.items()
+        ],
+        "settings": {
+            "actuator": act.name,
+            "n_valves": int(n_valves),
+            "seed": int(seed),
+            "sigma_p": sigma_p,
+            "tau_mov": tau_mov,
+            "u_max": u_max,
+            "sigma_current": sigma_current,
+            "adc_step": adc_step,
+            "contact": contact,
+            "land_after_motion": land_after_motion,
+            "eddy_compensation": bool(eddy_compensation),
+            "eddy_gain": eddy_gain,
+            "rates": [float(r) for r in rates],
+            "delta_eps": [float(d) for d in delta_eps],
+            "r_current": r_current,
+        },
         "wall_time": time.perf_counter() - t_start,
     }
 
@@ -420,20 +611,27 @@ def findings(study: Mapping) -> dict:
         ex = next((e for e in rows if e["row"] == "SMC exact state" and e["sample_rate"] == r["sample_rate"]), None)
         key = f"{r['sample_rate'] / 1e3:g} kHz, delta_eps {r['delta_eps']:g}"
         b = r["breaking"]["mean"]
-        out[key] = {"breaking_mean": b,
-                    "below_pos": (b < pos["breaking"]["mean"]) if pos else None,
-                    "ratio_to_exact": b / ex["breaking"]["mean"] if ex and ex["breaking"]["mean"] else None}
+        out[key] = {
+            "breaking_mean": b,
+            "below_pos": (b < pos["breaking"]["mean"]) if pos else None,
+            "ratio_to_exact": b / ex["breaking"]["mean"] if ex and ex["breaking"]["mean"] else None,
+        }
     return out
 
 
 def format_table(study: Mapping) -> list[str]:
     """Plain-text table: one line per row, v_c,eq mean [q25, q75] per operation, landing, tracking."""
-    def cell(s):
-        return (f"{s['mean']:7.4f} [{s['q25']:6.4f},{s['q75']:6.4f}] {s['landing_fraction'] * 100:5.1f}%"
-                if s["valid_runs"] else f"{'no valid run':>30}")
 
-    lines = [f"{'row':<34} {'making v_c,eq [m/s] (q25,q75) landed':>38} {'breaking':>38} {'track rms':>9} "
-             f"{'diverged':>8}"]
+    def cell(s):
+        return (
+            f"{s['mean']:7.4f} [{s['q25']:6.4f},{s['q75']:6.4f}] {s['landing_fraction'] * 100:5.1f}%"
+            if s["valid_runs"]
+            else f"{'no valid run':>30}"
+        )
+
+    lines = [
+        f"{'row':<34} {'making v_c,eq [m/s] (q25,q75) landed':>38} {'breaking':>38} {'track rms':>9} {'diverged':>8}"
+    ]
     for r in list(study["rows"]) + list(study.get("diagnosis", [])):
         name = r["row"]
         if "sample_rate" in r:
@@ -441,7 +639,9 @@ def format_table(study: Mapping) -> list[str]:
         if "delta_eps" in r:
             name += f" de={r['delta_eps']:g}"
         tr = r["breaking"].get("tracking_error_rms_relative")
-        lines.append(f"{name:<34} {cell(r['making']):>38} {cell(r['breaking']):>38} "
-                     f"{(f'{tr * 100:8.2f}%' if tr is not None and math.isfinite(tr) else '-'):>9} "
-                     f"{r['estimate_diverged']:>8}")
+        lines.append(
+            f"{name:<34} {cell(r['making']):>38} {cell(r['breaking']):>38} "
+            f"{(f'{tr * 100:8.2f}%' if tr is not None and math.isfinite(tr) else '-'):>9} "
+            f"{r['estimate_diverged']:>8}"
+        )
     return lines

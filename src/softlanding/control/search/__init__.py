@@ -31,5 +31,15 @@ def make_search(name: str, dim: int, lower, upper, *, horizon: int = 200, seed: 
     raise SearchError(f"search = {name!r} is not known; use one of {', '.join(SEARCHES)}")
 
 
-__all__ = ["SEARCHES", "Search", "SearchError", "BayesianSearch", "NelderMeadSearch", "PatternSearch",
-           "make_search", "merge_observations", "pattern_offsets", "regular_simplex"]
+__all__ = [
+    "SEARCHES",
+    "Search",
+    "SearchError",
+    "BayesianSearch",
+    "NelderMeadSearch",
+    "PatternSearch",
+    "make_search",
+    "merge_observations",
+    "pattern_offsets",
+    "regular_simplex",
+]

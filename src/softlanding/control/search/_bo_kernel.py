@@ -105,8 +105,9 @@ def _acq(x, X, P, PT, alpha, m0, sf2, inv_l2, mu_min, dj, saturated, chol, with_
     """The acquisition from A⁻¹ = P (``chol`` False, gradient always computed) or from L⁻¹ = P,
     its transpose PT (``chol`` True)."""
     if chol:
-        return acquisition_chol(x, X, P, PT, alpha, m0, sf2, inv_l2, mu_min, dj, saturated, with_grad, grad, kbuf,
-                                vbuf, wbuf)
+        return acquisition_chol(
+            x, X, P, PT, alpha, m0, sf2, inv_l2, mu_min, dj, saturated, with_grad, grad, kbuf, vbuf, wbuf
+        )
     return acquisition_grad(x, X, P, alpha, m0, sf2, inv_l2, mu_min, dj, saturated, grad, kbuf, wbuf)
 
 
@@ -118,8 +119,7 @@ def maximize_box(C, n_starts, lb, ub, X, Ainv, alpha, m0, sf2, inv_l2, mu_min, d
 
     Returns (x_best, f_best, evaluations).
     """
-    return _maximize(C, n_starts, lb, ub, X, Ainv, Ainv, alpha, m0, sf2, inv_l2, mu_min, dj, saturated, max_iter,
-                     False)
+    return _maximize(C, n_starts, lb, ub, X, Ainv, Ainv, alpha, m0, sf2, inv_l2, mu_min, dj, saturated, max_iter, False)
 
 
 @njit(cache=True)
@@ -274,8 +274,7 @@ def _fit_chol(X, Psi, Sig, K, m0, sf2, Li, LiT):
 
 
 @njit(cache=True)
-def acquisition_chol(x, X, Li, LiT, alpha, m0, sf2, inv_l2, mu_min, dj, saturated, with_grad, grad, kbuf, vbuf,
-                     wbuf):
+def acquisition_chol(x, X, Li, LiT, alpha, m0, sf2, inv_l2, mu_min, dj, saturated, with_grad, grad, kbuf, vbuf, wbuf):
     """Acquisition (4.41) (or (4.38)) at x from the factored posterior, and its gradient into
     ``grad`` if ``with_grad`` (the same formulas as :func:`acquisition_grad`)."""
     n, d = X.shape[0], X.shape[1]
@@ -349,8 +348,34 @@ def _delete(X, Psi, Sig, K, keep):
 
 
 @njit(cache=True)
-def bo_decision(X, Psi, Sig, m0, sf2, inv_l2, length_scale, lower, upper, best_point, D, L, lb, ub, bounds,
-                w_ewma, c_shrink, L_min, L_max, k_max, learn, U, Z, n_starts, max_iter, dj):
+def bo_decision(
+    X,
+    Psi,
+    Sig,
+    m0,
+    sf2,
+    inv_l2,
+    length_scale,
+    lower,
+    upper,
+    best_point,
+    D,
+    L,
+    lb,
+    ub,
+    bounds,
+    w_ewma,
+    c_shrink,
+    L_min,
+    L_max,
+    k_max,
+    learn,
+    U,
+    Z,
+    n_starts,
+    max_iter,
+    dj,
+):
     """One decision of Algorithm 4.2 after Learning and Merge, in one call: the adaptive Bounds
     (Algorithm 4.3, if ``bounds``), Remove ((4.26) if ``bounds``, then (4.31)) down to ``k_max``
     points (both only if ``learn``), and the acquisition (4.41) (``bounds``) or (4.38) maximized

@@ -100,8 +100,10 @@ class Search(ABC):
         if self._pending is None:
             self.ask()
         if not np.array_equal(chi, self._pending):
-            raise SearchError("tell: the decision vector is not the one ask() proposed; "
-                              "R2R searches learn only the points they asked for")
+            raise SearchError(
+                "tell: the decision vector is not the one ask() proposed; "
+                "R2R searches learn only the points they asked for"
+            )
         self._pending = None
         self.n_told += 1
         self._learn(chi, psi)
@@ -119,9 +121,13 @@ class Search(ABC):
     # -------------------------------------------------------------------------- state
     def get_state(self) -> dict[str, Any]:
         """JSON-able snapshot of the complete state (configuration included)."""
-        st = {"search": self.name, "config": self.config(), "n_told": self.n_told,
-              "rng": self.rng.bit_generator.state,
-              "pending": None if self._pending is None else encode_array(self._pending)}
+        st = {
+            "search": self.name,
+            "config": self.config(),
+            "n_told": self.n_told,
+            "rng": self.rng.bit_generator.state,
+            "pending": None if self._pending is None else encode_array(self._pending),
+        }
         st["internal"] = self._get_internal()
         return st
 
@@ -136,8 +142,14 @@ class Search(ABC):
         self._set_internal(state["internal"])
 
     def config(self) -> dict:
-        return {"dim": self.dim, "lower": self.lower.tolist(), "upper": self.upper.tolist(),
-                "horizon": self.horizon, "seed": self.seed, **self._options()}
+        return {
+            "dim": self.dim,
+            "lower": self.lower.tolist(),
+            "upper": self.upper.tolist(),
+            "horizon": self.horizon,
+            "seed": self.seed,
+            **self._options(),
+        }
 
     # -------------------------------------------------------------------------- subclass hooks
     @abstractmethod

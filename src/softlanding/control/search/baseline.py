@@ -46,8 +46,10 @@ class OptunaSearch(Search):
         optuna = _optuna()
         sampler = optuna.samplers.TPESampler(seed=self.seed, n_startup_trials=self.n_startup_trials)
         self.study = optuna.create_study(direction="minimize", sampler=sampler)
-        self.dists = {f"x{q}": optuna.distributions.FloatDistribution(float(self.lower[q]), float(self.upper[q]))
-                      for q in range(self.dim)}
+        self.dists = {
+            f"x{q}": optuna.distributions.FloatDistribution(float(self.lower[q]), float(self.upper[q]))
+            for q in range(self.dim)
+        }
         self.trial = None
 
     def _options(self):
@@ -74,11 +76,14 @@ class OptunaSearch(Search):
     def _set_internal(self, d):
         study, number = pickle.loads(base64.b64decode(d["study"]))
         self.study = study
-        self.dists = {f"x{q}": _optuna().distributions.FloatDistribution(float(self.lower[q]), float(self.upper[q]))
-                      for q in range(self.dim)}
+        self.dists = {
+            f"x{q}": _optuna().distributions.FloatDistribution(float(self.lower[q]), float(self.upper[q]))
+            for q in range(self.dim)
+        }
         self.trial = None
         if number is not None:
             from optuna.trial import Trial
 
-            self.trial = Trial(self.study, self.study._storage.get_trial_id_from_study_id_trial_number(
-                self.study._study_id, number))
+            self.trial = Trial(
+                self.study, self.study._storage.get_trial_id_from_study_id_trial_number(self.study._study_id, number)
+            )

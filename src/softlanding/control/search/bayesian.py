@@ -84,10 +84,32 @@ class BayesianSearch(Search):
 
     name = "bo"
 
-    def __init__(self, dim, lower, upper, *, horizon=200, seed=0, length_scale=0.5, prior_mean=None,
-                 signal_std=None, noise_std=None, noise_fraction=0.05, k_max=50, c_shrink=0.98, w=0.1,
-                 L_min=1e-3, L_max=2.0, merge_decimals=4, initial_points=None, preliminary=False,
-                 n_candidates=256, n_starts=4, max_iter=40, engine="compiled"):
+    def __init__(
+        self,
+        dim,
+        lower,
+        upper,
+        *,
+        horizon=200,
+        seed=0,
+        length_scale=0.5,
+        prior_mean=None,
+        signal_std=None,
+        noise_std=None,
+        noise_fraction=0.05,
+        k_max=50,
+        c_shrink=0.98,
+        w=0.1,
+        L_min=1e-3,
+        L_max=2.0,
+        merge_decimals=4,
+        initial_points=None,
+        preliminary=False,
+        n_candidates=256,
+        n_starts=4,
+        max_iter=40,
+        engine="compiled",
+    ):
         super().__init__(dim, lower, upper, horizon=horizon, seed=seed)
         if engine not in ENGINES:
             raise SearchError(f"engine = {engine!r}: use one of {', '.join(ENGINES)}")
@@ -109,11 +131,23 @@ class BayesianSearch(Search):
             raise SearchError(f"L_min = {L_min}, L_max = {L_max}: need 0 < L_min <= L_max")
         if not (noise_fraction > 0):
             raise SearchError("noise_fraction must be positive")
-        self.opts = dict(length_scale=self.length_scale.tolist(), prior_mean=prior_mean, signal_std=signal_std,
-                         noise_std=noise_std, noise_fraction=float(noise_fraction), k_max=int(k_max),
-                         c_shrink=float(c_shrink), w=float(w), L_min=float(L_min), L_max=float(L_max),
-                         merge_decimals=int(merge_decimals), preliminary=bool(preliminary),
-                         n_candidates=int(n_candidates), n_starts=int(n_starts), max_iter=int(max_iter))
+        self.opts = dict(
+            length_scale=self.length_scale.tolist(),
+            prior_mean=prior_mean,
+            signal_std=signal_std,
+            noise_std=noise_std,
+            noise_fraction=float(noise_fraction),
+            k_max=int(k_max),
+            c_shrink=float(c_shrink),
+            w=float(w),
+            L_min=float(L_min),
+            L_max=float(L_max),
+            merge_decimals=int(merge_decimals),
+            preliminary=bool(preliminary),
+            n_candidates=int(n_candidates),
+            n_starts=int(n_starts),
+            max_iter=int(max_iter),
+        )
         if initial_points is None:
             c = 0.5 * (self.lower + self.upper)
             initial_points = c + pattern_offsets(d, 0.5 * (self.upper - self.lower))
@@ -122,7 +156,7 @@ class BayesianSearch(Search):
             raise SearchError(f"initial_points must be an (n × {d}) array")
         self.initial = np.round(np.clip(P, self.lower, self.upper), self.opts["merge_decimals"])
         self.opts["initial_points"] = self.initial.tolist()
-        self.inv_l2 = 1.0 / self.length_scale ** 2
+        self.inv_l2 = 1.0 / self.length_scale**2
         self.X = np.zeros((0, d))
         self.Psi = np.zeros(0)
         self.Sig = np.zeros(0)
@@ -240,13 +274,37 @@ class BayesianSearch(Search):
         Z = self.rng.standard_normal((max(n_c // 8, 1), self.dim))
         m0, sf2, _ = self.hyper
         X, Psi, Sig, x, f, ok = BK.bo_decision(
-            np.ascontiguousarray(self.X), self.Psi, self.Sig, m0, sf2, self.inv_l2, self.length_scale, self.lower,
-            self.upper, self.best_point, self.D, self.L, self.lb, self.ub, not o["preliminary"], o["w"],
-            o["c_shrink"], o["L_min"], o["L_max"], o["k_max"], learn, U, Z, o["n_starts"], o["max_iter"],
-            float(self.remaining))
+            np.ascontiguousarray(self.X),
+            self.Psi,
+            self.Sig,
+            m0,
+            sf2,
+            self.inv_l2,
+            self.length_scale,
+            self.lower,
+            self.upper,
+            self.best_point,
+            self.D,
+            self.L,
+            self.lb,
+            self.ub,
+            not o["preliminary"],
+            o["w"],
+            o["c_shrink"],
+            o["L_min"],
+            o["L_max"],
+            o["k_max"],
+            learn,
+            U,
+            Z,
+            o["n_starts"],
+            o["max_iter"],
+            float(self.remaining),
+        )
         if not ok:
-            raise SearchError("the Gaussian-process covariance K + Σ is not positive definite; "
-                              "increase noise_std or noise_fraction")
+            raise SearchError(
+                "the Gaussian-process covariance K + Σ is not positive definite; increase noise_std or noise_fraction"
+            )
         self.X, self.Psi, self.Sig = X, Psi, Sig
         self.last_acq = float(f)
         return np.round(x, o["merge_decimals"])
@@ -267,8 +325,22 @@ class BayesianSearch(Search):
         best = self.X[int(np.argmin(mu))]
         local = np.clip(best + 0.1 * (ub - lb) * self.rng.standard_normal((max(n_c // 8, 1), self.dim)), lb, ub)
         C = np.ascontiguousarray(np.vstack([C, self.X[inside], local, np.clip(best, lb, ub)[None, :]]))
-        x, f, _ = BK.maximize_box(C, o["n_starts"], lb, ub, self.X, Ainv, alpha, m0, sf2, self.inv_l2,
-                                  mu_min, float(self.remaining), not o["preliminary"], o["max_iter"])
+        x, f, _ = BK.maximize_box(
+            C,
+            o["n_starts"],
+            lb,
+            ub,
+            self.X,
+            Ainv,
+            alpha,
+            m0,
+            sf2,
+            self.inv_l2,
+            mu_min,
+            float(self.remaining),
+            not o["preliminary"],
+            o["max_iter"],
+        )
         self.last_acq = float(f)
         return np.round(x, o["merge_decimals"])
 
@@ -288,8 +360,18 @@ class BayesianSearch(Search):
         m0, sf2, _ = self.hyper
         Ainv, alpha, mu = self._fit()
         P = np.ascontiguousarray(np.atleast_2d(np.asarray(points, float)))
-        return BK.acquisition_batch(P, self.X, Ainv, alpha, m0, sf2, self.inv_l2, float(np.min(mu)),
-                                    float(self.remaining), not self.opts["preliminary"])
+        return BK.acquisition_batch(
+            P,
+            self.X,
+            Ainv,
+            alpha,
+            m0,
+            sf2,
+            self.inv_l2,
+            float(np.min(mu)),
+            float(self.remaining),
+            not self.opts["preliminary"],
+        )
 
     def best(self):
         if self.hyper is None:
@@ -304,10 +386,18 @@ class BayesianSearch(Search):
         return len(self.Psi)
 
     def _get_internal(self):
-        return {"X": encode_array(self.X), "Psi": encode_array(self.Psi), "Sig": encode_array(self.Sig),
-                "hyper": None if self.hyper is None else list(self.hyper), "init_costs": list(self.init_costs),
-                "L": encode_array(self.L), "D": encode_array(self.D), "best": encode_array(self.best_point),
-                "lb": encode_array(self.lb), "ub": encode_array(self.ub)}
+        return {
+            "X": encode_array(self.X),
+            "Psi": encode_array(self.Psi),
+            "Sig": encode_array(self.Sig),
+            "hyper": None if self.hyper is None else list(self.hyper),
+            "init_costs": list(self.init_costs),
+            "L": encode_array(self.L),
+            "D": encode_array(self.D),
+            "best": encode_array(self.best_point),
+            "lb": encode_array(self.lb),
+            "ub": encode_array(self.ub),
+        }
 
     def _set_internal(self, d):
         self.X = decode_array(d["X"]).reshape(-1, self.dim)

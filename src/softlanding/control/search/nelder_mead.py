@@ -61,8 +61,21 @@ class NelderMeadSearch(Search):
 
     name = "nm"
 
-    def __init__(self, dim, lower, upper, *, horizon=200, seed=0, center=None, radius=1.0, v_min=None,
-                 c_ref=1.0, c_exp=2.0, c_con=0.5):
+    def __init__(
+        self,
+        dim,
+        lower,
+        upper,
+        *,
+        horizon=200,
+        seed=0,
+        center=None,
+        radius=1.0,
+        v_min=None,
+        c_ref=1.0,
+        c_exp=2.0,
+        c_con=0.5,
+    ):
         super().__init__(dim, lower, upper, horizon=horizon, seed=seed)
         if not (c_exp > 1.0 and 0.0 < c_ref < c_exp and 0.0 < c_con < 1.0):
             raise SearchError(f"c_ref = {c_ref}, c_exp = {c_exp}, c_con = {c_con} violate (A.2)")
@@ -70,7 +83,7 @@ class NelderMeadSearch(Search):
             raise SearchError(f"radius = {radius!r} must be positive")
         self.c_ref, self.c_exp, self.c_con = float(c_ref), float(c_exp), float(c_con)
         self.radius0 = float(radius)
-        self.v_min = float(0.005 ** self.dim if v_min is None else v_min)
+        self.v_min = float(0.005**self.dim if v_min is None else v_min)
         c = 0.5 * (self.lower + self.upper) if center is None else np.asarray(center, float)
         if c.shape != (self.dim,):
             raise SearchError(f"center must have {self.dim} entries")
@@ -83,8 +96,14 @@ class NelderMeadSearch(Search):
         self.c = c.copy()
 
     def _options(self):
-        return {"center": self.center0.tolist(), "radius": self.radius0, "v_min": self.v_min,
-                "c_ref": self.c_ref, "c_exp": self.c_exp, "c_con": self.c_con}
+        return {
+            "center": self.center0.tolist(),
+            "radius": self.radius0,
+            "v_min": self.v_min,
+            "c_ref": self.c_ref,
+            "c_exp": self.c_exp,
+            "c_con": self.c_con,
+        }
 
     def _sort(self):
         o = np.argsort(self.Psi, kind="stable")
@@ -149,8 +168,14 @@ class NelderMeadSearch(Search):
         return self.X[i].copy(), float(self.Psi[i])
 
     def _get_internal(self):
-        return {"X": encode_array(self.X), "Psi": [None if not np.isfinite(p) else float(p) for p in self.Psi],
-                "s": self.s, "k": self.k, "V": self.V, "c": encode_array(self.c)}
+        return {
+            "X": encode_array(self.X),
+            "Psi": [None if not np.isfinite(p) else float(p) for p in self.Psi],
+            "s": self.s,
+            "k": self.k,
+            "V": self.V,
+            "c": encode_array(self.c),
+        }
 
     def _set_internal(self, d):
         self.X = decode_array(d["X"])

@@ -39,13 +39,28 @@ class PatternSearch(Search):
 
     name = "ps"
 
-    def __init__(self, dim, lower, upper, *, horizon=200, seed=0, center=None, step=1.0, step_min=1e-3,
-                 step_max=2.0, c_exp=2.0, c_con=0.5):
+    def __init__(
+        self,
+        dim,
+        lower,
+        upper,
+        *,
+        horizon=200,
+        seed=0,
+        center=None,
+        step=1.0,
+        step_min=1e-3,
+        step_max=2.0,
+        c_exp=2.0,
+        c_con=0.5,
+    ):
         super().__init__(dim, lower, upper, horizon=horizon, seed=seed)
         if not (c_exp > 1.0 and 0.0 < c_con < 1.0):
             raise SearchError(f"c_exp = {c_exp}, c_con = {c_con}: need c_exp > 1 and 0 < c_con < 1, (A.1)")
         if not (0 < step_min <= step <= step_max):
-            raise SearchError(f"step = {step}, step_min = {step_min}, step_max = {step_max}: need 0 < min <= step <= max")
+            raise SearchError(
+                f"step = {step}, step_min = {step_min}, step_max = {step_max}: need 0 < min <= step <= max"
+            )
         self.c_exp, self.c_con = float(c_exp), float(c_con)
         self.step0, self.step_min, self.step_max = float(step), float(step_min), float(step_max)
         c = 0.5 * (self.lower + self.upper) if center is None else np.asarray(center, float)
@@ -59,8 +74,14 @@ class PatternSearch(Search):
         self.k = 0  # 0-based mesh index of the point being evaluated (thesis k = 1)
 
     def _options(self):
-        return {"center": self.center0.tolist(), "step": self.step0, "step_min": self.step_min,
-                "step_max": self.step_max, "c_exp": self.c_exp, "c_con": self.c_con}
+        return {
+            "center": self.center0.tolist(),
+            "step": self.step0,
+            "step_min": self.step_min,
+            "step_max": self.step_max,
+            "c_exp": self.c_exp,
+            "c_con": self.c_con,
+        }
 
     def _sat_offsets(self, dX):
         mag = np.clip(np.abs(dX), self.step_min, self.step_max)
@@ -89,8 +110,13 @@ class PatternSearch(Search):
         return (self.X[i].copy(), float(self.Psi[i])) if np.isfinite(self.Psi[i]) else (self.best_point.copy(), np.inf)
 
     def _get_internal(self):
-        return {"best": encode_array(self.best_point), "dX": encode_array(self.dX), "X": encode_array(self.X),
-                "Psi": [None if not np.isfinite(p) else float(p) for p in self.Psi], "k": self.k}
+        return {
+            "best": encode_array(self.best_point),
+            "dX": encode_array(self.dX),
+            "X": encode_array(self.X),
+            "Psi": [None if not np.isfinite(p) else float(p) for p in self.Psi],
+            "k": self.k,
+        }
 
     def _set_internal(self, d):
         self.best_point = decode_array(d["best"])
