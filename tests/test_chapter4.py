@@ -356,7 +356,9 @@ def test_simulated_plant_draws_are_those_of_version_0_1():
         ]
         + [0.0] * 7,
     ]
-    assert [plant.parameters(c)[0].tolist() for c in (0, 5)] == old
+    # 0.1's packed vector had 24 entries; 0.3 appended gamma_yield_speed (0: constant γ, as before)
+    rows = [plant.parameters(c)[0] for c in (0, 5)]
+    assert [r[:24].tolist() for r in rows] == old and not any(r[24:].any() for r in rows)
     b = SimulatedPlant(preset("thesis-table-B.1"), sigma_z=2e-6, seed=3, run=2)
     old_b = [
         [
@@ -400,7 +402,8 @@ def test_simulated_plant_draws_are_those_of_version_0_1():
         ]
         + [0.0] * 7,
     ]
-    assert [b.parameters(c)[0].tolist() for c in (0, 9)] == old_b
+    rows_b = [b.parameters(c)[0] for c in (0, 9)]
+    assert [r[:24].tolist() for r in rows_b] == old_b and not any(r[24:].any() for r in rows_b)
 
 
 def test_simulated_plant_refuses_an_unphysical_draw():

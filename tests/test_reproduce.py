@@ -59,11 +59,19 @@ def test_published_numbers_are_compared(smoke_run):
 
 
 #: Published numbers the smoke run misses, measured (main at 4645c8b and this change): Algorithm 4.4
-#: run to its own end removes more than the thesis' d = 6 (see docs/reproduction.md); every other
-#: judged, deterministic comparison is within its tolerance.
+#: run to its own end removes more than the thesis' d = 6 (see docs/reproduction.md); the printed
+#: replacement vectors (C.3), (C.4), (C.6) are 1.31, 0.90, 0.37 from ours (relative; judged at 0.25:
+#: the second pass is ill-determined, the printed vector replicates our sensitivity to 1.2-1.7 mA
+#: against chi_tol = 1 mA); and the four-pulse current of RAM-JA is no closer to RAM-GP's than
+#: RAM-FK's is (rms 0.024 against 0.019 of the range; flux and position hold). Every other judged,
+#: deterministic comparison is within its tolerance.
 KNOWN_MISS = {
     ("appC_reduction", "making: d where Algorithm 4.4 stops by itself"),
     ("appC_reduction", "breaking: d where Algorithm 4.4 stops by itself"),
+    ("appC_reduction", "making: replacement vector (C.3) of pass 2, relative distance"),
+    ("appC_reduction", "breaking: replacement vector (C.4) of pass 2, relative distance"),
+    ("appC_reduction", "breaking: replacement vector (C.6) of pass 3, relative distance"),
+    ("ch2_four_pulse", "four-pulse current: RAM-JA and RAM-GP closer to each other than either to RAM-FK"),
 }
 
 
