@@ -635,6 +635,12 @@ def _check_notes(notes: Any) -> dict[str, str]:
 ADDED_FIELDS = {"gamma_yield_speed": 0.0}
 
 
+def at_added_default(name: str, value) -> bool:
+    """Whether field ``name`` is one of :data:`ADDED_FIELDS` holding the value that gives 0.2's
+    behaviour (then it does not identify a valve, see :meth:`ActuatorParameters.identity`)."""
+    return name in ADDED_FIELDS and value == ADDED_FIELDS[name]
+
+
 @dataclass(frozen=True, kw_only=True)
 class ActuatorParameters:
     """Immutable, validated parameter set of a single-coil reluctance actuator (SI units).
@@ -946,7 +952,7 @@ class ActuatorParameters:
         """:meth:`as_dict` without the fields added after 0.2 while they hold the default that gives
         the earlier behaviour (:data:`ADDED_FIELDS`): what identifies a valve in stores and sessions,
         so that those written by 0.2 keep their identity."""
-        return {k: v for k, v in self.as_dict().items() if not (k in ADDED_FIELDS and v == ADDED_FIELDS[k])}
+        return {k: v for k, v in self.as_dict().items() if not at_added_default(k, v)}
 
     def as_dict(self, *, include_notes: bool = False) -> dict[str, Any]:
         """All fields as a plain dict (``name``, ``description``, then numeric fields in

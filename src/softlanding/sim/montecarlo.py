@@ -62,7 +62,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from ..errors import ParameterError, SimulationError
-from ..model.parameters import ADDED_FIELDS, ActuatorParameters
+from ..model.parameters import ActuatorParameters, at_added_default
 
 # the perturbed parameter vector p of (3.64), in the order in which the normal deviates are drawn
 # (the resistance, (3.67), is drawn after them)
@@ -231,7 +231,7 @@ def _feed(h, obj) -> None:
 def _added_at_default(obj, name: str) -> bool:
     """A field added after stores were written, at the value that gives the earlier behaviour
     (:data:`softlanding.model.parameters.ADDED_FIELDS`): left out of the fingerprint."""
-    return isinstance(obj, ActuatorParameters) and name in ADDED_FIELDS and getattr(obj, name) == ADDED_FIELDS[name]
+    return isinstance(obj, ActuatorParameters) and at_added_default(name, getattr(obj, name))
 
 
 def study_fingerprint(task: Callable, seed: int, chunk_size: int, params: Mapping[str, Any]) -> str:

@@ -83,7 +83,7 @@ def four_pulse(ctx):
         m: {q: np.interp(grid, r.time, getattr(r, q)) for q in ("current", "flux", "position")}
         for m, r in results.items()
     }
-    for q, label in (("current", "current"), ("flux", "flux"), ("position", "position")):
+    for q in ("current", "flux", "position"):
         span = max(float(np.ptp(traj[m][q])) for m in traj)
         d = {
             pair: float(np.sqrt(np.mean((traj[pair[0]][q] - traj[pair[1]][q]) ** 2)) / span)
@@ -91,7 +91,7 @@ def four_pulse(ctx):
         }
         ok = d[("ja", "gp")] < min(d[("fk", "ja")], d[("fk", "gp")])
         ctx.compare(
-            f"four-pulse {label}: RAM-JA and RAM-GP closer to each other than either to RAM-FK",
+            f"four-pulse {q}: RAM-JA and RAM-GP closer to each other than either to RAM-FK",
             "yes",
             "yes" if ok else "no",
             criterion="equal",
