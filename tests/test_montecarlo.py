@@ -327,7 +327,24 @@ def test_same_bits_inline_processes_chunks_threads(square_params):
         local_workers=2,
     )
     assert procs.executor == "processes"
-    for r in (other_chunks, one_thread, procs):
+    # a pool of one process is not started (it would only add its start-up): the chunks run here,
+    # with the one numba thread a worker would have, and give the same bits
+    one_process = mc.run_study(
+        mc.commutation_task,
+        600,
+        21,
+        chunk_size=200,
+        params=square_params,
+        progress=False,
+        local="processes",
+        local_workers=1,
+    )
+    assert one_process.executor == "inline" and numba.get_num_threads() == before
+    one_chunk = mc.run_study(
+        mc.commutation_task, 600, 21, chunk_size=600, params=square_params, progress=False, local="processes"
+    )
+    assert one_chunk.executor == "inline"
+    for r in (other_chunks, one_thread, procs, one_process, one_chunk):
         _same(ref, r)
     # another seed gives other draws
     other = mc.run_study(mc.commutation_task, 50, 22, chunk_size=50, params=square_params, progress=False)

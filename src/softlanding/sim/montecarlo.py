@@ -637,7 +637,9 @@ def run_study(
     local : {"inline", "processes"}
         Without dask: run the chunks in this process (the compiled kernel's numba threads use all
         cores inside each chunk; the default, fastest here — see ``benchmarks/bench_montecarlo.py``)
-        or in a pool of ``local_workers`` spawned processes (one numba thread each).
+        or in a pool of ``local_workers`` spawned processes (one numba thread each). A pool that
+        would hold one process (``local_workers=1``, or a single chunk to compute) is not started:
+        the chunks run in this process with one numba thread (``executor`` is then ``"inline"``).
     numba_threads : int, optional
         numba threads per chunk. Default: all cores inline, 1 in worker processes and dask workers.
     store : path, optional
@@ -751,7 +753,7 @@ def run_study(
                 scheduler=scheduler,
                 numba_threads=1 if numba_threads is None else numba_threads,
             )
-        elif todo and local == "processes":
+        elif todo and local == "processes" and min(local_workers or os.cpu_count() or 1, len(todo)) > 1:
             executor = "processes"
             n_proc = local_workers or os.cpu_count() or 1
             nt = 1 if numba_threads is None else numba_threads
@@ -767,9 +769,13 @@ def run_study(
                         f.cancel()
                     raise
         else:
+            # a pool of one process (one worker asked for, or one chunk left) would only add its
+            # start-up (imports, the compiled kernels loaded again: seconds): run it here, with the
+            # numba threads a worker process would have had
+            nt = numba_threads if local == "inline" or numba_threads is not None else 1
             for s, e in todo:
                 try:
-                    out = _execute_chunk(task, s, e, seed, numba_threads, params)
+                    out = _execute_chunk(task, s, e, seed, nt, params)
                 except (ParameterError, SimulationError):
                     raise
                 except Exception as exc:
