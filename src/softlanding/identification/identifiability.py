@@ -231,19 +231,17 @@ def ja_identifiability(form: str = "reduced", seed: int = 1) -> IdentifiabilityR
 def _cache_file(model: str, form: str):
     """Cache file of one rank result, keyed by the symbolic sources and the versions of sympy and
     mpmath (any change there computes afresh): ``$XDG_CACHE_HOME/softlanding/identifiability/``."""
-    import hashlib
-    import os
     from pathlib import Path
 
     import mpmath
     import sympy
 
-    h = hashlib.sha256()
-    for path in (Path(__file__), Path(S.__file__)):
-        h.update(path.read_bytes())
-    h.update(f"{sympy.__version__};{mpmath.__version__};{model};{form}".encode())
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base, "softlanding", "identifiability", f"{model}-{form}-{h.hexdigest()[:20]}.json")
+    from .._disk_cache import cache_file
+
+    sources = [path.read_bytes() for path in (Path(__file__), Path(S.__file__))]
+    return cache_file(
+        "identifiability", f"{model}-{form}", [*sources, f"{sympy.__version__};{mpmath.__version__};{model};{form}"]
+    )
 
 
 def identifiability(model: str, form: str = "reduced", *, cache: bool = True) -> IdentifiabilityResult:
@@ -253,25 +251,17 @@ def identifiability(model: str, form: str = "reduced", *, cache: bool = True) ->
     on disk once, keyed by the hash of the symbolic sources (this module and
     :mod:`softlanding.model.symbolic`) and the sympy/mpmath versions, and read back afterwards. An
     unreadable cache file is recomputed and replaced."""
-    import json
-    import os
+    from .._disk_cache import read_json, write_json
 
     if model not in ("fk", "ja"):
         raise ValueError(f"model = {model!r}; use 'fk' or 'ja'")
     path = _cache_file(model, form) if cache else None
-    if path is not None and path.exists():
+    if path is not None and (d := read_json(path)) is not None:
         try:
-            d = json.loads(path.read_text())
             return IdentifiabilityResult(**d)
-        except (OSError, ValueError, TypeError):
+        except TypeError:
             pass
     res = fk_identifiability(form) if model == "fk" else ja_identifiability(form)
     if path is not None:
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix(f".{os.getpid()}.tmp")
-            tmp.write_text(json.dumps(res.__dict__))
-            os.replace(tmp, path)
-        except OSError:
-            pass  # a read-only cache location: the result is still returned
+        write_json(path, res.__dict__)  # a read-only cache location: the result is still returned
     return res

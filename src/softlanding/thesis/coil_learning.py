@@ -129,17 +129,32 @@ def tune_smoother_q(setup: dict, *, sigma_current: float = 2e-3, adc_step: float
     that minimize the mean |√ψ̂ − √ψ| (smoothed against true cost, [m/s]) over the landed
     commutations of :data:`TUNING_RUNS` units of the seed :data:`TUNING_SEED` (never a study's plants)
     × :data:`TUNING_DECISIONS` random decisions in [−0.8, 0.8]; a Q on which the smoother diverges
-    on a tuning record is skipped. Returns (Q, info: the objective at the residual Q and at the optimum)."""
+    on a tuning record is skipped. Returns (Q, info: the objective at the residual Q and at the optimum).
+
+    The result is kept in memory and on disk (``$XDG_CACHE_HOME/softlanding/smoother-q/``), keyed by
+    the setup and the package's sources: a rerun with the same code reads it back."""
     import itertools
 
     from ..control.r2r import SimulatedPlant, generate_input
     from ..errors import SoftlandingError
+    from .. import _disk_cache
     from ..estimation import EstimatorModel, ProcessNoise, SmootherCost
     from .chapter4 import make_parametrizations, nominal_actuator
 
     key = _setup_key(setup, float(sigma_current), float(adc_step))
     if key in _Q_CACHE:
         return _Q_CACHE[key]
+    # computed once per machine and code (tens of seconds: 2,880 smoothings), read back afterwards
+    path = _disk_cache.cache_file("smoother-q", "tuned", [_disk_cache.source_stamp(), ";", key])
+    stored = _disk_cache.read_json(path)
+    if stored is not None:
+        try:
+            out = ({op: ProcessNoise(*stored["Q"][op]) for op in OPERATIONS}, stored["info"])
+        except (KeyError, TypeError, ValueError, SoftlandingError):
+            out = None  # a damaged file: computed afresh and replaced
+        if out is not None:
+            _Q_CACHE[key] = out
+            return out
     params = make_parametrizations(setup)
     a = nominal_actuator(setup["actuator"])
     g = a.k_eddy / a.N**2
@@ -180,6 +195,7 @@ def tune_smoother_q(setup: dict, *, sigma_current: float = 2e-3, adc_step: float
         Q[op] = best[1]
         info[op] = {"records": len(recs), "error_residual_q": at_residual, "error_tuned_q": best[0]}
     _Q_CACHE[key] = (Q, info)
+    _disk_cache.write_json(path, {"Q": {op: list(Q[op].as_tuple()) for op in OPERATIONS}, "info": info})
     return Q, info
 
 
@@ -493,11 +509,11 @@ def coil_learning_report(ctx):
 
     kw = ctx.pick(
         dict(
-            runs=2,
-            commutations=60,
+            runs=1,
+            commutations=30,
             sigmas=(1e-3,),
             adaptive_runs=1,
-            adaptive_commutations=20,
+            adaptive_commutations=10,
             ilc_gains=(100.0,),
             ilc_runs=1,
         ),

@@ -20,7 +20,6 @@ always written for what finished, and :func:`reproduce` reports failure through 
 from __future__ import annotations
 
 import functools
-import hashlib
 import json
 import os
 import time
@@ -91,13 +90,9 @@ def code_stamp() -> str:
     """SHA-256 (first 16 hex digits) of the package's Python sources and presets: a finished study
     is reused only by the code that computed it, so an upgraded or edited toolkit recomputes it
     (the Monte Carlo stores in ``cache/`` are matched by their own study fingerprint and resumed)."""
-    root = Path(__file__).resolve().parents[1]
-    h = hashlib.sha256()
-    for f in sorted(root.rglob("*")):
-        if f.suffix in (".py", ".toml") and "__pycache__" not in f.parts:
-            h.update(str(f.relative_to(root)).encode())
-            h.update(f.read_bytes())
-    return h.hexdigest()[:16]
+    from .._disk_cache import source_stamp
+
+    return source_stamp()
 
 
 def _load_cached(out_dir: Path, key: str, size: str) -> StudyOutcome | None:
