@@ -1,28 +1,36 @@
-"""The built documentation site in headless Chromium: every page loads, no broken internal link or image.
+"""The built documentation site: every page parses with a title and a main element, no broken internal
+link or image; rendered in headless Chromium, the pages load and their images decode.
 
 The site is built by ``make docs`` (``.ci/run`` builds it before the tests); without a build these
-tests are skipped. ``SOFTLANDING_DOCS_HTML`` names another build folder. One Chromium process
-loads every page of the site, one after the other, in a frame of a checker page, and reports per
-page its title, the ids of its elements, the targets of its links and the images that did not
-decode; the links are then checked here: every internal link points at a file of the build, and a
+tests are skipped. ``SOFTLANDING_DOCS_HTML`` names another build folder. Every page's HTML is read
+here (title, ids, links, images). One Chromium process loads, one after the other in a frame of a
+checker page, every hand-written page (the user guide, the gallery, the API indexes) and every
+:data:`SAMPLE_EVERY`-th page of the generated API reference (one autosummary template makes them all;
+Chromium spends ~0.25 s on a page, so rendering all of them took 140 s of the suite), and reports per
+page its title, the ids of its elements, the targets of its links and the images that did not decode.
+The links are then checked on every page: every internal link points at a file of the build, and a
 link with a fragment at an element of that page.
 """
 
 from __future__ import annotations
 
+import html
 import json
 import os
 import re
 import shutil
 import subprocess
+from html.parser import HTMLParser
 from pathlib import Path
-from urllib.parse import unquote, urlsplit
+from urllib.parse import unquote, urljoin, urlsplit
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SITE = Path(os.environ.get("SOFTLANDING_DOCS_HTML", ROOT / "docs" / "_build" / "html")).resolve()
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
+#: Every how many pages of the generated API reference (api/generated, api/modules) Chromium renders.
+SAMPLE_EVERY = 6
 
 pytestmark = [
     pytest.mark.skipif(not (SITE / "index.html").exists(), reason=f"no documentation build in {SITE} (make docs)"),
@@ -75,10 +83,56 @@ def _page_url(path: Path) -> str:
     return path.resolve().as_uri()
 
 
+class _Page(HTMLParser):
+    """What the checker page reports, read from a page's HTML (links resolved against its URL)."""
+
+    def __init__(self, url: str):
+        super().__init__(convert_charrefs=True)
+        self.url, self.in_title = url, False
+        self.out = {"title": "", "main": False, "ids": [], "links": [], "images": 0, "image_files": []}
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if a.get("id"):
+            self.out["ids"].append(a["id"])
+        if tag == "a" and a.get("name"):
+            self.out["ids"].append(a["name"])
+        if tag == "a" and a.get("href") is not None:
+            self.out["links"].append(urljoin(self.url, a["href"]))
+        if tag in ("main", "article") or "bd-article" in (a.get("class") or "").split():
+            self.out["main"] = True
+        if tag == "img":
+            self.out["images"] += 1
+            self.out["image_files"].append(urljoin(self.url, a.get("src") or ""))
+        self.in_title = self.in_title or tag == "title"
+
+    def handle_endtag(self, tag):
+        self.in_title = self.in_title and tag != "title"
+
+    def handle_data(self, data):
+        if self.in_title:
+            self.out["title"] += data
+
+
+def _read_page(path: Path) -> dict:
+    parser = _Page(_page_url(path))
+    parser.feed(path.read_text(encoding="utf-8"))
+    return parser.out
+
+
+def _rendered(pages) -> list:
+    """The pages Chromium loads: all but the generated API reference, and every SAMPLE_EVERY-th of that."""
+    generated = [p for p in pages if p.relative_to(SITE).parts[:2] in (("api", "generated"), ("api", "modules"))]
+    keep = set(generated[::SAMPLE_EVERY])
+    return [p for p in pages if p not in generated or p in keep]
+
+
 @pytest.fixture(scope="module")
 def site(tmp_path_factory):
     pages = sorted(p for p in SITE.rglob("*.html") if "_static" not in p.relative_to(SITE).parts)
-    urls = [_page_url(p) for p in pages]
+    static = {_page_url(p): _read_page(p) for p in pages}
+    rendered = _rendered(pages)
+    urls = [_page_url(p) for p in rendered]
     checker = tmp_path_factory.mktemp("site-check") / "check.html"
     checker.write_text(CHECKER % json.dumps(urls), encoding="utf-8")
     cmd = [
@@ -94,26 +148,41 @@ def site(tmp_path_factory):
     dom = subprocess.run(cmd, capture_output=True, text=True, timeout=600).stdout
     m = re.search(r'<pre id="result" data-done="1">(.*?)</pre>', dom, flags=re.S)
     assert m, "the site checker did not finish (Chromium output: " + dom[-300:] + ")"
-    import html
-
-    return {"pages": pages, "report": json.loads(html.unescape(m.group(1)))}
+    browser = json.loads(html.unescape(m.group(1)))
+    # the rendered page where there is one (the theme's scripts add elements), the HTML elsewhere
+    report = {url: browser.get(url, static[url]) for url in static}
+    return {"pages": pages, "rendered": rendered, "browser": browser, "static": static, "report": report}
 
 
 def test_every_page_loads(site):
-    report = site["report"]
-    missing = [str(p.relative_to(SITE)) for p in site["pages"] if _page_url(p) not in report]
+    browser = site["browser"]
+    missing = [str(p.relative_to(SITE)) for p in site["rendered"] if _page_url(p) not in browser]
     assert not missing, f"pages the checker did not load: {missing[:10]}"
-    failed = [url for url, r in report.items() if "error" in r or not r["title"]]
+    failed = [url for url, r in browser.items() if "error" in r or not r["title"]]
     assert not failed, f"pages without a document or a title: {failed[:10]}"
-    empty = [url for url, r in report.items() if not r["main"]]
+    empty = [url for url, r in browser.items() if not r["main"]]
     assert not empty, f"pages without a main content element: {empty[:10]}"
-    assert len(report) > 100  # the user guide, the gallery and the API reference
+    assert len(browser) > 60  # the user guide, the gallery, the API indexes and the sample
+    guide = [p for p in site["pages"] if p.relative_to(SITE).parts[0] != "api"]
+    assert all(_page_url(p) in browser for p in guide)  # every hand-written page is rendered
+    # and every page of the build, rendered or not, has a title and a main element in its HTML
+    untitled = [url for url, r in site["static"].items() if not r["title"].strip() or not r["main"]]
+    assert not untitled, f"pages without a title or a main element: {untitled[:10]}"
+    assert len(site["static"]) > 100
 
 
 def test_no_broken_image(site):
-    bad = {url: r["bad_images"] for url, r in site["report"].items() if r.get("bad_images")}
+    bad = {url: r["bad_images"] for url, r in site["browser"].items() if r.get("bad_images")}
     assert not bad, f"images that did not decode: {dict(list(bad.items())[:5])}"
-    assert sum(r["images"] for r in site["report"].values()) >= 8  # the gallery's figures at least
+    assert sum(r["images"] for r in site["browser"].values()) >= 8  # the gallery's figures at least
+    root = SITE.as_uri()
+    missing = [
+        f"{url} -> {src}"
+        for url, r in site["static"].items()
+        for src in r["image_files"]
+        if src.startswith(root) and not Path(unquote(urlsplit(src).path)).is_file()
+    ]
+    assert not missing, f"images whose file is not in the build: {missing[:5]}"
 
 
 def test_no_broken_internal_link(site):

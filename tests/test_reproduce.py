@@ -242,3 +242,33 @@ def test_report_renders_in_headless_chromium(smoke_run):
     assert int(attrs["images"]) == sum(len(o.figures) for o in smoke_run.outcomes) > 0
     assert attrs["bad-images"] == "", f"figures that did not render: {attrs['bad-images']}"
     assert attrs["broken-anchors"] == ""
+
+
+def test_figure_written_by_draws_once(tmp_path):
+    """A study's plot function writes the PNG; the figure it returns is saved again as SVG instead
+    of being drawn a second time. A writer that returns nothing is called for the SVG too."""
+    from matplotlib.figure import Figure
+
+    from softlanding.plotting.base import save_figure
+    from softlanding.thesis.report import StudyContext
+
+    (tmp_path / "figures").mkdir()
+    ctx = StudyContext(tmp_path, "smoke", None, None, "x_test", False)
+    calls = []
+
+    def plot(path):
+        calls.append(path.suffix)
+        fig = Figure()
+        fig.add_subplot().plot([0, 1], [1, 0])
+        return save_figure(fig, path)
+
+    e = ctx.figure_written_by(plot, "line", "Fig. 0", "a line", None)
+    assert calls == [".png"]
+    assert (tmp_path / e.png).stat().st_size > 1000 and (tmp_path / e.svg).read_text().lstrip().startswith("<?xml")
+
+    def no_return(path):
+        calls.append(path.suffix)
+        plot(path)
+
+    ctx.figure_written_by(no_return, "again", "Fig. 0", "a line", None)
+    assert calls[1:] == [".png", ".png", ".svg", ".svg"]

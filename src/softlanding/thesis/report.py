@@ -186,20 +186,26 @@ class StudyContext:
 
     def figure_written_by(
         self,
-        writer: Callable[[Path], None],
+        writer: Callable[[Path], object],
         name: str,
         thesis_figure: str,
         thesis_shows: str,
         conclusion_holds: bool | None,
         note: str = "",
     ) -> FigureEntry:
-        """Register a figure that a study's own plot function writes: ``writer(path)`` is called
-        for the PNG and the SVG path."""
+        """Register a figure that a study's own plot function writes: ``writer(path)`` writes the
+        PNG; the figure it returns is saved again as SVG (drawn once), and a writer that returns no
+        figure is called again for the SVG path."""
+        from matplotlib.figure import Figure
+
         stem = f"{self.key}_{name}"
         png = self.out_dir / "figures" / f"{stem}.png"
         svg = self.out_dir / "figures" / f"{stem}.svg"
-        writer(png)
-        writer(svg)
+        fig = writer(png)
+        if isinstance(fig, Figure):
+            save_figure(fig, svg, dpi=None)
+        else:
+            writer(svg)
         entry = FigureEntry(
             name,
             thesis_figure,

@@ -599,7 +599,7 @@ def open_loop_monte_carlo(ctx):
     signals, voltage vs current input, σ_T = 0, 5, 10 K; equivalent contact velocity (3.68)."""
     from .chapter3 import grid_findings, open_loop_study
 
-    n_runs = ctx.pick(300, 5000, 50_000)
+    n_runs = ctx.pick(100, 5000, 50_000)
     judged = "none" if ctx.size == "smoke" else "equal"  # 300 valves cannot separate σ_T = 10 K cases
     cases = (("voltage", 0.0), ("voltage", 5.0), ("voltage", 10.0), ("current", 0.0), ("current", 10.0))
     out, rows = [], []
@@ -1630,7 +1630,7 @@ def estimation_study(ctx):
     )
 
     deltas = ctx.pick((0.1,), (1e-3, 0.1, 0.3), (1e-3, 3e-3, 1e-2, 3e-2, 0.1, 0.3))
-    n_runs = ctx.pick(200, 2000, 10_000)
+    n_runs = ctx.pick(100, 2000, 10_000)
     q_kw = ctx.pick(
         {"q_method": "residual"}, {"q_method": "search", "tune_runs": 32}, {"q_method": "search", "tune_runs": 64}
     )
