@@ -4,7 +4,9 @@
   validated by :func:`~softlanding.sim.layout.kernel_input`) and raises a
   :class:`~softlanding.errors.SimulationError` naming the cause when the run fails;
 * :func:`integrate_rows` runs one commutation per row of a packed parameter matrix, in parallel;
-* :class:`SummaryRun` repeats runs without a trajectory into buffers it owns (allocation-free).
+* :class:`SummaryRun` repeats runs without a trajectory into buffers it owns (allocation-free);
+* :class:`SummaryRows` runs many such runs at once, each with its own parameters and signal, in
+  one parallel compiled call (the runs of a run-to-run study advanced in lockstep).
 
 Nothing outside :mod:`softlanding.sim` calls the compiled functions of
 :mod:`softlanding.sim.kernel`; this module and :mod:`softlanding.sim.sampled_plant` are the only
@@ -26,8 +28,11 @@ from .layout import (
     INFO_N_CONTACTS,
     INFO_RHS,
     INPUT_VOLTAGE,
+    INTERP_CODES,
     INTERP_PREVIOUS,
+    MECH_LOWER,
     MECH_MOTION,
+    MECH_UPPER,
     MODEL_FK,
     MODEL_GP,
     N_ENERGY,
@@ -41,7 +46,7 @@ from .layout import (
     kernel_input,
 )
 
-__all__ = ["SummaryRun", "failure", "integrate", "integrate_rows"]
+__all__ = ["SummaryRows", "SummaryRun", "failure", "integrate", "integrate_rows"]
 
 
 def failure(status: int, inp: KernelInput, t_fail: float = math.nan) -> SimulationError:
@@ -119,6 +124,31 @@ def integrate_rows(inp: KernelInput, P, Y0, mech0, blocked0=None, *, max_contact
     )
 
 
+def _summary_settings(model, input_kind, rtol, atol, max_steps, h_max, diode, fixed) -> KernelInput:
+    """The settings shared by summary runs, validated once by :func:`kernel_input` (its signal,
+    parameters and initial state are placeholders that the runs replace)."""
+    if model == MODEL_GP:
+        raise SimulationError("model: summary runs take RAM-FK or RAM-JA")
+    return kernel_input(
+        model=model,
+        input_kind=input_kind,
+        p=np.ones(N_PARAMS),
+        times=[0.0],
+        values=[0.0],
+        interp=INTERP_PREVIOUS,
+        t_end=1.0,
+        y0=np.zeros(NX),
+        mech0=MECH_MOTION,
+        rtol=rtol,
+        atol=atol,
+        h_max=h_max,
+        max_steps=max_steps,
+        diode=diode,
+        fixed=fixed,
+        record=False,
+    )
+
+
 class SummaryRun:
     """Repeated runs without a trajectory, written into buffers this object owns (no allocation per run).
 
@@ -150,28 +180,8 @@ class SummaryRun:
         fixed: bool = False,
         max_contacts: int = 64,
     ):
-        if model == MODEL_GP:
-            raise SimulationError("model: summary runs take RAM-FK or RAM-JA")
-        probe = kernel_input(
-            model=model,
-            input_kind=input_kind,
-            p=np.ones(N_PARAMS),
-            times=[0.0],
-            values=[0.0],
-            interp=INTERP_PREVIOUS,
-            t_end=1.0,
-            y0=np.zeros(NX),
-            mech0=MECH_MOTION,
-            rtol=rtol,
-            atol=atol,
-            h_max=h_max,
-            max_steps=max_steps,
-            diode=diode,
-            fixed=fixed,
-            record=False,
-        )
         self._kernel = kernel
-        self._inp = probe
+        self._inp = _summary_settings(model, input_kind, rtol, atol, max_steps, h_max, diode, fixed)
         self._contact_buffer = np.zeros((int(max_contacts), 4))
         self._info = np.zeros(N_INFO)
         self.status = int(Status.OK)
@@ -254,3 +264,178 @@ class SummaryRun:
     @property
     def rhs_evaluations(self) -> int:
         return int(self._info[INFO_RHS])
+
+
+class SummaryRows:
+    """Many runs without a trajectory in one parallel compiled call, each with its own packed
+    parameters, signal, duration and initial state: row ``r`` gives what
+    :meth:`SummaryRun.run` gives for the same arguments, bit for bit.
+
+    The settings shared by the rows are those of :class:`SummaryRun` (validated once, here);
+    :meth:`run` validates the rows. The results of the last call are in :attr:`status`,
+    :attr:`n_contacts`, :attr:`final_state` and :meth:`contacts`.
+
+    Parameters
+    ----------
+    model, input_kind : int
+        ``MODEL_*`` and ``INPUT_*`` codes (RAM-FK or RAM-JA).
+    rtol, atol, max_steps, h_max, diode, fixed
+        Integrator settings shared by the rows, as in :func:`kernel_input`.
+    max_contacts : int
+        Contacts kept per row (all of them are counted in :attr:`n_contacts`).
+    """
+
+    def __init__(
+        self,
+        *,
+        model: int = MODEL_FK,
+        input_kind: int = INPUT_VOLTAGE,
+        rtol: float,
+        atol,
+        max_steps: int = 100_000,
+        h_max: float = math.inf,
+        diode: bool = False,
+        fixed: bool = False,
+        max_contacts: int = 64,
+    ):
+        if not (isinstance(max_contacts, (int, np.integer)) and max_contacts >= 1):
+            raise SimulationError(f"max_contacts = {max_contacts!r} must be a positive integer")
+        self._inp = _summary_settings(model, input_kind, rtol, atol, max_steps, h_max, diode, fixed)
+        self.max_contacts = int(max_contacts)
+        self._resize(0)
+
+    def _resize(self, n: int) -> None:
+        self._contact_buffer = np.zeros((n, self.max_contacts, 4))
+        self._info = np.zeros((n, N_INFO))
+        self.status = np.zeros(n, dtype=np.int64)
+
+    def run(
+        self,
+        P,
+        signals,
+        t_end,
+        Y0,
+        mech0,
+        *,
+        interp: int,
+        input_kind: int | None = None,
+        diode: bool | None = None,
+        stop_at_rest: bool = False,
+    ) -> np.ndarray:
+        """Integrate every row from t = 0 to its ``t_end`` and return the statuses (int array,
+        :class:`Status` values; the other results are in the attributes).
+
+        Parameters
+        ----------
+        P : array (n, N_PARAMS)
+            Packed parameters of each row.
+        signals : sequence of n (times, values) pairs
+            Each row's input knots [s] and values [V or A]: finite, times increasing.
+        t_end : array (n,)
+            End of each run [s], after 0.
+        Y0 : array (n, 4)
+            Initial states (z [m], v [m/s], e1, e2).
+        mech0 : array (n,) of int
+            Initial mechanical modes (``MECH_*``).
+        interp : int
+            ``INTERP_*`` code shared by the rows.
+        input_kind, diode : optional
+            Override the constructor's for this call.
+        stop_at_rest : bool
+            End each run at the armature's first rest on a stop.
+
+        Raises
+        ------
+        SimulationError
+            A row's argument has the wrong shape or is not finite, naming the row.
+        """
+        P = np.ascontiguousarray(P, dtype=float)
+        if P.ndim != 2 or P.shape[1] != N_PARAMS:
+            raise ParameterError(f"P must be an (n, {N_PARAMS}) matrix of packed parameter rows, not shape {P.shape}")
+        n = P.shape[0]
+        if not np.all(np.isfinite(P)):
+            raise ParameterError(f"P: row {int(np.flatnonzero(~np.isfinite(P).all(axis=1))[0])} is not finite")
+        if len(signals) != n:
+            raise SimulationError(f"signals: give one (times, values) pair per row of P ({n}), not {len(signals)}")
+        t_end = np.ascontiguousarray(np.broadcast_to(np.asarray(t_end, dtype=float), (n,)))
+        if not np.all(np.isfinite(t_end) & (t_end > 0)):
+            raise SimulationError(
+                f"t_end: row {int(np.flatnonzero(~(t_end > 0))[0])} must end at a finite time after 0 s"
+            )
+        Y0 = np.ascontiguousarray(Y0, dtype=float)
+        if Y0.shape != (n, NX) or not np.all(np.isfinite(Y0)):
+            raise SimulationError(f"Y0 must be an ({n}, {NX}) matrix of finite initial states, not shape {Y0.shape}")
+        mech0 = np.ascontiguousarray(np.broadcast_to(mech0, (n,)), dtype=np.int64)
+        if not np.all((mech0 >= MECH_LOWER) & (mech0 <= MECH_UPPER)):
+            raise SimulationError("mech0: every row's mode must be MECH_LOWER, MECH_MOTION or MECH_UPPER")
+        if interp not in INTERP_CODES:
+            raise SimulationError(
+                f"interp {interp!r} is not known; use INTERP_PREVIOUS, INTERP_LINEAR or INTERP_LINEAR_SMOOTH"
+            )
+        lengths = np.fromiter((np.shape(t)[0] if np.ndim(t) == 1 else -1 for t, _ in signals), np.int64, n)
+        for r, (t, v) in enumerate(signals):
+            if np.ndim(t) != 1 or np.shape(v) != np.shape(t) or lengths[r] < 1:
+                raise SimulationError(
+                    f"signals: row {r} must be a pair of equal-length 1-D arrays (times [s], values), not shapes "
+                    f"{np.shape(t)} and {np.shape(v)}"
+                )
+        offsets = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(lengths, out=offsets[1:])
+        times = np.concatenate([np.asarray(t, dtype=float) for t, _ in signals]) if n else np.zeros(0)
+        values = np.concatenate([np.asarray(v, dtype=float) for _, v in signals]) if n else np.zeros(0)
+        if not (np.all(np.isfinite(times)) and np.all(np.isfinite(values))):
+            bad = np.flatnonzero(~(np.isfinite(times) & np.isfinite(values)))[0]
+            raise SimulationError(
+                f"signals: row {int(np.searchsorted(offsets, bad, side='right') - 1)} has a value that is not finite"
+            )
+        steps = np.diff(times)
+        steps[offsets[1:-1] - 1] = 1.0  # the joints between rows
+        if np.any(steps <= 0):
+            bad = int(np.flatnonzero(steps <= 0)[0]) + 1
+            raise SimulationError(
+                f"signals: row {int(np.searchsorted(offsets, bad, side='right') - 1)} must have increasing times"
+            )
+        if self.status.shape[0] != n:
+            self._resize(n)
+        i = self._inp
+        kernel.integrate_summary_rows(
+            i.model,
+            i.input_kind if input_kind is None else int(input_kind),
+            P,
+            i.gp,
+            times,
+            values,
+            offsets,
+            int(interp),
+            t_end,
+            Y0,
+            mech0,
+            np.zeros(n, dtype=np.bool_),
+            i.fixed,
+            i.diode if diode is None else bool(diode),
+            int(bool(stop_at_rest)),
+            i.rtol,
+            i.atol,
+            i.h_max,
+            i.max_steps,
+            i.stack,
+            self._contact_buffer,
+            self._info,
+            self.status,
+        )
+        return self.status
+
+    @property
+    def n_contacts(self) -> np.ndarray:
+        """Number of impacts of each row of the last call (all of them, also beyond the buffer)."""
+        return self._info[:, INFO_N_CONTACTS].astype(np.int64)
+
+    def contacts(self, row: int) -> np.ndarray:
+        """The stored impacts of one row of the last call, rows (time, position, velocity before
+        impact, bounce index)."""
+        return self._contact_buffer[row, : min(int(self._info[row, INFO_N_CONTACTS]), self.max_contacts)]
+
+    @property
+    def final_state(self) -> np.ndarray:
+        """(z, v, e1, e2) of each row at the end of the last call, shape (n, 4)."""
+        return self._info[:, INFO_FINAL_STATE : INFO_FINAL_STATE + NX]

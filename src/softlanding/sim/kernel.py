@@ -1507,6 +1507,71 @@ def integrate_batch(
     return status, first_v, C, nc, YF, MF, NR
 
 
+@njit(cache=True, parallel=True, error_model="numpy", fastmath=_FM)
+def integrate_summary_rows(
+    model,
+    input_kind,
+    P,
+    gp,
+    times,
+    values,
+    offsets,
+    interp,
+    t_end,
+    Y0,
+    mech0,
+    blocked0,
+    fixed,
+    diode,
+    stop_at_rest,
+    rtol,
+    atol,
+    h_max,
+    max_steps,
+    stack0,
+    C_out,
+    info,
+    status,
+):
+    """:func:`integrate_summary` for many runs in parallel, each with its own parameters and signal.
+
+    Row ``r`` integrates ``P[r]`` from ``Y0[r]`` (mechanical mode ``mech0[r]``) over [0, ``t_end[r]``]
+    with the knots ``times[offsets[r]:offsets[r + 1]]`` and ``values[...]`` (the signals of all rows
+    concatenated), and writes its contacts into ``C_out[r]``, its info into ``info[r]`` and its
+    status into ``status[r]``: the same computation as one call of :func:`integrate_summary` per row.
+    """
+    for r in prange(P.shape[0]):
+        a = offsets[r]
+        b = offsets[r + 1]
+        # private copies, as in integrate_batch (shared arrays serialize the threads' reference counts)
+        status[r] = integrate_summary(
+            model,
+            input_kind,
+            P[r].copy(),
+            gp.copy(),
+            times[a:b].copy(),
+            values[a:b].copy(),
+            interp,
+            0.0,
+            t_end[r],
+            Y0[r].copy(),
+            mech0[r],
+            blocked0[r],
+            fixed,
+            diode,
+            stop_at_rest,
+            rtol,
+            atol.copy(),
+            h_max,
+            max_steps,
+            stack0.copy(),
+            0,
+            1.0,
+            C_out[r],
+            info[r],
+        )
+
+
 @njit(cache=True, error_model="numpy", fastmath=_FM)
 def integrate_unboxed(
     model,

@@ -73,9 +73,13 @@ class Perturbation:
             if np.shape(getattr(self, name)) != (n,):
                 raise ParameterError(f"perturbation {name} must have one entry per perturbed parameter ({n})")
 
-    def rows(self, eps, *, draw: str = "draw {}", fix: str = "use smaller standard deviations") -> np.ndarray:
+    def rows(
+        self, eps, *, mean=None, draw: str = "draw {}", fix: str = "use smaller standard deviations"
+    ) -> np.ndarray:
         """Perturbed packed rows, one per row of the deviates ``eps`` (n × len(columns), or one vector).
 
+        ``mean`` (n × len(columns)), if given, replaces :attr:`mean` row by row: the rows of several
+        perturbations that differ only in their centre (the units of a run-to-run study) at once.
         Raises :class:`~softlanding.errors.ParameterError` for the first row that is not physical,
         naming it as ``draw.format(row index)`` and proposing ``fix``.
         """
@@ -86,14 +90,19 @@ class Perturbation:
             raise ParameterError(
                 f"eps must hold {len(self.columns)} deviates per row, one per perturbed parameter (got {e.shape[1]})"
             )
+        m = self.mean
+        if mean is not None:
+            m = np.asarray(mean, dtype=float)
+            if m.shape != e.shape:
+                raise ParameterError(f"mean must have one row of {len(self.columns)} centres per row of eps {e.shape}")
         P = np.tile(self.base, (e.shape[0], 1))
         cols = np.asarray(self.columns, dtype=np.int64)
         ab = ~self.relative
         if ab.any():
-            P[:, cols[ab]] = self.mean[ab] + e[:, ab] * self.spread[ab]
+            P[:, cols[ab]] = m[..., ab] + e[:, ab] * self.spread[ab]
         if self.relative.any():
             rel = self.relative
-            P[:, cols[rel]] = self.mean[rel] * (1.0 + self.spread[rel] * e[:, rel])
+            P[:, cols[rel]] = m[..., rel] * (1.0 + self.spread[rel] * e[:, rel])
         self.check(P, draw=draw, fix=fix)
         return P[0] if single else P
 
