@@ -558,7 +558,11 @@ class CurrentParametrization:
             raise ParameterError(f"at = {at!r}: use 'start' or 'end'")
         th = self.theta(chi)
         _, pr, _, _ = flatness_current_theta(th, self.gap, self._grid, warn=False)
-        p = pr[0] if at == "start" else pr[-1]
+        return self._static_current(th, pr, at)
+
+    def _static_current(self, th, phi_r, at: str) -> float:
+        """:meth:`static_current` from θ and the φ# of its motion on the signal grid."""
+        p = phi_r[0] if at == "start" else phi_r[-1]
         if p <= 0.0:
             return 0.0
         Rg, _, _ = gap_reluctance_all(th[0] if at == "start" else th[1], *self.gap)
@@ -573,9 +577,32 @@ class CurrentParametrization:
         ramp to the holding current. Breaking: the holding current, a ramp down to the steady
         take-off current, held, the motion current, then a ramp to 0 A. Returns (times, currents, t_motion_start, report).
         """
-        t_m, cur, rep = self.motion_current(chi, warn=warn)
+        return self._knots(self.theta(chi), warn)
+
+    def signal_knots_rows(self, chis, *, warn: bool = True) -> list:
+        """:meth:`signal_knots` of every row of ``chis`` (n × dim), the same numbers as one call per row.
+
+        θ (4.60) of all rows is computed at once; each row's motion current (4.57) and take-off
+        current come from one evaluation of the feedforward. Returns a list of (times, currents,
+        t_motion_start, report).
+        """
+        c = np.asarray(chis, dtype=float)
+        if c.ndim != 2 or c.shape[1] != self.dim or not np.all(np.isfinite(c)):
+            raise ParameterError(
+                f"decision vectors must be an (n, {self.dim}) array of finite numbers ({', '.join(self.names)})"
+            )
+        th = np.tile(self.theta_nom, (c.shape[0], 1))
+        idx = list(self.active)
+        th[:, idx] = denormalize(c, self.theta_lb[idx], self.theta_ub[idx])
+        return [self._knots(row, warn) for row in th]
+
+    def _knots(self, th, warn: bool):
+        """:meth:`signal_knots` of a full θ (4.60)."""
+        ref = self._grid
+        cur, pr, _, rep = flatness_current_theta(th, self.gap, ref, warn=warn)
+        t_m = ref.time
         cur = np.maximum(cur, 0.0)
-        i_takeoff = self.static_current(chi, "start")
+        i_takeoff = self._static_current(th, pr, "start")
         tr, st = self.transition_time, self.settle_time
         start = 0.0 if self.operation == "making" else self.hold_current
         end = self.hold_current if self.operation == "making" else 0.0
