@@ -64,7 +64,16 @@ __all__ = [
 ]
 
 OPERATIONS = ("making", "breaking")
-__all__ += ["OPERATIONS", "running_average", "generate_input", "current_input", "voltage_input"]
+__all__ += [
+    "OPERATIONS",
+    "running_average",
+    "generate_input",
+    "generate_inputs",
+    "current_input",
+    "voltage_input",
+    "evaluate_lockstep",
+    "run_lockstep",
+]
 
 #: Parameters perturbed in the run-to-run simulations, (4.71), in the order of the draws (the vector
 #: p of (3.64), :data:`softlanding.sim.perturbation.PERTURBED_PARAMETERS`).
@@ -146,6 +155,10 @@ class Evaluation:
 def current_input(param, chi, *, warn: bool = False) -> CommutationInput:
     """GenerateInput for the flatness parametrization (current)."""
     times, vals, _, rep = param.signal_knots(chi, warn=warn)
+    return _current_input(param, times, vals)
+
+
+def _current_input(param, times, vals) -> CommutationInput:
     return CommutationInput(
         param.operation,
         "current",
@@ -254,6 +267,16 @@ def generate_input(param, chi) -> CommutationInput:
     if isinstance(param, BangBangParametrization):
         return voltage_input(param, chi)
     return current_input(param, chi)
+
+
+def generate_inputs(param, chis) -> list[CommutationInput]:
+    """:func:`generate_input` for every row of ``chis`` (n × dim): the same inputs as one call per
+    row, the flatness feedforward's θ of all rows computed at once
+    (:meth:`~softlanding.control.flatness.CurrentParametrization.signal_knots_rows`)."""
+    rows = getattr(param, "signal_knots_rows", None)
+    if isinstance(param, BangBangParametrization) or rows is None:
+        return [generate_input(param, chi) for chi in chis]
+    return [_current_input(param, times, vals) for times, vals, _, _ in rows(chis, warn=False)]
 
 
 # ------------------------------------------------------------------------------ record costs
@@ -470,17 +493,30 @@ class SimulatedPlant(Plant):
 
     def parameters(self, commutation: int) -> tuple[np.ndarray, np.random.Generator]:
         """Packed parameters p^{n,j} of commutation j, (4.72)-(4.73) or (B.7), and the stream left."""
-        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(self.run, int(commutation))))
-        eps = rng.standard_normal(len(PERTURBED))
-        deviates = eps[:2] if self.sigma_z is not None else eps
+        deviates, rng = self._deviates(commutation)
         fix = "lower sigma_z" if self.sigma_z is not None else "lower sigma_p"
         p = self.perturbation.rows(deviates, draw=f"plant of commutation {int(commutation)}", fix=fix)
         return p, rng
 
-    def evaluate(self, commutation: int, inp: CommutationInput) -> Evaluation:
-        """Simulate ``inp`` on this commutation's perturbed valve and return its cost (see :meth:`Plant.evaluate`)."""
+    def _perturbation_shape(self) -> tuple:
+        """What the perturbations of plants must share for their rows to be made at once (all but
+        the unit's mean); fixed once the plant is built."""
+        key = self.__dict__.get("_shape_key")
+        if key is None:
+            q = self.perturbation
+            key = self._shape_key = (q.columns, q.base.tobytes(), q.spread.tobytes(), q.relative.tobytes())
+        return key
+
+    def _deviates(self, commutation: int) -> tuple[np.ndarray, np.random.Generator]:
+        """The deviates of :meth:`parameters` (from ``SeedSequence(seed, spawn_key=(run, j))``) and the
+        stream left (the observation noise draws from it)."""
+        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(self.run, int(commutation))))
+        eps = rng.standard_normal(len(PERTURBED))
+        return (eps[:2] if self.sigma_z is not None else eps), rng
+
+    def _operation(self, p, inp: CommutationInput) -> tuple:
+        """(y0, mech0, input kind, diode, interpolation, target stop) of one operation on the valve ``p``."""
         L = self.L
-        p, rng = self.parameters(commutation)
         making = inp.operation == "making"
         if making:
             y0 = np.array([p[L.P_ZMAX], 0.0, 0.0, 0.0])
@@ -496,26 +532,24 @@ class SimulatedPlant(Plant):
         kind = L.INPUT_VOLTAGE if inp.quantity == "voltage" else L.INPUT_CURRENT
         diode = (inp.quantity == "voltage") if self.diode is None else bool(self.diode)
         interp = L.INTERP_LINEAR if inp.interpolation == "linear" else L.INTERP_PREVIOUS
-        times = np.ascontiguousarray(inp.times, dtype=float)
-        values = np.ascontiguousarray(inp.values, dtype=float)
         target = p[L.P_ZMIN] if making else p[L.P_ZMAX]
-        sim = self._sim
+        return y0, mech, kind, diode, interp, target
 
-        def landed():
-            zf, vf = sim.final_state[0], sim.final_state[1]
-            return bool(abs(zf - target) <= 1e-12 and vf == 0.0)
+    @staticmethod
+    def _landed(final_state, target) -> bool:
+        """Whether the armature rests on the target stop at the end of a run."""
+        return bool(abs(final_state[0] - target) <= 1e-12 and final_state[1] == 0.0)
 
-        status = sim.run(
-            p, times, values, interp, float(inp.t_end), y0, mech, input_kind=kind, diode=diode, stop_at_rest=True
+    def _rerun_to_end(self, p, inp, y0, mech, kind, diode, interp, times, values) -> int:
+        """The run of an operation whose armature came to rest on its starting stop, to ``t_end``."""
+        return self._sim.run(
+            p, times, values, interp, float(inp.t_end), y0, mech, input_kind=kind, diode=diode, stop_at_rest=False
         )
-        if status == L.Status.OK and not landed():
-            # the kernel stops at the first rest on *a* stop; an armature that fell back onto its
-            # starting stop (e.g. a bang-bang making profile whose braking interval came too early)
-            # may still be pulled to the target by the rest of the signal: integrate to t_end
-            status = sim.run(
-                p, times, values, interp, float(inp.t_end), y0, mech, input_kind=kind, diode=diode, stop_at_rest=False
-            )
-        if status != L.Status.OK:
+
+    def _cost(self, making: bool, rng, status: int, contacts, n_contacts: int, landed: bool) -> Evaluation:
+        """The evaluation of a finished run (no record): ψ = Σ v_c² over its contacts, the failure
+        cost if it failed or did not land, plus the observation noise (4.10)."""
+        if status != self.L.Status.OK:
             # e.g. a chattering input that exhausts the step budget: a failed commutation, not a crash
             return Evaluation(
                 self.failure_cost,
@@ -527,20 +561,49 @@ class SimulatedPlant(Plant):
                     "integrator_status": int(status),
                 },
             )
-        nc = sim.n_contacts
-        v = sim.contacts[:, 2]
+        v = contacts[:, 2]
         cost = float(np.sum(v * v))
-        ok = landed()
-        if not ok:
+        if not landed:
             cost = self.failure_cost
         noise = self.observation_noise * rng.standard_normal(2)[0 if making else 1] if self.observation_noise else 0.0
-        info = {"true_cost": cost, "contacts": nc, "first_velocity": float(v[0]) if nc else math.nan, "landed": ok}
-        if self.measurement is None:
-            return Evaluation(cost + noise, info)
+        info = {
+            "true_cost": cost,
+            "contacts": n_contacts,
+            "first_velocity": float(v[0]) if n_contacts else math.nan,
+            "landed": landed,
+        }
+        return Evaluation(cost + noise, info)
+
+    def evaluate(self, commutation: int, inp: CommutationInput) -> Evaluation:
+        """Simulate ``inp`` on this commutation's perturbed valve and return its cost (see :meth:`Plant.evaluate`)."""
+        L = self.L
+        p, rng = self.parameters(commutation)
+        y0, mech, kind, diode, interp, target = self._operation(p, inp)
+        times = np.ascontiguousarray(inp.times, dtype=float)
+        values = np.ascontiguousarray(inp.values, dtype=float)
+        sim = self._sim
+        status = sim.run(
+            p, times, values, interp, float(inp.t_end), y0, mech, input_kind=kind, diode=diode, stop_at_rest=True
+        )
+        if status == L.Status.OK and not self._landed(sim.final_state, target):
+            # the kernel stops at the first rest on *a* stop; an armature that fell back onto its
+            # starting stop (e.g. a bang-bang making profile whose braking interval came too early)
+            # may still be pulled to the target by the rest of the signal: integrate to t_end
+            status = self._rerun_to_end(p, inp, y0, mech, kind, diode, interp, times, values)
+        ev = self._cost(
+            inp.operation == "making",
+            rng,
+            status,
+            sim.contacts,
+            sim.n_contacts,
+            status == L.Status.OK and self._landed(sim.final_state, target),
+        )
+        if self.measurement is None or status != L.Status.OK:
+            return ev
         record = self.measured_record(commutation, inp, p, y0, mech, kind, diode, interp, times, values)
         if self.record_cost is None:
-            return Evaluation(cost + noise, info, record)
-        return record_evaluation(commutation, inp, record, self.record_cost, info)
+            return Evaluation(ev.cost, ev.info, record)
+        return record_evaluation(commutation, inp, record, self.record_cost, ev.info)
 
     def measured_record(self, commutation, inp, p, y0, mech, kind, diode, interp, times, values):
         """The record the board measures of one operation (see the class docstring)."""
@@ -599,6 +662,90 @@ class SimulatedPlant(Plant):
             },
             source=f"simulated record of commutation {int(commutation)} ({inp.operation})",
         )
+
+
+def evaluate_lockstep(plants, commutation: int, inputs) -> list[Evaluation]:
+    """Commutation j of several plants at once: plant k applies ``inputs[k]``; returns their evaluations.
+
+    The :class:`SimulatedPlant` s without a ``measurement`` that share their integrator settings are
+    simulated in one parallel compiled call (:class:`softlanding.sim.integrator.SummaryRows`), with
+    their draws (4.72)-(4.73) made at once; any other plant is evaluated by its own
+    :meth:`~Plant.evaluate`. Each evaluation is the one of ``plants[k].evaluate(commutation,
+    inputs[k])``, bit for bit (``tests/test_r2r_lockstep.py``).
+    """
+    if len(plants) != len(inputs):
+        raise ParameterError(f"inputs: give one input per plant ({len(plants)}), not {len(inputs)}")
+    out: list = [None] * len(plants)
+    groups: dict = {}
+    for k, (plant, inp) in enumerate(zip(plants, inputs)):
+        if type(plant) is SimulatedPlant and plant.measurement is None:
+            key = (plant.rtol, plant.atol.tobytes(), plant.diode, inp.operation, inp.quantity, inp.interpolation)
+            groups.setdefault(key, []).append(k)
+        else:
+            out[k] = plant.evaluate(commutation, inp)
+    for ks in groups.values():
+        for k, ev in zip(ks, _simulate_lockstep([plants[k] for k in ks], commutation, [inputs[k] for k in ks])):
+            out[k] = ev
+    return out
+
+
+def _lockstep_rows(plants, commutation: int) -> tuple[np.ndarray, list]:
+    """Packed parameters p^{n,j} of every plant (rows) and the streams left, as :meth:`SimulatedPlant.parameters`."""
+    first = plants[0].perturbation
+    if len({pl._perturbation_shape() for pl in plants}) == 1:
+        deviates, rngs = zip(*(pl._deviates(commutation) for pl in plants))
+        try:
+            P = first.rows(np.array(deviates), mean=np.array([pl.perturbation.mean for pl in plants]))
+            return P, list(rngs)
+        except ParameterError:
+            pass  # a draw that is not physical: raised below with the message of the plant's own draw
+    P, rngs = zip(*(pl.parameters(commutation) for pl in plants))
+    return np.array(P), list(rngs)
+
+
+def _simulate_lockstep(plants, commutation: int, inputs) -> list[Evaluation]:
+    """:func:`evaluate_lockstep` of simulated plants with the same settings and kind of input."""
+    from ..sim.integrator import SummaryRows
+
+    first, L = plants[0], plants[0].L
+    P, rngs = _lockstep_rows(plants, commutation)
+    ops = [pl._operation(p, inp) for pl, p, inp in zip(plants, P, inputs)]
+    y0, mech, kind, diode, interp, _ = ops[0]
+    sim = first.__dict__.get("_rows_sim")
+    if sim is None:
+        sim = first._rows_sim = SummaryRows(
+            model=L.MODEL_FK, rtol=first.rtol, atol=first.atol, max_steps=first._sim._inp.max_steps, max_contacts=64
+        )
+    signals = [
+        (np.ascontiguousarray(inp.times, dtype=float), np.ascontiguousarray(inp.values, dtype=float)) for inp in inputs
+    ]
+    status = sim.run(
+        P,
+        signals,
+        np.array([float(inp.t_end) for inp in inputs]),
+        np.array([o[0] for o in ops]),
+        np.array([o[1] for o in ops], dtype=np.int64),
+        interp=interp,
+        input_kind=kind,
+        diode=diode,
+        stop_at_rest=True,
+    ).copy()
+    n_contacts, final = sim.n_contacts, sim.final_state
+    out = []
+    for r, (pl, inp, o) in enumerate(zip(plants, inputs, ops)):
+        target = o[5]
+        if status[r] == L.Status.OK and not pl._landed(final[r], target):
+            # the fall-back of SimulatedPlant.evaluate: integrate to t_end, on the plant's own run
+            st = pl._rerun_to_end(P[r], inp, o[0], o[1], kind, diode, interp, *signals[r])
+            s = pl._sim
+            landed = st == L.Status.OK and pl._landed(s.final_state, target)
+            out.append(pl._cost(inp.operation == "making", rngs[r], st, s.contacts, s.n_contacts, landed))
+            continue
+        landed = status[r] == L.Status.OK and pl._landed(final[r], target)
+        out.append(
+            pl._cost(inp.operation == "making", rngs[r], int(status[r]), sim.contacts(r), int(n_contacts[r]), landed)
+        )
+    return out
 
 
 def _describe_cost(cost) -> dict | str:
@@ -916,12 +1063,25 @@ class R2RLoop:
         """Ask, apply, tell one operation; a flagged evaluation (:attr:`Evaluation.flag`) is not told
         to the search (it asks the same decision again) and enters the history as NaN. A search
         with an ``observe(chi, inp, record)`` method also learns from the operation's record."""
+        chi, inp = self._ask(op)
+        ev = self.plant.evaluate(j, inp)
+        self._tell(j, op, chi, inp, ev)
+        return chi, ev
+
+    def _ask(self, op: str) -> tuple[np.ndarray, CommutationInput]:
+        """The search's next decision and its input (before the plant applies it)."""
         s = self.search[op]
         chi = s.ask()
         # a search may bring its own input function (control.search.ilc.ILCSearch: the feedforward
         # plus its learned correction)
-        inp = generate_input(getattr(s, "input_function", None) or self.param[op], chi)
-        ev = self.plant.evaluate(j, inp)
+        return chi, generate_input(self._input_function(op), chi)
+
+    def _input_function(self, op: str):
+        return getattr(self.search[op], "input_function", None) or self.param[op]
+
+    def _tell(self, j: int, op: str, chi, inp: CommutationInput, ev: Evaluation) -> None:
+        """What the loop does with an evaluated operation (see :meth:`evaluate`)."""
+        s = self.search[op]
         if ev.flagged:
             self.flags.append(ev.flag)
             self._flag_run[op] += 1
@@ -941,7 +1101,6 @@ class R2RLoop:
                 f"{self._flag_run[op]} {op} operations in a row gave no usable cost (the search proposes the same "
                 f"decision again after each); the last: {ev.flag}. Fix the plant or its records and rerun to resume"
             )
-        return chi, ev
 
     def run(self, commutations: int, start: int = 0, skip: set | None = None) -> dict:
         """Run commutations ``start … commutations − 1``; ``skip`` holds (j, op) already done."""
@@ -951,6 +1110,51 @@ class R2RLoop:
                 if (j, op) not in skip:
                     self.evaluate(j, op)
         return {op: np.asarray(self.history[op]["cost"]) for op in OPERATIONS}
+
+
+def run_lockstep(loops, commutations: int) -> list[dict]:
+    """Run commutations 0 … J − 1 of several independent loops in lockstep; their costs, as
+    :meth:`R2RLoop.run` of each loop would give them.
+
+    For each commutation j and operation every loop's search is asked, the inputs of the loops
+    that share an input function are generated together (:func:`generate_inputs`), the plants
+    evaluate them together (:func:`evaluate_lockstep`: one compiled batch for simulated plants),
+    and every search is told. A loop's searches, plant draws (which depend only on (seed, run, j))
+    and history see the same sequence of calls as in :meth:`R2RLoop.run`, so the decisions and
+    costs are the same, bit for bit.
+
+    Parameters
+    ----------
+    loops : sequence of R2RLoop
+        Independent loops (each with its own searches and plant).
+    commutations : int
+        Number J of commutations.
+
+    Returns
+    -------
+    list of dict
+        Per loop ``{"making": costs, "breaking": costs}`` (arrays of length J, NaN where flagged).
+    """
+    loops = list(loops)
+    if not all(isinstance(lp, R2RLoop) for lp in loops):
+        raise ParameterError("loops: give R2RLoop objects")
+    if len({id(lp.plant) for lp in loops}) != len(loops):
+        raise ParameterError("loops: every loop needs its own plant (lockstep evaluates them together)")
+    for j in range(int(commutations)):
+        for op in OPERATIONS:
+            chis = [lp.search[op].ask() for lp in loops]
+            inputs: list = [None] * len(loops)
+            by_function: dict = {}
+            for k, lp in enumerate(loops):
+                by_function.setdefault(id(lp._input_function(op)), []).append(k)
+            for ks in by_function.values():
+                fn = loops[ks[0]]._input_function(op)
+                for k, inp in zip(ks, generate_inputs(fn, np.array([chis[k] for k in ks]))):
+                    inputs[k] = inp
+            evs = evaluate_lockstep([lp.plant for lp in loops], j, inputs)
+            for lp, chi, inp, ev in zip(loops, chis, inputs, evs):
+                lp._tell(j, op, chi, inp, ev)
+    return [{op: np.asarray(lp.history[op]["cost"]) for op in OPERATIONS} for lp in loops]
 
 
 def running_average(costs) -> np.ndarray:

@@ -329,13 +329,21 @@ def r2r_task(
     observation_noise: float = 0.0,
     study_seed: int = 0,
     search_extra: dict | None = None,
+    lockstep: bool = True,
 ) -> dict:
     """Monte Carlo task: one R2R session (J commutations, making and breaking) per run.
 
-    Returns per run the cost arrays ``making_cost``, ``breaking_cost`` (runs × J) [m²/s²], the
-    final decisions and the wall time spent in the searches.
+    Returns per run the cost arrays ``making_cost``, ``breaking_cost`` (runs × J) [m²/s²] and the
+    wall time spent in its session, ``search_time`` [s].
+
+    ``lockstep`` (default): the runs of the chunk advance commutation by commutation together
+    (:func:`softlanding.control.r2r.run_lockstep`: their inputs generated together, the
+    simulations of a commutation one compiled batch); the costs are those of the runs one after
+    the other (``lockstep=False``), bit for bit, and ``search_time`` is the chunk's wall time shared
+    equally among its runs. The searches that learn from the records (``adaptive``, ``ilc``) run one
+    after the other.
     """
-    from ..control.r2r import R2RLoop, SimulatedPlant
+    from ..control.r2r import R2RLoop, SimulatedPlant, run_lockstep
 
     params = make_parametrizations(setup)
     a = nominal_actuator(setup["actuator"])
@@ -343,6 +351,7 @@ def r2r_task(
     J = int(commutations)
     out = {f"{op}_cost": np.zeros((n, J)) for op in OPERATIONS}
     out["search_time"] = np.zeros(n)
+    loops = []
     for r, (run, seeds) in enumerate(zip(indices, rng_seeds)):
         run_seed = int(np.random.SeedSequence(seeds).generate_state(1)[0])
         if setup["input"] == "voltage":
@@ -359,10 +368,18 @@ def r2r_task(
                 **_record_plant(search),
             )
         searches = make_searches(search, setup["input"], params, J, run_seed, search_extra, actuator=a)
-        loop = R2RLoop(params, searches, plant)
+        loops.append(R2RLoop(params, searches, plant))
+    if lockstep and not _record_plant(search):
         t0 = time.perf_counter()
-        c = loop.run(J)
-        out["search_time"][r] = time.perf_counter() - t0
+        costs = run_lockstep(loops, J)
+        out["search_time"][:] = (time.perf_counter() - t0) / max(n, 1)
+    else:
+        costs = []
+        for r, loop in enumerate(loops):
+            t0 = time.perf_counter()
+            costs.append(loop.run(J))
+            out["search_time"][r] = time.perf_counter() - t0
+    for r, c in enumerate(costs):
         for op in OPERATIONS:
             out[f"{op}_cost"][r] = c[op]
     return out
