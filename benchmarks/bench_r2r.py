@@ -24,6 +24,7 @@ Run: ``.venv/bin/python benchmarks/bench_r2r.py [--runs 2] [--commutations 200] 
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -156,7 +157,7 @@ def export_revision(rev):
 
 def run_revision(src, runs, commutations):
     """cpu seconds of the task in a child process importing ``src``, and its costs."""
-    out = os.path.join(tempfile.mkdtemp(prefix="bench-r2r-"), "costs.npz")
+    out = os.path.join(os.path.dirname(src), "costs.npz")
     env = {**os.environ, "PYTHONPATH": src}
     p = subprocess.run(
         [sys.executable, "-c", _CHILD, str(runs), str(commutations), out],
@@ -173,7 +174,6 @@ def run_revision(src, runs, commutations):
 def bench_lockstep(runs, commutations, reps, against=None):
     import numba
 
-    from softlanding.control.r2r import SimulatedPlant, evaluate_lockstep, generate_inputs
     from softlanding.thesis import chapter4 as C
 
     numba.set_num_threads(1)  # the worker processes of `r2r study` run one numba thread each
@@ -183,6 +183,16 @@ def bench_lockstep(runs, commutations, reps, against=None):
     for lock in (False, True):  # compile / load both paths outside the timing
         C.r2r_task([0, 1], [[9, 9], [9, 8]], commutations=16, setup=setup, search="bo", lockstep=lock)
     src = export_revision(against) if against else None
+    try:
+        _bench_lockstep(C, setup, kw, idx, seeds, runs, commutations, reps, against, src)
+    finally:
+        if src:
+            shutil.rmtree(os.path.dirname(src), ignore_errors=True)
+
+
+def _bench_lockstep(C, setup, kw, idx, seeds, runs, commutations, reps, against, src):
+    from softlanding.control.r2r import SimulatedPlant, evaluate_lockstep, generate_inputs
+
     paths = ["sequential", "lockstep"] + ([against] if against else [])
     print(
         f"Fig. 4.2 task (current input, BO), {runs} runs x {commutations} commutations, one numba thread, "
