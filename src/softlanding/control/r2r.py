@@ -667,8 +667,8 @@ class SimulatedPlant(Plant):
 def evaluate_lockstep(plants, commutation: int, inputs) -> list[Evaluation]:
     """Commutation j of several plants at once: plant k applies ``inputs[k]``; returns their evaluations.
 
-    The :class:`SimulatedPlant` s without a ``measurement`` that share their integrator settings are
-    simulated in one parallel compiled call (:class:`softlanding.sim.integrator.SummaryRows`), with
+    Simulated plants (:class:`SimulatedPlant`) without a ``measurement`` that share their integrator
+    settings are simulated in one parallel compiled call (:class:`softlanding.sim.integrator.SummaryRows`), with
     their draws (4.72)-(4.73) made at once; any other plant is evaluated by its own
     :meth:`~Plant.evaluate`. Each evaluation is the one of ``plants[k].evaluate(commutation,
     inputs[k])``, bit for bit (``tests/test_r2r_lockstep.py``).
