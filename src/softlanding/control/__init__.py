@@ -39,7 +39,9 @@ from .r2r import (
     R2RLoop,
     SimulatedPlant,
     audio_cost,
+    evaluate_lockstep,
     record_evaluation,
+    run_lockstep,
     running_average,
 )
 from .reduction import Observability, ReductionResult, observability, reduce_dimension
@@ -103,6 +105,8 @@ __all__ = [
     "observability",
     "reduce_dimension",
     "running_average",
+    "run_lockstep",
+    "evaluate_lockstep",
     "make_search",
     "theta_bounds",
     "theta_nominal",
