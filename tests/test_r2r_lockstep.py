@@ -155,7 +155,7 @@ def test_signal_knots_rows_and_generate_inputs_equal_one_call_per_row(setup):
     for op in OPERATIONS:
         p = params[op]
         chis = rng.uniform(-1, 1, (4, p.dim))
-        for (t, v, t0, _), chi in zip(p.signal_knots_rows(chis), chis):
+        for (t, v, t0, _), chi in zip(p.signal_knots_rows(chis, warn=False), chis):
             t1, v1, t01, _ = p.signal_knots(chi, warn=False)
             assert np.array_equal(t, t1) and np.array_equal(v, v1) and t0 == t01
         for a, b in zip(generate_inputs(p, chis), (generate_input(p, c) for c in chis)):
