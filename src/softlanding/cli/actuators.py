@@ -56,12 +56,14 @@ def actuators_show(
     if p.core_parts:
         from ..model.parameters import CORE_PART_FIELD_INFO
 
-        typer.echo(f"  core of {len(p.core_parts)} parts in series (2.11):")
-        for j, part in enumerate(p.core_parts):
+        typer.echo(
+            f"  core of {len(p.core_parts)} parts in series (2.11), numbered K as in --set core_parts.K.FIELD=VALUE:"
+        )
+        for j, part in enumerate(p.core_parts, 1):
             cells = ", ".join(
                 f"{k} = {v:.6g} {CORE_PART_FIELD_INFO[k].unit}" for k, v in part.as_dict().items() if k != "name"
             )
-            typer.echo(f"    [{j}] {part.name or '-'}: {cells}")
+            typer.echo(f"    {j} {part.name or '-'}: {cells}")
 
 
 @actuators_app.command("new")

@@ -78,7 +78,10 @@ def writable_folder(path: Path, flag: str) -> Path:
 #: Help text of ``--actuator`` on every command that takes it.
 ACTUATOR_HELP = "Actuator: a preset name (softlanding actuators) or a TOML file (softlanding actuators new --out FILE)"
 #: Help text of ``--set`` on every command that takes it.
-SET_HELP = "Override an actuator field NAME=VALUE in SI units, e.g. --set z_max=1.4e-3 (repeatable)."
+SET_HELP = (
+    "Override an actuator field NAME=VALUE in SI units, e.g. --set z_max=1.4e-3, or a field of core part K "
+    "(counted from 1), e.g. --set core_parts.2.mu_r=800 (repeatable)."
+)
 
 
 def actuator_option(default: Optional[str], default_text: Optional[str] = None):
@@ -130,13 +133,10 @@ def _load(actuator: str, overrides: Optional[List[str]], *, require: tuple = (),
     invalid field is reported with its unit and the command that needs it. ``core_parts``: whether
     the command takes a core of several parts (``[[actuator.core_parts]]``; else it is refused).
     """
-    from ..model import load_actuator, parse_override
+    from ..model import apply_overrides, load_actuator
 
     try:
-        params = load_actuator(actuator)
-        if overrides:
-            kv = dict(parse_override(s) for s in overrides)
-            params = params.with_overrides(**kv)
+        params = apply_overrides(load_actuator(actuator), overrides)
         for group in require:
             params.require(group, core_parts=core_parts)
     except SoftlandingError as exc:

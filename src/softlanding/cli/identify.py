@@ -176,7 +176,7 @@ def _core_actuator(actuator: str, override, model: str):
     """
     from ..errors import ParameterError
     from ..identification.core import BOUNDS, LINEAR, PARAMS
-    from ..model import ActuatorParameters, FIELD_INFO, parse_override
+    from ..model import ActuatorParameters, FIELD_INFO, parse_overrides
     from ..model.parameters import read_actuator_table
     from .common import needed_by
 
@@ -184,7 +184,9 @@ def _core_actuator(actuator: str, override, model: str):
         return _load(actuator, override)
     try:
         values, _ = read_actuator_table(actuator)
-        values.update(dict(parse_override(s) for s in override or ()))
+        overrides = parse_overrides(override)  # core-part fields (core_parts.K.FIELD) apply to the parts
+        part_overrides = {k: overrides.pop(k) for k in list(overrides) if k.startswith("core_parts.")}
+        values.update(overrides)
         if model == "ja":
             for key in ("l_c", "A_c"):
                 if key not in values:
@@ -201,7 +203,7 @@ def _core_actuator(actuator: str, override, model: str):
                 lo, hi = BOUNDS[model][k]
                 values[k] = 0.5 * (lo + hi) if k in LINEAR else (lo * hi) ** 0.5
         values.setdefault("name", Path(actuator).stem)
-        return ActuatorParameters.from_dict(values)
+        return ActuatorParameters.from_dict(values).with_overrides(**part_overrides)
     except ParameterError as exc:
         raise needed_by(exc) from None
 

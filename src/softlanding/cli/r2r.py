@@ -38,7 +38,7 @@ def _actuator(actuator: Optional[str], set_, input: str):
     input the supply limits of the bang-bang signal (B.1).
     """
     from ..errors import SoftlandingError
-    from ..model import parse_override
+    from ..model import apply_overrides
     from ..thesis.chapter4 import nominal_actuator
 
     if actuator is None and not set_:
@@ -46,8 +46,7 @@ def _actuator(actuator: Optional[str], set_, input: str):
     default = "thesis-table-3.1" if input == "current" else "thesis-table-B.1"
     try:
         a = nominal_actuator(actuator or default)
-        if set_:
-            a = a.with_overrides(**dict(parse_override(x) for x in set_))
+        a = apply_overrides(a, set_)
         a.require("fk")
         if input == "voltage":
             a.require("supply")

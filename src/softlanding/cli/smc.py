@@ -37,12 +37,11 @@ from .common import _echo_json, _load, actuator_option, friendly, needed_by, set
 
 def _actuator(actuator: Optional[str], set_: Optional[List[str]]):
     if actuator is None:
-        from ..model import parse_override
+        from ..model import apply_overrides
         from ..thesis.chapter5 import chapter5_actuator
 
         try:
-            kv = dict(parse_override(s) for s in set_) if set_ else {}
-            return chapter5_actuator().with_overrides(**kv).require("fk")
+            return apply_overrides(chapter5_actuator(), set_).require("fk")
         except ParameterError as exc:
             raise needed_by(exc) from None
     return _load(actuator, set_, require=("fk",))

@@ -33,6 +33,8 @@ from .parameters import (
     list_presets,
     load_actuator,
     parse_override,
+    parse_overrides,
+    apply_overrides,
     preset,
 )
 from .angular import ANGULAR_FIELD_INFO, AngularActuatorParameters
@@ -122,6 +124,8 @@ __all__ = [
     "magnetic_force",
     "magnetic_force_array",
     "parse_override",
+    "parse_overrides",
+    "apply_overrides",
     "passive_force",
     "preset",
     "reduce_fk",

@@ -34,6 +34,7 @@ import difflib
 import math
 import numbers
 import os
+import re
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -57,8 +58,11 @@ __all__ = [
     "ActuatorParameters",
     "CorePart",
     "CORE_PART_FIELD_INFO",
+    "CORE_PART_KEY_FORM",
     "canonical_name",
     "parse_override",
+    "parse_overrides",
+    "apply_overrides",
     "preset",
     "list_presets",
     "load_actuator",
@@ -617,7 +621,7 @@ def _check_notes(notes: Any) -> dict[str, str]:
         raise _error(f"notes must be a mapping of field name -> text, got {type(notes).__name__}", "notes")
     out: dict[str, str] = {}
     for key, text in notes.items():
-        canon = canonical_name(key, allow_text=True)
+        canon = _note_key(key)
         if not isinstance(text, str):
             raise _error(
                 f"the note on {canon} must be text, got {type(text).__name__} {text!r}; quote it in the [source] table",
@@ -822,12 +826,132 @@ def _check_core_parts(parts: Any) -> tuple[CorePart, ...]:
             if any(have) and not all(have):
                 j = have.index(False)
                 raise _error(
-                    f"core_parts[{j}].{group[0]} is missing: part {j} has no {title} constants "
-                    f"({', '.join(group)}) while part {have.index(True)} has them; every part of the core needs the "
+                    f"core_parts[{j}].{group[0]} is missing: part {j + 1} has no {title} constants "
+                    f"({', '.join(group)}) while part {have.index(True) + 1} has them; every part of the core needs the "
                     f"constants of a model, give them to every part or to none",
                     f"core_parts[{j}].{group[0]}",
                 )
     return parts_t
+
+
+#: How an override (``--set``) or a ``[source]`` note names a field of one core part: K is the part's
+#: number counted from 1 (the order of the ``[[actuator.core_parts]]`` tables), FIELD a key of
+#: :data:`CORE_PART_FIELD_INFO`, e.g. ``core_parts.2.mu_r``.
+CORE_PART_KEY_FORM = "core_parts.K.FIELD"
+_PART_KEY_RE = re.compile(r"core_parts\.([0-9]+)\.([A-Za-z_][A-Za-z0-9_]*)")
+
+
+def _is_part_key(key: Any) -> bool:
+    """Whether ``key`` is meant as the field of one core part (``core_parts.``...), not the whole list."""
+    return isinstance(key, str) and key.startswith("core_part") and key != "core_parts"
+
+
+def _part_key(k: int, fname: str) -> str:
+    return f"core_parts.{k}.{fname}"
+
+
+def _parse_part_key(key: str) -> tuple[int, str]:
+    """``"core_parts.K.FIELD"`` as ``(K, FIELD)``, K counted from 1 (not yet checked against an actuator).
+
+    Raises
+    ------
+    ParameterError
+        A key not of the form ``core_parts.K.FIELD``, an unknown FIELD (listing the valid ones) or K < 1.
+    """
+    m = _PART_KEY_RE.fullmatch(key)
+    if m is None:
+        raise _error(
+            f"{key!r} does not name a core-part field: write {CORE_PART_KEY_FORM} with K the part number counted "
+            f"from 1 and FIELD one of {', '.join(CORE_PART_FIELD_INFO)}, e.g. core_parts.2.mu_r=800",
+            "core_parts",
+        )
+    k, fname = int(m.group(1)), m.group(2)
+    if fname not in CORE_PART_FIELD_INFO:
+        raise _error(
+            f"{_part_key(k, fname)}: unknown core-part field '{fname}'{_suggest(fname, CORE_PART_FIELD_INFO)} "
+            f"a core part has {', '.join(f'{n} [{i.unit}]' for n, i in CORE_PART_FIELD_INFO.items())}",
+            f"core_parts.{k}",
+        )
+    if k < 1:
+        raise _error(
+            f"{_part_key(k, fname)}: core parts are numbered from 1 ({_part_key(1, fname)} is the first part); "
+            "give a part number K >= 1",
+            _part_key(k, fname),
+        )
+    return k, fname
+
+
+def _note_key(key: Any) -> str:
+    """The canonical key of a ``[source]`` note: a field name (or alias) or ``core_parts.K.FIELD``."""
+    if _is_part_key(key):
+        return _part_key(*_parse_part_key(key))
+    return canonical_name(key, allow_text=True)
+
+
+def _split_part_overrides(overrides: Mapping[str, Any]) -> tuple[dict[str, Any], dict[tuple[int, str], Any]]:
+    """Overrides split into the actuator's own fields and ``{(K, FIELD): value}`` of core parts.
+
+    Raises
+    ------
+    ParameterError
+        A malformed core-part key, or the same part field given twice (e.g. ``core_parts.2.mu_r`` and
+        ``core_parts.02.mu_r``).
+    """
+    plain: dict[str, Any] = {}
+    parts: dict[tuple[int, str], Any] = {}
+    typed: dict[tuple[int, str], str] = {}
+    for key, value in overrides.items():
+        if not _is_part_key(key):
+            plain[key] = value
+            continue
+        kf = _parse_part_key(key)
+        if kf in parts:
+            canon = _part_key(*kf)
+            raise _error(f"{canon} is given twice (as '{typed[kf]}' and '{key}'); keep one", canon)
+        parts[kf] = value
+        typed[kf] = key
+    return plain, parts
+
+
+def _override_core_parts(actuator: ActuatorParameters, changes: Mapping[tuple[int, str], Any]) -> tuple[CorePart, ...]:
+    """The core parts of ``actuator`` with ``{(K, FIELD): value}`` replaced, each changed part validated again.
+
+    Raises
+    ------
+    ParameterError
+        One line naming ``core_parts.K.FIELD``: the actuator has no core parts, K beyond its number of
+        parts, or a value the part's own validation (:class:`CorePart`) refuses.
+    """
+    parts = list(actuator.core_parts)
+    for k, fname in changes:
+        where = _part_key(k, fname)
+        if not parts:
+            raise _error(
+                f"{where}: actuator '{actuator.name}' has a one-part core (no [[actuator.core_parts]] tables); "
+                f"override its one-part core fields ({', '.join(ONE_PART_CORE_FIELDS)}) instead, or use an "
+                "actuator with core parts (e.g. preset two-part-core-valve)",
+                where,
+            )
+        if k > len(parts):
+            listing = ", ".join(f"{j} {p.name or '(unnamed)'}" for j, p in enumerate(parts, 1))
+            raise _error(
+                f"{where}: the actuator '{actuator.name}' has {len(parts)} core parts ({listing}); "
+                f"give a part number K from 1 to {len(parts)}",
+                where,
+            )
+    by_part: dict[int, dict[str, Any]] = {}
+    for (k, fname), value in changes.items():
+        by_part.setdefault(k, {})[fname] = value
+    for k, fields in sorted(by_part.items()):
+        old = parts[k - 1]
+        try:
+            parts[k - 1] = dataclasses.replace(old, **fields)
+        except ParameterError as exc:
+            sub = getattr(exc, "field", None)
+            where = _part_key(k, sub) if sub in CORE_PART_FIELD_INFO else f"core_parts.{k}"
+            label = f" (part '{old.name}')" if old.name else ""
+            raise _error(f"{where}{label}: {exc}", where) from None
+    return tuple(parts)
 
 
 # --------------------------------------------------------------------------------------------
@@ -1098,22 +1222,30 @@ class ActuatorParameters:
         """Return a copy with some fields replaced (canonical names or aliases).
 
         ``None`` unsets an optional field (e.g. ``R_c0=None, phi_sat=None`` removes the RAM-FK
-        core). The notes of overridden fields record the previous value.
+        core). A field of one core part is named ``core_parts.K.FIELD`` (:data:`CORE_PART_KEY_FORM`,
+        K counted from 1); the part is validated again as a :class:`CorePart`. The notes of
+        overridden fields record the previous value (a part field's note under its
+        ``core_parts.K.FIELD`` key, which the ``[source]`` table of :meth:`to_toml` keeps).
 
         Examples
         --------
         >>> p = preset("thesis-table-3.1").with_overrides(z_max=1.4e-3)   # Chapters 4-5
         >>> p.with_overrides(coil_resistance=52.0).R
         52.0
+        >>> preset("two-part-core-valve").with_overrides(**{"core_parts.2.mu_r": 800.0}).core_parts[1].mu_r
+        800.0
 
         Raises
         ------
         ParameterError
-            Unknown name (with suggestion), a field given twice, or an invalid result.
+            Unknown name (with suggestion), a field given twice, or an invalid result; for a core part
+            also a malformed key, a part number beyond the actuator's parts or an actuator without
+            core parts.
         """
         if not kwargs:
             return self
-        changes = _resolve_keys(kwargs)
+        plain, part_changes = _split_part_overrides(kwargs)
+        changes = _resolve_keys(plain)
         notes = dict(self.notes)
         for fname, new in changes.items():
             if fname in _TEXT_FIELDS or fname == "core_parts":
@@ -1121,6 +1253,21 @@ class ActuatorParameters:
             old = getattr(self, fname)
             was = "unset" if old is None else FIELD_INFO[fname].with_unit(old)
             notes[fname] = f"overridden (was {was})"
+        if part_changes:
+            if "core_parts" in changes:
+                key = _part_key(*next(iter(part_changes)))
+                raise _error(
+                    f"core_parts is given together with {key}; replace the whole list or change fields of its "
+                    "parts, not both",
+                    "core_parts",
+                )
+            changes["core_parts"] = _override_core_parts(self, part_changes)
+            for k, fname in part_changes:
+                old = getattr(self.core_parts[k - 1], fname)
+                was = "unset" if old is None else CORE_PART_FIELD_INFO[fname].with_unit(old)
+                notes[_part_key(k, fname)] = f"overridden (was {was})"
+        elif "core_parts" in changes:  # a new list of parts: notes on the old parts' fields no longer apply
+            notes = {key: text for key, text in notes.items() if not _is_part_key(key)}
         return dataclasses.replace(self, **changes, notes=notes)
 
     # ---------------------------------------------------------------- queries
@@ -1281,7 +1428,7 @@ def _from_toml_text(text: str, label: str, *, default_name: str) -> ActuatorPara
             raise _error(f"{label}: in [actuator], {exc}") from None
     for key in source:
         try:
-            canonical_name(key, allow_text=True)
+            _note_key(key)
         except ParameterError as exc:
             raise _error(f"{label}: in [source], {exc}") from None
     try:
@@ -1385,13 +1532,15 @@ def parse_override(text: str) -> tuple[str, float]:
     Parameters
     ----------
     text : str
-        e.g. ``"z_max=1.4e-3"`` or ``"max_position = 1.4e-3"`` (aliases accepted, SI value).
+        e.g. ``"z_max=1.4e-3"`` or ``"max_position = 1.4e-3"`` (aliases accepted, SI value), or a
+        field of one core part, ``"core_parts.2.mu_r=800"`` (:data:`CORE_PART_KEY_FORM`, K counted
+        from 1; whether the actuator has part K is checked when the override is applied).
 
     Raises
     ------
     ParameterError
-        Missing ``=``, empty name or value, unknown name (with suggestion), or a value that is
-        not a finite number.
+        Missing ``=``, empty name or value, unknown name (with suggestion), a malformed core-part
+        key, or a value that is not a finite number.
     """
     if not isinstance(text, str):
         raise _error(f"an override must be a string 'name=value', got {type(text).__name__} {text!r}")
@@ -1401,20 +1550,85 @@ def parse_override(text: str) -> tuple[str, float]:
     key, raw = key.strip(), raw.strip()
     if not key:
         raise _error(f"override '{text}' has no parameter name before '='; write it as name=value, e.g. z_max=1.4e-3")
-    canon = canonical_name(key)
-    info = FIELD_INFO[canon]
+    if _is_part_key(key) or key == "core_parts":
+        k, fname = _parse_part_key(key)
+        canon, info = _part_key(k, fname), CORE_PART_FIELD_INFO[fname]
+        example = ""
+    else:
+        canon = canonical_name(key)
+        info = FIELD_INFO[canon]
+        example = f", e.g. {canon}=1.5e-3"
+    in_unit = "" if info.unit == "-" else f" in {info.unit}"
     if not raw:
-        raise _error(f"{canon}: override '{text}' has no value after '='; give a number in {info.unit}", canon)
+        raise _error(f"{canon}: override '{text}' has no value after '='; give a number{in_unit}", canon)
     try:
         value = float(raw)
     except ValueError:
         raise _error(
-            f"{canon}: override value '{raw}' is not a number; give a plain number in {info.unit}, e.g. {canon}=1.5e-3",
-            canon,
+            f"{canon}: override value '{raw}' is not a number; give a plain number{in_unit}{example}", canon
         ) from None
     if not math.isfinite(value):
-        raise _error(f"{canon}: override value '{raw}' is not finite; give a finite number in {info.unit}", canon)
+        raise _error(f"{canon}: override value '{raw}' is not finite; give a finite number{in_unit}", canon)
     return canon, value
+
+
+def parse_overrides(texts: Iterable[str] | None) -> dict[str, float]:
+    """Parse the repeated command-line overrides ``--set name=value`` (:func:`parse_override` each).
+
+    Parameters
+    ----------
+    texts : iterable of str or None
+        The overrides in the order given; ``None`` or empty gives ``{}``.
+
+    Returns
+    -------
+    dict
+        Canonical name (or ``core_parts.K.FIELD``) -> value, for :meth:`ActuatorParameters.with_overrides`.
+        An actuator field given more than once keeps the last value (the behaviour of earlier versions).
+
+    Raises
+    ------
+    ParameterError
+        Any error of :func:`parse_override`, or the same core-part field given twice.
+    """
+    if texts is None:
+        return {}
+    if isinstance(texts, str):
+        raise _error(
+            f"overrides must be a list of 'name=value' strings, got the single string {texts!r}; wrap it in a list"
+        )
+    out: dict[str, float] = {}
+    typed: dict[str, str] = {}
+    for text in texts:
+        key, value = parse_override(text)
+        if key in out and _is_part_key(key):
+            raise _error(f"{key} is given twice (as '{typed[key]}' and '{text}'); keep one", key)
+        out[key] = value
+        typed[key] = text
+    return out
+
+
+def apply_overrides(actuator: ActuatorParameters, texts: Iterable[str] | None) -> ActuatorParameters:
+    """``actuator`` with the command-line overrides ``--set name=value`` applied (the CLI's one path).
+
+    Parameters
+    ----------
+    actuator : ActuatorParameters
+        The loaded actuator (preset or file).
+    texts : iterable of str or None
+        Overrides as parsed by :func:`parse_overrides`, e.g. ``["z_max=1.4e-3", "core_parts.2.mu_r=800"]``.
+
+    Returns
+    -------
+    ActuatorParameters
+        ``actuator.with_overrides(**parse_overrides(texts))`` (``actuator`` itself if there are none).
+
+    Raises
+    ------
+    ParameterError
+        A malformed override or an invalid result, naming the field.
+    """
+    return actuator.with_overrides(**parse_overrides(texts))
 
 
 # --------------------------------------------------------------------------------------------
