@@ -947,7 +947,7 @@ def _override_core_parts(actuator: ActuatorParameters, changes: Mapping[tuple[in
         try:
             parts[k - 1] = dataclasses.replace(old, **fields)
         except ParameterError as exc:
-            sub = getattr(exc, "field", None)
+            sub = str(getattr(exc, "field", None))
             where = _part_key(k, sub) if sub in CORE_PART_FIELD_INFO else f"core_parts.{k}"
             label = f" (part '{old.name}')" if old.name else ""
             raise _error(f"{where}{label}: {exc}", where) from None
