@@ -451,7 +451,7 @@ def r2r_study(
         params=params,
         workers=workers,
         scheduler=scheduler,
-        local=local if workers is None and scheduler is None else "inline",
+        local=local,  # ignored by run_study when workers or scheduler is given (dask)
         local_workers=local_workers,
         store=store,
         progress=progress,
@@ -660,7 +660,7 @@ def experiment_study(
         params=params,
         workers=workers,
         scheduler=scheduler,
-        local=local if workers is None and scheduler is None else "inline",
+        local=local,  # ignored by run_study when workers or scheduler is given (dask)
         store=store,
         progress=progress,
         description=desc,

@@ -367,7 +367,7 @@ def coil_study(
         params=params,
         workers=workers,
         scheduler=scheduler,
-        local=local if workers is None and scheduler is None else "inline",
+        local=local,  # ignored by run_study when workers or scheduler is given (dask)
         local_workers=local_workers,
         store=store,
         progress=progress,
