@@ -8,8 +8,12 @@ This is the building block of the Monte Carlo studies.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 from numba import njit
 
 from ..errors import ParameterError, SimulationError
@@ -72,6 +76,30 @@ class BatchResult(L.BatchOutput):
         """sqrt(Σ v_ci²) over the stored impacts of each run [m/s], (3.68)."""
         v = np.nan_to_num(self.contacts[:, :, 2])
         return np.sqrt(np.sum(v * v, axis=1))
+
+
+@dataclass(frozen=True)
+class SampledRows:
+    """The result of :func:`simulate_rows`.
+
+    Attributes
+    ----------
+    time : ndarray (m,)
+        The sample times [s].
+    state : ndarray (n, m, 4)
+        (z [m], v [m/s], e1, e2) of every row at the sample times (e1 = φ [Wb] for RAM-FK/JA).
+    first_contact_time : ndarray (n,)
+        Time of each row's first impact [s] (``inf``: none).
+    """
+
+    time: np.ndarray
+    state: np.ndarray
+    first_contact_time: np.ndarray
+
+    @property
+    def flux(self) -> np.ndarray:
+        """φ [Wb] of every row at the sample times, (n, m)."""
+        return self.state[:, :, 2]
 
 
 def perturbed_parameters(
@@ -203,3 +231,149 @@ def run_batch(
     )
     out = integrator.integrate_rows(shared, P, Y0, mech0, max_contacts=max_contacts)
     return BatchResult(*out)
+
+
+def _check_rows(rows, n_expected=None) -> tuple[dict[str, np.ndarray], int]:
+    """The per-row field values of :func:`simulate_rows`, validated: packed fields, finite, each
+    field's range rule (:data:`softlanding.model.FIELD_INFO`), one length."""
+    from ..model.parameters import FIELD_INFO, canonical_name
+
+    if not isinstance(rows, Mapping) or not rows:
+        raise ParameterError("rows must be a non-empty mapping of parameter name -> values (one per row)")
+    out: dict[str, np.ndarray] = {}
+    n = n_expected
+    for key, vals in rows.items():
+        name = canonical_name(key)
+        if name not in L.PARAMETER_INDEX:
+            raise ParameterError(
+                f"rows: {name} is not a parameter of the compiled model; vary one of {', '.join(L.PARAMETER_NAMES)}"
+            )
+        if name in out:
+            raise ParameterError(f"rows: {name} is given twice (as canonical name and alias); keep one")
+        x = np.asarray(vals, dtype=float).ravel()
+        if n is None:
+            n = x.size
+        if x.size != n or n == 0:
+            raise ParameterError(f"rows: {name} has {x.size} values, the other fields {n}; give one value per row")
+        info = FIELD_INFO[name]
+        bad = ~np.isfinite(x)
+        if info.rule == "positive":
+            bad |= ~(x > 0.0)
+        elif info.rule == "nonnegative":
+            bad |= ~(x >= 0.0)
+        elif info.rule == "fraction":
+            bad |= ~((x >= 0.0) & (x <= 1.0))
+        elif info.rule == "fraction_open":
+            bad |= ~((x >= 0.0) & (x < 1.0))
+        if np.any(bad):
+            r = int(np.flatnonzero(bad)[0])
+            raise ParameterError(
+                f"rows: {name} = {float(x[r]):g} {info.unit} in row {r} breaks its rule ({info.rule}); "
+                f"give a valid {info.long_name}"
+            )
+        out[name] = x
+    return out, int(n)
+
+
+def simulate_rows(
+    actuator,
+    signal,
+    *,
+    rows: Mapping[str, ArrayLike],
+    initial_states,
+    sample_times,
+    model: str = "fk",
+    input: str = "voltage",
+    t_end: float,
+    rtol: float = 1e-8,
+) -> SampledRows:
+    """Many variants of one actuator under one signal, in parallel, sampled at given times.
+
+    Row ``r`` is the actuator with the fields of ``rows`` set to their ``r``-th values, simulated
+    from ``initial_states[r]`` to ``t_end`` exactly as :func:`softlanding.sim.simulate` simulates
+    ``actuator.with_overrides(**{k: v[r] for k, v in rows.items()})`` with that initial state and
+    the same tolerances (the default atol of (2.56)-(2.58)'s states, from the row's z_max), and
+    sampled by :func:`softlanding.sim.result.sample_trajectory`: the same numbers, bit for bit, in one
+    compiled call over all cores. Built for the finite-difference sensitivities of a model in its
+    parameters (:class:`softlanding.control.search.adaptive.FluxLinkageModel`).
+
+    Parameters
+    ----------
+    actuator : ActuatorParameters
+        The nominal actuator: every field not in ``rows`` (one-part core; RAM-FK or RAM-JA).
+    signal : Signal or as :func:`softlanding.sim.simulate`
+        The input shared by every row (voltage [V] or current [A], ``input``).
+    rows : mapping of str to array (n,)
+        Per-row values of packed fields (names or aliases, SI units), each checked against its range rule.
+    initial_states : array (n, 4)
+        (z [m], v [m/s], e1, e2) of each row, inside the row's [z_min, z_max].
+    sample_times : array (m,)
+        Non-decreasing times [s] at which the states are returned.
+    model : {"fk", "ja"}
+    input : {"voltage", "current"}
+    t_end : float
+        Final time [s].
+    rtol : float
+        Relative tolerance of the integrator.
+
+    Returns
+    -------
+    SampledRows
+
+    Raises
+    ------
+    ParameterError
+        An unknown field, a value breaking its rule, rows of different lengths, z_min >= z_max in a row.
+    SimulationError
+        An initial state outside its row's stroke, bad sample times, or a row whose run failed (named).
+    """
+    from .simulate import default_atol, simulation_input
+
+    check_choices(model, input)
+    if model == "gp":
+        raise ParameterError("model = 'gp': simulate_rows runs RAM-FK or RAM-JA; simulate RAM-GP one run at a time")
+    if getattr(actuator, "core_parts", ()):
+        raise ParameterError(
+            "core_parts: simulate_rows varies a one-part core; simulate a core of several parts with simulate()"
+        )
+    if not (isinstance(rtol, (int, float)) and 1e-14 <= rtol < 1):
+        raise SimulationError(f"rtol = {rtol!r} must lie in [1e-14, 1)")
+    if not (isinstance(t_end, (int, float)) and math.isfinite(t_end) and t_end > 0):
+        raise SimulationError(f"t_end = {t_end!r} s must be a positive number of seconds")
+    fields, n = _check_rows(rows)
+    Y0 = np.asarray(initial_states, dtype=float)
+    if Y0.shape != (n, L.NX) or not np.all(np.isfinite(Y0)):
+        raise SimulationError(
+            f"initial_states must be an ({n}, {L.NX}) matrix of finite (z, v, e1, e2), not shape {Y0.shape}"
+        )
+    sig = as_signal(signal, t_end, input)
+    inp = simulation_input(
+        actuator,
+        sig,
+        model=model,
+        input=input,
+        t_end=float(t_end),
+        y0=Y0[0],
+        mech0=L.MECH_MOTION,
+        fixed=False,
+        rtol=rtol,
+    )
+    P = np.repeat(inp.p[None, :], n, axis=0)
+    for name, x in fields.items():
+        P[:, L.PARAMETER_INDEX[name]] = x
+    z_min, z_max = P[:, L.P_ZMIN], P[:, L.P_ZMAX]
+    if np.any(z_min >= z_max):
+        r = int(np.flatnonzero(z_min >= z_max)[0])
+        raise ParameterError(f"rows: z_min = {z_min[r]:g} m >= z_max = {z_max[r]:g} m in row {r}; give z_min < z_max")
+    z0 = Y0[:, 0]
+    outside = (z0 < z_min) | (z0 > z_max)
+    if np.any(outside):
+        r = int(np.flatnonzero(outside)[0])
+        raise SimulationError(
+            f"initial_states: z = {z0[r]:g} m in row {r} is outside its [z_min, z_max] = [{z_min[r]:g}, {z_max[r]:g}] m"
+        )
+    mech0 = np.where(z0 <= z_min, L.MECH_LOWER, np.where(z0 >= z_max, L.MECH_UPPER, L.MECH_MOTION))
+    ATOL = np.repeat(default_atol(actuator, rtol)[None, :], n, axis=0)
+    ATOL[:, 0] = rtol * z_max  # default_atol of each row's actuator
+    states, first = integrator.integrate_sampled_rows(inp, P, Y0, mech0, ATOL, sample_times)
+    return SampledRows(np.asarray(sample_times, float), states, first)

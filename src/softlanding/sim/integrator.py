@@ -4,6 +4,8 @@
   validated by :func:`~softlanding.sim.layout.kernel_input`) and raises a
   :class:`~softlanding.errors.SimulationError` naming the cause when the run fails;
 * :func:`integrate_rows` runs one commutation per row of a packed parameter matrix, in parallel;
+* :func:`integrate_sampled_rows` runs many parameter rows under one signal, in parallel, each
+  with its trajectory sampled at given times (finite-difference sensitivities of a model);
 * :class:`SummaryRun` repeats runs without a trajectory into buffers it owns (allocation-free);
 * :class:`SummaryRows` runs many such runs at once, each with its own parameters and signal, in
   one parallel compiled call (the runs of a run-to-run study advanced in lockstep).
@@ -46,7 +48,7 @@ from .layout import (
     kernel_input,
 )
 
-__all__ = ["SummaryRows", "SummaryRun", "failure", "integrate", "integrate_rows"]
+__all__ = ["SummaryRows", "SummaryRun", "failure", "integrate", "integrate_rows", "integrate_sampled_rows"]
 
 
 def failure(status: int, inp: KernelInput, t_fail: float = math.nan) -> SimulationError:
@@ -122,6 +124,96 @@ def integrate_rows(inp: KernelInput, P, Y0, mech0, blocked0=None, *, max_contact
             int(max_contacts),
         )
     )
+
+
+def integrate_sampled_rows(inp: KernelInput, P, Y0, mech0, ATOL, sample_times) -> tuple[np.ndarray, np.ndarray]:
+    """One run per row of ``P`` under the signal of ``inp``, in parallel, sampled at ``sample_times``.
+
+    Row ``r`` is exactly :func:`integrate` of ``inp`` with ``p = P[r]``, ``y0 = Y0[r]``,
+    ``mech0 = mech0[r]``, ``atol = ATOL[r]`` and a recorded trajectory; its states at the sample
+    times are :func:`softlanding.sim.result.sample_trajectory` of that trajectory, bit for bit.
+    RAM-FK and RAM-JA only; from t = 0 (``inp.t_start`` must be 0).
+
+    Returns
+    -------
+    states : ndarray, shape (n, len(sample_times), 4)
+        (z, v, e1, e2) of every row at the sample times.
+    first_contact : ndarray, shape (n,)
+        Time of each row's first impact [s] (``inf``: none).
+
+    Raises
+    ------
+    SimulationError
+        A row whose run failed (the first such row is named, with the integrator's cause), or
+        inconsistent shapes.
+    """
+    if not isinstance(inp, KernelInput):
+        raise SimulationError("integrate_sampled_rows() takes a KernelInput built by kernel_input()")
+    if inp.model == MODEL_GP:
+        raise SimulationError("model: sampled rows run RAM-FK or RAM-JA; simulate RAM-GP one run at a time")
+    if inp.t_start != 0.0:
+        raise SimulationError(f"t_start = {inp.t_start!r}: sampled rows start at t = 0")
+    P = np.ascontiguousarray(P, dtype=float)
+    if P.ndim != 2 or P.shape[1] != N_PARAMS:
+        raise ParameterError(f"P must be an (n, {N_PARAMS}) matrix of packed parameter rows, not shape {P.shape}")
+    n = P.shape[0]
+    Y0 = np.ascontiguousarray(Y0, dtype=float)
+    if Y0.shape != (n, NX):
+        raise SimulationError(f"initial_states must be an ({n}, {NX}) matrix, not shape {Y0.shape}")
+    ATOL = np.ascontiguousarray(ATOL, dtype=float)
+    if ATOL.shape != (n, inp.atol.size):
+        raise SimulationError(f"atol must be an ({n}, {inp.atol.size}) matrix, not shape {ATOL.shape}")
+    mech0 = np.ascontiguousarray(np.broadcast_to(mech0, (n,)), dtype=np.int64)
+    ts = np.ascontiguousarray(sample_times, dtype=float)
+    if ts.ndim != 1 or ts.size == 0 or not np.all(np.isfinite(ts)) or np.any(np.diff(ts) < 0):
+        raise SimulationError("sample_times must be a non-empty, finite, non-decreasing 1-d array [s]")
+    if not (np.all(np.isfinite(P)) and np.all(np.isfinite(Y0)) and np.all(ATOL > 0)):
+        raise ParameterError(
+            "P, initial_states, atol: every packed parameter and initial state must be finite, atol > 0"
+        )
+    t_lo, t_hi = np.zeros((n, ts.size)), np.zeros((n, ts.size))
+    y_lo, y_hi = np.zeros((n, ts.size, NX)), np.zeros((n, ts.size, NX))
+    first = np.full(n, np.inf)
+    status = np.zeros(n, dtype=np.int64)
+    kernel.integrate_sampled_rows(
+        inp.model,
+        inp.input_kind,
+        P,
+        inp.gp,
+        inp.times,
+        inp.values,
+        inp.interp,
+        inp.t_end,
+        Y0,
+        mech0,
+        np.zeros(n, dtype=np.bool_),
+        inp.fixed,
+        inp.diode,
+        inp.rtol,
+        ATOL,
+        inp.h_max,
+        inp.max_steps,
+        inp.cap,
+        inp.stack,
+        inp.n_stack,
+        inp.direction,
+        ts,
+        t_lo,
+        t_hi,
+        y_lo,
+        y_hi,
+        first,
+        status,
+    )
+    bad = np.flatnonzero(status != Status.OK)
+    if bad.size:
+        r = int(bad[0])
+        err = failure(int(status[r]), inp)
+        raise SimulationError(f"row {r} of {n}: {err}")
+    # the interpolation of sample_trajectory, in numpy's arithmetic (bit for bit)
+    w = np.where(t_hi > t_lo, (ts - t_lo) / np.where(t_hi > t_lo, t_hi - t_lo, 1.0), 0.0)
+    w = np.clip(w, 0.0, 1.0)[:, :, None]
+    return y_lo + w * (y_hi - y_lo), first
 
 
 def _summary_settings(model, input_kind, rtol, atol, max_steps, h_max, diode, fixed) -> KernelInput:

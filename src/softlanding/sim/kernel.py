@@ -1572,6 +1572,90 @@ def integrate_summary_rows(
         )
 
 
+@njit(cache=True, parallel=True, error_model="numpy", fastmath=_FM)
+def integrate_sampled_rows(
+    model,
+    input_kind,
+    P,
+    gp,
+    times,
+    values,
+    interp,
+    t_end,
+    Y0,
+    mech0,
+    blocked0,
+    fixed,
+    diode,
+    rtol,
+    ATOL,
+    h_max,
+    max_steps,
+    cap,
+    stack0,
+    n_stack0,
+    direction0,
+    sample_times,
+    t_lo,
+    t_hi,
+    y_lo,
+    y_hi,
+    first_contact,
+    status,
+):
+    """:func:`integrate` with its trajectory for many parameter rows under one signal, in parallel,
+    each row's trajectory bracketed at ``sample_times``.
+
+    Row ``r`` integrates ``P[r]`` from ``Y0[r]`` (mechanical mode ``mech0[r]``, tolerances
+    ``ATOL[r]``) over [0, ``t_end``] exactly as one :func:`integrate` call with ``record`` set. For
+    sample k it writes the recorded step around ``sample_times[k]`` - the step index i chosen as
+    :func:`softlanding.sim.result.sample_trajectory` chooses it - as ``t_lo[r, k], t_hi[r, k]`` (times
+    i and i + 1) and ``y_lo[r, k], y_hi[r, k]`` (the states there): gathered values only, no arithmetic,
+    so that the caller interpolates in the IEEE arithmetic of that function (the fast-math flags of
+    this module would round differently). The time of the first contact goes into
+    ``first_contact[r]`` (inf: none), the status into ``status[r]``.
+    """
+    for r in prange(P.shape[0]):
+        res = integrate(
+            model,
+            input_kind,
+            P[r].copy(),
+            gp.copy(),
+            times.copy(),
+            values.copy(),
+            interp,
+            0.0,
+            t_end,
+            Y0[r].copy(),
+            mech0[r],
+            blocked0[r],
+            fixed,
+            diode,
+            0,
+            rtol,
+            ATOL[r].copy(),
+            h_max,
+            max_steps,
+            True,
+            cap,
+            stack0.copy(),
+            n_stack0,
+            direction0,
+        )
+        status[r] = res.status
+        first_contact[r] = res.contacts[0, 0] if res.contacts.shape[0] > 0 else np.inf
+        n = res.time.size
+        if res.status == 0 and n >= 2:
+            for k in range(sample_times.size):
+                i = np.searchsorted(res.time, sample_times[k], side="right") - 1
+                i = min(max(i, 0), n - 2)
+                t_lo[r, k] = res.time[i]
+                t_hi[r, k] = res.time[i + 1]
+                for c in range(y_lo.shape[2]):
+                    y_lo[r, k, c] = res.state[i, c]
+                    y_hi[r, k, c] = res.state[i + 1, c]
+
+
 @njit(cache=True, error_model="numpy", fastmath=_FM)
 def integrate_unboxed(
     model,

@@ -137,25 +137,73 @@ class FluxLinkageModel:
         th[idx] = denormalize(np.asarray(fit, float), p.theta_lb[idx], p.theta_ub[idx])
         return th
 
-    def valve(self, fit):
-        """The valve of θ of the fitted vector (nominal mass; see the module docstring, step 3)."""
-        th = self.theta(fit)
-        a = self.actuator
-        m = a.m_mov
+    def fields(self, fits) -> dict[str, np.ndarray]:
+        """The valve's fields that θ sets, for each row of ``fits`` (n × :attr:`n_fitted`, normalized):
+        z_max, z_min (y0, yf on the operation's stops), k_sp = k_sp# m, z_sp, c_f = c_f# m, N = N# √m,
+        R_c0, φ_sat = φ_sat# √m, k_eddy (m the nominal mass; module docstring, step 3)."""
+        fits = np.atleast_2d(np.asarray(fits, float))
+        th = np.stack([self.theta(f) for f in fits])
+        m = self.actuator.m_mov
         sm = math.sqrt(m)
         making = self.param.operation == "making"
-        z_max, z_min = (th[0], th[1]) if making else (th[1], th[0])
-        return a.with_overrides(
-            z_max=float(z_max),
-            z_min=float(z_min),
-            k_sp=float(th[2] * m),
-            z_sp=float(th[3]),
-            c_f=float(th[4] * m),
-            N=float(th[5] * sm),
-            R_c0=float(th[6]),
-            phi_sat=float(th[7] * sm),
-            k_eddy=float(th[8]),
+        z_max, z_min = (th[:, 0], th[:, 1]) if making else (th[:, 1], th[:, 0])
+        return {
+            "z_max": z_max,
+            "z_min": z_min,
+            "k_sp": th[:, 2] * m,
+            "z_sp": th[:, 3],
+            "c_f": th[:, 4] * m,
+            "N": th[:, 5] * sm,
+            "R_c0": th[:, 6],
+            "phi_sat": th[:, 7] * sm,
+            "k_eddy": th[:, 8],
+        }
+
+    def valve(self, fit):
+        """The valve of θ of the fitted vector (nominal mass; see the module docstring, step 3)."""
+        return self.actuator.with_overrides(**{k: float(x[0]) for k, x in self.fields(fit).items()})
+
+    def _initial_state(self, f, inp) -> tuple[float, float, float, float]:
+        """(z, v, φ, F_c) at the start of the operation for the fields ``f`` of one row (:meth:`fields`):
+        at rest on its stop, for breaking in the steady state of the held current (2.30), (2.56)."""
+        from ...model.reluctance import gap_reluctance
+        from ...model.saturation import flux_from_current_fk
+
+        if inp.operation == "making":
+            return (f["z_max"], 0.0, 0.0, 0.0)
+        a = self.actuator  # the gap's constants are not in θ
+        Rg = gap_reluctance(f["z_min"], a.R_g0, a.dR_g0, a.k1, a.k2)
+        return (f["z_min"], 0.0, flux_from_current_fk(inp.hold, f["N"], Rg, f["R_c0"], f["phi_sat"]), 0.0)
+
+    def flux_linkage_rows(self, fits, inp, times) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`flux_linkage` of every row of ``fits`` in one parallel compiled call
+        (:func:`softlanding.sim.batch.simulate_rows`), bit for bit the same numbers.
+
+        Returns
+        -------
+        flux_linkage : ndarray (n, len(times))
+            N (φ − φ(0)) [Wb] of each row.
+        first_impact : ndarray (n,)
+            Time of each row's first impact [s] (inf: none).
+        """
+        from ...sim.batch import simulate_rows
+        from ...sim.signals import LINEAR, Signal
+
+        fits = np.atleast_2d(np.asarray(fits, float))
+        rows = self.fields(fits)
+        base = self.valve(fits[0])  # validates the first row as an ActuatorParameters
+        Y0 = np.array([self._initial_state({k: float(v[r]) for k, v in rows.items()}, inp) for r in range(len(fits))])
+        res = simulate_rows(
+            base,
+            Signal(np.asarray(inp.times, float), np.asarray(inp.values, float), LINEAR, "current", "applied"),
+            rows=rows,
+            initial_states=Y0,
+            sample_times=np.asarray(times, float),
+            input="current",
+            t_end=float(inp.t_end),
+            rtol=self.rtol,
         )
+        return rows["N"][:, None] * (res.flux - Y0[:, 2:3]), res.first_contact_time
 
     def first_impact_at(self, fit, inp) -> float:
         """Time of the model's first impact [s] under ``inp`` (inf: none), by one simulation."""
@@ -171,18 +219,13 @@ class FluxLinkageModel:
         voltage spikes at the impacts (steps 1e-4 and 1e-3 disagree by ~100 % on the rest window),
         so the fit does not use it.
         """
-        from ...model.reluctance import gap_reluctance
-        from ...model.saturation import flux_from_current_fk
         from ...sim.result import sample_trajectory
         from ...sim.signals import LINEAR, Signal
         from ...sim.simulate import simulate
 
-        v = self.valve(fit)
-        if inp.operation == "making":
-            y0 = (v.z_max, 0.0, 0.0, 0.0)
-        else:
-            Rg = gap_reluctance(v.z_min, v.R_g0, v.dR_g0, v.k1, v.k2)
-            y0 = (v.z_min, 0.0, flux_from_current_fk(inp.hold, v.N, Rg, v.R_c0, v.phi_sat), 0.0)
+        f = {k: float(x[0]) for k, x in self.fields(fit).items()}
+        v = self.actuator.with_overrides(**f)
+        y0 = self._initial_state(f, inp)
         res = simulate(
             v,
             Signal(np.asarray(inp.times, float), np.asarray(inp.values, float), LINEAR, "current", "applied"),
@@ -259,6 +302,8 @@ class ModelAdaptiveSearch(Search):
         self.best_chi, self.best_cost = np.zeros(self.dim), math.inf
         self.rejected = 0
         self.last_residual = math.nan
+        #: time of the model's first impact at the last linearization point [s] (inf: none)
+        self.first_impact = math.inf
 
     def bind(self, model: FluxLinkageModel) -> None:
         """Give the search the model of its operation (before the first operation)."""
@@ -303,19 +348,31 @@ class ModelAdaptiveSearch(Search):
 
     def sensitivities(self, fit, inp, times) -> tuple[np.ndarray, np.ndarray]:
         """(λ_mod − λ_mod(0) at ``fit``, its derivatives in the fitted parameters (n × n_fitted)):
-        central differences of the model simulation, step ``fd_step`` (one-sided at a bound)."""
+        central differences of the model simulation, step ``fd_step`` (one-sided at a bound).
+
+        The simulations at ``fit`` and at every shifted vector run in one parallel compiled call
+        (:meth:`FluxLinkageModel.flux_linkage_rows`); the time of the model's first impact at ``fit``
+        is kept in :attr:`first_impact`."""
         m = self._require_model()
-        base = m.flux_linkage(fit, inp, times)
-        J = np.empty((base.size, fit.size))
+        fit = np.asarray(fit, float)
         h = self.fd_step
+        rows, ups, dns = [fit], [], []
         for q in range(fit.size):
             up, dn = fit.copy(), fit.copy()
             up[q] = min(fit[q] + h, 1.0)
             dn[q] = max(fit[q] - h, -1.0)
-            f_up = m.flux_linkage(up, inp, times) if up[q] != fit[q] else base
-            f_dn = m.flux_linkage(dn, inp, times) if dn[q] != fit[q] else base
-            J[:, q] = (f_up - f_dn) / (up[q] - dn[q])
-        return base, J
+            ups.append(len(rows) if up[q] != fit[q] else 0)
+            if up[q] != fit[q]:
+                rows.append(up)
+            dns.append(len(rows) if dn[q] != fit[q] else 0)
+            if dn[q] != fit[q]:
+                rows.append(dn)
+        lam, first = m.flux_linkage_rows(np.array(rows), inp, times)
+        self.first_impact = float(first[0])
+        J = np.empty((lam.shape[1], fit.size))
+        for q in range(fit.size):
+            J[:, q] = (lam[ups[q]] - lam[dns[q]]) / (rows[ups[q]][q] - rows[dns[q]][q])
+        return lam[0], J
 
     def observe(self, chi, inp, record) -> dict:
         """One recursive Gauss-Newton step on the record of the operation applied with ``chi``."""
@@ -326,7 +383,7 @@ class ModelAdaptiveSearch(Search):
         t = record.time
         Ts = float(np.median(np.diff(t)))
         lam0, Jf = self.sensitivities(fit, inp, t)
-        w = fit_window(record, m.first_impact_at(fit, inp))
+        w = fit_window(record, self.first_impact)
         R = m.actuator.R
         lam_meas = integrated_emf(t, record.voltage, record.current, R)[w]
         lam0, Jf = lam0[w], Jf[w]
@@ -346,7 +403,7 @@ class ModelAdaptiveSearch(Search):
         new_fit = np.clip(fit + step[:-1], lo, hi)
         new_gain = float(np.clip(self.gain + step[-1], 0.5, 2.0))
         # the guard: the model at the new estimate must explain this record better than before
-        r_new = lam_meas - new_gain * m.flux_linkage(new_fit, inp, t)[w]
+        r_new = lam_meas - new_gain * m.flux_linkage_rows(new_fit, inp, t)[0][0, w]
         before, after = float(r @ r), float(r_new @ r_new)
         self.last_residual = math.sqrt(before / r.size)
         if not (math.isfinite(after) and after < before):
