@@ -491,3 +491,47 @@ def test_eddy_compensated_record_keeps_metadata(fig42, cost, monkeypatch):
     with pytest.raises(RuntimeError):
         cost.smooth(r, "breaking")
     assert cost.eddy_gain > 0 and seen["metadata"].get("input") == "current"
+
+
+# ----------------------------------------------------------------------------- the comparison
+def test_true_cost_arm_is_the_chapter4_task(fig42):
+    """The comparison's true-cost arm runs chapter4.r2r_task (R2R-BO in lockstep): the costs of
+    coil_task with cost="contact" (one session after the other) bit for bit."""
+    from softlanding.thesis.chapter4 import r2r_task
+    from softlanding.thesis.coil_learning import coil_task
+
+    setup = fig42[0]
+    idx, seeds = [0, 7], [[0, 0], [0, 7]]
+    a = coil_task(idx, seeds, setup=setup, search="bo", commutations=6, cost="contact", sigma_p=1e-2)
+    b = r2r_task(idx, seeds, setup=setup, search="bo", commutations=6, sigma_p=1e-2)
+    for op in ("making", "breaking"):
+        assert np.array_equal(a[f"{op}_cost"], b[f"{op}_cost"])
+
+
+def test_coil_learning_cli_stores_and_resumes(tmp_path):
+    """`r2r coil-learning --store-dir`: one store per arm, under names that compare-searches shares
+    for R2R-BO; a second call reads them (same output); bad options exit 2 naming the option."""
+    from typer.testing import CliRunner
+
+    from softlanding.cli import app
+
+    d = tmp_path / "stores"
+    args = ["r2r", "coil-learning", "--runs", "1", "--commutations", "3", "--sigma-p", "1e-2", "--adaptive-runs", "1",
+            "--adaptive-commutations", "3", "--ilc-runs", "1", "--ilc-gain", "100", "--processes", "1", "--quiet",
+            "--store-dir", str(d)]  # fmt: skip
+    run = CliRunner()
+    r1 = run.invoke(app, args)
+    assert r1.exit_code == 0, r1.output
+    names = sorted(p.name for p in d.iterdir())
+    assert names == [
+        "adaptive-contact_0.01_1x3_seed0.sqlite",
+        "bo-smoother_0.01_1x3_seed0.sqlite",
+        "bo_0.01_1x3_seed0.sqlite",
+        "ilc-contact-L100_0.01_1x3_seed0.sqlite",
+    ]
+    assert "model-adaptive" in r1.output and "failed commutations" in r1.output and "ILC at j = 3: L = 100" in r1.output
+    r2 = run.invoke(app, args)
+    assert r2.exit_code == 0 and r2.output == r1.output
+    for bad, msg in ((["--ilc-gain", "-1"], "--ilc-gain -1.0"), (["--ilc-runs", "-2"], "--ilc-runs -2")):
+        r = run.invoke(app, args + bad)
+        assert r.exit_code == 2 and msg in r.output, r.output

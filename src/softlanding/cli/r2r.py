@@ -264,7 +264,19 @@ def coil_learning_cmd(
         None, "--sigma-p", help="cycle-to-cycle deviation(s) (4.72)-(4.73); repeatable (default 1e-3 and 1e-2)"
     ),
     adaptive_runs: Optional[int] = typer.Option(None, help="runs of model-adaptive R2R (default --runs; 0: none)"),
-    adaptive_commutations: int = typer.Option(50, help="commutations of model-adaptive R2R (compared at this j)"),
+    adaptive_commutations: int = typer.Option(
+        50,
+        help="commutations of model-adaptive R2R (compared with R2R-BO at j = min(50, this); 200: the divergence check)",
+    ),
+    ilc_runs: Optional[int] = typer.Option(None, help="runs of each ILC arm (default --runs; 0: none)"),
+    ilc_gain: Optional[list[float]] = typer.Option(
+        None, "--ilc-gain", help="ILC learning gain(s) L [A/m]; repeatable (default 0, 30, 100, 300)"
+    ),
+    store_dir: Optional[str] = typer.Option(
+        None,
+        "--store-dir",
+        help="directory of SQLite stores, one per arm (resumable; compare-searches' BO stores are read)",
+    ),
     seed: int = typer.Option(0, help="study seed"),
     scheduler: Optional[str] = typer.Option(None, help="dask scheduler address"),
     workers: Optional[int] = typer.Option(None, help="local dask workers"),
@@ -274,10 +286,10 @@ def coil_learning_cmd(
     quiet: bool = quiet_option(),
 ):
     """Learning from the coil signals on the Fig. 4.2 setting: R2R-BO on the true against the smoother
-    cost, and model-adaptive R2R against R2R-BO at j = 50 (docs/coil-learning.md)."""
+    cost, model-adaptive R2R against R2R-BO at j = 50, and ILC per learning gain (docs/coil-learning.md)."""
     from ..errors import ParameterError
     from ..plotting.control import plot_coil_learning
-    from ..thesis.coil_learning import WITHIN_FACTOR, comparison
+    from ..thesis.coil_learning import ILC_GAINS, WITHIN_FACTOR, comparison
 
     for nm, v in (
         ("--runs", runs),
@@ -286,6 +298,13 @@ def coil_learning_cmd(
     ):
         if v < 1:
             raise ParameterError(f"{nm} {v!r}: give at least 1")
+    for nm, v in (("--adaptive-runs", adaptive_runs), ("--ilc-runs", ilc_runs)):
+        if v is not None and v < 0:
+            raise ParameterError(f"{nm} {v!r}: give 0 (none) or more runs")
+    gains = tuple(ilc_gain) if ilc_gain else ILC_GAINS
+    bad = [g for g in gains if not (math.isfinite(g) and g >= 0)]
+    if bad:
+        raise ParameterError(f"--ilc-gain {bad[0]!r}: give a learning gain L >= 0 [A/m]")
     sigmas = tuple(sigma_p) if sigma_p else (1e-3, 1e-2)
     with progress_bar("sigma_p settings", unit="settings", quiet=quiet or json_out) as bar:
         study = comparison(
@@ -294,8 +313,11 @@ def coil_learning_cmd(
             sigmas=sigmas,
             adaptive_runs=adaptive_runs,
             adaptive_commutations=adaptive_commutations,
+            ilc_runs=ilc_runs,
+            ilc_gains=gains,
             seed=seed,
             progress=bar,
+            store_dir=store_dir,
             scheduler=scheduler,
             workers=workers,
             local_workers=processes,
@@ -314,8 +336,13 @@ def coil_learning_cmd(
         if "adaptive_at_j" in r:
             line += (
                 f"; at j = {r['j_adaptive']}: model-adaptive {r['adaptive_at_j']:.4g} vs BO {r['bo_at_j']:.4g} "
-                f"(worst single cost {r['adaptive_worst_cost']:.3g})"
+                f"(over {r['adaptive_commutations']} commutations: worst single cost {r['adaptive_worst_cost']:.3g}, "
+                f"{r['adaptive_failed']} failed commutations in {r['adaptive_runs_failed']} runs, "
+                f"mean of the last 10 {r['adaptive_last10']:.3g} against {r['adaptive_first']:.3g} at j = 1)"
             )
+        ilc = [f"L = {g:g}: {r[f'ilc_{g:g}']:.4g}" for g in gains if f"ilc_{g:g}" in r]
+        if ilc:
+            line += f"; ILC at j = {commutations}: " + ", ".join(ilc)
         typer.echo(line)
 
 

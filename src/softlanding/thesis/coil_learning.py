@@ -380,7 +380,8 @@ def summarize_true(result) -> dict:
     from .chapter4 import summarize
 
     out = summarize(result)
-    out["flagged"] = int(np.sum(result["flagged"]))
+    # the true-cost arm (chapter4.r2r_study) reads no records: nothing to flag
+    out["flagged"] = int(np.sum(result["flagged"])) if "flagged" in result else 0
     return out
 
 
@@ -388,6 +389,8 @@ def summarize_true(result) -> dict:
 WITHIN_FACTOR = 2.0
 #: the commutation at which model-adaptive R2R is compared with R2R-BO
 ADAPTIVE_AT = 50
+#: the true cost of a failed commutation (the simulated plant's, :class:`softlanding.control.r2r.SimulatedPlant`) [m²/s²]
+FAILURE_COST = 4.0
 #: learning gains L [A/m] of the ILC arms (0: the nominal feedforward, no learning)
 ILC_GAINS = (0.0, 30.0, 100.0, 300.0)
 
@@ -403,27 +406,66 @@ def comparison(
     ilc_runs: int | None = None,
     seed: int = 0,
     progress=None,
+    store_dir=None,
     **kw,
 ) -> dict:
     """The comparison of the module docstring on the Fig. 4.2 setting, every arm on the same plants
     and seeds: per σ_p, R2R-BO seeing the true cost, R2R-BO seeing the smoother cost (``runs`` ×
-    ``commutations``) and model-adaptive R2R (``adaptive_runs`` × ``adaptive_commutations``; 0 runs:
-    left out). Returns rows (the criteria with their values), the summaries for
-    :func:`softlanding.plotting.plot_coil_learning` and the settings."""
-    from .chapter4 import current_setup
+    ``commutations``), model-adaptive R2R (``adaptive_runs`` × ``adaptive_commutations``, compared
+    with R2R-BO at j = min(:data:`ADAPTIVE_AT`, ``adaptive_commutations``); 0 runs: left out) and ILC
+    per gain (``ilc_runs`` × ``commutations``). Returns rows (the criteria with their values), the
+    summaries for :func:`softlanding.plotting.plot_coil_learning` and the settings.
+
+    The true-cost arm is :func:`softlanding.thesis.chapter4.r2r_study` (R2R-BO, current input: the
+    runs in lockstep), which gives the costs of :func:`coil_task` with ``cost="contact"`` bit for bit
+    (tests/test_coil_learning.py). ``store_dir``: a directory of SQLite stores, one per arm
+    (``<search>-<cost>[-L<gain>]_<σ_p>_<runs>x<J>_seed<seed>.sqlite``; the true-cost arm under the
+    name ``r2r compare-searches --store-dir`` gives it, ``bo_<σ_p>_<runs>x<J>_seed<seed>.sqlite``), so
+    an interrupted comparison resumes and the arms of an earlier one are read, not recomputed."""
+    from pathlib import Path
+
+    from .chapter4 import current_setup, r2r_study
 
     setup = current_setup()
     adaptive_runs = runs if adaptive_runs is None else int(adaptive_runs)
     ilc_runs = runs if ilc_runs is None else int(ilc_runs)
+    if store_dir is not None:
+        Path(store_dir).mkdir(parents=True, exist_ok=True)
+
+    def store(name, sp, n, J):
+        return None if store_dir is None else Path(store_dir) / f"{name}_{sp:g}_{n}x{J}_seed{seed}.sqlite"
+
+    dask_kw = {k: kw[k] for k in ("workers", "scheduler", "local", "local_workers") if k in kw}
     rows, figure, walls = [], {}, {}
     for sp in sigmas:
         arms, results = {}, {}
-        for cost in COST_KINDS:
-            res = coil_study(
-                cost, runs=runs, commutations=commutations, sigma_p=sp, seed=seed, setup=setup, progress=False, **kw
-            )
-            arms[cost], results[cost] = summarize_true(res), res
-            walls[f"{cost} {sp:g}"] = res.wall_time
+        res = r2r_study(
+            "bo",
+            input="current",
+            runs=runs,
+            commutations=commutations,
+            sigma_p=sp,
+            seed=seed,
+            setup=setup,
+            progress=False,
+            store=store("bo", sp, runs, commutations),
+            **dask_kw,
+        )
+        arms["contact"], results["contact"] = summarize_true(res), res
+        walls[f"contact {sp:g}"] = res.wall_time
+        res = coil_study(
+            "smoother",
+            runs=runs,
+            commutations=commutations,
+            sigma_p=sp,
+            seed=seed,
+            setup=setup,
+            progress=False,
+            store=store("bo-smoother", sp, runs, commutations),
+            **kw,
+        )
+        arms["smoother"], results["smoother"] = summarize_true(res), res
+        walls[f"smoother {sp:g}"] = res.wall_time
         if adaptive_runs > 0:
             res = coil_study(
                 "contact",
@@ -434,6 +476,7 @@ def comparison(
                 seed=seed,
                 setup=setup,
                 progress=False,
+                store=store("adaptive-contact", sp, adaptive_runs, adaptive_commutations),
                 **kw,
             )
             arms["adaptive"], results["adaptive"] = summarize_true(res), res
@@ -449,6 +492,7 @@ def comparison(
                 setup=setup,
                 progress=False,
                 search_extra={"gain": float(g)},
+                store=store(f"ilc-contact-L{g:g}", sp, ilc_runs, commutations),
                 **kw,
             )
             arms[f"ILC L = {g:g} A/m"], results[f"ilc {g:g}"] = summarize_true(res), res
@@ -469,18 +513,22 @@ def comparison(
                 "flagged": arms["smoother"]["flagged"],
             }
             if "adaptive" in arms:
-                j = min(adaptive_commutations, commutations)
+                j = min(ADAPTIVE_AT, adaptive_commutations, commutations)
                 ad = np.asarray(arms["adaptive"][op]["mean"])[j - 1]
                 bo = arms["contact"][op]["mean"][j - 1]
-                worst = float(np.max(results["adaptive"][f"{op}_cost"]))
+                c = np.asarray(results["adaptive"][f"{op}_cost"])
                 row.update(
                     {
                         "j_adaptive": j,
                         "bo_at_j": bo,
                         "adaptive_at_j": float(ad),
                         "adaptive_below_bo": bool(ad < bo),
-                        "adaptive_worst_cost": worst,
-                        "adaptive_failed": int(np.sum(results["adaptive"][f"{op}_cost"] >= 4.0)),
+                        "adaptive_commutations": int(c.shape[1]),
+                        "adaptive_worst_cost": float(np.max(c)),
+                        "adaptive_failed": int(np.sum(c >= FAILURE_COST)),
+                        "adaptive_runs_failed": int(np.sum(np.any(c >= FAILURE_COST, axis=1))),
+                        "adaptive_last10": float(np.mean(c[:, -10:])),
+                        "adaptive_first": float(np.mean(c[:, 0])),
                     }
                 )
             for g in ilc_gains if ilc_runs > 0 else ():
@@ -518,7 +566,7 @@ def coil_learning_report(ctx):
             ilc_runs=1,
         ),
         dict(runs=6, commutations=200, sigmas=(1e-3, 1e-2), adaptive_runs=2, ilc_gains=(0.0, 30.0, 100.0), ilc_runs=2),
-        dict(runs=500, commutations=200, sigmas=(1e-3, 1e-2)),
+        dict(runs=500, commutations=200, sigmas=(1e-3, 1e-2), adaptive_commutations=200),
     )
     # the smoke size (1-2 runs) shows the numbers without a verdict: the criteria need the runs
     judged = "none" if ctx.size == "smoke" else "at_most"
@@ -550,8 +598,9 @@ def coil_learning_report(ctx):
                 "m²/s²",
                 criterion=judged,
                 source="issue target: model-adaptive R2R below R2R-BO at j = 50",
-                note=f"{st['adaptive_runs']} runs; worst single cost {r['adaptive_worst_cost']:.3g} m²/s², "
-                f"{r['adaptive_failed']} failed commutations",
+                note=f"{st['adaptive_runs']} runs x {r['adaptive_commutations']} commutations: worst single cost "
+                f"{r['adaptive_worst_cost']:.3g} m²/s², {r['adaptive_failed']} failed commutations in "
+                f"{r['adaptive_runs_failed']} runs; mean of the last 10 {r['adaptive_last10']:.3g} m²/s²",
             )
     for r in study["rows"]:
         for g in st["ilc_gains"]:
