@@ -21,6 +21,7 @@ from softlanding.control.r2r import (
     running_average,
 )
 from softlanding.control.sensorless import Measurement
+from softlanding.errors import ParameterError
 from softlanding.records import Record
 
 PY = sys.executable
@@ -207,6 +208,43 @@ def test_loop_stops_on_a_persistently_flagged_decision():
     with pytest.raises(PlantError, match="5 making operations in a row .* commutation 4 \\(making\\)"):
         loop.run(20)
     assert seen[-1] == (4, "making") and len(seen) == 9  # every flagged operation was handed on (stored)
+
+
+def test_loop_penalizes_a_stalled_decision_in_a_study():
+    """on_stall="penalize" (Monte Carlo studies): after 5 flagged operations in a row of one
+    decision the search is told the plant's failure cost for it and moves on; the flagged costs stay
+    NaN in the history, the stall is counted, and the stalls are found again from the NaN runs."""
+    from softlanding.control.r2r import BangBangParametrization
+    from softlanding.control.search import make_search
+    from softlanding.thesis.coil_learning import count_stalls
+
+    class BadDecision(Plant):
+        failure_cost = 4.0
+
+        def __init__(self):
+            self.bad = None
+
+        def evaluate(self, commutation, inp):
+            key = tuple(np.round(inp.values, 12))
+            if inp.operation == "breaking" and (self.bad is None or key == self.bad):
+                self.bad = key  # the first breaking decision's records cannot be used
+                return Evaluation(math.nan, {}, None, f"commutation {commutation} (breaking): cost flagged: bad")
+            return Evaluation(float(np.sum(inp.values[:2] ** 2)), {})
+
+    params = {op: BangBangParametrization(op) for op in ("making", "breaking")}
+    searches = {op: make_search("nm", 2, [0, 0], [1, 1], seed=k) for k, op in enumerate(params)}
+    loop = R2RLoop(params, searches, BadDecision(), on_stall="penalize")
+    out = loop.run(12)
+    b = out["breaking"]
+    assert loop.stalls["making"] == 0 and loop.stalls["breaking"] >= 1
+    assert np.isnan(b[:5]).all() and np.isfinite(b[5])  # told the penalty, the search moved on
+    # every usable cost and every penalty were told (the simplex may come back to the bad decision)
+    assert searches["breaking"].n_told == int(np.isfinite(b).sum()) + loop.stalls["breaking"]
+    assert count_stalls(b[None, :]) == loop.stalls["breaking"] and count_stalls(out["making"][None, :]) == 0
+    assert count_stalls(np.array([[np.nan] * 11 + [1.0]])) == 2
+    for bad, msg in ((dict(on_stall="retry"), "on_stall = 'retry'"), (dict(stall_cost=-1.0), "stall_cost = -1.0")):
+        with pytest.raises(ParameterError, match=msg):
+            R2RLoop(params, searches, BadDecision(), **bad)
 
 
 def test_running_average_all_flagged_start():

@@ -1038,6 +1038,15 @@ class R2RLoop:
         A search is not told a flagged cost and proposes the same decision again; after this many
         flagged operations in a row of one operation the loop stops with a :class:`PlantError`
         naming the last cause (the flagged operations are kept: fix the plant and resume).
+    on_stall : {"stop", "penalize"}
+        What happens after ``max_consecutive_flags`` flagged operations in a row: ``"stop"`` (a live
+        session: the :class:`PlantError` above) or ``"penalize"`` (a Monte Carlo study of many
+        simulated plants): the search is told ``stall_cost`` for the decision whose records could
+        not be used, so that it leaves it, and the loop goes on; the flagged operations stay out of
+        the history's costs (NaN) and are counted in :attr:`stalls`.
+    stall_cost : float, optional
+        Cost told on a stall with ``"penalize"`` [m²/s²]; default the plant's ``failure_cost`` (the
+        cost of a failed commutation, 4 m²/s² for :class:`SimulatedPlant`).
     """
 
     def __init__(
@@ -1047,10 +1056,25 @@ class R2RLoop:
         plant: Plant,
         on_evaluation: Callable | None = None,
         max_consecutive_flags: int = 5,
+        on_stall: str = "stop",
+        stall_cost: float | None = None,
     ):
         for d, nm in ((parametrizations, "parametrizations"), (searches, "searches")):
             if set(d) != set(OPERATIONS):
                 raise ParameterError(f"{nm} must have the keys 'making' and 'breaking'")
+        if on_stall not in ("stop", "penalize"):
+            raise ParameterError(f"on_stall = {on_stall!r}: use 'stop' (live sessions) or 'penalize' (studies)")
+        if isinstance(max_consecutive_flags, bool) or not (
+            isinstance(max_consecutive_flags, (int, np.integer)) and max_consecutive_flags >= 1
+        ):
+            raise ParameterError(f"max_consecutive_flags = {max_consecutive_flags!r}: give a whole number >= 1")
+        if stall_cost is None:
+            stall_cost = float(getattr(plant, "failure_cost", 4.0))
+        if not (math.isfinite(stall_cost) and stall_cost >= 0):
+            raise ParameterError(f"stall_cost = {stall_cost!r}: give a finite cost >= 0 [m²/s²]")
+        self.on_stall, self.stall_cost = on_stall, float(stall_cost)
+        #: stalls per operation: decisions told ``stall_cost`` after flagged records (``on_stall="penalize"``)
+        self.stalls = {op: 0 for op in OPERATIONS}
         self.param, self.search, self.plant = parametrizations, searches, plant
         self.on_evaluation = on_evaluation
         self.history = {op: {"chi": [], "cost": []} for op in OPERATIONS}
@@ -1096,7 +1120,12 @@ class R2RLoop:
         self.history[op]["cost"].append(math.nan if ev.flagged else ev.cost)
         if self.on_evaluation is not None:
             self.on_evaluation(j, op, chi, ev, s)
-        if self._flag_run[op] >= self.max_consecutive_flags:
+        if self._flag_run[op] >= self.max_consecutive_flags and self.on_stall == "penalize":
+            # the decision's records cannot be used: tell the search so that it leaves it
+            s.tell(chi, self.stall_cost)
+            self.stalls[op] += 1
+            self._flag_run[op] = 0
+        elif self._flag_run[op] >= self.max_consecutive_flags:
             raise PlantError(
                 f"{self._flag_run[op]} {op} operations in a row gave no usable cost (the search proposes the same "
                 f"decision again after each); the last: {ev.flag}. Fix the plant or its records and rerun to resume"

@@ -46,6 +46,7 @@ __all__ = [
     "coil_task",
     "coil_study",
     "summarize_true",
+    "count_stalls",
     "comparison",
     "coil_learning_report",
 ]
@@ -298,6 +299,7 @@ def coil_task(
             ),
             plant,
             on_evaluation=lambda j, op, chi, ev, s: true[op].append(ev.info.get("true_cost", ev.cost)),
+            on_stall="penalize",  # a study goes on: a decision whose records stay unusable is told the failure cost
         )
         t0 = time.perf_counter()
         seen = loop.run(J)
@@ -375,13 +377,32 @@ def coil_study(
     )
 
 
+#: flagged operations in a row after which a study's search is told the failure cost (R2RLoop's default)
+STALL_AFTER = 5
+
+
+def count_stalls(seen, after: int = STALL_AFTER) -> int:
+    """Stalls in the costs a search saw (runs × J, NaN: flagged): every ``after`` flagged operations
+    in a row of one run is one decision told the failure cost (``R2RLoop(on_stall="penalize")``)."""
+    n = 0
+    for row in np.atleast_2d(np.asarray(seen, float)):
+        run = 0
+        for flagged in np.isnan(row):
+            run = run + 1 if flagged else 0
+            if run == after:
+                n, run = n + 1, 0
+    return n
+
+
 def summarize_true(result) -> dict:
-    """Per operation: mean, p25, p75 of the running average (4.76) of the true cost; flagged operations."""
+    """Per operation: mean, p25, p75 of the running average (4.76) of the true cost; flagged
+    operations and stalls (:func:`count_stalls`) over both operations."""
     from .chapter4 import summarize
 
     out = summarize(result)
     # the true-cost arm (chapter4.r2r_study) reads no records: nothing to flag
     out["flagged"] = int(np.sum(result["flagged"])) if "flagged" in result else 0
+    out["stalls"] = sum(count_stalls(result[f"{op}_seen"]) for op in OPERATIONS) if "flagged" in result else 0
     return out
 
 
