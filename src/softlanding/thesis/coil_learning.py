@@ -282,7 +282,10 @@ def coil_task(
         rec = {"measurement": measurement_for(sigma_current, adc_step), "record_period": RECORD_PERIOD}
     if cost == "smoother":
         rec["record_cost"] = smoother_cost(setup, sigma_current=sigma_current, adc_step=adc_step, Q=smoother_q)
-    extra = {"sigma_current": float(sigma_current)} if search == "adaptive" else dict(search_extra or {}) or None
+    extra = dict(search_extra or {})
+    if search == "adaptive":  # its residual's noise is the record's probe noise
+        extra = {"sigma_current": float(sigma_current), **extra}
+    extra = extra or None
     for r, (run, seeds) in enumerate(zip(indices, rng_seeds)):
         run_seed = int(np.random.SeedSequence(seeds).generate_state(1)[0])
         plant = SimulatedPlant(a, sigma_p=sigma_p, seed=study_seed, run=int(run), **rec)
