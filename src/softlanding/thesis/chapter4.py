@@ -588,6 +588,7 @@ def experiment_task(
                 searches,
                 _offset_plant(seen, (session + 1) * 10 * J),
                 on_evaluation=lambda j, op, chi, ev, s: true[op].append(ev.info["true_cost"]),
+                on_stall="penalize",  # a study goes on past a decision whose records stay unusable
             ).run(J)
             c = true
         else:
