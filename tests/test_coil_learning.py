@@ -573,3 +573,19 @@ def test_coil_learning_cli_stores_and_resumes(tmp_path):
     for bad, msg in ((["--ilc-gain", "-1"], "--ilc-gain -1.0"), (["--ilc-runs", "-2"], "--ilc-runs -2")):
         r = run.invoke(app, args + bad)
         assert r.exit_code == 2 and msg in r.output, r.output
+
+
+def test_ilc_convergence_on_the_valve(fig42):
+    """The ILC convergence condition on the Fig. 4.2 valve (making and breaking): G = −∂z/∂ι is
+    non-negative (more current pulls the armature towards z_min); for L = 30 A/m the spectral radius of Q (I − L G) is below 1
+    (convergent) while its 2-norm is above 1 (not monotone), as measured (rho 0.996-0.998, norm 1.14-1.17)."""
+    from softlanding.control.search import ilc_update_matrix
+    from softlanding.thesis.coil_learning import ilc_convergence
+
+    out = ilc_convergence(fig42[0], (30.0,))
+    for op in ("making", "breaking"):
+        c = out[op]
+        assert c["knots"] > 50 and c["G_min"] > -1e-12 and c["G_max"] > 1e-9
+        g = c["gains"][30.0]
+        assert g["spectral_radius"] < 1.0 < g["norm"]
+    assert np.allclose(ilc_update_matrix(np.zeros((3, 3)), 5.0, 0.0), np.eye(3))

@@ -340,7 +340,12 @@ def coil_learning_cmd(
                 f"{r['adaptive_failed']} failed commutations in {r['adaptive_runs_failed']} runs, "
                 f"mean of the last 10 {r['adaptive_last10']:.3g} against {r['adaptive_first']:.3g} at j = 1)"
             )
-        ilc = [f"L = {g:g}: {r[f'ilc_{g:g}']:.4g}" for g in gains if f"ilc_{g:g}" in r]
+        ilc = [
+            f"L = {g:g}: {r[f'ilc_{g:g}']:.4g}"
+            + (f" (rho {r[f'ilc_rho_{g:g}']:.4f}, norm {r[f'ilc_norm_{g:g}']:.3f})" if f"ilc_rho_{g:g}" in r else "")
+            for g in gains
+            if f"ilc_{g:g}" in r
+        ]
         if ilc:
             line += f"; ILC at j = {commutations}: " + ", ".join(ilc)
         typer.echo(line)

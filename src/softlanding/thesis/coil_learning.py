@@ -47,6 +47,7 @@ __all__ = [
     "coil_study",
     "summarize_true",
     "count_stalls",
+    "ilc_convergence",
     "comparison",
     "coil_learning_report",
 ]
@@ -409,7 +410,52 @@ def summarize_true(result) -> dict:
     return out
 
 
-#: the report's criterion: smoother-cost R2R-BO within this factor of true-cost R2R-BO at j = J
+def ilc_convergence(setup: dict, gains=None, *, smoothing: float = 5.0, step: float = 1e-3) -> dict:
+    """The ILC convergence condition evaluated on the valve: per operation G = −∂z(t_k)/∂ι(t_l) at
+    the motion knots of the nominal feedforward (central differences of step ``step`` [A] on each
+    knot's correction, the nominal valve simulated noise-free) and, per learning gain L [A/m], the
+    spectral radius ρ and the 2-norm of Q (I − L G) (:func:`softlanding.control.search.ilc_update_matrix`):
+    ρ < 1 converges, a norm < 1 converges monotonically.
+
+    Returns ``{operation: {"knots": n, "G_min", "G_max": extreme entries [m/A],
+    "gains": {L: {"spectral_radius", "norm"}}}}``.
+    """
+    from ..control.r2r import SimulatedPlant, generate_input
+    from ..control.search.ilc import ilc_update_matrix
+    from .chapter4 import make_parametrizations, make_searches, nominal_actuator
+
+    gains = tuple(g for g in (ILC_GAINS if gains is None else gains) if g > 0)
+    params = make_parametrizations(setup)
+    a = nominal_actuator(setup["actuator"])
+    plant = SimulatedPlant(
+        a, sigma_p=0.0, unit_spread=0.0, measurement=measurement_for(0.0), record_period=RECORD_PERIOD / 10
+    )
+    out = {}
+    for op in OPERATIONS:
+        s = make_searches("ilc", "current", params, 1, 0, {"smoothing": float(smoothing)}, actuator=a)[op]
+        s.bind(params[op], lambda record, operation: None)  # no estimator: the valve's own position
+        tk = s.input_function.motion_times()
+        n = tk.size
+
+        def position(correction):
+            s.correction = correction
+            r = plant.evaluate(0, generate_input(s.input_function, np.zeros(s.dim))).record
+            return np.interp(tk, r.time, r.truth["position"])
+
+        E = np.eye(n) * float(step)
+        G = -np.column_stack([(position(E[k]) - position(-E[k])) / (2 * step) for k in range(n)])
+        rows = {}
+        for g in gains:
+            M = ilc_update_matrix(G, g, smoothing)
+            rows[float(g)] = {
+                "spectral_radius": float(np.max(np.abs(np.linalg.eigvals(M)))),
+                "norm": float(np.linalg.norm(M, 2)),
+            }
+        out[op] = {"knots": int(n), "G_min": float(G.min()), "G_max": float(G.max()), "gains": rows}
+    return out
+
+
+#: the report's criterion: smoother-cost R2R-BO within this factor of true-cost R2R-BO at j = J#: the report's criterion: smoother-cost R2R-BO within this factor of true-cost R2R-BO at j = J
 WITHIN_FACTOR = 2.0
 #: the commutation at which model-adaptive R2R is compared with R2R-BO
 ADAPTIVE_AT = 50
@@ -431,6 +477,7 @@ def comparison(
     seed: int = 0,
     progress=None,
     store_dir=None,
+    ilc_check: bool = True,
     **kw,
 ) -> dict:
     """The comparison of the module docstring on the Fig. 4.2 setting, every arm on the same plants
@@ -445,7 +492,9 @@ def comparison(
     (tests/test_coil_learning.py). ``store_dir``: a directory of SQLite stores, one per arm
     (``<search>-<cost>[-L<gain>]_<σ_p>_<runs>x<J>_seed<seed>.sqlite``; the true-cost arm under the
     name ``r2r compare-searches --store-dir`` gives it, ``bo_<σ_p>_<runs>x<J>_seed<seed>.sqlite``), so
-    an interrupted comparison resumes and the arms of an earlier one are read, not recomputed."""
+    an interrupted comparison resumes and the arms of an earlier one are read, not recomputed.
+    ``ilc_check``: with ILC arms, also evaluate the ILC convergence condition on the valve
+    (:func:`ilc_convergence`, about 30 s; its ρ and norm per gain go into the rows)."""
     from pathlib import Path
 
     from .chapter4 import current_setup, r2r_study
@@ -461,6 +510,7 @@ def comparison(
 
     dask_kw = {k: kw[k] for k in ("workers", "scheduler", "local", "local_workers") if k in kw}
     rows, figure, walls = [], {}, {}
+    convergence = ilc_convergence(setup, ilc_gains) if ilc_check and ilc_runs > 0 and any(ilc_gains) else {}
     for sp in sigmas:
         arms, results = {}, {}
         res = r2r_study(
@@ -557,10 +607,14 @@ def comparison(
                 )
             for g in ilc_gains if ilc_runs > 0 else ():
                 row[f"ilc_{g:g}"] = arms[f"ILC L = {g:g} A/m"][op]["mean"][-1]
+                if float(g) in convergence.get(op, {}).get("gains", {}):
+                    c = convergence[op]["gains"][float(g)]
+                    row[f"ilc_rho_{g:g}"], row[f"ilc_norm_{g:g}"] = c["spectral_radius"], c["norm"]
             rows.append(row)
     return {
         "rows": rows,
         "figure": figure,
+        "ilc_convergence": convergence,
         "settings": {
             "runs": runs,
             "commutations": commutations,
@@ -596,6 +650,7 @@ def coil_learning_report(ctx):
     judged = "none" if ctx.size == "smoke" else "at_most"
     study = comparison(
         **kw,
+        ilc_check=ctx.size != "smoke",
         workers=ctx.workers,
         scheduler=ctx.scheduler,
         local="inline" if ctx.size == "smoke" else "processes",
@@ -636,7 +691,12 @@ def coil_learning_report(ctx):
                 "m²/s²",
                 criterion="none",
                 source="issue: ILC running cost at j = 200 reported against R2R-BO, with its learning gain's effect",
-                note=f"{st['ilc_runs']} runs",
+                note=f"{st['ilc_runs']} runs"
+                + (
+                    f"; on the valve rho(Q(I - L G)) = {r[f'ilc_rho_{g:g}']:.4f}, ||Q(I - L G)||_2 = {r[f'ilc_norm_{g:g}']:.3f}"
+                    if f"ilc_rho_{g:g}" in r
+                    else ""
+                ),
             )
     ctx.figure(
         plot_coil_learning(study["figure"]),

@@ -24,7 +24,7 @@ from .bayesian import BayesianSearch, merge_observations
 from .hybrid import HybridSearch
 from .nelder_mead import NelderMeadSearch, regular_simplex
 from .pattern import PatternSearch, pattern_offsets
-from .ilc import ILCInput, ILCSearch, ilc_contraction
+from .ilc import ILCInput, ILCSearch, ilc_contraction, ilc_update_matrix
 from .sensitivity import AdaptiveCoordinateSearch, SensitivitySearch, fisher_basis
 
 SEARCHES = ("bo", "nm", "ps", "baseline", "hybrid", "sens", "ac")
@@ -95,6 +95,7 @@ __all__ = [
     "ILCInput",
     "ILCSearch",
     "ilc_contraction",
+    "ilc_update_matrix",
     "ModelAdaptiveSearch",
     "FluxLinkageModel",
     "SEARCHES",

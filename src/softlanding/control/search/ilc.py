@@ -14,11 +14,13 @@ low-pass of standard deviation ``smoothing`` knots (the filter). The sign is the
 operations: an armature behind the reference in a making (ẑ > z_ref, still nearer z_max) needs
 more current, in a breaking (ẑ < z_ref) less (the current brakes the spring-driven motion).
 
-Convergence condition (lifted form): with G the lower-triangular sensitivity ∂z(t_k)/∂ι(t_l) of
-the valve along its trajectory at the knots, the error obeys e_{j+1} ≈ Q (I − L G) e_j + d_j
-(d_j the cycle-to-cycle disturbance), so the learning converges if the spectral radius
-ρ(Q (I − L G)) < 1 and monotonically in the 2-norm if ‖Q (I − L G)‖₂ < 1
-(:func:`ilc_contraction` evaluates it for a given G). Q trades the bound for tracking accuracy:
+Convergence condition (lifted form): with G = −∂z(t_k)/∂ι(t_l) the lower-triangular sensitivity of
+the valve along its trajectory at the knots (positive: more current moves the armature towards
+z_min, in both operations), the correction obeys Δι_{j+1} ≈ Q (I − L G) Δι_j + Q L e⁰_j (e⁰_j the
+error without correction, carrying the cycle-to-cycle disturbance), so the learning converges if the
+spectral radius ρ(Q (I − L G)) < 1 and monotonically in the 2-norm if ‖Q (I − L G)‖₂ < 1
+(:func:`ilc_contraction` evaluates it for a given G; :func:`softlanding.thesis.coil_learning.ilc_convergence`
+on the valve of the Fig. 4.2 study). Q trades the bound for tracking accuracy:
 it removes the high-frequency part of e that G cannot follow (Q = I needs 0 < L g_kk < 2 on the
 diagonal of G, which the current-to-position response - a double integrator with zero direct
 gain - does not have).
@@ -32,7 +34,7 @@ import numpy as np
 
 from .base import Search, SearchError, decode_array, encode_array
 
-__all__ = ["ILCSearch", "ILCInput", "ilc_contraction"]
+__all__ = ["ILCSearch", "ILCInput", "ilc_contraction", "ilc_update_matrix"]
 
 
 def _smooth(x: np.ndarray, sigma: float) -> np.ndarray:
@@ -43,12 +45,17 @@ def _smooth(x: np.ndarray, sigma: float) -> np.ndarray:
     return gaussian_filter1d(x, sigma, mode="nearest")
 
 
-def ilc_contraction(G, gain: float, smoothing: float) -> float:
-    """‖Q (I − L G)‖₂ of the lifted ILC update (module docstring); < 1: monotone convergence."""
+def ilc_update_matrix(G, gain: float, smoothing: float) -> np.ndarray:
+    """Q (I − L G) of the lifted ILC update (module docstring), G = −∂z/∂ι at the knots [m/A]."""
     G = np.asarray(G, float)
     n = G.shape[0]
     Q = np.column_stack([_smooth(np.eye(n)[:, k], smoothing) for k in range(n)])
-    return float(np.linalg.norm(Q @ (np.eye(n) - gain * G), 2))
+    return Q @ (np.eye(n) - gain * G)
+
+
+def ilc_contraction(G, gain: float, smoothing: float) -> float:
+    """‖Q (I − L G)‖₂ of the lifted ILC update (module docstring); < 1: monotone convergence."""
+    return float(np.linalg.norm(ilc_update_matrix(G, gain, smoothing), 2))
 
 
 class ILCInput:
