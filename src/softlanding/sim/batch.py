@@ -304,7 +304,10 @@ def simulate_rows(
     signal : Signal or as :func:`softlanding.sim.simulate`
         The input shared by every row (voltage [V] or current [A], ``input``).
     rows : mapping of str to array (n,)
-        Per-row values of packed fields (names or aliases, SI units), each checked against its range rule.
+        Per-row values of packed fields (names or aliases, SI units), each checked against its range
+        rule and z_min < z_max per row; the other cross-field checks of
+        :class:`~softlanding.model.ActuatorParameters` are made on ``actuator`` only (give it one of the
+        rows, or validate the variants with ``with_overrides`` first, when they range widely).
     initial_states : array (n, 4)
         (z [m], v [m/s], e1, e2) of each row, inside the row's [z_min, z_max].
     sample_times : array (m,)
