@@ -548,14 +548,15 @@ def test_true_cost_arm_is_the_chapter4_task(fig42):
 
 def test_coil_learning_cli_stores_and_resumes(tmp_path):
     """`r2r coil-learning --store-dir`: one store per arm, under names that compare-searches shares
-    for R2R-BO; a second call reads them (same output); bad options exit 2 naming the option."""
+    for R2R-BO; a second call reads them (same output); bad options exit 2 naming the option.
+    (ILC gain 0 only: the convergence check on the valve, ~30 s, is tested on its own.)"""
     from typer.testing import CliRunner
 
     from softlanding.cli import app
 
     d = tmp_path / "stores"
     args = ["r2r", "coil-learning", "--runs", "1", "--commutations", "3", "--sigma-p", "1e-2", "--adaptive-runs", "1",
-            "--adaptive-commutations", "3", "--ilc-runs", "1", "--ilc-gain", "100", "--processes", "1", "--quiet",
+            "--adaptive-commutations", "3", "--ilc-runs", "1", "--ilc-gain", "0", "--processes", "1", "--quiet",
             "--store-dir", str(d)]  # fmt: skip
     run = CliRunner()
     r1 = run.invoke(app, args)
@@ -565,9 +566,9 @@ def test_coil_learning_cli_stores_and_resumes(tmp_path):
         "adaptive-contact_0.01_1x3_seed0.sqlite",
         "bo-smoother_0.01_1x3_seed0.sqlite",
         "bo_0.01_1x3_seed0.sqlite",
-        "ilc-contact-L100_0.01_1x3_seed0.sqlite",
+        "ilc-contact-L0_0.01_1x3_seed0.sqlite",
     ]
-    assert "model-adaptive" in r1.output and "failed commutations" in r1.output and "ILC at j = 3: L = 100" in r1.output
+    assert "model-adaptive" in r1.output and "failed commutations" in r1.output and "ILC at j = 3: L = 0" in r1.output
     r2 = run.invoke(app, args)
     assert r2.exit_code == 0 and r2.output == r1.output
     for bad, msg in ((["--ilc-gain", "-1"], "--ilc-gain -1.0"), (["--ilc-runs", "-2"], "--ilc-runs -2")):
