@@ -73,6 +73,18 @@ def integrate(inp: KernelInput, *, check: bool = True) -> KernelOutput:
     return out
 
 
+def _packed_rows(P, Y0) -> tuple[np.ndarray, np.ndarray, int]:
+    """``P`` (n × N_PARAMS packed parameters) and ``Y0`` (n × NX initial states), contiguous and checked."""
+    P = np.ascontiguousarray(P, dtype=float)
+    if P.ndim != 2 or P.shape[1] != N_PARAMS:
+        raise ParameterError(f"P must be an (n, {N_PARAMS}) matrix of packed parameter rows, not shape {P.shape}")
+    n = P.shape[0]
+    Y0 = np.ascontiguousarray(Y0, dtype=float)
+    if Y0.shape != (n, NX):
+        raise SimulationError(f"initial_states must be an ({n}, {NX}) matrix, not shape {Y0.shape}")
+    return P, Y0, n
+
+
 def integrate_rows(inp: KernelInput, P, Y0, mech0, blocked0=None, *, max_contacts: int = 16) -> BatchOutput:
     """One run per row of ``P`` (packed parameters) and ``Y0`` (initial states), in parallel.
 
@@ -83,13 +95,7 @@ def integrate_rows(inp: KernelInput, P, Y0, mech0, blocked0=None, *, max_contact
         raise SimulationError("integrate_rows() takes a KernelInput built by kernel_input()")
     if inp.model == MODEL_GP:
         raise SimulationError("model: batches run RAM-FK or RAM-JA; simulate RAM-GP one run at a time")
-    P = np.ascontiguousarray(P, dtype=float)
-    if P.ndim != 2 or P.shape[1] != N_PARAMS:
-        raise ParameterError(f"P must be an (n, {N_PARAMS}) matrix of packed parameter rows, not shape {P.shape}")
-    n = P.shape[0]
-    Y0 = np.ascontiguousarray(Y0, dtype=float)
-    if Y0.shape != (n, NX):
-        raise SimulationError(f"initial_states must be an ({n}, {NX}) matrix, not shape {Y0.shape}")
+    P, Y0, n = _packed_rows(P, Y0)
     mech0 = np.ascontiguousarray(np.broadcast_to(mech0, (n,)), dtype=np.int64)
     blocked0 = (
         np.zeros(n, dtype=np.bool_)
@@ -153,13 +159,7 @@ def integrate_sampled_rows(inp: KernelInput, P, Y0, mech0, ATOL, sample_times) -
         raise SimulationError("model: sampled rows run RAM-FK or RAM-JA; simulate RAM-GP one run at a time")
     if inp.t_start != 0.0:
         raise SimulationError(f"t_start = {inp.t_start!r}: sampled rows start at t = 0")
-    P = np.ascontiguousarray(P, dtype=float)
-    if P.ndim != 2 or P.shape[1] != N_PARAMS:
-        raise ParameterError(f"P must be an (n, {N_PARAMS}) matrix of packed parameter rows, not shape {P.shape}")
-    n = P.shape[0]
-    Y0 = np.ascontiguousarray(Y0, dtype=float)
-    if Y0.shape != (n, NX):
-        raise SimulationError(f"initial_states must be an ({n}, {NX}) matrix, not shape {Y0.shape}")
+    P, Y0, n = _packed_rows(P, Y0)
     ATOL = np.ascontiguousarray(ATOL, dtype=float)
     if ATOL.shape != (n, inp.atol.size):
         raise SimulationError(f"atol must be an ({n}, {inp.atol.size}) matrix, not shape {ATOL.shape}")
