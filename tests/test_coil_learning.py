@@ -8,6 +8,8 @@ import textwrap
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from softlanding.control.r2r import (
     Evaluation,
@@ -566,12 +568,18 @@ def test_coil_learning_cli_stores_and_resumes(tmp_path):
         "adaptive-contact_0.01_1x3_seed0.sqlite",
         "bo-smoother_0.01_1x3_seed0.sqlite",
         "bo_0.01_1x3_seed0.sqlite",
+        "ideal_0.01_1x3_seed0.sqlite",
         "ilc-contact-L0_0.01_1x3_seed0.sqlite",
     ]
     assert "model-adaptive" in r1.output and "failed commutations" in r1.output and "ILC at j = 3: L = 0" in r1.output
+    assert "perfect model estimator, mean cost over j = 1..3 of 1 runs" in r1.output
     r2 = run.invoke(app, args)
     assert r2.exit_code == 0 and r2.output == r1.output
-    for bad, msg in ((["--ilc-gain", "-1"], "--ilc-gain -1.0"), (["--ilc-runs", "-2"], "--ilc-runs -2")):
+    for bad, msg in (
+        (["--ilc-gain", "-1"], "--ilc-gain -1.0"),
+        (["--ilc-runs", "-2"], "--ilc-runs -2"),
+        (["--ideal-runs", "-1"], "--ideal-runs -1"),
+    ):
         r = run.invoke(app, args + bad)
         assert r.exit_code == 2 and msg in r.output, r.output
 
@@ -590,3 +598,62 @@ def test_ilc_convergence_on_the_valve(fig42):
         g = c["gains"][30.0]
         assert g["spectral_radius"] < 1.0 < g["norm"]
     assert np.allclose(ilc_update_matrix(np.zeros((3, 3)), 5.0, 0.0), np.eye(3))
+
+
+def test_plant_valve_is_the_simulated_one():
+    """SimulatedPlant.valve(j) is the valve of commutation j as a parameter set: it packs to the
+    plant's own parameters p^{n,j} bit for bit; valve() holds the unit's means; in the stop-noise
+    mode (B.7) only the stops move."""
+    from softlanding.control.r2r import SimulatedPlant
+    from softlanding.sim.simulate import pack_parameters
+    from softlanding.thesis.chapter4 import nominal_actuator
+
+    a = nominal_actuator()
+    plant = SimulatedPlant(a, sigma_p=1e-2, seed=3, run=5)
+    for j in (0, 7):
+        assert np.array_equal(pack_parameters(plant.valve(j), "fk"), plant.parameters(j)[0])
+    u = plant.valve()
+    assert u.k_sp != a.k_sp and u.m_mov != a.m_mov and u.R == a.R
+    z = SimulatedPlant(a, sigma_z=1e-5, seed=3, run=5)
+    assert z.valve().z_min == a.z_min and z.valve(2).z_min != a.z_min and z.valve(2).k_sp == a.k_sp
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.lists(st.floats(-0.9, 0.9), min_size=9, max_size=9), st.sampled_from(["making", "breaking"]))
+def test_fit_of_inverts_the_model_valve(fig42, fit, op):
+    """FluxLinkageModel.fit_of is the inverse of FluxLinkageModel.valve (nominal mass: θ's mass
+    normalization cancels) for any fitted vector in the box; the nominal valve is the box's centre."""
+    from softlanding.control.search.adaptive import FluxLinkageModel
+
+    setup, params, a = fig42
+    m = FluxLinkageModel(a, params[op])
+    x = np.asarray(fit)[: m.n_fitted]
+    assert np.allclose(m.fit_of(m.valve(x)), x, rtol=0, atol=1e-9)
+    assert np.allclose(m.fit_of(a), 0.0, atol=1e-12)
+
+
+def test_ideal_estimator_lands_on_the_reference(fig42):
+    """The whole-θ feedforward of the valve's own θ makes each valve follow the reference: without
+    cycle-to-cycle variation (σ_p = 0) it lands with the reference's final velocity scaled to the
+    unit's stroke ((4.48): z = y0 + (yf − y0)/(z_f − z_0) (z_ref − z_0)), the independent value, on
+    units whose reference is flat-feasible (runs 0, 1 of seed 0; within 5 % in the cost, measured
+    0.3-0.5 %), while the nominal θ lands harder; the commutation and unit arms agree bit for bit when
+    nothing varies between commutations."""
+    from softlanding.thesis.coil_learning import IDEAL_ARMS, ideal_estimator_task
+
+    setup, _, a = fig42
+    runs = [0, 1]
+    out = ideal_estimator_task(runs, [0, 0], setup=setup, commutations=2, sigma_p=0.0, study_seed=0)
+    for op in ("making", "breaking"):
+        ref = setup["operations"][op]["reference"]
+        ends = []
+        for run in runs:
+            u = SimulatedPlant(a, sigma_p=0.0, seed=0, run=run).valve()
+            y0, yf = (u.z_max, u.z_min) if op == "making" else (u.z_min, u.z_max)
+            ends.append((ref["v"][-1] * (yf - y0) / (ref["z"][-1] - ref["z"][0])) ** 2)
+        assert set(f"{op}_{k}" for k in IDEAL_ARMS) <= set(out)
+        assert np.allclose(out[f"{op}_commutation_full"], np.array(ends)[:, None], rtol=0.05), (op, ends)
+        assert np.array_equal(out[f"{op}_commutation"], out[f"{op}_unit"])
+        assert np.array_equal(out[f"{op}_commutation_full"], out[f"{op}_unit_full"])
+        assert np.all(out[f"{op}_nominal"] > 3 * np.array(ends)[:, None])
+        assert np.all(out[f"{op}_clipped"] == 0)

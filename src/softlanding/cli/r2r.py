@@ -269,6 +269,10 @@ def coil_learning_cmd(
         help="commutations of model-adaptive R2R (compared with R2R-BO at j = min(50, this); 200: the divergence check)",
     ),
     ilc_runs: Optional[int] = typer.Option(None, help="runs of each ILC arm (default --runs; 0: none)"),
+    ideal_runs: Optional[int] = typer.Option(
+        None,
+        help="runs of the perfect-estimator bounds of model-adaptive R2R (default --adaptive-runs; 0: none)",
+    ),
     ilc_gain: Optional[list[float]] = typer.Option(
         None, "--ilc-gain", help="ILC learning gain(s) L [A/m]; repeatable (default 0, 30, 100, 300)"
     ),
@@ -298,7 +302,7 @@ def coil_learning_cmd(
     ):
         if v < 1:
             raise ParameterError(f"{nm} {v!r}: give at least 1")
-    for nm, v in (("--adaptive-runs", adaptive_runs), ("--ilc-runs", ilc_runs)):
+    for nm, v in (("--adaptive-runs", adaptive_runs), ("--ilc-runs", ilc_runs), ("--ideal-runs", ideal_runs)):
         if v is not None and v < 0:
             raise ParameterError(f"{nm} {v!r}: give 0 (none) or more runs")
     gains = tuple(ilc_gain) if ilc_gain else ILC_GAINS
@@ -315,6 +319,7 @@ def coil_learning_cmd(
             adaptive_commutations=adaptive_commutations,
             ilc_runs=ilc_runs,
             ilc_gains=gains,
+            ideal_runs=ideal_runs,
             seed=seed,
             progress=bar,
             store_dir=store_dir,
@@ -339,6 +344,15 @@ def coil_learning_cmd(
                 f"(over {r['adaptive_commutations']} commutations: worst single cost {r['adaptive_worst_cost']:.3g}, "
                 f"{r['adaptive_failed']} failed commutations in {r['adaptive_runs_failed']} runs, "
                 f"mean of the last 10 {r['adaptive_last10']:.3g} against {r['adaptive_first']:.3g} at j = 1)"
+            )
+        if "ideal_nominal_at_j" in r:
+            line += (
+                f"; perfect model estimator, mean cost over j = 1..{r['j_ideal']} of {r['ideal_runs']} runs "
+                f"(R2R-BO {r['ideal_bo_at_j']:.4g}"
+                + (f", model-adaptive {r['ideal_adaptive_at_j']:.4g}" if "ideal_adaptive_at_j" in r else "")
+                + f"): nominal {r['ideal_nominal_at_j']:.4g}, true theta of the unit {r['ideal_unit_at_j']:.4g}"
+                f" (whole theta {r['ideal_unit_full_at_j']:.4g}), of each commutation {r['ideal_commutation_at_j']:.4g}"
+                f" (whole theta {r['ideal_commutation_full_at_j']:.4g})"
             )
         ilc = [
             f"L = {g:g}: {r[f'ilc_{g:g}']:.4g}"

@@ -50,6 +50,7 @@ __all__ = [
     "MotionReference",
     "CurrentParametrization",
     "theta_nominal",
+    "theta_of",
     "theta_bounds",
     "normalize",
     "denormalize",
@@ -260,13 +261,19 @@ class MotionReference:
 # ---------------------------------------------------------------------------------- theta
 def theta_nominal(actuator, reference: MotionReference) -> np.ndarray:
     """Nominal θ of (4.60) from an actuator (RAM-FK parameters) and the reference's z0, zf."""
+    return theta_of(actuator, reference.z0, reference.zf)
+
+
+def theta_of(actuator, start: float, end: float) -> np.ndarray:
+    """θ of (4.60) of an actuator (RAM-FK parameters) between the positions ``start`` (y0) and
+    ``end`` (yf) [m]: (y0, yf, k_sp/m, z_sp, c_f/m, N/√m, R_c0, φ_sat/√m, k_eddy) with its own mass m."""
     actuator.require("fk")
     m = actuator.m_mov
     sm = math.sqrt(m)
     return np.array(
         [
-            reference.z0,
-            reference.zf,
+            float(start),
+            float(end),
             actuator.k_sp / m,
             actuator.z_sp,
             actuator.c_f / m,

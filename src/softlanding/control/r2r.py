@@ -491,6 +491,14 @@ class SimulatedPlant(Plant):
             **({} if self.record_cost is None else {"record_cost": _describe_cost(self.record_cost)}),
         }
 
+    def valve(self, commutation: int | None = None):
+        """The valve this plant simulates as a parameter set: the nominal one with the perturbed
+        fields (:data:`softlanding.sim.perturbation.PERTURBED_PARAMETERS`) of commutation
+        ``commutation`` ((4.72)-(4.73) or (B.7)), or of the unit's means (4.74)-(4.75) when ``None``."""
+        cols = [self.L.PARAMETER_INDEX[n] for n in PERTURBED_PARAMETERS]
+        values = self.mean if commutation is None else self.parameters(commutation)[0][cols]
+        return self.actuator.with_overrides(**{n: float(v) for n, v in zip(PERTURBED_PARAMETERS, values)})
+
     def parameters(self, commutation: int) -> tuple[np.ndarray, np.random.Generator]:
         """Packed parameters p^{n,j} of commutation j, (4.72)-(4.73) or (B.7), and the stream left."""
         deviates, rng = self._deviates(commutation)

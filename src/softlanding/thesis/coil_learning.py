@@ -381,6 +381,110 @@ def coil_study(
     )
 
 
+#: the feedforwards of the ideal-estimator study: the nominal θ; each commutation's true θ and the
+#: unit's mean θ, through the decision entries only (what the adaptive search applies) and through
+#: the whole θ (``_full``: also the entries the dimension reduction holds at their nominal values)
+IDEAL_ARMS = ("nominal", "commutation", "unit", "commutation_full", "unit_full")
+
+
+def ideal_estimator_task(
+    indices, rng_seeds, *, setup: dict, commutations: int, sigma_p: float = 1e-3, study_seed: int = 0
+) -> dict:
+    """Monte Carlo task: the true cost of the feedforwards a perfect model-adaptive search would apply.
+
+    Per run (the plant of :func:`coil_task`'s run, same seed) and commutation j, the flatness
+    feedforward (4.57)-(4.59) of (:data:`IDEAL_ARMS`):
+
+    - ``nominal``: χ = 0, the nominal θ;
+    - ``commutation``: the true θ (4.60) of the valve of commutation j
+      (:meth:`~softlanding.control.search.adaptive.FluxLinkageModel.fit_of` of
+      :meth:`~softlanding.control.r2r.SimulatedPlant.valve`), an estimator that knew each
+      commutation's draw (4.72)-(4.73);
+    - ``unit``: the unit's mean θ (4.74)-(4.75), an estimator that averaged the cycle-to-cycle
+      variation out exactly;
+    - ``commutation_full``, ``unit_full``: the same θ through a feedforward whose every entry of θ is
+      free (the parametrization with all fitted entries active), where the first two set only the
+      decision entries χ and keep the others (k_sp#, R_c0, k_eddy on the Fig. 4.2 setting) at their
+      nominal values, as :class:`~softlanding.control.search.adaptive.ModelAdaptiveSearch` does.
+
+    Every θ is clipped to the box [−1, 1] of its normalized entries. Returns ``<op>_<arm>`` (runs × J)
+    and ``<op>_clipped`` (runs): entries of the true θ outside the box.
+
+    Model-adaptive R2R cannot do better than a perfect estimate of the valve's θ through its
+    feedforward: its decisions *are* θ's entries. These are the bounds its learning is measured by.
+    """
+    from dataclasses import replace
+
+    from ..control.r2r import SimulatedPlant, generate_inputs
+    from ..control.search.adaptive import FluxLinkageModel
+    from .chapter4 import make_parametrizations, nominal_actuator
+
+    params = make_parametrizations(setup)
+    a = nominal_actuator(setup["actuator"])
+    J, n = int(commutations), len(indices)
+    out = {f"{op}_{k}": np.zeros((n, J)) for op in OPERATIONS for k in IDEAL_ARMS}
+    out.update({f"{op}_clipped": np.zeros(n, dtype=np.int64) for op in OPERATIONS})
+    models = {op: FluxLinkageModel(a, params[op]) for op in OPERATIONS}
+    for r, run in enumerate(indices):
+        plant = SimulatedPlant(a, sigma_p=sigma_p, seed=study_seed, run=int(run))
+        valves = [plant.valve()] + [plant.valve(j) for j in range(J)]
+        for op in OPERATIONS:
+            P, m = params[op], models[op]
+            full = replace(P, active=m.fitted)
+            raw = np.array([m.fit_of(v) for v in valves])  # unit, then commutations 0..J-1
+            out[f"{op}_clipped"][r] = int(np.sum(np.abs(raw) > 1.0))
+            fit = np.clip(raw, -1.0, 1.0)
+            dec = generate_inputs(P, np.vstack([np.zeros(P.dim), fit[:, list(m.decision)]]))
+            whole = generate_inputs(full, fit)
+            for j in range(J):
+                arms = {
+                    "nominal": dec[0],
+                    "unit": dec[1],
+                    "commutation": dec[2 + j],
+                    "unit_full": whole[0],
+                    "commutation_full": whole[1 + j],
+                }
+                for k, inp in arms.items():
+                    ev = plant.evaluate(j, inp)
+                    out[f"{op}_{k}"][r, j] = ev.info.get("true_cost", ev.cost)
+    return out
+
+
+def ideal_estimator_study(
+    *,
+    runs: int = 500,
+    commutations: int | None = None,
+    sigma_p: float = 1e-3,
+    seed: int = 0,
+    setup: dict | None = None,
+    store=None,
+    progress=True,
+    **kw,
+):
+    """:func:`ideal_estimator_task` on the Monte Carlo engine, Fig. 4.2 setting (the plants and seeds
+    of :func:`coil_study`), over ``commutations`` (default :data:`ADAPTIVE_AT`); ``kw``: the
+    engine's ``workers``, ``scheduler``, ``local``, ``local_workers``."""
+    from ..sim.montecarlo import run_study
+    from .chapter4 import current_setup
+
+    if setup is None:
+        setup = current_setup()
+    commutations = ADAPTIVE_AT if commutations is None else int(commutations)
+    params = {"setup": setup, "commutations": commutations, "sigma_p": float(sigma_p), "study_seed": int(seed)}
+    desc = {"study": "r2r-ideal-estimator", "runs": runs, "commutations": commutations, "sigma_p": sigma_p}
+    return run_study(
+        ideal_estimator_task,
+        runs,
+        seed,
+        chunk_size=max(1, min(25, math.ceil(runs / 4))),
+        params=params,
+        store=store,
+        progress=progress,
+        description=desc,
+        **{k: kw[k] for k in ("workers", "scheduler", "local", "local_workers") if k in kw},
+    )
+
+
 #: flagged operations in a row after which a study's search is told the failure cost (R2RLoop's default)
 STALL_AFTER = 5
 
@@ -474,6 +578,7 @@ def comparison(
     adaptive_commutations: int = ADAPTIVE_AT,
     ilc_gains=ILC_GAINS,
     ilc_runs: int | None = None,
+    ideal_runs: int | None = None,
     seed: int = 0,
     progress=None,
     store_dir=None,
@@ -494,7 +599,11 @@ def comparison(
     name ``r2r compare-searches --store-dir`` gives it, ``bo_<σ_p>_<runs>x<J>_seed<seed>.sqlite``), so
     an interrupted comparison resumes and the arms of an earlier one are read, not recomputed.
     ``ilc_check``: with ILC arms, also evaluate the ILC convergence condition on the valve
-    (:func:`ilc_convergence`, about 30 s; its ρ and norm per gain go into the rows)."""
+    (:func:`ilc_convergence`, about 30 s; its ρ and norm per gain go into the rows).
+    ``ideal_runs`` (default: ``adaptive_runs``; 0: left out): the bounds of a perfect model estimator
+    (:func:`ideal_estimator_study`, store ``ideal_<σ_p>_<runs>x<j>_seed<seed>.sqlite``) over the first
+    ``ideal_runs`` runs and j = the adaptive comparison's commutation, each beside R2R-BO's running
+    average over the same runs."""
     from pathlib import Path
 
     from .chapter4 import current_setup, r2r_study
@@ -502,6 +611,7 @@ def comparison(
     setup = current_setup()
     adaptive_runs = runs if adaptive_runs is None else int(adaptive_runs)
     ilc_runs = runs if ilc_runs is None else int(ilc_runs)
+    ideal_runs = min(adaptive_runs if ideal_runs is None else int(ideal_runs), runs)
     if store_dir is not None:
         Path(store_dir).mkdir(parents=True, exist_ok=True)
 
@@ -555,6 +665,20 @@ def comparison(
             )
             arms["adaptive"], results["adaptive"] = summarize_true(res), res
             walls[f"adaptive {sp:g}"] = res.wall_time
+        if ideal_runs > 0:
+            j_ideal = min(ADAPTIVE_AT, adaptive_commutations, commutations)
+            res = ideal_estimator_study(
+                runs=ideal_runs,
+                commutations=j_ideal,
+                sigma_p=sp,
+                seed=seed,
+                setup=setup,
+                progress=False,
+                store=store("ideal", sp, ideal_runs, j_ideal),
+                **dask_kw,
+            )
+            results["ideal"] = res
+            walls[f"ideal {sp:g}"] = res.wall_time
         for g in ilc_gains if ilc_runs > 0 else ():
             res = coil_study(
                 "contact",
@@ -605,6 +729,23 @@ def comparison(
                         "adaptive_first": float(np.mean(c[:, 0])),
                     }
                 )
+            if "ideal" in results:
+                n_i = int(np.asarray(results["ideal"][f"{op}_nominal"]).shape[0])
+                j_i = int(np.asarray(results["ideal"][f"{op}_nominal"]).shape[1])
+                bo_costs = np.asarray(results["contact"][f"{op}_cost"])[:n_i, :j_i]
+                row.update(
+                    {
+                        "ideal_runs": n_i,
+                        "j_ideal": j_i,
+                        "ideal_bo_at_j": float(np.mean(bo_costs)),
+                        **{f"ideal_{k}_at_j": float(np.mean(results["ideal"][f"{op}_{k}"])) for k in IDEAL_ARMS},
+                        "ideal_clipped": int(np.sum(results["ideal"][f"{op}_clipped"])),
+                    }
+                )
+                if "adaptive" in results:
+                    row["ideal_adaptive_at_j"] = float(
+                        np.mean(np.asarray(results["adaptive"][f"{op}_cost"])[:n_i, :j_i])
+                    )
             for g in ilc_gains if ilc_runs > 0 else ():
                 row[f"ilc_{g:g}"] = arms[f"ILC L = {g:g} A/m"][op]["mean"][-1]
                 if float(g) in convergence.get(op, {}).get("gains", {}):
@@ -622,6 +763,7 @@ def comparison(
             "adaptive_commutations": adaptive_commutations,
             "ilc_gains": list(ilc_gains),
             "ilc_runs": ilc_runs,
+            "ideal_runs": ideal_runs,
             "sigmas": list(sigmas),
             "seed": seed,
             "wall_time": walls,
@@ -680,6 +822,19 @@ def coil_learning_report(ctx):
                 note=f"{st['adaptive_runs']} runs x {r['adaptive_commutations']} commutations: worst single cost "
                 f"{r['adaptive_worst_cost']:.3g} m²/s², {r['adaptive_failed']} failed commutations in "
                 f"{r['adaptive_runs_failed']} runs; mean of the last 10 {r['adaptive_last10']:.3g} m²/s²",
+            )
+        if "ideal_unit_at_j" in r:
+            ctx.compare(
+                f"sigma_p = {r['sigma_p']:g}, {r['operation']}: a perfect model estimator (the unit's true theta "
+                f"through the adaptive search's feedforward), mean cost over j = 1..{r['j_ideal']} (R2R-BO's beside it)",
+                r["ideal_bo_at_j"],
+                r["ideal_unit_at_j"],
+                "m²/s²",
+                criterion="none",
+                source="the bound of model-adaptive R2R (ideal_estimator_study), beyond the issue",
+                note=f"{r['ideal_runs']} runs; nominal theta {r['ideal_nominal_at_j']:.3g}, each commutation's true "
+                f"theta {r['ideal_commutation_at_j']:.3g}; the whole theta in the feedforward: the unit's "
+                f"{r['ideal_unit_full_at_j']:.3g}, each commutation's {r['ideal_commutation_full_at_j']:.3g} m²/s²",
             )
     for r in study["rows"]:
         for g in st["ilc_gains"]:

@@ -159,6 +159,24 @@ class FluxLinkageModel:
             "k_eddy": th[:, 8],
         }
 
+    def fit_of(self, valve) -> np.ndarray:
+        """The normalized fitted vector (4.51) of a valve's own θ (4.60): the inverse of :meth:`valve`.
+
+        θ of ``valve`` (an RAM-FK :class:`~softlanding.model.ActuatorParameters`, e.g. a simulated
+        plant's valve of one commutation, :meth:`softlanding.control.r2r.SimulatedPlant.valve`): y0
+        and yf on its stops for the operation, k_sp/m, z_sp, c_f/m, N/√m, R_c0, φ_sat/√m and k_eddy
+        with its own mass m. Not clipped: a valve outside the parametrization's box gives entries
+        beyond ±1. Its decision part, ``fit_of(valve)[list(self.decision)]``, is the χ whose
+        feedforward is the one of the valve's true θ - the estimate a perfect model-adaptive search
+        would reach.
+        """
+        from ..flatness import normalize, theta_of
+
+        making = self.param.operation == "making"
+        th = theta_of(valve, *((valve.z_max, valve.z_min) if making else (valve.z_min, valve.z_max)))
+        p, idx = self.param, list(self.fitted)
+        return normalize(th[idx], p.theta_lb[idx], p.theta_ub[idx])
+
     def valve(self, fit):
         """The valve of θ of the fitted vector (nominal mass; see the module docstring, step 3)."""
         return self.actuator.with_overrides(**{k: float(x[0]) for k, x in self.fields(fit).items()})
