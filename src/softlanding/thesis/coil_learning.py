@@ -335,7 +335,6 @@ def coil_study(
     search_extra: dict | None = None,
 ):
     """One arm of the comparison on the Monte Carlo engine: R2R-``search`` seeing ``cost``, Fig. 4.2 setting."""
-    from ..sim.montecarlo import run_study
     from .chapter4 import current_setup
 
     if setup is None:
@@ -365,19 +364,27 @@ def coil_study(
         "sigma_current": sigma_current,
         "adc_step": adc_step,
     }
+    engine = {"workers": workers, "scheduler": scheduler, "local": local, "local_workers": local_workers}
+    return _run(coil_task, runs, seed, params, desc, store, progress, engine)
+
+
+def _run(task, runs: int, seed: int, params: dict, desc: dict, store, progress, engine: dict):
+    """A study of this module on the Monte Carlo engine: chunks of at most 25 runs (a quarter of the
+    runs for fewer than 100); ``engine``: ``workers``, ``scheduler``, ``local`` (ignored by
+    :func:`~softlanding.sim.montecarlo.run_study` when workers or a scheduler is given: dask) and
+    ``local_workers``."""
+    from ..sim.montecarlo import run_study
+
     return run_study(
-        coil_task,
+        task,
         runs,
         seed,
         chunk_size=max(1, min(25, math.ceil(runs / 4))),
         params=params,
-        workers=workers,
-        scheduler=scheduler,
-        local=local,  # ignored by run_study when workers or scheduler is given (dask)
-        local_workers=local_workers,
         store=store,
         progress=progress,
         description=desc,
+        **engine,
     )
 
 
@@ -464,7 +471,6 @@ def ideal_estimator_study(
     """:func:`ideal_estimator_task` on the Monte Carlo engine, Fig. 4.2 setting (the plants and seeds
     of :func:`coil_study`), over ``commutations`` (default :data:`ADAPTIVE_AT`); ``kw``: the
     engine's ``workers``, ``scheduler``, ``local``, ``local_workers``."""
-    from ..sim.montecarlo import run_study
     from .chapter4 import current_setup
 
     if setup is None:
@@ -472,17 +478,8 @@ def ideal_estimator_study(
     commutations = ADAPTIVE_AT if commutations is None else int(commutations)
     params = {"setup": setup, "commutations": commutations, "sigma_p": float(sigma_p), "study_seed": int(seed)}
     desc = {"study": "r2r-ideal-estimator", "runs": runs, "commutations": commutations, "sigma_p": sigma_p}
-    return run_study(
-        ideal_estimator_task,
-        runs,
-        seed,
-        chunk_size=max(1, min(25, math.ceil(runs / 4))),
-        params=params,
-        store=store,
-        progress=progress,
-        description=desc,
-        **{k: kw[k] for k in ("workers", "scheduler", "local", "local_workers") if k in kw},
-    )
+    engine = {k: kw[k] for k in ("workers", "scheduler", "local", "local_workers") if k in kw}
+    return _run(ideal_estimator_task, runs, seed, params, desc, store, progress, engine)
 
 
 #: flagged operations in a row after which a study's search is told the failure cost (R2RLoop's default)
