@@ -727,8 +727,7 @@ def comparison(
                     }
                 )
             if "ideal" in results:
-                n_i = int(np.asarray(results["ideal"][f"{op}_nominal"]).shape[0])
-                j_i = int(np.asarray(results["ideal"][f"{op}_nominal"]).shape[1])
+                n_i, j_i = np.shape(results["ideal"][f"{op}_nominal"])
                 bo_costs = np.asarray(results["contact"][f"{op}_cost"])[:n_i, :j_i]
                 row.update(
                     {
